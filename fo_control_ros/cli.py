@@ -1,0 +1,42 @@
+"""The `fo-control` command: one entry point, subcommands registered by each subpackage."""
+import argparse
+import importlib
+import sys
+
+# Each module defines register(subparsers); a subcommand sets args.func(args) -> int exit code.
+COMMAND_MODULES = [
+    'fo_control_ros.fractional.commands',
+    'fo_control_ros.simulation.commands',
+    'fo_control_ros.nodes.commands',
+    'fo_control_ros.bag.commands',
+    'fo_control_ros.mavlink.commands',
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog='fo-control',
+        description='Adaptive (DSAC / FO-DSAC / ASC) quadrotor attitude control: simulate, fly, record, analyse.')
+    sub = parser.add_subparsers(dest='command', metavar='COMMAND')
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, 'func', None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+    except (ValueError, FileNotFoundError) as exc:
+        print(f'fo-control {args.command}: error: {exc}', file=sys.stderr)
+        return 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
