@@ -1,0 +1,50 @@
+"""The package installs like an ament_python package: share data, ament index, executables."""
+import configparser
+import os
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+NODES = ['attitude_plant', 'reference_model', 'controller', 'recorder', 'replay', 'mavlink_bridge']
+
+
+def test_package_xml_is_format3_ament_python_with_runtime_deps():
+    root = ET.parse(os.path.join(ROOT, 'package.xml')).getroot()
+    assert root.get('format') == '3'
+    assert root.findtext('name') == 'fo_control_ros'
+    assert root.find('export').findtext('build_type') == 'ament_python'
+    deps = {e.text for e in root.findall('exec_depend')}
+    for dep in ['rclpy', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'diagnostic_msgs', 'rosgraph_msgs', 'std_srvs']:
+        assert dep in deps, dep
+
+
+def test_setup_cfg_uses_underscore_script_dirs():
+    cfg = configparser.ConfigParser()
+    cfg.read(os.path.join(ROOT, 'setup.cfg'))
+    assert cfg['develop']['script_dir'] == '$base/lib/fo_control_ros'
+    assert cfg['install']['install_scripts'] == '$base/lib/fo_control_ros'
+
+
+def test_regular_install_ships_share_data_and_ament_index(tmp_path):
+    prefix = tmp_path / 'prefix'
+    subprocess.run([sys.executable, '-m', 'pip', 'install', '--quiet', '--no-deps', '--no-build-isolation',
+                    '--prefix', str(prefix), ROOT], check=True, cwd=tmp_path)
+    share = prefix / 'share' / 'fo_control_ros'
+    assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'fo_control_ros').is_file()
+    assert (share / 'package.xml').is_file()
+    for folder in ['config', 'launch', 'sim']:
+        for dirpath, _, files in os.walk(os.path.join(ROOT, folder)):
+            for name in files:
+                rel = os.path.relpath(os.path.join(dirpath, name), ROOT)
+                assert (share / rel).is_file(), f'{rel} not installed'
+    # ament_index_python finds it from the prefix alone, as in a sourced workspace.
+    probe = ('from ament_index_python.packages import get_package_share_directory as g;'
+             'print(g("fo_control_ros"))')
+    env = dict(os.environ, AMENT_PREFIX_PATH=str(prefix))
+    out = subprocess.run([sys.executable, '-c', probe], env=env, check=True, capture_output=True, text=True,
+                         cwd=tmp_path).stdout.strip()
+    assert out == str(share)
+    scripts = {p.name for p in (prefix / 'bin').iterdir()} | set(os.listdir(prefix / 'lib'))
+    for node in NODES + ['fo-control']:
+        assert node in scripts or (prefix / 'lib' / 'fo_control_ros' / node).exists(), node
