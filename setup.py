@@ -45,7 +45,7 @@ setup(
         'pymittagleffler>=0.3',
     ],
     extras_require={
-        'test': ['pytest>=8', 'hypothesis>=6.100', 'rosbags>=0.10', 'wheel>=0.42'],
+        'test': ['pytest>=8', 'hypothesis>=6.100', 'rosbags>=0.10', 'wheel>=0.42', 'pytest-timeout>=2.2'],
     },
     zip_safe=True,
     maintainer='fo_control_ros developers',
