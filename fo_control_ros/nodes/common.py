@@ -1,0 +1,465 @@
+"""Shared pieces of the rclpy nodes: topic names, QoS, parameters from ParamSpec, input hygiene,
+numpy <-> message conversions and the Jazzy-safe main wrapper.
+
+Message layouts (DESIGN.md section 5):
+    /fo/attitude      geometry_msgs/Vector3Stamped  vector = Euler angles (roll, pitch, yaw) rad
+    /fo/imu           sensor_msgs/Imu               orientation (w,x,y,z quaternion), angular_velocity =
+                                                    body rates rad/s, linear_acceleration m/s^2
+    /fo/setpoint      geometry_msgs/Vector3Stamped  commanded angles u_m rad
+    /fo/reference     sensor_msgs/JointState        name = [roll, pitch, yaw], position = y_m,
+                                                    velocity = y_m_dot, effort = u_m (the model input
+                                                    of the same step, so a controller gets x_m(t_k) and
+                                                    u_m(t_k) from one message)
+    /fo/torque_cmd    geometry_msgs/Vector3Stamped  body torque N m; header.stamp = stamp of the
+                                                    measurement it answers (lockstep matching)
+    /fo/controller/diagnostics  diagnostic_msgs/DiagnosticArray, one status, KeyValue per float
+"""
+import math
+import signal
+import sys
+from typing import Any, Callable, Dict, Iterable, Mapping, Sequence
+
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Vector3Stamped
+from sensor_msgs.msg import Imu, JointState
+
+# ---------------------------------------------------------------- topics
+TOPIC_ATTITUDE = '/fo/attitude'
+TOPIC_IMU = '/fo/imu'
+TOPIC_SETPOINT = '/fo/setpoint'
+TOPIC_REFERENCE = '/fo/reference'
+TOPIC_TORQUE = '/fo/torque_cmd'
+TOPIC_DIAGNOSTICS = '/fo/controller/diagnostics'
+TOPIC_CLOCK = '/clock'
+AXES = ('roll', 'pitch', 'yaw')
+FRAME_BODY = 'base_link'
+
+# ---------------------------------------------------------------- QoS
+# Sensor and command streams in wall-clock mode: the newest sample is all that matters.
+SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                        reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+# Lockstep streams: every step's message must arrive (a lost one would stall the handshake until the
+# re-publish), so reliable with some depth; the handshake itself bounds how many are in flight.
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
+                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+# Diagnostics, state, parameters.
+RELIABLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+# /clock: reliable publisher matches both rclpy's best-effort TimeSource and reliable subscribers.
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+MODES = ('wall', 'lockstep')
+
+
+def stream_qos(mode: str) -> QoSProfile:
+    """QoS of the attitude/imu/reference/torque streams for a timing mode."""
+    if mode not in MODES:
+        raise ValueError(f"parameter 'mode' must be one of {'|'.join(MODES)}, got {mode!r}")
+    return LOCKSTEP_QOS if mode == 'lockstep' else SENSOR_QOS
+
+
+# ---------------------------------------------------------------- time
+def stamp_to_ns(stamp: Time) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def ns_to_stamp(ns: int) -> Time:
+    ns = int(ns)
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def step_time_ns(k: int, dt: float) -> int:
+    """Stamp of step k (t_k = k dt) in integer nanoseconds; exact for dt in whole nanoseconds."""
+    return int(k) * int(round(dt * 1e9))
+
+
+# ---------------------------------------------------------------- parameters
+_FLOAT_TYPES = (float, np.floating)
+_INT_TYPES = (int, np.integer)
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, _INT_TYPES) and not isinstance(v, (bool, np.bool_))
+
+
+def _is_number(v) -> bool:
+    return (_is_int(v) or isinstance(v, _FLOAT_TYPES)) and not isinstance(v, (bool, np.bool_))
+
+
+def _kind(default) -> str:
+    """bool | int | float | str | float_list | int_list | str_list for a ParamSpec default."""
+    if isinstance(default, (bool, np.bool_)):
+        return 'bool'
+    if _is_int(default):
+        return 'int'
+    if isinstance(default, _FLOAT_TYPES):
+        return 'float'
+    if isinstance(default, str):
+        return 'str'
+    if isinstance(default, (list, tuple, np.ndarray)):
+        items = list(default)
+        if items and all(isinstance(x, str) for x in items):
+            return 'str_list'
+        if items and all(_is_int(x) for x in items):
+            # Gains written as [1, 1, 1] are meant as reals; only declare int arrays for int specs.
+            return 'float_list'
+        return 'float_list'
+    raise ValueError(f'unsupported parameter default {default!r} ({type(default).__name__})')
+
+
+def _range_text(spec) -> str:
+    if spec.choices:
+        return 'one of ' + '|'.join(str(c) for c in spec.choices)
+    lo = '-inf' if spec.lo is None else f'{spec.lo:g}'
+    hi = 'inf' if spec.hi is None else f'{spec.hi:g}'
+    return f'[{lo}, {hi}]'
+
+
+def to_ros_value(spec, value):
+    """A Python value as the ROS parameter value of the spec's type (lists of floats as float lists)."""
+    kind = _kind(spec.default)
+    if kind == 'float':
+        return float(value)
+    if kind == 'int':
+        return int(value)
+    if kind == 'float_list':
+        return [float(x) for x in value]
+    if kind == 'str_list':
+        return [str(x) for x in value]
+    return value
+
+
+def check_value(spec, value) -> str | None:
+    """None if value is acceptable for spec, else the reason naming the parameter and the allowed range."""
+    kind = _kind(spec.default)
+    name = spec.name
+    if kind == 'bool':
+        if not isinstance(value, (bool, np.bool_)):
+            return f"parameter '{name}' must be a bool, got {type(value).__name__} {value!r}"
+        return None
+    if kind == 'str':
+        if not isinstance(value, str):
+            return f"parameter '{name}' must be a string ({_range_text(spec)}), got {type(value).__name__} {value!r}"
+        if spec.choices and value not in spec.choices:
+            return f"parameter '{name}' = {value!r} refused: allowed {_range_text(spec)}"
+        return None
+    if kind in ('float', 'int'):
+        if not _is_number(value) or (kind == 'int' and not _is_int(value)):
+            want = 'an integer' if kind == 'int' else 'a number'
+            return (f"parameter '{name}' must be {want} in {_range_text(spec)}, "
+                    f"got {type(value).__name__} {value!r}")
+        values = [value]
+    else:
+        if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):
+            return (f"parameter '{name}' must be a list of {len(spec.default)} numbers in {_range_text(spec)}, "
+                    f"got {type(value).__name__} {value!r}")
+        values = list(value)
+        if kind == 'str_list':
+            if not all(isinstance(x, str) for x in values):
+                return f"parameter '{name}' must be a list of strings, got {value!r}"
+            return None
+        if len(values) != len(spec.default):
+            return (f"parameter '{name}' must have {len(spec.default)} elements in {_range_text(spec)}, "
+                    f"got {len(values)}")
+        if not all(_is_number(x) for x in values):
+            return f"parameter '{name}' must be a list of numbers in {_range_text(spec)}, got {value!r}"
+    for x in values:
+        x = float(x)
+        if not math.isfinite(x):
+            return f"parameter '{name}' = {x} refused: must be finite, allowed {_range_text(spec)}"
+        if (spec.lo is not None and x < spec.lo) or (spec.hi is not None and x > spec.hi):
+            return f"parameter '{name}' = {x:g} out of range: allowed {_range_text(spec)}"
+    if spec.choices and kind in ('float', 'int') and value not in spec.choices:
+        return f"parameter '{name}' = {value!r} refused: allowed {_range_text(spec)}"
+    return None
+
+
+def descriptor_for(spec) -> ParameterDescriptor:
+    kind = _kind(spec.default)
+    ptype = {'bool': ParameterType.PARAMETER_BOOL, 'int': ParameterType.PARAMETER_INTEGER,
+             'float': ParameterType.PARAMETER_DOUBLE, 'str': ParameterType.PARAMETER_STRING,
+             'float_list': ParameterType.PARAMETER_DOUBLE_ARRAY,
+             'str_list': ParameterType.PARAMETER_STRING_ARRAY}[kind]
+    desc = ParameterDescriptor(name=spec.name, type=ptype, description=spec.description,
+                               read_only=not spec.runtime,
+                               additional_constraints=f'allowed {_range_text(spec)}'
+                               + ('' if spec.runtime else '; fixed at start'),
+                               # Typing is checked by our own callback, so a wrongly typed value is
+                               # refused with the parameter's name and range (rclpy's message names neither).
+                               dynamic_typing=True)
+    if kind in ('float', 'float_list') and (spec.lo is not None or spec.hi is not None):
+        desc.floating_point_range = [FloatingPointRange(
+            from_value=float(-sys.float_info.max if spec.lo is None else spec.lo),
+            to_value=float(sys.float_info.max if spec.hi is None else spec.hi), step=0.0)]
+    elif kind == 'int' and (spec.lo is not None or spec.hi is not None):
+        desc.integer_range = [IntegerRange(
+            from_value=int(-2**63 if spec.lo is None else spec.lo),
+            to_value=int(2**63 - 1 if spec.hi is None else spec.hi), step=1)]
+    return desc
+
+
+class ParameterSet:
+    """Declares ROS parameters from ParamSpecs and checks every set against them.
+
+    `on_change(name, value)` is called for each accepted runtime change (after all checks of the
+    batch passed); it may raise ValueError to refuse (e.g. a controller's set_param), and its message
+    becomes the refusal reason.
+    """
+
+    def __init__(self, node, specs: Iterable, on_change: Callable[[str, Any], None] | None = None):
+        self.node = node
+        self.specs = {s.name: s for s in specs}
+        self.on_change = on_change
+        self._declaring = True
+        node.add_on_set_parameters_callback(self._on_set)
+        for spec in self.specs.values():
+            node.declare_parameter(spec.name, to_ros_value(spec, spec.default), descriptor_for(spec))
+        self._declaring = False
+
+    def value(self, name: str):
+        spec = self.specs[name]
+        v = self.node.get_parameter(name).value
+        return to_ros_value(spec, v)
+
+    def values(self) -> Dict[str, Any]:
+        return {name: self.value(name) for name in self.specs}
+
+    def _on_set(self, params) -> SetParametersResult:
+        for p in params:
+            spec = self.specs.get(p.name)
+            if spec is None:
+                continue  # not ours (e.g. use_sim_time): rclpy handles it
+            if p.type_ == p.Type.NOT_SET:
+                return SetParametersResult(successful=False, reason=f"parameter '{p.name}' cannot be unset")
+            reason = check_value(spec, p.value)
+            if reason is not None:
+                return SetParametersResult(successful=False, reason=reason)
+        if self._declaring or self.on_change is None:
+            return SetParametersResult(successful=True)
+        for p in params:
+            if p.name in self.specs:
+                try:
+                    self.on_change(p.name, to_ros_value(self.specs[p.name], p.value))
+                except ValueError as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+
+def summary_line(node_name: str, values: Mapping[str, Any], limit: int = 12) -> str:
+    """One-line parameter summary for the start-up log."""
+    def fmt(v):
+        if isinstance(v, float):
+            return f'{v:g}'
+        if isinstance(v, (list, tuple)):
+            return '[' + ','.join(fmt(x) for x in v) + ']'
+        return str(v)
+    items = [f'{k}={fmt(v)}' for k, v in values.items()]
+    more = f' (+{len(items) - limit} more)' if len(items) > limit else ''
+    return f'{node_name}: ' + ' '.join(items[:limit]) + more
+
+
+# ---------------------------------------------------------------- input hygiene
+class InputGuard:
+    """Finite and size checks on incoming data, with per-input rejection counters for diagnostics."""
+
+    def __init__(self):
+        self.rejected: Dict[str, int] = {}
+        self.accepted: Dict[str, int] = {}
+        self.last_reason = ''
+
+    def check(self, name: str, values, size: int | None = None) -> np.ndarray | None:
+        """The data as a float array, or None (counted) if wrongly sized or not finite."""
+        try:
+            arr = np.asarray(values, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            return self._reject(name, 'not numeric')
+        if size is not None and arr.size != size:
+            return self._reject(name, f'{arr.size} values, expected {size}')
+        if not np.all(np.isfinite(arr)):
+            return self._reject(name, 'NaN/Inf')
+        self.accepted[name] = self.accepted.get(name, 0) + 1
+        return arr
+
+    def _reject(self, name, why):
+        self.rejected[name] = self.rejected.get(name, 0) + 1
+        self.last_reason = f'{name}: {why}'
+        return None
+
+    @property
+    def total_rejected(self) -> int:
+        return sum(self.rejected.values())
+
+    def diagnostics(self) -> Dict[str, float]:
+        out = {f'rejected.{k}': float(v) for k, v in sorted(self.rejected.items())}
+        out['rejected.total'] = float(self.total_rejected)
+        return out
+
+
+# ---------------------------------------------------------------- conversions
+def vector3_msg(stamp_ns: int, values, frame_id: str = FRAME_BODY) -> Vector3Stamped:
+    v = np.asarray(values, dtype=float)
+    msg = Vector3Stamped()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.vector.x, msg.vector.y, msg.vector.z = float(v[0]), float(v[1]), float(v[2])
+    return msg
+
+
+def vector3_array(msg: Vector3Stamped) -> np.ndarray:
+    return np.array([msg.vector.x, msg.vector.y, msg.vector.z], dtype=float)
+
+
+def imu_msg(stamp_ns: int, quaternion_wxyz, body_rates, accel=None, frame_id: str = FRAME_BODY) -> Imu:
+    q = np.asarray(quaternion_wxyz, dtype=float)
+    w = np.asarray(body_rates, dtype=float)
+    msg = Imu()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.orientation.w, msg.orientation.x = float(q[0]), float(q[1])
+    msg.orientation.y, msg.orientation.z = float(q[2]), float(q[3])
+    msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = (float(x) for x in w[:3])
+    if accel is None:
+        msg.linear_acceleration_covariance[0] = -1.0  # REP 145: no acceleration estimate
+    else:
+        a = np.asarray(accel, dtype=float)
+        msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = (float(x) for x in a[:3])
+    return msg
+
+
+def imu_arrays(msg: Imu):
+    """(quaternion (w,x,y,z), body rates (3,), accel (3,))."""
+    q = np.array([msg.orientation.w, msg.orientation.x, msg.orientation.y, msg.orientation.z], dtype=float)
+    w = np.array([msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z], dtype=float)
+    a = np.array([msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z], dtype=float)
+    return q, w, a
+
+
+def reference_msg(stamp_ns: int, x_m, u_m=None) -> JointState:
+    """x_m channel-interleaved (y_m[0:3], y_m_dot[0:3]); u_m (3,) into effort."""
+    x = np.asarray(x_m, dtype=float).reshape(-1)
+    msg = JointState()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.name = list(AXES)
+    msg.position = [float(v) for v in x[0:3]]
+    msg.velocity = [float(v) for v in x[3:6]]
+    if u_m is not None:
+        msg.effort = [float(v) for v in np.asarray(u_m, dtype=float)[:3]]
+    return msg
+
+
+def reference_arrays(msg: JointState):
+    """(x_m (6,) or None if malformed, u_m (3,) or None if absent) from a /fo/reference message."""
+    pos, vel = list(msg.position), list(msg.velocity)
+    x_m = np.array(pos + vel, dtype=float) if (len(pos) == 3 and len(vel) == 3) else None
+    u_m = np.array(list(msg.effort), dtype=float) if len(msg.effort) == 3 else None
+    return x_m, u_m
+
+
+def flatten_diagnostics(diag: Mapping[str, Any]) -> Dict[str, float]:
+    """Flat name -> float; short arrays become name[i]."""
+    out: Dict[str, float] = {}
+    for key, value in diag.items():
+        arr = np.asarray(value)
+        if arr.ndim == 0:
+            try:
+                out[key] = float(arr)
+            except (TypeError, ValueError):
+                continue
+        else:
+            for i, v in enumerate(arr.reshape(-1)):
+                out[f'{key}[{i}]'] = float(v)
+    return out
+
+
+def diagnostics_msg(stamp_ns: int, name: str, values: Mapping[str, Any], level: int = 0,
+                    message: str = 'ok', hardware_id: str = 'fo_control_ros') -> DiagnosticArray:
+    """DiagnosticArray with one status; each value a KeyValue (repr of the float, round-trips exactly)."""
+    arr = DiagnosticArray()
+    arr.header.stamp = ns_to_stamp(stamp_ns)
+    st = DiagnosticStatus()
+    st.level = bytes([int(level)])
+    st.name = name
+    st.message = message
+    st.hardware_id = hardware_id
+    st.values = [KeyValue(key=k, value=repr(v)) for k, v in flatten_diagnostics(values).items()]
+    arr.status = [st]
+    return arr
+
+
+def diagnostics_dict(msg: DiagnosticArray) -> Dict[str, float]:
+    """The KeyValues of the first status back as floats (non-numeric values skipped)."""
+    out = {}
+    for st in msg.status[:1]:
+        for kv in st.values:
+            try:
+                out[kv.key] = float(kv.value)
+            except ValueError:
+                pass
+    return out
+
+
+LEVEL_OK, LEVEL_WARN, LEVEL_ERROR, LEVEL_STALE = 0, 1, 2, 3
+
+
+# ---------------------------------------------------------------- main wrapper
+class _Terminate(Exception):
+    pass
+
+
+def _raise_terminate(signum, frame):
+    raise _Terminate()
+
+
+def run_node(node_class, args: Sequence[str] | None = None) -> int:
+    """Jazzy-safe main: rclpy.init() returns None on Jazzy, so no `with`; try/finally try_shutdown().
+
+    SIGINT and SIGTERM end the node cleanly with exit 0. The node may define `run(executor)` for its
+    own loop (default executor.spin()) and `close()` for clean-up; it is expected to log its one-line
+    parameter summary from its constructor.
+    """
+    if args is None:
+        args = sys.argv
+    previous = signal.signal(signal.SIGTERM, _raise_terminate)
+    node = None
+    code = 0
+    try:
+        rclpy.init(args=list(args))
+        try:
+            node = node_class()
+        except (ValueError, rclpy.exceptions.InvalidParameterValueException,
+                rclpy.exceptions.InvalidParameterTypeException) as exc:
+            print(f'{node_class.__name__}: error: {exc}', file=sys.stderr, flush=True)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        run = getattr(node, 'run', None)
+        if run is not None:
+            code = int(run(executor) or 0)
+        else:
+            executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException, _Terminate):
+        code = 0
+    finally:
+        if node is not None:
+            try:
+                close = getattr(node, 'close', None)
+                if close is not None:
+                    close()
+                node.destroy_node()
+            except Exception as exc:  # shutting down anyway; report, don't mask the exit code
+                print(f'{node_class.__name__}: error during shutdown: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
+        signal.signal(signal.SIGTERM, previous)
+    return code
+
+
+def ok() -> bool:
+    return rclpy.ok()
