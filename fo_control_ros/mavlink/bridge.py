@@ -1,0 +1,447 @@
+"""Bridge core (ROS-free): an onboard companion's side of a MAVLink link to a PX4/ArduPilot autopilot.
+
+A reader thread owns the receive side: it parses every datagram through `link.Intake` (malformed,
+foreign, unsigned and non-finite frames are dropped and counted), tracks the autopilot's
+HEARTBEAT (link up/down), decodes ATTITUDE / ATTITUDE_QUATERNION / HIGHRES_IMU into samples handed
+to callbacks, sends our HEARTBEAT at 1 Hz, answers each ATTITUDE with a neutral setpoint while
+pre-streaming, and watches the controller output for staleness. Commands (`command()`, `arm()`,
+`set_offboard()`, `request_streams()`) are called from other threads: they send COMMAND_LONG and
+wait for the matching COMMAND_ACK, resending with an incremented confirmation field.
+
+Output modes: 'torque' -> SET_ACTUATOR_CONTROL_TARGET group 0, torque normalised by the vehicle's
+torque limit; 'body_rate' -> SET_ATTITUDE_TARGET with type_mask 0x80 (attitude ignored), body
+rates in rad/s and a normalised thrust. Every setpoint carries the time stamp of the newest
+ATTITUDE sample, which a lockstep simulator uses to release its next step.
+"""
+import math
+import select
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fo_control_ros.models import kinematics
+
+from . import link
+from .link import Counters, Intake
+
+OUTPUT_MODES = ('torque', 'body_rate')
+STREAMS = ('ATTITUDE', 'ATTITUDE_QUATERNION', 'HIGHRES_IMU', 'SYS_STATUS')
+
+BRIDGE_COUNTERS = link.INTAKE_COUNTERS + (
+    'heartbeats_rx', 'heartbeats_tx', 'attitude_rx', 'imu_rx', 'setpoints_tx', 'neutral_tx',
+    'commands_tx', 'command_resends', 'command_timeouts', 'commands_failed', 'output_nonfinite',
+    'output_dropped', 'output_stale_events', 'link_down_events', 'stream_request_failures')
+
+
+@dataclass
+class BridgeConfig:
+    connection: str = 'udpin:127.0.0.1:14540'
+    target_system: int = 1
+    target_component: int = 1
+    source_system: int = 1
+    source_component: int = 191            # MAV_COMP_ID_ONBOARD_COMPUTER
+    flavour: str = 'px4'
+    output_mode: str = 'torque'
+    setpoint_rate: float = 250.0           # Hz; neutral pre-stream fallback rate
+    stream_rates: dict = field(default_factory=lambda: {
+        'ATTITUDE': 250.0, 'ATTITUDE_QUATERNION': 50.0, 'HIGHRES_IMU': 50.0, 'SYS_STATUS': 5.0})
+    torque_limit: tuple = (1.0, 1.0, 1.0)  # N m per axis: normalisation of torque-mode controls
+    max_body_rate: tuple = (3.8, 3.8, 3.5) # rad/s clip of body_rate setpoints
+    thrust: float = 0.5                    # normalised thrust sent with every setpoint (hover)
+    heartbeat_timeout: float = 3.0
+    output_timeout: float = 0.1            # s without controller output -> stop streaming
+    command_timeout: float = 0.5           # s per try
+    command_retries: int = 3               # resends after the first try
+    ardupilot_offboard_mode: int = link.APM_GUIDED_NOGPS
+    signing_key: bytes | None = field(default=None, repr=False)   # never printed
+
+    def __post_init__(self):
+        link.dialect(self.flavour)
+        if self.output_mode not in OUTPUT_MODES:
+            raise ValueError(f'output_mode must be one of {OUTPUT_MODES}, got {self.output_mode!r}')
+        for k in ('target_system', 'source_system'):
+            v = getattr(self, k)
+            if not (isinstance(v, int) and 1 <= v <= 255):
+                raise ValueError(f'{k}: expected an integer in [1, 255], got {v!r}')
+        for k in ('target_component', 'source_component'):
+            v = getattr(self, k)
+            if not (isinstance(v, int) and 0 <= v <= 255):
+                raise ValueError(f'{k}: expected an integer in [0, 255], got {v!r}')
+        for k, lo, hi in (('setpoint_rate', 1.0, 2000.0), ('heartbeat_timeout', 0.1, 60.0),
+                          ('output_timeout', 0.001, 10.0), ('command_timeout', 0.01, 10.0),
+                          ('thrust', 0.0, 1.0)):
+            v = getattr(self, k)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
+                raise ValueError(f'{k}: expected a number in [{lo}, {hi}], got {v!r}')
+        if not (isinstance(self.command_retries, int) and 0 <= self.command_retries <= 20):
+            raise ValueError(f'command_retries: expected an integer in [0, 20], got {self.command_retries!r}')
+        for name, hz in self.stream_rates.items():
+            if name not in STREAMS:
+                raise ValueError(f'stream_rates: unknown stream {name!r} (accepted: {STREAMS})')
+            if not (isinstance(hz, (int, float)) and math.isfinite(hz) and 0 <= hz <= 2000):
+                raise ValueError(f'stream_rates.{name}: expected Hz in [0, 2000] (0 disables), got {hz!r}')
+        for k in ('torque_limit', 'max_body_rate'):
+            v = np.asarray(getattr(self, k), float)
+            if v.shape != (3,) or not np.all(np.isfinite(v)) or np.any(v <= 0):
+                raise ValueError(f'{k}: expected 3 positive finite numbers, got {getattr(self, k)!r}')
+
+
+@dataclass
+class AttitudeSample:
+    time_boot_ms: int
+    received: float          # monotonic s at reception
+    angles: np.ndarray       # (3,) rad
+    body_rates: np.ndarray   # (3,) rad/s
+    euler_rates: np.ndarray  # (3,) a_dot = W(a) omega
+    quaternion: np.ndarray   # (4,) w, x, y, z
+    accel: np.ndarray        # (3,) m/s^2 from the newest HIGHRES_IMU (zeros before the first)
+
+
+class CommandFailed(RuntimeError):
+    pass
+
+
+class BridgeCore:
+    def __init__(self, config: BridgeConfig, on_attitude=None, on_state=None):
+        from pymavlink import mavutil
+        self.cfg = config
+        self.d = link.dialect(config.flavour)
+        self.counters = Counters(*BRIDGE_COUNTERS)
+        self.on_attitude = on_attitude
+        self.on_state = on_state
+        self.conn = mavutil.mavlink_connection(config.connection, source_system=config.source_system,
+                                               source_component=config.source_component,
+                                               dialect='ardupilotmega' if config.flavour == 'ardupilot' else 'common')
+        self._udp = isinstance(self.conn, mavutil.mavudp)
+        if self._udp:
+            self.conn.port.setsockopt(__import__('socket').SOL_SOCKET, __import__('socket').SO_RCVBUF, 8 << 20)
+        self.mav = self.d.MAVLink(self, config.source_system, config.source_component)
+        link.setup_signing(self.mav, config.signing_key)
+        self.intake = Intake(self.mav, self.counters, accept_systems={config.target_system})
+        self.signing = config.signing_key is not None
+        self.key_id = link.key_fingerprint(config.signing_key) if self.signing else ''
+        self.torque_limit = np.asarray(config.torque_limit, float)
+        self.max_rate = np.asarray(config.max_body_rate, float)
+
+        self._send_lock = threading.Lock()
+        self._ack_cond = threading.Condition()
+        self._acks = {}                 # command id -> (result, monotonic time)
+        self._target_addr = None
+        self._stop = threading.Event()
+        self._thread = None
+        self._hb_event = threading.Event()
+        self._last_tx_hb = -math.inf
+        self.last_heartbeat = None      # monotonic time of the last autopilot HEARTBEAT
+        self.link_up = False
+        self.link_reason = 'waiting for autopilot heartbeat'
+        self.armed = False
+        self.custom_mode = 0
+        self.system_status = 0
+        self.autopilot = None
+        self.streaming = False          # setpoints go out at all
+        self.source = 'neutral'         # 'neutral' (pre-stream) or 'controller'
+        self.output_state = 'idle'
+        self.last_output = None         # monotonic time of the last controller output
+        self._last_sp_tx = -math.inf
+        self.latest = None              # newest AttitudeSample
+        self._accel = np.zeros(3)
+        self._quat = None
+
+    # ---------------------------------------------------------------- pymavlink file interface
+    def write(self, buf):
+        if self._udp and self.conn.udp_server:
+            if self._target_addr is None:
+                return   # udpin: nobody to talk to before the autopilot spoke
+            try:
+                self.conn.port.sendto(buf, self._target_addr)
+            except OSError:
+                pass
+        else:
+            self.conn.write(buf)
+
+    def _send(self, fn, *args):
+        with self._send_lock:
+            fn(*args)
+
+    # ---------------------------------------------------------------- lifecycle
+    def start(self):
+        self._thread = threading.Thread(target=self._run, name='mavlink-bridge', daemon=True)
+        self._thread.start()
+        return self
+
+    def close(self):
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(3.0)
+        try:
+            self.conn.close()
+        except OSError:
+            pass
+
+    def wait_heartbeat(self, timeout=10.0) -> bool:
+        return self._hb_event.wait(timeout)
+
+    # ---------------------------------------------------------------- state
+    @property
+    def mode(self) -> str:
+        return link.mode_name(self.cfg.flavour, self.custom_mode)
+
+    @property
+    def offboard(self) -> bool:
+        return link.is_offboard(self.cfg.flavour, self.custom_mode)
+
+    def state(self) -> dict:
+        """Vehicle and link state plus counters (the signing key never appears, only its id)."""
+        age = math.inf if self.last_heartbeat is None else time.monotonic() - self.last_heartbeat
+        s = {'link_up': self.link_up, 'link_reason': self.link_reason, 'armed': self.armed,
+             'mode': self.mode, 'custom_mode': self.custom_mode, 'offboard': self.offboard,
+             'system_status': self.system_status, 'heartbeat_age': age, 'streaming': self.streaming,
+             'source': self.source, 'output_state': self.output_state,
+             'output_mode': self.cfg.output_mode, 'flavour': self.cfg.flavour,
+             'signing': self.signing, 'signing_key_id': self.key_id,
+             'target': f'{self.cfg.target_system}/{self.cfg.target_component}'}
+        s.update(self.counters.snapshot())
+        return s
+
+    def _notify(self):
+        if self.on_state is not None:
+            self.on_state(self.state())
+
+    # ---------------------------------------------------------------- reader thread
+    def _run(self):
+        fd = self.conn.port.fileno() if self._udp else self.conn.fd
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if now - self._last_tx_hb >= 1.0:
+                self._send_heartbeat(now)
+            self._watchdogs(now)
+            try:
+                if fd is not None:
+                    ready, _, _ = select.select([fd], [], [], 0.01)
+                else:
+                    ready = [True]
+            except (OSError, ValueError):
+                if self._stop.is_set():
+                    return
+                raise
+            if not ready:
+                continue
+            for _ in range(1024):
+                try:
+                    if self._udp:
+                        data, addr = self.conn.port.recvfrom(65535)
+                    else:
+                        data, addr = self.conn.recv(), None
+                except (BlockingIOError, InterruptedError):
+                    break
+                except OSError:
+                    break
+                if not data:
+                    break
+                msgs = self.intake.feed(data, per_datagram=self._udp)
+                for m in msgs:
+                    if self._udp and m.get_srcSystem() == self.cfg.target_system:
+                        self._target_addr = addr
+                    self._handle(m)
+                if not self._udp:
+                    break
+
+    def _send_heartbeat(self, now):
+        self._last_tx_hb = now
+        d = self.d
+        self._send(self.mav.heartbeat_send, d.MAV_TYPE_ONBOARD_CONTROLLER, d.MAV_AUTOPILOT_INVALID, 0, 0,
+                   d.MAV_STATE_ACTIVE)
+        self.counters.inc('heartbeats_tx')
+
+    def _watchdogs(self, now):
+        if self.link_up and now - self.last_heartbeat > self.cfg.heartbeat_timeout:
+            self.link_up = False
+            self.link_reason = f'autopilot heartbeat lost for {self.cfg.heartbeat_timeout:g} s'
+            self.counters.inc('link_down_events')
+            self.streaming = False      # stop commanding: the autopilot's failsafe takes over
+            self.output_state = 'stopped: link down'
+            self._notify()
+        if self.streaming and self.source == 'controller' and self.last_output is not None and \
+                now - self.last_output > self.cfg.output_timeout:
+            if self.output_state != 'stale':
+                self.output_state = 'stale'
+                self.counters.inc('output_stale_events')
+                self._notify()
+        if self.streaming and self.source == 'neutral' and self.link_up and \
+                now - self._last_sp_tx > 1.5 / self.cfg.setpoint_rate and self.latest is not None:
+            self._send_setpoint(np.zeros(3), self.latest.time_boot_ms, neutral=True)
+
+    def _handle(self, m):
+        t = m.get_type()
+        if t == 'HEARTBEAT':
+            if m.get_srcComponent() != self.cfg.target_component:
+                return          # e.g. a gimbal or camera of the same system
+            self.counters.inc('heartbeats_rx')
+            self.last_heartbeat = time.monotonic()
+            self.armed = bool(m.base_mode & self.d.MAV_MODE_FLAG_SAFETY_ARMED)
+            changed = self.custom_mode != m.custom_mode or not self.link_up
+            self.custom_mode = m.custom_mode
+            self.system_status = m.system_status
+            self.autopilot = m.autopilot
+            if not self.link_up:
+                self.link_up = True
+                self.link_reason = 'heartbeat received'
+            self._hb_event.set()
+            if changed:
+                self._notify()
+        elif t == 'COMMAND_ACK':
+            with self._ack_cond:
+                self._acks[m.command] = (m.result, time.monotonic())
+                self._ack_cond.notify_all()
+        elif t == 'ATTITUDE':
+            self._on_attitude(m)
+        elif t == 'ATTITUDE_QUATERNION':
+            self._quat = np.array([m.q1, m.q2, m.q3, m.q4])
+        elif t == 'HIGHRES_IMU':
+            self.counters.inc('imu_rx')
+            self._accel = np.array([m.xacc, m.yacc, m.zacc])
+
+    def _on_attitude(self, m):
+        self.counters.inc('attitude_rx')
+        angles = np.array([m.roll, m.pitch, m.yaw])
+        rates = np.array([m.rollspeed, m.pitchspeed, m.yawspeed])
+        sample = AttitudeSample(int(m.time_boot_ms), time.monotonic(), angles, rates,
+                                kinematics.euler_rates(angles, rates),
+                                kinematics.euler_to_quaternion(angles), self._accel.copy())
+        self.latest = sample
+        if self.streaming and self.source == 'neutral' and self.link_up:
+            self._send_setpoint(np.zeros(3), sample.time_boot_ms, neutral=True)
+        if self.on_attitude is not None:
+            self.on_attitude(sample)
+
+    # ---------------------------------------------------------------- setpoints
+    def start_streaming(self, source='neutral'):
+        """Begin streaming setpoints: 'neutral' (zero torque / zero rates) to pre-stream before
+        OFFBOARD, 'controller' to forward `send_output()`."""
+        if source not in ('neutral', 'controller'):
+            raise ValueError(f"source must be 'neutral' or 'controller', got {source!r}")
+        if source == 'controller':
+            self.last_output = time.monotonic()
+        self.source = source
+        self.streaming = True
+        self.output_state = 'streaming ' + source
+        self._notify()
+
+    def stop_streaming(self):
+        self.streaming = False
+        self.output_state = 'stopped'
+        self._notify()
+
+    def send_output(self, u, stamp_ms=None) -> bool:
+        """Forward one controller output (torque N m, or body rates rad/s in body_rate mode)."""
+        u = np.asarray(u, float).reshape(-1)
+        if u.shape != (3,) or not np.all(np.isfinite(u)):
+            self.counters.inc('output_nonfinite')
+            return False
+        if self.source == 'controller':
+            self.last_output = time.monotonic()
+            if self.output_state == 'stale':
+                self.output_state = 'streaming controller'
+                self._notify()
+        if not (self.streaming and self.source == 'controller' and self.link_up):
+            self.counters.inc('output_dropped')
+            return False
+        if stamp_ms is None:
+            stamp_ms = self.latest.time_boot_ms if self.latest is not None else 0
+        self._send_setpoint(u, stamp_ms)
+        return True
+
+    def _send_setpoint(self, u, stamp_ms, neutral=False):
+        c = self.cfg
+        if c.output_mode == 'torque':
+            ctl = np.clip(u / self.torque_limit, -1.0, 1.0)
+            controls = [float(ctl[0]), float(ctl[1]), float(ctl[2]), c.thrust, 0.0, 0.0, 0.0, 0.0]
+            self._send(self.mav.set_actuator_control_target_send, int(stamp_ms) * 1000, 0,
+                       c.target_system, c.target_component, controls)
+        else:
+            r = np.clip(u, -self.max_rate, self.max_rate)
+            self._send(self.mav.set_attitude_target_send, int(stamp_ms) & 0xFFFFFFFF, c.target_system,
+                       c.target_component, self.d.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE,
+                       [1.0, 0.0, 0.0, 0.0], float(r[0]), float(r[1]), float(r[2]), c.thrust)
+        self._last_sp_tx = time.monotonic()
+        self.counters.inc('neutral_tx' if neutral else 'setpoints_tx')
+
+    # ---------------------------------------------------------------- commands
+    def command(self, cmd, params=(0, 0, 0, 0, 0, 0, 0), timeout=None, retries=None) -> int:
+        """COMMAND_LONG with resend until a COMMAND_ACK arrives; returns MAV_RESULT.
+        Raises CommandFailed (with the reason) on timeout or when the link is down."""
+        if not self.link_up:
+            raise CommandFailed(f'command {cmd} not sent: link down ({self.link_reason})')
+        timeout = self.cfg.command_timeout if timeout is None else timeout
+        retries = self.cfg.command_retries if retries is None else retries
+        p = [float(x) for x in params] + [0.0] * (7 - len(params))
+        t0 = time.monotonic()
+        for attempt in range(retries + 1):
+            sent = time.monotonic()
+            self._send(self.mav.command_long_send, self.cfg.target_system, self.cfg.target_component,
+                       int(cmd), attempt, *p)
+            self.counters.inc('commands_tx')
+            if attempt:
+                self.counters.inc('command_resends')
+            deadline = sent + timeout
+            with self._ack_cond:
+                while True:
+                    ack = self._acks.get(int(cmd))
+                    if ack is not None and ack[1] >= t0:
+                        result = ack[0]
+                        if result != self.d.MAV_RESULT_IN_PROGRESS:
+                            del self._acks[int(cmd)]
+                            return result
+                        deadline = time.monotonic() + timeout   # in progress: keep waiting
+                    left = deadline - time.monotonic()
+                    if left <= 0:
+                        break
+                    self._ack_cond.wait(left)
+        self.counters.inc('command_timeouts')
+        raise CommandFailed(f'command {cmd}: no COMMAND_ACK after {retries + 1} tries of {timeout:g} s')
+
+    def _expect(self, what, result):
+        if result != self.d.MAV_RESULT_ACCEPTED:
+            self.counters.inc('commands_failed')
+            name = self.d.enums['MAV_RESULT'][result].name if result in self.d.enums['MAV_RESULT'] else result
+            raise CommandFailed(f'{what} refused by the autopilot: {name}')
+        return True
+
+    def arm(self, arm=True) -> bool:
+        r = self.command(self.d.MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0,))
+        return self._expect('arm' if arm else 'disarm', r)
+
+    def set_offboard(self, enable=True) -> bool:
+        flag = self.d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        if self.cfg.flavour == 'ardupilot':
+            mode = self.cfg.ardupilot_offboard_mode if enable else link.APM_LOITER
+            params = (flag, mode)
+        else:
+            params = (flag, link.PX4_MAIN_OFFBOARD, 0) if enable else \
+                (flag, link.PX4_MAIN_AUTO, link.PX4_SUB_AUTO_LOITER)
+        r = self.command(self.d.MAV_CMD_DO_SET_MODE, params)
+        return self._expect('enter offboard' if enable else 'leave offboard', r)
+
+    def request_streams(self) -> dict:
+        """MAV_CMD_SET_MESSAGE_INTERVAL for every configured stream; {name: MAV_RESULT}."""
+        out = {}
+        for name, hz in self.cfg.stream_rates.items():
+            msgid = getattr(self.d, f'MAVLINK_MSG_ID_{name}')
+            interval = -1 if hz <= 0 else 1e6 / hz
+            try:
+                out[name] = self.command(self.d.MAV_CMD_SET_MESSAGE_INTERVAL, (msgid, interval))
+            except CommandFailed:
+                out[name] = None
+            if out[name] != self.d.MAV_RESULT_ACCEPTED:
+                self.counters.inc('stream_request_failures')
+        return out
+
+    def wait_mode(self, predicate, timeout=3.0) -> bool:
+        t_end = time.monotonic() + timeout
+        while time.monotonic() < t_end:
+            if predicate(self):
+                return True
+            time.sleep(0.01)
+        return predicate(self)
