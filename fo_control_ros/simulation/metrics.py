@@ -1,0 +1,120 @@
+"""Tracking metrics per axis on the window t >= t_from, and a plain-text table.
+
+With e = y_m - a (RunResult.error) and u the commanded torque, per axis:
+    rms        sqrt(mean e^2)                       (rad)
+    iae        int |e| dt                           (rad s)
+    itae       int t |e| dt, t absolute time        (rad s^2)
+    max_abs_e  max |e|                              (rad)
+    settling   first time after which |e| stays within the band for the rest of the run, with
+               band = max(settle_frac * max|y_m| over the run, settle_abs); NaN if it never settles
+               (computed over the whole run, not only the window)
+    effort     int u^2 dt                           (N^2 m^2 s)
+    max_abs_u  max |u|                              (N m)
+Integrals use the trapezoidal rule over the recorded times (uneven steps from a bag are fine).
+final_gains: last finite value of every diagnostics key starting with 'K'.
+"""
+import math
+
+import numpy as np
+
+AXES = ('roll', 'pitch', 'yaw')
+PER_AXIS = ('rms', 'iae', 'itae', 'max_abs_e', 'settling', 'effort', 'max_abs_u')
+
+
+def _trapz(y, x):
+    if len(x) < 2:
+        return np.zeros(y.shape[1:])
+    return np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(x)[:, None], axis=0)
+
+
+def settling_time(t, e, band) -> float:
+    """First time after which |e| <= band holds to the end; NaN if the last sample is outside."""
+    outside = np.flatnonzero(np.abs(e) > band)
+    if outside.size == 0:
+        return float(t[0])
+    last = outside[-1]
+    return float('nan') if last == len(t) - 1 else float(t[last + 1])
+
+
+def compute_metrics(result, t_from: float = 5.0, settle_frac: float = 0.02, settle_abs: float = 1e-3) -> dict:
+    """Metrics of a RunResult: dict with per-axis arrays (3,) under PER_AXIS names, 'final_gains'
+    (name -> float), 'faults' (last value of a 'faults' diagnostic, 0 if none), 't_from', 'samples'."""
+    t = np.asarray(result.t, float)
+    e = result.error
+    u = np.asarray(result.u, float)
+    mask = t >= t_from - 1e-9
+    if not mask.any():
+        raise ValueError(f't_from = {t_from} s is after the end of the run ({t[-1]:.3f} s)')
+    tw, ew, uw = t[mask], e[mask], u[mask]
+    out = {
+        'rms': np.sqrt(np.mean(ew ** 2, axis=0)),
+        'iae': _trapz(np.abs(ew), tw),
+        'itae': _trapz(tw[:, None] * np.abs(ew), tw),
+        'max_abs_e': np.max(np.abs(ew), axis=0),
+        'effort': _trapz(uw ** 2, tw),
+        'max_abs_u': np.max(np.abs(uw), axis=0),
+    }
+    ym = result.y_m
+    band = np.maximum(settle_frac * np.max(np.abs(ym), axis=0), settle_abs)
+    out['settling'] = np.array([settling_time(t, e[:, i], band[i]) for i in range(3)])
+    gains = {}
+    for key, hist in result.diagnostics.items():
+        if key.startswith('K'):
+            h = np.asarray(hist, float)
+            finite = h[np.isfinite(h)]
+            if finite.size:
+                gains[key] = float(finite[-1])
+    out['final_gains'] = gains
+    faults = result.diagnostics.get('faults')
+    if faults is not None and np.isfinite(faults).any():
+        out['faults'] = float(np.asarray(faults)[np.isfinite(faults)][-1])
+    else:
+        out['faults'] = 0.0
+    out['t_from'] = float(t_from)
+    out['samples'] = int(mask.sum())
+    out['finite'] = bool(np.all(np.isfinite(e)) and np.all(np.isfinite(u)))
+    return out
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float) and math.isnan(v):
+        return 'nan'
+    if v == 0:
+        return '0'
+    a = abs(v)
+    return f'{v:.3e}' if (a < 1e-2 or a >= 1e4) else f'{v:.4f}'
+
+
+HEADERS = ('controller', 'axis', 'RMS e', 'IAE', 'ITAE', 'max|e|', 'settle s', 'effort', 'max|u|')
+
+
+def format_table(rows, gains: bool = True) -> str:
+    """Plain-text table: rows is a dict name -> compute_metrics() output, or a list of (name, metrics).
+
+    One line per controller and axis; then, if gains, the final adaptive gains per controller
+    (max |K| over each gain family, e.g. K_e, K_x)."""
+    items = list(rows.items()) if isinstance(rows, dict) else list(rows)
+    lines = []
+    for name, m in items:
+        for i, axis in enumerate(AXES):
+            lines.append((name if i == 0 else '', axis, *(_fmt(float(m[k][i])) for k in PER_AXIS)))
+    widths = [max(len(h), *(len(r[j]) for r in lines)) if lines else len(h) for j, h in enumerate(HEADERS)]
+    sep = '  '
+    text = [sep.join(h.ljust(w) if j < 2 else h.rjust(w) for j, (h, w) in enumerate(zip(HEADERS, widths)))]
+    text.append(sep.join('-' * w for w in widths))
+    for r in lines:
+        text.append(sep.join(c.ljust(w) if j < 2 else c.rjust(w) for j, (c, w) in enumerate(zip(r, widths))))
+    if items:
+        t_from = items[0][1].get('t_from')
+        text.append(f'(window t >= {t_from:g} s; e = y_m - angle in rad, u in N m)')
+    if gains:
+        for name, m in items:
+            fam: dict = {}
+            for key, v in m.get('final_gains', {}).items():
+                fam.setdefault(key.split('.')[0], []).append(abs(v))
+            faults = m.get('faults', 0.0)
+            parts = [f'{k} {_fmt(max(v))}' for k, v in sorted(fam.items())]
+            if parts or faults:
+                text.append(f'{name}: final max|gain| ' + (', '.join(parts) or '-') +
+                            (f'; faults {int(faults)}' if faults else ''))
+    return '\n'.join(text)

@@ -1,0 +1,141 @@
+"""Offline closed loop: plant + reference model + controller at a fixed step (1 kHz default), no ROS.
+
+The step order (the ROS lockstep loop reproduces it exactly, so a lockstep ROS run equals this run
+to 1e-6 rad). At step k = 0 .. N-1, t_k = k dt:
+
+    m      = plant.measure()                                   # measurement of the state at t_k
+    y      = m.angles
+    y_rate = kinematics.euler_rates(m.angles, m.body_rates)
+    u_m    = scenario.setpoint(t_k)
+    x_m    = reference.x_m                                     # reference state at t_k
+    out    = controller.step(t_k, y, y_rate, x_m, u_m)
+    plant.step(out.u)                                          # t_k -> t_{k+1}, RK4, actuators
+    reference.step(u_m)                                        # t_k -> t_{k+1}, ZOH exact
+    record t_k, y, y_rate, x_m, u_m, out.u, out.diagnostics, and the true state at t_k
+
+N = round(duration / dt). The controller is reset() first; the plant starts at the scenario's
+initial state, the reference at zero. If the scenario asks for the dead-zone inverse, the
+controller is wrapped in models.deadzone.DeadZoneCompensated (the host applies it).
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fo_control_ros.models.kinematics import euler_rates
+
+AXES = ('roll', 'pitch', 'yaw')
+
+
+@dataclass
+class RunResult:
+    """One closed-loop run as arrays (one row per step); also built from a recorded bag.
+
+    angles: Euler angles the controller saw (measured); true_angles: the plant's state (None when
+    unknown, e.g. from a bag); metrics use true_angles when present, else angles.
+    diagnostics: name -> (N,) array (NaN where a key was absent at a step).
+    """
+    t: np.ndarray
+    angles: np.ndarray
+    y_rate: np.ndarray
+    x_m: np.ndarray
+    u_m: np.ndarray
+    u: np.ndarray
+    diagnostics: dict = field(default_factory=dict)
+    name: str = ''
+    scenario: str = ''
+    true_angles: np.ndarray | None = None
+    body_rates: np.ndarray | None = None
+    applied_torque: np.ndarray | None = None
+    torque_limit: np.ndarray | None = None
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        for name in ('t', 'angles', 'y_rate', 'x_m', 'u_m', 'u', 'true_angles', 'body_rates', 'applied_torque'):
+            v = getattr(self, name)
+            if v is not None:
+                setattr(self, name, np.asarray(v, float))
+        n = len(self.t)
+        for name, width in (('angles', 3), ('y_rate', 3), ('x_m', 6), ('u_m', 3), ('u', 3)):
+            v = getattr(self, name)
+            if v.shape != (n, width):
+                raise ValueError(f'RunResult.{name} must have shape ({n}, {width}), got {v.shape}')
+        self.diagnostics = {k: np.asarray(v, float) for k, v in self.diagnostics.items()}
+
+    @property
+    def y_m(self) -> np.ndarray:
+        return self.x_m[:, 0:3]
+
+    @property
+    def tracked_angles(self) -> np.ndarray:
+        return self.true_angles if self.true_angles is not None else self.angles
+
+    @property
+    def error(self) -> np.ndarray:
+        """Angle tracking error e = y_m - a, (N, 3)."""
+        return self.y_m - self.tracked_angles
+
+    def save_npz(self, path: str) -> str:
+        arrays = {k: getattr(self, k) for k in ('t', 'angles', 'y_rate', 'x_m', 'u_m', 'u', 'true_angles',
+                                                'body_rates', 'applied_torque', 'torque_limit')
+                  if getattr(self, k) is not None}
+        arrays.update({f'diag:{k}': v for k, v in self.diagnostics.items()})
+        np.savez_compressed(path, name=self.name, scenario=self.scenario, **arrays)
+        return path
+
+    @classmethod
+    def load_npz(cls, path: str) -> 'RunResult':
+        z = np.load(path, allow_pickle=False)
+        kw = {k: z[k] for k in z.files if not k.startswith('diag:') and k not in ('name', 'scenario')}
+        return cls(diagnostics={k[5:]: z[k] for k in z.files if k.startswith('diag:')},
+                   name=str(z['name']), scenario=str(z['scenario']), **kw)
+
+
+def run(scenario, controller, progress=False, name: str | None = None) -> RunResult:
+    """Fly `controller` through `scenario` (see the module docstring for the exact step order)."""
+    plant = scenario.build_plant()
+    reference = scenario.build_reference()
+    ctrl = scenario.host_controller(controller, plant)
+    ctrl.reset()
+    n, dt = scenario.n_steps, scenario.dt
+    t = np.arange(n) * dt
+    Y, YR, XM, UM, U = (np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 6)), np.empty((n, 3)), np.empty((n, 3)))
+    TA, WB, TQ = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    diag: dict = {}
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=n, desc=f'{scenario.name}/{name or getattr(controller, "NAME", "controller")}',
+                   unit='step', unit_scale=True, leave=False, mininterval=0.5)
+    for k in range(n):
+        tk = t[k]
+        m = plant.measure()
+        y = m.angles
+        y_rate = euler_rates(m.angles, m.body_rates)
+        u_m = scenario.setpoint(tk)
+        x_m = reference.x_m
+        Y[k], YR[k], XM[k], UM[k] = y, y_rate, x_m, u_m
+        TA[k], WB[k] = plant.angles, plant.body_rates
+        out = ctrl.step(tk, y, y_rate, x_m, u_m)
+        plant.step(out.u)
+        reference.step(u_m)
+        U[k] = out.u
+        TQ[k] = plant.applied_torque
+        for key, value in out.diagnostics.items():
+            h = diag.get(key)
+            if h is None:
+                h = diag[key] = np.full(n, np.nan)
+            try:
+                h[k] = value
+            except (TypeError, ValueError):
+                pass   # non-scalar diagnostics (strings, arrays) are not recorded as histories
+        if bar is not None and (k + 1) % 1000 == 0:
+            bar.update(1000)
+    if bar is not None:
+        bar.update(n - bar.n)
+        bar.close()
+    return RunResult(t=t, angles=Y, y_rate=YR, x_m=XM, u_m=UM, u=U, diagnostics=diag,
+                     name=name or getattr(controller, 'NAME', 'controller'), scenario=scenario.name,
+                     true_angles=TA, body_rates=WB, applied_torque=TQ,
+                     torque_limit=plant.torque_limit.copy(),
+                     meta={'dt': dt, 'rejected_commands': plant.rejected_commands,
+                           'vehicle': scenario.vehicle.name})
