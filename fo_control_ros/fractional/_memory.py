@@ -1,0 +1,121 @@
+"""History storage behind the streaming operators.
+
+Every operator is a convolution over "items" (an interval's data, or a sample): the newest item
+has lag 0. value = sum_lag sum_p W[lag, p] item[lag, p]. Three memories implement that sum:
+  ExactMemory  all items, O(n) per step (weights tabulated once, or recomputed per step for a
+               variable order),
+  ShortMemory  the last `keep` items only (ring buffer, O(keep) per step),
+  SOEMemory    the newest n_local items exactly, older ones through a sum of exponentials:
+               W[lag, p] ~ sum_i C[i, p] rho_i^(lag - n_local), history H (N, m) updated by
+               H <- rho H + C item_leaving_local_window; O(N) per step for any n.
+advance() is idempotent and moves the item that leaves the local window into the history;
+value(item) never changes state; commit(item) stores it.
+"""
+import numpy as np
+
+
+class ExactMemory:
+    def __init__(self, p, m, weights, variable=False):
+        self.p, self.m = p, m
+        self.weights = weights          # weights(lags) -> (len, p); or weights(lags, step) if variable
+        self.variable = variable
+        self.reset()
+
+    def reset(self):
+        self.count = 0
+        self.buf = np.zeros((64, self.p, self.m))
+        self.table = None if self.variable else self.weights(np.arange(65))
+
+    def advance(self, step=None):
+        if self.variable:
+            self.table = self.weights(np.arange(self.count + 1), step)
+        elif self.table.shape[0] < self.count + 1:
+            self.table = self.weights(np.arange(2 * self.table.shape[0]))
+
+    def value(self, item):
+        c = self.count
+        out = self.table[0] @ item
+        if c:
+            w = self.table[c:0:-1].reshape(-1)                 # lags c..1 for items 0..c-1
+            out = out + w @ self.buf[:c].reshape(c * self.p, self.m)
+        return out
+
+    def commit(self, item):
+        if self.count == self.buf.shape[0]:
+            self.buf = np.concatenate((self.buf, np.zeros_like(self.buf)))
+        self.buf[self.count] = item
+        self.count += 1
+
+
+class ShortMemory:
+    def __init__(self, p, m, weights, keep, variable=False):
+        self.p, self.m, self.keep = p, m, int(keep)
+        self.weights = weights
+        self.variable = variable
+        self.reset()
+
+    def reset(self):
+        self.count = 0
+        self.buf = np.zeros((2 * self.keep, self.p, self.m))   # doubled ring: contiguous window
+        self.table = None if self.variable else self.weights(np.arange(self.keep + 1))
+
+    def advance(self, step=None):
+        if self.variable:
+            self.table = self.weights(np.arange(self.keep + 1), step)
+
+    def value(self, item):
+        q = self.count % self.keep
+        window = self.buf[q:q + self.keep]                     # oldest .. newest (zeros if unfilled)
+        w = self.table[self.keep:0:-1].reshape(-1)
+        return self.table[0] @ item + w @ window.reshape(self.keep * self.p, self.m)
+
+    def commit(self, item):
+        q = self.count % self.keep
+        self.buf[q] = item
+        self.buf[q + self.keep] = item
+        self.count += 1
+
+
+class SOEMemory:
+    def __init__(self, p, m, w_local, rho, coef):
+        self.p, self.m = p, m
+        self.w_local = np.asarray(w_local, dtype=float)        # (n_local, p) exact weights
+        self.n_local = self.w_local.shape[0]
+        self.rho = np.asarray(rho, dtype=float)[:, None]       # (N, 1)
+        self.coef = np.asarray(coef, dtype=float)              # (N, p)
+        self.n_exp = self.rho.shape[0]
+        self.reset()
+
+    def reset(self):
+        self.count = 0
+        self.H = np.zeros((self.n_exp, self.m))
+        self._tmp = np.empty((self.n_exp, self.m))
+        self._ones = np.ones(self.n_exp)
+        self._rho_full = np.repeat(self.rho, self.m, axis=1)    # full-array multiply beats broadcasting
+        self.recent = []                                       # newest committed items, oldest first
+        self.pending = None
+
+    def advance(self, step=None):
+        if self.pending is not None:
+            H = self.H
+            np.matmul(self.coef, self.pending, out=self._tmp)
+            H *= self._rho_full
+            H += self._tmp
+            self.pending = None
+            if self.count % 512 == 0:
+                # fast modes of a long-zero input would decay into denormals, which are slow
+                H[np.abs(H) < 1e-250] = 0.0
+
+    def value(self, item):
+        out = self.w_local[0] @ item
+        for lag, old in enumerate(reversed(self.recent), start=1):
+            out = out + self.w_local[lag] @ old
+        if self.n_exp:
+            out = out + self._ones @ self.H
+        return out
+
+    def commit(self, item):
+        self.recent.append(item)
+        if len(self.recent) >= self.n_local:
+            self.pending = self.recent.pop(0)
+        self.count += 1
