@@ -14,6 +14,8 @@ broadcasts over the leading axes.
     omega = N(a) a_dot,  N = W^-1 = [[1, 0, -s(theta)], [0, c(phi), s(phi) c(theta)], [0, -s(phi), c(phi) c(theta)]]
 W is singular at theta = +-pi/2 (gimbal lock); the thesis restricts |theta| < pi/2.
 """
+import math
+
 import numpy as np
 
 
@@ -37,8 +39,19 @@ def euler_rates_matrix(angles) -> np.ndarray:
     ], -2)
 
 
+def _single(v):
+    return (isinstance(v, np.ndarray) and v.shape == (3,)) or (isinstance(v, (list, tuple)) and len(v) == 3)
+
+
 def euler_rates(angles, body_rates) -> np.ndarray:
     """a_dot = W(a) omega (Euler-angle rates from body rates)."""
+    if _single(angles) and _single(body_rates):
+        # one vector (every control step): plain floats are ~10x faster than the broadcast path
+        phi, theta = float(angles[0]), float(angles[1])
+        p, q, r = float(body_rates[0]), float(body_rates[1]), float(body_rates[2])
+        sp, cp, ct = math.sin(phi), math.cos(phi), math.cos(theta)
+        a = sp * q + cp * r
+        return np.array([p + a * math.sin(theta) / ct, cp * q - sp * r, a / ct])
     _, phi, theta, _ = _split3(angles)
     _, p, q, r = _split3(body_rates)
     sp, cp = np.sin(phi), np.cos(phi)

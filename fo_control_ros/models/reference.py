@@ -12,6 +12,8 @@ Fractional order (0 < alpha < 1): C D^alpha x_m = A_m x_m + B_m u_m (thesis eq. 
 solver of fo_control_ros.fractional (memory 'soe' by default, 'exact' for validation), u_m held over
 the step.
 """
+import math
+
 import numpy as np
 from scipy.linalg import expm
 
@@ -77,7 +79,7 @@ class ReferenceModel:
         """Advance one dt with u_m held; returns the new x_m. Non-finite u_m is rejected and counted
         (the last finite u_m is held)."""
         u = np.asarray(u_m, float).reshape(-1)
-        if u.shape != (3,) or not np.all(np.isfinite(u)):
+        if u.shape != (3,) or not math.isfinite(u[0] + u[1] + u[2]):
             self.rejected_inputs += 1
             u = self._u_last
         self._u_last = u.copy()

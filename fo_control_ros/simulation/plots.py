@@ -1,0 +1,147 @@
+"""PNG figures in the layout of the thesis figures (matplotlib, Agg backend, no display needed).
+
+plot_runs(results, outdir, prefix='') with results a dict name -> RunResult writes
+    <prefix>attitude.png   roll / pitch / yaw vs the reference y_m (thesis fig. 1.1: desired red, actual)
+    <prefix>errors.png     tracking errors e = y_m - a per axis (fig. 1.2)
+    <prefix>controls.png   torque commands u per axis, with the torque limit (fig. 1.3)
+    <prefix>pfc.png        PFC outputs, diagnostics keys 'y_f.*' (only if a run has them)
+    <prefix>gains.png      adaptive gains, diagnostics keys 'K*', one panel per gain family
+                           (the part before '.', e.g. K_e, K_x0) (only if a run has them)
+Several runs are overlaid (one colour per run) with one reference curve. Returns the paths written.
+"""
+import os
+
+import numpy as np
+
+AXES = ('roll', 'pitch', 'yaw')
+MAX_GAIN_PANELS = 12
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use('Agg', force=False)
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _colours(n):
+    base = ['tab:blue', 'tab:green', 'tab:orange', 'tab:purple', 'tab:brown', 'tab:pink', 'tab:gray',
+            'tab:olive', 'tab:cyan']
+    return [base[i % len(base)] for i in range(n)]
+
+
+def _three_axes(plt, title, ylabel):
+    fig, axs = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
+    fig.suptitle(title)
+    for ax, a in zip(axs, AXES):
+        ax.set_ylabel(f'{a} {ylabel}')
+        ax.grid(True, alpha=0.3)
+    axs[-1].set_xlabel('time (s)')
+    return fig, axs
+
+
+def _save(fig, path, plt):
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def _decimate(r, max_points=4000):
+    step = max(1, len(r.t) // max_points)
+    return slice(None, None, step)
+
+
+def plot_runs(results: dict, outdir: str, prefix: str = '', title: str | None = None) -> list:
+    if not results:
+        raise ValueError('plot_runs needs at least one run')
+    plt = _plt()
+    os.makedirs(outdir, exist_ok=True)
+    names = list(results)
+    colours = dict(zip(names, _colours(len(names))))
+    first = results[names[0]]
+    scen = title or first.scenario or 'run'
+    paths = []
+
+    # attitude vs reference
+    fig, axs = _three_axes(plt, f'{scen}: attitude angles, desired (red) and actual', '(rad)')
+    s = _decimate(first)
+    for i, ax in enumerate(axs):
+        for n in names:
+            r = results[n]
+            d = _decimate(r)
+            ax.plot(r.t[d], r.tracked_angles[d, i], color=colours[n], lw=1.2, label=n)
+        # reference drawn last, dashed, so it stays visible on top of close tracking
+        ax.plot(first.t[s], first.y_m[s, i], color='red', ls='--', lw=1.2, label='desired y_m', zorder=5)
+    axs[0].legend(loc='upper right', fontsize=8)
+    paths.append(_save(fig, os.path.join(outdir, f'{prefix}attitude.png'), plt))
+
+    # errors
+    fig, axs = _three_axes(plt, f'{scen}: tracking errors e = y_m - a', 'error (rad)')
+    for i, ax in enumerate(axs):
+        for n in names:
+            r = results[n]
+            d = _decimate(r)
+            ax.plot(r.t[d], r.error[d, i], color=colours[n], lw=1.0, label=n)
+    axs[0].legend(loc='upper right', fontsize=8)
+    paths.append(_save(fig, os.path.join(outdir, f'{prefix}errors.png'), plt))
+
+    # controls
+    fig, axs = _three_axes(plt, f'{scen}: control inputs (body torque)', 'u (N m)')
+    for i, ax in enumerate(axs):
+        for n in names:
+            r = results[n]
+            d = _decimate(r)
+            ax.plot(r.t[d], r.u[d, i], color=colours[n], lw=1.0, label=n)
+        lim = first.torque_limit
+        if lim is not None:
+            for sgn in (1, -1):
+                ax.axhline(sgn * lim[i], color='k', ls=':', lw=0.8)
+    axs[0].legend(loc='upper right', fontsize=8)
+    paths.append(_save(fig, os.path.join(outdir, f'{prefix}controls.png'), plt))
+
+    # PFC outputs
+    if any(k.startswith('y_f.') for r in results.values() for k in r.diagnostics):
+        fig, axs = _three_axes(plt, f'{scen}: PFC outputs y_f', 'y_f')
+        for i, (ax, a) in enumerate(zip(axs, AXES)):
+            for n in names:
+                r = results[n]
+                h = r.diagnostics.get(f'y_f.{a}')
+                if h is not None:
+                    d = _decimate(r)
+                    ax.plot(r.t[d], h[d], color=colours[n], lw=1.0, label=n)
+        axs[0].legend(loc='upper right', fontsize=8)
+        paths.append(_save(fig, os.path.join(outdir, f'{prefix}pfc.png'), plt))
+
+    # adaptive gains, one panel per family
+    families: dict = {}
+    for n in names:
+        for k in results[n].diagnostics:
+            if k.startswith('K'):
+                families.setdefault(k.split('.')[0], []).append((n, k))
+    if families:
+        fams = sorted(families)[:MAX_GAIN_PANELS]
+        ncol = 2 if len(fams) > 3 else 1
+        nrow = int(np.ceil(len(fams) / ncol))
+        fig, axs = plt.subplots(nrow, ncol, sharex=True, figsize=(9 if ncol == 2 else 8, 2.2 * nrow + 1),
+                                squeeze=False)
+        fig.suptitle(f'{scen}: adaptive gains')
+        styles = ['-', '--', ':', '-.']
+        for ax, fam in zip(axs.ravel(), fams):
+            for j, (n, k) in enumerate(families[fam]):
+                r = results[n]
+                d = _decimate(r)
+                axis = k.split('.', 1)[1] if '.' in k else ''
+                ls = styles[AXES.index(axis) % 4] if axis in AXES else styles[j % 4]
+                ax.plot(r.t[d], r.diagnostics[k][d], color=colours[n], ls=ls, lw=1.0,
+                        label=f'{n} {k}' if len(names) > 1 else k)
+            ax.set_ylabel(fam)
+            ax.grid(True, alpha=0.3)
+            if len(families[fam]) <= 6:
+                ax.legend(fontsize=7, loc='best')
+        for ax in axs.ravel()[len(fams):]:
+            ax.set_visible(False)
+        for ax in axs[-1]:
+            ax.set_xlabel('time (s)')
+        paths.append(_save(fig, os.path.join(outdir, f'{prefix}gains.png'), plt))
+    return paths

@@ -1,0 +1,82 @@
+"""`fo-control sim` / `compare` end to end (with the project's controllers) and the PNG figures."""
+import os
+import sys
+
+import numpy as np
+import pytest
+
+from fo_control_ros import cli
+from fo_control_ros.simulation.plots import plot_runs
+from fo_control_ros.simulation.runner import RunResult, run
+from fo_control_ros.simulation.scenario import load_scenario
+
+sys.path.insert(0, os.path.dirname(__file__))
+from test_simulation import PD  # noqa: E402
+
+PNG = b'\x89PNG\r\n\x1a\n'
+
+
+def _png_ok(path):
+    import matplotlib.image as mpimg
+    with open(path, 'rb') as f:
+        assert f.read(8) == PNG
+    img = mpimg.imread(path)
+    assert img.shape[0] > 300 and img.shape[1] > 500
+    # not a blank canvas: many distinct colours were drawn
+    assert len(np.unique(img.reshape(-1, img.shape[-1])[:, :3].round(2), axis=0)) > 20
+
+
+def test_plot_runs_single_and_overlaid(tmp_path):
+    s = load_scenario('thesis_tracking').with_duration(1.0)
+    a = run(s, PD(), name='pd')
+    b = run(s, PD(kp=50.0, kd=14.0), name='pd_soft')
+    b.diagnostics['y_f.roll'] = 0.01 * np.sin(b.t)
+    paths = plot_runs({'pd': a}, str(tmp_path / 'one'))
+    names = sorted(os.path.basename(p) for p in paths)
+    assert names == ['attitude.png', 'controls.png', 'errors.png', 'gains.png']   # no y_f keys -> no pfc.png
+    for p in paths:
+        _png_ok(p)
+    paths = plot_runs({'pd': a, 'pd_soft': b}, str(tmp_path / 'two'), prefix='cmp_')
+    assert sorted(os.path.basename(p) for p in paths) == ['cmp_attitude.png', 'cmp_controls.png', 'cmp_errors.png',
+                                                          'cmp_gains.png', 'cmp_pfc.png']
+    for p in paths:
+        _png_ok(p)
+    with pytest.raises(ValueError):
+        plot_runs({}, str(tmp_path))
+
+
+def test_cli_sim_writes_table_npz_and_pngs(tmp_path, capsys):
+    out = tmp_path / 'sim'
+    rc = cli.main(['sim', '--scenario', 'thesis_tracking', '--controller', 'pid', '--duration', '3',
+                   '--t-from', '1', '--output', str(out), '--no-progress'])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert 'scenario thesis_tracking' in text and 'pid' in text and 'RMS e' in text
+    assert (out / 'metrics.txt').read_text().count('\n') >= 6
+    r = RunResult.load_npz(str(out / 'pid.npz'))
+    assert len(r.t) == 3000 and np.all(np.isfinite(r.angles))
+    for name in ('attitude.png', 'errors.png', 'controls.png'):
+        _png_ok(str(out / name))
+
+
+def test_cli_compare_one_table_one_figure_set(tmp_path, capsys):
+    out = tmp_path / 'cmp'
+    rc = cli.main(['compare', '--scenario', 'thesis_tracking', '--controllers', 'asc,pid', '--duration', '2',
+                   '--t-from', '1', '--output', str(out), '--no-progress'])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert text.count('RMS e') == 1 and 'asc ' in text and 'pid ' in text
+    assert (out / 'asc.npz').exists() and (out / 'pid.npz').exists()
+    for name in ('attitude.png', 'errors.png', 'controls.png', 'gains.png'):
+        _png_ok(str(out / name))
+
+
+def test_cli_errors_name_the_problem(tmp_path, capsys):
+    assert cli.main(['sim', '--scenario', 'no_such', '--controller', 'pid', '--output', str(tmp_path)]) == 1
+    assert 'no_such' in capsys.readouterr().err
+    assert cli.main(['sim', '--scenario', 'thesis_tracking', '--controller', 'pid', '--param', 'oops',
+                     '--output', str(tmp_path)]) == 1
+    assert 'NAME=VALUE' in capsys.readouterr().err
+    assert cli.main(['compare', '--scenario', 'thesis_tracking', '--controllers', 'pid', '--param', 'dsac.x=1',
+                     '--output', str(tmp_path)]) == 1
+    assert 'CONTROLLER.NAME=VALUE' in capsys.readouterr().err
