@@ -1,53 +1,286 @@
 """The one controller interface shared by the offline runner, the controller node and the MAVLink bridge.
 
-Signals (all numpy float arrays, SI units, per axis roll, pitch, yaw):
+Signals (SI units, per axis roll, pitch, yaw; numpy arrays or sequences of floats):
     t       time of the sample (s); the controller runs at the fixed step `dt` it was built with
     y       measured Euler angles a = (phi, theta, psi), shape (3,)
     y_rate  measured Euler-angle rates a_dot = W(a) omega, shape (3,)
     x_m     reference-model state, channel-interleaved: (y_m[0..2], y_m_dot[0..2]), shape (6,)
     u_m     reference-model input (commanded angles), shape (3,)
     u       body torque command (N m), shape (3,)
+
+Life cycle: `ctrl = Cls(params, dt)` validates every parameter (ValueError naming the parameter and
+its accepted range), `ctrl.step(...)` once per sample, `ctrl.set_param(name, value)` between steps
+(takes effect on the next step), `ctrl.reset()` back to the initial state.
+
+Safeguards done here for every controller:
+- NaN/Inf guard: a non-finite input is rejected before it touches any state; the controller holds
+  its last finite output, counts a fault (`faults`) and flags `fault` = 1 for that sample.
+- per-axis torque saturation at `torque_limit` (flag `sat.<axis>`),
+- optional smooth dead-zone inverse (source 003 eqs 4-5) in front of the plant: the controller's
+  saturated torque v is mapped to the command that the dead zone turns back into about v.
+Subclasses implement `_configure()` (derive internal constants from self.p), `_reset()` and
+`_step(t, y, yr, xm, um) -> (u list of 3 floats, diagnostics dict)` in plain float math (small numpy
+arrays cost microseconds per operation; a 1 kHz loop over a 60 s flight must run far faster
+than real time).
 """
+import math
 from dataclasses import dataclass, field
 from typing import Any, Dict, Mapping
 
 import numpy as np
 
+AXES = ('roll', 'pitch', 'yaw')
+_SAT = tuple('sat.' + a for a in AXES)
+_U = tuple('u.' + a for a in AXES)
+
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """A tunable parameter: nodes declare it as a ROS parameter with this range and description."""
+    """A tunable parameter: nodes declare it as a ROS parameter with this range and description.
+
+    Numbers: `lo`/`hi` are inclusive bounds (for lists, of every element; a list default fixes the
+    length). Strings: `choices`. Booleans: default True/False. `runtime` False means the parameter
+    changes the controller's structure and can only be given at construction.
+    """
     name: str
     default: Any
     description: str
-    lo: float | None = None          # inclusive bounds for numbers (each element for lists)
+    lo: float | None = None
     hi: float | None = None
-    choices: tuple | None = None     # allowed values for strings
-    runtime: bool = True             # may change while running (takes effect on the next step)
+    choices: tuple | None = None
+    runtime: bool = True
 
 
 @dataclass
 class ControlOutput:
     u: np.ndarray
-    # Flat name -> float (or short 1-D array) map: augmented error e_a, PFC output y_f, every adaptive
-    # gain, saturation/projection flags, fault counters. Nodes publish it, bags record it.
+    # Flat name -> float map: augmented error e_a, PFC output y_f, every adaptive gain,
+    # saturation/projection flags, fault counters. Nodes publish it, bags record it.
     diagnostics: Dict[str, Any] = field(default_factory=dict)
 
 
+def _range_text(spec: ParamSpec) -> str:
+    if spec.choices is not None:
+        return 'one of ' + ', '.join(repr(c) for c in spec.choices)
+    if isinstance(spec.default, bool):
+        return 'true or false'
+    lo = '-inf' if spec.lo is None else f'{spec.lo:g}'
+    hi = 'inf' if spec.hi is None else f'{spec.hi:g}'
+    kind = f'a list of {len(spec.default)} numbers' if isinstance(spec.default, (list, tuple)) else 'a number'
+    return f'{kind} in [{lo}, {hi}]'
+
+
+def validate_value(owner: str, spec: ParamSpec, value: Any) -> Any:
+    """The value normalised (float, list of floats, bool, str, int), or ValueError naming it and its range."""
+    def bad(why=''):
+        return ValueError(f'{owner}: parameter {spec.name!r} = {value!r} refused{why}; '
+                          f'accepted: {_range_text(spec)}')
+
+    d = spec.default
+    if spec.choices is not None:
+        if value not in spec.choices:
+            raise bad()
+        return value
+    if isinstance(d, bool):
+        if isinstance(value, (bool, np.bool_)):
+            return bool(value)
+        raise bad()
+    if isinstance(d, (list, tuple)):
+        if isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool):
+            value_list = [value] * len(d)        # a scalar sets every element
+        else:
+            try:
+                value_list = [v for v in value]
+            except TypeError:
+                raise bad() from None
+        if len(value_list) != len(d):
+            raise bad(f' (needs {len(d)} elements, got {len(value_list)})')
+        out = []
+        for v in value_list:
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+                raise bad()
+            v = float(v)
+            if not math.isfinite(v) or (spec.lo is not None and v < spec.lo) or (spec.hi is not None and v > spec.hi):
+                raise bad()
+            out.append(v)
+        return out
+    if isinstance(d, (int, float)):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+            raise bad()
+        if isinstance(d, int) and float(value) != int(value):
+            raise bad(' (must be an integer)')
+        v = int(value) if isinstance(d, int) else float(value)
+        if not math.isfinite(v) or (spec.lo is not None and v < spec.lo) or (spec.hi is not None and v > spec.hi):
+            raise bad()
+        return v
+    return value
+
+
+# Parameters every controller has (torque limits of the PX4 SITL Iris-like default vehicle).
+COMMON_PARAMS = (
+    ParamSpec('torque_limit', [2.845626, 1.761578, 0.77608], 'per-axis torque saturation |u_i| <= limit (N m); '
+              'default: the Iris-like vehicle at hover thrust', 1e-9, 1e4),
+    ParamSpec('deadzone_inverse', False, 'smooth dead-zone inverse (source 003 eqs 4-5) in front of the output'),
+    ParamSpec('deadzone_m_r', [1.0, 1.0, 1.0], 'dead-zone right slope m_r per axis (compensator model)', 1e-6, 1e6),
+    ParamSpec('deadzone_m_l', [1.0, 1.0, 1.0], 'dead-zone left slope m_l per axis (compensator model)', 1e-6, 1e6),
+    ParamSpec('deadzone_b_r', [0.0, 0.0, 0.0], 'dead-zone right break-point b_r >= 0 per axis (N m)', 0.0, 1e4),
+    ParamSpec('deadzone_b_l', [0.0, 0.0, 0.0], 'dead-zone left break-point magnitude |b_l| per axis (N m)', 0.0, 1e4),
+    ParamSpec('deadzone_smoothing', 0.01, 'smoothing width of the inverse (N m), 0 < eps', 1e-9, 1e3),
+)
+
+
 class Controller:
-    """Base class. Subclasses define NAME, PARAMS (tuple of ParamSpec) and _step()."""
+    """Base class. Subclasses define NAME, PARAMS (tuple of ParamSpec, COMMON_PARAMS included),
+    _configure(), _reset() and _step()."""
     NAME = 'base'
     PARAMS: tuple = ()
 
     def __init__(self, params: Mapping[str, Any] | None = None, dt: float = 1e-3):
-        raise TypeError('Controller is abstract')  # subclasses implement construction + validation
+        if type(self) is Controller:
+            raise TypeError('Controller is abstract')
+        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (0.0 < float(dt) <= 0.1) \
+                or not math.isfinite(float(dt)):
+            raise ValueError(f'{self.NAME}: dt = {dt!r} refused; accepted: a number in (0, 0.1] s')
+        self.dt = float(dt)
+        self._specs = {s.name: s for s in self.PARAMS}
+        given = dict(params or {})
+        algo = given.pop('algorithm', self.NAME)
+        if algo != self.NAME:
+            raise ValueError(f'{self.NAME}: parameter \'algorithm\' = {algo!r} does not match this controller '
+                             f'(expected {self.NAME!r})')
+        unknown = sorted(set(given) - set(self._specs))
+        if unknown:
+            raise ValueError(f'{self.NAME}: unknown parameter(s) {", ".join(map(repr, unknown))}; '
+                             f'known: {", ".join(sorted(self._specs))}')
+        self.p = {}
+        for s in self.PARAMS:
+            self.p[s.name] = validate_value(self.NAME, s, given.get(s.name, s.default))
+        self._configure_common()
+        self._configure()
+        self.faults = 0
+        self.reset()
 
-    def reset(self) -> None:
-        raise TypeError('Controller is abstract')
-
-    def step(self, t: float, y, y_rate, x_m, u_m) -> ControlOutput:
-        raise TypeError('Controller is abstract')
+    # -- parameters -----------------------------------------------------------------------------
+    def params(self) -> dict:
+        """A copy of the current parameter values (what a YAML file would hold)."""
+        return {k: (list(v) if isinstance(v, list) else v) for k, v in self.p.items()}
 
     def set_param(self, name: str, value: Any) -> None:
-        """Change one parameter at run time; ValueError naming the parameter and its range if refused."""
+        """Change one parameter at run time (effective on the next step); ValueError naming the
+        parameter and its range if refused. The controller's state (gains, PFC, integrators) is kept."""
+        spec = self._specs.get(name)
+        if spec is None:
+            raise ValueError(f'{self.NAME}: unknown parameter {name!r}; known: {", ".join(sorted(self._specs))}')
+        v = validate_value(self.NAME, spec, value)
+        if not spec.runtime and v != self.p[name]:
+            raise ValueError(f'{self.NAME}: parameter {name!r} changes the controller structure and cannot be '
+                             f'set at run time (build a new controller); accepted: {_range_text(spec)}')
+        old = self.p[name]
+        self.p[name] = v
+        try:
+            self._configure_common()
+            self._configure(changed=name)
+        except ValueError:
+            self.p[name] = old            # refused by a cross-parameter check: keep the old configuration
+            self._configure_common()
+            self._configure(changed=name)
+            raise
+
+    def _configure_common(self):
+        self._lim = list(self.p['torque_limit'])
+        self._dz = None
+        if self.p['deadzone_inverse']:
+            from fo_control_ros.models.deadzone import DeadZone
+            self._dz = DeadZone(m_r=np.array(self.p['deadzone_m_r']), m_l=np.array(self.p['deadzone_m_l']),
+                                b_r=np.array(self.p['deadzone_b_r']), b_l=-np.array(self.p['deadzone_b_l']))
+            self._dz_eps = self.p['deadzone_smoothing']
+            self._lim_arr = np.array(self._lim)
+
+    def _configure(self, changed: str | None = None):
+        """Derive internal constants from self.p (called at construction and after set_param)."""
+
+    # -- state ----------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Back to the state right after construction (gains, integrators, PFC, held output, faults)."""
+        self.faults = 0
+        self._last_u = [0.0, 0.0, 0.0]
+        self._last_diag = {}
+        self._reset()
+
+    def _reset(self):
+        pass
+
+    # -- one sample -----------------------------------------------------------------------------
+    def step(self, t: float, y, y_rate, x_m, u_m) -> ControlOutput:
+        yl = _as_list(y, 3, 'y')
+        rl = _as_list(y_rate, 3, 'y_rate')
+        xl = _as_list(x_m, 6, 'x_m')
+        ul = _as_list(u_m, 3, 'u_m')
+        try:
+            tf = float(t)
+        except (TypeError, ValueError):
+            raise ValueError(f'{self.NAME}: t = {t!r} is not a number') from None
+        # A sum is non-finite iff some element is NaN/Inf (or the finite values overflow, equally bad).
+        res = None
+        if math.isfinite(tf + sum(yl) + sum(rl) + sum(xl) + sum(ul)):
+            res = self._step(tf, yl, rl, xl, ul)      # None: the law itself produced a non-finite value
+        if res is None or not math.isfinite(sum(res[0])):
+            self.faults += 1
+            d = dict(self._last_diag)
+            d['faults'] = float(self.faults)
+            d['fault'] = 1.0
+            return ControlOutput(np.array(self._last_u), d)
+        v, d = res
+        lim = self._lim
+        u = [0.0, 0.0, 0.0]
+        for i in range(3):
+            vi = v[i]
+            li = lim[i]
+            if vi > li:
+                vi = li
+                d[_SAT[i]] = 1.0
+            elif vi < -li:
+                vi = -li
+                d[_SAT[i]] = 1.0
+            else:
+                d[_SAT[i]] = 0.0
+            d[_U[i]] = vi
+            u[i] = vi
+        self._after_output(u)             # the torque the controller asked for (PFC input, anti-windup)
+        if self._dz is not None:          # pre-compensate the dead zone, then the actuator limit again
+            ua = np.clip(self._dz.inverse(np.array(u), self._dz_eps), -self._lim_arr, self._lim_arr)
+            u = ua.tolist()
+            per_axis_diag('dz_inv', u, d)
+        else:
+            ua = np.array(u)
+        d['faults'] = float(self.faults)
+        d['fault'] = 0.0
+        self._last_u = u
+        self._last_diag = d
+        return ControlOutput(ua, d)
+
+    def _step(self, t, y, yr, xm, um):
         raise TypeError('Controller is abstract')
+
+    def _after_output(self, v):
+        """Hook: the saturated torque the controller actually asked for (PFC input, anti-windup)."""
+
+
+def _as_list(v, n, name):
+    if isinstance(v, np.ndarray):
+        out = v.ravel().tolist()
+    else:
+        try:
+            out = [float(x) for x in v]
+        except (TypeError, ValueError):
+            raise ValueError(f'controller input {name} must be {n} numbers, got {v!r}') from None
+    if len(out) != n:
+        raise ValueError(f'controller input {name} must have {n} elements, got {len(out)}')
+    return out
+
+
+def per_axis_diag(prefix: str, values, d: dict):
+    """d['prefix.roll'] = values[0], ... (helper for diagnostics)."""
+    d[prefix + '.roll'] = values[0]
+    d[prefix + '.pitch'] = values[1]
+    d[prefix + '.yaw'] = values[2]

@@ -1,0 +1,100 @@
+# ASC, adaptive synergetic control: THIS PROJECT'S formulation (DESIGN.md section 4; the thesis ch. 3
+# equations are missing from the source text), see fo_control_ros/control/asc.py:
+#   e_a = y_m - (y + y_f), psi = e_a + Lambda int(e_a), s = T psi_dot + psi,
+#   u = K_e e_a + K_s psi + K_x x_m + K_u u_m, gains adapted by s (DSAC-type law, sigma terms).
+#
+# Active set = DESIGN quick-check set: y = angle, first-order PFC D = 0.02, s0 = 20 rad/s, T = 0.2 s,
+#   Lambda = 0.5, Gamma_P = 20 and Gamma_I = 200 for e, psi, x_m; 1e-3 / 1 for u_m.
+#   thesis_tracking (ideal actuators): RMS angle error after 5 s ~ 2e-4 rad per axis.
+# Tuned variant for the full actuator chain (motor lag 12.5/25 ms), where the quick-check set
+# oscillates on pitch (RMS ~ 3e-3 rad): gamma_i_e, gamma_i_s: [100.0]*3, gamma_i_x: [100.0]*6
+#   (RMS ~ 2e-4 rad on every axis).
+controller:
+  ros__parameters:
+    algorithm: asc
+    # per-axis torque saturation |u_i| <= limit (N m); default: the Iris-like vehicle at hover thrust [1e-09, 10000]
+    torque_limit: [2.845626, 1.761578, 0.77608]
+    # smooth dead-zone inverse (source 003 eqs 4-5) in front of the output
+    deadzone_inverse: false
+    # dead-zone right slope m_r per axis (compensator model) [1e-06, 1e+06]
+    deadzone_m_r: [1.0, 1.0, 1.0]
+    # dead-zone left slope m_l per axis (compensator model) [1e-06, 1e+06]
+    deadzone_m_l: [1.0, 1.0, 1.0]
+    # dead-zone right break-point b_r >= 0 per axis (N m) [0, 10000]
+    deadzone_b_r: [0.0, 0.0, 0.0]
+    # dead-zone left break-point magnitude |b_l| per axis (N m) [0, 10000]
+    deadzone_b_l: [0.0, 0.0, 0.0]
+    # smoothing width of the inverse (N m), 0 < eps [1e-09, 1000]
+    deadzone_smoothing: 0.01
+    # controlled output: 'angle_plus_rate' y = a + a_dot (C = [I I], eq. 1.67) or 'angle' y = a (use a PFC) one of angle (construction only)
+    output: angle
+    # parallel feedforward compensator: 'none', 'first_order' D/(1+s/s0), 'inverse' (Theorem 2.2: inverse of a lead controller k(s+z)/(s+p), fractional if pfc_alpha < 1) one of none, first_order, inverse (construction only)
+    pfc: first_order
+    # first-order PFC gain D per axis (rad/(N m)) [-1000, 1000]
+    pfc_D: [0.02, 0.02, 0.02]
+    # first-order PFC corner frequency s0 per axis (rad/s) [1e-06, 1e+06]
+    pfc_s0: [20.0, 20.0, 20.0]
+    # inverse PFC: gain k of the stabilising lead controller (N m/rad) [1e-09, 1e+09]
+    pfc_k: [20.0, 20.0, 20.0]
+    # inverse PFC: zero z of the lead controller (rad/s) [1e-09, 1e+06]
+    pfc_zero: [2.0, 2.0, 2.0]
+    # inverse PFC: pole p of the lead controller (rad/s) [1e-09, 1e+06]
+    pfc_pole: [40.0, 40.0, 40.0]
+    # inverse PFC: fractional order of the controller/PFC (1 = integer) [0.001, 1]
+    pfc_alpha: 1.0
+    # inverse FO-PFC: Oustaloup band low edge (rad/s) [1e-09, 1e+09]
+    pfc_oustaloup_wb: 0.01
+    # inverse FO-PFC: Oustaloup band high edge (rad/s) [1e-09, 1e+09]
+    pfc_oustaloup_wh: 1000.0
+    # inverse FO-PFC: Oustaloup order N (2N+1 poles) [1, 20]
+    pfc_oustaloup_N: 5
+    # nominal axis inertias for the PFC minimum-phase check only (kg m^2) [1e-12, 1e+06]
+    nominal_inertia: [0.029125, 0.029125, 0.055225]
+    # nominal actuator time constant for the PFC check (s) [0, 10]
+    nominal_actuator_lag: 0.025
+    # synergetic time constant T of the manifold T psi_dot + psi = 0 (s) [0, 1000]
+    T: [0.2, 0.2, 0.2]
+    # integral weight Lambda of the macro-variable psi (1/s) [0, 1000]
+    Lambda: [0.5, 0.5, 0.5]
+    # anti-windup clip of integral(e_a) (rad s) [1e-09, 1e+09]
+    e_integral_limit: [10.0, 10.0, 10.0]
+    # proportional adaptation weights Gamma_P for the output error e_a [0, 1e+09]
+    gamma_p_e: [20.0, 20.0, 20.0]
+    # integral adaptation weights Gamma_I for the output error e_a [0, 1e+09]
+    gamma_i_e: [200.0, 200.0, 200.0]
+    # sigma-modification leak of K_I for the output error e_a (1/s) [0, 10000]
+    sigma_e: [0.0, 0.0, 0.0]
+    # initial integral gain K_I(0) for the output error e_a [-1e+06, 1e+06]
+    k_i0_e: [0.0, 0.0, 0.0]
+    # projection bound |K_I| <= bound for the output error e_a [1e-09, 1e+09]
+    gain_bound_e: [1000.0, 1000.0, 1000.0]
+    # proportional adaptation weights Gamma_P for the macro-variable psi [0, 1e+09]
+    gamma_p_s: [20.0, 20.0, 20.0]
+    # integral adaptation weights Gamma_I for the macro-variable psi [0, 1e+09]
+    gamma_i_s: [200.0, 200.0, 200.0]
+    # sigma-modification leak of K_I for the macro-variable psi (1/s) [0, 10000]
+    sigma_s: [0.0, 0.0, 0.0]
+    # initial integral gain K_I(0) for the macro-variable psi [-1e+06, 1e+06]
+    k_i0_s: [0.0, 0.0, 0.0]
+    # projection bound |K_I| <= bound for the macro-variable psi [1e-09, 1e+09]
+    gain_bound_s: [1000.0, 1000.0, 1000.0]
+    # proportional adaptation weights Gamma_P for the model state x_m (interleaved y_m, y_m_dot) [0, 1e+09]
+    gamma_p_x: [20.0, 20.0, 20.0, 20.0, 20.0, 20.0]
+    # integral adaptation weights Gamma_I for the model state x_m (interleaved y_m, y_m_dot) [0, 1e+09]
+    gamma_i_x: [200.0, 200.0, 200.0, 200.0, 200.0, 200.0]
+    # sigma-modification leak of K_I for the model state x_m (interleaved y_m, y_m_dot) (1/s) [0, 10000]
+    sigma_x: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    # initial integral gain K_I(0) for the model state x_m (interleaved y_m, y_m_dot) [-1e+06, 1e+06]
+    k_i0_x: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    # projection bound |K_I| <= bound for the model state x_m (interleaved y_m, y_m_dot) [1e-09, 1e+09]
+    gain_bound_x: [1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0]
+    # proportional adaptation weights Gamma_P for the model input u_m [0, 1e+09]
+    gamma_p_u: [0.001, 0.001, 0.001]
+    # integral adaptation weights Gamma_I for the model input u_m [0, 1e+09]
+    gamma_i_u: [1.0, 1.0, 1.0]
+    # sigma-modification leak of K_I for the model input u_m (1/s) [0, 10000]
+    sigma_u: [0.0, 0.0, 0.0]
+    # initial integral gain K_I(0) for the model input u_m [-1e+06, 1e+06]
+    k_i0_u: [0.0, 0.0, 0.0]
+    # projection bound |K_I| <= bound for the model input u_m [1e-09, 1e+09]
+    gain_bound_u: [1000.0, 1000.0, 1000.0]

@@ -1,0 +1,89 @@
+# FO-DSAC, fractional-order DSAC (thesis ch. 2, eqs 2.32-2.44): the integral gains obey
+# C D^alpha K_I = S^T diag(S e_a r^T) Gamma_I (eq. 2.44), K_I = K_I(0) + I^alpha[...] on the streaming
+# Riemann-Liouville integral (fo_control_ros.fractional.RLIntegral, trapezoid product rule).
+# alpha = 1 reproduces DSAC (config/dsac.yaml) to round-off (tested to 1e-9).
+#
+# Active set: the thesis section 1.6 DSAC gains with alpha = 0.8, y = a + a_dot, SOE history
+# (fo_method: exact gives the full-memory oracle, O(n) per step).
+# thesis_tracking: RMS angle error after 5 s ~ 3e-4 rad per axis.
+controller:
+  ros__parameters:
+    algorithm: fodsac
+    # per-axis torque saturation |u_i| <= limit (N m); default: the Iris-like vehicle at hover thrust [1e-09, 10000]
+    torque_limit: [2.845626, 1.761578, 0.77608]
+    # smooth dead-zone inverse (source 003 eqs 4-5) in front of the output
+    deadzone_inverse: false
+    # dead-zone right slope m_r per axis (compensator model) [1e-06, 1e+06]
+    deadzone_m_r: [1.0, 1.0, 1.0]
+    # dead-zone left slope m_l per axis (compensator model) [1e-06, 1e+06]
+    deadzone_m_l: [1.0, 1.0, 1.0]
+    # dead-zone right break-point b_r >= 0 per axis (N m) [0, 10000]
+    deadzone_b_r: [0.0, 0.0, 0.0]
+    # dead-zone left break-point magnitude |b_l| per axis (N m) [0, 10000]
+    deadzone_b_l: [0.0, 0.0, 0.0]
+    # smoothing width of the inverse (N m), 0 < eps [1e-09, 1000]
+    deadzone_smoothing: 0.01
+    # controlled output: 'angle_plus_rate' y = a + a_dot (C = [I I], eq. 1.67) or 'angle' y = a (use a PFC) one of angle_plus_rate, angle (construction only)
+    output: angle_plus_rate
+    # parallel feedforward compensator: 'none', 'first_order' D/(1+s/s0), 'inverse' (Theorem 2.2: inverse of a lead controller k(s+z)/(s+p), fractional if pfc_alpha < 1) one of none, first_order, inverse (construction only)
+    pfc: none
+    # first-order PFC gain D per axis (rad/(N m)) [-1000, 1000]
+    pfc_D: [0.02, 0.02, 0.02]
+    # first-order PFC corner frequency s0 per axis (rad/s) [1e-06, 1e+06]
+    pfc_s0: [20.0, 20.0, 20.0]
+    # inverse PFC: gain k of the stabilising lead controller (N m/rad) [1e-09, 1e+09]
+    pfc_k: [20.0, 20.0, 20.0]
+    # inverse PFC: zero z of the lead controller (rad/s) [1e-09, 1e+06]
+    pfc_zero: [2.0, 2.0, 2.0]
+    # inverse PFC: pole p of the lead controller (rad/s) [1e-09, 1e+06]
+    pfc_pole: [40.0, 40.0, 40.0]
+    # inverse PFC: fractional order of the controller/PFC (1 = integer) [0.001, 1]
+    pfc_alpha: 1.0
+    # inverse FO-PFC: Oustaloup band low edge (rad/s) [1e-09, 1e+09]
+    pfc_oustaloup_wb: 0.01
+    # inverse FO-PFC: Oustaloup band high edge (rad/s) [1e-09, 1e+09]
+    pfc_oustaloup_wh: 1000.0
+    # inverse FO-PFC: Oustaloup order N (2N+1 poles) [1, 20]
+    pfc_oustaloup_N: 5
+    # nominal axis inertias for the PFC minimum-phase check only (kg m^2) [1e-12, 1e+06]
+    nominal_inertia: [0.029125, 0.029125, 0.055225]
+    # nominal actuator time constant for the PFC check (s) [0, 10]
+    nominal_actuator_lag: 0.025
+    # proportional adaptation weights Gamma_P for the output error e_a [0, 1e+09]
+    gamma_p_e: [1.0, 1.0, 1.0]
+    # integral adaptation weights Gamma_I for the output error e_a [0, 1e+09]
+    gamma_i_e: [100.0, 100.0, 100.0]
+    # sigma-modification leak of K_I for the output error e_a (1/s) [0, 10000]
+    sigma_e: [0.0, 0.0, 0.0]
+    # initial integral gain K_I(0) for the output error e_a [-1e+06, 1e+06]
+    k_i0_e: [0.0, 0.0, 0.0]
+    # projection bound |K_I| <= bound for the output error e_a [1e-09, 1e+09]
+    gain_bound_e: [1000.0, 1000.0, 1000.0]
+    # proportional adaptation weights Gamma_P for the model state x_m (interleaved y_m, y_m_dot) [0, 1e+09]
+    gamma_p_x: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    # integral adaptation weights Gamma_I for the model state x_m (interleaved y_m, y_m_dot) [0, 1e+09]
+    gamma_i_x: [100.0, 100.0, 100.0, 100.0, 100.0, 100.0]
+    # sigma-modification leak of K_I for the model state x_m (interleaved y_m, y_m_dot) (1/s) [0, 10000]
+    sigma_x: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    # initial integral gain K_I(0) for the model state x_m (interleaved y_m, y_m_dot) [-1e+06, 1e+06]
+    k_i0_x: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    # projection bound |K_I| <= bound for the model state x_m (interleaved y_m, y_m_dot) [1e-09, 1e+09]
+    gain_bound_x: [1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0]
+    # proportional adaptation weights Gamma_P for the model input u_m [0, 1e+09]
+    gamma_p_u: [1.0e-06, 1.0e-06, 1.0e-06]
+    # integral adaptation weights Gamma_I for the model input u_m [0, 1e+09]
+    gamma_i_u: [0.01, 0.01, 0.01]
+    # sigma-modification leak of K_I for the model input u_m (1/s) [0, 10000]
+    sigma_u: [0.0, 0.0, 0.0]
+    # initial integral gain K_I(0) for the model input u_m [-1e+06, 1e+06]
+    k_i0_u: [0.0, 0.0, 0.0]
+    # projection bound |K_I| <= bound for the model input u_m [1e-09, 1e+09]
+    gain_bound_u: [1000.0, 1000.0, 1000.0]
+    # Caputo order of the integral adaptive gains (eq. 2.44); 1 = DSAC [0.001, 1] (construction only)
+    alpha: 0.8
+    # history of I^alpha: 'soe' (sum of exponentials, O(1) per step) or 'exact' (full memory, O(n) per step, validation) one of soe, exact (construction only)
+    fo_method: soe
+    # SOE kernel tolerance [1e-15, 0.01] (construction only)
+    fo_eps: 1.0e-10
+    # SOE horizon: flight length the kernel approximation covers (s) [1, 1e+07] (construction only)
+    fo_horizon: 3600.0

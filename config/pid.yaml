@@ -1,0 +1,42 @@
+# PID baseline, PX4 multicopter structure (mc_att_control angle P -> mc_rate_control body-rate PID with
+# feed-forward, integrator limit, saturation-aware anti-windup), outputs in N m.
+# Tuned ONCE on the nominal Iris-like vehicle (full actuator chain, thesis_tracking references,
+# RMS angle error after 5 s ~ 2e-4 rad per axis) and then kept fixed for every robustness scenario.
+# For reference, PX4's default normalised gains mapped to torque by the torque limit
+# (rate_p = 0.15 L, rate_i = 0.2 L, rate_d = 0.003 L, int limit 0.3 L) track worse on this vehicle
+# (yaw RMS ~ 1.4e-3 rad) and were not used.
+controller:
+  ros__parameters:
+    algorithm: pid
+    # per-axis torque saturation |u_i| <= limit (N m); default: the Iris-like vehicle at hover thrust [1e-09, 10000]
+    torque_limit: [2.845626, 1.761578, 0.77608]
+    # smooth dead-zone inverse (source 003 eqs 4-5) in front of the output
+    deadzone_inverse: false
+    # dead-zone right slope m_r per axis (compensator model) [1e-06, 1e+06]
+    deadzone_m_r: [1.0, 1.0, 1.0]
+    # dead-zone left slope m_l per axis (compensator model) [1e-06, 1e+06]
+    deadzone_m_l: [1.0, 1.0, 1.0]
+    # dead-zone right break-point b_r >= 0 per axis (N m) [0, 10000]
+    deadzone_b_r: [0.0, 0.0, 0.0]
+    # dead-zone left break-point magnitude |b_l| per axis (N m) [0, 10000]
+    deadzone_b_l: [0.0, 0.0, 0.0]
+    # smoothing width of the inverse (N m), 0 < eps [1e-09, 1000]
+    deadzone_smoothing: 0.01
+    # attitude P gain (1/s), PX4 MC_ROLL_P/MC_PITCH_P/MC_YAW_P [0, 1000]
+    att_p: [6.5, 6.5, 4.0]
+    # feed-forward weight of the reference angle rate y_m_dot [0, 10]
+    att_ff: [1.0, 1.0, 1.0]
+    # body-rate setpoint limit (rad/s), PX4 MC_*RATE_MAX [0.001, 1000]
+    rate_max: [3.84, 3.84, 3.49]
+    # rate P gain (N m s/rad) [0, 10000]
+    rate_p: [0.45, 0.45, 0.8]
+    # rate I gain (N m/rad) [0, 10000]
+    rate_i: [0.6, 0.6, 0.6]
+    # rate D gain (N m s^2/rad) [0, 1000]
+    rate_d: [0.006, 0.006, 0.0]
+    # rate feed-forward gain on omega_sp (N m s/rad), PX4 MC_*RATE_FF [0, 1000]
+    rate_ff: [0.0, 0.0, 0.0]
+    # integrator limit (N m), PX4 MC_*R_INT_LIM [0, 10000]
+    rate_i_limit: [0.3, 0.3, 0.3]
+    # gyro low-pass cutoff for the D term (Hz), 0 = no filter [0, 10000]
+    d_cutoff: 30.0

@@ -1,0 +1,241 @@
+"""Shared machinery of the decentralised adaptive controllers (DSAC, FO-DSAC, ASC).
+
+Decentralised law (thesis eqs 1.26-1.29 with the sigma terms of eq. 1.57; DESIGN section 4):
+with S = col(I_m, ..., I_m) the products S^T diag(S e r^T) Gamma keep, for axis j, only the
+entries of r that belong to axis j. With x_m channel-interleaved (y_m[0:3], y_m_dot[0:3]) axis j
+sees r_j = (e_j, y_m_j, y_m_dot_j, u_m_j) (ASC adds psi_j), and per component c
+
+    K_P[j,c] = Gamma_P[c] * w_j * r_j[c]
+    K_I[j,c] = K_I0[j,c] + integral of ( Gamma_I[c] * w_j * r_j[c] - sigma[c] * K_I[j,c] )
+    u_j      = sum_c (K_P[j,c] + K_I[j,c]) r_j[c]
+
+where w_j is the adaptation signal: the (augmented) output error e_j for DSAC/FO-DSAC, the
+synergetic residual s_j for ASC.
+
+Discrete integrator, shared by DSAC and FO-DSAC so that FO-DSAC at alpha = 1 is DSAC to round-off:
+the integrand f_k is formed at sample k with the sigma term on the previous gain K_I,k-1 (explicit,
+no implicit solve), and K_I,k = K_I0 + I_k[f] with the rule of `fo_control_ros.fractional.RLIntegral`
+at order 1 (see `integrate_rule` below for which rule that is); FO-DSAC replaces I_k by the
+streaming Riemann-Liouville integral I^alpha of the same integrand.
+
+Gain bounds (projection): if |K_I[j,c]| has reached gain_bound[c] and the integrand pushes it
+further out, the integrand is set to 0 for that sample, and K_I is clipped to the bound; any
+such event sets 'proj.<axis>' = 1.
+
+Output choice (parameter `output`): 'angle_plus_rate' is y = a + a_dot (C = [I I], thesis eq.
+1.67), and then the model output is y_m + y_m_dot (the same C applied to the model state), so e = 0
+means a - y_m decays with unit time constant; 'angle' is y = a. A PFC (parameter `pfc`) adds y_f:
+e_a = y_m - (y + y_f). The PFC is driven by the saturated torque the controller asked for; a PFC
+with feed-through D_f (Theorem 2.2 design) uses the previous sample's torque in y_f (one-sample
+delay, avoiding an algebraic loop through the adaptive gains).
+"""
+import math
+
+from fo_control_ros.control.base import AXES, COMMON_PARAMS, Controller, ParamSpec
+from fo_control_ros.models.pfc import build_pfc
+
+# component name -> (length of its parameter lists, diagnostic name(s) per axis)
+_SIZES = {'e': 3, 'x': 6, 'u': 3, 's': 3}
+_LONG = {'e': 'output error e_a', 'x': 'model state x_m (interleaved y_m, y_m_dot)', 'u': 'model input u_m',
+         's': 'macro-variable psi'}
+
+
+def gain_specs(groups, gp, gi, sigma=None, k0=None, bound=None):
+    """ParamSpecs gamma_p_<g>, gamma_i_<g>, sigma_<g>, k_i0_<g>, gain_bound_<g> for groups (e, x, u, s)."""
+    sigma, k0, bound = sigma or {}, k0 or {}, bound or {}
+    out = []
+    for g in groups:
+        n = _SIZES[g]
+        out += [
+            ParamSpec(f'gamma_p_{g}', [float(gp[g])] * n, f'proportional adaptation weights Gamma_P for the {_LONG[g]}', 0.0, 1e9),
+            ParamSpec(f'gamma_i_{g}', [float(gi[g])] * n, f'integral adaptation weights Gamma_I for the {_LONG[g]}', 0.0, 1e9),
+            ParamSpec(f'sigma_{g}', [float(sigma.get(g, 0.0))] * n, f'sigma-modification leak of K_I for the {_LONG[g]} (1/s)', 0.0, 1e4),
+            ParamSpec(f'k_i0_{g}', [float(k0.get(g, 0.0))] * n, f'initial integral gain K_I(0) for the {_LONG[g]}', -1e6, 1e6),
+            ParamSpec(f'gain_bound_{g}', [float(bound.get(g, 1e3))] * n, f'projection bound |K_I| <= bound for the {_LONG[g]}', 1e-9, 1e9),
+        ]
+    return tuple(out)
+
+
+def output_specs(outputs=('angle_plus_rate', 'angle'), default_output='angle_plus_rate', default_pfc='none',
+                 D=0.02, s0=20.0):
+    return (
+        ParamSpec('output', default_output, "controlled output: 'angle_plus_rate' y = a + a_dot (C = [I I], eq. 1.67) "
+                  "or 'angle' y = a (use a PFC)", choices=tuple(outputs), runtime=False),
+        ParamSpec('pfc', default_pfc, "parallel feedforward compensator: 'none', 'first_order' D/(1+s/s0), "
+                  "'inverse' (Theorem 2.2: inverse of a lead controller k(s+z)/(s+p), fractional if pfc_alpha < 1)",
+                  choices=('none', 'first_order', 'inverse'), runtime=False),
+        ParamSpec('pfc_D', [D] * 3, 'first-order PFC gain D per axis (rad/(N m))', -1e3, 1e3),
+        ParamSpec('pfc_s0', [s0] * 3, 'first-order PFC corner frequency s0 per axis (rad/s)', 1e-6, 1e6),
+        ParamSpec('pfc_k', [20.0] * 3, 'inverse PFC: gain k of the stabilising lead controller (N m/rad)', 1e-9, 1e9),
+        ParamSpec('pfc_zero', [2.0] * 3, 'inverse PFC: zero z of the lead controller (rad/s)', 1e-9, 1e6),
+        ParamSpec('pfc_pole', [40.0] * 3, 'inverse PFC: pole p of the lead controller (rad/s)', 1e-9, 1e6),
+        ParamSpec('pfc_alpha', 1.0, 'inverse PFC: fractional order of the controller/PFC (1 = integer)', 1e-3, 1.0),
+        ParamSpec('pfc_oustaloup_wb', 0.01, 'inverse FO-PFC: Oustaloup band low edge (rad/s)', 1e-9, 1e9),
+        ParamSpec('pfc_oustaloup_wh', 1000.0, 'inverse FO-PFC: Oustaloup band high edge (rad/s)', 1e-9, 1e9),
+        ParamSpec('pfc_oustaloup_N', 5, 'inverse FO-PFC: Oustaloup order N (2N+1 poles)', 1, 20),
+        ParamSpec('nominal_inertia', [0.029125, 0.029125, 0.055225],
+                  'nominal axis inertias for the PFC minimum-phase check only (kg m^2)', 1e-12, 1e6),
+        ParamSpec('nominal_actuator_lag', 0.025, 'nominal actuator time constant for the PFC check (s)', 0.0, 10.0),
+    )
+
+
+class DecentralisedAdaptive(Controller):
+    """Base of DSAC / FO-DSAC / ASC. Subclasses set GROUPS (component groups in r order per axis)."""
+    GROUPS = ('e', 'x', 'u')
+
+    # ---- configuration -----------------------------------------------------------------------
+    def _configure(self, changed=None):
+        p = self.p
+        comps = []                       # per axis: list of (group, index into the group's lists)
+        for j in range(3):
+            cj = []
+            for g in self.GROUPS:
+                if g == 'x':
+                    cj += [('x', j), ('x', 3 + j)]
+                else:
+                    cj.append((g, j))
+            comps.append(cj)
+        self._nc = len(comps[0])
+        self._gp = [[p['gamma_p_' + g][i] for g, i in c] for c in comps]
+        self._gi = [[p['gamma_i_' + g][i] for g, i in c] for c in comps]
+        self._sig = [[p['sigma_' + g][i] for g, i in c] for c in comps]
+        self._k0 = [[p['k_i0_' + g][i] for g, i in c] for c in comps]
+        self._bnd = [[p['gain_bound_' + g][i] for g, i in c] for c in comps]
+        self._out_sum = p['output'] == 'angle_plus_rate'
+        if changed is None or changed.startswith(('pfc', 'nominal')):
+            old = getattr(self, '_pfc', None)
+            new = [build_pfc(p['pfc'], j, p, self.dt) for j in range(3)]
+            if old is not None and new[0] is not None and old[0] is not None:
+                for o, n_ in zip(old, new):          # keep the PFC state across a re-tune
+                    if getattr(o, 'x', None) is not None and o.x.shape == n_.x.shape:
+                        n_.x = o.x.copy()
+                    if hasattr(o, 'xs'):
+                        n_.xs = o.xs
+            self._pfc = new
+        names = []
+        for g in self.GROUPS:
+            names += ['x', 'xd'] if g == 'x' else [g]
+        self._diag_names = [[('K_' + n + '.' + a, 'K_I' + n + '.' + a) for n in names] for a in AXES]
+
+    def _reset(self):
+        self._kI = [list(k) for k in self._k0]
+        self._u_prev = [0.0, 0.0, 0.0]
+        for pf in (self._pfc or ()):
+            if pf is not None:
+                pf.reset()
+        self._reset_integrator()
+
+    # ---- integrator (DSAC: order 1; FO-DSAC overrides) ---------------------------------------
+    def _reset_integrator(self):
+        self._f_prev = None
+        self._acc = [[0.0] * self._nc for _ in range(3)]
+
+    def _integrate(self, f):
+        """I_k[f] for the 3 x nc integrands of sample k by the trapezoidal rule
+        I_0 = 0, I_k = I_{k-1} + h/2 (f_{k-1} + f_k): exactly what RLIntegral (rule 'trapezoid',
+        its default) gives at alpha = 1, so FO-DSAC with alpha = 1 reproduces DSAC.
+        Pure: the new accumulator is committed in _commit_integrator once the output is accepted."""
+        if self._f_prev is None:
+            out = [[0.0] * len(fj) for fj in f]
+        else:
+            h2 = 0.5 * self.dt
+            out = [[a + h2 * (q + x) for a, x, q in zip(aj, fj, pj)]
+                   for aj, fj, pj in zip(self._acc, f, self._f_prev)]
+        self._pending = (out, f)
+        return out
+
+    def _commit_integrator(self):
+        self._acc, self._f_prev = self._pending
+
+    # ---- the adaptive law --------------------------------------------------------------------
+    def _errors(self, y, yr, xm):
+        """(y_m of the chosen output, y of the chosen output, y_f) per axis."""
+        up = self._u_prev
+        pfc = self._pfc
+        ym, yv, yf = [0.0] * 3, [0.0] * 3, [0.0] * 3
+        for j in range(3):
+            if self._out_sum:
+                ym[j] = xm[j] + xm[3 + j]
+                yv[j] = y[j] + yr[j]
+            else:
+                ym[j] = xm[j]
+                yv[j] = y[j]
+            if pfc[j] is not None:
+                yf[j] = pfc[j].y(up[j])
+        return ym, yv, yf
+
+    def _adapt(self, w, r, d):
+        """The decentralised law for adaptation signals w (3,) and regressors r (3 x nc).
+        Returns u (3,) and fills gain diagnostics; the new K_I is committed in _after_output."""
+        kI_old = self._kI
+        f = []
+        proj = [0.0, 0.0, 0.0]
+        for j in range(3):
+            wj, rj, kj = w[j], r[j], kI_old[j]
+            gi, sg, bd = self._gi[j], self._sig[j], self._bnd[j]
+            fj = []
+            for c in range(self._nc):
+                v = gi[c] * wj * rj[c] - sg[c] * kj[c]
+                k = kj[c]
+                if (k >= bd[c] and v > 0.0) or (k <= -bd[c] and v < 0.0):
+                    v = 0.0               # projection: hold at the bound
+                    proj[j] = 1.0
+                fj.append(v)
+            f.append(fj)
+        if not finite_lists(f):
+            return None                   # overflowing law: hold the last output, count a fault
+        I = self._integrate(f)
+        u = [0.0, 0.0, 0.0]
+        kI_new = []
+        for j in range(3):
+            wj, rj, Ij = w[j], r[j], I[j]
+            k0, gp, bd = self._k0[j], self._gp[j], self._bnd[j]
+            names = self._diag_names[j]
+            kn = []
+            uj = 0.0
+            for c in range(self._nc):
+                k = k0[c] + Ij[c]
+                if k > bd[c]:
+                    k = bd[c]
+                    proj[j] = 1.0
+                elif k < -bd[c]:
+                    k = -bd[c]
+                    proj[j] = 1.0
+                kn.append(k)
+                ktot = gp[c] * wj * rj[c] + k
+                uj += ktot * rj[c]
+                nt, ni = names[c]
+                d[nt] = ktot
+                d[ni] = k
+            u[j] = uj
+            kI_new.append(kn)
+        self._kI_pending = kI_new
+        d['proj.roll'], d['proj.pitch'], d['proj.yaw'] = proj
+        return u
+
+    def _after_output(self, v):
+        self._kI = self._kI_pending
+        self._commit_integrator()
+        pfc = self._pfc
+        for j in range(3):
+            if pfc[j] is not None:
+                pfc[j].advance(v[j])
+        self._u_prev = v
+
+    # ---- diagnostics helpers -----------------------------------------------------------------
+    def gains(self):
+        """Current integral gains K_I per axis as {group name: [roll, pitch, yaw]}."""
+        names = [n.split('.')[0][2:] for n, _ in self._diag_names[0]]
+        return {n: [self._kI[j][c] for j in range(3)] for c, n in enumerate(names)}
+
+
+def finite_lists(*rows):
+    """True if every float in the nested lists is finite."""
+    s = 0.0
+    for row in rows:
+        for r in row:
+            s += sum(r) if isinstance(r, list) else r
+    return math.isfinite(s)
+
+
+__all__ = ['DecentralisedAdaptive', 'gain_specs', 'output_specs', 'COMMON_PARAMS', 'ParamSpec']

@@ -1,0 +1,71 @@
+"""DSAC (thesis ch. 1, eqs 1.14-1.29 with the sigma terms 1.54-1.57) and FO-DSAC (ch. 2, eqs 2.32-2.44).
+
+DSAC, per axis j (decentralised, S = col(I_m, ..., I_m); see control/adaptive.py):
+    e_j = y_m,j - y_a,j                                   (eq. 1.13, or e_a with a PFC, eq. 2.31)
+    r_j = (e_j, y_m,j, y_m_dot,j, u_m,j)                 (r = [e; x_m; u_m], eq. 1.26)
+    K_P = S^T diag(S e r^T) Gamma_P                       (eq. 1.27)
+    K_I' = S^T [diag(S e r^T) Gamma_I - diag(sigma S K_I)] (eq. 1.57)
+    u = (K_P + K_I) r                                     (eq. 1.26)
+
+FO-DSAC: the same with the integral gains of Caputo order alpha in (0, 1] (eq. 2.44),
+    C D^alpha K_I = S^T diag(S e_a r^T) Gamma_I - sigma K_I   =>   K_I = K_I(0) + I^alpha[ ... ]
+using the streaming Riemann-Liouville integral of fo_control_ros.fractional (RLIntegral, 'soe' by
+default, 'exact' full memory for validation). The sigma term is not in eq. 2.44; it is the eq. 1.57
+safeguard carried over (default 0, as in the thesis).
+"""
+import numpy as np
+
+from fo_control_ros.control.adaptive import COMMON_PARAMS, DecentralisedAdaptive, ParamSpec, gain_specs, output_specs
+from fo_control_ros.control.base import AXES
+
+# Thesis section 1.6 (Gamma_Pe = Gamma_Px = I, Gamma_Pu = 1e-6 I, Gamma_Ie = Gamma_Ix = 100 I, Gamma_Iu = 1e-2 I).
+THESIS_GP = {'e': 1.0, 'x': 1.0, 'u': 1e-6}
+THESIS_GI = {'e': 100.0, 'x': 100.0, 'u': 1e-2}
+
+
+class DSAC(DecentralisedAdaptive):
+    NAME = 'dsac'
+    GROUPS = ('e', 'x', 'u')
+    PARAMS = COMMON_PARAMS + output_specs() + gain_specs(GROUPS, THESIS_GP, THESIS_GI)
+
+    def _step(self, t, y, yr, xm, um):
+        ym, yv, yf = self._errors(y, yr, xm)
+        d = {}
+        w = [0.0] * 3
+        r = [None] * 3
+        for j in range(3):
+            e = ym[j] - yv[j] - yf[j]
+            w[j] = e
+            r[j] = [e, xm[j], xm[3 + j], um[j]]
+            a = AXES[j]
+            d['e_a.' + a] = e
+            d['y_f.' + a] = yf[j]
+            d['e.' + a] = xm[j] - y[j]
+        u = self._adapt(w, r, d)
+        return None if u is None else (u, d)
+
+
+class FODSAC(DSAC):
+    NAME = 'fodsac'
+    PARAMS = DSAC.PARAMS + (
+        ParamSpec('alpha', 0.8, 'Caputo order of the integral adaptive gains (eq. 2.44); 1 = DSAC', 1e-3, 1.0, runtime=False),
+        ParamSpec('fo_method', 'soe', "history of I^alpha: 'soe' (sum of exponentials, O(1) per step) or "
+                  "'exact' (full memory, O(n) per step, validation)", choices=('soe', 'exact'), runtime=False),
+        ParamSpec('fo_eps', 1e-10, 'SOE kernel tolerance', 1e-15, 1e-2, runtime=False),
+        ParamSpec('fo_horizon', 3600.0, 'SOE horizon: flight length the kernel approximation covers (s)', 1.0, 1e7,
+                  runtime=False),
+    )
+
+    def _reset_integrator(self):
+        from fo_control_ros.fractional import RLIntegral
+        p = self.p
+        kw = {'method': p['fo_method']}
+        if p['fo_method'] == 'soe':
+            kw.update(eps=p['fo_eps'], horizon=p['fo_horizon'])
+        self._rl = RLIntegral(p['alpha'], self.dt, shape=(3, self._nc), **kw)
+
+    def _integrate(self, f):
+        return self._rl.step(np.array(f)).tolist()
+
+    def _commit_integrator(self):
+        pass
