@@ -45,7 +45,8 @@ setup(
         'pymittagleffler>=0.3',
     ],
     extras_require={
-        'test': ['pytest>=8', 'hypothesis>=6.100', 'rosbags>=0.10', 'wheel>=0.42', 'pytest-timeout>=2.2'],
+        'test': ['pytest>=8', 'hypothesis>=6.100', 'rosbags>=0.10', 'wheel>=0.42', 'pytest-timeout>=2.2',
+                 'mavsdk>=4.1'],  # MAVLink interop test: the wheel embeds MAVSDK's C++ core (no server binary)
     },
     zip_safe=True,
     maintainer='fo_control_ros developers',

@@ -32,7 +32,8 @@ STREAMS = ('ATTITUDE', 'ATTITUDE_QUATERNION', 'HIGHRES_IMU', 'SYS_STATUS')
 BRIDGE_COUNTERS = link.INTAKE_COUNTERS + (
     'heartbeats_rx', 'heartbeats_tx', 'attitude_rx', 'imu_rx', 'setpoints_tx', 'neutral_tx',
     'commands_tx', 'command_resends', 'command_timeouts', 'commands_failed', 'output_nonfinite',
-    'output_dropped', 'output_stale_events', 'link_down_events', 'stream_request_failures')
+    'output_dropped', 'output_stale_events', 'link_down_events', 'stream_request_failures',
+    'handler_errors')
 
 
 @dataclass
@@ -244,7 +245,10 @@ class BridgeCore:
                 for m in msgs:
                     if self._udp and m.get_srcSystem() == self.cfg.target_system:
                         self._target_addr = addr
-                    self._handle(m)
+                    try:
+                        self._handle(m)
+                    except Exception:  # noqa: BLE001 - e.g. a callback error: count, keep the link
+                        self.counters.inc('handler_errors')
                 if not self._udp:
                     break
 

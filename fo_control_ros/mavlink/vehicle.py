@@ -33,7 +33,7 @@ DEFAULT_RATES = {'ATTITUDE': 250.0, 'ATTITUDE_QUATERNION': 50.0, 'HIGHRES_IMU': 
 VEHICLE_COUNTERS = link.INTAKE_COUNTERS + (
     'commands', 'commands_unsupported', 'wrong_target', 'setpoints_torque', 'setpoints_rate',
     'setpoints_attitude', 'setpoints_ignored', 'setpoints_outside_offboard', 'offboard_refused',
-    'offboard_lost', 'nonfinite_torque_blocked', 'overruns', 'lockstep_timeouts', 'ticks')
+    'offboard_lost', 'nonfinite_torque_blocked', 'overruns', 'lockstep_timeouts', 'ticks', 'handler_errors')
 
 
 @dataclass
@@ -217,7 +217,10 @@ class SitlVehicle:
             if msgs and addr not in self.peers:
                 self.peers.add(addr)
             for m in msgs:
-                self._handle(m)
+                try:
+                    self._handle(m)
+                except Exception:  # noqa: BLE001 - one bad message must not take the vehicle down
+                    self.counters.inc('handler_errors')
 
     # ---------------------------------------------------------------- plant + telemetry
     def _step(self):
@@ -473,7 +476,7 @@ class SitlVehicle:
     def _send_autopilot_version(self):
         d = self.d
         caps = (d.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | d.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET |
-                d.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | d.MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET)
+                d.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
         version = (1 << 24) | (13 << 16) | (0 << 8) | 255 if self.flavour == 'px4' else (4 << 24) | (5 << 16) | 255
         self.mav.autopilot_version_send(caps, version, 0, 0, 1, b'\x00' * 8, b'\x00' * 8, b'\x00' * 8,
                                         0, 0, 0x464F434F4E54524F, [0] * 18)
