@@ -60,6 +60,15 @@ def _quaternion(a):
     return np.array([-v for v in q] if q[0] < 0 else q)
 
 
+def fde_solver_class():
+    """fo_control_ros.fractional.FDESolver (helper A's engine)."""
+    try:
+        from fo_control_ros.fractional import FDESolver
+    except ImportError:   # the package may not re-export it yet
+        from fo_control_ros.fractional.fde import FDESolver
+    return FDESolver
+
+
 def _delay_steps(seconds: float, dt: float, name: str) -> int:
     n = round(seconds / dt)
     if abs(n * dt - seconds) > 1e-9 * max(1.0, seconds):
@@ -256,7 +265,7 @@ class AttitudePlant:
 
     # ---- fractional variant -----------------------------------------------------------------
     def _init_fractional(self):
-        from fo_control_ros.fractional import FDESolver
+        FDESolver = fde_solver_class()
         f = self.options.fractional
 
         def rhs(t, omega, u):

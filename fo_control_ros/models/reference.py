@@ -58,10 +58,10 @@ class ReferenceModel:
         self._u_last = np.zeros(3)
         self._fde = None
         if self.alpha < 1.0:
-            from fo_control_ros.fractional import FDESolver
-            A, B = self.A, self.B
-            self._fde = FDESolver(lambda t, x, u: A @ x + B @ u, self.alpha, self.dt, self.x_m.copy(),
-                                  memory=self.memory)
+            from .plant import fde_solver_class
+            # linear form (A, B): the solver's implicit step is solved exactly
+            self._fde = fde_solver_class()((self.A, self.B), self.alpha, self.dt, self.x_m.copy(),
+                                           memory=self.memory)
 
     @property
     def y_m(self) -> np.ndarray:
