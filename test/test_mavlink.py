@@ -1,0 +1,211 @@
+"""Bridge core against the SITL vehicle over real UDP on 127.0.0.1: loopback flights (torque and
+body_rate), failsafes, fuzzing and signing at the bridge."""
+import os
+import socket
+import time
+
+os.environ['MAVLINK20'] = '1'
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from fo_control_ros.control import load_params, make_controller  # noqa: E402
+from fo_control_ros.mavlink import fuzz, link  # noqa: E402
+from fo_control_ros.mavlink.bridge import BridgeConfig, BridgeCore, CommandFailed  # noqa: E402
+from fo_control_ros.mavlink.flight import fly_loopback, prepare, run_offline  # noqa: E402
+from fo_control_ros.mavlink.netutil import free_udp_port  # noqa: E402
+from fo_control_ros.mavlink.vehicle import SitlVehicle, VehicleConfig  # noqa: E402
+from fo_control_ros.models.plant import AttitudePlant  # noqa: E402
+from fo_control_ros.paths import share_path  # noqa: E402
+from fo_control_ros.simulation import runner  # noqa: E402
+from fo_control_ros.simulation.metrics import compute_metrics  # noqa: E402
+from fo_control_ros.simulation.scenario import load_scenario  # noqa: E402
+
+FLIGHT_S = 8.0   # short flights keep the file fast; the bounds below are stated for 8 s, t >= 5 s
+
+
+def total_rms(result):
+    return float(np.sqrt(np.mean(compute_metrics(result, t_from=5.0)['rms'] ** 2)))
+
+
+def pair(key=None, bridge_kw=None, vehicle_kw=None, on_attitude=None):
+    port = free_udp_port()
+    plant = AttitudePlant('iris', 1e-3)
+    v = SitlVehicle(plant, VehicleConfig(remotes=[('127.0.0.1', port)], signing_key=key, **(vehicle_kw or {})))
+    kw = dict(connection=f'udpin:127.0.0.1:{port}', torque_limit=tuple(plant.vehicle.torque_limit), signing_key=key)
+    kw.update(bridge_kw or {})
+    b = BridgeCore(BridgeConfig(**kw), on_attitude=on_attitude).start()
+    v.start()
+    return b, v
+
+
+def test_torque_mode_loopback_flight_within_3x_offline():
+    sc = load_scenario('thesis_tracking').with_duration(FLIGHT_S)
+    offline = runner.run(sc, make_controller('asc'))
+    flight = fly_loopback(sc, make_controller('asc', dt=1e-3), mode='torque', control_rate=1000.0,
+                          lockstep=True, duration=FLIGHT_S, log=lambda *_: None)
+    loop = flight.to_run_result('thesis_tracking')
+    assert len(loop.t) == len(offline.t) + 1 and loop.t[-1] == pytest.approx(FLIGHT_S)
+    r_off, r_loop = total_rms(offline), total_rms(loop)
+    print(f'torque mode RMS: offline {r_off:.3e} rad, loopback {r_loop:.3e} rad, ratio {r_loop / r_off:.4f}')
+    assert r_loop <= 3.0 * r_off
+    assert r_loop < 0.02                           # and it really tracks (amplitude 0.3 rad)
+    assert np.all(np.isfinite(loop.angles))
+    st = flight.bridge_state
+    assert st['bad_datagrams'] == 0 and st['setpoints_tx'] >= len(loop.t) - 1
+    assert flight.vehicle_counters['setpoints_torque'] >= len(loop.t)
+    assert any('mode OFFBOARD' in e for _, e in flight.events) and any('disarmed' in e for _, e in flight.events)
+
+
+def test_body_rate_mode_loopback_flight_tracks():
+    """Bound: the body_rate loop flies the plant 'vehicle rate PID + rigid body' with the
+    config/body_rate.yaml controller at 250 Hz. Its offline twin (run_offline, same rate loop,
+    same controller and rate) is the reference: lockstep makes the loop the same computation up to
+    MAVLink's float32 fields, so 3x (the torque-mode criterion) holds with a wide margin; in
+    absolute terms RMS < 0.02 rad, under 7 % of the 0.3 rad reference amplitude."""
+    sc = load_scenario('thesis_tracking').with_duration(FLIGHT_S)
+    params = load_params('asc', share_path('config', 'body_rate.yaml'))
+    rate = 250.0
+    offline = run_offline(sc, make_controller('asc', params, dt=1 / rate), 'body_rate', rate, FLIGHT_S)
+    flight = fly_loopback(sc, make_controller('asc', params, dt=1 / rate), mode='body_rate', control_rate=rate,
+                          lockstep=True, duration=FLIGHT_S, log=lambda *_: None)
+    r_off, r_loop = offline.rms_error(5.0), flight.rms_error(5.0)
+    print(f'body_rate mode RMS: offline twin {r_off:.3e} rad, loopback {r_loop:.3e} rad, ratio {r_loop / r_off:.4f}')
+    assert r_loop <= 3.0 * r_off
+    assert r_loop < 0.02
+    assert flight.vehicle_counters['setpoints_rate'] >= len(flight.t)
+    assert np.max(np.abs(flight.u)) <= 3.8 + 1e-9     # rate commands within the configured limit
+
+
+def test_bridge_reports_link_down_when_heartbeat_lost_and_stops_commanding():
+    states = []
+    b, v = pair(bridge_kw={'heartbeat_timeout': 3.0})
+    b.on_state = states.append
+    try:
+        assert b.wait_heartbeat(10)
+        assert b.request_streams() == {k: 0 for k in ('ATTITUDE', 'ATTITUDE_QUATERNION', 'HIGHRES_IMU', 'SYS_STATUS')}
+        b.start_streaming('neutral')
+        time.sleep(0.3)
+        assert b.state()['link_up'] and b.counters['neutral_tx'] > 10
+        v.stop()                                    # autopilot gone
+        t0 = time.monotonic()
+        while b.state()['link_up'] and time.monotonic() - t0 < 10:
+            time.sleep(0.05)
+        st = b.state()
+        assert not st['link_up'] and 'heartbeat lost for 3 s' in st['link_reason']
+        assert 2.0 < time.monotonic() - t0 < 6.0
+        assert not st['streaming'] and st['link_down_events'] == 1
+        assert any(not s['link_up'] for s in states)
+        sent = b.counters['neutral_tx'] + b.counters['setpoints_tx']
+        assert not b.send_output([0.1, 0, 0])
+        time.sleep(0.2)
+        assert b.counters['neutral_tx'] + b.counters['setpoints_tx'] == sent
+        with pytest.raises(CommandFailed, match='link down'):
+            b.arm(True)
+    finally:
+        b.close()
+
+
+def test_bridge_stops_streaming_when_controller_output_stale():
+    b, v = pair(bridge_kw={'output_timeout': 0.1})
+    try:
+        prepare(b, log=lambda *_: None)
+        b.start_streaming('controller')
+        for _ in range(20):
+            b.send_output([0.0, 0.0, 0.0])
+            time.sleep(0.01)
+        sent = b.counters['setpoints_tx']
+        time.sleep(0.5)                              # controller silent
+        st = b.state()
+        assert st['output_state'] == 'stale' and st['output_stale_events'] == 1
+        assert b.counters['setpoints_tx'] == sent    # nothing streamed meanwhile
+        # The vehicle's own failsafe takes over (setpoint loss -> hold).
+        t_end = time.monotonic() + 5
+        while b.offboard and time.monotonic() < t_end:
+            time.sleep(0.05)
+        assert b.mode == 'AUTO.LOITER' and b.armed
+    finally:
+        b.close()
+        v.stop()
+
+
+def test_fuzz_1e5_frames_at_bridge_no_crash_all_counted_no_nan_published():
+    n = 100_000
+    frames, kinds = fuzz.at_bridge(n, seed=3)
+    seen = []
+    b, v = pair(on_attitude=lambda s: seen.append(np.concatenate([s.angles, s.body_rates, s.euler_rates,
+                                                                  s.quaternion, s.accel])))
+    try:
+        assert b.wait_heartbeat(10)
+        base = b.counters.snapshot()
+        port = int(b.cfg.connection.rsplit(':', 1)[1])
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        t_end = time.monotonic() + 90
+        for i in range(0, n, 500):
+            for f in frames[i:i + 500]:
+                s.sendto(f, ('127.0.0.1', port))
+            while b.counters['bad_datagrams'] - base['bad_datagrams'] < min(i + 500, n):
+                assert time.monotonic() < t_end, 'bridge stopped taking datagrams'
+                time.sleep(0.001)
+        s.close()
+        c = {k: b.counters[k] - base[k] for k in base}
+        per_kind = {k: kinds.count(k) for k in fuzz.KINDS}
+        assert c['bad_datagrams'] == n                 # every fuzzed datagram counted as bad
+        assert c['foreign_system'] == per_kind['wrong_sysid']
+        assert c['nan_rejected'] == per_kind['nan']
+        assert c['truncated'] >= per_kind['truncated'] and c['bad_crc'] >= per_kind['bad_crc']
+        assert sum(c[k] for k in link.INTAKE_COUNTERS if k not in ('frames_ok', 'datagrams', 'bad_datagrams')) >= n
+        time.sleep(0.2)
+        arr = np.array(seen)
+        assert len(arr) > 100 and np.all(np.isfinite(arr))
+        # Only the vehicle's true (level, resting) attitude was ever published, never fuzz values.
+        assert np.max(np.abs(arr[:, :9])) < 1e-9
+        assert b.state()['link_up'] and b._thread.is_alive()
+    finally:
+        b.close()
+        v.stop()
+
+
+def test_bridge_signing_rejects_unsigned_spoofed_attitude_and_never_shows_key(tmp_path):
+    key_file = tmp_path / 'key'
+    key_file.write_text('correct horse battery staple\n')
+    key = link.load_signing_key(str(key_file))
+    assert len(key) == 32
+    seen = []
+    b, v = pair(key=key, on_attitude=lambda s: seen.append(s.angles.copy()))
+    try:
+        prepare(b, log=lambda *_: None)              # signed both ways: the whole sequence works
+        assert b.armed and b.offboard
+        port = int(b.cfg.connection.rsplit(':', 1)[1])
+        D = link.dialect('px4')
+        spoof = D.MAVLink(None, 1, 1)                # claims to be the autopilot, has no key
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        before = b.counters['unsigned_rejected']
+        for i in range(200):
+            s.sendto(bytes(D.MAVLink_attitude_message(i, 1.0, 1.0, 1.0, 0, 0, 0).pack(spoof)), ('127.0.0.1', port))
+        wrong = D.MAVLink(None, 1, 1)
+        link.setup_signing(wrong, os.urandom(32))
+        for i in range(200):
+            s.sendto(bytes(D.MAVLink_attitude_message(i, 1.0, 1.0, 1.0, 0, 0, 0).pack(wrong)), ('127.0.0.1', port))
+        s.close()
+        time.sleep(0.3)
+        assert b.counters['unsigned_rejected'] - before == 200
+        assert b.counters['bad_signature'] >= 200
+        assert np.max(np.abs(np.array(seen))) < 0.1   # the spoofed 1.0 rad never got through
+        text = repr(b.state()) + repr(b.cfg) + repr(v.cfg)
+        assert key.hex() not in text and repr(key) not in text and 'horse' not in text
+        assert b.state()['signing'] and len(b.state()['signing_key_id']) == 8
+    finally:
+        b.close()
+        v.stop()
+
+
+def test_bridge_config_rejects_bad_values_with_reasons():
+    with pytest.raises(ValueError, match='output_mode'):
+        BridgeConfig(output_mode='thrust')
+    with pytest.raises(ValueError, match='target_system'):
+        BridgeConfig(target_system=0)
+    with pytest.raises(ValueError, match='stream_rates.ATTITUDE'):
+        BridgeConfig(stream_rates={'ATTITUDE': float('nan')})
+    with pytest.raises(ValueError, match='flavour'):
+        BridgeConfig(flavour='inav')
