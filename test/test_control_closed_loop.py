@@ -1,0 +1,117 @@
+"""Closed-loop "Must show" cases of issue 3 item 1 on the offline runner (plant + reference + controller).
+
+Scenarios (sim/scenarios): thesis_tracking = thesis section 1.6 references, ideal actuators, 20 s at
+1 kHz; robustness = the same with the inertia doubled and an actuator dead zone of 10 % of the
+torque limit. RMS angle error e = y_m - a over t >= 5 s (simulation.metrics).
+"""
+import numpy as np
+import pytest
+
+from fo_control_ros.control import make_controller
+from fo_control_ros.simulation.metrics import compute_metrics, format_table
+from fo_control_ros.simulation.runner import run
+from fo_control_ros.simulation.scenario import load_scenario
+
+GAIN_PREFIXES = ('K_e.', 'K_x.', 'K_xd.', 'K_u.', 'K_s.', 'K_Ie.', 'K_Ix.', 'K_Ixd.', 'K_Iu.', 'K_Is.')
+
+
+@pytest.fixture(scope='module')
+def thesis():
+    return load_scenario('thesis_tracking')
+
+
+@pytest.fixture(scope='module')
+def dsac_run(thesis):
+    return run(thesis, make_controller('dsac'))
+
+
+def rms(result):
+    return compute_metrics(result, t_from=5.0)['rms']
+
+
+def gain_histories(result):
+    return {k: v for k, v in result.diagnostics.items() if k.startswith(GAIN_PREFIXES)}
+
+
+def test_thesis_dsac_tracks_within_2e3_rad_with_bounded_gains(dsac_run):
+    e = rms(dsac_run)
+    print('thesis DSAC RMS after 5 s (rad):', e)
+    assert np.all(e <= 2e-3), e
+    gains = gain_histories(dsac_run)
+    assert len(gains) == 24
+    for k, v in gains.items():
+        assert np.all(np.isfinite(v)), k
+        assert np.max(np.abs(v)) < 5.0, (k, np.max(np.abs(v)))
+    # bounded without the projection ever acting, no faults, and settled: the integral gains move
+    # by less than 10 % of their size over the last 5 s
+    for a in ('roll', 'pitch', 'yaw'):
+        assert np.all(dsac_run.diagnostics[f'proj.{a}'] == 0.0)
+        k = dsac_run.diagnostics[f'K_Ie.{a}']
+        assert abs(k[-1] - k[-5000]) < 0.1 * np.max(np.abs(k))
+    assert np.all(dsac_run.diagnostics['faults'] == 0.0)
+
+
+def test_asc_with_pfc_on_the_angle_tracks_within_2e3_rad(thesis):
+    c = make_controller('asc')
+    assert c.params()['output'] == 'angle' and c.params()['pfc'] == 'first_order'
+    r = run(thesis, c)
+    e = rms(r)
+    print('ASC (y = angle + first-order PFC) RMS after 5 s (rad):', e)
+    assert np.all(e <= 2e-3), e
+    assert np.max(np.abs(r.diagnostics['y_f.yaw'])) > 1e-4, 'the PFC must be in the loop'
+    for k, v in gain_histories(r).items():
+        assert np.all(np.isfinite(v)) and np.max(np.abs(v)) < 50.0, k
+
+
+@pytest.mark.parametrize('method,duration', [('soe', 20.0), ('exact', 5.0)])
+def test_fodsac_alpha_1_equals_dsac(thesis, dsac_run, method, duration):
+    sc = thesis if duration == thesis.duration else thesis.with_duration(duration)
+    ref = dsac_run
+    fo = run(sc, make_controller('fodsac', {'alpha': 1.0, 'fo_method': method}))
+    n = len(fo.t)
+    assert np.max(np.abs(fo.true_angles - ref.true_angles[:n])) <= 1e-9
+    assert np.max(np.abs(fo.u - ref.u[:n])) <= 1e-9
+    for k, v in gain_histories(ref).items():
+        assert np.max(np.abs(fo.diagnostics[k] - v[:n])) <= 1e-9, k
+
+
+def test_fodsac_alpha_0_8_tracks_within_5e3_rad(thesis):
+    r = run(thesis, make_controller('fodsac', {'alpha': 0.8}))
+    e = rms(r)
+    print('FO-DSAC alpha = 0.8 (SOE) RMS after 5 s (rad):', e)
+    assert np.all(e <= 5e-3), e
+    for k, v in gain_histories(r).items():
+        assert np.all(np.isfinite(v)) and np.max(np.abs(v)) < 5.0, k
+
+
+def test_fodsac_soe_history_agrees_with_the_exact_memory(thesis):
+    sc = thesis.with_duration(3.0)
+    soe = run(sc, make_controller('fodsac', {'alpha': 0.8, 'fo_method': 'soe'}))
+    exact = run(sc, make_controller('fodsac', {'alpha': 0.8, 'fo_method': 'exact'}))
+    assert np.max(np.abs(soe.true_angles - exact.true_angles)) < 1e-8
+    assert np.max(np.abs(soe.diagnostics['K_Ie.yaw'] - exact.diagnostics['K_Ie.yaw'])) < 1e-8
+    # and the fractional order really changes the law
+    dsac = run(sc, make_controller('dsac'))
+    assert np.max(np.abs(soe.diagnostics['K_Ie.yaw'] - dsac.diagnostics['K_Ie.yaw'])) > 1e-3
+
+
+def test_pid_tracks_the_nominal_case(thesis):
+    r = run(thesis, make_controller('pid'))
+    e = rms(r)
+    print('PID RMS after 5 s (rad):', e)
+    assert np.all(e <= 1e-3), e           # stated bound for the fixed PID on the nominal vehicle
+    assert np.all(r.diagnostics['sat.roll'] == 0.0)
+
+
+def test_adaptive_beats_fixed_pid_with_doubled_inertia_and_dead_zone():
+    sc = load_scenario('robustness')
+    results = {n: run(sc, make_controller(n)) for n in ('asc', 'dsac', 'fodsac', 'sac', 'pid')}
+    metrics = {n: compute_metrics(r, t_from=5.0) for n, r in results.items()}
+    print('\nrobustness (inertia x2, dead zone 10 % of the torque limit):\n' + format_table(metrics))
+    total = {n: float(np.sqrt(np.mean(m['rms'] ** 2))) for n, m in metrics.items()}
+    best = min((n for n in total if n != 'pid'), key=total.get)
+    print('RMS over the three axes:', {n: f'{v:.3e}' for n, v in total.items()}, 'best adaptive:', best)
+    assert total[best] < total['pid']
+    assert np.all(metrics[best]['rms'] < metrics['pid']['rms']), 'on every axis'
+    for n, m in metrics.items():
+        assert m['finite'] and np.all(m['rms'] < 0.2), n
