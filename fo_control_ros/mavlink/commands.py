@@ -1,5 +1,141 @@
-"""`fo-control` subcommands of the mavlink subpackage."""
+"""`fo-control sitl` (the SITL-style vehicle) and `fo-control fly --sitl` (a loopback flight)."""
+import os
+import signal
+import sys
+import time
+
+
+def _hostport(text):
+    host, sep, port = text.rpartition(':')
+    if not sep or not port.isdigit() or not (0 < int(port) < 65536):
+        raise ValueError(f'--remote {text!r}: expected HOST:PORT with PORT in 1..65535')
+    return (host or '127.0.0.1', int(port))
+
+
+def cmd_sitl(args) -> int:
+    from fo_control_ros.simulation.scenario import load_scenario
+    from .link import load_signing_key
+    from .vehicle import SitlVehicle, VehicleConfig
+    scenario = load_scenario(args.scenario)
+    plant = scenario.build_plant()
+    rates = {}
+    if args.attitude_rate is not None:
+        rates['ATTITUDE'] = args.attitude_rate
+    key = load_signing_key(args.signing_key_file) if args.signing_key_file else None
+    cfg = VehicleConfig(flavour=args.flavour, host=args.host, port=args.port,
+                        remotes=[_hostport(r) for r in args.remote], rates=rates, lockstep=args.lockstep,
+                        signing_key=key)
+    v = SitlVehicle(plant, cfg)
+    stop = []
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    v.start()
+    print(f'SITL vehicle ({args.flavour}, {scenario.vehicle.name}, plant {1 / plant.dt:g} Hz'
+          f'{", lockstep" if args.lockstep else ""}{", signing on" if key else ""}) on udp '
+          f'{args.host}:{v.port}; sending to {", ".join(f"{h}:{p}" for h, p in cfg.remotes) or "peers that call in"}',
+          flush=True)
+    t_end = None if args.duration is None else time.monotonic() + args.duration
+    last = 0.0
+    try:
+        while not stop and (t_end is None or time.monotonic() < t_end):
+            time.sleep(0.1)
+            if args.status and time.monotonic() - last >= args.status:
+                last = time.monotonic()
+                st = v.state()
+                print(f't={st["t"]:.1f}s mode={st["mode"]} armed={st["armed"]} '
+                      f'rpy={st["angles"].round(3).tolist()} bad_datagrams={v.counters["bad_datagrams"]}',
+                      flush=True)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        v.stop()
+    return 0
+
+
+def cmd_fly(args) -> int:
+    if not args.sitl:
+        raise ValueError('fly: only --sitl (loopback with the SITL vehicle) is built in; to fly an autopilot, '
+                         'run the mavlink_bridge node with its connection string')
+    from fo_control_ros.control import load_params, make_controller
+    from fo_control_ros.paths import share_path
+    from fo_control_ros.simulation.metrics import compute_metrics, format_table
+    from fo_control_ros.simulation.scenario import load_scenario
+    from .flight import fly_loopback, run_offline
+    scenario = load_scenario(args.scenario)
+    if args.duration is not None:
+        scenario = scenario.with_duration(args.duration)
+    rate = args.rate or (1000.0 if args.mode == 'torque' else 250.0)
+    params = None
+    if args.mode == 'body_rate':
+        path = args.params or share_path('config', 'body_rate.yaml')
+        params = load_params(args.controller, path)
+    elif args.params:
+        params = load_params(args.controller, args.params)
+    outdir = args.output or os.path.join('sim_output', f'fly-{scenario.name}-{args.mode}')
+    os.makedirs(outdir, exist_ok=True)
+    print(f'loopback flight: {scenario.name} {scenario.duration:g} s, {args.controller}, mode {args.mode}, '
+          f'{rate:g} Hz, {"lockstep" if not args.realtime else "real time"}', flush=True)
+    flight = fly_loopback(scenario, make_controller(args.controller, params, dt=1.0 / rate), mode=args.mode,
+                          control_rate=rate, lockstep=not args.realtime,
+                          log=lambda m: print(m, flush=True))
+    results = {'loopback': flight.to_run_result(scenario.name)}
+    if not args.no_offline:
+        off = run_offline(scenario, make_controller(args.controller, params, dt=1.0 / rate), args.mode, rate)
+        results['offline'] = off.to_run_result(scenario.name)
+    t_from = scenario.t_from
+    metrics = {n: compute_metrics(r, t_from) for n, r in results.items()}
+    table = format_table(metrics)
+    lat = flight.latency * 1e6
+    import numpy as np
+    summary = (f'samples {len(flight.t)}, latency ATTITUDE->setpoint (incl. controller) p50 '
+               f'{np.percentile(lat, 50):.0f} us p99 {np.percentile(lat, 99):.0f} us; bridge bad datagrams '
+               f'{flight.bridge_state["bad_datagrams"]}, vehicle events: '
+               + '; '.join(f'{t:.2f}s {e}' for t, e in flight.events))
+    print(table)
+    print(summary)
+    with open(os.path.join(outdir, 'metrics.txt'), 'w') as f:
+        f.write(table + '\n' + summary + '\n')
+    results['loopback'].save_npz(os.path.join(outdir, 'loopback.npz'))
+    if not args.no_bag:
+        from fo_control_ros.simulation.bagout import write_run_bag
+        bag = write_run_bag(results['loopback'], os.path.join(outdir, 'bag'), controller_name=args.controller)
+        print(f'bag: {bag}')
+    if not args.no_plots:
+        from fo_control_ros.simulation.plots import plot_runs
+        paths = plot_runs(results, outdir, title=f'loopback {args.mode} vs offline')
+        print(f'figures: {", ".join(paths)}')
+    print(f'output: {os.path.abspath(outdir)}')
+    return 0 if metrics['loopback']['finite'] else 1
 
 
 def register(sub):
     """Add this subpackage's subcommands to the fo-control parser."""
+    p = sub.add_parser('sitl', help='run the SITL-style MAVLink vehicle (PX4 or ArduPilot flavour) on UDP')
+    p.add_argument('--host', default='127.0.0.1', help='address to bind (default 127.0.0.1)')
+    p.add_argument('--port', type=int, default=14580, help='UDP port to bind (0: any free port; default 14580)')
+    p.add_argument('--remote', action='append', default=[], metavar='HOST:PORT',
+                   help='always send to this address (e.g. 127.0.0.1:14540, the bridge/MAVSDK port); repeatable')
+    p.add_argument('--flavour', choices=('px4', 'ardupilot'), default='px4')
+    p.add_argument('--scenario', default='thesis_tracking', help='vehicle, initial state and plant options')
+    p.add_argument('--attitude-rate', type=float, default=None, help='ATTITUDE rate (Hz; default 250)')
+    p.add_argument('--lockstep', action='store_true', help='advance only when the answering setpoint arrived')
+    p.add_argument('--signing-key-file', default=None, help='MAVLink 2 signing key (32 bytes, hex, or passphrase)')
+    p.add_argument('--duration', type=float, default=None, help='stop after this many seconds (default: run)')
+    p.add_argument('--status', type=float, default=2.0, help='status line every N s (0: quiet)')
+    p.set_defaults(func=cmd_sitl)
+
+    p = sub.add_parser('fly', help='fly a controller through MAVLink: --sitl = loopback with the SITL vehicle')
+    p.add_argument('--sitl', action='store_true', help='start the SITL vehicle and fly over UDP loopback')
+    p.add_argument('--mode', choices=('torque', 'body_rate'), default='torque', help='bridge output mode')
+    p.add_argument('--controller', default='asc', help='asc | dsac | fodsac | sac | pid')
+    p.add_argument('--params', default=None, help='controller parameter file (body_rate default: config/body_rate.yaml)')
+    p.add_argument('--scenario', default='thesis_tracking')
+    p.add_argument('--duration', type=float, default=None, help='override the scenario duration (s)')
+    p.add_argument('--rate', type=float, default=None, help='control/ATTITUDE rate (Hz; torque 1000, body_rate 250)')
+    p.add_argument('--realtime', action='store_true', help='vehicle on the wall clock instead of lockstep')
+    p.add_argument('--output', default=None, help='output directory (bag, plots, metrics)')
+    p.add_argument('--no-offline', action='store_true', help='skip the offline comparison run')
+    p.add_argument('--no-bag', action='store_true')
+    p.add_argument('--no-plots', action='store_true')
+    p.set_defaults(func=cmd_fly)
+
+
