@@ -80,3 +80,45 @@ def test_cli_errors_name_the_problem(tmp_path, capsys):
     assert cli.main(['compare', '--scenario', 'thesis_tracking', '--controllers', 'pid', '--param', 'dsac.x=1',
                      '--output', str(tmp_path)]) == 1
     assert 'CONTROLLER.NAME=VALUE' in capsys.readouterr().err
+
+
+def test_cli_sim_bag_read_back_by_rosbags(tmp_path):
+    """--bag writes the ROS-run topics; the independent `rosbags` library reads back the same numbers."""
+    from rosbags.highlevel import AnyReader
+    out = tmp_path / 'simbag'
+    rc = cli.main(['sim', '--scenario', 'thesis_tracking', '--controller', 'pid', '--duration', '0.5',
+                   '--output', str(out), '--no-progress', '--no-plots', '--bag'])
+    assert rc == 0
+    r = RunResult.load_npz(str(out / 'pid.npz'))
+    got = {}
+    with AnyReader([out / 'pid_bag']) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert counts == {t: 500 for t in ('/fo/attitude', '/fo/imu', '/fo/setpoint', '/fo/reference',
+                                            '/fo/torque_cmd', '/fo/controller/diagnostics')}
+        for conn, _, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            got.setdefault(conn.topic, []).append(msg)
+    att = np.array([[m.vector.x, m.vector.y, m.vector.z] for m in got['/fo/attitude']])
+    assert np.array_equal(att, r.angles)
+    stamps = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in got['/fo/torque_cmd']])
+    assert np.allclose(stamps, r.t, atol=1e-9)
+    tq = np.array([[m.vector.x, m.vector.y, m.vector.z] for m in got['/fo/torque_cmd']])
+    assert np.array_equal(tq, r.u)
+    ref = got['/fo/reference'][123]
+    assert list(ref.name) == ['roll', 'pitch', 'yaw']
+    assert np.array_equal(np.r_[ref.position, ref.velocity], r.x_m[123])
+    assert np.array_equal(ref.effort, r.u_m[123])
+    imu = got['/fo/imu'][200]
+    from fo_control_ros.models.kinematics import euler_rates, quaternion_to_euler
+    q = [imu.orientation.w, imu.orientation.x, imu.orientation.y, imu.orientation.z]
+    assert np.allclose(quaternion_to_euler(q), r.angles[200], atol=1e-12)
+    w = [imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z]
+    assert np.allclose(euler_rates(r.angles[200], w), r.y_rate[200], atol=1e-12)
+    d = got['/fo/controller/diagnostics'][-1].status[0]
+    values = {kv.key: float(kv.value) for kv in d.values}
+    for key, hist in r.diagnostics.items():
+        if np.isfinite(hist[-1]):
+            assert values[key] == hist[-1]
+    # a second run into the same directory is refused, not overwritten
+    assert cli.main(['sim', '--scenario', 'thesis_tracking', '--controller', 'pid', '--duration', '0.1',
+                     '--output', str(out), '--no-progress', '--no-plots', '--bag']) == 1

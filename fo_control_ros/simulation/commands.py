@@ -1,10 +1,11 @@
 """`fo-control sim` and `fo-control compare`: offline closed-loop runs, metrics table, PNG figures.
 
-    fo-control sim --scenario thesis_tracking --controller dsac [--param k=v ...] [--output DIR]
+    fo-control sim --scenario thesis_tracking --controller dsac [--param k=v ...] [--output DIR] [--bag]
     fo-control compare --scenario thesis_tracking [--controllers asc,dsac,fodsac,sac,pid] [--output DIR]
 
 Each writes into DIR (default sim_output/<scenario>-<controller> or sim_output/<scenario>-compare):
-metrics.txt (the printed table), <name>.npz per run (RunResult.save_npz) and the PNGs of plots.py.
+metrics.txt (the printed table), <name>.npz per run (RunResult.save_npz), the PNGs of plots.py and,
+with --bag, <name>_bag/ (rosbag2 MCAP, simulation/bagout.py).
 """
 import os
 import sys
@@ -55,7 +56,7 @@ def _run_one(scenario, name, params, progress):
     return run(scenario, ctrl, progress=progress, name=name)
 
 
-def _finish(results, scenario, outdir, t_from, plots=True):
+def _finish(results, scenario, outdir, t_from, plots=True, bag=False):
     from .metrics import compute_metrics, format_table
     from .plots import plot_runs
     os.makedirs(outdir, exist_ok=True)
@@ -70,6 +71,10 @@ def _finish(results, scenario, outdir, t_from, plots=True):
         r.save_npz(os.path.join(outdir, f'{n}.npz'))
         if not metrics[n]['finite']:
             print(f'warning: {n}: the run produced non-finite values', file=sys.stderr)
+    if bag:
+        from .bagout import write_run_bag
+        for n, r in results.items():
+            print(f'bag: {write_run_bag(r, os.path.join(outdir, f"{n}_bag"), controller_name=n)}')
     if plots:
         paths = plot_runs(results, outdir)
         print(f'figures: {", ".join(paths)}')
@@ -77,13 +82,20 @@ def _finish(results, scenario, outdir, t_from, plots=True):
     return metrics
 
 
+def _t_from(args, scenario):
+    if args.t_from is not None:
+        return args.t_from
+    # a --duration shorter than the scenario's window start: use the second half of the run
+    return scenario.t_from if scenario.t_from < scenario.duration else scenario.duration / 2
+
+
 def cmd_sim(args) -> int:
     scenario = _load(args)
     params = parse_params(args.param)
     result = _run_one(scenario, args.controller, params, _progress(args))
     outdir = args.output or os.path.join('sim_output', f'{scenario.name}-{args.controller}')
-    t_from = scenario.t_from if args.t_from is None else args.t_from
-    _finish({args.controller: result}, scenario, outdir, t_from, plots=not args.no_plots)
+    t_from = _t_from(args, scenario)
+    _finish({args.controller: result}, scenario, outdir, t_from, plots=not args.no_plots, bag=args.bag)
     return 0
 
 
@@ -100,8 +112,8 @@ def cmd_compare(args) -> int:
         raise ValueError(f'--param {unknown[0]}: use CONTROLLER.NAME=VALUE with CONTROLLER in {",".join(names)}')
     results = {n: _run_one(scenario, n, params.get(n), _progress(args)) for n in names}
     outdir = args.output or os.path.join('sim_output', f'{scenario.name}-compare')
-    t_from = scenario.t_from if args.t_from is None else args.t_from
-    _finish(results, scenario, outdir, t_from, plots=not args.no_plots)
+    t_from = _t_from(args, scenario)
+    _finish(results, scenario, outdir, t_from, plots=not args.no_plots, bag=args.bag)
     return 0
 
 
@@ -112,6 +124,8 @@ def _common(p):
     p.add_argument('--t-from', type=float, default=None, help='metrics window start (s; default from the scenario)')
     p.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    p.add_argument('--bag', action='store_true',
+                   help='also write each run as a rosbag2 MCAP bag DIR/<controller>_bag (topics of a ROS run)')
 
 
 def register(sub):

@@ -142,6 +142,15 @@ class Scenario:
             raise ValueError(f'{self.name}: host.dead_zone_inverse needs plant.dead_zone')
         return DeadZoneCompensated(controller, plant.dead_zone, self.dead_zone_inverse['eps'], plant.torque_limit)
 
+    def with_dt(self, dt: float) -> 'Scenario':
+        """The same scenario at another fixed step (delays must stay multiples of dt)."""
+        dt = number(dt, 'dt', lo=1e-6, hi=0.1)
+        for key, seconds in (('plant.input_delay', self.plant_options.input_delay),
+                             ('plant.measurement_delay', self.plant_options.measurement_delay)):
+            if abs(round(seconds / dt) * dt - seconds) > 1e-9 * max(1.0, seconds):
+                raise ConfigError(key, f'must be a multiple of dt = {dt} s, got {seconds}', self.path)
+        return replace(self, dt=float(dt))
+
     def with_duration(self, duration: float) -> 'Scenario':
         number(duration, 'duration', lo=0, lo_open=True)
         return replace(self, duration=float(duration))
