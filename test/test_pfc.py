@@ -122,3 +122,36 @@ def test_inverse_pfc_discretisation_follows_the_continuous_response():
     t = np.arange(2000) * dt
     exact = 1 / k + (p - z) / (k * z) * (1 - np.exp(-z * t))
     assert np.max(np.abs(np.array(ys) - exact)) < 1e-12
+
+
+def test_fractional_inverse_pfc_oustaloup_realisation_matches_the_fo_transfer_function():
+    k, z, p, alpha = 20.0, 2.0, 40.0, 0.8
+    pfc = InversePFC(k, z, p, 1e-3, alpha=alpha, wb=1e-2, wh=1e3, N=5)
+    A, B, C, D = pfc.state_space()
+    assert A.shape == (12, 12)                           # x_f plus the 11 Oustaloup states
+    Af, Bf, Cf, Df = pfc.fo_ss
+    for w in np.geomspace(0.1, 100.0, 25):
+        s = 1j * w
+        realised = (C @ np.linalg.solve(s * np.eye(12) - A, B) + D)[0, 0]
+        # D^alpha x = Af x + Bf u  ->  F(s) = Cf (s^alpha - Af)^-1 Bf + Df  (eq. 2.24 in the FO sense)
+        exact = (Cf @ np.linalg.solve(s ** alpha * np.eye(1) - Af, Bf) + Df)[0, 0]
+        assert abs(realised - exact) <= 0.02 * abs(exact), w
+        # and it is the inverse of the FO lead controller H = k + k (z - p) / (s^alpha + p)
+        assert exact == pytest.approx(1.0 / (k + k * (z - p) / (s ** alpha + p)), rel=1e-12)
+    assert np.all(check_minimum_phase(axis_plant(J, 0.025), pfc.state_space()).real < 0)
+    c = make_controller('asc', {'pfc': 'inverse', 'pfc_alpha': alpha})
+    out = c.step(0.0, np.zeros(3), np.zeros(3), np.array([0.1, 0, 0, 0, 0, 0]), np.zeros(3))
+    assert np.isfinite(out.u).all() and out.diagnostics['y_f.roll'] == 0.0
+
+
+def test_inverse_pfc_refused_when_the_actuator_lag_breaks_the_stabilising_controller():
+    # k = 200 stabilises the rigid body but not the rigid body behind a 25 ms motor lag, so by
+    # Theorem 2.2 the augmented zeros move into the right half-plane
+    plant_no_lag, plant_lag = axis_plant(J), axis_plant(J, 0.025)
+    pfc = InversePFC(200.0, 2.0, 40.0, 1e-3)
+    check_minimum_phase(plant_no_lag, pfc.state_space())
+    assert np.any(np.linalg.eigvals(closed_loop_matrix(plant_lag, pfc.controller)).real > 0)
+    with pytest.raises(PFCRejected, match=r'zero\(s\) 7.8\d*\+53.3\d*j'):
+        check_minimum_phase(plant_lag, pfc.state_space())
+    with pytest.raises(PFCRejected, match='yaw axis'):
+        make_controller('asc', {'pfc': 'inverse', 'pfc_k': [20.0, 20.0, 200.0]})
