@@ -21,6 +21,11 @@ AXES = ('roll', 'pitch', 'yaw')
 PER_AXIS = ('rms', 'iae', 'itae', 'max_abs_e', 'settling', 'effort', 'max_abs_u')
 
 
+def gain_family(key: str) -> str:
+    """'K_e.roll' -> 'K_e', 'K_x[0,3]' -> 'K_x': the gain a diagnostic belongs to."""
+    return key.split('.')[0].split('[')[0]
+
+
 def _trapz(y, x):
     if len(x) < 2:
         return np.zeros(y.shape[1:])
@@ -111,7 +116,7 @@ def format_table(rows, gains: bool = True) -> str:
         for name, m in items:
             fam: dict = {}
             for key, v in m.get('final_gains', {}).items():
-                fam.setdefault(key.split('.')[0], []).append(abs(v))
+                fam.setdefault(gain_family(key), []).append(abs(v))
             faults = m.get('faults', 0.0)
             parts = [f'{k} {_fmt(max(v))}' for k, v in sorted(fam.items())]
             if parts or faults:

@@ -6,12 +6,14 @@ plot_runs(results, outdir, prefix='') with results a dict name -> RunResult writ
     <prefix>controls.png   torque commands u per axis, with the torque limit (fig. 1.3)
     <prefix>pfc.png        PFC outputs, diagnostics keys 'y_f.*' (only if a run has them)
     <prefix>gains.png      adaptive gains, diagnostics keys 'K*', one panel per gain family
-                           (the part before '.', e.g. K_e, K_x0) (only if a run has them)
+                           (metrics.gain_family: K_e.roll and K_e[0,1] -> K_e) (only if a run has them)
 Several runs are overlaid (one colour per run) with one reference curve. Returns the paths written.
 """
 import os
 
 import numpy as np
+
+from .metrics import gain_family
 
 AXES = ('roll', 'pitch', 'yaw')
 MAX_GAIN_PANELS = 12
@@ -118,7 +120,7 @@ def plot_runs(results: dict, outdir: str, prefix: str = '', title: str | None = 
     for n in names:
         for k in results[n].diagnostics:
             if k.startswith('K'):
-                families.setdefault(k.split('.')[0], []).append((n, k))
+                families.setdefault(gain_family(k), []).append((n, k))
     if families:
         fams = sorted(families)[:MAX_GAIN_PANELS]
         ncol = 2 if len(fams) > 3 else 1
@@ -141,7 +143,16 @@ def plot_runs(results: dict, outdir: str, prefix: str = '', title: str | None = 
                 ax.legend(fontsize=7, loc='best')
         for ax in axs.ravel()[len(fams):]:
             ax.set_visible(False)
-        for ax in axs[-1]:
-            ax.set_xlabel('time (s)')
+        for col in range(ncol):   # x labels on the lowest visible panel of each column
+            rows = [r for r in range(nrow) if r * ncol + col < len(fams)]
+            if rows:
+                ax = axs[rows[-1], col]
+                ax.set_xlabel('time (s)')
+                ax.xaxis.set_tick_params(labelbottom=True)
+        with_gains = [n for n in names if any(n == m for fam in families.values() for m, _ in fam)]
+        if len(names) > 1:
+            from matplotlib.lines import Line2D
+            fig.legend([Line2D([], [], color=colours[n]) for n in with_gains], with_gains, loc='upper right',
+                       ncol=min(len(with_gains), 5), fontsize=8)
         paths.append(_save(fig, os.path.join(outdir, f'{prefix}gains.png'), plt))
     return paths
