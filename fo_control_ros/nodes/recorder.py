@@ -1,0 +1,182 @@
+"""`recorder` node: records topics to a rosbag2-compatible MCAP bag (fo_control_ros.bag.BagWriter).
+
+Subscribes with raw=True (the CDR bytes go to the bag untouched) and a two-argument callback, whose
+message info gives the source timestamp (-> publish_time) and the receive timestamp (-> log_time).
+Topics: an explicit list (parameter `topics`) or every topic matching `regex` (default all /fo/*),
+discovered over the ROS graph and re-checked every `discovery_period` s. The publishers' offered QoS
+(get_publishers_info_by_topic) goes into the bag's offered_qos_profiles, and the subscription asks
+for what those offers can all satisfy (rosbag2's adapt_request_to_offers). SIGINT/SIGTERM finalise
+the bag (summary, metadata.yaml); after SIGKILL at most the open chunk is lost.
+
+Parameters: output, topics, regex, chunk_size, compression, chunk_interval, discovery_period,
+queue_depth (see PARAMS). Example:
+    recorder --ros-args -p output:=/tmp/run1 -p regex:='^/fo/(attitude|torque_cmd)$'
+"""
+import datetime
+import importlib
+import os
+import re
+import signal
+import sys
+import time
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from fo_control_ros.bag import BagWriter
+from fo_control_ros.bag.writer import COMPRESSION, DEFAULT_CHUNK_SIZE
+from fo_control_ros.control.base import ParamSpec
+from fo_control_ros.nodes.common import ParameterSet, run_node, summary_line
+
+PARAMS = (
+    ParamSpec('output', '', 'bag directory to create (default ./fo_bag_<UTC time>)', runtime=False),
+    ParamSpec('regex', '^/fo/', 'record every topic matching this regular expression (when topics is empty)',
+              runtime=False),
+    ParamSpec('chunk_size', DEFAULT_CHUNK_SIZE, 'MCAP chunk size in bytes (a SIGKILL loses at most one chunk)',
+              lo=1024, hi=64 * 1024 * 1024, runtime=False),
+    ParamSpec('compression', 'zstd', 'chunk compression', choices=tuple(sorted(COMPRESSION)), runtime=False),
+    ParamSpec('chunk_interval', 1.0, 'close the open chunk when it is older than this (s)',
+              lo=0.01, hi=60.0, runtime=False),
+    ParamSpec('discovery_period', 0.5, 'how often the ROS graph is checked for new topics (s)',
+              lo=0.05, hi=60.0, runtime=False),
+    ParamSpec('queue_depth', 1000, 'subscription history depth (messages buffered while writing)',
+              lo=1, hi=1_000_000, runtime=False),
+)
+
+
+def load_msg_class(type_name):
+    """'pkg/msg/Type' -> the generated Python class (import of the module pkg.msg)."""
+    pkg, kind, name = type_name.split('/')
+    module = importlib.import_module(f'{pkg}.{kind}')
+    return getattr(module, name)
+
+
+def _duration(d):
+    ns = int(d.nanoseconds)
+    return {'sec': ns // 1_000_000_000, 'nsec': ns % 1_000_000_000}
+
+
+def qos_to_dict(q):
+    """rclpy QoSProfile -> rosbag2 v9 profile dict."""
+    return {
+        'history': q.history.name.lower(), 'depth': int(q.depth),
+        'reliability': q.reliability.name.lower(), 'durability': q.durability.name.lower(),
+        'deadline': _duration(q.deadline), 'lifespan': _duration(q.lifespan),
+        'liveliness': q.liveliness.name.lower(),
+        'liveliness_lease_duration': _duration(q.liveliness_lease_duration),
+        'avoid_ros_namespace_conventions': bool(q.avoid_ros_namespace_conventions),
+    }
+
+
+def request_qos(offers, depth):
+    """What a subscription may ask so every offer matches (rosbag2 adapt_request_to_offers)."""
+    reliable = bool(offers) and all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
+    latched = bool(offers) and all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+class Recorder(Node):
+    def __init__(self):
+        super().__init__('recorder')
+        self.params = ParameterSet(self, PARAMS)
+        v = self.params.values()
+        self.declare_parameter('topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+            name='topics', type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
+            description='record exactly these topics (overrides regex)'))
+        try:
+            topics = self.get_parameter('topics').value or []
+        except rclpy.exceptions.ParameterUninitializedException:
+            topics = []  # not given: use the regex
+        self.topics = [t for t in topics if t]
+        try:
+            self.regex = re.compile(v['regex'])
+        except re.error as exc:
+            raise ValueError(f"parameter 'regex' = {v['regex']!r} is not a regular expression: {exc}") from None
+        out = v['output'] or os.path.join(
+            os.getcwd(), 'fo_bag_' + datetime.datetime.now(datetime.timezone.utc).strftime('%Y%m%d_%H%M%S'))
+        self.writer = BagWriter(out, chunk_size=v['chunk_size'], compression=v['compression'],
+                                chunk_interval=v['chunk_interval'])
+        self.depth = v['queue_depth']
+        self.subs = {}
+        self.received = 0
+        self._stop = False
+        self._own = f'{self.get_namespace().rstrip("/")}/{self.get_name()}'
+        self.create_timer(v['discovery_period'], self.discover)
+        self.create_timer(min(0.2, v['chunk_interval']), self.writer.maybe_flush)
+        self.get_logger().info(summary_line('recorder', dict(v, topics=self.topics)) + f' -> {self.writer.dir}')
+        self.discover()
+
+    def wanted(self, topic):
+        return topic in self.topics if self.topics else bool(self.regex.search(topic))
+
+    def discover(self):
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.subs or not self.wanted(topic) or not types:
+                continue
+            offers = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
+            if not offers:
+                continue  # no publisher yet: its offered QoS is what the bag must record
+            type_name = types[0]
+            try:
+                cls = load_msg_class(type_name)
+            except (ImportError, AttributeError, ValueError) as exc:
+                self.get_logger().warning(f'not recording {topic}: type {type_name} not importable ({exc})')
+                self.subs[topic] = None
+                continue
+            self.writer.add_topic(topic, type_name, [qos_to_dict(o) for o in offers])
+            self.subs[topic] = self.create_subscription(
+                cls, topic, self._callback(topic, cls), request_qos(offers, self.depth), raw=True)
+            self.get_logger().info(f'recording {topic} [{type_name}] from {len(offers)} publisher(s)')
+
+    def _callback(self, topic, cls):
+        write = self.writer.write
+
+        def store(data, info):
+            recv = info.get('received_timestamp') or time.time_ns()
+            write(topic, data, recv, info.get('source_timestamp') or recv)
+
+        def callback(data, info):
+            store(data, info)
+            n = 1
+            # Drain what else is queued on this subscription in one go: the executor's per-callback
+            # overhead would otherwise bound the recording rate.
+            handle = self.subs[topic].handle
+            with handle:
+                while True:
+                    got = handle.take_message(cls, True)
+                    if got is None:
+                        break
+                    store(*got)
+                    n += 1
+            self.received += n
+        return callback
+
+    def run(self, executor):
+        # SIGTERM (and SIGINT, through rclpy's handler shutting the context down) end the loop between
+        # callbacks, never inside a write; close() then finalises the bag.
+        signal.signal(signal.SIGTERM, self._on_signal)
+        while not self._stop and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        return 0
+
+    def _on_signal(self, signum, frame):
+        self._stop = True
+
+    def close(self):
+        self.writer.close()
+        counts = ', '.join(f'{n}: {t["count"]}' for n, t in self.writer.topics.items())
+        print(f'recorder: wrote {self.writer.message_count} messages to {self.writer.dir} ({counts})',
+              file=sys.stderr, flush=True)
+
+
+def main(args=None):
+    return run_node(Recorder, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
