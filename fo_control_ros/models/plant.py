@@ -31,7 +31,6 @@ FRD), quaternion (w, x, y, z) of the measured angles, accel = specific force in 
 """
 import math
 from collections import deque
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -41,13 +40,30 @@ from .options import PlantOptions
 from .vehicle import Vehicle, load_vehicle, scale_inertia
 
 
-@dataclass
 class Measurement:
-    t: float
-    angles: np.ndarray
-    body_rates: np.ndarray
-    quaternion: np.ndarray
-    accel: np.ndarray
+    """What the sensors deliver: t, angles (3,), body_rates (3,), quaternion (w,x,y,z), accel (3,).
+
+    quaternion and accel are computed on first access (the offline runner never needs them)."""
+    __slots__ = ('t', 'angles', 'body_rates', '_thrust_per_mass', '_q')
+
+    def __init__(self, t, angles, body_rates, thrust_per_mass):
+        self.t, self.angles, self.body_rates = t, angles, body_rates
+        self._thrust_per_mass = thrust_per_mass
+        self._q = None
+
+    @property
+    def quaternion(self) -> np.ndarray:
+        if self._q is None:
+            self._q = _quaternion(self.angles)
+        return self._q
+
+    @property
+    def accel(self) -> np.ndarray:
+        return np.array([0.0, 0.0, -self._thrust_per_mass])
+
+    def __repr__(self):
+        return (f'Measurement(t={self.t!r}, angles={self.angles!r}, body_rates={self.body_rates!r}, '
+                f'quaternion={self.quaternion!r}, accel={self.accel!r})')
 
 
 def _quaternion(a):
@@ -126,9 +142,7 @@ class AttitudePlant:
         self._last_cmd = [0.0, 0.0, 0.0]
         self._in_fifo = deque([[0.0, 0.0, 0.0]] * self.n_in)
         self.rejected_commands = 0
-        self.applied_torque = np.zeros(3)
-        self.disturbance_torque = np.array(self._disturbance(0.0))
-        self.rotor_speeds = np.array(w_hover)
+        self._applied = (0.0, 0.0, 0.0)
         self._rng = np.random.default_rng(self.options.seed)
         o = self.options
         self._angle_noise = bool(np.any(o.angle_noise > 0))
@@ -222,6 +236,35 @@ class AttitudePlant:
         k4 = self._deriv(t + h, [a + h * b for a, b in zip(x, k3)], tau)
         return [a + h / 6 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
 
+    def _rk4_rigid(self, x, tau):
+        """_rk4 for the common case (ideal actuators, no disturbance), inlined: same arithmetic."""
+        J0, J1, J2, J3, J4, J5, J6, J7, J8 = self._J
+        I0, I1, I2, I3, I4, I5, I6, I7, I8 = self._Ji
+        tx, ty, tz = tau
+        sin, cos = math.sin, math.cos
+
+        def f(p, q, r, phi, theta):
+            h0 = J0 * p + J1 * q + J2 * r
+            h1 = J3 * p + J4 * q + J5 * r
+            h2 = J6 * p + J7 * q + J8 * r
+            mx = tx - (q * h2 - r * h1)
+            my = ty - (r * h0 - p * h2)
+            mz = tz - (p * h1 - q * h0)
+            sp, cp, ct = sin(phi), cos(phi), cos(theta)
+            a = sp * q + cp * r
+            return (I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz, I6 * mx + I7 * my + I8 * mz,
+                    p + a * (sin(theta) / ct), cp * q - sp * r, a / ct)
+
+        h = self.dt
+        h2 = h / 2
+        p, q, r, phi, th, psi = x
+        k1 = f(p, q, r, phi, th)
+        k2 = f(p + h2 * k1[0], q + h2 * k1[1], r + h2 * k1[2], phi + h2 * k1[3], th + h2 * k1[4])
+        k3 = f(p + h2 * k2[0], q + h2 * k2[1], r + h2 * k2[2], phi + h2 * k2[3], th + h2 * k2[4])
+        k4 = f(p + h * k3[0], q + h * k3[1], r + h * k3[2], phi + h * k3[3], th + h * k3[4])
+        h6 = h / 6
+        return [v + h6 * (a + 2 * b + 2 * c + d) for v, a, b, c, d in zip(x, k1, k2, k3, k4)]
+
     # ---- stepping ----------------------------------------------------------------------------
     def actuator_command(self, torque_cmd) -> np.ndarray:
         """Steps 2-5 of the step order: guard, delay, saturation, dead zone (advances the delay line)."""
@@ -251,17 +294,27 @@ class AttitudePlant:
             self._wcmd = self._mix(tau)
         if self._fde is not None:
             self._step_fractional(tau)
+        elif self.ideal and not self._dist:
+            self._x = self._rk4_rigid(self._x, tau)
         else:
             self._x = self._rk4(self.t, self._x, tau)
         self.k += 1
         self.t = self.k * self.dt
-        if self.ideal:
-            self.applied_torque = np.array(tau)
-        else:
-            self.rotor_speeds = np.array(self._x[6:10])
-            self.applied_torque = np.array(self._rotor_torque(self._x[6:10]))
-        self.disturbance_torque = np.array(self._disturbance(self.t))
+        self._applied = tau if self.ideal else self._rotor_torque(self._x[6:10])
         self._push_measurement()
+
+    @property
+    def applied_torque(self) -> np.ndarray:
+        """Torque acting at the end of the last step (after saturation, dead zone, motor lag)."""
+        return np.array(self._applied)
+
+    @property
+    def rotor_speeds(self) -> np.ndarray:
+        return np.array(self._x[6:10]) if not self.ideal else np.array(self._wcmd)
+
+    @property
+    def disturbance_torque(self) -> np.ndarray:
+        return np.array(self._disturbance(self.t))
 
     # ---- fractional variant -----------------------------------------------------------------
     def _init_fractional(self):
@@ -324,9 +377,7 @@ class AttitudePlant:
     def measure(self) -> Measurement:
         if self._measurement is None:
             t, angles, rates, thrust = self._raw
-            self._measurement = Measurement(
-                t=t, angles=angles, body_rates=rates, quaternion=_quaternion(angles),
-                accel=np.array([0.0, 0.0, -thrust / self.vehicle.mass]))
+            self._measurement = Measurement(t, angles, rates, thrust / self.vehicle.mass)
         return self._measurement
 
     def state(self) -> dict:

@@ -78,11 +78,11 @@ class ReferenceModel:
     def step(self, u_m) -> np.ndarray:
         """Advance one dt with u_m held; returns the new x_m. Non-finite u_m is rejected and counted
         (the last finite u_m is held)."""
-        u = np.asarray(u_m, float).reshape(-1)
+        u = np.array(u_m, dtype=float).reshape(-1)   # a copy: the caller may reuse its array
         if u.shape != (3,) or not math.isfinite(u[0] + u[1] + u[2]):
             self.rejected_inputs += 1
             u = self._u_last
-        self._u_last = u.copy()
+        self._u_last = u
         if self._fde is None:
             self.x_m = self.Phi @ self.x_m + self.Gamma @ u
         else:
