@@ -5,10 +5,16 @@
 #
 # Active set = DESIGN quick-check set: y = angle, first-order PFC D = 0.02, s0 = 20 rad/s, T = 0.2 s,
 #   Lambda = 0.5, Gamma_P = 20 and Gamma_I = 200 for e, psi, x_m; 1e-3 / 1 for u_m.
-#   thesis_tracking (ideal actuators): RMS angle error after 5 s ~ 2e-4 rad per axis.
-# Tuned variant for the full actuator chain (motor lag 12.5/25 ms), where the quick-check set
-# oscillates on pitch (RMS ~ 3e-3 rad): gamma_i_e, gamma_i_s: [100.0]*3, gamma_i_x: [100.0]*6
-#   (RMS ~ 2e-4 rad on every axis).
+#   thesis_tracking (ideal actuators, the thesis model): RMS angle error after 5 s ~ 1.8e-4, 1.4e-4,
+#   7e-5 rad (roll, pitch, yaw).
+# LIMITATION of this set: with the full actuator chain (motor lag 12.5/25 ms) it is not robust:
+#   thesis references with motor lag -> pitch RMS ~ 3e-3 rad (oscillating); steps, tilt_recovery and
+#   hand_push scenarios diverge (the gains wind up once the torque saturates).
+# Tuned variant for the full actuator chain: pfc_D: [0.1]*3, pfc_s0: [10.0]*3 (a larger PFC keeps the
+#   augmented plant passive past the motor corner): steps RMS ~ 3e-2..5e-2 rad, tilt_recovery ~ 2e-2 rad,
+#   at the price of a larger PFC offset on thesis_tracking (RMS up to 1.4e-2 rad on yaw).
+# Theorem 2.2 PFC (pfc: inverse): the defaults k = 20, z = 2, p = 40 pass the minimum-phase check with
+#   the 25 ms lag; stiffer leads (k >= 200) stabilise the rigid body but not the lagged one and are refused.
 controller:
   ros__parameters:
     algorithm: asc

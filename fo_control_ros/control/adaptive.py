@@ -84,23 +84,24 @@ class DecentralisedAdaptive(Controller):
     GROUPS = ('e', 'x', 'u')
 
     # ---- configuration -----------------------------------------------------------------------
+    # Internal layout: flat lists of 3 * nc floats, axis-major (axis j owns entries j*nc .. j*nc+nc-1),
+    # so the per-step law is a handful of list comprehensions over zip() (fast in CPython).
     def _configure(self, changed=None):
         p = self.p
-        comps = []                       # per axis: list of (group, index into the group's lists)
+        comps = []                       # flat: (group, index into the group's lists)
         for j in range(3):
-            cj = []
             for g in self.GROUPS:
                 if g == 'x':
-                    cj += [('x', j), ('x', 3 + j)]
+                    comps += [('x', j), ('x', 3 + j)]
                 else:
-                    cj.append((g, j))
-            comps.append(cj)
-        self._nc = len(comps[0])
-        self._gp = [[p['gamma_p_' + g][i] for g, i in c] for c in comps]
-        self._gi = [[p['gamma_i_' + g][i] for g, i in c] for c in comps]
-        self._sig = [[p['sigma_' + g][i] for g, i in c] for c in comps]
-        self._k0 = [[p['k_i0_' + g][i] for g, i in c] for c in comps]
-        self._bnd = [[p['gain_bound_' + g][i] for g, i in c] for c in comps]
+                    comps.append((g, j))
+        self._nc = len(comps) // 3
+        self._gp = [p['gamma_p_' + g][i] for g, i in comps]
+        self._gi = [p['gamma_i_' + g][i] for g, i in comps]
+        self._sig = [p['sigma_' + g][i] for g, i in comps]
+        self._k0 = [p['k_i0_' + g][i] for g, i in comps]
+        self._bnd = [p['gain_bound_' + g][i] for g, i in comps]
+        self._nbnd = [-b for b in self._bnd]
         self._out_sum = p['output'] == 'angle_plus_rate'
         if changed is None or changed.startswith(('pfc', 'nominal')):
             old = getattr(self, '_pfc', None)
@@ -112,13 +113,16 @@ class DecentralisedAdaptive(Controller):
                     if hasattr(o, 'xs'):
                         n_.xs = o.xs
             self._pfc = new
+            self._has_pfc = new[0] is not None
         names = []
         for g in self.GROUPS:
             names += ['x', 'xd'] if g == 'x' else [g]
-        self._diag_names = [[('K_' + n + '.' + a, 'K_I' + n + '.' + a) for n in names] for a in AXES]
+        self._gain_names = names
+        self._names_total = tuple('K_' + n + '.' + a for a in AXES for n in names)
+        self._names_int = tuple('K_I' + n + '.' + a for a in AXES for n in names)
 
     def _reset(self):
-        self._kI = [list(k) for k in self._k0]
+        self._kI = list(self._k0)
         self._u_prev = [0.0, 0.0, 0.0]
         for pf in (self._pfc or ()):
             if pf is not None:
@@ -128,19 +132,18 @@ class DecentralisedAdaptive(Controller):
     # ---- integrator (DSAC: order 1; FO-DSAC overrides) ---------------------------------------
     def _reset_integrator(self):
         self._f_prev = None
-        self._acc = [[0.0] * self._nc for _ in range(3)]
+        self._acc = [0.0] * (3 * self._nc)
 
     def _integrate(self, f):
-        """I_k[f] for the 3 x nc integrands of sample k by the trapezoidal rule
+        """I_k[f] for the flat integrand list of sample k by the trapezoidal rule
         I_0 = 0, I_k = I_{k-1} + h/2 (f_{k-1} + f_k): exactly what RLIntegral (rule 'trapezoid',
         its default) gives at alpha = 1, so FO-DSAC with alpha = 1 reproduces DSAC.
         Pure: the new accumulator is committed in _commit_integrator once the output is accepted."""
         if self._f_prev is None:
-            out = [[0.0] * len(fj) for fj in f]
+            out = [0.0] * len(f)
         else:
             h2 = 0.5 * self.dt
-            out = [[a + h2 * (q + x) for a, x, q in zip(aj, fj, pj)]
-                   for aj, fj, pj in zip(self._acc, f, self._f_prev)]
+            out = [a + h2 * (q + x) for a, x, q in zip(self._acc, f, self._f_prev)]
         self._pending = (out, f)
         return out
 
@@ -150,92 +153,69 @@ class DecentralisedAdaptive(Controller):
     # ---- the adaptive law --------------------------------------------------------------------
     def _errors(self, y, yr, xm):
         """(y_m of the chosen output, y of the chosen output, y_f) per axis."""
-        up = self._u_prev
-        pfc = self._pfc
-        ym, yv, yf = [0.0] * 3, [0.0] * 3, [0.0] * 3
-        for j in range(3):
-            if self._out_sum:
-                ym[j] = xm[j] + xm[3 + j]
-                yv[j] = y[j] + yr[j]
-            else:
-                ym[j] = xm[j]
-                yv[j] = y[j]
-            if pfc[j] is not None:
-                yf[j] = pfc[j].y(up[j])
+        if self._out_sum:
+            ym = [xm[0] + xm[3], xm[1] + xm[4], xm[2] + xm[5]]
+            yv = [y[0] + yr[0], y[1] + yr[1], y[2] + yr[2]]
+        else:
+            ym = xm[0:3]
+            yv = y
+        if self._has_pfc:
+            up, pfc = self._u_prev, self._pfc
+            yf = [pfc[0].y(up[0]), pfc[1].y(up[1]), pfc[2].y(up[2])]
+        else:
+            yf = [0.0, 0.0, 0.0]
         return ym, yv, yf
 
     def _adapt(self, w, r, d):
-        """The decentralised law for adaptation signals w (3,) and regressors r (3 x nc).
-        Returns u (3,) and fills gain diagnostics; the new K_I is committed in _after_output."""
-        kI_old = self._kI
-        f = []
+        """The decentralised law for adaptation signals w (3,) and the flat regressor r (3 nc,).
+        Returns u (3,) or None (non-finite law) and fills the gain diagnostics; the new K_I is
+        committed in _after_output."""
+        nc = self._nc
+        wf = [w[0]] * nc + [w[1]] * nc + [w[2]] * nc
+        wr = [a * b for a, b in zip(wf, r)]                       # w_j r_j[c]
+        kI, bnd, nbnd = self._kI, self._bnd, self._nbnd
+        f = [g * x - s * k for g, x, s, k in zip(self._gi, wr, self._sig, kI)]
         proj = [0.0, 0.0, 0.0]
-        for j in range(3):
-            wj, rj, kj = w[j], r[j], kI_old[j]
-            gi, sg, bd = self._gi[j], self._sig[j], self._bnd[j]
-            fj = []
-            for c in range(self._nc):
-                v = gi[c] * wj * rj[c] - sg[c] * kj[c]
-                k = kj[c]
-                if (k >= bd[c] and v > 0.0) or (k <= -bd[c] and v < 0.0):
-                    v = 0.0               # projection: hold at the bound
-                    proj[j] = 1.0
-                fj.append(v)
-            f.append(fj)
-        if not finite_lists(f):
+        # projection: an integrand pushing a gain that sits at its bound further out is zeroed
+        push = [(k >= b and v > 0.0) or (k <= nb and v < 0.0) for k, b, nb, v in zip(kI, bnd, nbnd, f)]
+        if True in push:
+            for i, flag in enumerate(push):
+                if flag:
+                    f[i] = 0.0
+                    proj[i // nc] = 1.0
+        if not math.isfinite(sum(f)):
             return None                   # overflowing law: hold the last output, count a fault
         I = self._integrate(f)
-        u = [0.0, 0.0, 0.0]
-        kI_new = []
-        for j in range(3):
-            wj, rj, Ij = w[j], r[j], I[j]
-            k0, gp, bd = self._k0[j], self._gp[j], self._bnd[j]
-            names = self._diag_names[j]
-            kn = []
-            uj = 0.0
-            for c in range(self._nc):
-                k = k0[c] + Ij[c]
-                if k > bd[c]:
-                    k = bd[c]
-                    proj[j] = 1.0
-                elif k < -bd[c]:
-                    k = -bd[c]
-                    proj[j] = 1.0
-                kn.append(k)
-                ktot = gp[c] * wj * rj[c] + k
-                uj += ktot * rj[c]
-                nt, ni = names[c]
-                d[nt] = ktot
-                d[ni] = k
-            u[j] = uj
-            kI_new.append(kn)
-        self._kI_pending = kI_new
+        kn = [a + b for a, b in zip(self._k0, I)]
+        if max(kn) > min(bnd) or min(kn) < max(nbnd):           # cheap pre-test, exact test below
+            for i, (k, b) in enumerate(zip(kn, bnd)):
+                if k > b or k < -b:
+                    kn[i] = b if k > 0 else -b
+                    proj[i // nc] = 1.0
+        ktot = [g * x + k for g, x, k in zip(self._gp, wr, kn)]
+        kr = [a * b for a, b in zip(ktot, r)]
+        u = [sum(kr[0:nc]), sum(kr[nc:2 * nc]), sum(kr[2 * nc:])]
+        d.update(zip(self._names_total, ktot))
+        d.update(zip(self._names_int, kn))
+        self._kI_pending = kn
         d['proj.roll'], d['proj.pitch'], d['proj.yaw'] = proj
         return u
 
     def _after_output(self, v):
         self._kI = self._kI_pending
         self._commit_integrator()
-        pfc = self._pfc
-        for j in range(3):
-            if pfc[j] is not None:
-                pfc[j].advance(v[j])
+        if self._has_pfc:
+            pfc = self._pfc
+            pfc[0].advance(v[0])
+            pfc[1].advance(v[1])
+            pfc[2].advance(v[2])
         self._u_prev = v
 
     # ---- diagnostics helpers -----------------------------------------------------------------
     def gains(self):
-        """Current integral gains K_I per axis as {group name: [roll, pitch, yaw]}."""
-        names = [n.split('.')[0][2:] for n, _ in self._diag_names[0]]
-        return {n: [self._kI[j][c] for j in range(3)] for c, n in enumerate(names)}
-
-
-def finite_lists(*rows):
-    """True if every float in the nested lists is finite."""
-    s = 0.0
-    for row in rows:
-        for r in row:
-            s += sum(r) if isinstance(r, list) else r
-    return math.isfinite(s)
+        """Current integral gains K_I per axis as {component name: [roll, pitch, yaw]}."""
+        nc = self._nc
+        return {n: [self._kI[j * nc + c] for j in range(3)] for c, n in enumerate(self._gain_names)}
 
 
 __all__ = ['DecentralisedAdaptive', 'gain_specs', 'output_specs', 'COMMON_PARAMS', 'ParamSpec']

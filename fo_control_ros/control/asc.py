@@ -55,7 +55,8 @@ class ASC(DecentralisedAdaptive):
         pfc, up = self._pfc, self._u_prev
         d = {}
         w = [0.0] * 3
-        r = [None] * 3
+        r = []
+        e_now = [0.0] * 3
         ie_new = [0.0] * 3
         first = self._first
         for j in range(3):
@@ -69,7 +70,8 @@ class ASC(DecentralisedAdaptive):
             psi = e + self._lam[j] * ie
             s = self._T[j] * (e_dot + self._lam[j] * e) + psi
             w[j] = s
-            r[j] = [e, psi, xm[j], xm[3 + j], um[j]]
+            e_now[j] = e
+            r += (e, psi, xm[j], xm[3 + j], um[j])
             a = AXES[j]
             d['e_a.' + a] = e
             d['y_f.' + a] = yf[j]
@@ -79,7 +81,7 @@ class ASC(DecentralisedAdaptive):
         u = self._adapt(w, r, d)
         if u is None:
             return None
-        self._pending_e = (ie_new, [r[j][0] for j in range(3)])
+        self._pending_e = (ie_new, e_now)
         return u, d
 
     def _after_output(self, v):

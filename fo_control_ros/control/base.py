@@ -212,10 +212,15 @@ class Controller:
 
     # -- one sample -----------------------------------------------------------------------------
     def step(self, t: float, y, y_rate, x_m, u_m) -> ControlOutput:
-        yl = _as_list(y, 3, 'y')
-        rl = _as_list(y_rate, 3, 'y_rate')
-        xl = _as_list(x_m, 6, 'x_m')
-        ul = _as_list(u_m, 3, 'u_m')
+        nd = np.ndarray
+        if type(y) is nd and type(y_rate) is nd and type(x_m) is nd and type(u_m) is nd \
+                and y.shape == (3,) and y_rate.shape == (3,) and x_m.shape == (6,) and u_m.shape == (3,):
+            yl, rl, xl, ul = y.tolist(), y_rate.tolist(), x_m.tolist(), u_m.tolist()   # the fast path
+        else:
+            yl = _as_list(y, 3, 'y')
+            rl = _as_list(y_rate, 3, 'y_rate')
+            xl = _as_list(x_m, 6, 'x_m')
+            ul = _as_list(u_m, 3, 'u_m')
         try:
             tf = float(t)
         except (TypeError, ValueError):

@@ -16,7 +16,6 @@ safeguard carried over (default 0, as in the thesis).
 import numpy as np
 
 from fo_control_ros.control.adaptive import COMMON_PARAMS, DecentralisedAdaptive, ParamSpec, gain_specs, output_specs
-from fo_control_ros.control.base import AXES
 
 # Thesis section 1.6 (Gamma_Pe = Gamma_Px = I, Gamma_Pu = 1e-6 I, Gamma_Ie = Gamma_Ix = 100 I, Gamma_Iu = 1e-2 I).
 THESIS_GP = {'e': 1.0, 'x': 1.0, 'u': 1e-6}
@@ -30,18 +29,12 @@ class DSAC(DecentralisedAdaptive):
 
     def _step(self, t, y, yr, xm, um):
         ym, yv, yf = self._errors(y, yr, xm)
-        d = {}
-        w = [0.0] * 3
-        r = [None] * 3
-        for j in range(3):
-            e = ym[j] - yv[j] - yf[j]
-            w[j] = e
-            r[j] = [e, xm[j], xm[3 + j], um[j]]
-            a = AXES[j]
-            d['e_a.' + a] = e
-            d['y_f.' + a] = yf[j]
-            d['e.' + a] = xm[j] - y[j]
-        u = self._adapt(w, r, d)
+        e0, e1, e2 = ym[0] - yv[0] - yf[0], ym[1] - yv[1] - yf[1], ym[2] - yv[2] - yf[2]
+        r = [e0, xm[0], xm[3], um[0], e1, xm[1], xm[4], um[1], e2, xm[2], xm[5], um[2]]
+        d = {'e_a.roll': e0, 'e_a.pitch': e1, 'e_a.yaw': e2,
+             'y_f.roll': yf[0], 'y_f.pitch': yf[1], 'y_f.yaw': yf[2],
+             'e.roll': xm[0] - y[0], 'e.pitch': xm[1] - y[1], 'e.yaw': xm[2] - y[2]}
+        u = self._adapt((e0, e1, e2), r, d)
         return None if u is None else (u, d)
 
 
@@ -62,7 +55,7 @@ class FODSAC(DSAC):
         kw = {'method': p['fo_method']}
         if p['fo_method'] == 'soe':
             kw.update(eps=p['fo_eps'], horizon=p['fo_horizon'])
-        self._rl = RLIntegral(p['alpha'], self.dt, shape=(3, self._nc), **kw)
+        self._rl = RLIntegral(p['alpha'], self.dt, shape=(3 * self._nc,), **kw)
 
     def _integrate(self, f):
         return self._rl.step(np.array(f)).tolist()
