@@ -204,3 +204,14 @@ def test_settling_time_of_exponential():
     assert settling_time(t, e, 0.02) == pytest.approx(math.log(50), abs=1.1e-3)
     assert math.isnan(settling_time(t, np.ones_like(t), 0.5))
     assert settling_time(t, 0.1 * e, 0.5) == 0.0
+
+
+def test_settling_band_from_initial_error():
+    """Regulation (y_m = 0) from e(0) = 0.4: band = 2 % of 0.4 -> settles at ln(50) for e = 0.4 e^-t."""
+    t = np.arange(0, 10, 1e-3)
+    e = 0.4 * np.exp(-t)
+    ang = np.column_stack([-e, -e, -e])
+    z = np.zeros_like(ang)
+    r = RunResult(t=t, angles=ang, y_rate=z, x_m=np.zeros((len(t), 6)), u_m=z, u=z)
+    m = compute_metrics(r, t_from=0.0)
+    assert np.allclose(m['settling'], math.log(50), atol=1.1e-3)

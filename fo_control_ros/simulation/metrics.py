@@ -6,7 +6,8 @@ With e = y_m - a (RunResult.error) and u the commanded torque, per axis:
     itae       int t |e| dt, t absolute time        (rad s^2)
     max_abs_e  max |e|                              (rad)
     settling   first time after which |e| stays within the band for the rest of the run, with
-               band = max(settle_frac * max|y_m| over the run, settle_abs); NaN if it never settles
+               band = max(settle_frac * max(max|y_m| over the run, |e(0)|), settle_abs) (2 % of the
+               reference range or of the initial error, at least 1 mrad); NaN if it never settles
                (computed over the whole run, not only the window)
     effort     int u^2 dt                           (N^2 m^2 s)
     max_abs_u  max |u|                              (N m)
@@ -59,8 +60,8 @@ def compute_metrics(result, t_from: float = 5.0, settle_frac: float = 0.02, sett
         'effort': _trapz(uw ** 2, tw),
         'max_abs_u': np.max(np.abs(uw), axis=0),
     }
-    ym = result.y_m
-    band = np.maximum(settle_frac * np.max(np.abs(ym), axis=0), settle_abs)
+    scale = np.maximum(np.max(np.abs(result.y_m), axis=0), np.abs(e[0]))
+    band = np.maximum(settle_frac * scale, settle_abs)
     out['settling'] = np.array([settling_time(t, e[:, i], band[i]) for i in range(3)])
     gains = {}
     for key, hist in result.diagnostics.items():
