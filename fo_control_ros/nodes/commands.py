@@ -1,5 +1,68 @@
-"""`fo-control` subcommands of the nodes subpackage."""
+"""`fo-control` subcommands of the nodes subpackage: `up` (the suite, a process per node) and `demo`."""
+import os
+import sys
+
+MODES = ('lockstep', 'wall')
+ALGORITHMS = ('asc', 'dsac', 'fodsac', 'sac', 'pid')
+
+
+def _suite_args(p, duration_default):
+    p.add_argument('--mode', choices=MODES, default='lockstep',
+                   help='lockstep: plant publishes /clock, deterministic and faster than real time (default); '
+                        'wall: fixed-rate loops on the wall clock')
+    p.add_argument('--algorithm', choices=ALGORITHMS, default='asc', help='controller (default asc)')
+    p.add_argument('--scenario', default='thesis_tracking', help='scenario name or YAML path (default thesis_tracking)')
+    p.add_argument('--rate', type=float, default=1000.0, help='step rate in Hz, 100-2000 (default 1000)')
+    p.add_argument('--duration', type=float, default=duration_default,
+                   help=f'simulated seconds; the suite stops when the plant is done (default {duration_default:g}'
+                        + (', 0 = until Ctrl-C)' if duration_default == 0 else ')'))
+    p.add_argument('--params-file', action='append', default=[], metavar='YAML',
+                   help='extra ROS parameter file for every node (repeatable)')
+
+
+def _options(args, record=None):
+    from fo_control_ros.nodes.suite import SuiteOptions
+    if not 100.0 <= args.rate <= 2000.0:
+        raise ValueError(f'--rate {args.rate:g} out of range: allowed [100, 2000] Hz')
+    if args.duration < 0:
+        raise ValueError(f'--duration {args.duration:g} out of range: allowed >= 0 s')
+    for f in args.params_file:
+        if not os.path.isfile(f):
+            raise FileNotFoundError(f'--params-file {f}: no such file')
+    return SuiteOptions(mode=args.mode, rate=args.rate, scenario=args.scenario, algorithm=args.algorithm,
+                        duration=args.duration, record=record, params_files=list(args.params_file))
+
+
+def _up(args) -> int:
+    from fo_control_ros.nodes.suite import Suite, supervise
+    record = os.path.abspath(args.record) if args.record else None
+    suite = Suite(_options(args, record), log_dir=args.log_dir)
+    return supervise(suite, timeout=args.timeout)
+
+
+def _demo(args) -> int:
+    from fo_control_ros.nodes.demo import run_demo
+    return run_demo(args)
 
 
 def register(sub):
     """Add this subpackage's subcommands to the fo-control parser."""
+    p = sub.add_parser('up', help='start the node suite (plant, reference model, controller), a process per node',
+                       description='Start attitude_plant, reference_model and controller (and the recorder with '
+                                   '--record) as separate processes with the parameters of launch/sim.launch.py. '
+                                   'Ctrl-C stops all; when one node ends the others are stopped and its exit code '
+                                   'reported.')
+    _suite_args(p, 0.0)
+    p.add_argument('--record', metavar='BAG_DIR', help='also run the recorder into this bag directory')
+    p.add_argument('--log-dir', metavar='DIR', help='write each node\'s output to DIR/<node>.log')
+    p.add_argument('--timeout', type=float, default=None, help='stop the suite after this many wall seconds')
+    p.set_defaults(func=_up)
+
+    p = sub.add_parser('demo', help='fly the thesis tracking case with the ASC over ROS, record, analyse, plot',
+                       description='Run the node suite (lockstep by default) on thesis_tracking with the ASC for '
+                                   '20 s, record the bag, then print the metrics and write the thesis-style '
+                                   'plots computed from the bag, next to the offline run of the same case.')
+    _suite_args(p, 20.0)
+    p.add_argument('--output', default='demo_output', metavar='DIR', help='where bag, plots, metrics go')
+    p.add_argument('--no-offline', action='store_true', help='skip the offline comparison run')
+    p.set_defaults(func=_demo)

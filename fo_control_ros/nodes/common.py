@@ -46,8 +46,9 @@ FRAME_BODY = 'base_link'
 SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                         reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
 # Lockstep streams: every step's message must arrive (a lost one would stall the handshake until the
-# re-publish), so reliable with some depth; the handshake itself bounds how many are in flight.
-LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
+# re-publish), so reliable. The handshake bounds what is in flight to a few steps; the depth of 100
+# lets a slower subscriber (recorder, monitor) lag that far behind without losing samples.
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                           reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 # Diagnostics, state, parameters.
 RELIABLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
@@ -410,6 +411,12 @@ LEVEL_OK, LEVEL_WARN, LEVEL_ERROR, LEVEL_STALE = 0, 1, 2, 3
 
 
 # ---------------------------------------------------------------- main wrapper
+def make_executor(context=None):
+    # rclpy.experimental's EventsExecutor stalled the spin_once loops of the plant in trials here;
+    # the classic executor is used throughout.
+    return SingleThreadedExecutor(context=context)
+
+
 class _Terminate(Exception):
     pass
 
@@ -438,7 +445,7 @@ def run_node(node_class, args: Sequence[str] | None = None) -> int:
                 rclpy.exceptions.InvalidParameterTypeException) as exc:
             print(f'{node_class.__name__}: error: {exc}', file=sys.stderr, flush=True)
             return 2
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
         run = getattr(node, 'run', None)
         if run is not None:

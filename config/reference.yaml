@@ -1,0 +1,6 @@
+# reference_model node (fo_control_ros/nodes/reference_model.py)
+reference_model:
+  ros__parameters:
+    scenario: thesis_tracking     # its setpoint(t) drives G_m; '' = follow /fo/setpoint instead
+    alpha: 1.0                    # model order when following /fo/setpoint (1 = integer G_m)
+    lead: 5                       # lockstep: steps the open-loop reference may run ahead of /clock

@@ -1,0 +1,206 @@
+"""attitude_plant node: hosts models.plant.AttitudePlant (built from a scenario) on ROS topics.
+
+Publishes /fo/attitude and /fo/imu (and /clock in lockstep), subscribes /fo/torque_cmd.
+
+mode=wall: a fixed-rate loop (rate Hz); each period it publishes the measurement stamped with the
+  node clock, processes incoming commands until the period ends, then steps the model with the latest
+  command (zero-order hold). Deadline misses (a measurement published more than one period after its
+  release time, i.e. after the next step should have started) are counted and published on /fo/plant/diagnostics.
+mode=lockstep: step k publishes /clock = t_k = k dt, then attitude and imu stamped t_k, and waits for a
+  torque stamped t_k; only then the model advances. While waiting it re-publishes the step (same
+  messages) every republish_period, so start-up discovery and lost messages never deadlock the loop.
+"""
+import time
+
+import numpy as np
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from geometry_msgs.msg import Vector3Stamped
+from diagnostic_msgs.msg import DiagnosticArray
+
+from fo_control_ros.control.base import ParamSpec
+from fo_control_ros.nodes import common as c
+
+PARAMS = (
+    ParamSpec('scenario', 'thesis_tracking', 'scenario name or YAML path (vehicle, initial state, plant options)',
+              runtime=False),
+    ParamSpec('mode', 'wall', 'timing: wall (fixed-rate loop) or lockstep (sim time, waits for each command)',
+              choices=c.MODES, runtime=False),
+    ParamSpec('rate', 1000.0, 'step rate in Hz (model dt = 1/rate)', 100.0, 2000.0, runtime=False),
+    ParamSpec('duration', 0.0, 'stop after this much simulated time (s); 0 runs until shut down', 0.0, 1e6,
+              runtime=False),
+    ParamSpec('republish_period', 0.05, 'lockstep: re-publish the current step after this wall time (s) '
+              'without an answer', 0.001, 10.0),
+    ParamSpec('diagnostics_period', 1.0, 'wall time between /fo/plant/diagnostics messages (s)', 0.01, 60.0),
+)
+TOPIC_PLANT_DIAGNOSTICS = '/fo/plant/diagnostics'
+
+
+def build_plant(scenario_name: str, dt: float):
+    """(scenario, plant) with the plant at step dt (the scenario's own dt unless the rate differs)."""
+    from fo_control_ros.simulation.scenario import load_scenario
+    scenario = load_scenario(scenario_name)
+    if abs(scenario.dt - dt) > 1e-12:
+        scenario = scenario.with_dt(dt) if hasattr(scenario, 'with_dt') else _replace_dt(scenario, dt)
+    return scenario, scenario.build_plant()
+
+
+def _replace_dt(scenario, dt):
+    import dataclasses
+    return dataclasses.replace(scenario, dt=dt)
+
+
+class AttitudePlantNode(Node):
+    def __init__(self):
+        super().__init__('attitude_plant')
+        self.params = c.ParameterSet(self, PARAMS)
+        p = self.params.values()
+        self.mode = p['mode']
+        self.dt = 1.0 / p['rate']
+        self.dt_ns = int(round(self.dt * 1e9))
+        self.scenario, self.plant = build_plant(p['scenario'], self.dt)
+        self.n_steps = int(round(p['duration'] / self.dt)) if p['duration'] > 0 else None
+        qos = c.stream_qos(self.mode)
+        self.pub_att = self.create_publisher(Vector3Stamped, c.TOPIC_ATTITUDE, qos)
+        self.pub_imu = self.create_publisher(c.Imu, c.TOPIC_IMU, qos)
+        self.pub_clock = self.create_publisher(Clock, c.TOPIC_CLOCK, c.CLOCK_QOS) if self.mode == 'lockstep' else None
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_PLANT_DIAGNOSTICS, c.RELIABLE_QOS)
+        self.create_subscription(Vector3Stamped, c.TOPIC_TORQUE, self._on_torque, qos)
+        self.guard = c.InputGuard()
+        self.k = 0
+        self.u = np.zeros(3)
+        self.u_for_k = None          # lockstep: the command for the current step, once it arrived
+        self.stale_commands = 0      # lockstep: commands for other steps (duplicates, late)
+        self.republished = 0
+        self.misses = 0
+        self.lateness = []           # wall: completion time - release time (s), recent window
+        self.cmd_count = 0
+        self.get_logger().info(c.summary_line(self.get_name(), p) + f' dt={self.dt:g}s')
+
+    # -- messages
+    def _stamp_ns(self) -> int:
+        if self.mode == 'lockstep':
+            return c.step_time_ns(self.k, self.dt)
+        return self.get_clock().now().nanoseconds
+
+    def _publish_measurement(self):
+        m = self.plant.measure()
+        ns = self._stamp_ns()
+        self._msgs = (c.vector3_msg(ns, m.angles),
+                      c.imu_msg(ns, m.quaternion, m.body_rates, getattr(m, 'accel', None)))
+        self._send()
+
+    def _send(self):
+        if self.pub_clock is not None:
+            clock = Clock()
+            clock.clock = self._msgs[0].header.stamp
+            self.pub_clock.publish(clock)
+        self.pub_att.publish(self._msgs[0])
+        self.pub_imu.publish(self._msgs[1])
+
+    def _on_torque(self, msg):
+        u = self.guard.check('torque_cmd', c.vector3_array(msg), 3)
+        if u is None:
+            return  # rejected and counted; keep the last good command
+        self.cmd_count += 1
+        if self.mode == 'lockstep':
+            if c.stamp_to_ns(msg.header.stamp) == c.step_time_ns(self.k, self.dt):
+                self.u_for_k = u
+            else:
+                self.stale_commands += 1
+        else:
+            self.u = u
+
+    def _diagnostics(self):
+        values = {'steps': self.k, 't': self.k * self.dt, 'commands': self.cmd_count,
+                  'deadline_misses': self.misses, 'republished': self.republished,
+                  'stale_commands': self.stale_commands}
+        if self.lateness:
+            lat = np.asarray(self.lateness)
+            values.update({'lateness_p50_us': float(np.percentile(lat, 50) * 1e6),
+                           'lateness_p99_us': float(np.percentile(lat, 99) * 1e6),
+                           'miss_rate': self.misses / max(self.k, 1)})
+        values.update(self.guard.diagnostics())
+        level = c.LEVEL_WARN if self.guard.total_rejected else c.LEVEL_OK
+        self.pub_diag.publish(c.diagnostics_msg(self.get_clock().now().nanoseconds, 'attitude_plant', values,
+                                                level, self.guard.last_reason or 'ok'))
+
+    def _done(self) -> bool:
+        return self.n_steps is not None and self.k >= self.n_steps
+
+    # -- loops
+    def run(self, executor):
+        if self.mode == 'lockstep':
+            self._run_lockstep(executor)
+        else:
+            self._run_wall(executor)
+        self._diagnostics()
+        lat = ''
+        if self.lateness:
+            q = np.percentile(np.asarray(self.lateness) * 1e6, [50, 99, 100])
+            lat = f' (lateness p50 {q[0]:.0f} us, p99 {q[1]:.0f} us, max {q[2]:.0f} us)'
+        self.get_logger().info(f'finished after {self.k} steps (t={self.k * self.dt:.3f} s), '
+                               f'{self.misses} deadline misses{lat}, {self.guard.total_rejected} commands rejected')
+        return 0
+
+    def _run_lockstep(self, executor):
+        period = self.params.value('republish_period')
+        diag_period = self.params.value('diagnostics_period')
+        next_diag = time.monotonic() + diag_period
+        self._publish_measurement()
+        sent = time.monotonic()
+        while not self._done():
+            executor.spin_once(timeout_sec=max(0.0, sent + period - time.monotonic()))
+            if self.u_for_k is not None:
+                self.plant.step(self.u_for_k)
+                self.u = self.u_for_k
+                self.u_for_k = None
+                self.k += 1
+                if self._done():
+                    break
+                self._publish_measurement()
+                sent = time.monotonic()
+                if sent > next_diag:
+                    self._diagnostics()
+                    next_diag = sent + diag_period
+            elif time.monotonic() - sent >= period:
+                self._send()  # nobody answered step k yet: discovery still going or a message lost
+                self.republished += 1
+                sent = time.monotonic()
+                period = self.params.value('republish_period')
+
+    def _run_wall(self, executor):
+        period = self.dt
+        diag_period = self.params.value('diagnostics_period')
+        start = time.monotonic()
+        next_diag = start + diag_period
+        while not self._done():
+            release = start + self.k * period
+            self._publish_measurement()
+            # Deadline of step k = the next release: its measurement must be out before then.
+            late = time.monotonic() - release
+            self.lateness.append(late)
+            if len(self.lateness) > 20000:
+                del self.lateness[:10000]
+            if late > period:
+                self.misses += 1
+            end = release + period
+            while True:
+                left = end - time.monotonic()
+                if left <= 0:
+                    break
+                executor.spin_once(timeout_sec=left)
+            self.plant.step(self.u)
+            self.k += 1
+            if time.monotonic() > next_diag:
+                self._diagnostics()
+                next_diag += diag_period
+
+
+def main(args=None):
+    import sys
+    sys.exit(c.run_node(AttitudePlantNode, args))
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,307 @@
+"""controller node: hosts any controller of fo_control_ros.control (asc | dsac | fodsac | sac | pid).
+
+Subscribes /fo/attitude, /fo/imu (y and body rates -> y_rate = kinematics.euler_rates(y, omega)) and
+/fo/reference (x_m and u_m of one step, see reference_model.py); publishes /fo/torque_cmd stamped with
+the measurement's stamp, and /fo/controller/diagnostics.
+
+Parameters: the node's own (below) plus the chosen controller's PARAMS under their own names, with
+defaults from config/<algorithm>.yaml; runtime ones can be set while running and take effect on the
+next step (controller.set_param), others are read-only.
+
+mode=lockstep: steps exactly once per measurement stamp t_k, when attitude, imu and reference stamped
+  t_k are all there (reference may have arrived earlier). A repeated measurement for a step already
+  answered (the plant re-publishing) gets the cached command again, never a second controller step.
+mode=wall: steps on each new measurement (attitude and imu with the same stamp, or, with
+  trigger=attitude, each attitude with the latest imu) using the newest reference. A watchdog checks
+  input ages (receive time, monotonic clock): attitude, imu or reference older than input_timeout ->
+  failsafe: the hold command (zero torque, or the last command with hold=last) is published every
+  watchdog tick and the diagnostics report the fault at level ERROR; control resumes on fresh data.
+NaN/Inf or wrongly sized inputs are rejected and counted (diagnostics rejected.*), never used.
+"""
+import math
+import time
+
+import numpy as np
+from rclpy.node import Node
+from geometry_msgs.msg import Vector3Stamped
+from diagnostic_msgs.msg import DiagnosticArray
+
+from fo_control_ros.control.base import ParamSpec
+from fo_control_ros.nodes import common as c
+
+ALGORITHMS = ('asc', 'dsac', 'fodsac', 'sac', 'pid')
+NODE_PARAMS = (
+    ParamSpec('algorithm', 'asc', 'controller to host', choices=ALGORITHMS, runtime=False),
+    ParamSpec('mode', 'wall', 'timing: wall or lockstep (see attitude_plant)', choices=c.MODES, runtime=False),
+    ParamSpec('rate', 1000.0, 'control rate in Hz (controller dt = 1/rate; equal to the plant rate)',
+              100.0, 2000.0, runtime=False),
+    ParamSpec('input_timeout', 0.02, 'wall: attitude/imu/reference older than this (s) -> failsafe', 0.001, 10.0),
+    ParamSpec('hold', 'zero', 'failsafe command: zero torque or the last command', choices=('zero', 'last')),
+    ParamSpec('trigger', 'pair', 'wall: step on attitude+imu with equal stamps (pair) or on each attitude',
+              choices=('pair', 'attitude'), runtime=False),
+    ParamSpec('diagnostics_every', 10, 'publish diagnostics every N control steps', 1, 100000),
+)
+
+
+def controller_specs(algorithm: str):
+    """The controller class's PARAMS with defaults from config/<algorithm>.yaml where it has them."""
+    import dataclasses
+    from fo_control_ros import control
+    specs = tuple(control.controller_class(algorithm).PARAMS)
+    try:
+        defaults = dict(control.load_params(algorithm))
+    except FileNotFoundError:
+        defaults = {}
+    return tuple(dataclasses.replace(s, default=_as_default(s.default, defaults[s.name])) if s.name in defaults
+                 else s for s in specs)
+
+
+def _as_default(template, value):
+    if isinstance(template, float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return value
+
+
+class ControllerNode(Node):
+    def __init__(self):
+        super().__init__('controller', automatically_declare_parameters_from_overrides=False)
+        self.node_params = c.ParameterSet(self, NODE_PARAMS)
+        p = self.node_params.values()
+        self.algorithm = p['algorithm']
+        self.mode = p['mode']
+        self.dt = 1.0 / p['rate']
+        self.dt_ns = int(round(self.dt * 1e9))
+        from fo_control_ros import control
+        from fo_control_ros.models import kinematics
+        self.euler_rates = kinematics.euler_rates
+        specs = controller_specs(self.algorithm)
+        # Declared without a change hook first; the controller is built from the declared values
+        # (parameter file overrides included), then later sets go through controller.set_param.
+        self.ctrl_params = c.ParameterSet(self, specs, on_change=None)
+        cp = self.ctrl_params.values()
+        self.controller = control.make_controller(self.algorithm, cp, self.dt)
+        self.controller.reset()
+        self.ctrl_params.on_change = self._set_gain
+        self.node_params.on_change = lambda name, value: None
+
+        qos = c.stream_qos(self.mode)
+        self.pub_u = self.create_publisher(Vector3Stamped, c.TOPIC_TORQUE, qos)
+        self.pub_diag = self.create_publisher(DiagnosticArray, c.TOPIC_DIAGNOSTICS, c.RELIABLE_QOS)
+        self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_attitude, qos)
+        self.create_subscription(c.Imu, c.TOPIC_IMU, self._on_imu, qos)
+        self.create_subscription(c.JointState, c.TOPIC_REFERENCE, self._on_reference, qos)
+        self.create_subscription(Vector3Stamped, c.TOPIC_SETPOINT, self._on_setpoint, qos)
+
+        self.guard = c.InputGuard()
+        # newest accepted input of each kind: stamp_ns -> data (lockstep keeps a few stamps)
+        self.att, self.imu, self.ref = {}, {}, {}
+        self.recv = {'attitude': None, 'imu': None, 'reference': None}   # monotonic receive times
+        self.u_m_hold = None
+        self.last_k_ns = None        # stamp of the last step computed
+        self.last_u = np.zeros(3)
+        self.t0_ns = None
+        self.steps = 0
+        self.republished = 0
+        self.failsafe = False
+        self.failsafe_count = 0
+        self.failsafe_reason = ''
+        self.failsafe_age = 0.0
+        self.step_us = 0.0
+        self.last_diag = {}
+        self.set_count = 0
+        if self.mode == 'wall':
+            # Watchdog at a quarter of the timeout: the failsafe fires at most timeout/4 late.
+            self.watchdog = self.create_timer(p['input_timeout'] / 4.0, self._on_watchdog)
+        self.get_logger().info(c.summary_line(self.get_name(), {**p, **cp}, limit=16))
+
+    # -- parameters
+    def _set_gain(self, name, value):
+        self.controller.set_param(name, value)  # ValueError -> refused with its message
+        self.set_count += 1
+
+    # -- inputs
+    def _on_attitude(self, msg):
+        y = self.guard.check('attitude', c.vector3_array(msg), 3)
+        if y is None:
+            return
+        ns = c.stamp_to_ns(msg.header.stamp)
+        self._store(self.att, ns, y, 'attitude')
+        self._try_step(ns, source='attitude')
+
+    def _on_imu(self, msg):
+        q, w, a = c.imu_arrays(msg)
+        w = self.guard.check('imu', w, 3)
+        if w is None:
+            return
+        ns = c.stamp_to_ns(msg.header.stamp)
+        self._store(self.imu, ns, w, 'imu')
+        self._try_step(ns, source='imu')
+
+    def _on_reference(self, msg):
+        x_m, u_m = c.reference_arrays(msg)
+        x_m = self.guard.check('reference', x_m if x_m is not None else [], 6)
+        if x_m is None:
+            return
+        if u_m is not None:
+            u_m = self.guard.check('reference.effort', u_m, 3)
+            if u_m is None:
+                return
+        ns = c.stamp_to_ns(msg.header.stamp)
+        self._store(self.ref, ns, (x_m, u_m), 'reference')
+        if self.mode == 'lockstep':
+            self._try_step(ns, source='reference')
+
+    def _on_setpoint(self, msg):
+        u = self.guard.check('setpoint', c.vector3_array(msg), 3)
+        if u is not None:
+            self.u_m_hold = u
+
+    def _store(self, buf, ns, value, kind):
+        self.recv[kind] = time.monotonic()
+        buf[ns] = value
+        if len(buf) > 64:  # bounded: drop the oldest stamps
+            for old in sorted(buf)[:-32]:
+                del buf[old]
+
+    # -- stepping
+    def _try_step(self, ns, source):
+        if self.mode == 'lockstep':
+            self._try_step_lockstep(ns)
+        else:
+            self._try_step_wall(ns, source)
+
+    def _try_step_lockstep(self, ns):
+        if self.last_k_ns is not None and ns <= self.last_k_ns:
+            # A measurement for a step we answered: the plant is waiting again (lost command or
+            # late-joining subscriber). Answer with the cached command; never step twice.
+            if ns == self.last_k_ns and ns in self.att and ns in self.imu:
+                self._publish_u(ns, self.last_u)
+                self.republished += 1
+            return
+        # The step to do is the oldest stamp newer than the last one that has all three inputs.
+        cand = sorted(s for s in self.att if (self.last_k_ns is None or s > self.last_k_ns))
+        for s in cand:
+            if s in self.imu and s in self.ref:
+                self._step(s, self.att[s], self.imu[s], self.ref[s])
+                for buf in (self.att, self.imu, self.ref):
+                    for old in [x for x in buf if x < s]:
+                        del buf[old]
+                break
+
+    def _try_step_wall(self, ns, source):
+        if self.last_k_ns is not None and ns <= self.last_k_ns:
+            return
+        trigger = self.node_params.value('trigger')
+        if trigger == 'pair':
+            if ns not in self.att or ns not in self.imu:
+                return
+            y, w = self.att[ns], self.imu[ns]
+        else:
+            if source != 'attitude' or not self.imu:
+                return
+            y, w = self.att[ns], self.imu[max(self.imu)]
+        if not self.ref:
+            return
+        if not self._fresh():
+            return  # the watchdog publishes the hold command
+        self._step(ns, y, w, self.ref[max(self.ref)])
+        for buf in (self.att, self.imu):
+            for old in [x for x in buf if x <= ns]:
+                del buf[old]
+        for old in [x for x in self.ref if x < max(self.ref)]:
+            del self.ref[old]
+
+    def _step(self, ns, y, w, ref):
+        x_m, u_m = ref
+        if u_m is None:
+            u_m = self.u_m_hold if self.u_m_hold is not None else x_m[:3]
+        if self.t0_ns is None:
+            self.t0_ns = ns if self.mode == 'wall' else 0
+        # t_k = k dt exactly as the offline runner computes it (k from the stamp)
+        t = round((ns - self.t0_ns) / self.dt_ns) * self.dt
+        y_rate = self.euler_rates(y, w)
+        t_start = time.perf_counter()
+        out = self.controller.step(t, y, y_rate, x_m, u_m)
+        self.step_us = (time.perf_counter() - t_start) * 1e6
+        u = np.asarray(out.u, dtype=float)
+        if u.shape != (3,) or not np.all(np.isfinite(u)):
+            # The controllers guard themselves; this is the node's last line: never publish NaN.
+            self.guard._reject('controller_output', 'NaN/Inf or wrong size')
+            u = np.zeros(3)
+        self.last_k_ns = ns
+        self.last_u = u
+        self.steps += 1
+        if self.failsafe:
+            self.get_logger().info(f'fresh inputs again: control resumed after failsafe ({self.failsafe_reason})')
+            self.failsafe = False
+        self._publish_u(ns, u)
+        self.last_diag = out.diagnostics
+        track = x_m[:3] - y
+        self._track = track
+        if self.steps % self.node_params.value('diagnostics_every') == 0:
+            self._publish_diag(ns)
+
+    def _publish_u(self, ns, u):
+        self.pub_u.publish(c.vector3_msg(ns, u))
+
+    # -- failsafe
+    def _ages(self):
+        now = time.monotonic()
+        return {k: (math.inf if v is None else now - v) for k, v in self.recv.items()}
+
+    def _fresh(self) -> bool:
+        timeout = self.node_params.value('input_timeout')
+        return all(a <= timeout for a in self._ages().values())
+
+    def _on_watchdog(self):
+        timeout = self.node_params.value('input_timeout')
+        ages = self._ages()
+        stale = {k: a for k, a in ages.items() if a > timeout}
+        if not stale:
+            return
+        if self.steps == 0 and all(math.isinf(a) for a in ages.values()):
+            return  # nothing received yet: not flying, nothing to fail safe from
+        if not self.failsafe:
+            self.failsafe = True
+            self.failsafe_count += 1
+            self.failsafe_age = max(a for a in stale.values() if not math.isinf(a)) if any(
+                not math.isinf(a) for a in stale.values()) else math.inf
+            self.failsafe_reason = ', '.join(f'{k} {"never received" if math.isinf(a) else f"stale {a * 1e3:.1f} ms"}'
+                                             for k, a in stale.items())
+            self.get_logger().warning(f'failsafe: {self.failsafe_reason} (input_timeout '
+                                      f'{timeout * 1e3:.1f} ms): publishing {self.node_params.value("hold")} command')
+        hold = self.last_u if self.node_params.value('hold') == 'last' else np.zeros(3)
+        self._publish_u(self.get_clock().now().nanoseconds, hold)
+        self._publish_diag(self.get_clock().now().nanoseconds)
+
+    # -- diagnostics
+    def _publish_diag(self, ns):
+        values = {'t': (ns - (self.t0_ns or 0)) * 1e-9 if self.mode == 'lockstep' else self.steps * self.dt,
+                  'steps': self.steps, 'step_time_us': self.step_us,
+                  'failsafe.active': float(self.failsafe), 'failsafe.count': self.failsafe_count,
+                  'failsafe.age_ms': self.failsafe_age * 1e3 if math.isfinite(self.failsafe_age) else -1.0,
+                  'republished': self.republished, 'param_sets': self.set_count}
+        for i, ax in enumerate(c.AXES):
+            values[f'u.{ax}'] = float(self.last_u[i])
+            if hasattr(self, '_track'):
+                values[f'track_error.{ax}'] = float(self._track[i])
+        values.update(self.guard.diagnostics())
+        values.update(c.flatten_diagnostics(self.last_diag))
+        if self.failsafe:
+            level, message = c.LEVEL_ERROR, f'failsafe: {self.failsafe_reason}'
+        elif self.guard.total_rejected:
+            level, message = c.LEVEL_WARN, f'{self.guard.total_rejected} inputs rejected (last: {self.guard.last_reason})'
+        else:
+            level, message = c.LEVEL_OK, 'ok'
+        self.pub_diag.publish(c.diagnostics_msg(ns, f'controller: {self.algorithm}', values, level, message))
+
+
+def main(args=None):
+    import sys
+    sys.exit(c.run_node(ControllerNode, args))
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,130 @@
+"""reference_model node: hosts models.reference.ReferenceModel, publishes /fo/reference.
+
+/fo/reference (sensor_msgs/JointState) carries, for ONE step k and stamped t_k: position = y_m(t_k),
+velocity = y_m_dot(t_k) (x_m channel-interleaved) and effort = u_m(t_k), the model input of that step.
+The controller therefore gets x_m and u_m of the same step from one message, as the offline runner
+uses them (u_m = setpoint(t_k), x_m = reference.x_m, then reference.step(u_m)).
+
+Input: `scenario` set -> u_m(t) = scenario.setpoint(t) and /fo/setpoint is published too (stamped t_k);
+`scenario` empty -> u_m = the latest /fo/setpoint received (held).
+
+mode=wall: a timer at `rate` publishes x_m, u_m then steps the model.
+mode=lockstep: driven by the plant's /clock. On /clock = t_k it makes sure the references of steps
+k..k+lead have been published (a scenario reference is open loop, so it may run `lead` steps ahead;
+that takes it off the critical path of the plant -> controller -> plant handshake). A /clock that
+does not advance means the plant is re-publishing a step nobody answered: then the cached window
+k..k+lead is published again, so a controller that joined late still gets step k.
+"""
+import collections
+
+import numpy as np
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from geometry_msgs.msg import Vector3Stamped
+
+from fo_control_ros.control.base import ParamSpec
+from fo_control_ros.nodes import common as c
+
+PARAMS = (
+    ParamSpec('scenario', 'thesis_tracking', "scenario whose setpoint(t) drives the model; '' = follow /fo/setpoint",
+              runtime=False),
+    ParamSpec('mode', 'wall', 'timing: wall (timer at rate) or lockstep (follows the plant /clock)',
+              choices=c.MODES, runtime=False),
+    ParamSpec('rate', 1000.0, 'step rate in Hz (model dt = 1/rate)', 100.0, 2000.0, runtime=False),
+    ParamSpec('alpha', 1.0, "reference-model order (1 = integer G_m; <1 fractional, used when scenario is '')",
+              0.05, 1.0, runtime=False),
+    ParamSpec('lead', 5, 'lockstep: steps the reference may run ahead of the plant clock (scenario mode)', 0, 100),
+)
+
+
+class ReferenceModelNode(Node):
+    def __init__(self):
+        super().__init__('reference_model')
+        self.params = c.ParameterSet(self, PARAMS)
+        p = self.params.values()
+        self.mode = p['mode']
+        self.dt = 1.0 / p['rate']
+        self.scenario = None
+        if p['scenario']:
+            from fo_control_ros.simulation.scenario import load_scenario
+            self.scenario = load_scenario(p['scenario'])
+            if abs(self.scenario.dt - self.dt) > 1e-12:
+                from fo_control_ros.nodes.attitude_plant import _replace_dt
+                self.scenario = (self.scenario.with_dt(self.dt) if hasattr(self.scenario, 'with_dt')
+                                 else _replace_dt(self.scenario, self.dt))
+            self.model = self.scenario.build_reference()
+        else:
+            from fo_control_ros.models.reference import ReferenceModel
+            self.model = ReferenceModel(dt=self.dt, alpha=p['alpha'])
+            self.model.reset()
+        qos = c.stream_qos(self.mode)
+        self.pub_ref = self.create_publisher(c.JointState, c.TOPIC_REFERENCE, qos)
+        self.pub_sp = self.create_publisher(Vector3Stamped, c.TOPIC_SETPOINT, qos) if self.scenario else None
+        if self.scenario is None:
+            self.create_subscription(Vector3Stamped, c.TOPIC_SETPOINT, self._on_setpoint, qos)
+        self.guard = c.InputGuard()
+        self.u_hold = np.zeros(3)
+        self.j = 0                                    # step of self.model.x_m
+        self.window = collections.deque()             # lockstep: (k, ref msg, setpoint msg) published
+        self.last_clock_k = -1
+        if self.mode == 'lockstep':
+            self.create_subscription(Clock, c.TOPIC_CLOCK, self._on_clock, c.CLOCK_QOS)
+        else:
+            self.start_ns = None
+            self.create_timer(self.dt, self._on_timer)
+        self.get_logger().info(c.summary_line(self.get_name(), p) + f' dt={self.dt:g}s')
+
+    def _on_setpoint(self, msg):
+        u = self.guard.check('setpoint', c.vector3_array(msg), 3)
+        if u is not None:
+            self.u_hold = u
+
+    def _u_m(self, k: int) -> np.ndarray:
+        if self.scenario is not None:
+            return np.asarray(self.scenario.setpoint(k * self.dt), dtype=float)
+        return self.u_hold.copy()
+
+    def _make(self, stamp_ns: int):
+        """Messages for the current step j, then advance the model one step."""
+        u_m = self._u_m(self.j)
+        ref = c.reference_msg(stamp_ns, self.model.x_m, u_m)
+        sp = c.vector3_msg(stamp_ns, u_m) if self.pub_sp is not None else None
+        self.model.step(u_m)
+        self.j += 1
+        return ref, sp
+
+    def _publish(self, ref, sp):
+        if sp is not None:
+            self.pub_sp.publish(sp)
+        self.pub_ref.publish(ref)
+
+    def _on_timer(self):
+        ref, sp = self._make(self.get_clock().now().nanoseconds)
+        self._publish(ref, sp)
+
+    def _on_clock(self, msg):
+        k = int(round(c.stamp_to_ns(msg.clock) / (self.dt * 1e9)))
+        lead = self.params.value('lead') if self.scenario is not None else 0
+        repeat = k <= self.last_clock_k
+        self.last_clock_k = max(k, self.last_clock_k)
+        while self.window and self.window[0][0] < k:
+            self.window.popleft()
+        if repeat:
+            for _, ref, sp in self.window:
+                self._publish(ref, sp)
+        while self.j < k:  # the plant moved on further than we published (a lost /clock): catch up
+            self._make(c.step_time_ns(self.j, self.dt))
+        while self.j <= k + lead:
+            kk = self.j
+            ref, sp = self._make(c.step_time_ns(kk, self.dt))
+            self.window.append((kk, ref, sp))
+            self._publish(ref, sp)
+
+
+def main(args=None):
+    import sys
+    sys.exit(c.run_node(ReferenceModelNode, args))
+
+
+if __name__ == '__main__':
+    main()
