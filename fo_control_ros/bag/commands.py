@@ -1,5 +1,95 @@
-"""`fo-control` subcommands of the bag subpackage."""
+"""`fo-control` subcommands of the bag subpackage: bag info / bag recover, replay, analyze.
+
+    fo-control bag info BAG              topics, types, counts, duration (and any damage found)
+    fo-control bag recover IN OUT        rewrite every intact message of a damaged/killed bag into OUT
+    fo-control replay BAG [options]      publish the bag over ROS (runs the `replay` node)
+    fo-control analyze BAG [--output D]  metrics table and thesis-style plots from a bag, no ROS
+"""
+import os
+import sys
+
+
+def cmd_info(args):
+    from .tools import format_info, info
+    d = info(args.bag)
+    print(format_info(d))
+    return 1 if (d['errors'] and args.strict) else 0
+
+
+def cmd_recover(args):
+    from .tools import recover
+    count, errors = recover(args.input, args.output)
+    for f, off, reason in errors:
+        print(f'damage: {f}: offset {off}: {reason}', file=sys.stderr)
+    print(f'recovered {count} messages into {args.output}')
+    return 0
+
+
+def cmd_replay(args):
+    ros_args = ['replay', '--ros-args', '-p', f'bag:={os.path.abspath(args.bag)}',
+                '-p', f'rate:={float(args.rate)}', '-p', f'loop:={"true" if args.loop else "false"}',
+                '-p', f'start_offset:={float(args.start_offset)}', '-p', f'clock:={float(args.clock)}',
+                '-p', f'wait_for_subscribers:={int(args.wait_for_subscribers)}']
+    if args.topics:
+        ros_args += ['-p', 'topics:=[' + ','.join(f"'{t}'" for t in args.topics) + ']']
+    if args.remap:
+        ros_args += ['-p', 'remap:=[' + ','.join(f"'{r}'" for r in args.remap) + ']']
+    if args.qos_overrides:
+        ros_args += ['-p', f'qos_overrides:={os.path.abspath(args.qos_overrides)}']
+    from fo_control_ros.nodes import replay  # imports rclpy: only for this command
+    return replay.main(ros_args)
+
+
+def cmd_analyze(args):
+    from fo_control_ros.simulation.metrics import compute_metrics, format_table
+    from fo_control_ros.simulation.plots import plot_runs
+
+    from .analysis import run_from_bag
+    name = args.name or os.path.basename(os.path.abspath(args.bag).rstrip(os.sep))
+    result = run_from_bag(args.bag, name=name, scenario=args.title or name)
+    t_from = args.t_from if args.t_from is not None else min(5.0, float(result.t[-1]) / 2)
+    metrics = compute_metrics(result, t_from=t_from)
+    print(f'{len(result.t)} steps, {result.t[-1]:.3f} s; metrics from t >= {t_from:g} s')
+    print(format_table({name: metrics}))
+    if not args.no_plots:
+        outdir = args.output or os.path.join(os.path.dirname(os.path.abspath(args.bag)), name + '_plots')
+        for p in plot_runs({name: result}, outdir):
+            print(f'plot: {p}')
+    return 0
 
 
 def register(sub):
     """Add this subpackage's subcommands to the fo-control parser."""
+    p = sub.add_parser('bag', help='inspect or recover rosbag2 MCAP bags (no ROS needed)')
+    bsub = p.add_subparsers(dest='bag_command', metavar='BAG_COMMAND')
+    q = bsub.add_parser('info', help='topics, types, message counts, duration')
+    q.add_argument('bag', help='bag directory or .mcap file')
+    q.add_argument('--strict', action='store_true', help='exit 1 if the bag is damaged')
+    q.set_defaults(func=cmd_info)
+    q = bsub.add_parser('recover', help='rewrite every intact message of a damaged or unfinished bag')
+    q.add_argument('input', help='damaged bag directory or .mcap file')
+    q.add_argument('output', help='new bag directory (must not exist)')
+    q.set_defaults(func=cmd_recover)
+    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+
+    p = sub.add_parser('replay', help='play a bag back over ROS 2 (ours, rosbag2 or rosbags bags)')
+    p.add_argument('bag', help='bag directory or .mcap file')
+    p.add_argument('--rate', type=float, default=1.0, help='speed factor (default 1)')
+    p.add_argument('--loop', action='store_true', help='repeat at the end')
+    p.add_argument('--start-offset', type=float, default=0.0, help='skip the first seconds')
+    p.add_argument('--topics', nargs='+', default=[], help='play only these topics')
+    p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO', help='rename a topic (repeatable)')
+    p.add_argument('--clock', type=float, default=0.0, metavar='HZ', help='publish /clock at HZ (0: off)')
+    p.add_argument('--qos-overrides', default='', metavar='YAML', help='per-topic QoS overrides (rosbag2 format)')
+    p.add_argument('--wait-for-subscribers', type=int, default=0, metavar='N',
+                   help='wait (up to 10 s) until every topic has N subscribers')
+    p.set_defaults(func=cmd_replay)
+
+    p = sub.add_parser('analyze', help='metrics table and plots from a recorded bag (no ROS)')
+    p.add_argument('bag', help='bag directory or .mcap file')
+    p.add_argument('--output', default='', help='plot directory (default BAG_plots next to the bag)')
+    p.add_argument('--t-from', type=float, default=None, help='metrics window start (s; default min(5, T/2))')
+    p.add_argument('--name', default='', help='run name in table and legends (default bag name)')
+    p.add_argument('--title', default='', help='plot title (default run name)')
+    p.add_argument('--no-plots', action='store_true', help='only print the metrics')
+    p.set_defaults(func=cmd_analyze)

@@ -61,6 +61,7 @@ class BagMessage:
 
 def mcap_files(path):
     """The storage files of a bag: a directory (metadata.yaml order, else *.mcap) or a single file."""
+    path = os.fspath(path)
     if os.path.isdir(path):
         meta = read_metadata_yaml(path)
         if meta is not None:
@@ -235,6 +236,7 @@ class BagReader:
     def __init__(self, path, on_error='raise', topics=None):
         if on_error not in ('raise', 'warn'):
             raise ValueError(f"on_error: {on_error!r} not one of ['raise', 'warn']")
+        path = os.fspath(path)
         self.path = path
         self.on_error = on_error
         self.topic_filter = set(topics) if topics else None

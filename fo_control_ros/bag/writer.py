@@ -51,7 +51,7 @@ class _UnbufferedStream:
 
 def bag_paths(path):
     """Bag directory NAME/ -> (dir, NAME_0.mcap, metadata.yaml)."""
-    path = os.path.abspath(path.rstrip(os.sep))
+    path = os.path.abspath(os.fspath(path).rstrip(os.sep))
     name = os.path.basename(path)
     return path, os.path.join(path, f'{name}_0.mcap'), os.path.join(path, 'metadata.yaml')
 

@@ -1,0 +1,128 @@
+"""A RunResult (fo_control_ros.simulation.runner) from a recorded bag, without ROS.
+
+The steps are the /fo/attitude messages. Each step takes, by header stamp, the /fo/reference
+(x_m, and u_m from its effort), /fo/torque_cmd (u), /fo/controller/diagnostics and /fo/imu (body
+rates -> Euler-angle rates) of the same stamp, or the latest earlier one (zero-order hold, for wall
+clock runs where stamps differ); /fo/setpoint gives u_m when the reference carries no effort.
+Layouts as in fo_control_ros/nodes/common.py. Time t is the attitude stamp minus the first stamp.
+"""
+import numpy as np
+
+from .reader import BagReader
+from .tools import Decoder
+
+ATTITUDE = '/fo/attitude'
+IMU = '/fo/imu'
+SETPOINT = '/fo/setpoint'
+REFERENCE = '/fo/reference'
+TORQUE = '/fo/torque_cmd'
+DIAGNOSTICS = '/fo/controller/diagnostics'
+TOPICS = (ATTITUDE, IMU, SETPOINT, REFERENCE, TORQUE, DIAGNOSTICS)
+
+
+def _stamp(msg):
+    st = msg.header.stamp
+    return int(st.sec) * 1_000_000_000 + int(st.nanosec)
+
+
+def _v3(msg):
+    return (msg.vector.x, msg.vector.y, msg.vector.z)
+
+
+def load_streams(path, on_error='warn'):
+    """{topic: (stamps ns array, list of payload)} for the suite topics of a bag."""
+    reader = BagReader(path, on_error=on_error, topics=TOPICS)
+    dec = Decoder()
+    raw = {t: ([], [], []) for t in TOPICS}
+    for m in reader:
+        dec.register(m.type, reader.topic(m.topic).definition)
+        msg = dec.decode(m.data, m.type)
+        stamps, vals, logs = raw[m.topic]
+        stamps.append(_stamp(msg))
+        logs.append(m.log_time)
+        if m.topic in (ATTITUDE, SETPOINT, TORQUE):
+            vals.append(_v3(msg))
+        elif m.topic == REFERENCE:
+            vals.append((list(msg.position) + list(msg.velocity),
+                         list(msg.effort) if len(msg.effort) == 3 else None))
+        elif m.topic == IMU:
+            w = msg.angular_velocity
+            vals.append((w.x, w.y, w.z))
+        else:
+            d = {}
+            for st in msg.status[:1]:
+                for kv in st.values:
+                    try:
+                        d[kv.key] = float(kv.value)
+                    except ValueError:
+                        pass
+            vals.append(d)
+    # Header stamps pair the messages of one step (sim time starts at 0, so a zero stamp is valid);
+    # a bag whose attitude messages are all unstamped falls back to receive times for every topic.
+    use_log = bool(raw[ATTITUDE][0]) and not any(raw[ATTITUDE][0])
+    return {t: (np.asarray(lg if use_log else st, dtype=np.int64), v) for t, (st, v, lg) in raw.items()}
+
+
+def _align(target, stamps):
+    """Index into stamps (sorted) of the same or latest earlier stamp per target stamp, -1 if none."""
+    order = np.argsort(stamps, kind='stable')
+    pos = np.searchsorted(stamps[order], target, side='right') - 1
+    return np.where(pos >= 0, order[np.clip(pos, 0, None)], -1)
+
+
+def run_from_bag(path, name='', scenario='', on_error='warn'):
+    """Build a RunResult from a bag's suite topics (needs at least /fo/attitude and /fo/reference)."""
+    from fo_control_ros.models.kinematics import euler_rates
+    from fo_control_ros.simulation.runner import RunResult
+
+    s = load_streams(path, on_error=on_error)
+    att_t, att = s[ATTITUDE]
+    if len(att_t) == 0:
+        raise ValueError(f'{path}: no {ATTITUDE} messages: cannot build a run')
+    if len(s[REFERENCE][0]) == 0:
+        raise ValueError(f'{path}: no {REFERENCE} messages: cannot build a run')
+    order = np.argsort(att_t, kind='stable')
+    att_t = att_t[order]
+    angles = np.asarray(att, float)[order]
+    n = len(att_t)
+
+    def pick(topic, width, convert):
+        st, vals = s[topic]
+        out = np.full((n, width), np.nan)
+        if len(st):
+            idx = _align(att_t, st)
+            for k, j in enumerate(idx):
+                if j >= 0:
+                    v = convert(vals[j])
+                    if v is not None:
+                        out[k] = v
+        return out
+
+    x_m = pick(REFERENCE, 6, lambda v: v[0] if len(v[0]) == 6 else None)
+    u_m = pick(REFERENCE, 3, lambda v: v[1])
+    if np.isnan(u_m).all() and len(s[SETPOINT][0]):
+        u_m = pick(SETPOINT, 3, lambda v: v)
+    u = pick(TORQUE, 3, lambda v: v)
+    rates = pick(IMU, 3, lambda v: v)
+    if len(s[IMU][0]) and not np.isnan(rates).any():
+        y_rate = np.array([euler_rates(a, w) for a, w in zip(angles, rates)])
+    else:
+        y_rate = np.gradient(angles, att_t * 1e-9, axis=0) if n > 1 else np.zeros_like(angles)
+    # Steps before the first reference/torque sample have nothing to compare: drop them.
+    valid = ~(np.isnan(x_m).any(axis=1) | np.isnan(u).any(axis=1))
+    if not valid.any():
+        raise ValueError(f'{path}: no step has attitude, reference and torque together')
+    first = int(np.argmax(valid))
+    sl = slice(first, None)
+    diag_t, diag_vals = s[DIAGNOSTICS]
+    diagnostics = {}
+    if len(diag_t):
+        keys = sorted({k for d in diag_vals for k in d})
+        idx = _align(att_t, diag_t)
+        for key in keys:
+            diagnostics[key] = np.array([diag_vals[j].get(key, np.nan) if j >= 0 else np.nan for j in idx])[sl]
+    u_m = np.nan_to_num(u_m, nan=0.0)
+    t = (att_t - att_t[first]) * 1e-9
+    return RunResult(t=t[sl], angles=angles[sl], y_rate=y_rate[sl], x_m=np.nan_to_num(x_m[sl]),
+                     u_m=u_m[sl], u=np.nan_to_num(u[sl]), diagnostics=diagnostics, name=name,
+                     scenario=scenario, meta={'bag': str(path)})
