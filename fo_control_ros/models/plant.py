@@ -184,8 +184,11 @@ class AttitudePlant:
         """Vehicle.mix in plain floats: rotor speed commands for (thrust, tau), clipped."""
         v = (self.thrust, tau[0], tau[1], tau[2])
         kt, lo, hi = self.vehicle.k_thrust, self._fmin, self._fmax
-        return tuple(math.sqrt(min(max(b[0] * v[0] + b[1] * v[1] + b[2] * v[2] + b[3] * v[3], lo), hi) / kt)
-                     for b in self._binv)
+        out = []
+        for b in self._binv:
+            f = b[0] * v[0] + b[1] * v[1] + b[2] * v[2] + b[3] * v[3]
+            out.append(math.sqrt((lo if f < lo else hi if f > hi else f) / kt))
+        return tuple(out)
 
     def _rotor_torque(self, w):
         w0, w1, w2, w3 = w[0] * w[0], w[1] * w[1], w[2] * w[2], w[3] * w[3]
@@ -213,55 +216,58 @@ class AttitudePlant:
         tt = math.sin(theta) / ct
         return (p + (sp * q + cp * r) * tt, cp * q - sp * r, (sp * q + cp * r) / ct)
 
-    def _deriv(self, t, x, tau):
-        p, q, r = x[0], x[1], x[2]
-        d = self._disturbance(t, self._t_mid)
-        if self.ideal:
-            tx, ty, tz = tau
-        else:
-            tx, ty, tz = self._rotor_torque(x[6:10])
-        dp, dq, dr = self._omega_dot(p, q, r, tx + d[0], ty + d[1], tz + d[2])
-        out = [dp, dq, dr, *self._euler_dot(p, q, r, x[3], x[4])]
-        if not self.ideal:
-            up, down = self.vehicle.tau_up, self.vehicle.tau_down
-            for wc, w in zip(self._wcmd, x[6:10]):
-                out.append((wc - w) / (up if wc > w else down))
-        return out
-
     def _rk4(self, t, x, tau):
-        h = self.dt
-        k1 = self._deriv(t, x, tau)
-        k2 = self._deriv(t + h / 2, [a + h / 2 * b for a, b in zip(x, k1)], tau)
-        k3 = self._deriv(t + h / 2, [a + h / 2 * b for a, b in zip(x, k2)], tau)
-        k4 = self._deriv(t + h, [a + h * b for a, b in zip(x, k3)], tau)
-        return [a + h / 6 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
-
-    def _rk4_rigid(self, x, tau):
-        """_rk4 for the common case (ideal actuators, no disturbance), inlined: same arithmetic."""
+        """One classical RK4 step of the rigid body (+ rotor lag in 'full' mode), written out in
+        plain floats because it runs every step: x = [p, q, r, phi, theta, psi (, w0..w3)]."""
         J0, J1, J2, J3, J4, J5, J6, J7, J8 = self._J
         I0, I1, I2, I3, I4, I5, I6, I7, I8 = self._Ji
-        tx, ty, tz = tau
         sin, cos = math.sin, math.cos
-
-        def f(p, q, r, phi, theta):
-            h0 = J0 * p + J1 * q + J2 * r
-            h1 = J3 * p + J4 * q + J5 * r
-            h2 = J6 * p + J7 * q + J8 * r
-            mx = tx - (q * h2 - r * h1)
-            my = ty - (r * h0 - p * h2)
-            mz = tz - (p * h1 - q * h0)
-            sp, cp, ct = sin(phi), cos(phi), cos(theta)
-            a = sp * q + cp * r
-            return (I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz, I6 * mx + I7 * my + I8 * mz,
-                    p + a * (sin(theta) / ct), cp * q - sp * r, a / ct)
-
         h = self.dt
         h2 = h / 2
-        p, q, r, phi, th, psi = x
-        k1 = f(p, q, r, phi, th)
-        k2 = f(p + h2 * k1[0], q + h2 * k1[1], r + h2 * k1[2], phi + h2 * k1[3], th + h2 * k1[4])
-        k3 = f(p + h2 * k2[0], q + h2 * k2[1], r + h2 * k2[2], phi + h2 * k2[3], th + h2 * k2[4])
-        k4 = f(p + h * k3[0], q + h * k3[1], r + h * k3[2], phi + h * k3[3], th + h * k3[4])
+        if self._dist:
+            dists = (self._disturbance(t, self._t_mid), self._disturbance(t + h2, self._t_mid),
+                     self._disturbance(t + h, self._t_mid))
+        else:
+            dists = ((0.0, 0.0, 0.0),) * 3
+        ideal = self.ideal
+        if ideal:
+            tx0, ty0, tz0 = tau
+        else:
+            cx0, cx1, cx2, cx3 = self._cx
+            cy0, cy1, cy2, cy3 = self._cy
+            cz0, cz1, cz2, cz3 = self._cz
+            c0, c1, c2, c3 = self._wcmd
+            up, down = self.vehicle.tau_up, self.vehicle.tau_down
+
+        def f(s, d):
+            p, q, r, phi, theta = s[0], s[1], s[2], s[3], s[4]
+            if ideal:
+                tx, ty, tz = tx0, ty0, tz0
+            else:
+                a0, a1, a2, a3 = s[6] * s[6], s[7] * s[7], s[8] * s[8], s[9] * s[9]
+                tx = cx0 * a0 + cx1 * a1 + cx2 * a2 + cx3 * a3
+                ty = cy0 * a0 + cy1 * a1 + cy2 * a2 + cy3 * a3
+                tz = cz0 * a0 + cz1 * a1 + cz2 * a2 + cz3 * a3
+            h0 = J0 * p + J1 * q + J2 * r
+            h1 = J3 * p + J4 * q + J5 * r
+            h2_ = J6 * p + J7 * q + J8 * r
+            mx = tx + d[0] - (q * h2_ - r * h1)
+            my = ty + d[1] - (r * h0 - p * h2_)
+            mz = tz + d[2] - (p * h1 - q * h0)
+            sp, cp, ct = sin(phi), cos(phi), cos(theta)
+            a = sp * q + cp * r
+            out = (I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz, I6 * mx + I7 * my + I8 * mz,
+                   p + a * (sin(theta) / ct), cp * q - sp * r, a / ct)
+            if ideal:
+                return out
+            w0, w1, w2, w3 = s[6], s[7], s[8], s[9]
+            return out + ((c0 - w0) / (up if c0 > w0 else down), (c1 - w1) / (up if c1 > w1 else down),
+                          (c2 - w2) / (up if c2 > w2 else down), (c3 - w3) / (up if c3 > w3 else down))
+
+        k1 = f(x, dists[0])
+        k2 = f([v + h2 * k for v, k in zip(x, k1)], dists[1])
+        k3 = f([v + h2 * k for v, k in zip(x, k2)], dists[1])
+        k4 = f([v + h * k for v, k in zip(x, k3)], dists[2])
         h6 = h / 6
         return [v + h6 * (a + 2 * b + 2 * c + d) for v, a, b, c, d in zip(x, k1, k2, k3, k4)]
 
@@ -294,8 +300,6 @@ class AttitudePlant:
             self._wcmd = self._mix(tau)
         if self._fde is not None:
             self._step_fractional(tau)
-        elif self.ideal and not self._dist:
-            self._x = self._rk4_rigid(self._x, tau)
         else:
             self._x = self._rk4(self.t, self._x, tau)
         self.k += 1
