@@ -410,3 +410,33 @@ def test_reference_rejects_nan_and_bad_args():
         ReferenceModel(alpha=1.5)
     with pytest.raises(ValueError, match='dt'):
         ReferenceModel(dt=0)
+
+
+# ---- property tests ------------------------------------------------------------------------
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+angle = st.floats(-3.1, 3.1)
+pitch = st.floats(-1.55, 1.55)
+rate = st.floats(-20, 20)
+
+
+@settings(max_examples=200, deadline=None)
+@given(angle, pitch, angle, rate, rate, rate)
+def test_property_kinematics_round_trips(phi, theta, psi, p, q, r):
+    a = np.array([phi, theta, psi])
+    assert np.allclose(kin.quaternion_to_euler(kin.euler_to_quaternion(a)), a, atol=1e-7)
+    w = np.array([p, q, r])
+    ad = kin.euler_rates(a, w)
+    assert np.allclose(kin.body_rates_from_euler_rates(a, ad), w, atol=1e-7 * (1 + np.abs(ad).max()))
+    # the single-vector fast path equals the broadcast path
+    assert np.allclose(ad, kin.euler_rates(a[None, :], w[None, :])[0], rtol=1e-13, atol=1e-13)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.floats(0.1, 3), st.floats(0.1, 3), st.floats(0, 0.5), st.floats(-0.5, 0), st.floats(0.6, 5))
+def test_property_dead_zone_inverse(m_r, m_l, b_r, b_l, u_abs):
+    dz = DeadZone(m_r, m_l, b_r, b_l)
+    eps = 0.02
+    for u in (u_abs, -u_abs):
+        v = dz.inverse(u, eps)
+        assert abs(dz(v) - u) <= dz.inverse_error_bound(u, eps) + 1e-12

@@ -118,7 +118,9 @@ def cmd_compare(args) -> int:
 
 
 def _common(p):
-    p.add_argument('--scenario', required=True, help='scenario name in sim/scenarios/ or a YAML path')
+    from fo_control_ros.models.config import available
+    shipped = ', '.join(available('scenarios')) or 'none found'
+    p.add_argument('--scenario', required=True, help=f'scenario name in sim/scenarios/ ({shipped}) or a YAML path')
     p.add_argument('--output', default=None, help='output directory (default sim_output/<scenario>-...)')
     p.add_argument('--duration', type=float, default=None, help='override the scenario duration (s)')
     p.add_argument('--t-from', type=float, default=None, help='metrics window start (s; default from the scenario)')
