@@ -6,8 +6,8 @@ mode=wall: a fixed-rate loop (rate Hz); each period it publishes the measurement
   node clock, processes incoming commands until the period ends, then steps the model with the latest
   command (zero-order hold). Deadline misses (a measurement published more than one period after its
   release time, i.e. after the next step should have started) are counted and published on /fo/plant/diagnostics.
-mode=lockstep: step k publishes /clock = t_k = k dt, then attitude and imu stamped t_k, and waits for a
-  torque stamped t_k; only then the model advances. While waiting it re-publishes the step (same
+mode=lockstep: step k publishes attitude and imu stamped t_k = k dt (and /clock = t_k every clock_every
+  steps, before them), and waits for a torque stamped t_k; only then the model advances. While waiting it re-publishes the step (same
   messages) every republish_period, so start-up discovery and lost messages never deadlock the loop.
 """
 import time
@@ -31,6 +31,8 @@ PARAMS = (
               runtime=False),
     ParamSpec('republish_period', 0.05, 'lockstep: re-publish the current step after this wall time (s) '
               'without an answer', 0.001, 10.0),
+    ParamSpec('clock_every', 10, 'lockstep: publish /clock every N steps (sim-time granularity N dt; every step '
+              'costs each use_sim_time node a callback per step)', 1, 1000),
     ParamSpec('diagnostics_period', 1.0, 'wall time between /fo/plant/diagnostics messages (s)', 0.01, 60.0),
 )
 TOPIC_PLANT_DIAGNOSTICS = '/fo/plant/diagnostics'
@@ -59,6 +61,7 @@ class AttitudePlantNode(Node):
         self.dt = 1.0 / p['rate']
         self.dt_ns = int(round(self.dt * 1e9))
         self.scenario, self.plant = build_plant(p['scenario'], self.dt)
+        self.clock_every = p['clock_every']
         self.n_steps = int(round(p['duration'] / self.dt)) if p['duration'] > 0 else None
         qos = c.stream_qos(self.mode)
         self.pub_att = self.create_publisher(Vector3Stamped, c.TOPIC_ATTITUDE, qos)
@@ -91,7 +94,7 @@ class AttitudePlantNode(Node):
         self._send()
 
     def _send(self):
-        if self.pub_clock is not None:
+        if self.pub_clock is not None and self.k % self.clock_every == 0:
             clock = Clock()
             clock.clock = self._msgs[0].header.stamp
             self.pub_clock.publish(clock)

@@ -9,17 +9,17 @@ Input: `scenario` set -> u_m(t) = scenario.setpoint(t) and /fo/setpoint is publi
 `scenario` empty -> u_m = the latest /fo/setpoint received (held).
 
 mode=wall: a timer at `rate` publishes x_m, u_m then steps the model.
-mode=lockstep: driven by the plant's /clock. On /clock = t_k it makes sure the references of steps
+mode=lockstep: driven by the plant's steps, seen as /fo/attitude stamps (the plant publishes /clock only
+every few steps). On an attitude stamped t_k it makes sure the references of steps
 k..k+lead have been published (a scenario reference is open loop, so it may run `lead` steps ahead;
-that takes it off the critical path of the plant -> controller -> plant handshake). A /clock that
-does not advance means the plant is re-publishing a step nobody answered: then the cached window
+that takes it off the critical path of the plant -> controller -> plant handshake). A step that
+does not advance (same attitude stamp again) means the plant is re-publishing a step nobody answered: then the cached window
 k..k+lead is published again, so a controller that joined late still gets step k.
 """
 import collections
 
 import numpy as np
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
 from geometry_msgs.msg import Vector3Stamped
 
 from fo_control_ros.control.base import ParamSpec
@@ -28,12 +28,12 @@ from fo_control_ros.nodes import common as c
 PARAMS = (
     ParamSpec('scenario', 'thesis_tracking', "scenario whose setpoint(t) drives the model; '' = follow /fo/setpoint",
               runtime=False),
-    ParamSpec('mode', 'wall', 'timing: wall (timer at rate) or lockstep (follows the plant /clock)',
+    ParamSpec('mode', 'wall', 'timing: wall (timer at rate) or lockstep (follows the plant steps)',
               choices=c.MODES, runtime=False),
     ParamSpec('rate', 1000.0, 'step rate in Hz (model dt = 1/rate)', 100.0, 2000.0, runtime=False),
     ParamSpec('alpha', 1.0, "reference-model order (1 = integer G_m; <1 fractional, used when scenario is '')",
               0.05, 1.0, runtime=False),
-    ParamSpec('lead', 5, 'lockstep: steps the reference may run ahead of the plant clock (scenario mode)', 0, 100),
+    ParamSpec('lead', 5, 'lockstep: steps the reference may run ahead of the plant (scenario mode)', 0, 100),
 )
 
 
@@ -68,7 +68,7 @@ class ReferenceModelNode(Node):
         self.window = collections.deque()             # lockstep: (k, ref msg, setpoint msg) published
         self.last_clock_k = -1
         if self.mode == 'lockstep':
-            self.create_subscription(Clock, c.TOPIC_CLOCK, self._on_clock, c.CLOCK_QOS)
+            self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_attitude, qos)
         else:
             self.start_ns = None
             self.create_timer(self.dt, self._on_timer)
@@ -102,8 +102,8 @@ class ReferenceModelNode(Node):
         ref, sp = self._make(self.get_clock().now().nanoseconds)
         self._publish(ref, sp)
 
-    def _on_clock(self, msg):
-        k = int(round(c.stamp_to_ns(msg.clock) / (self.dt * 1e9)))
+    def _on_attitude(self, msg):
+        k = int(round(c.stamp_to_ns(msg.header.stamp) / (self.dt * 1e9)))
         lead = self.params.value('lead') if self.scenario is not None else 0
         repeat = k <= self.last_clock_k
         self.last_clock_k = max(k, self.last_clock_k)
@@ -112,7 +112,7 @@ class ReferenceModelNode(Node):
         if repeat:
             for _, ref, sp in self.window:
                 self._publish(ref, sp)
-        while self.j < k:  # the plant moved on further than we published (a lost /clock): catch up
+        while self.j < k:  # the plant moved on further than we published (a lost message): catch up
             self._make(c.step_time_ns(self.j, self.dt))
         while self.j <= k + lead:
             kk = self.j

@@ -1,0 +1,57 @@
+"""Lockstep sim time over real DDS, nodes in separate processes: the ROS run equals the offline runner."""
+import numpy as np
+import pytest
+import rclpy
+
+from fo_control_ros.control import make_controller
+from fo_control_ros.nodes.monitor import Monitor
+from fo_control_ros.nodes.suite import Suite, SuiteOptions
+from fo_control_ros.simulation.metrics import compute_metrics
+from fo_control_ros.simulation.runner import run
+from fo_control_ros.simulation.scenario import load_scenario
+
+DURATION = 10.0
+
+
+@pytest.fixture
+def ros_context():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+def test_lockstep_thesis_case_equals_offline_runner(ros_context, tmp_path):
+    monitor = Monitor('lockstep', name='fo_test_monitor', context=ros_context)
+    suite = Suite(SuiteOptions(mode='lockstep', duration=DURATION, algorithm='asc', scenario='thesis_tracking'),
+                  log_dir=str(tmp_path / 'logs'))
+    try:
+        suite.start()
+        ended = suite.wait_any(timeout=240)
+    finally:
+        codes = suite.stop()
+        monitor.close()
+    logs = {p.name: p.read_text() for p in (tmp_path / 'logs').iterdir()}
+    assert ended == ('attitude_plant', 0), (ended, codes, logs)
+    assert all(c in (0, -2) for c in codes.values()), (codes, logs)
+
+    ros = monitor.to_result(name='ros', t0_ns=0)
+    scenario = load_scenario('thesis_tracking').with_duration(DURATION)
+    offline = run(scenario, make_controller('asc', None, scenario.dt))
+    n = scenario.n_steps
+    k = np.round(ros.t / scenario.dt).astype(int)
+    # Every step from 1 s on reached the monitor (reliable lockstep streams); the first ones may
+    # have gone out before the monitor's subscriptions were matched.
+    assert set(range(1000, n)) <= set(k.tolist()), f'{n - len(k)} steps missing'
+    assert k.max() == n - 1
+    # Step by step: the same angles, reference, model input and torque as the offline run.
+    np.testing.assert_allclose(ros.angles, offline.angles[k], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ros.x_m, offline.x_m[k], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ros.u_m, offline.u_m[k], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ros.u, offline.u[k], rtol=0, atol=1e-9)
+    # The metric the issue names: RMS tracking error after 5 s within 1e-6 rad of the offline run.
+    m_ros, m_off = compute_metrics(ros, t_from=5.0), compute_metrics(offline, t_from=5.0)
+    assert m_ros['samples'] == m_off['samples'] == n - 5000
+    assert np.all(np.abs(m_ros['rms'] - m_off['rms']) <= 1e-6), (m_ros['rms'], m_off['rms'])
+    assert np.all(m_off['rms'] < 5e-3)  # and it is a tracking run, not two identical failures
+    print('lockstep RMS', m_ros['rms'], 'offline RMS', m_off['rms'])
