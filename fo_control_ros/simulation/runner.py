@@ -30,9 +30,16 @@ AXES = ('roll', 'pitch', 'yaw')
 class RunResult:
     """One closed-loop run as arrays (one row per step); also built from a recorded bag.
 
-    angles: Euler angles the controller saw (measured); true_angles: the plant's state (None when
-    unknown, e.g. from a bag); metrics use true_angles when present, else angles.
-    diagnostics: name -> (N,) array (NaN where a key was absent at a step).
+    Row k belongs to t_k = t[k]:
+      angles, y_rate   what the controller saw (measured Euler angles and Euler-angle rates)
+      x_m (N, 6)       reference state (y_m[0:3], y_m_dot[0:3]); u_m commanded angles; u torque command
+      true_angles, body_rates   the plant's true state at t_k (None when unknown, e.g. from a bag);
+                       metrics use true_angles when present, else angles
+      applied_torque   torque acting on the body at the end of step k (t_{k+1}): saturated,
+                       dead-zoned, after the motor lag
+      diagnostics      name -> (N,) array of the controller's diagnostics (NaN where absent)
+      torque_limit (3,), meta (dt, rejected_commands, vehicle)
+    Required: t, angles, y_rate, x_m, u_m, u; the rest is optional (a bag gives what it has).
     """
     t: np.ndarray
     angles: np.ndarray
