@@ -204,6 +204,9 @@ def test_settling_time_of_exponential():
     assert settling_time(t, e, 0.02) == pytest.approx(math.log(50), abs=1.1e-3)
     assert math.isnan(settling_time(t, np.ones_like(t), 0.5))
     assert settling_time(t, 0.1 * e, 0.5) == 0.0
+    diverged = e.copy()
+    diverged[-10:] = np.nan
+    assert math.isnan(settling_time(t, diverged, 0.02))
 
 
 def test_settling_band_from_initial_error():

@@ -26,6 +26,7 @@ RK4 on a_dot = W(a) omega with omega linear over the step).
 
 `applied_torque` is the torque acting at the end of the last step (saturated, dead-zoned, after the
 motor lag), without disturbances; `disturbance_torque` is the disturbance at that time.
+The angles are the integrated Euler angles (not wrapped to (-pi, pi]; the thesis model).
 Measurement: t = plant time when it is delivered; angles (rad, ZYX, FRD/NED), body_rates (rad/s,
 FRD), quaternion (w, x, y, z) of the measured angles, accel = specific force in FRD (0, 0, -T/m).
 """

@@ -35,7 +35,7 @@ def _trapz(y, x):
 
 def settling_time(t, e, band) -> float:
     """First time after which |e| <= band holds to the end; NaN if the last sample is outside."""
-    outside = np.flatnonzero(np.abs(e) > band)
+    outside = np.flatnonzero(~(np.abs(e) <= band))   # NaN counts as outside
     if outside.size == 0:
         return float(t[0])
     last = outside[-1]
