@@ -10,9 +10,12 @@
 # LIMITATION of this set: with the full actuator chain (motor lag 12.5/25 ms) it is not robust:
 #   thesis references with motor lag -> pitch RMS ~ 3e-3 rad (oscillating); steps, tilt_recovery and
 #   hand_push scenarios diverge (the gains wind up once the torque saturates).
-# Tuned variant for the full actuator chain: pfc_D: [0.1]*3, pfc_s0: [10.0]*3 (a larger PFC keeps the
-#   augmented plant passive past the motor corner): steps RMS ~ 3e-2..5e-2 rad, tilt_recovery ~ 2e-2 rad,
-#   at the price of a larger PFC offset on thesis_tracking (RMS up to 1.4e-2 rad on yaw).
+# Variants tried for the full actuator chain (RMS roll/pitch/yaw in rad; none keeps thesis_tracking <= 2e-3):
+#   T: [1.0]*3             no divergence: tilt_recovery 1.7e-2/1.3e-2/4.5e-2, steps 4.8e-4/6.1e-3/7.1e-3,
+#                          thesis refs + motor lag 2.4e-4/5.9e-3/8.7e-3, thesis_tracking 2.2e-4/1.3e-4/9.5e-3
+#   pfc_D: [0.1]*3, pfc_s0: [10.0]*3   (larger PFC, passive past the motor corner): steps 2.6e-2/5.4e-2/3.1e-2,
+#                          tilt_recovery 2.0e-2/1.6e-2/8.7e-3, thesis_tracking 2.4e-3/5.4e-3/1.4e-2 (PFC offset)
+#   T: [0.4]*3             steps 1.3e-3/6.6e-3/7.0e-3 but tilt_recovery still diverges
 # Theorem 2.2 PFC (pfc: inverse): the defaults k = 20, z = 2, p = 40 pass the minimum-phase check with
 #   the 25 ms lag; stiffer leads (k >= 200) stabilise the rigid body but not the lagged one and are refused.
 controller:

@@ -3,6 +3,30 @@
     ctrl = make_controller('dsac')                 # parameters from config/dsac.yaml
     ctrl = make_controller('asc', {'T': 0.1})      # file values, then these overrides
     out = ctrl.step(t, y, y_rate, x_m, u_m)        # out.u (3,) torque N m, out.diagnostics {name: float}
+    ctrl.set_param('gamma_i_e', [50.0] * 3)         # next step; ValueError naming parameter and range
+    ctrl.reset()
+
+Inputs: y Euler angles (3,), y_rate Euler-angle rates (3,), x_m (6,) = (y_m[0:3], y_m_dot[0:3]),
+u_m (3,). Classes: CONTROLLERS[name] with NAME, PARAMS (tuple of base.ParamSpec); construction
+validates every parameter; a non-finite input is rejected (output held, fault counted).
+
+Diagnostics (flat dict str -> float, <axis> in roll, pitch, yaw), every controller:
+    u.<axis>        torque the controller asked for, after saturation (N m)
+    sat.<axis>      1.0 if that axis saturated at torque_limit this sample
+    e.<axis>        angle tracking error y_m - a (rad)
+    e_a.<axis>      error the law uses: augmented y_m - (y + y_f) (DSAC family), angle error (PID)
+    y_f.<axis>      PFC output (0 without a PFC)
+    faults          non-finite inputs (or a non-finite law) rejected since reset()
+    fault           1.0 on a held sample, else 0.0
+    dz_inv.<axis>   command after the dead-zone inverse (only with deadzone_inverse: true)
+DSAC, FO-DSAC, ASC, SAC (decentralised entries):
+    K_e.<axis> K_x.<axis> K_xd.<axis> K_u.<axis>       total gains K = K_P + K_I on e_a, y_m, y_m_dot, u_m
+    K_Ie.<axis> K_Ix.<axis> K_Ixd.<axis> K_Iu.<axis>   their integral (adaptive-state) parts
+    proj.<axis>     1.0 if a gain projection/clip acted on that axis this sample
+ASC adds K_s.<axis>, K_Is.<axis> (gain on psi), psi.<axis> (macro-variable), s.<axis> (residual).
+SAC adds every entry of the total gain matrices K_e[i,j] (3x3), K_x[i,j] (3x6), K_u[i,j] (3x3)
+and K_norm (Frobenius norm of K).
+PID adds rate_sp.<axis> (body-rate setpoint, rad/s), rate_err.<axis>, i.<axis> (integrator, N m).
 """
 import os
 

@@ -19,9 +19,12 @@ Safeguards done here for every controller:
 - optional smooth dead-zone inverse (source 003 eqs 4-5) in front of the plant: the controller's
   saturated torque v is mapped to the command that the dead zone turns back into about v.
 Subclasses implement `_configure()` (derive internal constants from self.p), `_reset()` and
-`_step(t, y, yr, xm, um) -> (u list of 3 floats, diagnostics dict)` in plain float math (small numpy
-arrays cost microseconds per operation; a 1 kHz loop over a 60 s flight must run far faster
-than real time).
+`_step(t, y, yr, xm, um) -> (u list of 3 floats, diagnostics dict)` (or None when the law itself
+produced a non-finite value: then the output is held and a fault counted, state untouched) in plain
+float math (small numpy arrays cost microseconds per operation; a 1 kHz loop over a 60 s flight
+must run far faster than real time), and `_after_output(v)` to commit their new state once the
+saturated output v is accepted. The dead-zone inverse happens after `_after_output`, so a PFC is
+driven by the torque the controller wanted, not by the pre-compensated command.
 """
 import math
 from dataclasses import dataclass, field
