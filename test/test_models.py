@@ -45,6 +45,8 @@ def test_euler_rates_inverse_and_matrix():
     assert np.allclose(kin.body_rates_from_euler_rates(a, ad), w, atol=1e-9)
     W = kin.euler_rates_matrix(a)
     assert np.allclose(np.einsum('nij,nj->ni', W, w), ad, atol=1e-12)
+    # nested lists of 3 samples take the broadcast path, not the single-vector one
+    assert np.allclose(kin.euler_rates(a[:3].tolist(), w[:3].tolist()), ad[:3])
     # single vectors work too; level attitude: W = I
     assert np.allclose(kin.euler_rates([0, 0, 0], [0.1, 0.2, 0.3]), [0.1, 0.2, 0.3])
     assert np.allclose(kin.wrap_angle([3 * math.pi, -3 * math.pi + 0.1]), [math.pi, -math.pi + 0.1])

@@ -40,7 +40,9 @@ def euler_rates_matrix(angles) -> np.ndarray:
 
 
 def _single(v):
-    return (isinstance(v, np.ndarray) and v.shape == (3,)) or (isinstance(v, (list, tuple)) and len(v) == 3)
+    if isinstance(v, np.ndarray):
+        return v.shape == (3,)
+    return isinstance(v, (list, tuple)) and len(v) == 3 and not any(hasattr(x, '__len__') for x in v)
 
 
 def euler_rates(angles, body_rates) -> np.ndarray:
