@@ -56,6 +56,15 @@ def test_required_scenarios_ship_and_load():
     assert st.setpoint(0.5)[0] == 0.0 and st.setpoint(1.0)[0] == 0.2 and st.setpoint(10.5)[0] == 0.0
 
 
+def test_every_shipped_scenario_loads_and_builds():
+    for n in available('scenarios'):
+        s = load_scenario(n)
+        assert s.name == n, f'{n}.yaml: name {s.name!r} differs from the file name'
+        p, r = s.build_plant(), s.build_reference()
+        assert np.array_equal(p.angles, s.initial_angles) and np.all(r.x_m == 0)
+        assert s.description
+
+
 GOOD = {'duration': 1.0, 'setpoint': {'roll': 0.1}}
 
 
