@@ -14,6 +14,14 @@ value(item) never changes state; commit(item) stores it.
 import numpy as np
 
 
+def _dot_time(buf, w):
+    """sum_k buf[:, k] w[k] for each row: einsum over the contiguous time axis.
+
+    (Not BLAS gemv: a multithreaded gemv stalls for milliseconds on an oversubscribed machine.)
+    """
+    return np.einsum('ij,j->i', buf, w)
+
+
 class ExactMemory:
     def __init__(self, p, m, weights, variable=False):
         self.p, self.m = p, m
@@ -23,27 +31,34 @@ class ExactMemory:
 
     def reset(self):
         self.count = 0
-        self.buf = np.zeros((64, self.p, self.m))
-        self.table = None if self.variable else self.weights(np.arange(65))
+        self.buf = np.zeros((self.p, self.m, 64))             # time along the last axis
+        self._set_table(None if self.variable else self.weights(np.arange(65)))
+
+    def _set_table(self, table):
+        self.table = table
+        # reversed copies per data vector: lags c..1 are rev[L-1-c : L-1], contiguous
+        self.rev = None if table is None else [np.ascontiguousarray(table[::-1, q])
+                                               for q in range(self.p)]
 
     def advance(self, step=None):
         if self.variable:
-            self.table = self.weights(np.arange(self.count + 1), step)
+            self._set_table(self.weights(np.arange(self.count + 1), step))
         elif self.table.shape[0] < self.count + 1:
-            self.table = self.weights(np.arange(2 * self.table.shape[0]))
+            self._set_table(self.weights(np.arange(2 * self.table.shape[0])))
 
     def value(self, item):
         c = self.count
         out = self.table[0] @ item
         if c:
-            w = self.table[c:0:-1].reshape(-1)                 # lags c..1 for items 0..c-1
-            out = out + w @ self.buf[:c].reshape(c * self.p, self.m)
+            L = self.table.shape[0]
+            for q in range(self.p):
+                out = out + _dot_time(self.buf[q, :, :c], self.rev[q][L - 1 - c:L - 1])
         return out
 
     def commit(self, item):
-        if self.count == self.buf.shape[0]:
-            self.buf = np.concatenate((self.buf, np.zeros_like(self.buf)))
-        self.buf[self.count] = item
+        if self.count == self.buf.shape[2]:
+            self.buf = np.concatenate((self.buf, np.zeros_like(self.buf)), axis=2)
+        self.buf[:, :, self.count] = item
         self.count += 1
 
 
@@ -56,23 +71,30 @@ class ShortMemory:
 
     def reset(self):
         self.count = 0
-        self.buf = np.zeros((2 * self.keep, self.p, self.m))   # doubled ring: contiguous window
-        self.table = None if self.variable else self.weights(np.arange(self.keep + 1))
+        self.buf = np.zeros((self.p, self.m, 2 * self.keep))   # doubled ring: contiguous window
+        self._set_table(None if self.variable else self.weights(np.arange(self.keep + 1)))
+
+    def _set_table(self, table):
+        self.table = table
+        # lags keep..1 for the window oldest..newest
+        self.rev = None if table is None else [np.ascontiguousarray(table[self.keep:0:-1, q])
+                                               for q in range(self.p)]
 
     def advance(self, step=None):
         if self.variable:
-            self.table = self.weights(np.arange(self.keep + 1), step)
+            self._set_table(self.weights(np.arange(self.keep + 1), step))
 
     def value(self, item):
-        q = self.count % self.keep
-        window = self.buf[q:q + self.keep]                     # oldest .. newest (zeros if unfilled)
-        w = self.table[self.keep:0:-1].reshape(-1)
-        return self.table[0] @ item + w @ window.reshape(self.keep * self.p, self.m)
+        q0 = self.count % self.keep
+        out = self.table[0] @ item
+        for q in range(self.p):
+            out = out + _dot_time(self.buf[q, :, q0:q0 + self.keep], self.rev[q])
+        return out
 
     def commit(self, item):
-        q = self.count % self.keep
-        self.buf[q] = item
-        self.buf[q + self.keep] = item
+        q0 = self.count % self.keep
+        self.buf[:, :, q0] = item
+        self.buf[:, :, q0 + self.keep] = item
         self.count += 1
 
 

@@ -158,25 +158,32 @@ class _Operator:
         self.beyond_horizon = False
         if self._corr is not None:
             self._corr['child'].reset()
+            self._corr['n'] = None
             self._corr['nodes'] = np.zeros((len(self._corr['sigma']), self.m))
 
     # -- correction -----------------------------------------------------------------------------
-    def _corr_weights(self, n, commit):
-        """Correction weights V (J+1,) on samples 0..J at output index n, or None."""
+    def _corr_weights(self, n, commit=None):
+        """Correction weights V (J+1,) on samples 0..J at output index n, or None.
+
+        They depend on n only (the moment operator is fed t_n^sigma), so they are computed once
+        per n and the moment operator is advanced right away.
+        """
         c = self._corr
-        if c is None:
+        if c is None or n == 0:
+            if c is not None and c.get('n') != n:
+                c['child'].step(np.power(0.0, c['sigma']))
+                c['n'], c['V'] = n, None
             return None
+        if c.get('n') == n:
+            return c['V']
         tn = n * self.h
-        tsig = np.power(tn, c['sigma'])
-        child = c['child']
-        q = child._evaluate(tsig, commit)
-        if n == 0:
-            return None
+        q = c['child'].step(np.power(tn, c['sigma']))
         a = self._alpha_at(n)
-        exact = np.array([self._exact_power(a, s, tn) for s in c['sigma']])
-        E = (exact - q) * c['scale']
+        exact = self._exact_powers(a, c['sigma'], tn)
         J = min(n, len(c['sigma']) - 1)
-        return c['minv'][J] @ E[:J + 1]
+        V = c['minv'][J] @ ((exact - q) * c['scale'])[:J + 1]
+        c['n'], c['V'] = n, V
+        return V
 
     # -- public API -----------------------------------------------------------------------------
     def step(self, x):
@@ -196,7 +203,7 @@ class _Operator:
 
     def _evaluate(self, x, commit):
         n = self.n
-        V = self._corr_weights(n, commit)
+        V = self._corr_weights(n)
         if n == 0 and not self.node_items:
             out = np.zeros(self.m)
             if commit:
@@ -223,7 +230,7 @@ class _Operator:
 
     def _lead(self, n):
         lead = self._lead_plain(n)
-        V = self._corr_weights(n, False)
+        V = self._corr_weights(n)
         if V is not None and n < V.shape[0]:
             lead += V[n]
         return lead
@@ -258,7 +265,7 @@ class RLIntegral(_Operator):
             coef = (base * _phi(z, '0'))[:, None]
         return self._weights(a, np.arange(1)), rho, coef
 
-    def _exact_power(self, a, sigma, t):
+    def _exact_powers(self, a, sigma, t):
         return W.exact_power_rl(a, sigma, t)
 
     def _item(self, x):
@@ -323,8 +330,9 @@ class CaputoDerivative(_Operator):
         rho = np.exp(-z)
         return [[c0]], rho, (w * rho * _phi(z, '0'))[:, None]
 
-    def _exact_power(self, a, sigma, t):
-        return W.exact_power_caputo(a, sigma, t)
+    def _exact_powers(self, a, sigma, t):
+        out = W.exact_power_rld(a, sigma, t)
+        return np.where(sigma == 0, 0.0, out)
 
     def _item(self, x):
         return (x - self._prev)[None, :]
@@ -350,7 +358,7 @@ class GLDerivative(_Operator):
         r, c, self.soe_error = gl_weights_soe(a, 2, float(f'{kmax:.6g}'), self.eps)
         return local, r, (self.h ** -a * c * r ** 2)[:, None]
 
-    def _exact_power(self, a, sigma, t):
+    def _exact_powers(self, a, sigma, t):
         return W.exact_power_rld(a, sigma, t)
 
     def _item(self, x):
