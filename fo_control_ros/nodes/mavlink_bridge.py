@@ -1,0 +1,212 @@
+"""mavlink_bridge: thin rclpy node around fo_control_ros.mavlink.bridge.BridgeCore.
+
+Publishes  /fo/attitude (Vector3Stamped, Euler angles of each ATTITUDE), /fo/imu (Imu: quaternion
+           and body rates of the same ATTITUDE sample, acceleration of the newest HIGHRES_IMU),
+           /fo/vehicle_state (DiagnosticArray, reliable + transient local: armed, mode, link up and
+           why, counters), /diagnostics (the same status at 1 Hz).
+Subscribes /fo/torque_cmd (Vector3Stamped): the controller output, forwarded as a setpoint
+           (torque mode: N m, normalised by the vehicle's torque limit; body_rate mode: rad/s).
+Services   ~/arm (std_srvs/SetBool: true arm, false disarm), ~/offboard (SetBool: true pre-streams
+           neutral setpoints for `prestream_time` s of vehicle time if not yet streaming, requests
+           OFFBOARD / GUIDED_NOGPS, then forwards the controller; false leaves it), ~/request_streams
+           (Trigger). Each sends COMMAND_LONG with resend and timeout and reports the ACK.
+Non-finite torque commands are rejected and counted (never sent). The signing key is read from
+`signing_key_file` and never logged or published (only an 8-hex-digit id of it).
+"""
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Vector3Stamped
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu
+from std_srvs.srv import SetBool, Trigger
+
+from fo_control_ros.control.base import ParamSpec
+from fo_control_ros.mavlink import link
+from fo_control_ros.mavlink.bridge import OUTPUT_MODES, BridgeConfig, BridgeCore, CommandFailed
+from fo_control_ros.nodes import common
+
+TOPIC_VEHICLE_STATE = '/fo/vehicle_state'
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+PARAMS = (
+    ParamSpec('connection', 'udpin:127.0.0.1:14540', 'mavutil connection string (udpin:, udpout:, tcp:, tcpin:, serial)',
+              runtime=False),
+    ParamSpec('target_system', 1, 'autopilot system id (frames from others are ignored and counted)', 1, 255, runtime=False),
+    ParamSpec('target_component', 1, 'autopilot component id', 0, 255, runtime=False),
+    ParamSpec('source_system', 1, 'our system id', 1, 255, runtime=False),
+    ParamSpec('source_component', 191, 'our component id (191: onboard computer)', 0, 255, runtime=False),
+    ParamSpec('flavour', 'px4', 'autopilot flavour', choices=link.FLAVOURS, runtime=False),
+    ParamSpec('output_mode', 'torque', "'torque' (SET_ACTUATOR_CONTROL_TARGET) or 'body_rate' (SET_ATTITUDE_TARGET)",
+              choices=OUTPUT_MODES, runtime=False),
+    ParamSpec('setpoint_rate', 250.0, 'neutral pre-stream rate fallback (Hz)', 1.0, 2000.0, runtime=False),
+    ParamSpec('stream_rate_attitude', 250.0, 'requested ATTITUDE rate (Hz, 0 disables)', 0.0, 2000.0, runtime=False),
+    ParamSpec('stream_rate_attitude_quaternion', 50.0, 'requested ATTITUDE_QUATERNION rate (Hz)', 0.0, 2000.0, runtime=False),
+    ParamSpec('stream_rate_highres_imu', 50.0, 'requested HIGHRES_IMU rate (Hz)', 0.0, 2000.0, runtime=False),
+    ParamSpec('stream_rate_sys_status', 5.0, 'requested SYS_STATUS rate (Hz)', 0.0, 2000.0, runtime=False),
+    ParamSpec('request_streams_on_connect', True, 'send MAV_CMD_SET_MESSAGE_INTERVAL once the autopilot is seen',
+              runtime=False),
+    ParamSpec('vehicle', 'iris', 'vehicle (sim/vehicles) whose torque limit normalises torque-mode controls', runtime=False),
+    ParamSpec('max_body_rate', [3.8, 3.8, 3.5], 'body_rate mode setpoint clip (rad/s)', 1e-3, 100.0, runtime=False),
+    ParamSpec('thrust', 0.5, 'normalised thrust sent with every setpoint', 0.0, 1.0, runtime=False),
+    ParamSpec('heartbeat_timeout', 3.0, 'autopilot heartbeat silence -> link down (s)', 0.1, 60.0, runtime=False),
+    ParamSpec('output_timeout', 0.1, 'controller output silence -> stop streaming (s)', 0.001, 10.0, runtime=False),
+    ParamSpec('command_timeout', 0.5, 'COMMAND_ACK wait per try (s)', 0.01, 10.0, runtime=False),
+    ParamSpec('command_retries', 3, 'resends of an unacknowledged command', 0, 20, runtime=False),
+    ParamSpec('prestream_time', 1.2, 'neutral setpoints before OFFBOARD is requested (s of vehicle time)', 0.0, 10.0,
+              runtime=False),
+    ParamSpec('signing_key_file', '', 'MAVLink 2 signing key file (empty: no signing)', runtime=False),
+)
+
+
+class MavlinkBridge(Node):
+    def __init__(self):
+        super().__init__('mavlink_bridge')
+        self.params = common.ParameterSet(self, PARAMS)
+        p = self.params.values()
+        key = link.load_signing_key(p['signing_key_file']) if p['signing_key_file'] else None
+        from fo_control_ros.models.vehicle import load_vehicle
+        vehicle = load_vehicle(p['vehicle'])
+        self.cfg = BridgeConfig(
+            connection=p['connection'], target_system=p['target_system'], target_component=p['target_component'],
+            source_system=p['source_system'], source_component=p['source_component'], flavour=p['flavour'],
+            output_mode=p['output_mode'], setpoint_rate=p['setpoint_rate'],
+            stream_rates={'ATTITUDE': p['stream_rate_attitude'],
+                          'ATTITUDE_QUATERNION': p['stream_rate_attitude_quaternion'],
+                          'HIGHRES_IMU': p['stream_rate_highres_imu'], 'SYS_STATUS': p['stream_rate_sys_status']},
+            torque_limit=tuple(vehicle.torque_limit), max_body_rate=tuple(p['max_body_rate']), thrust=p['thrust'],
+            heartbeat_timeout=p['heartbeat_timeout'], output_timeout=p['output_timeout'],
+            command_timeout=p['command_timeout'], command_retries=p['command_retries'], signing_key=key)
+        self.prestream_time = p['prestream_time']
+        self.pub_att = self.create_publisher(Vector3Stamped, common.TOPIC_ATTITUDE, common.SENSOR_QOS)
+        self.pub_imu = self.create_publisher(Imu, common.TOPIC_IMU, common.SENSOR_QOS)
+        self.pub_state = self.create_publisher(DiagnosticArray, TOPIC_VEHICLE_STATE, STATE_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', common.RELIABLE_QOS)
+        self.rejected_torque = 0
+        self.create_subscription(Vector3Stamped, common.TOPIC_TORQUE, self._on_torque, common.SENSOR_QOS)
+        self.create_service(SetBool, '~/arm', self._srv_arm)
+        self.create_service(SetBool, '~/offboard', self._srv_offboard)
+        self.create_service(Trigger, '~/request_streams', self._srv_streams)
+        self.core = BridgeCore(self.cfg, on_attitude=self._on_attitude, on_state=self._publish_state)
+        self._streams_requested = not p['request_streams_on_connect']
+        self.create_timer(1.0, self._tick)
+        self.core.start()
+        shown = {k: v for k, v in p.items() if k != 'signing_key_file'}
+        shown['signing'] = f'on (key id {self.core.key_id})' if key else 'off'
+        self.get_logger().info(common.summary_line('mavlink_bridge', shown))
+
+    # ------------------------------------------------------------ MAVLink -> ROS
+    def _on_attitude(self, s):
+        ns = self.get_clock().now().nanoseconds
+        self.pub_att.publish(common.vector3_msg(ns, s.angles))
+        self.pub_imu.publish(common.imu_msg(ns, s.quaternion, s.body_rates, s.accel))
+
+    def _status(self, state) -> DiagnosticStatus:
+        st = DiagnosticStatus()
+        st.name = 'mavlink_bridge: vehicle'
+        st.hardware_id = f'mavlink {state["target"]}'
+        if not state['link_up']:
+            st.level, st.message = bytes([common.LEVEL_ERROR]), f'link down: {state["link_reason"]}'
+        elif state['output_state'] == 'stale':
+            st.level, st.message = bytes([common.LEVEL_WARN]), 'controller output stale: streaming stopped'
+        else:
+            st.level = bytes([common.LEVEL_OK])
+            st.message = f'{state["mode"]}, {"armed" if state["armed"] else "disarmed"}, {state["output_state"]}'
+        vals = dict(state)
+        vals['rejected_torque_cmd'] = self.rejected_torque
+        st.values = [KeyValue(key=k, value=str(v)) for k, v in vals.items()]
+        return st
+
+    def _publish_state(self, state=None):
+        state = state or self.core.state()
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [self._status(state)]
+        self.pub_state.publish(arr)
+        return arr
+
+    def _tick(self):
+        if not self._streams_requested and self.core.link_up:
+            self._streams_requested = True
+            self._request_streams()
+        self.pub_diag.publish(self._publish_state())
+
+    # ------------------------------------------------------------ ROS -> MAVLink
+    def _on_torque(self, msg):
+        u = common.vector3_array(msg)
+        if not np.all(np.isfinite(u)):
+            self.rejected_torque += 1
+            return
+        self.core.send_output(u)
+
+    def _request_streams(self):
+        res = self.core.request_streams()
+        bad = {k: v for k, v in res.items() if v != self.core.d.MAV_RESULT_ACCEPTED}
+        if bad:
+            self.get_logger().warning(f'stream rate requests not accepted: {bad}')
+        return res, bad
+
+    def _srv_streams(self, request, response):
+        try:
+            res, bad = self._request_streams()
+            response.success = not bad
+            response.message = f'results {res}'
+        except CommandFailed as exc:
+            response.success, response.message = False, str(exc)
+        return response
+
+    def _srv_arm(self, request, response):
+        try:
+            self.core.arm(bool(request.data))
+            response.success, response.message = True, 'armed' if request.data else 'disarmed'
+        except CommandFailed as exc:
+            response.success, response.message = False, str(exc)
+        return response
+
+    def _srv_offboard(self, request, response):
+        core = self.core
+        try:
+            if request.data:
+                if not core.streaming:
+                    core.start_streaming('neutral')
+                    start = core.latest.time_boot_ms if core.latest else None
+                    t_end = time.monotonic() + 10 * self.prestream_time + 5
+                    while time.monotonic() < t_end and (
+                            core.latest is None or start is None or
+                            core.latest.time_boot_ms - start < self.prestream_time * 1000):
+                        if start is None and core.latest is not None:
+                            start = core.latest.time_boot_ms
+                        time.sleep(0.005)
+                core.set_offboard(True)
+                core.start_streaming('controller')
+                response.message = f'offboard ({core.mode}); forwarding {common.TOPIC_TORQUE}'
+            else:
+                core.set_offboard(False)
+                core.stop_streaming()
+                response.message = f'left offboard ({core.mode})'
+            response.success = True
+        except CommandFailed as exc:
+            response.success, response.message = False, str(exc)
+        return response
+
+    def run(self, executor):
+        # spin_once in a loop (not spin()): Python signal handlers get to run between callbacks.
+        import rclpy
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        return 0
+
+    def close(self):
+        self.core.close()
+
+
+def main(args=None):
+    return common.run_node(MavlinkBridge, args)
+
+
+if __name__ == '__main__':
+    import sys
+    sys.exit(main())

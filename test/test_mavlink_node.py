@@ -1,0 +1,119 @@
+"""The mavlink_bridge node as a real process: MAVLink over UDP to the SITL vehicle, ROS over DDS."""
+import os
+import socket
+import subprocess
+import sys
+import time
+
+os.environ['MAVLINK20'] = '1'
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+rclpy = pytest.importorskip('rclpy')
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import Vector3Stamped  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from sensor_msgs.msg import Imu  # noqa: E402
+from std_srvs.srv import SetBool  # noqa: E402
+
+from fo_control_ros.mavlink import fuzz  # noqa: E402
+from fo_control_ros.mavlink.netutil import free_udp_port  # noqa: E402
+from fo_control_ros.mavlink.vehicle import SitlVehicle, VehicleConfig  # noqa: E402
+from fo_control_ros.models.plant import AttitudePlant  # noqa: E402
+from fo_control_ros.nodes import common  # noqa: E402
+from fo_control_ros.nodes.mavlink_bridge import STATE_QOS, TOPIC_VEHICLE_STATE  # noqa: E402
+
+
+def _spin_until(ex, cond, timeout):
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        ex.spin_once(timeout_sec=0.05)
+        if cond():
+            return True
+    return cond()
+
+
+def _state(msg):
+    return {kv.key: kv.value for kv in msg.status[0].values}
+
+
+def test_bridge_node_publishes_attitude_imu_state_and_arms(tmp_path):
+    port = free_udp_port()
+    plant = AttitudePlant('iris', 1e-3)
+    plant.reset((0.2, -0.1, 0.5))
+    key_file = tmp_path / 'key'
+    key_file.write_text('node test passphrase')
+    from fo_control_ros.mavlink.link import load_signing_key
+    key = load_signing_key(str(key_file))
+    v = SitlVehicle(plant, VehicleConfig(remotes=[('127.0.0.1', port)], signing_key=key)).start()
+    proc = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.nodes.mavlink_bridge', '--ros-args',
+                             '-p', f'connection:=udpin:127.0.0.1:{port}', '-p', f'signing_key_file:={key_file}'],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    rclpy.init()
+    node = rclpy.create_node('test_mavlink_node')
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    att, imu, states = [], [], []
+    node.create_subscription(Vector3Stamped, common.TOPIC_ATTITUDE, att.append, common.SENSOR_QOS)
+    node.create_subscription(Imu, common.TOPIC_IMU, imu.append, common.SENSOR_QOS)
+    node.create_subscription(DiagnosticArray, TOPIC_VEHICLE_STATE, states.append, STATE_QOS)
+    torque = node.create_publisher(Vector3Stamped, common.TOPIC_TORQUE, common.SENSOR_QOS)
+    arm = node.create_client(SetBool, '/mavlink_bridge/arm')
+    out = ''
+    try:
+        assert _spin_until(ex, lambda: len(att) > 20 and len(imu) > 20 and states, 40), 'no topics from the bridge'
+        a = common.vector3_array(att[-1])
+        assert np.allclose(a, (0.2, -0.1, 0.5), atol=1e-6)
+        q, w, acc = common.imu_arrays(imu[-1])
+        assert np.linalg.norm(q) == pytest.approx(1.0, abs=1e-6) and np.allclose(w, 0, atol=1e-9)
+        assert _spin_until(ex, lambda: _state(states[-1]).get('link_up') == 'True', 10)
+        assert _state(states[-1])['signing'] == 'True'
+
+        # NaN torque commands are rejected at the node and counted; nothing non-finite is sent.
+        bad = Vector3Stamped()
+        bad.vector.x = float('nan')
+        for _ in range(5):
+            torque.publish(bad)
+            _spin_until(ex, lambda: False, 0.05)
+        # Fuzz the bridge's UDP port: no NaN ever reaches /fo/attitude or /fo/imu.
+        frames, _ = fuzz.at_bridge(5000, seed=11)
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        for i, f in enumerate(frames):
+            s.sendto(f, ('127.0.0.1', port))
+            if i % 100 == 0:
+                _spin_until(ex, lambda: False, 0.01)
+        s.close()
+        n0 = len(att)
+        ok = _spin_until(ex, lambda: len(att) > n0 + 50 and int(_state(states[-1]).get('rejected_torque_cmd', 0)) >= 1
+                         and int(_state(states[-1]).get('bad_datagrams', 0)) == 5000, 20)
+        assert ok, _state(states[-1])
+        # Signing is on: the well-formed fuzz frames (NaN fields, foreign systems) carry no signature
+        # and are already rejected as unsigned.
+        assert int(_state(states[-1])['unsigned_rejected']) >= 2000
+        A = np.array([common.vector3_array(m) for m in att])
+        W = np.array([common.imu_arrays(m)[1] for m in imu])
+        assert np.all(np.isfinite(A)) and np.all(np.isfinite(W))
+        assert np.allclose(A, (0.2, -0.1, 0.5), atol=1e-6)   # only the (resting) vehicle's attitude
+        assert arm.wait_for_service(timeout_sec=10)
+        fut = arm.call_async(SetBool.Request(data=True))
+        assert _spin_until(ex, fut.done, 15)
+        assert fut.result().success, fut.result().message
+        assert _spin_until(ex, lambda: _state(states[-1]).get('armed') == 'True', 5)
+        assert v.armed
+
+        # The key never appears in the published state.
+        text = ' '.join(f'{kv.key}={kv.value}' for m in states for kv in m.status[0].values)
+        assert key.hex() not in text and 'passphrase' not in text
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        proc.terminate()
+        try:
+            out = proc.communicate(timeout=10)[0]
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out = proc.communicate()[0]
+        v.stop()
+    assert 'node test passphrase' not in out and key.hex() not in out
+    assert proc.returncode == 0, out
