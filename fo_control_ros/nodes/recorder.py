@@ -83,6 +83,10 @@ def request_qos(offers, depth):
 class Recorder(Node):
     def __init__(self):
         super().__init__('recorder')
+        # From here on SIGTERM only asks the loop to stop, so it can never interrupt the set-up or a
+        # write and leave the bag unfinalised (see run()).
+        self._stop = False
+        signal.signal(signal.SIGTERM, self._on_signal)
         self.params = ParameterSet(self, PARAMS)
         v = self.params.values()
         self.declare_parameter('topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
@@ -104,12 +108,11 @@ class Recorder(Node):
         self.depth = v['queue_depth']
         self.subs = {}
         self.received = 0
-        self._stop = False
         self._own = f'{self.get_namespace().rstrip("/")}/{self.get_name()}'
         self.create_timer(v['discovery_period'], self.discover)
         self.create_timer(min(0.2, v['chunk_interval']), self.writer.maybe_flush)
-        self.get_logger().info(summary_line('recorder', dict(v, topics=self.topics)) + f' -> {self.writer.dir}')
         self.discover()
+        self.get_logger().info(summary_line('recorder', dict(v, topics=self.topics)) + f' -> {self.writer.dir}')
 
     def wanted(self, topic):
         return topic in self.topics if self.topics else bool(self.regex.search(topic))
@@ -159,7 +162,6 @@ class Recorder(Node):
     def run(self, executor):
         # SIGTERM (and SIGINT, through rclpy's handler shutting the context down) end the loop between
         # callbacks, never inside a write; close() then finalises the bag.
-        signal.signal(signal.SIGTERM, self._on_signal)
         while not self._stop and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
         return 0

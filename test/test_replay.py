@@ -1,0 +1,137 @@
+"""Replay over real DDS, separate processes: a bag written by the `rosbags` library (types the suite
+does not use) is played by `fo-control replay` (the replay node) and received by a subscriber with the
+right contents, topic selection and remapping, /clock, and QoS from the recorded offers + overrides."""
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+from rosbags.rosbag2 import Writer
+from rosbags.rosbag2.metadata import parse_qos
+from rosbags.typesys import Stores, get_typestore
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+N = 20
+T0 = 1_700_000_000_000_000_000
+STEP = 50_000_000  # 50 ms between messages in the bag
+
+SUBSCRIBER = textwrap.dedent('''
+    import json, sys, time
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
+    from std_msgs.msg import String
+    from geometry_msgs.msg import PoseStamped
+    from rosgraph_msgs.msg import Clock
+    n = int(sys.argv[1])
+    rclpy.init()
+    node = rclpy.create_node('fo_test_replay_sink')
+    got = {'/chatter': [], '/replayed/pose': [], '/pose': [], '/ignored': [], '/clock': []}
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    node.create_subscription(String, '/chatter', lambda m: got['/chatter'].append(m.data), qos)
+    node.create_subscription(String, '/ignored', lambda m: got['/ignored'].append(m.data), qos)
+    pose = lambda key: (lambda m: got[key].append(
+        [m.header.stamp.sec, m.header.frame_id, m.pose.position.x, m.pose.position.y, m.pose.orientation.w]))
+    node.create_subscription(PoseStamped, '/replayed/pose', pose('/replayed/pose'), qos)
+    node.create_subscription(PoseStamped, '/pose', pose('/pose'), qos)
+    node.create_subscription(Clock, '/clock', lambda m: got['/clock'].append(
+        m.clock.sec * 1000000000 + m.clock.nanosec), qos)
+    print('READY', flush=True)
+    end = time.monotonic() + 90
+    offers = {}
+    while time.monotonic() < end and (len(got['/chatter']) < n or len(got['/replayed/pose']) < n):
+        rclpy.spin_once(node, timeout_sec=0.05)
+        for t in ('/chatter', '/replayed/pose', '/ignored', '/pose'):
+            for info in node.get_publishers_info_by_topic(t):
+                if info.node_name == 'replay':
+                    q = info.qos_profile
+                    offers[t] = [q.reliability.name, q.durability.name]
+    for _ in range(10):
+        rclpy.spin_once(node, timeout_sec=0.05)
+    print('RESULT ' + json.dumps({'got': got, 'offers': offers}), flush=True)
+    node.destroy_node(); rclpy.try_shutdown()
+''')
+
+
+def env():
+    e = dict(os.environ)
+    e['PYTHONPATH'] = ROOT + (os.pathsep + e['PYTHONPATH'] if e.get('PYTHONPATH') else '')
+    return e
+
+
+def qos(reliability, durability):
+    return parse_qos([{'history': 'keep_last', 'depth': 10, 'reliability': reliability, 'durability': durability,
+                       'deadline': {'sec': 0, 'nsec': 0}, 'lifespan': {'sec': 0, 'nsec': 0},
+                       'liveliness': 'automatic', 'liveliness_lease_duration': {'sec': 0, 'nsec': 0},
+                       'avoid_ros_namespace_conventions': False}])
+
+
+def write_rosbags_bag(path):
+    store = get_typestore(Stores.ROS2_JAZZY)
+    String, Pose = store.types['std_msgs/msg/String'], store.types['geometry_msgs/msg/PoseStamped']
+    H, T = store.types['std_msgs/msg/Header'], store.types['builtin_interfaces/msg/Time']
+    P, Pt, Q = (store.types[t] for t in ('geometry_msgs/msg/Pose', 'geometry_msgs/msg/Point',
+                                         'geometry_msgs/msg/Quaternion'))
+    with Writer(path, version=9) as w:
+        chatter = w.add_connection('/chatter', 'std_msgs/msg/String', typestore=store,
+                                   offered_qos_profiles=qos('reliable', 'volatile'))
+        pose = w.add_connection('/pose', 'geometry_msgs/msg/PoseStamped', typestore=store,
+                                offered_qos_profiles=qos('reliable', 'volatile'))
+        ignored = w.add_connection('/ignored', 'std_msgs/msg/String', typestore=store)
+        for i in range(N):
+            t = T0 + i * STEP
+            w.write(chatter, t, store.serialize_cdr(String(data=f'hello {i}'), String.__msgtype__))
+            msg = Pose(header=H(stamp=T(sec=i, nanosec=0), frame_id='map'),
+                       pose=P(position=Pt(x=float(i), y=-0.5 * i, z=0.0), orientation=Q(x=0.0, y=0.0, z=0.0, w=1.0)))
+            w.write(pose, t + 1000, store.serialize_cdr(msg, Pose.__msgtype__))
+            w.write(ignored, t + 2000, store.serialize_cdr(String(data='no'), String.__msgtype__))
+
+
+def test_rosbags_bag_replays_to_a_subscriber(tmp_path):
+    bag = tmp_path / 'from_rosbags'
+    write_rosbags_bag(bag)
+    overrides = tmp_path / 'qos.yaml'
+    overrides.write_text('/chatter:\n  durability: transient_local\n')
+    sink = subprocess.Popen([sys.executable, '-c', SUBSCRIBER, str(N)], env=env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        assert sink.stdout.readline().strip() == 'READY'
+        play = subprocess.run(
+            [sys.executable, '-m', 'fo_control_ros.cli', 'replay', str(bag), '--rate', '2', '--clock', '50',
+             '--topics', '/chatter', '/pose', '--remap', '/pose:=/replayed/pose',
+             '--qos-overrides', str(overrides), '--wait-for-subscribers', '1'],
+            env=env(), capture_output=True, text=True, timeout=180)
+        out, err = sink.communicate(timeout=120)
+    finally:
+        if sink.poll() is None:
+            sink.kill()
+    assert play.returncode == 0, play.stderr
+    assert 'published 40 messages' in play.stderr + play.stdout
+    line = [ln for ln in out.splitlines() if ln.startswith('RESULT ')]
+    assert line, err
+    res = json.loads(line[0][len('RESULT '):])
+    got = res['got']
+    assert got['/chatter'] == [f'hello {i}' for i in range(N)]
+    assert got['/replayed/pose'] == [[i, 'map', float(i), -0.5 * i, 1.0] for i in range(N)]
+    assert got['/pose'] == [] and got['/ignored'] == []  # remapped away / not selected
+    # QoS: recorded offer (reliable, volatile) for the pose; the override made /chatter transient_local
+    assert res['offers']['/replayed/pose'] == ['RELIABLE', 'VOLATILE']
+    assert res['offers']['/chatter'] == ['RELIABLE', 'TRANSIENT_LOCAL']
+    assert '/ignored' not in res['offers']
+    # /clock carries bag time: inside the bag's span, never going backwards
+    clock = got['/clock']
+    assert len(clock) >= 5
+    assert all(T0 <= c <= T0 + N * STEP for c in clock)
+    assert clock == sorted(clock)
+
+
+def test_replay_refuses_bad_input(tmp_path):
+    res = subprocess.run([sys.executable, '-m', 'fo_control_ros.nodes.replay', '--ros-args',
+                          '-p', f'bag:={tmp_path / "missing"}'], env=env(), capture_output=True, text=True,
+                         timeout=120)
+    assert res.returncode == 2
+    assert "parameter 'bag'" in res.stderr and 'missing' in res.stderr and 'Traceback' not in res.stderr
+    res = subprocess.run([sys.executable, '-m', 'fo_control_ros.nodes.replay', '--ros-args',
+                          '-p', 'bag:=/tmp', '-p', 'rate:=0.0'], env=env(), capture_output=True, text=True,
+                         timeout=120)
+    assert res.returncode != 0 and 'rate' in res.stderr and '0.01' in res.stderr
