@@ -177,10 +177,9 @@ class DecentralisedAdaptive(Controller):
         f = [g * x - s * k for g, x, s, k in zip(self._gi, wr, self._sig, kI)]
         proj = [0.0, 0.0, 0.0]
         # projection: an integrand pushing a gain that sits at its bound further out is zeroed
-        push = [(k >= b and v > 0.0) or (k <= nb and v < 0.0) for k, b, nb, v in zip(kI, bnd, nbnd, f)]
-        if True in push:
-            for i, flag in enumerate(push):
-                if flag:
+        if max(kI) >= min(bnd) or min(kI) <= max(nbnd):          # cheap pre-test, exact test below
+            for i, (k, b, v) in enumerate(zip(kI, bnd, f)):
+                if (k >= b and v > 0.0) or (k <= -b and v < 0.0):
                     f[i] = 0.0
                     proj[i // nc] = 1.0
         if not math.isfinite(sum(f)):
