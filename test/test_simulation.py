@@ -227,3 +227,20 @@ def test_settling_band_from_initial_error():
     r = RunResult(t=t, angles=ang, y_rate=z, x_m=np.zeros((len(t), 6)), u_m=z, u=z)
     m = compute_metrics(r, t_from=0.0)
     assert np.allclose(m['settling'], math.log(50), atol=1.1e-3)
+
+
+def test_diagnostics_histories_with_changing_keys_and_non_numbers():
+    class Odd(PD):
+        def step(self, t, y, y_rate, x_m, u_m):
+            out = super().step(t, y, y_rate, x_m, u_m)
+            d = {'K_a.roll': float(self.n), 'mode': 'tracking'}
+            if self.n > 10:
+                d['late'] = 2.0 * self.n
+            return ControlOutput(out.u, d)
+
+    s = load_scenario('thesis_tracking').with_duration(0.05)
+    r = run(s, Odd())
+    assert np.array_equal(r.diagnostics['K_a.roll'], np.arange(1, 51))
+    late = r.diagnostics['late']
+    assert np.all(np.isnan(late[:10])) and np.array_equal(late[10:], 2.0 * np.arange(11, 51))
+    assert 'mode' not in r.diagnostics

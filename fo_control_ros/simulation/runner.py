@@ -97,6 +97,30 @@ class RunResult:
                    name=str(z['name']), scenario=str(z['scenario']), **kw)
 
 
+def _diagnostic_histories(segments, n) -> dict:
+    """name -> (n,) float array from [(keys, first step, rows)]; NaN where a key was absent.
+    Values that are not numbers (strings, arrays) are not recorded as histories."""
+    diag: dict = {}
+    for keys, k0, rows in segments:
+        try:
+            cols = np.array(rows, dtype=float).T
+        except (TypeError, ValueError):
+            cols = []
+            for j in range(len(keys)):
+                try:
+                    cols.append(np.array([r[j] for r in rows], dtype=float))
+                except (TypeError, ValueError):
+                    cols.append(None)
+        for key, col in zip(keys, cols):
+            if col is None or col.ndim != 1:
+                continue
+            h = diag.get(key)
+            if h is None:
+                h = diag[key] = np.full(n, np.nan)
+            h[k0:k0 + len(rows)] = col
+    return diag
+
+
 def run(scenario, controller, progress=False, name: str | None = None) -> RunResult:
     """Fly `controller` through `scenario` (see the module docstring for the exact step order)."""
     plant = scenario.build_plant()
@@ -107,7 +131,7 @@ def run(scenario, controller, progress=False, name: str | None = None) -> RunRes
     t = np.arange(n) * dt
     Y, YR, XM, UM, U = (np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 6)), np.empty((n, 3)), np.empty((n, 3)))
     TA, WB, TQ = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
-    diag: dict = {}
+    segments, seg_keys, seg = [], None, None
     bar = None
     if progress:
         from tqdm import tqdm
@@ -126,20 +150,21 @@ def run(scenario, controller, progress=False, name: str | None = None) -> RunRes
         plant.step(out.u)
         reference.step(u_m)
         U[k] = out.u
-        TQ[k] = plant.applied_torque
-        for key, value in out.diagnostics.items():
-            h = diag.get(key)
-            if h is None:
-                h = diag[key] = np.full(n, np.nan)
-            try:
-                h[k] = value
-            except (TypeError, ValueError):
-                pass   # non-scalar diagnostics (strings, arrays) are not recorded as histories
+        TQ[k] = plant._applied
+        # diagnostics: rows of values per run of steps with the same keys (cheap per step)
+        d = out.diagnostics
+        kt = tuple(d)
+        if kt != seg_keys:
+            seg_keys = kt
+            seg = (kt, k, [])
+            segments.append(seg)
+        seg[2].append(tuple(d.values()))
         if bar is not None and (k + 1) % 1000 == 0:
             bar.update(1000)
     if bar is not None:
         bar.update(n - bar.n)
         bar.close()
+    diag = _diagnostic_histories(segments, n)
     return RunResult(t=t, angles=Y, y_rate=YR, x_m=XM, u_m=UM, u=U, diagnostics=diag,
                      name=name or getattr(controller, 'NAME', 'controller'), scenario=scenario.name,
                      true_angles=TA, body_rates=WB, applied_torque=TQ,
