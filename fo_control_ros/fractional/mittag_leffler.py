@@ -2,8 +2,8 @@
 
 Uses pymittagleffler (Garrappa's Laplace-inversion algorithm; checked here against
 E_{1/2}(-x) = erfcx(x) to ~3e-15 relative on [0, 1e3]). Without that library, or with
-method='series', the power series is summed (accurate for |z| <= 2; larger |z| is refused there
-because of cancellation).
+method='series', the power series is summed (agrees with the library to 1e-12 relative for |z| <= 1; larger |z|
+is refused there because the alternating series cancels: 2e-11 at z = -2, a = 0.3).
 """
 import math
 
@@ -15,7 +15,7 @@ try:
 except ImportError:  # pragma: no cover - the package is a dependency; the fallback still works
     _pml = None
 
-SERIES_MAX_ABS_Z = 2.0
+SERIES_MAX_ABS_Z = 1.0
 
 
 def _series(z, a, b):
