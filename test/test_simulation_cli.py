@@ -122,3 +122,15 @@ def test_cli_sim_bag_read_back_by_rosbags(tmp_path):
     # a second run into the same directory is refused, not overwritten
     assert cli.main(['sim', '--scenario', 'thesis_tracking', '--controller', 'pid', '--duration', '0.1',
                      '--output', str(out), '--no-progress', '--no-plots', '--bag']) == 1
+
+
+def test_cli_scenarios_lists_every_scenario_with_its_effects(capsys):
+    from fo_control_ros.models.config import available
+    assert cli.main(['scenarios']) == 0
+    out = capsys.readouterr().out
+    for name in available('scenarios'):
+        assert name in out
+    line = [ln for ln in out.splitlines() if ln.startswith('robustness ')]
+    assert line
+    effects = out.splitlines()[out.splitlines().index(line[0]) + 1]
+    assert 'inertia scaled' in effects and 'dead zone' in effects and 'actuator ideal' in effects

@@ -2,6 +2,7 @@
 
     fo-control sim --scenario thesis_tracking --controller dsac [--param k=v ...] [--output DIR] [--bag]
     fo-control compare --scenario thesis_tracking [--controllers asc,dsac,fodsac,sac,pid] [--output DIR]
+    fo-control scenarios
 
 Each writes into DIR (default sim_output/<scenario>-<controller> or sim_output/<scenario>-compare):
 metrics.txt (the printed table), <name>.npz per run (RunResult.save_npz), the PNGs of plots.py and,
@@ -10,6 +11,7 @@ with --bag, <name>_bag/ (rosbag2 MCAP, simulation/bagout.py).
 import os
 import sys
 
+import numpy as np
 import yaml
 
 DEFAULT_CONTROLLERS = 'asc,dsac,fodsac,sac,pid'
@@ -117,6 +119,31 @@ def cmd_compare(args) -> int:
     return 0
 
 
+def _effects(s) -> str:
+    o = s.plant_options
+    on = [f'actuator {o.actuator}']
+    if not (np.isscalar(o.inertia_scale) and o.inertia_scale == 1.0):
+        on.append('inertia scaled')
+    on += [name for name, flag in (
+        ('dead zone', o.dead_zone is not None), ('input delay', o.input_delay > 0),
+        ('measurement delay', o.measurement_delay > 0), ('gyro noise', np.any(o.gyro_noise > 0)),
+        ('gyro bias', np.any(o.gyro_bias != 0)), ('angle noise', np.any(o.angle_noise > 0)),
+        ('disturbances', bool(o.disturbances)), ('inertia events', bool(o.events)),
+        ('fractional plant', o.fractional is not None), ('fractional reference', s.reference_alpha < 1),
+        ('dead-zone inverse', bool(s.dead_zone_inverse))) if flag]
+    return ', '.join(on)
+
+
+def cmd_scenarios(args) -> int:
+    from fo_control_ros.models.config import available
+    from .scenario import load_scenario
+    for name in available('scenarios'):
+        s = load_scenario(name)
+        print(f'{name:24s} {s.duration:6g} s  {s.vehicle.name:10s} {s.description}')
+        print(f'{"":24s} {_effects(s)}')
+    return 0
+
+
 def _common(p):
     from fo_control_ros.models.config import available
     shipped = ', '.join(available('scenarios')) or 'none found'
@@ -132,6 +159,9 @@ def _common(p):
 
 def register(sub):
     """Add this subpackage's subcommands to the fo-control parser."""
+    p = sub.add_parser('scenarios', help='list the shipped simulation scenarios and the plant effects each switches on')
+    p.set_defaults(func=cmd_scenarios)
+
     p = sub.add_parser('sim', help='run one controller on a scenario offline (no ROS): metrics + plots')
     _common(p)
     p.add_argument('--controller', required=True, help='asc, dsac, fodsac, sac or pid')
