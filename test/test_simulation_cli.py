@@ -134,3 +134,20 @@ def test_cli_scenarios_lists_every_scenario_with_its_effects(capsys):
     assert line
     effects = out.splitlines()[out.splitlines().index(line[0]) + 1]
     assert 'inertia scaled' in effects and 'dead zone' in effects and 'actuator ideal' in effects
+
+
+def test_offline_bag_analysed_like_a_ros_bag(tmp_path):
+    """The bag of an offline run, read back by the bag analysis (helper D), gives the same metrics."""
+    from fo_control_ros.bag.analysis import run_from_bag
+    from fo_control_ros.simulation.bagout import write_run_bag
+    from fo_control_ros.simulation.metrics import compute_metrics
+    s = load_scenario('thesis_tracking').with_duration(1.0)
+    r = run(s, PD(), name='pd')
+    r.true_angles = None            # a bag has only what the controller saw
+    path = write_run_bag(r, str(tmp_path / 'pd_bag'))
+    back = run_from_bag(path, name='pd')
+    assert np.allclose(back.t, r.t, atol=1e-9)
+    assert np.array_equal(back.angles, r.angles) and np.array_equal(back.u, r.u)
+    assert np.allclose(back.y_rate, r.y_rate, atol=1e-12)
+    m0, m1 = compute_metrics(r, 0.5), compute_metrics(back, 0.5)
+    assert np.allclose(m0['rms'], m1['rms'], rtol=1e-12) and m0['final_gains'] == m1['final_gains']
