@@ -154,6 +154,13 @@ def test_good_vehicle_dict_and_unknown_name():
     assert v.torque_limit.shape == (3,) and np.all(v.torque_limit > 0)
     with pytest.raises(FileNotFoundError, match='iris'):
         load_vehicle('no_such_vehicle')
+    v2 = vehicle_from_dict(dict(BASE, torque_limit=[0.1, 0.1, 0.05], w_min=100.0))
+    assert np.array_equal(v2.torque_limit, [0.1, 0.1, 0.05])
+    p = AttitudePlant(v2, 1e-3, {'actuator': 'ideal'})
+    p.step([1.0, -1.0, 1.0])
+    assert np.allclose(p.applied_torque, [0.1, -0.1, 0.05])
+    # a minimum rotor speed lowers the torque margin at hover
+    assert np.all(vehicle_from_dict(dict(BASE, w_min=300.0)).torque_limit < v.torque_limit)
 
 
 # ---- rigid body ----------------------------------------------------------------------------
