@@ -115,3 +115,16 @@ def test_adaptive_beats_fixed_pid_with_doubled_inertia_and_dead_zone():
     assert np.all(metrics[best]['rms'] < metrics['pid']['rms']), 'on every axis'
     for n, m in metrics.items():
         assert m['finite'] and np.all(m['rms'] < 0.2), n
+
+
+def test_deadzone_inverse_precompensator_recovers_tracking_on_the_robustness_case():
+    sc = load_scenario('robustness')
+    limit = sc.build_plant().torque_limit
+    dz = {'deadzone_inverse': True, 'deadzone_b_r': (0.1 * limit).tolist(), 'deadzone_b_l': (0.1 * limit).tolist(),
+          'deadzone_smoothing': 0.005}
+    plain = rms(run(sc, make_controller('dsac')))
+    comp = run(sc, make_controller('dsac', dz))
+    e = rms(comp)
+    print('robustness DSAC RMS without / with the dead-zone inverse (rad):', plain, e)
+    assert np.all(e <= 2e-3) and np.all(e < 0.2 * plain)
+    assert np.max(np.abs(comp.diagnostics['dz_inv.roll'])) > 0.1 * limit[0]     # the inverse is acting
