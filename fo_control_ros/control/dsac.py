@@ -6,6 +6,8 @@ DSAC, per axis j (decentralised, S = col(I_m, ..., I_m); see control/adaptive.py
     K_P = S^T diag(S e r^T) Gamma_P                       (eq. 1.27)
     K_I' = S^T [diag(S e r^T) Gamma_I - diag(sigma S K_I)] (eq. 1.57)
     u = (K_P + K_I) r                                     (eq. 1.26)
+With output 'angle_plus_rate' (y = a + a_dot, C = [I I], eq. 1.67, the thesis case) the model
+output is y_m + y_m_dot (the same C on the model state); with 'angle' it is y_m.
 
 FO-DSAC: the same with the integral gains of Caputo order alpha in (0, 1] (eq. 2.44),
     C D^alpha K_I = S^T diag(S e_a r^T) Gamma_I - sigma K_I   =>   K_I = K_I(0) + I^alpha[ ... ]
@@ -17,7 +19,8 @@ import numpy as np
 
 from fo_control_ros.control.adaptive import COMMON_PARAMS, DecentralisedAdaptive, ParamSpec, gain_specs, output_specs
 
-# Thesis section 1.6 (Gamma_Pe = Gamma_Px = I, Gamma_Pu = 1e-6 I, Gamma_Ie = Gamma_Ix = 100 I, Gamma_Iu = 1e-2 I).
+# Thesis section 1.6 (Gamma_Pe = Gamma_Px = I, Gamma_Pu = 1e-6 I, Gamma_Ie = Gamma_Ix = 100 I, Gamma_Iu = 1e-2 I;
+# the extracted text of Gamma_Pu lost its exponent's sign, 1e-6 is the value issue 3 and DESIGN.md give).
 THESIS_GP = {'e': 1.0, 'x': 1.0, 'u': 1e-6}
 THESIS_GI = {'e': 100.0, 'x': 100.0, 'u': 1e-2}
 
