@@ -128,30 +128,36 @@ def run(scenario, controller, progress=False, name: str | None = None) -> RunRes
     ctrl = scenario.host_controller(controller, plant)
     ctrl.reset()
     n, dt = scenario.n_steps, scenario.dt
-    t = np.arange(n) * dt
-    Y, YR, XM, UM, U = (np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 6)), np.empty((n, 3)), np.empty((n, 3)))
-    TA, WB, TQ = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    t = np.arange(n) * dt            # t_k = k dt (the same float as k * dt below)
+    # rows are collected in lists (appending is far cheaper than numpy row assignment) and stacked
+    # once at the end; every appended object is fresh per step, except out.u, which is copied
+    Y, YR, XM, UM, U, TA, WB, TQ = [], [], [], [], [], [], [], []
     segments, seg_keys, seg = [], None, None
     bar = None
     if progress:
         from tqdm import tqdm
         bar = tqdm(total=n, desc=f'{scenario.name}/{name or getattr(controller, "NAME", "controller")}',
                    unit='step', unit_scale=True, leave=False, mininterval=0.5)
+    setpoint = scenario.setpoint
     for k in range(n):
-        tk = t[k]
+        tk = k * dt
         m = plant.measure()
         y = m.angles
         y_rate = euler_rates(m.angles, m.body_rates)
-        u_m = scenario.setpoint(tk)
+        u_m = setpoint(tk)
         x_m = reference.x_m
-        Y[k], YR[k], XM[k], UM[k] = y, y_rate, x_m, u_m
-        TA[k], WB[k] = plant.angles, plant.body_rates
+        TA.append(plant._x[3:6])
+        WB.append(plant._x[0:3])
         out = ctrl.step(tk, y, y_rate, x_m, u_m)
         plant.step(out.u)
         reference.step(u_m)
-        U[k] = out.u
-        TQ[k] = plant._applied
-        # diagnostics: rows of values per run of steps with the same keys (cheap per step)
+        Y.append(y)
+        YR.append(y_rate)
+        XM.append(x_m)
+        UM.append(u_m)
+        U.append(np.array(out.u, dtype=float))
+        TQ.append(plant._applied)
+        # diagnostics: rows of values per run of steps with the same keys
         d = out.diagnostics
         kt = tuple(d)
         if kt != seg_keys:
@@ -164,6 +170,12 @@ def run(scenario, controller, progress=False, name: str | None = None) -> RunRes
     if bar is not None:
         bar.update(n - bar.n)
         bar.close()
+
+    def stack(rows, width):
+        return np.array(rows, dtype=float).reshape(len(rows), width)
+
+    Y, YR, UM, U, TA, WB, TQ = (stack(a, 3) for a in (Y, YR, UM, U, TA, WB, TQ))
+    XM = stack(XM, 6)
     diag = _diagnostic_histories(segments, n)
     return RunResult(t=t, angles=Y, y_rate=YR, x_m=XM, u_m=UM, u=U, diagnostics=diag,
                      name=name or getattr(controller, 'NAME', 'controller'), scenario=scenario.name,
