@@ -44,7 +44,8 @@ class ExactMemory:
         if self.variable:
             self._set_table(self.weights(np.arange(self.count + 1), step))
         elif self.table.shape[0] < self.count + 1:
-            self._set_table(self.weights(np.arange(2 * self.table.shape[0])))
+            size = max(2 * self.table.shape[0], 1 << int(np.ceil(np.log2(self.count + 1))))
+            self._set_table(self.weights(np.arange(size)))
 
     def value(self, item):
         c = self.count
@@ -141,3 +142,28 @@ class SOEMemory:
         if len(self.recent) >= self.n_local:
             self.pending = self.recent.pop(0)
         self.count += 1
+
+    def step(self, item):
+        """advance + value + commit in one call (the hot path of a streaming operator)."""
+        H = self.H
+        if self.pending is not None:
+            np.matmul(self.coef, self.pending, out=self._tmp)
+            H *= self._rho_full
+            H += self._tmp
+            if self.count % 512 == 0:
+                H[np.abs(H) < 1e-250] = 0.0
+        out = self._ones @ H
+        w = self.w_local
+        for q in range(self.p):
+            out += w[0, q] * item[q]
+        if self.n_local == 1:
+            self.pending = item
+        else:
+            recent = self.recent
+            for lag, old in enumerate(reversed(recent), start=1):
+                for q in range(self.p):
+                    out += w[lag, q] * old[q]
+            recent.append(item)
+            self.pending = recent.pop(0) if len(recent) >= self.n_local else None
+        self.count += 1
+        return out

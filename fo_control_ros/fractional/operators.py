@@ -106,6 +106,8 @@ class _Operator:
         self._corr = self._setup_correction(correction)
         self.memory = self._build_memory()
         self.n_exp = getattr(self.memory, 'n_exp', None)
+        # hot path: SOE memory, constant order, no correction (the controller's case)
+        self._fast = self.method == 'soe' and self._corr is None
         self.reset()
 
     # -- construction ---------------------------------------------------------------------------
@@ -189,6 +191,14 @@ class _Operator:
     def step(self, x):
         """Feed x(t_n) (array of `shape`), return the operator at t_n."""
         x = check_array(x, self.shape, 'x').reshape(self.m)
+        n = self.n
+        if self._fast and (n or self.node_items):
+            out = self.memory.step(self._item(x))
+            self._prev = x
+            self.n = n + 1
+            if n * self.h > self.horizon:
+                self.beyond_horizon = True
+            return out.reshape(self.shape)
         return self._evaluate(x, True).reshape(self.shape)
 
     def peek(self):
