@@ -21,8 +21,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fo_control_ros.models import kinematics
-
 from . import link
 from .link import Counters, Intake
 
@@ -92,12 +90,13 @@ class BridgeConfig:
 @dataclass
 class AttitudeSample:
     time_boot_ms: int
-    received: float          # monotonic s at reception
+    received: float          # monotonic s when its datagram was read from the socket
     angles: np.ndarray       # (3,) rad
     body_rates: np.ndarray   # (3,) rad/s
     euler_rates: np.ndarray  # (3,) a_dot = W(a) omega
     quaternion: np.ndarray   # (4,) w, x, y, z
     accel: np.ndarray        # (3,) m/s^2 from the newest HIGHRES_IMU (zeros before the first)
+    received_cpu: float = 0.0  # reader thread's CPU clock (time.thread_time) at the socket read
 
 
 class CommandFailed(RuntimeError):
@@ -125,6 +124,8 @@ class BridgeCore:
         self.key_id = link.key_fingerprint(config.signing_key) if self.signing else ''
         self.torque_limit = np.asarray(config.torque_limit, float)
         self.max_rate = np.asarray(config.max_body_rate, float)
+        self._torque_limit_f = tuple(float(x) for x in self.torque_limit)
+        self._max_rate_f = tuple(float(x) for x in self.max_rate)
 
         self._send_lock = threading.Lock()
         self._ack_cond = threading.Condition()
@@ -149,6 +150,8 @@ class BridgeCore:
         self.latest = None              # newest AttitudeSample
         self._accel = np.zeros(3)
         self._quat = None
+        self._rx_time = time.monotonic()
+        self._rx_cpu = time.thread_time()
 
     # ---------------------------------------------------------------- pymavlink file interface
     def write(self, buf):
@@ -241,6 +244,8 @@ class BridgeCore:
                     break
                 if not data:
                     break
+                self._rx_time = time.monotonic()   # latency is measured from the socket read
+                self._rx_cpu = time.thread_time()
                 msgs = self.intake.feed(data, per_datagram=self._udp)
                 for m in msgs:
                     if self._udp and m.get_srcSystem() == self.cfg.target_system:
@@ -275,7 +280,7 @@ class BridgeCore:
                 self._notify()
         if self.streaming and self.source == 'neutral' and self.link_up and \
                 now - self._last_sp_tx > 1.5 / self.cfg.setpoint_rate and self.latest is not None:
-            self._send_setpoint(np.zeros(3), self.latest.time_boot_ms, neutral=True)
+            self._send_setpoint((0.0, 0.0, 0.0), self.latest.time_boot_ms, neutral=True)
 
     def _handle(self, m):
         t = m.get_type()
@@ -309,14 +314,25 @@ class BridgeCore:
 
     def _on_attitude(self, m):
         self.counters.inc('attitude_rx')
-        angles = np.array([m.roll, m.pitch, m.yaw])
-        rates = np.array([m.rollspeed, m.pitchspeed, m.yawspeed])
-        sample = AttitudeSample(int(m.time_boot_ms), time.monotonic(), angles, rates,
-                                kinematics.euler_rates(angles, rates),
-                                kinematics.euler_to_quaternion(angles), self._accel.copy())
+        # Plain float math (kinematics.euler_rates / euler_to_quaternion, unrolled): numpy's
+        # per-call overhead on 3-vectors would dominate the bridge's latency.
+        phi, th, psi = m.roll, m.pitch, m.yaw
+        p, q, r = m.rollspeed, m.pitchspeed, m.yawspeed
+        sp, cp, ct, tt = math.sin(phi), math.cos(phi), math.cos(th), math.tan(th)
+        a_dot = (p + sp * tt * q + cp * tt * r, cp * q - sp * r, (sp * q + cp * r) / ct)
+        cr, sr = math.cos(phi / 2), math.sin(phi / 2)
+        cy, sy = math.cos(psi / 2), math.sin(psi / 2)
+        c2, s2 = math.cos(th / 2), math.sin(th / 2)
+        quat = (cr * c2 * cy + sr * s2 * sy, sr * c2 * cy - cr * s2 * sy,
+                cr * s2 * cy + sr * c2 * sy, cr * c2 * sy - sr * s2 * cy)
+        if quat[0] < 0:
+            quat = tuple(-x for x in quat)
+        sample = AttitudeSample(int(m.time_boot_ms), self._rx_time, np.array((phi, th, psi)),
+                                np.array((p, q, r)), np.array(a_dot), np.array(quat), self._accel.copy(),
+                                self._rx_cpu)
         self.latest = sample
         if self.streaming and self.source == 'neutral' and self.link_up:
-            self._send_setpoint(np.zeros(3), sample.time_boot_ms, neutral=True)
+            self._send_setpoint((0.0, 0.0, 0.0), sample.time_boot_ms, neutral=True)
         if self.on_attitude is not None:
             self.on_attitude(sample)
 
@@ -340,8 +356,12 @@ class BridgeCore:
 
     def send_output(self, u, stamp_ms=None) -> bool:
         """Forward one controller output (torque N m, or body rates rad/s in body_rate mode)."""
-        u = np.asarray(u, float).reshape(-1)
-        if u.shape != (3,) or not np.all(np.isfinite(u)):
+        try:
+            u0, u1, u2 = (float(x) for x in u)     # plain floats: this is the per-sample hot path
+        except (TypeError, ValueError):
+            self.counters.inc('output_nonfinite')
+            return False
+        if not (math.isfinite(u0) and math.isfinite(u1) and math.isfinite(u2)):
             self.counters.inc('output_nonfinite')
             return False
         if self.source == 'controller':
@@ -354,21 +374,22 @@ class BridgeCore:
             return False
         if stamp_ms is None:
             stamp_ms = self.latest.time_boot_ms if self.latest is not None else 0
-        self._send_setpoint(u, stamp_ms)
+        self._send_setpoint((u0, u1, u2), stamp_ms)
         return True
 
     def _send_setpoint(self, u, stamp_ms, neutral=False):
         c = self.cfg
         if c.output_mode == 'torque':
-            ctl = np.clip(u / self.torque_limit, -1.0, 1.0)
-            controls = [float(ctl[0]), float(ctl[1]), float(ctl[2]), c.thrust, 0.0, 0.0, 0.0, 0.0]
+            lim = self._torque_limit_f
+            ctl = [max(-1.0, min(1.0, float(x) / L)) for x, L in zip(u, lim)]
+            controls = [ctl[0], ctl[1], ctl[2], c.thrust, 0.0, 0.0, 0.0, 0.0]
             self._send(self.mav.set_actuator_control_target_send, int(stamp_ms) * 1000, 0,
                        c.target_system, c.target_component, controls)
         else:
-            r = np.clip(u, -self.max_rate, self.max_rate)
+            r = [max(-L, min(L, float(x))) for x, L in zip(u, self._max_rate_f)]
             self._send(self.mav.set_attitude_target_send, int(stamp_ms) & 0xFFFFFFFF, c.target_system,
                        c.target_component, self.d.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE,
-                       [1.0, 0.0, 0.0, 0.0], float(r[0]), float(r[1]), float(r[2]), c.thrust)
+                       [1.0, 0.0, 0.0, 0.0], r[0], r[1], r[2], c.thrust)
         self._last_sp_tx = time.monotonic()
         self.counters.inc('neutral_tx' if neutral else 'setpoints_tx')
 

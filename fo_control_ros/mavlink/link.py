@@ -9,7 +9,6 @@ plant or a ROS topic.
 import hashlib
 import math
 import os
-import threading
 import time
 
 import fo_control_ros.mavlink  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
@@ -110,22 +109,22 @@ def setup_signing(mav, key: bytes | None, link_id: int = 0) -> None:
 
 
 class Counters:
-    """Named event counters, safe to bump from several threads."""
+    """Named event counters. Each counter is bumped from one thread (the intake ones from the
+    reader thread only), so a plain dict update under the GIL is exact and costs no lock on the
+    per-frame path; readers take snapshots."""
 
     def __init__(self, *names):
-        self._lock = threading.Lock()
         self._c = {n: 0 for n in names}
 
     def inc(self, name: str, n: int = 1) -> None:
-        with self._lock:
-            self._c[name] = self._c.get(name, 0) + n
+        c = self._c
+        c[name] = c.get(name, 0) + n
 
     def __getitem__(self, name):
         return self._c.get(name, 0)
 
     def snapshot(self) -> dict:
-        with self._lock:
-            return dict(self._c)
+        return dict(self._c)
 
 
 INTAKE_COUNTERS = ('frames_ok', 'datagrams', 'bad_datagrams', 'bad_prefix', 'bad_crc', 'bad_length',
