@@ -84,7 +84,8 @@ class AttitudePlantNode(Node):
     def _stamp_ns(self) -> int:
         if self.mode == 'lockstep':
             return c.step_time_ns(self.k, self.dt)
-        return self.get_clock().now().nanoseconds
+        # wall: the clock time the sample stands for (its release), not when it got out
+        return self.start_ns + self.k * self.dt_ns
 
     def _publish_measurement(self):
         m = self.plant.measure()
@@ -173,31 +174,50 @@ class AttitudePlantNode(Node):
                 period = self.params.value('republish_period')
 
     def _run_wall(self, executor):
+        # Incoming commands are handled by the executor in a second thread (it waits in rcl_wait
+        # without the GIL); this thread keeps the schedule with sleeps, so its timing does not pay
+        # for the executor's per-call overhead.
+        import threading
+        spinner = threading.Thread(target=self._spin_quietly, args=(executor,), daemon=True)
+        spinner.start()
         period = self.dt
         diag_period = self.params.value('diagnostics_period')
         start = time.monotonic()
+        self.start_ns = self.get_clock().now().nanoseconds
         next_diag = start + diag_period
-        while not self._done():
-            release = start + self.k * period
-            self._publish_measurement()
-            # Deadline of step k = the next release: its measurement must be out before then.
-            late = time.monotonic() - release
-            self.lateness.append(late)
-            if len(self.lateness) > 20000:
-                del self.lateness[:10000]
-            if late > period:
-                self.misses += 1
-            end = release + period
-            while True:
-                left = end - time.monotonic()
-                if left <= 0:
-                    break
-                executor.spin_once(timeout_sec=left)
-            self.plant.step(self.u)
-            self.k += 1
-            if time.monotonic() > next_diag:
-                self._diagnostics()
-                next_diag += diag_period
+        try:
+            while not self._done() and c.ok():
+                release = start + self.k * period
+                wait = release - time.monotonic()
+                if wait > 0:
+                    time.sleep(wait)
+                self._publish_measurement()
+                # Deadline of step k = the next release: its measurement must be out before then.
+                late = time.monotonic() - release
+                self.lateness.append(late)
+                if len(self.lateness) > 20000:
+                    del self.lateness[:10000]
+                if late > period:
+                    self.misses += 1
+                # The model steps at the end of the period with the newest command (zero-order hold).
+                wait = release + period - time.monotonic()
+                if wait > 0:
+                    time.sleep(wait)
+                self.plant.step(self.u)
+                self.k += 1
+                if time.monotonic() > next_diag:
+                    self._diagnostics()
+                    next_diag += diag_period
+        finally:
+            executor.shutdown(timeout_sec=1.0)
+            spinner.join(timeout=2.0)
+
+    @staticmethod
+    def _spin_quietly(executor):
+        try:
+            executor.spin()
+        except Exception:  # shutdown while stopping
+            pass
 
 
 def main(args=None):

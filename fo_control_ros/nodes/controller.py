@@ -12,7 +12,8 @@ mode=lockstep: steps exactly once per measurement stamp t_k, when attitude, imu 
   t_k are all there (reference may have arrived earlier). A repeated measurement for a step already
   answered (the plant re-publishing) gets the cached command again, never a second controller step.
 mode=wall: steps on each new measurement (attitude and imu with the same stamp, or, with
-  trigger=attitude, each attitude with the latest imu) using the newest reference. A watchdog checks
+  trigger=attitude, each attitude with the latest imu) using the newest reference, its y_m moved to
+  the measurement's stamp with y_m_dot (align_reference; both are stamped with the time they stand for). A watchdog checks
   input ages (receive time, monotonic clock): attitude, imu or reference older than input_timeout ->
   failsafe: the hold command (zero torque, or the last command with hold=last) is published every
   watchdog tick and the diagnostics report the fault at level ERROR; control resumes on fresh data.
@@ -39,6 +40,8 @@ NODE_PARAMS = (
     ParamSpec('hold', 'zero', 'failsafe command: zero torque or the last command', choices=('zero', 'last')),
     ParamSpec('trigger', 'pair', 'wall: step on attitude+imu with equal stamps (pair) or on each attitude',
               choices=('pair', 'attitude'), runtime=False),
+    ParamSpec('align_reference', True, 'wall: move y_m to the measurement stamp with y_m_dot (the reference '
+              'sample is up to a period plus transport older than the measurement)'),
     ParamSpec('diagnostics_every', 10, 'publish diagnostics every N control steps', 1, 100000),
 )
 
@@ -206,7 +209,12 @@ class ControllerNode(Node):
             return
         if not self._fresh():
             return  # the watchdog publishes the hold command
-        self._step(ns, y, w, self.ref[max(self.ref)])
+        ref_ns = max(self.ref)
+        x_m, u_m = self.ref[ref_ns]
+        if self.node_params.value('align_reference'):
+            lag = min(max((ns - ref_ns) * 1e-9, -0.05), 0.05)
+            x_m = np.concatenate([x_m[:3] + x_m[3:] * lag, x_m[3:]])
+        self._step(ns, y, w, (x_m, u_m))
         for buf in (self.att, self.imu):
             for old in [x for x in buf if x <= ns]:
                 del buf[old]

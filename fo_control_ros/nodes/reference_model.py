@@ -8,7 +8,8 @@ uses them (u_m = setpoint(t_k), x_m = reference.x_m, then reference.step(u_m)).
 Input: `scenario` set -> u_m(t) = scenario.setpoint(t) and /fo/setpoint is published too (stamped t_k);
 `scenario` empty -> u_m = the latest /fo/setpoint received (held).
 
-mode=wall: a timer at `rate` publishes x_m, u_m then steps the model.
+mode=wall: a timer at `rate` publishes x_m, u_m then steps the model (catching up late ticks, so model
+  time follows the wall clock).
 mode=lockstep: driven by the plant's steps, seen as /fo/attitude stamps (the plant publishes /clock only
 every few steps). On an attitude stamped t_k it makes sure the references of steps
 k..k+lead have been published (a scenario reference is open loop, so it may run `lead` steps ahead;
@@ -17,6 +18,7 @@ does not advance (same attitude stamp again) means the plant is re-publishing a 
 k..k+lead is published again, so a controller that joined late still gets step k.
 """
 import collections
+import time
 
 import numpy as np
 from rclpy.node import Node
@@ -70,7 +72,7 @@ class ReferenceModelNode(Node):
         if self.mode == 'lockstep':
             self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_attitude, qos)
         else:
-            self.start_ns = None
+            self.start = None
             self.create_timer(self.dt, self._on_timer)
         self.get_logger().info(c.summary_line(self.get_name(), p) + f' dt={self.dt:g}s')
 
@@ -99,8 +101,19 @@ class ReferenceModelNode(Node):
         self.pub_ref.publish(ref)
 
     def _on_timer(self):
-        ref, sp = self._make(self.get_clock().now().nanoseconds)
-        self._publish(ref, sp)
+        # Keep model time = elapsed time: a late or skipped timer tick (loaded machine) is caught up
+        # with extra steps instead of slowing the reference down against the plant.
+        now = time.monotonic()
+        if self.start is None:
+            self.start = now
+            self.start_ns = self.get_clock().now().nanoseconds
+        due = int((now - self.start) / self.dt) + 1   # steps that should have been made by now
+        ref = sp = None
+        while self.j < due:
+            # stamped with the clock time x_m(t_j) stands for, so a controller can align it
+            ref, sp = self._make(self.start_ns + c.step_time_ns(self.j, self.dt))
+        if ref is not None:
+            self._publish(ref, sp)
 
     def _on_attitude(self, msg):
         k = int(round(c.stamp_to_ns(msg.header.stamp) / (self.dt * 1e9)))
