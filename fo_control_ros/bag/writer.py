@@ -16,18 +16,18 @@ import os
 import time
 
 import mcap
-from mcap.writer import CompressionType, Writer
 
 import fo_control_ros
 from . import msgdef, rosbag2_yaml
+from .mcap_writer import ChunkedMcapWriter
 
-COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4, 'none': CompressionType.NONE}
+COMPRESSION = ('lz4', 'none', 'zstd')
 DEFAULT_CHUNK_SIZE = 256 * 1024
 LIBRARY = f'fo_control_ros {fo_control_ros.__version__} (mcap-python {getattr(mcap, "__version__", "")})'
 
 
 class _UnbufferedStream:
-    """File wrapper the mcap Writer uses as is (it would wrap a raw FileIO in a BufferedWriter)."""
+    """Unbuffered file: each finished chunk is handed to the kernel at once (survives SIGKILL)."""
 
     def __init__(self, path):
         self._f = open(path, 'xb', buffering=0)
@@ -72,8 +72,7 @@ class BagWriter:
             raise FileExistsError(f'bag output {self.dir} already exists')
         os.makedirs(self.dir)
         self._stream = _UnbufferedStream(self.mcap_path)
-        self._writer = Writer(self._stream, chunk_size=int(chunk_size),
-                              compression=COMPRESSION[compression])
+        self._writer = ChunkedMcapWriter(self._stream, chunk_size=int(chunk_size), compression=compression)
         self._writer.start(profile='ros2', library=LIBRARY)
         self.chunk_interval = float(chunk_interval)
         self.custom_data = dict(custom_data or {})
@@ -81,9 +80,6 @@ class BagWriter:
         self._schemas = {}   # type -> schema id
         self.topics = {}     # name -> dict(type, qos, hash, channel_id, count)
         self._channel_topic = {}
-        self.message_count = 0
-        self.start_time = None
-        self.end_time = None
         self._chunk_opened = None
         self._closed = False
         self._write_rosbag2_record()
@@ -122,40 +118,36 @@ class BagWriter:
         info = self.topics.get(topic)
         if info is None:
             raise KeyError(f'topic {topic!r} was not added to the bag')
-        log_time = int(log_time)
         if log_time <= 0:
             raise ValueError(f'log_time: {log_time} must be > 0 ns (receive time)')
-        publish_time = log_time if not publish_time else int(publish_time)
-        self._writer.add_message(channel_id=info['channel_id'], log_time=log_time, data=data,
-                                 publish_time=publish_time)
+        w = self._writer
+        if w._size == 0:  # this message opens a chunk
+            self._chunk_opened = time.monotonic()
+        w.add_message(info['channel_id'], log_time, data, publish_time or log_time)
         info['count'] += 1
-        self.message_count += 1
-        if self.start_time is None or log_time < self.start_time:
-            self.start_time = log_time
-        if self.end_time is None or log_time > self.end_time:
-            self.end_time = log_time
-        now = time.monotonic()
-        if self._chunk_opened is None:
-            self._chunk_opened = now
-        elif now - self._chunk_opened > self.chunk_interval:
+        if w._size and time.monotonic() - self._chunk_opened > self.chunk_interval:
             self.flush()
+
+    @property
+    def message_count(self):
+        return self._writer.message_count
 
     def flush(self):
         """Close the open chunk now (it is on disk when this returns)."""
         self._writer.flush()
-        self._chunk_opened = None
 
     def maybe_flush(self):
         """Close the open chunk if it is older than chunk_interval (call from a timer)."""
-        if self._chunk_opened is not None and time.monotonic() - self._chunk_opened > self.chunk_interval:
+        if self._writer._size and time.monotonic() - self._chunk_opened > self.chunk_interval:
             self.flush()
 
     # --- metadata -------------------------------------------------------------------------------
     def metadata(self):
         """BagMetadata v9 dict for the current state."""
+        w = self._writer  # times cover the chunks written so far (all of them at close)
         files = [{'path': os.path.basename(self.mcap_path),
-                  'starting_time': self.start_time or 0,
-                  'duration': (self.end_time - self.start_time) if self.start_time else 0,
+                  'starting_time': w.start_time or 0,
+                  'duration': (w.end_time - w.start_time) if w.start_time else 0,
                   'message_count': self.message_count}]
         topics = [{'name': n, 'type': t['type'], 'serialization_format': t['serialization_format'],
                    'offered_qos_profiles': t['offered_qos_profiles'],

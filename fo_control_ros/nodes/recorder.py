@@ -42,7 +42,7 @@ PARAMS = (
               lo=0.01, hi=60.0, runtime=False),
     ParamSpec('discovery_period', 0.5, 'how often the ROS graph is checked for new topics (s)',
               lo=0.05, hi=60.0, runtime=False),
-    ParamSpec('queue_depth', 1000, 'subscription history depth (messages buffered while writing)',
+    ParamSpec('queue_depth', 10000, 'subscription history depth (messages buffered while the recorder is busy)',
               lo=1, hi=1_000_000, runtime=False),
 )
 
@@ -140,8 +140,8 @@ class Recorder(Node):
         write = self.writer.write
 
         def store(data, info):
-            recv = info.get('received_timestamp') or time.time_ns()
-            write(topic, data, recv, info.get('source_timestamp') or recv)
+            recv = info['received_timestamp'] or time.time_ns()  # 0 if the rmw does not provide it
+            write(topic, data, recv, info['source_timestamp'] or recv)
 
         def callback(data, info):
             store(data, info)

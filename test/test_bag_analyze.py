@@ -1,0 +1,47 @@
+"""`fo-control analyze BAG` without ROS: a bag holding an offline run (the suite's topics and layouts)
+gives back the same run, hence the same metrics, and the thesis-style plots."""
+import dataclasses
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+from fo_control_ros.bag.analysis import run_from_bag
+from fo_control_ros.control import make_controller
+from fo_control_ros.simulation.bagout import write_run_bag
+from fo_control_ros.simulation.metrics import compute_metrics, format_table
+from fo_control_ros.simulation.runner import run
+from fo_control_ros.simulation.scenario import load_scenario
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_analyze_bag_reproduces_offline_metrics_and_plots(tmp_path):
+    scenario = dataclasses.replace(load_scenario('thesis_tracking'), duration=1.5)
+    offline = run(scenario, make_controller('dsac', dt=scenario.dt), name='dsac')
+    bag = write_run_bag(offline, str(tmp_path / 'dsac_bag'))
+    back = run_from_bag(bag)
+    assert len(back.t) == len(offline.t)
+    np.testing.assert_allclose(back.t, offline.t, rtol=0, atol=1e-12)
+    for name in ('angles', 'x_m', 'u_m', 'u'):
+        np.testing.assert_array_equal(getattr(back, name), getattr(offline, name))
+    np.testing.assert_allclose(back.y_rate, offline.y_rate, rtol=0, atol=1e-12)
+    assert set(back.diagnostics) == {k for k, v in offline.diagnostics.items() if np.isfinite(v).any()}
+    for key, hist in back.diagnostics.items():
+        np.testing.assert_array_equal(hist, offline.diagnostics[key])
+    # the bag has the measured angles only, so compare with the metrics of the measured angles
+    m_off = compute_metrics(dataclasses.replace(offline, true_angles=None), t_from=0.5)
+    m_bag = compute_metrics(back, t_from=0.5)
+    for key in ('rms', 'iae', 'itae', 'max_abs_e', 'effort', 'max_abs_u'):
+        np.testing.assert_allclose(m_bag[key], m_off[key], rtol=1e-12, atol=0)
+    assert m_bag['final_gains'] == m_off['final_gains'] and m_bag['final_gains']
+    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get('PYTHONPATH', ''), MPLBACKEND='Agg')
+    out = subprocess.run([sys.executable, '-m', 'fo_control_ros.cli', 'analyze', bag, '--t-from', '0.5',
+                          '--output', str(tmp_path / 'plots'), '--name', 'dsac'],
+                         env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert '1500 steps' in out.stdout
+    assert format_table({'dsac': m_off}) in out.stdout  # the offline run's table, number for number
+    pngs = [ln.split('plot: ', 1)[1] for ln in out.stdout.splitlines() if ln.startswith('plot: ')]
+    assert len(pngs) >= 3 and all(os.path.getsize(p) > 10_000 for p in pngs)
