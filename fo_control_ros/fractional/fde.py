@@ -169,35 +169,45 @@ class FDESolver:
         u = self._check_u(u)
         t, t1 = self.t, self.t + self.h
         x = self._x
+        res = {}
         if self.scheme in ('trapezoid', 'abm'):
             left = self.rhs(t, x, u)
             if self.n == 0:
                 self._op.step(left)
-            lead, hist = self._op.peek_interval(left)
-            base = self.x0 + hist
             if self._pred is not None:
                 self._pred.step(left)
-            if self._inner is not None:
-                xn = self._start_step(u)
-            elif self.scheme == 'abm':
-                plead, phist = self._pred.peek()
-                xn = self.x0 + phist + plead * left
-                for _ in range(self.corrector_iterations):
-                    xn = base + lead * self.rhs(t1, xn, u)
-            else:
-                xn = self._solve(base, lead, x, u)          # x = base + lead f(t1, x, u)
-            self._op.push_interval(left, self.rhs(t1, xn, u))
+
+            def solve(lead, hist):
+                base = self.x0 + hist
+                if self._inner is not None:
+                    y = self._start_step(u)
+                elif self.scheme == 'abm':
+                    plead, phist = self._pred.peek()
+                    y = self.x0 + phist + plead * left
+                    for _ in range(self.corrector_iterations):
+                        y = base + lead * self.rhs(t1, y, u)
+                else:
+                    y = self._solve(base, lead, x, u)       # y = base + lead f(t1, y, u)
+                res['x'] = y
+                return self.rhs(t1, y, u)
+
+            self._op.solve_interval(left, solve)
         else:
             shift = self.x0 if self.scheme == 'gl' else 0.0
             if self.n == 0:
                 self._op.step(x - shift)
-            lead, hist = self._op.peek()
-            # lead (x - shift) + hist = f(t1, x, u)  <=>  x = (shift - hist / lead) + f / lead
-            if self._inner is not None:
-                xn = self._start_step(u)
-            else:
-                xn = self._solve(shift - hist / lead, 1.0 / lead, x, u)
-            self._op.step(xn - shift)
+
+            def solve(lead, hist):
+                # lead (y - shift) + hist = f(t1, y, u)  <=>  y = (shift - hist / lead) + f / lead
+                if self._inner is not None:
+                    y = self._start_step(u)
+                else:
+                    y = self._solve(shift - hist / lead, 1.0 / lead, x, u)
+                res['x'] = y
+                return y - shift
+
+            self._op._implicit(solve)
+        xn = res['x']
         if not np.all(np.isfinite(xn)):
             raise ValueError(f'FDE solution became non-finite at t={t1!r} (check f and h)')
         self._x = xn

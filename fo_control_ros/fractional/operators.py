@@ -180,8 +180,13 @@ class _Operator:
             return c['V']
         tn = n * self.h
         q = c['child'].step(np.power(tn, c['sigma']))
-        a = self._alpha_at(n)
-        exact = self._exact_powers(a, c['sigma'], tn)
+        if self.variable:
+            exact = self._exact_powers(self._alpha_at(n), c['sigma'], tn)
+        else:
+            if 'unit' not in c:   # exact action on t^sigma at t = 1, times t^(sigma +- alpha)
+                c['unit'] = self._exact_powers(self.alpha, c['sigma'], 1.0)
+                c['shift'] = self._exact_shift(self.alpha)
+            exact = c['unit'] * np.power(tn, c['sigma'] + c['shift'])
         J = min(n, len(c['sigma']) - 1)
         V = c['minv'][J] @ ((exact - q) * c['scale'])[:J + 1]
         c['n'], c['V'] = n, V
@@ -205,6 +210,34 @@ class _Operator:
         """(lead, hist): the next step(x) returns lead * x + hist (state unchanged)."""
         hist = self._evaluate(np.zeros(self.m), False)
         return self._lead(self.n), hist.reshape(self.shape)
+
+    def solve_step(self, fn):
+        """Implicit step: x = fn(lead, hist) is fed as the next sample, where the operator's value
+        at that sample is lead * x + hist. Returns x (array of `shape`). One history evaluation."""
+        return self._implicit(lambda lead, hist: fn(lead, hist.reshape(self.shape))).reshape(self.shape)
+
+    def _implicit(self, fn):
+        n = self.n
+        if n == 0 and not self.node_items:
+            raise ValueError('an implicit step needs the first sample: call step(x0) first')
+        V = self._corr_weights(n)
+        zero = np.zeros(self.m)
+        self.memory.advance(n)
+        hist = self.memory.value(self._item(zero))
+        if V is not None:
+            nodes = self._corr['nodes']
+            J = V.shape[0] - 1
+            vals = np.concatenate((nodes[:n], zero[None, :])) if n <= J else nodes[:J + 1]
+            hist = hist + V @ vals
+        x = np.array(fn(self._lead(n), hist), dtype=float).reshape(self.m)
+        self.memory.commit(self._item(x))
+        self._prev = x
+        if self._corr is not None and n < len(self._corr['sigma']):
+            self._corr['nodes'][n] = x
+        self.n = n + 1
+        if self.method == 'soe' and n * self.h > self.horizon:
+            self.beyond_horizon = True
+        return x
 
     @property
     def t(self):
@@ -278,6 +311,9 @@ class RLIntegral(_Operator):
     def _exact_powers(self, a, sigma, t):
         return W.exact_power_rl(a, sigma, t)
 
+    def _exact_shift(self, a):
+        return a
+
     def _item(self, x):
         if self.rule == 'trapezoid':
             item = np.empty((2, self.m))
@@ -313,6 +349,17 @@ class RLIntegral(_Operator):
                 nodes[k] = saved_node
         return lead, hist
 
+    def solve_interval(self, left, fn):
+        """Zero-order-hold implicit step: interval with value `left` at its start and the right
+        value right = fn(lead, hist) at its end, where I at the new sample is lead * right + hist."""
+        if self.n == 0:
+            raise ValueError('solve_interval needs a first sample: call step(x0) first')
+        left = np.asarray(left, dtype=float).reshape(self.m)
+        self._prev = left
+        if self._corr is not None and self.n - 1 < len(self._corr['sigma']):
+            self._corr['nodes'][self.n - 1] = left
+        return self._implicit(fn)
+
     def push_interval(self, left, right):
         """Commit the interval [t_{n-1}, t_n] with values left at t_{n-1}+ and right at t_n-."""
         if self.n == 0:
@@ -344,6 +391,9 @@ class CaputoDerivative(_Operator):
         out = W.exact_power_rld(a, sigma, t)
         return np.where(sigma == 0, 0.0, out)
 
+    def _exact_shift(self, a):
+        return -a
+
     def _item(self, x):
         return (x - self._prev)[None, :]
 
@@ -370,6 +420,9 @@ class GLDerivative(_Operator):
 
     def _exact_powers(self, a, sigma, t):
         return W.exact_power_rld(a, sigma, t)
+
+    def _exact_shift(self, a):
+        return -a
 
     def _item(self, x):
         return x[None, :]
