@@ -29,7 +29,7 @@ from fo_control_ros.models.plant import AttitudePlant  # noqa: E402
 ZERO = np.zeros(3)
 
 
-def latency_run(seconds, controller=None):
+def latency_run(seconds, controller=None, rt_priority=0):
     """The vehicle runs as its own process (`fo-control sitl`), as PX4 SITL would: its 1 kHz plant
     loop then does not compete with the bridge for the GIL."""
     port = free_udp_port()
@@ -51,9 +51,11 @@ def latency_run(seconds, controller=None):
         cpu.append(time.thread_time() - s.received_cpu)
 
     b = BridgeCore(BridgeConfig(connection=f'udpin:127.0.0.1:{port}', torque_limit=torque_limit,
-                                output_timeout=1.0), on_attitude=on_attitude).start()
+                                output_timeout=1.0, rt_priority=rt_priority), on_attitude=on_attitude).start()
     try:
         assert b.wait_heartbeat(30), 'no heartbeat from the SITL process'
+        if rt_priority and not b.rt_active:
+            print(f'    ({b.rt_error})')
         res = b.request_streams()
         assert all(r == 0 for r in res.values()), res
         b.start_streaming('controller')
@@ -164,6 +166,11 @@ def main():
     print(f'    CPU time of that path (reader thread): p50 {np.percentile(cpu, 50):6.1f} us   '
           f'p99 {np.percentile(cpu, 99):6.1f} us   (wall - CPU = waiting for a core; load average now '
           f'{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)')
+    lat3, cpu3, _ = latency_run(args.seconds, rt_priority=10)
+    print(f'same, reader thread at SCHED_FIFO priority 10 (BridgeConfig.rt_priority):')
+    print(f'    p50 {np.percentile(lat3, 50):7.1f} us   p90 {np.percentile(lat3, 90):7.1f} us   '
+          f'p99 {np.percentile(lat3, 99):7.1f} us   max {lat3.max():7.1f} us   '
+          f'(aim p99 <= 1000 us: {"met" if np.percentile(lat3, 99) <= 1000 else "NOT met"})')
     from fo_control_ros.control import make_controller
     lat2, cpu2, rate2 = latency_run(args.seconds, make_controller('asc', dt=1 / 250))
     print(f'same with the ASC controller in the loop ({len(lat2)} samples):')

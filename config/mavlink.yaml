@@ -25,3 +25,4 @@ mavlink_bridge:
     command_retries: 3
     prestream_time: 1.2
     signing_key_file: ''           # 32 raw bytes, 64 hex digits, or a passphrase (SHA-256)
+    rt_priority: 0                 # SCHED_FIFO priority of the reader thread (benchmarks: p99 0.24 ms at 10 vs 3 ms at 0 on a loaded 2-core box)

@@ -14,6 +14,7 @@ rates in rad/s and a normalised thrust. Every setpoint carries the time stamp of
 ATTITUDE sample, which a lockstep simulator uses to release its next step.
 """
 import math
+import os
 import select
 import threading
 import time
@@ -54,6 +55,8 @@ class BridgeConfig:
     command_timeout: float = 0.5           # s per try
     command_retries: int = 3               # resends after the first try
     ardupilot_offboard_mode: int = link.APM_GUIDED_NOGPS
+    rt_priority: int = 0                   # >0: SCHED_FIFO priority of the reader thread (Linux, needs root
+                                           # or CAP_SYS_NICE), as companion-computer stacks run their links
     signing_key: bytes | None = field(default=None, repr=False)   # never printed
 
     def __post_init__(self):
@@ -74,6 +77,8 @@ class BridgeConfig:
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
                 raise ValueError(f'{k}: expected a number in [{lo}, {hi}], got {v!r}')
+        if not (isinstance(self.rt_priority, int) and 0 <= self.rt_priority <= 99):
+            raise ValueError(f'rt_priority: expected an integer in [0, 99] (0: normal scheduling), got {self.rt_priority!r}')
         if not (isinstance(self.command_retries, int) and 0 <= self.command_retries <= 20):
             raise ValueError(f'command_retries: expected an integer in [0, 20], got {self.command_retries!r}')
         for name, hz in self.stream_rates.items():
@@ -152,6 +157,8 @@ class BridgeCore:
         self._quat = None
         self._rx_time = time.monotonic()
         self._rx_cpu = time.thread_time()
+        self.rt_active = False
+        self.rt_error = ''
 
     # ---------------------------------------------------------------- pymavlink file interface
     def write(self, buf):
@@ -215,6 +222,12 @@ class BridgeCore:
 
     # ---------------------------------------------------------------- reader thread
     def _run(self):
+        if self.cfg.rt_priority > 0:
+            try:   # pid 0 = this thread on Linux
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.cfg.rt_priority))
+                self.rt_active = True
+            except (AttributeError, PermissionError, OSError) as exc:
+                self.rt_error = f'SCHED_FIFO {self.cfg.rt_priority} refused: {exc}'
         fd = self.conn.port.fileno() if self._udp else self.conn.fd
         while not self._stop.is_set():
             now = time.monotonic()

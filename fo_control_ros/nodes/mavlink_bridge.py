@@ -59,6 +59,8 @@ PARAMS = (
     ParamSpec('prestream_time', 1.2, 'neutral setpoints before OFFBOARD is requested (s of vehicle time)', 0.0, 10.0,
               runtime=False),
     ParamSpec('signing_key_file', '', 'MAVLink 2 signing key file (empty: no signing)', runtime=False),
+    ParamSpec('rt_priority', 0, 'SCHED_FIFO priority of the MAVLink reader thread (0: normal; needs CAP_SYS_NICE)',
+              0, 99, runtime=False),
 )
 
 
@@ -79,7 +81,8 @@ class MavlinkBridge(Node):
                           'HIGHRES_IMU': p['stream_rate_highres_imu'], 'SYS_STATUS': p['stream_rate_sys_status']},
             torque_limit=tuple(vehicle.torque_limit), max_body_rate=tuple(p['max_body_rate']), thrust=p['thrust'],
             heartbeat_timeout=p['heartbeat_timeout'], output_timeout=p['output_timeout'],
-            command_timeout=p['command_timeout'], command_retries=p['command_retries'], signing_key=key)
+            command_timeout=p['command_timeout'], command_retries=p['command_retries'], signing_key=key,
+            rt_priority=p['rt_priority'])
         self.prestream_time = p['prestream_time']
         self.pub_att = self.create_publisher(Vector3Stamped, common.TOPIC_ATTITUDE, common.SENSOR_QOS)
         self.pub_imu = self.create_publisher(Imu, common.TOPIC_IMU, common.SENSOR_QOS)
