@@ -3,9 +3,11 @@
 Subscribes with raw=True (the CDR bytes go to the bag untouched) and a two-argument callback, whose
 message info gives the source timestamp (-> publish_time) and the receive timestamp (-> log_time).
 Topics: an explicit list (parameter `topics`) or every topic matching `regex` (default all /fo/*),
-discovered over the ROS graph and re-checked every `discovery_period` s. The publishers' offered QoS
-(get_publishers_info_by_topic) goes into the bag's offered_qos_profiles, and the subscription asks
-for what those offers can all satisfy (rosbag2's adapt_request_to_offers). SIGINT/SIGTERM finalise
+discovered over the ROS graph and re-checked every `discovery_period` s (steady clock). The
+publishers' offered QoS (get_publishers_info_by_topic, taken at the topic's first message) goes into
+the bag's offered_qos_profiles; the subscription asks for what those offers can all satisfy
+(rosbag2's adapt_request_to_offers), or, for a topic seen only through its subscribers so far, for
+what those subscribers ask (any publisher they match, it matches too). SIGINT/SIGTERM finalise
 the bag (summary, metadata.yaml); after SIGKILL at most the open chunk is lost.
 
 Parameters: output, topics, regex, chunk_size, compression, chunk_interval, discovery_period,
@@ -22,6 +24,7 @@ import time
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -40,7 +43,7 @@ PARAMS = (
     ParamSpec('compression', 'zstd', 'chunk compression', choices=tuple(sorted(COMPRESSION)), runtime=False),
     ParamSpec('chunk_interval', 1.0, 'close the open chunk when it is older than this (s)',
               lo=0.01, hi=60.0, runtime=False),
-    ParamSpec('discovery_period', 0.5, 'how often the ROS graph is checked for new topics (s)',
+    ParamSpec('discovery_period', 0.2, 'how often the ROS graph is checked for new topics (s)',
               lo=0.05, hi=60.0, runtime=False),
     ParamSpec('queue_depth', 10000, 'subscription history depth (messages buffered while the recorder is busy)',
               lo=1, hi=1_000_000, runtime=False),
@@ -109,8 +112,11 @@ class Recorder(Node):
         self.subs = {}
         self.received = 0
         self._own = f'{self.get_namespace().rstrip("/")}/{self.get_name()}'
-        self.create_timer(v['discovery_period'], self.discover)
-        self.create_timer(min(0.2, v['chunk_interval']), self.writer.maybe_flush)
+        # Steady-clock timers: with use_sim_time the node clock stands still until /clock runs, and the
+        # lockstep plant only starts once the recorder has subscribed.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(v['discovery_period'], self.discover, clock=steady)
+        self.create_timer(min(0.2, v['chunk_interval']), self.writer.maybe_flush, clock=steady)
         self.discover()
         self.get_logger().info(summary_line('recorder', dict(v, topics=self.topics)) + f' -> {self.writer.dir}')
 
@@ -122,8 +128,17 @@ class Recorder(Node):
             if topic in self.subs or not self.wanted(topic) or not types:
                 continue
             offers = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
-            if not offers:
-                continue  # no publisher yet: its offered QoS is what the bag must record
+            if offers:
+                qos = request_qos(offers, self.depth)
+            else:
+                # Known only from its subscribers (e.g. the plant listening for /fo/torque_cmd before
+                # the controller is up): any publisher they accept, a subscription with their QoS
+                # accepts too, so subscribe now and miss nothing of the first steps.
+                others = [i.qos_profile for i in self.get_subscriptions_info_by_topic(topic)
+                          if (i.node_name, i.node_namespace) != (self.get_name(), self.get_namespace())]
+                if not others:
+                    continue
+                qos = request_qos(others, self.depth)
             type_name = types[0]
             try:
                 cls = load_msg_class(type_name)
@@ -131,15 +146,22 @@ class Recorder(Node):
                 self.get_logger().warning(f'not recording {topic}: type {type_name} not importable ({exc})')
                 self.subs[topic] = None
                 continue
-            self.writer.add_topic(topic, type_name, [qos_to_dict(o) for o in offers])
             self.subs[topic] = self.create_subscription(
-                cls, topic, self._callback(topic, cls), request_qos(offers, self.depth), raw=True)
-            self.get_logger().info(f'recording {topic} [{type_name}] from {len(offers)} publisher(s)')
+                cls, topic, self._callback(topic, type_name, cls), qos, raw=True)
+            self.get_logger().info(f'recording {topic} [{type_name}] ({len(offers)} publisher(s) so far)')
 
-    def _callback(self, topic, cls):
+    def _register(self, topic, type_name):
+        """Add the topic to the bag at its first message, with the offers of its publishers then."""
+        offers = [qos_to_dict(i.qos_profile) for i in self.get_publishers_info_by_topic(topic)]
+        self.writer.add_topic(topic, type_name, offers)
+
+    def _callback(self, topic, type_name, cls):
         write = self.writer.write
+        topics = self.writer.topics
 
         def store(data, info):
+            if topic not in topics:
+                self._register(topic, type_name)
             recv = info['received_timestamp'] or time.time_ns()  # 0 if the rmw does not provide it
             write(topic, data, recv, info['source_timestamp'] or recv)
 
