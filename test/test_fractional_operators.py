@@ -180,15 +180,32 @@ def test_short_memory_error_bound():
     assert np.max(np.abs(short[:L] - exact[:L])) <= 1e-10     # inside the window: exact
 
 
-def test_peek_predicts_step():
+def test_peek_and_implicit_step_predict_step():
+    # op goes through peek()+step() or solve_step(); twin through plain step(): same values
     for cls in (RLIntegral, CaputoDerivative, GLDerivative):
-        for method in ('exact', 'soe'):
-            op = cls(0.4, 1e-3, shape=(2,), method=method, correction=(0.4, 0.8))
+        for method, corr in (('exact', (0.4, 0.8)), ('soe', (0.4, 0.8)), ('soe', None)):
+            op = cls(0.4, 1e-3, shape=(2,), method=method, correction=corr)
+            twin = cls(0.4, 1e-3, shape=(2,), method=method, correction=corr)
             rng = np.random.default_rng(3)
-            for _ in range(20):
+            x = rng.normal(size=2)
+            op.step(x)
+            twin.step(x)
+            for k in range(40):
                 x = rng.normal(size=2)
-                lead, hist = op.peek()
-                assert np.allclose(op.step(x), lead * x + hist, rtol=1e-12, atol=1e-12)
+                if k % 2:
+                    lead, hist = op.peek()
+                    y = op.step(x)
+                    assert np.allclose(y, lead * x + hist, rtol=1e-12, atol=1e-12)
+                else:
+                    got = {}
+
+                    def fn(lead, hist):
+                        got['y'] = lead * x + hist
+                        return x
+
+                    assert np.array_equal(op.solve_step(fn), x)
+                    y = got['y']
+                assert np.allclose(twin.step(x), y, rtol=1e-12, atol=1e-12)
 
 
 def test_input_buffer_reuse_does_not_corrupt_history():

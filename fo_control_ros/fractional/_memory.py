@@ -152,17 +152,15 @@ class SOEMemory:
             H += self._tmp
             if self.count % 512 == 0:
                 H[np.abs(H) < 1e-250] = 0.0
-        out = self._ones @ H
         w = self.w_local
-        for q in range(self.p):
-            out += w[0, q] * item[q]
+        out = self._ones @ H
+        out += w[0] @ item
         if self.n_local == 1:
             self.pending = item
         else:
             recent = self.recent
             for lag, old in enumerate(reversed(recent), start=1):
-                for q in range(self.p):
-                    out += w[lag, q] * old[q]
+                out += w[lag] @ old
             recent.append(item)
             self.pending = recent.pop(0) if len(recent) >= self.n_local else None
         self.count += 1
