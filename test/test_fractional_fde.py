@@ -159,3 +159,48 @@ def test_zero_order_hold_input_jump_alpha_one_is_exact_trapezoid():
         u = 1.0 if k < 100 else -1.0
         x = ((1 - h) * x + h * u) / (1 + h)     # x + h/2 (-2x + u - 2x' + u)
         assert abs(s.step([u])[0] - x) <= 1e-13
+
+
+def test_nonlinear_newton_path():
+    # callable f through the implicit trapezoid (Newton): the relaxation again ...
+    t, x = solve_fde(lambda t, x, u: -LAM * x, 0.5, H, [X0], 3.0, memory='soe')
+    err = np.max(np.abs(x[:, 0] - analytic(t, 0.5)))
+    assert err <= 1e-4
+    # ... and a nonlinear, forced ODE at alpha = 1 against scipy's solve_ivp
+    from scipy.integrate import solve_ivp
+    f = lambda t, x, u: -x ** 3 + np.sin(t)  # noqa: E731
+    t, x = solve_fde(f, 1.0, 1e-3, [1.0], 5.0)
+    ref = solve_ivp(lambda t, y: f(t, y, None), (0.0, 5.0), [1.0], t_eval=t, rtol=1e-11, atol=1e-12).y[0]
+    err = np.max(np.abs(x[:, 0] - ref))
+    print(f'nonlinear x\' = -x^3 + sin t, trapezoid h=1e-3: max error {err:.1e}')
+    assert err <= 1e-6
+
+
+def test_nonlinear_fractional_self_convergence_and_memories_agree():
+    f = lambda t, x, u: np.array([x[1], -np.sin(x[0]) - 0.3 * x[1]])  # noqa: E731
+    a = 0.8
+    _, x1 = solve_fde(f, a, 2e-3, [1.0, 0.0], 4.0, memory='exact')
+    _, x2 = solve_fde(f, a, 1e-3, [1.0, 0.0], 4.0, memory='exact')
+    _, x3 = solve_fde(f, a, 1e-3, [1.0, 0.0], 4.0, memory='soe')
+    diff = np.max(np.abs(x1[-1] - x2[-1]))
+    print(f'pendulum alpha={a}: |x(h=2e-3) - x(h=1e-3)| at t=4: {diff:.1e}; soe vs exact '
+          f'{np.max(np.abs(x3 - x2)):.1e}')
+    assert diff <= 1e-5
+    assert np.max(np.abs(x3 - x2)) <= 1e-8
+
+
+def test_array_input_reset_and_state():
+    u = np.ones((1000, 1))
+    t, x = solve_fde(([[-1.0]], [[1.0]]), 0.7, 1e-3, [0.0], 1.0, u=u)
+    s = FDESolver(([[-1.0]], [[1.0]]), 0.7, 1e-3, [0.0])
+    for k in range(1000):
+        s.step(u[k])
+    assert np.allclose(s.x, x[-1], rtol=0, atol=1e-15) and abs(s.t - 1.0) < 1e-12
+    s.reset()
+    assert s.n == 0 and np.all(s.x == 0.0)
+    for k in range(1000):
+        s.step(u[k])
+    assert np.allclose(s.x, x[-1], rtol=0, atol=1e-15)
+    # step response of C D^a x = -x + u: x = t^a E_{a,a+1}(-t^a)
+    ref = t ** 0.7 * mittag_leffler(-t ** 0.7, 0.7, 1.7)
+    assert np.max(np.abs(x[:, 0] - ref)) <= 1e-4

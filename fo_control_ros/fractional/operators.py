@@ -38,8 +38,15 @@ correction: optional exponents sigma (e.g. alpha, 2 alpha, ...) of Lubich-type s
   rules lose accuracy in the first steps. While n < len(exponents) only the first n + 1 exponents
   (and samples) are used, so the correction stays causal.
 
-Implicit use: peek() -> (lead, hist) with step(x) == lead * x + hist for the next sample, without
-changing state (RLIntegral also has peek_interval/push_interval for a zero-order-hold input).
+Implicit use (every operator is linear in the newest sample): peek() -> (lead, hist) with
+step(x) == lead * x + hist for the next sample, without changing state; solve_step(fn) feeds
+x = fn(lead, hist) with a single history evaluation. RLIntegral also has peek_interval /
+push_interval / solve_interval for an interval whose left value differs from the previous right
+value (zero-order-hold input in the FDE solver).
+
+Cost (benchmarks/fractional.py): the SOE step with no correction takes one small matmul, two
+in-place array operations on the (N_exp, size) history and one gemv: ~10-15 us for a 3x15 state
+at N_exp = 70 (eps = 1e-10) on a 2-core machine.
 """
 import math
 
