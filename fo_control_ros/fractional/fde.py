@@ -222,7 +222,7 @@ class FDESolver:
         return np.asarray(xn, dtype=float).reshape(-1)
 
     def _solve(self, base, c, guess, u):
-        """Solve y = base + c f(t1, y, u): linear directly, otherwise Newton (FD Jacobian)."""
+        """Solve y = base + c f(t1, y, u): linear directly, otherwise chord-Newton iterations."""
         t1 = self.t + self.h
         if self.f is None:
             key = float(c)
@@ -238,19 +238,32 @@ class FDESolver:
         def g(y):
             return y - base - c * self.rhs(t1, y, u)
 
+        # chord (simplified Newton) iterations: the finite-difference Jacobian of g is kept across
+        # steps and refreshed when c changes or the iteration stops contracting fast
         y = base + c * self.rhs(t1, guess, u)      # one fixed-point pass as the initial guess
+        r = g(y)
+        fresh = False
+        jinv = self._jinv if getattr(self, '_jinv_c', None) == c else None
+        last = None
         for _ in range(self.max_newton):
-            r = g(y)
-            J = np.empty((self.d, self.d))
-            for k in range(self.d):
-                dy = 1e-7 * max(1.0, abs(y[k]))
-                yp = y.copy()
-                yp[k] += dy
-                J[:, k] = (g(yp) - r) / dy
-            delta = np.linalg.solve(J, r)
+            if jinv is None:
+                J = np.empty((self.d, self.d))
+                for k in range(self.d):
+                    dy = 1e-7 * max(1.0, abs(y[k]))
+                    yp = y.copy()
+                    yp[k] += dy
+                    J[:, k] = (g(yp) - r) / dy
+                jinv = np.linalg.inv(J)
+                self._jinv, self._jinv_c, fresh = jinv, c, True
+            delta = jinv @ r
             y = y - delta
-            if np.max(np.abs(delta)) <= self.newton_tol * max(1.0, np.max(np.abs(y))):
+            size = np.max(np.abs(delta))
+            if size <= self.newton_tol * max(1.0, np.max(np.abs(y))):
                 break
+            r = g(y)
+            if last is not None and size > 0.3 * last and not fresh:
+                jinv = None                           # slow contraction: refresh the Jacobian
+            last = size
         return y
 
 
