@@ -72,6 +72,8 @@ def cmd_fly(args) -> int:
         params = load_params(args.controller, args.params)
     outdir = args.output or os.path.join('sim_output', f'fly-{scenario.name}-{args.mode}')
     os.makedirs(outdir, exist_ok=True)
+    if args.ros:
+        return _fly_ros(args, scenario, rate, params, outdir)
     print(f'loopback flight: {scenario.name} {scenario.duration:g} s, {args.controller}, mode {args.mode}, '
           f'{rate:g} Hz, {"lockstep" if not args.realtime else "real time"}', flush=True)
     flight = fly_loopback(scenario, make_controller(args.controller, params, dt=1.0 / rate), mode=args.mode,
@@ -107,6 +109,46 @@ def cmd_fly(args) -> int:
     return 0 if metrics['loopback']['finite'] else 1
 
 
+def _fly_ros(args, scenario, rate, params, outdir) -> int:
+    from fo_control_ros.bag.analysis import run_from_bag
+    from fo_control_ros.control import make_controller
+    from fo_control_ros.paths import share_path
+    from fo_control_ros.simulation.metrics import compute_metrics, format_table
+    from .flight import run_offline
+    from .rosflight import fly_ros
+    if args.realtime:
+        raise ValueError('fly --ros runs in lockstep (the ROS nodes follow the vehicle clock); drop --realtime')
+    files = []
+    if args.mode == 'body_rate' or args.params:
+        files.append(args.params or share_path('config', 'body_rate.yaml'))
+    print(f'loopback flight over ROS: {scenario.name} {scenario.duration:g} s, {args.controller}, mode {args.mode}, '
+          f'{rate:g} Hz, lockstep, nodes: mavlink_bridge, reference_model, controller, recorder', flush=True)
+    bag = os.path.join(outdir, 'bag')
+    if os.path.exists(bag):
+        raise ValueError(f'{bag} exists already: choose another --output')
+    bag, events, counters = fly_ros(scenario, args.controller, args.mode, rate, bag_dir=bag, params_files=files,
+                                    log=lambda m: print(m, flush=True), log_dir=os.path.join(outdir, 'logs'))
+    results = {'ros_loopback': run_from_bag(bag, name='ros_loopback', scenario=scenario.name)}
+    if not args.no_offline:
+        off = run_offline(scenario, make_controller(args.controller, params, dt=1.0 / rate), args.mode, rate)
+        results['offline'] = off.to_run_result(scenario.name)
+    metrics = {n: compute_metrics(r, scenario.t_from) for n, r in results.items()}
+    table = format_table(metrics)
+    summary = 'vehicle events: ' + '; '.join(f'{t:.2f}s {e}' for t, e in events) + \
+        f'; lockstep timeouts {counters["lockstep_timeouts"]}, bad datagrams {counters["bad_datagrams"]}'
+    print(table)
+    print(summary)
+    with open(os.path.join(outdir, 'metrics.txt'), 'w') as f:
+        f.write(table + '\n' + summary + '\n')
+    print(f'bag: {bag}')
+    if not args.no_plots:
+        from fo_control_ros.simulation.plots import plot_runs
+        paths = plot_runs(results, outdir, title=f'ROS loopback {args.mode} vs offline')
+        print(f'figures: {", ".join(paths)}')
+    print(f'output: {os.path.abspath(outdir)}')
+    return 0 if metrics['ros_loopback']['finite'] else 1
+
+
 def register(sub):
     """Add this subpackage's subcommands to the fo-control parser."""
     p = sub.add_parser('sitl', help='run the SITL-style MAVLink vehicle (PX4 or ArduPilot flavour) on UDP')
@@ -132,6 +174,9 @@ def register(sub):
     p.add_argument('--duration', type=float, default=None, help='override the scenario duration (s)')
     p.add_argument('--rate', type=float, default=None, help='control/ATTITUDE rate (Hz; torque 1000, body_rate 250)')
     p.add_argument('--realtime', action='store_true', help='vehicle on the wall clock instead of lockstep')
+    p.add_argument('--ros', action='store_true',
+                   help='run bridge, controller, reference model and recorder as ROS node processes (DDS between '
+                        'them) instead of hosting the controller in the bridge process')
     p.add_argument('--output', default=None, help='output directory (bag, plots, metrics)')
     p.add_argument('--no-offline', action='store_true', help='skip the offline comparison run')
     p.add_argument('--no-bag', action='store_true')

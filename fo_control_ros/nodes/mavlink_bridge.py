@@ -18,6 +18,7 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
+from rosgraph_msgs.msg import Clock
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu
@@ -59,6 +60,9 @@ PARAMS = (
     ParamSpec('prestream_time', 1.2, 'neutral setpoints before OFFBOARD is requested (s of vehicle time)', 0.0, 10.0,
               runtime=False),
     ParamSpec('signing_key_file', '', 'MAVLink 2 signing key file (empty: no signing)', runtime=False),
+    ParamSpec('mode', 'wall', "wall: topics stamped with the ROS clock; lockstep: stamped with flight time "
+              "k dt (vehicle clock, 0 at the offboard switch) and published from then on, reliable QoS, for the "
+              "lockstep controller/reference nodes and a lockstep SITL vehicle", choices=common.MODES, runtime=False),
     ParamSpec('rt_priority', 0, 'SCHED_FIFO priority of the MAVLink reader thread (0: normal; needs CAP_SYS_NICE)',
               0, 99, runtime=False),
 )
@@ -84,12 +88,18 @@ class MavlinkBridge(Node):
             command_timeout=p['command_timeout'], command_retries=p['command_retries'], signing_key=key,
             rt_priority=p['rt_priority'])
         self.prestream_time = p['prestream_time']
-        self.pub_att = self.create_publisher(Vector3Stamped, common.TOPIC_ATTITUDE, common.SENSOR_QOS)
-        self.pub_imu = self.create_publisher(Imu, common.TOPIC_IMU, common.SENSOR_QOS)
+        self.mode = p['mode']
+        self.t0_ms = None               # lockstep: vehicle time of flight step 0
+        self._flight = False
+        qos = common.stream_qos(self.mode)
+        self.pub_clock = self.create_publisher(Clock, common.TOPIC_CLOCK, common.CLOCK_QOS) \
+            if self.mode == 'lockstep' else None
+        self.pub_att = self.create_publisher(Vector3Stamped, common.TOPIC_ATTITUDE, qos)
+        self.pub_imu = self.create_publisher(Imu, common.TOPIC_IMU, qos)
         self.pub_state = self.create_publisher(DiagnosticArray, TOPIC_VEHICLE_STATE, STATE_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', common.RELIABLE_QOS)
         self.rejected_torque = 0
-        self.create_subscription(Vector3Stamped, common.TOPIC_TORQUE, self._on_torque, common.SENSOR_QOS)
+        self.create_subscription(Vector3Stamped, common.TOPIC_TORQUE, self._on_torque, qos)
         self.create_service(SetBool, '~/arm', self._srv_arm)
         self.create_service(SetBool, '~/offboard', self._srv_offboard)
         self.create_service(Trigger, '~/request_streams', self._srv_streams)
@@ -103,7 +113,16 @@ class MavlinkBridge(Node):
 
     # ------------------------------------------------------------ MAVLink -> ROS
     def _on_attitude(self, s):
-        ns = self.get_clock().now().nanoseconds
+        if self.mode == 'lockstep':
+            if not self._flight:
+                return
+            if self.t0_ms is None:
+                self.t0_ms = s.time_boot_ms
+            ns = (s.time_boot_ms - self.t0_ms) * 1_000_000
+            # The lockstep nodes run on sim time: the vehicle's flight clock is it.
+            self.pub_clock.publish(Clock(clock=common.ns_to_stamp(ns)))
+        else:
+            ns = self.get_clock().now().nanoseconds
         self.pub_att.publish(common.vector3_msg(ns, s.angles))
         self.pub_imu.publish(common.imu_msg(ns, s.quaternion, s.body_rates, s.accel))
 
@@ -143,7 +162,13 @@ class MavlinkBridge(Node):
         if not np.all(np.isfinite(u)):
             self.rejected_torque += 1
             return
-        self.core.send_output(u)
+        if self.mode == 'lockstep':
+            if self.t0_ms is None:
+                return
+            # Answer the sample the command was computed for (its stamp), as the vehicle expects.
+            self.core.send_output(u, self.t0_ms + common.stamp_to_ns(msg.header.stamp) // 1_000_000)
+        else:
+            self.core.send_output(u)
 
     def _request_streams(self):
         res = self.core.request_streams()
@@ -185,10 +210,12 @@ class MavlinkBridge(Node):
                         time.sleep(0.005)
                 core.set_offboard(True)
                 core.start_streaming('controller')
+                self._flight = True
                 response.message = f'offboard ({core.mode}); forwarding {common.TOPIC_TORQUE}'
             else:
                 core.set_offboard(False)
-                core.stop_streaming()
+                self._flight = False
+                core.start_streaming('neutral')
                 response.message = f'left offboard ({core.mode})'
             response.success = True
         except CommandFailed as exc:
