@@ -8,7 +8,7 @@ messages are counted (header.stamp.sec = phase, nanosec = sequence number), so "
 every sent message is in the bag. Prints one table; `measure()` returns the numbers as a dict
 (benchmarks/ros_loop.py calls it).
 
-    python benchmarks/recorder_throughput.py [--rates 5000,10000,20000,40000] [--duration 2]
+    python benchmarks/recorder_throughput.py [--rates 5000,10000,20000,30000,40000] [--duration 2]
 """
 import argparse
 import json
@@ -88,7 +88,7 @@ def _env(domain_id):
     return e
 
 
-def measure(rates=(5000, 10000, 20000, 40000), duration=2.0, flood=40000, domain_id=None, workdir=None,
+def measure(rates=(5000, 10000, 20000, 30000, 40000), duration=2.0, flood=40000, domain_id=None, workdir=None,
             timeout=600.0) -> dict:
     """Run the recorder against a publisher process; returns
     {'phases': [{'target_rate', 'sent', 'send_rate', 'recorded', 'drops'}], 'flood': {...},
@@ -101,13 +101,22 @@ def measure(rates=(5000, 10000, 20000, 40000), duration=2.0, flood=40000, domain
     rec = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.nodes.recorder', '--ros-args',
                             '-p', f'output:={bag}', '-p', 'discovery_period:=0.2'],
                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    log = []
+    while True:  # until the recorder is up (its start-up summary line), so its CPU count starts there
+        line = rec.stdout.readline()
+        log.append(line)
+        if not line or ('recorder:' in line and '-> ' in line):
+            break
+    cpu0 = _cpu_seconds(rec.pid)
     try:
         cfg = {'rates': [float(r) for r in rates], 'duration': float(duration), 'flood': int(flood)}
         pub = subprocess.run([sys.executable, '-c', PUBLISHER, json.dumps(cfg)], env=env,
                              capture_output=True, text=True, timeout=timeout)
     finally:
+        cpu1 = _cpu_seconds(rec.pid)
         rec.send_signal(signal.SIGINT)
         rec_out, _ = rec.communicate(timeout=120)
+        rec_out = ''.join(log) + rec_out
     lines = [ln for ln in pub.stdout.splitlines() if ln.startswith('RESULT ')]
     if pub.returncode != 0 or not lines:
         raise RuntimeError(f'publisher failed ({pub.returncode}): {pub.stderr[-2000:]}')
@@ -130,8 +139,21 @@ def measure(rates=(5000, 10000, 20000, 40000), duration=2.0, flood=40000, domain
     zero = [p['send_rate'] for p in phases[:-1] if p['drops'] == 0]
     if flood_phase['drops'] == 0:
         zero.append(flood_phase['send_rate'])
+    total = sum(counts.values())
+    cpu_us = (cpu1 - cpu0) / total * 1e6 if total and cpu1 is not None and cpu0 is not None else float('nan')
     return {'phases': phases[:-1], 'flood': flood_phase, 'max_zero_drop_rate': max(zero) if zero else 0.0,
+            'recorder_cpu_us_per_msg': cpu_us, 'recorder_capacity_per_core': 1e6 / cpu_us if cpu_us > 0 else 0.0,
             'bag': bag, 'recorder_exit': rec.returncode, 'recorder_log': rec_out[-1000:]}
+
+
+def _cpu_seconds(pid):
+    """utime + stime of a process (Linux /proc), None elsewhere."""
+    try:
+        with open(f'/proc/{pid}/stat') as f:
+            fields = f.read().rsplit(')', 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+    except (OSError, IndexError, ValueError):
+        return None
 
 
 def format_result(res) -> str:
@@ -140,14 +162,18 @@ def format_result(res) -> str:
         name = f'{int(p["target_rate"])}' if p['target_rate'] else 'flood'
         rows.append(f'{name:<10} {p["target_rate"]:>10.0f} {p["send_rate"]:>9.0f} {p["sent"]:>7d} '
                     f'{p["recorded"]:>9d} {p["drops"]:>6d} {p["record_rate"]:>9.0f}')
-    rows.append(f'recorder throughput with zero drops: {res["max_zero_drop_rate"]:.0f} msg/s '
-                f'(aim >= 20000){"" if res["max_zero_drop_rate"] >= 20000 else "  -- BELOW AIM"}')
+    aim = '' if res['max_zero_drop_rate'] >= 20000 else '  -- BELOW AIM'
+    limit = ('; limited by what the publisher process could send' if res['flood']['drops'] == 0 else
+             '; the flood phase dropped messages')
+    rows.append(f'recorder throughput with zero drops: {res["max_zero_drop_rate"]:.0f} msg/s (aim >= 20000){aim}{limit}')
+    rows.append(f'recorder CPU per message: {res["recorder_cpu_us_per_msg"]:.1f} us '
+                f'(= {res["recorder_capacity_per_core"]:.0f} msg/s on one free core)')
     return '\n'.join(rows)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    ap.add_argument('--rates', default='5000,10000,20000,40000', help='comma-separated target rates (msg/s)')
+    ap.add_argument('--rates', default='5000,10000,20000,30000,40000', help='comma-separated target rates (msg/s)')
     ap.add_argument('--duration', type=float, default=2.0, help='seconds per phase')
     ap.add_argument('--flood', type=int, default=40000, help='messages in the as-fast-as-possible phase')
     ap.add_argument('--json', action='store_true', help='also print the result as JSON')
