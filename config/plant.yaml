@@ -3,5 +3,5 @@ attitude_plant:
   ros__parameters:
     scenario: thesis_tracking     # sim/scenarios/<name>.yaml: vehicle, initial state, plant options
     duration: 0.0                 # simulated seconds until the plant stops (0 = run until shut down)
-    republish_period: 0.05        # lockstep: re-publish an unanswered step after this wall time (s)
+    republish_period: 0.25        # lockstep: re-publish an unanswered step after this wall time (s), doubling
     diagnostics_period: 1.0       # /fo/plant/diagnostics period (s, wall)

@@ -44,7 +44,9 @@ def generate_launch_description():
                                    'use_sim_time': sim_time}])
     recorder = Node(package=PACKAGE, executable='recorder', name='recorder', output='screen',
                     condition=IfCondition(PythonExpression(["'", record, "' != ''"])),
-                    parameters=[config('recorder.yaml'), {'output': record, 'use_sim_time': sim_time}])
+                    # wall-clock receive times as log_time (rosbag2's default); its discovery timer
+                    # must run before the first /clock
+                    parameters=[config('recorder.yaml'), {'output': record}])
 
     return LaunchDescription([
         DeclareLaunchArgument('mode', default_value='lockstep', choices=['wall', 'lockstep'],

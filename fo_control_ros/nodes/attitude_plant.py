@@ -29,8 +29,12 @@ PARAMS = (
     ParamSpec('rate', 1000.0, 'step rate in Hz (model dt = 1/rate)', 100.0, 2000.0, runtime=False),
     ParamSpec('duration', 0.0, 'stop after this much simulated time (s); 0 runs until shut down', 0.0, 1e6,
               runtime=False),
-    ParamSpec('republish_period', 0.05, 'lockstep: re-publish the current step after this wall time (s) '
-              'without an answer', 0.001, 10.0),
+    ParamSpec('republish_period', 0.25, 'lockstep: re-publish the current step after this wall time (s) '
+              'without an answer (doubling up to 8x while unanswered; a bag then holds the step twice)',
+              0.001, 10.0),
+    ParamSpec('wait_subscribers', 0, 'lockstep: start stepping only once /fo/attitude has this many subscribers '
+              '(e.g. controller, reference model, recorder), so a recording holds the run from step 0', 0, 100,
+              runtime=False),
     ParamSpec('clock_every', 10, 'lockstep: publish /clock every N steps (sim-time granularity N dt; every step '
               'costs each use_sim_time node a callback per step)', 1, 1000),
     ParamSpec('diagnostics_period', 1.0, 'wall time between /fo/plant/diagnostics messages (s)', 0.01, 60.0),
@@ -151,11 +155,19 @@ class AttitudePlantNode(Node):
         period = self.params.value('republish_period')
         diag_period = self.params.value('diagnostics_period')
         next_diag = time.monotonic() + diag_period
+        want = self.params.value('wait_subscribers')
+        if want:
+            while c.ok() and self.pub_att.get_subscription_count() < want:
+                executor.spin_once(timeout_sec=0.05)
+            settle = time.monotonic() + 0.5  # their other subscriptions are discovered about together
+            while c.ok() and time.monotonic() < settle:
+                executor.spin_once(timeout_sec=0.05)
         self._publish_measurement()
         sent = time.monotonic()
         while not self._done():
             executor.spin_once(timeout_sec=max(0.0, sent + period - time.monotonic()))
             if self.u_for_k is not None:
+                period = self.params.value('republish_period')
                 self.plant.step(self.u_for_k)
                 self.u = self.u_for_k
                 self.u_for_k = None
@@ -171,7 +183,7 @@ class AttitudePlantNode(Node):
                 self._send()  # nobody answered step k yet: discovery still going or a message lost
                 self.republished += 1
                 sent = time.monotonic()
-                period = self.params.value('republish_period')
+                period = min(2.0 * period, 8.0 * self.params.value('republish_period'))
 
     def _run_wall(self, executor):
         # Incoming commands are handled by the executor in a second thread (it waits in rcl_wait

@@ -67,6 +67,9 @@ def node_command(node: str, opts: SuiteOptions, override_dir: str) -> List[str]:
     params = {'mode': opts.mode, 'rate': float(opts.rate)}
     if node == 'attitude_plant':
         params.update(scenario=opts.scenario, duration=float(opts.duration))
+        if opts.mode == 'lockstep':
+            # step 0 waits for the controller and the reference model (and the recorder)
+            params['wait_subscribers'] = 2 + (1 if opts.record else 0)
     elif node == 'reference_model':
         params.update(scenario=opts.scenario)
     elif node == 'controller':
@@ -75,8 +78,10 @@ def node_command(node: str, opts: SuiteOptions, override_dir: str) -> List[str]:
         params = {}
         if opts.record:
             params['output'] = opts.record
-    # Every node but the clock source follows the plant's /clock in lockstep.
-    params['use_sim_time'] = opts.mode == 'lockstep' and node != 'attitude_plant'
+    # The nodes of the loop follow the plant's /clock in lockstep. Not the clock source itself, and
+    # not the recorder: it stamps log_time with the receive (wall) time as rosbag2 does by default,
+    # and its topic-discovery timer must run before the first /clock (the plant waits for it).
+    params['use_sim_time'] = opts.mode == 'lockstep' and node not in ('attitude_plant', 'recorder')
     params.update(opts.overrides.get(node, {}))
     path = os.path.join(override_dir, f'{node}.yaml')
     with open(path, 'w') as f:
