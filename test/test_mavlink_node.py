@@ -117,3 +117,31 @@ def test_bridge_node_publishes_attitude_imu_state_and_arms(tmp_path):
         v.stop()
     assert 'node test passphrase' not in out and key.hex() not in out
     assert proc.returncode == 0, out
+
+
+def test_ros_loopback_flight_nodes_over_dds_tracks_like_offline(tmp_path):
+    """`fo-control fly --sitl --ros` machinery: SITL vehicle (lockstep) + mavlink_bridge +
+    reference_model + controller + recorder processes. Bound: RMS (t >= 5 s) within 3x the offline
+    run of the same controller at the same rate (measured ~1.0x: the loop is lockstep)."""
+    from fo_control_ros.bag.analysis import run_from_bag
+    from fo_control_ros.control import make_controller
+    from fo_control_ros.mavlink.flight import run_offline
+    from fo_control_ros.mavlink.rosflight import fly_ros
+    from fo_control_ros.simulation.metrics import compute_metrics
+    from fo_control_ros.simulation.scenario import load_scenario
+    if rclpy.ok():
+        rclpy.try_shutdown()
+    sc = load_scenario('thesis_tracking').with_duration(6.0)
+    rate = 250.0
+    bag, events, counters = fly_ros(sc, 'asc', 'torque', rate, bag_dir=str(tmp_path / 'bag'), log=lambda *_: None,
+                                    log_dir=str(tmp_path / 'logs'))
+    run = run_from_bag(bag)
+    off = run_offline(sc, make_controller('asc', dt=1 / rate), 'torque', rate).to_run_result()
+    r_ros = float(np.sqrt(np.mean(compute_metrics(run, 5.0)['rms'] ** 2)))
+    r_off = float(np.sqrt(np.mean(compute_metrics(off, 5.0)['rms'] ** 2)))
+    print(f'ROS loopback RMS {r_ros:.3e} rad, offline {r_off:.3e} rad, ratio {r_ros / r_off:.3f}')
+    assert run.t[-1] >= 5.9 and len(run.t) >= 0.95 * 6.0 * rate
+    assert r_ros <= 3.0 * r_off and r_ros < 0.02
+    assert np.all(np.isfinite(run.angles)) and np.all(np.isfinite(run.u))
+    assert counters['setpoints_torque'] > 6.0 * rate and counters['bad_datagrams'] == 0
+    assert [e for _, e in events][:2] == ['armed', 'mode OFFBOARD']

@@ -72,7 +72,7 @@ def cmd_fly(args) -> int:
         params = load_params(args.controller, args.params)
     outdir = args.output or os.path.join('sim_output', f'fly-{scenario.name}-{args.mode}')
     os.makedirs(outdir, exist_ok=True)
-    if args.ros:
+    if not args.in_process and not args.realtime:
         return _fly_ros(args, scenario, rate, params, outdir)
     print(f'loopback flight: {scenario.name} {scenario.duration:g} s, {args.controller}, mode {args.mode}, '
           f'{rate:g} Hz, {"lockstep" if not args.realtime else "real time"}', flush=True)
@@ -117,7 +117,7 @@ def _fly_ros(args, scenario, rate, params, outdir) -> int:
     from .flight import run_offline
     from .rosflight import fly_ros
     if args.realtime:
-        raise ValueError('fly --ros runs in lockstep (the ROS nodes follow the vehicle clock); drop --realtime')
+        raise ValueError('the ROS flight runs in lockstep (the nodes follow the vehicle clock); use --in-process')
     files = []
     if args.mode == 'body_rate' or args.params:
         files.append(args.params or share_path('config', 'body_rate.yaml'))
@@ -173,10 +173,11 @@ def register(sub):
     p.add_argument('--scenario', default='thesis_tracking')
     p.add_argument('--duration', type=float, default=None, help='override the scenario duration (s)')
     p.add_argument('--rate', type=float, default=None, help='control/ATTITUDE rate (Hz; torque 1000, body_rate 250)')
-    p.add_argument('--realtime', action='store_true', help='vehicle on the wall clock instead of lockstep')
-    p.add_argument('--ros', action='store_true',
-                   help='run bridge, controller, reference model and recorder as ROS node processes (DDS between '
-                        'them) instead of hosting the controller in the bridge process')
+    p.add_argument('--realtime', action='store_true',
+                   help='vehicle on the wall clock instead of lockstep (implies --in-process)')
+    p.add_argument('--in-process', action='store_true',
+                   help='no ROS: host controller + reference model on the bridge core in this process (fast); '
+                        'default: mavlink_bridge, reference_model, controller, recorder node processes over DDS')
     p.add_argument('--output', default=None, help='output directory (bag, plots, metrics)')
     p.add_argument('--no-offline', action='store_true', help='skip the offline comparison run')
     p.add_argument('--no-bag', action='store_true')
