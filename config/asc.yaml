@@ -16,6 +16,10 @@
 #   pfc_D: [0.1]*3, pfc_s0: [10.0]*3   (larger PFC, passive past the motor corner): steps 2.6e-2/5.4e-2/3.1e-2,
 #                          tilt_recovery 2.0e-2/1.6e-2/8.7e-3, thesis_tracking 2.4e-3/5.4e-3/1.4e-2 (PFC offset)
 #   T: [0.4]*3             steps 1.3e-3/6.6e-3/7.0e-3 but tilt_recovery still diverges
+#   T: [1.0, 1.0, 0.3], Lambda: [0.0]*3   best tracking set found: thesis_tracking 2.8e-4/2.3e-4/1.8e-5,
+#                          thesis refs + motor lag 3.3e-4/2.5e-4/1.8e-5, steps 3.9e-4/8.4e-4/6.3e-3, but
+#                          tilt_recovery (yaw 0.8) and hand_push (0.6/0.26/0.2) are poor
+#   (config/body_rate.yaml, the MAVLink body-rate setup, builds on this file's T, Lambda and Gamma values)
 # Theorem 2.2 PFC (pfc: inverse): the defaults k = 20, z = 2, p = 40 pass the minimum-phase check with
 #   the 25 ms lag; stiffer leads (k >= 200) stabilise the rigid body but not the lagged one and are refused.
 controller:
