@@ -135,3 +135,71 @@ def test_replay_refuses_bad_input(tmp_path):
                           '-p', 'bag:=/tmp', '-p', 'rate:=0.0'], env=env(), capture_output=True, text=True,
                          timeout=120)
     assert res.returncode != 0 and 'rate' in res.stderr and '0.01' in res.stderr
+
+
+LOOP_SINK = textwrap.dedent('''
+    import sys, time
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+    want = int(sys.argv[1])
+    rclpy.init()
+    node = rclpy.create_node('fo_test_loop_sink')
+    got = []
+    node.create_subscription(String, '/chatter', lambda m: got.append(m.data),
+                             QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    print('READY', flush=True)
+    end = time.monotonic() + 90
+    while time.monotonic() < end and len(got) < want:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    print('GOT ' + '|'.join(got), flush=True)
+    node.destroy_node(); rclpy.try_shutdown()
+''')
+
+
+def test_replay_start_offset_and_loop(tmp_path):
+    import signal
+    bag = tmp_path / 'from_rosbags'
+    write_rosbags_bag(bag)
+    sink = subprocess.Popen([sys.executable, '-c', LOOP_SINK, '25'], env=env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    play = None
+    try:
+        assert sink.stdout.readline().strip() == 'READY'
+        # skip the first 0.5 s of the bag (chatter 0..9 at 50 ms), play at 4x, loop until stopped
+        play = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.nodes.replay', '--ros-args',
+                                 '-p', f'bag:={bag}', '-p', 'start_offset:=0.5', '-p', 'rate:=4.0',
+                                 '-p', 'loop:=true', '-p', "topics:=['/chatter']", '-p', 'wait_for_subscribers:=1'],
+                                env=env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        out, _ = sink.communicate(timeout=120)
+    finally:
+        if play is not None:
+            play.send_signal(signal.SIGINT)
+            play_out, _ = play.communicate(timeout=60)
+        if sink.poll() is None:
+            sink.kill()
+    assert play.returncode == 0, play_out
+    got = [ln for ln in out.splitlines() if ln.startswith('GOT ')][0][4:].split('|')
+    one_pass = [f'hello {i}' for i in range(10, N)]
+    assert got == (one_pass * 3)[:25]  # looped: 10..19, 10..19, 10..14
+
+
+def test_replay_qos_from_recorded_offers():
+    from fo_control_ros.bag.rosbag2_yaml import make_qos
+    from fo_control_ros.nodes.replay import apply_overrides, offer_profile, parse_remaps, to_qos
+    be = make_qos(history='unknown', depth=0, reliability='best_effort', durability='transient_local')
+    prof = offer_profile([be, dict(be)], depth=7)  # same offers: that profile, keep-last history
+    assert (prof['history'], prof['depth'], prof['reliability'], prof['durability']) == (
+        'keep_last', 7, 'best_effort', 'transient_local')
+    q = to_qos(prof)
+    assert q.reliability.name == 'BEST_EFFORT' and q.durability.name == 'TRANSIENT_LOCAL' and q.depth == 7
+    mixed = offer_profile([be, make_qos(reliability='reliable')], depth=7)  # rosbag2 falls back to default
+    assert (mixed['reliability'], mixed['durability']) == ('reliable', 'volatile')
+    assert offer_profile([], 5)['reliability'] == 'reliable'
+    assert apply_overrides(prof, {'reliability': 'reliable', 'depth': 3}, '/x')['depth'] == 3
+    import pytest
+    with pytest.raises(ValueError, match="unknown QoS key 'reliablity'"):
+        apply_overrides(prof, {'reliablity': 'reliable'}, '/x')
+    assert parse_remaps(['/a:=/b', '/c=/d']) == {'/a': '/b', '/c': '/d'}
+    with pytest.raises(ValueError, match="remap"):
+        parse_remaps(['/a'])
