@@ -209,3 +209,16 @@ def test_bridge_config_rejects_bad_values_with_reasons():
         BridgeConfig(stream_rates={'ATTITUDE': float('nan')})
     with pytest.raises(ValueError, match='flavour'):
         BridgeConfig(flavour='inav')
+
+
+def test_fly_in_process_command_writes_bag_plots_metrics(tmp_path):
+    from fo_control_ros.cli import main
+    from fo_control_ros.bag.analysis import run_from_bag
+    out = tmp_path / 'fly'
+    assert main(['fly', '--sitl', '--in-process', '--mode', 'body_rate', '--duration', '6', '--output', str(out)]) == 0
+    text = (out / 'metrics.txt').read_text()
+    assert 'loopback' in text and 'offline' in text and 'mode OFFBOARD' in text
+    assert (out / 'bag' / 'metadata.yaml').is_file() and list((out / 'bag').glob('*.mcap'))
+    assert (out / 'attitude.png').stat().st_size > 1000
+    run = run_from_bag(str(out / 'bag'))
+    assert len(run.t) >= 6 * 250 and np.all(np.isfinite(run.angles))

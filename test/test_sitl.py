@@ -311,3 +311,23 @@ def test_signing_unsigned_setpoint_ignored_signed_obeyed():
         for c in (signed, unsigned, wrong):
             c.close()
         v.stop()
+
+
+def test_fo_control_sitl_command_serves_a_mavlink_client():
+    import subprocess
+    import sys
+    port = free_udp_port()
+    c = mavutil.mavlink_connection(f'udpin:127.0.0.1:{port}', source_system=255, dialect='common')
+    proc = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.cli', 'sitl', '--port', '0', '--remote',
+                             f'127.0.0.1:{port}', '--attitude-rate', '100', '--duration', '20', '--status', '0'],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        hb = recv(c, 'HEARTBEAT', timeout=30, cond=lambda m: m.get_srcSystem() == 1)
+        assert hb.autopilot == D.MAV_AUTOPILOT_PX4
+        assert set(_attitude_spacing_ms(c)[1:]) == {10}           # --attitude-rate 100
+        assert ack(c, D.MAV_CMD_COMPONENT_ARM_DISARM, [1]) == D.MAV_RESULT_ACCEPTED
+    finally:
+        proc.terminate()
+        out = proc.communicate(timeout=10)[0]
+        c.close()
+    assert 'SITL vehicle (px4' in out and proc.returncode == 0, out
