@@ -7,7 +7,8 @@
 4. the FDE solver step (6-state linear plant, SOE memory).
 The exact operator's history beyond 1e4 samples is pre-filled (writing its buffer directly)
 instead of stepped, since stepping it 1e6 times is O(n^2); the SOE operator is stepped through
-every sample. Timings are medians of repeated batches; the machine may be shared.
+every sample. Timings are the minimum over repeated batches of the process CPU time (the machine may be shared
+by other jobs; wall-clock is printed too for the 45-element case).
 """
 import os
 import sys
@@ -25,19 +26,24 @@ ALPHA = 0.5
 HISTORIES = (1_000, 10_000, 100_000, 1_000_000)
 
 
-def batch_us(op, x, steps):
-    t0 = time.perf_counter()
+CLOCK = time.process_time   # CPU time of this process: time spent descheduled on a shared machine
+#                             does not count (wall-clock numbers are printed alongside in part 3)
+
+
+def batch_us(op, x, steps, clock=None):
+    clock = clock or CLOCK
+    t0 = clock()
     for _ in range(steps):
         op.step(x)
-    return 1e6 * (time.perf_counter() - t0) / steps
+    return 1e6 * (clock() - t0) / steps
 
 
-def per_step_us(op, x, steps, batches=7):
+def per_step_us(op, x, steps, batches=9, clock=None):
     """Minimum over batches: the least disturbed estimate on a shared machine."""
-    return min(batch_us(op, x, steps) for _ in range(batches))
+    return min(batch_us(op, x, steps, clock) for _ in range(batches))
 
 
-def interleaved_us(ops, x, steps, rounds=7):
+def interleaved_us(ops, x, steps, rounds=15):
     """Time several operators in alternating rounds so load changes hit them alike (min per op)."""
     best = [float('inf')] * len(ops)
     for _ in range(rounds):
@@ -58,7 +64,7 @@ def prefill_exact(op, n, x=1.0):
 
 
 def history_table():
-    print(f'1. RL integral alpha={ALPHA}, h={H}, scalar state: time per step after n samples')
+    print(f'1. RL integral alpha={ALPHA}, h={H}, scalar state: CPU time per step after n samples')
     exact, soe = [], []
     for n in HISTORIES:
         e = RLIntegral(ALPHA, H, method='exact')
@@ -73,8 +79,8 @@ def history_table():
             s.step(1.0)
         soe.append(s)
     # few steps for the exact operator, so its history length barely changes while timed
-    te = [min(batch_us(e, 1.0, max(3, 3000 // n)) for _ in range(5)) for e, n in zip(exact, HISTORIES)]
-    ts = interleaved_us(soe, 1.0, steps=1000)
+    te = [min(batch_us(e, 1.0, max(5, 300_000 // n)) for _ in range(5)) for e, n in zip(exact, HISTORIES)]
+    ts = interleaved_us(soe, 1.0, steps=500)
     print(f'   {"n":>9} {"exact us/step":>14} {"SOE us/step":>12}')
     for n, a, b in zip(HISTORIES, te, ts):
         print(f'   {n:>9} {a:>14.1f} {b:>12.1f}')
@@ -105,11 +111,12 @@ def matrix_state():
         op = cls(ALPHA, H, shape=(3, 15), method='soe', **kw)
         for _ in range(2000):
             op.step(x)
-        us = per_step_us(op, x, steps=2000)
+        us = per_step_us(op, x, steps=1000)
+        wall = per_step_us(op, x, steps=1000, clock=time.perf_counter)
         out[name] = us
-        print(f'   {name:<32} N_exp={op.n_exp:>3}  {us:6.1f} us/step  (target <= 20 us)')
+        print(f'   {name:<32} N_exp={op.n_exp:>3}  {us:6.1f} us/step CPU, {wall:6.1f} wall  (target <= 20 us)')
     scalar = RLIntegral(ALPHA, H, method='soe')
-    print(f'   (scalar RLIntegral SOE for comparison: {per_step_us(scalar, 1.0, 2000):.1f} us/step)')
+    print(f'   (scalar RLIntegral SOE for comparison: {per_step_us(scalar, 1.0, 1000):.1f} us/step CPU)')
     ref = np.ones(45)
     t_ref = min(timeit.repeat(lambda: np.add(ref, ref), number=20000, repeat=5)) / 20000 * 1e6
     print(f'   (machine reference: one 45-element numpy add takes {t_ref:.2f} us here)')
@@ -126,10 +133,7 @@ def fde_step():
     u = np.ones(3)
     for _ in range(1000):
         s.step(u)
-    t0 = time.perf_counter()
-    for _ in range(5000):
-        s.step(u)
-    us = 1e6 * (time.perf_counter() - t0) / 5000
+    us = per_step_us(s, u, steps=500, batches=5)
     print(f'4. FDESolver 6-state linear plant, alpha=0.8, SOE memory, trapezoid: {us:.1f} us/step '
           f'(N_exp={s.n_exp})')
 

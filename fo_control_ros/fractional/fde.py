@@ -3,8 +3,8 @@
 Equivalent Volterra form: x(t) = x0 + I^alpha[f](t). Schemes (fixed step h, one step per call):
 
   'trapezoid' (default) product-integration trapezoid rule (piecewise-linear f), implicit in
-              f(t_{n+1}, x_{n+1}): solved exactly for the linear case f = A x + B u, by chord-Newton
-              iterations (finite-difference Jacobian kept across steps) otherwise. Order 1 + alpha on the relaxation problem
+              f(t_{n+1}, x_{n+1}): solved exactly for the linear case f = A x + B u, by
+              chord-Newton iterations (finite-difference Jacobian kept across steps) otherwise. Order 1 + alpha on the relaxation problem
               without correction, 2 for smooth solutions; alpha = 1 is the implicit trapezoid rule.
   'abm'       Adams-Bashforth-Moulton predictor-corrector (Diethelm): product-rectangle predictor,
               one (or `corrector_iterations`) trapezoid corrector pass(es); explicit, no solve.
