@@ -222,3 +222,21 @@ def test_fly_in_process_command_writes_bag_plots_metrics(tmp_path):
     assert (out / 'attitude.png').stat().st_size > 1000
     run = run_from_bag(str(out / 'bag'))
     assert len(run.t) >= 6 * 250 and np.all(np.isfinite(run.angles))
+
+
+def test_bridge_flies_ardupilot_flavour_in_guided_nogps_body_rate():
+    b, v = pair(bridge_kw={'flavour': 'ardupilot', 'output_mode': 'body_rate'}, vehicle_kw={'flavour': 'ardupilot'})
+    try:
+        prepare(b, prestream=0.2, log=lambda *_: None)
+        assert b.mode == 'GUIDED_NOGPS' and b.armed and b.autopilot == link.dialect('ardupilot').MAV_AUTOPILOT_ARDUPILOTMEGA
+        b.start_streaming('controller')
+        t_end = time.monotonic() + 10
+        t0 = v.t
+        while v.t - t0 < 0.5 and time.monotonic() < t_end:
+            b.send_output([0.3, 0.0, 0.0])
+            time.sleep(0.004)
+        assert v.state()['body_rates'][0] == pytest.approx(0.3, abs=0.03)
+        assert v.counters['setpoints_rate'] > 50
+    finally:
+        b.close()
+        v.stop()
