@@ -82,6 +82,8 @@ class AttitudePlantNode(Node):
         self.misses = 0
         self.lateness = []           # wall: completion time - release time (s), recent window
         self.cmd_count = 0
+        self._sent = {}              # wall: stamp -> perf_counter when the measurement went out
+        self.round_trips = []        # wall: measurement out -> its command back (s), recent window
         self.get_logger().info(c.summary_line(self.get_name(), p) + f' dt={self.dt:g}s')
 
     # -- messages
@@ -96,6 +98,13 @@ class AttitudePlantNode(Node):
         ns = self._stamp_ns()
         self._msgs = (c.vector3_msg(ns, m.angles),
                       c.imu_msg(ns, m.quaternion, m.body_rates, getattr(m, 'accel', None)))
+        if self.mode == 'wall':
+            # for the step round trip to the command answering it (noted before sending: the answer
+            # may come back on the executor thread before _send returns)
+            self._sent[ns] = time.perf_counter()
+            if len(self._sent) > 200:
+                for old in sorted(self._sent)[:100]:
+                    self._sent.pop(old, None)
         self._send()
 
     def _send(self):
@@ -118,6 +127,11 @@ class AttitudePlantNode(Node):
                 self.stale_commands += 1
         else:
             self.u = u
+            sent = self._sent.pop(c.stamp_to_ns(msg.header.stamp), None)
+            if sent is not None:
+                self.round_trips.append(time.perf_counter() - sent)
+                if len(self.round_trips) > 20000:
+                    del self.round_trips[:10000]
 
     def _diagnostics(self):
         values = {'steps': self.k, 't': self.k * self.dt, 'commands': self.cmd_count,
@@ -128,6 +142,11 @@ class AttitudePlantNode(Node):
             values.update({'lateness_p50_us': float(np.percentile(lat, 50) * 1e6),
                            'lateness_p99_us': float(np.percentile(lat, 99) * 1e6),
                            'miss_rate': self.misses / max(self.k, 1)})
+        if self.round_trips:
+            rtt = np.asarray(self.round_trips)
+            values.update({'round_trip_p50_us': float(np.percentile(rtt, 50) * 1e6),
+                           'round_trip_p99_us': float(np.percentile(rtt, 99) * 1e6),
+                           'round_trips': len(rtt)})
         values.update(self.guard.diagnostics())
         level = c.LEVEL_WARN if self.guard.total_rejected else c.LEVEL_OK
         self.pub_diag.publish(c.diagnostics_msg(self.get_clock().now().nanoseconds, 'attitude_plant', values,
