@@ -217,3 +217,14 @@ def test_input_buffer_reuse_does_not_corrupt_history():
         ya = a.step(buf)
         yb = b.step(np.full(4, float(k)))
     assert np.array_equal(ya, yb)
+
+
+def test_reset_restarts_from_zero_history():
+    x = _signal(400, 1e-3)
+    for cls in (RLIntegral, CaputoDerivative, GLDerivative):
+        for method, corr in (('exact', None), ('short', None), ('soe', None), ('soe', (0.6,))):
+            op = cls(0.6, 1e-3, shape=(2,), method=method, window=100, correction=corr)
+            first = run(op, x)
+            op.reset()
+            assert op.n == 0 and op.t == 0.0
+            assert np.array_equal(run(op, x), first)
