@@ -128,3 +128,16 @@ def test_special_function_arguments():
         power_kernel_soe(0.5, 1e-3, 1.0, 2.0)
     with pytest.raises(ValueError, match=r'x must be finite'):
         rl_integral([1.0, np.nan], 0.5, 1e-3)
+
+
+def test_non_finite_solution_is_rejected_and_state_kept():
+    s = FDESolver(lambda t, x, u: np.array([np.nan]) if t > 0.0015 else -x, 0.5, 1e-3, [1.0])
+    s.step()
+    with pytest.raises(ValueError, match=r'finite'):
+        s.step()
+    assert s.n == 1 and np.isfinite(s.x).all()
+    op = RLIntegral(0.5, 1e-3)
+    op.step(1.0)
+    with pytest.raises(ValueError, match=r'implicit step value must be finite'):
+        op.solve_step(lambda lead, hist: np.nan)
+    assert op.n == 1

@@ -237,6 +237,8 @@ class _Operator:
             vals = np.concatenate((nodes[:n], zero[None, :])) if n <= J else nodes[:J + 1]
             hist = hist + V @ vals
         x = np.array(fn(self._lead(n), hist), dtype=float).reshape(self.m)
+        if not math.isfinite(x.sum()) and not np.isfinite(x).all():
+            raise ValueError(f'the implicit step value must be finite (no NaN/Inf), got {x!r}')
         self.memory.commit(self._item(x))
         self._prev = x
         if self._corr is not None and n < len(self._corr['sigma']):
