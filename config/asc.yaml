@@ -77,7 +77,7 @@ controller:
     gamma_i_e: [200.0, 200.0, 200.0]
     # sigma-modification leak of K_I for the output error e_a (1/s) [0, 10000]
     sigma_e: [0.0, 0.0, 0.0]
-    # initial integral gain K_I(0) for the output error e_a [-1e+06, 1e+06]
+    # initial integral gain K_I(0) for the output error e_a [-1e+06, 1e+06] (construction only)
     k_i0_e: [0.0, 0.0, 0.0]
     # projection bound |K_I| <= bound for the output error e_a [1e-09, 1e+09]
     gain_bound_e: [1000.0, 1000.0, 1000.0]
@@ -87,7 +87,7 @@ controller:
     gamma_i_s: [200.0, 200.0, 200.0]
     # sigma-modification leak of K_I for the macro-variable psi (1/s) [0, 10000]
     sigma_s: [0.0, 0.0, 0.0]
-    # initial integral gain K_I(0) for the macro-variable psi [-1e+06, 1e+06]
+    # initial integral gain K_I(0) for the macro-variable psi [-1e+06, 1e+06] (construction only)
     k_i0_s: [0.0, 0.0, 0.0]
     # projection bound |K_I| <= bound for the macro-variable psi [1e-09, 1e+09]
     gain_bound_s: [1000.0, 1000.0, 1000.0]
@@ -97,7 +97,7 @@ controller:
     gamma_i_x: [200.0, 200.0, 200.0, 200.0, 200.0, 200.0]
     # sigma-modification leak of K_I for the model state x_m (interleaved y_m, y_m_dot) (1/s) [0, 10000]
     sigma_x: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-    # initial integral gain K_I(0) for the model state x_m (interleaved y_m, y_m_dot) [-1e+06, 1e+06]
+    # initial integral gain K_I(0) for the model state x_m (interleaved y_m, y_m_dot) [-1e+06, 1e+06] (construction only)
     k_i0_x: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     # projection bound |K_I| <= bound for the model state x_m (interleaved y_m, y_m_dot) [1e-09, 1e+09]
     gain_bound_x: [1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0]
@@ -107,7 +107,7 @@ controller:
     gamma_i_u: [1.0, 1.0, 1.0]
     # sigma-modification leak of K_I for the model input u_m (1/s) [0, 10000]
     sigma_u: [0.0, 0.0, 0.0]
-    # initial integral gain K_I(0) for the model input u_m [-1e+06, 1e+06]
+    # initial integral gain K_I(0) for the model input u_m [-1e+06, 1e+06] (construction only)
     k_i0_u: [0.0, 0.0, 0.0]
     # projection bound |K_I| <= bound for the model input u_m [1e-09, 1e+09]
     gain_bound_u: [1000.0, 1000.0, 1000.0]

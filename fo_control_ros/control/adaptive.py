@@ -50,7 +50,8 @@ def gain_specs(groups, gp, gi, sigma=None, k0=None, bound=None):
             ParamSpec(f'gamma_p_{g}', [float(gp[g])] * n, f'proportional adaptation weights Gamma_P for the {_LONG[g]}', 0.0, 1e9),
             ParamSpec(f'gamma_i_{g}', [float(gi[g])] * n, f'integral adaptation weights Gamma_I for the {_LONG[g]}', 0.0, 1e9),
             ParamSpec(f'sigma_{g}', [float(sigma.get(g, 0.0))] * n, f'sigma-modification leak of K_I for the {_LONG[g]} (1/s)', 0.0, 1e4),
-            ParamSpec(f'k_i0_{g}', [float(k0.get(g, 0.0))] * n, f'initial integral gain K_I(0) for the {_LONG[g]}', -1e6, 1e6),
+            ParamSpec(f'k_i0_{g}', [float(k0.get(g, 0.0))] * n, f'initial integral gain K_I(0) for the {_LONG[g]}', -1e6, 1e6,
+                      runtime=False),
             ParamSpec(f'gain_bound_{g}', [float(bound.get(g, 1e3))] * n, f'projection bound |K_I| <= bound for the {_LONG[g]}', 1e-9, 1e9),
         ]
     return tuple(out)
