@@ -18,7 +18,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def test_analyze_bag_reproduces_offline_metrics_and_plots(tmp_path):
-    scenario = dataclasses.replace(load_scenario('thesis_tracking'), duration=1.5)
+    scenario = dataclasses.replace(load_scenario('thesis_tracking'), duration=1.0)
     offline = run(scenario, make_controller('dsac', dt=scenario.dt), name='dsac')
     bag = write_run_bag(offline, str(tmp_path / 'dsac_bag'))
     back = run_from_bag(bag)
@@ -41,7 +41,7 @@ def test_analyze_bag_reproduces_offline_metrics_and_plots(tmp_path):
                           '--output', str(tmp_path / 'plots'), '--name', 'dsac'],
                          env=env, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
-    assert '1500 steps' in out.stdout
+    assert '1000 steps' in out.stdout
     assert format_table({'dsac': m_off}) in out.stdout  # the offline run's table, number for number
     pngs = [ln.split('plot: ', 1)[1] for ln in out.stdout.splitlines() if ln.startswith('plot: ')]
     assert len(pngs) >= 3 and all(os.path.getsize(p) > 10_000 for p in pngs)

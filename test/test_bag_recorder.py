@@ -238,3 +238,53 @@ def test_recorder_sigterm_finalises_and_bad_parameter_is_refused(tmp_path):
     out, _ = bad.communicate(timeout=60)
     assert bad.returncode != 0
     assert 'compression' in out and 'zstd' in out
+
+
+SINK = textwrap.dedent('''
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from geometry_msgs.msg import Vector3Stamped
+    rclpy.init()
+    node = rclpy.create_node('fo_test_sink')
+    node.create_subscription(Vector3Stamped, '/fo/torque_cmd', lambda m: None,
+                             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    print('READY', flush=True)
+    try:
+        rclpy.spin(node)
+    except BaseException:
+        pass
+''')
+
+
+def test_topic_seen_only_through_a_subscriber_is_recorded_from_its_first_message(tmp_path):
+    """As in lockstep: the plant subscribes /fo/torque_cmd before the controller publishes; the recorder
+    subscribes then already, so the first commands are in the bag, with the publisher's offer."""
+    sink = subprocess.Popen([sys.executable, '-c', SINK], env=env(), stdout=subprocess.PIPE, text=True)
+    rec = None
+    try:
+        assert sink.stdout.readline().strip() == 'READY'
+        rec = start_recorder(tmp_path / 'early')
+        wait_started(rec)
+        end = time.monotonic() + 60
+        while time.monotonic() < end:
+            line = rec.stdout.readline()
+            if 'recording /fo/torque_cmd' in line:
+                assert '(0 publisher(s) so far)' in line
+                break
+        else:
+            raise AssertionError('recorder never subscribed /fo/torque_cmd')
+        res = publish({'rate': 500.0, 'topics': {
+            '/fo/torque_cmd': {'kind': 'v3', 'count': 100, 'reliability': 'reliable',
+                               'durability': 'transient_local'}}})
+        assert res.returncode == 0, res.stderr
+    finally:
+        if rec is not None:
+            code, log = stop(rec)
+        sink.kill()
+        sink.communicate(timeout=30)
+    assert code == 0, log
+    with AnyReader([tmp_path / 'early']) as ar:
+        (c,) = ar.connections
+        assert c.topic == '/fo/torque_cmd' and c.msgcount == 100
+        assert c.ext.offered_qos_profiles[0].durability.name == 'TRANSIENT_LOCAL'  # the publisher's offer
+        assert [ar.deserialize(d, c.msgtype).header.stamp.sec for _, _, d in ar.messages()] == list(range(100))
