@@ -42,7 +42,8 @@ def fly_ros(scenario, algorithm='asc', mode='torque', rate=1000.0, duration=None
     duration = float(scenario.duration if duration is None else duration)
     port = free_udp_port()
     plant = scenario.build_plant()
-    vehicle = SitlVehicle(plant, VehicleConfig(remotes=[('127.0.0.1', port)], lockstep=True))
+    # A generous lockstep wait: five loaded processes may each be descheduled for a while.
+    vehicle = SitlVehicle(plant, VehicleConfig(remotes=[('127.0.0.1', port)], lockstep=True, lockstep_timeout=1.0))
     bridge = {'connection': f'udpin:127.0.0.1:{port}', 'mode': 'lockstep', 'use_sim_time': False,
               'output_mode': mode, 'stream_rate_attitude': float(rate), 'setpoint_rate': float(rate),
               'vehicle': scenario.vehicle.name, 'output_timeout': 1.0}
