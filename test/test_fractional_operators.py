@@ -91,6 +91,8 @@ def test_soe_matches_exact_over_1e5_steps(cls, oracle):
     assert soe.soe_error <= 1e-10
     assert rel <= 1e-8
     assert 10 <= soe.n_exp <= 120
+    # bounded memory: the history is the (N_exp, size) array and at most one pending item
+    assert soe.memory.H.shape == (soe.n_exp, 2) and len(soe.memory.recent) <= 1
 
 
 def test_soe_kernel_fit_meets_eps_and_grows_slowly():
