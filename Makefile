@@ -5,6 +5,9 @@ STAMP   := $(VENV)/.fo_control_ros-installed
 OUT     ?= demo_output
 # DDS never leaves this machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+# Small matrices only: BLAS worker threads just compete with the nodes for the cores.
+export OPENBLAS_NUM_THREADS ?= 1
+export OMP_NUM_THREADS ?= 1
 
 .PHONY: demo test bench venv clean
 

@@ -10,3 +10,6 @@ else:
     os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 100)
 os.environ.setdefault('MAVLINK20', '1')
 os.environ.setdefault('MPLBACKEND', 'Agg')
+# Small matrices only: BLAS worker threads just fight the nodes for the 2 cores (ms-long stalls).
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+os.environ.setdefault('OMP_NUM_THREADS', '1')
