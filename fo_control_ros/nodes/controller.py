@@ -13,11 +13,14 @@ mode=lockstep: steps exactly once per measurement stamp t_k, when attitude, imu 
   answered (the plant re-publishing) gets the cached command again, never a second controller step.
 mode=wall: steps on each new measurement (attitude and imu with the same stamp, or, with
   trigger=attitude, each attitude with the latest imu) using the newest reference, its y_m moved to
-  the measurement's stamp with y_m_dot (align_reference; both are stamped with the time they stand for). A watchdog checks
-  input ages (receive time, monotonic clock): attitude, imu or reference older than input_timeout ->
-  failsafe: the hold command (zero torque, or the last command with hold=last) is published every
+  the measurement's stamp with y_m_dot (align_reference; both are stamped with the time they stand
+  for). A watchdog (every input_timeout/4) checks input ages (receive time, monotonic clock):
+  attitude, imu or reference older than input_timeout -> failsafe: the hold command (zero torque, or the last command with hold=last) is published every
   watchdog tick and the diagnostics report the fault at level ERROR; control resumes on fresh data.
+  In lockstep there is no watchdog: sim time only advances when the loop does, so nothing goes stale.
 NaN/Inf or wrongly sized inputs are rejected and counted (diagnostics rejected.*), never used.
+The controller is stepped with t_k = k dt (k from the stamp), y, y_rate, x_m, u_m exactly as in the
+offline runner (simulation/runner.py); a scenario's dead-zone inverse host wrapper is not applied here.
 """
 import math
 import time
@@ -87,7 +90,7 @@ class ControllerNode(Node):
         self.controller = control.make_controller(self.algorithm, cp, self.dt)
         self.controller.reset()
         self.ctrl_params.on_change = self._set_gain
-        self.node_params.on_change = lambda name, value: None
+        self.node_params.on_change = self._set_node_param
 
         qos = c.stream_qos(self.mode)
         self.pub_u = self.create_publisher(Vector3Stamped, c.TOPIC_TORQUE, qos)
@@ -120,6 +123,10 @@ class ControllerNode(Node):
         self.get_logger().info(c.summary_line(self.get_name(), {**p, **cp}, limit=16))
 
     # -- parameters
+    def _set_node_param(self, name, value):
+        if name == 'input_timeout' and self.mode == 'wall':
+            self.watchdog.timer_period_ns = int(value / 4.0 * 1e9)   # keep ticking at a quarter of it
+
     def _set_gain(self, name, value):
         self.controller.set_param(name, value)  # ValueError -> refused with its message
         self.set_count += 1
