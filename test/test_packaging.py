@@ -4,6 +4,7 @@ import os
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
+import zipfile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 NODES = ['attitude_plant', 'reference_model', 'controller', 'recorder', 'replay', 'mavlink_bridge']
@@ -27,15 +28,28 @@ def test_setup_cfg_uses_underscore_script_dirs():
 
 
 def test_regular_install_ships_share_data_and_ament_index(tmp_path):
+    # Build the wheel a regular `pip install` would use (never install it: that would replace the
+    # editable install of this venv), then lay its data out as a prefix and ask ament_index.
+    subprocess.run([sys.executable, '-m', 'pip', 'wheel', '--quiet', '--no-deps', '--no-build-isolation',
+                    '-w', str(tmp_path), ROOT], check=True, cwd=tmp_path)
+    wheel = next(tmp_path.glob('fo_control_ros-*.whl'))
     prefix = tmp_path / 'prefix'
-    subprocess.run([sys.executable, '-m', 'pip', 'install', '--quiet', '--no-deps', '--no-build-isolation',
-                    '--prefix', str(prefix), ROOT], check=True, cwd=tmp_path)
+    with zipfile.ZipFile(wheel) as zf:
+        names = zf.namelist()
+        data = [n for n in names if '.data/data/' in n]
+        for name in data:
+            target = prefix / name.split('.data/data/', 1)[1]
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(zf.read(name))
+        entry_points = zf.read(next(n for n in names if n.endswith('entry_points.txt'))).decode()
     share = prefix / 'share' / 'fo_control_ros'
     assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'fo_control_ros').is_file()
     assert (share / 'package.xml').is_file()
     for folder in ['config', 'launch', 'sim']:
         for dirpath, _, files in os.walk(os.path.join(ROOT, folder)):
             for name in files:
+                if name.endswith('.pyc'):
+                    continue
                 rel = os.path.relpath(os.path.join(dirpath, name), ROOT)
                 assert (share / rel).is_file(), f'{rel} not installed'
     # ament_index_python finds it from the prefix alone, as in a sourced workspace.
@@ -45,6 +59,6 @@ def test_regular_install_ships_share_data_and_ament_index(tmp_path):
     out = subprocess.run([sys.executable, '-c', probe], env=env, check=True, capture_output=True, text=True,
                          cwd=tmp_path).stdout.strip()
     assert out == str(share)
-    scripts = {p.name for p in (prefix / 'bin').iterdir()} | set(os.listdir(prefix / 'lib'))
-    for node in NODES + ['fo-control']:
-        assert node in scripts or (prefix / 'lib' / 'fo_control_ros' / node).exists(), node
+    for node in NODES:
+        assert f'{node} = fo_control_ros.nodes.{node}:main' in entry_points, node
+    assert 'fo-control = fo_control_ros.cli:main' in entry_points
