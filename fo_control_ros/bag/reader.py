@@ -22,6 +22,7 @@ from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from . import rosbag2_yaml
 
 MAGIC = b'\x89MCAP0\r\n'
+_MSG_FIELDS = struct.Struct('<HIQQ')  # channel id, sequence, log time, publish time
 
 
 class BagCorruptError(Exception):
@@ -124,14 +125,15 @@ class McapFile:
             opcode, rlen = struct.unpack_from('<BQ', data, pos)
             if pos + 9 + rlen > length:
                 raise ValueError('record runs past the end of the chunk')
-            body = data[pos + 9:pos + 9 + rlen]
-            rs = ReadDataStream(io.BytesIO(body))
-            if opcode == Opcode.MESSAGE:
-                out.append(Message.read(rs, rlen))
-            elif opcode == Opcode.CHANNEL:
-                out.append(Channel.read(rs))
-            elif opcode == Opcode.SCHEMA:
-                out.append(Schema.read(rs))
+            if opcode == Opcode.MESSAGE:  # the bulk: unpacked directly
+                if rlen < 22:
+                    raise ValueError('message record shorter than its fixed fields')
+                cid, seq, log_time, pub_time = _MSG_FIELDS.unpack_from(data, pos + 9)
+                out.append(Message(channel_id=cid, sequence=seq, log_time=log_time, publish_time=pub_time,
+                                   data=data[pos + 31:pos + 9 + rlen]))
+            elif opcode in (Opcode.CHANNEL, Opcode.SCHEMA):
+                rs = ReadDataStream(io.BytesIO(data[pos + 9:pos + 9 + rlen]))
+                out.append(Channel.read(rs) if opcode == Opcode.CHANNEL else Schema.read(rs))
             pos += 9 + rlen
         return out
 
