@@ -102,7 +102,7 @@ class DecentralisedAdaptive(Controller):
         self._sig = [p['sigma_' + g][i] for g, i in comps]
         self._k0 = [p['k_i0_' + g][i] for g, i in comps]
         self._bnd = [p['gain_bound_' + g][i] for g, i in comps]
-        self._nbnd = [-b for b in self._bnd]
+        self._bmin = min(self._bnd)
         self._out_sum = p['output'] == 'angle_plus_rate'
         if changed is None or changed.startswith(('pfc', 'nominal')):
             old = getattr(self, '_pfc', None)
@@ -170,31 +170,41 @@ class DecentralisedAdaptive(Controller):
     def _adapt(self, w, r, d):
         """The decentralised law for adaptation signals w (3,) and the flat regressor r (3 nc,).
         Returns u (3,) or None (non-finite law) and fills the gain diagnostics; the new K_I is
-        committed in _after_output."""
+        committed in _after_output. (Two fused loops: faster in CPython than one comprehension
+        per intermediate list.)"""
         nc = self._nc
-        wf = [w[0]] * nc + [w[1]] * nc + [w[2]] * nc
-        wr = [a * b for a, b in zip(wf, r)]                       # w_j r_j[c]
-        kI, bnd, nbnd = self._kI, self._bnd, self._nbnd
-        f = [g * x - s * k for g, x, s, k in zip(self._gi, wr, self._sig, kI)]
+        w0, w1, w2 = w
+        wf = [w0] * nc + [w1] * nc + [w2] * nc
+        kI, bnd, bmin = self._kI, self._bnd, self._bmin
+        near = max(kI) >= bmin or min(kI) <= -bmin              # any gain possibly at its bound
         proj = [0.0, 0.0, 0.0]
-        # projection: an integrand pushing a gain that sits at its bound further out is zeroed
-        if max(kI) >= min(bnd) or min(kI) <= max(nbnd):          # cheap pre-test, exact test below
-            for i, (k, b, v) in enumerate(zip(kI, bnd, f)):
+        wr, f = [], []
+        for i, (ww, x, g, sg, k) in enumerate(zip(wf, r, self._gi, self._sig, kI)):
+            a = ww * x                                          # w_j r_j[c]
+            v = g * a - sg * k
+            if near:
+                b = bnd[i]
                 if (k >= b and v > 0.0) or (k <= -b and v < 0.0):
-                    f[i] = 0.0
+                    v = 0.0                                     # projection: hold at the bound
                     proj[i // nc] = 1.0
+            wr.append(a)
+            f.append(v)
         if not math.isfinite(sum(f)):
             return None                   # overflowing law: hold the last output, count a fault
         I = self._integrate(f)
-        kn = [a + b for a, b in zip(self._k0, I)]
-        if max(kn) > min(bnd) or min(kn) < max(nbnd):           # cheap pre-test, exact test below
-            for i, (k, b) in enumerate(zip(kn, bnd)):
+        u = [0.0, 0.0, 0.0]
+        kn, ktot = [], []
+        for i, (a, Ii, k0, gp, x) in enumerate(zip(wr, I, self._k0, self._gp, r)):
+            k = k0 + Ii
+            if k > bmin or k < -bmin:
+                b = bnd[i]
                 if k > b or k < -b:
-                    kn[i] = b if k > 0 else -b
+                    k = b if k > 0.0 else -b
                     proj[i // nc] = 1.0
-        ktot = [g * x + k for g, x, k in zip(self._gp, wr, kn)]
-        kr = [a * b for a, b in zip(ktot, r)]
-        u = [sum(kr[0:nc]), sum(kr[nc:2 * nc]), sum(kr[2 * nc:])]
+            kt = gp * a + k
+            kn.append(k)
+            ktot.append(kt)
+            u[i // nc] += kt * x
         d.update(zip(self._names_total, ktot))
         d.update(zip(self._names_int, kn))
         self._kI_pending = kn
