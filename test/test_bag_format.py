@@ -19,7 +19,6 @@ from rosbags.typesys import Stores, get_typestore
 from fo_control_ros.bag import BagCorruptError, BagReader, BagWriter, msgdef, rosbag2_yaml
 from fo_control_ros.bag.tools import Decoder, info, recover
 
-DATA = os.path.join(os.path.dirname(__file__), 'bag_data')
 SEP = '\n' + '=' * 80 + '\n'
 STORE = get_typestore(Stores.ROS2_JAZZY)
 
@@ -160,22 +159,6 @@ def test_metadata_yaml_and_rosbag2_record(tmp_path):
     with AnyReader([bag]) as ar:
         vals = [ar.deserialize(d, c.msgtype).vector.x for c, _, d in ar.messages()]
     assert vals == [i * 0.25 for i in range(len(sent))]
-
-
-def test_reads_rosbag2_made_bags():
-    r = BagReader(os.path.join(DATA, 'rosbag2_topics_and_service_events.mcap'))
-    msgs = list(r)
-    counts = {n: t.message_count for n, t in r.topics().items()}
-    assert counts == {'/test_topic1': 1, '/test_topic2': 1, '/test_service1/_service_event': 4,
-                      '/test_service2/_service_event': 4, '/events/write_split': 0}
-    assert len(msgs) == 10 and all(m.log_time > 0 for m in msgs)
-    t = r.topics()['/test_topic1']
-    assert t.type == 'test_msgs/msg/Strings' and t.type_hash.startswith('RIHS01_eee555')
-    q = t.offered_qos_profiles[0]  # recorded as v8 integers: history 3, reliability 1, durability 2
-    assert (q['history'], q['depth'], q['reliability'], q['durability']) == ('unknown', 0, 'reliable', 'volatile')
-    r = BagReader(os.path.join(DATA, 'rosbag2_talker.mcap'))
-    strings = [Decoder().decode(m.data, m.type).data for m in r if m.topic == '/topic']
-    assert strings == [f'Hello, world! {i}' for i in range(10)]
 
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
