@@ -27,6 +27,7 @@ from fo_control_ros.control.base import AXES
 # DESIGN section 4 quick-check set (y = angle, PFC D = 0.02, s0 = 20 rad/s, T = 0.2 s, Lambda = 0.5).
 QUICK_GP = {'e': 20.0, 's': 20.0, 'x': 20.0, 'u': 1e-3}
 QUICK_GI = {'e': 200.0, 's': 200.0, 'x': 200.0, 'u': 1.0}
+_NAMES = tuple(tuple(f'{k}.{a}' for k in ('e_a', 'y_f', 'e', 'psi', 's')) for a in AXES)
 
 
 class ASC(DecentralisedAdaptive):
@@ -53,31 +54,28 @@ class ASC(DecentralisedAdaptive):
     def _step(self, t, y, yr, xm, um):
         ym, yv, yf = self._errors(y, yr, xm)
         pfc, up = self._pfc, self._u_prev
+        h2 = 0.0 if self._first else 0.5 * self.dt
+        w, r, e_now, ie_new, names = [], [], [], [], _NAMES
         d = {}
-        w = [0.0] * 3
-        r = []
-        e_now = [0.0] * 3
-        ie_new = [0.0] * 3
-        first = self._first
-        for j in range(3):
-            e = ym[j] - yv[j] - yf[j]
-            ie = self._ie[j] + (0.0 if first else 0.5 * self.dt * (e + self._e_prev[j]))
-            lim = self._ilim[j]
+        for j, (ymj, yvj, yfj, iej, epj, lim, lam, T, pf) in enumerate(
+                zip(ym, yv, yf, self._ie, self._e_prev, self._ilim, self._lam, self._T, pfc)):
+            e = ymj - yvj - yfj
+            ie = iej + h2 * (e + epj)
             ie = lim if ie > lim else (-lim if ie < -lim else ie)
-            ie_new[j] = ie
-            yfd = pfc[j].ydot(up[j]) if pfc[j] is not None else 0.0
+            yfd = pf.ydot(up[j]) if pf is not None else 0.0
             e_dot = xm[3 + j] - yr[j] - yfd
-            psi = e + self._lam[j] * ie
-            s = self._T[j] * (e_dot + self._lam[j] * e) + psi
-            w[j] = s
-            e_now[j] = e
+            psi = e + lam * ie
+            s = T * (e_dot + lam * e) + psi
+            w.append(s)
+            e_now.append(e)
+            ie_new.append(ie)
             r += (e, psi, xm[j], xm[3 + j], um[j])
-            a = AXES[j]
-            d['e_a.' + a] = e
-            d['y_f.' + a] = yf[j]
-            d['e.' + a] = xm[j] - y[j]
-            d['psi.' + a] = psi
-            d['s.' + a] = s
+            n = names[j]
+            d[n[0]] = e
+            d[n[1]] = yfj
+            d[n[2]] = xm[j] - y[j]
+            d[n[3]] = psi
+            d[n[4]] = s
         u = self._adapt(w, r, d)
         if u is None:
             return None
