@@ -50,9 +50,10 @@ def test_bridge_node_publishes_attitude_imu_state_and_arms(tmp_path):
     proc = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.nodes.mavlink_bridge', '--ros-args',
                              '-p', f'connection:=udpin:127.0.0.1:{port}', '-p', f'signing_key_file:={key_file}'],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    rclpy.init()
-    node = rclpy.create_node('test_mavlink_node')
-    ex = SingleThreadedExecutor()
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node('test_mavlink_node', context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     att, imu, states = [], [], []
     node.create_subscription(Vector3Stamped, common.TOPIC_ATTITUDE, att.append, common.SENSOR_QOS)
@@ -107,7 +108,7 @@ def test_bridge_node_publishes_attitude_imu_state_and_arms(tmp_path):
         assert key.hex() not in text and 'passphrase' not in text
     finally:
         node.destroy_node()
-        rclpy.try_shutdown()
+        rclpy.try_shutdown(context=ctx)
         proc.terminate()
         try:
             out = proc.communicate(timeout=10)[0]
@@ -129,8 +130,6 @@ def test_ros_loopback_flight_nodes_over_dds_tracks_like_offline(tmp_path):
     from fo_control_ros.mavlink.rosflight import fly_ros
     from fo_control_ros.simulation.metrics import compute_metrics
     from fo_control_ros.simulation.scenario import load_scenario
-    if rclpy.ok():
-        rclpy.try_shutdown()
     sc = load_scenario('thesis_tracking').with_duration(6.0)
     rate = 250.0
     bag, events, counters = fly_ros(sc, 'asc', 'torque', rate, bag_dir=str(tmp_path / 'bag'), log=lambda *_: None,
@@ -140,8 +139,9 @@ def test_ros_loopback_flight_nodes_over_dds_tracks_like_offline(tmp_path):
     r_ros = float(np.sqrt(np.mean(compute_metrics(run, 5.0)['rms'] ** 2)))
     r_off = float(np.sqrt(np.mean(compute_metrics(off, 5.0)['rms'] ** 2)))
     print(f'ROS loopback RMS {r_ros:.3e} rad, offline {r_off:.3e} rad, ratio {r_ros / r_off:.3f}')
-    assert run.t[-1] >= 5.9 and len(run.t) >= 0.95 * 6.0 * rate
-    assert r_ros <= 3.0 * r_off and r_ros < 0.02
-    assert np.all(np.isfinite(run.angles)) and np.all(np.isfinite(run.u))
-    assert counters['setpoints_torque'] > 6.0 * rate and counters['bad_datagrams'] == 0
-    assert [e for _, e in events][:2] == ['armed', 'mode OFFBOARD']
+    info = f'rms {r_ros:.3e} vs {r_off:.3e}, samples {len(run.t)}, events {events}, counters {counters}'
+    assert run.t[-1] >= 5.9 and len(run.t) >= 0.95 * 6.0 * rate, info
+    assert r_ros <= 3.0 * r_off and r_ros < 0.02, info
+    assert np.all(np.isfinite(run.angles)) and np.all(np.isfinite(run.u)), info
+    assert counters['setpoints_torque'] > 6.0 * rate and counters['bad_datagrams'] == 0, info
+    assert [e for _, e in events][:2] == ['armed', 'mode OFFBOARD'], info

@@ -53,9 +53,10 @@ def fly_ros(scenario, algorithm='asc', mode='torque', rate=1000.0, duration=None
                         nodes=('mavlink_bridge', 'reference_model', 'controller'))
     suite = Suite(opts, log_dir=log_dir, quiet=log_dir is None)
     vehicle.start()
-    rclpy.init()
-    node = rclpy.create_node('fo_fly_sitl')
-    executor = rclpy.executors.SingleThreadedExecutor()
+    ctx = rclpy.Context()            # our own context: callers (tests, hosts) may have rclpy running
+    rclpy.init(context=ctx)
+    node = rclpy.create_node('fo_fly_sitl', context=ctx)
+    executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
     executor.add_node(node)
     states = []
     node.create_subscription(DiagnosticArray, TOPIC_VEHICLE_STATE, states.append, STATE_QOS)
@@ -97,7 +98,7 @@ def fly_ros(scenario, algorithm='asc', mode='torque', rate=1000.0, duration=None
     finally:
         codes = suite.stop()
         node.destroy_node()
-        rclpy.try_shutdown()
+        rclpy.try_shutdown(context=ctx)
         vehicle.stop()
     bad = {n: c for n, c in codes.items() if c not in (0, -2)}
     if bad:
