@@ -43,16 +43,20 @@ def inputs(n):
     return out
 
 
-def per_step_us(name, params, seq):
+def per_step_us(name, params, seq, repeat=3):
+    """(wall, CPU) microseconds per step, best of `repeat` passes (a shared machine only adds time)."""
     c = make_controller(name, params)
     for s in seq[:200]:
         c.step(*s)
-    c.reset()
-    t0, c0 = time.perf_counter(), time.process_time()
-    for s in seq:
-        c.step(*s)
+    best = (math.inf, math.inf)
     n = len(seq)
-    return (time.perf_counter() - t0) / n * 1e6, (time.process_time() - c0) / n * 1e6
+    for _ in range(repeat):
+        c.reset()
+        t0, c0 = time.perf_counter(), time.process_time()
+        for s in seq:
+            c.step(*s)
+        best = (min(best[0], (time.perf_counter() - t0) / n * 1e6), min(best[1], (time.process_time() - c0) / n * 1e6))
+    return best
 
 
 class _Zero:
@@ -75,7 +79,7 @@ def main(argv=None):
     a = ap.parse_args(argv)
     cases = [c for c in CASES if not a.only or c[0] in a.only.split(',')]
     seq = inputs(a.steps)
-    print(f'controller step cost ({a.steps} samples):')
+    print(f'controller step cost ({a.steps} samples, best of 3):')
     for name, p in cases:
         wall, cpu = per_step_us(name, p, seq)
         print(f'  {name:7s} {wall:8.1f} us/step wall  {cpu:8.1f} us/step CPU')
