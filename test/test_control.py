@@ -7,7 +7,6 @@ import pytest
 from fo_control_ros.control import CONTROLLERS, load_params, make_controller
 from fo_control_ros.control.base import AXES
 
-RNG = np.random.default_rng(7)
 NAMES = sorted(CONTROLLERS)
 
 

@@ -1,5 +1,4 @@
 """PFC designs: discretisation, Theorem 2.2 (eqs 2.24-2.26), the minimum-phase check and refusals."""
-import math
 
 import numpy as np
 import pytest
