@@ -12,7 +12,6 @@
 """
 import argparse
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -167,7 +166,7 @@ def main():
           f'p99 {np.percentile(cpu, 99):6.1f} us   (wall - CPU = waiting for a core; load average now '
           f'{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)')
     lat3, cpu3, _ = latency_run(args.seconds, rt_priority=10)
-    print(f'same, reader thread at SCHED_FIFO priority 10 (BridgeConfig.rt_priority):')
+    print('same, reader thread at SCHED_FIFO priority 10 (BridgeConfig.rt_priority):')
     print(f'    p50 {np.percentile(lat3, 50):7.1f} us   p90 {np.percentile(lat3, 90):7.1f} us   '
           f'p99 {np.percentile(lat3, 99):7.1f} us   max {lat3.max():7.1f} us   '
           f'(aim p99 <= 1000 us: {"met" if np.percentile(lat3, 99) <= 1000 else "NOT met"})')

@@ -1,7 +1,6 @@
 """`fo-control sitl` (the SITL-style vehicle) and `fo-control fly --sitl` (a loopback flight)."""
 import os
 import signal
-import sys
 import time
 
 

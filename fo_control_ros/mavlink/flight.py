@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import link
 from .bridge import BridgeConfig, BridgeCore, CommandFailed
 from .vehicle import SitlVehicle, VehicleConfig
 
@@ -253,4 +252,4 @@ def fly_loopback(scenario, controller, mode='torque', control_rate=1000.0, locks
                        events=list(vehicle.events), name=f'loopback_{mode}')
 
 
-__all__ = ['FlightResult', 'ControllerHost', 'prepare', 'finish', 'fly_loopback', 'link']
+__all__ = ['FlightResult', 'ControllerHost', 'RateLoopPlant', 'run_offline', 'prepare', 'finish', 'fly_loopback']
