@@ -69,7 +69,8 @@ def _tracking_wall(monitor, t_first):
 
 def test_wall_clock_500hz_tracks_within_2x_offline(ros_context, tmp_path):
     ctx = ros_context
-    monitor = Monitor('wall', name='fo_test_wall_monitor', context=ctx, imu=False)
+    # only what the RMS needs: every callback in this process takes CPU from the nodes on 2 cores
+    monitor = Monitor('wall', name='fo_test_wall_monitor', context=ctx, imu=False, torque=False)
     # While measuring tracking, a generous input_timeout: on a loaded 2-core machine scheduling stalls
     # of 20+ ms happen, and each would (correctly) trigger the zero-torque failsafe. The failsafe is
     # checked in the next test with the default 20 ms.
@@ -79,9 +80,11 @@ def test_wall_clock_500hz_tracks_within_2x_offline(ros_context, tmp_path):
     try:
         suite.start()
         # -- 1. tracking at 500 Hz over DDS vs the offline thesis run (1 kHz)
-        assert monitor.wait_for(lambda m: len(m.torque_by_stamp) > 0, 60), 'no torque command from the controller'
+        # the controller runs (its diagnostics come every 10 steps) -> flight time starts there
+        assert monitor.wait_for(lambda m: any(d[3].get('steps', 0) > 0 for d in m.diagnostics), 60), \
+            'the controller never stepped'
         with monitor.lock:
-            first_cmd = min(monitor.torque_by_stamp)
+            first_cmd = min(d[4] for d in monitor.diagnostics if d[3].get('steps', 0) > 0)
         assert monitor.wait_for(lambda m: max(m.attitude, default=0) - first_cmd > FLY * 1e9, 120)
         t, y, y_m = _tracking_wall(monitor, first_cmd)
         sel = (t >= 5.0) & (t <= FLY)
@@ -155,7 +158,9 @@ def test_wall_clock_hygiene_parameters_failsafe_and_recovery(ros_context, tmp_pa
         assert fault['failsafe.active'] == 1.0
         # Detected once the data is older than input_timeout, by a watchdog ticking at timeout/4.
         assert TIMEOUT * 1e3 <= fault['failsafe.age_ms'] <= TIMEOUT * 1e3 * 1.25 + 20.0, fault['failsafe.age_ms']
-        assert TIMEOUT <= gap + 0.002 and gap < TIMEOUT + 0.1, gap   # 0.1 s of slack for a loaded CI machine
+        # Seen from here (this process receives the last attitude a little later than the controller
+        # did): the zero torque follows promptly; 0.1 s of slack for a loaded CI machine.
+        assert gap < TIMEOUT + 0.1, gap
 
         # -- 5. the plant comes back: control resumes (non-zero torque, fault cleared)
         plant2 = subprocess.Popen(node_command('attitude_plant', opts, str(tmp_path)), env=suite.env,

@@ -32,9 +32,9 @@ PARAMS = (
     ParamSpec('republish_period', 0.25, 'lockstep: re-publish the current step after this wall time (s) '
               'without an answer (doubling up to 8x while unanswered; a bag then holds the step twice)',
               0.001, 10.0),
-    ParamSpec('wait_subscribers', 0, 'lockstep: start stepping only once /fo/attitude has this many subscribers '
-              '(e.g. controller, reference model, recorder), so a recording holds the run from step 0', 0, 100,
-              runtime=False),
+    ParamSpec('wait_subscribers', 0, 'start stepping only once /fo/attitude has this many subscribers (e.g. '
+              'controller, reference model, recorder): the run and its recording start together at t = 0',
+              0, 100, runtime=False),
     ParamSpec('clock_every', 10, 'lockstep: publish /clock every N steps (sim-time granularity N dt; every step '
               'costs each use_sim_time node a callback per step)', 1, 1000),
     ParamSpec('diagnostics_period', 1.0, 'wall time between /fo/plant/diagnostics messages (s)', 0.01, 60.0),
@@ -170,10 +170,7 @@ class AttitudePlantNode(Node):
                                f'{self.misses} deadline misses{lat}, {self.guard.total_rejected} commands rejected')
         return 0
 
-    def _run_lockstep(self, executor):
-        period = self.params.value('republish_period')
-        diag_period = self.params.value('diagnostics_period')
-        next_diag = time.monotonic() + diag_period
+    def _wait_subscribers(self, executor):
         want = self.params.value('wait_subscribers')
         if want:
             while c.ok() and self.pub_att.get_subscription_count() < want:
@@ -181,6 +178,12 @@ class AttitudePlantNode(Node):
             settle = time.monotonic() + 0.5  # their other subscriptions are discovered about together
             while c.ok() and time.monotonic() < settle:
                 executor.spin_once(timeout_sec=0.05)
+
+    def _run_lockstep(self, executor):
+        period = self.params.value('republish_period')
+        diag_period = self.params.value('diagnostics_period')
+        next_diag = time.monotonic() + diag_period
+        self._wait_subscribers(executor)
         self._publish_measurement()
         sent = time.monotonic()
         while not self._done():
@@ -209,6 +212,7 @@ class AttitudePlantNode(Node):
         # without the GIL); this thread keeps the schedule with sleeps, so its timing does not pay
         # for the executor's per-call overhead.
         import threading
+        self._wait_subscribers(executor)
         spinner = threading.Thread(target=self._spin_quietly, args=(executor,), daemon=True)
         spinner.start()
         period = self.dt

@@ -24,7 +24,7 @@ def monitor_qos(mode: str) -> QoSProfile:
 
 
 class Monitor:
-    def __init__(self, mode='lockstep', name='fo_monitor', context=None, imu=True):
+    def __init__(self, mode='lockstep', name='fo_monitor', context=None, imu=True, torque=True):
         self.context = context
         self.node = rclpy.create_node(name, context=context)
         self.lock = threading.Lock()
@@ -41,7 +41,8 @@ class Monitor:
         n.create_subscription(c.JointState, c.TOPIC_REFERENCE, self._on_ref, qos)
         if imu:  # needed for to_result (y_rate); skipping it saves a callback per step
             n.create_subscription(c.Imu, c.TOPIC_IMU, self._on_imu, qos)
-        n.create_subscription(Vector3Stamped, c.TOPIC_TORQUE, self._on_u, qos)
+        if torque:
+            n.create_subscription(Vector3Stamped, c.TOPIC_TORQUE, self._on_u, qos)
         n.create_subscription(DiagnosticArray, c.TOPIC_DIAGNOSTICS, self._on_diag, c.RELIABLE_QOS)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(n)

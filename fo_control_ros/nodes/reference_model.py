@@ -9,7 +9,8 @@ Input: `scenario` set -> u_m(t) = scenario.setpoint(t) and /fo/setpoint is publi
 `scenario` empty -> u_m = the latest /fo/setpoint received (held).
 
 mode=wall: a timer at `rate` publishes x_m, u_m then steps the model (catching up late ticks, so model
-  time follows the wall clock).
+  time follows the wall clock); with wait_for_attitude it starts at the first /fo/attitude, so the
+  reference and the plant begin together as in the offline run.
 mode=lockstep: driven by the plant's steps, seen as /fo/attitude stamps (the plant publishes /clock only
 every few steps). On an attitude stamped t_k it makes sure the references of steps
 k..k+lead have been published (a scenario reference is open loop, so it may run `lead` steps ahead;
@@ -35,6 +36,8 @@ PARAMS = (
     ParamSpec('rate', 1000.0, 'step rate in Hz (model dt = 1/rate)', 100.0, 2000.0, runtime=False),
     ParamSpec('alpha', 1.0, "reference-model order (1 = integer G_m; <1 fractional, used when scenario is '')",
               0.05, 1.0, runtime=False),
+    ParamSpec('wait_for_attitude', True, 'wall: start the model (t = 0) at the first /fo/attitude, i.e. when the '
+              'plant or vehicle starts, instead of at node start', runtime=False),
     ParamSpec('lead', 5, 'lockstep: steps the reference may run ahead of the plant (scenario mode)', 0, 100),
 )
 
@@ -73,6 +76,9 @@ class ReferenceModelNode(Node):
             self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_attitude, qos)
         else:
             self.start = None
+            self.waiting = p['wait_for_attitude']
+            if self.waiting:
+                self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_first_attitude, qos)
             self.create_timer(self.dt, self._on_timer)
         self.get_logger().info(c.summary_line(self.get_name(), p) + f' dt={self.dt:g}s')
 
@@ -100,7 +106,12 @@ class ReferenceModelNode(Node):
             self.pub_sp.publish(sp)
         self.pub_ref.publish(ref)
 
+    def _on_first_attitude(self, msg):
+        self.waiting = False
+
     def _on_timer(self):
+        if self.waiting:
+            return
         # Keep model time = elapsed time: a late or skipped timer tick (loaded machine) is caught up
         # with extra steps instead of slowing the reference down against the plant.
         now = time.monotonic()

@@ -67,9 +67,8 @@ def node_command(node: str, opts: SuiteOptions, override_dir: str) -> List[str]:
     params = {'mode': opts.mode, 'rate': float(opts.rate)}
     if node == 'attitude_plant':
         params.update(scenario=opts.scenario, duration=float(opts.duration))
-        if opts.mode == 'lockstep':
-            # step 0 waits for the controller and the reference model (and the recorder)
-            params['wait_subscribers'] = 2 + (1 if opts.record else 0)
+        # step 0 waits for the controller and the reference model (and the recorder)
+        params['wait_subscribers'] = 2 + (1 if opts.record else 0)
     elif node == 'reference_model':
         params.update(scenario=opts.scenario)
     elif node == 'controller':
