@@ -4,7 +4,9 @@
    datagram handed to the socket (parse, sample decode, callback, setpoint pack + send), with the
    SITL vehicle streaming ATTITUDE at 250 Hz in real time over UDP loopback. Measured once with a
    pass-through controller (the bridge's own cost) and once with the ASC controller in the loop.
-2. Parse throughput in frames/s: the bridge's intake (pymavlink parse + sysid/finite checks +
+2. Real-time loopback flight (no lockstep: vehicle process on the wall clock, 250 Hz): tracking
+   RMS next to the offline run of the same loop, i.e. what machine load and UDP timing cost.
+3. Parse throughput in frames/s: the bridge's intake (pymavlink parse + sysid/finite checks +
    counters) next to raw pymavlink parse_buffer on the same datagrams (realistic telemetry mix),
    and the bridge's end-to-end UDP intake rate when telemetry is blasted at it.
 
@@ -154,6 +156,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--seconds', type=float, default=10.0, help='length of each latency run (s)')
     ap.add_argument('--frames', type=int, default=100_000)
+    ap.add_argument('--flight', type=float, default=12.0, help='length of the real-time flight (s)')
     args = ap.parse_args()
 
     lat, cpu, rate = latency_run(args.seconds)
@@ -176,6 +179,17 @@ def main():
     print(f'    p50 {np.percentile(lat2, 50):7.1f} us   p90 {np.percentile(lat2, 90):7.1f} us   '
           f'p99 {np.percentile(lat2, 99):7.1f} us   max {lat2.max():7.1f} us   '
           f'(CPU p50 {np.percentile(cpu2, 50):.1f} us, p99 {np.percentile(cpu2, 99):.1f} us)')
+
+    from fo_control_ros.mavlink.flight import fly_loopback, run_offline
+    from fo_control_ros.simulation.scenario import load_scenario
+    sc = load_scenario('thesis_tracking').with_duration(args.flight)
+    rt = fly_loopback(sc, make_controller('asc', dt=1 / 250), 'torque', 250.0, lockstep=False,
+                      log=lambda *_: None, vehicle_process=True)
+    off = run_offline(sc, make_controller('asc', dt=1 / 250), 'torque', 250.0)
+    print(f'real-time loopback flight, torque mode, 250 Hz, {args.flight:g} s (RMS over t >= 5 s): '
+          f'{rt.rms_error(5.0):.3e} rad vs offline {off.rms_error(5.0):.3e} rad, '
+          f'ratio {rt.rms_error(5.0) / off.rms_error(5.0):.2f}; latency incl. controller p50 '
+          f'{np.percentile(rt.latency, 50) * 1e6:.0f} us p99 {np.percentile(rt.latency, 99) * 1e6:.0f} us')
 
     frames = telemetry_datagrams(args.frames)
     raw, bridge = parse_throughput(frames)

@@ -77,7 +77,7 @@ def cmd_fly(args) -> int:
           f'{rate:g} Hz, {"lockstep" if not args.realtime else "real time"}', flush=True)
     flight = fly_loopback(scenario, make_controller(args.controller, params, dt=1.0 / rate), mode=args.mode,
                           control_rate=rate, lockstep=not args.realtime,
-                          log=lambda m: print(m, flush=True))
+                          log=lambda m: print(m, flush=True), vehicle_process=args.realtime)
     results = {'loopback': flight.to_run_result(scenario.name)}
     if not args.no_offline:
         off = run_offline(scenario, make_controller(args.controller, params, dt=1.0 / rate), args.mode, rate)
@@ -173,7 +173,7 @@ def register(sub):
     p.add_argument('--duration', type=float, default=None, help='override the scenario duration (s)')
     p.add_argument('--rate', type=float, default=None, help='control/ATTITUDE rate (Hz; torque 1000, body_rate 250)')
     p.add_argument('--realtime', action='store_true',
-                   help='vehicle on the wall clock instead of lockstep (implies --in-process)')
+                   help='vehicle on the wall clock (its own process) instead of lockstep; implies --in-process')
     p.add_argument('--in-process', action='store_true',
                    help='no ROS: host controller + reference model on the bridge core in this process (fast); '
                         'default: mavlink_bridge, reference_model, controller, recorder node processes over DDS')

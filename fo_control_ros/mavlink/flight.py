@@ -203,10 +203,34 @@ def finish(bridge, log=print):
     bridge.stop_streaming()
 
 
+class _VehicleProcess:
+    """`fo-control sitl` as a child process (the vehicle's loop then has a Python interpreter, and
+    a GIL, of its own, as PX4 SITL is a separate program)."""
+
+    def __init__(self, scenario, remote_port, lockstep, flavour):
+        import subprocess
+        import sys
+        cmd = [sys.executable, '-m', 'fo_control_ros.cli', 'sitl', '--port', '0', '--remote',
+               f'127.0.0.1:{remote_port}', '--scenario', scenario.path or scenario.name, '--status', '0',
+               '--flavour', flavour] + (['--lockstep'] if lockstep else [])
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL)
+        self.events = []
+        self.counters = {}
+
+    def stop(self):
+        self.proc.terminate()
+        try:
+            self.proc.wait(10)
+        except Exception:  # noqa: BLE001 - last resort
+            self.proc.kill()
+
+
 def fly_loopback(scenario, controller, mode='torque', control_rate=1000.0, lockstep=True,
-                 duration=None, vehicle_config=None, bridge_overrides=None, log=print) -> FlightResult:
-    """Fly `scenario` with `controller` through a SITL vehicle over UDP loopback (all in-process,
-    vehicle on its own thread). The controller must have been built with dt = 1/control_rate."""
+                 duration=None, vehicle_config=None, bridge_overrides=None, log=print,
+                 vehicle_process=False) -> FlightResult:
+    """Fly `scenario` with `controller` through a SITL vehicle over UDP loopback: the vehicle on a
+    thread of this process, or (vehicle_process=True) as a `fo-control sitl` child process. The
+    controller must have been built with dt = 1/control_rate."""
     duration = float(scenario.duration if duration is None else duration)
     plant = scenario.build_plant()
     reference = scenario.build_reference() if abs(scenario.dt - 1.0 / control_rate) < 1e-12 else None
@@ -219,7 +243,10 @@ def fly_loopback(scenario, controller, mode='torque', control_rate=1000.0, locks
     vcfg = vehicle_config or VehicleConfig()
     vcfg.remotes = list(vcfg.remotes) + [(bridge_host, bport)]
     vcfg.lockstep = lockstep
-    vehicle = SitlVehicle(plant, vcfg)
+    if vehicle_process:
+        vehicle = _VehicleProcess(scenario, bport, lockstep, vcfg.flavour)
+    else:
+        vehicle = SitlVehicle(plant, vcfg)
     opts = dict(connection=f'udpin:{bridge_host}:{bport}', output_mode=mode,
                 torque_limit=tuple(plant.vehicle.torque_limit),
                 stream_rates={'ATTITUDE': control_rate, 'ATTITUDE_QUATERNION': 50.0,
@@ -231,7 +258,8 @@ def fly_loopback(scenario, controller, mode='torque', control_rate=1000.0, locks
     host = ControllerHost(bridge, controller, reference, scenario.setpoint, duration, 1.0 / control_rate)
     bridge.on_attitude = host.on_attitude
     bridge.start()
-    vehicle.start()
+    if not vehicle_process:
+        vehicle.start()
     try:
         prepare(bridge, log=log)
         controller.reset()
@@ -248,7 +276,8 @@ def fly_loopback(scenario, controller, mode='torque', control_rate=1000.0, locks
         vehicle.stop()
     if host.errors:
         raise RuntimeError(f'controller host failed: {host.errors[0]}')
-    return host.result(bridge_state=bridge.state(), vehicle_counters=vehicle.counters.snapshot(),
+    counters = vehicle.counters if vehicle_process else vehicle.counters.snapshot()
+    return host.result(bridge_state=bridge.state(), vehicle_counters=counters,
                        events=list(vehicle.events), name=f'loopback_{mode}')
 
 
