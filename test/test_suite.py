@@ -88,8 +88,8 @@ def test_launch_file_is_valid_python_with_the_suite_nodes_and_configs():
     executables = {kw.value.value for n in nodes for kw in n.keywords if kw.arg == 'executable'}
     assert executables == {'attitude_plant', 'reference_model', 'controller', 'recorder'}
     configs = set(re.findall(r"config\('([\w.]+)'\)", src))
-    assert {'suite.yaml', 'plant.yaml', 'reference.yaml', 'controller_node.yaml'} <= configs
-    for name in configs - {'recorder.yaml'}:
+    assert {'suite.yaml', 'plant.yaml', 'reference.yaml', 'controller_node.yaml', 'recorder.yaml'} <= configs
+    for name in configs:
         assert os.path.isfile(share_path('config', name)), name
     # each executable is a node module with the main() its console script points at
     import importlib
