@@ -1,13 +1,31 @@
 """Test session set-up: DDS on loopback only, a ROS domain of this session's own."""
+import fcntl
 import os
+import random
+import tempfile
 
+
+def _claim_domain_id() -> str:
+    """A ROS_DOMAIN_ID no other live test session on this machine holds (flock'ed lock files)."""
+    ids = list(range(1, 101))  # valid on Linux with Fast DDS's default port mapping
+    random.Random(os.getpid()).shuffle(ids)
+    for domain in ids:
+        path = os.path.join(tempfile.gettempdir(), f'fo_control_ros-domain-{domain}.lock')
+        fd = os.open(path, os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            continue
+        _HELD.append(fd)  # held until this process exits; the kernel releases it even after SIGKILL
+        return str(domain)
+    raise RuntimeError('all ROS domain ids 1..100 are held by other test sessions')
+
+
+_HELD: list = []
 # Set before anything imports rclpy; subprocesses started by tests inherit it.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-if 'FO_TEST_DOMAIN_ID' in os.environ:
-    os.environ['ROS_DOMAIN_ID'] = os.environ['FO_TEST_DOMAIN_ID']
-else:
-    # 1..100: valid on Linux for Fast DDS port mapping; the pid keeps parallel sessions apart.
-    os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 100)
+os.environ['ROS_DOMAIN_ID'] = os.environ.get('FO_TEST_DOMAIN_ID') or _claim_domain_id()
 os.environ.setdefault('MAVLINK20', '1')
 os.environ.setdefault('MPLBACKEND', 'Agg')
 # Small matrices only: BLAS worker threads just fight the nodes for the 2 cores (ms-long stalls).
