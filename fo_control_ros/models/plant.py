@@ -86,6 +86,16 @@ def fde_solver_class():
     return FDESolver
 
 
+def _as_floats(v) -> list:
+    """A torque command as a fresh list of floats ([] if it is not a sequence of numbers)."""
+    if type(v) is np.ndarray and v.ndim == 1 and v.dtype == np.float64:
+        return v.tolist()            # the same floats as float(x) for x in v, without the scalars
+    try:
+        return [float(x) for x in v]
+    except (TypeError, ValueError):
+        return []
+
+
 def _delay_steps(seconds: float, dt: float, name: str) -> int:
     n = round(seconds / dt)
     if abs(n * dt - seconds) > 1e-9 * max(1.0, seconds):
@@ -110,6 +120,10 @@ class AttitudePlant:
             dz = o.dead_zone
             scale = self.torque_limit if dz['relative'] else 1.0
             self.dead_zone = DeadZone(dz['m_r'], dz['m_l'], dz['b_r'] * scale, dz['b_l'] * scale)
+            z = self.dead_zone
+            # per-axis (m_r, m_l, b_r, b_l) floats: DeadZone.__call__ element by element, in plain floats
+            self._dz = tuple(zip(*(np.broadcast_to(np.asarray(v, float), (3,)).tolist()
+                                   for v in (z.m_r, z.m_l, z.b_r, z.b_l))))
         self.n_in = _delay_steps(o.input_delay, self.dt, 'input_delay')
         self.n_meas = _delay_steps(o.measurement_delay, self.dt, 'measurement_delay')
         v = vehicle
@@ -219,83 +233,115 @@ class AttitudePlant:
 
     def _rk4(self, t, x, tau):
         """One classical RK4 step of the rigid body (+ rotor lag in 'full' mode), written out in
-        plain floats because it runs every step: x = [p, q, r, phi, theta, psi (, w0..w3)]."""
+        plain floats because it runs every step: x = [p, q, r, phi, theta, psi (, w0..w3)].
+        Stage derivatives are scalar tuples (no per-stage lists); each sum keeps the order of
+        k1 + 2 k2 + 2 k3 + k4, so the result is the textbook RK4 to the last bit."""
         J0, J1, J2, J3, J4, J5, J6, J7, J8 = self._J
         I0, I1, I2, I3, I4, I5, I6, I7, I8 = self._Ji
         sin, cos = math.sin, math.cos
         h = self.dt
         h2 = h / 2
         if self._dist:
-            dists = (self._disturbance(t, self._t_mid), self._disturbance(t + h2, self._t_mid),
-                     self._disturbance(t + h, self._t_mid))
+            (da0, da1, da2), (db0, db1, db2), (dc0, dc1, dc2) = (
+                self._disturbance(t, self._t_mid), self._disturbance(t + h2, self._t_mid),
+                self._disturbance(t + h, self._t_mid))
         else:
-            dists = ((0.0, 0.0, 0.0),) * 3
-        ideal = self.ideal
-        if ideal:
-            tx0, ty0, tz0 = tau
-        else:
-            cx0, cx1, cx2, cx3 = self._cx
-            cy0, cy1, cy2, cy3 = self._cy
-            cz0, cz1, cz2, cz3 = self._cz
-            c0, c1, c2, c3 = self._wcmd
-            up, down = self.vehicle.tau_up, self.vehicle.tau_down
+            da0 = da1 = da2 = db0 = db1 = db2 = dc0 = dc1 = dc2 = 0.0
 
-        def f(s, d):
-            p, q, r, phi, theta = s[0], s[1], s[2], s[3], s[4]
-            if ideal:
-                tx, ty, tz = tx0, ty0, tz0
-            else:
-                a0, a1, a2, a3 = s[6] * s[6], s[7] * s[7], s[8] * s[8], s[9] * s[9]
-                tx = cx0 * a0 + cx1 * a1 + cx2 * a2 + cx3 * a3
-                ty = cy0 * a0 + cy1 * a1 + cy2 * a2 + cy3 * a3
-                tz = cz0 * a0 + cz1 * a1 + cz2 * a2 + cz3 * a3
+        def body(p, q, r, phi, theta, tx, ty, tz):
+            # (omega_dot, a_dot) for torque (tx, ty, tz) (disturbance included)
             h0 = J0 * p + J1 * q + J2 * r
             h1 = J3 * p + J4 * q + J5 * r
             h2_ = J6 * p + J7 * q + J8 * r
-            mx = tx + d[0] - (q * h2_ - r * h1)
-            my = ty + d[1] - (r * h0 - p * h2_)
-            mz = tz + d[2] - (p * h1 - q * h0)
+            mx = tx - (q * h2_ - r * h1)
+            my = ty - (r * h0 - p * h2_)
+            mz = tz - (p * h1 - q * h0)
             sp, cp, ct = sin(phi), cos(phi), cos(theta)
             a = sp * q + cp * r
-            out = (I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz, I6 * mx + I7 * my + I8 * mz,
-                   p + a * (sin(theta) / ct), cp * q - sp * r, a / ct)
-            if ideal:
-                return out
-            w0, w1, w2, w3 = s[6], s[7], s[8], s[9]
-            return out + ((c0 - w0) / (up if c0 > w0 else down), (c1 - w1) / (up if c1 > w1 else down),
-                          (c2 - w2) / (up if c2 > w2 else down), (c3 - w3) / (up if c3 > w3 else down))
+            return (I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz, I6 * mx + I7 * my + I8 * mz,
+                    p + a * (sin(theta) / ct), cp * q - sp * r, a / ct)
 
-        k1 = f(x, dists[0])
-        k2 = f([v + h2 * k for v, k in zip(x, k1)], dists[1])
-        k3 = f([v + h2 * k for v, k in zip(x, k2)], dists[1])
-        k4 = f([v + h * k for v, k in zip(x, k3)], dists[2])
         h6 = h / 6
-        return [v + h6 * (a + 2 * b + 2 * c + d) for v, a, b, c, d in zip(x, k1, k2, k3, k4)]
+        if self.ideal:
+            tx, ty, tz = tau
+            x0, x1, x2, x3, x4, x5 = x
+            a0, a1, a2, a3, a4, a5 = body(x0, x1, x2, x3, x4, tx + da0, ty + da1, tz + da2)
+            b0, b1, b2, b3, b4, b5 = body(x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4,
+                                          tx + db0, ty + db1, tz + db2)
+            c0, c1, c2, c3, c4, c5 = body(x0 + h2 * b0, x1 + h2 * b1, x2 + h2 * b2, x3 + h2 * b3, x4 + h2 * b4,
+                                          tx + db0, ty + db1, tz + db2)
+            d0, d1, d2, d3, d4, d5 = body(x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4,
+                                          tx + dc0, ty + dc1, tz + dc2)
+            return [x0 + h6 * (a0 + 2 * b0 + 2 * c0 + d0), x1 + h6 * (a1 + 2 * b1 + 2 * c1 + d1),
+                    x2 + h6 * (a2 + 2 * b2 + 2 * c2 + d2), x3 + h6 * (a3 + 2 * b3 + 2 * c3 + d3),
+                    x4 + h6 * (a4 + 2 * b4 + 2 * c4 + d4), x5 + h6 * (a5 + 2 * b5 + 2 * c5 + d5)]
+
+        cx0, cx1, cx2, cx3 = self._cx
+        cy0, cy1, cy2, cy3 = self._cy
+        cz0, cz1, cz2, cz3 = self._cz
+        m0, m1, m2, m3 = self._wcmd
+        up, down = self.vehicle.tau_up, self.vehicle.tau_down
+
+        def full(p, q, r, phi, theta, w0, w1, w2, w3, d0, d1, d2):
+            # body with the torque of the rotor speeds, plus the motor lag of each rotor
+            s0, s1, s2, s3 = w0 * w0, w1 * w1, w2 * w2, w3 * w3
+            return body(p, q, r, phi, theta,
+                        cx0 * s0 + cx1 * s1 + cx2 * s2 + cx3 * s3 + d0,
+                        cy0 * s0 + cy1 * s1 + cy2 * s2 + cy3 * s3 + d1,
+                        cz0 * s0 + cz1 * s1 + cz2 * s2 + cz3 * s3 + d2) + (
+                (m0 - w0) / (up if m0 > w0 else down), (m1 - w1) / (up if m1 > w1 else down),
+                (m2 - w2) / (up if m2 > w2 else down), (m3 - w3) / (up if m3 > w3 else down))
+
+        x0, x1, x2, x3, x4, x5, x6, x7, x8, x9 = x
+        a0, a1, a2, a3, a4, a5, a6, a7, a8, a9 = full(x0, x1, x2, x3, x4, x6, x7, x8, x9, da0, da1, da2)
+        b0, b1, b2, b3, b4, b5, b6, b7, b8, b9 = full(
+            x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4,
+            x6 + h2 * a6, x7 + h2 * a7, x8 + h2 * a8, x9 + h2 * a9, db0, db1, db2)
+        c0, c1, c2, c3, c4, c5, c6, c7, c8, c9 = full(
+            x0 + h2 * b0, x1 + h2 * b1, x2 + h2 * b2, x3 + h2 * b3, x4 + h2 * b4,
+            x6 + h2 * b6, x7 + h2 * b7, x8 + h2 * b8, x9 + h2 * b9, db0, db1, db2)
+        d0, d1, d2, d3, d4, d5, d6, d7, d8, d9 = full(
+            x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4,
+            x6 + h * c6, x7 + h * c7, x8 + h * c8, x9 + h * c9, dc0, dc1, dc2)
+        return [x0 + h6 * (a0 + 2 * b0 + 2 * c0 + d0), x1 + h6 * (a1 + 2 * b1 + 2 * c1 + d1),
+                x2 + h6 * (a2 + 2 * b2 + 2 * c2 + d2), x3 + h6 * (a3 + 2 * b3 + 2 * c3 + d3),
+                x4 + h6 * (a4 + 2 * b4 + 2 * c4 + d4), x5 + h6 * (a5 + 2 * b5 + 2 * c5 + d5),
+                x6 + h6 * (a6 + 2 * b6 + 2 * c6 + d6), x7 + h6 * (a7 + 2 * b7 + 2 * c7 + d7),
+                x8 + h6 * (a8 + 2 * b8 + 2 * c8 + d8), x9 + h6 * (a9 + 2 * b9 + 2 * c9 + d9)]
 
     # ---- stepping ----------------------------------------------------------------------------
-    def actuator_command(self, torque_cmd) -> np.ndarray:
+    def actuator_command(self, torque_cmd) -> list:
         """Steps 2-5 of the step order: guard, delay, saturation, dead zone (advances the delay line)."""
-        try:
-            c = [float(v) for v in torque_cmd]
-        except (TypeError, ValueError):
-            c = []
-        if len(c) != 3 or not all(map(math.isfinite, c)):
+        return self._command(_as_floats(torque_cmd))
+
+    def _command(self, c: list) -> list:
+        """actuator_command for a fresh list of floats (the plant keeps it)."""
+        # a finite sum means every element is finite; otherwise check them one by one (overflow)
+        if len(c) != 3 or not (math.isfinite(c[0] + c[1] + c[2]) or all(map(math.isfinite, c))):
             self.rejected_commands += 1
             c = self._last_cmd
         self._last_cmd = c
         if self.n_in:
             self._in_fifo.append(c)
             c = self._in_fifo.popleft()
-        lim = self._limit
-        tau = [min(max(v, -m), m) for v, m in zip(c, lim)]
+        (l0, l1, l2), (c0, c1, c2) = self._limit, c
+        tau = [l0 if c0 > l0 else (-l0 if c0 < -l0 else c0),     # min(max(c, -l), l)
+               l1 if c1 > l1 else (-l1 if c1 < -l1 else c1),
+               l2 if c2 > l2 else (-l2 if c2 < -l2 else c2)]
         if self.dead_zone is not None:
-            tau = [float(v) for v in self.dead_zone(np.array(tau))]
+            # DeadZone.__call__ (source 003 eq. 3) per axis
+            tau = [m_r * (v - b_r) if v >= b_r else (m_l * (v - b_l) if v <= b_l else 0.0)
+                   for v, (m_r, m_l, b_r, b_l) in zip(tau, self._dz)]
         return tau
 
     def step(self, torque_cmd) -> None:
+        self._advance(_as_floats(torque_cmd))
+
+    def _advance(self, c: list) -> None:
+        """step() for a fresh list of floats (the offline runner's path; the plant keeps the list)."""
         while self._events and self._events[0].time <= self.t + 0.5 * self.dt:
             self._set_inertia(self._events.popleft().inertia_scale)
-        tau = self.actuator_command(torque_cmd)
+        tau = self._command(c)
         self._t_mid = self.t + 0.5 * self.dt
         if not self.ideal:
             self._wcmd = self._mix(tau)
@@ -362,27 +408,37 @@ class AttitudePlant:
 
     # ---- measurement -------------------------------------------------------------------------
     def _push_measurement(self):
-        thrust = self.thrust if self.ideal else self.vehicle.k_thrust * sum(w * w for w in self._x[6:10])
-        self._meas_fifo.append((self._x[3:6], self._x[0:3], thrust))
-        while len(self._meas_fifo) > self.n_meas + 1:
-            self._meas_fifo.popleft()
-        angles, rates, thrust = self._meas_fifo[0]   # oldest = N_meas steps ago (initial state at start)
+        x = self._x
+        if self.n_meas:
+            self._meas_fifo.append((x[3:6], x[0:3], None if self.ideal else x[6:10]))
+            while len(self._meas_fifo) > self.n_meas + 1:
+                self._meas_fifo.popleft()
+            angles, rates, rotors = self._meas_fifo[0]   # oldest = N_meas steps ago (initial state at start)
+        else:
+            angles, rates, rotors = x[3:6], x[0:3], None if self.ideal else x[6:10]
         # noise is drawn here, once per step, so measure() is a pure read and runs are reproducible
-        angles = np.array(angles)
-        rates = np.array(rates)
-        if self._angle_noise:
-            angles = angles + self.options.angle_noise * self._rng.standard_normal(3)
-        if self._gyro_noise:
-            rates = rates + self.options.gyro_noise * self._rng.standard_normal(3)
-        if self._gyro_bias:
-            rates = rates + self.options.gyro_bias
-        self._raw = (self.t, angles, rates, thrust)
+        if self._angle_noise or self._gyro_noise or self._gyro_bias:
+            angles = np.array(angles)
+            rates = np.array(rates)
+            if self._angle_noise:
+                angles = angles + self.options.angle_noise * self._rng.standard_normal(3)
+            if self._gyro_noise:
+                rates = rates + self.options.gyro_noise * self._rng.standard_normal(3)
+            if self._gyro_bias:
+                rates = rates + self.options.gyro_bias
+            angles, rates = angles.tolist(), rates.tolist()
+        self._raw = (self.t, angles, rates, rotors)     # floats; arrays only when measure() is called
         self._measurement = None
+
+    def _measured(self):
+        """(angles, body_rates) of measure() as lists of floats (the offline runner's path)."""
+        return self._raw[1], self._raw[2]
 
     def measure(self) -> Measurement:
         if self._measurement is None:
-            t, angles, rates, thrust = self._raw
-            self._measurement = Measurement(t, angles, rates, thrust / self.vehicle.mass)
+            t, angles, rates, rotors = self._raw
+            thrust = self.thrust if rotors is None else self.vehicle.k_thrust * sum(w * w for w in rotors)
+            self._measurement = Measurement(t, np.array(angles), np.array(rates), thrust / self.vehicle.mass)
         return self._measurement
 
     def state(self) -> dict:
