@@ -74,17 +74,22 @@ def test_wall_clock_500hz_tracks_within_2x_offline(ros_context, tmp_path):
     # While measuring tracking, a generous input_timeout: on a loaded 2-core machine scheduling stalls
     # of 20+ ms happen, and each would (correctly) trigger the zero-torque failsafe. The failsafe is
     # checked in the next test with the default 20 ms.
+    # The plant starts once controller, reference model and this monitor listen to it, and the
+    # reference model once controller and monitor listen to it: the run is seen from its first step.
     opts = SuiteOptions(mode='wall', rate=RATE, algorithm='asc', scenario='thesis_tracking',
-                        overrides={'controller': {'input_timeout': 0.1}})
+                        overrides={'controller': {'input_timeout': 0.1},
+                                   'attitude_plant': {'wait_subscribers': 3},
+                                   'reference_model': {'wait_subscribers': 2}})
     suite = Suite(opts, log_dir=str(tmp_path / 'logs'))
     try:
         suite.start()
         # -- 1. tracking at 500 Hz over DDS vs the offline thesis run (1 kHz)
-        # the controller runs (its diagnostics come every 10 steps) -> flight time starts there
+        # flight time starts with the reference model, which starts at the plant's first attitude
         assert monitor.wait_for(lambda m: any(d[3].get('steps', 0) > 0 for d in m.diagnostics), 60), \
             'the controller never stepped'
         with monitor.lock:
-            first_cmd = min(d[4] for d in monitor.diagnostics if d[3].get('steps', 0) > 0)
+            first_cmd = min(monitor.reference)
+            assert min(monitor.attitude) - first_cmd < 0.1e9, 'the monitor missed the start of the run'
         assert monitor.wait_for(lambda m: max(m.attitude, default=0) - first_cmd > FLY * 1e9, 120)
         t, y, y_m = _tracking_wall(monitor, first_cmd)
         sel = (t >= 5.0) & (t <= FLY)

@@ -33,7 +33,8 @@ PARAMS = (
               'without an answer (doubling up to 8x while unanswered; a bag then holds the step twice)',
               0.001, 10.0),
     ParamSpec('wait_subscribers', 0, 'start stepping only once /fo/attitude has this many subscribers (e.g. '
-              'controller, reference model, recorder): the run and its recording start together at t = 0',
+              'controller, reference model, recorder) and /fo/torque_cmd a publisher: the run and its '
+              'recording start together at t = 0',
               0, 100, runtime=False),
     ParamSpec('clock_every', 10, 'lockstep: publish /clock every N steps (sim-time granularity N dt; every step '
               'costs each use_sim_time node a callback per step)', 1, 1000),
@@ -72,7 +73,7 @@ class AttitudePlantNode(Node):
         self.pub_imu = self.create_publisher(c.Imu, c.TOPIC_IMU, qos)
         self.pub_clock = self.create_publisher(Clock, c.TOPIC_CLOCK, c.CLOCK_QOS) if self.mode == 'lockstep' else None
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_PLANT_DIAGNOSTICS, c.RELIABLE_QOS)
-        self.create_subscription(Vector3Stamped, c.TOPIC_TORQUE, self._on_torque, qos)
+        self.torque_sub = self.create_subscription(Vector3Stamped, c.TOPIC_TORQUE, self._on_torque, qos)
         self.guard = c.InputGuard()
         self.k = 0
         self.u = np.zeros(3)
@@ -173,7 +174,8 @@ class AttitudePlantNode(Node):
     def _wait_subscribers(self, executor):
         want = self.params.value('wait_subscribers')
         if want:
-            while c.ok() and self.pub_att.get_subscription_count() < want:
+            while c.ok() and (self.pub_att.get_subscription_count() < want
+                              or self.torque_sub.get_publisher_count() < 1):
                 executor.spin_once(timeout_sec=0.05)
             settle = time.monotonic() + 0.5  # their other subscriptions are discovered about together
             while c.ok() and time.monotonic() < settle:

@@ -417,12 +417,15 @@ def make_executor(context=None):
     return SingleThreadedExecutor(context=context)
 
 
-class _Terminate(Exception):
-    pass
+_stopping = []
 
 
-def _raise_terminate(signum, frame):
-    raise _Terminate()
+def _on_stop_signal(signum, frame):
+    # Never raise here: an exception thrown into the middle of an rclpy call (e.g. take_message)
+    # surfaces as a RuntimeError instead of a clean stop. rclpy's own handler (installed by init,
+    # chaining to this one) has already shut the context down; the spin or loop then ends.
+    _stopping.append(signum)
+    rclpy.try_shutdown()
 
 
 def run_node(node_class, args: Sequence[str] | None = None) -> int:
@@ -434,7 +437,7 @@ def run_node(node_class, args: Sequence[str] | None = None) -> int:
     """
     if args is None:
         args = sys.argv
-    previous = signal.signal(signal.SIGTERM, _raise_terminate)
+    previous = {sig: signal.signal(sig, _on_stop_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     node = None
     code = 0
     try:
@@ -452,8 +455,12 @@ def run_node(node_class, args: Sequence[str] | None = None) -> int:
             code = int(run(executor) or 0)
         else:
             executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException, _Terminate):
+    except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
+    except Exception:
+        if not _stopping:
+            raise
+        code = 0  # an rclpy call interrupted by the shutdown we were asked for
     finally:
         if node is not None:
             try:
@@ -464,7 +471,8 @@ def run_node(node_class, args: Sequence[str] | None = None) -> int:
             except Exception as exc:  # shutting down anyway; report, don't mask the exit code
                 print(f'{node_class.__name__}: error during shutdown: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return code
 
 

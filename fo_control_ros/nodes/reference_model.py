@@ -22,6 +22,7 @@ import collections
 import time
 
 import numpy as np
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from geometry_msgs.msg import Vector3Stamped
 
@@ -38,6 +39,9 @@ PARAMS = (
               0.05, 1.0, runtime=False),
     ParamSpec('wait_for_attitude', True, 'wall: start the model (t = 0) at the first /fo/attitude, i.e. when the '
               'plant or vehicle starts, instead of at node start', runtime=False),
+    ParamSpec('wait_subscribers', 1, 'follow the plant only once /fo/reference has this many subscribers (the '
+              'controller): the plant, which waits for this node on /fo/attitude, then starts with the whole '
+              'loop connected', 0, 100, runtime=False),
     ParamSpec('lead', 5, 'lockstep: steps the reference may run ahead of the plant (scenario mode)', 0, 100),
 )
 
@@ -72,14 +76,16 @@ class ReferenceModelNode(Node):
         self.j = 0                                    # step of self.model.x_m
         self.window = collections.deque()             # lockstep: (k, ref msg, setpoint msg) published
         self.last_clock_k = -1
-        if self.mode == 'lockstep':
-            self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_attitude, qos)
-        else:
-            self.start = None
-            self.waiting = p['wait_for_attitude']
-            if self.waiting:
-                self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_first_attitude, qos)
+        self.qos = qos
+        self.start = None
+        self.waiting = self.mode == 'wall' and p['wait_for_attitude']
+        if self.mode == 'wall':
             self.create_timer(self.dt, self._on_timer)
+        # Subscribe to the plant only once the controller listens to us (discovery of each topic pair
+        # takes its own time): a plant waiting for its subscribers then starts a connected loop.
+        # A steady-clock timer: in lockstep (use_sim_time) no /clock comes before the plant starts.
+        self._follow_timer = self.create_timer(0.05, self._follow_when_ready,
+                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(c.summary_line(self.get_name(), p) + f' dt={self.dt:g}s')
 
     def _on_setpoint(self, msg):
@@ -105,6 +111,15 @@ class ReferenceModelNode(Node):
         if sp is not None:
             self.pub_sp.publish(sp)
         self.pub_ref.publish(ref)
+
+    def _follow_when_ready(self):
+        if self.pub_ref.get_subscription_count() < self.params.value('wait_subscribers'):
+            return
+        self._follow_timer.cancel()
+        if self.mode == 'lockstep':
+            self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_attitude, self.qos)
+        elif self.waiting:
+            self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_first_attitude, self.qos)
 
     def _on_first_attitude(self, msg):
         self.waiting = False
