@@ -49,11 +49,8 @@ def euler_rates(angles, body_rates) -> np.ndarray:
     """a_dot = W(a) omega (Euler-angle rates from body rates)."""
     if _single(angles) and _single(body_rates):
         # one vector (every control step): plain floats are ~10x faster than the broadcast path
-        phi, theta = float(angles[0]), float(angles[1])
-        p, q, r = float(body_rates[0]), float(body_rates[1]), float(body_rates[2])
-        sp, cp, ct = math.sin(phi), math.cos(phi), math.cos(theta)
-        a = sp * q + cp * r
-        return np.array([p + a * math.sin(theta) / ct, cp * q - sp * r, a / ct])
+        return np.array(euler_rates_floats(float(angles[0]), float(angles[1]), float(body_rates[0]),
+                                           float(body_rates[1]), float(body_rates[2])))
     _, phi, theta, _ = _split3(angles)
     _, p, q, r = _split3(body_rates)
     sp, cp = np.sin(phi), np.cos(phi)
@@ -61,6 +58,14 @@ def euler_rates(angles, body_rates) -> np.ndarray:
     return np.stack([p + sp * tt * q + cp * tt * r,
                      cp * q - sp * r,
                      (sp * q + cp * r) / ct], -1)
+
+
+def euler_rates_floats(phi: float, theta: float, p: float, q: float, r: float) -> list:
+    """euler_rates for one sample in plain floats: [phi_dot, theta_dot, psi_dot] (the same floats
+    as euler_rates of that sample; the offline runner calls it every step)."""
+    sp, cp, ct = math.sin(phi), math.cos(phi), math.cos(theta)
+    a = sp * q + cp * r
+    return [p + a * math.sin(theta) / ct, cp * q - sp * r, a / ct]
 
 
 def body_rates_from_euler_rates(angles, angle_rates) -> np.ndarray:

@@ -46,22 +46,43 @@ class ReferenceModel:
         E = expm(aug * self.dt)
         self.Phi, self.Gamma = E[:n, :n], E[:n, n:]
         self._x0 = np.zeros(6) if x0 is None else np.asarray(x0, float).reshape(6)
+        # Phi and Gamma keep the axis structure of A_m: Phi = [[a I, b I], [c I, d I]], Gamma =
+        # [[g I], [k I]] (expm of a Kronecker-structured matrix; the other entries are exact zeros).
+        # The step runs on these six floats: (a y + b v) + g u is the matmul's sum of the non-zero terms.
+        P, G = self.Phi, self.Gamma
+        self._coef = tuple(float(v) for v in (P[0, 0], P[0, 3], P[3, 0], P[3, 3], G[0, 0], G[3, 0]))
+        if not (np.array_equal(P, interleaved_matrices(np.reshape(self._coef[:4], (2, 2)), [0.0, 0.0])[0])
+                and np.array_equal(G, interleaved_matrices(A_AXIS, self._coef[4:])[1])):
+            raise ValueError('reference model: the discretised matrices lost the per-axis structure')
         self.rejected_inputs = 0
         self.reset()
 
     def reset(self, x0=None):
         if x0 is not None:
             self._x0 = np.asarray(x0, float).reshape(6)
-        self.x_m = self._x0.copy()
+        self._x = self._x0.tolist()
+        self._x_arr = None
         self.t = 0.0
         self.k = 0
-        self._u_last = np.zeros(3)
+        self._u_last = [0.0, 0.0, 0.0]
         self._fde = None
         if self.alpha < 1.0:
             from .plant import fde_solver_class
             # linear form (A, B): the solver's implicit step is solved exactly
             self._fde = fde_solver_class()((self.A, self.B), self.alpha, self.dt, self.x_m.copy(),
                                            memory=self.memory)
+
+    @property
+    def x_m(self) -> np.ndarray:
+        """Reference state (6,) = (y_m[0:3], y_m_dot[0:3]) at the current time."""
+        if self._x_arr is None:
+            self._x_arr = np.array(self._x)
+        return self._x_arr
+
+    @x_m.setter
+    def x_m(self, value):
+        self._x = np.asarray(value, float).reshape(6).tolist()
+        self._x_arr = None
 
     @property
     def y_m(self) -> np.ndarray:
@@ -79,14 +100,26 @@ class ReferenceModel:
         """Advance one dt with u_m held; returns the new x_m. Non-finite u_m is rejected and counted
         (the last finite u_m is held)."""
         u = np.array(u_m, dtype=float).reshape(-1)   # a copy: the caller may reuse its array
-        if u.shape != (3,) or not math.isfinite(u[0] + u[1] + u[2]):
+        self._advance(u.tolist() if u.shape == (3,) else None)
+        return self.x_m
+
+    def _advance(self, u) -> list:
+        """step() for a list of 3 floats (None: malformed input); returns the new state as a list
+        (the offline runner's path, no arrays)."""
+        if u is None or not math.isfinite(u[0] + u[1] + u[2]):
             self.rejected_inputs += 1
             u = self._u_last
         self._u_last = u
         if self._fde is None:
-            self.x_m = self.Phi @ self.x_m + self.Gamma @ u
+            a, b, c, d, g, k = self._coef
+            y0, y1, y2, v0, v1, v2 = self._x
+            u0, u1, u2 = u
+            self._x = [a * y0 + b * v0 + g * u0, a * y1 + b * v1 + g * u1, a * y2 + b * v2 + g * u2,
+                       c * y0 + d * v0 + k * u0, c * y1 + d * v1 + k * u1, c * y2 + d * v2 + k * u2]
+            self._x_arr = None
         else:
-            self.x_m = np.asarray(self._fde.step(u), float).copy()
+            self.x_m = np.asarray(self._fde.step(np.array(u)), float)
         self.k += 1
         self.t = self.k * self.dt
-        return self.x_m
+        return self._x
+
