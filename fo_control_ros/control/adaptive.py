@@ -80,9 +80,14 @@ def output_specs(outputs=('angle_plus_rate', 'angle'), default_output='angle_plu
     )
 
 
+_PROJ = tuple('proj.' + a for a in AXES)
+
+
 class DecentralisedAdaptive(Controller):
-    """Base of DSAC / FO-DSAC / ASC. Subclasses set GROUPS (component groups in r order per axis)."""
+    """Base of DSAC / FO-DSAC / ASC. Subclasses set GROUPS (component groups in r order per axis)
+    and SIGNAL_KEYS (names of the values their _step puts before the gains)."""
     GROUPS = ('e', 'x', 'u')
+    SIGNAL_KEYS = tuple(f'{k}.{a}' for k in ('e_a', 'y_f', 'e') for a in AXES)
 
     # ---- configuration -----------------------------------------------------------------------
     # Internal layout: flat lists of 3 * nc floats, axis-major (axis j owns entries j*nc .. j*nc+nc-1),
@@ -121,6 +126,8 @@ class DecentralisedAdaptive(Controller):
         self._gain_names = names
         self._names_total = tuple('K_' + n + '.' + a for a in AXES for n in names)
         self._names_int = tuple('K_I' + n + '.' + a for a in AXES for n in names)
+        # the law's diagnostics: the subclass's signals, then what _adapt appends
+        self._law_keys = self.SIGNAL_KEYS + self._names_total + self._names_int + _PROJ
 
     def _reset(self):
         self._kI = list(self._k0)
@@ -167,48 +174,46 @@ class DecentralisedAdaptive(Controller):
             yf = [0.0, 0.0, 0.0]
         return ym, yv, yf
 
-    def _adapt(self, w, r, d):
+    def _adapt(self, w, r, vals):
         """The decentralised law for adaptation signals w (3,) and the flat regressor r (3 nc,).
-        Returns u (3,) or None (non-finite law) and fills the gain diagnostics; the new K_I is
-        committed in _after_output. (Two fused loops: faster in CPython than one comprehension
-        per intermediate list.)"""
+        Returns u (3,) or None (non-finite law) and appends the total gains, the integral gains and
+        the projection flags to vals; the new K_I is committed in _after_output. (Comprehensions,
+        with the rare projection cases in separate loops: the fastest form in CPython.)"""
         nc = self._nc
         w0, w1, w2 = w
-        wf = [w0] * nc + [w1] * nc + [w2] * nc
         kI, bnd, bmin = self._kI, self._bnd, self._bmin
-        near = max(kI) >= bmin or min(kI) <= -bmin              # any gain possibly at its bound
+        wr = [a * x for a, x in zip([w0] * nc + [w1] * nc + [w2] * nc, r)]       # w_j r_j[c]
+        f = [g * a - sg * k for g, a, sg, k in zip(self._gi, wr, self._sig, kI)]
         proj = [0.0, 0.0, 0.0]
-        wr, f = [], []
-        for i, (ww, x, g, sg, k) in enumerate(zip(wf, r, self._gi, self._sig, kI)):
-            a = ww * x                                          # w_j r_j[c]
-            v = g * a - sg * k
-            if near:
-                b = bnd[i]
+        if max(kI) >= bmin or min(kI) <= -bmin:                  # some gain possibly at its bound
+            for i, (k, b, v) in enumerate(zip(kI, bnd, f)):
                 if (k >= b and v > 0.0) or (k <= -b and v < 0.0):
-                    v = 0.0                                     # projection: hold at the bound
+                    f[i] = 0.0                                   # projection: hold at the bound
                     proj[i // nc] = 1.0
-            wr.append(a)
-            f.append(v)
         if not math.isfinite(sum(f)):
             return None                   # overflowing law: hold the last output, count a fault
-        I = self._integrate(f)
-        u = [0.0, 0.0, 0.0]
-        kn, ktot = [], []
-        for i, (a, Ii, k0, gp, x) in enumerate(zip(wr, I, self._k0, self._gp, r)):
-            k = k0 + Ii
-            if k > bmin or k < -bmin:
-                b = bnd[i]
+        kn = [k0 + Ii for k0, Ii in zip(self._k0, self._integrate(f))]
+        if max(kn) > bmin or min(kn) < -bmin:
+            for i, (k, b) in enumerate(zip(kn, bnd)):
                 if k > b or k < -b:
-                    k = b if k > 0.0 else -b
+                    kn[i] = b if k > 0.0 else -b
                     proj[i // nc] = 1.0
-            kt = gp * a + k
-            kn.append(k)
-            ktot.append(kt)
-            u[i // nc] += kt * x
-        d.update(zip(self._names_total, ktot))
-        d.update(zip(self._names_int, kn))
+        ktot = [gp * a + k for gp, a, k in zip(self._gp, wr, kn)]
+        p = [kt * x for kt, x in zip(ktot, r)]
+        # u_j = sum_c K[j,c] r_j[c], added left to right (not sum(): Python >= 3.12 compensates)
+        if nc == 4:
+            u = [p[0] + p[1] + p[2] + p[3], p[4] + p[5] + p[6] + p[7], p[8] + p[9] + p[10] + p[11]]
+        elif nc == 5:
+            u = [p[0] + p[1] + p[2] + p[3] + p[4], p[5] + p[6] + p[7] + p[8] + p[9],
+                 p[10] + p[11] + p[12] + p[13] + p[14]]
+        else:
+            u = [0.0, 0.0, 0.0]
+            for i, v in enumerate(p):
+                u[i // nc] += v
+        vals += ktot
+        vals += kn
+        vals += proj
         self._kI_pending = kn
-        d['proj.roll'], d['proj.pitch'], d['proj.yaw'] = proj
         return u
 
     def _after_output(self, v):

@@ -27,12 +27,12 @@ from fo_control_ros.control.base import AXES
 # DESIGN section 4 quick-check set (y = angle, PFC D = 0.02, s0 = 20 rad/s, T = 0.2 s, Lambda = 0.5).
 QUICK_GP = {'e': 20.0, 's': 20.0, 'x': 20.0, 'u': 1e-3}
 QUICK_GI = {'e': 200.0, 's': 200.0, 'x': 200.0, 'u': 1.0}
-_NAMES = tuple(tuple(f'{k}.{a}' for k in ('e_a', 'y_f', 'e', 'psi', 's')) for a in AXES)
 
 
 class ASC(DecentralisedAdaptive):
     NAME = 'asc'
     GROUPS = ('e', 's', 'x', 'u')          # r_j = (e_a, psi, y_m, y_m_dot, u_m)
+    SIGNAL_KEYS = tuple(f'{k}.{a}' for a in AXES for k in ('e_a', 'y_f', 'e', 'psi', 's'))
     PARAMS = COMMON_PARAMS + output_specs(outputs=('angle',), default_output='angle', default_pfc='first_order') + (
         ParamSpec('T', [0.2, 0.2, 0.2], 'synergetic time constant T of the manifold T psi_dot + psi = 0 (s)', 0.0, 1e3),
         ParamSpec('Lambda', [0.5, 0.5, 0.5], 'integral weight Lambda of the macro-variable psi (1/s)', 0.0, 1e3),
@@ -55,8 +55,7 @@ class ASC(DecentralisedAdaptive):
         ym, yv, yf = self._errors(y, yr, xm)
         pfc, up = self._pfc, self._u_prev
         h2 = 0.0 if self._first else 0.5 * self.dt
-        w, r, e_now, ie_new, names = [], [], [], [], _NAMES
-        d = {}
+        w, r, e_now, ie_new, vals = [], [], [], [], []
         for j, (ymj, yvj, yfj, iej, epj, lim, lam, T, pf) in enumerate(
                 zip(ym, yv, yf, self._ie, self._e_prev, self._ilim, self._lam, self._T, pfc)):
             e = ymj - yvj - yfj
@@ -70,17 +69,12 @@ class ASC(DecentralisedAdaptive):
             e_now.append(e)
             ie_new.append(ie)
             r += (e, psi, xm[j], xm[3 + j], um[j])
-            n = names[j]
-            d[n[0]] = e
-            d[n[1]] = yfj
-            d[n[2]] = xm[j] - y[j]
-            d[n[3]] = psi
-            d[n[4]] = s
-        u = self._adapt(w, r, d)
+            vals += (e, yfj, xm[j] - y[j], psi, s)        # SIGNAL_KEYS of this axis
+        u = self._adapt(w, r, vals)
         if u is None:
             return None
         self._pending_e = (ie_new, e_now)
-        return u, d
+        return u, vals
 
     def _after_output(self, v):
         super()._after_output(v)

@@ -18,13 +18,19 @@ Safeguards done here for every controller:
 - per-axis torque saturation at `torque_limit` (flag `sat.<axis>`),
 - optional smooth dead-zone inverse (source 003 eqs 4-5) in front of the plant: the controller's
   saturated torque v is mapped to the command that the dead zone turns back into about v.
-Subclasses implement `_configure()` (derive internal constants from self.p), `_reset()` and
-`_step(t, y, yr, xm, um) -> (u list of 3 floats, diagnostics dict)` (or None when the law itself
-produced a non-finite value: then the output is held and a fault counted, state untouched) in plain
-float math (small numpy arrays cost microseconds per operation; a 1 kHz loop over a 60 s flight
-must run far faster than real time), and `_after_output(v)` to commit their new state once the
-saturated output v is accepted. The dead-zone inverse happens after `_after_output`, so a PFC is
-driven by the torque the controller wanted, not by the pre-compensated command.
+Subclasses implement `_configure()` (derive internal constants from self.p and set `_law_keys`,
+the names of the law's diagnostics), `_reset()` and
+`_step(t, y, yr, xm, um) -> (u list of 3 floats, list of diagnostic values in _law_keys order)`
+(or None when the law itself produced a non-finite value: then the output is held and a fault
+counted, state untouched) in plain float math (small numpy arrays cost microseconds per operation;
+a 1 kHz loop over a 60 s flight must run far faster than real time), and `_after_output(v)` to
+commit their new state once the saturated output v is accepted. The dead-zone inverse happens after
+`_after_output`, so a PFC is driven by the torque the controller wanted, not by the pre-compensated
+command.
+
+Diagnostics travel as a fixed key tuple (one per configuration) and a list of values;
+`step()` zips them into the ControlOutput dict, the offline runner records the value lists
+directly (`_step_lists`), so the names and values are the same on both paths.
 """
 import math
 from dataclasses import dataclass, field
@@ -33,8 +39,9 @@ from typing import Any, Dict, Mapping
 import numpy as np
 
 AXES = ('roll', 'pitch', 'yaw')
-_SAT = tuple('sat.' + a for a in AXES)
-_U = tuple('u.' + a for a in AXES)
+_SAT_U = tuple(k for a in AXES for k in ('sat.' + a, 'u.' + a))    # the base's keys, in dict order
+_DZ = tuple('dz_inv.' + a for a in AXES)
+_FAULTS = ('faults', 'fault')
 
 
 @dataclass(frozen=True)
@@ -158,8 +165,7 @@ class Controller:
         self.p = {}
         for s in self.PARAMS:
             self.p[s.name] = validate_value(self.NAME, s, given.get(s.name, s.default))
-        self._configure_common()
-        self._configure()
+        self._configure_all()
         self.faults = 0
         self.reset()
 
@@ -181,13 +187,17 @@ class Controller:
         old = self.p[name]
         self.p[name] = v
         try:
-            self._configure_common()
-            self._configure(changed=name)
+            self._configure_all(changed=name)
         except ValueError:
             self.p[name] = old            # refused by a cross-parameter check: keep the old configuration
-            self._configure_common()
-            self._configure(changed=name)
+            self._configure_all(changed=name)
             raise
+
+    def _configure_all(self, changed: str | None = None):
+        self._configure_common()
+        self._configure(changed=changed)
+        # every normal sample's diagnostics: the law's, the saturation, [dead-zone inverse], faults
+        self._keys = tuple(self._law_keys) + _SAT_U + (_DZ if self._dz is not None else ()) + _FAULTS
 
     def _configure_common(self):
         self._lim = list(self.p['torque_limit'])
@@ -199,6 +209,8 @@ class Controller:
             self._dz_eps = self.p['deadzone_smoothing']
             self._lim_arr = np.array(self._lim)
 
+    _law_keys: tuple = ()
+
     def _configure(self, changed: str | None = None):
         """Derive internal constants from self.p (called at construction and after set_param)."""
 
@@ -207,7 +219,7 @@ class Controller:
         """Back to the state right after construction (gains, integrators, PFC, held output, faults)."""
         self.faults = 0
         self._last_u = [0.0, 0.0, 0.0]
-        self._last_diag = {}
+        self._last_diag = ((), [])          # (keys, values) of the last accepted sample
         self._reset()
 
     def _reset(self):
@@ -228,44 +240,53 @@ class Controller:
             tf = float(t)
         except (TypeError, ValueError):
             raise ValueError(f'{self.NAME}: t = {t!r} is not a number') from None
+        u, keys, vals = self._step_lists(tf, yl, rl, xl, ul)
+        return ControlOutput(np.array(u), dict(zip(keys, vals)))
+
+    def _step_lists(self, t: float, yl: list, rl: list, xl: list, ul: list):
+        """step() on lists of floats (read, never modified): (u list, diagnostic keys, values).
+        The offline runner calls it directly; step() is this plus the array/dict packaging."""
         # A sum is non-finite iff some element is NaN/Inf (or the finite values overflow, equally bad).
         res = None
-        if math.isfinite(tf + sum(yl) + sum(rl) + sum(xl) + sum(ul)):
-            res = self._step(tf, yl, rl, xl, ul)      # None: the law itself produced a non-finite value
+        if math.isfinite(t + sum(yl) + sum(rl) + sum(xl) + sum(ul)):
+            res = self._step(t, yl, rl, xl, ul)      # None: the law itself produced a non-finite value
         if res is None or not math.isfinite(sum(res[0])):
             self.faults += 1
-            d = dict(self._last_diag)
-            d['faults'] = float(self.faults)
-            d['fault'] = 1.0
-            return ControlOutput(np.array(self._last_u), d)
-        v, d = res
-        lim = self._lim
-        u = [0.0, 0.0, 0.0]
-        for i in range(3):
-            vi = v[i]
-            li = lim[i]
-            if vi > li:
-                vi = li
-                d[_SAT[i]] = 1.0
-            elif vi < -li:
-                vi = -li
-                d[_SAT[i]] = 1.0
+            keys, vals = self._last_diag         # the last accepted sample's diagnostics, flagged
+            if keys:
+                vals = vals[:-2] + [float(self.faults), 1.0]
             else:
-                d[_SAT[i]] = 0.0
-            d[_U[i]] = vi
-            u[i] = vi
+                keys, vals = _FAULTS, [float(self.faults), 1.0]
+            return list(self._last_u), keys, vals
+        v, vals = res
+        l0, l1, l2 = self._lim
+        v0, v1, v2 = v
+        # saturation; values in the order sat.roll, u.roll, sat.pitch, u.pitch, sat.yaw, u.yaw
+        if v0 > l0 or v0 < -l0:
+            v0 = l0 if v0 > l0 else -l0
+            vals += (1.0, v0)
+        else:
+            vals += (0.0, v0)
+        if v1 > l1 or v1 < -l1:
+            v1 = l1 if v1 > l1 else -l1
+            vals += (1.0, v1)
+        else:
+            vals += (0.0, v1)
+        if v2 > l2 or v2 < -l2:
+            v2 = l2 if v2 > l2 else -l2
+            vals += (1.0, v2)
+        else:
+            vals += (0.0, v2)
+        u = [v0, v1, v2]
         self._after_output(u)             # the torque the controller asked for (PFC input, anti-windup)
         if self._dz is not None:          # pre-compensate the dead zone, then the actuator limit again
-            ua = np.clip(self._dz.inverse(np.array(u), self._dz_eps), -self._lim_arr, self._lim_arr)
-            u = ua.tolist()
-            per_axis_diag('dz_inv', u, d)
-        else:
-            ua = np.array(u)
-        d['faults'] = float(self.faults)
-        d['fault'] = 0.0
+            u = np.clip(self._dz.inverse(np.array(u), self._dz_eps), -self._lim_arr, self._lim_arr).tolist()
+            vals += u
+        vals += (float(self.faults), 0.0)
+        keys = self._keys
         self._last_u = u
-        self._last_diag = d
-        return ControlOutput(ua, d)
+        self._last_diag = (keys, vals)
+        return u, keys, vals
 
     def _step(self, t, y, yr, xm, um):
         raise TypeError('Controller is abstract')

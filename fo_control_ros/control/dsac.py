@@ -34,11 +34,9 @@ class DSAC(DecentralisedAdaptive):
         ym, yv, yf = self._errors(y, yr, xm)
         e0, e1, e2 = ym[0] - yv[0] - yf[0], ym[1] - yv[1] - yf[1], ym[2] - yv[2] - yf[2]
         r = [e0, xm[0], xm[3], um[0], e1, xm[1], xm[4], um[1], e2, xm[2], xm[5], um[2]]
-        d = {'e_a.roll': e0, 'e_a.pitch': e1, 'e_a.yaw': e2,
-             'y_f.roll': yf[0], 'y_f.pitch': yf[1], 'y_f.yaw': yf[2],
-             'e.roll': xm[0] - y[0], 'e.pitch': xm[1] - y[1], 'e.yaw': xm[2] - y[2]}
-        u = self._adapt((e0, e1, e2), r, d)
-        return None if u is None else (u, d)
+        vals = [e0, e1, e2, yf[0], yf[1], yf[2], xm[0] - y[0], xm[1] - y[1], xm[2] - y[2]]   # SIGNAL_KEYS
+        u = self._adapt((e0, e1, e2), r, vals)
+        return None if u is None else (u, vals)
 
 
 class FODSAC(DSAC):

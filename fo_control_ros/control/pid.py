@@ -36,6 +36,8 @@ class PID(Controller):
         ParamSpec('d_cutoff', 30.0, 'gyro low-pass cutoff for the D term (Hz), 0 = no filter', 0.0, 1e4),
     )
 
+    _law_keys = tuple(f'{k}.{a}' for a in AXES for k in ('e', 'e_a', 'y_f', 'rate_sp', 'rate_err', 'i'))
+
     def _configure(self, changed=None):
         p = self.p
         self._ap, self._aff, self._rmax = p['att_p'], p['att_ff'], p['rate_max']
@@ -65,7 +67,7 @@ class PID(Controller):
         wf_old = self._wf if self._wf is not None else w
         lp = self._lp
         wf = [wf_old[j] + lp * (w[j] - wf_old[j]) for j in range(3)]
-        d = {}
+        vals = []
         u = [0.0] * 3
         i_new = [0.0] * 3
         dt = self.dt
@@ -79,16 +81,10 @@ class PID(Controller):
             i = il if i > il else (-il if i < -il else i)
             i_new[j] = i
             u[j] = self._kp[j] * e + i - self._kd[j] * (wf[j] - wf_old[j]) / dt + self._kff[j] * wsp[j]
-            a = AXES[j]
             ea = xm[j] - y[j]
-            d['e.' + a] = ea
-            d['e_a.' + a] = ea
-            d['y_f.' + a] = 0.0
-            d['rate_sp.' + a] = wsp[j]
-            d['rate_err.' + a] = e
-            d['i.' + a] = i
+            vals += (ea, ea, 0.0, wsp[j], e, i)      # e, e_a, y_f, rate_sp, rate_err, i of this axis
         self._pending = (i_new, wf, u)
-        return u, d
+        return u, vals
 
     def _after_output(self, v):
         i_new, wf, u = self._pending

@@ -53,6 +53,12 @@ class SAC(DecentralisedAdaptive):
                 g = _COLS[c]
                 names[(i, c)] = f'K_{g}[{i},{c if g == "e" else (c - 3 if g == "x" else c - 9)}]'
         self._full_names = names
+        keys = []
+        for a in AXES:
+            keys += ['e_a.' + a, 'y_f.' + a, 'e.' + a, 'proj.' + a]
+            for n in ('e', 'x', 'xd', 'u'):
+                keys += [f'K_{n}.{a}', f'K_I{n}.{a}']
+        self._law_keys = tuple(keys) + tuple(names.values()) + ('K_norm',)
 
     def _reset_integrator(self):
         self._KI = self._K0.copy()
@@ -61,7 +67,6 @@ class SAC(DecentralisedAdaptive):
 
     def _step(self, t, y, yr, xm, um):
         ym, yv, yf = self._errors(y, yr, xm)
-        d = {}
         e = np.array([ym[j] - yv[j] - yf[j] for j in range(3)])
         r = np.concatenate([e, xm, um])
         er = np.outer(e, r)
@@ -79,20 +84,17 @@ class SAC(DecentralisedAdaptive):
         K = er * self._GP + KI_new
         u = K @ r
         self._pending_sac = (acc, f, KI_new)
-        proj = (out_push | clipped).any(axis=1)
-        for j, a in enumerate(AXES):
-            d['e_a.' + a] = float(e[j])
-            d['y_f.' + a] = yf[j]
-            d['e.' + a] = xm[j] - y[j]
-            d['proj.' + a] = float(proj[j])
-            for n, c in (('e', j), ('x', 3 + j), ('xd', 6 + j), ('u', 9 + j)):
-                d[f'K_{n}.{a}'] = float(K[j, c])
-                d[f'K_I{n}.{a}'] = float(KI_new[j, c])
-        Kl = K.tolist()
-        for (i, c), n in self._full_names.items():
-            d[n] = Kl[i][c]
-        d['K_norm'] = float(np.sqrt((K * K).sum()))
-        return u.tolist(), d
+        proj = (out_push | clipped).any(axis=1).tolist()
+        el, Kl, KIl = e.tolist(), K.tolist(), KI_new.tolist()
+        vals = []
+        for j in range(3):
+            Kj, KIj = Kl[j], KIl[j]
+            vals += (el[j], yf[j], xm[j] - y[j], float(proj[j]),
+                     Kj[j], KIj[j], Kj[3 + j], KIj[3 + j], Kj[6 + j], KIj[6 + j], Kj[9 + j], KIj[9 + j])
+        for (i, c) in self._full_names:
+            vals.append(Kl[i][c])
+        vals.append(float(np.sqrt((K * K).sum())))
+        return u.tolist(), vals
 
     def _after_output(self, v):
         self._acc_sac, self._f_sac, self._KI = self._pending_sac

@@ -21,7 +21,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fo_control_ros.models.kinematics import euler_rates
+from fo_control_ros.control.base import Controller
+from fo_control_ros.models.kinematics import euler_rates_floats
+from fo_control_ros.simulation.scenario import Scenario
 
 AXES = ('roll', 'pitch', 'yaw')
 
@@ -97,10 +99,9 @@ class RunResult:
                    name=str(z['name']), scenario=str(z['scenario']), **kw)
 
 
-def _diagnostic_histories(segments, n) -> dict:
-    """name -> (n,) float array from [(keys, first step, rows)]; NaN where a key was absent.
-    Values that are not numbers (strings, arrays) are not recorded as histories."""
-    diag: dict = {}
+def _fill_histories(diag: dict, segments, n: int) -> dict:
+    """Write [(keys, first step, rows of values)] into diag: name -> (n,) float array, NaN where a
+    key was absent. Values that are not numbers (strings, arrays) are not recorded as histories."""
     for keys, k0, rows in segments:
         try:
             cols = np.array(rows, dtype=float).T
@@ -121,65 +122,95 @@ def _diagnostic_histories(segments, n) -> dict:
     return diag
 
 
+def _diagnostic_histories(segments, n) -> dict:
+    """name -> (n,) float array from [(keys, first step, rows)]; NaN where a key was absent."""
+    return _fill_histories({}, segments, n)
+
+
+CHUNK = 1000     # steps between conversions of the recorded rows to arrays (bounded memory, cache-warm)
+
+
 def run(scenario, controller, progress=False, name: str | None = None) -> RunResult:
-    """Fly `controller` through `scenario` (see the module docstring for the exact step order)."""
+    """Fly `controller` through `scenario` (see the module docstring for the exact step order).
+
+    The loop runs on plain floats: the plant's measured angles and rates, euler_rates_floats, the
+    scenario's per-axis setpoints, the reference state and the controller's _step_lists are the
+    same floats that measure() / euler_rates / setpoint() / x_m / step() carry in arrays, so the
+    result is the one of the array-based step order. A controller that is not a
+    control.base.Controller (e.g. the dead-zone wrapper) is called through its public step()."""
     plant = scenario.build_plant()
     reference = scenario.build_reference()
     ctrl = scenario.host_controller(controller, plant)
     ctrl.reset()
     n, dt = scenario.n_steps, scenario.dt
     t = np.arange(n) * dt            # t_k = k dt (the same float as k * dt below)
-    # rows are collected in lists (appending is far cheaper than numpy row assignment) and stacked
-    # once at the end; every appended object is fresh per step, except out.u, which is copied
-    Y, YR, XM, UM, U, TA, WB, TQ = [], [], [], [], [], [], [], []
-    segments, seg_keys, seg = [], None, None
+    # list-based controller path: a Controller whose step() is the base one
+    lists = isinstance(ctrl, Controller) and type(ctrl).step is Controller.step
+    step_lists = ctrl._step_lists if lists else None
+    # the scenario's setpoint(t) is np.array([axis(t) for each axis]); call the axes directly
+    if type(scenario).setpoint is Scenario.setpoint and 'setpoint' not in vars(scenario):
+        sp0, sp1, sp2 = scenario.setpoints
+        setpoint = None
+    else:
+        setpoint = scenario.setpoint
+    measured, advance_plant, advance_ref = plant._measured, plant._advance, reference._advance
+    blocks = {k: [] for k in ('Y', 'YR', 'XM', 'UM', 'U', 'X', 'TQ')}
+    diag: dict = {}
+    seg_keys = None
     bar = None
     if progress:
         from tqdm import tqdm
         bar = tqdm(total=n, desc=f'{scenario.name}/{name or getattr(controller, "NAME", "controller")}',
                    unit='step', unit_scale=True, leave=False, mininterval=0.5)
-    setpoint = scenario.setpoint
-    for k in range(n):
-        tk = k * dt
-        m = plant.measure()
-        y = m.angles
-        y_rate = euler_rates(m.angles, m.body_rates)
-        u_m = setpoint(tk)
-        x_m = reference.x_m
-        TA.append(plant._x[3:6])
-        WB.append(plant._x[0:3])
-        out = ctrl.step(tk, y, y_rate, x_m, u_m)
-        plant.step(out.u)
-        reference.step(u_m)
-        Y.append(y)
-        YR.append(y_rate)
-        XM.append(x_m)
-        UM.append(u_m)
-        U.append(np.array(out.u, dtype=float))
-        TQ.append(plant._applied)
-        # diagnostics: rows of values per run of steps with the same keys
-        d = out.diagnostics
-        kt = tuple(d)
-        if kt != seg_keys:
-            seg_keys = kt
-            seg = (kt, k, [])
-            segments.append(seg)
-        seg[2].append(tuple(d.values()))
-        if bar is not None and (k + 1) % 1000 == 0:
-            bar.update(1000)
+    for c0 in range(0, n, CHUNK):
+        # rows of this chunk; every appended list is fresh per step and never modified afterwards
+        Y, YR, XM, UM, U, X, TQ = [], [], [], [], [], [], []
+        segments, seg_keys, seg = [], None, None
+        for k in range(c0, min(n, c0 + CHUNK)):
+            tk = k * dt
+            yl, wl = measured()
+            yr = euler_rates_floats(yl[0], yl[1], wl[0], wl[1], wl[2])
+            if setpoint is None:
+                um = [float(sp0(tk)), float(sp1(tk)), float(sp2(tk))]
+            else:
+                um = np.asarray(setpoint(tk), dtype=float).reshape(3).tolist()
+            xm = reference._x
+            X.append(plant._x[0:6])                 # true (body rates, angles) at t_k
+            if lists:
+                u, keys, vals = step_lists(tk, yl, yr, xm, um)
+            else:
+                out = ctrl.step(tk, np.array(yl), np.array(yr), np.array(xm), np.array(um))
+                u = np.array(out.u, dtype=float).reshape(-1).tolist()
+                d = out.diagnostics
+                keys, vals = tuple(d), list(d.values())
+            advance_plant(list(u))
+            advance_ref(um)
+            Y.append(yl)
+            YR.append(yr)
+            XM.append(xm)
+            UM.append(um)
+            U.append(u)
+            TQ.append(plant._applied)
+            # diagnostics: rows of values per run of steps with the same keys
+            if keys is not seg_keys and keys != seg_keys:
+                seg = (keys, k, [])
+                segments.append(seg)
+            seg_keys = keys
+            seg[2].append(vals)
+        for key, rows, width in (('Y', Y, 3), ('YR', YR, 3), ('XM', XM, 6), ('UM', UM, 3), ('U', U, 3),
+                                 ('X', X, 6), ('TQ', TQ, 3)):
+            blocks[key].append(np.array(rows, dtype=float).reshape(len(rows), width))
+        _fill_histories(diag, segments, n)
+        if bar is not None:
+            bar.update(len(Y))
     if bar is not None:
-        bar.update(n - bar.n)
         bar.close()
-
-    def stack(rows, width):
-        return np.array(rows, dtype=float).reshape(len(rows), width)
-
-    Y, YR, UM, U, TA, WB, TQ = (stack(a, 3) for a in (Y, YR, UM, U, TA, WB, TQ))
-    XM = stack(XM, 6)
-    diag = _diagnostic_histories(segments, n)
+    Y, YR, XM, UM, U, X, TQ = (np.concatenate(blocks[k]) if blocks[k] else np.zeros((0, w))
+                               for k, w in (('Y', 3), ('YR', 3), ('XM', 6), ('UM', 3), ('U', 3), ('X', 6),
+                                            ('TQ', 3)))
     return RunResult(t=t, angles=Y, y_rate=YR, x_m=XM, u_m=UM, u=U, diagnostics=diag,
                      name=name or getattr(controller, 'NAME', 'controller'), scenario=scenario.name,
-                     true_angles=TA, body_rates=WB, applied_torque=TQ,
+                     true_angles=X[:, 3:6].copy(), body_rates=X[:, 0:3].copy(), applied_torque=TQ,
                      torque_limit=plant.torque_limit.copy(),
                      meta={'dt': dt, 'rejected_commands': plant.rejected_commands,
                            'vehicle': scenario.vehicle.name})
