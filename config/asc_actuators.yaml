@@ -53,6 +53,21 @@
 #   thesis_tracking    RMS 1.4e-4 1.3e-4 6.9e-5 (ideal actuators, for reference; asc.yaml: 1.8e-4 1.4e-4 7.2e-5)
 # (tilt_recovery's max over the whole run is its initial tilt, 0.41 rad.) Checked by
 # test/test_control_asc_actuators.py.
+# Robustness of this set (max over axes RMS / max|e| after t_from; same runner, modified scenarios):
+#   motor lag x2 (25/50 ms): steps 1.0e-3/6.5e-3, hand_push 1.4e-2/0.11      (pid 2.1e-3/8.2e-3, 3.8e-2/0.25)
+#   inertia x2: steps 2.0e-3/1.1e-2, hand_push 1.4e-2/0.10; inertia x0.5: steps 4.5e-4/2.6e-3
+#   250 Hz loop (dt 4 ms, plant too): steps, tilt_recovery, hand_push, inertia_change within 10 % of the
+#     1 kHz numbers; sensor_noise (its delays rounded to 4 + 4 ms) 1.1e-3/3.7e-3
+#   sensing + actuation delay 10 + 5 ms: steps 1.4e-3/5.6e-3, hand_push 1.6e-2/0.11; 12 + 5 ms still fine
+#   DELAY LIMIT: 15 + 5 ms and more DIVERGE (errors of 10-100 rad; pid survives 20 + 10 ms). The PFC
+#   runs undelayed beside the delayed plant, so G e^(-s theta) + F is minimum-phase only while F
+#   dominates G where the delay turns the phase (|F| ~ D s0/w vs |G| ~ b/w^2 at w ~ 1/theta);
+#   lowering the gains (bounds 50-75) does not help, and once the loop oscillates the adaptation
+#   raises K_e, K_s to their bounds.
+# HIGH-LATENCY VARIANT (links with 20-30 ms total delay): pfc_D: [0.3, 0.3, 0.3] (s0 10, rest as here):
+#   survives 20 + 10 ms (steps 4.1e-3/1.5e-2, hand_push 5.3e-2/0.37; diverges at 40 + 10 ms), but the
+#   larger PFC DC gain costs tracking: steps 3.0e-3/1.5e-2, hand_push 4.3e-2/0.30 (worse than pid's
+#   0.23 rad peak), tilt_recovery 1.9e-4, inertia_change 6.2e-4, sensor_noise 1.2e-3.
 # Costs, honestly: (a) the gains hardly adapt on these scenarios (|K_e + K_s| stays within 100 +- 1
 # except tilt_recovery, 78..133): most of the performance is the nominal K_I0 on the PFC-augmented error,
 # the adaptation trims it; (b) the proportional angle-error gain passes angle noise to the torque:

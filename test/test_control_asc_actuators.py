@@ -7,6 +7,7 @@ both motor time constants, and the fixed-gain closed loop it is designed around 
 """
 import glob
 import os
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -108,3 +109,34 @@ def test_asc_actuator_set_at_least_as_good_as_pid(runs, name):
     # measured: hand_push RMS ~0.37-0.52 x PID per axis, max|e| 0.086 vs 0.23 rad; steps RMS ~0.3-0.46 x PID
     assert np.all(ma['rms'] <= mp['rms']), (ma['rms'], mp['rms'])
     assert np.max(ma['max_abs_e']) <= np.max(mp['max_abs_e']), (ma['max_abs_e'], mp['max_abs_e'])
+
+
+def _modified(name, lag_scale=1.0, **plant):
+    sc = load_scenario(name)
+    veh = replace(sc.vehicle, tau_up=sc.vehicle.tau_up * lag_scale, tau_down=sc.vehicle.tau_down * lag_scale)
+    return replace(sc, vehicle=veh, plant_options=replace(sc.plant_options, **plant))
+
+
+# (label, scenario, parameter overrides, RMS bound, max|e| bound after t_from); measured values in
+# config/asc_actuators.yaml: 1.0e-3/6.5e-3, 1.4e-2/0.10, 1.4e-3/5.6e-3, 4.1e-3/1.5e-2
+ROBUST = [
+    ('steps, motor lag x2', lambda: _modified('steps', lag_scale=2.0), {}, 3e-3, 2e-2),
+    ('hand_push, inertia x2', lambda: _modified('hand_push', inertia_scale=2.0), {}, 3e-2, 0.2),
+    ('steps, 10 + 5 ms delay', lambda: _modified('steps', measurement_delay=0.010, input_delay=0.005), {}, 4e-3, 2e-2),
+    ('steps, 20 + 10 ms delay, high-latency variant',
+     lambda: _modified('steps', measurement_delay=0.020, input_delay=0.010), {'pfc_D': [0.3, 0.3, 0.3]}, 1e-2, 4e-2),
+]
+
+
+@pytest.mark.parametrize('label,make,over,rms_b,max_b', ROBUST, ids=[c[0] for c in ROBUST])
+def test_asc_actuator_set_robustness_claims(label, make, over, rms_b, max_b):
+    sc = make()
+    p = _params()
+    p.update(over)
+    r = run(sc, make_controller('asc', p, dt=sc.dt))
+    m = compute_metrics(r, t_from=sc.t_from)
+    print(f'\n{label}: RMS ' + ' '.join(f'{v:.2e}' for v in m['rms']) + '  max|e| ' +
+          ' '.join(f'{v:.2e}' for v in m['max_abs_e']))
+    assert np.all(np.isfinite(r.error))
+    assert np.all(m['rms'] < rms_b), (label, m['rms'])
+    assert np.all(m['max_abs_e'] < max_b), (label, m['max_abs_e'])
