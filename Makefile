@@ -9,7 +9,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: demo test bench venv clean
+.PHONY: demo fly test bench venv clean
 
 $(STAMP): setup.py setup.cfg package.xml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -22,6 +22,9 @@ venv: $(STAMP)
 
 demo: $(STAMP)
 	$(VENV)/bin/fo-control demo --output $(OUT)
+
+fly: $(STAMP)
+	$(VENV)/bin/fo-control fly --sitl --output $(OUT)/fly
 
 test: $(STAMP)
 	$(PY) -m pytest -q -p no:cacheprovider $(PYTEST_ARGS)
