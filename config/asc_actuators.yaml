@@ -3,7 +3,8 @@
 # formulation, DESIGN.md section 4, fo_control_ros/control/asc.py); only the values differ.
 #   fo-control compare --scenario hand_push --controllers asc,dsac,pid   uses config/asc.yaml; load this
 #   file with control.load_params('asc', path=paths.share_path('config', 'asc_actuators.yaml')) or as the
-#   controller node's ROS parameter file.
+#   controller node's ROS parameter file (ros2 run fo_control_ros controller --ros-args --params-file
+#   config/asc_actuators.yaml); `fo-control sim/compare` take it only as --param overrides.
 #
 # Why the quick-check set (config/asc.yaml) diverges with motor lag. One axis is G = b/(s^2 (tau s + 1)),
 # b = 1/J; the PFC F = D s0/(s + s0). The augmented plant G + F has the zeros of
@@ -68,6 +69,10 @@
 #   survives 20 + 10 ms (steps 4.1e-3/1.5e-2, hand_push 5.3e-2/0.37; diverges at 40 + 10 ms), but the
 #   larger PFC DC gain costs tracking: steps 3.0e-3/1.5e-2, hand_push 4.3e-2/0.30 (worse than pid's
 #   0.23 rad peak), tilt_recovery 1.9e-4, inertia_change 6.2e-4, sensor_noise 1.2e-3.
+# Theorem 2.2 inverse PFC (pfc: inverse, F = (s + p)/(k (s + z)), DC gain p/(k z)) tried with this set:
+#   bounded but worse, its DC gain becomes angle error: k 20, z 2, p 40 (DC 1 rad/(N m)), K_I0 = 0:
+#   steps 7.8e-3/3.2e-2, hand_push 7.7e-2/0.47; k 100, z 10, p 100: steps 2.5e-2, hand_push 3.0e-2/0.25,
+#   tilt_recovery 0.40 (not levelled); with K_I0 = 50 every tried inverse PFC settles with offsets of 0.1-0.7 rad.
 # Costs, honestly: (a) the gains hardly adapt on these scenarios (|K_e + K_s| stays within 100 +- 1
 # except tilt_recovery, 78..133): most of the performance is the nominal K_I0 on the PFC-augmented error,
 # the adaptation trims it; (b) the proportional angle-error gain passes angle noise to the torque:

@@ -140,3 +140,27 @@ def test_asc_actuator_set_robustness_claims(label, make, over, rms_b, max_b):
     assert np.all(np.isfinite(r.error))
     assert np.all(m['rms'] < rms_b), (label, m['rms'])
     assert np.all(m['max_abs_e'] < max_b), (label, m['max_abs_e'])
+
+
+def test_asc_actuator_set_flies_the_sitl_vehicle_over_mavlink():
+    """Torque mode through the SITL vehicle and the bridge over UDP on 127.0.0.1, lockstep, 250 Hz
+    (the controller runs at the telemetry rate). Measured: hand_push max|e| 0.085 rad (pid 0.23),
+    steps 5.4e-3 rad after 1 s (pid 7.5e-3)."""
+    from fo_control_ros.mavlink.flight import fly_loopback
+    rate = 250.0
+    peaks = {}
+    for scen, name in (('hand_push', 'asc'), ('hand_push', 'pid'), ('steps', 'asc')):
+        sc = load_scenario(scen)
+        c = make_controller(name, _params() if name == 'asc' else None, dt=1.0 / rate)
+        fr = fly_loopback(sc, c, mode='torque', control_rate=rate, lockstep=True, log=lambda *a: None)
+        assert len(fr.t) >= int(sc.duration * rate)
+        e = fr.x_m[:, :3] - fr.angles
+        assert np.all(np.isfinite(e))
+        # whole flight: the pushes act on the vehicle clock, whose start against the flight varies
+        w = fr.t >= (sc.t_from if scen == 'steps' else 0.0)
+        peaks[(scen, name)] = np.max(np.abs(e[w]))
+        print(f'\nSITL {scen} {name}: RMS ' + ' '.join(f'{v:.2e}' for v in np.sqrt(np.mean(e[w] ** 2, axis=0))) +
+              f'  max|e| {peaks[(scen, name)]:.3e}')
+    assert peaks[('hand_push', 'asc')] < 0.15
+    assert peaks[('hand_push', 'asc')] <= peaks[('hand_push', 'pid')]
+    assert peaks[('steps', 'asc')] < 2e-2
