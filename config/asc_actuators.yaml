@@ -12,7 +12,7 @@
 # D = 0.02, s0 = 20 passes that check (zeros -8.7+-54j, -22.6 on roll), but the zero pair is nearly
 # undamped (zeta 0.16), and a constant gain K on e_a (u = K e_a, which the adaptive law approaches)
 # leaves the closed loop UNSTABLE for every K from 3 to 300 N m/rad (roll poles +0.8..+4.4 +- 10..48j;
-# it only settles for K > ~400): the "almost" in ASPR needs gains the torque limit and 1 kHz loop never
+# stable only for K > ~350, and then barely): the "almost" in ASPR needs gains the torque limit and 1 kHz loop never
 # give. Starting from K = 0, the gains wind up while the loop oscillates into saturation.
 #
 # Design of this set (reasoning from the ASPR condition, then checked by simulation):
@@ -60,6 +60,8 @@
 #   250 Hz loop (dt 4 ms, plant too): steps, tilt_recovery, hand_push, inertia_change within 10 % of the
 #     1 kHz numbers; sensor_noise (its delays rounded to 4 + 4 ms) 1.1e-3/3.7e-3
 #   sensing + actuation delay 10 + 5 ms: steps 1.4e-3/5.6e-3, hand_push 1.6e-2/0.11; 12 + 5 ms still fine
+#   SITL vehicle over MAVLink/UDP (torque mode, 250 Hz lockstep, mavlink.flight.fly_loopback): hand_push
+#     max|e| 0.086 rad over the flight (pid 0.23), steps RMS 2.3e-4 1.4e-4 9.4e-4, max 5.4e-3
 #   DELAY LIMIT: 15 + 5 ms and more DIVERGE (errors of 10-100 rad; pid survives 20 + 10 ms). The PFC
 #   runs undelayed beside the delayed plant, so G e^(-s theta) + F is minimum-phase only while F
 #   dominates G where the delay turns the phase (|F| ~ D s0/w vs |G| ~ b/w^2 at w ~ 1/theta);
