@@ -35,8 +35,8 @@
 #     torque chatters between the limits (seen with D 0.3, s0 5). Here 2 * 0.36 * 0.2 * 1 = 0.14.
 #  4. Gamma_I = 2000 for e, psi (adaptation fast enough to matter: with K_I0 = 0, Gamma_I 2e5 and
 #     Lambda 0.5 the loop still finds its gains: steps RMS 2.5e-3, hand_push 1.5e-2); 200 for x_m, 1 for u_m as before.
-#  5. Safeguards: projection |K_Ie|, |K_Is| <= 250 (effective gain <= ~500, inside the damped, delay-safe
-#     range above), |K_Ix|, |K_Iu| <= 100; sigma leak 0.01 1/s on the feed-forward gains x_m, u_m (they
+#  5. Safeguards: projection |K_Ie|, |K_Is| <= 250 (effective gain <= ~500, inside the damped range above;
+#     K = 1000 still ran on sensor_noise), |K_Ix|, |K_Iu| <= 100; sigma leak 0.01 1/s on the feed-forward gains x_m, u_m (they
 #     drift with noise); NO leak on K_e, K_s: the sigma term pulls K_I to 0, which is the unstable end
 #     (a leak towards K_I0 would need a code change, see the report of helper T).
 #     e_integral_limit 0.02 rad s (K_s Lambda 0.02 = 2 N m, about the torque limit: real anti-windup).
