@@ -108,6 +108,7 @@ class DecentralisedAdaptive(Controller):
         self._k0 = [p['k_i0_' + g][i] for g, i in comps]
         self._bnd = [p['gain_bound_' + g][i] for g, i in comps]
         self._bmin = min(self._bnd)
+        self._near = None                # "some K_I possibly at its bound": recompute on the next step
         self._out_sum = p['output'] == 'angle_plus_rate'
         if changed is None or changed.startswith(('pfc', 'nominal')):
             old = getattr(self, '_pfc', None)
@@ -131,6 +132,7 @@ class DecentralisedAdaptive(Controller):
 
     def _reset(self):
         self._kI = list(self._k0)
+        self._near = None
         self._u_prev = [0.0, 0.0, 0.0]
         for pf in (self._pfc or ()):
             if pf is not None:
@@ -182,10 +184,20 @@ class DecentralisedAdaptive(Controller):
         nc = self._nc
         w0, w1, w2 = w
         kI, bnd, bmin = self._kI, self._bnd, self._bmin
-        wr = [a * x for a, x in zip([w0] * nc + [w1] * nc + [w2] * nc, r)]       # w_j r_j[c]
+        if nc == 4:                                              # w_j r_j[c]
+            wr = [w0 * r[0], w0 * r[1], w0 * r[2], w0 * r[3], w1 * r[4], w1 * r[5], w1 * r[6], w1 * r[7],
+                  w2 * r[8], w2 * r[9], w2 * r[10], w2 * r[11]]
+        elif nc == 5:
+            wr = [w0 * r[0], w0 * r[1], w0 * r[2], w0 * r[3], w0 * r[4], w1 * r[5], w1 * r[6], w1 * r[7],
+                  w1 * r[8], w1 * r[9], w2 * r[10], w2 * r[11], w2 * r[12], w2 * r[13], w2 * r[14]]
+        else:
+            wr = [a * x for a, x in zip([w0] * nc + [w1] * nc + [w2] * nc, r)]
         f = [g * a - sg * k for g, a, sg, k in zip(self._gi, wr, self._sig, kI)]
         proj = [0.0, 0.0, 0.0]
-        if max(kI) >= bmin or min(kI) <= -bmin:                  # some gain possibly at its bound
+        near = self._near
+        if near is None:
+            near = max(kI) >= bmin or min(kI) <= -bmin
+        if near:                                                 # some gain possibly at its bound
             for i, (k, b, v) in enumerate(zip(kI, bnd, f)):
                 if (k >= b and v > 0.0) or (k <= -b and v < 0.0):
                     f[i] = 0.0                                   # projection: hold at the bound
@@ -193,24 +205,29 @@ class DecentralisedAdaptive(Controller):
         if not math.isfinite(sum(f)):
             return None                   # overflowing law: hold the last output, count a fault
         kn = [k0 + Ii for k0, Ii in zip(self._k0, self._integrate(f))]
-        if max(kn) > bmin or min(kn) < -bmin:
+        hi, lo = max(kn), min(kn)
+        if hi > bmin or lo < -bmin:
             for i, (k, b) in enumerate(zip(kn, bnd)):
                 if k > b or k < -b:
                     kn[i] = b if k > 0.0 else -b
                     proj[i // nc] = 1.0
-        ktot = [gp * a + k for gp, a, k in zip(self._gp, wr, kn)]
-        p = [kt * x for kt, x in zip(ktot, r)]
-        # u_j = sum_c K[j,c] r_j[c], added left to right (not sum(): Python >= 3.12 compensates)
+        # the next step's "near" test on these gains (a clipped gain sits at its bound >= bmin)
+        self._near_pending = hi >= bmin or lo <= -bmin
+        k = [gp * a + ki for gp, a, ki in zip(self._gp, wr, kn)]             # K = K_P + K_I
+        # u_j = sum_c K[j,c] r_j[c], added left to right from 0.0 (not sum(): Python >= 3.12 compensates)
         if nc == 4:
-            u = [p[0] + p[1] + p[2] + p[3], p[4] + p[5] + p[6] + p[7], p[8] + p[9] + p[10] + p[11]]
+            u = [0.0 + k[0] * r[0] + k[1] * r[1] + k[2] * r[2] + k[3] * r[3],
+                 0.0 + k[4] * r[4] + k[5] * r[5] + k[6] * r[6] + k[7] * r[7],
+                 0.0 + k[8] * r[8] + k[9] * r[9] + k[10] * r[10] + k[11] * r[11]]
         elif nc == 5:
-            u = [p[0] + p[1] + p[2] + p[3] + p[4], p[5] + p[6] + p[7] + p[8] + p[9],
-                 p[10] + p[11] + p[12] + p[13] + p[14]]
+            u = [0.0 + k[0] * r[0] + k[1] * r[1] + k[2] * r[2] + k[3] * r[3] + k[4] * r[4],
+                 0.0 + k[5] * r[5] + k[6] * r[6] + k[7] * r[7] + k[8] * r[8] + k[9] * r[9],
+                 0.0 + k[10] * r[10] + k[11] * r[11] + k[12] * r[12] + k[13] * r[13] + k[14] * r[14]]
         else:
             u = [0.0, 0.0, 0.0]
-            for i, v in enumerate(p):
-                u[i // nc] += v
-        vals += ktot
+            for i, (kt, x) in enumerate(zip(k, r)):
+                u[i // nc] += kt * x
+        vals += k
         vals += kn
         vals += proj
         self._kI_pending = kn
@@ -218,6 +235,7 @@ class DecentralisedAdaptive(Controller):
 
     def _after_output(self, v):
         self._kI = self._kI_pending
+        self._near = self._near_pending
         self._commit_integrator()
         if self._has_pfc:
             pfc = self._pfc
