@@ -93,7 +93,11 @@ def _t_from(args, scenario):
 
 def cmd_sim(args) -> int:
     scenario = _load(args)
-    params = parse_params(args.param)
+    params = {}
+    if args.params_file:
+        from fo_control_ros.control import load_params
+        params.update(load_params(args.controller, args.params_file))  # e.g. config/asc_actuators.yaml
+    params.update(parse_params(args.param))
     result = _run_one(scenario, args.controller, params, _progress(args))
     outdir = args.output or os.path.join('sim_output', f'{scenario.name}-{args.controller}')
     t_from = _t_from(args, scenario)
@@ -167,6 +171,9 @@ def register(sub):
     p.add_argument('--controller', required=True, help='asc, dsac, fodsac, sac or pid')
     p.add_argument('--param', action='append', default=[], metavar='NAME=VALUE',
                    help='controller parameter override (repeatable; VALUE parsed as YAML)')
+    p.add_argument('--params-file', metavar='YAML',
+                   help='controller parameter set (ROS parameter file, e.g. config/asc_actuators.yaml); '
+                        '--param values override it')
     p.set_defaults(func=cmd_sim)
 
     p = sub.add_parser('compare', help='run several controllers on one scenario: one table, one figure set')
