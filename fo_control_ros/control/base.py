@@ -261,24 +261,22 @@ class Controller:
         v, vals = res
         l0, l1, l2 = self._lim
         v0, v1, v2 = v
-        # saturation; values in the order sat.roll, u.roll, sat.pitch, u.pitch, sat.yaw, u.yaw
-        if v0 > l0 or v0 < -l0:
-            v0 = l0 if v0 > l0 else -l0
-            vals += (1.0, v0)
-        else:
-            vals += (0.0, v0)
-        if v1 > l1 or v1 < -l1:
-            v1 = l1 if v1 > l1 else -l1
-            vals += (1.0, v1)
-        else:
-            vals += (0.0, v1)
-        if v2 > l2 or v2 < -l2:
-            v2 = l2 if v2 > l2 else -l2
-            vals += (1.0, v2)
-        else:
-            vals += (0.0, v2)
+        s0 = s1 = s2 = 0.0                # saturation flags
+        if v0 > l0:
+            v0, s0 = l0, 1.0
+        elif v0 < -l0:
+            v0, s0 = -l0, 1.0
+        if v1 > l1:
+            v1, s1 = l1, 1.0
+        elif v1 < -l1:
+            v1, s1 = -l1, 1.0
+        if v2 > l2:
+            v2, s2 = l2, 1.0
+        elif v2 < -l2:
+            v2, s2 = -l2, 1.0
         u = [v0, v1, v2]
         self._after_output(u)             # the torque the controller asked for (PFC input, anti-windup)
+        vals += (s0, v0, s1, v1, s2, v2)  # sat.roll, u.roll, sat.pitch, u.pitch, sat.yaw, u.yaw
         if self._dz is not None:          # pre-compensate the dead zone, then the actuator limit again
             u = np.clip(self._dz.inverse(np.array(u), self._dz_eps), -self._lim_arr, self._lim_arr).tolist()
             vals += u

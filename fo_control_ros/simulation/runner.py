@@ -100,16 +100,21 @@ class RunResult:
 
 
 def _fill_histories(diag: dict, segments, n: int) -> dict:
-    """Write [(keys, first step, rows of values)] into diag: name -> (n,) float array, NaN where a
-    key was absent. Values that are not numbers (strings, arrays) are not recorded as histories."""
-    for keys, k0, rows in segments:
+    """Write [(keys, first step, values)] into diag: name -> (n,) float array, NaN where a key was
+    absent. `values` holds the rows one after the other (len(keys) values per step). Values that
+    are not numbers (strings, arrays) are not recorded as histories."""
+    for keys, k0, flat in segments:
+        m = len(keys)
+        if not m:
+            continue
+        rows = len(flat) // m
         try:
-            cols = np.array(rows, dtype=float).T
+            cols = np.array(flat, dtype=float).reshape(rows, m).T
         except (TypeError, ValueError):
             cols = []
-            for j in range(len(keys)):
+            for j in range(m):
                 try:
-                    cols.append(np.array([r[j] for r in rows], dtype=float))
+                    cols.append(np.array(flat[j::m], dtype=float))
                 except (TypeError, ValueError):
                     cols.append(None)
         for key, col in zip(keys, cols):
@@ -118,13 +123,13 @@ def _fill_histories(diag: dict, segments, n: int) -> dict:
             h = diag.get(key)
             if h is None:
                 h = diag[key] = np.full(n, np.nan)
-            h[k0:k0 + len(rows)] = col
+            h[k0:k0 + rows] = col
     return diag
 
 
 def _diagnostic_histories(segments, n) -> dict:
     """name -> (n,) float array from [(keys, first step, rows)]; NaN where a key was absent."""
-    return _fill_histories({}, segments, n)
+    return _fill_histories({}, [(keys, k0, [v for r in rows for v in r]) for keys, k0, rows in segments], n)
 
 
 CHUNK = 1000     # steps between conversions of the recorded rows to arrays (bounded memory, cache-warm)
@@ -154,18 +159,18 @@ def run(scenario, controller, progress=False, name: str | None = None) -> RunRes
     else:
         setpoint = scenario.setpoint
     measured, advance_plant, advance_ref = plant._measured, plant._advance, reference._advance
-    blocks = {k: [] for k in ('Y', 'YR', 'XM', 'UM', 'U', 'X', 'TQ')}
-    diag: dict = {}
-    seg_keys = None
+    nx = len(plant._x)               # body rates, angles (, rotor speeds)
+    width = nx + 21                  # one recorded row: x, y, y_rate, x_m, u_m, u, applied torque
+    blocks, diag = [], {}
     bar = None
     if progress:
         from tqdm import tqdm
         bar = tqdm(total=n, desc=f'{scenario.name}/{name or getattr(controller, "NAME", "controller")}',
                    unit='step', unit_scale=True, leave=False, mininterval=0.5)
     for c0 in range(0, n, CHUNK):
-        # rows of this chunk; every appended list is fresh per step and never modified afterwards
-        Y, YR, XM, UM, U, X, TQ = [], [], [], [], [], [], []
-        segments, seg_keys, seg = [], None, None
+        # this chunk's rows, flat (list += list is the cheapest way to collect floats in CPython)
+        F = []
+        segments, seg_keys, D = [], None, None
         for k in range(c0, min(n, c0 + CHUNK)):
             tk = k * dt
             yl, wl = measured()
@@ -175,7 +180,7 @@ def run(scenario, controller, progress=False, name: str | None = None) -> RunRes
             else:
                 um = np.asarray(setpoint(tk), dtype=float).reshape(3).tolist()
             xm = reference._x
-            X.append(plant._x[0:6])                 # true (body rates, angles) at t_k
+            F += plant._x                            # true state at t_k
             if lists:
                 u, keys, vals = step_lists(tk, yl, yr, xm, um)
             else:
@@ -185,29 +190,28 @@ def run(scenario, controller, progress=False, name: str | None = None) -> RunRes
                 keys, vals = tuple(d), list(d.values())
             advance_plant(list(u))
             advance_ref(um)
-            Y.append(yl)
-            YR.append(yr)
-            XM.append(xm)
-            UM.append(um)
-            U.append(u)
-            TQ.append(plant._applied)
-            # diagnostics: rows of values per run of steps with the same keys
+            F += yl
+            F += yr
+            F += xm
+            F += um
+            F += u
+            F += plant._applied
+            # diagnostics: values per run of steps with the same keys
             if keys is not seg_keys and keys != seg_keys:
-                seg = (keys, k, [])
-                segments.append(seg)
+                D = []
+                segments.append((keys, k, D))
             seg_keys = keys
-            seg[2].append(vals)
-        for key, rows, width in (('Y', Y, 3), ('YR', YR, 3), ('XM', XM, 6), ('UM', UM, 3), ('U', U, 3),
-                                 ('X', X, 6), ('TQ', TQ, 3)):
-            blocks[key].append(np.array(rows, dtype=float).reshape(len(rows), width))
+            D += vals
+        blocks.append(np.array(F, dtype=float).reshape(-1, width))
         _fill_histories(diag, segments, n)
         if bar is not None:
-            bar.update(len(Y))
+            bar.update(len(F) // width)
     if bar is not None:
         bar.close()
-    Y, YR, XM, UM, U, X, TQ = (np.concatenate(blocks[k]) if blocks[k] else np.zeros((0, w))
-                               for k, w in (('Y', 3), ('YR', 3), ('XM', 6), ('UM', 3), ('U', 3), ('X', 6),
-                                            ('TQ', 3)))
+    R = np.concatenate(blocks) if blocks else np.zeros((0, width))
+    X = R[:, 0:6]
+    Y, YR, XM, UM, U, TQ = (R[:, nx + a:nx + b].copy() for a, b in ((0, 3), (3, 6), (6, 12), (12, 15), (15, 18),
+                                                                  (18, 21)))
     return RunResult(t=t, angles=Y, y_rate=YR, x_m=XM, u_m=UM, u=U, diagnostics=diag,
                      name=name or getattr(controller, 'NAME', 'controller'), scenario=scenario.name,
                      true_angles=X[:, 3:6].copy(), body_rates=X[:, 0:3].copy(), applied_torque=TQ,
