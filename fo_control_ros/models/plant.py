@@ -234,8 +234,9 @@ class AttitudePlant:
     def _rk4(self, t, x, tau):
         """One classical RK4 step of the rigid body (+ rotor lag in 'full' mode), written out in
         plain floats because it runs every step: x = [p, q, r, phi, theta, psi (, w0..w3)].
-        Stage derivatives are scalar tuples (no per-stage lists); each sum keeps the order of
-        k1 + 2 k2 + 2 k3 + k4, so the result is the textbook RK4 to the last bit."""
+        Stage derivatives are scalars (no per-stage lists; the ideal-actuator case, the thesis
+        model, has its four stages written out); each sum keeps the order of k1 + 2 k2 + 2 k3 + k4,
+        so the result is the textbook RK4 to the last bit."""
         J0, J1, J2, J3, J4, J5, J6, J7, J8 = self._J
         I0, I1, I2, I3, I4, I5, I6, I7, I8 = self._Ji
         sin, cos = math.sin, math.cos
@@ -247,6 +248,43 @@ class AttitudePlant:
                 self._disturbance(t + h, self._t_mid))
         else:
             da0 = da1 = da2 = db0 = db1 = db2 = dc0 = dc1 = dc2 = 0.0
+
+        h6 = h / 6
+        if self.ideal:
+            # the thesis model, the hot path: the four stages of body() written out (no calls)
+            tx, ty, tz = tau
+            x0, x1, x2, x3, x4, x5 = x
+            p, q, r, phi, theta = x0, x1, x2, x3, x4                                    # stage 1
+            h0, h1, hz = J0 * p + J1 * q + J2 * r, J3 * p + J4 * q + J5 * r, J6 * p + J7 * q + J8 * r
+            mx, my, mz = tx + da0 - (q * hz - r * h1), ty + da1 - (r * h0 - p * hz), tz + da2 - (p * h1 - q * h0)
+            sp, cp, ct = sin(phi), cos(phi), cos(theta)
+            a = sp * q + cp * r
+            a0, a1, a2 = I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz, I6 * mx + I7 * my + I8 * mz
+            a3, a4, a5 = p + a * (sin(theta) / ct), cp * q - sp * r, a / ct
+            p, q, r, phi, theta = x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4  # 2
+            h0, h1, hz = J0 * p + J1 * q + J2 * r, J3 * p + J4 * q + J5 * r, J6 * p + J7 * q + J8 * r
+            mx, my, mz = tx + db0 - (q * hz - r * h1), ty + db1 - (r * h0 - p * hz), tz + db2 - (p * h1 - q * h0)
+            sp, cp, ct = sin(phi), cos(phi), cos(theta)
+            a = sp * q + cp * r
+            b0, b1, b2 = I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz, I6 * mx + I7 * my + I8 * mz
+            b3, b4, b5 = p + a * (sin(theta) / ct), cp * q - sp * r, a / ct
+            p, q, r, phi, theta = x0 + h2 * b0, x1 + h2 * b1, x2 + h2 * b2, x3 + h2 * b3, x4 + h2 * b4  # 3
+            h0, h1, hz = J0 * p + J1 * q + J2 * r, J3 * p + J4 * q + J5 * r, J6 * p + J7 * q + J8 * r
+            mx, my, mz = tx + db0 - (q * hz - r * h1), ty + db1 - (r * h0 - p * hz), tz + db2 - (p * h1 - q * h0)
+            sp, cp, ct = sin(phi), cos(phi), cos(theta)
+            a = sp * q + cp * r
+            c0, c1, c2 = I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz, I6 * mx + I7 * my + I8 * mz
+            c3, c4, c5 = p + a * (sin(theta) / ct), cp * q - sp * r, a / ct
+            p, q, r, phi, theta = x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4  # stage 4
+            h0, h1, hz = J0 * p + J1 * q + J2 * r, J3 * p + J4 * q + J5 * r, J6 * p + J7 * q + J8 * r
+            mx, my, mz = tx + dc0 - (q * hz - r * h1), ty + dc1 - (r * h0 - p * hz), tz + dc2 - (p * h1 - q * h0)
+            sp, cp, ct = sin(phi), cos(phi), cos(theta)
+            a = sp * q + cp * r
+            d0, d1, d2 = I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz, I6 * mx + I7 * my + I8 * mz
+            d3, d4, d5 = p + a * (sin(theta) / ct), cp * q - sp * r, a / ct
+            return [x0 + h6 * (a0 + 2 * b0 + 2 * c0 + d0), x1 + h6 * (a1 + 2 * b1 + 2 * c1 + d1),
+                    x2 + h6 * (a2 + 2 * b2 + 2 * c2 + d2), x3 + h6 * (a3 + 2 * b3 + 2 * c3 + d3),
+                    x4 + h6 * (a4 + 2 * b4 + 2 * c4 + d4), x5 + h6 * (a5 + 2 * b5 + 2 * c5 + d5)]
 
         def body(p, q, r, phi, theta, tx, ty, tz):
             # (omega_dot, a_dot) for torque (tx, ty, tz) (disturbance included)
@@ -260,21 +298,6 @@ class AttitudePlant:
             a = sp * q + cp * r
             return (I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz, I6 * mx + I7 * my + I8 * mz,
                     p + a * (sin(theta) / ct), cp * q - sp * r, a / ct)
-
-        h6 = h / 6
-        if self.ideal:
-            tx, ty, tz = tau
-            x0, x1, x2, x3, x4, x5 = x
-            a0, a1, a2, a3, a4, a5 = body(x0, x1, x2, x3, x4, tx + da0, ty + da1, tz + da2)
-            b0, b1, b2, b3, b4, b5 = body(x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4,
-                                          tx + db0, ty + db1, tz + db2)
-            c0, c1, c2, c3, c4, c5 = body(x0 + h2 * b0, x1 + h2 * b1, x2 + h2 * b2, x3 + h2 * b3, x4 + h2 * b4,
-                                          tx + db0, ty + db1, tz + db2)
-            d0, d1, d2, d3, d4, d5 = body(x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4,
-                                          tx + dc0, ty + dc1, tz + dc2)
-            return [x0 + h6 * (a0 + 2 * b0 + 2 * c0 + d0), x1 + h6 * (a1 + 2 * b1 + 2 * c1 + d1),
-                    x2 + h6 * (a2 + 2 * b2 + 2 * c2 + d2), x3 + h6 * (a3 + 2 * b3 + 2 * c3 + d3),
-                    x4 + h6 * (a4 + 2 * b4 + 2 * c4 + d4), x5 + h6 * (a5 + 2 * b5 + 2 * c5 + d5)]
 
         cx0, cx1, cx2, cx3 = self._cx
         cy0, cy1, cy2, cy3 = self._cy
