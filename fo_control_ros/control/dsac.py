@@ -59,7 +59,8 @@ class FODSAC(DSAC):
         self._rl = RLIntegral(p['alpha'], self.dt, shape=(3 * self._nc,), **kw)
 
     def _integrate(self, f):
-        return self._rl.step(np.array(f)).tolist()
+        # f is finite (checked by _adapt), so the operator's own input checks are skipped
+        return self._rl._step_finite(np.array(f)).tolist()
 
     def _commit_integrator(self):
         pass

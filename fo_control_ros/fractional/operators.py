@@ -213,6 +213,20 @@ class _Operator:
             return out.reshape(self.shape)
         return self._evaluate(x, True).reshape(self.shape)
 
+    def _step_finite(self, x):
+        """step() for a caller that has already checked its sample: x a float64 array of `shape`
+        with finite entries, which the operator keeps (pass a fresh array). Same arithmetic as
+        step(), without the input checks and copies (the FO-DSAC controller's hot path)."""
+        n = self.n
+        if self._fast and (n or self.node_items) and x.shape == (self.m,):
+            out = self.memory.step(self._item(x))
+            self._prev = x
+            self.n = n + 1
+            if n * self.h > self.horizon:
+                self.beyond_horizon = True
+            return out if self.shape == (self.m,) else out.reshape(self.shape)
+        return self.step(x)
+
     def peek(self):
         """(lead, hist): the next step(x) returns lead * x + hist (state unchanged)."""
         hist = self._evaluate(np.zeros(self.m), False)
