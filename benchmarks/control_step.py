@@ -130,8 +130,9 @@ def main(argv=None):
         if name == 'zero':
             note = '   (runner + plant + reference, zero torque)'
         else:
-            e = np.sqrt(np.mean(r.error[r.t >= 5.0] ** 2, axis=0))
-            note = f'   (RMS e after 5 s: {", ".join(f"{v:.1e}" for v in e)} rad)'
+            t_from = min(5.0, a.seconds / 2)
+            e = np.sqrt(np.mean(r.error[r.t >= t_from] ** 2, axis=0))
+            note = f'   (RMS e after {t_from:g} s: {", ".join(f"{v:.1e}" for v in e)} rad)'
         print(f'  {name:7s} {cpu / n * 1e6:5.1f} us/step CPU {wall / n * 1e6:5.1f} wall  real-time factor '
               f'{rtf_cpu:5.1f}x CPU {rtf:5.1f}x wall{verdict}{note}')
 
