@@ -127,11 +127,6 @@ def _fill_histories(diag: dict, segments, n: int) -> dict:
     return diag
 
 
-def _diagnostic_histories(segments, n) -> dict:
-    """name -> (n,) float array from [(keys, first step, rows)]; NaN where a key was absent."""
-    return _fill_histories({}, [(keys, k0, [v for r in rows for v in r]) for keys, k0, rows in segments], n)
-
-
 CHUNK = 1000     # steps between conversions of the recorded rows to arrays (bounded memory, cache-warm)
 
 
