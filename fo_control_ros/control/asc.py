@@ -52,17 +52,19 @@ class ASC(DecentralisedAdaptive):
         self._ie_pending = self._ie
 
     def _step(self, t, y, yr, xm, um):
-        # per axis, written out (a loop over the axes costs more than the arithmetic)
-        ym, yv, yf = self._errors(y, yr, xm)
-        pfc, up = self._pfc, self._u_prev
+        # per axis, written out (a loop over the axes costs more than the arithmetic); the output
+        # is the angle (ASC has no other), so _errors() reduces to y_m = x_m[0:3], y, y_f
+        up = self._u_prev
         h2 = 0.0 if self._first else 0.5 * self.dt
         (ie0, ie1, ie2), (ep0, ep1, ep2) = self._ie, self._e_prev
         (l0, l1, l2), (a0, a1, a2), (T0, T1, T2) = self._ilim, self._lam, self._T
-        if self._has_pfc:                 # y_f_dot with the previous control sample
-            fd0, fd1, fd2 = pfc[0].ydot(up[0]), pfc[1].ydot(up[1]), pfc[2].ydot(up[2])
+        if self._has_pfc:                 # y_f and y_f_dot with the previous control sample
+            q0, q1, q2 = self._pfc
+            f0, f1, f2 = q0.y(up[0]), q1.y(up[1]), q2.y(up[2])
+            fd0, fd1, fd2 = q0.ydot(up[0]), q1.ydot(up[1]), q2.ydot(up[2])
         else:
-            fd0 = fd1 = fd2 = 0.0
-        e0, e1, e2 = ym[0] - yv[0] - yf[0], ym[1] - yv[1] - yf[1], ym[2] - yv[2] - yf[2]     # e_a
+            f0 = f1 = f2 = fd0 = fd1 = fd2 = 0.0
+        e0, e1, e2 = xm[0] - y[0] - f0, xm[1] - y[1] - f1, xm[2] - y[2] - f2                # e_a
         i0, i1, i2 = ie0 + h2 * (e0 + ep0), ie1 + h2 * (e1 + ep1), ie2 + h2 * (e2 + ep2)    # integral(e_a)
         i0 = l0 if i0 > l0 else (-l0 if i0 < -l0 else i0)                                  # anti-windup
         i1 = l1 if i1 > l1 else (-l1 if i1 < -l1 else i1)
@@ -72,8 +74,8 @@ class ASC(DecentralisedAdaptive):
         s1 = T1 * (xm[4] - yr[1] - fd1 + a1 * e1) + p1
         s2 = T2 * (xm[5] - yr[2] - fd2 + a2 * e2) + p2
         r = [e0, p0, xm[0], xm[3], um[0], e1, p1, xm[1], xm[4], um[1], e2, p2, xm[2], xm[5], um[2]]
-        vals = [e0, yf[0], xm[0] - y[0], p0, s0, e1, yf[1], xm[1] - y[1], p1, s1,      # SIGNAL_KEYS
-                e2, yf[2], xm[2] - y[2], p2, s2]
+        vals = [e0, f0, xm[0] - y[0], p0, s0, e1, f1, xm[1] - y[1], p1, s1,      # SIGNAL_KEYS
+                e2, f2, xm[2] - y[2], p2, s2]
         u = self._adapt((s0, s1, s2), r, vals)
         if u is None:
             return None
@@ -81,7 +83,7 @@ class ASC(DecentralisedAdaptive):
         return u, vals
 
     def _after_output(self, v):
-        super()._after_output(v)
+        DecentralisedAdaptive._after_output(self, v)
         self._ie, self._e_prev = self._pending_e
         self._first = False
 
