@@ -42,7 +42,7 @@ PUBLISHER = textwrap.dedent('''
         pubs[topic] = (node.create_publisher(cls, topic, qos), spec)
     end = time.monotonic() + 60
     while time.monotonic() < end and not all(
-            p.get_subscription_count() > 0 for t, (p, s) in pubs.items() if s.get('wait', True)):
+            p.get_subscription_count() >= s.get('subscribers', 1) for t, (p, s) in pubs.items() if s.get('wait', True)):
         time.sleep(0.05)
     time.sleep(0.5)
     def make(kind, i):
@@ -275,7 +275,7 @@ def test_topic_seen_only_through_a_subscriber_is_recorded_from_its_first_message
             raise AssertionError('recorder never subscribed /fo/torque_cmd')
         res = publish({'rate': 500.0, 'topics': {
             '/fo/torque_cmd': {'kind': 'v3', 'count': 100, 'reliability': 'reliable',
-                               'durability': 'transient_local'}}})
+                               'durability': 'transient_local', 'subscribers': 2}}})  # sink + recorder
         assert res.returncode == 0, res.stderr
     finally:
         if rec is not None:

@@ -23,7 +23,9 @@ def ros_context():
 
 def test_lockstep_thesis_case_equals_offline_runner(ros_context, tmp_path):
     monitor = Monitor('lockstep', name='fo_test_monitor', context=ros_context)
-    suite = Suite(SuiteOptions(mode='lockstep', duration=DURATION, algorithm='asc', scenario='thesis_tracking'),
+    # The plant starts stepping once the monitor listens too (controller + reference + monitor).
+    suite = Suite(SuiteOptions(mode='lockstep', duration=DURATION, algorithm='asc', scenario='thesis_tracking',
+                               overrides={'attitude_plant': {'wait_subscribers': 3}}),
                   log_dir=str(tmp_path / 'logs'))
     try:
         suite.start()
@@ -40,9 +42,10 @@ def test_lockstep_thesis_case_equals_offline_runner(ros_context, tmp_path):
     offline = run(scenario, make_controller('asc', None, scenario.dt))
     n = scenario.n_steps
     k = np.round(ros.t / scenario.dt).astype(int)
-    # Every step from 1 s on reached the monitor (reliable lockstep streams); the first ones may
-    # have gone out before the monitor's subscriptions were matched.
-    assert set(range(1000, n)) <= set(k.tolist()), f'{n - len(k)} steps missing'
+    # Every step from the monitor's first complete one on reached it (reliable lockstep streams); the
+    # first ones may have gone out before its subscription to the controller's torque was matched.
+    assert k.min() < 2500, f'monitor joined late: first complete step {k.min()}'
+    assert set(range(k.min(), n)) == set(k.tolist()), f'{n - k.min() - len(k)} steps missing'
     assert k.max() == n - 1
     # Step by step: the same angles, reference, model input and torque as the offline run.
     np.testing.assert_allclose(ros.angles, offline.angles[k], rtol=0, atol=1e-12)

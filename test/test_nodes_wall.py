@@ -135,12 +135,13 @@ def test_wall_clock_hygiene_parameters_failsafe_and_recovery(ros_context, tmp_pa
         # -- 3. NaN and wrongly sized attitude are rejected and counted, never used
         pub = node.create_publisher(c.Vector3Stamped, c.TOPIC_ATTITUDE, c.SENSOR_QOS)
         time.sleep(1.0)  # discovery of the new publisher
-        for _ in range(5):
+        # Keep sending: with depth-1 sensor QoS the plant's next sample may replace one in the queue.
+        rejected = lambda m: m.diagnostics and m.diagnostics[-1][3].get('rejected.attitude', 0) >= 1  # noqa: E731
+        end = time.monotonic() + 15
+        while not rejected(monitor) and time.monotonic() < end:
             pub.publish(c.vector3_msg(time.time_ns(), [float('nan'), 0.0, 0.0]))
             time.sleep(0.02)
-        assert monitor.wait_for(
-            lambda m: m.diagnostics and m.diagnostics[-1][3].get('rejected.attitude', 0) >= 1, 10), \
-            monitor.diagnostics[-1][3] if monitor.diagnostics else 'no diagnostics'
+        assert monitor.wait_for(rejected, 5), monitor.diagnostics[-1][3] if monitor.diagnostics else 'no diagnostics'
         with monitor.lock:
             torques = [u for _, _, u in monitor.torque]
         assert np.all(np.isfinite(torques))
