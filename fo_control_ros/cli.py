@@ -1,7 +1,13 @@
 """The `fo-control` command: one entry point, subcommands registered by each subpackage."""
 import argparse
 import importlib
+import os
 import sys
+
+# Before numpy loads: the models are small, and idle BLAS worker threads only spin against the
+# control loops for the cores (node processes started by `up`/`demo`/`fly` inherit this).
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+os.environ.setdefault('OMP_NUM_THREADS', '1')
 
 # Each module defines register(subparsers); a subcommand sets args.func(args) -> int exit code.
 COMMAND_MODULES = [
