@@ -41,10 +41,13 @@ PONG = textwrap.dedent('''
 ''')
 
 
+# This process's own rclpy nodes and the ones it starts must share one domain: set it here, once.
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+os.environ.setdefault('ROS_DOMAIN_ID', '43')
+
+
 def _env():
     env = dict(os.environ)
-    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    env.setdefault('ROS_DOMAIN_ID', '43')
     env['PYTHONPATH'] = ROOT + os.pathsep + env.get('PYTHONPATH', '')
     return env
 
@@ -74,6 +77,8 @@ def ping_pong(n=3000, period=1e-3):
         while not got and time.monotonic() < deadline:
             pub.publish(c.vector3_msg(0, [0.0, 0.0, 0.0]))
             ex.spin_once(timeout_sec=0.05)
+        if not got:
+            raise RuntimeError('ping-pong: no pong within 60 s (pong process not discovered)')
         lost = 0
         for i in range(n):
             got.clear()
