@@ -246,6 +246,11 @@ class AttitudePlantNode(Node):
                     self._diagnostics()
                     next_diag += diag_period
         finally:
+            if not c.ok():
+                # Stopped by a signal: the context is down, so spin() returns by itself. Let the
+                # spinner leave the wait set before the executor is torn down under it (doing it
+                # the other way round hung the process now and then).
+                spinner.join(timeout=2.0)
             executor.shutdown(timeout_sec=1.0)
             spinner.join(timeout=2.0)
 
