@@ -20,6 +20,19 @@ DIAGNOSTICS = '/fo/controller/diagnostics'
 TOPICS = (ATTITUDE, IMU, SETPOINT, REFERENCE, TORQUE, DIAGNOSTICS)
 
 
+def diagnostics_values(msg) -> dict:
+    """The KeyValues of a DiagnosticArray's first status as floats (non-numeric values skipped);
+    duck-typed, so it serves decoded bag messages and rclpy messages alike."""
+    out = {}
+    for st in msg.status[:1]:
+        for kv in st.values:
+            try:
+                out[kv.key] = float(kv.value)
+            except ValueError:
+                pass
+    return out
+
+
 def _stamp(msg):
     st = msg.header.stamp
     return int(st.sec) * 1_000_000_000 + int(st.nanosec)
@@ -49,14 +62,7 @@ def load_streams(path, on_error='warn'):
             w = msg.angular_velocity
             vals.append((w.x, w.y, w.z))
         else:
-            d = {}
-            for st in msg.status[:1]:
-                for kv in st.values:
-                    try:
-                        d[kv.key] = float(kv.value)
-                    except ValueError:
-                        pass
-            vals.append(d)
+            vals.append(diagnostics_values(msg))
     # Header stamps pair the messages of one step (sim time starts at 0, so a zero stamp is valid);
     # a bag whose attitude messages are all unstamped falls back to receive times for every topic.
     use_log = bool(raw[ATTITUDE][0]) and not any(raw[ATTITUDE][0])

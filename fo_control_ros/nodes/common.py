@@ -30,6 +30,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 from sensor_msgs.msg import Imu, JointState
 
+from fo_control_ros.bag.analysis import diagnostics_values
+
 # ---------------------------------------------------------------- topics
 TOPIC_ATTITUDE = '/fo/attitude'
 TOPIC_IMU = '/fo/imu'
@@ -397,14 +399,7 @@ def diagnostics_msg(stamp_ns: int, name: str, values: Mapping[str, Any], level: 
 
 def diagnostics_dict(msg: DiagnosticArray) -> Dict[str, float]:
     """The KeyValues of the first status back as floats (non-numeric values skipped)."""
-    out = {}
-    for st in msg.status[:1]:
-        for kv in st.values:
-            try:
-                out[kv.key] = float(kv.value)
-            except ValueError:
-                pass
-    return out
+    return diagnostics_values(msg)
 
 
 LEVEL_OK, LEVEL_WARN, LEVEL_ERROR, LEVEL_STALE = 0, 1, 2, 3
