@@ -4,6 +4,8 @@ import os
 import random
 import tempfile
 
+import pytest
+
 
 def _claim_domain_id() -> str:
     """A ROS_DOMAIN_ID no other live test session on this machine holds (flock'ed lock files)."""
@@ -31,3 +33,13 @@ os.environ.setdefault('MPLBACKEND', 'Agg')
 # Small matrices only: BLAS worker threads just fight the nodes for the 2 cores (ms-long stalls).
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 os.environ.setdefault('OMP_NUM_THREADS', '1')
+
+
+@pytest.fixture
+def ros_context():
+    """An rclpy context of the test's own, shut down afterwards (rclpy imported only when used)."""
+    import rclpy
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)

@@ -1,7 +1,5 @@
 """Lockstep sim time over real DDS, nodes in separate processes: the ROS run equals the offline runner."""
 import numpy as np
-import pytest
-import rclpy
 
 from fo_control_ros.control import make_controller
 from fo_control_ros.nodes.monitor import Monitor
@@ -11,14 +9,6 @@ from fo_control_ros.simulation.runner import run
 from fo_control_ros.simulation.scenario import load_scenario
 
 DURATION = 10.0
-
-
-@pytest.fixture
-def ros_context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
 
 
 def test_lockstep_thesis_case_equals_offline_runner(ros_context, tmp_path):

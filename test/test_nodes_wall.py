@@ -10,7 +10,6 @@ import sys
 import time
 
 import numpy as np
-import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -27,14 +26,6 @@ from fo_control_ros.simulation.scenario import load_scenario
 RATE = 500.0
 FLY = 12.0          # seconds of flight used for the RMS (window t >= 5 s, as the offline metric)
 TIMEOUT = 0.02      # the controller's default input_timeout
-
-
-@pytest.fixture
-def ros_context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
 
 
 def _set(node, ctx, name, value):
