@@ -91,21 +91,29 @@ def cmd_fly(args) -> int:
                f'{np.percentile(lat, 50):.0f} us p99 {np.percentile(lat, 99):.0f} us; bridge bad datagrams '
                f'{flight.bridge_state["bad_datagrams"]}, vehicle events: '
                + '; '.join(f'{t:.2f}s {e}' for t, e in flight.events))
-    print(table)
-    print(summary)
-    with open(os.path.join(outdir, 'metrics.txt'), 'w') as f:
-        f.write(table + '\n' + summary + '\n')
+    _write_table(outdir, table, summary)
     results['loopback'].save_npz(os.path.join(outdir, 'loopback.npz'))
     if not args.no_bag:
         from fo_control_ros.simulation.bagout import write_run_bag
         bag = write_run_bag(results['loopback'], os.path.join(outdir, 'bag'), controller_name=args.controller)
         print(f'bag: {bag}')
+    _finish_plots(args, results, outdir, f'loopback {args.mode} vs offline')
+    return 0 if metrics['loopback']['finite'] else 1
+
+
+def _write_table(outdir, table, summary):
+    print(table)
+    print(summary)
+    with open(os.path.join(outdir, 'metrics.txt'), 'w') as f:
+        f.write(table + '\n' + summary + '\n')
+
+
+def _finish_plots(args, results, outdir, title):
     if not args.no_plots:
         from fo_control_ros.simulation.plots import plot_runs
-        paths = plot_runs(results, outdir, title=f'loopback {args.mode} vs offline')
+        paths = plot_runs(results, outdir, title=title)
         print(f'figures: {", ".join(paths)}')
     print(f'output: {os.path.abspath(outdir)}')
-    return 0 if metrics['loopback']['finite'] else 1
 
 
 def _fly_ros(args, scenario, rate, params, outdir) -> int:
@@ -135,16 +143,9 @@ def _fly_ros(args, scenario, rate, params, outdir) -> int:
     table = format_table(metrics)
     summary = 'vehicle events: ' + '; '.join(f'{t:.2f}s {e}' for t, e in events) + \
         f'; lockstep timeouts {counters["lockstep_timeouts"]}, bad datagrams {counters["bad_datagrams"]}'
-    print(table)
-    print(summary)
-    with open(os.path.join(outdir, 'metrics.txt'), 'w') as f:
-        f.write(table + '\n' + summary + '\n')
+    _write_table(outdir, table, summary)
     print(f'bag: {bag}')
-    if not args.no_plots:
-        from fo_control_ros.simulation.plots import plot_runs
-        paths = plot_runs(results, outdir, title=f'ROS loopback {args.mode} vs offline')
-        print(f'figures: {", ".join(paths)}')
-    print(f'output: {os.path.abspath(outdir)}')
+    _finish_plots(args, results, outdir, f'ROS loopback {args.mode} vs offline')
     return 0 if metrics['ros_loopback']['finite'] else 1
 
 
