@@ -16,6 +16,7 @@ COMMAND_MODULES = [
     'fo_control_ros.nodes.commands',
     'fo_control_ros.bag.commands',
     'fo_control_ros.mavlink.commands',
+    'fo_control_ros.papers.commands',
 ]
 
 

@@ -1,0 +1,32 @@
+"""What a paper example returns: its stated claims next to the measured values."""
+from dataclasses import dataclass, field
+
+
+@dataclass
+class Claim:
+    """One statement of the paper, e.g. what='|z_11| for t >= 2 s', bound='< 0.015'."""
+    what: str
+    bound: str
+    measured: float
+    met: bool
+
+    def as_dict(self) -> dict:
+        return {'what': self.what, 'bound': self.bound, 'measured': float(self.measured),
+                'met': bool(self.met)}
+
+
+@dataclass
+class PaperResult:
+    """An example's outcome: claims, the figures written (paths) and the time series behind them."""
+    name: str
+    title: str
+    claims: list = field(default_factory=list)
+    figures: list = field(default_factory=list)
+    series: dict = field(default_factory=dict)
+
+    @property
+    def met(self) -> bool:
+        return all(c.met for c in self.claims)
+
+    def as_dict(self) -> dict:
+        return {'name': self.name, 'claims': [c.as_dict() for c in self.claims]}
