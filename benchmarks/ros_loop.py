@@ -1,21 +1,29 @@
-"""ROS loop timings on this machine, in one run (numbers printed, never asserted):
+"""ROS loop timings on this machine, in one run (numbers printed, never asserted).
 
-1. raw rclpy ping-pong round trip (two processes, Vector3Stamped, best-effort depth 1 like the
-   suite's wall-clock streams, the classic executor like our nodes): p50 / p99
-2. our closed-loop step round trip at 1 kHz wall clock: the plant publishes attitude+imu of a step,
-   the controller (ASC) answers with the torque stamped for that step; measured in the plant from
-   publish to the answer's arrival: p50 / p99
-3. the plant's deadline-miss rate at 1 kHz wall clock (a measurement out more than one period
-   after its release)
-4. recorder throughput with zero drops (helper D's benchmarks/recorder_throughput.py measure())
+1. The floor: a raw rclpy ping-pong between two processes (Vector3Stamped, one in flight), driven
+   both ways: the classic executor (spin_once) and a plain wait set with take_message
+   (fo_control_ros.nodes.loop.WaitSetLoop, what the nodes use). p50 / p99 round trip.
+2. Lockstep at --rate (1 kHz) with the recorder on: real-time factor, wall time per step against the
+   raw round trip of this run, CPU time per step of each node process (/proc), and the bag checked
+   complete (every step of every stream recorded).
+3. Wall clock with the recorder on at 250, 500 and 1000 Hz: deadline-miss rate (a measurement out
+   more than one period after its release) and the plant -> controller -> plant round trip.
 
-Aims (issue 4): closed-loop p99 <= 2x raw ping-pong p99; misses < 1 %; recorder >= 20k msg/s.
-Usage: python benchmarks/ros_loop.py [--seconds 12] [--pings 3000] [--no-recorder]
+--hogs N starts N busy-loop processes for the whole run (killed at the end), to report under-load
+numbers. The machine load average is printed next to every part: on a shared machine compare the
+ratios inside one run, not absolute times across runs.
+
+Aims on a quiet 2-core machine: lockstep >= 2x real time with a step within 2x of the raw round
+trip; wall misses < 1 % at 250 Hz and < 5 % at 500 Hz.
+Usage: python benchmarks/ros_loop.py [--lockstep-seconds 10] [--wall-seconds 8] [--pings 2000]
+                                     [--rates 250,500,1000] [--hogs 2] [--skip-wall]
 """
 import argparse
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
 import textwrap
 import time
 
@@ -24,26 +32,34 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
+# This process's own rclpy nodes and the ones it starts must share one domain: set it here, once.
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+os.environ.setdefault('ROS_DOMAIN_ID', '43')
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+
 PONG = textwrap.dedent('''
+    import sys
     import rclpy
+    from rclpy.executors import SingleThreadedExecutor
     from geometry_msgs.msg import Vector3Stamped
     from fo_control_ros.nodes import common as c
+    from fo_control_ros.nodes.loop import WaitSetLoop
     rclpy.init()
     try:
         node = rclpy.create_node('fo_bench_pong')
-        pub = node.create_publisher(Vector3Stamped, '/fo_bench/pong', c.SENSOR_QOS)
-        node.create_subscription(Vector3Stamped, '/fo_bench/ping', pub.publish, c.SENSOR_QOS)
-        rclpy.spin(node)
+        pub = node.create_publisher(Vector3Stamped, '/fo_bench/pong', c.LOCKSTEP_QOS)
+        node.create_subscription(Vector3Stamped, '/fo_bench/ping', pub.publish, c.LOCKSTEP_QOS)
+        ex = SingleThreadedExecutor()
+        ex.add_node(node)
+        if sys.argv[1] == 'executor':
+            ex.spin()
+        else:
+            WaitSetLoop(node, ex).spin_until(lambda: False)
     except KeyboardInterrupt:
         pass
     finally:
         rclpy.try_shutdown()
 ''')
-
-
-# This process's own rclpy nodes and the ones it starts must share one domain: set it here, once.
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-os.environ.setdefault('ROS_DOMAIN_ID', '43')
 
 
 def _env():
@@ -52,57 +68,72 @@ def _env():
     return env
 
 
-def ping_pong(n=3000, period=1e-3):
-    """Round trips (s) of n pings, one in flight at a time, paced at `period`."""
+def _load():
+    try:
+        return 'load average %.2f %.2f %.2f' % os.getloadavg()
+    except OSError:
+        return 'load average n/a'
+
+
+def ping_pong(way, n=2000):
+    """Round trips (s) of n pings, one in flight at a time, both ends driven the `way` given."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from geometry_msgs.msg import Vector3Stamped
     from fo_control_ros.nodes import common as c
-    pong = subprocess.Popen([sys.executable, '-c', PONG], env=_env())
+    from fo_control_ros.nodes.loop import WaitSetLoop
+    pong = subprocess.Popen([sys.executable, '-c', PONG, way], env=_env())
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     rtt, got = [], []
     try:
         node = rclpy.create_node('fo_bench_ping', context=ctx)
-        pub = node.create_publisher(Vector3Stamped, '/fo_bench/ping', c.SENSOR_QOS)
+        pub = node.create_publisher(Vector3Stamped, '/fo_bench/ping', c.LOCKSTEP_QOS)
         node.create_subscription(Vector3Stamped, '/fo_bench/pong', lambda m: got.append(time.perf_counter()),
-                                 c.SENSOR_QOS)
+                                 c.LOCKSTEP_QOS)
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
+        loop = WaitSetLoop(node, ex)
+        spin = (lambda t: ex.spin_once(timeout_sec=t)) if way == 'executor' else loop.spin_once
         deadline = time.monotonic() + 60
         while (pub.get_subscription_count() == 0 or node.count_publishers('/fo_bench/pong') == 0) \
                 and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.05)
-        # warm up until pongs come back
-        while not got and time.monotonic() < deadline:
+        while not got and time.monotonic() < deadline:  # warm up until pongs come back
             pub.publish(c.vector3_msg(0, [0.0, 0.0, 0.0]))
-            ex.spin_once(timeout_sec=0.05)
+            spin(0.05)
         if not got:
             raise RuntimeError('ping-pong: no pong within 60 s (pong process not discovered)')
-        lost = 0
+        time.sleep(0.2)
+        spin(0.0)
         for i in range(n):
             got.clear()
             t0 = time.perf_counter()
             pub.publish(c.vector3_msg(i, [float(i), 0.0, 0.0]))
-            while not got and time.perf_counter() - t0 < 0.1:
-                ex.spin_once(timeout_sec=0.1)
+            while not got and time.perf_counter() - t0 < 1.0:
+                spin(0.1)
             if got:
                 rtt.append(got[0] - t0)
-            else:
-                lost += 1
-            pause = t0 + period - time.perf_counter()
-            if pause > 0:
-                time.sleep(pause)
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
         pong.send_signal(2)
         pong.wait(timeout=20)
-    return np.asarray(rtt), lost
+    return np.asarray(rtt)
 
 
-def closed_loop(seconds=12.0, rate=1000.0):
-    """Wall-clock suite at `rate`; the plant's diagnostics carry round trips and deadline misses."""
+def _cpu_seconds(pid):
+    try:
+        with open(f'/proc/{pid}/stat') as f:
+            fields = f.read().rsplit(')', 1)[1].split()
+    except OSError:
+        return float('nan')
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def run_suite(mode, rate, seconds, bag):
+    """Run the suite with the recorder; the plant's diagnostics (once a second) give steps against
+    wall time. Returns (last diagnostics, steps/s over the run, CPU s per step per node)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from diagnostic_msgs.msg import DiagnosticArray
@@ -111,17 +142,24 @@ def closed_loop(seconds=12.0, rate=1000.0):
     from fo_control_ros.nodes.suite import Suite, SuiteOptions
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
+    seen = []   # (monotonic, steps, cpu per node)
     last = {}
-    suite = Suite(SuiteOptions(mode='wall', rate=rate, algorithm='asc', duration=seconds), env=_env(), quiet=True)
+    suite = Suite(SuiteOptions(mode=mode, rate=rate, algorithm='asc', duration=seconds, record=bag),
+                  env=_env(), quiet=True)
+
+    def on_diag(msg):
+        d = c.diagnostics_dict(msg)
+        last.update(d)
+        seen.append((time.monotonic(), d.get('steps', 0.0),
+                     {n: _cpu_seconds(p.pid) for n, p in suite.procs.items()}))
     try:
         node = rclpy.create_node('fo_bench_loop', context=ctx)
-        node.create_subscription(DiagnosticArray, TOPIC_PLANT_DIAGNOSTICS,
-                                 lambda m: last.update(c.diagnostics_dict(m)), c.RELIABLE_QOS)
+        node.create_subscription(DiagnosticArray, TOPIC_PLANT_DIAGNOSTICS, on_diag, c.RELIABLE_QOS)
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
         suite.start()
-        deadline = time.monotonic() + seconds + 120
-        while suite.poll() is None and time.monotonic() < deadline:
+        deadline = time.monotonic() + 60 + 30 * seconds
+        while suite.procs['attitude_plant'].poll() is None and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.1)
         t_end = time.monotonic() + 1.0
         while time.monotonic() < t_end:  # the plant's final diagnostics
@@ -130,47 +168,82 @@ def closed_loop(seconds=12.0, rate=1000.0):
     finally:
         suite.stop()
         rclpy.try_shutdown(context=ctx)
-    return last
+    running = [s for s in seen if s[1] > 0]
+    rate_steps, cpu = float('nan'), {}
+    if len(running) >= 3:
+        # from the first report with steps to the second to last (the final one comes after the loop)
+        (t0, k0, c0), (t1, k1, c1) = running[0], running[-2]
+        if k1 > k0:
+            rate_steps = (k1 - k0) / (t1 - t0)
+            cpu = {n: (c1[n] - c0[n]) / (k1 - k0) for n in c0}
+    return last, rate_steps, cpu
+
+
+def bag_counts(bag):
+    from fo_control_ros.bag.reader import BagReader
+    counts = {}
+    for m in BagReader(bag).messages():
+        counts[m.topic] = counts.get(m.topic, 0) + 1
+    return counts
+
+
+def start_hogs(n):
+    hog = 'while True: pass'
+    return [subprocess.Popen([sys.executable, '-c', hog]) for _ in range(n)]
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument('--seconds', type=float, default=12.0, help='closed-loop run length (s)')
-    ap.add_argument('--pings', type=int, default=3000)
-    ap.add_argument('--no-recorder', action='store_true', help='skip the recorder throughput part')
+    ap.add_argument('--lockstep-seconds', type=float, default=10.0, help='simulated seconds of the lockstep run')
+    ap.add_argument('--wall-seconds', type=float, default=8.0, help='length of each wall-clock run (s)')
+    ap.add_argument('--rate', type=float, default=1000.0, help='lockstep step rate (Hz)')
+    ap.add_argument('--rates', default='250,500,1000', help='wall-clock rates (Hz), comma separated')
+    ap.add_argument('--pings', type=int, default=2000)
+    ap.add_argument('--hogs', type=int, default=0, help='busy-loop processes to run alongside')
+    ap.add_argument('--skip-wall', action='store_true')
     args = ap.parse_args(argv)
+    hogs = start_hogs(args.hogs)
+    tmp = tempfile.mkdtemp(prefix='fo_bench_loop_')
     try:
-        load = os.getloadavg()
-        print(f'machine: {os.cpu_count()} cores, load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}')
-    except OSError:
-        pass
+        print(f'machine: {os.cpu_count()} cores, {_load()}; {args.hogs} CPU hog(s) running', flush=True)
+        floor = {}
+        for way in ('executor', 'waitset'):
+            rtt = ping_pong(way, args.pings)
+            p50, p99 = np.percentile(rtt, [50, 99]) * 1e6
+            floor[way] = p50
+            print(f'raw ping-pong round trip, {way:8s} ({len(rtt)} pings, reliable): p50 {p50:5.0f} us, '
+                  f'p99 {p99:6.0f} us   [{_load()}]', flush=True)
 
-    rtt, lost = ping_pong(args.pings)
-    p50, p99 = np.percentile(rtt, [50, 99]) * 1e6
-    print(f'raw rclpy ping-pong round trip ({len(rtt)} pings, {lost} lost): p50 {p50:.0f} us, p99 {p99:.0f} us')
+        bag = os.path.join(tmp, 'lockstep')
+        d, sps, cpu = run_suite('lockstep', args.rate, args.lockstep_seconds, bag)
+        n = int(round(args.lockstep_seconds * args.rate))
+        step_us = 1e6 / sps if sps == sps else float('nan')
+        print(f'lockstep at {args.rate:g} Hz with the recorder: {sps / args.rate:.2f}x real time, '
+              f'{step_us:.0f} us per step = {step_us / floor["waitset"]:.2f}x the wait-set round trip '
+              f'({step_us / floor["executor"]:.2f}x the executor one) (aims >= 2x real time, <= 2x)   [{_load()}]')
+        if cpu:
+            print('  CPU per step: ' + ', '.join(f'{k} {v * 1e6:.0f} us' for k, v in cpu.items())
+                  + f'; total {sum(cpu.values()) * 1e6:.0f} us')
+        counts = bag_counts(bag)
+        short = {t: c for t, c in counts.items() if t in ('/fo/attitude', '/fo/imu', '/fo/torque_cmd') and c < n}
+        print(f'  bag: {sum(counts.values())} messages; ' + ', '.join(f'{t} {c}' for t, c in sorted(counts.items()))
+              + (f'; INCOMPLETE {short} (expected {n} each)' if short else f'; every stream has all {n} steps'),
+              flush=True)
 
-    d = closed_loop(args.seconds)
-    if 'round_trip_p99_us' not in d:
-        print(f'closed loop: no round trips reported (plant diagnostics: {d})')
-        return 1
-    l50, l99 = d['round_trip_p50_us'], d['round_trip_p99_us']
-    steps, misses = d.get('steps', 0), d.get('deadline_misses', 0)
-    print(f'closed-loop step round trip plant -> controller (asc) -> plant at 1 kHz '
-          f'({int(d.get("round_trips", 0))} steps): p50 {l50:.0f} us, p99 {l99:.0f} us '
-          f'-> p99 ratio to raw ping-pong {l99 / p99:.2f} (aim <= 2)')
-    print(f'deadline misses at 1 kHz wall clock: {int(misses)} of {int(steps)} steps = '
-          f'{100.0 * misses / max(steps, 1):.2f} % (aim < 1 %); measurement lateness p50 '
-          f'{d.get("lateness_p50_us", float("nan")):.0f} us, p99 {d.get("lateness_p99_us", float("nan")):.0f} us')
-
-    if not args.no_recorder:
-        sys.path.insert(0, os.path.join(ROOT, 'benchmarks'))
-        try:
-            import recorder_throughput
-        except ImportError as exc:
-            print(f'recorder throughput: benchmarks/recorder_throughput.py not importable ({exc})')
-        else:
-            r = recorder_throughput.measure()
-            print(f'recorder throughput with zero drops: {r["max_zero_drop_rate"]:.0f} msg/s (aim >= 20000)')
+        if not args.skip_wall:
+            for rate in (float(r) for r in args.rates.split(',') if r):
+                d, _, _ = run_suite('wall', rate, args.wall_seconds, os.path.join(tmp, f'wall{rate:g}'))
+                steps, misses = int(d.get('steps', 0)), int(d.get('deadline_misses', 0))
+                print(f'wall clock at {rate:g} Hz with the recorder: {misses} of {steps} deadlines missed = '
+                      f'{100.0 * misses / max(steps, 1):.2f} %; lateness p50 {d.get("lateness_p50_us", float("nan")):.0f}'
+                      f' us, p99 {d.get("lateness_p99_us", float("nan")):.0f} us; round trip p50 '
+                      f'{d.get("round_trip_p50_us", float("nan")):.0f} us, p99 {d.get("round_trip_p99_us", float("nan")):.0f}'
+                      f' us   [{_load()}]', flush=True)
+    finally:
+        for h in hogs:
+            h.kill()
+            h.wait()
+        shutil.rmtree(tmp, ignore_errors=True)
     return 0
 
 

@@ -9,4 +9,5 @@ recorder:
     compression: zstd          # zstd | lz4 | none
     chunk_interval: 1.0        # s: a chunk is also closed when it is this old (slow topics reach the disk)
     discovery_period: 0.2      # s (steady clock): how often the ROS graph is checked for new topics
+    batch_period: 0.005        # s: pause after a wake-up so the next one takes a batch (fewer wake-ups)
     queue_depth: 10000         # subscription history depth: what may queue up while the recorder is busy

@@ -20,6 +20,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from fo_control_ros.control.base import ParamSpec
 from fo_control_ros.nodes import common as c
+from fo_control_ros.nodes.loop import WaitSetLoop
 
 PARAMS = (
     ParamSpec('scenario', 'thesis_tracking', 'scenario name or YAML path (vehicle, initial state, plant options)',
@@ -186,10 +187,11 @@ class AttitudePlantNode(Node):
         diag_period = self.params.value('diagnostics_period')
         next_diag = time.monotonic() + diag_period
         self._wait_subscribers(executor)
+        loop = WaitSetLoop(self, executor)
         self._publish_measurement()
         sent = time.monotonic()
-        while not self._done():
-            executor.spin_once(timeout_sec=max(0.0, sent + period - time.monotonic()))
+        while not self._done() and c.ok():
+            loop.spin_once(max(0.0, sent + period - time.monotonic()))
             if self.u_for_k is not None:
                 period = self.params.value('republish_period')
                 self.plant.step(self.u_for_k)
@@ -210,11 +212,11 @@ class AttitudePlantNode(Node):
                 period = min(2.0 * period, 8.0 * self.params.value('republish_period'))
 
     def _run_wall(self, executor):
-        # Incoming commands are handled by the executor in a second thread (it waits in rcl_wait
-        # without the GIL); this thread keeps the schedule with sleeps, so its timing does not pay
-        # for the executor's per-call overhead.
+        # Incoming commands are taken in a second thread (it waits in rcl_wait without the GIL);
+        # this thread keeps the schedule with sleeps, so its timing does not pay for the transport.
         import threading
         self._wait_subscribers(executor)
+        self._stop_spinner = False
         spinner = threading.Thread(target=self._spin_quietly, args=(executor,), daemon=True)
         spinner.start()
         period = self.dt
@@ -251,13 +253,13 @@ class AttitudePlantNode(Node):
                 # spinner leave the wait set before the executor is torn down under it (doing it
                 # the other way round hung the process now and then).
                 spinner.join(timeout=2.0)
-            executor.shutdown(timeout_sec=1.0)
+            self._stop_spinner = True
             spinner.join(timeout=2.0)
+            executor.shutdown(timeout_sec=1.0)
 
-    @staticmethod
-    def _spin_quietly(executor):
+    def _spin_quietly(self, executor):
         try:
-            executor.spin()
+            WaitSetLoop(self, executor, max_wait=0.05).spin_until(lambda: self._stop_spinner)
         except Exception:  # shutdown while stopping
             pass
 

@@ -32,6 +32,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from fo_control_ros.control.base import ParamSpec
 from fo_control_ros.nodes import common as c
+from fo_control_ros.nodes.loop import WaitSetLoop, wait_matched
 
 ALGORITHMS = ('asc', 'dsac', 'fodsac', 'sac', 'pid')
 NODE_PARAMS = (
@@ -121,6 +122,16 @@ class ControllerNode(Node):
             # Watchdog at a quarter of the timeout: the failsafe fires at most timeout/4 late.
             self.watchdog = self.create_timer(p['input_timeout'] / 4.0, self._on_watchdog)
         self.get_logger().info(c.summary_line(self.get_name(), {**p, **cp}, limit=16))
+
+    def run(self, executor):
+        # The subscriptions are taken through one wait set (nodes/loop.py); the executor only
+        # handles the watchdog timer and the parameter services.
+        if self.mode == 'lockstep':
+            # Answer the first step only once every known torque subscriber (the plant, a recorder)
+            # is matched, so a recording holds the commands from step 0 on.
+            wait_matched(self, self.pub_u, c.TOPIC_TORQUE)
+        WaitSetLoop(self, executor).spin_until(lambda: False)
+        return 0
 
     # -- parameters
     def _set_node_param(self, name, value):

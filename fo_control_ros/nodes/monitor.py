@@ -14,6 +14,7 @@ from geometry_msgs.msg import Vector3Stamped
 from diagnostic_msgs.msg import DiagnosticArray
 
 from fo_control_ros.nodes import common as c
+from fo_control_ros.nodes.loop import WaitSetLoop
 
 
 def monitor_qos(mode: str) -> QoSProfile:
@@ -46,6 +47,7 @@ class Monitor:
         n.create_subscription(DiagnosticArray, c.TOPIC_DIAGNOSTICS, self._on_diag, c.RELIABLE_QOS)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(n)
+        self.loop = WaitSetLoop(n, self.executor, max_wait=0.05)
         self._stop = False
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
@@ -53,15 +55,24 @@ class Monitor:
     def _spin(self):
         while not self._stop:
             try:
-                self.executor.spin_once(timeout_sec=0.05)
+                self.loop.spin_once(0.05)
             except Exception:  # context shut down under us while stopping
                 if self._stop:
                     return
                 raise
 
-    def close(self):
+    def close(self, drain=0.3):
+        # Take what is still queued (the loop may have finished a moment before we looked) until
+        # nothing came for `drain` s, at most 5 s.
         self._stop = True
         self.thread.join(timeout=5)
+        quiet_since, deadline = time.monotonic(), time.monotonic() + 5.0
+        while drain > 0 and time.monotonic() - quiet_since < drain and time.monotonic() < deadline:
+            try:
+                if self.loop.spin_once(0.05):
+                    quiet_since = time.monotonic()
+            except Exception:  # context already shut down
+                break
         self.executor.shutdown(timeout_sec=1)
         self.node.destroy_node()
 

@@ -33,6 +33,7 @@ from fo_control_ros.bag import BagWriter
 from fo_control_ros.bag.writer import COMPRESSION, DEFAULT_CHUNK_SIZE
 from fo_control_ros.control.base import ParamSpec
 from fo_control_ros.nodes.common import ParameterSet, run_node, summary_line
+from fo_control_ros.nodes.loop import WaitSetLoop
 
 PARAMS = (
     ParamSpec('output', '', 'bag directory to create (default ./fo_bag_<UTC time>)', runtime=False),
@@ -45,6 +46,8 @@ PARAMS = (
               lo=0.01, hi=60.0, runtime=False),
     ParamSpec('discovery_period', 0.2, 'how often the ROS graph is checked for new topics (s)',
               lo=0.05, hi=60.0, runtime=False),
+    ParamSpec('batch_period', 0.005, 'pause after taking messages so the next wake-up takes a batch (s); '
+              'queue_depth must hold what arrives meanwhile', lo=0.0, hi=0.1, runtime=False),
     ParamSpec('queue_depth', 10000, 'subscription history depth (messages buffered while the recorder is busy)',
               lo=1, hi=1_000_000, runtime=False),
 )
@@ -184,8 +187,18 @@ class Recorder(Node):
     def run(self, executor):
         # SIGTERM (and SIGINT, through rclpy's handler shutting the context down) end the loop between
         # callbacks, never inside a write; close() then finalises the bag.
+        # One wait set over all recorded topics (nodes/loop.py); after a wake-up that found messages
+        # it pauses `batch_period`, so it wakes a few hundred times a second, not once per message,
+        # and takes what queued meanwhile in one go (queue_depth bounds what may queue).
+        loop = WaitSetLoop(self, executor)
+        batch = self.params.value('batch_period')
         while not self._stop and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+            if loop.spin_once(0.1) and batch > 0:
+                time.sleep(batch)
+        try:
+            loop.take_all()  # what arrived during the last pause
+        except Exception:  # the context is already down (SIGINT): the handles may be gone
+            pass
         return 0
 
     def _on_signal(self, signum, frame):

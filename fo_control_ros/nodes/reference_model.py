@@ -28,6 +28,7 @@ from geometry_msgs.msg import Vector3Stamped
 
 from fo_control_ros.control.base import ParamSpec
 from fo_control_ros.nodes import common as c
+from fo_control_ros.nodes.loop import WaitSetLoop
 
 PARAMS = (
     ParamSpec('scenario', 'thesis_tracking', "scenario whose setpoint(t) drives the model; '' = follow /fo/setpoint",
@@ -79,14 +80,21 @@ class ReferenceModelNode(Node):
         self.qos = qos
         self.start = None
         self.waiting = self.mode == 'wall' and p['wait_for_attitude']
-        if self.mode == 'wall':
-            self.create_timer(self.dt, self._on_timer)
+        # wall: _on_timer runs every dt from run()'s loop (an rclpy timer at 1 kHz would cost an
+        # executor turn per tick)
         # Subscribe to the plant only once the controller listens to us (discovery of each topic pair
         # takes its own time): a plant waiting for its subscribers then starts a connected loop.
         # A steady-clock timer: in lockstep (use_sim_time) no /clock comes before the plant starts.
         self._follow_timer = self.create_timer(0.05, self._follow_when_ready,
                                                clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(c.summary_line(self.get_name(), p) + f' dt={self.dt:g}s')
+
+    def run(self, executor):
+        loop = WaitSetLoop(self, executor)
+        if self.mode == 'wall':
+            loop.every(self.dt, self._on_timer)
+        loop.spin_until(lambda: False)
+        return 0
 
     def _on_setpoint(self, msg):
         u = self.guard.check('setpoint', c.vector3_array(msg), 3)

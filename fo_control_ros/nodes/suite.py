@@ -39,6 +39,9 @@ class SuiteOptions:
     params_files: List[str] = field(default_factory=list)
     overrides: Dict[str, Dict[str, str]] = field(default_factory=dict)  # node -> {param: value}
     nodes: tuple = ('attitude_plant', 'reference_model', 'controller')
+    # Niceness added per node process: the recorder is off the plant -> controller -> plant path and
+    # may lag (its queues hold queue_depth messages), so on a busy machine it yields the CPU first.
+    nice: Dict[str, int] = field(default_factory=lambda: {'recorder': 5})
 
 
 def _value(v) -> str:
@@ -120,8 +123,11 @@ class Suite:
                 self._logs.append(out)
             elif self.quiet:
                 out = subprocess.DEVNULL
+            inc = int(self.opts.nice.get(node, 0))
             self.procs[node] = subprocess.Popen(cmd, env=self.env, stdout=out,
                                                 stderr=subprocess.STDOUT if out is not None else None,
+                                                # before exec, so every thread of the node inherits it
+                                                preexec_fn=(lambda: os.nice(inc)) if inc else None,
                                                 start_new_session=True)  # our Ctrl-C is relayed, not doubled
         return self
 

@@ -1,0 +1,129 @@
+"""Driving a node's subscriptions with one rclpy wait set instead of the executor.
+
+The classic executor rebuilds a wait set, enters every handle, makes a task and a coroutine for
+each callback and returns after ONE callback per spin_once: on a 2-core machine that Python work
+costs more per message than DDS itself (profiled: 50-90 % of the nodes' CPU). WaitSetLoop keeps
+one rcl wait set, waits on every subscription, timer and service of the node, and after a wake-up
+takes every queued message of every subscription and calls the subscription's own callback
+(the same callbacks the executor would call, in arrival order per subscription). Timers and
+services (parameter services, rclpy timers) are rare: when one of them is ready the executor is
+asked to handle it (spin_once(0)), and it also gets a turn every `service_period` for waitables
+(QoS events) the wait set does not hold. Own periodic callbacks (`every`) run from the loop
+without an rclpy timer. Waiting is always bounded, so a shutdown is noticed within max_wait.
+"""
+import time
+
+import rclpy
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.subscription import Subscription
+
+WITH_INFO = Subscription.CallbackType.WithMessageInfo
+
+
+class WaitSetLoop:
+    def __init__(self, node, executor, service_period: float = 0.1, max_wait: float = 0.1):
+        self.node = node
+        self.executor = executor
+        self.context = node.context
+        self.service_period = service_period
+        self.max_wait = max_wait
+        self._next_service = time.monotonic() + service_period
+        self._layout = None
+        self._periodic = []          # [next_due, period, fn]
+        self.wakeups = 0
+        self.taken = 0
+
+    # -- entities
+    def _rebuild(self):
+        node = self.node
+        subs, timers, services = list(node.subscriptions), list(node.timers), list(node.services)
+        layout = (tuple(id(s) for s in subs), tuple(id(t) for t in timers), len(services))
+        if layout == self._layout:
+            return
+        self._layout = layout
+        self.subs = [(s.handle, s.msg_type, s.raw, s.callback, s._callback_type is WITH_INFO) for s in subs]
+        self.timer_handles = [t.handle for t in timers]
+        self.service_handles = [s.handle for s in services]
+        self.ws = _rclpy.WaitSet(len(subs), 0, len(timers), 0, len(services), 0, self.context.handle)
+
+    def every(self, period: float, fn):
+        """Call fn() every `period` s (monotonic) from the loop; returns the entry (its period may change)."""
+        entry = [time.monotonic() + period, period, fn]
+        self._periodic.append(entry)
+        return entry
+
+    # -- one turn
+    def spin_once(self, timeout: float) -> int:
+        """Wait up to `timeout` s (bounded by max_wait and by own periodic calls) for work; handle all
+        of it. Returns the number of messages taken."""
+        self._rebuild()
+        now = time.monotonic()
+        for entry in self._periodic:
+            if now >= entry[0]:
+                entry[0] = max(entry[0] + entry[1], now)  # late: skip missed ticks, keep the phase
+                entry[2]()
+        if self._periodic:
+            timeout = min(timeout, max(0.0, min(e[0] for e in self._periodic) - now))
+        timeout = min(max(timeout, 0.0), self.max_wait, max(0.0, self._next_service - now))
+        ws = self.ws
+        ws.clear_entities()
+        for h, *_ in self.subs:
+            ws.add_subscription(h)
+        for h in self.timer_handles:
+            ws.add_timer(h)
+        for h in self.service_handles:
+            ws.add_service(h)
+        ws.wait(int(timeout * 1e9))
+        if not self.context.ok():
+            return 0
+        self.wakeups += 1
+        n = self.take_all() if self.subs else 0
+        others = ((self.timer_handles and ws.get_ready_entities('timer'))
+                  or (self.service_handles and ws.get_ready_entities('service')))
+        if others or time.monotonic() >= self._next_service:
+            self.service()
+        return n
+
+    def take_all(self) -> int:
+        """Take every queued message of every subscription and run its callback."""
+        n = 0
+        for handle, msg_type, raw, callback, with_info in self.subs:
+            while True:
+                got = handle.take_message(msg_type, raw)
+                if got is None:
+                    break
+                n += 1
+                if with_info:
+                    callback(*got)
+                else:
+                    callback(got[0])
+        self.taken += n
+        return n
+
+    def service(self, turns: int = 2):
+        """Let the executor handle ready timers, services and waitables (never blocks). spin_once
+        handles at most one callback and does not tell whether it did: a few turns, rarely."""
+        self._next_service = time.monotonic() + self.service_period
+        for _ in range(turns):
+            self.executor.spin_once(timeout_sec=0.0)
+
+    def spin_until(self, done, timeout: float = 0.1):
+        while not done() and rclpy.ok(context=self.context):
+            self.spin_once(timeout)
+
+
+def wait_matched(node, publisher, topic: str, timeout: float = 5.0, settle: float = 0.2) -> bool:
+    """Wait (without taking anything) until `publisher` is matched with every subscription of `topic`
+    the graph shows, at least one, and has stayed so for `settle` s. False on timeout."""
+    deadline = time.monotonic() + timeout
+    since = None
+    while time.monotonic() < deadline and rclpy.ok(context=node.context):
+        matched = publisher.get_subscription_count()
+        if matched >= max(1, node.count_subscribers(topic)):
+            since = since or time.monotonic()
+            if time.monotonic() - since >= settle:
+                return True
+        else:
+            since = None
+        time.sleep(0.01)
+    return False
