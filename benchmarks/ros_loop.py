@@ -166,8 +166,10 @@ def run_suite(mode, rate, seconds, bag):
             ex.spin_once(timeout_sec=0.1)
         node.destroy_node()
     finally:
-        suite.stop()
+        codes = suite.stop()
         rclpy.try_shutdown(context=ctx)
+    if any(code not in (0, -2) for code in codes.values()):
+        print(f'  {mode} suite: exit codes {codes}')
     running = [s for s in seen if s[1] > 0]
     rate_steps, cpu = float('nan'), {}
     if len(running) >= 3:
@@ -225,7 +227,8 @@ def main(argv=None):
             print('  CPU per step: ' + ', '.join(f'{k} {v * 1e6:.0f} us' for k, v in cpu.items())
                   + f'; total {sum(cpu.values()) * 1e6:.0f} us')
         counts = bag_counts(bag)
-        short = {t: c for t, c in counts.items() if t in ('/fo/attitude', '/fo/imu', '/fo/torque_cmd') and c < n}
+        short = {t: counts.get(t, 0) for t in ('/fo/attitude', '/fo/imu', '/fo/torque_cmd', '/fo/reference', '/fo/setpoint')
+                 if counts.get(t, 0) < n}
         print(f'  bag: {sum(counts.values())} messages; ' + ', '.join(f'{t} {c}' for t, c in sorted(counts.items()))
               + (f'; INCOMPLETE {short} (expected {n} each)' if short else f'; every stream has all {n} steps'),
               flush=True)

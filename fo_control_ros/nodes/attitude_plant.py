@@ -20,7 +20,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from fo_control_ros.control.base import ParamSpec
 from fo_control_ros.nodes import common as c
-from fo_control_ros.nodes.loop import WaitSetLoop
+from fo_control_ros.nodes.loop import WaitSetLoop, wait_acked
 
 PARAMS = (
     ParamSpec('scenario', 'thesis_tracking', 'scenario name or YAML path (vehicle, initial state, plant options)',
@@ -164,6 +164,9 @@ class AttitudePlantNode(Node):
         else:
             self._run_wall(executor)
         self._diagnostics()
+        if c.ok():
+            # Stay until a lagging recorder has the last steps (it gets them from our DDS writers).
+            wait_acked((self.pub_att, self.pub_imu, self.pub_clock, self.pub_diag))
         lat = ''
         if self.lateness:
             q = np.percentile(np.asarray(self.lateness) * 1e6, [50, 99, 100])

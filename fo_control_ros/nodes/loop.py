@@ -127,3 +127,19 @@ def wait_matched(node, publisher, topic: str, timeout: float = 5.0, settle: floa
             since = None
         time.sleep(0.01)
     return False
+
+
+def wait_acked(publishers, timeout: float = 5.0) -> bool:
+    """Wait until every reliable subscriber (a lagging recorder too) acknowledged everything these
+    publishers sent, so a node that ends after its last message loses nothing of it. False on timeout."""
+    from rclpy.duration import Duration
+    deadline = time.monotonic() + timeout
+    ok = True
+    for pub in publishers:
+        if pub is None:
+            continue
+        try:
+            ok = pub.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic()))) and ok
+        except Exception:  # context already down (stopped by a signal)
+            return False
+    return ok

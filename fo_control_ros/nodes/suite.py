@@ -39,9 +39,9 @@ class SuiteOptions:
     params_files: List[str] = field(default_factory=list)
     overrides: Dict[str, Dict[str, str]] = field(default_factory=dict)  # node -> {param: value}
     nodes: tuple = ('attitude_plant', 'reference_model', 'controller')
-    # Niceness added per node process: the recorder is off the plant -> controller -> plant path and
-    # may lag (its queues hold queue_depth messages), so on a busy machine it yields the CPU first.
-    nice: Dict[str, int] = field(default_factory=lambda: {'recorder': 5})
+    # Niceness added per node process, e.g. {'recorder': 5}: the recorder is off the plant ->
+    # controller -> plant path and may lag (its queues hold queue_depth messages).
+    nice: Dict[str, int] = field(default_factory=dict)
 
 
 def _value(v) -> str:
