@@ -118,8 +118,8 @@ class Recorder(Node):
         # Steady-clock timers: with use_sim_time the node clock stands still until /clock runs, and the
         # lockstep plant only starts once the recorder has subscribed.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(v['discovery_period'], self.discover, clock=steady)
-        self.create_timer(min(0.2, v['chunk_interval']), self.writer.maybe_flush, clock=steady)
+        self._timers = [self.create_timer(v['discovery_period'], self.discover, clock=steady),
+                        self.create_timer(min(0.2, v['chunk_interval']), self.writer.maybe_flush, clock=steady)]
         self.discover()
         self.get_logger().info(summary_line('recorder', dict(v, topics=self.topics)) + f' -> {self.writer.dir}')
 
@@ -191,6 +191,10 @@ class Recorder(Node):
         # it pauses `batch_period`, so it wakes a few hundred times a second, not once per message,
         # and takes what queued meanwhile in one go (queue_depth bounds what may queue).
         loop = WaitSetLoop(self, executor)
+        # discovery and chunk flushing from the loop itself (steady clock), not through the executor
+        for timer in self._timers:
+            loop.every(timer.timer_period_ns * 1e-9, timer.callback)
+            self.destroy_timer(timer)
         batch = self.params.value('batch_period')
         while not self._stop and rclpy.ok():
             if loop.spin_once(0.1) and batch > 0:
