@@ -1,4 +1,8 @@
-"""Test session set-up: DDS on loopback only, a ROS domain of this session's own."""
+"""Test session set-up: DDS on loopback only, a ROS domain of this session's own.
+
+The domain: FO_TEST_DOMAIN_ID if set, else an exported ROS_DOMAIN_ID (the user chose it), else a
+free id 1..100 claimed with a lock file, so parallel sessions on one machine never share one.
+"""
 import fcntl
 import os
 import random
@@ -27,7 +31,15 @@ def _claim_domain_id() -> str:
 _HELD: list = []
 # Set before anything imports rclpy; subprocesses started by tests inherit it.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ['ROS_DOMAIN_ID'] = os.environ.get('FO_TEST_DOMAIN_ID') or _claim_domain_id()
+
+
+def session_domain_id(environ) -> str:
+    """The ROS_DOMAIN_ID of this test session (see the module docstring)."""
+    return (environ.get('FO_TEST_DOMAIN_ID') or environ.get('ROS_DOMAIN_ID') or '').strip() \
+        or _claim_domain_id()
+
+
+os.environ['ROS_DOMAIN_ID'] = session_domain_id(os.environ)
 os.environ.setdefault('MAVLINK20', '1')
 os.environ.setdefault('MPLBACKEND', 'Agg')
 # Small matrices only: BLAS worker threads just fight the nodes for the 2 cores (ms-long stalls).

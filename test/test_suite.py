@@ -95,3 +95,23 @@ def test_launch_file_is_valid_python_with_the_suite_nodes_and_configs():
     import importlib
     for exe in executables:
         assert callable(importlib.import_module(f'fo_control_ros.nodes.{exe}').main)
+
+
+def test_a_node_stopped_during_its_start_up_exits_cleanly(tmp_path):
+    """SIGINT while the child is still importing rclpy (before its handlers exist) ends it with
+    exit 0, as after start-up; before, such a node reported -2 (killed by SIGINT)."""
+    from fo_control_ros.nodes.suite import SuiteOptions, node_command, spawn
+    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get('PYTHONPATH', ''))
+    proc = spawn(node_command('reference_model', SuiteOptions(mode='wall'), str(tmp_path)), env=env,
+                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc.send_signal(signal.SIGINT)   # at once: the interpreter has not even started
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 0, out
+
+
+def test_session_domain_id_honours_an_exported_ros_domain_id():
+    from conftest import session_domain_id
+    assert session_domain_id({'ROS_DOMAIN_ID': '57'}) == '57'
+    assert session_domain_id({'ROS_DOMAIN_ID': '57', 'FO_TEST_DOMAIN_ID': '9'}) == '9'
+    claimed = session_domain_id({})
+    assert 1 <= int(claimed) <= 100

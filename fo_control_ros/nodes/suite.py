@@ -48,12 +48,12 @@ def _value(v) -> str:
 
 
 def node_command(node: str, opts: SuiteOptions, override_dir: str) -> List[str]:
-    """argv for one node process: python -m fo_control_ros.nodes.<node> --ros-args --params-file ...
+    """argv for one node process: python -m fo_control_ros.nodes.start <node> --ros-args ...
 
     The choices of this run go into a last, node-specific parameter file: rcl lets a node-specific
     entry of a parameter file win over `-p name:=value` (which counts as `/**`), so -p could not
     override config/<node>.yaml."""
-    cmd = [sys.executable, '-m', f'fo_control_ros.nodes.{node}', '--ros-args']
+    cmd = [sys.executable, '-m', 'fo_control_ros.nodes.start', node, '--ros-args']
     files = [SUITE_CONFIG, NODE_CONFIG.get(node)]
     if node == 'controller':
         files.insert(1, f'{opts.algorithm}.yaml')  # the controller's gains (controller: ros__parameters:)
@@ -88,6 +88,18 @@ def node_command(node: str, opts: SuiteOptions, override_dir: str) -> List[str]:
     return cmd + ['--params-file', path]
 
 
+def spawn(cmd, **kw) -> subprocess.Popen:
+    """Popen a node command (see nodes/start.py) with SIGINT and SIGTERM blocked in the child
+    until it can handle them: a stop request during its start-up then ends it with exit 0, not -2.
+    A session of its own: our Ctrl-C is relayed to it, not doubled."""
+    stop = (signal.SIGINT, signal.SIGTERM)
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, stop)   # the child inherits this thread's mask
+    try:
+        return subprocess.Popen(cmd, start_new_session=True, **kw)
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 class Suite:
     """A set of node processes started together and stopped together."""
 
@@ -120,9 +132,8 @@ class Suite:
                 self._logs.append(out)
             elif self.quiet:
                 out = subprocess.DEVNULL
-            self.procs[node] = subprocess.Popen(cmd, env=self.env, stdout=out,
-                                                stderr=subprocess.STDOUT if out is not None else None,
-                                                start_new_session=True)  # our Ctrl-C is relayed, not doubled
+            self.procs[node] = spawn(cmd, env=self.env, stdout=out,
+                                     stderr=subprocess.STDOUT if out is not None else None)
         return self
 
     def poll(self):
