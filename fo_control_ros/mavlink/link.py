@@ -6,10 +6,14 @@ unknown messages, unsigned or badly signed frames (when a key is set), frames fr
 and frames carrying NaN/Inf in any float field. Only what survives reaches the vehicle state, the
 plant or a ROS topic.
 """
+import collections
 import hashlib
+import hmac
 import math
 import os
+import struct
 import time
+import types
 
 import fo_control_ros.mavlink  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
 from pymavlink.dialects.v20 import ardupilotmega as _apm
@@ -106,6 +110,44 @@ def setup_signing(mav, key: bytes | None, link_id: int = 0) -> None:
     mav.signing.sign_outgoing = True
     mav.signing.timestamp = int((time.time() - _SIGNING_EPOCH) * 100_000)
     mav.signing.allow_unsigned_callback = None  # None: pymavlink rejects every unsigned frame
+    verify_before_advance(mav)
+
+
+_SIG_TS = struct.Struct('<IH')
+
+
+def signature_valid(key: bytes, msgbuf) -> bool:
+    """True if the 6-byte signature at the end of a signed MAVLink 2 frame matches the key: the first
+    6 bytes of SHA-256(key + frame up to and including the timestamp), as in the MAVLink spec."""
+    return hmac.compare_digest(hashlib.sha256(bytes(key) + bytes(msgbuf[:-6])).digest()[:6],
+                               bytes(msgbuf[-6:]))
+
+
+def verify_before_advance(mav) -> None:
+    """Make `mav` verify a signature before it lets the frame move its stream timestamp.
+
+    pymavlink's check_signature stores the frame's timestamp for its (link id, system, component)
+    stream before it compares the signature, so one forged frame with a timestamp near 2^48
+    claiming a genuine stream makes every later genuine frame of that stream look like a replay.
+    Here the signature is checked first; only a genuine frame goes on to pymavlink's own check,
+    which then rejects replays (timestamp not newer than the stream's) and advances the stream.
+    Each refusal leaves its reason ('bad_signature' or 'replay') in `mav.signature_faults`, in
+    frame order, for the intake to count."""
+    if getattr(mav, 'signature_faults', None) is not None:
+        return
+    original = type(mav).check_signature
+    mav.signature_faults = collections.deque(maxlen=4096)
+
+    def check_signature(self, msgbuf, src_system, src_component):
+        if not signature_valid(self.signing.secret_key, msgbuf):
+            self.signature_faults.append('bad_signature')
+            return False
+        if not original(self, msgbuf, src_system, src_component):
+            self.signature_faults.append('replay')   # genuine but old: replayed or reordered
+            return False
+        return True
+
+    mav.check_signature = types.MethodType(check_signature, mav)
 
 
 class Counters:
@@ -129,7 +171,7 @@ class Counters:
 
 INTAKE_COUNTERS = ('frames_ok', 'datagrams', 'bad_datagrams', 'bad_prefix', 'bad_crc', 'bad_length',
                    'truncated', 'malformed', 'unknown_msg', 'unsigned_rejected', 'bad_signature',
-                   'foreign_system', 'nan_rejected')
+                   'replay', 'foreign_system', 'nan_rejected')
 
 
 def message_finite(msg) -> bool:
@@ -185,6 +227,9 @@ class Intake:
             c.inc('truncated')
             self._reset_parser()
             bad = True
+        faults = getattr(self.mav, 'signature_faults', None)
+        if faults:
+            faults.clear()   # one datagram's reasons never carry over to the next
         if out:
             c.inc('frames_ok', len(out))
         if bad:
@@ -204,7 +249,10 @@ class Intake:
             if 'signature' in reason:
                 data = m.data
                 signed = len(data) > 2 and data[0] == 0xFD and (data[2] & 0x01)
-                return 'bad_signature' if signed else 'unsigned_rejected'
+                if not signed:
+                    return 'unsigned_rejected'
+                faults = getattr(self.mav, 'signature_faults', None)
+                return faults.popleft() if faults else 'bad_signature'
             if 'CRC' in reason:
                 return 'bad_crc'
             if 'prefix' in reason:
