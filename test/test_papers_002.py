@@ -51,3 +51,10 @@ def test_bad_parameters_are_refused_with_their_name():
         ex.Example({'tau': 0.005})
     with pytest.raises(ValueError, match='m_min'):
         ex.Example({'m_min': 2.0})
+
+
+def test_eq50_as_printed_diverges_which_is_why_the_common_mode_law_is_used():
+    o = ex.Example(controller='eq50').simulate(6.0)
+    assert np.abs(o['x']).max() > 10.0                   # from |x| <= 3: the printed law does not regulate
+    with pytest.raises(ValueError, match='controller'):
+        ex.Example(controller='pid')

@@ -10,9 +10,9 @@ Plant (eq 68, two second-order channels driven by the one input u through the de
 
 Observer (eqs 13, 37-43): see the component. Controller: eq 50 makes x_hat^T P B E D(u) cancel
 every other term of V' for V = x_hat^T P x_hat / 2, dividing by |x_hat^T P B E|^2. Implemented literally
-(division regularised, sgn -> sat) it diverges here: x_hat^T P B E vanishes on a hyperplane where
-V' cannot be assigned, the control chatters there (|u| up to 800) and |x_11| grew from 3 to 14 within
-6 s, NaN later. The two channels share the one input, so only their common mode is controllable
+(`Example(controller='eq50')`: division regularised, sgn -> sat) it diverges here: x_hat^T P B E
+vanishes on a hyperplane where V' cannot be assigned, the control chatters there (|u| up to 5e3) and
+|x_11| grows from 3 to 13.6 within 6 s. The two channels share the one input, so only their common mode is controllable
 (x_11 - x_21 obeys its own unforced dynamics; with the example's equal initial states and equal f_i,
 delta_i it stays 0). The reconstruction keeps eq 50's parts (the fuzzy estimate f_hat, the observer's
 robust term nu, the estimate phi_hat of 1/m, the robust dead-zone term rho_hat sgn) on the common mode
@@ -62,6 +62,7 @@ X0 = (3.0, 1.0, 3.0, 1.0)
 X_HAT0 = (2.8, 0.9, 2.8, 0.9)
 THETA0 = 0.18
 T_END, DT = 20.0, 0.01
+EPS_50 = 0.05
 CENTERS = (-2.0, -1.5, -0.5, 0.5, 1.5, 2.0)    # NB, NM, NS, PS, PM, PB over [-3, 3]
 
 
@@ -83,7 +84,12 @@ def sat(x):
 
 
 class Example:
-    def __init__(self, params=None):
+    """controller 'common' (the reconstruction used) or 'eq50' (eq 50 as printed, regularised)."""
+
+    def __init__(self, params=None, controller='common'):
+        if controller not in ('common', 'eq50'):
+            raise ValueError(f"002-ex1 controller must be 'common' or 'eq50', got {controller!r}")
+        self.controller = controller
         self.p = {**PARAMS, **(params or {})}
         for k in ('tau', 'm_min', 'm_max', 'eta', 'eps', 'k1', 'k2'):
             v = self.p[k]
@@ -104,8 +110,25 @@ class Example:
         self.Pc = solve_continuous_lyapunov(Ac.T, -np.eye(2))
         self.no = self.obs.size
 
+    def control_eq50(self, s_obs, phi, rho, y, xhd):
+        """Eq 50 as printed: a D(u) cancels N in V' for V = x_hat^T P x_hat / 2, a = x_hat^T P B E,
+        the division by a^2 regularised by EPS_50^2; returns u and (w, s) such that phi' = -eta s w is
+        the gradient law of phi_hat, rho' = gamma_rho |s|."""
+        p, P = self.p, self.obs.P
+        x_hat = s_obs[:4]
+        pv = self.obs.B.T @ P @ x_hat
+        a = float(pv @ self.E)
+        nu = self.obs.robust_term(s_obs, y)
+        f_hat = self.obs.f_hat(s_obs, xhd)
+        N = float(pv @ f_hat + pv @ nu + x_hat @ P @ self.obs.L @ y) + 0.5 * float(pv @ pv)
+        g = a * N / (a * a + EPS_50 ** 2)
+        u = -rho / p['m_min'] * sat(a / p['eps']) - phi * g
+        return u, -g, a
+
     def control(self, s_obs, phi, rho, y, xhd):
         """u (reconstructed eq 50, common mode; see the module docstring), w and s_c."""
+        if self.controller == 'eq50':
+            return self.control_eq50(s_obs, phi, rho, y, xhd)
         p = self.p
         x_hat = s_obs[:4]
         nu = self.obs.robust_term(s_obs, y)
