@@ -116,7 +116,7 @@ def closed_loop(seconds=12.0, rate=1000.0):
     try:
         node = rclpy.create_node('fo_bench_loop', context=ctx)
         node.create_subscription(DiagnosticArray, TOPIC_PLANT_DIAGNOSTICS,
-                                 lambda m: last.update(c.diagnostics_dict(m)), c.RELIABLE_QOS)
+                                 lambda m: last.update(c.diagnostics_dict(m, 'attitude_plant')), c.RELIABLE_QOS)
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
         suite.start()

@@ -4,4 +4,4 @@ attitude_plant:
     scenario: thesis_tracking     # sim/scenarios/<name>.yaml: vehicle, initial state, plant options
     duration: 0.0                 # simulated seconds until the plant stops (0 = run until shut down)
     republish_period: 0.25        # lockstep: re-publish an unanswered step after this wall time (s), doubling
-    diagnostics_period: 1.0       # /fo/plant/diagnostics period (s, wall)
+    diagnostics_period: 1.0       # period of the plant's status on /diagnostics (s, wall)

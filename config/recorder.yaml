@@ -3,7 +3,7 @@
 recorder:
   ros__parameters:
     output: ""                 # bag directory to create (NAME/NAME_0.mcap + metadata.yaml); "" = ./fo_bag_<UTC time>
-    regex: "^/fo/"             # record every topic matching this (all /fo/* topics of the suite)
+    regex: ""                  # record every topic matching this; "" = the vehicle's: ^<ns>/fo/ and /diagnostics
     # topics: ["/fo/attitude", "/fo/torque_cmd"]   # explicit list instead of the regex
     chunk_size: 262144         # bytes per zstd chunk; after SIGKILL at most the open chunk is lost
     compression: zstd          # zstd | lz4 | none

@@ -68,8 +68,8 @@ def test_bridge_node_publishes_attitude_imu_state_and_arms(tmp_path):
         assert np.allclose(a, (0.2, -0.1, 0.5), atol=1e-6)
         q, w, acc = common.imu_arrays(imu[-1])
         assert np.linalg.norm(q) == pytest.approx(1.0, abs=1e-6) and np.allclose(w, 0, atol=1e-9)
-        assert _spin_until(ex, lambda: _state(states[-1]).get('link_up') == 'True', 10)
-        assert _state(states[-1])['signing'] == 'True'
+        assert _spin_until(ex, lambda: _state(states[-1]).get('link_up') == '1', 10)
+        assert _state(states[-1])['signing'] == '1'
 
         # NaN torque commands are rejected at the node and counted; nothing non-finite is sent.
         bad = Vector3Stamped()
@@ -100,7 +100,7 @@ def test_bridge_node_publishes_attitude_imu_state_and_arms(tmp_path):
         fut = arm.call_async(SetBool.Request(data=True))
         assert _spin_until(ex, fut.done, 15)
         assert fut.result().success, fut.result().message
-        assert _spin_until(ex, lambda: _state(states[-1]).get('armed') == 'True', 5)
+        assert _spin_until(ex, lambda: _state(states[-1]).get('armed') == '1', 5)
         assert v.armed
 
         # The key never appears in the published state.

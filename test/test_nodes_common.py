@@ -90,6 +90,10 @@ def test_message_conversions_round_trip():
                              level=c.LEVEL_WARN, message='m')
     assert diag.status[0].level == bytes([1]) and diag.status[0].name == 'controller: asc'
     assert c.diagnostics_dict(diag) == {'e_a.roll': 1.0 / 3.0, 'K[0]': 1.0, 'K[1]': 2.0, 'faults': 2.0}
+    # numbers' text: counts without a fraction, reals exact
+    texts = {kv.key: kv.value for kv in diag.status[0].values}
+    assert texts == {'e_a.roll': repr(1.0 / 3.0), 'K[0]': '1.0', 'K[1]': '2.0', 'faults': '2'}
+    assert c.diagnostics_dict(diag, 'attitude_plant') == {}   # selected by source node
 
 
 def _start_controller(*ros_args):

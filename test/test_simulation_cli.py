@@ -94,7 +94,7 @@ def test_cli_sim_bag_read_back_by_rosbags(tmp_path):
     with AnyReader([out / 'pid_bag']) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
         assert counts == {t: 500 for t in ('/fo/attitude', '/fo/imu', '/fo/setpoint', '/fo/reference',
-                                            '/fo/torque_cmd', '/fo/controller/diagnostics')}
+                                            '/fo/torque_cmd', '/diagnostics')}
         for conn, _, raw in reader.messages():
             msg = reader.deserialize(raw, conn.msgtype)
             got.setdefault(conn.topic, []).append(msg)
@@ -114,7 +114,8 @@ def test_cli_sim_bag_read_back_by_rosbags(tmp_path):
     assert np.allclose(quaternion_to_euler(q), r.angles[200], atol=1e-12)
     w = [imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z]
     assert np.allclose(euler_rates(r.angles[200], w), r.y_rate[200], atol=1e-12)
-    d = got['/fo/controller/diagnostics'][-1].status[0]
+    d = got['/diagnostics'][-1].status[0]
+    assert d.name == 'controller: pid'
     values = {kv.key: float(kv.value) for kv in d.values}
     for key, hist in r.diagnostics.items():
         if np.isfinite(hist[-1]):

@@ -1,36 +1,27 @@
 """A RunResult (fo_control_ros.simulation.runner) from a recorded bag, without ROS.
 
 The steps are the /fo/attitude messages. Each step takes, by header stamp, the /fo/reference
-(x_m, and u_m from its effort), /fo/torque_cmd (u), /fo/controller/diagnostics and /fo/imu (body
-rates -> Euler-angle rates) of the same stamp, or the latest earlier one (zero-order hold, for wall
-clock runs where stamps differ); /fo/setpoint gives u_m when the reference carries no effort.
-Layouts as in fo_control_ros/nodes/common.py. Time t is the attitude stamp minus the first stamp.
+(x_m, and u_m from its effort), /fo/torque_cmd (u), the controller's status on /diagnostics and
+/fo/imu (body rates -> Euler-angle rates) of the same stamp, or the latest earlier one (zero-order
+hold, for wall clock runs where stamps differ); /fo/setpoint gives u_m when the reference carries no
+effort. Names and layouts: fo_control_ros.topics (namespace: the vehicle's, '/' by default). Time t
+is the attitude stamp minus the first stamp.
 """
 import numpy as np
+
+from fo_control_ros import topics
+from fo_control_ros.topics import diagnostics_values  # noqa: F401  (re-exported)
 
 from .reader import BagReader
 from .tools import Decoder
 
-ATTITUDE = '/fo/attitude'
-IMU = '/fo/imu'
-SETPOINT = '/fo/setpoint'
-REFERENCE = '/fo/reference'
-TORQUE = '/fo/torque_cmd'
-DIAGNOSTICS = '/fo/controller/diagnostics'
-TOPICS = (ATTITUDE, IMU, SETPOINT, REFERENCE, TORQUE, DIAGNOSTICS)
-
-
-def diagnostics_values(msg) -> dict:
-    """The KeyValues of a DiagnosticArray's first status as floats (non-numeric values skipped);
-    duck-typed, so it serves decoded bag messages and rclpy messages alike."""
-    out = {}
-    for st in msg.status[:1]:
-        for kv in st.values:
-            try:
-                out[kv.key] = float(kv.value)
-            except ValueError:
-                pass
-    return out
+ATTITUDE = topics.ATTITUDE.default
+IMU = topics.IMU.default
+SETPOINT = topics.SETPOINT.default
+REFERENCE = topics.REFERENCE.default
+TORQUE = topics.TORQUE.default
+DIAGNOSTICS = topics.DIAGNOSTICS.default
+TOPICS = topics.names()
 
 
 def _stamp(msg):
@@ -42,27 +33,35 @@ def _v3(msg):
     return (msg.vector.x, msg.vector.y, msg.vector.z)
 
 
-def load_streams(path, on_error='warn'):
-    """{topic: (stamps ns array, list of payload)} for the suite topics of a bag."""
-    reader = BagReader(path, on_error=on_error, topics=TOPICS)
+def load_streams(path, on_error='warn', namespace='/'):
+    """{topic: (stamps ns array, list of payload)} for the suite topics of a bag, keyed by their
+    root-namespace names; `namespace` picks one vehicle of a bag (e.g. '/uav1')."""
+    wanted = {t.resolve(namespace): t.default for t in topics.RUN_TOPICS}
+    wanted[topics.LEGACY_CONTROLLER_DIAGNOSTICS] = DIAGNOSTICS   # bags of earlier versions
+    reader = BagReader(path, on_error=on_error, topics=tuple(wanted))
     dec = Decoder()
     raw = {t: ([], [], []) for t in TOPICS}
     for m in reader:
+        key = wanted[m.topic]
         dec.register(m.type, reader.topic(m.topic).definition)
         msg = dec.decode(m.data, m.type)
-        stamps, vals, logs = raw[m.topic]
+        if key == DIAGNOSTICS:
+            status = topics.find_status(msg, topics.CONTROLLER)  # not the plant's or the bridge's
+            if status is None:
+                continue
+        stamps, vals, logs = raw[key]
         stamps.append(_stamp(msg))
         logs.append(m.log_time)
-        if m.topic in (ATTITUDE, SETPOINT, TORQUE):
+        if key in (ATTITUDE, SETPOINT, TORQUE):
             vals.append(_v3(msg))
-        elif m.topic == REFERENCE:
+        elif key == REFERENCE:
             vals.append((list(msg.position) + list(msg.velocity),
                          list(msg.effort) if len(msg.effort) == 3 else None))
-        elif m.topic == IMU:
+        elif key == IMU:
             w = msg.angular_velocity
             vals.append((w.x, w.y, w.z))
         else:
-            vals.append(diagnostics_values(msg))
+            vals.append(topics.status_values(status))
     # Header stamps pair the messages of one step (sim time starts at 0, so a zero stamp is valid);
     # a bag whose attitude messages are all unstamped falls back to receive times for every topic.
     use_log = bool(raw[ATTITUDE][0]) and not any(raw[ATTITUDE][0])
@@ -76,12 +75,12 @@ def _align(target, stamps):
     return np.where(pos >= 0, order[np.clip(pos, 0, None)], -1)
 
 
-def run_from_bag(path, name='', scenario='', on_error='warn'):
+def run_from_bag(path, name='', scenario='', on_error='warn', namespace='/'):
     """Build a RunResult from a bag's suite topics (needs at least /fo/attitude and /fo/reference)."""
     from fo_control_ros.models.kinematics import euler_rates
     from fo_control_ros.simulation.runner import RunResult
 
-    s = load_streams(path, on_error=on_error)
+    s = load_streams(path, on_error=on_error, namespace=namespace)
     att_t, att = s[ATTITUDE]
     if len(att_t) == 0:
         raise ValueError(f'{path}: no {ATTITUDE} messages: cannot build a run')

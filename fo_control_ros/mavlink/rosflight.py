@@ -10,6 +10,7 @@ computed by five programs over UDP and DDS. rclpy is imported only when a flight
 import os
 import time
 
+from fo_control_ros import topics
 from .vehicle import SitlVehicle, VehicleConfig
 
 
@@ -67,12 +68,13 @@ def fly_ros(scenario, algorithm='asc', mode='torque', rate=1000.0, duration=None
         log(f'started {", ".join(f"{n} (pid {p.pid})" for n, p in suite.procs.items())}')
 
         def link_up():
-            return states and any(kv.key == 'link_up' and kv.value == 'True' for kv in states[-1].status[0].values)
+            return states and any(kv.key == 'link_up' and kv.value == '1' for kv in states[-1].status[0].values)
 
         def ready():
-            # controller + reference + recorder subscribe to /fo/attitude; the controller publishes torque
-            return (link_up() and node.count_subscribers('/fo/attitude') >= 3 and
-                    node.count_publishers('/fo/torque_cmd') >= 1 and node.count_publishers('/fo/reference') >= 1)
+            # controller + reference + recorder subscribe to the attitude; the controller publishes torque
+            return (link_up() and node.count_subscribers(topics.ATTITUDE.name) >= 3 and
+                    node.count_publishers(topics.TORQUE.name) >= 1 and
+                    node.count_publishers(topics.REFERENCE.name) >= 1)
 
         t_end = time.monotonic() + startup_timeout
         while not ready() and time.monotonic() < t_end:

@@ -5,7 +5,7 @@ Publishes /fo/attitude and /fo/imu (and /clock in lockstep), subscribes /fo/torq
 mode=wall: a fixed-rate loop (rate Hz); each period it publishes the measurement stamped with the
   node clock, processes incoming commands until the period ends, then steps the model with the latest
   command (zero-order hold). Deadline misses (a measurement published more than one period after its
-  release time, i.e. after the next step should have started) are counted and published on /fo/plant/diagnostics.
+  release time, i.e. after the next step should have started) are counted and published on /diagnostics (status 'attitude_plant').
 mode=lockstep: step k publishes attitude and imu stamped t_k = k dt (and /clock = t_k every clock_every
   steps, before them), and waits for a torque stamped t_k; only then the model advances. While waiting it re-publishes the step (same
   messages) every republish_period, so start-up discovery and lost messages never deadlock the loop.
@@ -38,9 +38,9 @@ PARAMS = (
               0, 100, runtime=False),
     ParamSpec('clock_every', 10, 'lockstep: publish /clock every N steps (sim-time granularity N dt; every step '
               'costs each use_sim_time node a callback per step)', 1, 1000),
-    ParamSpec('diagnostics_period', 1.0, 'wall time between /fo/plant/diagnostics messages (s)', 0.01, 60.0),
+    ParamSpec('diagnostics_period', 1.0, 'wall time between the plant\'s /diagnostics messages (s)', 0.01, 60.0),
 )
-TOPIC_PLANT_DIAGNOSTICS = '/fo/plant/diagnostics'
+TOPIC_PLANT_DIAGNOSTICS = c.TOPIC_DIAGNOSTICS   # statuses named 'attitude_plant'
 
 
 def build_plant(scenario_name: str, dt: float):

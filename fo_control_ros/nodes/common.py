@@ -1,18 +1,6 @@
-"""Shared pieces of the rclpy nodes: topic names, QoS, parameters from ParamSpec, input hygiene,
-numpy <-> message conversions and the Jazzy-safe main wrapper.
-
-Message layouts (DESIGN.md section 5):
-    /fo/attitude      geometry_msgs/Vector3Stamped  vector = Euler angles (roll, pitch, yaw) rad
-    /fo/imu           sensor_msgs/Imu               orientation (w,x,y,z quaternion), angular_velocity =
-                                                    body rates rad/s, linear_acceleration m/s^2
-    /fo/setpoint      geometry_msgs/Vector3Stamped  commanded angles u_m rad
-    /fo/reference     sensor_msgs/JointState        name = [roll, pitch, yaw], position = y_m,
-                                                    velocity = y_m_dot, effort = u_m (the model input
-                                                    of the same step, so a controller gets x_m(t_k) and
-                                                    u_m(t_k) from one message)
-    /fo/torque_cmd    geometry_msgs/Vector3Stamped  body torque N m; header.stamp = stamp of the
-                                                    measurement it answers (lockstep matching)
-    /fo/controller/diagnostics  diagnostic_msgs/DiagnosticArray, one status, KeyValue per float
+"""Shared pieces of the rclpy nodes: topic names and QoS (from fo_control_ros.topics, the contract
+of names, types and layouts), parameters from ParamSpec, input hygiene, numpy <-> message
+conversions and the Jazzy-safe main wrapper.
 """
 import math
 import signal
@@ -30,18 +18,18 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 from sensor_msgs.msg import Imu, JointState
 
-from fo_control_ros.bag.analysis import diagnostics_values
+from fo_control_ros import topics
+from fo_control_ros.topics import AXES, FRAME_BODY, diagnostics_values
 
-# ---------------------------------------------------------------- topics
-TOPIC_ATTITUDE = '/fo/attitude'
-TOPIC_IMU = '/fo/imu'
-TOPIC_SETPOINT = '/fo/setpoint'
-TOPIC_REFERENCE = '/fo/reference'
-TOPIC_TORQUE = '/fo/torque_cmd'
-TOPIC_DIAGNOSTICS = '/fo/controller/diagnostics'
-TOPIC_CLOCK = '/clock'
-AXES = ('roll', 'pitch', 'yaw')
-FRAME_BODY = 'base_link'
+# ---------------------------------------------------------------- topics (relative: __ns moves them)
+TOPIC_ATTITUDE = topics.ATTITUDE.name
+TOPIC_IMU = topics.IMU.name
+TOPIC_SETPOINT = topics.SETPOINT.name
+TOPIC_REFERENCE = topics.REFERENCE.name
+TOPIC_TORQUE = topics.TORQUE.name
+TOPIC_DIAGNOSTICS = topics.DIAGNOSTICS.name
+TOPIC_VEHICLE_STATE = topics.VEHICLE_STATE.name
+TOPIC_CLOCK = topics.CLOCK.name
 
 # ---------------------------------------------------------------- QoS
 # Sensor and command streams in wall-clock mode: the newest sample is all that matters.
@@ -58,6 +46,9 @@ RELIABLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 # /clock: reliable publisher matches both rclpy's best-effort TimeSource and reliable subscribers.
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+# State (the MAVLink vehicle's): late joiners get the last one.
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 MODES = ('wall', 'lockstep')
 
@@ -67,6 +58,13 @@ def stream_qos(mode: str) -> QoSProfile:
     if mode not in MODES:
         raise ValueError(f"parameter 'mode' must be one of {'|'.join(MODES)}, got {mode!r}")
     return LOCKSTEP_QOS if mode == 'lockstep' else SENSOR_QOS
+
+
+def qos_for(topic: 'topics.Topic', mode: str = 'wall') -> QoSProfile:
+    """The profile of a topic's QoS intent (fo_control_ros.topics) in a timing mode."""
+    if topic.qos == 'stream':
+        return stream_qos(mode)
+    return {'reliable': RELIABLE_QOS, 'state': STATE_QOS, 'clock': CLOCK_QOS}[topic.qos]
 
 
 # ---------------------------------------------------------------- time
@@ -366,25 +364,15 @@ def reference_arrays(msg: JointState):
     return x_m, u_m
 
 
-def flatten_diagnostics(diag: Mapping[str, Any]) -> Dict[str, float]:
-    """Flat name -> float; short arrays become name[i]."""
-    out: Dict[str, float] = {}
-    for key, value in diag.items():
-        arr = np.asarray(value)
-        if arr.ndim == 0:
-            try:
-                out[key] = float(arr)
-            except (TypeError, ValueError):
-                continue
-        else:
-            for i, v in enumerate(arr.reshape(-1)):
-                out[f'{key}[{i}]'] = float(v)
-    return out
+def flatten_diagnostics(diag: Mapping[str, Any]) -> Dict[str, Any]:
+    """Flat name -> number; short arrays become name[i] (fo_control_ros.topics.flatten_values)."""
+    return topics.flatten_values(diag)
 
 
 def diagnostics_msg(stamp_ns: int, name: str, values: Mapping[str, Any], level: int = 0,
                     message: str = 'ok', hardware_id: str = 'fo_control_ros') -> DiagnosticArray:
-    """DiagnosticArray with one status; each value a KeyValue (repr of the float, round-trips exactly)."""
+    """DiagnosticArray with one status named `name` ('<node>: <what>'); each value a KeyValue with
+    the number's text (fo_control_ros.topics.value_text: exact, counts without a fraction)."""
     arr = DiagnosticArray()
     arr.header.stamp = ns_to_stamp(stamp_ns)
     st = DiagnosticStatus()
@@ -392,14 +380,14 @@ def diagnostics_msg(stamp_ns: int, name: str, values: Mapping[str, Any], level: 
     st.name = name
     st.message = message
     st.hardware_id = hardware_id
-    st.values = [KeyValue(key=k, value=repr(v)) for k, v in flatten_diagnostics(values).items()]
+    st.values = [KeyValue(key=k, value=v) for k, v in topics.key_values(values)]
     arr.status = [st]
     return arr
 
 
-def diagnostics_dict(msg: DiagnosticArray) -> Dict[str, float]:
-    """The KeyValues of the first status back as floats (non-numeric values skipped)."""
-    return diagnostics_values(msg)
+def diagnostics_dict(msg: DiagnosticArray, source: str | None = None) -> Dict[str, float]:
+    """The KeyValues of the first status (from node `source`) back as floats; {} if none."""
+    return diagnostics_values(msg, source)
 
 
 LEVEL_OK, LEVEL_WARN, LEVEL_ERROR, LEVEL_STALE = 0, 1, 2, 3

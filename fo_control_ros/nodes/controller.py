@@ -1,8 +1,9 @@
 """controller node: hosts any controller of fo_control_ros.control (asc | dsac | fodsac | sac | pid).
 
-Subscribes /fo/attitude, /fo/imu (y and body rates -> y_rate = kinematics.euler_rates(y, omega)) and
-/fo/reference (x_m and u_m of one step, see reference_model.py); publishes /fo/torque_cmd stamped with
-the measurement's stamp, and /fo/controller/diagnostics.
+Subscribes fo/attitude, fo/imu (y and body rates -> y_rate = kinematics.euler_rates(y, omega)) and
+fo/reference (x_m and u_m of one step, see reference_model.py); publishes fo/torque_cmd stamped with
+the measurement's stamp, and its status 'controller: <algorithm>' on /diagnostics
+(fo_control_ros.topics; relative names resolve to /fo/... in the root namespace).
 
 Parameters: the node's own (below) plus the chosen controller's PARAMS under their own names, with
 defaults from config/<algorithm>.yaml; runtime ones can be set while running and take effect on the
@@ -32,6 +33,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from fo_control_ros.control.base import ParamSpec
 from fo_control_ros.nodes import common as c
+from fo_control_ros.topics import CONTROLLER, status_name
 
 ALGORITHMS = ('asc', 'dsac', 'fodsac', 'sac', 'pid')
 NODE_PARAMS = (
@@ -68,6 +70,8 @@ def _as_default(template, value):
     if isinstance(value, np.ndarray):
         return value.tolist()
     return value
+
+LOG_THROTTLE_S = 5.0   # at most one failsafe warning (and one resume line) per 5 s
 
 
 class ControllerNode(Node):
@@ -249,7 +253,11 @@ class ControllerNode(Node):
         self.last_u = u
         self.steps += 1
         if self.failsafe:
-            self.get_logger().info(f'fresh inputs again: control resumed after failsafe ({self.failsafe_reason})')
+            # Throttled: on a loaded machine inputs can flap around input_timeout many times a
+            # second; failsafe.count in the diagnostics keeps the exact number.
+            self.get_logger().info(f'fresh inputs again: control resumed after failsafe ({self.failsafe_reason}; '
+                                   f'{self.failsafe_count} failsafe(s) so far)',
+                                   throttle_duration_sec=LOG_THROTTLE_S)
             self.failsafe = False
         self._publish_u(ns, u)
         self.last_diag = out.diagnostics
@@ -286,7 +294,8 @@ class ControllerNode(Node):
             self.failsafe_reason = ', '.join(f'{k} {"never received" if math.isinf(a) else f"stale {a * 1e3:.1f} ms"}'
                                              for k, a in stale.items())
             self.get_logger().warning(f'failsafe: {self.failsafe_reason} (input_timeout '
-                                      f'{timeout * 1e3:.1f} ms): publishing {self.node_params.value("hold")} command')
+                                      f'{timeout * 1e3:.1f} ms): publishing {self.node_params.value("hold")} command',
+                                      throttle_duration_sec=LOG_THROTTLE_S)
         hold = self.last_u if self.node_params.value('hold') == 'last' else np.zeros(3)
         self._publish_u(self.get_clock().now().nanoseconds, hold)
         self._publish_diag(self.get_clock().now().nanoseconds)
@@ -310,7 +319,8 @@ class ControllerNode(Node):
             level, message = c.LEVEL_WARN, f'{self.guard.total_rejected} inputs rejected (last: {self.guard.last_reason})'
         else:
             level, message = c.LEVEL_OK, 'ok'
-        self.pub_diag.publish(c.diagnostics_msg(ns, f'controller: {self.algorithm}', values, level, message))
+        self.pub_diag.publish(c.diagnostics_msg(ns, status_name(CONTROLLER, self.algorithm), values, level,
+                                                message))
 
 
 def main(args=None):

@@ -12,7 +12,7 @@ import numpy as np
 
 
 def _progress_node(context):
-    """A small node following /fo/plant/diagnostics (1 Hz) for a progress line."""
+    """A small node following the plant's /diagnostics (1 Hz) for a progress line."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from fo_control_ros.nodes import common as c
@@ -21,7 +21,7 @@ def _progress_node(context):
     state = {'t': 0.0}
 
     def on_diag(msg):
-        state.update(c.diagnostics_dict(msg))
+        state.update(c.diagnostics_dict(msg, 'attitude_plant'))
     node.create_subscription(DiagnosticArray, TOPIC_PLANT_DIAGNOSTICS, on_diag, c.RELIABLE_QOS)
     return node, state
 

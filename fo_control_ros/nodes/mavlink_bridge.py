@@ -20,7 +20,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 from rosgraph_msgs.msg import Clock
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu
 from std_srvs.srv import SetBool, Trigger
 
@@ -28,10 +27,17 @@ from fo_control_ros.control.base import ParamSpec
 from fo_control_ros.mavlink import link
 from fo_control_ros.mavlink.bridge import OUTPUT_MODES, BridgeConfig, BridgeCore, CommandFailed
 from fo_control_ros.nodes import common
+from fo_control_ros.topics import value_text
 
-TOPIC_VEHICLE_STATE = '/fo/vehicle_state'
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+TOPIC_VEHICLE_STATE = common.TOPIC_VEHICLE_STATE
+STATE_QOS = common.STATE_QOS
+
+
+
+def _text(v) -> str:
+    # numbers as the topic contract writes them ('1', not 'True'; counts without a fraction)
+    return value_text(v) if isinstance(v, (bool, int, float)) else str(v)
+
 
 PARAMS = (
     ParamSpec('connection', 'udpin:127.0.0.1:14540', 'mavutil connection string (udpin:, udpout:, tcp:, tcpin:, serial)',
@@ -97,7 +103,7 @@ class MavlinkBridge(Node):
         self.pub_att = self.create_publisher(Vector3Stamped, common.TOPIC_ATTITUDE, qos)
         self.pub_imu = self.create_publisher(Imu, common.TOPIC_IMU, qos)
         self.pub_state = self.create_publisher(DiagnosticArray, TOPIC_VEHICLE_STATE, STATE_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', common.RELIABLE_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, common.TOPIC_DIAGNOSTICS, common.RELIABLE_QOS)
         self.rejected_torque = 0
         self.create_subscription(Vector3Stamped, common.TOPIC_TORQUE, self._on_torque, qos)
         self.create_service(SetBool, '~/arm', self._srv_arm)
@@ -139,7 +145,7 @@ class MavlinkBridge(Node):
             st.message = f'{state["mode"]}, {"armed" if state["armed"] else "disarmed"}, {state["output_state"]}'
         vals = dict(state)
         vals['rejected_torque_cmd'] = self.rejected_torque
-        st.values = [KeyValue(key=k, value=str(v)) for k, v in vals.items()]
+        st.values = [KeyValue(key=k, value=_text(v)) for k, v in vals.items()]
         return st
 
     def _publish_state(self, state=None):

@@ -14,6 +14,7 @@ from geometry_msgs.msg import Vector3Stamped
 from diagnostic_msgs.msg import DiagnosticArray
 
 from fo_control_ros.nodes import common as c
+from fo_control_ros.topics import CONTROLLER, find_status, status_values
 
 
 def monitor_qos(mode: str) -> QoSProfile:
@@ -88,10 +89,12 @@ class Monitor:
             self.torque_by_stamp[ns] = u
 
     def _on_diag(self, msg):
-        st = msg.status[0] if msg.status else None
+        st = find_status(msg, CONTROLLER)   # /diagnostics also carries the plant's and others'
+        if st is None:
+            return
         with self.lock:
-            self.diagnostics.append((time.monotonic(), st.level[0] if st else 0, st.message if st else '',
-                                     c.diagnostics_dict(msg), c.stamp_to_ns(msg.header.stamp)))
+            self.diagnostics.append((time.monotonic(), st.level[0], st.message,
+                                     status_values(st), c.stamp_to_ns(msg.header.stamp)))
 
     # -- results
     def wait_for(self, predicate, timeout):

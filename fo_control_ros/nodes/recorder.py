@@ -2,7 +2,8 @@
 
 Subscribes with raw=True (the CDR bytes go to the bag untouched) and a two-argument callback, whose
 message info gives the source timestamp (-> publish_time) and the receive timestamp (-> log_time).
-Topics: an explicit list (parameter `topics`) or every topic matching `regex` (default all /fo/*),
+Topics: an explicit list (parameter `topics`) or every topic matching `regex` (default the
+vehicle's fo/* topics in the node's namespace and /diagnostics),
 discovered over the ROS graph and re-checked every `discovery_period` s (steady clock). The
 publishers' offered QoS (get_publishers_info_by_topic, taken at the topic's first message) goes into
 the bag's offered_qos_profiles; the subscription asks for what those offers can all satisfy
@@ -33,11 +34,12 @@ from fo_control_ros.bag import BagWriter
 from fo_control_ros.bag.writer import COMPRESSION, DEFAULT_CHUNK_SIZE
 from fo_control_ros.control.base import ParamSpec
 from fo_control_ros.nodes.common import ParameterSet, run_node, summary_line
+from fo_control_ros.topics import record_regex
 
 PARAMS = (
     ParamSpec('output', '', 'bag directory to create (default ./fo_bag_<UTC time>)', runtime=False),
-    ParamSpec('regex', '^/fo/', 'record every topic matching this regular expression (when topics is empty)',
-              runtime=False),
+    ParamSpec('regex', '', "record every topic matching this regular expression (when topics is empty); "
+              "'' = this vehicle's: ^<namespace>/fo/ and /diagnostics", runtime=False),
     ParamSpec('chunk_size', DEFAULT_CHUNK_SIZE, 'MCAP chunk size in bytes (a SIGKILL loses at most one chunk)',
               lo=1024, hi=64 * 1024 * 1024, runtime=False),
     ParamSpec('compression', 'zstd', 'chunk compression', choices=tuple(sorted(COMPRESSION)), runtime=False),
@@ -101,7 +103,7 @@ class Recorder(Node):
             topics = []  # not given: use the regex
         self.topics = [t for t in topics if t]
         try:
-            self.regex = re.compile(v['regex'])
+            self.regex = re.compile(v['regex'] or record_regex(self.get_namespace()))
         except re.error as exc:
             raise ValueError(f"parameter 'regex' = {v['regex']!r} is not a regular expression: {exc}") from None
         out = v['output'] or os.path.join(

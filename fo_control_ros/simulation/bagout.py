@@ -1,35 +1,23 @@
 """Write an offline run as a rosbag2 MCAP bag with the topics and layouts of a ROS run (no ROS needed).
 
-Uses helper D's BagWriter (fo_control_ros.bag) for the rosbag2 container and mcap_ros2's CDR encoder
-for the messages. Per step k (header stamp t_k = k dt in sim time, log_time = start_ns + t_k):
-    /fo/attitude                 geometry_msgs/Vector3Stamped   measured Euler angles y
-    /fo/imu                      sensor_msgs/Imu                quaternion (w,x,y,z) of y, body rates
-                                                                (N(y) y_rate), no acceleration (cov -1)
-    /fo/setpoint                 geometry_msgs/Vector3Stamped   u_m
-    /fo/reference                sensor_msgs/JointState         position y_m, velocity y_m_dot, effort u_m
-    /fo/torque_cmd               geometry_msgs/Vector3Stamped   u
-    /fo/controller/diagnostics   diagnostic_msgs/DiagnosticArray one status, KeyValue(key, repr(float))
-                                                                per finite diagnostic of the step
-as the nodes publish them (fo_control_ros/nodes/common.py); frame_id 'base_link'.
+fo_control_ros.bag.BagWriter writes the rosbag2 container. Per step k (header stamp t_k = k dt in
+sim time, log_time = start_ns + t_k) one message on each of fo_control_ros.topics.RUN_TOPICS, with
+the layouts given there (the nodes publish the same); the controller's status on /diagnostics holds
+every finite diagnostic of the step; frame_id 'base_link'. The IMU carries no acceleration
+(covariance[0] = -1).
 """
 import os
 import time
 
 import numpy as np
 
+from fo_control_ros import topics
 from fo_control_ros.models.kinematics import body_rates_from_euler_rates, euler_to_quaternion
+from fo_control_ros.topics import AXES, FRAME_BODY as FRAME, value_text
 
-AXES = ('roll', 'pitch', 'yaw')
-FRAME = 'base_link'
-TOPICS = {
-    '/fo/attitude': 'geometry_msgs/msg/Vector3Stamped',
-    '/fo/imu': 'sensor_msgs/msg/Imu',
-    '/fo/setpoint': 'geometry_msgs/msg/Vector3Stamped',
-    '/fo/reference': 'sensor_msgs/msg/JointState',
-    '/fo/torque_cmd': 'geometry_msgs/msg/Vector3Stamped',
-    '/fo/controller/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
-}
-RELIABLE = ('/fo/controller/diagnostics',)
+ATT, IMU, SP, REF, TQ, DIAG = (t.default for t in topics.RUN_TOPICS)
+TOPICS = {t.default: t.type for t in topics.RUN_TOPICS}
+RELIABLE = tuple(t.default for t in topics.RUN_TOPICS if t.qos != 'stream')
 
 
 def _header(ns):
@@ -70,8 +58,8 @@ def write_run_bag(result, path: str, start_ns: int | None = None, controller_nam
         for k, ns in enumerate(stamps.tolist()):
             log = start + ns
             w = bag.write
-            w('/fo/attitude', enc[TOPICS['/fo/attitude']](_v3(ns, result.angles[k])), log, ns or None)
-            w('/fo/imu', enc[TOPICS['/fo/imu']]({
+            w(ATT, enc[TOPICS[ATT]](_v3(ns, result.angles[k])), log, ns or None)
+            w(IMU, enc[TOPICS[IMU]]({
                 'header': _header(ns),
                 'orientation': {'w': float(q[k, 0]), 'x': float(q[k, 1]), 'y': float(q[k, 2]), 'z': float(q[k, 3])},
                 'orientation_covariance': cov,
@@ -79,17 +67,17 @@ def write_run_bag(result, path: str, start_ns: int | None = None, controller_nam
                 'angular_velocity_covariance': cov,
                 'linear_acceleration': {'x': 0.0, 'y': 0.0, 'z': 0.0},
                 'linear_acceleration_covariance': no_acc}), log, ns or None)
-            w('/fo/setpoint', enc[TOPICS['/fo/setpoint']](_v3(ns, result.u_m[k])), log, ns or None)
-            w('/fo/reference', enc[TOPICS['/fo/reference']]({
+            w(SP, enc[TOPICS[SP]](_v3(ns, result.u_m[k])), log, ns or None)
+            w(REF, enc[TOPICS[REF]]({
                 'header': _header(ns), 'name': list(AXES),
                 'position': [float(v) for v in result.x_m[k, 0:3]],
                 'velocity': [float(v) for v in result.x_m[k, 3:6]],
                 'effort': [float(v) for v in result.u_m[k]]}), log, ns or None)
-            w('/fo/torque_cmd', enc[TOPICS['/fo/torque_cmd']](_v3(ns, result.u[k])), log, ns or None)
-            values = [{'key': key, 'value': repr(float(diag[key][k]))} for key in diag_keys
+            w(TQ, enc[TOPICS[TQ]](_v3(ns, result.u[k])), log, ns or None)
+            values = [{'key': key, 'value': value_text(float(diag[key][k]))} for key in diag_keys
                       if np.isfinite(diag[key][k])]
-            w('/fo/controller/diagnostics', enc[TOPICS['/fo/controller/diagnostics']]({
+            w(DIAG, enc[TOPICS[DIAG]]({
                 'header': _header(ns),
-                'status': [{'level': 0, 'name': f'controller: {name}', 'message': 'ok',
+                'status': [{'level': 0, 'name': topics.status_name(topics.CONTROLLER, name), 'message': 'ok',
                             'hardware_id': 'fo_control_ros', 'values': values}]}), log, ns or None)
     return path
