@@ -30,36 +30,101 @@ def node():
     rclpy.try_shutdown(context=ctx)
 
 
+def _call(node, client, request):
+    """One service call from `node` (spun in this thread) to the same process's other node."""
+    from rclpy.executors import SingleThreadedExecutor
+    assert client.wait_for_service(timeout_sec=10.0)
+    future = client.call_async(request)
+    ex = SingleThreadedExecutor(context=node.context)
+    ex.add_node(node)
+    end = time.monotonic() + 20.0
+    while not future.done() and time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.05)
+    ex.remove_node(node)
+    ex.shutdown()
+    assert future.done(), 'no answer from the parameter service'
+    return future.result()
+
+
 def test_parameters_declared_with_descriptors_and_refused_with_reasons(node):
+    """Over the node's real set_parameters service (what `ros2 param set` uses), served by the node
+    itself in the same executor."""
+    from rcl_interfaces.srv import SetParameters
     changes = []
 
-    def on_change(name, value):
-        if name == 'gain' and value == 7.0:
+    def on_check(batch):
+        if batch.get('gain') == 7.0:
             raise ValueError("asc: parameter 'gain' = 7.0 refused; accepted: not seven")
+
+    def on_change(name, value):
+        # post-set: the new value is already stored when a change is applied
+        assert ps.value(name) == value
         changes.append((name, value))
-    ps = c.ParameterSet(node, SPECS, on_change=on_change)
+    ps = c.ParameterSet(node, SPECS, on_change=on_change, on_check=on_check)
     assert ps.values() == {'gain': 1.0, 'n': 3, 'kind': 'asc', 'vec': [1.0, 2.0, 3.0], 'flag': True}
     d = node.describe_parameter('gain')
     assert d.description == 'a gain' and d.floating_point_range[0].from_value == 0.0
-    assert d.floating_point_range[0].to_value == 10.0
+    assert d.floating_point_range[0].to_value == 10.0 and not d.dynamic_typing
     assert node.describe_parameter('n').read_only and node.describe_parameter('n').integer_range[0].to_value == 5
+    client = node.create_client(SetParameters, '/fo_test_params/set_parameters')
+
+    def set_(*pairs):
+        req = SetParameters.Request(parameters=[Parameter(n, value=v).to_parameter_msg() for n, v in pairs])
+        return _call(node, client, req).results
 
     def refused(name, value):
-        r = node.set_parameters([Parameter(name, value=value)])[0]
+        r = set_((name, value))[0]
         assert not r.successful
         return r.reason
     assert 'gain' in refused('gain', 20.0) and '10' in refused('gain', 20.0)
-    assert refused('gain', 'x') == "parameter 'gain' must be a number in [0, 10], got str 'x'"
+    assert refused('gain', 'x') == "parameter 'gain' = 'x' refused (str is not a number); accepted: a number in [0, 10]"
     assert 'read-only' in refused('n', 2) and 'n' in refused('n', 2)
-    assert refused('kind', 'foo') == "parameter 'kind' = 'foo' refused: allowed one of asc|pid"
-    assert refused('vec', [1.0, 9.0, 1.0]) == "parameter 'vec' = 9 out of range: allowed [0, 5]"
-    assert refused('vec', [1.0]) == "parameter 'vec' must have 3 elements in [0, 5], got 1"
-    assert refused('flag', 1).startswith("parameter 'flag' must be a bool")
+    assert refused('kind', 'foo') == "parameter 'kind' = 'foo' refused; accepted: one of 'asc', 'pid'"
+    assert refused('vec', [1.0, 9.0, 1.0]) == ("parameter 'vec' = [1.0, 9.0, 1.0] refused (out of range); "
+                                               "accepted: a list of 3 numbers in [0, 5]")
+    assert 'needs 3 elements, got 1' in refused('vec', [1.0])
+    assert refused('flag', 1).startswith("parameter 'flag' = 1 refused")
     assert 'not seven' in refused('gain', 7.0)          # the owner's ValueError becomes the reason
+    # A refused wrong-typed set leaves the declared type as it was.
+    T = rclpy.Parameter.Type
+    assert node.describe_parameter('gain').type == T.DOUBLE.value
+    assert node.describe_parameter('vec').type == T.DOUBLE_ARRAY.value
     assert changes == [] and ps.value('gain') == 1.0    # nothing refused was applied
-    assert node.set_parameters([Parameter('gain', value=5)])[0].successful   # an integer for a real
-    assert node.set_parameters([Parameter('vec', value=[0.5, 0.5, 0.5])])[0].successful
-    assert changes == [('gain', 5.0), ('vec', [0.5, 0.5, 0.5])] and ps.value('gain') == 5.0
+    assert set_(('gain', 5))[0].successful              # an integer for a real
+    assert node.get_parameter('gain').type_ == T.DOUBLE and node.get_parameter('gain').value == 5.0
+    assert set_(('vec', [1, 2, 3]))[0].successful       # integers for a float list: stays a float list
+    assert node.get_parameter('vec').type_ == T.DOUBLE_ARRAY
+    assert node.describe_parameter('vec').type == T.DOUBLE_ARRAY.value
+    assert set_(('vec', [0.5, 0.5, 0.5]))[0].successful
+    assert changes == [('gain', 5.0), ('vec', [1.0, 2.0, 3.0]), ('vec', [0.5, 0.5, 0.5])]
+    # A batch is all-or-nothing: one bad value and the good one is not applied either.
+    rs = set_(('gain', 2.0), ('vec', [9.0, 9.0, 9.0]))
+    assert not any(r.successful for r in rs) and "'vec'" in rs[0].reason
+    assert ps.value('gain') == 5.0 and ps.value('vec') == [0.5, 0.5, 0.5]
+    # An unknown parameter is refused by name, with the nearest known one.
+    r = set_(('gian', 2.0))[0]
+    assert not r.successful and "unknown parameter 'gian' (did you mean 'gain'?)" in r.reason, r.reason
+    # In-process sets go through the same pre-set conversion and post-set application.
+    assert node.set_parameters([Parameter('gain', value=3)])[0].successful and changes[-1] == ('gain', 3.0)
+
+
+def test_core_and_nodes_share_one_validator():
+    from fo_control_ros.control.base import validate_value
+    spec = ParamSpec('vec', [1.0, 2.0, 3.0], 'per-axis values', 0.0, 5.0)
+    # The same answers from the core and the node layer, for scalars too.
+    for value in (2, 2.0, [1, 2, 3], [1.0, 9.0, 1.0], 'x', 9.0, float('nan'), [1.0], True):
+        try:
+            core = validate_value('', spec, value)
+        except ValueError as exc:
+            core = str(exc)
+        node_reason = c.check_value(spec, value)
+        assert (node_reason is None) == (not isinstance(core, str)), (value, core, node_reason)
+        if node_reason is not None:
+            assert node_reason == core
+    assert validate_value('', spec, 2) == [2.0, 2.0, 2.0]
+    n = ParamSpec('n', 3, 'a count', 1, 5)
+    assert validate_value('', n, 4.0) == 4 and c.check_value(n, 4.0) is None
+    assert 'must be an integer' in c.check_value(n, 4.5)
 
 
 def test_input_guard_rejects_and_counts():

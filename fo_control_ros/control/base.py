@@ -38,6 +38,8 @@ from typing import Any, Dict, Mapping
 
 import numpy as np
 
+from fo_control_ros import validation
+
 AXES = ('roll', 'pitch', 'yaw')
 _SAT_U = tuple(k for a in AXES for k in ('sat.' + a, 'u.' + a))    # the base's keys, in dict order
 _DZ = tuple('dz_inv.' + a for a in AXES)
@@ -70,60 +72,13 @@ class ControlOutput:
 
 
 def _range_text(spec: ParamSpec) -> str:
-    if spec.choices is not None:
-        return 'one of ' + ', '.join(repr(c) for c in spec.choices)
-    if isinstance(spec.default, bool):
-        return 'true or false'
-    lo = '-inf' if spec.lo is None else f'{spec.lo:g}'
-    hi = 'inf' if spec.hi is None else f'{spec.hi:g}'
-    kind = f'a list of {len(spec.default)} numbers' if isinstance(spec.default, (list, tuple)) else 'a number'
-    return f'{kind} in [{lo}, {hi}]'
+    return validation.range_text(spec)
 
 
 def validate_value(owner: str, spec: ParamSpec, value: Any) -> Any:
-    """The value normalised (float, list of floats, bool, str, int), or ValueError naming it and its range."""
-    def bad(why=''):
-        return ValueError(f'{owner}: parameter {spec.name!r} = {value!r} refused{why}; '
-                          f'accepted: {_range_text(spec)}')
-
-    d = spec.default
-    if spec.choices is not None:
-        if value not in spec.choices:
-            raise bad()
-        return value
-    if isinstance(d, bool):
-        if isinstance(value, (bool, np.bool_)):
-            return bool(value)
-        raise bad()
-    if isinstance(d, (list, tuple)):
-        if isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool):
-            value_list = [value] * len(d)        # a scalar sets every element
-        else:
-            try:
-                value_list = [v for v in value]
-            except TypeError:
-                raise bad() from None
-        if len(value_list) != len(d):
-            raise bad(f' (needs {len(d)} elements, got {len(value_list)})')
-        out = []
-        for v in value_list:
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
-                raise bad()
-            v = float(v)
-            if not math.isfinite(v) or (spec.lo is not None and v < spec.lo) or (spec.hi is not None and v > spec.hi):
-                raise bad()
-            out.append(v)
-        return out
-    if isinstance(d, (int, float)):
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-            raise bad()
-        if isinstance(d, int) and float(value) != int(value):
-            raise bad(' (must be an integer)')
-        v = int(value) if isinstance(d, int) else float(value)
-        if not math.isfinite(v) or (spec.lo is not None and v < spec.lo) or (spec.hi is not None and v > spec.hi):
-            raise bad()
-        return v
-    return value
+    """The value normalised (float, list of floats, bool, str, int), or ValueError naming it and its
+    range. The same validator the nodes use for ROS parameters (fo_control_ros/validation.py)."""
+    return validation.validate(spec, value, owner)
 
 
 # Parameters every controller has (torque limits of the PX4 SITL Iris-like default vehicle).

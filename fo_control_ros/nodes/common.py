@@ -23,6 +23,8 @@ import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.exceptions import ParameterNotDeclaredException
+from rclpy.parameter import Parameter
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
 from builtin_interfaces.msg import Time
@@ -30,6 +32,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 from sensor_msgs.msg import Imu, JointState
 
+from fo_control_ros import paramfile, validation
 from fo_control_ros.bag.analysis import diagnostics_values
 
 # ---------------------------------------------------------------- topics
@@ -85,45 +88,21 @@ def step_time_ns(k: int, dt: float) -> int:
 
 
 # ---------------------------------------------------------------- parameters
-_FLOAT_TYPES = (float, np.floating)
-_INT_TYPES = (int, np.integer)
-
-
-def _is_int(v) -> bool:
-    return isinstance(v, _INT_TYPES) and not isinstance(v, (bool, np.bool_))
-
-
-def _is_number(v) -> bool:
-    return (_is_int(v) or isinstance(v, _FLOAT_TYPES)) and not isinstance(v, (bool, np.bool_))
+# One validator for the core and the nodes (fo_control_ros/validation.py); ROS types follow the kind.
+_ROS_TYPE = {'bool': ParameterType.PARAMETER_BOOL, 'int': ParameterType.PARAMETER_INTEGER,
+             'float': ParameterType.PARAMETER_DOUBLE, 'str': ParameterType.PARAMETER_STRING,
+             'float_list': ParameterType.PARAMETER_DOUBLE_ARRAY,
+             'str_list': ParameterType.PARAMETER_STRING_ARRAY}
+# Declared by rclpy itself on every node; a parameter file may set them.
+ROS_OWN_PARAMS = ('use_sim_time', 'start_type_description_service')
 
 
 def _kind(default) -> str:
-    """bool | int | float | str | float_list | int_list | str_list for a ParamSpec default."""
-    if isinstance(default, (bool, np.bool_)):
-        return 'bool'
-    if _is_int(default):
-        return 'int'
-    if isinstance(default, _FLOAT_TYPES):
-        return 'float'
-    if isinstance(default, str):
-        return 'str'
-    if isinstance(default, (list, tuple, np.ndarray)):
-        items = list(default)
-        if items and all(isinstance(x, str) for x in items):
-            return 'str_list'
-        if items and all(_is_int(x) for x in items):
-            # Gains written as [1, 1, 1] are meant as reals; only declare int arrays for int specs.
-            return 'float_list'
-        return 'float_list'
-    raise ValueError(f'unsupported parameter default {default!r} ({type(default).__name__})')
+    return validation.kind(default)
 
 
 def _range_text(spec) -> str:
-    if spec.choices:
-        return 'one of ' + '|'.join(str(c) for c in spec.choices)
-    lo = '-inf' if spec.lo is None else f'{spec.lo:g}'
-    hi = 'inf' if spec.hi is None else f'{spec.hi:g}'
-    return f'[{lo}, {hi}]'
+    return validation.range_text(spec)
 
 
 def to_ros_value(spec, value):
@@ -134,6 +113,8 @@ def to_ros_value(spec, value):
     if kind == 'int':
         return int(value)
     if kind == 'float_list':
+        if validation.is_number(value):
+            return [float(value)] * len(spec.default)
         return [float(x) for x in value]
     if kind == 'str_list':
         return [str(x) for x in value]
@@ -141,63 +122,19 @@ def to_ros_value(spec, value):
 
 
 def check_value(spec, value) -> str | None:
-    """None if value is acceptable for spec, else the reason naming the parameter and the allowed range."""
-    kind = _kind(spec.default)
-    name = spec.name
-    if kind == 'bool':
-        if not isinstance(value, (bool, np.bool_)):
-            return f"parameter '{name}' must be a bool, got {type(value).__name__} {value!r}"
-        return None
-    if kind == 'str':
-        if not isinstance(value, str):
-            return f"parameter '{name}' must be a string ({_range_text(spec)}), got {type(value).__name__} {value!r}"
-        if spec.choices and value not in spec.choices:
-            return f"parameter '{name}' = {value!r} refused: allowed {_range_text(spec)}"
-        return None
-    if kind in ('float', 'int'):
-        if not _is_number(value) or (kind == 'int' and not _is_int(value)):
-            want = 'an integer' if kind == 'int' else 'a number'
-            return (f"parameter '{name}' must be {want} in {_range_text(spec)}, "
-                    f"got {type(value).__name__} {value!r}")
-        values = [value]
-    else:
-        if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):
-            return (f"parameter '{name}' must be a list of {len(spec.default)} numbers in {_range_text(spec)}, "
-                    f"got {type(value).__name__} {value!r}")
-        values = list(value)
-        if kind == 'str_list':
-            if not all(isinstance(x, str) for x in values):
-                return f"parameter '{name}' must be a list of strings, got {value!r}"
-            return None
-        if len(values) != len(spec.default):
-            return (f"parameter '{name}' must have {len(spec.default)} elements in {_range_text(spec)}, "
-                    f"got {len(values)}")
-        if not all(_is_number(x) for x in values):
-            return f"parameter '{name}' must be a list of numbers in {_range_text(spec)}, got {value!r}"
-    for x in values:
-        x = float(x)
-        if not math.isfinite(x):
-            return f"parameter '{name}' = {x} refused: must be finite, allowed {_range_text(spec)}"
-        if (spec.lo is not None and x < spec.lo) or (spec.hi is not None and x > spec.hi):
-            return f"parameter '{name}' = {x:g} out of range: allowed {_range_text(spec)}"
-    if spec.choices and kind in ('float', 'int') and value not in spec.choices:
-        return f"parameter '{name}' = {value!r} refused: allowed {_range_text(spec)}"
-    return None
+    """None if value is acceptable for spec, else the reason naming the parameter and its range."""
+    return validation.check(spec, value)
 
 
 def descriptor_for(spec) -> ParameterDescriptor:
+    """A statically typed descriptor: `ros2 param describe` shows the real type, and no set can
+    change it."""
     kind = _kind(spec.default)
-    ptype = {'bool': ParameterType.PARAMETER_BOOL, 'int': ParameterType.PARAMETER_INTEGER,
-             'float': ParameterType.PARAMETER_DOUBLE, 'str': ParameterType.PARAMETER_STRING,
-             'float_list': ParameterType.PARAMETER_DOUBLE_ARRAY,
-             'str_list': ParameterType.PARAMETER_STRING_ARRAY}[kind]
-    desc = ParameterDescriptor(name=spec.name, type=ptype, description=spec.description,
+    desc = ParameterDescriptor(name=spec.name, type=_ROS_TYPE[kind], description=spec.description,
                                read_only=not spec.runtime,
-                               additional_constraints=f'allowed {_range_text(spec)}'
+                               additional_constraints=f'accepted: {_range_text(spec)}'
                                + ('' if spec.runtime else '; fixed at start'),
-                               # Typing is checked by our own callback, so a wrongly typed value is
-                               # refused with the parameter's name and range (rclpy's message names neither).
-                               dynamic_typing=True)
+                               dynamic_typing=False)
     if kind in ('float', 'float_list') and (spec.lo is not None or spec.hi is not None):
         desc.floating_point_range = [FloatingPointRange(
             from_value=float(-sys.float_info.max if spec.lo is None else spec.lo),
@@ -209,51 +146,175 @@ def descriptor_for(spec) -> ParameterDescriptor:
     return desc
 
 
+def _as_declared_type(spec, param: Parameter) -> Parameter:
+    """An int where a float is meant (5 for 5.0, [1, 2, 3] for a float list, one number for a
+    per-axis list, 3.0 for an int) as the declared type; anything else unchanged (then refused)."""
+    kind = _kind(spec.default)
+    v, t = param.value, param.type_
+    T = Parameter.Type
+    try:
+        if kind == 'float' and t == T.INTEGER:
+            return Parameter(param.name, T.DOUBLE, float(v))
+        if kind == 'int' and t == T.DOUBLE and math.isfinite(v) and float(v).is_integer():
+            return Parameter(param.name, T.INTEGER, int(v))
+        if kind == 'float_list' and t in (T.INTEGER_ARRAY, T.DOUBLE_ARRAY, T.INTEGER, T.DOUBLE):
+            if validation.check(spec, list(v) if t in (T.INTEGER_ARRAY, T.DOUBLE_ARRAY) else v) is None:
+                return Parameter(param.name, T.DOUBLE_ARRAY, to_ros_value(
+                    spec, list(v) if t in (T.INTEGER_ARRAY, T.DOUBLE_ARRAY) else v))
+    except (TypeError, ValueError, OverflowError):
+        pass
+    return param
+
+
+def _plain(value):
+    """A ROS parameter value as plain Python (array.array -> list)."""
+    if value is not None and not isinstance(value, (str, bytes, bool, int, float)) and hasattr(value, '__iter__'):
+        return list(value)
+    return value
+
+
 class ParameterSet:
     """Declares ROS parameters from ParamSpecs and checks every set against them.
 
-    `on_change(name, value)` is called for each accepted runtime change (after all checks of the
-    batch passed); it may raise ValueError to refuse (e.g. a controller's set_param), and its message
-    becomes the refusal reason.
+    Declared statically typed. A set goes through three stages, as rclpy intends them:
+      pre-set     an int where a float is meant becomes the declared type (nothing else changes);
+      validation  every parameter of the batch against its spec (the one validator), then
+                  `on_check(changes)` for the whole batch (e.g. a dry run of a controller's
+                  cross-parameter checks); it may raise ValueError, whose message is the reason;
+      post-set    `on_change(name, value)` applies each accepted change.
+    The node's set_parameters service is made all-or-nothing for a batch, and names an unknown
+    parameter (with the nearest known one) instead of rclpy's bare "undeclared parameter(s)".
     """
 
-    def __init__(self, node, specs: Iterable, on_change: Callable[[str, Any], None] | None = None):
+    def __init__(self, node, specs: Iterable, on_change: Callable[[str, Any], None] | None = None,
+                 on_check: Callable[[Dict[str, Any]], None] | None = None):
         self.node = node
         self.specs = {s.name: s for s in specs}
         self.on_change = on_change
+        self.on_check = on_check
         self._declaring = True
+        sets = getattr(node, '_fo_parameter_sets', None)
+        if sets is None:
+            sets = node._fo_parameter_sets = []
+            _guard_parameter_services(node)
+        sets.append(self)
+        node.add_pre_set_parameters_callback(self._pre_set)
         node.add_on_set_parameters_callback(self._on_set)
+        node.add_post_set_parameters_callback(self._post_set)
+        overrides = getattr(node, '_parameter_overrides', {})   # from --params-file and -p
         for spec in self.specs.values():
+            if spec.name in overrides:
+                given = _as_declared_type(spec, overrides[spec.name])
+                reason = validation.check(spec, _plain(given.value))
+                if reason is not None:
+                    raise ValueError(f'{node.get_name()}: {reason}')
+                # rclpy declares with the override as given (no pre-set stage): give it the type.
+                overrides[spec.name] = given
             node.declare_parameter(spec.name, to_ros_value(spec, spec.default), descriptor_for(spec))
         self._declaring = False
 
     def value(self, name: str):
         spec = self.specs[name]
         v = self.node.get_parameter(name).value
-        return to_ros_value(spec, v)
+        return to_ros_value(spec, _plain(v))
 
     def values(self) -> Dict[str, Any]:
         return {name: self.value(name) for name in self.specs}
 
-    def _on_set(self, params) -> SetParametersResult:
+    def _pre_set(self, params):
+        return [_as_declared_type(self.specs[p.name], p) if p.name in self.specs else p for p in params]
+
+    def refusal(self, params) -> str | None:
+        """The reason this set refuses the batch, or None."""
+        changes = {}
         for p in params:
             spec = self.specs.get(p.name)
             if spec is None:
-                continue  # not ours (e.g. use_sim_time): rclpy handles it
-            if p.type_ == p.Type.NOT_SET:
-                return SetParametersResult(successful=False, reason=f"parameter '{p.name}' cannot be unset")
-            reason = check_value(spec, p.value)
+                continue  # not ours (another set's, or use_sim_time): checked there
+            if p.type_ == Parameter.Type.NOT_SET:
+                return f"parameter '{p.name}' cannot be unset"
+            if not spec.runtime:
+                return (f"parameter '{p.name}' is read-only: fixed at start "
+                        f"(accepted: {_range_text(spec)})")
+            reason = validation.check(spec, _plain(_as_declared_type(spec, p).value))
             if reason is not None:
-                return SetParametersResult(successful=False, reason=reason)
-        if self._declaring or self.on_change is None:
+                return reason
+            changes[p.name] = validation.validate(spec, _plain(_as_declared_type(spec, p).value))
+        if changes and self.on_check is not None and not self._declaring:
+            try:
+                self.on_check(changes)
+            except ValueError as exc:
+                return str(exc)
+        return None
+
+    def _on_set(self, params) -> SetParametersResult:
+        if self._declaring:
+            for p in params:
+                spec = self.specs.get(p.name)
+                reason = None if spec is None else validation.check(spec, _plain(p.value))
+                if reason is not None:
+                    return SetParametersResult(successful=False, reason=reason)
             return SetParametersResult(successful=True)
+        reason = self.refusal(params)
+        return SetParametersResult(successful=reason is None, reason=reason or '')
+
+    def _post_set(self, params) -> None:
+        if self._declaring or self.on_change is None:
+            return
         for p in params:
-            if p.name in self.specs:
+            spec = self.specs.get(p.name)
+            if spec is not None:
                 try:
-                    self.on_change(p.name, to_ros_value(self.specs[p.name], p.value))
-                except ValueError as exc:
-                    return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
+                    self.on_change(p.name, validation.validate(spec, _plain(p.value)))
+                except ValueError as exc:   # validated above; a failure here is a bug to see
+                    self.node.get_logger().error(f'applying {p.name}: {exc}')
+
+
+def _guard_parameter_services(node) -> None:
+    """Route the node's set_parameters / set_parameters_atomically services through one check of
+    the whole request: an unknown name is refused by name (with the nearest known one), and a
+    batch with any refused value changes nothing."""
+    for srv in list(node.services):
+        name = srv.service_name.rsplit('/', 1)[-1]
+        if name == 'set_parameters':
+            srv.callback = lambda req, resp, _n=node: _set_parameters(_n, req, resp, atomic=False)
+        elif name == 'set_parameters_atomically':
+            srv.callback = lambda req, resp, _n=node: _set_parameters(_n, req, resp, atomic=True)
+
+
+def declared_names(node) -> list:
+    """Every parameter the node declares (ours and rclpy's own)."""
+    return sorted(node.get_parameters_by_prefix('').keys()) or list(ROS_OWN_PARAMS)
+
+
+def _batch_refusal(node, params) -> str | None:
+    declared = declared_names(node)
+    for p in params:
+        if not node.has_parameter(p.name):
+            return f'{node.get_name()}: ' + validation.unknown_text(p.name, declared)
+    for ps in getattr(node, '_fo_parameter_sets', []):
+        reason = ps.refusal(params)
+        if reason is not None:
+            return reason
+    return None
+
+
+def _set_parameters(node, request, response, atomic: bool):
+    params = [Parameter.from_parameter_msg(m) for m in request.parameters]
+    reason = _batch_refusal(node, params)
+    if reason is None and params:
+        try:
+            result = node.set_parameters_atomically(params)
+        except ParameterNotDeclaredException as exc:
+            result = SetParametersResult(successful=False, reason=str(exc))
+    else:
+        result = SetParametersResult(successful=False, reason=reason or 'no parameters given')
+    if atomic:
+        response.result = result
+    else:
+        response.results = [SetParametersResult(successful=result.successful, reason=result.reason)
+                            for _ in params]
+    return response
 
 
 def summary_line(node_name: str, values: Mapping[str, Any], limit: int = 12) -> str:
@@ -436,9 +497,19 @@ def run_node(node_class, args: Sequence[str] | None = None) -> int:
     node = None
     code = 0
     try:
+        files = paramfile.files_from_args(args)
+        try:
+            paramfile.check_files(files)      # one line per file problem, before rcl parses them
+        except paramfile.ParamFileError as exc:
+            print(f'{node_class.__name__}: error: {exc}', file=sys.stderr, flush=True)
+            return 2
         rclpy.init(args=list(args))
         try:
             node = node_class()
+            unknown = [m for f in files for m in paramfile.unknown_keys(
+                f, node.get_name(), declared_names(node), node.get_namespace())]
+            if unknown:
+                raise ValueError('; '.join(unknown))
         except (ValueError, rclpy.exceptions.InvalidParameterValueException,
                 rclpy.exceptions.InvalidParameterTypeException) as exc:
             print(f'{node_class.__name__}: error: {exc}', file=sys.stderr, flush=True)

@@ -89,6 +89,7 @@ class ControllerNode(Node):
         cp = self.ctrl_params.values()
         self.controller = control.make_controller(self.algorithm, cp, self.dt)
         self.controller.reset()
+        self.ctrl_params.on_check = self._check_gains
         self.ctrl_params.on_change = self._set_gain
         self.node_params.on_change = self._set_node_param
 
@@ -127,8 +128,13 @@ class ControllerNode(Node):
         if name == 'input_timeout' and self.mode == 'wall':
             self.watchdog.timer_period_ns = int(value / 4.0 * 1e9)   # keep ticking at a quarter of it
 
+    def _check_gains(self, changes):
+        # Dry run of the controller's own cross-parameter checks (e.g. a PFC that must stay
+        # minimum-phase) on a fresh instance: ValueError -> the batch is refused, nothing changed.
+        type(self.controller)({**self.controller.params(), **changes}, self.dt)
+
     def _set_gain(self, name, value):
-        self.controller.set_param(name, value)  # ValueError -> refused with its message
+        self.controller.set_param(name, value)   # post-set: already checked by _check_gains
         self.set_count += 1
 
     # -- inputs

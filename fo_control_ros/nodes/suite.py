@@ -88,6 +88,34 @@ def node_command(node: str, opts: SuiteOptions, override_dir: str) -> List[str]:
     return cmd + ['--params-file', path]
 
 
+def known_parameters(node: str, algorithm: str) -> list:
+    """The parameters a node of the suite declares (its own, rclpy's, the controller's gains)."""
+    import importlib
+    from fo_control_ros.nodes.common import ROS_OWN_PARAMS
+    mod = importlib.import_module(f'fo_control_ros.nodes.{node}')
+    if node == 'controller':
+        specs = tuple(mod.NODE_PARAMS) + tuple(mod.controller_specs(algorithm))
+    else:
+        specs = tuple(mod.PARAMS)
+    return [s.name for s in specs] + list(ROS_OWN_PARAMS)
+
+
+def check_config(cmds: Dict[str, List[str]], opts: SuiteOptions) -> None:
+    """ParamFileError (a ValueError: one line per problem, naming file, line and key) if any
+    parameter file of any node is unreadable, empty, not valid YAML or gives a node a key it does
+    not declare."""
+    from fo_control_ros import paramfile
+    problems = []
+    for node, cmd in cmds.items():
+        try:
+            paramfile.check_files(paramfile.files_from_args(cmd),
+                                  {node: known_parameters(node, opts.algorithm)})
+        except paramfile.ParamFileError as exc:
+            problems += [line for line in str(exc).splitlines() if line not in problems]
+    if problems:
+        raise paramfile.ParamFileError('\n'.join(problems))
+
+
 class Suite:
     """A set of node processes started together and stopped together."""
 
@@ -111,8 +139,9 @@ class Suite:
         if self.opts.record and 'recorder' not in nodes:
             nodes.insert(0, 'recorder')  # record from the first step
         self._tmp = tempfile.TemporaryDirectory(prefix='fo_suite_')
-        for node in nodes:
-            cmd = node_command(node, self.opts, self._tmp.name)
+        cmds = {node: node_command(node, self.opts, self._tmp.name) for node in nodes}
+        check_config(cmds, self.opts)   # every file once, before any node starts
+        for node, cmd in cmds.items():
             out = None
             if self.log_dir:
                 os.makedirs(self.log_dir, exist_ok=True)
