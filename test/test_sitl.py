@@ -96,7 +96,8 @@ def test_mavutil_client_sees_heartbeat_attitude_and_arms():
         # OFFBOARD without streamed setpoints is refused, like PX4.
         assert ack(c, D.MAV_CMD_DO_SET_MODE, [1, 6, 0]) == D.MAV_RESULT_TEMPORARILY_REJECTED
         # Anything not implemented gets an explicit UNSUPPORTED.
-        assert ack(c, D.MAV_CMD_NAV_TAKEOFF, []) == D.MAV_RESULT_UNSUPPORTED
+        assert ack(c, D.MAV_CMD_NAV_TAKEOFF, []) == D.MAV_RESULT_TEMPORARILY_REJECTED   # disarmed
+        assert ack(c, D.MAV_CMD_DO_SET_SERVO, [1, 1500]) == D.MAV_RESULT_UNSUPPORTED
         # AUTOPILOT_VERSION on request.
         assert ack(c, D.MAV_CMD_REQUEST_MESSAGE, [D.MAVLINK_MSG_ID_AUTOPILOT_VERSION]) == D.MAV_RESULT_ACCEPTED
         ver = recv(c, 'AUTOPILOT_VERSION')
@@ -240,6 +241,20 @@ def _blast(port, frames, counter, base, batch=500, timeout=60.0):
         s.close()
 
 
+def _nan_obeyed(frames):
+    """(frames whose only non-finite fields are ones the spec lets be NaN, commands among them)."""
+    from fo_control_ros.mavlink.vehicle import NAN_ALLOWED, _finite_except
+    mav = D.MAVLink(None)
+    obeyed = cmds = 0
+    for f in frames:
+        m = mav.parse_char(f)
+        allowed = NAN_ALLOWED.get(m.get_type())
+        if allowed and _finite_except(m, allowed):
+            obeyed += 1
+            cmds += m.get_type() in ('COMMAND_LONG', 'COMMAND_INT')
+    return obeyed, cmds
+
+
 def test_fuzz_1e5_frames_at_vehicle_no_crash_all_counted_no_nan_in_plant():
     n = 100_000
     frames, kinds = fuzz.at_vehicle(n, seed=5)
@@ -251,15 +266,19 @@ def test_fuzz_1e5_frames_at_vehicle_no_crash_all_counted_no_nan_in_plant():
         c = {k: v.counters[k] - base.get(k, 0) for k in v.counters.snapshot()}
         per_kind = {k: kinds.count(k) for k in fuzz.KINDS}
         assert c['datagrams'] == n
-        # Every datagram is rejected somewhere: by the intake, or (valid frames addressed to
-        # another system) by the target check.
-        assert c['bad_datagrams'] + c['wrong_target'] == n
+        # NaN frames: obeyed where the spec gives NaN a meaning (unused command params, mission
+        # item params, a PARAM_SET that is then refused), rejected and counted everywhere else.
+        obeyed, obeyed_cmds = _nan_obeyed([f for f, k in zip(frames, kinds) if k == 'nan'])
+        assert 0 < obeyed < per_kind['nan']
+        assert c['nan_unused'] == obeyed and c['nan_rejected'] == per_kind['nan'] - obeyed
+        # Every other datagram is rejected somewhere: by the intake, or (valid frames addressed
+        # to another system) by the target check.
+        assert c['bad_datagrams'] + c['wrong_target'] + obeyed == n
         assert c['wrong_target'] == per_kind['wrong_sysid']
-        assert c['nan_rejected'] == per_kind['nan']
         assert c['truncated'] >= per_kind['truncated'] and c['bad_crc'] >= per_kind['bad_crc']
-        assert c['frames_ok'] == c['wrong_target']
+        assert c['frames_ok'] == c['wrong_target'] + obeyed
         assert c['setpoints_torque'] + c['setpoints_rate'] + c['setpoints_attitude'] == 0
-        assert c['commands'] == 0 and not v.armed
+        assert c['commands'] == obeyed_cmds     # each answered (ACK), none dropped
         assert c['nonfinite_torque_blocked'] == 0
         st = v.state()
         assert np.all(np.isfinite(st['angles'])) and np.all(np.isfinite(st['body_rates']))

@@ -23,11 +23,17 @@ PX4_MAIN_POSCTL = 3
 PX4_MAIN_AUTO = 4
 PX4_MAIN_OFFBOARD = 6
 PX4_MAIN_STABILIZED = 7
+PX4_SUB_AUTO_TAKEOFF = 2
 PX4_SUB_AUTO_LOITER = 3
+PX4_SUB_AUTO_RTL = 5
+PX4_SUB_AUTO_LAND = 6
+_PX4_AUTO_SUBS = {1: 'READY', 2: 'TAKEOFF', 3: 'LOITER', 4: 'MISSION', 5: 'RTL', 6: 'LAND', 8: 'FOLLOW_TARGET',
+                  9: 'PRECLAND'}
 # ArduPilot copter mode numbers.
 APM_STABILIZE = 0
 APM_GUIDED = 4
 APM_LOITER = 5
+APM_LAND = 9
 APM_GUIDED_NOGPS = 20
 
 # MAVLink epoch for signing timestamps: 1 Jan 2015, units of 10 us.
@@ -51,15 +57,15 @@ def px4_main_mode(custom_mode: int) -> int:
 
 def mode_name(flavour: str, custom_mode: int) -> str:
     if flavour == 'ardupilot':
-        return {APM_STABILIZE: 'STABILIZE', APM_GUIDED: 'GUIDED', APM_LOITER: 'LOITER',
-                APM_GUIDED_NOGPS: 'GUIDED_NOGPS'}.get(int(custom_mode), f'MODE_{int(custom_mode)}')
+        from pymavlink import mavutil      # ArduCopter's mode table (LAND, RTL, BRAKE, ...)
+        return mavutil.mode_mapping_acm.get(int(custom_mode), f'MODE_{int(custom_mode)}')
     main = px4_main_mode(custom_mode)
     sub = (int(custom_mode) >> 24) & 0xFF
     names = {PX4_MAIN_MANUAL: 'MANUAL', 2: 'ALTCTL', PX4_MAIN_POSCTL: 'POSCTL', PX4_MAIN_AUTO: 'AUTO',
              5: 'ACRO', PX4_MAIN_OFFBOARD: 'OFFBOARD', PX4_MAIN_STABILIZED: 'STABILIZED'}
     name = names.get(main, f'MAIN_{main}')
-    if main == PX4_MAIN_AUTO and sub == PX4_SUB_AUTO_LOITER:
-        name = 'AUTO.LOITER'
+    if main == PX4_MAIN_AUTO and sub in _PX4_AUTO_SUBS:
+        name = 'AUTO.' + _PX4_AUTO_SUBS[sub]
     return name
 
 

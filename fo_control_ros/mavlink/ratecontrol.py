@@ -45,10 +45,17 @@ class RateController:
         self.J = np.asarray(inertia, float)
         self.torque_limit = np.asarray(torque_limit, float)
         self.dt = float(dt)
-        self.g = gains or RateGains()
+        self.set_gains(gains or RateGains())
+        self.reset()
+
+    def set_gains(self, gains: RateGains | None = None, **fields):
+        """Replace the gains (whole, or named fields of them: the parameter protocol sets one
+        value at a time). The integrator keeps its state."""
+        from dataclasses import replace
+        g = gains if gains is not None else self.g
+        self.g = replace(g, **fields) if fields else g
         self._p, self._i, self._d = (np.asarray(x, float) for x in (self.g.p, self.g.i, self.g.d))
         self._ff, self._ilim = np.asarray(self.g.ff, float), np.asarray(self.g.i_limit, float)
-        self.reset()
 
     def reset(self):
         self.integral = np.zeros(3)

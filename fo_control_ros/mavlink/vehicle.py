@@ -8,6 +8,14 @@ ATTITUDE sample has arrived, so a run does not depend on machine load. Sim time 
 telemetry streams, the OFFBOARD pre-stream rule and the setpoint-loss failsafe; HEARTBEAT is sent
 on wall time, as a link-liveness signal should be.
 
+Ground-station protocols as the MAVLink spec describes them (what MAVSDK, QGroundControl and
+MAVProxy use): commands with NaN in unused params, the parameter protocol over a typed table
+(params.py), the mission protocol (upload stored, download, clear), HOME_POSITION, TIMESYNC,
+AUTOPILOT_VERSION, the SET_MODE message, SYS_STATUS with the pre-arm bit, EXTENDED_SYS_STATE, and
+a NAK to every MAVLink FTP request (no file system here). The plant is attitude-only: the vehicle
+counts as in the air while armed; LAND levels it, reports landing for `land_time` s, then
+reports on-ground and disarms (as PX4 and ArduPilot do after touchdown).
+
 Networking as PX4 SITL: a UDP socket bound on 127.0.0.1; it sends to the configured remotes (e.g.
 the bridge's udpin port, or 14540 for MAVSDK) and to every address that sent it a valid frame.
 """
@@ -24,16 +32,32 @@ from fo_control_ros.models import kinematics
 
 from . import link
 from .link import Counters, Intake
+from .params import ParamTable
 from .ratecontrol import RateController, RateGains
 
 # Telemetry streams: name -> default rate (Hz). ATTITUDE at 250 Hz as the issue asks; the others
 # are PX4's onboard-link defaults.
-DEFAULT_RATES = {'ATTITUDE': 250.0, 'ATTITUDE_QUATERNION': 50.0, 'HIGHRES_IMU': 50.0, 'SYS_STATUS': 5.0}
+DEFAULT_RATES = {'ATTITUDE': 250.0, 'ATTITUDE_QUATERNION': 50.0, 'HIGHRES_IMU': 50.0, 'SYS_STATUS': 5.0,
+                 'EXTENDED_SYS_STATE': 5.0, 'HOME_POSITION': 0.5}
+
+# Float fields in which the MAVLink spec lets NaN mean "unused / default" (MAVSDK fills unused
+# command params with NaN). PARAM_SET may carry NaN: it is refused with a PARAM_VALUE answer.
+NAN_ALLOWED = {
+    'COMMAND_LONG': ('param1', 'param2', 'param3', 'param4', 'param5', 'param6', 'param7'),
+    'COMMAND_INT': ('param1', 'param2', 'param3', 'param4', 'z'),
+    'MISSION_ITEM_INT': ('param1', 'param2', 'param3', 'param4'),
+    'MISSION_ITEM': ('param1', 'param2', 'param3', 'param4'),
+    'PARAM_SET': ('param_value',),
+}
+HOME = (47.397742, 8.545594, 488.0)   # deg, deg, m AMSL: PX4 SITL's default home
+FTP_NAK, FTP_ERR_FILE_NOT_FOUND, FTP_ERR_UNKNOWN_COMMAND = 129, 10, 7
 
 VEHICLE_COUNTERS = link.INTAKE_COUNTERS + (
     'commands', 'commands_unsupported', 'wrong_target', 'setpoints_torque', 'setpoints_rate',
     'setpoints_attitude', 'setpoints_ignored', 'setpoints_outside_offboard', 'offboard_refused',
-    'offboard_lost', 'nonfinite_torque_blocked', 'overruns', 'lockstep_timeouts', 'ticks', 'handler_errors')
+    'offboard_lost', 'nonfinite_torque_blocked', 'overruns', 'lockstep_timeouts', 'ticks', 'handler_errors',
+    'command_invalid', 'nan_unused', 'params_sent', 'param_set', 'param_rejected', 'param_unknown',
+    'mission_items', 'mission_errors', 'timesync', 'set_mode_msg', 'ftp_nak', 'messages_ignored')
 
 
 @dataclass
@@ -51,6 +75,7 @@ class VehicleConfig:
     setpoint_timeout: float = 0.5          # s without setpoints -> leave OFFBOARD, level out
     signing_key: bytes | None = field(default=None, repr=False)
     rate_gains: dict | None = None
+    land_time: float = 1.0                 # s from LAND to touchdown (then on ground, disarmed)
 
     def __post_init__(self):
         link.dialect(self.flavour)
@@ -59,10 +84,36 @@ class VehicleConfig:
                 raise ValueError(f'rates: unknown stream {name!r} (accepted: {sorted(DEFAULT_RATES)})')
             if not (isinstance(hz, (int, float)) and math.isfinite(hz) and hz >= 0):
                 raise ValueError(f'rates.{name}: expected a rate in Hz >= 0 (0 disables), got {hz!r}')
-        for k in ('lockstep_timeout', 'offboard_prestream', 'setpoint_timeout'):
+        for k in ('lockstep_timeout', 'offboard_prestream', 'setpoint_timeout', 'land_time'):
             v = getattr(self, k)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f'{k}: expected a positive number of seconds, got {v!r}')
+
+
+def _finite_except(msg, allowed) -> bool:
+    """True if every float field of msg outside `allowed` is finite."""
+    for name in msg._fieldnames:
+        if name in allowed:
+            continue
+        v = getattr(msg, name)
+        if isinstance(v, float) and not math.isfinite(v):
+            return False
+        if isinstance(v, list) and any(isinstance(x, float) and not math.isfinite(x) for x in v):
+            return False
+    return True
+
+
+class VehicleIntake(Intake):
+    """The link intake, with NaN accepted where the spec gives it a meaning (NAN_ALLOWED)."""
+
+    def _classify(self, m):
+        kind = super()._classify(m)
+        if kind == 'nan_rejected':
+            allowed = NAN_ALLOWED.get(m.get_type())
+            if allowed and _finite_except(m, allowed):
+                self.counters.inc('nan_unused')
+                return None
+        return kind
 
 
 class _PeerFile:
@@ -99,7 +150,7 @@ class SitlVehicle:
         self.peers = set((h, int(p)) for h, p in self.cfg.remotes)
         self.mav = self.d.MAVLink(_PeerFile(self.sock, self.peers), self.cfg.sysid, self.cfg.compid)
         link.setup_signing(self.mav, self.cfg.signing_key)
-        self.intake = Intake(self.mav, self.counters)
+        self.intake = VehicleIntake(self.mav, self.counters)
 
         self.rate_ctl = RateController(self.vehicle.inertia, self.vehicle.torque_limit, self.dt,
                                        RateGains.from_dict(self.cfg.rate_gains))
@@ -123,6 +174,11 @@ class SitlVehicle:
         self.applied = np.zeros(3)
         self.max_abs_torque = 0.0
         self.events = []                # (sim t, text) of mode changes and failsafes
+        self.landed_state = self.d.MAV_LANDED_STATE_ON_GROUND
+        self.land_t = None              # sim time LAND began
+        self.params = ParamTable(self)
+        self.missions = {}              # mission_type -> list of MISSION_ITEM_INT
+        self._upload = None             # (mission_type, count, items, peer sysid, compid)
         self._stop = threading.Event()
         self._thread = None
         self._last_heartbeat = -math.inf
@@ -155,6 +211,7 @@ class SitlVehicle:
             return {'t': self.t, 'armed': self.armed, 'custom_mode': self.custom_mode,
                     'mode': link.mode_name(self.flavour, self.custom_mode),
                     'offboard': link.is_offboard(self.flavour, self.custom_mode),
+                    'landed_state': self.landed_state,
                     'angles': np.array(self.plant.angles), 'body_rates': np.array(self.plant.body_rates)}
 
     # ---------------------------------------------------------------- main loop
@@ -235,6 +292,7 @@ class SitlVehicle:
             self.tick += 1
             self.counters.inc('ticks')
             self._check_setpoint_loss()
+            self._check_landing()
         self._telemetry()
 
     def _torque(self) -> np.ndarray:
@@ -304,9 +362,17 @@ class SitlVehicle:
                 self.mav.highres_imu_send(t_us, acc[0], acc[1], acc[2], w[0], w[1], w[2],
                                           0.2, 0.0, 0.4, 1013.25, 0.0, 0.0, 25.0, 0x3F)
             elif name == 'SYS_STATUS':
-                sensors = 0x3F  # 3D gyro, accel, mag, abs/diff pressure, GPS
+                # 3D gyro, accel, mag, abs/diff pressure, GPS, and the pre-arm check bit, all
+                # present, enabled and healthy: MAVSDK reads the last one as "armable".
+                sensors = 0x3F | self.d.MAV_SYS_STATUS_PREARM_CHECK
                 self.mav.sys_status_send(sensors, sensors, sensors, 250, 12600, 500, 90,
                                          0, 0, 0, 0, 0, 0)
+            elif name == 'EXTENDED_SYS_STATE':
+                self.mav.extended_sys_state_send(self.d.MAV_VTOL_STATE_UNDEFINED, self.landed_state)
+            elif name == 'HOME_POSITION':
+                lat, lon, alt = HOME
+                self.mav.home_position_send(int(lat * 1e7), int(lon * 1e7), int(alt * 1000), 0.0, 0.0, 0.0,
+                                            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, t_us)
 
     def _send_heartbeat(self):
         self._last_heartbeat = time.monotonic()
@@ -327,35 +393,179 @@ class SitlVehicle:
 
     def _handle(self, m):
         t = m.get_type()
-        if t in ('COMMAND_LONG', 'COMMAND_INT', 'SET_ACTUATOR_CONTROL_TARGET', 'SET_ATTITUDE_TARGET'):
+        if hasattr(m, 'target_system') and t != 'FILE_TRANSFER_PROTOCOL':
             if not self._targets_me(m):
                 self.counters.inc('wrong_target')
                 return
-        if t == 'COMMAND_LONG':
-            self._command(m, m.command, (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7))
-        elif t == 'COMMAND_INT':
-            self._command(m, m.command, (m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y), m.z))
-        elif t == 'SET_ACTUATOR_CONTROL_TARGET':
-            if m.group_mlx != 0:
+        h = self._HANDLERS.get(t)
+        if h is None:
+            self.counters.inc('messages_ignored')   # e.g. a GCS HEARTBEAT: nothing to do
+            return
+        h(self, m)
+
+    def _on_command_long(self, m):
+        self._command(m, m.command, (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7))
+
+    def _on_command_int(self, m):
+        self._command(m, m.command, (m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y), m.z))
+
+    def _on_actuator_target(self, m):
+        if m.group_mlx != 0:
+            self.counters.inc('setpoints_ignored')
+            return
+        controls = np.clip(np.asarray(m.controls[:4], float), -1.0, 1.0)
+        self._accept_setpoint(('torque', controls), m.time_usec, 'setpoints_torque')
+
+    def _on_attitude_target(self, m):
+        mask = int(m.type_mask)
+        thrust = float(m.thrust)
+        if mask & 0x80:   # attitude ignored: body rates (each ignored axis commands zero rate)
+            rates = np.array([0.0 if mask & 1 else m.body_roll_rate,
+                              0.0 if mask & 2 else m.body_pitch_rate,
+                              0.0 if mask & 4 else m.body_yaw_rate])
+            self._accept_setpoint(('rate', rates, thrust), m.time_boot_ms * 1000, 'setpoints_rate')
+        else:
+            q = np.asarray(m.q, float)
+            if not np.linalg.norm(q) > 1e-6:
                 self.counters.inc('setpoints_ignored')
                 return
-            controls = np.clip(np.asarray(m.controls[:4], float), -1.0, 1.0)
-            self._accept_setpoint(('torque', controls), m.time_usec, 'setpoints_torque')
-        elif t == 'SET_ATTITUDE_TARGET':
-            mask = int(m.type_mask)
-            thrust = float(m.thrust)
-            if mask & 0x80:   # attitude ignored: body rates (each ignored axis commands zero rate)
-                rates = np.array([0.0 if mask & 1 else m.body_roll_rate,
-                                  0.0 if mask & 2 else m.body_pitch_rate,
-                                  0.0 if mask & 4 else m.body_yaw_rate])
-                self._accept_setpoint(('rate', rates, thrust), m.time_boot_ms * 1000, 'setpoints_rate')
-            else:
-                q = np.asarray(m.q, float)
-                if not np.linalg.norm(q) > 1e-6:
-                    self.counters.inc('setpoints_ignored')
+            self._accept_setpoint(('attitude', kinematics.quaternion_to_euler(q), thrust),
+                                  m.time_boot_ms * 1000, 'setpoints_attitude')
+
+    # ---------------------------------------------------------------- parameter protocol
+    def _send_param(self, i, p, dest=None):
+        name = p.name.encode()
+        self.mav.param_value_send(name, self.params.encode(p), p.ptype, len(self.params.params), i)
+        self.counters.inc('params_sent')
+
+    def _on_param_request_list(self, m):
+        with self.lock:
+            for i, p in enumerate(self.params.params):
+                self._send_param(i, p)
+
+    def _on_param_request_read(self, m):
+        name = _text(m.param_id)
+        with self.lock:
+            hit = self.params.lookup(name, int(m.param_index))
+            if hit is None:
+                self.counters.inc('param_unknown')
+                self._event(f'param {name or m.param_index}: no such parameter')
+                return
+            self._send_param(*hit)
+
+    def _on_param_set(self, m):
+        name = _text(m.param_id)
+        with self.lock:
+            try:
+                i, p = self.params.set(name, float(m.param_value), int(m.param_type))
+                self.counters.inc('param_set')
+            except ValueError as exc:
+                hit = self.params.lookup(name)
+                self.counters.inc('param_unknown' if hit is None else 'param_rejected')
+                self._event(f'PARAM_SET refused: {exc}')
+                if hit is None:
                     return
-                self._accept_setpoint(('attitude', kinematics.quaternion_to_euler(q), thrust),
-                                      m.time_boot_ms * 1000, 'setpoints_attitude')
+                i, p = hit           # answer with the unchanged value, as the protocol asks
+            self._send_param(i, p)
+
+    # ---------------------------------------------------------------- mission protocol
+    def _on_mission_request_list(self, m):
+        items = self.missions.get(int(m.mission_type), [])
+        self.mav.mission_count_send(m.get_srcSystem(), m.get_srcComponent(), len(items), m.mission_type)
+
+    def _on_mission_request(self, m):
+        items = self.missions.get(int(m.mission_type), [])
+        seq = int(m.seq)
+        if seq >= len(items):
+            self.counters.inc('mission_errors')
+            self.mav.mission_ack_send(m.get_srcSystem(), m.get_srcComponent(), self.d.MAV_MISSION_INVALID_SEQUENCE,
+                                      m.mission_type)
+            return
+        it = items[seq]
+        self.mav.mission_item_int_send(m.get_srcSystem(), m.get_srcComponent(), seq, it.frame, it.command,
+                                       it.current, it.autocontinue, it.param1, it.param2, it.param3, it.param4,
+                                       it.x, it.y, it.z, it.mission_type)
+
+    def _on_mission_count(self, m):
+        n, mt = int(m.count), int(m.mission_type)
+        if n == 0:
+            self.missions[mt] = []
+            self._upload = None
+            self.mav.mission_ack_send(m.get_srcSystem(), m.get_srcComponent(), self.d.MAV_MISSION_ACCEPTED, mt)
+            return
+        self._upload = (mt, n, [], m.get_srcSystem(), m.get_srcComponent())
+        self.mav.mission_request_int_send(m.get_srcSystem(), m.get_srcComponent(), 0, mt)
+
+    def _on_mission_item(self, m):
+        up = self._upload
+        if up is None or int(m.mission_type) != up[0]:
+            self.counters.inc('mission_errors')
+            self.mav.mission_ack_send(m.get_srcSystem(), m.get_srcComponent(), self.d.MAV_MISSION_DENIED,
+                                      m.mission_type)
+            return
+        mt, n, items, sysid, compid = up
+        if int(m.seq) != len(items):     # out of order: ask again for the one we need
+            self.counters.inc('mission_errors')
+            self.mav.mission_request_int_send(sysid, compid, len(items), mt)
+            return
+        if m.get_type() == 'MISSION_ITEM':   # float lat/lon: store as MISSION_ITEM_INT
+            m = self.d.MAVLink_mission_item_int_message(
+                m.target_system, m.target_component, m.seq, m.frame, m.command, m.current, m.autocontinue,
+                m.param1, m.param2, m.param3, m.param4, int(round(m.x * 1e7)), int(round(m.y * 1e7)), m.z, mt)
+        items.append(m)
+        self.counters.inc('mission_items')
+        if len(items) < n:
+            self.mav.mission_request_int_send(sysid, compid, len(items), mt)
+        else:
+            self.missions[mt] = items
+            self._upload = None
+            self.mav.mission_ack_send(sysid, compid, self.d.MAV_MISSION_ACCEPTED, mt)
+
+    def _on_mission_clear_all(self, m):
+        self.missions[int(m.mission_type)] = []
+        self.mav.mission_ack_send(m.get_srcSystem(), m.get_srcComponent(), self.d.MAV_MISSION_ACCEPTED,
+                                  m.mission_type)
+
+    def _on_mission_ack(self, m):
+        pass   # the end of a download: nothing to do
+
+    # ---------------------------------------------------------------- other protocols
+    def _on_timesync(self, m):
+        self.counters.inc('timesync')
+        if m.tc1 == 0:     # a request: answer with our clock (ns), echoing theirs
+            self.mav.timesync_send(time.monotonic_ns(), m.ts1)
+
+    def _on_set_mode(self, m):
+        """The SET_MODE message (deprecated by DO_SET_MODE but still sent by ground stations)."""
+        self.counters.inc('set_mode_msg')
+        cm = int(m.custom_mode)
+        p = (float(m.base_mode), float(cm), 0.0) if self.flavour == 'ardupilot' else \
+            (float(m.base_mode), float(link.px4_main_mode(cm)), float((cm >> 24) & 0xFF))
+        with self.lock:
+            result = self._do_set_mode(p)
+        if self.flavour == 'ardupilot':   # ArduPilot acknowledges SET_MODE with the message id
+            self._ack(m, self.d.MAVLINK_MSG_ID_SET_MODE, result)
+
+    def _on_ftp(self, m):
+        """No file system: NAK every request so clients fall back (e.g. to PARAM_REQUEST_LIST)."""
+        if m.target_system not in (0, self.cfg.sysid):
+            self.counters.inc('wrong_target')
+            return
+        req = bytes(m.payload)
+        opcode = req[3]
+        if opcode in (FTP_NAK, 128):     # a reply, not a request
+            return
+        self.counters.inc('ftp_nak')
+        seq = (int.from_bytes(req[0:2], 'little') + 1) & 0xFFFF
+        err = FTP_ERR_FILE_NOT_FOUND if opcode in (3, 4, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16) \
+            else FTP_ERR_UNKNOWN_COMMAND
+        out = bytearray(251)
+        out[0:2] = seq.to_bytes(2, 'little')
+        out[2], out[3], out[4], out[5] = req[2], FTP_NAK, 1, opcode
+        out[12] = err
+        self.mav.file_transfer_protocol_send(0, m.get_srcSystem(), m.get_srcComponent(), list(out))
+
+    _HANDLERS = {}
 
     def _accept_setpoint(self, sp, stamp_us, counter):
         with self.lock:
@@ -377,38 +587,104 @@ class SitlVehicle:
         d = self.d
         self.counters.inc('commands')
         with self.lock:
-            if cmd == d.MAV_CMD_COMPONENT_ARM_DISARM:
-                arm = p[0] >= 0.5
-                if arm and not self.armed:
-                    self.rate_ctl.reset()
-                    self.yaw_hold = float(self.plant.angles[2])
-                self.armed = arm
-                self._event('armed' if arm else 'disarmed')
-                self._ack(m, cmd, d.MAV_RESULT_ACCEPTED)
+            result = self._run_command(m, cmd, p)
+            if result is not None:
+                self._ack(m, cmd, result)
+                if result == d.MAV_RESULT_DENIED:
+                    self.counters.inc('command_invalid')
+            if cmd in (d.MAV_CMD_COMPONENT_ARM_DISARM, d.MAV_CMD_DO_SET_MODE, d.MAV_CMD_NAV_LAND,
+                       d.MAV_CMD_NAV_TAKEOFF):
                 self._send_heartbeat()
-            elif cmd == d.MAV_CMD_DO_SET_MODE:
-                self._ack(m, cmd, self._do_set_mode(p))
-                self._send_heartbeat()
-            elif cmd == d.MAV_CMD_SET_MESSAGE_INTERVAL:
-                self._ack(m, cmd, self._message_interval(int(p[0]), p[1]))
-            elif cmd == d.MAV_CMD_GET_MESSAGE_INTERVAL:
-                name = self._stream_name(int(p[0]))
-                if name is None:
-                    self._ack(m, cmd, d.MAV_RESULT_DENIED)
-                else:
-                    iv = self.intervals_us[name]
-                    self.mav.message_interval_send(int(p[0]), iv if iv > 0 else -1)
-                    self._ack(m, cmd, d.MAV_RESULT_ACCEPTED)
-            elif cmd == d.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES or (
-                    cmd == d.MAV_CMD_REQUEST_MESSAGE and int(p[0]) == d.MAVLINK_MSG_ID_AUTOPILOT_VERSION):
-                self._ack(m, cmd, d.MAV_RESULT_ACCEPTED)
-                self._send_autopilot_version()
-            elif cmd == d.MAV_CMD_REQUEST_MESSAGE and int(p[0]) == d.MAVLINK_MSG_ID_HEARTBEAT:
-                self._ack(m, cmd, d.MAV_RESULT_ACCEPTED)
-                self._send_heartbeat()
-            else:
-                self.counters.inc('commands_unsupported')
-                self._ack(m, cmd, d.MAV_RESULT_UNSUPPORTED)
+
+    def _run_command(self, m, cmd, p):
+        """Execute one command; returns the MAV_RESULT to acknowledge with (None: acknowledged
+        already). NaN in a param means "unused": a required param that is NaN is DENIED."""
+        d = self.d
+        if cmd == d.MAV_CMD_COMPONENT_ARM_DISARM:
+            if not math.isfinite(p[0]):
+                return d.MAV_RESULT_DENIED
+            arm = p[0] >= 0.5
+            if arm and not self.armed:
+                self.rate_ctl.reset()
+                self.yaw_hold = float(self.plant.angles[2])
+                self.landed_state = d.MAV_LANDED_STATE_IN_AIR   # attitude-only plant: airborne when armed
+                self.land_t = None
+                self._event('armed')
+            elif not arm and self.armed:
+                self.landed_state = d.MAV_LANDED_STATE_ON_GROUND
+                self.land_t = None
+                self._event('disarmed')
+            self.armed = arm
+            return d.MAV_RESULT_ACCEPTED
+        if cmd == d.MAV_CMD_DO_SET_MODE:
+            if not (math.isfinite(p[0]) and math.isfinite(p[1])):
+                return d.MAV_RESULT_DENIED
+            return self._do_set_mode((p[0], p[1], p[2] if math.isfinite(p[2]) else 0.0))
+        if cmd == d.MAV_CMD_NAV_LAND:
+            return self._start_land()
+        if cmd == d.MAV_CMD_NAV_TAKEOFF:
+            if not self.armed:
+                return d.MAV_RESULT_TEMPORARILY_REJECTED
+            self._event('takeoff (attitude-only plant: in the air)')
+            return d.MAV_RESULT_ACCEPTED
+        if cmd == d.MAV_CMD_SET_MESSAGE_INTERVAL:
+            if not (math.isfinite(p[0]) and math.isfinite(p[1])):
+                return d.MAV_RESULT_DENIED
+            return self._message_interval(int(p[0]), p[1])
+        if cmd == d.MAV_CMD_GET_MESSAGE_INTERVAL:
+            name = self._stream_name(int(p[0])) if math.isfinite(p[0]) else None
+            if name is None:
+                return d.MAV_RESULT_DENIED
+            iv = self.intervals_us[name]
+            self.mav.message_interval_send(int(p[0]), iv if iv > 0 else -1)
+            return d.MAV_RESULT_ACCEPTED
+        if cmd == d.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            self._ack(m, cmd, d.MAV_RESULT_ACCEPTED)
+            self._send_autopilot_version()
+            return None
+        if cmd == d.MAV_CMD_REQUEST_MESSAGE:
+            if not math.isfinite(p[0]):
+                return d.MAV_RESULT_DENIED
+            send = self._one_shot(int(p[0]))
+            if send is None:
+                return d.MAV_RESULT_UNSUPPORTED
+            self._ack(m, cmd, d.MAV_RESULT_ACCEPTED)   # ACK first, then the message (as PX4)
+            send()
+            return None
+        self.counters.inc('commands_unsupported')
+        return d.MAV_RESULT_UNSUPPORTED
+
+    def _one_shot(self, msgid):
+        d = self.d
+        if msgid == d.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            return self._send_autopilot_version
+        if msgid == d.MAVLINK_MSG_ID_HEARTBEAT:
+            return self._send_heartbeat
+        name = self._stream_name(msgid)
+        if name is None:
+            return None
+        t_us = int(round(self.tick * self.dt * 1e6))
+        return lambda: self._send_stream(name, t_us, self.plant.measure())
+
+    def _start_land(self):
+        d = self.d
+        if not self.armed:
+            return d.MAV_RESULT_TEMPORARILY_REJECTED
+        self.landed_state = d.MAV_LANDED_STATE_LANDING
+        self.land_t = self.t
+        self.yaw_hold = float(self.plant.angles[2])
+        mode = link.APM_LAND if self.flavour == 'ardupilot' else \
+            link.px4_custom_mode(link.PX4_MAIN_AUTO, link.PX4_SUB_AUTO_LAND)
+        self._set_mode(mode, f'mode {link.mode_name(self.flavour, mode)}: landing')
+        return d.MAV_RESULT_ACCEPTED
+
+    def _check_landing(self):
+        if self.land_t is not None and self.armed and self.t - self.land_t >= self.cfg.land_time:
+            self.land_t = None
+            self.landed_state = self.d.MAV_LANDED_STATE_ON_GROUND
+            self.armed = False
+            self._event('landed: disarmed')
+            self._send_heartbeat()
 
     def _do_set_mode(self, p) -> int:
         d = self.d
@@ -416,13 +692,21 @@ class SitlVehicle:
             return d.MAV_RESULT_UNSUPPORTED
         if self.flavour == 'ardupilot':
             mode = int(p[1])
+            if mode == link.APM_LAND:
+                return self._start_land()
             if mode not in (link.APM_STABILIZE, link.APM_GUIDED, link.APM_LOITER, link.APM_GUIDED_NOGPS):
                 return d.MAV_RESULT_UNSUPPORTED
+            self.land_t = None
+            if self.armed:
+                self.landed_state = d.MAV_LANDED_STATE_IN_AIR
+            self.yaw_hold = float(self.plant.angles[2])
             self._set_mode(mode, f'mode {link.mode_name(self.flavour, mode)}')
             return d.MAV_RESULT_ACCEPTED
         main, sub = int(p[1]), int(p[2])
         if main not in (1, 2, 3, 4, 5, 6, 7):
             return d.MAV_RESULT_UNSUPPORTED
+        if main == link.PX4_MAIN_AUTO and sub == link.PX4_SUB_AUTO_LAND:
+            return self._start_land()
         if main == link.PX4_MAIN_OFFBOARD:
             streaming = (self.stream_start_t is not None and
                          self.t - self.setpoint_t <= self.cfg.setpoint_timeout and
@@ -435,6 +719,9 @@ class SitlVehicle:
             sub = 0
         if main == link.PX4_MAIN_AUTO and sub == 0:
             sub = link.PX4_SUB_AUTO_LOITER
+        self.land_t = None
+        if self.armed:
+            self.landed_state = d.MAV_LANDED_STATE_IN_AIR
         self.yaw_hold = float(self.plant.angles[2])
         self._set_mode(link.px4_custom_mode(main, sub), f'mode {link.mode_name("px4", link.px4_custom_mode(main, sub))}')
         return d.MAV_RESULT_ACCEPTED
@@ -475,8 +762,33 @@ class SitlVehicle:
 
     def _send_autopilot_version(self):
         d = self.d
+        # No MAV_PROTOCOL_CAPABILITY_FTP: clients then use PARAM_REQUEST_LIST and plain missions.
         caps = (d.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | d.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET |
-                d.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
+                d.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | d.MAV_PROTOCOL_CAPABILITY_MISSION_INT |
+                (d.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE if self.flavour == 'px4'
+                 else d.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST))
         version = (1 << 24) | (13 << 16) | (0 << 8) | 255 if self.flavour == 'px4' else (4 << 24) | (5 << 16) | 255
         self.mav.autopilot_version_send(caps, version, 0, 0, 1, b'\x00' * 8, b'\x00' * 8, b'\x00' * 8,
                                         0, 0, 0x464F434F4E54524F, [0] * 18)
+
+
+def _text(raw) -> str:
+    """A char[] field as text (pymavlink may hand back str or bytes, NUL-padded)."""
+    if isinstance(raw, bytes):
+        raw = raw.decode('utf-8', 'replace')
+    return raw.split('\x00', 1)[0]
+
+
+SitlVehicle._HANDLERS = {
+    'COMMAND_LONG': SitlVehicle._on_command_long, 'COMMAND_INT': SitlVehicle._on_command_int,
+    'SET_ACTUATOR_CONTROL_TARGET': SitlVehicle._on_actuator_target,
+    'SET_ATTITUDE_TARGET': SitlVehicle._on_attitude_target,
+    'PARAM_REQUEST_LIST': SitlVehicle._on_param_request_list,
+    'PARAM_REQUEST_READ': SitlVehicle._on_param_request_read, 'PARAM_SET': SitlVehicle._on_param_set,
+    'MISSION_REQUEST_LIST': SitlVehicle._on_mission_request_list,
+    'MISSION_REQUEST_INT': SitlVehicle._on_mission_request, 'MISSION_REQUEST': SitlVehicle._on_mission_request,
+    'MISSION_COUNT': SitlVehicle._on_mission_count, 'MISSION_ITEM_INT': SitlVehicle._on_mission_item,
+    'MISSION_ITEM': SitlVehicle._on_mission_item, 'MISSION_CLEAR_ALL': SitlVehicle._on_mission_clear_all,
+    'MISSION_ACK': SitlVehicle._on_mission_ack, 'TIMESYNC': SitlVehicle._on_timesync,
+    'SET_MODE': SitlVehicle._on_set_mode, 'FILE_TRANSFER_PROTOCOL': SitlVehicle._on_ftp,
+}
