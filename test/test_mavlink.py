@@ -240,3 +240,74 @@ def test_bridge_flies_ardupilot_flavour_in_guided_nogps_body_rate():
     finally:
         b.close()
         v.stop()
+
+
+def _wait(cond, timeout=10.0):
+    t_end = time.monotonic() + timeout
+    while not cond() and time.monotonic() < t_end:
+        time.sleep(0.002)
+    return cond()
+
+
+@pytest.mark.parametrize('mode', ['torque', 'body_rate'])
+def test_stale_controller_gets_neutral_setpoint_at_once_not_the_last_command(mode):
+    """A controller that stops sending: the vehicle gets a neutral setpoint within the bridge's
+    output timeout (0.1 s), long before its own 0.5 s setpoint timeout; the state says why."""
+    b, v = pair(bridge_kw={'output_timeout': 0.1, 'output_mode': mode})
+    try:
+        prepare(b, log=lambda *_: None)
+        b.start_streaming('controller')
+        u = [0.5, 0.0, 0.0]                         # 0.5 N m, or 0.5 rad/s
+        for _ in range(30):
+            assert b.send_output(u)
+            time.sleep(0.01)
+        assert _wait(lambda: v.setpoint is not None and abs(v.setpoint[1][0]) > 0.1)
+        last_cmd_t = v.t
+        assert _wait(lambda: b.state()['output_state'] == 'stale')
+        assert _wait(lambda: abs(v.setpoint[1][0]) == 0.0)
+        neutral_after = v.t - last_cmd_t            # vehicle (sim) seconds
+        st = b.state()
+        assert st['stale_neutral_tx'] >= 1 and st['output_stale_events'] == 1
+        assert 'no controller output' in b.stale_reason
+        assert neutral_after < v.cfg.setpoint_timeout, neutral_after
+        print(f'{mode}: neutral setpoint {neutral_after * 1e3:.0f} ms (vehicle time) after the last command')
+        if mode == 'body_rate':                     # zero rates keep streaming: the vehicle holds
+            n = b.counters['stale_neutral_tx']
+            time.sleep(0.3)
+            assert b.counters['stale_neutral_tx'] > n and b.offboard
+        # Output resumes: streaming the controller again.
+        assert b.send_output(u) and b.state()['output_state'] == 'streaming controller'
+    finally:
+        b.close()
+        v.stop()
+
+
+def test_outputs_held_neutral_and_host_frozen_when_disarmed_or_out_of_mode():
+    from fo_control_ros.mavlink.flight import ControllerHost
+    from fo_control_ros.models.reference import ReferenceModel
+    b, v = pair(bridge_kw={'output_mode': 'body_rate'})
+    ctrl = make_controller('asc', load_params('asc', share_path('config', 'body_rate.yaml')), dt=1 / 250)
+    host = ControllerHost(b, ctrl, ReferenceModel(1 / 250), lambda t: np.array([0.2, 0.0, 0.0]), 60.0, 1 / 250,
+                          yaw_relative=True)
+    b.on_attitude = host.on_attitude
+    try:
+        b.wait_heartbeat(10)
+        b.start_streaming('controller')
+        host.active = True
+        time.sleep(0.3)                            # disarmed: frozen, neutral
+        assert not host.rows and host.held > 0 and b.counters['output_held'] > 0
+        assert v.counters['setpoints_rate'] == 0 or np.all(v.setpoint[1] == 0)
+        prepare(b, log=lambda *_: None)            # (re-streams neutral, arms, OFFBOARD)
+        b.start_streaming('controller')
+        assert _wait(lambda: len(host.rows) > 50)
+        assert host.yaw0 == pytest.approx(v.state()['angles'][2], abs=0.05)
+        assert abs(host.rows[0][0]) < 1e-9           # t = 0 at the switch
+        # Leaving OFFBOARD ends the flight: no controller step after it.
+        b.set_offboard(False)
+        assert _wait(lambda: host.done.is_set())
+        n = len(host.rows)
+        time.sleep(0.2)
+        assert len(host.rows) == n and 'left the attitude loop' in host.disengaged
+    finally:
+        b.close()
+        v.stop()

@@ -26,13 +26,19 @@ from . import link
 from .link import Counters, Intake
 
 OUTPUT_MODES = ('torque', 'body_rate')
-STREAMS = ('ATTITUDE', 'ATTITUDE_QUATERNION', 'HIGHRES_IMU', 'SYS_STATUS')
+STREAMS = ('ATTITUDE', 'ATTITUDE_QUATERNION', 'HIGHRES_IMU', 'SYS_STATUS', 'EXTENDED_SYS_STATE',
+           'GLOBAL_POSITION_INT', 'SCALED_IMU', 'RAW_IMU')
+REQUIRED_STREAMS = ('ATTITUDE',)      # the control loop needs it; every other stream is optional
+# Acceleration sources in order of preference: a denied HIGHRES_IMU (ArduPilot has none) falls
+# back to SCALED_IMU, then RAW_IMU (ArduPilot sends both in mG), then gravity from ATTITUDE.
+IMU_FALLBACK = ('HIGHRES_IMU', 'SCALED_IMU', 'RAW_IMU')
+G = 9.80665
 
 BRIDGE_COUNTERS = link.INTAKE_COUNTERS + (
     'heartbeats_rx', 'heartbeats_tx', 'attitude_rx', 'imu_rx', 'setpoints_tx', 'neutral_tx',
     'commands_tx', 'command_resends', 'command_timeouts', 'commands_failed', 'output_nonfinite',
     'output_dropped', 'output_stale_events', 'link_down_events', 'stream_request_failures',
-    'handler_errors')
+    'handler_errors', 'stale_neutral_tx', 'output_held', 'output_resent')
 
 
 @dataclass
@@ -55,6 +61,8 @@ class BridgeConfig:
     command_timeout: float = 0.5           # s per try
     command_retries: int = 3               # resends after the first try
     ardupilot_offboard_mode: int = link.APM_GUIDED_NOGPS
+    keep_rate: bool = False                # re-send the newest output so setpoints leave at setpoint_rate
+                                           # (wall clock hosts whose outputs arrive unevenly)
     rt_priority: int = 0                   # >0: SCHED_FIFO priority of the reader thread (Linux, needs root
                                            # or CAP_SYS_NICE), as companion-computer stacks run their links
     signing_key: bytes | None = field(default=None, repr=False)   # never printed
@@ -154,6 +162,11 @@ class BridgeCore:
         self._last_sp_tx = -math.inf
         self.latest = None              # newest AttitudeSample
         self._accel = np.zeros(3)
+        self.accel_source = 'ATTITUDE'  # which message the acceleration comes from (see IMU_FALLBACK)
+        self.landed_state = None        # MAV_LANDED_STATE from EXTENDED_SYS_STATE (None: not reported)
+        self.relative_alt = None        # m above home from GLOBAL_POSITION_INT
+        self.stale_reason = ''
+        self._last_u = None             # newest controller output (for keep_rate)
         self._quat = None
         self._rx_time = time.monotonic()
         self._rx_cpu = time.thread_time()
@@ -203,13 +216,33 @@ class BridgeCore:
     def offboard(self) -> bool:
         return link.is_offboard(self.cfg.flavour, self.custom_mode)
 
+    @property
+    def on_ground(self) -> bool:
+        return self.landed_state == self.d.MAV_LANDED_STATE_ON_GROUND
+
+    @property
+    def landed_state_name(self) -> str:
+        if self.landed_state is None:
+            return 'unknown'
+        e = self.d.enums['MAV_LANDED_STATE'].get(self.landed_state)
+        return e.name.replace('MAV_LANDED_STATE_', '') if e is not None else str(self.landed_state)
+
+    @property
+    def engaged(self) -> bool:
+        """The controller's output reaches the vehicle only when it is armed, in the attitude
+        (offboard) mode and not on the ground; otherwise outputs are neutral and hosts freeze
+        their adaptation."""
+        return self.armed and self.offboard and not self.on_ground
+
     def state(self) -> dict:
         """Vehicle and link state plus counters (the signing key never appears, only its id)."""
         age = math.inf if self.last_heartbeat is None else time.monotonic() - self.last_heartbeat
         s = {'link_up': self.link_up, 'link_reason': self.link_reason, 'armed': self.armed,
              'mode': self.mode, 'custom_mode': self.custom_mode, 'offboard': self.offboard,
              'system_status': self.system_status, 'heartbeat_age': age, 'streaming': self.streaming,
-             'source': self.source, 'output_state': self.output_state,
+             'source': self.source, 'output_state': self.output_state, 'engaged': self.engaged,
+             'landed_state': self.landed_state_name, 'relative_alt': self.relative_alt,
+             'accel_source': self.accel_source,
              'output_mode': self.cfg.output_mode, 'flavour': self.cfg.flavour,
              'signing': self.signing, 'signing_key_id': self.key_id,
              'target': f'{self.cfg.target_system}/{self.cfg.target_component}'}
@@ -288,9 +321,25 @@ class BridgeCore:
         if self.streaming and self.source == 'controller' and self.last_output is not None and \
                 now - self.last_output > self.cfg.output_timeout:
             if self.output_state != 'stale':
+                # Neutral at once (zero torque / zero body rates = hold attitude), not the last
+                # command until the autopilot's own setpoint timeout.
                 self.output_state = 'stale'
+                self.stale_reason = (f'no controller output for {self.cfg.output_timeout:g} s: '
+                                     + ('zero body rates (hold) streamed' if self.cfg.output_mode == 'body_rate'
+                                        else 'zero torque sent, then silence (autopilot failsafe levels)'))
                 self.counters.inc('output_stale_events')
+                if self.latest is not None and self.link_up:
+                    self._send_setpoint((0.0, 0.0, 0.0), self.latest.time_boot_ms, neutral=True)
+                    self.counters.inc('stale_neutral_tx')
                 self._notify()
+            elif self.cfg.output_mode == 'body_rate' and self.link_up and self.latest is not None and \
+                    now - self._last_sp_tx > 1.0 / self.cfg.setpoint_rate:
+                self._send_setpoint((0.0, 0.0, 0.0), self.latest.time_boot_ms, neutral=True)
+                self.counters.inc('stale_neutral_tx')
+        elif self.cfg.keep_rate and self.streaming and self.source == 'controller' and self.link_up and \
+                self._last_u is not None and now - self._last_sp_tx > 1.0 / self.cfg.setpoint_rate:
+            self._send_setpoint(self._last_u, self.latest.time_boot_ms if self.latest else 0)
+            self.counters.inc('output_resent')
         if self.streaming and self.source == 'neutral' and self.link_up and \
                 now - self._last_sp_tx > 1.5 / self.cfg.setpoint_rate and self.latest is not None:
             self._send_setpoint((0.0, 0.0, 0.0), self.latest.time_boot_ms, neutral=True)
@@ -323,7 +372,20 @@ class BridgeCore:
             self._quat = np.array([m.q1, m.q2, m.q3, m.q4])
         elif t == 'HIGHRES_IMU':
             self.counters.inc('imu_rx')
+            self.accel_source = t
             self._accel = np.array([m.xacc, m.yacc, m.zacc])
+        elif t in ('SCALED_IMU', 'RAW_IMU'):
+            if self.accel_source == 'HIGHRES_IMU' or (t == 'RAW_IMU' and self.accel_source == 'SCALED_IMU'):
+                return
+            self.counters.inc('imu_rx')
+            self.accel_source = t
+            self._accel = np.array([m.xacc, m.yacc, m.zacc], float) * (G / 1000.0)   # mG
+        elif t == 'EXTENDED_SYS_STATE':
+            if self.landed_state != m.landed_state:
+                self.landed_state = m.landed_state
+                self._notify()
+        elif t == 'GLOBAL_POSITION_INT':
+            self.relative_alt = m.relative_alt / 1000.0
 
     def _on_attitude(self, m):
         self.counters.inc('attitude_rx')
@@ -340,6 +402,8 @@ class BridgeCore:
                 cr * s2 * cy + sr * c2 * sy, cr * c2 * sy - sr * s2 * cy)
         if quat[0] < 0:
             quat = tuple(-x for x in quat)
+        if self.accel_source == 'ATTITUDE':   # no IMU stream: specific force of gravity (FRD)
+            self._accel = np.array((G * math.sin(th), -G * sp * ct, -G * cp * ct))
         sample = AttitudeSample(int(m.time_boot_ms), self._rx_time, np.array((phi, th, psi)),
                                 np.array((p, q, r)), np.array(a_dot), np.array(quat), self._accel.copy(),
                                 self._rx_cpu)
@@ -357,6 +421,7 @@ class BridgeCore:
             raise ValueError(f"source must be 'neutral' or 'controller', got {source!r}")
         if source == 'controller':
             self.last_output = time.monotonic()
+        self._last_u = None
         self.source = source
         self.streaming = True
         self.output_state = 'streaming ' + source
@@ -387,6 +452,12 @@ class BridgeCore:
             return False
         if stamp_ms is None:
             stamp_ms = self.latest.time_boot_ms if self.latest is not None else 0
+        if not self.engaged:
+            # Disarmed, on the ground or not in the attitude mode: neutral, never the output.
+            self.counters.inc('output_held')
+            self._send_setpoint((0.0, 0.0, 0.0), stamp_ms, neutral=True)
+            return False
+        self._last_u = (u0, u1, u2)
         self._send_setpoint((u0, u1, u2), stamp_ms)
         return True
 
@@ -463,9 +534,12 @@ class BridgeCore:
         return self._expect('enter offboard' if enable else 'leave offboard', r)
 
     def request_streams(self) -> dict:
-        """MAV_CMD_SET_MESSAGE_INTERVAL for every configured stream; {name: MAV_RESULT}."""
+        """MAV_CMD_SET_MESSAGE_INTERVAL for every configured stream; {name: MAV_RESULT or None}.
+        A refused HIGHRES_IMU is replaced by the next of IMU_FALLBACK; without any IMU stream the
+        acceleration is gravity seen in the ATTITUDE (accel_source says which)."""
         out = {}
-        for name, hz in self.cfg.stream_rates.items():
+
+        def ask(name, hz):
             msgid = getattr(self.d, f'MAVLINK_MSG_ID_{name}')
             interval = -1 if hz <= 0 else 1e6 / hz
             try:
@@ -474,7 +548,27 @@ class BridgeCore:
                 out[name] = None
             if out[name] != self.d.MAV_RESULT_ACCEPTED:
                 self.counters.inc('stream_request_failures')
+            return out[name] == self.d.MAV_RESULT_ACCEPTED
+
+        for name, hz in self.cfg.stream_rates.items():
+            if name in IMU_FALLBACK[1:]:
+                continue
+            ok = ask(name, hz)
+            if name == 'HIGHRES_IMU' and not ok and hz > 0:
+                for alt in IMU_FALLBACK[1:]:
+                    if ask(alt, hz):
+                        break
         return out
+
+    def missing_required(self, results: dict) -> dict:
+        """The required streams a request_streams() result did not get accepted."""
+        return {k: v for k, v in results.items() if k in REQUIRED_STREAMS and v != self.d.MAV_RESULT_ACCEPTED}
+
+    def result_name(self, result) -> str:
+        if result is None:
+            return 'no ACK'
+        e = self.d.enums['MAV_RESULT'].get(result)
+        return e.name.replace('MAV_RESULT_', '') if e is not None else str(result)
 
     def wait_mode(self, predicate, timeout=3.0) -> bool:
         t_end = time.monotonic() + timeout

@@ -9,15 +9,22 @@ In lockstep the vehicle advances one telemetry period only after the answer to i
 arrived, so with ATTITUDE at the plant rate the loop is step-for-step the offline one (up to
 MAVLink's float32 fields); in real time the same code runs against the wall clock.
 
-Sequence: connect (heartbeat), request streams (ACK checked), pre-stream neutral setpoints for
-`prestream` s of vehicle time, OFFBOARD, arm, fly `duration` s, stop, leave OFFBOARD, disarm.
+Sequence: connect (heartbeat), request streams (ATTITUDE required, the others optional), pre-stream
+neutral setpoints for `prestream` s of vehicle time, OFFBOARD, arm, fly `duration` s (controller
+and reference reset at the switch, the first sample being t = 0), then leave through a mode that
+holds, land, and disarm once the vehicle reports itself on the ground.
+
+Whenever the vehicle is disarmed, on the ground or out of the attitude mode (BridgeCore.engaged),
+the controller is not stepped (its adaptation is frozen) and the bridge sends neutral setpoints.
 """
+import math
 import threading
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import link
 from .bridge import BridgeConfig, BridgeCore, CommandFailed
 from .vehicle import SitlVehicle, VehicleConfig
 
@@ -56,9 +63,16 @@ class FlightResult:
 class ControllerHost:
     """Runs controller + reference model on each attitude sample; records the flight."""
 
-    def __init__(self, bridge, controller, reference, setpoint, duration, dt):
+    def __init__(self, bridge, controller, reference, setpoint, duration, dt, yaw_relative=False):
         self.bridge, self.controller, self.reference = bridge, controller, reference
         self.setpoint, self.duration, self.dt = setpoint, float(duration), float(dt)
+        # yaw_relative: the yaw reference is relative to the heading at the switch (a real vehicle
+        # points anywhere); recorded angles are then relative too (yaw0 says to what).
+        self.yaw_relative = bool(yaw_relative)
+        self.yaw0 = 0.0
+        self.held = 0                 # samples answered with neutral (not engaged)
+        self.disengaged = ''          # why the flight ended early, if it did
+        self.extra = []               # (relative_alt,) per recorded sample
         self.active = False
         self.done = threading.Event()
         self.t0_ms = None
@@ -70,16 +84,34 @@ class ControllerHost:
     def on_attitude(self, s):
         if not self.active or self.done.is_set():
             return
+        b = self.bridge
+        if not b.engaged:
+            # Frozen: no controller step; the bridge answers with a neutral setpoint.
+            self.held += 1
+            b.send_output((0.0, 0.0, 0.0), s.time_boot_ms)
+            if self.rows:
+                self.disengaged = (f'vehicle left the attitude loop at t={self.rows[-1][0]:.2f} s: mode {b.mode}, '
+                                   f'{"armed" if b.armed else "disarmed"}, landed state {b.landed_state_name}')
+                self.done.set()
+            return
         if self.t0_ms is None:
+            # The switch: controller and reference start from zero state at t = 0.
+            self.controller.reset()
+            self.reference.reset()
             self.t0_ms = s.time_boot_ms
+            self.yaw0 = float(s.angles[2]) if self.yaw_relative else 0.0
         t = (s.time_boot_ms - self.t0_ms) / 1000.0
+        angles = s.angles
+        if self.yaw0:
+            angles = s.angles.copy()
+            angles[2] = math.remainder(angles[2] - self.yaw0, 2 * math.pi)
         if t > self.duration + 1e-9:
             self.done.set()
             return
         try:
             u_m = np.asarray(self.setpoint(t), float)
             x_m = np.array(self.reference.x_m, float)
-            out = self.controller.step(t, s.angles, s.euler_rates, x_m, u_m)
+            out = self.controller.step(t, angles, s.euler_rates, x_m, u_m)
             sent = self.bridge.send_output(out.u, s.time_boot_ms)
             if not sent and not self.rows:
                 # Raced the switch to controller streaming: start over at the next sample.
@@ -92,7 +124,8 @@ class ControllerHost:
             self.errors.append(repr(exc))
             self.done.set()
             return
-        self.rows.append((t, s.angles, s.euler_rates, x_m, u_m, np.asarray(out.u, float)))
+        self.rows.append((t, angles, s.euler_rates, x_m, u_m, np.asarray(out.u, float)))
+        self.extra.append(b.relative_alt if b.relative_alt is not None else math.nan)
         for k, v in out.diagnostics.items():
             self.diag.setdefault(k, []).append(v)
 
@@ -172,15 +205,24 @@ def _wait_vehicle_time(bridge, seconds, timeout):
     return bridge.latest.time_boot_ms - start >= seconds * 1000
 
 
+def request_streams(bridge, log=print):
+    """Ask for the configured streams; only the required ones (ATTITUDE) must be accepted."""
+    results = bridge.request_streams()
+    missing = bridge.missing_required(results)
+    if missing:
+        raise CommandFailed('required streams not accepted: '
+                            + ', '.join(f'{k} {bridge.result_name(v)}' for k, v in missing.items()))
+    refused = {k: bridge.result_name(v) for k, v in results.items() if v != bridge.d.MAV_RESULT_ACCEPTED}
+    log(f'streams accepted: {sorted(k for k in results if k not in refused)}'
+        + (f'; optional streams refused: {refused} (acceleration from {bridge.accel_source})' if refused else ''))
+    return results
+
+
 def prepare(bridge, prestream=1.2, timeout=20.0, log=print):
     """Heartbeat, stream requests, neutral pre-stream, OFFBOARD, arm. Raises CommandFailed."""
     if not bridge.wait_heartbeat(timeout):
         raise CommandFailed(f'no autopilot heartbeat within {timeout:g} s')
-    results = bridge.request_streams()
-    bad = {k: v for k, v in results.items() if v != bridge.d.MAV_RESULT_ACCEPTED}
-    if bad:
-        raise CommandFailed(f'stream rate requests not accepted: {bad}')
-    log(f'streams accepted: {sorted(results)}')
+    request_streams(bridge, log)
     bridge.start_streaming('neutral')
     if not _wait_vehicle_time(bridge, prestream, timeout):
         raise CommandFailed('vehicle clock did not advance during the pre-stream')
@@ -191,16 +233,64 @@ def prepare(bridge, prestream=1.2, timeout=20.0, log=print):
     log(f'vehicle armed, mode {bridge.mode}')
 
 
-def finish(bridge, log=print):
-    """Stop the controller stream, leave OFFBOARD (hold), disarm; best effort."""
+def set_mode_confirmed(bridge, custom_mode, timeout=5.0):
+    """DO_SET_MODE, then wait until the HEARTBEAT shows the mode. Raises CommandFailed."""
+    flag = bridge.d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    if bridge.cfg.flavour == 'ardupilot':
+        params = (flag, custom_mode)
+    else:
+        params = (flag, link.px4_main_mode(custom_mode), (int(custom_mode) >> 24) & 0xFF)
+    bridge._expect(f'mode {link.mode_name(bridge.cfg.flavour, custom_mode)}',
+                   bridge.command(bridge.d.MAV_CMD_DO_SET_MODE, params))
+    if not bridge.wait_mode(lambda b: b.custom_mode == custom_mode, timeout):
+        raise CommandFailed(f'mode {link.mode_name(bridge.cfg.flavour, custom_mode)} not confirmed by the '
+                            f'heartbeat within {timeout:g} s (shows {bridge.mode})')
+
+
+def hold_mode(flavour) -> int:
+    """A mode that holds position without pilot input: ArduCopter GUIDED (LOITER would follow a
+    zero RC throttle down), PX4 AUTO.LOITER."""
+    return link.APM_GUIDED if flavour == 'ardupilot' else link.px4_custom_mode(link.PX4_MAIN_AUTO,
+                                                                                link.PX4_SUB_AUTO_LOITER)
+
+
+def land_mode(flavour) -> int:
+    return link.APM_LAND if flavour == 'ardupilot' else link.px4_custom_mode(link.PX4_MAIN_AUTO,
+                                                                              link.PX4_SUB_AUTO_LAND)
+
+
+def finish(bridge, log=print, hold_time=1.0, land_timeout=90.0):
+    """Leave the attitude mode through a mode that holds, land, and disarm once on the ground
+    (never in the air). Best effort: failures are logged; returns True if it ended disarmed."""
+    fl = bridge.cfg.flavour
     try:
         bridge.start_streaming('neutral')
-        bridge.set_offboard(False)
-        bridge.arm(False)
-        log(f'vehicle disarmed, mode {bridge.mode}')
+        if bridge.armed:
+            set_mode_confirmed(bridge, hold_mode(fl))
+            log(f'holding in {bridge.mode}')
+            time.sleep(hold_time)
+            set_mode_confirmed(bridge, land_mode(fl))
+            log(f'landing in {bridge.mode}')
+        bridge.stop_streaming()
+        t_end = time.monotonic() + land_timeout
+        while bridge.armed and time.monotonic() < t_end:
+            on_ground = bridge.on_ground or (bridge.landed_state is None and bridge.relative_alt is not None
+                                             and bridge.relative_alt < 0.2)
+            if on_ground:
+                bridge.arm(False)
+                break
+            time.sleep(0.05)
+        bridge.wait_mode(lambda b: not b.armed, 3.0)
+        if bridge.armed:
+            log(f'vehicle still armed in {bridge.mode}: not confirmed on the ground, no disarm sent')
+            return False
+        log(f'vehicle on the ground and disarmed, mode {bridge.mode}')
+        return True
     except CommandFailed as exc:
         log(f'shutdown command failed: {exc}')
-    bridge.stop_streaming()
+        return False
+    finally:
+        bridge.stop_streaming()
 
 
 class _VehicleProcess:
@@ -250,7 +340,7 @@ def fly_loopback(scenario, controller, mode='torque', control_rate=1000.0, locks
     opts = dict(connection=f'udpin:{bridge_host}:{bport}', output_mode=mode,
                 torque_limit=tuple(plant.vehicle.torque_limit),
                 stream_rates={'ATTITUDE': control_rate, 'ATTITUDE_QUATERNION': 50.0,
-                              'HIGHRES_IMU': 50.0, 'SYS_STATUS': 5.0},
+                              'HIGHRES_IMU': 50.0, 'SYS_STATUS': 5.0, 'EXTENDED_SYS_STATE': 5.0},
                 setpoint_rate=control_rate, flavour=vcfg.flavour,
                 output_timeout=max(0.1, 5.0 / control_rate))
     opts.update(bridge_overrides or {})
@@ -262,8 +352,6 @@ def fly_loopback(scenario, controller, mode='torque', control_rate=1000.0, locks
         vehicle.start()
     try:
         prepare(bridge, log=log)
-        controller.reset()
-        reference.reset()
         bridge.start_streaming('controller')
         host.active = True
         # Real time needs `duration`; lockstep is faster. Generous margin for a loaded machine.
@@ -281,4 +369,5 @@ def fly_loopback(scenario, controller, mode='torque', control_rate=1000.0, locks
                        events=list(vehicle.events), name=f'loopback_{mode}')
 
 
-__all__ = ['FlightResult', 'ControllerHost', 'RateLoopPlant', 'run_offline', 'prepare', 'finish', 'fly_loopback']
+__all__ = ['FlightResult', 'ControllerHost', 'RateLoopPlant', 'run_offline', 'prepare', 'finish', 'fly_loopback',
+           'request_streams', 'set_mode_confirmed', 'hold_mode', 'land_mode']

@@ -384,6 +384,8 @@ class SitlVehicle:
         status = d.MAV_STATE_ACTIVE if self.armed else d.MAV_STATE_STANDBY
         with self.lock:
             self.mav.heartbeat_send(d.MAV_TYPE_QUADROTOR, autopilot, base, self.custom_mode, status)
+            # The landed state with every heartbeat too: it changes with arm, land and disarm.
+            self.mav.extended_sys_state_send(d.MAV_VTOL_STATE_UNDEFINED, self.landed_state)
 
     # ---------------------------------------------------------------- incoming
     def _targets_me(self, m) -> bool:
