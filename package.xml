@@ -20,6 +20,12 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- campaigns and tuning (fo_control_ros/campaign); pip installs them from setup.py -->
+  <exec_depend>python3-dask</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
+  <exec_depend>python3-pyarrow</exec_depend>
+  <exec_depend>python3-plotly</exec_depend>
+  <exec_depend>python3-optuna</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -43,6 +43,13 @@ setup(
         'matplotlib>=3.8',
         'tqdm>=4.66',
         'pymittagleffler>=0.3',
+        # campaigns and tuning (fo_control_ros/campaign): distributed runs, studies, Parquet, HTML plots
+        'dask>=2024.8',
+        'distributed>=2024.8',
+        'optuna>=4.0',
+        'pyarrow>=15',
+        'plotly>=5.20',
+        'bokeh>=3.1',             # serves the Dask dashboard
     ],
     extras_require={
         'test': ['pytest>=8', 'hypothesis>=6.100', 'rosbags>=0.10', 'wheel>=0.42', 'pytest-timeout>=2.2',

@@ -1,0 +1,141 @@
+"""Run campaign cells on Dask distributed and store the rows as they finish.
+
+By default an embedded LocalCluster: one single-threaded worker process per core (the runner is
+pure Python, so processes, not threads, give parallelism). With `scheduler='tcp://HOST:8786'` the
+cells go to an existing cluster (`dask scheduler` + `dask worker ...`) whose workers have this
+package installed. Each cell is one Dask task calling campaign.cell.run_cell; a worker that dies
+has its tasks rescheduled by the scheduler on the others, and the client writes each cell once.
+"""
+import os
+import sys
+import time
+from contextlib import contextmanager
+
+from fo_control_ros.campaign.cell import run_cell
+from fo_control_ros.campaign.store import ResultStore
+
+
+def cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
+@contextmanager
+def dask_client(scheduler: str | None = None, workers: int | None = None, log=print):
+    """A distributed.Client on `scheduler`, or on a new LocalCluster of `workers` processes."""
+    import logging
+
+    from distributed import Client, LocalCluster
+    cluster = None
+    if scheduler:
+        client = Client(scheduler, timeout=30)
+    else:
+        n = workers or cores()
+        # workers inherit the environment: single-threaded BLAS, like fo-control's own runs
+        os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+        os.environ.setdefault('OMP_NUM_THREADS', '1')
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host='127.0.0.1',
+                               dashboard_address='127.0.0.1:0', silence_logs=logging.ERROR)
+        client = Client(cluster)
+    try:
+        info = client.scheduler_info()
+        log(f'dask: scheduler {client.scheduler.address}, {len(info.get("workers", {}))} workers, '
+            f'dashboard {client.dashboard_link}')
+        yield client
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def run_cells(client, cells, store: ResultStore, progress=True, flush_s: float = 2.0, flush_rows: int = 200,
+              desc='cells', initial=0, total=None, on_row=None) -> dict:
+    """Submit every cell, write rows as they come back; returns counts. A task lost beyond the
+    scheduler's allowed failures (KilledWorker) is written as an `engine:` error and retried by
+    the next run. On KeyboardInterrupt the finished rows are written before it propagates."""
+    from distributed import as_completed
+    from tqdm import tqdm
+    total = len(cells) + initial if total is None else total
+    bar = tqdm(total=total, initial=initial, desc=desc, unit='cell', disable=not progress, smoothing=0.1,
+               file=sys.stderr, dynamic_ncols=True)
+    by_key = {}
+    futures = []
+    for spec in cells:
+        f = client.submit(run_cell, spec, key=f'cell-{spec["cell_id"]}', pure=False)
+        by_key[f.key] = spec
+        futures.append(f)
+    counts = {'run': 0, 'errors': 0, 'diverged': 0, 'engine_errors': 0}
+    buf, last = [], time.monotonic()
+    seen = set()
+    try:
+        for fut in as_completed(futures):
+            spec = by_key[fut.key]
+            if spec['cell_id'] in seen:       # defensive: a cell is written once per run
+                continue
+            seen.add(spec['cell_id'])
+            try:
+                row = fut.result()
+            except Exception as exc:          # the task never returned (worker lost too often)
+                row = run_cell_failed(spec, exc)
+                counts['engine_errors'] += 1
+            fut.release()
+            buf.append(row)
+            counts['run'] += 1
+            counts['errors'] += bool(row['error'])
+            counts['diverged'] += bool(row.get('diverged'))
+            if on_row:
+                on_row(row)
+            bar.update(1)
+            if len(buf) >= flush_rows or time.monotonic() - last > flush_s:
+                store.append(buf)
+                buf, last = [], time.monotonic()
+    finally:
+        store.append(buf)
+        bar.close()
+        for f in futures:
+            if not f.done():
+                f.cancel()
+    return counts
+
+
+def run_cell_failed(spec, exc) -> dict:
+    import json
+    row = {k: spec.get(k) for k in ('cell_id', 'campaign', 'controller', 'algorithm', 'scenario', 'perturbation',
+                                    'group', 'repeat', 'seed')}
+    row.update(overrides=json.dumps(spec.get('overrides', {}), sort_keys=True), spec=json.dumps(spec, sort_keys=True),
+               error=f'engine: {type(exc).__name__}: {exc}', diverged=False, finished_at=time.time())
+    return row
+
+
+def run_campaign(campaign, outdir: str, scheduler: str | None = None, workers: int | None = None,
+                 progress: bool = True, retry_errors: bool = False, log=print) -> dict:
+    """Run the cells of `campaign` not already in outdir; merge the rows into results.parquet."""
+    import shutil
+    os.makedirs(outdir, exist_ok=True)
+    if campaign.path:
+        shutil.copyfile(campaign.path, os.path.join(outdir, 'campaign.yaml'))
+    store = ResultStore(outdir, campaign.metric_names)
+    store.merge()                             # parts left by a killed run
+    done = store.done(retry_errors)
+    todo = [c for c in campaign.cells if c['cell_id'] not in done]
+    skipped = len(campaign.cells) - len(todo)
+    log(f'campaign {campaign.name}: {len(campaign.cells)} cells ({len(campaign.controllers)} controllers x '
+        f'{len(campaign.scenarios)} scenarios x {len(campaign.perturbations)} perturbations x '
+        f'{campaign.repeats} seeds); {skipped} done already, {len(todo)} to run')
+    t0 = time.perf_counter()
+    counts = {'run': 0, 'errors': 0, 'diverged': 0, 'engine_errors': 0}
+    try:
+        if todo:
+            with dask_client(scheduler, workers, log=log) as client:
+                counts = run_cells(client, todo, store, progress=progress, desc=campaign.name, initial=skipped,
+                                   total=len(campaign.cells))
+    finally:
+        rows = store.merge()
+        log(f'results: {store.results_path} ({rows} rows)')
+    counts.update(total=len(campaign.cells), skipped=skipped, wall_s=time.perf_counter() - t0,
+                  results=store.results_path)
+    log(f'{counts["run"]} cells run in {counts["wall_s"]:.1f} s: {counts["errors"]} with an error, '
+        f'{counts["diverged"]} diverged')
+    return counts

@@ -1,0 +1,339 @@
+"""Campaign files (sim/campaigns/*.yaml): which controllers fly which scenarios under which perturbations.
+
+    name: smoke
+    description: text
+    controllers:                    label -> parameter set; the label is the algorithm unless
+      pid: {}                       `algorithm:` says otherwise
+      asc_act: {algorithm: asc, params_file: config/asc_actuators.yaml, params: {T: [0.3, 0.3, 0.3]}}
+    scenarios: [thesis_tracking, steps]       names in sim/scenarios/ or paths
+    overrides: {duration: 4.0}      scenario-dict overrides applied to every base scenario
+    perturbations:                  each entry gives one or more perturbations (overrides of the
+      - name: nominal               scenario dict by dotted key, as in the scenario files)
+      - name: inertia
+        grid: {plant.inertia_scale: [0.5, 2.0]}         cartesian product of the listed values
+      - name: delay
+        random: {plant.input_delay: {type: uniform, low: 0.0, high: 0.03, round: 0.001}}
+        samples: 4                                      draws from the campaign seed
+      - name: lag_and_delay
+        set: {scale.motor_lag: 2.0, plant.input_delay: 0.02}
+    repeats: 3                      Monte Carlo seeds per cell (plant.seed: the noise generator)
+    seed: 1                         campaign seed: random draws and the repeats' plant seeds
+    baseline: nominal               the perturbation the report divides by (default: nominal)
+    metrics: {t_from: 2.0, names: [rms, max_abs_e, effort], diverge_above: 1.0, saturated_above: 0.05}
+
+Override keys are dotted paths into the scenario dict (plant.inertia_scale, plant.dead_zone,
+plant.gyro_noise, vehicle, setpoint.roll.omega, ...) and are validated by the scenario loader, so
+a bad value is refused with its key. Two keys act on what the scenario schema has no knob for:
+    scale.motor_lag   multiplies the vehicle's motor time constants tau_up and tau_down
+    scale.frequency   multiplies every sine setpoint's omega and divides every step time
+
+Errors are ConfigError (a ValueError) naming the file, the dotted key and the reason.
+"""
+import copy
+import hashlib
+import itertools
+import json
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fo_control_ros import __version__
+from fo_control_ros.models.config import ConfigError, check_keys, join, load_yaml, number, resolve
+from fo_control_ros.simulation.metrics import PER_AXIS
+from fo_control_ros.simulation.scenario import KEYS as SCENARIO_KEYS
+
+KEYS = ('name', 'description', 'controllers', 'scenarios', 'overrides', 'perturbations', 'repeats', 'seed',
+        'baseline', 'metrics')
+CONTROLLER_KEYS = ('algorithm', 'params_file', 'params')
+PERTURBATION_KEYS = ('name', 'set', 'grid', 'random', 'samples')
+METRIC_KEYS = ('t_from', 'names', 'diverge_above', 'saturated_above')
+SCALE_KEYS = ('scale.motor_lag', 'scale.frequency')
+DISTRIBUTIONS = {'uniform': ('low', 'high'), 'loguniform': ('low', 'high'), 'normal': ('mean', 'std'),
+                 'choice': ('values',)}
+
+
+@dataclass
+class Campaign:
+    name: str
+    controllers: dict            # label -> {'algorithm', 'params_file', 'params' (the full set)}
+    scenarios: list              # [(name, scenario dict after the common overrides)]
+    perturbations: list          # [(label, group, overrides dict)]
+    repeats: int = 1
+    seed: int = 0
+    baseline: str = 'nominal'
+    t_from: float | None = None
+    metric_names: tuple = ('rms', 'max_abs_e', 'effort', 'max_abs_u')
+    diverge_above: float = 1.0
+    saturated_above: float = 0.05
+    description: str = ''
+    path: str | None = None
+    cells: list = field(default_factory=list)
+
+
+def load_campaign(name_or_path: str) -> Campaign:
+    """Campaign from sim/campaigns/<name>.yaml or a path; every cell validated (errors name key)."""
+    path = resolve(name_or_path, 'campaigns', 'campaign')
+    return campaign_from_dict(load_yaml(path), path, name=str(name_or_path))
+
+
+def campaign_from_dict(data: dict, path: str | None = None, name: str = 'campaign') -> Campaign:
+    try:
+        c = _parse(data, name)
+        c.path = path
+        c.cells = _cells(c)
+        return c
+    except ConfigError as exc:
+        raise (exc.in_file(path) if path else exc) from None
+
+
+def _parse(data, name) -> Campaign:
+    check_keys(data, KEYS, '')
+    for key in ('controllers', 'scenarios'):
+        if not data.get(key):
+            raise ConfigError(key, 'missing required key (give at least one)')
+    controllers = {}
+    ctrls = data['controllers']
+    if isinstance(ctrls, list):
+        ctrls = {c: {} for c in ctrls}
+    if not isinstance(ctrls, dict):
+        raise ConfigError('controllers', f'must be a mapping label -> parameter set, got {ctrls!r}')
+    for label, entry in ctrls.items():
+        controllers[str(label)] = controller_entry(entry, str(label), join('controllers', label))
+    scen_list = data['scenarios']
+    if not isinstance(scen_list, list) or not all(isinstance(s, str) for s in scen_list):
+        raise ConfigError('scenarios', f'must be a list of scenario names or paths, got {scen_list!r}')
+    if len(set(scen_list)) != len(scen_list):
+        raise ConfigError('scenarios', f'duplicate names in {scen_list!r}')
+    common = data.get('overrides') or {}
+    check_overrides(common, 'overrides')
+    met = data.get('metrics') or {}
+    check_keys(met, METRIC_KEYS, 'metrics')
+    t_from = None if met.get('t_from') is None else number(met['t_from'], 'metrics.t_from', lo=0)
+    if t_from is not None:                    # the campaign's window replaces the scenarios' own
+        common = dict(common, **{'metrics.t_from': t_from})
+    scenarios = []
+    for i, s in enumerate(scen_list):
+        try:
+            spath = resolve(s, 'scenarios', 'scenario')
+        except FileNotFoundError as exc:
+            raise ConfigError(f'scenarios[{i}]', str(exc)) from None
+        sdata = load_yaml(spath)
+        sdata.setdefault('name', s)
+        scenarios.append((str(sdata['name']), apply_overrides(sdata, common)))
+    repeats = number(data.get('repeats', 1), 'repeats', lo=1, hi=100000, integer=True)
+    seed = number(data.get('seed', 0), 'seed', lo=0, hi=2 ** 31, integer=True)
+    names = met.get('names', ['rms', 'max_abs_e', 'effort', 'max_abs_u'])
+    if not isinstance(names, list) or not names:
+        raise ConfigError('metrics.names', f'must be a non-empty list of {", ".join(PER_AXIS)}, got {names!r}')
+    for i, n in enumerate(names):
+        if n not in PER_AXIS:
+            raise ConfigError(f'metrics.names[{i}]', f'must be one of {", ".join(PER_AXIS)}, got {n!r}')
+    if 'rms' not in names:
+        names = ['rms'] + list(names)
+    perturbations = _perturbations(data.get('perturbations') or [{'name': 'nominal'}], seed)
+    labels = [p[0] for p in perturbations]
+    baseline = data.get('baseline', 'nominal')
+    if baseline not in labels:
+        raise ConfigError('baseline', f'must name one of the perturbations ({", ".join(labels)}), got {baseline!r}')
+    return Campaign(
+        name=str(data.get('name', name)), description=str(data.get('description', '')),
+        controllers=controllers, scenarios=scenarios, perturbations=perturbations, repeats=repeats, seed=seed,
+        baseline=baseline, t_from=t_from, metric_names=tuple(dict.fromkeys(names)),
+        diverge_above=number(met.get('diverge_above', 1.0), 'metrics.diverge_above', lo=0, lo_open=True),
+        saturated_above=number(met.get('saturated_above', 0.05), 'metrics.saturated_above', lo=0, hi=1))
+
+
+def controller_entry(entry, label: str, key: str) -> dict:
+    """{'algorithm', 'params_file', 'params'}: the parameter file's values, then `params` on top,
+    validated by building the controller once."""
+    from fo_control_ros.control import controller_class, load_params, make_controller
+    entry = entry or {}
+    check_keys(entry, CONTROLLER_KEYS, key)
+    algo = entry.get('algorithm', label)
+    try:
+        controller_class(algo)
+    except ValueError as exc:
+        raise ConfigError(join(key, 'algorithm'), str(exc)) from None
+    pfile = entry.get('params_file')
+    try:
+        params = load_params(algo, pfile) if pfile else (load_params(algo) if _has_default(algo) else {})
+    except (ValueError, FileNotFoundError, OSError) as exc:
+        raise ConfigError(join(key, 'params_file'), str(exc)) from None
+    extra = entry.get('params') or {}
+    check_keys(extra, [s.name for s in controller_class(algo).PARAMS], join(key, 'params'))
+    params.update(extra)
+    try:
+        make_controller(algo, params, defaults='code')
+    except ValueError as exc:
+        raise ConfigError(join(key, 'params'), str(exc)) from None
+    return {'algorithm': algo, 'params_file': pfile, 'params': _plain(params)}
+
+
+def _has_default(algo) -> bool:
+    import os
+    from fo_control_ros.paths import share_path
+    return os.path.isfile(share_path('config', f'{algo}.yaml'))
+
+
+def check_overrides(overrides, key):
+    if not isinstance(overrides, dict):
+        raise ConfigError(key, f'must be a mapping dotted.key -> value, got {overrides!r}')
+    for k in overrides:
+        head = str(k).split('.')[0]
+        if head == 'scale':
+            if k not in SCALE_KEYS:
+                raise ConfigError(join(key, k), f'unknown scale key (allowed: {", ".join(SCALE_KEYS)})')
+        elif head not in SCENARIO_KEYS:
+            raise ConfigError(join(key, k), f'not a scenario key (first part one of {", ".join(SCENARIO_KEYS)}, '
+                                            f'or {", ".join(SCALE_KEYS)})')
+
+
+def apply_overrides(sdata: dict, overrides: dict) -> dict:
+    """A deep copy of the scenario dict with each dotted key set (scale.* kept for the cell)."""
+    out = copy.deepcopy(sdata)
+    for k, v in overrides.items():
+        if k in SCALE_KEYS:
+            out.setdefault('_scale', {})[k.split('.', 1)[1]] = v
+            continue
+        parts = str(k).split('.')
+        d = out
+        for p in parts[:-1]:
+            nxt = d.get(p)
+            if not isinstance(nxt, dict):
+                nxt = d[p] = {}
+            d = nxt
+        d[parts[-1]] = copy.deepcopy(v)
+    return out
+
+
+def _perturbations(entries, seed) -> list:
+    if not isinstance(entries, list):
+        raise ConfigError('perturbations', 'must be a list of {name, set | grid | random}')
+    out, seen = [], set()
+    for i, p in enumerate(entries):
+        key = f'perturbations[{i}]'
+        check_keys(p, PERTURBATION_KEYS, key)
+        if not isinstance(p.get('name'), str) or not p['name']:
+            raise ConfigError(join(key, 'name'), f'must be a non-empty string, got {p.get("name")!r}')
+        group = p['name']
+        fixed = p.get('set') or {}
+        check_overrides(fixed, join(key, 'set'))
+        made = []
+        if p.get('grid'):
+            grid = p['grid']
+            check_overrides(grid, join(key, 'grid'))
+            for k, vals in grid.items():
+                if not isinstance(vals, list) or not vals:
+                    raise ConfigError(join(join(key, 'grid'), k), f'must be a non-empty list of values, got {vals!r}')
+            keys = list(grid)
+            for combo in itertools.product(*(grid[k] for k in keys)):
+                ov = dict(fixed, **dict(zip(keys, combo)))
+                label = group + '[' + ','.join(f'{k.split(".")[-1]}={_short(v)}' for k, v in zip(keys, combo)) + ']'
+                made.append((label, ov))
+        if p.get('random'):
+            rnd = p['random']
+            check_overrides(rnd, join(key, 'random'))
+            samples = number(p.get('samples', 1), join(key, 'samples'), lo=1, hi=100000, integer=True)
+            # one stream per entry: adding an entry does not move the draws of the others
+            rng = np.random.default_rng([seed, i])
+            for s in range(samples):
+                ov = dict(fixed)
+                for k, dist in rnd.items():
+                    ov[k] = _draw(dist, rng, join(join(key, 'random'), k))
+                made.append((f'{group}#{s}', ov))
+        elif 'samples' in p:
+            raise ConfigError(join(key, 'samples'), 'only used with random')
+        if not made:
+            made = [(group, dict(fixed))]
+        for label, ov in made:
+            if label in seen:
+                raise ConfigError(join(key, 'name'), f'perturbation {label!r} defined twice')
+            seen.add(label)
+            out.append((label, group, _plain(ov)))
+    return out
+
+
+def _draw(dist, rng, key):
+    if not isinstance(dist, dict):
+        raise ConfigError(key, f'must be a distribution {{type: {" | ".join(DISTRIBUTIONS)}, ...}}, got {dist!r}')
+    typ = dist.get('type')
+    if typ not in DISTRIBUTIONS:
+        raise ConfigError(join(key, 'type'), f'must be one of {", ".join(DISTRIBUTIONS)}, got {typ!r}')
+    check_keys(dist, ('type', 'round', 'size') + DISTRIBUTIONS[typ], key)
+    for name in DISTRIBUTIONS[typ]:
+        if name not in dist:
+            raise ConfigError(join(key, name), f'missing, required by a {typ} distribution')
+    size = dist.get('size')
+    n = None if size is None else number(size, join(key, 'size'), lo=1, hi=3, integer=True)
+    if typ == 'choice':
+        vals = dist['values']
+        if not isinstance(vals, list) or not vals:
+            raise ConfigError(join(key, 'values'), f'must be a non-empty list, got {vals!r}')
+        return copy.deepcopy(vals[int(rng.integers(len(vals)))])
+    a = number(dist[DISTRIBUTIONS[typ][0]], join(key, DISTRIBUTIONS[typ][0]))
+    b = number(dist[DISTRIBUTIONS[typ][1]], join(key, DISTRIBUTIONS[typ][1]), lo=0)
+    if typ in ('uniform', 'loguniform') and b < a:
+        raise ConfigError(join(key, 'high'), f'must be >= low = {a}, got {b}')
+    if typ == 'loguniform' and a <= 0:
+        raise ConfigError(join(key, 'low'), f'must be > 0 for a loguniform distribution, got {a}')
+    if typ == 'uniform':
+        x = rng.uniform(a, b, n)
+    elif typ == 'loguniform':
+        x = np.exp(rng.uniform(math.log(a), math.log(b), n))
+    else:
+        x = rng.normal(a, b, n)
+    if dist.get('round') is not None:
+        q = number(dist['round'], join(key, 'round'), lo=0, lo_open=True)
+        x = np.round(np.asarray(x) / q) * q
+        x = np.round(x, 12)
+    return np.asarray(x).tolist()
+
+
+def _short(v) -> str:
+    if isinstance(v, float):
+        return f'{v:g}'
+    if isinstance(v, (list, dict)):
+        return json.dumps(v, separators=(',', ':'))
+    return str(v)
+
+
+def _plain(obj):
+    """JSON-able copy (numpy scalars and arrays to Python)."""
+    return json.loads(json.dumps(obj, default=lambda o: o.tolist() if hasattr(o, 'tolist') else str(o)))
+
+
+def cell_hash(spec: dict) -> str:
+    """Key of a cell: hash of everything that decides its result, plus the package version."""
+    text = json.dumps({k: v for k, v in spec.items() if k != 'cell_id'}, sort_keys=True, separators=(',', ':'))
+    return hashlib.sha256(f'{__version__}\n{text}'.encode()).hexdigest()[:20]
+
+
+def _cells(c: Campaign) -> list:
+    """Every cell spec (a JSON-able dict) of the campaign, each validated by the scenario loader."""
+    from fo_control_ros.campaign.cell import build_scenario
+    cells = []
+    for sname, sdata in c.scenarios:
+        for label, group, ov in c.perturbations:
+            base = apply_overrides(sdata, ov)
+            for r in range(c.repeats):
+                seed = c.seed * 1000 + r
+                data = apply_overrides(base, {'plant.seed': seed})
+                if r == 0:
+                    try:
+                        build_scenario(data)
+                    except ConfigError as exc:
+                        raise ConfigError(f'perturbations {label!r} on scenario {sname!r}: {exc.key}',
+                                          exc.reason) from None
+                for clabel, ctrl in c.controllers.items():
+                    spec = {'campaign': c.name, 'controller': clabel, 'algorithm': ctrl['algorithm'],
+                            'params': ctrl['params'], 'scenario': sname, 'scenario_data': _plain(data),
+                            'perturbation': label, 'group': group, 'overrides': ov, 'repeat': r, 'seed': seed,
+                            't_from': c.t_from, 'metric_names': list(c.metric_names),
+                            'diverge_above': c.diverge_above, 'saturated_above': c.saturated_above}
+                    spec['cell_id'] = cell_hash(spec)
+                    cells.append(spec)
+    ids = [s['cell_id'] for s in cells]
+    if len(set(ids)) != len(ids):
+        raise ConfigError('perturbations', 'two cells have the same specification (duplicate perturbations)')
+    return cells
