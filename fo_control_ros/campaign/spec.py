@@ -16,6 +16,7 @@
         samples: 4                                      draws from the campaign seed
       - name: lag_and_delay
         set: {scale.motor_lag: 2.0, plant.input_delay: 0.02}
+        scenarios: [steps]          only on these base scenarios (default: all)
     repeats: 3                      Monte Carlo seeds per cell (plant.seed: the noise generator)
     seed: 1                         campaign seed: random draws and the repeats' plant seeds
     baseline: nominal               the perturbation the report divides by (default: nominal)
@@ -46,7 +47,7 @@ from fo_control_ros.simulation.scenario import KEYS as SCENARIO_KEYS
 KEYS = ('name', 'description', 'controllers', 'scenarios', 'overrides', 'perturbations', 'repeats', 'seed',
         'baseline', 'metrics')
 CONTROLLER_KEYS = ('algorithm', 'params_file', 'params')
-PERTURBATION_KEYS = ('name', 'set', 'grid', 'random', 'samples')
+PERTURBATION_KEYS = ('name', 'set', 'grid', 'random', 'samples', 'scenarios')
 METRIC_KEYS = ('t_from', 'names', 'diverge_above', 'saturated_above')
 SCALE_KEYS = ('scale.motor_lag', 'scale.frequency')
 DISTRIBUTIONS = {'uniform': ('low', 'high'), 'loguniform': ('low', 'high'), 'normal': ('mean', 'std'),
@@ -58,7 +59,7 @@ class Campaign:
     name: str
     controllers: dict            # label -> {'algorithm', 'params_file', 'params' (the full set)}
     scenarios: list              # [(name, scenario dict after the common overrides)]
-    perturbations: list          # [(label, group, overrides dict)]
+    perturbations: list          # [(label, group, overrides dict, scenario names or None = all)]
     repeats: int = 1
     seed: int = 0
     baseline: str = 'nominal'
@@ -131,7 +132,8 @@ def _parse(data, name) -> Campaign:
             raise ConfigError(f'metrics.names[{i}]', f'must be one of {", ".join(PER_AXIS)}, got {n!r}')
     if 'rms' not in names:
         names = ['rms'] + list(names)
-    perturbations = _perturbations(data.get('perturbations') or [{'name': 'nominal'}], seed)
+    perturbations = _perturbations(data.get('perturbations') or [{'name': 'nominal'}], seed,
+                                   [n for n, _ in scenarios])
     labels = [p[0] for p in perturbations]
     baseline = data.get('baseline', 'nominal')
     if baseline not in labels:
@@ -207,7 +209,7 @@ def apply_overrides(sdata: dict, overrides: dict) -> dict:
     return out
 
 
-def _perturbations(entries, seed) -> list:
+def _perturbations(entries, seed, scenario_names) -> list:
     if not isinstance(entries, list):
         raise ConfigError('perturbations', 'must be a list of {name, set | grid | random}')
     out, seen = [], set()
@@ -217,6 +219,14 @@ def _perturbations(entries, seed) -> list:
         if not isinstance(p.get('name'), str) or not p['name']:
             raise ConfigError(join(key, 'name'), f'must be a non-empty string, got {p.get("name")!r}')
         group = p['name']
+        only = p.get('scenarios')
+        if only is not None:
+            if not isinstance(only, list) or not only:
+                raise ConfigError(join(key, 'scenarios'), f'must be a non-empty list of scenario names, got {only!r}')
+            for j, n in enumerate(only):
+                if n not in scenario_names:
+                    raise ConfigError(f'{join(key, "scenarios")}[{j}]',
+                                      f'must name a base scenario ({", ".join(scenario_names)}), got {n!r}')
         fixed = p.get('set') or {}
         check_overrides(fixed, join(key, 'set'))
         made = []
@@ -250,7 +260,7 @@ def _perturbations(entries, seed) -> list:
             if label in seen:
                 raise ConfigError(join(key, 'name'), f'perturbation {label!r} defined twice')
             seen.add(label)
-            out.append((label, group, _plain(ov)))
+            out.append((label, group, _plain(ov), only))
     return out
 
 
@@ -314,7 +324,9 @@ def _cells(c: Campaign) -> list:
     from fo_control_ros.campaign.cell import build_scenario
     cells = []
     for sname, sdata in c.scenarios:
-        for label, group, ov in c.perturbations:
+        for label, group, ov, only in c.perturbations:
+            if only is not None and sname not in only:
+                continue
             base = apply_overrides(sdata, ov)
             for r in range(c.repeats):
                 seed = c.seed * 1000 + r

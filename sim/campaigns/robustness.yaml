@@ -1,0 +1,62 @@
+# The robustness table of the adaptive controllers against the PID: every controller with its shipped
+# parameter file, on the thesis references (ideal actuators, the thesis model) and on the attitude
+# steps (full actuator chain: mixer, rotor limits, motor lag), under each perturbation alone and the
+# combined pairs. 10 Monte Carlo seeds (the noise generator; the other perturbations are
+# deterministic). The report divides each cell's RMS by the same controller's nominal RMS.
+#
+# What the scenario schema expresses directly: inertia (plant.inertia_scale), input delay, gyro
+# noise and bias, the dead zone, torque pulses (the hand push), the vehicle. Motor lag and the
+# reference frequency have no scenario key: the campaign's scale.motor_lag (vehicle tau_up/tau_down)
+# and scale.frequency (sine omega, step times) act on them; motor lag exists on the full chain only.
+# The asymmetric dead zone has break points at 20 % (b_r) and 50 % (b_l) of the PID's nominal peak
+# |u| per axis on the thesis references (2.26e-3, 1.33e-2, 5.34e-2 N m), slopes 1.05 (source 003
+# example 1); the schema takes fixed break points, so it is the same dead zone for every controller.
+name: robustness
+description: 5 controllers x 2 maneuvers x 20 perturbations x 10 seeds, ratio to each controller's nominal RMS
+controllers:
+  asc: {}
+  dsac: {}
+  fodsac: {}
+  sac: {}
+  pid: {}
+scenarios: [thesis_tracking, steps]
+perturbations:
+  - name: nominal
+  - name: inertia
+    grid: {plant.inertia_scale: [0.5, 2.0]}
+  - name: motor_lag_x2
+    set: {scale.motor_lag: 2.0}
+    scenarios: [steps]
+  - name: input_delay
+    grid: {plant.input_delay: [0.01, 0.02, 0.03]}
+  - name: dead_zone
+    set:
+      plant.dead_zone: {m_r: 1.05, m_l: 1.05, b_r: [4.5e-4, 2.66e-3, 1.07e-2], b_l: [-1.13e-3, -6.66e-3, -2.67e-2]}
+  - name: gyro_noise
+    set: {plant.gyro_noise: 0.005}
+  - name: gyro_bias
+    set: {plant.gyro_bias: [0.002, -0.001, 0.0015]}
+  - name: frequency
+    grid: {scale.frequency: [2.0, 3.0]}
+  - name: hand_push
+    set:
+      plant.disturbances:
+        - {type: pulse, torque: [0.8, 0.0, 0.0], t0: 6.0, duration: 0.3}
+        - {type: pulse, torque: [0.0, 0.6, 0.2], t0: 11.0, duration: 0.3}
+  - name: crazyflie
+    set: {vehicle: crazyflie}
+  - name: inertia_x2+delay_20ms
+    set: {plant.inertia_scale: 2.0, plant.input_delay: 0.02}
+  - name: dead_zone+delay_20ms
+    set:
+      plant.input_delay: 0.02
+      plant.dead_zone: {m_r: 1.05, m_l: 1.05, b_r: [4.5e-4, 2.66e-3, 1.07e-2], b_l: [-1.13e-3, -6.66e-3, -2.67e-2]}
+  - name: motor_lag_x2+delay_20ms
+    set: {scale.motor_lag: 2.0, plant.input_delay: 0.02}
+    scenarios: [steps]
+  - name: inertia_x2+gyro_noise
+    set: {plant.inertia_scale: 2.0, plant.gyro_noise: 0.005}
+repeats: 10
+seed: 1
+baseline: nominal
+metrics: {t_from: 5.0, names: [rms, max_abs_e, effort, max_abs_u], diverge_above: 1.0}
