@@ -1,0 +1,381 @@
+"""`fo-control tune`: Optuna studies per controller, the same trial budget each, trials on Dask.
+
+Tuning file (YAML; scenarios, overrides and metrics as in a campaign file):
+
+    name: nominal
+    scenarios: [thesis_tracking, steps]      the nominal set every trial flies
+    overrides: {duration: 6.0}
+    metrics: {t_from: 1.0, diverge_above: 1.0}
+    trials: 40                     budget per controller (evaluated trials; the same for all)
+    seed: 1                        TPE sampler seed
+    cost: {effort: 0.01, saturation: 0.1}
+    controllers:
+      pid:
+        params_file: config/pid.yaml           optional, default config/<algorithm>.yaml
+        space:
+          att_p: {scale: [0.5, 2.0], log: true}     factor on the file's value (every axis)
+          rate_d: {range: [0.0, 0.02]}              absolute value (the same on every axis)
+
+Cost of a trial, averaged over the scenarios (window t >= t_from):
+    mean over axes of RMS e (rad) + effort * (int |u|^2 dt) / window (N^2 m^2) + saturation * fraction
+    of samples with an axis at the vehicle's torque limit.
+A trial whose run diverges (non-finite, or |e| > diverge_above) stops at that scenario and is
+pruned (Optuna keeps it as worse than every complete trial; it counts in the budget as a failed
+trial); a trial whose controller raises is failed.
+
+Storage: Optuna's RDB storage, sqlite:///DIR/study.db by default, one study per controller named
+<file name>-<label>; a rerun continues the studies: trials left running by an interruption are
+marked failed ('interrupted', not counted in the budget) and their parameters evaluated again.
+The best trial of each study is written as DIR/<label>.yaml, the ROS parameter file layout of
+config/<algorithm>.yaml (loadable by `fo-control sim --params-file`), with the study's figures in
+its header comment.
+"""
+import json
+import math
+import os
+import re
+import sys
+import time
+from dataclasses import dataclass
+
+from fo_control_ros import __version__
+from fo_control_ros.models.config import ConfigError, check_keys, join, load_yaml, number
+
+KEYS = ('name', 'description', 'scenarios', 'overrides', 'metrics', 'trials', 'seed', 'cost', 'controllers')
+
+
+@dataclass
+class Tuning:
+    name: str
+    trials: int
+    seed: int
+    effort_weight: float
+    saturation_weight: float
+    controllers: dict          # label -> {'algorithm', 'params', 'params_file', 'space', 'cells'}
+    path: str | None = None
+    description: str = ''
+
+
+def load_tuning(name_or_path: str) -> Tuning:
+    """Tuning file from sim/tuning/<name>.yaml or a path."""
+    from fo_control_ros.models.config import resolve
+    path = resolve(name_or_path, 'tuning', 'tuning file')
+    return tuning_from_dict(load_yaml(path), path)
+
+
+def tuning_from_dict(data: dict, path: str | None = None) -> Tuning:
+    from fo_control_ros.campaign.spec import campaign_from_dict
+    try:
+        check_keys(data, KEYS, '')
+        ctrls = data.get('controllers')
+        if not isinstance(ctrls, dict) or not ctrls:
+            raise ConfigError('controllers', 'missing required key (label -> {params_file, space})')
+        name = str(data.get('name', os.path.splitext(os.path.basename(path or 'tune'))[0]))
+        trials = number(data.get('trials', 20), 'trials', lo=1, hi=100000, integer=True)
+        seed = number(data.get('seed', 0), 'seed', lo=0, integer=True)
+        cost = data.get('cost') or {}
+        check_keys(cost, ('effort', 'saturation'), 'cost')
+        ew = number(cost.get('effort', 0.01), 'cost.effort', lo=0)
+        sw = number(cost.get('saturation', 0.1), 'cost.saturation', lo=0)
+        out = {}
+        for label, entry in ctrls.items():
+            key = join('controllers', label)
+            check_keys(entry or {}, ('algorithm', 'params_file', 'params', 'space'), key)
+            entry = dict(entry or {})
+            space_data = entry.pop('space', None)
+            camp = {'name': name, 'controllers': {label: entry}, 'scenarios': data.get('scenarios'),
+                    'overrides': data.get('overrides') or {}, 'metrics': data.get('metrics') or {}}
+            c = campaign_from_dict(camp)
+            ctrl = c.controllers[label]
+            space = _space(space_data, ctrl, join(key, 'space'))
+            out[label] = dict(ctrl, space=space, cells=c.cells)
+        return Tuning(name=name, trials=trials, seed=seed, effort_weight=ew, saturation_weight=sw, controllers=out,
+                      path=path, description=str(data.get('description', '')))
+    except ConfigError as exc:
+        raise (exc.in_file(path) if path else exc) from None
+
+
+def _space(data, ctrl, key) -> dict:
+    from fo_control_ros.control import controller_class
+    if not isinstance(data, dict) or not data:
+        raise ConfigError(key, 'missing: give at least one parameter {scale: [lo, hi]} or {range: [lo, hi]}')
+    names = {s.name for s in controller_class(ctrl['algorithm']).PARAMS}
+    out = {}
+    for pname, d in data.items():
+        k = join(key, pname)
+        if pname not in names:
+            raise ConfigError(k, f'not a parameter of {ctrl["algorithm"]}')
+        check_keys(d, ('scale', 'range', 'log'), k)
+        kinds = [x for x in ('scale', 'range') if x in d]
+        if len(kinds) != 1:
+            raise ConfigError(k, 'give exactly one of scale: [lo, hi] or range: [lo, hi]')
+        kind = kinds[0]
+        b = d[kind]
+        if not isinstance(b, list) or len(b) != 2:
+            raise ConfigError(join(k, kind), f'must be [low, high], got {b!r}')
+        lo = number(b[0], f'{join(k, kind)}[0]', lo=0 if kind == 'range' else None, lo_open=kind == 'scale')
+        hi = number(b[1], f'{join(k, kind)}[1]', lo=lo, lo_open=True)
+        log = bool(d.get('log', False))
+        if log and lo <= 0:
+            raise ConfigError(join(k, kind), f'log needs low > 0, got {lo}')
+        base = ctrl['params'].get(pname)
+        if kind == 'scale' and lo <= 0:
+            raise ConfigError(join(k, kind), 'scale factors must be > 0')
+        if not (isinstance(base, (int, float)) or (isinstance(base, list) and base and
+                                                    all(isinstance(x, (int, float)) for x in base))):
+            raise ConfigError(k, f'only numeric parameters can be tuned, the set has {base!r}')
+        out[pname] = {'kind': kind, 'low': lo, 'high': hi, 'log': log}
+    return out
+
+
+def trial_params(ctrl: dict, values: dict) -> dict:
+    """The controller's full parameter set with the trial's values applied."""
+    params = dict(ctrl['params'])
+    for pname, sp in ctrl['space'].items():
+        x = values[pname]
+        base = params[pname]
+        if sp['kind'] == 'scale':
+            params[pname] = [float(v) * x for v in base] if isinstance(base, list) else float(base) * x
+        else:
+            params[pname] = [float(x)] * len(base) if isinstance(base, list) else float(x)
+    return params
+
+
+def evaluate_trial(cells: list, params: dict, effort_weight: float, saturation_weight: float) -> dict:
+    """Fly every nominal scenario with `params` (stops at the first divergence); the trial's cost."""
+    from fo_control_ros.campaign.cell import run_cell
+    t0 = time.perf_counter()
+    out = {'scenarios': {}, 'diverged': None, 'error': '', 'cost': math.nan}
+    costs = []
+    for spec in cells:
+        row = run_cell(dict(spec, params=params))
+        name = spec['scenario']
+        if row['error']:
+            out['error'] = f'{name}: {row["error"]}'
+            break
+        window = float(spec['scenario_data']['duration']) - row['t_from']
+        c = (sum(row[f'rms_{a}'] for a in ('roll', 'pitch', 'yaw')) / 3
+             + effort_weight * row['effort_sum'] / max(window, 1e-9) + saturation_weight * row['sat_frac'])
+        out['scenarios'][name] = {'cost': c, 'rms_max': row['rms_max'], 'sat_frac': row['sat_frac'],
+                                  'diverged': row['diverged']}
+        if row['diverged'] or not math.isfinite(c):
+            out['diverged'] = name
+            break
+        costs.append(c)
+    if not out['error'] and not out['diverged']:
+        out['cost'] = sum(costs) / len(costs)
+    out['wall_s'] = time.perf_counter() - t0
+    return out
+
+
+def _distributions(space):
+    from optuna.distributions import FloatDistribution
+    return {n: FloatDistribution(sp['low'], sp['high'], log=sp['log']) for n, sp in space.items()}
+
+
+def _baseline_point(ctrl) -> dict | None:
+    """The parameter file's own set as a trial (factor 1, or the file value), when inside the space."""
+    point = {}
+    for pname, sp in ctrl['space'].items():
+        if sp['kind'] == 'scale':
+            x = 1.0
+        else:
+            base = ctrl['params'][pname]
+            vals = base if isinstance(base, list) else [base]
+            if len(set(map(float, vals))) != 1:
+                return None
+            x = float(vals[0])
+        if not sp['low'] <= x <= sp['high']:
+            return None
+        point[pname] = x
+    return point
+
+
+def _counted(study) -> list:
+    """The trials of the budget: evaluated ones (complete, diverged, failed), not the interrupted."""
+    from optuna.trial import TrialState
+    skip = set(study.user_attrs.get('interrupted', []))
+    return [t for t in study.get_trials(deepcopy=False)
+            if t.state in (TrialState.COMPLETE, TrialState.PRUNED)
+            or (t.state == TrialState.FAIL and t.number not in skip)]
+
+
+def open_studies(tuning: Tuning, storage: str, log=print) -> dict:
+    import optuna
+    from optuna.trial import TrialState
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    studies = {}
+    for i, (label, ctrl) in enumerate(tuning.controllers.items()):
+        study = optuna.create_study(
+            storage=storage, study_name=f'{tuning.name}-{label}', direction='minimize', load_if_exists=True,
+            sampler=optuna.samplers.TPESampler(seed=tuning.seed + i, constant_liar=True,
+                                               n_startup_trials=max(2, min(10, tuning.trials // 3))))
+        dists = _distributions(ctrl['space'])
+        stale = [t for t in study.get_trials(deepcopy=False) if t.state in (TrialState.RUNNING, TrialState.WAITING)]
+        for t in stale:                      # left by an interrupted run: evaluate the same point again
+            if t.state == TrialState.RUNNING:
+                study.set_user_attr('interrupted', sorted(set(study.user_attrs.get('interrupted', [])) | {t.number}))
+                study.tell(t.number, state=TrialState.FAIL, skip_if_finished=True)
+                if set(t.params) == set(dists):
+                    study.enqueue_trial(t.params, user_attrs={'retry_of': t.number})
+        if stale:
+            log(f'tune {label}: {sum(t.state == TrialState.RUNNING for t in stale)} interrupted trial(s) '
+                'marked failed (not counted) and queued again')
+        if not study.get_trials(deepcopy=False):
+            point = _baseline_point(ctrl)
+            if point is not None:
+                study.enqueue_trial(point, user_attrs={'baseline': True})
+        study.set_user_attr('algorithm', ctrl['algorithm'])
+        study.set_user_attr('budget', tuning.trials)
+        studies[label] = (study, dists)
+    return studies
+
+
+def run_tuning(tuning: Tuning, outdir: str, scheduler: str | None = None, workers: int | None = None,
+               storage: str | None = None, progress: bool = True, log=print) -> dict:
+    from distributed import wait
+    from optuna.trial import TrialState
+    from tqdm import tqdm
+
+    from fo_control_ros.campaign.engine import dask_client
+    os.makedirs(outdir, exist_ok=True)
+    storage = storage or f'sqlite:///{os.path.abspath(os.path.join(outdir, "study.db"))}'
+    studies = open_studies(tuning, storage, log=log)
+    done = {label: len(_counted(s)) for label, (s, _) in studies.items()}
+    total = tuning.trials * len(studies)
+    log(f'tune {tuning.name}: {len(studies)} controllers x {tuning.trials} trials on '
+        f'{len(next(iter(tuning.controllers.values()))["cells"])} scenarios; storage {storage}; '
+        f'{sum(done.values())} trials done already')
+    if sum(done.values()) < total:
+        with dask_client(scheduler, workers, log=log) as client:
+            slots = max(1, len(client.scheduler_info().get('workers', {})))
+            bar = tqdm(total=total, initial=sum(done.values()), desc=f'tune {tuning.name}', unit='trial',
+                       disable=not progress, file=sys.stderr, dynamic_ncols=True)
+            pending = {}
+            try:
+                while True:
+                    # fill the workers round-robin: every controller advances at the same pace
+                    for label in sorted(studies, key=lambda lb: done[lb] + sum(v[0] == lb for v in pending.values())):
+                        inflight = sum(v[0] == label for v in pending.values())
+                        if len(pending) >= slots or done[label] + inflight >= tuning.trials:
+                            continue
+                        study, dists = studies[label]
+                        trial = study.ask(dists)
+                        ctrl = tuning.controllers[label]
+                        params = trial_params(ctrl, trial.params)
+                        fut = client.submit(evaluate_trial, ctrl['cells'], params, tuning.effort_weight,
+                                            tuning.saturation_weight, pure=False)
+                        pending[fut] = (label, trial)
+                    if not pending:
+                        break
+                    finished, _ = wait(list(pending), return_when='FIRST_COMPLETED')
+                    for fut in finished:
+                        label, trial = pending.pop(fut)
+                        study = studies[label][0]
+                        try:
+                            res = fut.result()
+                        except Exception as exc:
+                            res = {'error': f'engine: {type(exc).__name__}: {exc}', 'scenarios': {}, 'diverged': None}
+                        _tell(study, trial, res)
+                        done[label] += 1
+                        bar.update(1)
+            finally:
+                bar.close()
+                for fut in pending:
+                    fut.cancel()
+    results = {}
+    for label, (study, _) in studies.items():
+        results[label] = write_best(tuning, label, study, outdir, storage)
+        r = results[label]
+        log(f'tune {label}: {r["trials"]} trials ({r["complete"]} complete, {r["diverged"]} diverged, '
+            f'{r["failed"]} failed); best cost {r.get("best_cost", float("nan")):.6g}'
+            + (f' (file set {r["baseline_cost"]:.6g})' if r.get('baseline_cost') is not None else '')
+            + (f' -> {r["best_file"]}' if r.get('best_file') else ''))
+    with open(os.path.join(outdir, 'tune_summary.json'), 'w') as f:
+        json.dump(results, f, indent=2)
+    return results
+
+
+def _tell(study, trial, res):
+    from optuna.trial import TrialState
+    for k, v in (('scenarios', res.get('scenarios', {})), ('wall_s', res.get('wall_s'))):
+        trial.set_user_attr(k, v)
+    if res.get('error'):
+        trial.set_user_attr('error', res['error'])
+        study.tell(trial, state=TrialState.FAIL)
+    elif res.get('diverged'):
+        trial.set_user_attr('diverged', res['diverged'])
+        # the scenarios flown before the divergence, as steps: the sampler ranks it below completes
+        trial.report(1e6, step=len(res.get('scenarios', {})))
+        study.tell(trial, state=TrialState.PRUNED)
+    else:
+        study.tell(trial, res['cost'])
+
+
+def write_best(tuning, label, study, outdir, storage) -> dict:
+    from optuna.trial import TrialState
+    from fo_control_ros.control import load_params, make_controller
+    trials = _counted(study)
+    summary = {'study': study.study_name, 'storage': storage, 'trials': len(trials),
+               'complete': sum(t.state == TrialState.COMPLETE for t in trials),
+               'diverged': sum(t.state == TrialState.PRUNED for t in trials),
+               'failed': sum(t.state == TrialState.FAIL for t in trials), 'best_file': None}
+    base = [t for t in trials if t.user_attrs.get('baseline') and t.state == TrialState.COMPLETE]
+    summary['baseline_cost'] = base[0].value if base else None
+    complete = [t for t in trials if t.state == TrialState.COMPLETE]
+    if not complete:
+        return summary
+    best = min(complete, key=lambda t: t.value)
+    ctrl = tuning.controllers[label]
+    params = trial_params(ctrl, best.params)
+    tuned = {n: params[n] for n in ctrl['space']}
+    summary.update(best_cost=best.value, best_trial=best.number, best_values=best.params, tuned=tuned,
+                   best_scenarios=best.user_attrs.get('scenarios', {}))
+    header = [
+        f'# {ctrl["algorithm"]}: tuned by `fo-control tune` (Optuna TPE), study {study.study_name!r}',
+        f'# storage {storage}',
+        f'# budget {tuning.trials} trials: {summary["complete"]} complete, {summary["diverged"]} diverged '
+        f'(pruned), {summary["failed"]} failed; best trial #{best.number}, cost {best.value:.6g}'
+        + (f' (the parameter file it started from: {summary["baseline_cost"]:.6g})'
+           if summary['baseline_cost'] is not None else ''),
+        f'# cost = mean over scenarios of [mean RMS e + {tuning.effort_weight:g} effort/window + '
+        f'{tuning.saturation_weight:g} saturated fraction]',
+        '# nominal scenarios (window t >= t_from): ' + ', '.join(
+            f'{n} RMS max {v["rms_max"]:.4g} rad, saturated {100 * v["sat_frac"]:.1f} %'
+            for n, v in summary['best_scenarios'].items()),
+        '# tuned: ' + ', '.join(f'{n} = {_flow(v)}' for n, v in tuned.items()),
+        f'# base file {ctrl["params_file"] or "config/" + ctrl["algorithm"] + ".yaml"}; fo_control_ros {__version__}',
+    ]
+    text = _param_file_text(ctrl, params, header)
+    path = os.path.join(outdir, f'{label}.yaml')
+    with open(path, 'w') as f:
+        f.write(text)
+    make_controller(ctrl['algorithm'], load_params(ctrl['algorithm'], path), defaults='code')  # loads as shipped
+    summary['best_file'] = path
+    return summary
+
+
+def _flow(v) -> str:
+    if isinstance(v, list):
+        return '[' + ', '.join(f'{float(x):.9g}' for x in v) + ']'
+    return f'{float(v):.9g}' if isinstance(v, float) else json.dumps(v)
+
+
+def _param_file_text(ctrl, params, header) -> str:
+    """The base parameter file with its header replaced and every parameter line set to `params`."""
+    from fo_control_ros.paths import share_path
+    src = ctrl['params_file'] or share_path('config', f'{ctrl["algorithm"]}.yaml')
+    with open(src) as f:
+        lines = f.read().splitlines()
+    body = lines[next(i for i, ln in enumerate(lines) if ln.startswith('controller:')):]
+    seen = set()
+    out = []
+    for ln in body:
+        m = re.match(r'^(\s{4})([A-Za-z_][A-Za-z0-9_]*):\s*(.*)$', ln)
+        if m and m.group(2) in params:
+            seen.add(m.group(2))
+            ln = f'{m.group(1)}{m.group(2)}: {_flow(params[m.group(2)])}'
+        out.append(ln)
+    missing = [k for k in params if k not in seen]
+    out += [f'    {k}: {_flow(params[k])}' for k in missing]
+    return '\n'.join(header + out) + '\n'

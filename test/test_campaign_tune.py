@@ -1,0 +1,109 @@
+"""fo-control tune: PID and ASC with the same budget on Dask workers, interrupted and resumed, best
+sets written as ROS parameter files that `fo-control sim --params-file` runs."""
+import signal
+import subprocess
+
+import pytest
+import yaml
+
+from campaign_util import FO, fo_control, wait_for
+
+BUDGET = 6
+
+
+def tune_file(path):
+    data = {'name': 'small', 'scenarios': ['thesis_tracking', 'steps'], 'overrides': {'duration': 2.0},
+            'metrics': {'t_from': 0.5}, 'trials': BUDGET, 'seed': 1,
+            'controllers': {'pid': {'space': {'att_p': {'scale': [0.3, 3.0], 'log': True},
+                                              'rate_p': {'scale': [0.3, 3.0], 'log': True}}},
+                            'asc': {'space': {'T': {'scale': [0.2, 5.0], 'log': True},
+                                              'gamma_i_e': {'scale': [0.1, 10.0], 'log': True}}}}}
+    with open(path, 'w') as f:
+        yaml.safe_dump(data, f)
+    return str(path)
+
+
+def studies(db):
+    import optuna
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return {s.study_name: optuna.load_study(study_name=s.study_name, storage=f'sqlite:///{db}')
+            for s in optuna.get_all_study_summaries(f'sqlite:///{db}')}
+
+
+def finished(db):
+    from optuna.trial import TrialState
+    try:
+        return sum(t.state == TrialState.COMPLETE for s in studies(db).values() for t in s.trials)
+    except Exception:
+        return 0
+
+
+def test_tune_pid_and_asc_same_budget_resumed_after_interrupt(tmp_path):
+    from optuna.trial import TrialState
+    f = tune_file(tmp_path / 'tune.yaml')
+    out = tmp_path / 'out'
+    db = out / 'study.db'
+    p = subprocess.Popen([FO, 'tune', f, '--output', out, '--workers', '2', '--no-progress'],
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        assert wait_for(lambda: finished(db) >= 3, timeout=400), 'no trial finished'
+        p.send_signal(signal.SIGINT)
+        log, _ = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 130, log
+    before = {name: {t.number: (t.state, t.value, t.params) for t in s.trials} for name, s in studies(db).items()}
+    n_before = sum(st == TrialState.COMPLETE for v in before.values() for st, _, _ in v.values())
+    assert 3 <= n_before < 2 * BUDGET
+    again = fo_control('tune', f, '--output', out, '--workers', '2', '--no-progress')
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert f'{n_before} trials done already' in again.stdout
+    after = studies(db)
+    assert set(after) == {'small-pid', 'small-asc'}
+    for name, s in after.items():
+        skip = set(s.user_attrs.get('interrupted', []))
+        counted = [t for t in s.trials if t.number not in skip]
+        assert len(counted) == BUDGET, name                       # the same budget for both
+        assert all(t.state in (TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL) for t in s.trials)
+        for num, (st, val, params) in before[name].items():      # finished trials were not re-run
+            if st == TrialState.COMPLETE:
+                t = s.trials[num]
+                assert t.state == st and t.value == val and t.params == params
+        for num in skip:                                         # an interrupted point is evaluated again
+            assert any(t.user_attrs.get('retry_of') == num for t in s.trials)
+        assert s.trials[0].user_attrs.get('baseline')            # the shipped set is trial 0
+        best = s.best_trial
+        assert best.value <= s.trials[0].value
+    # the parameter files: ROS layout, header with the study's figures, accepted by fo-control sim
+    for label in ('pid', 'asc'):
+        path = out / f'{label}.yaml'
+        text = path.read_text()
+        assert text.startswith(f'# {label}: tuned by `fo-control tune`')
+        assert f'budget {BUDGET} trials' in text and 'best trial #' in text
+        data = yaml.safe_load(text)
+        assert data['controller']['ros__parameters']['algorithm'] == label
+        best = after[f'small-{label}'].best_trial
+        assert f'cost {best.value:.6g}' in text
+        sim = fo_control('sim', '--scenario', 'thesis_tracking', '--controller', label, '--params-file', path,
+                         '--duration', '2', '--t-from', '0.5', '--no-plots', '--no-progress',
+                         '--output', tmp_path / f'sim_{label}')
+        assert sim.returncode == 0, sim.stderr
+        assert 'RMS e' in sim.stdout
+    summary = yaml.safe_load((out / 'tune_summary.json').read_text())
+    assert summary['pid']['trials'] == summary['asc']['trials'] == BUDGET
+
+
+def test_bad_tuning_file_refused_with_key(tmp_path):
+    from fo_control_ros.campaign.tune import tuning_from_dict
+    from fo_control_ros.models.config import ConfigError
+    base = {'scenarios': ['thesis_tracking'], 'controllers': {'pid': {'space': {'att_p': {'scale': [0.5, 2]}}}}}
+    for ctrl, key in (({'space': {'nope': {'scale': [0.5, 2]}}}, 'controllers.pid.space.nope'),
+                      ({'space': {'att_p': {'scale': [2, 1]}}}, 'controllers.pid.space.att_p.scale[1]'),
+                      ({'space': {'att_p': {'scale': [0.5, 2], 'range': [1, 2]}}}, 'controllers.pid.space.att_p'),
+                      ({}, 'controllers.pid.space')):
+        with pytest.raises(ConfigError) as e:
+            tuning_from_dict(dict(base, controllers={'pid': ctrl}), 't.yaml')
+        assert key in str(e.value), str(e.value)
+    with pytest.raises(ConfigError, match='trials'):
+        tuning_from_dict(dict(base, trials=0))
