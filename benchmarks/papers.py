@@ -23,7 +23,7 @@ def _p003(mod):
     return {
         'closed loop, adaptive inverse (40 s, RK4 dt 2 ms)': lambda: mod.Example(True).simulate(),
         'closed loop, without compensation (40 s)': lambda: mod.Example(False).simulate(),
-        'run() (3 loops, claims, no figures)': lambda: mod.run(),
+        'run() (4 loops, claims, no figures)': lambda: mod.run(),
     }
 
 

@@ -19,13 +19,22 @@ def _claim(result, start):
 
 
 def test_tracking_error_after_the_transient_is_in_the_theorem_band_and_below_no_compensation(result):
-    exact = _claim(result, 'max |y - y_r|, t in [20, 40] s, adaptive inverse, theta_hat(0) = true')
-    plain = _claim(result, 'max |y - y_r|, t in [20, 40] s, without compensation')
+    after = 't in [20, 40] s'
+    exact = _claim(result, f'max |y - y_r|, {after}, adaptive inverse, theta_hat(0) = true')
+    paper = _claim(result, f'max |y - y_r|, {after}, adaptive inverse, paper theta_hat(0)')
+    plain = _claim(result, f'max |y - y_r|, {after}, without compensation')
     assert exact.measured <= 1.1 * ex.DESIGN['delta1']          # |z| -> delta_1 (eq 47)
     assert exact.measured < 0.5 * plain.measured
-    # from the paper's initial estimates the RMS error is smaller than without compensation
-    assert _claim(result, 'RMS |y - y_r| ratio, t in [20, 40] s: adaptive inverse (paper').measured < 1.0
-    assert _claim(result, 'RMS |y - y_r| ratio, t in [20, 40] s: adaptive inverse (theta_hat(0) = theta)').measured < 0.7
+    # from the paper's initial estimates: peak and RMS error well below those without compensation
+    # (the band itself is not reached within 40 s: see the module docstring)
+    assert paper.measured < 0.6 * plain.measured
+    assert paper.met == (paper.measured <= 1.1 * ex.DESIGN['delta1'])
+    assert _claim(result, f'RMS |y - y_r| ratio, {after}: adaptive inverse (paper theta_hat(0)) /').measured < 0.7
+    assert _claim(result, f'RMS |y - y_r| ratio, {after}: adaptive inverse (theta_hat(0) = true theta)').measured < 0.7
+    # the same numbers read in the order of eq 6 (b_r_hat = 1, m_l_hat = 0.2) are far worse
+    eq6 = _claim(result, f'max |y - y_r|, {after}, adaptive inverse, paper theta_hat(0) read in eq 6')
+    assert eq6.measured > 1.5 * paper.measured
+    assert _claim(result, f'RMS |y - y_r| ratio, {after}: adaptive inverse (paper theta_hat(0) read').measured < 1.0
 
 
 def test_signals_bounded_projection_holds_and_observer_identity(result):
@@ -63,5 +72,5 @@ def test_cli_json_last_line(tmp_path):
             f'"--output", {str(tmp_path)!r}]; sys.exit(cli.main())')
     r = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=300)
     last = json.loads(r.stdout.strip().splitlines()[-1])
-    assert last['name'] == '003-ex1' and len(last['claims']) == 8
+    assert last['name'] == '003-ex1' and len(last['claims']) == 13
     assert all(set(c) == {'what', 'bound', 'measured', 'met'} for c in last['claims'])

@@ -28,11 +28,21 @@ x_hat = xi_0 + a_hat Xi_1 - theta_hat^T omega_hat_1 / e_hat. For n = 1 the contr
 signal (the paper's omega_hat_2, xi_02 exist only for n >= 2), so the filters are an observer check.
 
 Reconstructed (the extracted text lost symbols):
-- theta_hat(0) = [1, 1, 0.2, -0.3]: the text shows "[1; 1; 0.2; 0.3]" next to a stray minus glyph
-  ("0" in this extraction); m_l b_l <= 0 by eq 3 (b_l <= 0), and example 2 starts it at -0.4.
-- x(0) = 0.5, D_hat(0) = 0.4, e_hat(0) = 0.3, a_hat(0) = 1.5 as listed; "gamma_2 = 0.2" is taken as the
-  D_hat gain gamma_d: for n = 1 the b_hat of step i >= 2 (the paper's gamma_2 law, eq 33) does not exist
-  and gamma_d is otherwise not given. k_1 = 2 (not given; it does not enter the control for n = 1).
+- theta_hat(0): the example lists "[1; 1; 0.2; 0.3]" next to a detached minus glyph ("0" in this
+  extraction). Read in the order of eq 6, [m_r, m_r b_r, m_l, m_l b_l], it would be m_r = 1,
+  b_r = 1, m_l = 0.2, b_l = -1.5: slopes 5x apart and break-points 3x too wide, for a dead zone with
+  equal slopes. Example 2 settles the order the authors' vectors are written in: its "[1; 1; 0.4;
+  -0.4]" for the symmetric dead zone m_r = m_l = 1, b_r = -b_l = 0.5 is symmetric only as
+  [m_r, m_l, m_r b_r, m_l b_l] (slopes 1, 1; products 0.4, -0.4 against 0.5, -0.5); in eq 6 order it
+  would be b_r = 1, m_l = 0.4, b_l = -1. So the run "paper theta_hat(0)" starts at
+  m_r = m_l = 1, m_r b_r = 0.2, m_l b_l = -0.3, i.e. theta_hat(0) = [1, 0.2, 1, -0.3] in eq 6 order
+  (true: [1.05, 0.315, 1.05, -0.525]); the minus is the one m_l b_l <= 0 needs (b_l <= 0, eq 3). The
+  eq 6 order reading [1, 1, 0.2, -0.3] is run too and reported next to it (`INITIAL_EQ6_ORDER`).
+- x(0) = 0.5, D_hat(0) = 0.4, e_hat(0) = 0.3, a_hat(0) = 1.5 as listed (a second detached minus may
+  belong to x(0); x(0) = -0.5 changes the peak error after 20 s from 0.038 to 0.043). "gamma_2 = 0.2"
+  is taken as the D_hat gain gamma_d: for n = 1 the b_hat of step i >= 2 (the paper's gamma_2 law,
+  eq 33) does not exist and gamma_d is otherwise not given. k_1 = 2 (not given; it does not enter
+  the control for n = 1).
 - sg_1(z) = z/|z| for |z| >= delta_1, z/((delta_1^2 - z^2)^q + |z|) inside, q = round((n + 1)/2) = 1
   (from the text: "q = round{(n - i + 2)/2}", "2q + 1 >= n - i + 2"); e_0 = 1 is the smoothing
   width eps of eq 5.
@@ -40,6 +50,18 @@ Reconstructed (the extracted text lost symbols):
   acts as a slope error (absorbed by e_hat) plus a bounded disturbance (absorbed by D_hat), which is the
   treatment of the paper's reference [9].
 Figures 2-3 are not in the extracted text, so their level is read from the theorem: delta_1.
+
+Why the band is not reached from the paper's initial estimates (checked, not a misreading): every
+update law is driven by s = (|z| - delta_1) f_1 sg_1, which is zero inside the band and ~0.01 at the
+peaks outside it. After the first 5 s the error is already that small, so the estimates freeze
+(theta_hat moves ~1e-3 between 20 s and 60 s) with the break-points still wrong (b_r_hat ~ 0.21,
+b_l_hat ~ -0.33 against 0.3, -0.5; the slope error is taken up by e_hat through the redundancy
+e_hat / m_hat, m_r b_r's regressor phi_r being ~20x smaller than m_r's phi_r v). The offset left in
+u (~0.1-0.2) switches sign where v crosses the dead zone, near the extremes of y_r, and the error
+peaks there; only the robust term D_hat sg_1 can push those peaks into the band, and D_hat grows at
+gamma_2 (|z| - delta_1) ~ 1e-4/s. The update laws, regressors and gains were checked against eqs
+6-12, 25-30 and the Lyapunov derivative: they are the paper's; started at the true theta the same
+loop stays in the band.
 """
 import math
 import os
@@ -57,7 +79,9 @@ PLANT = dict(a=1.0, b=1.0, x0=0.5)
 DEAD_ZONE = dict(m_r=1.05, m_l=1.05, b_r=0.3, b_l=-0.5)
 DESIGN = dict(c1=4.0, gamma_a=0.1, gamma_1=0.3, gamma_d=0.2, gamma_theta=0.1, e0=1.0, delta1=0.02,
               k1=2.0, m0=0.1)
-INITIAL = dict(e_hat=0.3, a_hat=1.5, D_hat=0.4, theta_hat=(1.0, 1.0, 0.2, -0.3))
+# theta_hat(0) in eq 6 order [m_r, m_r b_r, m_l, m_l b_l]; the paper lists [m_r, m_l, m_r b_r, m_l b_l]
+INITIAL = dict(e_hat=0.3, a_hat=1.5, D_hat=0.4, theta_hat=(1.0, 0.2, 1.0, -0.3))
+INITIAL_EQ6_ORDER = dict(theta_hat=(1.0, 1.0, 0.2, -0.3))   # the list read as if in eq 6 order
 T_END, DT, T_TRANSIENT = 40.0, 2e-3, 20.0
 TRUE_THETA = tuple(float(x) for x in parameters_of(DeadZone(**DEAD_ZONE))[0])
 
@@ -170,7 +194,7 @@ class Example:
         return out
 
 
-def _figures(comp, plain, exact, output_dir):
+def _figures(comp, plain, exact, eq6, output_dir):
     import matplotlib
     matplotlib.use('Agg', force=False)
     import matplotlib.pyplot as plt
@@ -178,13 +202,15 @@ def _figures(comp, plain, exact, output_dir):
     t = comp['t']
     fig, ax = plt.subplots(figsize=(5.0, 3.2), dpi=100)
     ax.plot(t, plain['z'], 'r--', lw=1.0, label='without dead-zone compensation')
-    ax.plot(t, comp['z'], 'b-', lw=1.2, label='adaptive smooth inverse')
+    ax.plot(t, eq6['z'], color='0.6', lw=0.8, label='adaptive inverse, theta_hat(0) in eq 6 order')
+    ax.plot(t, comp['z'], 'b-', lw=1.2, label='adaptive inverse, paper theta_hat(0)')
     ax.plot(t, exact['z'], 'g-', lw=0.8, label='adaptive inverse, theta_hat(0) = theta')
     ax.set_xlabel('time (s)'); ax.set_ylabel('y - y_r'); ax.set_title('Fig. 2: tracking error')
     ax.set_ylim(-0.4, 0.6); ax.grid(alpha=0.3); ax.legend(fontsize=7, loc='upper right')
     inset = ax.inset_axes([0.45, 0.12, 0.5, 0.3])
     m = t >= T_TRANSIENT
     inset.plot(t[m], plain['z'][m], 'r--', lw=0.8)
+    inset.plot(t[m], eq6['z'][m], color='0.6', lw=0.6)
     inset.plot(t[m], comp['z'][m], 'b-', lw=0.8)
     inset.plot(t[m], exact['z'][m], 'g-', lw=0.6)
     inset.axhline(DESIGN['delta1'], color='k', lw=0.5); inset.axhline(-DESIGN['delta1'], color='k', lw=0.5)
@@ -228,27 +254,30 @@ def _tail(o, key='z'):
 def run(output_dir=None, t_end=None, dt=None) -> PaperResult:
     t_end, dt = t_end or T_END, dt or DT
     comp = Example(compensate=True).simulate(t_end, dt)
+    eq6 = Example(compensate=True, initial=INITIAL_EQ6_ORDER).simulate(t_end, dt)
     exact = Example(compensate=True, initial={'theta_hat': TRUE_THETA}).simulate(t_end, dt)
     plain = Example(compensate=False).simulate(t_end, dt)
     d1 = DESIGN['delta1']
-    zc, ze, zp = _tail(comp), _tail(exact), _tail(plain)
-    rms = {k: float(np.sqrt(np.mean(z ** 2))) for k, z in (('c', zc), ('e', ze), ('p', zp))}
+    tails = {k: _tail(o) for k, o in (('c', comp), ('q', eq6), ('e', exact), ('p', plain))}
+    peak = {k: float(z.max()) for k, z in tails.items()}
+    rms = {k: float(np.sqrt(np.mean(z ** 2))) for k, z in tails.items()}
     th = comp['theta_hat']
-    m_min = float(min(th[:, 0].min(), th[:, 2].min()))
+    m_min = float(min(th[:, 0].min(), th[:, 2].min(), eq6['theta_hat'][:, 0].min(), eq6['theta_hat'][:, 2].min()))
     eps_obs = comp['x'] - comp['x_hat_exact']
     eps_dev = float(np.abs(eps_obs - eps_obs[0] * np.exp(-DESIGN['k1'] * comp['t'])).max())
     after = f't in [{T_TRANSIENT:g}, {t_end:g}] s'
     band = f'-> delta_1 = {d1:g} (eq 47); met if <= 1.1 delta_1'
-    claims = [
-        Claim(f'max |y - y_r|, {after}, adaptive inverse, paper theta_hat(0)', band, float(zc.max()),
-              bool(zc.max() <= 1.1 * d1)),
-        Claim(f'max |y - y_r|, {after}, adaptive inverse, theta_hat(0) = true theta', band, float(ze.max()),
-              bool(ze.max() <= 1.1 * d1)),
-        Claim(f'max |y - y_r|, {after}, without compensation', 'reference', float(zp.max()), True),
-        Claim(f'RMS |y - y_r| ratio, {after}: adaptive inverse (paper theta_hat(0)) / without',
-              '< 1 (Figs 2-3: "performance is improved")', rms['c'] / rms['p'], bool(rms['c'] < rms['p'])),
-        Claim(f'RMS |y - y_r| ratio, {after}: adaptive inverse (theta_hat(0) = theta) / without',
-              '< 1', rms['e'] / rms['p'], bool(rms['e'] < rms['p'])),
+    runs = (('c', 'paper theta_hat(0)'), ('q', 'paper theta_hat(0) read in eq 6 order'),
+            ('e', 'theta_hat(0) = true theta'))
+    claims = [Claim(f'max |y - y_r|, {after}, adaptive inverse, {label}', band, peak[k],
+                    bool(peak[k] <= 1.1 * d1)) for k, label in runs]
+    claims.append(Claim(f'max |y - y_r|, {after}, without compensation', 'reference', peak['p'], True))
+    better = '< 1 (Figs 2-3: "performance is improved")'
+    for k, label in runs:
+        for what, val in (('max', peak), ('RMS', rms)):
+            claims.append(Claim(f'{what} |y - y_r| ratio, {after}: adaptive inverse ({label}) / without',
+                                better, val[k] / val['p'], bool(val[k] < val['p'])))
+    claims += [
         Claim('min of m_r_hat, m_l_hat over the run', f'>= m_0 = {DESIGN["m0"]:g} (projection, eq 28)',
               m_min, bool(m_min >= DESIGN['m0'])),
         Claim('max |v| over the run', '< inf (Theorem 1: all signals bounded)',
@@ -256,6 +285,7 @@ def run(output_dir=None, t_end=None, dt=None) -> PaperResult:
         Claim("max |eps(t) - eps(0) e^(-k_1 t)| (observer eq 15, true a, b)", "~ 0 (eps' = A_0 eps)",
               eps_dev, bool(eps_dev < 1e-6)),
     ]
-    figures = _figures(comp, plain, exact, output_dir) if output_dir else []
+    figures = _figures(comp, plain, exact, eq6, output_dir) if output_dir else []
     return PaperResult(name=NAME, title=TITLE, claims=claims, figures=figures,
-                       series={'compensated': comp, 'exact_start': exact, 'uncompensated': plain})
+                       series={'compensated': comp, 'eq6_order_start': eq6, 'exact_start': exact,
+                               'uncompensated': plain})
