@@ -20,13 +20,16 @@ function covers the symmetric and the asymmetric case.
                                 source 001 applies the same chain rule to D^alpha V (Lemma 2).
 
 z outside (-F_l, F_u) (or a width <= 0) raises ValueError: the barrier has no value there.
+check=False skips the checks (a controller's inner loop that has already checked its state).
 """
 import numpy as np
 
 from ._checks import finite_array
 
 
-def _args(z, F_l, F_u):
+def _args(z, F_l, F_u, check=True):
+    if not check:
+        return z, F_l, F_u
     z = finite_array(z, 'z')
     F_l = finite_array(F_l, 'F_l')
     F_u = finite_array(F_u, 'F_u')
@@ -37,23 +40,24 @@ def _args(z, F_l, F_u):
     return z, F_l, F_u
 
 
-def blf_value(z, F_l, F_u):
-    z, F_l, F_u = _args(z, F_l, F_u)
+def blf_value(z, F_l, F_u, check=True):
+    z, F_l, F_u = _args(z, F_l, F_u, check)
     return z * z / (F_u - z) + z * z / (F_l + z)
 
 
-def blf_gain(z, F_l, F_u):
-    z, F_l, F_u = _args(z, F_l, F_u)
+def blf_gain(z, F_l, F_u, check=True):
+    z, F_l, F_u = _args(z, F_l, F_u, check)
     return (2.0 * F_u - z) / (F_u - z) ** 2 + (2.0 * F_l + z) / (F_l + z) ** 2
 
 
-def blf_width_partials(z, F_l, F_u):
-    z, F_l, F_u = _args(z, F_l, F_u)
+def blf_width_partials(z, F_l, F_u, check=True):
+    z, F_l, F_u = _args(z, F_l, F_u, check)
     return -(z / (F_l + z)) ** 2, -(z / (F_u - z)) ** 2
 
 
-def blf_rate_gain(z, F_l, F_u, dF_l, dF_u):
-    z, F_l, F_u = _args(z, F_l, F_u)
-    dF_l = finite_array(dF_l, 'dF_l')
-    dF_u = finite_array(dF_u, 'dF_u')
+def blf_rate_gain(z, F_l, F_u, dF_l, dF_u, check=True):
+    z, F_l, F_u = _args(z, F_l, F_u, check)
+    if check:
+        dF_l = finite_array(dF_l, 'dF_l')
+        dF_u = finite_array(dF_u, 'dF_u')
     return dF_l / (F_l + z) ** 2 + dF_u / (F_u - z) ** 2
