@@ -48,12 +48,12 @@ def _value(v) -> str:
 
 
 def node_command(node: str, opts: SuiteOptions, override_dir: str) -> List[str]:
-    """argv for one node process: python -m fo_control_ros.nodes.<node> --ros-args --params-file ...
+    """argv for one node process: python -m fo_control_ros.nodes.start <node> --ros-args ...
 
     The choices of this run go into a last, node-specific parameter file: rcl lets a node-specific
     entry of a parameter file win over `-p name:=value` (which counts as `/**`), so -p could not
     override config/<node>.yaml."""
-    cmd = [sys.executable, '-m', f'fo_control_ros.nodes.{node}', '--ros-args']
+    cmd = [sys.executable, '-m', 'fo_control_ros.nodes.start', node, '--ros-args']
     files = [SUITE_CONFIG, NODE_CONFIG.get(node)]
     if node == 'controller':
         files.insert(1, f'{opts.algorithm}.yaml')  # the controller's gains (controller: ros__parameters:)
@@ -88,6 +88,46 @@ def node_command(node: str, opts: SuiteOptions, override_dir: str) -> List[str]:
     return cmd + ['--params-file', path]
 
 
+def spawn(cmd, **kw) -> subprocess.Popen:
+    """Popen a node command (see nodes/start.py) with SIGINT and SIGTERM blocked in the child
+    until it can handle them: a stop request during its start-up then ends it with exit 0, not -2.
+    A session of its own: our Ctrl-C is relayed to it, not doubled."""
+    stop = (signal.SIGINT, signal.SIGTERM)
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, stop)   # the child inherits this thread's mask
+    try:
+        return subprocess.Popen(cmd, start_new_session=True, **kw)
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def known_parameters(node: str, algorithm: str) -> list:
+    """The parameters a node of the suite declares (its own, rclpy's, the controller's gains)."""
+    import importlib
+    from fo_control_ros.nodes.common import ROS_OWN_PARAMS
+    mod = importlib.import_module(f'fo_control_ros.nodes.{node}')
+    if node == 'controller':
+        specs = tuple(mod.NODE_PARAMS) + tuple(mod.controller_specs(algorithm))
+    else:
+        specs = tuple(mod.PARAMS)
+    return [s.name for s in specs] + list(ROS_OWN_PARAMS)
+
+
+def check_config(cmds: Dict[str, List[str]], opts: SuiteOptions) -> None:
+    """ParamFileError (a ValueError: one line per problem, naming file, line and key) if any
+    parameter file of any node is unreadable, empty, not valid YAML or gives a node a key it does
+    not declare."""
+    from fo_control_ros import paramfile
+    problems = []
+    for node, cmd in cmds.items():
+        try:
+            paramfile.check_files(paramfile.files_from_args(cmd),
+                                  {node: known_parameters(node, opts.algorithm)})
+        except paramfile.ParamFileError as exc:
+            problems += [line for line in str(exc).splitlines() if line not in problems]
+    if problems:
+        raise paramfile.ParamFileError('\n'.join(problems))
+
+
 class Suite:
     """A set of node processes started together and stopped together."""
 
@@ -111,8 +151,9 @@ class Suite:
         if self.opts.record and 'recorder' not in nodes:
             nodes.insert(0, 'recorder')  # record from the first step
         self._tmp = tempfile.TemporaryDirectory(prefix='fo_suite_')
-        for node in nodes:
-            cmd = node_command(node, self.opts, self._tmp.name)
+        cmds = {node: node_command(node, self.opts, self._tmp.name) for node in nodes}
+        check_config(cmds, self.opts)   # every file once, before any node starts
+        for node, cmd in cmds.items():
             out = None
             if self.log_dir:
                 os.makedirs(self.log_dir, exist_ok=True)
@@ -120,9 +161,8 @@ class Suite:
                 self._logs.append(out)
             elif self.quiet:
                 out = subprocess.DEVNULL
-            self.procs[node] = subprocess.Popen(cmd, env=self.env, stdout=out,
-                                                stderr=subprocess.STDOUT if out is not None else None,
-                                                start_new_session=True)  # our Ctrl-C is relayed, not doubled
+            self.procs[node] = spawn(cmd, env=self.env, stdout=out,
+                                     stderr=subprocess.STDOUT if out is not None else None)
         return self
 
     def poll(self):
