@@ -1,6 +1,6 @@
 """Source 000, section 4: VO Chua-Hartley synchronisation, measured against the paper's figures.
 
-The six runs behind the figures (10 s each) are computed once per session (module cache)."""
+The six runs behind the figures (10 s each) are computed once per pytest process (module cache)."""
 import json
 
 import numpy as np

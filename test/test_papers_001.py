@@ -1,7 +1,7 @@
 """Source 001, example 1: the paper's bounds measured on the reproduced closed loop.
 
 One 10 s run (SOE memory) is shared by the tests of this file (and `fo-control paper 001-ex1`
-in-process), so the cost is paid once per session.
+in-process), so the cost is paid once per pytest process.
 """
 import json
 

@@ -20,6 +20,11 @@ the approximation error and the bounded part of the dead zone); virtual and actu
   a  = (1/m) (100/7 z2 - th3' phi - sigma_hat + D^q x3c - l3 s3 - s2)
 with s1 = z1, s2 = z2 - x2c, s3 = z3 - x3c, v_i = s_i - c_i (compensated errors).
 
+Findings (measured, docs/papers/README_fractional.md): with the paper's w = 4 the command filters
+are too slow for this drive and the loop does not synchronise (errors 1.5x the uncontrolled
+ones); the figures and most claims use w = 40 (W_FAST), printed as such. z3 cannot vanish:
+channel 2's uncertainty H2 + d2 is unmatched, so z1 = z2 = 0 needs z3 = -(H2 + d2).
+
 Numerics: every VO fractional block (drive, response, filters, compensators, laws, observers) is
 integrated by the project's engine with the variable order evaluated at the current time: the
 implicit L1 Caputo scheme (fractional.vo_fde and the components' own CaputoDerivative) with exact
