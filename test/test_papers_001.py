@@ -26,10 +26,9 @@ def test_z11_inside_paper_bound_after_2s(result):
     assert c.met and c.measured < 0.015
 
 
-@pytest.mark.xfail(strict=True, reason='measured max |z_21| (t >= 2 s) = 0.035-0.039 > 0.02: '
-                                       'see docs/papers/README_fractional.md')
 def test_z21_inside_paper_bound_after_2s(result):
-    assert claim(result, 'max |z_21|').measured < 0.02
+    c = claim(result, 'max |z_21|')
+    assert c.met and c.measured < 0.02
 
 
 def test_z21_settles_and_stays_inside_the_envelope(result):
@@ -61,11 +60,18 @@ def test_x12_x22_constraints_are_infeasible_with_the_stated_tracking(result):
     assert abs(x[late, 3].min() - need22[late].min()) < 0.1
 
 
-def test_observer_tracks_x12(result):
-    c = claim(result, 'observer: rms(xh_12')
-    assert c.met and c.measured < 0.1
+def test_observer_tracks_x12_and_x22(result):
+    for k in (1, 2):
+        c = claim(result, f'observer: rms(xh_{k}2')
+        assert c.met and c.measured < 0.1
     s = result.series
-    assert np.corrcoef(s['x'][:, 3], s['xh'][:, 3])[0, 1] > 0.9        # x22: tracked in shape
+    assert np.corrcoef(s['x'][:, 3], s['xh'][:, 3])[0, 1] > 0.99
+
+
+@pytest.mark.xfail(strict=True, reason='x12 reaches +-1.42 and x22 -2.1: infeasible together with '
+                                       'the tracking (see the test above)')
+def test_all_state_constraints_hold_for_all_t(result):
+    assert all(claim(result, f'min margin of {n}').met for n in ('x12', 'x22'))
 
 
 def test_soe_memory_matches_exact_memory():

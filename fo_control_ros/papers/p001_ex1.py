@@ -6,7 +6,7 @@ Plant (eqs 59-60), k = 1, 2 (x_{k,1} measured, x_{k,2} not):
   D^a x11 = 0.8 x12 + x11^3 cos(x11) / (1 + |x11|) - 0.01 sin(2t)
   D^a x12 = 1.5 u1 - 0.02 x12 sin(x11 x22) + 0.3 sin(x11) cos(x12) + 0.02 cos(t)
   D^a x21 = 0.6 x22 + cos(x21) x22 / 4 + 0.05 cos(0.1 t)
-  D^a x22 = 2.6 u2 + 0.5 cos(x21 x22) - sin(0.5 x12 x22^3) - 0.01 sin(0.6 t)
+  D^a x22 = 2.6 u2 + 0.5 cos(x21 x22) sin(0.5 x12 x22^3) - 0.01 sin(0.6 t)
 x(0) = 0; constraints (kappa): |x11 - y1d| < 0.35; -1.3 < x12 < 1.35; -0.65 < x21 - y2d < 0.85;
 -0.5 < x22 < 2.9. References y1d = 0.3 sin(10t) cos(5t) + 0.01, y2d = 0.5 sin(8t) cos(3t) + 0.05.
 
@@ -32,11 +32,17 @@ other's step.
 D^a y_kd and D^a P_k are taken from the same engine (CaputoDerivative, SOE) on the time grid.
 
 Reconstructed (lost in the text extraction; see docs/papers/README_fractional.md):
-- Operators: a minus sign is the symbol the extraction drops (plus signs survive), so a missing
-  operator between two terms is read as '-'; |.| bars are dropped too (the paper's |z_11| < 0.015
-  reads "z 1 z 1,1 < 0.015"), so f11's denominator is read 1 + |x11| (well defined for all x11).
-  'cos x21 4 x22' is read cos(x21) x22 / 4 (the fraction layout of the extraction, numerator
-  'cos x21', denominator '4'); 'sin 0.5 x12 x22 3' is read sin(0.5 x12 x22^3).
+- Operators: the extraction drops minus signs (plus signs survive) and shows products as plain
+  juxtaposition, so a gap between two terms is '-' or a product. Read as '-': the disturbance
+  terms (-0.01 sin 2t, -0.01 sin 0.6t) and -0.02 x12 sin(x11 x22). |.| bars are dropped too (the
+  paper's |z_11| < 0.015 reads "z 1 z 1,1 < 0.015"): f11's denominator is read 1 + |x11| (well
+  defined for all x11). 'cos x21 4 x22' is read cos(x21) x22 / 4 (the extraction's fraction
+  layout: numerator 'cos x21', denominator '4'). '0.5 cos x21 x22 sin 0.5 x12 x22 3' is read as a
+  product, 0.5 cos(x21 x22) sin(0.5 x12 x22^3): with the minus reading,
+  0.5 cos(x21 x22) - sin(...), the unknown term has a mean of about +0.45 that the slow NN
+  (r = 0.01) cannot learn; the observer's xh22 then misses x22 (rms error 1.12 rms x22) and
+  |z21| reaches 0.039 after 2 s, contradicting Figs 3-4, while the product reading reproduces
+  both (numbers in the docs).
 - M_k1 (eq. 25) and its use in tau_k1 (eq. 31): derived exactly from the BLF: the width terms of
   D^a V are (dV/dF_1) D^a F_1 + (dV/dF_2) D^a F_2 = -N z^2 with
   N = D^a F_1/(F_1 + z)^2 + D^a F_2/(F_2 - z)^2, cancelled by + z N / H in tau (M / (H z) is
@@ -104,7 +110,7 @@ def plant_rhs(t, x, u):
         1.5 * u[0] - 0.02 * x12 * math.sin(x11 * x22) + 0.3 * math.sin(x11) * math.cos(x12)
         + 0.02 * math.cos(t),
         0.6 * x22 + 0.25 * math.cos(x21) * x22 + 0.05 * math.cos(0.1 * t),
-        2.6 * u[1] + 0.5 * math.cos(x21 * x22) - math.sin(0.5 * x12 * x22 ** 3)
+        2.6 * u[1] + 0.5 * math.cos(x21 * x22) * math.sin(0.5 * x12 * x22 ** 3)
         - 0.01 * math.sin(0.6 * t)])
 
 
