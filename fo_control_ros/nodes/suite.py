@@ -73,6 +73,8 @@ def node_command(node: str, opts: SuiteOptions, override_dir: str) -> List[str]:
         params.update(scenario=opts.scenario)
     elif node == 'controller':
         params.update(algorithm=opts.algorithm)
+    elif node == 'mavlink_bridge':
+        del params['rate']  # it streams at its own setpoint_rate
     elif node == 'recorder':
         params = {}
         if opts.record:
