@@ -135,7 +135,7 @@ def test_ros_loopback_flight_nodes_over_dds_tracks_like_offline(tmp_path):
     bag, events, counters = fly_ros(sc, 'asc', 'torque', rate, bag_dir=str(tmp_path / 'bag'), log=lambda *_: None,
                                     log_dir=str(tmp_path / 'logs'))
     run = run_from_bag(bag)
-    off = run_offline(sc, make_controller('asc', dt=1 / rate), 'torque', rate).to_run_result()
+    off = run_offline(sc, make_controller('asc', dt=1 / rate), 'torque', rate)
     r_ros = float(np.sqrt(np.mean(compute_metrics(run, 5.0)['rms'] ** 2)))
     r_off = float(np.sqrt(np.mean(compute_metrics(off, 5.0)['rms'] ** 2)))
     print(f'ROS loopback RMS {r_ros:.3e} rad, offline {r_off:.3e} rad, ratio {r_ros / r_off:.3f}')

@@ -81,7 +81,7 @@ def cmd_fly(args) -> int:
     results = {'loopback': flight.to_run_result(scenario.name)}
     if not args.no_offline:
         off = run_offline(scenario, make_controller(args.controller, params, dt=1.0 / rate), args.mode, rate)
-        results['offline'] = off.to_run_result(scenario.name)
+        results['offline'] = off
     t_from = scenario.t_from
     metrics = {n: compute_metrics(r, t_from) for n, r in results.items()}
     table = format_table(metrics)
@@ -138,7 +138,7 @@ def _fly_ros(args, scenario, rate, params, outdir) -> int:
     results = {'ros_loopback': run_from_bag(bag, name='ros_loopback', scenario=scenario.name)}
     if not args.no_offline:
         off = run_offline(scenario, make_controller(args.controller, params, dt=1.0 / rate), args.mode, rate)
-        results['offline'] = off.to_run_result(scenario.name)
+        results['offline'] = off
     metrics = {n: compute_metrics(r, scenario.t_from) for n, r in results.items()}
     table = format_table(metrics)
     summary = 'vehicle events: ' + '; '.join(f'{t:.2f}s {e}' for t, e in events) + \

@@ -18,39 +18,33 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fo_control_ros.simulation.runner import RunResult, run
+
 from .bridge import BridgeConfig, BridgeCore, CommandFailed
 from .vehicle import SitlVehicle, VehicleConfig
 
 
 @dataclass
-class FlightResult:
-    """Histories of a loopback flight; field names as the offline runner's RunResult."""
-    t: np.ndarray
-    angles: np.ndarray
-    y_rate: np.ndarray
-    x_m: np.ndarray
-    u_m: np.ndarray
-    u: np.ndarray
-    diagnostics: dict
-    latency: np.ndarray          # s, ATTITUDE received -> setpoint sent, per sample
+class FlightResult(RunResult):
+    """A loopback flight: the offline runner's RunResult plus what the link measured."""
+    name: str = 'loopback'
+    latency: np.ndarray = field(default_factory=lambda: np.zeros(0))  # s, ATTITUDE -> setpoint sent
     bridge_state: dict = field(default_factory=dict)
     vehicle_counters: dict = field(default_factory=dict)
     events: list = field(default_factory=list)
-    name: str = 'loopback'
+
+    def __post_init__(self):
+        super().__post_init__()
+        self.latency = np.asarray(self.latency, float)
+        if len(self.latency):
+            self.meta.setdefault('latency_p50_s', float(np.percentile(self.latency, 50)))
+            self.meta.setdefault('latency_p99_s', float(np.percentile(self.latency, 99)))
 
     def to_run_result(self, scenario_name=''):
-        """The offline runner's RunResult, so simulation.metrics and the plots apply unchanged."""
-        from fo_control_ros.simulation.runner import RunResult
-        return RunResult(t=self.t, angles=self.angles, y_rate=self.y_rate, x_m=self.x_m, u_m=self.u_m,
-                         u=self.u, diagnostics=self.diagnostics, name=self.name, scenario=scenario_name,
-                         meta={'latency_p50_s': float(np.percentile(self.latency, 50)) if len(self.latency) else None,
-                               'latency_p99_s': float(np.percentile(self.latency, 99)) if len(self.latency) else None})
-
-    def rms_error(self, t_from=5.0) -> float:
-        """RMS of y_m - y over all three axes for t >= t_from (rad)."""
-        sel = self.t >= t_from
-        e = self.x_m[sel, 0:3] - self.angles[sel]
-        return float(np.sqrt(np.mean(e ** 2)))
+        """Itself (it is a RunResult), with the scenario's name set if given."""
+        if scenario_name:
+            self.scenario = scenario_name
+        return self
 
 
 class ControllerHost:
@@ -98,7 +92,9 @@ class ControllerHost:
 
     def result(self, **extra) -> FlightResult:
         cols = list(zip(*self.rows)) if self.rows else [[]] * 6
-        arr = [np.array(c, float) for c in cols]
+        arr = [np.array(c, float).reshape(len(self.rows), -1) if self.rows else np.zeros((0, w))
+               for c, w in zip(cols, (1, 3, 3, 6, 3, 3))]
+        arr[0] = arr[0].reshape(-1)
         diag = {k: np.asarray(v, float) for k, v in self.diag.items()}
         return FlightResult(*arr, diagnostics=diag, latency=np.array(self.latency), **extra)
 
@@ -123,40 +119,22 @@ class RateLoopPlant:
 
 
 def run_offline(scenario, controller, mode='torque', control_rate=1000.0, duration=None, rate_gains=None):
-    """The offline loop of simulation/runner.py at the control rate, the command held over the
-    plant steps in between; mode 'body_rate' puts RateLoopPlant between controller and plant."""
-    from fo_control_ros.models import kinematics
-    from fo_control_ros.models.reference import ReferenceModel
-    duration = float(scenario.duration if duration is None else duration)
-    plant = scenario.build_plant()
-    n_sub = int(round(1.0 / (control_rate * plant.dt)))
-    if n_sub < 1 or abs(n_sub * plant.dt * control_rate - 1.0) > 1e-9:
-        raise ValueError(f'control_rate {control_rate} Hz must divide the plant rate {1 / plant.dt:g} Hz')
-    dtc = n_sub * plant.dt
-    rate_plant = RateLoopPlant(plant, rate_gains) if mode == 'body_rate' else None
-    reference = ReferenceModel(dtc)
-    controller.reset()
-    rows, diag = [], {}
-    for k in range(int(round(duration / dtc)) + 1):
-        t = k * dtc
-        m = plant.measure()
-        y_rate = kinematics.euler_rates(m.angles, m.body_rates)
-        u_m = scenario.setpoint(t)
-        x_m = np.array(reference.x_m)
-        out = controller.step(t, m.angles, y_rate, x_m, u_m)
-        if rate_plant is not None:
-            rate_plant.step(out.u, n_sub)
-        else:
-            for _ in range(n_sub):
-                plant.step(out.u)
-        reference.step(u_m)
-        rows.append((t, m.angles, y_rate, x_m, u_m, np.asarray(out.u, float)))
-        for key, v in out.diagnostics.items():
-            diag.setdefault(key, []).append(v)
-    cols = [np.array(c, float) for c in zip(*rows)]
-    return FlightResult(*cols, diagnostics={k: np.asarray(v, float) for k, v in diag.items()
-                                            if len(v) == len(rows)},
-                        latency=np.array([]), name=f'offline_{mode}')
+    """The offline runner (simulation.runner.run: same step order, same host wrapper) at the control
+    rate, the command held over the plant steps in between; mode 'body_rate' puts RateLoopPlant
+    between controller and plant."""
+    if duration is not None:
+        scenario = scenario.with_duration(float(duration))
+    drive = None
+    if mode == 'body_rate':
+        _no_torque_wrapper(scenario)
+        drive = lambda plant: RateLoopPlant(plant, rate_gains).step  # noqa: E731
+    return run(scenario, controller, name=f'offline_{mode}', control_rate=control_rate, drive=drive)
+
+
+def _no_torque_wrapper(scenario):
+    if scenario.dead_zone_inverse:
+        raise ValueError(f'{scenario.name}: the dead-zone inverse acts on torque commands; '
+                         'body_rate mode sends rates (fly it in torque mode)')
 
 
 def _wait_vehicle_time(bridge, seconds, timeout):
@@ -233,10 +211,10 @@ def fly_loopback(scenario, controller, mode='torque', control_rate=1000.0, locks
     controller must have been built with dt = 1/control_rate."""
     duration = float(scenario.duration if duration is None else duration)
     plant = scenario.build_plant()
-    reference = scenario.build_reference() if abs(scenario.dt - 1.0 / control_rate) < 1e-12 else None
-    if reference is None:
-        from fo_control_ros.models.reference import ReferenceModel
-        reference = ReferenceModel(dt=1.0 / control_rate)
+    reference = scenario.build_reference(1.0 / control_rate)
+    if mode == 'body_rate':
+        _no_torque_wrapper(scenario)
+    controller = scenario.host_controller(controller, plant)   # as every host: runner, node
     bridge_host = '127.0.0.1'
     from .netutil import free_udp_port
     bport = free_udp_port()

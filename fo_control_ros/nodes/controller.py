@@ -21,7 +21,8 @@ mode=wall: steps on each new measurement (attitude and imu with the same stamp, 
   In lockstep there is no watchdog: sim time only advances when the loop does, so nothing goes stale.
 NaN/Inf or wrongly sized inputs are rejected and counted (diagnostics rejected.*), never used.
 The controller is stepped with t_k = k dt (k from the stamp), y, y_rate, x_m, u_m exactly as in the
-offline runner (simulation/runner.py); a scenario's dead-zone inverse host wrapper is not applied here.
+offline runner (simulation/runner.py). With `scenario` set, the scenario's host settings apply as in
+every host (Scenario.host_controller: the dead-zone inverse in front of the output).
 """
 import math
 import time
@@ -48,6 +49,8 @@ NODE_PARAMS = (
     ParamSpec('align_reference', True, 'wall: move y_m to the measurement stamp with y_m_dot (the reference '
               'sample is up to a period plus transport older than the measurement)'),
     ParamSpec('diagnostics_every', 10, 'publish diagnostics every N control steps', 1, 100000),
+    ParamSpec('scenario', '', "scenario whose host settings apply (dead-zone inverse); '' = none",
+              runtime=False),
 )
 
 
@@ -92,6 +95,10 @@ class ControllerNode(Node):
         self.ctrl_params = c.ParameterSet(self, specs, on_change=None)
         cp = self.ctrl_params.values()
         self.controller = control.make_controller(self.algorithm, cp, self.dt)
+        scenario = self.node_params.value('scenario')
+        if scenario:
+            from fo_control_ros.simulation.scenario import load_scenario
+            self.controller = load_scenario(scenario).host_controller(self.controller)
         self.controller.reset()
         self.ctrl_params.on_change = self._set_gain
         self.node_params.on_change = self._set_node_param

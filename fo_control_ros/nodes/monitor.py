@@ -145,11 +145,3 @@ class Monitor:
         return RunResult(t=t, angles=y, y_rate=euler_rates(y, w) if len(y) else y, x_m=x_m, u_m=u_m, u=u,
                          diagnostics=hist, name=name, scenario=scenario)
 
-
-def rms_error(t, y, y_m, t_from=5.0):
-    """Per-axis RMS of y_m - y over t >= t_from (t relative to the first sample), and the total norm RMS."""
-    t = np.asarray(t) - (t[0] if len(t) else 0.0)
-    sel = t >= t_from
-    e = (np.asarray(y_m) - np.asarray(y))[sel]
-    per_axis = np.sqrt(np.mean(e ** 2, axis=0))
-    return per_axis, float(np.sqrt(np.mean(np.sum(e ** 2, axis=1))))

@@ -72,7 +72,7 @@ def node_command(node: str, opts: SuiteOptions, override_dir: str) -> List[str]:
     elif node == 'reference_model':
         params.update(scenario=opts.scenario)
     elif node == 'controller':
-        params.update(algorithm=opts.algorithm)
+        params.update(algorithm=opts.algorithm, scenario=opts.scenario)
     elif node == 'recorder':
         params = {}
         if opts.record:

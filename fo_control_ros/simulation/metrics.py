@@ -42,18 +42,32 @@ def settling_time(t, e, band) -> float:
     return float('nan') if last == len(t) - 1 else float(t[last + 1])
 
 
+def window(t, t_from: float):
+    """The samples of the metrics window, t >= t_from (with 1e-9 s of float slack)."""
+    return np.asarray(t, float) >= t_from - 1e-9
+
+
+def tracking_rms(result, t_from: float = 5.0):
+    """RMS of e = y_m - angle on the window: (per axis (3,), total over the three axes), rad.
+    The one RMS of the project: compute_metrics, the flights and the benchmarks use it."""
+    ew = result.error[window(result.t, t_from)]
+    if not len(ew):
+        raise ValueError(f't_from = {t_from} s is after the end of the run')
+    return np.sqrt(np.mean(ew ** 2, axis=0)), float(np.sqrt(np.mean(ew ** 2)))
+
+
 def compute_metrics(result, t_from: float = 5.0, settle_frac: float = 0.02, settle_abs: float = 1e-3) -> dict:
     """Metrics of a RunResult: dict with per-axis arrays (3,) under PER_AXIS names, 'final_gains'
     (name -> float), 'faults' (last value of a 'faults' diagnostic, 0 if none), 't_from', 'samples'."""
     t = np.asarray(result.t, float)
     e = result.error
     u = np.asarray(result.u, float)
-    mask = t >= t_from - 1e-9
+    mask = window(t, t_from)
     if not mask.any():
         raise ValueError(f't_from = {t_from} s is after the end of the run ({t[-1]:.3f} s)')
     tw, ew, uw = t[mask], e[mask], u[mask]
     out = {
-        'rms': np.sqrt(np.mean(ew ** 2, axis=0)),
+        'rms': tracking_rms(result, t_from)[0],
         'iae': _trapz(np.abs(ew), tw),
         'itae': _trapz(tw[:, None] * np.abs(ew), tw),
         'max_abs_e': np.max(np.abs(ew), axis=0),

@@ -16,6 +16,10 @@ to 1e-6 rad). At step k = 0 .. N-1, t_k = k dt:
 N = round(duration / dt). The controller is reset() first; the plant starts at the scenario's
 initial state, the reference at zero. If the scenario asks for the dead-zone inverse, the
 controller is wrapped in models.deadzone.DeadZoneCompensated (the host applies it).
+
+A host with a slower control rate (the MAVLink loop, control_rate < 1/dt) runs the same order at
+the control step dtc = n_sub dt: the command is held over n_sub plant steps (or handed to `drive`,
+e.g. the autopilot's rate loop in body_rate mode), the reference model steps with dtc.
 """
 from dataclasses import dataclass, field
 
@@ -83,6 +87,11 @@ class RunResult:
         """Angle tracking error e = y_m - a, (N, 3)."""
         return self.y_m - self.tracked_angles
 
+    def rms_error(self, t_from: float = 5.0) -> float:
+        """RMS of y_m - a over the three axes for t >= t_from (rad); see metrics.tracking_rms."""
+        from fo_control_ros.simulation.metrics import tracking_rms
+        return tracking_rms(self, t_from)[1]
+
     def save_npz(self, path: str) -> str:
         arrays = {k: getattr(self, k) for k in ('t', 'angles', 'y_rate', 'x_m', 'u_m', 'u', 'true_angles',
                                                 'body_rates', 'applied_torque', 'torque_limit')
@@ -130,14 +139,38 @@ def _fill_histories(diag: dict, segments, n: int) -> dict:
 CHUNK = 1000     # steps between conversions of the recorded rows to arrays (bounded memory, cache-warm)
 
 
-def run(scenario, controller, progress=False, name: str | None = None) -> RunResult:
+def run(scenario, controller, progress=False, name: str | None = None, control_rate: float | None = None,
+        drive=None) -> RunResult:
     """Fly `controller` through `scenario` (see the module docstring for the exact step order).
+
+    Parameters
+    ----------
+    scenario : simulation.scenario.Scenario
+        Plant, reference, setpoints, duration and host settings.
+    controller : control.base.Controller
+        Built with dt = 1 / control_rate (the scenario's dt by default).
+    progress : bool
+        Show a tqdm progress bar.
+    name : str, optional
+        Name of the run (default: the controller's NAME).
+    control_rate : float, optional
+        Control rate in Hz if slower than the plant's; must divide it.
+    drive : callable, optional
+        drive(plant) -> step(command, n_sub): what turns a command into n_sub plant steps
+        (default: the command is the torque, held).
+
+    Returns
+    -------
+    RunResult
+        One row per control step.
 
     The loop runs on plain floats: the plant's measured angles and rates, euler_rates_floats, the
     scenario's per-axis setpoints, the reference state and the controller's _step_lists are the
     same floats that measure() / euler_rates / setpoint() / x_m / step() carry in arrays, so the
     result is the one of the array-based step order. A controller that is not a
     control.base.Controller (e.g. the dead-zone wrapper) is called through its public step()."""
+    if drive is not None or (control_rate is not None and abs(control_rate * scenario.dt - 1.0) > 1e-9):
+        return _run_held(scenario, controller, control_rate or 1.0 / scenario.dt, drive, name)
     plant = scenario.build_plant()
     reference = scenario.build_reference()
     ctrl = scenario.host_controller(controller, plant)
@@ -212,4 +245,48 @@ def run(scenario, controller, progress=False, name: str | None = None) -> RunRes
                      true_angles=X[:, 3:6].copy(), body_rates=X[:, 0:3].copy(), applied_torque=TQ,
                      torque_limit=plant.torque_limit.copy(),
                      meta={'dt': dt, 'rejected_commands': plant.rejected_commands,
+                           'vehicle': scenario.vehicle.name})
+
+
+def _run_held(scenario, controller, control_rate, drive, name) -> RunResult:
+    """run() at a control step of n_sub plant steps (the step order of the module docstring)."""
+    from fo_control_ros.models.kinematics import euler_rates
+    plant = scenario.build_plant()
+    n_sub = int(round(1.0 / (control_rate * plant.dt)))
+    if n_sub < 1 or abs(n_sub * plant.dt * control_rate - 1.0) > 1e-9:
+        raise ValueError(f'control_rate {control_rate:g} Hz must divide the plant rate {1 / plant.dt:g} Hz')
+    dtc = n_sub * plant.dt
+    reference = scenario.build_reference(dtc)
+    ctrl = scenario.host_controller(controller, plant)
+    ctrl.reset()
+    if drive is None:
+        def advance(u, n):
+            for _ in range(n):
+                plant.step(u)
+    else:
+        advance = drive(plant)
+    n = int(round(scenario.duration / dtc))
+    rows, diag = [], []
+    for k in range(n):
+        tk = k * dtc
+        m = plant.measure()
+        y_rate = euler_rates(m.angles, m.body_rates)
+        u_m = np.asarray(scenario.setpoint(tk), float).reshape(3)
+        x_m = np.array(reference.x_m, float)
+        true = list(plant._x[0:6])
+        out = ctrl.step(tk, m.angles, y_rate, x_m, u_m)
+        u = np.asarray(out.u, float).reshape(-1)
+        advance(u, n_sub)
+        reference.step(u_m)
+        rows.append(true + list(m.angles) + list(y_rate) + list(x_m) + list(u_m) + list(u) + list(plant._applied))
+        d = out.diagnostics
+        diag.append((tuple(d), k, list(d.values())))
+    R = np.array(rows, dtype=float).reshape(-1, 27)
+    hist = _fill_histories({}, diag, n)
+    return RunResult(t=np.arange(n) * dtc, angles=R[:, 6:9], y_rate=R[:, 9:12], x_m=R[:, 12:18],
+                     u_m=R[:, 18:21], u=R[:, 21:24], diagnostics=hist,
+                     name=name or getattr(controller, 'NAME', 'controller'), scenario=scenario.name,
+                     true_angles=R[:, 3:6], body_rates=R[:, 0:3], applied_torque=R[:, 24:27],
+                     torque_limit=plant.torque_limit.copy(),
+                     meta={'dt': dtc, 'rejected_commands': plant.rejected_commands,
                            'vehicle': scenario.vehicle.name})

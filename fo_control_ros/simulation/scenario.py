@@ -130,8 +130,10 @@ class Scenario:
         p.reset(self.initial_angles, self.initial_rates)
         return p
 
-    def build_reference(self) -> ReferenceModel:
-        return ReferenceModel(self.dt, alpha=self.reference_alpha, memory=self.reference_memory)
+    def build_reference(self, dt: float | None = None) -> ReferenceModel:
+        """The reference model at the scenario's step, or at `dt` (a host's control step)."""
+        return ReferenceModel(self.dt if dt is None else dt, alpha=self.reference_alpha,
+                              memory=self.reference_memory)
 
     def host_controller(self, controller, plant: AttitudePlant | None = None):
         """The controller as the host runs it: wrapped in the dead-zone inverse if the scenario asks."""
