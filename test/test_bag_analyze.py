@@ -9,7 +9,7 @@ import numpy as np
 
 from fo_control_ros.bag.analysis import run_from_bag
 from fo_control_ros.control import make_controller
-from fo_control_ros.simulation.bagout import write_run_bag
+from fo_control_ros.bag.runbag import write_run_bag
 from fo_control_ros.simulation.metrics import compute_metrics, format_table
 from fo_control_ros.simulation.runner import run
 from fo_control_ros.simulation.scenario import load_scenario

@@ -250,3 +250,27 @@ def test_deadzone_inverse_precompensates_the_output():
     v = np.array([out.diagnostics[f'u.{a}'] for a in AXES])
     assert np.all(np.abs(v) > 0.02)
     assert np.allclose(dz(out.u), v, atol=1e-6)          # the dead zone undoes the inverse
+
+
+def test_fodsac_rejected_step_leaves_the_fractional_history_unchanged():
+    """A sample whose output overflows is rejected (fault counted, last output held); the I^alpha
+    history must not take it in: the run continues exactly as if the sample never came."""
+    import numpy as np
+    from fo_control_ros.control import make_controller
+
+    def fly(bad):
+        c = make_controller('fodsac', {'alpha': 0.8})
+        c.reset()
+        out = []
+        for k in range(6):
+            yr, xm, um = np.array([0.1, 0.0, -0.1]), np.array([0.05, 0, 0.1, 0, 0, 0.0]), np.array([0.1, 0, 0.2])
+            if bad and k == 3:
+                o = c.step(k * 1e-3, np.array([1e150, 0.0, 0.0]), yr, xm, um)   # finite, overflows u
+                assert o.diagnostics['faults'] == 1.0
+            out.append(c.step(k * 1e-3, np.array([0.01 * k, -0.02, 0.03]), yr, xm, um).u)
+        return np.array(out), c._rl.n
+
+    clean, n_clean = fly(False)
+    rejected, n_rejected = fly(True)
+    assert n_rejected == n_clean == 6
+    np.testing.assert_array_equal(rejected, clean)

@@ -127,7 +127,7 @@ def test_ros_loopback_flight_nodes_over_dds_tracks_like_offline(tmp_path):
     from fo_control_ros.bag.analysis import run_from_bag
     from fo_control_ros.control import make_controller
     from fo_control_ros.mavlink.flight import run_offline
-    from fo_control_ros.mavlink.rosflight import fly_ros
+    from fo_control_ros.nodes.fly import fly_ros
     from fo_control_ros.simulation.metrics import compute_metrics
     from fo_control_ros.simulation.scenario import load_scenario
     sc = load_scenario('thesis_tracking').with_duration(6.0)

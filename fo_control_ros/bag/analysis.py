@@ -78,7 +78,7 @@ def _align(target, stamps):
 def run_from_bag(path, name='', scenario='', on_error='warn', namespace='/'):
     """Build a RunResult from a bag's suite topics (needs at least /fo/attitude and /fo/reference)."""
     from fo_control_ros.models.kinematics import euler_rates
-    from fo_control_ros.simulation.runner import RunResult
+    from fo_control_ros.result import RunResult
 
     s = load_streams(path, on_error=on_error, namespace=namespace)
     att_t, att = s[ATTITUDE]

@@ -1,8 +1,8 @@
-"""`fo-control` subcommands of the bag subpackage: bag info / bag recover, replay, analyze.
+"""`fo-control` subcommands of the bag subpackage: bag info / bag recover, analyze (no ROS;
+`replay` is a node: nodes/commands.py).
 
     fo-control bag info BAG              topics, types, counts, duration (and any damage found)
     fo-control bag recover IN OUT        rewrite every intact message of a damaged/killed bag into OUT
-    fo-control replay BAG [options]      publish the bag over ROS (runs the `replay` node)
     fo-control analyze BAG [--output D]  metrics table and thesis-style plots from a bag, no ROS
 """
 import os
@@ -23,21 +23,6 @@ def cmd_recover(args):
         print(f'damage: {f}: offset {off}: {reason}', file=sys.stderr)
     print(f'recovered {count} messages into {args.output}')
     return 0
-
-
-def cmd_replay(args):
-    ros_args = ['replay', '--ros-args', '-p', f'bag:={os.path.abspath(args.bag)}',
-                '-p', f'rate:={float(args.rate)}', '-p', f'loop:={"true" if args.loop else "false"}',
-                '-p', f'start_offset:={float(args.start_offset)}', '-p', f'clock:={float(args.clock)}',
-                '-p', f'wait_for_subscribers:={int(args.wait_for_subscribers)}']
-    if args.topics:
-        ros_args += ['-p', 'topics:=[' + ','.join(f"'{t}'" for t in args.topics) + ']']
-    if args.remap:
-        ros_args += ['-p', 'remap:=[' + ','.join(f"'{r}'" for r in args.remap) + ']']
-    if args.qos_overrides:
-        ros_args += ['-p', f'qos_overrides:={os.path.abspath(args.qos_overrides)}']
-    from fo_control_ros.nodes import replay  # imports rclpy: only for this command
-    return replay.main(ros_args)
 
 
 def cmd_analyze(args):
@@ -71,19 +56,6 @@ def register(sub):
     q.add_argument('output', help='new bag directory (must not exist)')
     q.set_defaults(func=cmd_recover)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
-
-    p = sub.add_parser('replay', help='play a bag back over ROS 2 (ours, rosbag2 or rosbags bags)')
-    p.add_argument('bag', help='bag directory or .mcap file')
-    p.add_argument('--rate', type=float, default=1.0, help='speed factor (default 1)')
-    p.add_argument('--loop', action='store_true', help='repeat at the end')
-    p.add_argument('--start-offset', type=float, default=0.0, help='skip the first seconds')
-    p.add_argument('--topics', nargs='+', default=[], help='play only these topics')
-    p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO', help='rename a topic (repeatable)')
-    p.add_argument('--clock', type=float, default=0.0, metavar='HZ', help='publish /clock at HZ (0: off)')
-    p.add_argument('--qos-overrides', default='', metavar='YAML', help='per-topic QoS overrides (rosbag2 format)')
-    p.add_argument('--wait-for-subscribers', type=int, default=0, metavar='N',
-                   help='wait (up to 10 s) until every topic has N subscribers')
-    p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser('analyze', help='metrics table and plots from a recorded bag (no ROS)')
     p.add_argument('bag', help='bag directory or .mcap file')

@@ -59,8 +59,14 @@ class FODSAC(DSAC):
         self._rl = RLIntegral(p['alpha'], self.dt, shape=(3 * self._nc,), **kw)
 
     def _integrate(self, f):
-        # f is finite (checked by _adapt), so the operator's own input checks are skipped
-        return self._rl._step_finite(np.array(f)).tolist()
+        # Pure, as the base contract asks: the operator's value at this sample, lead * f + history
+        # (peek leaves the history alone); the sample joins the history in _commit_integrator,
+        # once the output is accepted, so a rejected step leaves I^alpha unchanged.
+        x = np.array(f)
+        lead, hist = self._rl.peek()
+        self._pending = x
+        return (lead * x + hist).tolist()
 
     def _commit_integrator(self):
-        pass
+        # f is finite (checked by _adapt), so the operator's own input checks are skipped
+        self._rl._step_finite(self._pending)

@@ -1,5 +1,5 @@
-"""MAVLink bridge logic and the SITL-style vehicle (ROS-free except rosflight.py, which imports
-rclpy only when a ROS flight starts).
+"""MAVLink bridge logic and the SITL-style vehicle, ROS-free (the ROS flight, bridge/controller/
+reference/recorder as node processes, is nodes/fly.py; the bridge node nodes/mavlink_bridge.py).
 
     link.py         dialects, PX4/ArduPilot mode numbers, counters, signing, frame intake (the filter
                     every received datagram goes through)
@@ -8,7 +8,6 @@ rclpy only when a ROS flight starts).
     bridge.py       BridgeCore: the companion side (heartbeat, streams, commands with ACK/resend,
                     setpoint output in torque or body_rate mode, failsafes)
     flight.py       loopback flight with the controller hosted on the bridge core; offline twin
-    rosflight.py    loopback flight with bridge/controller/reference/recorder as ROS node processes
     fuzz.py         hostile input for tests and benchmarks
     commands.py     `fo-control sitl`, `fo-control fly --sitl`
 

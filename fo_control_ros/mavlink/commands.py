@@ -94,7 +94,7 @@ def cmd_fly(args) -> int:
     _write_table(outdir, table, summary)
     results['loopback'].save_npz(os.path.join(outdir, 'loopback.npz'))
     if not args.no_bag:
-        from fo_control_ros.simulation.bagout import write_run_bag
+        from fo_control_ros.bag.runbag import write_run_bag
         bag = write_run_bag(results['loopback'], os.path.join(outdir, 'bag'), controller_name=args.controller)
         print(f'bag: {bag}')
     _finish_plots(args, results, outdir, f'loopback {args.mode} vs offline')
@@ -122,7 +122,7 @@ def _fly_ros(args, scenario, rate, params, outdir) -> int:
     from fo_control_ros.paths import share_path
     from fo_control_ros.simulation.metrics import compute_metrics, format_table
     from .flight import run_offline
-    from .rosflight import fly_ros
+    from fo_control_ros.nodes.fly import fly_ros  # the ROS flight: node processes
     if args.realtime:
         raise ValueError('the ROS flight runs in lockstep (the nodes follow the vehicle clock); use --in-process')
     files = []

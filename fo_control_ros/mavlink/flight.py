@@ -18,7 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fo_control_ros.simulation.runner import RunResult, run
+from fo_control_ros.result import RunResult
+from fo_control_ros.simulation.runner import run
 
 from .bridge import BridgeConfig, BridgeCore, CommandFailed
 from .vehicle import SitlVehicle, VehicleConfig

@@ -45,6 +45,21 @@ def _demo(args) -> int:
     return run_demo(args)
 
 
+def cmd_replay(args):
+    ros_args = ['replay', '--ros-args', '-p', f'bag:={os.path.abspath(args.bag)}',
+                '-p', f'rate:={float(args.rate)}', '-p', f'loop:={"true" if args.loop else "false"}',
+                '-p', f'start_offset:={float(args.start_offset)}', '-p', f'clock:={float(args.clock)}',
+                '-p', f'wait_for_subscribers:={int(args.wait_for_subscribers)}']
+    if args.topics:
+        ros_args += ['-p', 'topics:=[' + ','.join(f"'{t}'" for t in args.topics) + ']']
+    if args.remap:
+        ros_args += ['-p', 'remap:=[' + ','.join(f"'{r}'" for r in args.remap) + ']']
+    if args.qos_overrides:
+        ros_args += ['-p', f'qos_overrides:={os.path.abspath(args.qos_overrides)}']
+    from fo_control_ros.nodes import replay  # imports rclpy: only for this command
+    return replay.main(ros_args)
+
+
 def register(sub):
     """Add this subpackage's subcommands to the fo-control parser."""
     p = sub.add_parser('up', help='start the node suite (plant, reference model, controller), a process per node',
@@ -66,3 +81,17 @@ def register(sub):
     p.add_argument('--output', default='demo_output', metavar='DIR', help='where bag, plots, metrics go')
     p.add_argument('--no-offline', action='store_true', help='skip the offline comparison run')
     p.set_defaults(func=_demo)
+
+    p = sub.add_parser('replay', help='play a bag back over ROS 2 (ours, rosbag2 or rosbags bags)')
+    p.add_argument('bag', help='bag directory or .mcap file')
+    p.add_argument('--rate', type=float, default=1.0, help='speed factor (default 1)')
+    p.add_argument('--loop', action='store_true', help='repeat at the end')
+    p.add_argument('--start-offset', type=float, default=0.0, help='skip the first seconds')
+    p.add_argument('--topics', nargs='+', default=[], help='play only these topics')
+    p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO', help='rename a topic (repeatable)')
+    p.add_argument('--clock', type=float, default=0.0, metavar='HZ', help='publish /clock at HZ (0: off)')
+    p.add_argument('--qos-overrides', default='', metavar='YAML', help='per-topic QoS overrides (rosbag2 format)')
+    p.add_argument('--wait-for-subscribers', type=int, default=1, metavar='N',
+                   help='wait (up to 10 s) until every topic has N subscribers, so the first messages '
+                        'are not lost to discovery (default 1; 0: publish at once)')
+    p.set_defaults(func=cmd_replay)

@@ -121,7 +121,7 @@ class Monitor:
         so the offline metrics and plots apply. Controller diagnostics (published every N steps) are
         held between their samples."""
         from fo_control_ros.models.kinematics import euler_rates
-        from fo_control_ros.simulation.runner import RunResult
+        from fo_control_ros.result import RunResult
         with self.lock:
             stamps = sorted(s for s in self.attitude if s in self.imu and s in self.reference
                             and s in self.torque_by_stamp and self.reference[s][0] is not None)

@@ -6,7 +6,7 @@
 
 Each writes into DIR (default sim_output/<scenario>-<controller> or sim_output/<scenario>-compare):
 metrics.txt (the printed table), <name>.npz per run (RunResult.save_npz), the PNGs of plots.py and,
-with --bag, <name>_bag/ (rosbag2 MCAP, simulation/bagout.py).
+with --bag, <name>_bag/ (rosbag2 MCAP, bag/runbag.py).
 """
 import os
 import sys
@@ -74,7 +74,7 @@ def _finish(results, scenario, outdir, t_from, plots=True, bag=False):
         if not metrics[n]['finite']:
             print(f'warning: {n}: the run produced non-finite values', file=sys.stderr)
     if bag:
-        from .bagout import write_run_bag
+        from fo_control_ros.bag.runbag import write_run_bag
         for n, r in results.items():
             print(f'bag: {write_run_bag(r, os.path.join(outdir, f"{n}_bag"), controller_name=n)}')
     if plots:

@@ -18,6 +18,8 @@ import math
 
 import numpy as np
 
+from fo_control_ros.result import tracking_rms, window  # noqa: F401  (the one RMS)
+
 AXES = ('roll', 'pitch', 'yaw')
 PER_AXIS = ('rms', 'iae', 'itae', 'max_abs_e', 'settling', 'effort', 'max_abs_u')
 
@@ -40,20 +42,6 @@ def settling_time(t, e, band) -> float:
         return float(t[0])
     last = outside[-1]
     return float('nan') if last == len(t) - 1 else float(t[last + 1])
-
-
-def window(t, t_from: float):
-    """The samples of the metrics window, t >= t_from (with 1e-9 s of float slack)."""
-    return np.asarray(t, float) >= t_from - 1e-9
-
-
-def tracking_rms(result, t_from: float = 5.0):
-    """RMS of e = y_m - angle on the window: (per axis (3,), total over the three axes), rad.
-    The one RMS of the project: compute_metrics, the flights and the benchmarks use it."""
-    ew = result.error[window(result.t, t_from)]
-    if not len(ew):
-        raise ValueError(f't_from = {t_from} s is after the end of the run')
-    return np.sqrt(np.mean(ew ** 2, axis=0)), float(np.sqrt(np.mean(ew ** 2)))
 
 
 def compute_metrics(result, t_from: float = 5.0, settle_frac: float = 0.02, settle_abs: float = 1e-3) -> dict:

@@ -21,91 +21,14 @@ A host with a slower control rate (the MAVLink loop, control_rate < 1/dt) runs t
 the control step dtc = n_sub dt: the command is held over n_sub plant steps (or handed to `drive`,
 e.g. the autopilot's rate loop in body_rate mode), the reference model steps with dtc.
 """
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from fo_control_ros.control.base import Controller
+from fo_control_ros.result import RunResult  # noqa: F401  (the runner's result type)
 from fo_control_ros.models.kinematics import euler_rates_floats
 from fo_control_ros.simulation.scenario import Scenario
 
 AXES = ('roll', 'pitch', 'yaw')
-
-
-@dataclass
-class RunResult:
-    """One closed-loop run as arrays (one row per step); also built from a recorded bag.
-
-    Row k belongs to t_k = t[k]:
-      angles, y_rate   what the controller saw (measured Euler angles and Euler-angle rates)
-      x_m (N, 6)       reference state (y_m[0:3], y_m_dot[0:3]); u_m commanded angles; u torque command
-      true_angles, body_rates   the plant's true state at t_k (None when unknown, e.g. from a bag);
-                       metrics use true_angles when present, else angles
-      applied_torque   torque acting on the body at the end of step k (t_{k+1}): saturated,
-                       dead-zoned, after the motor lag
-      diagnostics      name -> (N,) array of the controller's diagnostics (NaN where absent)
-      torque_limit (3,), meta (dt, rejected_commands, vehicle)
-    Required: t, angles, y_rate, x_m, u_m, u; the rest is optional (a bag gives what it has).
-    """
-    t: np.ndarray
-    angles: np.ndarray
-    y_rate: np.ndarray
-    x_m: np.ndarray
-    u_m: np.ndarray
-    u: np.ndarray
-    diagnostics: dict = field(default_factory=dict)
-    name: str = ''
-    scenario: str = ''
-    true_angles: np.ndarray | None = None
-    body_rates: np.ndarray | None = None
-    applied_torque: np.ndarray | None = None
-    torque_limit: np.ndarray | None = None
-    meta: dict = field(default_factory=dict)
-
-    def __post_init__(self):
-        for name in ('t', 'angles', 'y_rate', 'x_m', 'u_m', 'u', 'true_angles', 'body_rates', 'applied_torque'):
-            v = getattr(self, name)
-            if v is not None:
-                setattr(self, name, np.asarray(v, float))
-        n = len(self.t)
-        for name, width in (('angles', 3), ('y_rate', 3), ('x_m', 6), ('u_m', 3), ('u', 3)):
-            v = getattr(self, name)
-            if v.shape != (n, width):
-                raise ValueError(f'RunResult.{name} must have shape ({n}, {width}), got {v.shape}')
-        self.diagnostics = {k: np.asarray(v, float) for k, v in self.diagnostics.items()}
-
-    @property
-    def y_m(self) -> np.ndarray:
-        return self.x_m[:, 0:3]
-
-    @property
-    def tracked_angles(self) -> np.ndarray:
-        return self.true_angles if self.true_angles is not None else self.angles
-
-    @property
-    def error(self) -> np.ndarray:
-        """Angle tracking error e = y_m - a, (N, 3)."""
-        return self.y_m - self.tracked_angles
-
-    def rms_error(self, t_from: float = 5.0) -> float:
-        """RMS of y_m - a over the three axes for t >= t_from (rad); see metrics.tracking_rms."""
-        from fo_control_ros.simulation.metrics import tracking_rms
-        return tracking_rms(self, t_from)[1]
-
-    def save_npz(self, path: str) -> str:
-        arrays = {k: getattr(self, k) for k in ('t', 'angles', 'y_rate', 'x_m', 'u_m', 'u', 'true_angles',
-                                                'body_rates', 'applied_torque', 'torque_limit')
-                  if getattr(self, k) is not None}
-        arrays.update({f'diag:{k}': v for k, v in self.diagnostics.items()})
-        np.savez_compressed(path, name=self.name, scenario=self.scenario, **arrays)
-        return path
-
-    @classmethod
-    def load_npz(cls, path: str) -> 'RunResult':
-        z = np.load(path, allow_pickle=False)
-        kw = {k: z[k] for k in z.files if not k.startswith('diag:') and k not in ('name', 'scenario')}
-        return cls(diagnostics={k[5:]: z[k] for k in z.files if k.startswith('diag:')},
-                   name=str(z['name']), scenario=str(z['scenario']), **kw)
 
 
 def _fill_histories(diag: dict, segments, n: int) -> dict:

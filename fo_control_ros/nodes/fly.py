@@ -11,7 +11,7 @@ import os
 import time
 
 from fo_control_ros import topics
-from .vehicle import SitlVehicle, VehicleConfig
+from fo_control_ros.mavlink.vehicle import SitlVehicle, VehicleConfig
 
 
 def _call(node, executor, client, value, timeout):
@@ -38,7 +38,7 @@ def fly_ros(scenario, algorithm='asc', mode='torque', rate=1000.0, duration=None
     from fo_control_ros.nodes.suite import Suite, SuiteOptions
     from diagnostic_msgs.msg import DiagnosticArray
     from std_srvs.srv import SetBool
-    from .netutil import free_udp_port
+    from fo_control_ros.mavlink.netutil import free_udp_port
 
     duration = float(scenario.duration if duration is None else duration)
     port = free_udp_port()
