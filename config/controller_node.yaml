@@ -1,4 +1,5 @@
 # controller node (fo_control_ros/nodes/controller.py). The controller's own gains default to
+# Node-specific entries: they win over `-p name:=value` (see config/suite.yaml for how to override).
 # config/<algorithm>.yaml; set them here (same names) or at run time with `ros2 param set`.
 controller:
   ros__parameters:

@@ -1,4 +1,5 @@
 # attitude_plant node (fo_control_ros/nodes/attitude_plant.py)
+# Node-specific entries: they win over `-p name:=value` (see config/suite.yaml for how to override).
 attitude_plant:
   ros__parameters:
     scenario: thesis_tracking     # sim/scenarios/<name>.yaml: vehicle, initial state, plant options

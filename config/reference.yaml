@@ -1,4 +1,5 @@
 # reference_model node (fo_control_ros/nodes/reference_model.py)
+# Node-specific entries: they win over `-p name:=value` (see config/suite.yaml for how to override).
 reference_model:
   ros__parameters:
     scenario: thesis_tracking     # its setpoint(t) drives G_m; '' = follow /fo/setpoint instead

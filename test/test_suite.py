@@ -77,24 +77,80 @@ def test_up_stops_the_others_and_reports_when_one_node_dies(tmp_path):
     assert not any(_alive(pid) for pid in children.values())
 
 
-def test_launch_file_is_valid_python_with_the_suite_nodes_and_configs():
+def test_launch_file_builds_its_nodes_with_the_shared_builder():
+    """The launch file (launch_ros is not available as a wheel: checked as source) declares the
+    builder's arguments and takes every node's parameters from node_parameters."""
     path = share_path('launch', 'sim.launch.py')
     src = open(path).read()
     tree = ast.parse(src, path)
     compile(tree, path, 'exec')
     funcs = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
     assert 'generate_launch_description' in funcs
-    nodes = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, 'id', '') == 'Node']
-    executables = {kw.value.value for n in nodes for kw in n.keywords if kw.arg == 'executable'}
-    assert executables == {'attitude_plant', 'reference_model', 'controller', 'recorder'}
-    configs = set(re.findall(r"config\('([\w.]+)'\)", src))
-    assert {'suite.yaml', 'plant.yaml', 'reference.yaml', 'controller_node.yaml', 'recorder.yaml'} <= configs
-    for name in configs:
-        assert os.path.isfile(share_path('config', name)), name
+    imported = {a.name for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)
+                and n.module == 'fo_control_ros.nodes.suite' for a in n.names}
+    assert {'LAUNCH_ARGUMENTS', 'node_parameters', 'options_from_launch', 'write_node_file'} <= imported
+    calls = {getattr(n.func, 'id', '') for n in ast.walk(tree) if isinstance(n, ast.Call)}
+    assert {'node_parameters', 'write_node_file', 'options_from_launch', 'Node'} <= calls
     # each executable is a node module with the main() its console script points at
     import importlib
-    for exe in executables:
+    for exe in ('attitude_plant', 'reference_model', 'controller', 'recorder'):
         assert callable(importlib.import_module(f'fo_control_ros.nodes.{exe}').main)
+
+
+def _effective(node, files, ctx):
+    """The parameters rcl gives node `node` from these --params-file files (real rcl precedence)."""
+    args = ['x', '--ros-args'] + [a for f in files for a in ('--params-file', f)]
+    rclpy.init(args=args, context=ctx)
+    try:
+        n = rclpy.create_node(node, context=ctx, automatically_declare_parameters_from_overrides=True)
+        values = {p.name: p.value for p in n._parameters.values()}
+        n.destroy_node()
+        return values
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_every_launch_argument_reaches_its_node_and_wins_over_the_node_files(tmp_path):
+    from fo_control_ros.nodes.suite import (LAUNCH_ARGUMENTS, node_parameters, options_from_launch,
+                                            write_node_file)
+    extra = tmp_path / 'extra.yaml'
+    # node-specific, as a `/**` entry would lose to config/controller_node.yaml (rcl precedence)
+    extra.write_text('controller:\n  ros__parameters:\n    input_timeout: 0.05\n')
+    given = {'mode': 'wall', 'rate': '500.0', 'algorithm': 'pid', 'scenario': 'steps', 'duration': '5.0',
+             'record': str(tmp_path / 'bag'), 'use_sim_time': 'true', 'params_file': str(extra)}
+    assert set(given) == {a[0] for a in LAUNCH_ARGUMENTS}   # every argument is exercised here
+    opts = options_from_launch(given)
+    assert opts.nodes == ('attitude_plant', 'reference_model', 'controller', 'recorder')
+    want = {
+        'attitude_plant': {'mode': 'wall', 'rate': 500.0, 'scenario': 'steps', 'duration': 5.0,
+                           'wait_subscribers': 3, 'use_sim_time': False},
+        'reference_model': {'mode': 'wall', 'rate': 500.0, 'scenario': 'steps', 'use_sim_time': True},
+        'controller': {'mode': 'wall', 'rate': 500.0, 'algorithm': 'pid', 'scenario': 'steps',
+                       'use_sim_time': True, 'input_timeout': 0.05},
+        'recorder': {'output': str(tmp_path / 'bag'), 'use_sim_time': False},
+    }
+    for node, expected in want.items():
+        files, params = node_parameters(node, opts)
+        assert str(extra) in files
+        if node == 'controller':
+            assert any(f.endswith('pid.yaml') for f in files)   # the algorithm's gains file
+        path = write_node_file(node, params, str(tmp_path))
+        got = _effective(node, files + [path], rclpy.Context())
+        for key, value in expected.items():
+            assert got.get(key) == value, (node, key, got.get(key), value)
+        if node == 'controller':   # the PID gains of config/pid.yaml reach it
+            assert got['att_p'] == [6.5, 6.5, 4.0], got.get('att_p')
+    # defaults: lockstep on /clock for the loop nodes, never for the plant (the clock source)
+    d = options_from_launch({})
+    assert node_parameters('controller', d)[1]['use_sim_time'] is True
+    assert node_parameters('attitude_plant', d)[1]['use_sim_time'] is False
+    assert node_parameters('attitude_plant', d)[1]['wait_subscribers'] == 2
+    assert options_from_launch({'use_sim_time': 'false'}).use_sim_time is False
+    import pytest
+    with pytest.raises(ValueError, match='algorithm'):
+        options_from_launch({'algorithm': 'nosuch'})
+    with pytest.raises(ValueError, match='rate'):
+        options_from_launch({'rate': 'fast'})
 
 
 def test_a_node_stopped_during_its_start_up_exits_cleanly(tmp_path):

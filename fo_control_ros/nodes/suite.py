@@ -1,7 +1,8 @@
 """Start the node suite as one process per node (what `fo-control up` and `fo-control demo` run).
 
-The same parameters as launch/sim.launch.py: each node gets config/suite.yaml (shared timing
-settings, the `/**` section) and its own config file, then the command-line overrides.
+The same parameters as launch/sim.launch.py (both use node_parameters): each node gets
+config/suite.yaml (shared timing settings, the `/**` section) and its own config file, then the
+choices of this run as a last, node-specific file.
 Shutdown: SIGINT to every child (rclpy finalises: the recorder closes its bag), SIGTERM after a grace
 period, SIGKILL as the last resort. When one child ends, the others are stopped and which one ended,
 with its exit code, is reported.
@@ -13,7 +14,7 @@ import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Tuple
 
 import yaml
 
@@ -39,6 +40,7 @@ class SuiteOptions:
     params_files: List[str] = field(default_factory=list)
     overrides: Dict[str, Dict[str, str]] = field(default_factory=dict)  # node -> {param: value}
     nodes: tuple = ('attitude_plant', 'reference_model', 'controller')
+    use_sim_time: Optional[bool] = None   # None: the loop nodes follow /clock in lockstep only
 
 
 def _value(v) -> str:
@@ -47,24 +49,19 @@ def _value(v) -> str:
     return str(v)
 
 
-def node_command(node: str, opts: SuiteOptions, override_dir: str) -> List[str]:
-    """argv for one node process: python -m fo_control_ros.nodes.start <node> --ros-args ...
+def node_parameters(node: str, opts: SuiteOptions) -> Tuple[List[str], Dict[str, object]]:
+    """The parameters of one node of the suite: (parameter files in order, this run's choices).
 
-    The choices of this run go into a last, node-specific parameter file: rcl lets a node-specific
-    entry of a parameter file win over `-p name:=value` (which counts as `/**`), so -p could not
-    override config/<node>.yaml."""
-    cmd = [sys.executable, '-m', 'fo_control_ros.nodes.start', node, '--ros-args']
+    The one builder of `fo-control up` (node_command) and launch/sim.launch.py. The choices must go
+    into a LAST, node-specific parameter file (write_node_file): rcl lets a node-specific entry of
+    any parameter file win over a `/**` entry, which is what `-p name:=value` and launch_ros's
+    parameter dicts become, so those could not override config/<node>.yaml."""
     files = [SUITE_CONFIG, NODE_CONFIG.get(node)]
     if node == 'controller':
         files.insert(1, f'{opts.algorithm}.yaml')  # the controller's gains (controller: ros__parameters:)
-    for name in files:
-        if name:
-            path = share_path('config', name)
-            if os.path.isfile(path):
-                cmd += ['--params-file', path]
-    for path in opts.params_files:
-        cmd += ['--params-file', path]
-    params = {'mode': opts.mode, 'rate': float(opts.rate)}
+    paths = [share_path('config', name) for name in files if name]
+    paths = [p for p in paths if os.path.isfile(p)] + list(opts.params_files)
+    params: Dict[str, object] = {'mode': opts.mode, 'rate': float(opts.rate)}
     if node == 'attitude_plant':
         params.update(scenario=opts.scenario, duration=float(opts.duration))
         # step 0 waits for the controller and the reference model (and the recorder)
@@ -80,12 +77,64 @@ def node_command(node: str, opts: SuiteOptions, override_dir: str) -> List[str]:
     # The nodes of the loop follow the plant's /clock in lockstep. Not the clock source itself, and
     # not the recorder: it stamps log_time with the receive (wall) time as rosbag2 does by default,
     # and its topic-discovery timer must run before the first /clock (the plant waits for it).
-    params['use_sim_time'] = opts.mode == 'lockstep' and node not in ('attitude_plant', 'recorder')
+    # use_sim_time=True/False forces it for the loop nodes (e.g. wall mode under `replay --clock`).
+    if node in ('attitude_plant', 'recorder'):
+        params['use_sim_time'] = False
+    elif opts.use_sim_time is None:
+        params['use_sim_time'] = opts.mode == 'lockstep'
+    else:
+        params['use_sim_time'] = bool(opts.use_sim_time)
     params.update(opts.overrides.get(node, {}))
-    path = os.path.join(override_dir, f'{node}.yaml')
+    return paths, params
+
+
+def write_node_file(node: str, params: Dict[str, object], directory: str) -> str:
+    """params as the node-specific parameter file <directory>/<node>.yaml; returns its path."""
+    path = os.path.join(directory, f'{node}.yaml')
     with open(path, 'w') as f:
         yaml.safe_dump({node: {'ros__parameters': params}}, f)
-    return cmd + ['--params-file', path]
+    return path
+
+
+def node_command(node: str, opts: SuiteOptions, override_dir: str) -> List[str]:
+    """argv for one node process: python -m fo_control_ros.nodes.start <node> --ros-args ...
+    (the files of node_parameters, then this run's choices as the last, node-specific file)."""
+    cmd = [sys.executable, '-m', 'fo_control_ros.nodes.start', node, '--ros-args']
+    files, params = node_parameters(node, opts)
+    for path in files + [write_node_file(node, params, override_dir)]:
+        cmd += ['--params-file', path]
+    return cmd
+
+
+# The arguments of launch/sim.launch.py: name, default, description, choices (None: free).
+LAUNCH_ARGUMENTS = (
+    ('mode', 'lockstep', 'wall clock loops, or lockstep sim time driven by the plant', ('wall', 'lockstep')),
+    ('rate', '1000.0', 'step rate, Hz (100-2000)', None),
+    ('algorithm', 'asc', 'controller hosted by the controller node', ('asc', 'dsac', 'fodsac', 'sac', 'pid')),
+    ('scenario', 'thesis_tracking', 'sim/scenarios name or path', None),
+    ('duration', '0.0', 'simulated seconds (0 = until Ctrl-C)', None),
+    ('record', '', 'bag directory to record to (empty: none)', None),
+    ('use_sim_time', 'auto', 'loop nodes on /clock: auto (in lockstep), true or false', ('auto', 'true', 'false')),
+    ('params_file', '', 'extra ROS parameter file for every node, before the choices above', None),
+)
+
+
+def options_from_launch(values: Dict[str, str]) -> SuiteOptions:
+    """SuiteOptions from launch argument strings (missing ones take LAUNCH_ARGUMENTS' defaults)."""
+    v = {name: str(values.get(name, default)) for name, default, _, _ in LAUNCH_ARGUMENTS}
+    for name, _, _, choices in LAUNCH_ARGUMENTS:
+        if choices and v[name] not in choices:
+            raise ValueError(f"launch argument {name}:={v[name]!r}: one of {'|'.join(choices)}")
+    try:
+        rate, duration = float(v['rate']), float(v['duration'])
+    except ValueError:
+        raise ValueError(f"launch arguments rate:={v['rate']!r} and duration:={v['duration']!r} must be "
+                         'numbers') from None
+    sim_time = {'auto': None, 'true': True, 'false': False}[v['use_sim_time']]
+    nodes = ('attitude_plant', 'reference_model', 'controller') + (('recorder',) if v['record'] else ())
+    return SuiteOptions(mode=v['mode'], rate=rate, scenario=v['scenario'], algorithm=v['algorithm'],
+                        duration=duration, record=v['record'] or None, use_sim_time=sim_time,
+                        params_files=[v['params_file']] if v['params_file'] else [], nodes=nodes)
 
 
 def spawn(cmd, **kw) -> subprocess.Popen:
