@@ -45,3 +45,20 @@ def test_analyze_bag_reproduces_offline_metrics_and_plots(tmp_path):
     assert format_table({'dsac': m_off}) in out.stdout  # the offline run's table, number for number
     pngs = [ln.split('plot: ', 1)[1] for ln in out.stdout.splitlines() if ln.startswith('plot: ')]
     assert len(pngs) >= 3 and all(os.path.getsize(p) > 10_000 for p in pngs)
+
+
+def test_analyze_warns_about_damage_in_one_line_without_source(tmp_path):
+    scenario = dataclasses.replace(load_scenario('thesis_tracking'), duration=2.0)
+    bag = write_run_bag(run(scenario, make_controller('pid', dt=scenario.dt)), str(tmp_path / 'b'))
+    mcap = next(p for p in os.listdir(bag) if p.endswith('.mcap'))
+    path = os.path.join(bag, mcap)
+    data = open(path, 'rb').read()
+    open(path, 'wb').write(data[:int(len(data) * 0.7)])
+    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get('PYTHONPATH', ''), MPLBACKEND='Agg')
+    out = subprocess.run([sys.executable, '-m', 'fo_control_ros.cli', 'analyze', bag, '--no-plots'],
+                         env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    warn = [line for line in out.stderr.splitlines() if line.strip()]
+    assert warn and warn[0].startswith('fo-control analyze: warning: damaged bag'), out.stderr
+    assert all(line.startswith('  ') and 'truncated' in line for line in warn[1:]), out.stderr   # the damage
+    assert 'warnings.warn' not in out.stderr and '.py:' not in out.stderr

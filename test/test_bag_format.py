@@ -261,3 +261,20 @@ def test_bag_info_cli_and_bad_input(tmp_path):
     notmcap.write_bytes(b'hello world, not a bag')
     with pytest.raises(BagCorruptError, match='bad magic'):
         list(BagReader(notmcap))
+
+
+def test_bag_info_exits_non_zero_on_a_damaged_bag_and_prints_exact_start(tmp_path):
+    from fo_control_ros.bag.tools import format_info
+    bag = tmp_path / 'b'
+    _write_suite_bag(bag, n=200)
+    mcap_path = next(bag.glob('*.mcap'))
+    data = mcap_path.read_bytes()
+    mcap_path.write_bytes(data[:int(len(data) * 0.6)])          # killed while writing
+    out = subprocess.run([sys.executable, '-m', 'fo_control_ros.cli', 'bag', 'info', str(bag)],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 1, (out.stdout, out.stderr)
+    assert 'DAMAGE' in out.stdout and 'damaged' in out.stderr and 'recover' in out.stderr
+    # the start second is the nanoseconds, digit for digit (a float / 1e9 rounds at 2**53 ns)
+    text = format_info({'path': 'p', 'files': [], 'storage': 'mcap', 'message_count': 1, 'duration': 0.0,
+                        'start': 1_765_000_000_123_456_789, 'topics': {}, 'errors': []})
+    assert 'Start:     1765000000.123456789 s (ns 1765000000123456789)' in text

@@ -171,3 +171,16 @@ def test_session_domain_id_honours_an_exported_ros_domain_id():
     assert session_domain_id({'ROS_DOMAIN_ID': '57', 'FO_TEST_DOMAIN_ID': '9'}) == '9'
     claimed = session_domain_id({})
     assert 1 <= int(claimed) <= 100
+
+
+def test_bad_scenario_is_refused_before_any_node_starts(tmp_path):
+    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get('PYTHONPATH', ''))
+    for cmd in (['up', '--scenario', 'nosuch', '--log-dir', str(tmp_path / 'logs')],
+                ['demo', '--scenario', 'nosuch', '--output', str(tmp_path / 'demo')]):
+        res = subprocess.run([sys.executable, '-m', 'fo_control_ros.cli', *cmd], env=env, capture_output=True,
+                             text=True, timeout=120)
+        assert res.returncode == 1, res
+        lines = (res.stdout + res.stderr).strip().splitlines()
+        assert len(lines) == 1 and "scenario 'nosuch' not found" in lines[0] and 'thesis_tracking' in lines[0], lines
+        assert 'started' not in res.stdout
+    assert not (tmp_path / 'demo').exists() and not (tmp_path / 'logs').exists()   # no empty bag or logs

@@ -5,6 +5,7 @@
     fo-control bag recover IN OUT        rewrite every intact message of a damaged/killed bag into OUT
     fo-control analyze BAG [--output D]  metrics table and thesis-style plots from a bag, no ROS
 """
+import argparse
 import os
 import sys
 
@@ -13,7 +14,11 @@ def cmd_info(args):
     from .tools import format_info, info
     d = info(args.bag)
     print(format_info(d))
-    return 1 if (d['errors'] and args.strict) else 0
+    if d['errors']:
+        print(f"fo-control bag info: {args.bag} is damaged ({len(d['errors'])} problem(s) above); "
+              f"'fo-control bag recover' rebuilds the intact part", file=sys.stderr)
+        return 1
+    return 0
 
 
 def cmd_recover(args):
@@ -30,8 +35,13 @@ def cmd_analyze(args):
     from fo_control_ros.simulation.plots import plot_runs
 
     from .analysis import run_from_bag
+    import warnings
     name = args.name or os.path.basename(os.path.abspath(args.bag).rstrip(os.sep))
-    result = run_from_bag(args.bag, name=name, scenario=args.title or name)
+    with warnings.catch_warnings(record=True) as caught:   # one line each, no source lines
+        warnings.simplefilter('always')
+        result = run_from_bag(args.bag, name=name, scenario=args.title or name)
+    for w in caught:
+        print(f'fo-control analyze: warning: {w.message}', file=sys.stderr)
     t_from = args.t_from if args.t_from is not None else min(5.0, float(result.t[-1]) / 2)
     metrics = compute_metrics(result, t_from=t_from)
     print(f'{len(result.t)} steps, {result.t[-1]:.3f} s; metrics from t >= {t_from:g} s')
@@ -49,7 +59,7 @@ def register(sub):
     bsub = p.add_subparsers(dest='bag_command', metavar='BAG_COMMAND')
     q = bsub.add_parser('info', help='topics, types, message counts, duration')
     q.add_argument('bag', help='bag directory or .mcap file')
-    q.add_argument('--strict', action='store_true', help='exit 1 if the bag is damaged')
+    q.add_argument('--strict', action='store_true', help=argparse.SUPPRESS)  # the default now: exit 1 if damaged
     q.set_defaults(func=cmd_info)
     q = bsub.add_parser('recover', help='rewrite every intact message of a damaged or unfinished bag')
     q.add_argument('input', help='damaged bag directory or .mcap file')

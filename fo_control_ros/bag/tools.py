@@ -35,7 +35,8 @@ def format_info(d):
              f'Messages:  {d["message_count"]}',
              f'Duration:  {d["duration"]:.3f} s']
     if d['start'] is not None:
-        lines.append(f'Start:     {d["start"] / 1e9:.9f} (ns {d["start"]})')
+        s = int(d['start'])   # integer arithmetic: the seconds shown are exactly the nanoseconds
+        lines.append(f'Start:     {s // 1_000_000_000}.{s % 1_000_000_000:09d} s (ns {s})')
     width = max([len(n) for n in d['topics']] + [5])
     lines.append('Topics:')
     for name, (typ, n) in d['topics'].items():

@@ -29,6 +29,10 @@ def _options(args, record=None):
     for f in args.params_file:
         if not os.path.isfile(f):
             raise FileNotFoundError(f'--params-file {f}: no such file')
+    # before any node starts: a bad scenario would otherwise end the plant and reference model with
+    # a traceback each
+    from fo_control_ros.simulation.scenario import load_scenario
+    load_scenario(args.scenario)
     return SuiteOptions(mode=args.mode, rate=args.rate, scenario=args.scenario, algorithm=args.algorithm,
                         duration=args.duration, record=record, params_files=list(args.params_file))
 

@@ -50,16 +50,17 @@ def run_demo(args) -> int:
     from fo_control_ros.nodes.suite import Suite
 
     out = os.path.abspath(args.output)
-    os.makedirs(out, exist_ok=True)
     bag = os.path.join(out, 'bag')
+    # every input checked before anything is started, created or removed
+    opts = _options(args, record=bag)
+    if args.duration <= 0:
+        raise ValueError('--duration must be > 0 s for the demo')
+    os.makedirs(out, exist_ok=True)
     if os.path.exists(bag):
         if not _is_bag_dir(bag):
             raise ValueError(f'--output {out}: {bag} exists and is not a bag directory; choose another --output')
         shutil.rmtree(bag)  # a previous demo's bag
     logs = os.path.join(out, 'logs')
-    opts = _options(args, record=bag)
-    if args.duration <= 0:
-        raise ValueError('--duration must be > 0 s for the demo')
     print(f'fo-control demo: {opts.scenario} with {opts.algorithm} for {opts.duration:g} s, {opts.mode} mode at '
           f'{opts.rate:g} Hz; nodes in separate processes over DDS (ROS_DOMAIN_ID='
           f'{os.environ.get("ROS_DOMAIN_ID", "0")}); recording to {bag}', flush=True)
