@@ -133,9 +133,12 @@ def test_input_guard_rejects_and_counts():
     assert g.check('attitude', [np.nan, 0, 0], 3) is None
     assert g.check('attitude', [np.inf, 0, 0], 3) is None
     assert g.check('reference', [0.0] * 5, 6) is None
-    assert g.rejected == {'attitude': 2, 'reference': 1} and g.total_rejected == 3
-    assert g.last_reason == 'reference: 5 values, expected 6'
-    assert g.diagnostics() == {'rejected.attitude': 2.0, 'rejected.reference': 1.0, 'rejected.total': 3.0}
+    assert g.check('attitude', [1e300, 0, 0], 3, limit=50.0) is None
+    assert g.rejected == {'attitude': 3, 'reference': 1} and g.total_rejected == 4
+    assert g.last_reason == 'attitude: out_of_range (|value| 1e+300 > 50)'
+    assert g.diagnostics() == {'rejected.attitude': 3.0, 'rejected.reference': 1.0,
+                               'rejected.attitude.non_finite': 2.0, 'rejected.attitude.out_of_range': 1.0,
+                               'rejected.reference.wrong_size': 1.0, 'rejected.total': 4.0}
 
 
 def test_message_conversions_round_trip():

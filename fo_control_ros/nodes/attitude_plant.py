@@ -18,6 +18,7 @@ from rosgraph_msgs.msg import Clock
 from geometry_msgs.msg import Vector3Stamped
 from diagnostic_msgs.msg import DiagnosticArray
 
+from fo_control_ros import guards
 from fo_control_ros.control.base import ParamSpec
 from fo_control_ros.nodes import common as c
 
@@ -39,7 +40,11 @@ PARAMS = (
     ParamSpec('clock_every', 10, 'lockstep: publish /clock every N steps (sim-time granularity N dt; every step '
               'costs each use_sim_time node a callback per step)', 1, 1000),
     ParamSpec('diagnostics_period', 1.0, 'wall time between /fo/plant/diagnostics messages (s)', 0.01, 60.0),
-)
+    ParamSpec('command_timeout', 0.1, 'wall: no accepted torque command for this long (s) -> the '
+              'command_timeout_action until commands come again (logged)', 0.001, 60.0),
+    ParamSpec('command_timeout_action', 'zero', 'wall: on command timeout apply zero torque or hold the '
+              'last command', choices=('zero', 'hold')),
+) + c.guard_specs()
 TOPIC_PLANT_DIAGNOSTICS = '/fo/plant/diagnostics'
 
 
@@ -75,6 +80,11 @@ class AttitudePlantNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_PLANT_DIAGNOSTICS, c.RELIABLE_QOS)
         self.torque_sub = self.create_subscription(Vector3Stamped, c.TOPIC_TORQUE, self._on_torque, qos)
         self.guard = c.InputGuard()
+        self.contract = c.time_contract(self.params, self.mode, self.dt)
+        self.limits = c.guard_limits(self.params)
+        self.watch = guards.CommandTimeout(p['command_timeout'], p['command_timeout_action'])
+        self.fault = None            # why the plant stopped (diverged), else None
+        self.start_ns = self.get_clock().now().nanoseconds
         self.k = 0
         self.u = np.zeros(3)
         self.u_for_k = None          # lockstep: the command for the current step, once it arrived
@@ -96,6 +106,12 @@ class AttitudePlantNode(Node):
 
     def _publish_measurement(self):
         m = self.plant.measure()
+        fault = guards.plant_fault(m.angles, m.body_rates, self.limits)
+        if fault is not None:
+            # Stop rather than integrate on to NaN: nothing diverged is ever published.
+            self.fault = f'plant diverged at t={self.k * self.dt:.3f} s: {fault}'
+            self.get_logger().error(self.fault + '; stopping')
+            return False
         ns = self._stamp_ns()
         self._msgs = (c.vector3_msg(ns, m.angles),
                       c.imu_msg(ns, m.quaternion, m.body_rates, getattr(m, 'accel', None)))
@@ -107,6 +123,7 @@ class AttitudePlantNode(Node):
                 for old in sorted(self._sent)[:100]:
                     self._sent.pop(old, None)
         self._send()
+        return True
 
     def _send(self):
         if self.pub_clock is not None and self.k % self.clock_every == 0:
@@ -117,17 +134,19 @@ class AttitudePlantNode(Node):
         self.pub_imu.publish(self._msgs[1])
 
     def _on_torque(self, msg):
-        u = self.guard.check('torque_cmd', c.vector3_array(msg), 3)
-        if u is None:
+        got = self.guard.torque(msg, self.contract, self.get_clock().now().nanoseconds, self.limits)
+        if got is None:
             return  # rejected and counted; keep the last good command
+        ns, u = got
         self.cmd_count += 1
         if self.mode == 'lockstep':
-            if c.stamp_to_ns(msg.header.stamp) == c.step_time_ns(self.k, self.dt):
+            if ns == c.step_time_ns(self.k, self.dt):
                 self.u_for_k = u
             else:
                 self.stale_commands += 1
         else:
             self.u = u
+            self.watch.command(u, time.monotonic())
             sent = self._sent.pop(c.stamp_to_ns(msg.header.stamp), None)
             if sent is not None:
                 self.round_trips.append(time.perf_counter() - sent)
@@ -137,7 +156,9 @@ class AttitudePlantNode(Node):
     def _diagnostics(self):
         values = {'steps': self.k, 't': self.k * self.dt, 'commands': self.cmd_count,
                   'deadline_misses': self.misses, 'republished': self.republished,
-                  'stale_commands': self.stale_commands}
+                  'stale_commands': self.stale_commands, 'start_ns': self.start_ns,
+                  'command_timeout.active': float(self.watch.timed_out),
+                  'command_timeout.count': self.watch.count, 'diverged': float(self.fault is not None)}
         if self.lateness:
             lat = np.asarray(self.lateness)
             values.update({'lateness_p50_us': float(np.percentile(lat, 50) * 1e6),
@@ -149,9 +170,19 @@ class AttitudePlantNode(Node):
                            'round_trip_p99_us': float(np.percentile(rtt, 99) * 1e6),
                            'round_trips': len(rtt)})
         values.update(self.guard.diagnostics())
-        level = c.LEVEL_WARN if self.guard.total_rejected else c.LEVEL_OK
+        new = self.guard.total_rejected - getattr(self, '_rejected_seen', 0)
+        self._rejected_seen = self.guard.total_rejected
+        if self.fault is not None:
+            level, message = c.LEVEL_ERROR, self.fault
+        elif self.watch.timed_out:
+            level, message = c.LEVEL_ERROR, (f'no torque command for > {self.watch.timeout:g} s: applying '
+                                             f'{"zero torque" if self.watch.action == "zero" else "the last command"}')
+        elif new:
+            level, message = c.LEVEL_WARN, f'{new} commands rejected (last: {self.guard.last_reason})'
+        else:
+            level, message = c.LEVEL_OK, 'ok'
         self.pub_diag.publish(c.diagnostics_msg(self.get_clock().now().nanoseconds, 'attitude_plant', values,
-                                                level, self.guard.last_reason or 'ok'))
+                                                level, message))
 
     def _done(self) -> bool:
         return self.n_steps is not None and self.k >= self.n_steps
@@ -169,7 +200,7 @@ class AttitudePlantNode(Node):
             lat = f' (lateness p50 {q[0]:.0f} us, p99 {q[1]:.0f} us, max {q[2]:.0f} us)'
         self.get_logger().info(f'finished after {self.k} steps (t={self.k * self.dt:.3f} s), '
                                f'{self.misses} deadline misses{lat}, {self.guard.total_rejected} commands rejected')
-        return 0
+        return 0 if self.fault is None else 3
 
     def _wait_subscribers(self, executor):
         want = self.params.value('wait_subscribers')
@@ -186,7 +217,8 @@ class AttitudePlantNode(Node):
         diag_period = self.params.value('diagnostics_period')
         next_diag = time.monotonic() + diag_period
         self._wait_subscribers(executor)
-        self._publish_measurement()
+        if not self._publish_measurement():
+            return
         sent = time.monotonic()
         while not self._done():
             executor.spin_once(timeout_sec=max(0.0, sent + period - time.monotonic()))
@@ -196,9 +228,8 @@ class AttitudePlantNode(Node):
                 self.u = self.u_for_k
                 self.u_for_k = None
                 self.k += 1
-                if self._done():
+                if self._done() or not self._publish_measurement():
                     break
-                self._publish_measurement()
                 sent = time.monotonic()
                 if sent > next_diag:
                     self._diagnostics()
@@ -228,7 +259,8 @@ class AttitudePlantNode(Node):
                 wait = release - time.monotonic()
                 if wait > 0:
                     time.sleep(wait)
-                self._publish_measurement()
+                if not self._publish_measurement():
+                    break
                 # Deadline of step k = the next release: its measurement must be out before then.
                 late = time.monotonic() - release
                 self.lateness.append(late)
@@ -240,7 +272,14 @@ class AttitudePlantNode(Node):
                 wait = release + period - time.monotonic()
                 if wait > 0:
                     time.sleep(wait)
-                self.plant.step(self.u)
+                u, event = self.watch.output(time.monotonic())
+                if event == 'timeout':
+                    self.get_logger().warning(
+                        f'no torque command for {self.watch.timeout * 1e3:.0f} ms: applying '
+                        f'{"zero torque" if self.watch.action == "zero" else "the last command"} until commands resume')
+                elif event == 'resumed':
+                    self.get_logger().info('torque commands again: applying them')
+                self.plant.step(u)
                 self.k += 1
                 if time.monotonic() > next_diag:
                     self._diagnostics()

@@ -32,7 +32,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 from sensor_msgs.msg import Imu, JointState
 
-from fo_control_ros import paramfile, validation
+from fo_control_ros import guards, paramfile, validation
+from fo_control_ros.control.base import ParamSpec
 from fo_control_ros.bag.analysis import diagnostics_values
 
 # ---------------------------------------------------------------- topics
@@ -331,40 +332,34 @@ def summary_line(node_name: str, values: Mapping[str, Any], limit: int = 12) -> 
 
 
 # ---------------------------------------------------------------- input hygiene
-class InputGuard:
-    """Finite and size checks on incoming data, with per-input rejection counters for diagnostics."""
+# The guards (time contract, ranges, message layout, counters with reasons) are ROS-free.
+InputGuard = guards.InputGuard
+TimeContract = guards.TimeContract
 
-    def __init__(self):
-        self.rejected: Dict[str, int] = {}
-        self.accepted: Dict[str, int] = {}
-        self.last_reason = ''
 
-    def check(self, name: str, values, size: int | None = None) -> np.ndarray | None:
-        """The data as a float array, or None (counted) if wrongly sized or not finite."""
-        try:
-            arr = np.asarray(values, dtype=float).reshape(-1)
-        except (TypeError, ValueError):
-            return self._reject(name, 'not numeric')
-        if size is not None and arr.size != size:
-            return self._reject(name, f'{arr.size} values, expected {size}')
-        if not np.all(np.isfinite(arr)):
-            return self._reject(name, 'NaN/Inf')
-        self.accepted[name] = self.accepted.get(name, 0) + 1
-        return arr
+def guard_specs(mode_default=None):
+    """Parameters of the time contract and the declared value ranges, shared by the nodes."""
+    L = guards.LIMITS
+    return (
+        ParamSpec('stamp_max_future', 0.05, 'time contract: a stamp later than the receiver\'s clock by '
+                  'more than this (s) is rejected as future', 0.0, 10.0),
+        ParamSpec('stamp_max_age', 0.5, 'time contract (wall): a stamp older than the receiver\'s clock '
+                  'by more than this (s) is rejected as past', 0.001, 60.0),
+        ParamSpec('limit_angle', L['angle'], 'declared range |angle| (rad) of attitude and reference; '
+                  'beyond it rejected as out_of_range', 0.1, 1e4),
+        ParamSpec('limit_rate', L['rate'], 'declared range |rate| (rad/s) of body and reference rates',
+                  0.1, 1e5),
+        ParamSpec('limit_torque', L['torque'], 'declared range |torque| (N m) of torque commands', 1e-3, 1e6),
+    )
 
-    def _reject(self, name, why):
-        self.rejected[name] = self.rejected.get(name, 0) + 1
-        self.last_reason = f'{name}: {why}'
-        return None
 
-    @property
-    def total_rejected(self) -> int:
-        return sum(self.rejected.values())
+def guard_limits(params) -> dict:
+    return {'angle': params.value('limit_angle'), 'rate': params.value('limit_rate'),
+            'torque': params.value('limit_torque')}
 
-    def diagnostics(self) -> Dict[str, float]:
-        out = {f'rejected.{k}': float(v) for k, v in sorted(self.rejected.items())}
-        out['rejected.total'] = float(self.total_rejected)
-        return out
+
+def time_contract(params, mode: str, dt: float) -> guards.TimeContract:
+    return guards.TimeContract(mode, dt, params.value('stamp_max_future'), params.value('stamp_max_age'))
 
 
 # ---------------------------------------------------------------- conversions

@@ -30,6 +30,7 @@ from rclpy.node import Node
 from geometry_msgs.msg import Vector3Stamped
 from diagnostic_msgs.msg import DiagnosticArray
 
+from fo_control_ros import guards
 from fo_control_ros.control.base import ParamSpec
 from fo_control_ros.nodes import common as c
 
@@ -46,7 +47,15 @@ NODE_PARAMS = (
     ParamSpec('align_reference', True, 'wall: move y_m to the measurement stamp with y_m_dot (the reference '
               'sample is up to a period plus transport older than the measurement)'),
     ParamSpec('diagnostics_every', 10, 'publish diagnostics every N control steps', 1, 100000),
-)
+    ParamSpec('track_error_warn', 0.5, 'diagnostics WARN when |y_m - y| on any axis exceeds this (rad)',
+              1e-6, 1e3),
+    ParamSpec('track_error_error', 2.0, 'diagnostics ERROR when |y_m - y| on any axis exceeds this (rad)',
+              1e-6, 1e3),
+    ParamSpec('gain_limit', 1e6, 'diagnostics ERROR when any adaptive gain |K| exceeds this (diverging)',
+              1.0, 1e300),
+    ParamSpec('restart_gap', 0.5, 'wall: after a failsafe longer than this (s) the controller resets its '
+              'adaptive state and restarts its time from the live measurement', 0.0, 3600.0),
+) + c.guard_specs()
 
 
 def controller_specs(algorithm: str):
@@ -102,6 +111,12 @@ class ControllerNode(Node):
         self.create_subscription(Vector3Stamped, c.TOPIC_SETPOINT, self._on_setpoint, qos)
 
         self.guard = c.InputGuard()
+        self.contract = c.time_contract(self.node_params, self.mode, self.dt)
+        self.limits = c.guard_limits(self.node_params)
+        self.health = (c.LEVEL_OK, 'ok')
+        self.resets = 0
+        self._last_step_mono = None
+        self._rejected_seen = 0
         # newest accepted input of each kind: stamp_ns -> data (lockstep keeps a few stamps)
         self.att, self.imu, self.ref = {}, {}, {}
         self.recv = {'attitude': None, 'imu': None, 'reference': None}   # monotonic receive times
@@ -138,39 +153,32 @@ class ControllerNode(Node):
         self.set_count += 1
 
     # -- inputs
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
     def _on_attitude(self, msg):
-        y = self.guard.check('attitude', c.vector3_array(msg), 3)
-        if y is None:
-            return
-        ns = c.stamp_to_ns(msg.header.stamp)
-        self._store(self.att, ns, y, 'attitude')
-        self._try_step(ns, source='attitude')
+        got = self.guard.attitude(msg, self.contract, self._now_ns(), self.limits)
+        if got is not None:
+            self._store(self.att, got[0], got[1], 'attitude')
+            self._try_step(got[0], source='attitude')
 
     def _on_imu(self, msg):
-        q, w, a = c.imu_arrays(msg)
-        w = self.guard.check('imu', w, 3)
-        if w is None:
-            return
-        ns = c.stamp_to_ns(msg.header.stamp)
-        self._store(self.imu, ns, w, 'imu')
-        self._try_step(ns, source='imu')
+        got = self.guard.imu(msg, self.contract, self._now_ns(), self.limits)
+        if got is not None:
+            self._store(self.imu, got[0], got[1], 'imu')
+            self._try_step(got[0], source='imu')
 
     def _on_reference(self, msg):
-        x_m, u_m = c.reference_arrays(msg)
-        x_m = self.guard.check('reference', x_m if x_m is not None else [], 6)
-        if x_m is None:
+        got = self.guard.reference(msg, self.contract, self._now_ns(), self.limits)
+        if got is None:
             return
-        if u_m is not None:
-            u_m = self.guard.check('reference.effort', u_m, 3)
-            if u_m is None:
-                return
-        ns = c.stamp_to_ns(msg.header.stamp)
+        ns, x_m, u_m = got
         self._store(self.ref, ns, (x_m, u_m), 'reference')
         if self.mode == 'lockstep':
             self._try_step(ns, source='reference')
 
     def _on_setpoint(self, msg):
-        u = self.guard.check('setpoint', c.vector3_array(msg), 3)
+        u = self.guard.check('setpoint', c.vector3_array(msg), 3, self.limits['angle'])
         if u is not None:
             self.u_m_hold = u
 
@@ -238,6 +246,15 @@ class ControllerNode(Node):
         x_m, u_m = ref
         if u_m is None:
             u_m = self.u_m_hold if self.u_m_hold is not None else x_m[:3]
+        if self.failsafe and self.mode == 'wall' and self._last_step_mono is not None and \
+                time.monotonic() - self._last_step_mono > self.node_params.value('restart_gap'):
+            # Back after a long outage (a restarted plant, or a reference or sensor gap): the adaptive
+            # state learnt before is stale, so start again as a fresh controller on the live state.
+            self.controller.reset()
+            self.t0_ns = None
+            self.resets += 1
+            self.get_logger().warning(f'inputs back after {time.monotonic() - self._last_step_mono:.2f} s: '
+                                      'adaptive state reset, controller time restarted at this sample')
         if self.t0_ns is None:
             self.t0_ns = ns if self.mode == 'wall' else 0
         # t_k = k dt exactly as the offline runner computes it (k from the stamp)
@@ -249,11 +266,12 @@ class ControllerNode(Node):
         u = np.asarray(out.u, dtype=float)
         if u.shape != (3,) or not np.all(np.isfinite(u)):
             # The controllers guard themselves; this is the node's last line: never publish NaN.
-            self.guard._reject('controller_output', 'NaN/Inf or wrong size')
+            self.guard.reject('controller_output', 'non_finite')
             u = np.zeros(3)
         self.last_k_ns = ns
         self.last_u = u
         self.steps += 1
+        self._last_step_mono = time.monotonic()
         if self.failsafe:
             self.get_logger().info(f'fresh inputs again: control resumed after failsafe ({self.failsafe_reason})')
             self.failsafe = False
@@ -303,19 +321,37 @@ class ControllerNode(Node):
                   'steps': self.steps, 'step_time_us': self.step_us,
                   'failsafe.active': float(self.failsafe), 'failsafe.count': self.failsafe_count,
                   'failsafe.age_ms': self.failsafe_age * 1e3 if math.isfinite(self.failsafe_age) else -1.0,
-                  'republished': self.republished, 'param_sets': self.set_count}
+                  'republished': self.republished, 'param_sets': self.set_count, 'resets': self.resets}
         for i, ax in enumerate(c.AXES):
             values[f'u.{ax}'] = float(self.last_u[i])
             if hasattr(self, '_track'):
                 values[f'track_error.{ax}'] = float(self._track[i])
         values.update(self.guard.diagnostics())
         values.update(c.flatten_diagnostics(self.last_diag))
+        P = self.node_params.value
+        health = guards.assess_controller(values, getattr(self, '_track', None), P('track_error_warn'),
+                                          P('track_error_error'), P('gain_limit'))
+        new_rejections = self.guard.total_rejected - self._rejected_seen
+        self._rejected_seen = self.guard.total_rejected
         if self.failsafe:
             level, message = c.LEVEL_ERROR, f'failsafe: {self.failsafe_reason}'
-        elif self.guard.total_rejected:
-            level, message = c.LEVEL_WARN, f'{self.guard.total_rejected} inputs rejected (last: {self.guard.last_reason})'
+        elif health[0] == c.LEVEL_ERROR:
+            level, message = health
+        elif new_rejections:
+            level, message = c.LEVEL_WARN, (f'{new_rejections} inputs rejected since the last report '
+                                            f'(last: {self.guard.last_reason})')
         else:
-            level, message = c.LEVEL_OK, 'ok'
+            level, message = health
+        if level != self.health[0]:
+            # (rclpy wants one severity per call site)
+            text = f'diagnostics {("OK", "WARN", "ERROR")[level]}: {message}'
+            if level == c.LEVEL_ERROR:
+                self.get_logger().error(text)
+            elif level == c.LEVEL_WARN:
+                self.get_logger().warning(text)
+            else:
+                self.get_logger().info(text)
+        self.health = (level, message)
         self.pub_diag.publish(c.diagnostics_msg(ns, f'controller: {self.algorithm}', values, level, message))
 
 

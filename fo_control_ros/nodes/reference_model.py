@@ -25,6 +25,7 @@ import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from geometry_msgs.msg import Vector3Stamped
+from diagnostic_msgs.msg import DiagnosticArray
 
 from fo_control_ros.control.base import ParamSpec
 from fo_control_ros.nodes import common as c
@@ -43,7 +44,12 @@ PARAMS = (
               'controller): the plant, which waits for this node on /fo/attitude, then starts with the whole '
               'loop connected', 0, 100, runtime=False),
     ParamSpec('lead', 5, 'lockstep: steps the reference may run ahead of the plant (scenario mode)', 0, 100),
+    ParamSpec('realign', True, 'wall: follow the plant\'s start time (start_ns on /fo/plant/diagnostics): when '
+              'the plant restarts, or this node joins a running plant, the model restarts at the plant\'s '
+              't = 0', runtime=False),
+    ParamSpec('limit_angle', 50.0, 'declared range |setpoint| (rad); beyond it rejected as out_of_range', 0.1, 1e4),
 )
+TOPIC_PLANT_DIAGNOSTICS = '/fo/plant/diagnostics'
 
 
 class ReferenceModelNode(Node):
@@ -61,17 +67,18 @@ class ReferenceModelNode(Node):
                 from fo_control_ros.nodes.attitude_plant import _replace_dt
                 self.scenario = (self.scenario.with_dt(self.dt) if hasattr(self.scenario, 'with_dt')
                                  else _replace_dt(self.scenario, self.dt))
-            self.model = self.scenario.build_reference()
-        else:
-            from fo_control_ros.models.reference import ReferenceModel
-            self.model = ReferenceModel(dt=self.dt, alpha=p['alpha'])
-            self.model.reset()
+        self.model = self._build_model()
         qos = c.stream_qos(self.mode)
         self.pub_ref = self.create_publisher(c.JointState, c.TOPIC_REFERENCE, qos)
         self.pub_sp = self.create_publisher(Vector3Stamped, c.TOPIC_SETPOINT, qos) if self.scenario else None
         if self.scenario is None:
             self.create_subscription(Vector3Stamped, c.TOPIC_SETPOINT, self._on_setpoint, qos)
         self.guard = c.InputGuard()
+        self.plant_start_ns = None
+        self.realigned = 0
+        if self.mode == 'wall' and p['realign']:
+            self.create_subscription(DiagnosticArray, TOPIC_PLANT_DIAGNOSTICS, self._on_plant_diagnostics,
+                                     c.RELIABLE_QOS)
         self.u_hold = np.zeros(3)
         self.j = 0                                    # step of self.model.x_m
         self.window = collections.deque()             # lockstep: (k, ref msg, setpoint msg) published
@@ -88,8 +95,38 @@ class ReferenceModelNode(Node):
                                                clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(c.summary_line(self.get_name(), p) + f' dt={self.dt:g}s')
 
+    def _build_model(self):
+        if self.scenario is not None:
+            return self.scenario.build_reference()
+        from fo_control_ros.models.reference import ReferenceModel
+        model = ReferenceModel(dt=self.dt, alpha=self.params.value('alpha'))
+        model.reset()
+        return model
+
+    def _on_plant_diagnostics(self, msg):
+        start = c.diagnostics_dict(msg).get('start_ns')
+        if start is None or self.start is None:
+            return
+        start = int(start)
+        known = self.plant_start_ns
+        self.plant_start_ns = start
+        if known is None:
+            if abs(start - self.start_ns) < 100_000_000:
+                return               # started with the plant: aligned already
+        elif abs(start - known) < 1_000_000:
+            return
+        # The plant (re)started at `start`: restart the model at its t = 0, caught up to now.
+        now_ns = self.get_clock().now().nanoseconds
+        self.model = self._build_model()
+        self.j = 0
+        self.start_ns = start
+        self.start = time.monotonic() - (now_ns - start) * 1e-9
+        self.realigned += 1
+        self.get_logger().warning(f'plant {"restarted" if known is not None else "running"} since '
+                                  f'{(now_ns - start) * 1e-9:.2f} s: reference restarted at its t = 0')
+
     def _on_setpoint(self, msg):
-        u = self.guard.check('setpoint', c.vector3_array(msg), 3)
+        u = self.guard.check('setpoint', c.vector3_array(msg), 3, self.params.value('limit_angle'))
         if u is not None:
             self.u_hold = u
 

@@ -81,6 +81,8 @@ def node_command(node: str, opts: SuiteOptions, override_dir: str) -> List[str]:
     # not the recorder: it stamps log_time with the receive (wall) time as rosbag2 does by default,
     # and its topic-discovery timer must run before the first /clock (the plant waits for it).
     params['use_sim_time'] = opts.mode == 'lockstep' and node not in ('attitude_plant', 'recorder')
+    known = known_parameters(node, opts.algorithm)   # the suite's shared settings only where declared
+    params = {k: v for k, v in params.items() if k in known}
     params.update(opts.overrides.get(node, {}))
     path = os.path.join(override_dir, f'{node}.yaml')
     with open(path, 'w') as f:
