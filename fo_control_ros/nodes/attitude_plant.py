@@ -252,6 +252,7 @@ class AttitudePlantNode(Node):
         diag_period = self.params.value('diagnostics_period')
         start = time.monotonic()
         self.start_ns = self.get_clock().now().nanoseconds
+        self._diagnostics()   # start_ns at once: a reference model realigns to a restarted plant
         next_diag = start + diag_period
         try:
             while not self._done() and c.ok():

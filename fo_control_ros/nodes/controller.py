@@ -53,7 +53,7 @@ NODE_PARAMS = (
               1e-6, 1e3),
     ParamSpec('gain_limit', 1e6, 'diagnostics ERROR when any adaptive gain |K| exceeds this (diverging)',
               1.0, 1e300),
-    ParamSpec('restart_gap', 0.5, 'wall: after a failsafe longer than this (s) the controller resets its '
+    ParamSpec('restart_gap', 1.0, 'wall: after a failsafe longer than this (s) the controller resets its '
               'adaptive state and restarts its time from the live measurement', 0.0, 3600.0),
 ) + c.guard_specs()
 
@@ -302,13 +302,14 @@ class ControllerNode(Node):
             return
         if self.steps == 0 and all(math.isinf(a) for a in ages.values()):
             return  # nothing received yet: not flying, nothing to fail safe from
+        # the reason names what is stale now (an input may go stale during a failsafe begun by another)
+        self.failsafe_reason = ', '.join(f'{k} {"never received" if math.isinf(a) else f"stale {a * 1e3:.1f} ms"}'
+                                         for k, a in stale.items())
         if not self.failsafe:
             self.failsafe = True
             self.failsafe_count += 1
             self.failsafe_age = max(a for a in stale.values() if not math.isinf(a)) if any(
                 not math.isinf(a) for a in stale.values()) else math.inf
-            self.failsafe_reason = ', '.join(f'{k} {"never received" if math.isinf(a) else f"stale {a * 1e3:.1f} ms"}'
-                                             for k, a in stale.items())
             self.get_logger().warning(f'failsafe: {self.failsafe_reason} (input_timeout '
                                       f'{timeout * 1e3:.1f} ms): publishing {self.node_params.value("hold")} command')
         hold = self.last_u if self.node_params.value('hold') == 'last' else np.zeros(3)
@@ -346,11 +347,11 @@ class ControllerNode(Node):
             # (rclpy wants one severity per call site)
             text = f'diagnostics {("OK", "WARN", "ERROR")[level]}: {message}'
             if level == c.LEVEL_ERROR:
-                self.get_logger().error(text)
+                self.get_logger().error(text, throttle_duration_sec=2.0)
             elif level == c.LEVEL_WARN:
-                self.get_logger().warning(text)
+                self.get_logger().warning(text, throttle_duration_sec=2.0)
             else:
-                self.get_logger().info(text)
+                self.get_logger().info(text, throttle_duration_sec=2.0)
         self.health = (level, message)
         self.pub_diag.publish(c.diagnostics_msg(ns, f'controller: {self.algorithm}', values, level, message))
 
