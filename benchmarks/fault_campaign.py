@@ -50,7 +50,6 @@ class Watch:
         n.create_subscription(c.Vector3Stamped, c.TOPIC_TORQUE, self._on_u, q)
         n.create_subscription(c.Vector3Stamped, c.TOPIC_ATTITUDE, self._on_att, q)
         n.create_subscription(DiagnosticArray, c.TOPIC_DIAGNOSTICS, self._on_ctrl, c.RELIABLE_QOS)
-        n.create_subscription(DiagnosticArray, '/fo/plant/diagnostics', self._on_plant, c.RELIABLE_QOS)
         self.pub = {'attitude': n.create_publisher(c.Vector3Stamped, c.TOPIC_ATTITUDE, q),
                     'imu': n.create_publisher(c.Imu, c.TOPIC_IMU, q),
                     'reference': n.create_publisher(c.JointState, c.TOPIC_REFERENCE, q),
@@ -87,12 +86,12 @@ class Watch:
             self.bad_att += int(not np.all(np.isfinite(a)) or np.max(np.abs(a)) > 50.0)
 
     def _on_ctrl(self, msg):
-        with self.lock:
-            self.ctrl.append((time.monotonic(), msg.status[0].level[0], c.diagnostics_dict(msg)))
-
-    def _on_plant(self, msg):
-        with self.lock:
-            self.plant.append((time.monotonic(), msg.status[0].level[0], c.diagnostics_dict(msg)))
+        # /diagnostics carries the controller's and the plant's statuses
+        for source, rows in (('controller', self.ctrl), ('attitude_plant', self.plant)):
+            d = c.diagnostics_dict(msg, source)
+            if d:
+                with self.lock:
+                    rows.append((time.monotonic(), msg.status[0].level[0], d))
 
     def track(self, t_from, t_to=None):
         with self.lock:

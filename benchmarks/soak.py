@@ -53,16 +53,19 @@ def main():
     ctrl, plant = [], []
 
     def on_ctrl(msg):
-        d = c.diagnostics_dict(msg)
+        d = c.diagnostics_dict(msg, 'controller')
+        if not d:
+            return on_plant(msg)
         with lock:
             ctrl.append((time.monotonic(), msg.status[0].level[0], msg.status[0].message, d))
 
     def on_plant(msg):
+        d = c.diagnostics_dict(msg, 'attitude_plant')
+        if not d:
+            return
         with lock:
-            plant.append((time.monotonic(), msg.status[0].level[0], msg.status[0].message,
-                          c.diagnostics_dict(msg)))
+            plant.append((time.monotonic(), msg.status[0].level[0], msg.status[0].message, d))
     node.create_subscription(DiagnosticArray, c.TOPIC_DIAGNOSTICS, on_ctrl, c.RELIABLE_QOS)
-    node.create_subscription(DiagnosticArray, '/fo/plant/diagnostics', on_plant, c.RELIABLE_QOS)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     stop = []

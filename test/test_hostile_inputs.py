@@ -39,7 +39,6 @@ class Probe:
         n.create_subscription(c.Vector3Stamped, c.TOPIC_ATTITUDE, self._on_att, q)
         n.create_subscription(c.Imu, c.TOPIC_IMU, self._on_imu, q)
         n.create_subscription(DiagnosticArray, c.TOPIC_DIAGNOSTICS, self._on_diag, c.RELIABLE_QOS)
-        n.create_subscription(DiagnosticArray, '/fo/plant/diagnostics', self._on_diag, c.RELIABLE_QOS)
         self.rates = []
         self.ex = SingleThreadedExecutor(context=ctx)
         self.ex.add_node(n)

@@ -35,9 +35,11 @@ def test_controller_and_plant_restarts_recover(ros_context, tmp_path):
     lock = threading.Lock()
 
     def on_plant(msg):
-        with lock:
-            plant_diag.append((time.monotonic(), msg.status[0].level[0], c.diagnostics_dict(msg)))
-    monitor.node.create_subscription(DiagnosticArray, '/fo/plant/diagnostics', on_plant, c.RELIABLE_QOS)
+        d = c.diagnostics_dict(msg, 'attitude_plant')   # /diagnostics carries the controller's too
+        if d:
+            with lock:
+                plant_diag.append((time.monotonic(), msg.status[0].level[0], d))
+    monitor.node.create_subscription(DiagnosticArray, c.TOPIC_DIAGNOSTICS, on_plant, c.RELIABLE_QOS)
     opts = SuiteOptions(mode='wall', rate=RATE, algorithm='asc', scenario='thesis_tracking',
                         overrides={'controller': {'input_timeout': 0.1},
                                    'attitude_plant': {'diagnostics_period': 0.2, 'command_timeout': 0.1}})

@@ -44,12 +44,12 @@ PARAMS = (
               'controller): the plant, which waits for this node on /fo/attitude, then starts with the whole '
               'loop connected', 0, 100, runtime=False),
     ParamSpec('lead', 5, 'lockstep: steps the reference may run ahead of the plant (scenario mode)', 0, 100),
-    ParamSpec('realign', True, 'wall: follow the plant\'s start time (start_ns on /fo/plant/diagnostics): when '
+    ParamSpec('realign', True, 'wall: follow the plant\'s start time (start_ns in the plant\'s /diagnostics status): when '
               'the plant restarts, or this node joins a running plant, the model restarts at the plant\'s '
               't = 0', runtime=False),
     ParamSpec('limit_angle', 50.0, 'declared range |setpoint| (rad); beyond it rejected as out_of_range', 0.1, 1e4),
 )
-TOPIC_PLANT_DIAGNOSTICS = '/fo/plant/diagnostics'
+TOPIC_PLANT_DIAGNOSTICS = c.TOPIC_DIAGNOSTICS   # the plant's status: 'attitude_plant'
 
 
 class ReferenceModelNode(Node):
@@ -104,7 +104,7 @@ class ReferenceModelNode(Node):
         return model
 
     def _on_plant_diagnostics(self, msg):
-        start = c.diagnostics_dict(msg).get('start_ns')
+        start = c.diagnostics_dict(msg, 'attitude_plant').get('start_ns')
         if start is None or self.start is None:
             return
         start = int(start)
