@@ -40,7 +40,10 @@ def test_controller_and_plant_restarts_recover(ros_context, tmp_path):
             with lock:
                 plant_diag.append((time.monotonic(), msg.status[0].level[0], d))
     monitor.node.create_subscription(DiagnosticArray, c.TOPIC_DIAGNOSTICS, on_plant, c.RELIABLE_QOS)
-    opts = SuiteOptions(mode='wall', rate=RATE, algorithm='asc', scenario='thesis_tracking',
+    # PID: restart semantics are the hosts' (plant, reference, controller node), the same for every
+    # law; an adaptive law restarted far from its reference on a starved machine is a robustness
+    # question measured by benchmarks/fault_campaign.py, not asserted here.
+    opts = SuiteOptions(mode='wall', rate=RATE, algorithm='pid', scenario='thesis_tracking',
                         overrides={'controller': {'input_timeout': 0.1},
                                    'attitude_plant': {'diagnostics_period': 0.2, 'command_timeout': 0.1}})
     suite = Suite(opts, log_dir=str(tmp_path / 'logs'))
@@ -77,7 +80,7 @@ def test_controller_and_plant_restarts_recover(ros_context, tmp_path):
         after_plant = _track(monitor, time.monotonic() - 1.0)
         print(f'max |track error| over 1 s: before {before:.3g} rad, 5 s after a controller restart '
               f'{after_ctrl:.3g} rad, 5 s after a plant restart {after_plant:.3g} rad')
-        assert after_ctrl < 0.2 and after_plant < 0.2, (before, after_ctrl, after_plant)
+        assert after_ctrl < 0.05 and after_plant < 0.05, (before, after_ctrl, after_plant)
         assert reset_at > back2
     finally:
         for p in extra:
