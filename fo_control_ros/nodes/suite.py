@@ -86,6 +86,8 @@ def node_parameters(node: str, opts: SuiteOptions) -> Tuple[List[str], Dict[str,
         params['use_sim_time'] = opts.mode == 'lockstep'
     else:
         params['use_sim_time'] = bool(opts.use_sim_time)
+    known = known_parameters(node, opts.algorithm)   # the suite's shared settings only where declared
+    params = {k: v for k, v in params.items() if k in known}
     params.update(opts.overrides.get(node, {}))
     return paths, params
 
