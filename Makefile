@@ -9,7 +9,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: demo fly test bench venv clean
+.PHONY: demo fly test bench venv clean sitl-ardupilot
 
 $(STAMP): setup.py setup.cfg package.xml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -28,6 +28,13 @@ fly: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -q -p no:cacheprovider $(PYTEST_ARGS)
+
+# ArduCopter SITL from ARDUPILOT_SRC (see sim/ardupilot_sitl.sh), sending MAVLink to 127.0.0.1:$(SITL_PORT).
+SITL_PORT ?= 14550
+sitl-ardupilot:
+	@test -n "$(ARDUPILOT_SRC)" || { echo "set ARDUPILOT_SRC=/path/to/ardupilot (tag Copter-4.5.7 tested)"; exit 2; }
+	test -x $(ARDUPILOT_SRC)/build/sitl/bin/arducopter || sim/ardupilot_sitl.sh build
+	sim/ardupilot_sitl.sh run $(SITL_PORT)
 
 bench: $(STAMP)
 	for b in benchmarks/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done

@@ -166,6 +166,9 @@ class BridgeCore:
         self.landed_state = None        # MAV_LANDED_STATE from EXTENDED_SYS_STATE (None: not reported)
         self.relative_alt = None        # m above home from GLOBAL_POSITION_INT
         self.stale_reason = ''
+        self.sensors = None             # (present, health) bits of the newest SYS_STATUS
+        self.statustexts = []           # (monotonic t, severity, text), newest 50
+        self._params = {}
         self._last_u = None             # newest controller output (for keep_rate)
         self._quat = None
         self._rx_time = time.monotonic()
@@ -226,6 +229,26 @@ class BridgeCore:
             return 'unknown'
         e = self.d.enums['MAV_LANDED_STATE'].get(self.landed_state)
         return e.name.replace('MAV_LANDED_STATE_', '') if e is not None else str(self.landed_state)
+
+    @property
+    def armable(self):
+        """Pre-arm checks passed (SYS_STATUS MAV_SYS_STATUS_PREARM_CHECK), None if not reported."""
+        if self.sensors is None or not self.sensors[0] & self.d.MAV_SYS_STATUS_PREARM_CHECK:
+            return None
+        return bool(self.sensors[1] & self.d.MAV_SYS_STATUS_PREARM_CHECK)
+
+    def read_param(self, name, timeout=3.0):
+        """PARAM_REQUEST_READ by name; the float value, or None without an answer."""
+        self._params.pop(name, None)
+        t_end = time.monotonic() + timeout
+        while time.monotonic() < t_end:
+            self._send(self.mav.param_request_read_send, self.cfg.target_system, self.cfg.target_component,
+                       name.encode(), -1)
+            with self._ack_cond:
+                self._ack_cond.wait_for(lambda: name in self._params, min(0.5, max(0.0, t_end - time.monotonic())))
+                if name in self._params:
+                    return self._params[name]
+        return None
 
     @property
     def engaged(self) -> bool:
@@ -380,6 +403,15 @@ class BridgeCore:
             self.counters.inc('imu_rx')
             self.accel_source = t
             self._accel = np.array([m.xacc, m.yacc, m.zacc], float) * (G / 1000.0)   # mG
+        elif t == 'SYS_STATUS':
+            self.sensors = (m.onboard_control_sensors_present, m.onboard_control_sensors_health)
+        elif t == 'STATUSTEXT':
+            self.statustexts.append((time.monotonic(), m.severity, _text(m.text)))
+            del self.statustexts[:-50]
+        elif t == 'PARAM_VALUE':
+            with self._ack_cond:
+                self._params[_text(m.param_id)] = m.param_value
+                self._ack_cond.notify_all()
         elif t == 'EXTENDED_SYS_STATE':
             if self.landed_state != m.landed_state:
                 self.landed_state = m.landed_state
@@ -577,3 +609,9 @@ class BridgeCore:
                 return True
             time.sleep(0.01)
         return predicate(self)
+
+
+def _text(raw) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode('utf-8', 'replace')
+    return raw.split('\x00', 1)[0]

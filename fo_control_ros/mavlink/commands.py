@@ -51,9 +51,13 @@ def cmd_sitl(args) -> int:
 
 
 def cmd_fly(args) -> int:
+    if args.mode is None:
+        args.mode = 'body_rate' if args.connect else 'torque'
+    if args.connect:
+        return _fly_external(args)
     if not args.sitl:
-        raise ValueError('fly: only --sitl (loopback with the SITL vehicle) is built in; to fly an autopilot, '
-                         'run the mavlink_bridge node with its connection string')
+        raise ValueError('fly: give --sitl (loopback with the built-in SITL vehicle) or --connect URL '
+                         '(an external autopilot, e.g. udpin:127.0.0.1:14550)')
     from fo_control_ros.control import load_params, make_controller
     from fo_control_ros.paths import share_path
     from fo_control_ros.simulation.metrics import compute_metrics, format_table
@@ -99,6 +103,44 @@ def cmd_fly(args) -> int:
         print(f'bag: {bag}')
     _finish_plots(args, results, outdir, f'loopback {args.mode} vs offline')
     return 0 if metrics['loopback']['finite'] else 1
+
+
+def _fly_external(args) -> int:
+    import json
+    from fo_control_ros.control import load_params, make_controller
+    from fo_control_ros.paths import share_path
+    from fo_control_ros.simulation.scenario import load_scenario
+    from .external import fly_external, format_summary
+    if args.mode != 'body_rate':
+        raise ValueError('fly --connect: only --mode body_rate (SET_ATTITUDE_TARGET body rates). Torque mode '
+                         '(SET_ACTUATOR_CONTROL_TARGET) is not accepted over MAVLink by current PX4 releases, nor '
+                         'by ArduPilot')
+    scenario = load_scenario(args.scenario)
+    if args.duration is not None:
+        scenario = scenario.with_duration(args.duration)
+    rate = args.rate or 250.0
+    params = load_params(args.controller, args.params or share_path('config', 'body_rate.yaml'))
+    print(f'external flight: {args.connect} ({args.flavour}), {scenario.name} {scenario.duration:g} s, '
+          f'{args.controller}, body_rate {rate:g} Hz, take-off to {args.takeoff_alt:g} m', flush=True)
+    from .bridge import CommandFailed
+    try:
+        res, summary = fly_external(args.connect, args.flavour, scenario,
+                                    make_controller(args.controller, params, dt=1.0 / rate), rate=rate,
+                                    takeoff_alt=args.takeoff_alt, log=lambda m: print(m, flush=True))
+    except CommandFailed as exc:
+        print(f'fly --connect: {exc}', flush=True)
+        return 1
+    outdir = args.output or os.path.join('sim_output', f'fly-{args.flavour}-{scenario.name}')
+    os.makedirs(outdir, exist_ok=True)
+    line = format_summary(summary)
+    print(line)
+    with open(os.path.join(outdir, 'summary.json'), 'w') as f:
+        json.dump(summary, f, indent=1)
+    if len(res.t):
+        res.to_run_result(scenario.name).save_npz(os.path.join(outdir, 'flight.npz'))
+    print(f'output: {os.path.abspath(outdir)}')
+    good = summary['disarmed_on_ground'] and not summary['disengaged'] and summary['samples'] > 0
+    return 0 if good else 1
 
 
 def _write_table(outdir, table, summary):
@@ -167,7 +209,13 @@ def register(sub):
 
     p = sub.add_parser('fly', help='fly a controller through MAVLink: --sitl = loopback with the SITL vehicle')
     p.add_argument('--sitl', action='store_true', help='start the SITL vehicle and fly over UDP loopback')
-    p.add_argument('--mode', choices=('torque', 'body_rate'), default='torque', help='bridge output mode')
+    p.add_argument('--connect', default=None, metavar='URL',
+                   help='fly an external autopilot (mavutil URL, e.g. udpin:127.0.0.1:14550): wait for health, '
+                        'take off, attitude mode (body rates), references, hold, land, disarm on the ground')
+    p.add_argument('--flavour', choices=('px4', 'ardupilot'), default='px4', help='autopilot flavour for --connect')
+    p.add_argument('--takeoff-alt', type=float, default=5.0, help='--connect: take-off altitude (m)')
+    p.add_argument('--mode', choices=('torque', 'body_rate'), default=None,
+                   help='bridge output mode (default: torque with --sitl, body_rate with --connect)')
     p.add_argument('--controller', default='asc', help='asc | dsac | fodsac | sac | pid')
     p.add_argument('--params', default=None, help='controller parameter file (body_rate default: config/body_rate.yaml)')
     p.add_argument('--scenario', default='thesis_tracking')

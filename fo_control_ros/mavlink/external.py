@@ -1,0 +1,212 @@
+"""A complete flight against an external autopilot (ArduCopter or PX4, real or SITL) over MAVLink,
+with the controller hosted on the bridge core as in the loopback flight (flight.ControllerHost).
+
+    1. heartbeat; streams (ATTITUDE required; IMU, landed state, altitude optional)
+    2. wait until SYS_STATUS says the pre-arm checks pass (MAVSDK's "armable")
+    3. take off under the autopilot's own altitude control: ArduCopter GUIDED + NAV_TAKEOFF,
+       PX4 NAV_TAKEOFF (AUTO.TAKEOFF); wait for the altitude; hover
+    4. attitude mode with the body-rate path (SET_ATTITUDE_TARGET, attitude ignored):
+       ArduCopter GUIDED_NOGPS, PX4 OFFBOARD after a neutral pre-stream. The thrust sent means
+       what the flavour says it means: ArduCopter (GUID_OPTIONS bit 3 clear) reads it as a climb
+       rate, 0.5 = hold altitude; with bit 3 set, or on PX4, it is collective thrust and the
+       autopilot's hover thrust (MOT_THST_HOVER / MPC_THR_HOVER) is sent.
+       Controller and reference reset at the switch; yaw reference relative to the heading then.
+    5. fly the scenario's references; any mode change / disarm / touchdown ends it (frozen, neutral)
+    6. leave through a mode that holds (GUIDED / AUTO.LOITER), land, disarm only on the ground.
+
+Torque mode (SET_ACTUATOR_CONTROL_TARGET) is not offered here: current PX4 releases do not accept
+it over MAVLink and ArduPilot never did; body rates are the path for real autopilots.
+"""
+import math
+import time
+
+import numpy as np
+
+from . import link
+from .bridge import BridgeConfig, BridgeCore, CommandFailed
+from .flight import ControllerHost, finish, request_streams, set_mode_confirmed
+
+
+class FlightLog:
+    """Attitude and altitude of every ATTITUDE sample over the whole flight (all phases)."""
+
+    def __init__(self, bridge):
+        self.bridge = bridge
+        self.phase = 'connect'
+        self.rows = []          # (monotonic t, phase, roll, pitch, yaw, relative_alt, landed_state)
+
+    def on_attitude(self, s):
+        b = self.bridge
+        self.rows.append((s.received, self.phase, *s.angles, b.relative_alt if b.relative_alt is not None else math.nan,
+                          b.landed_state if b.landed_state is not None else -1))
+
+    def phase_rows(self, phase):
+        return [r for r in self.rows if r[1] == phase]
+
+
+def _wait(cond, timeout, what):
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        if cond():
+            return
+        time.sleep(0.05)
+    raise CommandFailed(f'{what}: not reached within {timeout:g} s')
+
+
+def _thrust(bridge, log):
+    """The neutral thrust for the attitude mode, as the flavour defines the thrust field."""
+    if bridge.cfg.flavour == 'ardupilot':
+        opts = bridge.read_param('GUID_OPTIONS')
+        if opts is None or not int(opts) & 8:
+            log('thrust 0.5: ArduCopter GUIDED_NOGPS reads thrust as a climb rate (GUID_OPTIONS bit 3 '
+                f'clear{"" if opts is not None else ", GUID_OPTIONS not reported"}): 0.5 holds altitude')
+            return 0.5
+        hover = bridge.read_param('MOT_THST_HOVER')
+        if hover is None:
+            raise CommandFailed('GUID_OPTIONS bit 3 (thrust as throttle) set but MOT_THST_HOVER unreadable')
+        log(f'thrust {hover:.3f}: raw throttle (GUID_OPTIONS bit 3), MOT_THST_HOVER')
+        return float(hover)
+    hover = bridge.read_param('MPC_THR_HOVER')
+    if hover is None:
+        log('MPC_THR_HOVER not reported: thrust 0.5')
+        return 0.5
+    log(f'thrust {hover:.3f}: PX4 collective thrust at hover (MPC_THR_HOVER)')
+    return float(hover)
+
+
+def _arm_when_ready(bridge, timeout, log):
+    """Arm, retrying while the autopilot refuses (its pre-arm checks, e.g. the EKF, may still be
+    settling after SYS_STATUS first says armable); the refusal reasons come from its STATUSTEXTs."""
+    t_end = time.monotonic() + timeout
+    while True:
+        since = time.monotonic()
+        try:
+            return bridge.arm(True)
+        except CommandFailed as exc:
+            time.sleep(0.3)
+            why = '; '.join(sorted({t for ts, _, t in bridge.statustexts if ts >= since - 0.5}))
+            if time.monotonic() > t_end:
+                raise CommandFailed(f'{exc} ({why or "no reason sent"})') from None
+            log(f'arming refused, retrying: {why or exc}')
+            time.sleep(2.0)
+
+
+def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_alt=5.0, duration=None,
+                 hover_time=2.0, health_timeout=180.0, log=print, bridge_overrides=None):
+    """Fly `scenario` with `controller` (built with dt = 1/rate, body-rate output) on the autopilot
+    at `connection`. Returns (FlightResult, summary dict)."""
+    duration = float(scenario.duration if duration is None else duration)
+    from fo_control_ros.models.reference import ReferenceModel
+    opts = dict(connection=connection, flavour=flavour, output_mode='body_rate', setpoint_rate=rate,
+                stream_rates={'ATTITUDE': rate, 'HIGHRES_IMU': 50.0, 'SYS_STATUS': 2.0, 'EXTENDED_SYS_STATE': 5.0,
+                              'GLOBAL_POSITION_INT': 10.0},
+                output_timeout=0.1, command_timeout=1.0, heartbeat_timeout=5.0)
+    opts.update(bridge_overrides or {})
+    bridge = BridgeCore(BridgeConfig(**opts))
+    flog = FlightLog(bridge)
+    host = ControllerHost(bridge, controller, ReferenceModel(1.0 / rate), scenario.setpoint, duration, 1.0 / rate,
+                          yaw_relative=True)
+
+    def on_attitude(s):
+        flog.on_attitude(s)
+        host.on_attitude(s)
+    bridge.on_attitude = on_attitude
+    times = {}
+    t0 = time.monotonic()
+    bridge.start()
+    ok_end = False
+    try:
+        if not bridge.wait_heartbeat(60):
+            raise CommandFailed(f'no autopilot heartbeat on {connection} within 60 s')
+        log(f'heartbeat: autopilot {bridge.autopilot}, mode {bridge.mode}')
+        request_streams(bridge, log)
+        _wait(lambda: bridge.armable, health_timeout, 'pre-arm checks (SYS_STATUS)')
+        times['armable_s'] = time.monotonic() - t0
+        log(f'armable after {times["armable_s"]:.1f} s')
+        bridge.cfg.thrust = _thrust(bridge, log)
+        times['armed_s'] = None
+
+        # Take-off under the autopilot's altitude control.
+        flog.phase = 'takeoff'
+        d = bridge.d
+        if flavour == 'ardupilot':
+            set_mode_confirmed(bridge, link.APM_GUIDED)
+            _arm_when_ready(bridge, health_timeout, log)
+            bridge._expect('take-off', bridge.command(d.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, takeoff_alt)))
+        else:
+            mis = bridge.read_param('MIS_TAKEOFF_ALT')   # PX4 climbs to it (param7 would be AMSL)
+            takeoff_alt = float(mis) if mis is not None else takeoff_alt
+            _arm_when_ready(bridge, health_timeout, log)
+            bridge._expect('take-off', bridge.command(d.MAV_CMD_NAV_TAKEOFF,
+                                                      (math.nan, 0, 0, math.nan, math.nan, math.nan, math.nan)))
+        times['armed_s'] = time.monotonic() - t0
+        t_to = time.monotonic()
+        if bridge.relative_alt is None:
+            time.sleep(1.0)
+        if bridge.relative_alt is not None:
+            _wait(lambda: bridge.relative_alt >= 0.9 * takeoff_alt, 60, f'take-off to {takeoff_alt:g} m')
+        else:
+            log('no altitude reported (no GLOBAL_POSITION_INT): take-off not measured')
+        times['takeoff_s'] = time.monotonic() - t_to
+        log(f'airborne at {bridge.relative_alt if bridge.relative_alt is not None else float("nan"):.2f} m after '
+            f'{times["takeoff_s"]:.1f} s, mode {bridge.mode}, landed state {bridge.landed_state_name}')
+        flog.phase = 'hover'
+        time.sleep(hover_time)
+
+        # Attitude mode, body rates.
+        flog.phase = 'switch'
+        if flavour == 'ardupilot':
+            set_mode_confirmed(bridge, bridge.cfg.ardupilot_offboard_mode)
+            bridge.start_streaming('neutral')
+            time.sleep(0.3)
+        else:
+            bridge.start_streaming('neutral')
+            time.sleep(1.2)
+            set_mode_confirmed(bridge, link.px4_custom_mode(link.PX4_MAIN_OFFBOARD))
+        log(f'attitude mode {bridge.mode}: controller on, references for {duration:g} s')
+        flog.phase = 'attitude'
+        bridge.start_streaming('controller')
+        host.active = True
+        t_att = time.monotonic()
+        host.done.wait(duration * 3 + 30)
+        host.active = False
+        times['attitude_s'] = time.monotonic() - t_att
+        if host.disengaged:
+            log(host.disengaged)
+        flog.phase = 'land'
+        t_land = time.monotonic()
+        ok_end = finish(bridge, log=log)
+        times['land_s'] = time.monotonic() - t_land
+    finally:
+        bridge.close()
+    res = host.result(bridge_state=bridge.state(), name=f'{flavour}_external')
+    att = flog.phase_rows('attitude')
+    tilt = max((max(abs(r[2]), abs(r[3])) for r in flog.rows), default=math.nan)
+    alts = np.array([r[5] for r in att], float)
+    ground = sum(1 for a, b in zip(att, att[1:]) if b[6] == 1 and a[6] != 1)
+    sel = res.t >= scenario.t_from if len(res.t) else np.array([], bool)
+    err = (res.x_m[sel, 0:3] - res.angles[sel]) if sel.any() else np.zeros((0, 3))
+    per_axis = np.sqrt(np.mean(err ** 2, axis=0)) if len(err) else np.full(3, math.nan)
+    dt = np.diff(res.t)
+    summary = {
+        'times_s': {k: round(v, 2) for k, v in times.items()},
+        'samples': int(len(res.t)), 'flown_s': float(res.t[-1]) if len(res.t) else 0.0,
+        'attitude_rate_hz': float(1.0 / np.median(dt)) if len(dt) else math.nan,
+        'rms_rad': [float(x) for x in per_axis], 'rms_total_rad': float(np.sqrt(np.mean(err ** 2))) if len(err) else math.nan,
+        'max_tilt_rad': float(tilt), 'min_alt_attitude_m': float(np.nanmin(alts)) if np.isfinite(alts).any() else math.nan,
+        'ground_contacts_attitude': int(ground), 'disarmed_on_ground': bool(ok_end),
+        'disengaged': host.disengaged, 'held_samples': host.held,
+        'latency_p99_ms': float(np.percentile(res.latency, 99) * 1e3) if len(res.latency) else math.nan,
+        'setpoints_tx': bridge.counters['setpoints_tx'], 'bad_datagrams': bridge.counters['bad_datagrams'],
+        'accel_source': bridge.accel_source,
+    }
+    return res, summary
+
+
+def format_summary(s) -> str:
+    r = s['rms_rad']
+    return (f'attitude phase {s["flown_s"]:.1f} s, {s["samples"]} samples at {s["attitude_rate_hz"]:.0f} Hz; RMS (t >= t_from) '
+            f'roll {r[0]:.4f} pitch {r[1]:.4f} yaw {r[2]:.4f} rad (total {s["rms_total_rad"]:.4f}); max tilt '
+            f'{s["max_tilt_rad"]:.3f} rad; min altitude {s["min_alt_attitude_m"]:.2f} m; ground contacts '
+            f'{s["ground_contacts_attitude"]}; disarmed on the ground {s["disarmed_on_ground"]}; times {s["times_s"]}; '
+            f'latency p99 {s["latency_p99_ms"]:.2f} ms; acceleration from {s["accel_source"]}')
