@@ -92,7 +92,7 @@ def _arm_when_ready(bridge, timeout, log):
 
 
 def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_alt=5.0, duration=None,
-                 hover_time=2.0, health_timeout=180.0, log=print, bridge_overrides=None):
+                 hover_time=2.0, health_timeout=180.0, log=print, bridge_overrides=None, tilt_limit=0.8):
     """Fly `scenario` with `controller` (built with dt = 1/rate, body-rate output) on the autopilot
     at `connection`. Returns (FlightResult, summary dict)."""
     duration = float(scenario.duration if duration is None else duration)
@@ -105,7 +105,7 @@ def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_
     bridge = BridgeCore(BridgeConfig(**opts))
     flog = FlightLog(bridge)
     host = ControllerHost(bridge, controller, ReferenceModel(1.0 / rate), scenario.setpoint, duration, 1.0 / rate,
-                          yaw_relative=True)
+                          yaw_relative=True, tilt_limit=tilt_limit)
 
     def on_attitude(s):
         flog.on_attitude(s)

@@ -63,12 +63,15 @@ class FlightResult:
 class ControllerHost:
     """Runs controller + reference model on each attitude sample; records the flight."""
 
-    def __init__(self, bridge, controller, reference, setpoint, duration, dt, yaw_relative=False):
+    def __init__(self, bridge, controller, reference, setpoint, duration, dt, yaw_relative=False, tilt_limit=None):
         self.bridge, self.controller, self.reference = bridge, controller, reference
         self.setpoint, self.duration, self.dt = setpoint, float(duration), float(dt)
         # yaw_relative: the yaw reference is relative to the heading at the switch (a real vehicle
         # points anywhere); recorded angles are then relative too (yaw0 says to what).
         self.yaw_relative = bool(yaw_relative)
+        # tilt_limit (rad): |roll| or |pitch| beyond it ends the attitude phase at once (neutral
+        # setpoints; the caller's finish() hands the vehicle to a mode that holds).
+        self.tilt_limit = tilt_limit
         self.yaw0 = 0.0
         self.held = 0                 # samples answered with neutral (not engaged)
         self.disengaged = ''          # why the flight ended early, if it did
@@ -101,6 +104,12 @@ class ControllerHost:
             self.t0_ms = s.time_boot_ms
             self.yaw0 = float(s.angles[2]) if self.yaw_relative else 0.0
         t = (s.time_boot_ms - self.t0_ms) / 1000.0
+        if self.tilt_limit is not None and max(abs(s.angles[0]), abs(s.angles[1])) > self.tilt_limit:
+            b.start_streaming('neutral')
+            self.disengaged = (f'tilt {max(abs(s.angles[0]), abs(s.angles[1])):.2f} rad beyond {self.tilt_limit:g} rad '
+                               f'at t={t:.2f} s: controller stopped, neutral setpoints')
+            self.done.set()
+            return
         angles = s.angles
         if self.yaw0:
             angles = s.angles.copy()

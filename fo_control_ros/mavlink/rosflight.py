@@ -14,10 +14,10 @@ from .vehicle import SitlVehicle, VehicleConfig
 
 
 def _call(node, executor, client, value, timeout):
-    from std_srvs.srv import SetBool
+    from std_srvs.srv import SetBool, Trigger
     if not client.wait_for_service(timeout_sec=timeout):
         raise RuntimeError(f'service {client.srv_name} not available after {timeout:g} s')
-    fut = client.call_async(SetBool.Request(data=value))
+    fut = client.call_async(Trigger.Request() if value is None else SetBool.Request(data=value))
     t_end = time.monotonic() + timeout
     while not fut.done() and time.monotonic() < t_end:
         executor.spin_once(timeout_sec=0.05)
@@ -36,7 +36,7 @@ def fly_ros(scenario, algorithm='asc', mode='torque', rate=1000.0, duration=None
     from fo_control_ros.nodes.mavlink_bridge import TOPIC_VEHICLE_STATE, STATE_QOS
     from fo_control_ros.nodes.suite import Suite, SuiteOptions
     from diagnostic_msgs.msg import DiagnosticArray
-    from std_srvs.srv import SetBool
+    from std_srvs.srv import SetBool, Trigger
     from .netutil import free_udp_port
 
     duration = float(scenario.duration if duration is None else duration)
@@ -62,6 +62,7 @@ def fly_ros(scenario, algorithm='asc', mode='torque', rate=1000.0, duration=None
     node.create_subscription(DiagnosticArray, TOPIC_VEHICLE_STATE, states.append, STATE_QOS)
     arm = node.create_client(SetBool, '/mavlink_bridge/arm')
     offboard = node.create_client(SetBool, '/mavlink_bridge/offboard')
+    land = node.create_client(Trigger, '/mavlink_bridge/land')
     try:
         suite.start()
         log(f'started {", ".join(f"{n} (pid {p.pid})" for n, p in suite.procs.items())}')
@@ -94,7 +95,7 @@ def fly_ros(scenario, algorithm='asc', mode='torque', rate=1000.0, duration=None
                 raise RuntimeError(f'node {ended[0]} exited with code {ended[1]} during the flight')
         log(f'flew {vehicle.t - t0:.2f} s of vehicle time; lockstep timeouts {vehicle.counters["lockstep_timeouts"]}')
         log(_call(node, executor, offboard, False, 30))
-        log(_call(node, executor, arm, False, 30))
+        log(_call(node, executor, land, None, 60))      # hold, LAND, disarm on the ground
     finally:
         codes = suite.stop()
         node.destroy_node()

@@ -183,6 +183,8 @@ class SitlVehicle:
         self._thread = None
         self._last_heartbeat = -math.inf
         self._lockstep_live = False
+        self._sp_count = 0              # setpoints accepted (lockstep resumes only on a new one)
+        self._sp_at_timeout = -1
 
     # ---------------------------------------------------------------- public
     @property
@@ -227,6 +229,7 @@ class SitlVehicle:
                     continue
                 self.counters.inc('lockstep_timeouts')
                 self._lockstep_live = False
+                self._sp_at_timeout = self._sp_count   # free-run until a new setpoint arrives
                 next_tick = time.monotonic()
             now = time.monotonic()
             self._poll(max(0.0, min(next_tick - now, 0.05)))
@@ -351,7 +354,7 @@ class SitlVehicle:
                 a, w = m.angles, m.body_rates
                 self.mav.attitude_send(ms, a[0], a[1], a[2], w[0], w[1], w[2])
                 self.last_att_us = t_us
-                if self.cfg.lockstep and self.setpoint is not None and \
+                if self.cfg.lockstep and self.setpoint is not None and self._sp_count > self._sp_at_timeout and \
                         self.t - self.setpoint_t <= self.cfg.lockstep_timeout:
                     self._lockstep_live = True
             elif name == 'ATTITUDE_QUATERNION':
@@ -581,6 +584,7 @@ class SitlVehicle:
             self.setpoint = sp
             self.setpoint_t = self.t
             self.setpoint_stamp_us = int(stamp_us)
+            self._sp_count += 1
 
     def _ack(self, m, command, result):
         self.mav.command_ack_send(command, result, 0, 0, m.get_srcSystem(), m.get_srcComponent())

@@ -9,7 +9,14 @@ Subscribes /fo/torque_cmd (Vector3Stamped): the controller output, forwarded as 
 Services   ~/arm (std_srvs/SetBool: true arm, false disarm), ~/offboard (SetBool: true pre-streams
            neutral setpoints for `prestream_time` s of vehicle time if not yet streaming, requests
            OFFBOARD / GUIDED_NOGPS, then forwards the controller; false leaves it), ~/request_streams
-           (Trigger). Each sends COMMAND_LONG with resend and timeout and reports the ACK.
+           (Trigger), ~/land (Trigger: hold, LAND, disarm once the vehicle reports itself on the
+           ground). Each sends COMMAND_LONG with resend and timeout and reports the ACK; a mode is
+           reported only once the autopilot's HEARTBEAT shows it. The services run in their own
+           callback group on a multi-threaded executor: while one waits for an ACK, attitude and
+           torque messages keep flowing.
+A controller that goes silent for `output_timeout` gets a neutral setpoint at once (zero torque,
+or zero body rates streamed = hold) and /diagnostics says WARN with the reason. While the vehicle
+is disarmed, on the ground or out of the attitude mode, outputs are replaced by neutral ones.
 Non-finite torque commands are rejected and counted (never sent). The signing key is read from
 `signing_key_file` and never logged or published (only an 8-hex-digit id of it).
 """
@@ -19,6 +26,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 from rosgraph_msgs.msg import Clock
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu
@@ -86,7 +94,7 @@ class MavlinkBridge(Node):
             torque_limit=tuple(vehicle.torque_limit), max_body_rate=tuple(p['max_body_rate']), thrust=p['thrust'],
             heartbeat_timeout=p['heartbeat_timeout'], output_timeout=p['output_timeout'],
             command_timeout=p['command_timeout'], command_retries=p['command_retries'], signing_key=key,
-            rt_priority=p['rt_priority'])
+            rt_priority=p['rt_priority'], keep_rate=p['mode'] == 'wall')
         self.prestream_time = p['prestream_time']
         self.mode = p['mode']
         self.t0_ms = None               # lockstep: vehicle time of flight step 0
@@ -100,9 +108,11 @@ class MavlinkBridge(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', common.RELIABLE_QOS)
         self.rejected_torque = 0
         self.create_subscription(Vector3Stamped, common.TOPIC_TORQUE, self._on_torque, qos)
-        self.create_service(SetBool, '~/arm', self._srv_arm)
-        self.create_service(SetBool, '~/offboard', self._srv_offboard)
-        self.create_service(Trigger, '~/request_streams', self._srv_streams)
+        srv = MutuallyExclusiveCallbackGroup()     # one command at a time, apart from the data path
+        self.create_service(SetBool, '~/arm', self._srv_arm, callback_group=srv)
+        self.create_service(SetBool, '~/offboard', self._srv_offboard, callback_group=srv)
+        self.create_service(Trigger, '~/request_streams', self._srv_streams, callback_group=srv)
+        self.create_service(Trigger, '~/land', self._srv_land, callback_group=srv)
         self.core = BridgeCore(self.cfg, on_attitude=self._on_attitude, on_state=self._publish_state)
         self._streams_requested = not p['request_streams_on_connect']
         self.create_timer(1.0, self._tick)
@@ -133,7 +143,12 @@ class MavlinkBridge(Node):
         if not state['link_up']:
             st.level, st.message = bytes([common.LEVEL_ERROR]), f'link down: {state["link_reason"]}'
         elif state['output_state'] == 'stale':
-            st.level, st.message = bytes([common.LEVEL_WARN]), 'controller output stale: streaming stopped'
+            st.level = bytes([common.LEVEL_WARN])
+            st.message = f'controller output stale: {self.core.stale_reason}'
+        elif state['source'] == 'controller' and not state['engaged']:
+            st.level = bytes([common.LEVEL_OK])
+            st.message = (f'{state["mode"]}, {"armed" if state["armed"] else "disarmed"}, landed state '
+                          f'{state["landed_state"]}: outputs held neutral (not in the attitude loop)')
         else:
             st.level = bytes([common.LEVEL_OK])
             st.message = f'{state["mode"]}, {"armed" if state["armed"] else "disarmed"}, {state["output_state"]}'
@@ -209,6 +224,8 @@ class MavlinkBridge(Node):
                             start = core.latest.time_boot_ms
                         time.sleep(0.005)
                 core.set_offboard(True)
+                if not core.wait_mode(lambda b: b.offboard, 3.0):
+                    raise CommandFailed(f'offboard accepted but the heartbeat still shows {core.mode}')
                 core.start_streaming('controller')
                 self._flight = True
                 response.message = f'offboard ({core.mode}); forwarding {common.TOPIC_TORQUE}'
@@ -216,17 +233,37 @@ class MavlinkBridge(Node):
                 core.set_offboard(False)
                 self._flight = False
                 core.start_streaming('neutral')
+                if not core.wait_mode(lambda b: not b.offboard, 3.0):
+                    raise CommandFailed(f'leave offboard accepted but the heartbeat still shows {core.mode}')
                 response.message = f'left offboard ({core.mode})'
             response.success = True
         except CommandFailed as exc:
             response.success, response.message = False, str(exc)
         return response
 
+    def _srv_land(self, request, response):
+        from fo_control_ros.mavlink.flight import finish
+        msgs = []
+        self._flight = False
+        response.success = finish(self.core, log=msgs.append)
+        response.message = '; '.join(msgs)
+        return response
+
     def run(self, executor):
-        # spin_once in a loop (not spin()): Python signal handlers get to run between callbacks.
+        # A multi-threaded executor of our own: service callbacks (own group) wait for ACKs on one
+        # thread while the data path runs on another. spin_once in a loop (not spin()): Python
+        # signal handlers get to run between callbacks.
         import rclpy
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+        from rclpy.executors import MultiThreadedExecutor
+        executor.remove_node(self)
+        mt = MultiThreadedExecutor(num_threads=3, context=self.context)
+        mt.add_node(self)
+        try:
+            while rclpy.ok(context=self.context):
+                mt.spin_once(timeout_sec=0.1)
+        finally:
+            mt.remove_node(self)
+            mt.shutdown(timeout_sec=1.0)
         return 0
 
     def close(self):
