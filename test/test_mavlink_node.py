@@ -145,3 +145,64 @@ def test_ros_loopback_flight_nodes_over_dds_tracks_like_offline(tmp_path):
     assert np.all(np.isfinite(run.angles)) and np.all(np.isfinite(run.u)), info
     assert counters['setpoints_torque'] > 6.0 * rate and counters['bad_datagrams'] == 0, info
     assert [e for _, e in events][:2] == ['armed', 'mode OFFBOARD'], info
+
+
+def test_bridge_node_services_do_not_block_stale_controller_neutral_on_diagnostics():
+    """Wall mode, body_rate: while ~/offboard pre-streams and waits for its ACK, /fo/attitude keeps
+    flowing; the mode is confirmed before the answer; a controller that stops gets a neutral
+    setpoint at once and /diagnostics goes WARN naming why."""
+    port = free_udp_port()
+    plant = AttitudePlant('iris', 1e-3)
+    v = SitlVehicle(plant, VehicleConfig(remotes=[('127.0.0.1', port)])).start()
+    proc = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.nodes.mavlink_bridge', '--ros-args',
+                             '-p', f'connection:=udpin:127.0.0.1:{port}', '-p', 'output_mode:=body_rate',
+                             '-p', 'output_timeout:=0.1'],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node('test_mavlink_node_srv', context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    att, diags = [], []
+    node.create_subscription(Vector3Stamped, common.TOPIC_ATTITUDE, att.append, common.SENSOR_QOS)
+    node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, common.RELIABLE_QOS)
+    torque = node.create_publisher(Vector3Stamped, common.TOPIC_TORQUE, common.SENSOR_QOS)
+    arm = node.create_client(SetBool, '/mavlink_bridge/arm')
+    offboard = node.create_client(SetBool, '/mavlink_bridge/offboard')
+    try:
+        assert _spin_until(ex, lambda: len(att) > 20 and diags and
+                           _state(diags[-1]).get('link_up') == 'True', 40), 'bridge not up'
+        assert arm.wait_for_service(timeout_sec=10) and offboard.wait_for_service(timeout_sec=10)
+        fut = arm.call_async(SetBool.Request(data=True))
+        assert _spin_until(ex, fut.done, 15) and fut.result().success
+        n0 = len(att)
+        fut = offboard.call_async(SetBool.Request(data=True))
+        during = []
+        assert _spin_until(ex, lambda: during.append(len(att)) or fut.done(), 30)
+        res = fut.result()
+        assert res.success and 'OFFBOARD' in res.message, res.message
+        assert v.state()['offboard']                  # confirmed before the answer
+        # The service took >= the 1.2 s pre-stream; attitude kept arriving meanwhile.
+        assert len(att) - n0 > 100, len(att) - n0
+        cmd = Vector3Stamped()
+        cmd.vector.x = 0.4
+        t_end = time.monotonic() + 1.0
+        while time.monotonic() < t_end:
+            torque.publish(cmd)
+            _spin_until(ex, lambda: False, 0.01)
+        assert v.setpoint[1][0] == pytest.approx(0.4)
+        assert _spin_until(ex, lambda: v.setpoint[1][0] == 0.0, 5)        # neutral after the silence
+        assert _spin_until(ex, lambda: diags and diags[-1].status[0].level == bytes([common.LEVEL_WARN]), 5)
+        msg = diags[-1].status[0].message
+        assert 'controller output stale' in msg and 'zero body rates' in msg, msg
+        assert int(_state(diags[-1])['stale_neutral_tx']) >= 1
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        proc.terminate()
+        try:
+            proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        v.stop()
+    assert proc.returncode == 0

@@ -250,6 +250,21 @@ class BridgeCore:
                     return self._params[name]
         return None
 
+    def set_param(self, name, value, timeout=3.0) -> float:
+        """PARAM_SET (REAL32) until the PARAM_VALUE answer shows the value; returns it.
+        Raises CommandFailed if the autopilot does not confirm."""
+        t_end = time.monotonic() + timeout
+        while time.monotonic() < t_end:
+            self._params.pop(name, None)
+            self._send(self.mav.param_set_send, self.cfg.target_system, self.cfg.target_component, name.encode(),
+                       float(value), self.d.MAV_PARAM_TYPE_REAL32)
+            with self._ack_cond:
+                self._ack_cond.wait_for(lambda: name in self._params, min(0.5, max(0.0, t_end - time.monotonic())))
+                got = self._params.get(name)
+            if got is not None and abs(got - float(value)) <= 1e-6 * max(1.0, abs(float(value))):
+                return got
+        raise CommandFailed(f'PARAM_SET {name}={value:g} not confirmed by the autopilot')
+
     @property
     def engaged(self) -> bool:
         """The controller's output reaches the vehicle only when it is armed, in the attitude

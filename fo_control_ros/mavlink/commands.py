@@ -126,7 +126,8 @@ def _fly_external(args) -> int:
     try:
         res, summary = fly_external(args.connect, args.flavour, scenario,
                                     make_controller(args.controller, params, dt=1.0 / rate), rate=rate,
-                                    takeoff_alt=args.takeoff_alt, log=lambda m: print(m, flush=True))
+                                    takeoff_alt=args.takeoff_alt, log=lambda m: print(m, flush=True),
+                                    autopilot_params=_name_values(args.set_param))
     except CommandFailed as exc:
         print(f'fly --connect: {exc}', flush=True)
         return 1
@@ -141,6 +142,19 @@ def _fly_external(args) -> int:
     print(f'output: {os.path.abspath(outdir)}')
     good = summary['disarmed_on_ground'] and not summary['disengaged'] and summary['samples'] > 0
     return 0 if good else 1
+
+
+def _name_values(items):
+    out = {}
+    for it in items or []:
+        name, sep, val = it.partition('=')
+        try:
+            out[name.strip()] = float(val)
+        except ValueError:
+            raise ValueError(f'--set-param {it!r}: expected NAME=NUMBER') from None
+        if not sep or not name.strip():
+            raise ValueError(f'--set-param {it!r}: expected NAME=NUMBER')
+    return out
 
 
 def _write_table(outdir, table, summary):
@@ -214,6 +228,8 @@ def register(sub):
                         'take off, attitude mode (body rates), references, hold, land, disarm on the ground')
     p.add_argument('--flavour', choices=('px4', 'ardupilot'), default='px4', help='autopilot flavour for --connect')
     p.add_argument('--takeoff-alt', type=float, default=5.0, help='--connect: take-off altitude (m)')
+    p.add_argument('--set-param', action='append', default=[], metavar='NAME=VALUE',
+                   help='--connect: set an autopilot parameter (REAL32) before take-off; repeatable')
     p.add_argument('--mode', choices=('torque', 'body_rate'), default=None,
                    help='bridge output mode (default: torque with --sitl, body_rate with --connect)')
     p.add_argument('--controller', default='asc', help='asc | dsac | fodsac | sac | pid')

@@ -92,7 +92,8 @@ def _arm_when_ready(bridge, timeout, log):
 
 
 def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_alt=5.0, duration=None,
-                 hover_time=2.0, health_timeout=180.0, log=print, bridge_overrides=None, tilt_limit=0.8):
+                 hover_time=2.0, health_timeout=180.0, log=print, bridge_overrides=None, tilt_limit=0.8,
+                 autopilot_params=None):
     """Fly `scenario` with `controller` (built with dt = 1/rate, body-rate output) on the autopilot
     at `connection`. Returns (FlightResult, summary dict)."""
     duration = float(scenario.duration if duration is None else duration)
@@ -123,6 +124,8 @@ def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_
         _wait(lambda: bridge.armable, health_timeout, 'pre-arm checks (SYS_STATUS)')
         times['armable_s'] = time.monotonic() - t0
         log(f'armable after {times["armable_s"]:.1f} s')
+        for name, value in (autopilot_params or {}).items():
+            log(f'autopilot parameter {name} = {bridge.set_param(name, value):g}')
         bridge.cfg.thrust = _thrust(bridge, log)
         times['armed_s'] = None
 
