@@ -171,7 +171,7 @@ def test_bridge_node_services_do_not_block_stale_controller_neutral_on_diagnosti
     offboard = node.create_client(SetBool, '/mavlink_bridge/offboard')
     try:
         assert _spin_until(ex, lambda: len(att) > 20 and diags and
-                           _state(diags[-1]).get('link_up') == 'True', 40), 'bridge not up'
+                           _state(diags[-1]).get('link_up') == '1', 40), 'bridge not up'
         assert arm.wait_for_service(timeout_sec=10) and offboard.wait_for_service(timeout_sec=10)
         fut = arm.call_async(SetBool.Request(data=True))
         assert _spin_until(ex, fut.done, 15) and fut.result().success
