@@ -119,3 +119,17 @@ def test_shipped_campaigns_load():
               'frequency', 'hand_push', 'crazyflie'):
         assert g in groups
     assert sum('+' in g for g in groups) >= 2
+
+
+def test_campaign_package_imports_without_rclpy():
+    import subprocess
+    import sys
+    code = ("import sys; sys.modules['rclpy'] = None\n"
+            "import fo_control_ros.campaign.spec, fo_control_ros.campaign.cell, fo_control_ros.campaign.store\n"
+            "import fo_control_ros.campaign.engine, fo_control_ros.campaign.tune, fo_control_ros.campaign.report\n"
+            "import fo_control_ros.campaign.commands\n"
+            "from fo_control_ros.campaign.cell import run_cell\n"
+            "from fo_control_ros.campaign.spec import load_campaign\n"
+            "print(run_cell(load_campaign('smoke').cells[0])['error'] == '')\n")
+    r = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stdout.strip() == 'True', r.stderr
