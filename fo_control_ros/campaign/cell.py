@@ -68,7 +68,7 @@ def build_cell(spec: dict):
     t_from = spec.get('t_from')
     if t_from is None:
         t_from = scenario.t_from
-    return scenario, controller, min(float(t_from), scenario.duration / 2)
+    return scenario, controller, float(t_from)
 
 
 def run_spec(spec: dict):

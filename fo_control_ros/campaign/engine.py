@@ -114,8 +114,9 @@ def run_campaign(campaign, outdir: str, scheduler: str | None = None, workers: i
     """Run the cells of `campaign` not already in outdir; merge the rows into results.parquet."""
     import shutil
     os.makedirs(outdir, exist_ok=True)
-    if campaign.path:
-        shutil.copyfile(campaign.path, os.path.join(outdir, 'campaign.yaml'))
+    copy = os.path.join(outdir, 'campaign.yaml')
+    if campaign.path and not (os.path.exists(copy) and os.path.samefile(campaign.path, copy)):
+        shutil.copyfile(campaign.path, copy)      # what the report reads (order, baseline)
     store = ResultStore(outdir, campaign.metric_names)
     store.merge()                             # parts left by a killed run
     done = store.done(retry_errors)
