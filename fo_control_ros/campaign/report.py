@@ -175,8 +175,10 @@ def write_pngs(outdir, summary, worst_runs) -> list:
             pos = np.arange(len(P)) + (i - (len(C) - 1) / 2) * width
             bp = ax.boxplot([[v for v in d if np.isfinite(v) and v > 0] or [np.nan] for d in data], positions=pos,
                             widths=width * 0.9, patch_artist=True, manage_ticks=False)
-            for b in bp['boxes']:
-                b.set_facecolor(plt.cm.tab10(i))
+            for part in ('boxes', 'medians', 'whiskers', 'caps'):   # seeds that agree give a flat box
+                for b in bp[part]:
+                    b.set_color(plt.cm.tab10(i))
+                    b.set_linewidth(1.5)
             ax.plot([], [], color=plt.cm.tab10(i), lw=6, label=c)
         ax.set_yscale('log')
         ax.set_xticks(range(len(P)), P, rotation=45, ha='right', fontsize=8)
