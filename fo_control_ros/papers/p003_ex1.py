@@ -59,7 +59,8 @@ b_l_hat ~ -0.33 against 0.3, -0.5; the slope error is taken up by e_hat through 
 e_hat / m_hat, m_r b_r's regressor phi_r being ~20x smaller than m_r's phi_r v). The offset left in
 u (~0.1-0.2) switches sign where v crosses the dead zone, near the extremes of y_r, and the error
 peaks there; only the robust term D_hat sg_1 can push those peaks into the band, and D_hat grows at
-gamma_2 (|z| - delta_1) ~ 1e-4/s. The update laws, regressors and gains were checked against eqs
+gamma_2 (|z| - delta_1) ~ 1e-4/s (300 s run: peak 0.038 in [20, 40] s, 0.028 in [280, 300] s, so
+eq 47 holds only in the limit). The update laws, regressors and gains were checked against eqs
 6-12, 25-30 and the Lyapunov derivative: they are the paper's; started at the true theta the same
 loop stays in the band.
 """
