@@ -148,7 +148,7 @@ def run_suite(mode, rate, seconds, bag):
                   env=_env(), quiet=True)
 
     def on_diag(msg):
-        d = c.diagnostics_dict(msg)
+        d = c.diagnostics_dict(msg, 'attitude_plant')
         last.update(d)
         seen.append((time.monotonic(), d.get('steps', 0.0),
                      {n: _cpu_seconds(p.pid) for n, p in suite.procs.items()}))
