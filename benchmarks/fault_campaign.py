@@ -10,7 +10,7 @@ Checked all along: nothing non-finite (or beyond the declared ranges) on the con
 stream or the plant's attitude; control recovers (max |track error| over 0.2 s back under the bound)
 within 2 s after each fault ends.
 
-Usage: python benchmarks/fault_campaign.py [--rate 250] [--flood 3] [--out /tmp/fo_fault_campaign]
+Usage: python benchmarks/fault_campaign.py [--rate 250] [--flood 3] [--algorithm asc] [--out DIR]
 """
 import argparse
 import os
@@ -189,6 +189,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--rate', type=float, default=250.0, help='suite rate in Hz (wall clock)')
     ap.add_argument('--flood', type=float, default=3.0, help='seconds of 500 Hz malformed input')
+    ap.add_argument('--algorithm', default='asc', help='controller hosted (default asc)')
     ap.add_argument('--out', default=None, help='directory for logs and the bag (default: a temp dir)')
     args = ap.parse_args()
     out = args.out or tempfile.mkdtemp(prefix='fo_fault_campaign_')
@@ -197,7 +198,7 @@ def main():
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     watch = Watch(ctx)
-    opts = SuiteOptions(mode='wall', rate=args.rate, algorithm='asc', scenario='thesis_tracking', record=bag,
+    opts = SuiteOptions(mode='wall', rate=args.rate, algorithm=args.algorithm, scenario='thesis_tracking', record=bag,
                         overrides={'controller': {'input_timeout': 0.1},
                                    'attitude_plant': {'diagnostics_period': 0.2}})
     suite = Suite(opts, log_dir=os.path.join(out, 'logs'))
@@ -278,7 +279,7 @@ def main():
         watch.close()
         rclpy.try_shutdown(context=ctx)
 
-    print('\nfault campaign (wall clock, real DDS, one process per node)')
+    print(f'\nfault campaign ({args.algorithm} at {args.rate:g} Hz wall clock, real DDS, one process per node)')
     print(f'{"fault":26s} {"what":52s} {"recovery (s)":>12s}')
     for fault, what, rec in rows:
         r = 'n/a' if fault.startswith('SIGKILL recorder') else ('NOT RECOVERED' if rec is None else f'{rec:.2f}')
