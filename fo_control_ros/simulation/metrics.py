@@ -18,6 +18,8 @@ import math
 
 import numpy as np
 
+from fo_control_ros.result import tracking_rms, window  # noqa: F401  (the one RMS)
+
 AXES = ('roll', 'pitch', 'yaw')
 PER_AXIS = ('rms', 'iae', 'itae', 'max_abs_e', 'settling', 'effort', 'max_abs_u')
 
@@ -48,12 +50,12 @@ def compute_metrics(result, t_from: float = 5.0, settle_frac: float = 0.02, sett
     t = np.asarray(result.t, float)
     e = result.error
     u = np.asarray(result.u, float)
-    mask = t >= t_from - 1e-9
+    mask = window(t, t_from)
     if not mask.any():
         raise ValueError(f't_from = {t_from} s is after the end of the run ({t[-1]:.3f} s)')
     tw, ew, uw = t[mask], e[mask], u[mask]
     out = {
-        'rms': np.sqrt(np.mean(ew ** 2, axis=0)),
+        'rms': tracking_rms(result, t_from)[0],
         'iae': _trapz(np.abs(ew), tw),
         'itae': _trapz(tw[:, None] * np.abs(ew), tw),
         'max_abs_e': np.max(np.abs(ew), axis=0),
