@@ -103,7 +103,7 @@ class ControllerNode(Node):
         # (parameter file overrides included), then later sets go through controller.set_param.
         self.ctrl_params = c.ParameterSet(self, specs, on_change=None)
         cp = self.ctrl_params.values()
-        self.controller = control.make_controller(self.algorithm, cp, self.dt)
+        self.controller = self.law = control.make_controller(self.algorithm, cp, self.dt)
         scenario = self.node_params.value('scenario')
         if scenario:
             from fo_control_ros.simulation.scenario import load_scenario
@@ -157,7 +157,7 @@ class ControllerNode(Node):
     def _check_gains(self, changes):
         # Dry run of the controller's own cross-parameter checks (e.g. a PFC that must stay
         # minimum-phase) on a fresh instance: ValueError -> the batch is refused, nothing changed.
-        type(self.controller)({**self.controller.params(), **changes}, self.dt)
+        type(self.law)({**self.law.params(), **changes}, self.dt)
 
     def _set_gain(self, name, value):
         self.controller.set_param(name, value)   # post-set: already checked by _check_gains
