@@ -81,3 +81,5 @@ def test_flight_against_arducopter_sitl_takeoff_references_land_disarm():
     assert s['ground_contacts_attitude'] == 0 and s['min_alt_attitude_m'] > 1.0    # no ground hit
     assert s['max_tilt_rad'] < 1.0                                                  # no flip
     assert s['flown_s'] >= scenario.duration - 0.1
+    # Measured 0.023 / 0.024 / 0.18 rad (yaw clip 0.5 rad/s, docs/mavlink.md); bounds with margin.
+    assert max(s['rms_rad'][:2]) < 0.1 and s['rms_rad'][2] < 0.5, s['rms_rad']

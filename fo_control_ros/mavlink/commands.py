@@ -127,7 +127,8 @@ def _fly_external(args) -> int:
         res, summary = fly_external(args.connect, args.flavour, scenario,
                                     make_controller(args.controller, params, dt=1.0 / rate), rate=rate,
                                     takeoff_alt=args.takeoff_alt, log=lambda m: print(m, flush=True),
-                                    autopilot_params=_name_values(args.set_param))
+                                    autopilot_params=_name_values(args.set_param),
+                                    max_body_rate=tuple(args.max_body_rate))
     except CommandFailed as exc:
         print(f'fly --connect: {exc}', flush=True)
         return 1
@@ -228,6 +229,9 @@ def register(sub):
                         'take off, attitude mode (body rates), references, hold, land, disarm on the ground')
     p.add_argument('--flavour', choices=('px4', 'ardupilot'), default='px4', help='autopilot flavour for --connect')
     p.add_argument('--takeoff-alt', type=float, default=5.0, help='--connect: take-off altitude (m)')
+    p.add_argument('--max-body-rate', type=float, nargs=3, default=(3.8, 3.8, 0.5), metavar=('P', 'Q', 'R'),
+                   help='--connect: body-rate setpoint clip in rad/s (default 3.8 3.8 0.5: the yaw clip bounds '
+                        'a limit cycle against a lagging autopilot yaw loop, see docs/mavlink.md)')
     p.add_argument('--set-param', action='append', default=[], metavar='NAME=VALUE',
                    help='--connect: set an autopilot parameter (REAL32) before take-off; repeatable')
     p.add_argument('--mode', choices=('torque', 'body_rate'), default=None,

@@ -14,6 +14,11 @@ with the controller hosted on the bridge core as in the loopback flight (flight.
     5. fly the scenario's references; any mode change / disarm / touchdown ends it (frozen, neutral)
     6. leave through a mode that holds (GUIDED / AUTO.LOITER), land, disarm only on the ground.
 
+Body-rate setpoints are clipped to `max_body_rate` (default 3.8, 3.8, 0.5 rad/s): ArduCopter's yaw
+follows a rate target with a lag of a few tenths of a second (yaw acceleration limit, attitude-target
+shaping), and against the 3.5 rad/s clip of the built-in vehicle the adaptive yaw loop limit-cycles
+there (yaw RMS 1.5-1.7 rad measured); 0.5 rad/s bounds that cycle (0.18 rad).
+
 Torque mode (SET_ACTUATOR_CONTROL_TARGET) is not offered here: current PX4 releases do not accept
 it over MAVLink and ArduPilot never did; body rates are the path for real autopilots.
 """
@@ -93,7 +98,7 @@ def _arm_when_ready(bridge, timeout, log):
 
 def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_alt=5.0, duration=None,
                  hover_time=2.0, health_timeout=180.0, log=print, bridge_overrides=None, tilt_limit=0.8,
-                 autopilot_params=None):
+                 autopilot_params=None, max_body_rate=(3.8, 3.8, 0.5)):
     """Fly `scenario` with `controller` (built with dt = 1/rate, body-rate output) on the autopilot
     at `connection`. Returns (FlightResult, summary dict)."""
     duration = float(scenario.duration if duration is None else duration)
@@ -101,7 +106,8 @@ def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_
     opts = dict(connection=connection, flavour=flavour, output_mode='body_rate', setpoint_rate=rate,
                 stream_rates={'ATTITUDE': rate, 'HIGHRES_IMU': 50.0, 'SYS_STATUS': 2.0, 'EXTENDED_SYS_STATE': 5.0,
                               'GLOBAL_POSITION_INT': 10.0},
-                output_timeout=0.1, command_timeout=1.0, heartbeat_timeout=5.0)
+                output_timeout=0.1, command_timeout=1.0, heartbeat_timeout=5.0,
+                max_body_rate=tuple(float(x) for x in max_body_rate))
     opts.update(bridge_overrides or {})
     bridge = BridgeCore(BridgeConfig(**opts))
     flog = FlightLog(bridge)
