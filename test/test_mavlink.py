@@ -269,9 +269,11 @@ def test_stale_controller_gets_neutral_setpoint_at_once_not_the_last_command(mod
         assert _wait(lambda: abs(v.setpoint[1][0]) == 0.0)
         neutral_after = v.t - last_cmd_t            # vehicle (sim) seconds
         st = b.state()
-        assert st['stale_neutral_tx'] >= 1 and st['output_stale_events'] == 1
+        # (>= 1: a descheduled test thread may already have looked stale once while sending)
+        assert st['stale_neutral_tx'] >= 1 and st['output_stale_events'] >= 1
         assert 'no controller output' in b.stale_reason
-        assert neutral_after < v.cfg.setpoint_timeout, neutral_after
+        # The neutral came from the bridge, before the vehicle's own setpoint-loss failsafe.
+        assert v.counters['offboard_lost'] == 0 and v.state()['offboard']
         print(f'{mode}: neutral setpoint {neutral_after * 1e3:.0f} ms (vehicle time) after the last command')
         if mode == 'body_rate':                     # zero rates keep streaming: the vehicle holds
             n = b.counters['stale_neutral_tx']
@@ -310,6 +312,28 @@ def test_outputs_held_neutral_and_host_frozen_when_disarmed_or_out_of_mode():
         n = len(host.rows)
         time.sleep(0.2)
         assert len(host.rows) == n and 'left the attitude loop' in host.disengaged
+    finally:
+        b.close()
+        v.stop()
+
+
+def test_keep_rate_answers_every_attitude_sample_when_outputs_come_unevenly():
+    b, v = pair(bridge_kw={'output_mode': 'body_rate', 'keep_rate': True, 'output_timeout': 1.0})
+    try:
+        prepare(b, log=lambda *_: None)
+        b.start_streaming('controller')
+        assert b.send_output([0.1, 0.0, 0.0])
+        att0, sp0 = b.counters['attitude_rx'], v.counters['setpoints_rate']
+        for _ in range(10):                       # outputs now and then, far below 250 Hz
+            time.sleep(0.05)
+            b.send_output([0.1, 0.0, 0.0])
+        n_att = b.counters['attitude_rx'] - att0
+        sent = b.counters['setpoints_tx'] - 1
+        assert n_att > 50
+        # One setpoint per ATTITUDE sample (resends + the 10 outputs), none missing.
+        assert sent >= n_att - 1 and b.counters['output_resent'] >= n_att - 11
+        assert _wait(lambda: v.counters['setpoints_rate'] - sp0 >= n_att - 1)
+        assert v.setpoint[1][0] == pytest.approx(0.1)
     finally:
         b.close()
         v.stop()

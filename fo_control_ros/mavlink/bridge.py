@@ -61,8 +61,8 @@ class BridgeConfig:
     command_timeout: float = 0.5           # s per try
     command_retries: int = 3               # resends after the first try
     ardupilot_offboard_mode: int = link.APM_GUIDED_NOGPS
-    keep_rate: bool = False                # re-send the newest output so setpoints leave at setpoint_rate
-                                           # (wall clock hosts whose outputs arrive unevenly)
+    keep_rate: bool = False                # answer every ATTITUDE: re-send the newest output when none came
+                                           # since the last sample (wall-clock hosts, uneven outputs)
     rt_priority: int = 0                   # >0: SCHED_FIFO priority of the reader thread (Linux, needs root
                                            # or CAP_SYS_NICE), as companion-computer stacks run their links
     signing_key: bytes | None = field(default=None, repr=False)   # never printed
@@ -170,6 +170,7 @@ class BridgeCore:
         self.statustexts = []           # (monotonic t, severity, text), newest 50
         self._params = {}
         self._last_u = None             # newest controller output (for keep_rate)
+        self._sent_since_att = False
         self._quat = None
         self._rx_time = time.monotonic()
         self._rx_cpu = time.thread_time()
@@ -374,10 +375,6 @@ class BridgeCore:
                     now - self._last_sp_tx > 1.0 / self.cfg.setpoint_rate:
                 self._send_setpoint((0.0, 0.0, 0.0), self.latest.time_boot_ms, neutral=True)
                 self.counters.inc('stale_neutral_tx')
-        elif self.cfg.keep_rate and self.streaming and self.source == 'controller' and self.link_up and \
-                self._last_u is not None and now - self._last_sp_tx > 1.0 / self.cfg.setpoint_rate:
-            self._send_setpoint(self._last_u, self.latest.time_boot_ms if self.latest else 0)
-            self.counters.inc('output_resent')
         if self.streaming and self.source == 'neutral' and self.link_up and \
                 now - self._last_sp_tx > 1.5 / self.cfg.setpoint_rate and self.latest is not None:
             self._send_setpoint((0.0, 0.0, 0.0), self.latest.time_boot_ms, neutral=True)
@@ -457,6 +454,13 @@ class BridgeCore:
         self.latest = sample
         if self.streaming and self.source == 'neutral' and self.link_up:
             self._send_setpoint((0.0, 0.0, 0.0), sample.time_boot_ms, neutral=True)
+        elif self.cfg.keep_rate and self.streaming and self.source == 'controller' and self.link_up and \
+                not self._sent_since_att and self._last_u is not None and self.output_state != 'stale':
+            # No new output since the previous sample: the newest again, so one setpoint answers
+            # every ATTITUDE (the configured rate) however unevenly outputs arrive.
+            self._send_setpoint(self._last_u, sample.time_boot_ms)
+            self.counters.inc('output_resent')
+        self._sent_since_att = False
         if self.on_attitude is not None:
             self.on_attitude(sample)
 
@@ -505,6 +509,7 @@ class BridgeCore:
             self._send_setpoint((0.0, 0.0, 0.0), stamp_ms, neutral=True)
             return False
         self._last_u = (u0, u1, u2)
+        self._sent_since_att = True
         self._send_setpoint((u0, u1, u2), stamp_ms)
         return True
 
