@@ -127,7 +127,7 @@ def test_ros_loopback_flight_nodes_over_dds_tracks_like_offline(tmp_path):
     from fo_control_ros.bag.analysis import run_from_bag
     from fo_control_ros.control import make_controller
     from fo_control_ros.mavlink.flight import run_offline
-    from fo_control_ros.mavlink.rosflight import fly_ros
+    from fo_control_ros.nodes.fly import fly_ros
     from fo_control_ros.simulation.metrics import compute_metrics
     from fo_control_ros.simulation.scenario import load_scenario
     sc = load_scenario('thesis_tracking').with_duration(6.0)
@@ -135,7 +135,7 @@ def test_ros_loopback_flight_nodes_over_dds_tracks_like_offline(tmp_path):
     bag, events, counters = fly_ros(sc, 'asc', 'torque', rate, bag_dir=str(tmp_path / 'bag'), log=lambda *_: None,
                                     log_dir=str(tmp_path / 'logs'))
     run = run_from_bag(bag)
-    off = run_offline(sc, make_controller('asc', dt=1 / rate), 'torque', rate).to_run_result()
+    off = run_offline(sc, make_controller('asc', dt=1 / rate), 'torque', rate)
     r_ros = float(np.sqrt(np.mean(compute_metrics(run, 5.0)['rms'] ** 2)))
     r_off = float(np.sqrt(np.mean(compute_metrics(off, 5.0)['rms'] ** 2)))
     print(f'ROS loopback RMS {r_ros:.3e} rad, offline {r_off:.3e} rad, ratio {r_ros / r_off:.3f}')

@@ -85,7 +85,7 @@ def cmd_fly(args) -> int:
     results = {'loopback': flight.to_run_result(scenario.name)}
     if not args.no_offline:
         off = run_offline(scenario, make_controller(args.controller, params, dt=1.0 / rate), args.mode, rate)
-        results['offline'] = off.to_run_result(scenario.name)
+        results['offline'] = off
     t_from = scenario.t_from
     metrics = {n: compute_metrics(r, t_from) for n, r in results.items()}
     table = format_table(metrics)
@@ -98,7 +98,7 @@ def cmd_fly(args) -> int:
     _write_table(outdir, table, summary)
     results['loopback'].save_npz(os.path.join(outdir, 'loopback.npz'))
     if not args.no_bag:
-        from fo_control_ros.simulation.bagout import write_run_bag
+        from fo_control_ros.bag.runbag import write_run_bag
         bag = write_run_bag(results['loopback'], os.path.join(outdir, 'bag'), controller_name=args.controller)
         print(f'bag: {bag}')
     _finish_plots(args, results, outdir, f'loopback {args.mode} vs offline')
@@ -179,7 +179,7 @@ def _fly_ros(args, scenario, rate, params, outdir) -> int:
     from fo_control_ros.paths import share_path
     from fo_control_ros.simulation.metrics import compute_metrics, format_table
     from .flight import run_offline
-    from .rosflight import fly_ros
+    from fo_control_ros.nodes.fly import fly_ros  # the ROS flight: node processes
     if args.realtime:
         raise ValueError('the ROS flight runs in lockstep (the nodes follow the vehicle clock); use --in-process')
     files = []
@@ -195,7 +195,7 @@ def _fly_ros(args, scenario, rate, params, outdir) -> int:
     results = {'ros_loopback': run_from_bag(bag, name='ros_loopback', scenario=scenario.name)}
     if not args.no_offline:
         off = run_offline(scenario, make_controller(args.controller, params, dt=1.0 / rate), args.mode, rate)
-        results['offline'] = off.to_run_result(scenario.name)
+        results['offline'] = off
     metrics = {n: compute_metrics(r, scenario.t_from) for n, r in results.items()}
     table = format_table(metrics)
     summary = 'vehicle events: ' + '; '.join(f'{t:.2f}s {e}' for t, e in events) + \
