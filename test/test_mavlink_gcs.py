@@ -281,7 +281,7 @@ def test_ftp_request_gets_nak_so_clients_stop():
         v.stop()
 
 
-def test_mavsdk_full_session_health_version_params_arm_offboard_rates_disarm():
+def test_mavsdk_full_flight_health_version_params_arm_offboard_rates_disarm():
     mavsdk = pytest.importorskip('mavsdk', reason='mavsdk (>= 4, embedded C++ core) not installed')
     from mavsdk.plugins.action import Action
     from mavsdk.plugins.info import Info

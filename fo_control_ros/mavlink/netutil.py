@@ -1,4 +1,4 @@
-"""Free-port helper for loopback links (tests, `fo-control fly --sitl`)."""
+"""Free-port function for loopback links (tests, `fo-control fly --sitl`)."""
 import socket
 
 
