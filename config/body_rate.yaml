@@ -10,6 +10,8 @@
 controller:
   ros__parameters:
     algorithm: asc
+    # physical values: u is a body-rate setpoint here, not a torque (no vehicle normalisation)
+    scaling: none
     torque_limit: [3.8, 3.8, 3.5]
     output: angle
     pfc: first_order

@@ -12,6 +12,8 @@
 controller:
   ros__parameters:
     algorithm: dsac
+    # values normalised to the reference vehicle (Iris), physical values derived for the vehicle flown (docs/robustness.md)
+    scaling: vehicle
     # per-axis torque saturation |u_i| <= limit (N m); default: the Iris-like vehicle at hover thrust [1e-09, 10000]
     torque_limit: [2.845626, 1.761578, 0.77608]
     # smooth dead-zone inverse (source 003 eqs 4-5) in front of the output
@@ -82,3 +84,15 @@ controller:
     k_i0_u: [0.0, 0.0, 0.0]
     # projection bound |K_I| <= bound for the model input u_m [1e-09, 1e+09]
     gain_bound_u: [1000.0, 1000.0, 1000.0]
+    # nominal sensing + actuation delay of the loop (s), used by the PFC design check (Pade approximant) a number in [0, 1]
+    nominal_loop_delay: 0.0
+    # e-modification leak of K_I for the output error e_a, times |w| (1/(rad s)) a list of 3 numbers in [0, 1e+06]
+    emod_e: [0.0, 0.0, 0.0]
+    # e-modification leak of K_I for the model state x_m (interleaved y_m, y_m_dot), times |w| (1/(rad s)) a list of 6 numbers in [0, 1e+06]
+    emod_x: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    # e-modification leak of K_I for the model input u_m, times |w| (1/(rad s)) a list of 3 numbers in [0, 1e+06]
+    emod_u: [0.0, 0.0, 0.0]
+    # target of the sigma / e-modification leak: 'zero' (thesis eq. 1.57) or 'initial' (K_I is pulled back to K_I(0), the nominal stabilising gains) one of 'zero', 'initial'
+    leak_to: zero
+    # no adaptation of K_I while |w| (the adaptation signal) is below this per axis (rad) a list of 3 numbers in [0, 1000]
+    dead_band: [0.0, 0.0, 0.0]

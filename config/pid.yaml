@@ -8,6 +8,8 @@
 controller:
   ros__parameters:
     algorithm: pid
+    # values normalised to the reference vehicle (Iris), physical values derived for the vehicle flown (docs/robustness.md)
+    scaling: vehicle
     # per-axis torque saturation |u_i| <= limit (N m); default: the Iris-like vehicle at hover thrust [1e-09, 10000]
     torque_limit: [2.845626, 1.761578, 0.77608]
     # smooth dead-zone inverse (source 003 eqs 4-5) in front of the output
@@ -40,3 +42,5 @@ controller:
     rate_i_limit: [0.3, 0.3, 0.3]
     # gyro low-pass cutoff for the D term (Hz), 0 = no filter [0, 10000]
     d_cutoff: 30.0
+    # nominal sensing + actuation delay of the loop (s), used by the PFC design check (Pade approximant) a number in [0, 1]
+    nominal_loop_delay: 0.0

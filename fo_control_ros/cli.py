@@ -17,6 +17,7 @@ COMMAND_MODULES = [
     'fo_control_ros.bag.commands',
     'fo_control_ros.mavlink.commands',
     'fo_control_ros.papers.commands',
+    'fo_control_ros.robustness.commands',
 ]
 
 

@@ -93,7 +93,8 @@ def test_inverse_pfc_of_a_destabilising_controller_is_refused():
 
 
 def test_controllers_refuse_a_non_minimum_phase_pfc_with_the_reason():
-    with pytest.raises(PFCRejected, match=r'first_order PFC on the roll axis refused.*not minimum-phase'):
+    # a negative D: negative high-frequency gain of G + F, refused by the ASPR sign condition
+    with pytest.raises(PFCRejected, match=r'first_order PFC on the roll axis refused.*not ASPR.*high-frequency gain'):
         make_controller('asc', {'pfc_D': [-0.02, 0.02, 0.02]})
     with pytest.raises(ValueError, match=r'pitch axis refused'):       # PFCRejected is a ValueError
         make_controller('dsac', {'output': 'angle', 'pfc': 'first_order', 'pfc_s0': [20.0, 100.0, 20.0]})

@@ -71,9 +71,13 @@ def load_params(name: str, path: str | None = None) -> dict:
     return params
 
 
-def make_controller(name: str, params: dict | None = None, dt: float = 1e-3, defaults: str = 'file') -> Controller:
+def make_controller(name: str, params: dict | None = None, dt: float = 1e-3, defaults: str = 'file',
+                    vehicle=None) -> Controller:
     """A controller by name (asc | dsac | fodsac | sac | pid). defaults='file' starts from
-    config/NAME.yaml, defaults='code' from the ParamSpec defaults; `params` override either."""
+    config/NAME.yaml, defaults='code' from the ParamSpec defaults; `params` override either.
+    `vehicle` (a models.vehicle.Vehicle, a vehicle name or YAML path; None: the Iris) is the vehicle
+    the controller flies: with `scaling: vehicle` (the shipped files) the normalised values are
+    turned into physical ones for it (Controller.physical())."""
     cls = controller_class(name)
     base = {}
     if defaults == 'file':
@@ -83,7 +87,7 @@ def make_controller(name: str, params: dict | None = None, dt: float = 1e-3, def
     elif defaults != 'code':
         raise ValueError(f"defaults = {defaults!r} refused; accepted: 'file', 'code'")
     base.update(dict(params or {}))
-    return cls(base, dt=dt)
+    return cls(base, dt=dt, vehicle=vehicle)
 
 
 __all__ = ['ASC', 'AXES', 'CONTROLLERS', 'ControlOutput', 'Controller', 'DSAC', 'FODSAC', 'PID', 'ParamSpec', 'SAC',

@@ -18,6 +18,10 @@ no implicit solve), and K_I,k = K_I0 + I_k[f] with the rule of `fo_control_ros.f
 at order 1 (see `integrate_rule` below for which rule that is); FO-DSAC replaces I_k by the
 streaming Riemann-Liouville integral I^alpha of the same integrand.
 
+Drift protection (all off in the code defaults, on in the shipped files, see docs/robustness.md):
+leak_to 'initial' makes the sigma term -sigma (K_I - K_I(0)); emod_<g> adds the e-modification
+-emod |w_j| (K_I - K_target); dead_band stops the Gamma_I term while |w_j| is inside the band.
+
 Gain bounds (projection): if |K_I[j,c]| has reached gain_bound[c] and the integrand pushes it
 further out, the integrand is set to 0 for that sample, and K_I is clipped to the bound; any
 such event sets 'proj.<axis>' = 1.
@@ -41,19 +45,31 @@ _LONG = {'e': 'output error e_a', 'x': 'model state x_m (interleaved y_m, y_m_do
 
 
 def gain_specs(groups, gp, gi, sigma=None, k0=None, bound=None):
-    """ParamSpecs gamma_p_<g>, gamma_i_<g>, sigma_<g>, k_i0_<g>, gain_bound_<g> for groups (e, x, u, s)."""
+    """ParamSpecs gamma_p_<g>, gamma_i_<g>, sigma_<g>, emod_<g>, k_i0_<g>, gain_bound_<g> for groups
+    (e, x, u, s), plus the shared drift-protection switches leak_to and dead_band."""
     sigma, k0, bound = sigma or {}, k0 or {}, bound or {}
     out = []
     for g in groups:
         n = _SIZES[g]
         out += [
-            ParamSpec(f'gamma_p_{g}', [float(gp[g])] * n, f'proportional adaptation weights Gamma_P for the {_LONG[g]}', 0.0, 1e9),
-            ParamSpec(f'gamma_i_{g}', [float(gi[g])] * n, f'integral adaptation weights Gamma_I for the {_LONG[g]}', 0.0, 1e9),
+            ParamSpec(f'gamma_p_{g}', [float(gp[g])] * n, f'proportional adaptation weights Gamma_P for the {_LONG[g]}',
+                      0.0, 1e9, unit='J'),
+            ParamSpec(f'gamma_i_{g}', [float(gi[g])] * n, f'integral adaptation weights Gamma_I for the {_LONG[g]}',
+                      0.0, 1e9, unit='J'),
             ParamSpec(f'sigma_{g}', [float(sigma.get(g, 0.0))] * n, f'sigma-modification leak of K_I for the {_LONG[g]} (1/s)', 0.0, 1e4),
+            ParamSpec(f'emod_{g}', [0.0] * n, f'e-modification leak of K_I for the {_LONG[g]}, times |w| (1/(rad s))',
+                      0.0, 1e6),
             ParamSpec(f'k_i0_{g}', [float(k0.get(g, 0.0))] * n, f'initial integral gain K_I(0) for the {_LONG[g]}', -1e6, 1e6,
-                      runtime=False),
-            ParamSpec(f'gain_bound_{g}', [float(bound.get(g, 1e3))] * n, f'projection bound |K_I| <= bound for the {_LONG[g]}', 1e-9, 1e9),
+                      runtime=False, unit='J'),
+            ParamSpec(f'gain_bound_{g}', [float(bound.get(g, 1e3))] * n, f'projection bound |K_I| <= bound for the {_LONG[g]}',
+                      1e-9, 1e9, unit='J'),
         ]
+    out += [
+        ParamSpec('leak_to', 'zero', "target of the sigma / e-modification leak: 'zero' (thesis eq. 1.57) or "
+                  "'initial' (K_I is pulled back to K_I(0), the nominal stabilising gains)", choices=('zero', 'initial')),
+        ParamSpec('dead_band', [0.0, 0.0, 0.0], 'no adaptation of K_I while |w| (the adaptation signal) is below '
+                  'this per axis (rad)', 0.0, 1e3),
+    ]
     return tuple(out)
 
 
@@ -65,9 +81,10 @@ def output_specs(outputs=('angle_plus_rate', 'angle'), default_output='angle_plu
         ParamSpec('pfc', default_pfc, "parallel feedforward compensator: 'none', 'first_order' D/(1+s/s0), "
                   "'inverse' (Theorem 2.2: inverse of a lead controller k(s+z)/(s+p), fractional if pfc_alpha < 1)",
                   choices=('none', 'first_order', 'inverse'), runtime=False),
-        ParamSpec('pfc_D', [D] * 3, 'first-order PFC gain D per axis (rad/(N m))', -1e3, 1e3),
+        ParamSpec('pfc_D', [D] * 3, 'first-order PFC gain D per axis (rad/(N m))', -1e3, 1e3, unit='1/J'),
         ParamSpec('pfc_s0', [s0] * 3, 'first-order PFC corner frequency s0 per axis (rad/s)', 1e-6, 1e6),
-        ParamSpec('pfc_k', [20.0] * 3, 'inverse PFC: gain k of the stabilising lead controller (N m/rad)', 1e-9, 1e9),
+        ParamSpec('pfc_k', [20.0] * 3, 'inverse PFC: gain k of the stabilising lead controller (N m/rad)', 1e-9, 1e9,
+                  unit='J'),
         ParamSpec('pfc_zero', [2.0] * 3, 'inverse PFC: zero z of the lead controller (rad/s)', 1e-9, 1e6),
         ParamSpec('pfc_pole', [40.0] * 3, 'inverse PFC: pole p of the lead controller (rad/s)', 1e-9, 1e6),
         ParamSpec('pfc_alpha', 1.0, 'inverse PFC: fractional order of the controller/PFC (1 = integer)', 1e-3, 1.0),
@@ -75,8 +92,9 @@ def output_specs(outputs=('angle_plus_rate', 'angle'), default_output='angle_plu
         ParamSpec('pfc_oustaloup_wh', 1000.0, 'inverse FO-PFC: Oustaloup band high edge (rad/s)', 1e-9, 1e9),
         ParamSpec('pfc_oustaloup_N', 5, 'inverse FO-PFC: Oustaloup order N (2N+1 poles)', 1, 20),
         ParamSpec('nominal_inertia', [0.029125, 0.029125, 0.055225],
-                  'nominal axis inertias for the PFC minimum-phase check only (kg m^2)', 1e-12, 1e6),
-        ParamSpec('nominal_actuator_lag', 0.025, 'nominal actuator time constant for the PFC check (s)', 0.0, 10.0),
+                  'nominal axis inertias for the PFC minimum-phase check only (kg m^2)', 1e-12, 1e6, unit='J'),
+        ParamSpec('nominal_actuator_lag', 0.025, 'nominal actuator time constant for the PFC check (s)', 0.0, 10.0,
+                  unit='tau'),
     )
 
 
@@ -93,7 +111,7 @@ class DecentralisedAdaptive(Controller):
     # Internal layout: flat lists of 3 * nc floats, axis-major (axis j owns entries j*nc .. j*nc+nc-1),
     # so the per-step law is a handful of list comprehensions over zip() (fast in CPython).
     def _configure(self, changed=None):
-        p = self.p
+        p = self.q                       # physical values (see Controller.physical)
         comps = []                       # flat: (group, index into the group's lists)
         for j in range(3):
             for g in self.GROUPS:
@@ -107,12 +125,17 @@ class DecentralisedAdaptive(Controller):
         self._sig = [p['sigma_' + g][i] for g, i in comps]
         self._k0 = [p['k_i0_' + g][i] for g, i in comps]
         self._bnd = [p['gain_bound_' + g][i] for g, i in comps]
+        # drift protection (control/adaptive.py docstring): leak target, e-modification, dead band
+        self._em = [p['emod_' + g][i] for g, i in comps]
+        self._db = list(p['dead_band'])
+        self._kt = list(self._k0) if p['leak_to'] == 'initial' else [0.0] * len(comps)
+        self._robust = any(self._em) or any(self._db) or any(self._kt)
         self._bmin = min(self._bnd)
         self._near = None                # "some K_I possibly at its bound": recompute on the next step
         self._out_sum = p['output'] == 'angle_plus_rate'
-        if changed is None or changed.startswith(('pfc', 'nominal')):
+        if changed is None or changed.startswith(('pfc', 'nominal', 'output')):
             old = getattr(self, '_pfc', None)
-            new = [build_pfc(p['pfc'], j, p, self.dt) for j in range(3)]
+            new = [build_pfc(p['pfc'], j, p, self.dt, output=p['output']) for j in range(3)]
             if old is not None and new[0] is not None and old[0] is not None:
                 for o, n_ in zip(old, new):          # keep the PFC state across a re-tune
                     if getattr(o, 'x', None) is not None and o.x.shape == n_.x.shape:
@@ -192,7 +215,10 @@ class DecentralisedAdaptive(Controller):
                   w1 * r[8], w1 * r[9], w2 * r[10], w2 * r[11], w2 * r[12], w2 * r[13], w2 * r[14]]
         else:
             wr = [a * x for a, x in zip([w0] * nc + [w1] * nc + [w2] * nc, r)]
-        f = [g * a - sg * k for g, a, sg, k in zip(self._gi, wr, self._sig, kI)]
+        if self._robust:
+            f = self._robust_integrand(w, wr, kI)
+        else:
+            f = [g * a - sg * k for g, a, sg, k in zip(self._gi, wr, self._sig, kI)]
         proj = [0.0, 0.0, 0.0]
         near = self._near
         if near is None:
@@ -232,6 +258,22 @@ class DecentralisedAdaptive(Controller):
         vals += proj
         self._kI_pending = kn
         return u
+
+    def _robust_integrand(self, w, wr, kI):
+        """Integrand with drift protection, per component c of axis j:
+            f = g_j Gamma_I w_j r_c - (sigma + emod |w_j|) (K_I - K_T)
+        g_j = 0 inside the dead band |w_j| < dead_band_j (Peterson and Narendra 1982; Ioannou and Sun,
+        Robust Adaptive Control, section 8.5.4), else 1; sigma-modification (thesis eqs 1.54-1.57;
+        Ioannou and Kokotovic 1983) and e-modification (Narendra and Annaswamy 1987) leak toward
+        K_T = K_I(0) when leak_to is 'initial' (the nominal gains are the safe ones), else 0."""
+        nc = self._nc
+        aw, on = [], []
+        for j in range(3):
+            a = abs(w[j])
+            aw += [a] * nc
+            on += [0.0 if a < self._db[j] else 1.0] * nc
+        return [o * g * x - (sg + em * a) * (k - kt) for o, g, x, sg, em, a, k, kt
+                in zip(on, self._gi, wr, self._sig, self._em, aw, kI, self._kt)]
 
     def _after_output(self, v):
         self._kI = self._kI_pending

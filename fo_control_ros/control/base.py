@@ -59,6 +59,10 @@ class ParamSpec:
     hi: float | None = None
     choices: tuple | None = None
     runtime: bool = True
+    # how the value scales with the vehicle when the controller's `scaling` is 'vehicle' (see
+    # vehicle_scale()): 'J' times the axis inertia, '1/J' over it, 'L' times the axis torque limit,
+    # 'tau' times the vehicle's motor time constant, None: not scaled
+    unit: str | None = None
 
 
 @dataclass
@@ -128,15 +132,85 @@ def validate_value(owner: str, spec: ParamSpec, value: Any) -> Any:
 
 # Parameters every controller has (torque limits of the PX4 SITL Iris-like default vehicle).
 COMMON_PARAMS = (
+    ParamSpec('scaling', 'vehicle', "'vehicle': values are normalised to the reference vehicle (the Iris: "
+              "gains per unit of its axis inertia, torques per unit of its torque limit, lags per unit of its motor "
+              "time constant) and the physical values are derived for the vehicle the controller flies "
+              "(physical() shows them); 'none': values are physical (SI) whatever the vehicle",
+              choices=('none', 'vehicle'), runtime=False),
     ParamSpec('torque_limit', [2.845626, 1.761578, 0.77608], 'per-axis torque saturation |u_i| <= limit (N m); '
-              'default: the Iris-like vehicle at hover thrust', 1e-9, 1e4),
+              'default: the Iris-like vehicle at hover thrust', 1e-9, 1e4, unit='L'),
+    ParamSpec('nominal_loop_delay', 0.0, 'nominal sensing + actuation delay of the loop (s), used by the PFC '
+              'design check (Pade approximant)', 0.0, 1.0),
     ParamSpec('deadzone_inverse', False, 'smooth dead-zone inverse (source 003 eqs 4-5) in front of the output'),
     ParamSpec('deadzone_m_r', [1.0, 1.0, 1.0], 'dead-zone right slope m_r per axis (compensator model)', 1e-6, 1e6),
     ParamSpec('deadzone_m_l', [1.0, 1.0, 1.0], 'dead-zone left slope m_l per axis (compensator model)', 1e-6, 1e6),
-    ParamSpec('deadzone_b_r', [0.0, 0.0, 0.0], 'dead-zone right break-point b_r >= 0 per axis (N m)', 0.0, 1e4),
-    ParamSpec('deadzone_b_l', [0.0, 0.0, 0.0], 'dead-zone left break-point magnitude |b_l| per axis (N m)', 0.0, 1e4),
-    ParamSpec('deadzone_smoothing', 0.01, 'smoothing width of the inverse (N m), 0 < eps', 1e-9, 1e3),
+    ParamSpec('deadzone_b_r', [0.0, 0.0, 0.0], 'dead-zone right break-point b_r >= 0 per axis (N m)', 0.0, 1e4,
+              unit='L'),
+    ParamSpec('deadzone_b_l', [0.0, 0.0, 0.0], 'dead-zone left break-point magnitude |b_l| per axis (N m)', 0.0, 1e4,
+              unit='L'),
+    ParamSpec('deadzone_smoothing', 0.01, 'smoothing width of the inverse (N m), 0 < eps', 1e-9, 1e3, unit='L'),
 )
+
+
+# The reference vehicle of the normalisation: a normalised value is the physical value on it.
+REFERENCE_VEHICLE = 'iris'
+
+
+@dataclass(frozen=True)
+class VehicleScale:
+    """What a controller needs to know of the vehicle it flies, relative to the reference vehicle
+    (the Iris): per axis inertia ratio J / J_ref, torque-limit ratio L / L_ref, and the motor
+    time-constant ratio tau / tau_ref (tau: the slower of spin-up / spin-down)."""
+    name: str
+    inertia: tuple            # principal axis inertias (kg m^2), roll, pitch, yaw
+    torque_limit: tuple       # per-axis torque limit at hover (N m)
+    actuator_lag: float       # nominal motor time constant (s)
+    inertia_ratio: tuple = (1.0, 1.0, 1.0)
+    torque_ratio: tuple = (1.0, 1.0, 1.0)
+    lag_ratio: float = 1.0
+
+    @classmethod
+    def of(cls, vehicle) -> 'VehicleScale':
+        """From a Vehicle, a vehicle name / YAML path, or None (the reference vehicle)."""
+        if isinstance(vehicle, VehicleScale):
+            return vehicle
+        from fo_control_ros.models.vehicle import load_vehicle
+        if vehicle is None or isinstance(vehicle, str):
+            vehicle = load_vehicle(vehicle or REFERENCE_VEHICLE)
+        ref = _reference()
+        J = tuple(float(v) for v in np.diag(np.asarray(vehicle.inertia, float)))
+        L = tuple(float(v) for v in vehicle.torque_limit)
+        tau = float(max(vehicle.tau_up, vehicle.tau_down))
+        return cls(name=str(vehicle.name), inertia=J, torque_limit=L, actuator_lag=tau,
+                   inertia_ratio=tuple(a / b for a, b in zip(J, ref.inertia)),
+                   torque_ratio=tuple(a / b for a, b in zip(L, ref.torque_limit)),
+                   lag_ratio=tau / ref.actuator_lag)
+
+
+_REF = []
+
+
+def _reference():
+    if not _REF:
+        from fo_control_ros.models.vehicle import load_vehicle
+        v = load_vehicle(REFERENCE_VEHICLE)
+        _REF.append(VehicleScale(name=v.name, inertia=tuple(float(x) for x in np.diag(v.inertia)),
+                                 torque_limit=tuple(float(x) for x in v.torque_limit),
+                                 actuator_lag=float(max(v.tau_up, v.tau_down))))
+    return _REF[0]
+
+
+def scale_value(spec: ParamSpec, value, vs: VehicleScale):
+    """The physical value on vehicle vs of a normalised parameter value (lists: axis i % 3)."""
+    u = spec.unit
+    if u is None or vs is None:
+        return value
+    if u == 'tau':
+        return value * vs.lag_ratio
+    base = {'J': vs.inertia_ratio, '1/J': tuple(1.0 / j for j in vs.inertia_ratio), 'L': vs.torque_ratio}[u]
+    if isinstance(value, list):
+        return [v * base[i % 3] for i, v in enumerate(value)]
+    return value * min(base)          # a scalar torque (smoothing width): the smallest axis ratio
 
 
 class Controller:
@@ -145,7 +219,7 @@ class Controller:
     NAME = 'base'
     PARAMS: tuple = ()
 
-    def __init__(self, params: Mapping[str, Any] | None = None, dt: float = 1e-3):
+    def __init__(self, params: Mapping[str, Any] | None = None, dt: float = 1e-3, vehicle=None):
         if type(self) is Controller:
             raise TypeError('Controller is abstract')
         if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (0.0 < float(dt) <= 0.1) \
@@ -165,6 +239,8 @@ class Controller:
         self.p = {}
         for s in self.PARAMS:
             self.p[s.name] = validate_value(self.NAME, s, given.get(s.name, s.default))
+        # the vehicle the physical values are derived from (only used with scaling 'vehicle')
+        self.vehicle = VehicleScale.of(vehicle) if self.p['scaling'] == 'vehicle' else None
         self._configure_all()
         self.faults = 0
         self.reset()
@@ -193,20 +269,33 @@ class Controller:
             self._configure_all(changed=name)
             raise
 
+    def physical(self) -> dict:
+        """The parameter values the law uses (SI units): self.p scaled by the vehicle when
+        scaling is 'vehicle', else self.p itself."""
+        return {k: (list(v) if isinstance(v, list) else v) for k, v in self.q.items()}
+
+    def _physical(self):
+        vs = self.vehicle
+        if vs is None or vs.name == REFERENCE_VEHICLE and vs == _reference():
+            return self.p
+        return {n: scale_value(self._specs[n], v, vs) for n, v in self.p.items()}
+
     def _configure_all(self, changed: str | None = None):
+        self.q = self._physical()       # physical values: what _configure reads
         self._configure_common()
         self._configure(changed=changed)
         # every normal sample's diagnostics: the law's, the saturation, [dead-zone inverse], faults
         self._keys = tuple(self._law_keys) + _SAT_U + (_DZ if self._dz is not None else ()) + _FAULTS
 
     def _configure_common(self):
-        self._lim = list(self.p['torque_limit'])
+        q = self.q
+        self._lim = list(q['torque_limit'])
         self._dz = None
-        if self.p['deadzone_inverse']:
+        if q['deadzone_inverse']:
             from fo_control_ros.models.deadzone import DeadZone
-            self._dz = DeadZone(m_r=np.array(self.p['deadzone_m_r']), m_l=np.array(self.p['deadzone_m_l']),
-                                b_r=np.array(self.p['deadzone_b_r']), b_l=-np.array(self.p['deadzone_b_l']))
-            self._dz_eps = self.p['deadzone_smoothing']
+            self._dz = DeadZone(m_r=np.array(q['deadzone_m_r']), m_l=np.array(q['deadzone_m_l']),
+                                b_r=np.array(q['deadzone_b_r']), b_l=-np.array(q['deadzone_b_l']))
+            self._dz_eps = q['deadzone_smoothing']
             self._lim_arr = np.array(self._lim)
 
     _law_keys: tuple = ()

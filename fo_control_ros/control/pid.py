@@ -28,18 +28,19 @@ class PID(Controller):
         ParamSpec('att_p', [6.5, 6.5, 4.0], 'attitude P gain (1/s), PX4 MC_ROLL_P/MC_PITCH_P/MC_YAW_P', 0.0, 1e3),
         ParamSpec('att_ff', [1.0, 1.0, 1.0], 'feed-forward weight of the reference angle rate y_m_dot', 0.0, 10.0),
         ParamSpec('rate_max', [3.84, 3.84, 3.49], 'body-rate setpoint limit (rad/s), PX4 MC_*RATE_MAX', 1e-3, 1e3),
-        ParamSpec('rate_p', [0.45, 0.45, 0.8], 'rate P gain (N m s/rad)', 0.0, 1e4),
-        ParamSpec('rate_i', [0.6, 0.6, 0.6], 'rate I gain (N m/rad)', 0.0, 1e4),
-        ParamSpec('rate_d', [0.006, 0.006, 0.0], 'rate D gain (N m s^2/rad)', 0.0, 1e3),
-        ParamSpec('rate_ff', [0.0, 0.0, 0.0], 'rate feed-forward gain on omega_sp (N m s/rad), PX4 MC_*RATE_FF', 0.0, 1e3),
-        ParamSpec('rate_i_limit', [0.3, 0.3, 0.3], 'integrator limit (N m), PX4 MC_*R_INT_LIM', 0.0, 1e4),
+        ParamSpec('rate_p', [0.45, 0.45, 0.8], 'rate P gain (N m s/rad)', 0.0, 1e4, unit='J'),
+        ParamSpec('rate_i', [0.6, 0.6, 0.6], 'rate I gain (N m/rad)', 0.0, 1e4, unit='J'),
+        ParamSpec('rate_d', [0.006, 0.006, 0.0], 'rate D gain (N m s^2/rad)', 0.0, 1e3, unit='J'),
+        ParamSpec('rate_ff', [0.0, 0.0, 0.0], 'rate feed-forward gain on omega_sp (N m s/rad), PX4 MC_*RATE_FF', 0.0, 1e3,
+                  unit='J'),
+        ParamSpec('rate_i_limit', [0.3, 0.3, 0.3], 'integrator limit (N m), PX4 MC_*R_INT_LIM', 0.0, 1e4, unit='L'),
         ParamSpec('d_cutoff', 30.0, 'gyro low-pass cutoff for the D term (Hz), 0 = no filter', 0.0, 1e4),
     )
 
     _law_keys = tuple(f'{k}.{a}' for a in AXES for k in ('e', 'e_a', 'y_f', 'rate_sp', 'rate_err', 'i'))
 
     def _configure(self, changed=None):
-        p = self.p
+        p = self.q
         self._ap, self._aff, self._rmax = p['att_p'], p['att_ff'], p['rate_max']
         self._kp, self._ki, self._kd, self._kff = p['rate_p'], p['rate_i'], p['rate_d'], p['rate_ff']
         self._ilim = p['rate_i_limit']

@@ -35,7 +35,7 @@ class SAC(DecentralisedAdaptive):
 
     def _configure(self, changed=None):
         super()._configure(changed)     # output mode, PFC, per-axis tables (used for K_I(0) only)
-        p = self.p
+        p = self.q
         self._GP = np.array([p['gamma_p_' + g][i] for g, i in zip(_COLS, _IDX)])
         self._GI = np.array([p['gamma_i_' + g][i] for g, i in zip(_COLS, _IDX)])
         self._SG = np.array([p['sigma_' + g][i] for g, i in zip(_COLS, _IDX)])

@@ -75,12 +75,12 @@ def cmd_fly(args) -> int:
         return _fly_ros(args, scenario, rate, params, outdir)
     print(f'loopback flight: {scenario.name} {scenario.duration:g} s, {args.controller}, mode {args.mode}, '
           f'{rate:g} Hz, {"lockstep" if not args.realtime else "real time"}', flush=True)
-    flight = fly_loopback(scenario, make_controller(args.controller, params, dt=1.0 / rate), mode=args.mode,
+    flight = fly_loopback(scenario, make_controller(args.controller, params, dt=1.0 / rate, vehicle=scenario.vehicle), mode=args.mode,
                           control_rate=rate, lockstep=not args.realtime,
                           log=lambda m: print(m, flush=True), vehicle_process=args.realtime)
     results = {'loopback': flight.to_run_result(scenario.name)}
     if not args.no_offline:
-        off = run_offline(scenario, make_controller(args.controller, params, dt=1.0 / rate), args.mode, rate)
+        off = run_offline(scenario, make_controller(args.controller, params, dt=1.0 / rate, vehicle=scenario.vehicle), args.mode, rate)
         results['offline'] = off.to_run_result(scenario.name)
     t_from = scenario.t_from
     metrics = {n: compute_metrics(r, t_from) for n, r in results.items()}
@@ -137,7 +137,7 @@ def _fly_ros(args, scenario, rate, params, outdir) -> int:
                                     log=lambda m: print(m, flush=True), log_dir=os.path.join(outdir, 'logs'))
     results = {'ros_loopback': run_from_bag(bag, name='ros_loopback', scenario=scenario.name)}
     if not args.no_offline:
-        off = run_offline(scenario, make_controller(args.controller, params, dt=1.0 / rate), args.mode, rate)
+        off = run_offline(scenario, make_controller(args.controller, params, dt=1.0 / rate, vehicle=scenario.vehicle), args.mode, rate)
         results['offline'] = off.to_run_result(scenario.name)
     metrics = {n: compute_metrics(r, scenario.t_from) for n, r in results.items()}
     table = format_table(metrics)

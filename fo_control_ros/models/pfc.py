@@ -57,9 +57,48 @@ def _zoh(A, B, dt):
 
 # ---------------------------------------------------------------------------------------------
 # plant model for the check
-def axis_plant(inertia: float, actuator_lag: float = 0.0):
+def pade_delay(delay: float, order: int = 2):
+    """(A, B, C, D) of the Pade approximant of e^(-s delay): order 1 (1 - s d/2)/(1 + s d/2) or
+    order 2 (1 - s d/2 + (s d)^2/12)/(1 + s d/2 + (s d)^2/12); its right-half-plane zeros are what
+    makes a delayed plant non-minimum-phase."""
+    from scipy.signal import tf2ss
+    d = float(delay)
+    if order == 1:
+        num, den = [-d / 2, 1.0], [d / 2, 1.0]
+    elif order == 2:
+        num, den = [d * d / 12, -d / 2, 1.0], [d * d / 12, d / 2, 1.0]
+    else:
+        raise ValueError(f'pade_delay: order = {order!r} refused; accepted: 1 or 2')
+    return tuple(np.atleast_2d(x) for x in tf2ss(num, den))
+
+
+def axis_plant(inertia: float, actuator_lag: float = 0.0, delay: float = 0.0, output: str = 'angle',
+               pade_order: int = 2):
     """(A_p, B_p, C_p) of one linearised attitude axis: angle = b/s^2 torque, b = 1/inertia,
-    optionally behind a first-order actuator lag 1/(tau s + 1)."""
+    optionally behind a first-order actuator lag 1/(tau s + 1) and a loop delay (Pade approximant,
+    in series at the input). output 'angle_plus_rate' measures a + a_dot (C = [1 1 ...])."""
+    A, B, C = _axis_plant(inertia, actuator_lag)
+    if output == 'angle_plus_rate':
+        C = C.copy()
+        C[0, 1] = 1.0
+    elif output != 'angle':
+        raise ValueError(f"axis_plant: output = {output!r} refused; accepted: 'angle', 'angle_plus_rate'")
+    if not (delay >= 0 and math.isfinite(delay)):
+        raise ValueError(f'axis_plant: delay = {delay!r} refused; accepted: a number >= 0 (s)')
+    if delay == 0:
+        return A, B, C
+    Ad, Bd, Cd, Dd = pade_delay(delay, pade_order)
+    n, m = A.shape[0], Ad.shape[0]
+    As = np.zeros((n + m, n + m))
+    As[:n, :n] = A
+    As[:n, n:] = B @ Cd
+    As[n:, n:] = Ad
+    Bs = np.vstack([B @ Dd, Bd])
+    Cs = np.hstack([C, np.zeros((1, m))])
+    return As, Bs, Cs
+
+
+def _axis_plant(inertia: float, actuator_lag: float = 0.0):
     if not (inertia > 0 and math.isfinite(inertia)):
         raise ValueError(f'axis_plant: inertia = {inertia!r} refused; accepted: a number > 0 (kg m^2)')
     if not (actuator_lag >= 0 and math.isfinite(actuator_lag)):
@@ -229,9 +268,24 @@ def closed_loop_matrix(plant, controller):
     return np.block([[Ap - Bp @ Dd @ Cp, -Bp @ Cd], [Bd @ Cp, Ad]])
 
 
-def build_pfc(kind: str, axis: int, p: dict, dt: float):
-    """The PFC of one axis from a controller's parameters (keys pfc_*), checked against the nominal
-    plant model (nominal_inertia, nominal_actuator_lag); PFCRejected if the check fails."""
+def check_aspr(plant, pfc_ss, what: str = 'PFC'):
+    """ASPR conditions of G + F (thesis section 2.2, Theorem 2.1): minimum-phase (eq. 2.26, via
+    check_minimum_phase) and relative degree 0 or 1 with a positive high-frequency gain
+    (D_f > 0, or D_f = 0 and C_a B_a > 0). PFCRejected naming the failed condition."""
+    Ap, Bp, Cp = (np.atleast_2d(np.asarray(x, float)) for x in plant)
+    Af, Bf, Cf, Df = (np.atleast_2d(np.asarray(x, float)) for x in pfc_ss)
+    d = float(Df[0, 0])
+    cb = float((Cp @ Bp)[0, 0] + (Cf @ Bf)[0, 0])
+    if d < 0 or (d == 0 and cb <= 0):
+        raise PFCRejected(f'{what} refused: the augmented plant G + F is not ASPR: its high-frequency gain '
+                          f'(D_f = {d:.4g}, C B = {cb:.4g}) is not positive (relative degree 1 with C B > 0 needed)')
+    return check_minimum_phase(plant, pfc_ss, 1.0, what=what)
+
+
+def build_pfc(kind: str, axis: int, p: dict, dt: float, output: str = 'angle'):
+    """The PFC of one axis from a controller's parameters (keys pfc_*), checked (check_aspr) against
+    the nominal plant model: nominal_inertia, nominal_actuator_lag and the nominal_loop_delay
+    (2nd-order Pade approximant, when the parameters have one); PFCRejected naming the reason."""
     if kind == 'none':
         return None
     names = ('roll', 'pitch', 'yaw')
@@ -242,6 +296,11 @@ def build_pfc(kind: str, axis: int, p: dict, dt: float):
                          wb=p['pfc_oustaloup_wb'], wh=p['pfc_oustaloup_wh'], N=p['pfc_oustaloup_N'])
     else:
         raise ValueError(f'PFC: kind {kind!r} refused; accepted: none, first_order, inverse')
-    plant = axis_plant(p['nominal_inertia'][axis], p['nominal_actuator_lag'])
-    check_minimum_phase(plant, pfc.state_space(), 1.0, what=f'{kind} PFC on the {names[axis]} axis')
+    delay = p.get('nominal_loop_delay', 0.0)
+    plant = axis_plant(p['nominal_inertia'][axis], p['nominal_actuator_lag'], delay=delay, output=output)
+    try:
+        check_aspr(plant, pfc.state_space(), what=f'{kind} PFC on the {names[axis]} axis')
+    except PFCRejected as exc:
+        raise PFCRejected(f'{exc} (nominal plant: inertia {p["nominal_inertia"][axis]:.4g} kg m^2, actuator lag '
+                          f'{p["nominal_actuator_lag"]:.4g} s, loop delay {delay:.4g} s)') from None
     return pfc

@@ -45,6 +45,8 @@ NODE_PARAMS = (
               choices=('pair', 'attitude'), runtime=False),
     ParamSpec('align_reference', True, 'wall: move y_m to the measurement stamp with y_m_dot (the reference '
               'sample is up to a period plus transport older than the measurement)'),
+    ParamSpec('vehicle', 'iris', 'vehicle the controller flies (sim/vehicles/ name or YAML path): a normalised '
+              'parameter file (scaling: vehicle) is turned into physical gains for it', runtime=False),
     ParamSpec('diagnostics_every', 10, 'publish diagnostics every N control steps', 1, 100000),
 )
 
@@ -87,8 +89,12 @@ class ControllerNode(Node):
         # (parameter file overrides included), then later sets go through controller.set_param.
         self.ctrl_params = c.ParameterSet(self, specs, on_change=None)
         cp = self.ctrl_params.values()
-        self.controller = control.make_controller(self.algorithm, cp, self.dt)
+        self.controller = control.make_controller(self.algorithm, cp, self.dt, vehicle=p['vehicle'])
         self.controller.reset()
+        if self.controller.vehicle is not None:     # the physical values the normalised file gave
+            q = self.controller.physical()
+            self.get_logger().info(f'{self.algorithm} for vehicle {self.controller.vehicle.name}: ' + ', '.join(
+                f'{k}={q[k]}' for k in ('torque_limit', 'gamma_i_e', 'k_i0_e', 'pfc_D', 'rate_p') if k in q))
         self.ctrl_params.on_change = self._set_gain
         self.node_params.on_change = self._set_node_param
 

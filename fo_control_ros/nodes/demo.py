@@ -123,7 +123,7 @@ def _analyse(opts, bag, out, logs, compare=True) -> int:
         scenario = load_scenario(opts.scenario).with_duration(opts.duration)
         if abs(scenario.dt - 1.0 / opts.rate) > 1e-12:
             scenario = scenario.with_dt(1.0 / opts.rate)
-        offline = run(scenario, make_controller(opts.algorithm, None, scenario.dt), name=f'offline ({opts.algorithm})')
+        offline = run(scenario, make_controller(opts.algorithm, None, scenario.dt, vehicle=scenario.vehicle), name=f'offline ({opts.algorithm})')
         rows[offline.name] = compute_metrics(offline, t_from=t_from)
         runs[offline.name] = offline
     print(f'\nmetrics from the bag ({len(result.t)} steps, t >= {t_from:g} s):')

@@ -47,6 +47,13 @@ def _value(v) -> str:
     return str(v)
 
 
+def _scenario_vehicle(scenario: str) -> str:
+    """The vehicle file of a scenario: the controller is built for the vehicle the plant flies."""
+    from fo_control_ros.simulation.scenario import load_scenario
+    v = load_scenario(scenario).vehicle
+    return v.path or v.name
+
+
 def node_command(node: str, opts: SuiteOptions, override_dir: str) -> List[str]:
     """argv for one node process: python -m fo_control_ros.nodes.<node> --ros-args --params-file ...
 
@@ -72,7 +79,7 @@ def node_command(node: str, opts: SuiteOptions, override_dir: str) -> List[str]:
     elif node == 'reference_model':
         params.update(scenario=opts.scenario)
     elif node == 'controller':
-        params.update(algorithm=opts.algorithm)
+        params.update(algorithm=opts.algorithm, vehicle=_scenario_vehicle(opts.scenario))
     elif node == 'recorder':
         params = {}
         if opts.record:

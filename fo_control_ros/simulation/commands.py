@@ -54,7 +54,7 @@ def _progress(args):
 def _run_one(scenario, name, params, progress):
     from fo_control_ros.control import make_controller
     from .runner import run
-    ctrl = make_controller(name, params or None, dt=scenario.dt)
+    ctrl = make_controller(name, params or None, dt=scenario.dt, vehicle=scenario.vehicle)
     return run(scenario, ctrl, progress=progress, name=name)
 
 

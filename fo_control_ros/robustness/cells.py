@@ -1,0 +1,204 @@
+"""One cell of the robustness table as a pure function: evaluate_cell(spec) -> record.
+
+A spec is a plain dict (picklable, JSON-able) so any engine can map it (concurrent.futures here,
+a Dask campaign later):
+
+    controller   asc | dsac | fodsac | sac | pid (parameters from config/<controller>.yaml)
+    options      list of option names of VARIANT_OPTIONS (e.g. ['dob']); variant = '+'.join
+    params       extra parameter overrides (normalised values), optional
+    model        'ideal' | 'full' actuator model
+    maneuver     'thesis' | 'hard'
+    perturbation name (key of PERTURBATIONS, or 'a&b' for a combination)
+    duration     s; t_from (s, metrics window start)
+    dt           s (default 1e-3)
+    peak_u       [3] peak |u| of the nominal run (needed by the dead_zone perturbation)
+
+The record: controller, variant, model, maneuver, perturbation, combined, rms [3], ratio (None
+here; the table fills it from the nominal record), max_abs_e, saturated (fraction of samples
+with some axis at the vehicle's torque limit), diverged, gain_slope, peak_u [3], wall (s).
+"""
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+
+# perturbation name -> (description, family); the family keeps combinations meaningful
+PERTURBATIONS = {
+    'nominal': ('nominal Iris', 'none'),
+    'inertia_x0.5': ('true inertia 0.5 J', 'inertia'),
+    'inertia_x2': ('true inertia 2 J', 'inertia'),
+    'motor_lag_x2': ('motor time constants x2 (full model only acts)', 'lag'),
+    'input_delay_10ms': ('input delay 10 ms', 'delay'),
+    'input_delay_20ms': ('input delay 20 ms', 'delay'),
+    'input_delay_30ms': ('input delay 30 ms', 'delay'),
+    'dead_zone': ('asymmetric dead zone, break points 20 % / -50 % of nominal peak |u|, slopes 1.05', 'dead_zone'),
+    'gyro_noise_bias': ('gyro noise 0.02 rad/s per sample, bias (0.01, -0.01, 0.005) rad/s', 'sensor'),
+    'ref_freq_x2': ('reference frequencies x2', 'freq'),
+    'ref_freq_x3': ('reference frequencies x3', 'freq'),
+    'hand_push': ('extra hand pushes (pulses of 25-35 % of the torque limit)', 'push'),
+    'crazyflie': ('Crazyflie vehicle, same references (ratio to the Iris nominal)', 'vehicle'),
+}
+SINGLE = tuple(k for k in PERTURBATIONS if k != 'nominal')
+DIVERGED_ERROR = 1.0          # rad: a max |e| above this (or a non-finite state) counts as diverged
+
+
+def _thesis_setpoint(k):
+    return {'roll': {'type': 'sine', 'amplitude': 0.3, 'omega': 0.5 * k},
+            'pitch': {'type': 'sine', 'amplitude': 0.3, 'omega': 0.5 * k, 'phase': 1.0},
+            'yaw': 0.6}
+
+
+def _hard_setpoint(k, duration):
+    """Steps and faster sines (sim/scenarios/hard_maneuver.yaml); k scales the frequencies."""
+    period = 4.0 / k
+    times = [0.0] + [1.0 + i * period / 2 for i in range(int(duration * k / 2) + 1)]
+    vals = [0.0] + [0.35 * (1 if i % 2 == 0 else -1) for i in range(len(times) - 1)]
+    return {'roll': {'type': 'steps', 'times': times, 'values': vals},
+            'pitch': {'type': 'sine', 'amplitude': 0.3, 'omega': 2.0 * k, 'phase': 0.5},
+            'yaw': {'type': 'sine', 'amplitude': 0.4, 'omega': 1.0 * k}}
+
+
+def _push_scale(vehicle):
+    """Per-axis torque of a push of 'one Iris torque limit' on this vehicle: the Iris limit times
+    J / J_iris, i.e. the same angular acceleration (the Crazyflie's limit is 6x the Iris's in
+    angular acceleration; a push of a fraction of its own limit would be a 6x harder push)."""
+    from fo_control_ros.models.vehicle import load_vehicle
+    iris = load_vehicle('iris')
+    return [float(L * j / ji) for L, j, ji in zip(iris.torque_limit, np.diag(vehicle.inertia), np.diag(iris.inertia))]
+
+
+def _pushes(vehicle, t0, frac=(0.5, 0.4, 0.4)):
+    """Hand pushes as 0.2 s pulses: fractions of the Iris torque limit, in angular acceleration."""
+    L = _push_scale(vehicle)
+    return [{'type': 'pulse', 'torque': [frac[0] * L[0], 0.0, 0.0], 't0': t0, 'duration': 0.2},
+            {'type': 'pulse', 'torque': [0.0, -frac[1] * L[1], frac[2] * L[2]], 't0': t0 + 1.5, 'duration': 0.2}]
+
+
+def build_scenario(spec):
+    """The Scenario of a cell spec (see the module docstring)."""
+    from fo_control_ros.models.vehicle import load_vehicle
+    from fo_control_ros.simulation.scenario import scenario_from_dict
+    perts = spec['perturbation'].split('&')
+    for p in perts:
+        if p not in PERTURBATIONS:
+            raise ValueError(f'perturbation {p!r} unknown; accepted: {", ".join(PERTURBATIONS)} or a&b')
+    duration = float(spec['duration'])
+    vehicle = load_vehicle('crazyflie' if 'crazyflie' in perts else 'iris')
+    k = 3.0 if 'ref_freq_x3' in perts else (2.0 if 'ref_freq_x2' in perts else 1.0)
+    plant = {'actuator': spec['model'], 'disturbances': []}
+    if spec['maneuver'] == 'thesis':
+        setpoint = _thesis_setpoint(k)
+    elif spec['maneuver'] == 'hard':
+        setpoint = _hard_setpoint(k, duration)
+        # the reference model bounds the angular acceleration (~2 rad/s^2 per rad), so the torque
+        # share of the hard maneuver comes from rejecting pushes of 40-50 % of the torque limit
+        plant['disturbances'] += _pushes(vehicle, 0.4 * duration)
+    else:
+        raise ValueError(f"maneuver {spec['maneuver']!r} unknown; accepted: thesis, hard")
+    dt = float(spec.get('dt', 1e-3))
+    for p in perts:
+        if p.startswith('inertia_x'):
+            plant['inertia_scale'] = float(p[len('inertia_x'):])
+        elif p.startswith('input_delay_'):
+            plant['input_delay'] = round(float(p[len('input_delay_'):-2]) * 1e-3 / dt) * dt
+        elif p == 'dead_zone':
+            peak = spec.get('peak_u')
+            if peak is None:
+                raise ValueError('perturbation dead_zone needs peak_u (the nominal run\'s peak |u| per axis)')
+            plant['dead_zone'] = {'m_r': 1.05, 'm_l': 1.05, 'b_r': [0.2 * float(x) for x in peak],
+                                  'b_l': [-0.5 * float(x) for x in peak]}
+        elif p == 'gyro_noise_bias':
+            plant.update(gyro_noise=0.02, gyro_bias=[0.01, -0.01, 0.005], seed=1)
+        elif p == 'hand_push':
+            plant['disturbances'] += _pushes(vehicle, 0.7 * duration, (0.35, 0.3, 0.25))
+    sc = scenario_from_dict({'name': f"{spec['maneuver']}/{spec['perturbation']}", 'duration': duration, 'dt': dt,
+                             'vehicle': vehicle.path, 'setpoint': setpoint, 'plant': plant,
+                             'metrics': {'t_from': float(spec.get('t_from', min(5.0, duration / 2)))}})
+    if 'motor_lag_x2' in perts:
+        sc = replace(sc, vehicle=replace(sc.vehicle, tau_up=2 * sc.vehicle.tau_up, tau_down=2 * sc.vehicle.tau_down))
+    return sc
+
+
+def build_controller(spec, scenario):
+    """The controller of a cell: its parameter file, the variant's options, the spec's overrides,
+    built for the vehicle the scenario flies (the nominal vehicle, not the perturbed plant)."""
+    from fo_control_ros.control import make_controller
+    from fo_control_ros.models.vehicle import load_vehicle
+    params = {}
+    for opt in spec.get('options') or ():
+        params.update(option_params(spec['controller'], opt))
+    params.update(spec.get('params') or {})
+    nominal_vehicle = load_vehicle(scenario.vehicle.name)     # motor_lag_x2 is a plant perturbation
+    return make_controller(spec['controller'], params, dt=scenario.dt, vehicle=nominal_vehicle)
+
+
+# option name -> parameter overrides (filled where the option's component exists)
+VARIANT_OPTIONS = {}
+
+
+def option_params(controller, option):
+    try:
+        make = VARIANT_OPTIONS[option]
+    except KeyError:
+        raise ValueError(f'option {option!r} unknown; accepted: {", ".join(VARIANT_OPTIONS) or "none"}') from None
+    return make(controller)
+
+
+def variant_name(spec):
+    return '+'.join([spec['controller']] + list(spec.get('options') or ()))
+
+
+def gain_slope(t, diag, bound_floor=None, tail=0.25):
+    """Max over the integral gains K_I* of |slope| / scale over the last `tail` of the run (1/s):
+    slope of a least-squares line, scale = max(|final value|, 1e-3 * max |gain| of the run, 1e-12)."""
+    keys = [k for k in diag if k.startswith('K_I')]
+    if not keys:
+        return 0.0
+    n = len(t)
+    i0 = int(n * (1 - tail))
+    tt = t[i0:] - t[i0]
+    worst = 0.0
+    for k in keys:
+        g = diag[k]
+        if not np.all(np.isfinite(g[i0:])):
+            return float('inf')
+        slope = np.polyfit(tt, g[i0:], 1)[0]
+        scale = max(abs(g[-1]), 1e-3 * float(np.max(np.abs(g))), 1e-12)
+        worst = max(worst, abs(slope) / scale)
+    return float(worst)
+
+
+def evaluate_cell(spec: dict) -> dict:
+    """Fly one cell and return its record (module docstring). Pure: no files, no globals."""
+    from fo_control_ros.simulation.runner import run
+    t0 = time.perf_counter()
+    sc = build_scenario(spec)
+    ctrl = build_controller(spec, sc)
+    perts = spec['perturbation'].split('&')
+    rec = {'controller': spec['controller'], 'variant': variant_name(spec), 'model': spec['model'],
+           'maneuver': spec['maneuver'], 'perturbation': spec['perturbation'], 'combined': len(perts) > 1,
+           'duration': sc.duration}
+    with np.errstate(all='ignore'):
+        r = run(sc, ctrl)
+        m = r.t >= sc.t_from - 1e-9
+        e = r.error[m]
+        finite = bool(np.all(np.isfinite(e)))
+        rms = np.sqrt(np.mean(e ** 2, axis=0)) if finite else np.full(3, np.inf)
+        max_e = float(np.max(np.abs(e))) if finite else float('inf')
+        lim = np.asarray(r.torque_limit, float)
+        sat = float(np.mean(np.any(np.abs(r.u) >= lim * (1 - 1e-9), axis=1)))
+        rec.update(rms=[float(x) for x in rms], ratio=None, max_abs_e=max_e, saturated=sat,
+                   diverged=bool(not finite or max_e > DIVERGED_ERROR),
+                   gain_slope=gain_slope(r.t, r.diagnostics),
+                   peak_u=[float(x) for x in np.max(np.abs(r.u), axis=0)],
+                   physical={k: v for k, v in ctrl.physical().items() if k in ('torque_limit', 'gamma_i_e', 'k_i0_e',
+                                                                               'pfc_D', 'rate_p')},
+                   wall=time.perf_counter() - t0)
+    for k in ('rms',):
+        rec[k] = [x if math.isfinite(x) else 1e9 for x in rec[k]]
+    if not math.isfinite(rec['max_abs_e']):
+        rec['max_abs_e'] = 1e9
+    if not math.isfinite(rec['gain_slope']):
+        rec['gain_slope'] = 1e9
+    return rec

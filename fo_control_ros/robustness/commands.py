@@ -1,0 +1,35 @@
+"""`fo-control robustness [--quick] --output DIR`: the robustness table (docs/robustness.md)."""
+import os
+
+
+def register(sub):
+    p = sub.add_parser('robustness', help='robustness table: controllers x perturbations (JSON, CSV, heatmap)')
+    p.add_argument('--output', required=True, help='directory for robustness.json / .csv / .png')
+    p.add_argument('--quick', action='store_true', help='a small subset with short runs (seconds of CPU)')
+    p.add_argument('--workers', type=int, default=2, help='processes (default 2)')
+    p.add_argument('--duration', type=float, default=None, help='seconds per cell (default 20, quick 4)')
+    p.add_argument('--variants', default=None,
+                   help='comma list of variants, e.g. dsac,pid,asc+dob (default: the five controllers)')
+    p.set_defaults(func=_run)
+
+
+def _run(args):
+    from fo_control_ros.robustness.table import FULL, QUICK, run_table, summary, write_outputs
+    plan = dict(QUICK if args.quick else FULL)
+    if args.duration is not None:
+        if not args.duration > 0:
+            raise ValueError(f'--duration = {args.duration} refused; accepted: a number > 0 (s)')
+        plan['duration'] = args.duration
+        plan['t_from'] = min(plan['t_from'], args.duration / 3)
+    if args.variants:
+        plan['variants'] = [{'controller': v.split('+')[0], 'options': v.split('+')[1:]}
+                            for v in args.variants.split(',') if v]
+    if args.workers < 1:
+        raise ValueError(f'--workers = {args.workers} refused; accepted: an integer >= 1')
+    records = run_table(plan, workers=args.workers, log=lambda m: print(m, flush=True))
+    paths = write_outputs(records, args.output)
+    for line in summary(records):
+        print(line)
+    for k, v in paths.items():
+        print(f'{k}: {os.path.abspath(v)}')
+    return 0
