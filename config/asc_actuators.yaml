@@ -186,3 +186,27 @@ controller:
     leak_to: zero
     # no adaptation of K_I while |w| (the adaptation signal) is below this per axis (rad) a list of 3 numbers in [0, 1000]
     dead_band: [0.0, 0.0, 0.0]
+    # adaptive smooth dead-zone inverse (source 003 eqs 4-12, update eq. 28): slopes and break points estimated online from deadzone_m_*/b_* as initial guesses true or false (construction only)
+    deadzone_adaptive: false
+    # adaptation gain of the dead-zone estimates (1/(rad s)); the break point rate is this times the axis torque limit a list of 3 numbers in [0, 1e+06]
+    deadzone_gain: [2.0, 2.0, 2.0]
+    # error signal of the dead-zone update: e + this * e_dot (s) a number in [0, 10]
+    deadzone_rate_weight: 0.2
+    # disturbance observer on the Euler-rate channel (source 000 eqs 26-27, 55): 'none', 'integer', 'fractional' (order dob_order) or 'variable' (order dob_order + (1 - dob_order) e^(-t/1 s)) one of 'none', 'integer', 'fractional', 'variable' (construction only)
+    dob: none
+    # DOB gain c per axis (rad/s): bandwidth of the estimate a list of 3 numbers in [0.001, 10000] (construction only)
+    dob_bandwidth: [10.0, 10.0, 10.0]
+    # DOB fractional order q in (0, 1] a number in [0.001, 1] (construction only)
+    dob_order: 0.9
+    # fraction of the estimated disturbance torque J d_hat compensated a number in [0, 1]
+    dob_share: 1.0
+    # prescribed-performance error transformation (source 001 eqs 8-9): the law sees kappa P(t) eps(e / ...) instead of e = y_m - y, which grows without bound at the envelope true or false (construction only)
+    ppf: false
+    # settling time T of the performance function (s) a number in [0.001, 10000] (construction only)
+    ppf_T: 2.0
+    # final envelope fraction k_a in (0, 1) a number in [0.0001, 0.9999] (construction only)
+    ppf_k_a: 0.2
+    # settling-regulator exponent m (> 0.5) a number in [0.51, 100] (construction only)
+    ppf_m: 3.2
+    # envelope half-width kappa at t = 0 per axis (rad) a list of 3 numbers in [0.0001, 10] (construction only)
+    ppf_width: [0.5, 0.5, 0.5]

@@ -12,6 +12,8 @@ controller:
     algorithm: asc
     # physical values: u is a body-rate setpoint here, not a torque (no vehicle normalisation)
     scaling: none
+    # physical values: u is a body-rate setpoint here, not a torque (no vehicle normalisation)
+    scaling: none
     torque_limit: [3.8, 3.8, 3.5]
     output: angle
     pfc: first_order

@@ -1,6 +1,14 @@
 # SAC, simple adaptive control with full gain matrices (the baseline DSAC decentralises):
 # K_P = e_a r^T Gamma_P, K_I' = e_a r^T Gamma_I - K_I diag(sigma), u = (K_P + K_I) r, r = [e_a; x_m; u_m].
 # Active set: the thesis section 1.6 weights (as DSAC), y = a + a_dot.
+# DRIFT PROTECTION (docs/robustness.md), on in this file: projection bounds |K_Ie| <= 0.3 / 0.3 / 0.6 N m/rad
+#   per unit Iris inertia (the loop-delay margin: crossover K_e / J ~ 10 rad/s leaves phase for 30 ms delay plus
+#   twice the motor lag), |K_Ix| <= 0.3, |K_Iu| <= 0.25 (about 3x the model-matching gains J [-2, -3], 2 J of
+#   the reference model); warm start K_Ie(0) = 0.1 / 0.1 / 0.5 (the gains the thesis set reaches on the nominal
+#   flight); sigma leak 0.05 1/s toward K_I(0) (leak_to: initial; thesis eqs 1.54-1.57 leak toward 0, the
+#   unstable end for this plant). Measured (full actuators, thesis references, 8 s): 20 / 30 ms input delay
+#   RMS 6.0e-3 / 8.9e-3 rad with no saturation, where the unprotected thesis set limit-cycles at the torque limit
+#   (RMS 3.7e-2 / 5.3e-2, 56 % / 79 % saturated; K_Ie ran to 158); nominal RMS 3.3e-4 (6.6e-4 unprotected).
 controller:
   ros__parameters:
     algorithm: sac
@@ -51,31 +59,31 @@ controller:
     # integral adaptation weights Gamma_I for the output error e_a [0, 1e+09]
     gamma_i_e: [100.0, 100.0, 100.0]
     # sigma-modification leak of K_I for the output error e_a (1/s) [0, 10000]
-    sigma_e: [0.0, 0.0, 0.0]
+    sigma_e: [0.05, 0.05, 0.05]
     # initial integral gain K_I(0) for the output error e_a [-1e+06, 1e+06] (construction only)
-    k_i0_e: [0.0, 0.0, 0.0]
+    k_i0_e: [0.1, 0.1, 0.5]
     # projection bound |K_I| <= bound for the output error e_a [1e-09, 1e+09]
-    gain_bound_e: [1000.0, 1000.0, 1000.0]
+    gain_bound_e: [0.3, 0.3, 0.6]
     # proportional adaptation weights Gamma_P for the model state x_m (interleaved y_m, y_m_dot) [0, 1e+09]
     gamma_p_x: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
     # integral adaptation weights Gamma_I for the model state x_m (interleaved y_m, y_m_dot) [0, 1e+09]
     gamma_i_x: [100.0, 100.0, 100.0, 100.0, 100.0, 100.0]
     # sigma-modification leak of K_I for the model state x_m (interleaved y_m, y_m_dot) (1/s) [0, 10000]
-    sigma_x: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    sigma_x: [0.05, 0.05, 0.05, 0.05, 0.05, 0.05]
     # initial integral gain K_I(0) for the model state x_m (interleaved y_m, y_m_dot) [-1e+06, 1e+06] (construction only)
     k_i0_x: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     # projection bound |K_I| <= bound for the model state x_m (interleaved y_m, y_m_dot) [1e-09, 1e+09]
-    gain_bound_x: [1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0]
+    gain_bound_x: [0.3, 0.3, 0.3, 0.3, 0.3, 0.3]
     # proportional adaptation weights Gamma_P for the model input u_m [0, 1e+09]
     gamma_p_u: [1.0e-06, 1.0e-06, 1.0e-06]
     # integral adaptation weights Gamma_I for the model input u_m [0, 1e+09]
     gamma_i_u: [0.01, 0.01, 0.01]
     # sigma-modification leak of K_I for the model input u_m (1/s) [0, 10000]
-    sigma_u: [0.0, 0.0, 0.0]
+    sigma_u: [0.05, 0.05, 0.05]
     # initial integral gain K_I(0) for the model input u_m [-1e+06, 1e+06] (construction only)
     k_i0_u: [0.0, 0.0, 0.0]
     # projection bound |K_I| <= bound for the model input u_m [1e-09, 1e+09]
-    gain_bound_u: [1000.0, 1000.0, 1000.0]
+    gain_bound_u: [0.25, 0.25, 0.25]
     # nominal sensing + actuation delay of the loop (s), used by the PFC design check (Pade approximant) a number in [0, 1]
     nominal_loop_delay: 0.0
     # e-modification leak of K_I for the output error e_a, times |w| (1/(rad s)) a list of 3 numbers in [0, 1e+06]
@@ -85,6 +93,30 @@ controller:
     # e-modification leak of K_I for the model input u_m, times |w| (1/(rad s)) a list of 3 numbers in [0, 1e+06]
     emod_u: [0.0, 0.0, 0.0]
     # target of the sigma / e-modification leak: 'zero' (thesis eq. 1.57) or 'initial' (K_I is pulled back to K_I(0), the nominal stabilising gains) one of 'zero', 'initial'
-    leak_to: zero
+    leak_to: initial
     # no adaptation of K_I while |w| (the adaptation signal) is below this per axis (rad) a list of 3 numbers in [0, 1000]
     dead_band: [0.0, 0.0, 0.0]
+    # adaptive smooth dead-zone inverse (source 003 eqs 4-12, update eq. 28): slopes and break points estimated online from deadzone_m_*/b_* as initial guesses true or false (construction only)
+    deadzone_adaptive: false
+    # adaptation gain of the dead-zone estimates (1/(rad s)); the break point rate is this times the axis torque limit a list of 3 numbers in [0, 1e+06]
+    deadzone_gain: [2.0, 2.0, 2.0]
+    # error signal of the dead-zone update: e + this * e_dot (s) a number in [0, 10]
+    deadzone_rate_weight: 0.2
+    # disturbance observer on the Euler-rate channel (source 000 eqs 26-27, 55): 'none', 'integer', 'fractional' (order dob_order) or 'variable' (order dob_order + (1 - dob_order) e^(-t/1 s)) one of 'none', 'integer', 'fractional', 'variable' (construction only)
+    dob: none
+    # DOB gain c per axis (rad/s): bandwidth of the estimate a list of 3 numbers in [0.001, 10000] (construction only)
+    dob_bandwidth: [10.0, 10.0, 10.0]
+    # DOB fractional order q in (0, 1] a number in [0.001, 1] (construction only)
+    dob_order: 0.9
+    # fraction of the estimated disturbance torque J d_hat compensated a number in [0, 1]
+    dob_share: 1.0
+    # prescribed-performance error transformation (source 001 eqs 8-9): the law sees kappa P(t) eps(e / ...) instead of e = y_m - y, which grows without bound at the envelope true or false (construction only)
+    ppf: false
+    # settling time T of the performance function (s) a number in [0.001, 10000] (construction only)
+    ppf_T: 2.0
+    # final envelope fraction k_a in (0, 1) a number in [0.0001, 0.9999] (construction only)
+    ppf_k_a: 0.2
+    # settling-regulator exponent m (> 0.5) a number in [0.51, 100] (construction only)
+    ppf_m: 3.2
+    # envelope half-width kappa at t = 0 per axis (rad) a list of 3 numbers in [0.0001, 10] (construction only)
+    ppf_width: [0.5, 0.5, 0.5]

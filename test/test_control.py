@@ -52,7 +52,8 @@ def thesis_dsac_reference(params, dt, seq):
 
 def test_dsac_matches_the_thesis_matrix_form():
     p = load_params('dsac')
-    p.update(sigma_e=[0.3, 0.2, 0.1], sigma_x=[0.05] * 6, sigma_u=[0.5, 0.5, 0.5], torque_limit=[1e3] * 3)
+    # the thesis law itself: leak toward 0 (eq. 1.57), zero initial gains, no active projection
+    p.update(leak_to='zero', k_i0_e=[0.0] * 3, gain_bound_e=[1e3] * 3, gain_bound_x=[1e3] * 6, gain_bound_u=[1e3] * 3, sigma_e=[0.3, 0.2, 0.1], sigma_x=[0.05] * 6, sigma_u=[0.5, 0.5, 0.5], torque_limit=[1e3] * 3)
     seq = samples(400)
     ref = thesis_dsac_reference(p, 1e-3, seq)
     c = make_controller('dsac', p)
@@ -66,7 +67,7 @@ def test_dsac_matches_the_thesis_matrix_form():
 
 def test_sac_matches_full_matrix_law():
     p = load_params('sac')
-    p.update(torque_limit=[1e3] * 3, sigma_e=[0.1] * 3)
+    p.update(leak_to='zero', k_i0_e=[0.0] * 3, gain_bound_e=[1e3] * 3, gain_bound_x=[1e3] * 6, gain_bound_u=[1e3] * 3, torque_limit=[1e3] * 3, sigma_e=[0.1] * 3)
     seq = samples(300, seed=5)
     GP = np.array(p['gamma_p_e'] + p['gamma_p_x'] + p['gamma_p_u'])
     GI = np.array(p['gamma_i_e'] + p['gamma_i_x'] + p['gamma_i_u'])
@@ -92,7 +93,8 @@ def test_asc_reduces_to_dsac_when_T_and_Lambda_vanish():
                                       gamma_p_u=1e-6, gamma_i_e=100.0, gamma_i_s=100.0, gamma_i_x=100.0,
                                       gamma_i_u=1e-2))
     dsac = make_controller('dsac', dict(common, gamma_p_e=2.0, gamma_p_x=1.0, gamma_p_u=1e-6,
-                                        gamma_i_e=200.0, gamma_i_x=100.0, gamma_i_u=1e-2))
+                                        gamma_i_e=200.0, gamma_i_x=100.0, gamma_i_u=1e-2),
+                           defaults='code')     # the thesis law without the file's drift protection, as ASC here
     for s in samples(300):
         ua, ud = asc.step(*s), dsac.step(*s)
         assert np.allclose(ua.u, ud.u, rtol=1e-12, atol=1e-15)
@@ -101,7 +103,8 @@ def test_asc_reduces_to_dsac_when_T_and_Lambda_vanish():
 
 def test_sigma_modification_leaks_gains_like_exp():
     sigma = 2.0
-    c = make_controller('dsac', {'sigma_e': sigma, 'k_i0_e': [1.0, 0.5, -1.0]})
+    # thesis eq. 1.57 (leak toward 0, code defaults; the shipped file leaks toward K_I(0))
+    c = make_controller('dsac', {'sigma_e': sigma, 'k_i0_e': [1.0, 0.5, -1.0]}, defaults='code')
     z3, z6 = np.zeros(3), np.zeros(6)
     for k in range(1001):                       # zero error: only the leak acts
         d = c.step(k * 1e-3, z3, z3, z6, z3).diagnostics
@@ -171,7 +174,7 @@ def test_torque_saturation_flags(name):
 
 
 def test_gain_projection_bounds_and_flags():
-    c = make_controller('dsac', {'gain_bound_e': 0.05, 'gamma_i_e': 1e4})
+    c = make_controller('dsac', {'gain_bound_e': 0.05, 'gamma_i_e': 1e4}, defaults='code')
     big = np.array([0.2, 0.2, 0.2])
     for k in range(200):
         d = c.step(k * 1e-3, -big, np.zeros(3), np.zeros(6), np.zeros(3)).diagnostics
@@ -216,7 +219,7 @@ def test_set_param_takes_effect_next_step_and_refuses_bad_values():
         b.set_param('output', 'angle')
     with pytest.raises(ValueError, match='unknown parameter'):
         b.set_param('nope', 1.0)
-    assert b.params()['sigma_x'] == [0.0] * 6
+    assert b.params()['sigma_x'] == load_params('dsac')['sigma_x']     # the refused value left it unchanged
     p = make_controller('pid')
     p.set_param('att_p', [1.0, 2.0, 3.0])
     assert p.params()['att_p'] == [1.0, 2.0, 3.0]
@@ -226,7 +229,11 @@ def test_config_files_hold_every_parameter_and_match_code_defaults():
     for name, cls in CONTROLLERS.items():
         p = load_params(name)
         assert set(p) == {s.name for s in cls.PARAMS}, name
-        assert make_controller(name).params() == make_controller(name, defaults='code').params()
+        if name in ('asc', 'pid'):
+            assert make_controller(name).params() == make_controller(name, defaults='code').params()
+        else:       # the shipped DSAC-family files add drift protection to the thesis set (docs/robustness.md)
+            p = load_params(name)
+            assert p['leak_to'] == 'initial' and p['gain_bound_e'] == [0.3, 0.3, 0.6], name
     thesis = load_params('dsac')
     assert thesis['output'] == 'angle_plus_rate' and thesis['pfc'] == 'none'
     assert thesis['gamma_p_e'] == [1.0] * 3 and thesis['gamma_p_x'] == [1.0] * 6

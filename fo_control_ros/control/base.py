@@ -149,6 +149,26 @@ COMMON_PARAMS = (
     ParamSpec('deadzone_b_l', [0.0, 0.0, 0.0], 'dead-zone left break-point magnitude |b_l| per axis (N m)', 0.0, 1e4,
               unit='L'),
     ParamSpec('deadzone_smoothing', 0.01, 'smoothing width of the inverse (N m), 0 < eps', 1e-9, 1e3, unit='L'),
+    # --- options from the source papers (fo_control_ros/robust/), see control/options.py ---
+    ParamSpec('deadzone_adaptive', False, 'adaptive smooth dead-zone inverse (source 003 eqs 4-12, update eq. 28): '
+              'slopes and break points estimated online from deadzone_m_*/b_* as initial guesses', runtime=False),
+    ParamSpec('deadzone_gain', [2.0, 2.0, 2.0], 'adaptation gain of the dead-zone estimates (1/(rad s)); the break '
+              'point rate is this times the axis torque limit', 0.0, 1e6),
+    ParamSpec('deadzone_rate_weight', 0.2, 'error signal of the dead-zone update: e + this * e_dot (s)', 0.0, 10.0),
+    ParamSpec('dob', 'none', "disturbance observer on the Euler-rate channel (source 000 eqs 26-27, 55): 'none', "
+              "'integer', 'fractional' (order dob_order) or 'variable' (order dob_order + (1 - dob_order) e^(-t/1 s))",
+              choices=('none', 'integer', 'fractional', 'variable'), runtime=False),
+    ParamSpec('dob_bandwidth', [10.0, 10.0, 10.0], 'DOB gain c per axis (rad/s): bandwidth of the estimate', 1e-3, 1e4,
+              runtime=False),
+    ParamSpec('dob_order', 0.9, 'DOB fractional order q in (0, 1]', 1e-3, 1.0, runtime=False),
+    ParamSpec('dob_share', 1.0, 'fraction of the estimated disturbance torque J d_hat compensated', 0.0, 1.0),
+    ParamSpec('ppf', False, 'prescribed-performance error transformation (source 001 eqs 8-9): the law sees '
+              'kappa P(t) eps(e / ...) instead of e = y_m - y, which grows without bound at the envelope', runtime=False),
+    ParamSpec('ppf_T', 2.0, 'settling time T of the performance function (s)', 1e-3, 1e4, runtime=False),
+    ParamSpec('ppf_k_a', 0.2, 'final envelope fraction k_a in (0, 1)', 1e-4, 0.9999, runtime=False),
+    ParamSpec('ppf_m', 3.2, 'settling-regulator exponent m (> 0.5)', 0.51, 100.0, runtime=False),
+    ParamSpec('ppf_width', [0.5, 0.5, 0.5], 'envelope half-width kappa at t = 0 per axis (rad)', 1e-4, 10.0,
+              runtime=False),
 )
 
 
@@ -285,7 +305,7 @@ class Controller:
         self._configure_common()
         self._configure(changed=changed)
         # every normal sample's diagnostics: the law's, the saturation, [dead-zone inverse], faults
-        self._keys = tuple(self._law_keys) + _SAT_U + (_DZ if self._dz is not None else ()) + _FAULTS
+        self._keys = tuple(self._law_keys) + _SAT_U + (_DZ if self._dz is not None else ()) + self._opt_keys + _FAULTS
 
     def _configure_common(self):
         q = self.q
@@ -297,6 +317,8 @@ class Controller:
                                 b_r=np.array(q['deadzone_b_r']), b_l=-np.array(q['deadzone_b_l']))
             self._dz_eps = q['deadzone_smoothing']
             self._lim_arr = np.array(self._lim)
+        from fo_control_ros.control.options import configure_options
+        configure_options(self)
 
     _law_keys: tuple = ()
 
@@ -309,6 +331,8 @@ class Controller:
         self.faults = 0
         self._last_u = [0.0, 0.0, 0.0]
         self._last_diag = ((), [])          # (keys, values) of the last accepted sample
+        if self._opts is not None:
+            self._opts.reset()
         self._reset()
 
     def _reset(self):
@@ -337,7 +361,11 @@ class Controller:
         The offline runner calls it directly; step() is this plus the array/dict packaging."""
         # A sum is non-finite iff some element is NaN/Inf (or the finite values overflow, equally bad).
         res = None
+        opts = self._opts
         if math.isfinite(t + sum(yl) + sum(rl) + sum(xl) + sum(ul)):
+            y_true = yl
+            if opts is not None:
+                yl = opts.error_transform(t, yl, xl)        # prescribed performance: the law's y
             res = self._step(t, yl, rl, xl, ul)      # None: the law itself produced a non-finite value
         if res is None or not math.isfinite(sum(res[0])):
             self.faults += 1
@@ -348,6 +376,8 @@ class Controller:
                 keys, vals = _FAULTS, [float(self.faults), 1.0]
             return list(self._last_u), keys, vals
         v, vals = res
+        if opts is not None:
+            v = opts.add_compensation(t, v, rl)             # disturbance observer torque
         l0, l1, l2 = self._lim
         v0, v1, v2 = v
         s0 = s1 = s2 = 0.0                # saturation flags
@@ -369,6 +399,8 @@ class Controller:
         if self._dz is not None:          # pre-compensate the dead zone, then the actuator limit again
             u = np.clip(self._dz.inverse(np.array(u), self._dz_eps), -self._lim_arr, self._lim_arr).tolist()
             vals += u
+        if opts is not None:
+            u = opts.after_output(t, u, y_true, rl, xl, vals)    # adaptive dead-zone inverse, DOB input
         vals += (float(self.faults), 0.0)
         keys = self._keys
         self._last_u = u

@@ -133,8 +133,14 @@ def build_controller(spec, scenario):
     return make_controller(spec['controller'], params, dt=scenario.dt, vehicle=nominal_vehicle)
 
 
-# option name -> parameter overrides (filled where the option's component exists)
-VARIANT_OPTIONS = {}
+# option name -> parameter overrides (control/options.py; components in fo_control_ros/robust/)
+VARIANT_OPTIONS = {
+    'dob': lambda c: {'dob': 'integer'},                # disturbance observer, integer order
+    'fodob': lambda c: {'dob': 'fractional'},           # fractional order 0.9
+    'vodob': lambda c: {'dob': 'variable'},             # variable order 1 -> 0.9
+    'adzi': lambda c: {'deadzone_adaptive': True},      # adaptive smooth dead-zone inverse
+    'ppf': lambda c: {'ppf': True},                     # prescribed-performance error transformation
+}
 
 
 def option_params(controller, option):

@@ -1,0 +1,166 @@
+"""Vehicle-aware parameters, the delay-aware PFC check, drift protection, the papers' options on
+the quadrotor controllers, and the `fo-control robustness` table (quick subsets: short runs)."""
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+from fo_control_ros.control import make_controller
+from fo_control_ros.models.pfc import PFCRejected
+from fo_control_ros.models.vehicle import load_vehicle
+from fo_control_ros.robustness.cells import build_scenario, evaluate_cell
+from fo_control_ros.simulation.runner import run
+
+KEYS = {'controller', 'variant', 'model', 'maneuver', 'perturbation', 'combined', 'rms', 'ratio', 'max_abs_e',
+        'saturated', 'diverged', 'gain_slope'}
+
+
+def _spec(controller, pert, model='full', maneuver='thesis', duration=4.0, t_from=1.5, **kw):
+    return dict(controller=controller, model=model, maneuver=maneuver, perturbation=pert, duration=duration,
+                t_from=t_from, **kw)
+
+
+def test_controllers_are_built_for_the_vehicle_they_fly():
+    iris, cf = load_vehicle('iris'), load_vehicle('crazyflie')
+    ratio = np.diag(cf.inertia) / np.diag(iris.inertia)
+    for name in ('asc', 'dsac', 'fodsac', 'sac', 'pid'):
+        a, b = make_controller(name), make_controller(name, vehicle='crazyflie')
+        assert np.allclose(b.physical()['torque_limit'], cf.torque_limit, rtol=1e-6), name
+        assert np.allclose(a.physical()['torque_limit'], iris.torque_limit, rtol=1e-6), name
+        assert a.params() == b.params(), 'the file values are vehicle-independent'
+    p = make_controller('pid', vehicle='crazyflie').physical()
+    assert np.allclose(p['rate_p'], np.array(make_controller('pid').physical()['rate_p']) * ratio)
+    d = make_controller('asc', vehicle=cf).physical()
+    assert np.allclose(d['pfc_D'], np.array(make_controller('asc').physical()['pfc_D']) / ratio)
+    assert np.allclose(d['nominal_inertia'], np.diag(cf.inertia))
+    assert math.isclose(d['nominal_actuator_lag'], max(cf.tau_up, cf.tau_down))
+    # saturation flags use the real limit: a large error saturates at the Crazyflie's limit
+    c = make_controller('pid', {'rate_p': [100.0] * 3}, vehicle=cf)
+    out = c.step(0.0, np.array([0.5, 0.5, 0.5]), np.zeros(3), np.zeros(6), np.zeros(3))
+    assert np.allclose(np.abs(out.u), cf.torque_limit) and out.diagnostics['sat.roll'] == 1.0
+
+
+def test_one_normalised_asc_file_flies_the_crazyflie_within_2x_of_the_iris():
+    rms = {}
+    for pert in ('nominal', 'crazyflie'):
+        r = evaluate_cell(_spec('asc', pert, model='ideal', duration=8.0, t_from=3.0))
+        assert not r['diverged']
+        rms[pert] = max(r['rms'])
+    print(f"asc.yaml thesis references, ideal actuators: Iris RMS {rms['nominal']:.3e}, Crazyflie {rms['crazyflie']:.3e}")
+    assert rms['crazyflie'] <= 2.0 * rms['nominal']
+
+
+def test_pfc_design_takes_the_loop_delay_into_account():
+    base = {'output': 'angle', 'pfc': 'first_order', 'pfc_D': [0.02] * 3, 'pfc_s0': [20.0] * 3}
+    make_controller('dsac', base)                                 # fine without delay
+    with pytest.raises(PFCRejected, match=r'not minimum-phase.*loop delay 0.03 s'):
+        make_controller('dsac', dict(base, nominal_loop_delay=0.03))
+    # a PFC that dominates the plant where the delay turns the phase passes the same check
+    make_controller('dsac', dict(base, nominal_loop_delay=0.03, pfc_D=[0.3] * 3, pfc_s0=[5.0] * 3))
+
+
+def _flat_step(c, k, e=0.0):
+    return c.step(k * 1e-3, np.array([0.0, 0.0, 0.0]), np.zeros(3), np.array([e, 0, 0, 0, 0, 0.0]), np.zeros(3))
+
+
+def test_leakage_pulls_the_gains_back_to_their_initial_values():
+    p = {'k_i0_e': [0.2, 0.2, 0.2], 'sigma_e': [1.0] * 3, 'leak_to': 'initial', 'gamma_i_e': [100.0] * 3}
+    c = make_controller('dsac', p)
+    for k in range(300):                       # excite: the gain grows from 0.2
+        _flat_step(c, k, 0.05)
+    grown = c.gains()['e'][0]
+    assert grown > 0.25
+    for k in range(300, 2300):                 # no error: K_I relaxes toward K_I(0) = 0.2 at rate sigma
+        _flat_step(c, k, 0.0)
+    after = c.gains()['e'][0]
+    expected = 0.2 + (grown - 0.2) * math.exp(-1.0 * 2.0)
+    assert abs(after - expected) < 0.02 * (grown - 0.2)
+    z = make_controller('dsac', dict(p, leak_to='zero'))        # thesis eq. 1.57: toward 0
+    for k in range(2000):
+        _flat_step(z, k, 0.0)
+    assert abs(z.gains()['e'][0] - 0.2 * math.exp(-2.0)) < 1e-3
+
+
+def test_dead_band_stops_adaptation_inside_the_band():
+    c = make_controller('dsac', {'dead_band': [0.01] * 3}, defaults='code')
+    for k in range(200):
+        _flat_step(c, k, 0.005)               # |e| (y = a + a_dot: e = y_m) below the band
+    assert c.gains()['e'][0] == 0.0
+    for k in range(200, 400):
+        _flat_step(c, k, 0.02)
+    assert c.gains()['e'][0] > 0.0
+
+
+def test_disturbance_observer_estimates_a_constant_torque():
+    """A constant 0.3 N m roll disturbance: J d_hat of the integer and fractional DOBs approaches it."""
+    from fo_control_ros.simulation.scenario import scenario_from_dict
+    sc = scenario_from_dict({'name': 'dist', 'duration': 3.0, 'vehicle': 'iris',
+                             'plant': {'actuator': 'ideal', 'disturbances': [{'type': 'constant', 'torque': [0.3, 0, 0]}]}})
+    for kind, tol in (('integer', 0.02), ('fractional', 0.06)):
+        r = run(sc, make_controller('pid', {'dob': kind}, vehicle=sc.vehicle))
+        est = r.diagnostics['dob.roll'][-500:].mean()
+        print(f'DOB {kind}: J d_hat roll {est:.4f} N m (true disturbance 0.3 N m)')
+        assert abs(est - 0.3) < tol, kind
+
+
+def test_adaptive_deadzone_inverse_learns_the_break_points():
+    dz = {'m_r': 1.05, 'm_l': 1.05, 'b_r': 0.01, 'b_l': -0.02}
+    from fo_control_ros.simulation.scenario import scenario_from_dict
+    sc = scenario_from_dict({'name': 'dz', 'duration': 8.0, 'vehicle': 'iris',
+                             'setpoint': {'roll': {'type': 'sine', 'amplitude': 0.3, 'omega': 3.0}},
+                             'plant': {'actuator': 'ideal', 'dead_zone': dz}})
+    plain = run(sc, make_controller('pid'))
+    adz = run(sc, make_controller('pid', {'deadzone_adaptive': True, 'deadzone_gain': [20.0] * 3}))
+    br, bl = adz.diagnostics['dz_br.roll'][-1], adz.diagnostics['dz_bl.roll'][-1]
+    e0 = np.sqrt(np.mean(plain.error[4000:, 0] ** 2))
+    e1 = np.sqrt(np.mean(adz.error[4000:, 0] ** 2))
+    print(f'adaptive dead-zone inverse: b_r {br:.4f} (true 0.01), b_l {bl:.4f} (true -0.02), roll RMS {e1:.3e} vs {e0:.3e}')
+    assert br > 0.003 and bl < -0.006
+    assert e1 < 0.7 * e0
+
+
+def test_prescribed_performance_keeps_more_of_the_error_inside_the_envelope():
+    from fo_control_ros.robust.ppf import PerformanceFunction
+    p = {'ppf': True, 'ppf_width': [0.1] * 3, 'ppf_T': 2.0, 'ppf_k_a': 0.5}
+    sc = build_scenario(_spec('dsac', 'nominal', maneuver='hard', duration=5.0))
+    pf = PerformanceFunction(T=2.0, k_a=0.5, m=3.2, kappa_low=0.1, kappa_high=0.1)
+    frac = {}
+    for name, params in (('plain', {}), ('ppf', p)):
+        r = run(sc, make_controller('dsac', params, vehicle=sc.vehicle))
+        env = 0.1 * pf.value(r.t)
+        frac[name] = float((np.abs(r.error) < env[:, None]).mean())
+        assert np.all(np.isfinite(r.error))
+    print(f'fraction of samples inside the envelope: {frac}')
+    assert frac['ppf'] > frac['plain']
+
+
+def test_cell_is_a_pure_function_with_the_table_keys():
+    s = _spec('dsac', 'input_delay_10ms', options=['dob'], duration=2.0, t_from=1.0)
+    a, b = evaluate_cell(s), evaluate_cell(dict(s))
+    assert KEYS <= set(a) and a['variant'] == 'dsac+dob' and not a['combined']
+    a.pop('wall'), b.pop('wall')
+    assert a == b
+    json.dumps(a)
+    with pytest.raises(ValueError, match='dead_zone needs peak_u'):
+        evaluate_cell(_spec('pid', 'dead_zone'))
+    with pytest.raises(ValueError, match="perturbation 'nope' unknown"):
+        evaluate_cell(_spec('pid', 'nope'))
+
+
+def test_robustness_quick_command_writes_the_table(tmp_path):
+    from fo_control_ros.cli import main
+    assert main(['robustness', '--quick', '--workers', '2', '--output', str(tmp_path)]) == 0
+    recs = json.loads((tmp_path / 'robustness.json').read_text())
+    assert recs and all(KEYS <= set(r) for r in recs)
+    nom = {(r['variant'], r['model'], r['maneuver']): r['rms'] for r in recs if r['perturbation'] == 'nominal'}
+    for r in recs:
+        base = nom[(r['variant'], r['model'], r['maneuver'])]
+        assert math.isclose(r['ratio'], max(a / b for a, b in zip(r['rms'], base)), rel_tol=1e-9)
+        assert 0.0 <= r['saturated'] <= 1.0 and len(r['rms']) == 3
+    assert any(r['combined'] for r in recs) and {r['variant'] for r in recs} == {'dsac', 'pid'}
+    with open(tmp_path / 'robustness.csv') as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == len(recs) and float(rows[0]['ratio']) == pytest.approx(recs[0]['ratio'], rel=1e-5)
+    assert (tmp_path / 'robustness.png').read_bytes()[:4] == b'\x89PNG'
