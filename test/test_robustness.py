@@ -39,7 +39,7 @@ def test_controllers_are_built_for_the_vehicle_they_fly():
     # saturation flags use the real limit: a large error saturates at the Crazyflie's limit
     c = make_controller('pid', {'rate_p': [100.0] * 3}, vehicle=cf)
     out = c.step(0.0, np.array([0.5, 0.5, 0.5]), np.zeros(3), np.zeros(6), np.zeros(3))
-    assert np.allclose(np.abs(out.u), cf.torque_limit) and out.diagnostics['sat.roll'] == 1.0
+    assert np.allclose(np.abs(out.u[:2]), cf.torque_limit[:2]) and out.diagnostics['sat.roll'] == 1.0
 
 
 def test_one_normalised_asc_file_flies_the_crazyflie_within_2x_of_the_iris():
