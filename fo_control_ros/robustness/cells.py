@@ -155,23 +155,28 @@ def variant_name(spec):
     return '+'.join([spec['controller']] + list(spec.get('options') or ()))
 
 
-def gain_slope(t, diag, bound_floor=None, tail=0.25):
-    """Max over the integral gains K_I* of |slope| / scale over the last `tail` of the run (1/s):
-    slope of a least-squares line, scale = max(|final value|, 1e-3 * max |gain| of the run, 1e-12)."""
+def gain_slope(t, diag, tail=0.25):
+    """Max over the integral gains K_I* of the relative drift rate at the end of the run (1/s):
+    |mean over the last `tail` of the run - mean over the `tail` before| / (tail duration) / scale,
+    scale = max(|mean over the last tail|, 0.05 max |gain| over the run, 1e-12). Means over windows
+    (not a line fit) so a gain that oscillates with a periodic reference but does not drift reads ~0;
+    the floor keeps gains that sit near zero from dividing by ~0."""
     keys = [k for k in diag if k.startswith('K_I')]
     if not keys:
         return 0.0
     n = len(t)
-    i0 = int(n * (1 - tail))
-    tt = t[i0:] - t[i0]
+    m = max(1, int(n * tail))
+    if 2 * m > n:
+        return float('nan')
+    span = float(t[-1] - t[-m]) + float(t[1] - t[0])
     worst = 0.0
     for k in keys:
         g = diag[k]
-        if not np.all(np.isfinite(g[i0:])):
+        if not np.all(np.isfinite(g)):
             return float('inf')
-        slope = np.polyfit(tt, g[i0:], 1)[0]
-        scale = max(abs(g[-1]), 1e-3 * float(np.max(np.abs(g))), 1e-12)
-        worst = max(worst, abs(slope) / scale)
+        last, before = float(np.mean(g[-m:])), float(np.mean(g[-2 * m:-m]))
+        scale = max(abs(last), 0.05 * float(np.max(np.abs(g))), 1e-12)
+        worst = max(worst, abs(last - before) / span / scale)
     return float(worst)
 
 
