@@ -14,6 +14,7 @@ from geometry_msgs.msg import Vector3Stamped
 from diagnostic_msgs.msg import DiagnosticArray
 
 from fo_control_ros.nodes import common as c
+from fo_control_ros.topics import CONTROLLER, find_status, status_values
 
 
 def monitor_qos(mode: str) -> QoSProfile:
@@ -88,10 +89,12 @@ class Monitor:
             self.torque_by_stamp[ns] = u
 
     def _on_diag(self, msg):
-        st = msg.status[0] if msg.status else None
+        st = find_status(msg, CONTROLLER)   # /diagnostics also carries the plant's and others'
+        if st is None:
+            return
         with self.lock:
-            self.diagnostics.append((time.monotonic(), st.level[0] if st else 0, st.message if st else '',
-                                     c.diagnostics_dict(msg), c.stamp_to_ns(msg.header.stamp)))
+            self.diagnostics.append((time.monotonic(), st.level[0], st.message,
+                                     status_values(st), c.stamp_to_ns(msg.header.stamp)))
 
     # -- results
     def wait_for(self, predicate, timeout):
@@ -118,7 +121,7 @@ class Monitor:
         so the offline metrics and plots apply. Controller diagnostics (published every N steps) are
         held between their samples."""
         from fo_control_ros.models.kinematics import euler_rates
-        from fo_control_ros.simulation.runner import RunResult
+        from fo_control_ros.result import RunResult
         with self.lock:
             stamps = sorted(s for s in self.attitude if s in self.imu and s in self.reference
                             and s in self.torque_by_stamp and self.reference[s][0] is not None)
@@ -142,11 +145,3 @@ class Monitor:
         return RunResult(t=t, angles=y, y_rate=euler_rates(y, w) if len(y) else y, x_m=x_m, u_m=u_m, u=u,
                          diagnostics=hist, name=name, scenario=scenario)
 
-
-def rms_error(t, y, y_m, t_from=5.0):
-    """Per-axis RMS of y_m - y over t >= t_from (t relative to the first sample), and the total norm RMS."""
-    t = np.asarray(t) - (t[0] if len(t) else 0.0)
-    sel = t >= t_from
-    e = (np.asarray(y_m) - np.asarray(y))[sel]
-    per_axis = np.sqrt(np.mean(e ** 2, axis=0))
-    return per_axis, float(np.sqrt(np.mean(np.sum(e ** 2, axis=1))))
