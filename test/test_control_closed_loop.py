@@ -114,9 +114,9 @@ def test_adaptive_beats_fixed_pid_with_doubled_inertia_and_dead_zone():
     assert total[best] < total['pid']
     assert np.all(metrics[best]['rms'] < metrics['pid']['rms']), 'on every axis'
     for n, m in metrics.items():
-        # DSAC's shipped file bounds |K_Ie| for the loop-delay margin (config/dsac.yaml): against a dead zone
-        # of 10 % of the torque limit without a compensator that costs it ~0.21 rad RMS (dsac+dob: 0.02)
-        assert m['finite'] and np.all(m['rms'] < (0.25 if n == 'dsac' else 0.2)), n
+        # the shipped DSAC / FO-DSAC files bound |K_Ie| for the loop-delay margin (config/dsac.yaml): against
+        # a dead zone of 10 % of the torque limit without a compensator that costs them ~0.21 rad RMS
+        assert m['finite'] and np.all(m['rms'] < (0.25 if n in ('dsac', 'fodsac') else 0.2)), n
 
 
 def test_deadzone_inverse_precompensator_recovers_tracking_on_the_robustness_case():

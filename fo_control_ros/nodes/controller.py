@@ -108,7 +108,7 @@ class ControllerNode(Node):
         self.controller = control.make_controller(self.algorithm, cp, self.dt, vehicle=p['vehicle'])
         if self.controller.vehicle is not None:     # the physical values the normalised file gave
             q = self.controller.physical()
-            self.get_logger().info(f'{self.algorithm} for vehicle {self.controller.vehicle.name}: ' + ', '.join(
+            self.get_logger().debug(f'{self.algorithm} for vehicle {self.controller.vehicle.name}: ' + ', '.join(
                 f'{k}={q[k]}' for k in ('torque_limit', 'gamma_i_e', 'k_i0_e', 'pfc_D', 'rate_p') if k in q))
         scenario = self.node_params.value('scenario')
         if scenario:
