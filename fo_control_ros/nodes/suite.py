@@ -49,6 +49,13 @@ def _value(v) -> str:
     return str(v)
 
 
+def _scenario_vehicle(scenario: str) -> str:
+    """The vehicle file of a scenario: the controller is built for the vehicle the plant flies."""
+    from fo_control_ros.simulation.scenario import load_scenario
+    v = load_scenario(scenario).vehicle
+    return v.path or v.name
+
+
 def node_parameters(node: str, opts: SuiteOptions) -> Tuple[List[str], Dict[str, object]]:
     """The parameters of one node of the suite: (parameter files in order, this run's choices).
 
@@ -69,7 +76,7 @@ def node_parameters(node: str, opts: SuiteOptions) -> Tuple[List[str], Dict[str,
     elif node == 'reference_model':
         params.update(scenario=opts.scenario)
     elif node == 'controller':
-        params.update(algorithm=opts.algorithm, scenario=opts.scenario)
+        params.update(algorithm=opts.algorithm, scenario=opts.scenario, vehicle=_scenario_vehicle(opts.scenario))
     elif node == 'mavlink_bridge':
         del params['rate']  # it streams at its own setpoint_rate
     elif node == 'recorder':
