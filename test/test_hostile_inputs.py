@@ -243,10 +243,10 @@ def test_plant_refuses_arbitrary_stamps_times_out_commands_and_stops_when_diverg
         stopped = time.monotonic()
         assert probe.wait(lambda p: any(tr > stopped and d.get('command_timeout.active') == 1.0 and lvl == 2
                                         for tr, lvl, msg, d in p.diag), 5)
-        time.sleep(0.3)
+        # enough samples after the timeout, however slowly a busy machine delivers them
+        assert probe.wait(lambda p: sum(1 for tr, _ in p.rates if tr > stopped + 0.5) > 10, 60)
         with probe.lock:
             late = [(tr, w[0]) for tr, w in probe.rates if tr > stopped + 0.5]
-        assert len(late) > 10
         spin_up = late[-1][1] - late[0][1]
         # zero torque: the roll rate no longer grows (held 0.02 N m would add > 0.1 rad/s here)
         assert abs(spin_up) < 0.02, spin_up

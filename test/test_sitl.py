@@ -307,9 +307,13 @@ def test_signing_unsigned_setpoint_ignored_signed_obeyed():
             for _ in range(50):
                 c.mav.set_attitude_target_send(0, 1, 1, 0x80, [1, 0, 0, 0], 0.5, 0, 0, 0.5)
             c.mav.command_long_send(1, 1, D.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
-        time.sleep(0.3)
+        # counted however slowly a busy machine reads them (51 from `unsigned` + its heartbeat)
+        end = time.monotonic() + 30
+        while time.monotonic() < end and (v.counters['unsigned_rejected'] < 52
+                                          or v.counters['bad_signature'] < 52):
+            time.sleep(0.05)
         assert v.counters['setpoints_rate'] == 0 and not v.armed
-        assert v.counters['unsigned_rejected'] >= 52           # 51 from `unsigned` + its heartbeat
+        assert v.counters['unsigned_rejected'] >= 52
         assert v.counters['bad_signature'] >= 52
         # Correctly signed: accepted, OFFBOARD, armed, and the commanded rate is flown.
         stream_rates(signed, 1.1, vehicle=v)
@@ -319,12 +323,14 @@ def test_signing_unsigned_setpoint_ignored_signed_obeyed():
         assert v.state()['body_rates'][0] == pytest.approx(0.5, abs=0.05)
         # Spoofed unsigned opposite command while signed ones continue: ignored.
         before = v.counters['unsigned_rejected']
-        t_end = time.monotonic() + 1.0
-        while time.monotonic() < t_end:
+        for _ in range(60):
             unsigned.mav.set_attitude_target_send(0, 1, 1, 0x80, [1, 0, 0, 0], -0.5, 0, 0, 0.5)
             signed.mav.set_attitude_target_send(0, 1, 1, 0x80, [1, 0, 0, 0], 0.5, 0, 0, 0.5)
             time.sleep(0.01)
-        assert v.counters['unsigned_rejected'] - before >= 50
+        end = time.monotonic() + 30   # a count of frames sent, not of a time window
+        while time.monotonic() < end and v.counters['unsigned_rejected'] - before < 60:
+            time.sleep(0.05)
+        assert v.counters['unsigned_rejected'] - before >= 60
         assert v.state()['body_rates'][0] == pytest.approx(0.5, abs=0.05)
     finally:
         for c in (signed, unsigned, wrong):
