@@ -64,7 +64,11 @@ def build_cell(spec: dict):
     """(scenario, controller, t_from) of a cell, as the runner takes them."""
     from fo_control_ros.control import make_controller
     scenario = build_scenario(spec['scenario_data'])
-    controller = make_controller(spec['algorithm'], spec['params'], dt=scenario.dt, defaults='code')
+    # built for the airframe it flies, as filed: a motor-lag scale perturbs the plant, not what the
+    # controller is told about it
+    nominal = {k: v for k, v in spec['scenario_data'].items() if k != '_scale'}
+    controller = make_controller(spec['algorithm'], spec['params'], dt=scenario.dt, defaults='code',
+                                 vehicle=build_scenario(nominal).vehicle)
     t_from = spec.get('t_from')
     if t_from is None:
         t_from = scenario.t_from
