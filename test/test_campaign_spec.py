@@ -113,7 +113,8 @@ def test_shipped_campaigns_load():
     smoke = load_campaign('smoke')
     assert 30 <= len(smoke.cells) <= 100
     rob = load_campaign('robustness')
-    assert {c for c in rob.controllers} == {'asc', 'dsac', 'fodsac', 'sac', 'pid'}
+    assert {c['algorithm'] for c in rob.controllers.values()} == {'asc', 'dsac', 'fodsac', 'sac', 'pid'}
+    assert rob.controllers['asc_actuators']['params'] != rob.controllers['asc']['params']
     groups = {p[1] for p in rob.perturbations}
     for g in ('nominal', 'inertia', 'motor_lag_x2', 'input_delay', 'dead_zone', 'gyro_noise', 'gyro_bias',
               'frequency', 'hand_push', 'crazyflie'):

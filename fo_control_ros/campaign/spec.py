@@ -157,7 +157,7 @@ def controller_entry(entry, label: str, key: str) -> dict:
         controller_class(algo)
     except ValueError as exc:
         raise ConfigError(join(key, 'algorithm'), str(exc)) from None
-    pfile = entry.get('params_file')
+    pfile = _params_path(entry.get('params_file'))
     try:
         params = load_params(algo, pfile) if pfile else (load_params(algo) if _has_default(algo) else {})
     except (ValueError, FileNotFoundError, OSError) as exc:
@@ -170,6 +170,19 @@ def controller_entry(entry, label: str, key: str) -> dict:
     except ValueError as exc:
         raise ConfigError(join(key, 'params'), str(exc)) from None
     return {'algorithm': algo, 'params_file': pfile, 'params': _plain(params)}
+
+
+def _params_path(pfile):
+    """A parameter file as given, or else inside the installed share/ (config/x.yaml of a shipped campaign)."""
+    import os
+    if not pfile or os.path.isabs(str(pfile)) or os.path.isfile(str(pfile)):
+        return pfile
+    from fo_control_ros.paths import share_path
+    try:
+        shared = share_path(*str(pfile).split('/'))
+    except FileNotFoundError:
+        return pfile
+    return shared if os.path.isfile(shared) else pfile
 
 
 def _has_default(algo) -> bool:

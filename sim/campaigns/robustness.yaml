@@ -1,7 +1,7 @@
 # The robustness table of the adaptive controllers against the PID: every controller with its shipped
-# parameter file, on the thesis references (ideal actuators, the thesis model) and on the attitude
-# steps (full actuator chain: mixer, rotor limits, motor lag), under each perturbation alone and the
-# combined pairs. 10 Monte Carlo seeds (the noise generator; the other perturbations are
+# parameter file (ASC twice: asc.yaml, tuned on the thesis model, and asc_actuators.yaml), on the
+# thesis references (ideal actuators, the thesis model) and on the attitude steps (full actuator
+# chain: mixer, rotor limits, motor lag), under each perturbation alone and the combined pairs. 10 Monte Carlo seeds (the noise generator; the other perturbations are
 # deterministic). The report divides each cell's RMS by the same controller's nominal RMS.
 #
 # What the scenario schema expresses directly: inertia (plant.inertia_scale), input delay, gyro
@@ -12,9 +12,10 @@
 # |u| per axis on the thesis references (2.26e-3, 1.33e-2, 5.34e-2 N m), slopes 1.05 (source 003
 # example 1); the schema takes fixed break points, so it is the same dead zone for every controller.
 name: robustness
-description: 5 controllers x 2 maneuvers x 20 perturbations x 10 seeds, ratio to each controller's nominal RMS
+description: 5 controllers (6 parameter sets) x 2 maneuvers x 16-18 perturbations x 10 seeds, ratio to each controller's nominal RMS
 controllers:
   asc: {}
+  asc_actuators: {algorithm: asc, params_file: config/asc_actuators.yaml}   # ASC for the motor lag
   dsac: {}
   fodsac: {}
   sac: {}
@@ -36,8 +37,9 @@ perturbations:
     set: {plant.gyro_noise: 0.005}
   - name: gyro_bias
     set: {plant.gyro_bias: [0.002, -0.001, 0.0015]}
-  - name: frequency
+  - name: frequency                # the sine references only (faster steps just end earlier)
     grid: {scale.frequency: [2.0, 3.0]}
+    scenarios: [thesis_tracking]
   - name: hand_push
     set:
       plant.disturbances:
