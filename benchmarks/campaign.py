@@ -8,8 +8,8 @@
 2. Overhead per cell against a 20 s cell: on 1 worker, (wall of the batch - sum of the cells' own
    run time measured inside the worker) / cells, divided by the run time of that 20 s cell. Aim < 5 %.
 3. Projection for sim/campaigns/robustness.yaml: one run per (controller, scenario, actuator) class
-   measured here, times the number of cells of each class, divided by N cores at the 2-worker
-   efficiency measured in 1.; printed for 2, 16 and 64 cores.
+   measured here, times the number of cells of each class, divided by N cores busy as the 2
+   workers of 1. were (cells' own run time / (workers x wall)); printed for 2, 16 and 64 cores.
 The machine may be shared: the load average is printed with every figure; ratios come from one run.
 """
 import argparse
@@ -66,16 +66,18 @@ def main():
     cells, names = cells_for(args.duration, args.cells)
     for c in cells[:2]:                        # warm the imports of this process (not measured)
         run_cell(dict(c, scenario_data=dict(c['scenario_data'], duration=0.1)))
-    rate = {}
+    rate, eff_n = {}, {}
     for n in (1, 2):
         with dask_client(workers=n, log=lambda *_: None) as client:
             client.run(lambda: __import__('fo_control_ros.campaign.cell'))     # imports done before timing
             best = min(batch(client, cells, names) for _ in range(args.repeat))
         rate[n] = len(cells) / best[0]
+        eff_n[n] = best[1] / (n * best[0])       # busy fraction of the workers: load-independent
         print(f'{n} worker(s): {len(cells)} cells of {args.duration:g} s in {best[0]:.2f} s = {rate[n]:.2f} cells/s '
-              f'(cells own run time {best[1]:.2f} s); load {load()}')
+              f'(cells own run time {best[1]:.2f} s, workers busy {100 * eff_n[n]:.0f} %); load {load()}')
     speedup = rate[2] / rate[1]
-    print(f'2 workers / 1 worker: {speedup:.2f}x (aim >= 1.8x)')
+    print(f'2 workers / 1 worker: {speedup:.2f}x (aim >= 1.8x); at equal cell cost (busy fractions) '
+          f'{2 * eff_n[2] / eff_n[1]:.2f}x')
 
     long, names = cells_for(20.0, 4, controllers=('pid',))
     direct = min(run_cell(long[0])['wall_s'] for _ in range(2))
@@ -96,11 +98,11 @@ def main():
         t = run_cell(group[0])['wall_s']
         cpu += t * len(group)
         print(f'  {key[0]:7s} {key[1]:16s}{" crazyflie" if key[2] else "":10s} {t:.3f} s x {len(group)} cells')
-    eff = speedup / 2
+    eff = min(1.0, eff_n[2])
     print(f'robustness.yaml: {len(rob.cells)} cells, {cpu:.0f} s of runs on one core; load {load()}')
     for n in (2, 16, 64):
-        print(f'  projected on {n:2d} cores: {cpu / (n * min(1.0, eff)) / 60:.1f} min '
-              f'(at the measured 2-worker efficiency {100 * eff:.0f} %)')
+        print(f'  projected on {n:2d} cores: {cpu / (n * eff) / 60:.1f} min '
+              f'(workers busy {100 * eff:.0f} % as measured with 2)')
     return 0
 
 
