@@ -61,8 +61,8 @@ class BridgeConfig:
     command_timeout: float = 0.5           # s per try
     command_retries: int = 3               # resends after the first try
     ardupilot_offboard_mode: int = link.APM_GUIDED_NOGPS
-    keep_rate: bool = False                # re-send the newest output so setpoints leave at setpoint_rate
-                                           # (wall clock hosts whose outputs arrive unevenly)
+    keep_rate: bool = False                # answer every ATTITUDE: re-send the newest output when none came
+                                           # since the last sample (wall-clock hosts, uneven outputs)
     rt_priority: int = 0                   # >0: SCHED_FIFO priority of the reader thread (Linux, needs root
                                            # or CAP_SYS_NICE), as companion-computer stacks run their links
     signing_key: bytes | None = field(default=None, repr=False)   # never printed
@@ -166,7 +166,11 @@ class BridgeCore:
         self.landed_state = None        # MAV_LANDED_STATE from EXTENDED_SYS_STATE (None: not reported)
         self.relative_alt = None        # m above home from GLOBAL_POSITION_INT
         self.stale_reason = ''
+        self.sensors = None             # (present, health) bits of the newest SYS_STATUS
+        self.statustexts = []           # (monotonic t, severity, text), newest 50
+        self._params = {}
         self._last_u = None             # newest controller output (for keep_rate)
+        self._sent_since_att = False
         self._quat = None
         self._rx_time = time.monotonic()
         self._rx_cpu = time.thread_time()
@@ -226,6 +230,41 @@ class BridgeCore:
             return 'unknown'
         e = self.d.enums['MAV_LANDED_STATE'].get(self.landed_state)
         return e.name.replace('MAV_LANDED_STATE_', '') if e is not None else str(self.landed_state)
+
+    @property
+    def armable(self):
+        """Pre-arm checks passed (SYS_STATUS MAV_SYS_STATUS_PREARM_CHECK), None if not reported."""
+        if self.sensors is None or not self.sensors[0] & self.d.MAV_SYS_STATUS_PREARM_CHECK:
+            return None
+        return bool(self.sensors[1] & self.d.MAV_SYS_STATUS_PREARM_CHECK)
+
+    def read_param(self, name, timeout=3.0):
+        """PARAM_REQUEST_READ by name; the float value, or None without an answer."""
+        self._params.pop(name, None)
+        t_end = time.monotonic() + timeout
+        while time.monotonic() < t_end:
+            self._send(self.mav.param_request_read_send, self.cfg.target_system, self.cfg.target_component,
+                       name.encode(), -1)
+            with self._ack_cond:
+                self._ack_cond.wait_for(lambda: name in self._params, min(0.5, max(0.0, t_end - time.monotonic())))
+                if name in self._params:
+                    return self._params[name]
+        return None
+
+    def set_param(self, name, value, timeout=3.0) -> float:
+        """PARAM_SET (REAL32) until the PARAM_VALUE answer shows the value; returns it.
+        Raises CommandFailed if the autopilot does not confirm."""
+        t_end = time.monotonic() + timeout
+        while time.monotonic() < t_end:
+            self._params.pop(name, None)
+            self._send(self.mav.param_set_send, self.cfg.target_system, self.cfg.target_component, name.encode(),
+                       float(value), self.d.MAV_PARAM_TYPE_REAL32)
+            with self._ack_cond:
+                self._ack_cond.wait_for(lambda: name in self._params, min(0.5, max(0.0, t_end - time.monotonic())))
+                got = self._params.get(name)
+            if got is not None and abs(got - float(value)) <= 1e-6 * max(1.0, abs(float(value))):
+                return got
+        raise CommandFailed(f'PARAM_SET {name}={value:g} not confirmed by the autopilot')
 
     @property
     def engaged(self) -> bool:
@@ -336,10 +375,6 @@ class BridgeCore:
                     now - self._last_sp_tx > 1.0 / self.cfg.setpoint_rate:
                 self._send_setpoint((0.0, 0.0, 0.0), self.latest.time_boot_ms, neutral=True)
                 self.counters.inc('stale_neutral_tx')
-        elif self.cfg.keep_rate and self.streaming and self.source == 'controller' and self.link_up and \
-                self._last_u is not None and now - self._last_sp_tx > 1.0 / self.cfg.setpoint_rate:
-            self._send_setpoint(self._last_u, self.latest.time_boot_ms if self.latest else 0)
-            self.counters.inc('output_resent')
         if self.streaming and self.source == 'neutral' and self.link_up and \
                 now - self._last_sp_tx > 1.5 / self.cfg.setpoint_rate and self.latest is not None:
             self._send_setpoint((0.0, 0.0, 0.0), self.latest.time_boot_ms, neutral=True)
@@ -380,6 +415,15 @@ class BridgeCore:
             self.counters.inc('imu_rx')
             self.accel_source = t
             self._accel = np.array([m.xacc, m.yacc, m.zacc], float) * (G / 1000.0)   # mG
+        elif t == 'SYS_STATUS':
+            self.sensors = (m.onboard_control_sensors_present, m.onboard_control_sensors_health)
+        elif t == 'STATUSTEXT':
+            self.statustexts.append((time.monotonic(), m.severity, _text(m.text)))
+            del self.statustexts[:-50]
+        elif t == 'PARAM_VALUE':
+            with self._ack_cond:
+                self._params[_text(m.param_id)] = m.param_value
+                self._ack_cond.notify_all()
         elif t == 'EXTENDED_SYS_STATE':
             if self.landed_state != m.landed_state:
                 self.landed_state = m.landed_state
@@ -410,6 +454,13 @@ class BridgeCore:
         self.latest = sample
         if self.streaming and self.source == 'neutral' and self.link_up:
             self._send_setpoint((0.0, 0.0, 0.0), sample.time_boot_ms, neutral=True)
+        elif self.cfg.keep_rate and self.streaming and self.source == 'controller' and self.link_up and \
+                not self._sent_since_att and self._last_u is not None and self.output_state != 'stale':
+            # No new output since the previous sample: the newest again, so one setpoint answers
+            # every ATTITUDE (the configured rate) however unevenly outputs arrive.
+            self._send_setpoint(self._last_u, sample.time_boot_ms)
+            self.counters.inc('output_resent')
+        self._sent_since_att = False
         if self.on_attitude is not None:
             self.on_attitude(sample)
 
@@ -458,6 +509,7 @@ class BridgeCore:
             self._send_setpoint((0.0, 0.0, 0.0), stamp_ms, neutral=True)
             return False
         self._last_u = (u0, u1, u2)
+        self._sent_since_att = True
         self._send_setpoint((u0, u1, u2), stamp_ms)
         return True
 
@@ -577,3 +629,9 @@ class BridgeCore:
                 return True
             time.sleep(0.01)
         return predicate(self)
+
+
+def _text(raw) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode('utf-8', 'replace')
+    return raw.split('\x00', 1)[0]
