@@ -71,7 +71,9 @@ def test_tune_pid_and_asc_same_budget_resumed_after_interrupt(tmp_path):
                 t = s.trials[num]
                 assert t.state == st and t.value == val and t.params == params
         for num in skip:                                         # an interrupted point is evaluated again
-            assert any(t.user_attrs.get('retry_of') == num for t in s.trials)
+            again_ = [t for t in s.trials if t.number != num and t.params == s.trials[num].params]
+            assert any(t.state in (TrialState.COMPLETE, TrialState.PRUNED) for t in again_), \
+                [(t.number, t.state, t.user_attrs, t.params) for t in s.trials]
         assert s.trials[0].user_attrs.get('baseline')            # the shipped set is trial 0
         best = s.best_trial
         assert best.value <= s.trials[0].value
