@@ -144,7 +144,7 @@ def test_metadata_yaml_and_rosbag2_record(tmp_path):
     # the `rosbag2` metadata record inside the MCAP holds the same map (last one written at close)
     with open(bag / 'run1_0.mcap', 'rb') as f:
         records = [m for m in make_reader(f).iter_metadata() if m.name == 'rosbag2']
-    assert len(records) == 2  # at open (survives a crash) and at close, as rosbag2 does
+    assert len(records) == 1  # one, complete (no empty duplicate from the open)
     assert yaml.safe_load(records[-1].metadata['serialized_metadata']) == meta
     # rosbags reads the directory through metadata.yaml, with our QoS and counts
     from rosbags.rosbag2 import Reader

@@ -264,15 +264,15 @@ def test_topic_seen_only_through_a_subscriber_is_recorded_from_its_first_message
     try:
         assert sink.stdout.readline().strip() == 'READY'
         rec = start_recorder(tmp_path / 'early')
-        wait_started(rec)
-        end = time.monotonic() + 60
-        while time.monotonic() < end:
+        # The recorder may subscribe during its start-up (before its summary line) or later.
+        lines = wait_started(rec).splitlines()
+        while not any('recording /fo/torque_cmd' in line for line in lines):
             line = rec.stdout.readline()
-            if 'recording /fo/torque_cmd' in line:
-                assert '(0 publisher(s) so far)' in line
-                break
-        else:
-            raise AssertionError('recorder never subscribed /fo/torque_cmd')
+            if not line:
+                raise AssertionError('recorder never subscribed /fo/torque_cmd: ' + '\n'.join(lines))
+            lines.append(line)
+        line = next(line for line in lines if 'recording /fo/torque_cmd' in line)
+        assert '(0 publisher(s) so far)' in line
         res = publish({'rate': 500.0, 'topics': {
             '/fo/torque_cmd': {'kind': 'v3', 'count': 100, 'reliability': 'reliable',
                                'durability': 'transient_local', 'subscribers': 2}}})  # sink + recorder

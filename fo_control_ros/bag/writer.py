@@ -4,8 +4,8 @@ Layout as rosbag2 makes it: a directory NAME/ holding NAME_0.mcap and metadata.y
 close). Inside the MCAP (as rosbag2_storage_mcap writes it): profile 'ros2'; one schema per type
 (name pkg/msg/Type, encoding ros2msg, rosbag2's concatenated .msg text); one channel per topic
 (message_encoding cdr, metadata offered_qos_profiles and topic_type_hash); log_time = receive time,
-publish_time = source time; a Metadata record 'rosbag2' with the serialized BagMetadata, written at
-open (so a killed recording still has one) and again at close.
+publish_time = source time; one Metadata record 'rosbag2' with the serialized BagMetadata, written
+at close (a killed recording has none, as with rosbag2; `fo-control bag recover` writes it).
 
 Crash safety: chunks are written with an unbuffered file, so every finished chunk is in the file
 as soon as it is complete; a chunk is closed when it reaches chunk_size bytes or is older than
@@ -82,7 +82,6 @@ class BagWriter:
         self._channel_topic = {}
         self._chunk_opened = None
         self._closed = False
-        self._write_rosbag2_record()
 
     # --- topics ---------------------------------------------------------------------------------
     def add_topic(self, name, type_name, offered_qos_profiles=(), type_hash=None,

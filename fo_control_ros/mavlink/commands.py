@@ -168,8 +168,10 @@ def register(sub):
     p = sub.add_parser('fly', help='fly a controller through MAVLink: --sitl = loopback with the SITL vehicle')
     p.add_argument('--sitl', action='store_true', help='start the SITL vehicle and fly over UDP loopback')
     p.add_argument('--mode', choices=('torque', 'body_rate'), default='torque', help='bridge output mode')
-    p.add_argument('--controller', default='asc', help='asc | dsac | fodsac | sac | pid')
-    p.add_argument('--params', default=None, help='controller parameter file (body_rate default: config/body_rate.yaml)')
+    p.add_argument('--algorithm', '--controller', dest='controller', default='asc',
+                   help='asc | dsac | fodsac | sac | pid (--controller: the old spelling)')
+    p.add_argument('--params-file', '--params', dest='params', default=None, metavar='YAML',
+                   help='controller parameter file (body_rate default: config/body_rate.yaml)')
     p.add_argument('--scenario', default='thesis_tracking')
     p.add_argument('--duration', type=float, default=None, help='override the scenario duration (s)')
     p.add_argument('--rate', type=float, default=None, help='control/ATTITUDE rate (Hz; torque 1000, body_rate 250)')

@@ -1,6 +1,6 @@
 """`fo-control sim` and `fo-control compare`: offline closed-loop runs, metrics table, PNG figures.
 
-    fo-control sim --scenario thesis_tracking --controller dsac [--param k=v ...] [--output DIR] [--bag]
+    fo-control sim --scenario thesis_tracking --algorithm dsac [--param k=v ...] [--output DIR] [--bag]
     fo-control compare --scenario thesis_tracking [--controllers asc,dsac,fodsac,sac,pid] [--output DIR]
     fo-control scenarios
 
@@ -168,7 +168,8 @@ def register(sub):
 
     p = sub.add_parser('sim', help='run one controller on a scenario offline (no ROS): metrics + plots')
     _common(p)
-    p.add_argument('--controller', required=True, help='asc, dsac, fodsac, sac or pid')
+    p.add_argument('--algorithm', '--controller', dest='controller', required=True,
+                   help='asc, dsac, fodsac, sac or pid (--controller: the old spelling)')
     p.add_argument('--param', action='append', default=[], metavar='NAME=VALUE',
                    help='controller parameter override (repeatable; VALUE parsed as YAML)')
     p.add_argument('--params-file', metavar='YAML',
