@@ -20,6 +20,14 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-zstandard</exec_depend>
+  <exec_depend>python3-lz4</exec_depend>
+  <!-- pip only (no rosdep key): pymavlink, mcap, mcap-ros2-support, rosbags, pymittagleffler;
+       install them with `pip install -e .` (setup.py install_requires) -->
 
   <test_depend>python3-pytest</test_depend>
 

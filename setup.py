@@ -43,9 +43,10 @@ setup(
         'matplotlib>=3.8',
         'tqdm>=4.66',
         'pymittagleffler>=0.3',
+        'rosbags>=0.10',          # bag/reader.py and bag/tools.py read and decode bags with it
     ],
     extras_require={
-        'test': ['pytest>=8', 'hypothesis>=6.100', 'rosbags>=0.10', 'wheel>=0.42', 'pytest-timeout>=2.2',
+        'test': ['pytest>=8', 'hypothesis>=6.100', 'wheel>=0.42', 'pytest-timeout>=2.2',
                  'mavsdk>=4.1'],  # MAVLink interop test: the wheel embeds MAVSDK's C++ core (no server binary)
     },
     zip_safe=True,

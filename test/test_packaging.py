@@ -20,6 +20,42 @@ def test_package_xml_is_format3_ament_python_with_runtime_deps():
         assert dep in deps, dep
 
 
+# import name -> rosdep key in package.xml (pip-only libraries are listed in setup.py instead)
+ROSDEP = {'rclpy': 'rclpy', 'rcl_interfaces': 'rcl_interfaces', 'builtin_interfaces': 'builtin_interfaces',
+          'std_msgs': 'std_msgs', 'geometry_msgs': 'geometry_msgs', 'sensor_msgs': 'sensor_msgs',
+          'diagnostic_msgs': 'diagnostic_msgs', 'rosgraph_msgs': 'rosgraph_msgs', 'std_srvs': 'std_srvs',
+          'ament_index_python': 'ament_index_python', 'launch': 'launch', 'launch_ros': 'launch_ros',
+          'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
+          'matplotlib': 'python3-matplotlib', 'tqdm': 'python3-tqdm', 'zstandard': 'python3-zstandard',
+          'lz4': 'python3-lz4'}
+PIP_ONLY = {'pymavlink', 'mcap', 'mcap_ros2', 'rosbags', 'mittagleffler', 'pymittagleffler'}
+
+
+def test_package_xml_lists_every_third_party_import():
+    import ast
+    import sys
+    deps = {e.text for e in ET.parse(os.path.join(ROOT, 'package.xml')).getroot().findall('exec_depend')}
+    found = set()
+    for base in ('fo_control_ros', 'launch'):
+        for root, _, files in os.walk(os.path.join(ROOT, base)):
+            for f in files:
+                if f.endswith('.py'):
+                    tree = ast.parse(open(os.path.join(root, f)).read())
+                    for n in ast.walk(tree):
+                        if isinstance(n, ast.Import):
+                            found |= {a.name.split('.')[0] for a in n.names}
+                        elif isinstance(n, ast.ImportFrom) and n.module and n.level == 0:
+                            found.add(n.module.split('.')[0])
+    third = {m for m in found if m not in sys.stdlib_module_names and m != 'fo_control_ros'}
+    unknown = third - set(ROSDEP) - PIP_ONLY
+    assert not unknown, f'imports with no rosdep key or pip-only entry here: {sorted(unknown)}'
+    missing = {ROSDEP[m] for m in third if m in ROSDEP} - deps
+    assert not missing, f'package.xml lacks {sorted(missing)}'
+    setup = open(os.path.join(ROOT, 'setup.py')).read()
+    runtime = setup.split('install_requires=')[1].split('extras_require')[0]
+    assert "'rosbags" in runtime   # the runtime reads bags with it
+
+
 def test_setup_cfg_uses_underscore_script_dirs():
     cfg = configparser.ConfigParser()
     cfg.read(os.path.join(ROOT, 'setup.cfg'))
