@@ -28,6 +28,12 @@
   <exec_depend>python3-lz4</exec_depend>
   <!-- pip only (no rosdep key): pymavlink, mcap, mcap-ros2-support, rosbags, pymittagleffler;
        install them with `pip install -e .` (setup.py install_requires) -->
+  <!-- campaigns and tuning (fo_control_ros/campaign); pip installs them from setup.py -->
+  <exec_depend>python3-dask</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
+  <exec_depend>python3-pyarrow</exec_depend>
+  <exec_depend>python3-plotly</exec_depend>
+  <exec_depend>python3-optuna</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -44,6 +44,13 @@ setup(
         'tqdm>=4.66',
         'pymittagleffler>=0.3',
         'rosbags>=0.10',          # bag/reader.py and bag/tools.py read and decode bags with it
+        # campaigns and tuning (fo_control_ros/campaign): distributed runs, studies, Parquet, HTML plots
+        'dask>=2024.8',
+        'distributed>=2024.8',
+        'optuna>=4.0',
+        'pyarrow>=15',
+        'plotly>=5.20',
+        'bokeh>=3.1',             # serves the Dask dashboard
     ],
     extras_require={
         'test': ['pytest>=8', 'hypothesis>=6.100', 'wheel>=0.42', 'pytest-timeout>=2.2',
