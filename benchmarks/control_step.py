@@ -11,7 +11,7 @@ Part 2: the thesis_tracking scenario stretched to 60 s, flown by the offline run
 diagnostic), microseconds per step and real-time factor = simulated seconds / wall seconds and
 / process CPU seconds (the fairer figure on a shared, loaded machine; best of --repeat runs).
 The zero-torque controller line is the runner, plant and reference alone, so the controller's
-share is visible. Targets (issue 3): >= 50x real time for DSAC and ASC, >= 20x for FO-DSAC (SOE).
+share is visible. Targets: >= 50x real time for DSAC and ASC, >= 20x for FO-DSAC (SOE).
 BLAS is pinned to one thread (as the Makefile and the tests do): the loop is single-threaded, and
 an idle multi-threaded OpenBLAS pool spins after each call, which only adds CPU time.
 """

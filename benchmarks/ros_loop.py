@@ -7,9 +7,9 @@
    publish to the answer's arrival: p50 / p99
 3. the plant's deadline-miss rate at 1 kHz wall clock (a measurement out more than one period
    after its release)
-4. recorder throughput with zero drops (helper D's benchmarks/recorder_throughput.py measure())
+4. recorder throughput with zero drops (benchmarks/recorder_throughput.py measure())
 
-Aims (issue 4): closed-loop p99 <= 2x raw ping-pong p99; misses < 1 %; recorder >= 20k msg/s.
+Aims: closed-loop p99 <= 2x raw ping-pong p99; misses < 1 %; recorder >= 20k msg/s.
 Usage: python benchmarks/ros_loop.py [--seconds 12] [--pings 3000] [--no-recorder]
 """
 import argparse

@@ -1,9 +1,9 @@
-# ASC, adaptive synergetic control: THIS PROJECT'S formulation (DESIGN.md section 4; the thesis ch. 3
+# ASC, adaptive synergetic control: THIS PROJECT'S formulation (docs/controllers.md; the thesis ch. 3
 # equations are missing from the source text), see fo_control_ros/control/asc.py:
 #   e_a = y_m - (y + y_f), psi = e_a + Lambda int(e_a), s = T psi_dot + psi,
 #   u = K_e e_a + K_s psi + K_x x_m + K_u u_m, gains adapted by s (DSAC-type law, sigma terms).
 #
-# Active set = DESIGN quick-check set: y = angle, first-order PFC D = 0.02, s0 = 20 rad/s, T = 0.2 s,
+# Active set = the quick-check set of docs/controllers.md: y = angle, first-order PFC D = 0.02, s0 = 20 rad/s, T = 0.2 s,
 #   Lambda = 0.5, Gamma_P = 20 and Gamma_I = 200 for e, psi, x_m; 1e-3 / 1 for u_m.
 #   thesis_tracking (ideal actuators, the thesis model): RMS angle error after 5 s ~ 1.8e-4, 1.4e-4,
 #   7e-5 rad (roll, pitch, yaw).

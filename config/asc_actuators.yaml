@@ -1,6 +1,6 @@
 # ASC on REALISTIC ACTUATORS (full chain: X mixer, rotor-speed limits, motor lag 12.5 ms up / 25 ms
 # down) and for the SITL vehicle. Same controller and layout as config/asc.yaml (this project's ASC
-# formulation, DESIGN.md section 4, fo_control_ros/control/asc.py); only the values differ.
+# formulation, docs/controllers.md, fo_control_ros/control/asc.py); only the values differ.
 #   fo-control compare --scenario hand_push --controllers asc,dsac,pid   uses config/asc.yaml; load this
 #   file with control.load_params('asc', path=paths.share_path('config', 'asc_actuators.yaml')) or as the
 #   controller node's ROS parameter file (ros2 run fo_control_ros controller --ros-args --params-file
@@ -38,7 +38,7 @@
 #  5. Safeguards: projection |K_Ie|, |K_Is| <= 250 (effective gain <= ~500, inside the damped range above;
 #     K = 1000 still ran on sensor_noise), |K_Ix|, |K_Iu| <= 100; sigma leak 0.01 1/s on the feed-forward gains x_m, u_m (they
 #     drift with noise); NO leak on K_e, K_s: the sigma term pulls K_I to 0, which is the unstable end
-#     (a leak towards K_I0 would need a code change, see the report of helper T).
+#     (a leak towards K_I0 would need a code change).
 #     e_integral_limit 0.02 rad s (K_s Lambda 0.02 = 2 N m, about the torque limit: real anti-windup).
 #  6. Lambda = 2 1/s (was 0.5): the transient's integral unwinds in ~0.5 s (tilt_recovery RMS 1.9e-4
 #     vs 1.2e-3 with 0.5); T = 0.2 s as before (0.05-0.5 change little here, 0.5 slows tilt recovery).

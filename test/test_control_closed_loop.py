@@ -1,4 +1,4 @@
-"""Closed-loop "Must show" cases of issue 3 item 1 on the offline runner (plant + reference + controller).
+"""Closed-loop cases on the offline runner (plant + reference + controller).
 
 Scenarios (sim/scenarios): thesis_tracking = thesis section 1.6 references, ideal actuators, 20 s at
 1 kHz; robustness = the same with the inertia doubled and an actuator dead zone of 10 % of the

@@ -1,4 +1,4 @@
-"""Fractional-order variants on helper A's FDE solver: plant rate equation and reference model (eq. 2.30)."""
+"""Fractional-order variants on the FDE solver of fo_control_ros.fractional: plant rate equation and reference model (eq. 2.30)."""
 import math
 
 import numpy as np

@@ -42,7 +42,7 @@ def test_lockstep_thesis_case_equals_offline_runner(ros_context, tmp_path):
     np.testing.assert_allclose(ros.x_m, offline.x_m[k], rtol=0, atol=1e-12)
     np.testing.assert_allclose(ros.u_m, offline.u_m[k], rtol=0, atol=1e-12)
     np.testing.assert_allclose(ros.u, offline.u[k], rtol=0, atol=1e-9)
-    # The metric the issue names: RMS tracking error after 5 s within 1e-6 rad of the offline run.
+    # The headline metric: RMS tracking error after 5 s within 1e-6 rad of the offline run.
     m_ros, m_off = compute_metrics(ros, t_from=5.0), compute_metrics(offline, t_from=5.0)
     assert m_ros['samples'] == m_off['samples'] == n - 5000
     assert np.all(np.abs(m_ros['rms'] - m_off['rms']) <= 1e-6), (m_ros['rms'], m_off['rms'])

@@ -138,7 +138,7 @@ def test_cli_scenarios_lists_every_scenario_with_its_effects(capsys):
 
 
 def test_offline_bag_analysed_like_a_ros_bag(tmp_path):
-    """The bag of an offline run, read back by the bag analysis (helper D), gives the same metrics."""
+    """The bag of an offline run, read back by the bag analysis, gives the same metrics."""
     from fo_control_ros.bag.analysis import run_from_bag
     from fo_control_ros.bag.runbag import write_run_bag
     from fo_control_ros.simulation.metrics import compute_metrics

@@ -1,6 +1,6 @@
 """Shared machinery of the decentralised adaptive controllers (DSAC, FO-DSAC, ASC).
 
-Decentralised law (thesis eqs 1.26-1.29 with the sigma terms of eq. 1.57; DESIGN section 4):
+Decentralised law (thesis eqs 1.26-1.29 with the sigma terms of eq. 1.57; docs/controllers.md):
 with S = col(I_m, ..., I_m) the products S^T diag(S e r^T) Gamma keep, for axis j, only the
 entries of r that belong to axis j. With x_m channel-interleaved (y_m[0:3], y_m_dot[0:3]) axis j
 sees r_j = (e_j, y_m_j, y_m_dot_j, u_m_j) (ASC adds psi_j), and per component c

@@ -1,8 +1,8 @@
-"""ASC, adaptive synergetic control: THIS PROJECT'S FORMULATION (DESIGN.md section 4).
+"""ASC, adaptive synergetic control: THIS PROJECT'S FORMULATION (docs/controllers.md).
 
 The thesis (ch. 3) derives an SAC-like adaptive law from a synergetic macro-variable of the
 augmented error and reports four adaptive gains K_e, K_x, K_u, K_s, but its equations are missing
-from the available text. This module implements the formulation fixed by DESIGN.md, per axis j:
+from the available text. This module implements the formulation of docs/controllers.md, per axis j:
 
     e_a   = y_m - (y + y_f)                    augmented error (y = angle, y_f = PFC output)
     psi   = e_a + Lambda * integral(e_a)       macro-variable (Lambda >= 0)
@@ -24,7 +24,7 @@ Diagnostics add 'psi.<axis>', 's.<axis>' and the gains 'K_s.<axis>', 'K_Is.<axis
 from fo_control_ros.control.adaptive import COMMON_PARAMS, DecentralisedAdaptive, ParamSpec, gain_specs, output_specs
 from fo_control_ros.control.base import AXES
 
-# DESIGN section 4 quick-check set (y = angle, PFC D = 0.02, s0 = 20 rad/s, T = 0.2 s, Lambda = 0.5).
+# docs/controllers.md quick-check set (y = angle, PFC D = 0.02, s0 = 20 rad/s, T = 0.2 s, Lambda = 0.5).
 QUICK_GP = {'e': 20.0, 's': 20.0, 'x': 20.0, 'u': 1e-3}
 QUICK_GI = {'e': 200.0, 's': 200.0, 'x': 200.0, 'u': 1.0}
 

@@ -20,7 +20,7 @@ import numpy as np
 from fo_control_ros.control.adaptive import COMMON_PARAMS, DecentralisedAdaptive, ParamSpec, gain_specs, output_specs
 
 # Thesis section 1.6 (Gamma_Pe = Gamma_Px = I, Gamma_Pu = 1e-6 I, Gamma_Ie = Gamma_Ix = 100 I, Gamma_Iu = 1e-2 I;
-# the extracted text of Gamma_Pu lost its exponent's sign, 1e-6 is the value issue 3 and DESIGN.md give).
+# the extracted text of Gamma_Pu lost its exponent's sign, 1e-6 is the value docs/controllers.md gives).
 THESIS_GP = {'e': 1.0, 'x': 1.0, 'u': 1e-6}
 THESIS_GI = {'e': 100.0, 'x': 100.0, 'u': 1e-2}
 

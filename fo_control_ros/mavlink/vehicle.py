@@ -35,7 +35,7 @@ from .link import Counters, Intake
 from .params import ParamTable
 from .ratecontrol import RateController, RateGains
 
-# Telemetry streams: name -> default rate (Hz). ATTITUDE at 250 Hz as the issue asks; the others
+# Telemetry streams: name -> default rate (Hz). ATTITUDE at 250 Hz (the control rate of the MAVLink loop); the others
 # are PX4's onboard-link defaults.
 DEFAULT_RATES = {'ATTITUDE': 250.0, 'ATTITUDE_QUATERNION': 50.0, 'HIGHRES_IMU': 50.0, 'SYS_STATUS': 5.0,
                  'EXTENDED_SYS_STATE': 5.0, 'HOME_POSITION': 0.5}

@@ -1,4 +1,4 @@
-"""Quadrotor attitude plant (thesis eqs 1.59-1.61, DESIGN section 3) with its actuator chain.
+"""Quadrotor attitude plant (thesis eqs 1.59-1.61) with its actuator chain.
 
     J omega_dot = -omega x (J omega) + tau + tau_dist,    a_dot = W(a) omega   (ZYX, kinematics.py)
 
@@ -78,7 +78,7 @@ def _quaternion(a):
 
 
 def fde_solver_class():
-    """fo_control_ros.fractional.FDESolver (helper A's engine)."""
+    """fo_control_ros.fractional.FDESolver."""
     try:
         from fo_control_ros.fractional import FDESolver
     except ImportError:   # the package may not re-export it yet

@@ -1,6 +1,6 @@
 """Reference model (thesis section 1.6): per axis G_m(s) = 2 / (s^2 + 3 s + 2), unit DC gain.
 
-State channel-interleaved (DESIGN section 3): x_m = (y_m[0:3], y_m_dot[0:3]), so
+State channel-interleaved (docs/controllers.md, DSAC decentralisation): x_m = (y_m[0:3], y_m_dot[0:3]), so
 
     x_m_dot = A_m x_m + B_m u_m,   A_m = [[0, I], [-2 I, -3 I]],  B_m = [[0], [2 I]],  y_m = x_m[0:3]
 

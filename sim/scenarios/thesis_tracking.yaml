@@ -1,4 +1,4 @@
-# Thesis section 1.6 (DESIGN section 4): sinusoidal roll/pitch references, yaw 0.6 rad, zero initial
+# Thesis section 1.6 (docs/controllers.md, DSAC): sinusoidal roll/pitch references, yaw 0.6 rad, zero initial
 # conditions, 20 s at 1 kHz. Ideal actuators: the plant is exactly the thesis model (eqs 1.59-1.61),
 # torque applied directly (saturated at the Iris torque limit).
 name: thesis_tracking

@@ -1,4 +1,4 @@
-# Bitcraze Crazyflie 2 (DESIGN.md section 3). Body frame FRD. Motor time constants are not in the
+# Bitcraze Crazyflie 2 (source 004 eqs 1.59-1.67). Body frame FRD. Motor time constants are not in the
 # sources: 15 ms up and down is an assumption of this project (typical of its brushed motors).
 name: crazyflie
 description: Crazyflie 2, 30 g, X configuration, arm 0.043 m

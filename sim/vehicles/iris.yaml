@@ -1,4 +1,4 @@
-# PX4 SITL Iris (Gazebo iris model), DESIGN.md section 3. Body frame FRD (x forward, y right, z down).
+# PX4 SITL Iris (Gazebo iris model) (models: docs/architecture.md). Body frame FRD (x forward, y right, z down).
 name: iris
 description: PX4 SITL Iris quadrotor, 1.5 kg, X configuration
 mass: 1.5                                # kg
