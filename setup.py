@@ -53,7 +53,7 @@ setup(
         'bokeh>=3.1',             # serves the Dask dashboard
     ],
     extras_require={
-        'test': ['pytest>=8', 'hypothesis>=6.100', 'wheel>=0.42', 'pytest-timeout>=2.2',
+        'test': ['pytest>=8', 'hypothesis>=6.100', 'wheel>=0.42', 'ruff>=0.5', 'pytest-timeout>=2.2',
                  'mavsdk>=4.1'],  # MAVLink interop test: the wheel embeds MAVSDK's C++ core (no server binary)
     },
     zip_safe=True,

@@ -287,7 +287,7 @@ def main():
     print(f'\nflood rejections: {"input":12s} {"reason":14s} {"sent":>6s} {"counted":>8s}')
     for (name, reason), n in sorted(sent.items()):
         print(f'{"":18s}{name:12s} {reason:14s} {n:6d} {counted[(name, reason)]:8d}')
-    print(f'(sent > counted: best-effort depth-1 queues keep only the newest sample; none is used)')
+    print('(sent > counted: best-effort depth-1 queues keep only the newest sample; none is used)')
     print(f'\ncontroller torque messages {watch.torque}, non-finite or beyond range {watch.bad_torque}; '
           f'plant attitude messages {watch.att}, non-finite or beyond range {watch.bad_att}')
     ctrl_total, ctrl_reasons = ctrl.get('rejected.total', 0), sum(

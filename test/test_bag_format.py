@@ -1,12 +1,8 @@
 """Bag format without ROS: rosbag2 schema text, QoS/metadata YAML, reading by other tools (rosbags,
 mcap, mcap-ros2-support), bags made by rosbag2 and rosbags, truncated and corrupt files, recovery."""
 import os
-import shutil
-import struct
 import subprocess
 import sys
-import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest

@@ -8,12 +8,11 @@ import time
 
 os.environ['MAVLINK20'] = '1'
 
-import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from fo_control_ros.mavlink import link  # noqa: E402
 from fo_control_ros.mavlink.netutil import free_udp_port  # noqa: E402
-from test_sitl import ack, client, drain, make_vehicle, recv, stream_rates  # noqa: E402
+from test_sitl import ack, client, drain, make_vehicle, recv  # noqa: E402
 
 D = link.dialect('px4')
 NAN = math.nan

@@ -1,6 +1,5 @@
 """Models: kinematics, vehicles and mixer, rigid body (RK4), actuators, dead zone, delays, reference model."""
 import math
-import os
 
 import numpy as np
 import pytest

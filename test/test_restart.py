@@ -10,7 +10,6 @@ import subprocess
 import threading
 import time
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 
 from fo_control_ros.nodes import common as c

@@ -12,7 +12,7 @@ from fo_control_ros.models.plant import AttitudePlant
 from fo_control_ros.models.reference import ReferenceModel
 from fo_control_ros.simulation.metrics import compute_metrics, format_table, settling_time
 from fo_control_ros.simulation.runner import RunResult, run
-from fo_control_ros.simulation.scenario import load_scenario, scenario_from_dict
+from fo_control_ros.simulation.scenario import load_scenario
 
 REQUIRED = ('thesis_tracking', 'tilt_recovery', 'steps', 'hand_push', 'inertia_change', 'robustness')
 

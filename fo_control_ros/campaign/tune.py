@@ -234,7 +234,6 @@ def open_studies(tuning: Tuning, storage: str, log=print) -> dict:
 def run_tuning(tuning: Tuning, outdir: str, scheduler: str | None = None, workers: int | None = None,
                storage: str | None = None, progress: bool = True, log=print) -> dict:
     from distributed import wait
-    from optuna.trial import TrialState
     from tqdm import tqdm
 
     from fo_control_ros.campaign.engine import dask_client

@@ -35,7 +35,6 @@ from collections import deque
 
 import numpy as np
 
-from . import kinematics
 from .deadzone import DeadZone
 from .options import PlantOptions
 from .vehicle import Vehicle, load_vehicle, scale_inertia

@@ -1,6 +1,5 @@
 """`fo-control` subcommands of the nodes subpackage: `up` (the suite, a process per node) and `demo`."""
 import os
-import sys
 
 MODES = ('lockstep', 'wall')
 ALGORITHMS = ('asc', 'dsac', 'fodsac', 'sac', 'pid')
