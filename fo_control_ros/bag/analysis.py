@@ -15,13 +15,8 @@ from fo_control_ros.topics import diagnostics_values  # noqa: F401  (re-exported
 from .reader import BagReader
 from .tools import Decoder
 
-ATTITUDE = topics.ATTITUDE.default
-IMU = topics.IMU.default
-SETPOINT = topics.SETPOINT.default
-REFERENCE = topics.REFERENCE.default
-TORQUE = topics.TORQUE.default
-DIAGNOSTICS = topics.DIAGNOSTICS.default
-TOPICS = topics.names()
+TOPICS = topics.names()        # root-namespace names, in RUN_TOPICS order
+ATTITUDE, IMU, SETPOINT, REFERENCE, TORQUE, DIAGNOSTICS = TOPICS
 
 
 def _stamp(msg):
