@@ -43,6 +43,7 @@ setup(
         'matplotlib>=3.8',
         'tqdm>=4.66',
         'pymittagleffler>=0.3',
+        'rosbags>=0.10',          # bag/reader.py and bag/tools.py read and decode bags with it
         # campaigns and tuning (fo_control_ros/campaign): distributed runs, studies, Parquet, HTML plots
         'dask>=2024.8',
         'distributed>=2024.8',
@@ -52,7 +53,7 @@ setup(
         'bokeh>=3.1',             # serves the Dask dashboard
     ],
     extras_require={
-        'test': ['pytest>=8', 'hypothesis>=6.100', 'rosbags>=0.10', 'wheel>=0.42', 'pytest-timeout>=2.2',
+        'test': ['pytest>=8', 'hypothesis>=6.100', 'wheel>=0.42', 'ruff>=0.5', 'pytest-timeout>=2.2',
                  'mavsdk>=4.1'],  # MAVLink interop test: the wheel embeds MAVSDK's C++ core (no server binary)
     },
     zip_safe=True,

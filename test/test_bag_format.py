@@ -1,12 +1,8 @@
 """Bag format without ROS: rosbag2 schema text, QoS/metadata YAML, reading by other tools (rosbags,
 mcap, mcap-ros2-support), bags made by rosbag2 and rosbags, truncated and corrupt files, recovery."""
 import os
-import shutil
-import struct
 import subprocess
 import sys
-import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -144,7 +140,7 @@ def test_metadata_yaml_and_rosbag2_record(tmp_path):
     # the `rosbag2` metadata record inside the MCAP holds the same map (last one written at close)
     with open(bag / 'run1_0.mcap', 'rb') as f:
         records = [m for m in make_reader(f).iter_metadata() if m.name == 'rosbag2']
-    assert len(records) == 2  # at open (survives a crash) and at close, as rosbag2 does
+    assert len(records) == 1  # one, complete (no empty duplicate from the open)
     assert yaml.safe_load(records[-1].metadata['serialized_metadata']) == meta
     # rosbags reads the directory through metadata.yaml, with our QoS and counts
     from rosbags.rosbag2 import Reader
