@@ -27,7 +27,8 @@ ROSDEP = {'rclpy': 'rclpy', 'rcl_interfaces': 'rcl_interfaces', 'builtin_interfa
           'ament_index_python': 'ament_index_python', 'launch': 'launch', 'launch_ros': 'launch_ros',
           'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
           'matplotlib': 'python3-matplotlib', 'tqdm': 'python3-tqdm', 'zstandard': 'python3-zstandard',
-          'lz4': 'python3-lz4'}
+          'lz4': 'python3-lz4', 'dask': 'python3-dask', 'distributed': 'python3-distributed',
+          'pyarrow': 'python3-pyarrow', 'plotly': 'python3-plotly', 'optuna': 'python3-optuna'}
 PIP_ONLY = {'pymavlink', 'mcap', 'mcap_ros2', 'rosbags', 'mittagleffler', 'pymittagleffler'}
 
 
