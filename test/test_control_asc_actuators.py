@@ -26,6 +26,9 @@ BOUNDS = {
     'hand_push': (3e-2, 0.15, 0.15),
     'inertia_change': (1e-3, 2e-3, 2e-2),
     'sensor_noise': (2e-3, 6e-3, 2e-2),
+    # pushes of 40-50 % of the torque limit: RMS measured 1.5e-2 / 8.6e-3 / 4.1e-3, max|e| 0.15
+    # (PID 3.9e-2 / 2.0e-2 / 1.0e-2, max|e| 0.35)
+    'hard_maneuver': (2e-2, 0.2, 0.3),
 }
 
 
