@@ -3,15 +3,7 @@ import math
 
 import numpy as np
 
-
-def positive(value, name):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f'{name} must be a finite number > 0, got {value!r}') from None
-    if not (math.isfinite(v) and v > 0.0):
-        raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
-    return v
+from fo_control_ros.fractional._checks import check_positive as positive  # noqa: F401 (re-export)
 
 
 def in_open(value, lo, hi, name):
