@@ -18,10 +18,19 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-class Cluster:
-    """`dask scheduler` and N `dask worker` processes (no nanny: a killed worker stays dead)."""
+GATE_PRELOAD = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'cell_gate.py')
 
-    def __init__(self, n_workers=2, log_dir=None):
+
+class Cluster:
+    """`dask scheduler` and N `dask worker` processes (no nanny: a killed worker stays dead).
+
+    The workers preload cell_gate.py with a gate directory, open by default: `hold(n)` lets only
+    n more cells (or trials) start, `release()` opens it again."""
+
+    def __init__(self, n_workers=2, log_dir=None, gate_dir=None):
+        import tempfile
+        self.gate = gate_dir or tempfile.mkdtemp(prefix='fo-gate-')
+        self.release()
         self.port = free_port()
         self.address = f'tcp://127.0.0.1:{self.port}'
         self.log_dir = log_dir
@@ -29,7 +38,8 @@ class Cluster:
         self.scheduler = self._start('scheduler', [DASK, 'scheduler', '--host', '127.0.0.1', '--port', str(self.port),
                                                    '--no-dashboard', '--no-show'])
         self.workers = [self._start(f'worker{i}', [DASK, 'worker', self.address, '--nthreads', '1', '--no-nanny',
-                                                   '--host', '127.0.0.1', '--no-dashboard', '--name', f'w{i}'])
+                                                   '--host', '127.0.0.1', '--no-dashboard', '--name', f'w{i}',
+                                                   '--preload', GATE_PRELOAD])
                         for i in range(n_workers)]
         from distributed import Client
         with Client(self.address, timeout=60) as c:
@@ -37,10 +47,21 @@ class Cluster:
 
     def _start(self, name, cmd):
         out = open(os.path.join(self.log_dir, f'{name}.log'), 'w') if self.log_dir else subprocess.DEVNULL
-        env = dict(os.environ, OPENBLAS_NUM_THREADS='1', OMP_NUM_THREADS='1')
+        env = dict(os.environ, OPENBLAS_NUM_THREADS='1', OMP_NUM_THREADS='1', FO_TEST_CELL_GATE=self.gate)
         p = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env)
         self.procs.append(p)
         return p
+
+    def hold(self, tokens: int):
+        """From now on only `tokens` more cells start (the test starts its campaign after this)."""
+        import glob
+        for f in glob.glob(os.path.join(self.gate, '*')):
+            os.remove(f)
+        for i in range(tokens):
+            open(os.path.join(self.gate, f'token-{i:04d}'), 'w').close()
+
+    def release(self):
+        open(os.path.join(self.gate, 'open'), 'w').close()
 
     def close(self):
         for p in reversed(self.procs):
@@ -52,6 +73,8 @@ class Cluster:
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
+        import shutil
+        shutil.rmtree(self.gate, ignore_errors=True)
 
 
 def write_campaign(path, controllers=('pid', 'asc'), scenarios=('thesis_tracking',), duration=4.0, repeats=1,

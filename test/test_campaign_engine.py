@@ -63,22 +63,26 @@ def test_failing_cell_recorded_campaign_goes_on(cluster, tmp_path):
 def test_sigint_then_resume_skips_finished_cells(cluster, tmp_path):
     f = write_campaign(tmp_path / 'c.yaml', controllers=('pid', 'asc'), duration=5.0, repeats=3)   # 24 cells
     out = tmp_path / 'out'
+    cluster.hold(2)                               # two cells finish, the others wait at the gate
     p = subprocess.Popen([FO, 'campaign', f, '--output', out, '--scheduler', cluster.address, '--no-progress'],
                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
+        # the two rows reach the disk although no further cell finishes (flushed when idle)
         assert wait_for(lambda: part_rows(out) >= 2, timeout=300), 'no rows written'
         p.send_signal(signal.SIGINT)
         log, _ = p.communicate(timeout=120)
     finally:
+        cluster.release()
         if p.poll() is None:
             p.kill()
     assert p.returncode == 130, log
+    assert 'interrupted: finishing the writes' in log
     first = {r['cell_id']: r for r in rows(out)}
-    assert 2 <= len(first) < 24, log
+    assert len(first) == 2, log
     assert not os.listdir(out / 'parts')          # merged into results.parquet on the way out
     again = fo_control('campaign', f, '--output', out, '--scheduler', cluster.address, '--no-progress')
     assert again.returncode == 0, again.stdout + again.stderr
-    assert f'{len(first)} done already, {24 - len(first)} to run' in again.stdout
+    assert '2 done already, 22 to run' in again.stdout
     final = {r['cell_id']: r for r in rows(out)}
     assert len(final) == 24 and all(r['error'] == '' for r in final.values())
     for k, r in first.items():                    # the finished cells were not run again
@@ -92,6 +96,7 @@ def test_worker_killed_mid_campaign_no_cell_lost_or_duplicated(tmp_path):
     try:
         f = write_campaign(tmp_path / 'c.yaml', controllers=('pid', 'asc'), duration=5.0, repeats=3)  # 24 cells
         out = tmp_path / 'out'
+        c.hold(1)                                 # one cell finishes before the kill, 23 after it
         p = subprocess.Popen([FO, 'campaign', f, '--output', out, '--scheduler', c.address, '--no-progress'],
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         try:
@@ -100,12 +105,14 @@ def test_worker_killed_mid_campaign_no_cell_lost_or_duplicated(tmp_path):
             t_kill = time.time()
             c.workers[0].kill()                   # SIGKILL: no goodbye to the scheduler
             c.workers[0].wait()
+            c.release()
             log, _ = p.communicate(timeout=600)
         finally:
+            c.release()
             if p.poll() is None:
                 p.kill()
         assert p.returncode == 0, log
-        assert done_at_kill < 24
+        assert done_at_kill == 1
         got = rows(out)
         ids = [r['cell_id'] for r in got]
         assert len(ids) == 24 and len(set(ids)) == 24
@@ -113,6 +120,6 @@ def test_worker_killed_mid_campaign_no_cell_lost_or_duplicated(tmp_path):
         # nothing came from the dead worker after the kill; the survivor finished the campaign
         dead = f':{c.workers[0].pid}'
         assert all(r['finished_at'] <= t_kill for r in got if r['worker'].endswith(dead))
-        assert any(r['finished_at'] > t_kill and not r['worker'].endswith(dead) for r in got)
+        assert sum(r['finished_at'] > t_kill and not r['worker'].endswith(dead) for r in got) == 23
     finally:
         c.close()

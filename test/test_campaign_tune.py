@@ -6,7 +6,7 @@ import subprocess
 import pytest
 import yaml
 
-from campaign_util import FO, fo_control, wait_for
+from campaign_util import FO, Cluster, fo_control, wait_for
 
 BUDGET = 6
 
@@ -31,10 +31,13 @@ def studies(db):
 
 
 def finished(db):
-    from optuna.trial import TrialState
+    """Complete trials so far, read without Optuna: opening the storage while `fo-control tune`
+    creates it would race its schema set-up."""
+    import sqlite3
     try:
-        return sum(t.state == TrialState.COMPLETE for s in studies(db).values() for t in s.trials)
-    except Exception:
+        with sqlite3.connect(f'file:{db}?mode=ro', uri=True, timeout=1) as con:
+            return con.execute("SELECT count(*) FROM trials WHERE state = 'COMPLETE'").fetchone()[0]
+    except sqlite3.Error:
         return 0
 
 
@@ -43,20 +46,31 @@ def test_tune_pid_and_asc_same_budget_resumed_after_interrupt(tmp_path):
     f = tune_file(tmp_path / 'tune.yaml')
     out = tmp_path / 'out'
     db = out / 'study.db'
-    p = subprocess.Popen([FO, 'tune', f, '--output', out, '--workers', '2', '--no-progress'],
-                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    cluster = Cluster(2, log_dir=str(tmp_path))
     try:
-        assert wait_for(lambda: finished(db) >= 3, timeout=400), 'no trial finished'
-        p.send_signal(signal.SIGINT)
-        log, _ = p.communicate(timeout=120)
+        cluster.hold(3)                           # three trials finish, the next ones wait at the gate
+        p = subprocess.Popen([FO, 'tune', f, '--output', out, '--scheduler', cluster.address, '--no-progress'],
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        try:
+            assert wait_for(lambda: finished(db) >= 3, timeout=400), 'no trial finished'
+            p.send_signal(signal.SIGINT)
+            log, _ = p.communicate(timeout=120)
+        finally:
+            cluster.release()
+            if p.poll() is None:
+                p.kill()
+        assert p.returncode == 130, log
+        before = {name: {t.number: (t.state, t.value, t.params) for t in s.trials} for name, s in studies(db).items()}
+        n_before = sum(st == TrialState.COMPLETE for v in before.values() for st, _, _ in v.values())
+        assert n_before == 3
+        # the trials in flight at Ctrl-C were closed on the way out: none is left running
+        assert all(st in (TrialState.COMPLETE, TrialState.FAIL, TrialState.WAITING)
+                   for v in before.values() for st, _, _ in v.values()), before
+        cut = sum(len(s.user_attrs.get('interrupted', [])) for s in studies(db).values())
+        assert 1 <= cut <= 2, log
+        again = fo_control('tune', f, '--output', out, '--scheduler', cluster.address, '--no-progress')
     finally:
-        if p.poll() is None:
-            p.kill()
-    assert p.returncode == 130, log
-    before = {name: {t.number: (t.state, t.value, t.params) for t in s.trials} for name, s in studies(db).items()}
-    n_before = sum(st == TrialState.COMPLETE for v in before.values() for st, _, _ in v.values())
-    assert 3 <= n_before < 2 * BUDGET
-    again = fo_control('tune', f, '--output', out, '--workers', '2', '--no-progress')
+        cluster.close()
     assert again.returncode == 0, again.stdout + again.stderr
     assert f'{n_before} trials done already' in again.stdout
     after = studies(db)

@@ -12,6 +12,7 @@ import time
 from contextlib import contextmanager
 
 from fo_control_ros.campaign.cell import run_cell
+from fo_control_ros.campaign.interrupt import graceful_sigint
 from fo_control_ros.campaign.store import ResultStore
 
 
@@ -54,7 +55,7 @@ def run_cells(client, cells, store: ResultStore, progress=True, flush_s: float =
               desc='cells', initial=0, total=None, on_row=None) -> dict:
     """Submit every cell, write rows as they come back; returns counts. A task lost beyond the
     scheduler's allowed failures (KilledWorker) is written as an `engine:` error and retried by
-    the next run. On KeyboardInterrupt the finished rows are written before it propagates."""
+    the next run. On Ctrl-C the finished rows are written, then KeyboardInterrupt is raised."""
     from distributed import as_completed
     from tqdm import tqdm
     total = len(cells) + initial if total is None else total
@@ -69,34 +70,47 @@ def run_cells(client, cells, store: ResultStore, progress=True, flush_s: float =
     counts = {'run': 0, 'errors': 0, 'diverged': 0, 'engine_errors': 0}
     buf, last = [], time.monotonic()
     seen = set()
+    ready = as_completed(futures)
     try:
-        for fut in as_completed(futures):
-            spec = by_key[fut.key]
-            if spec['cell_id'] in seen:       # defensive: a cell is written once per run
-                continue
-            seen.add(spec['cell_id'])
-            try:
-                row = fut.result()
-            except Exception as exc:          # the task never returned (worker lost too often)
-                row = run_cell_failed(spec, exc)
-                counts['engine_errors'] += 1
-            fut.release()
-            buf.append(row)
-            counts['run'] += 1
-            counts['errors'] += bool(row['error'])
-            counts['diverged'] += bool(row.get('diverged'))
-            if on_row:
-                on_row(row)
-            bar.update(1)
-            if len(buf) >= flush_rows or time.monotonic() - last > flush_s:
-                store.append(buf)
-                buf, last = [], time.monotonic()
+        with graceful_sigint(log=lambda m: print(m, file=sys.stderr)) as stop:
+            while not ready.is_empty() and not stop.is_set():
+                if not ready.has_ready():
+                    # idle: rows finished a while ago reach the disk even if nothing else finishes
+                    if buf and time.monotonic() - last > flush_s:
+                        store.append(buf)
+                        buf, last = [], time.monotonic()
+                    time.sleep(0.05)
+                    continue
+                for fut in ready.next_batch(block=False):
+                    spec = by_key[fut.key]
+                    if spec['cell_id'] in seen:       # defensive: a cell is written once per run
+                        continue
+                    seen.add(spec['cell_id'])
+                    try:
+                        row = fut.result()
+                    except Exception as exc:          # the task never returned (worker lost too often)
+                        row = run_cell_failed(spec, exc)
+                        counts['engine_errors'] += 1
+                    fut.release()
+                    buf.append(row)
+                    counts['run'] += 1
+                    counts['errors'] += bool(row['error'])
+                    counts['diverged'] += bool(row.get('diverged'))
+                    if on_row:
+                        on_row(row)
+                    bar.update(1)
+                if len(buf) >= flush_rows or time.monotonic() - last > flush_s:
+                    store.append(buf)
+                    buf, last = [], time.monotonic()
+            interrupted = stop.is_set()
     finally:
-        store.append(buf)
-        bar.close()
         for f in futures:
             if not f.done():
                 f.cancel()
+        store.append(buf)
+        bar.close()
+    if interrupted:
+        raise KeyboardInterrupt
     return counts
 
 

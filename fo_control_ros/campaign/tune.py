@@ -24,8 +24,9 @@ pruned (Optuna keeps it as worse than every complete trial; it counts in the bud
 trial); a trial whose controller raises is failed.
 
 Storage: Optuna's RDB storage, sqlite:///DIR/study.db by default, one study per controller named
-<file name>-<label>; a rerun continues the studies: trials left running by an interruption are
-marked failed ('interrupted', not counted in the budget) and their parameters evaluated again.
+<file name>-<label>; a rerun continues the studies. Trials cut off by Ctrl-C (or left running by a
+killed run, found at the next start) are marked failed ('interrupted', not counted in the budget)
+and their parameters evaluated again.
 The best trial of each study is written as DIR/<label>.yaml, the ROS parameter file layout of
 config/<algorithm>.yaml (loadable by `fo-control sim --params-file`), with the study's figures in
 its header comment.
@@ -39,6 +40,7 @@ import time
 from dataclasses import dataclass
 
 from fo_control_ros import __version__
+from fo_control_ros.campaign.interrupt import graceful_sigint
 from fo_control_ros.models.config import ConfigError, check_keys, join, load_yaml, number
 
 KEYS = ('name', 'description', 'scenarios', 'overrides', 'metrics', 'trials', 'seed', 'cost', 'controllers')
@@ -200,6 +202,16 @@ def _counted(study) -> list:
             or (t.state == TrialState.FAIL and t.number not in skip)]
 
 
+def close_interrupted(study, number: int, params: dict, dists: dict):
+    """Mark a trial cut off by an interruption: failed, listed in the study's 'interrupted' (not
+    in the budget), and its point queued again (a half-asked point is completed by the sampler)."""
+    from optuna.trial import TrialState
+    study.set_user_attr('interrupted', sorted(set(study.user_attrs.get('interrupted', [])) | {number}))
+    study.tell(number, state=TrialState.FAIL, skip_if_finished=True)
+    point = {k: v for k, v in params.items() if k in dists}
+    study.enqueue_trial(point, user_attrs={'retry_of': number})
+
+
 def open_studies(tuning: Tuning, storage: str, log=print) -> dict:
     import optuna
     from optuna.trial import TrialState
@@ -212,12 +224,9 @@ def open_studies(tuning: Tuning, storage: str, log=print) -> dict:
                                                n_startup_trials=max(2, min(10, tuning.trials // 3))))
         dists = _distributions(ctrl['space'])
         stale = [t for t in study.get_trials(deepcopy=False) if t.state in (TrialState.RUNNING, TrialState.WAITING)]
-        for t in stale:                      # left by an interrupted run: evaluate the same point again
+        for t in stale:                      # left by a killed run: evaluate the same point again
             if t.state == TrialState.RUNNING:
-                study.set_user_attr('interrupted', sorted(set(study.user_attrs.get('interrupted', [])) | {t.number}))
-                study.tell(t.number, state=TrialState.FAIL, skip_if_finished=True)
-                if set(t.params) == set(dists):
-                    study.enqueue_trial(t.params, user_attrs={'retry_of': t.number})
+                close_interrupted(study, t.number, t.params, dists)
         if stale:
             log(f'tune {label}: {sum(t.state == TrialState.RUNNING for t in stale)} interrupted trial(s) '
                 'marked failed (not counted) and queued again')
@@ -233,7 +242,6 @@ def open_studies(tuning: Tuning, storage: str, log=print) -> dict:
 
 def run_tuning(tuning: Tuning, outdir: str, scheduler: str | None = None, workers: int | None = None,
                storage: str | None = None, progress: bool = True, log=print) -> dict:
-    from distributed import wait
     from tqdm import tqdm
 
     from fo_control_ros.campaign.engine import dask_client
@@ -252,36 +260,34 @@ def run_tuning(tuning: Tuning, outdir: str, scheduler: str | None = None, worker
                        disable=not progress, file=sys.stderr, dynamic_ncols=True)
             pending = {}
             try:
-                while True:
-                    # fill the workers round-robin: every controller advances at the same pace
-                    for label in sorted(studies, key=lambda lb: done[lb] + sum(v[0] == lb for v in pending.values())):
-                        inflight = sum(v[0] == label for v in pending.values())
-                        if len(pending) >= slots or done[label] + inflight >= tuning.trials:
+                with graceful_sigint(log=lambda m: print(m, file=sys.stderr)) as stop:
+                    while not stop.is_set():
+                        _fill(tuning, studies, done, pending, client, slots)
+                        if not pending:
+                            break
+                        finished = [f for f in pending if f.done()]
+                        if not finished:
+                            time.sleep(0.05)
                             continue
-                        study, dists = studies[label]
-                        trial = study.ask(dists)
-                        ctrl = tuning.controllers[label]
-                        params = trial_params(ctrl, trial.params)
-                        fut = client.submit(evaluate_trial, ctrl['cells'], params, tuning.effort_weight,
-                                            tuning.saturation_weight, pure=False)
-                        pending[fut] = (label, trial)
-                    if not pending:
-                        break
-                    finished, _ = wait(list(pending), return_when='FIRST_COMPLETED')
-                    for fut in finished:
-                        label, trial = pending.pop(fut)
-                        study = studies[label][0]
-                        try:
-                            res = fut.result()
-                        except Exception as exc:
-                            res = {'error': f'engine: {type(exc).__name__}: {exc}', 'scenarios': {}, 'diverged': None}
-                        _tell(study, trial, res)
-                        done[label] += 1
-                        bar.update(1)
+                        for fut in finished:
+                            label, trial = pending.pop(fut)
+                            try:
+                                res = fut.result()
+                            except Exception as exc:
+                                res = {'error': f'engine: {type(exc).__name__}: {exc}', 'scenarios': {},
+                                       'diverged': None}
+                            _tell(studies[label][0], trial, res)
+                            done[label] += 1
+                            bar.update(1)
+                    interrupted = stop.is_set()
             finally:
                 bar.close()
-                for fut in pending:
+                for fut, (label, trial) in pending.items():
                     fut.cancel()
+                    study, dists = studies[label]
+                    close_interrupted(study, trial.number, trial.params, dists)
+            if interrupted:
+                raise KeyboardInterrupt
     results = {}
     for label, (study, _) in studies.items():
         results[label] = write_best(tuning, label, study, outdir, storage)
@@ -293,6 +299,22 @@ def run_tuning(tuning: Tuning, outdir: str, scheduler: str | None = None, worker
     with open(os.path.join(outdir, 'tune_summary.json'), 'w') as f:
         json.dump(results, f, indent=2)
     return results
+
+
+def _fill(tuning, studies, done, pending, client, slots):
+    """Ask new trials until every worker has one; controllers round-robin, so each advances at
+    the same pace."""
+    for label in sorted(studies, key=lambda lb: done[lb] + sum(v[0] == lb for v in pending.values())):
+        inflight = sum(v[0] == label for v in pending.values())
+        if len(pending) >= slots or done[label] + inflight >= tuning.trials:
+            continue
+        study, dists = studies[label]
+        trial = study.ask(dists)
+        ctrl = tuning.controllers[label]
+        params = trial_params(ctrl, trial.params)
+        fut = client.submit(evaluate_trial, ctrl['cells'], params, tuning.effort_weight,
+                            tuning.saturation_weight, pure=False)
+        pending[fut] = (label, trial)
 
 
 def _tell(study, trial, res):
