@@ -37,6 +37,24 @@ def test_tracking_error_after_the_transient_is_in_the_theorem_band_and_below_no_
     assert _claim(result, f'RMS |y - y_r| ratio, {after}: adaptive inverse (paper theta_hat(0) read').measured < 1.0
 
 
+@pytest.mark.xfail(strict=True, reason='from the paper theta_hat(0), D_hat(0) = 0.4 the peak after '
+                                       '20 s is 0.0376 = 1.9 delta_1: D_hat (0.50) stays below the '
+                                       'lumped mismatch max |L| = 0.85 within 40 s')
+def test_band_reached_from_the_paper_initial_estimates(result):
+    assert _claim(result, 'max |y - y_r|, t in [20, 40] s, adaptive inverse, paper theta_hat(0)').met
+
+
+def test_why_the_band_is_missed_robust_term_below_the_lumped_mismatch(result):
+    lumped = _claim(result, 'max |L|, t in [20, 40] s, paper theta_hat(0)')
+    assert not lumped.met and 0.7 < lumped.measured < 1.0
+    comp = result.series['compensated']
+    assert comp['D_hat'][comp['t'] >= 20].max() < 0.6 * lumped.measured
+    # the paper's loop started with D_hat(0) = 0.9 (>= max |L|) enters the band
+    o = ex.Example(initial={'D_hat': 0.9}).simulate(t_end=24.0)
+    tail = np.abs(o['z'][o['t'] >= 20.0])
+    assert tail.max() <= ex.DESIGN['delta1']
+
+
 def test_signals_bounded_projection_holds_and_observer_identity(result):
     comp = result.series['compensated']
     assert np.all(np.isfinite(comp['v'])) and np.abs(comp['v']).max() < 100
@@ -72,5 +90,5 @@ def test_cli_json_last_line(tmp_path):
             f'"--output", {str(tmp_path)!r}]; sys.exit(cli.main())')
     r = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=300)
     last = json.loads(r.stdout.strip().splitlines()[-1])
-    assert last['name'] == '003-ex1' and len(last['claims']) == 13
+    assert last['name'] == '003-ex1' and len(last['claims']) == 14
     assert all(set(c) == {'what', 'bound', 'measured', 'met'} for c in last['claims'])

@@ -51,18 +51,22 @@ Reconstructed (the extracted text lost symbols):
   treatment of the paper's reference [9].
 Figures 2-3 are not in the extracted text, so their level is read from the theorem: delta_1.
 
-Why the band is not reached from the paper's initial estimates (checked, not a misreading): every
-update law is driven by s = (|z| - delta_1) f_1 sg_1, which is zero inside the band and ~0.01 at the
-peaks outside it. After the first 5 s the error is already that small, so the estimates freeze
-(theta_hat moves ~1e-3 between 20 s and 60 s) with the break-points still wrong (b_r_hat ~ 0.21,
-b_l_hat ~ -0.33 against 0.3, -0.5; the slope error is taken up by e_hat through the redundancy
-e_hat / m_hat, m_r b_r's regressor phi_r being ~20x smaller than m_r's phi_r v). The offset left in
-u (~0.1-0.2) switches sign where v crosses the dead zone, near the extremes of y_r, and the error
-peaks there; only the robust term D_hat sg_1 can push those peaks into the band, and D_hat grows at
-gamma_2 (|z| - delta_1) ~ 1e-4/s (300 s run: peak 0.038 in [20, 40] s, 0.028 in [280, 300] s, so
-eq 47 holds only in the limit). The update laws, regressors and gains were checked against eqs
-6-12, 25-30 and the Lyapunov derivative: they are the paper's; started at the true theta the same
-loop stays in the band.
+Why the band is not reached from the paper's initial estimates (checked term by term: the update
+laws 27-30 with their signs re-derived from V_1' for n = 1, the regressors 7, 10, the inverse 12,
+the constants and initial values of the example; nothing differs). Every update law is driven by
+s = (|z| - delta_1) f_1 sg_1: zero inside the band, ~0.01 at the peaks outside. After ~5 s the
+error is that small and all estimates freeze far from the true values: a_hat = 1.49 (a = 1),
+e_hat = 0.90 (1/b = 1), b_r_hat = 0.21, b_l_hat = -0.33 (0.3, -0.5); theta_hat moves ~1e-3 between
+20 s and 60 s. Near the band edge the feedback c_1 (|z| - delta_1) vanishes, so the lumped mismatch
+L = (a - a_hat) psi + b u - alpha (z' = -c_1 (|z| - delta_1) sg_1 - D_hat sg_1 + L) must be covered
+by the robust term D_hat sg_1: max |L| after 20 s is 0.85 (the a_hat error alone is 0.49, the
+dead-zone error switches sign where v crosses the dead zone, near the extremes of y_r, where the
+error peaks) against D_hat = 0.50, which grows at gamma_2 (|z| - delta_1) ~ 1e-4/s (300 s run:
+peak 0.038 in [20, 40] s, 0.028 in [280, 300] s: eq 47 holds only in the limit). Started with
+D_hat(0) = 0.9 >= max |L| instead of 0.4, the same loop stays in the band (peak 0.013 after 20 s),
+and so does it started at the true theta (0.0199). Not the cause: the smoothing width (e_0 = 0.3:
+peak 0.0353, e_0 = 0.1: 0.0350), the projection box (projecting only m_r, m_l as eq 27 does, not
+m_r b_r >= 0 >= m_l b_l: unchanged, 0.0376), the sign of x(0) (-0.5: 0.0429).
 """
 import math
 import os
@@ -252,6 +256,15 @@ def _tail(o, key='z'):
     return np.abs(o[key][m])
 
 
+def _lumped(o):
+    """max |L| and min D_hat after the transient, L = (a - a_hat) psi(x) + b u - alpha: what the
+    robust term D_hat sg_1 has to cover once c_1 (|z| - delta_1) ~ 0 (z' = -c_1 (..) sg_1 - D_hat sg_1 + L)."""
+    m = o['t'] >= T_TRANSIENT
+    alpha = o['ud'][m] / o['e_hat'][m]
+    L = (PLANT['a'] - o['a_hat'][m]) * np.tanh(0.5 * o['x'][m]) + PLANT['b'] * o['u'][m] - alpha
+    return float(np.abs(L).max()), float(o['D_hat'][m].min())
+
+
 def run(output_dir=None, t_end=None, dt=None) -> PaperResult:
     t_end, dt = t_end or T_END, dt or DT
     comp = Example(compensate=True).simulate(t_end, dt)
@@ -264,6 +277,7 @@ def run(output_dir=None, t_end=None, dt=None) -> PaperResult:
     rms = {k: float(np.sqrt(np.mean(z ** 2))) for k, z in tails.items()}
     th = comp['theta_hat']
     m_min = float(min(th[:, 0].min(), th[:, 2].min(), eq6['theta_hat'][:, 0].min(), eq6['theta_hat'][:, 2].min()))
+    lumped, d_hat = _lumped(comp)
     eps_obs = comp['x'] - comp['x_hat_exact']
     eps_dev = float(np.abs(eps_obs - eps_obs[0] * np.exp(-DESIGN['k1'] * comp['t'])).max())
     after = f't in [{T_TRANSIENT:g}, {t_end:g}] s'
@@ -279,6 +293,9 @@ def run(output_dir=None, t_end=None, dt=None) -> PaperResult:
             claims.append(Claim(f'{what} |y - y_r| ratio, {after}: adaptive inverse ({label}) / without',
                                 better, val[k] / val['p'], bool(val[k] < val['p'])))
     claims += [
+        Claim(f'max |L|, {after}, paper theta_hat(0): lumped mismatch L = (a - a_hat) psi + b u - alpha',
+              f'<= D_hat (= {d_hat:.3g}) suffices for the band (robust term D_hat sg_1)', lumped,
+              bool(lumped <= d_hat)),
         Claim('min of m_r_hat, m_l_hat over the run', f'>= m_0 = {DESIGN["m0"]:g} (projection, eq 28)',
               m_min, bool(m_min >= DESIGN['m0'])),
         Claim('max |v| over the run', '< inf (Theorem 1: all signals bounded)',
