@@ -32,16 +32,31 @@ def test_synchronisation_errors_reduced_to_a_bounded_neighbourhood(result):
     assert np.max(np.abs(m['z'][late])) < np.max(np.abs(un['z'][late]))
 
 
-@pytest.mark.xfail(strict=True, reason='z -> 0 as in Fig. 3 is not reached: see '
-                                       'docs/papers/README_fractional.md (measured max |z_j|)')
+@pytest.mark.xfail(strict=True, reason='z -> 0 as in Fig. 3 is not reached: max |z_j|, t >= 5 s, '
+                                       'w = 40: 0.17, 0.58, 3.4 (z_3 must carry the unmatched '
+                                       'H_2 + d_2 of channel 2)')
 def test_errors_tend_to_zero_as_in_fig3(result):
     assert all(claim(result, f'w = {P.W_FAST:g}: max |z_{j}|').met for j in (1, 2, 3))
 
 
-@pytest.mark.xfail(strict=True, reason="with the paper's w = 4 the command filters are too slow "
-                                       'for the drive and the loop does not synchronise')
+@pytest.mark.xfail(strict=True, reason="with the paper's w = 4 the loop does not synchronise: "
+                                       'sum rms z = 1.53x the uncontrolled one (the command '
+                                       'filters miss Lemma 4: see the test below)')
 def test_paper_filter_frequency_synchronises(result):
-    assert claim(result, 'paper parameters').met
+    assert claim(result, f'paper parameters (w = {P.W_CF:g}): sum rms').met
+
+
+def test_paper_filter_frequency_misses_lemma_4_for_this_drive(result):
+    # the drive oscillates at about sqrt(100/7) = 3.78 rad/s (x2-x3 loop); at w = 4 the filter
+    # error gain there exceeds 1, at w = 40 it is small (Lemma 4 needs w large enough)
+    om = np.sqrt(100.0 / 7.0)
+    assert P.filter_error_gain(P.W_CF, om) > 1.2
+    assert P.filter_error_gain(P.W_FAST, om) < 0.1
+    for j in (1, 2):
+        paper = claim(result, f'paper parameters: command filter {j} error')
+        fast = claim(result, f'w = {P.W_FAST:g}: command filter {j} error')
+        assert not paper.met and paper.measured > 0.6
+        assert fast.met and fast.measured < 0.15
 
 
 def test_observer_improves_synchronisation_figs_8_9_10(result):

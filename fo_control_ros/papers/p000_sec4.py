@@ -22,7 +22,11 @@ with s1 = z1, s2 = z2 - x2c, s3 = z3 - x3c, v_i = s_i - c_i (compensated errors)
 
 Findings (measured, docs/papers/README_fractional.md): with the paper's w = 4 the command filters
 are too slow for this drive and the loop does not synchronise (errors 1.5x the uncontrolled
-ones); the figures and most claims use w = 40 (W_FAST), printed as such. z3 cannot vanish:
+ones): Lemma 4 asks w >= 2 delta_i (C_i + 1) / mu_i, i.e. w large enough for x_c to follow
+alpha, and at w = 4 (zeta = 0.32, q = 0.95) the filter's error gain |1 - G(j omega)| at the
+drive's oscillation (omega = sqrt(100/7) = 3.78 rad/s) is 1.35: x_c lags alpha by ~70 degrees
+and rms(x_c - alpha) is 0.9-1.1 rms(alpha) in the run, so the condition of the lemma fails. The
+figures and most claims use w = 40 (W_FAST, error gain 0.06), printed as such. z3 cannot vanish:
 channel 2's uncertainty H2 + d2 is unmatched, so z1 = z2 = 0 needs z3 = -(H2 + d2).
 
 Numerics: every VO fractional block (drive, response, filters, compensators, laws, observers) is
@@ -178,6 +182,20 @@ def simulate(t_end=20.0, h=5e-3, controlled=True, observer=True, full=True, meth
             'method': method}
 
 
+def filter_error_gain(w, omega, zeta=ZETA_CF, q=0.95):
+    """|1 - G(j omega)| of the command filter (Lemma 4) at constant order q: G = w^2 /
+    (s^2q + 2 zeta w s^q + w^2). The ratio |alpha - x_c| / |alpha| for a sinusoidal alpha."""
+    s = (1j * omega) ** q
+    return float(abs(1.0 - w * w / (s * s + 2.0 * zeta * w * s + w * w)))
+
+
+def _filter_lag(s, t_from):
+    """rms(x_c - alpha) / rms(alpha) per command filter, t >= t_from (Lemma 4: small)."""
+    sel = s['t'] >= t_from
+    err = s['xc'][sel] - s['a_in'][sel]
+    return np.sqrt(np.mean(err ** 2, axis=0)) / np.sqrt(np.mean(s['a_in'][sel] ** 2, axis=0))
+
+
 def _rms(s, t_from):
     sel = s['t'] >= t_from
     return np.sqrt(np.mean(s['z'][sel] ** 2, axis=0))
@@ -193,6 +211,14 @@ def _claims(runs):
     claims.append(Claim(f'paper parameters (w = {W_CF:g}): sum rms z_j, t >= {t_from:g} s, '
                         'controlled / uncontrolled', '< 1 (synchronised, Fig. 3)', ratio,
                         ratio < 1))
+    for label, run, wv in (('paper parameters', paper, W_CF), (f'w = {W_FAST:g}', main, W_FAST)):
+        lag = _filter_lag(run, t_from)
+        for j in range(2):
+            claims.append(Claim(
+                f'{label}: command filter {j + 1} error rms(x_{j + 2}c - alpha_{j + 1}) / '
+                f'rms(alpha_{j + 1}), t >= {t_from:g} s (w = {wv:g})',
+                '"|x_c - alpha| <= mu" small (Lemma 4): < 0.2 taken', float(lag[j]),
+                bool(lag[j] < 0.2)))
     tail = np.max(np.abs(main['z'][main['t'] >= t_from]), axis=0)
     for j in range(3):
         claims.append(Claim(f'w = {W_FAST:g}: max |z_{j + 1}| for t >= {t_from:g} s (Fig. 3)',
