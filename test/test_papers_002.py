@@ -54,7 +54,11 @@ def test_bad_parameters_are_refused_with_their_name():
 
 
 def test_eq50_as_printed_diverges_which_is_why_the_common_mode_law_is_used():
-    o = ex.Example(controller='eq50').simulate(6.0)
-    assert np.abs(o['x']).max() > 10.0                   # from |x| <= 3: the printed law does not regulate
+    # from |x(0)| <= 3 the printed law does not regulate: |x| keeps growing (the division by
+    # |x_hat^T P B E|^2 makes the path sensitive to rounding, so judge the trend, not one instant)
+    o = ex.Example(controller='eq50').simulate(10.0)
+    x = np.abs(o['x']).max(axis=1)
+    early, late = x[o['t'] <= 4.0].max(), x[o['t'] >= 8.0].max()
+    assert late > 10.0 and late > 1.5 * early, (early, late)
     with pytest.raises(ValueError, match='controller'):
         ex.Example(controller='pid')
