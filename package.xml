@@ -26,7 +26,7 @@
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
   <exec_depend>python3-lz4</exec_depend>
-  <!-- pip only (no rosdep key): pymavlink, mcap, mcap-ros2-support, rosbags, pymittagleffler;
+  <!-- pip only (no rosdep key): pymavlink, mcap, rosbags, pymittagleffler;
        install them with `pip install -e .` (setup.py install_requires) -->
   <!-- campaigns and tuning (fo_control_ros/campaign); pip installs them from setup.py -->
   <exec_depend>python3-dask</exec_depend>

@@ -38,12 +38,11 @@ setup(
         'pyyaml>=6',
         'pymavlink>=2.4.41',
         'mcap>=1.2',
-        'mcap-ros2-support>=0.5',
         'zstandard>=0.22',
         'matplotlib>=3.8',
         'tqdm>=4.66',
         'pymittagleffler>=0.3',
-        'rosbags>=0.10',          # bag/reader.py and bag/tools.py read and decode bags with it
+        'rosbags>=0.10',          # bag/: reading sqlite3 bags, CDR encoding and decoding (bag/cdr.py)
         # campaigns and tuning (fo_control_ros/campaign): distributed runs, studies, Parquet, HTML plots
         'dask>=2024.8',
         'distributed>=2024.8',
@@ -54,6 +53,7 @@ setup(
     ],
     extras_require={
         'test': ['pytest>=8', 'hypothesis>=6.100', 'wheel>=0.42', 'ruff>=0.5', 'pytest-timeout>=2.2',
+                 'mcap-ros2-support>=0.5',  # a second reader of our bags (test_bag_format.py)
                  'mavsdk>=4.1'],  # MAVLink interop test: the wheel embeds MAVSDK's C++ core (no server binary)
     },
     zip_safe=True,

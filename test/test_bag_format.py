@@ -274,3 +274,43 @@ def test_bag_info_exits_non_zero_on_a_damaged_bag_and_prints_exact_start(tmp_pat
     text = format_info({'path': 'p', 'files': [], 'storage': 'mcap', 'message_count': 1, 'duration': 0.0,
                         'start': 1_765_000_000_123_456_789, 'topics': {}, 'errors': []})
     assert 'Start:     1765000000.123456789 s (ns 1765000000123456789)' in text
+
+
+def test_cdr_encode_is_read_by_mcap_ros2_and_refuses_bad_fields():
+    """bag/cdr.py (rosbags' public API) encodes what mcap-ros2-support's own decoder reads back."""
+    from mcap.records import Schema
+    from mcap_ros2.decoder import DecoderFactory
+
+    from fo_control_ros.bag import cdr
+    header = {'stamp': {'sec': 12, 'nanosec': 345}, 'frame_id': 'base_link'}
+    msgs = {
+        'geometry_msgs/msg/Vector3Stamped': {'header': header,
+                                             'vector': {'x': 0.5, 'y': -1.25, 'z': 3.0}},
+        'sensor_msgs/msg/JointState': {'header': header, 'name': ['roll', 'pitch', 'yaw'],
+                                       'position': [1.0, 2.0, 3.0], 'velocity': [0.0, -1.0, 4.5],
+                                       'effort': [7.0, 8.0, 9.0]},
+        'diagnostic_msgs/msg/DiagnosticArray': {'header': header, 'status': [
+            {'level': 1, 'name': 'controller: pid', 'message': 'ok', 'hardware_id': 'fo',
+             'values': [{'key': 'steps', 'value': '10890'}]}]},
+    }
+    factory = DecoderFactory()
+    for i, (typ, value) in enumerate(msgs.items()):
+        data = cdr.encode(typ, value)
+        decode = factory.decoder_for('cdr', Schema(id=i + 1, name=typ, encoding='ros2msg',
+                                                   data=msgdef.full_text(typ).encode()))
+        back = decode(data)
+        assert (back.header.stamp.sec, back.header.stamp.nanosec) == (12, 345)
+        assert cdr.decode(data, typ).header.frame_id == 'base_link'
+    assert back.status[0].level == 1 and back.status[0].values[0].value == '10890'
+    decode_joint = factory.decoder_for('cdr', Schema(
+        id=9, name='sensor_msgs/msg/JointState', encoding='ros2msg',
+        data=msgdef.full_text('sensor_msgs/msg/JointState').encode()))
+    joint = decode_joint(cdr.encode('sensor_msgs/msg/JointState', msgs['sensor_msgs/msg/JointState']))
+    assert list(joint.name) == ['roll', 'pitch', 'yaw'] and list(joint.velocity) == [0.0, -1.0, 4.5]
+    with pytest.raises(ValueError, match=r"missing fields \['vector'\]"):
+        cdr.encode('geometry_msgs/msg/Vector3Stamped', {'header': header})
+    with pytest.raises(ValueError, match=r"unknown fields \['w'\]"):
+        cdr.encode('geometry_msgs/msg/Vector3Stamped', {
+            'header': header, 'vector': {'x': 0.0, 'y': 0.0, 'z': 0.0, 'w': 1.0}})
+    with pytest.raises(ValueError, match='nosuch_msgs/msg/X'):
+        cdr.encode('nosuch_msgs/msg/X', {})

@@ -4,6 +4,8 @@ Checked on the source (every import statement, also those inside functions). The
 modules (cli.py, */commands.py) sit on top and may import any layer, except where noted."""
 import ast
 import os
+import re
+import sys
 
 import pytest
 
@@ -58,3 +60,33 @@ def test_imports_flow_one_way(rel):
         banned = FORBIDDEN.get(top, set())
     bad = sorted({m for m in _imports(os.path.join(PKG, rel)) if _sub(m) in banned})
     assert not bad, f'{rel} imports {bad}'
+
+
+def _private(module, name=None):
+    """The first private part ('_x', not '__x__') of a third-party import, else None."""
+    parts = module.split('.') + ([name] if name else [])
+    if parts[0] == 'fo_control_ros' or parts[0] in sys.stdlib_module_names:
+        return None
+    return next((p for p in parts if p.startswith('_') and not p.startswith('__')), None)
+
+
+def test_private_module_detection():
+    assert _private('mcap_ros2._dynamic') == '_dynamic'
+    assert _private('mcap_ros2', '_dynamic') == '_dynamic'
+    assert _private('rosbags.typesys', 'get_typestore') is None
+    assert _private('fo_control_ros.bag', '_header') is None
+
+
+@pytest.mark.parametrize('rel', sorted(_files()))
+def test_no_private_module_of_a_library_is_imported(rel):
+    # A library's private modules change without notice (CDR goes through rosbags' public API).
+    path = os.path.join(PKG, rel)
+    source = open(path).read()
+    bad = []
+    for node in ast.walk(ast.parse(source, path)):
+        if isinstance(node, ast.Import):
+            bad += [a.name for a in node.names if _private(a.name)]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            bad += [f'{node.module}.{a.name}' for a in node.names if _private(node.module, a.name)]
+    bad += [m for m in re.findall(r'import_module\(\s*[\'"]([\w.]+)', source) if _private(m)]
+    assert not bad, f'{rel} imports private modules {bad}'

@@ -30,17 +30,12 @@ def _v3(ns, v):
 
 def write_run_bag(result, path: str, start_ns: int | None = None, controller_name: str | None = None) -> str:
     """Write `result` (RunResult) to the bag directory `path` (must not exist); returns the path."""
-    from mcap_ros2._dynamic import serialize_dynamic
-
     from fo_control_ros.bag import BagWriter
-    from fo_control_ros.bag import msgdef
+    from fo_control_ros.bag.cdr import encode
     from fo_control_ros.bag.rosbag2_yaml import make_qos
 
     if os.path.exists(path):
         raise ValueError(f'--bag: output {path} already exists (remove it or choose another --output)')
-    enc = {}
-    for typ in set(TOPICS.values()):
-        enc[typ] = serialize_dynamic(typ, msgdef.full_text(typ))[typ]
     start = time.time_ns() if start_ns is None else int(start_ns)
     name = controller_name or result.name or 'controller'
     q = euler_to_quaternion(result.angles)
@@ -58,8 +53,8 @@ def write_run_bag(result, path: str, start_ns: int | None = None, controller_nam
         for k, ns in enumerate(stamps.tolist()):
             log = start + ns
             w = bag.write
-            w(ATT, enc[TOPICS[ATT]](_v3(ns, result.angles[k])), log, ns or None)
-            w(IMU, enc[TOPICS[IMU]]({
+            w(ATT, encode(TOPICS[ATT], _v3(ns, result.angles[k])), log, ns or None)
+            w(IMU, encode(TOPICS[IMU], {
                 'header': _header(ns),
                 'orientation': {'w': float(q[k, 0]), 'x': float(q[k, 1]), 'y': float(q[k, 2]), 'z': float(q[k, 3])},
                 'orientation_covariance': cov,
@@ -67,16 +62,16 @@ def write_run_bag(result, path: str, start_ns: int | None = None, controller_nam
                 'angular_velocity_covariance': cov,
                 'linear_acceleration': {'x': 0.0, 'y': 0.0, 'z': 0.0},
                 'linear_acceleration_covariance': no_acc}), log, ns or None)
-            w(SP, enc[TOPICS[SP]](_v3(ns, result.u_m[k])), log, ns or None)
-            w(REF, enc[TOPICS[REF]]({
+            w(SP, encode(TOPICS[SP], _v3(ns, result.u_m[k])), log, ns or None)
+            w(REF, encode(TOPICS[REF], {
                 'header': _header(ns), 'name': list(AXES),
                 'position': [float(v) for v in result.x_m[k, 0:3]],
                 'velocity': [float(v) for v in result.x_m[k, 3:6]],
                 'effort': [float(v) for v in result.u_m[k]]}), log, ns or None)
-            w(TQ, enc[TOPICS[TQ]](_v3(ns, result.u[k])), log, ns or None)
+            w(TQ, encode(TOPICS[TQ], _v3(ns, result.u[k])), log, ns or None)
             values = [{'key': key, 'value': value_text(float(diag[key][k]))} for key in diag_keys
                       if np.isfinite(diag[key][k])]
-            w(DIAG, enc[TOPICS[DIAG]]({
+            w(DIAG, encode(TOPICS[DIAG], {
                 'header': _header(ns),
                 'status': [{'level': 0, 'name': topics.status_name(topics.CONTROLLER, name), 'message': 'ok',
                             'hardware_id': 'fo_control_ros', 'values': values}]}), log, ns or None)

@@ -2,6 +2,7 @@
 import os
 import warnings
 
+from .cdr import Decoder  # noqa: F401  (the decoding entry point of the bag tools)
 from .reader import BagCorruptWarning, BagReader
 from .writer import BagWriter
 
@@ -71,35 +72,3 @@ def recover(src, dst, chunk_size=None, compression='zstd'):
     finally:
         writer.close()
     return count, list(reader.errors)
-
-
-class Decoder:
-    """CDR bytes -> Python objects (rosbags' typestore for Jazzy; types from the bag's schema text
-    are registered when the store lacks them). No ROS needed."""
-
-    def __init__(self):
-        from rosbags.typesys import Stores, get_typestore
-        self.store = get_typestore(Stores.ROS2_JAZZY)
-        self._checked = set()
-
-    def register(self, type_name, definition):
-        if type_name in self._checked:
-            return
-        self._checked.add(type_name)
-        if type_name in self.store.types or not definition:
-            return
-        from rosbags.typesys import get_types_from_msg
-        types = {}
-        for i, part in enumerate(definition.split('\n' + '=' * 80 + '\n')):
-            if i == 0:
-                types.update(get_types_from_msg(part, type_name))
-            else:
-                head, _, body = part.partition('\n')
-                name = head.removeprefix('MSG: ').strip()
-                pkg, _, t = name.rpartition('/')
-                full = name if '/msg/' in name else f'{pkg}/msg/{t}'
-                types.update(get_types_from_msg(body, full))
-        self.store.register({k: v for k, v in types.items() if k not in self.store.types})
-
-    def decode(self, data, type_name):
-        return self.store.deserialize_cdr(data, type_name)
