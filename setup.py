@@ -42,8 +42,9 @@ setup(
         'matplotlib>=3.8',
         'tqdm>=4.66',
         'pymittagleffler>=0.3',
-        'rosbags>=0.10',          # bag/: reading sqlite3 bags, CDR encoding and decoding (bag/cdr.py)
-        # campaigns and tuning (fo_control_ros/campaign): distributed runs, studies, Parquet, HTML plots
+        'rosbags>=0.10',          # bag/: sqlite3 bags, CDR encoding and decoding (bag/cdr.py)
+        # campaigns and tuning (fo_control_ros/campaign): distributed runs, studies, Parquet,
+        # HTML plots
         'dask>=2024.8',
         'distributed>=2024.8',
         'optuna>=4.0',
@@ -52,9 +53,11 @@ setup(
         'bokeh>=3.1',             # serves the Dask dashboard
     ],
     extras_require={
-        'test': ['pytest>=8', 'hypothesis>=6.100', 'wheel>=0.42', 'ruff>=0.5', 'pytest-timeout>=2.2',
+        'test': ['pytest>=8', 'hypothesis>=6.100', 'wheel>=0.42', 'ruff>=0.5',
+                 'pytest-timeout>=2.2',
                  'mcap-ros2-support>=0.5',  # a second reader of our bags (test_bag_format.py)
-                 'mavsdk>=4.1'],  # MAVLink interop test: the wheel embeds MAVSDK's C++ core (no server binary)
+                 # MAVLink interop test: the wheel embeds MAVSDK's C++ core (no server binary)
+                 'mavsdk>=4.1'],
     },
     zip_safe=True,
     maintainer='fo_control_ros developers',

@@ -9,7 +9,8 @@ __version__ = '0.1.0'
 
 
 def _derive_ament_prefix():
-    # After `pip install` the package's share/ lives under the venv prefix; make ament_index find it
+    # After `pip install` the package's share/ lives under the venv prefix; make ament_index find
+    # it
     # (a sourced ROS workspace already sets AMENT_PREFIX_PATH and keeps precedence).
     marker = _os.path.join(_sys.prefix, 'share', 'ament_index', 'resource_index', 'packages')
     if not _os.path.isdir(marker):

@@ -25,7 +25,8 @@ COMMAND_MODULES = [
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='fo-control',
-        description='Adaptive (DSAC / FO-DSAC / ASC) quadrotor attitude control: simulate, fly, record, analyse.')
+        description='Adaptive (DSAC / FO-DSAC / ASC) quadrotor attitude control: simulate, fly, '
+                    'record, analyse.')
     sub = parser.add_subparsers(dest='command', metavar='COMMAND')
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(sub)

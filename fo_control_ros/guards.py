@@ -85,14 +85,16 @@ class InputGuard(Rejections):
         if not np.all(np.isfinite(arr)):
             return self.reject(name, 'non_finite')
         if limit is not None and np.any(np.abs(arr) > limit):
-            return self.reject(name, 'out_of_range', f'|value| {float(np.max(np.abs(arr))):.3g} > {limit:g}')
+            return self.reject(name, 'out_of_range',
+                               f'|value| {float(np.max(np.abs(arr))):.3g} > {limit:g}')
         self.accept(name)
         return arr
 
     def stamp(self, name: str, stamp_ns: int, contract: 'TimeContract', now_ns: int) -> bool:
         reason = contract.check(name, stamp_ns, now_ns)
         if reason is not None:
-            self.reject(name, reason, f'stamp {stamp_ns * 1e-9:.6f} s, clock {now_ns * 1e-9:.6f} s')
+            self.reject(name, reason,
+                        f'stamp {stamp_ns * 1e-9:.6f} s, clock {now_ns * 1e-9:.6f} s')
             return False
         return True
 
@@ -125,7 +127,8 @@ class InputGuard(Rejections):
         q = np.array([o.w, o.x, o.y, o.z], dtype=float)
         if not np.all(np.isfinite(q)):
             return self.reject('imu', 'non_finite', 'orientation')
-        if msg.orientation_covariance[0] != -1.0 and abs(float(np.linalg.norm(q)) - 1.0) > QUATERNION_NORM_TOL:
+        if msg.orientation_covariance[
+                0] != -1.0 and abs(float(np.linalg.norm(q)) - 1.0) > QUATERNION_NORM_TOL:
             return self.reject('imu', 'bad_quaternion', f'|q| = {float(np.linalg.norm(q)):.3g}')
         a = msg.angular_velocity
         w = self.check('imu', (a.x, a.y, a.z), 3, limits['rate'])
@@ -144,9 +147,11 @@ class InputGuard(Rejections):
             return self.reject('reference', 'bad_names', f'{list(msg.name)}')
         if len(msg.position) != 3 or len(msg.velocity) != 3:
             return self.reject('reference', 'wrong_size',
-                               f'{len(msg.position)} positions, {len(msg.velocity)} velocities, expected 3')
+                               f'{len(msg.position)} positions, {len(msg.velocity)} velocities, '
+                               f'expected 3')
         if len(msg.effort) not in (0, 3):
-            return self.reject('reference', 'wrong_size', f'{len(msg.effort)} efforts, expected 0 or 3')
+            return self.reject('reference', 'wrong_size',
+                               f'{len(msg.effort)} efforts, expected 0 or 3')
         pos = self.check('reference', list(msg.position), 3, limits['angle'])
         if pos is None:
             return None

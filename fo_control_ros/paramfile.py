@@ -1,9 +1,9 @@
 """Checks of ROS parameter files before any node uses them (ROS-free).
 
-rcl parses `--params-file` files itself; a YAML syntax error there becomes a raw traceback per node,
-and a mistyped key (gamma_p_ee) under a node's name is silently ignored. These checks run first:
-once for every file under `fo-control up`/`demo` before any node starts, and in each node's main
-before rclpy.init (syntax) and after its parameters are declared (unknown keys).
+rcl parses `--params-file` files itself; a YAML syntax error there becomes a raw traceback per
+node, and a mistyped key (gamma_p_ee) under a node's name is silently ignored. These checks run
+first: once for every file under `fo-control up`/`demo` before any node starts, and in each node's
+main before rclpy.init (syntax) and after its parameters are declared (unknown keys).
 """
 import os
 from typing import Dict, Iterable, List, Sequence
@@ -14,11 +14,13 @@ from fo_control_ros.validation import unknown_text
 
 
 class ParamFileError(ValueError):
-    """A parameter file that cannot be used; the message is one line naming file, line and problem."""
+    """A parameter file that cannot be used; the message is one line naming file, line and problem.
+    """
 
 
 def load(path: str) -> dict:
-    """The parsed file (a mapping), or ParamFileError: missing, empty, YAML syntax, not a mapping."""
+    """The parsed file (a mapping), or ParamFileError: missing, empty, YAML syntax, not a mapping.
+    """
     if not os.path.isfile(path):
         raise ParamFileError(f'{path}: no such parameter file')
     with open(path) as f:
@@ -33,7 +35,8 @@ def load(path: str) -> dict:
     if data is None:
         raise ParamFileError(f'{path}: parameter file is empty')
     if not isinstance(data, dict):
-        raise ParamFileError(f'{path}: top level must be a mapping of node names, got {type(data).__name__}')
+        raise ParamFileError(
+            f'{path}: top level must be a mapping of node names, got {type(data).__name__}')
     for node, section in data.items():
         if not isinstance(section, dict) or not isinstance(section.get('ros__parameters'), dict):
             raise ParamFileError(f"{path}: node {node!r} must hold a 'ros__parameters' mapping")
@@ -69,16 +72,18 @@ def files_from_args(args: Sequence[str]) -> List[str]:
     return [args[i + 1] for i, a in enumerate(args[:-1]) if a == '--params-file']
 
 
-def unknown_keys(path: str, node_name: str, known: Iterable[str], namespace: str = '/') -> List[str]:
+def unknown_keys(path: str, node_name: str, known: Iterable[str],
+                 namespace: str = '/') -> List[str]:
     """One message per key under the node's name that it does not declare, naming the nearest."""
     known = sorted(set(known))
     keys = node_keys(load(path), node_name, namespace)
     return [f'{path}: {node_name}: {unknown_text(k, known)}' for k in keys if k not in known]
 
 
-def check_files(paths: Iterable[str], known_by_node: Dict[str, Iterable[str]] | None = None) -> None:
-    """Load every file once (syntax, empty, layout) and, for the nodes in known_by_node, refuse keys
-    they do not declare. ParamFileError with every problem, one per line."""
+def check_files(paths: Iterable[str],
+                known_by_node: Dict[str, Iterable[str]] | None = None) -> None:
+    """Load every file once (syntax, empty, layout) and, for the nodes in known_by_node, refuse
+    keys they do not declare. ParamFileError with every problem, one per line."""
     problems = []
     for path in dict.fromkeys(paths):
         try:

@@ -1,4 +1,5 @@
-"""Where the package's share data (config/, sim/, launch/) is, installed or in a source checkout."""
+"""Where the package's share data (config/, sim/, launch/) is, installed or in a source checkout.
+"""
 import os
 from functools import lru_cache
 
@@ -10,14 +11,16 @@ _SOURCE_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 def share_dir() -> str:
     """share/fo_control_ros of the install (ament index), else the source checkout root."""
     # A source checkout wins: editing sim/*.yaml must take effect without reinstalling.
-    if os.path.isfile(os.path.join(_SOURCE_ROOT, 'package.xml')) and os.path.isdir(os.path.join(_SOURCE_ROOT, 'sim')):
+    if os.path.isfile(os.path.join(
+            _SOURCE_ROOT, 'package.xml')) and os.path.isdir(os.path.join(_SOURCE_ROOT, 'sim')):
         return _SOURCE_ROOT
     try:
         from ament_index_python.packages import get_package_share_directory
         return get_package_share_directory(PACKAGE)
     except Exception as exc:  # ament_index_python absent or package not indexed
         raise FileNotFoundError(
-            f'cannot find share/{PACKAGE}: not a source checkout and ament index lookup failed ({exc})'
+            f'cannot find share/{PACKAGE}: not a source checkout and ament index lookup failed '
+            f'({exc})'
         ) from exc
 
 

@@ -15,7 +15,8 @@ class RunResult:
 
     Row k belongs to t_k = t[k]:
       angles, y_rate   what the controller saw (measured Euler angles and Euler-angle rates)
-      x_m (N, 6)       reference state (y_m[0:3], y_m_dot[0:3]); u_m commanded angles; u torque command
+      x_m (N, 6)       reference state (y_m[0:3], y_m_dot[0:3]); u_m commanded angles; u torque
+                       command
       true_angles, body_rates   the plant's true state at t_k (None when unknown, e.g. from a bag);
                        metrics use true_angles when present, else angles
       applied_torque   torque acting on the body at the end of step k (t_{k+1}): saturated,
@@ -40,7 +41,8 @@ class RunResult:
     meta: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        for name in ('t', 'angles', 'y_rate', 'x_m', 'u_m', 'u', 'true_angles', 'body_rates', 'applied_torque'):
+        for name in ('t', 'angles', 'y_rate', 'x_m', 'u_m', 'u', 'true_angles', 'body_rates',
+                     'applied_torque'):
             v = getattr(self, name)
             if v is not None:
                 setattr(self, name, np.asarray(v, float))
@@ -69,7 +71,8 @@ class RunResult:
         return tracking_rms(self, t_from)[1]
 
     def save_npz(self, path: str) -> str:
-        arrays = {k: getattr(self, k) for k in ('t', 'angles', 'y_rate', 'x_m', 'u_m', 'u', 'true_angles',
+        arrays = {k: getattr(self, k) for k in ('t', 'angles', 'y_rate', 'x_m', 'u_m', 'u',
+                                                'true_angles',
                                                 'body_rates', 'applied_torque', 'torque_limit')
                   if getattr(self, k) is not None}
         arrays.update({f'diag:{k}': v for k, v in self.diagnostics.items()})
@@ -79,7 +82,8 @@ class RunResult:
     @classmethod
     def load_npz(cls, path: str) -> 'RunResult':
         z = np.load(path, allow_pickle=False)
-        kw = {k: z[k] for k in z.files if not k.startswith('diag:') and k not in ('name', 'scenario')}
+        kw = {k: z[k] for k in z.files if not k.startswith('diag:')
+              and k not in ('name', 'scenario')}
         return cls(diagnostics={k[5:]: z[k] for k in z.files if k.startswith('diag:')},
                    name=str(z['name']), scenario=str(z['scenario']), **kw)
 

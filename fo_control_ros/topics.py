@@ -55,7 +55,8 @@ REFERENCE = Topic(f'{NAMESPACE}/reference', 'sensor_msgs/msg/JointState', 'strea
                   'name = [roll, pitch, yaw], position = y_m, velocity = y_m_dot, effort = u_m: '
                   'x_m(t_k) and the model input u_m(t_k) of one step in one message')
 TORQUE = Topic(f'{NAMESPACE}/torque_cmd', 'geometry_msgs/msg/Vector3Stamped', 'stream',
-               'vector = body torque N m (rate commands rad/s in body_rate mode); stamp = the stamp '
+               'vector = body torque N m (rate commands rad/s in body_rate mode); stamp = the '
+               'stamp '
                'of the measurement it answers (lockstep matching)')
 DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'reliable',
                     "one status named '<node>: <what>'; one KeyValue per number, written as the "

@@ -10,7 +10,8 @@ Rules, by the type of the spec's default:
     list        of numbers: the default's length, every element finite and within lo/hi, stored
                 as floats; one number sets every element (a per-axis gain given once)
     list        of strings: a list of strings
-A refusal is a ValueError whose text names the owner, the parameter, the value and what is accepted.
+A refusal is a ValueError whose text names the owner, the parameter, the value and what is
+accepted.
 """
 import difflib
 import math
@@ -64,7 +65,8 @@ def range_text(spec) -> str:
         return 'a list of strings'
     lo = '-inf' if spec.lo is None else f'{spec.lo:g}'
     hi = 'inf' if spec.hi is None else f'{spec.hi:g}'
-    what = {'int': 'an integer', 'float': 'a number'}.get(k) or f'a list of {len(spec.default)} numbers'
+    what = {'int': 'an integer',
+            'float': 'a number'}.get(k) or f'a list of {len(spec.default)} numbers'
     return f'{what} in [{lo}, {hi}]'
 
 

@@ -1,9 +1,9 @@
 """A RunResult (fo_control_ros.simulation.runner) from a recorded bag, without ROS.
 
-The steps are the /fo/attitude messages. Each step takes, by header stamp, the /fo/reference
-(x_m, and u_m from its effort), /fo/torque_cmd (u), the controller's status on /diagnostics and
-/fo/imu (body rates -> Euler-angle rates) of the same stamp, or the latest earlier one (zero-order
-hold, for wall clock runs where stamps differ); /fo/setpoint gives u_m when the reference carries no
+The steps are the /fo/attitude messages. Each step takes, by header stamp, the /fo/reference (x_m,
+and u_m from its effort), /fo/torque_cmd (u), the controller's status on /diagnostics and /fo/imu
+(body rates -> Euler-angle rates) of the same stamp, or the latest earlier one (zero-order hold,
+for wall clock runs where stamps differ); /fo/setpoint gives u_m when the reference carries no
 effort. Names and layouts: fo_control_ros.topics (namespace: the vehicle's, '/' by default). Time t
 is the attitude stamp minus the first stamp.
 """
@@ -60,18 +60,21 @@ def load_streams(path, on_error='warn', namespace='/'):
     # Header stamps pair the messages of one step (sim time starts at 0, so a zero stamp is valid);
     # a bag whose attitude messages are all unstamped falls back to receive times for every topic.
     use_log = bool(raw[ATTITUDE][0]) and not any(raw[ATTITUDE][0])
-    return {t: (np.asarray(lg if use_log else st, dtype=np.int64), v) for t, (st, v, lg) in raw.items()}
+    return {t: (np.asarray(lg if use_log else st, dtype=np.int64), v)
+            for t, (st, v, lg) in raw.items()}
 
 
 def _align(target, stamps):
-    """Index into stamps (sorted) of the same or latest earlier stamp per target stamp, -1 if none."""
+    """Index into stamps (sorted) of the same or latest earlier stamp per target stamp, -1 if none.
+    """
     order = np.argsort(stamps, kind='stable')
     pos = np.searchsorted(stamps[order], target, side='right') - 1
     return np.where(pos >= 0, order[np.clip(pos, 0, None)], -1)
 
 
 def run_from_bag(path, name='', scenario='', on_error='warn', namespace='/'):
-    """Build a RunResult from a bag's suite topics (needs at least /fo/attitude and /fo/reference)."""
+    """Build a RunResult from a bag's suite topics (needs at least /fo/attitude and /fo/reference).
+    """
     from fo_control_ros.models.kinematics import euler_rates
     from fo_control_ros.result import RunResult
 
@@ -120,7 +123,8 @@ def run_from_bag(path, name='', scenario='', on_error='warn', namespace='/'):
         keys = sorted({k for d in diag_vals for k in d})
         idx = _align(att_t, diag_t)
         for key in keys:
-            diagnostics[key] = np.array([diag_vals[j].get(key, np.nan) if j >= 0 else np.nan for j in idx])[sl]
+            diagnostics[key] = np.array(
+                [diag_vals[j].get(key, np.nan) if j >= 0 else np.nan for j in idx])[sl]
     u_m = np.nan_to_num(u_m, nan=0.0)
     t = (att_t - att_t[first]) * 1e-9
     return RunResult(t=t[sl], angles=angles[sl], y_rate=y_rate[sl], x_m=np.nan_to_num(x_m[sl]),

@@ -2,7 +2,8 @@
 `replay` is a node: nodes/commands.py).
 
     fo-control bag info BAG              topics, types, counts, duration (and any damage found)
-    fo-control bag recover IN OUT        rewrite every intact message of a damaged/killed bag into OUT
+    fo-control bag recover IN OUT        rewrite every intact message of a damaged/killed bag
+                                         into OUT
     fo-control analyze BAG [--output D]  metrics table and thesis-style plots from a bag, no ROS
 """
 import argparse
@@ -47,7 +48,8 @@ def cmd_analyze(args):
     print(f'{len(result.t)} steps, {result.t[-1]:.3f} s; metrics from t >= {t_from:g} s')
     print(format_table({name: metrics}))
     if not args.no_plots:
-        outdir = args.output or os.path.join(os.path.dirname(os.path.abspath(args.bag)), name + '_plots')
+        outdir = args.output or os.path.join(os.path.dirname(os.path.abspath(args.bag)),
+                                             name + '_plots')
         for p in plot_runs({name: result}, outdir):
             print(f'plot: {p}')
     return 0
@@ -59,9 +61,11 @@ def register(sub):
     bsub = p.add_subparsers(dest='bag_command', metavar='BAG_COMMAND')
     q = bsub.add_parser('info', help='topics, types, message counts, duration')
     q.add_argument('bag', help='bag directory or .mcap file')
-    q.add_argument('--strict', action='store_true', help=argparse.SUPPRESS)  # the default now: exit 1 if damaged
+    # the default now: exit 1 if damaged
+    q.add_argument('--strict', action='store_true', help=argparse.SUPPRESS)
     q.set_defaults(func=cmd_info)
-    q = bsub.add_parser('recover', help='rewrite every intact message of a damaged or unfinished bag')
+    q = bsub.add_parser('recover',
+                        help='rewrite every intact message of a damaged or unfinished bag')
     q.add_argument('input', help='damaged bag directory or .mcap file')
     q.add_argument('output', help='new bag directory (must not exist)')
     q.set_defaults(func=cmd_recover)
@@ -69,8 +73,10 @@ def register(sub):
 
     p = sub.add_parser('analyze', help='metrics table and plots from a recorded bag (no ROS)')
     p.add_argument('bag', help='bag directory or .mcap file')
-    p.add_argument('--output', default='', help='plot directory (default BAG_plots next to the bag)')
-    p.add_argument('--t-from', type=float, default=None, help='metrics window start (s; default min(5, T/2))')
+    p.add_argument('--output', default='',
+                   help='plot directory (default BAG_plots next to the bag)')
+    p.add_argument('--t-from', type=float, default=None,
+                   help='metrics window start (s; default min(5, T/2))')
     p.add_argument('--name', default='', help='run name in table and legends (default bag name)')
     p.add_argument('--title', default='', help='plot title (default run name)')
     p.add_argument('--no-plots', action='store_true', help='only print the metrics')

@@ -13,11 +13,13 @@ import zlib
 
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
-from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Metadata, MetadataIndex,
+from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Metadata,
+                          MetadataIndex,
                           Schema, Statistics, SummaryOffset)
 
 MAGIC = b'\x89MCAP0\r\n'
-_MSG = struct.Struct('<BQHIQQ')       # opcode, record length, channel id, sequence, log time, publish time
+# opcode, record length, channel id, sequence, log time, publish time
+_MSG = struct.Struct('<BQHIQQ')
 _MSG_FIXED = 2 + 4 + 8 + 8
 _INDEX_HEAD = struct.Struct('<BQHI')  # opcode, record length, channel id, records byte length
 
@@ -36,7 +38,8 @@ def _compressor(name):
 
 
 class ChunkedMcapWriter:
-    """Write MCAP records to `stream` (write/tell); chunks close when they exceed chunk_size bytes."""
+    """Write MCAP records to `stream` (write/tell); chunks close when they exceed chunk_size bytes.
+    """
 
     def __init__(self, stream, chunk_size=256 * 1024, compression='zstd'):
         self.stream = stream
@@ -119,7 +122,8 @@ class ChunkedMcapWriter:
             return
         raw = b''.join(self._parts)
         data = self._compress(raw) if self._compress else raw
-        chunk = Chunk(compression=self.compression, data=data, message_start_time=self._chunk_start,
+        chunk = Chunk(compression=self.compression, data=data,
+                      message_start_time=self._chunk_start,
                       message_end_time=self._chunk_end, uncompressed_crc=zlib.crc32(raw),
                       uncompressed_size=len(raw))
         start, length = self._write_record(chunk)
@@ -129,15 +133,18 @@ class ChunkedMcapWriter:
         pos = index_start
         for cid, flat in self._index.items():
             n = len(flat)
-            blob = _INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 2 + 4 + 8 * n, cid, 8 * n) + struct.pack(f'<{n}Q', *flat)
+            blob = _INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 2 + 4 + 8 * n, cid,
+                                    8 * n) + struct.pack(f'<{n}Q', *flat)
             offsets[cid] = pos
             pos += len(blob)
             blobs.append(blob)
         index_data = b''.join(blobs)
         self.stream.write(index_data)
         self.chunk_indexes.append(ChunkIndex(
-            message_start_time=self._chunk_start, message_end_time=self._chunk_end, chunk_start_offset=start,
-            chunk_length=length, message_index_offsets=offsets, message_index_length=len(index_data),
+            message_start_time=self._chunk_start, message_end_time=self._chunk_end,
+            chunk_start_offset=start,
+            chunk_length=length, message_index_offsets=offsets,
+            message_index_length=len(index_data),
             compression=self.compression, compressed_size=len(data), uncompressed_size=len(raw)))
         if self.start_time is None or self._chunk_start < self.start_time:
             self.start_time = self._chunk_start
@@ -171,7 +178,8 @@ class ChunkedMcapWriter:
         group(Opcode.SCHEMA, list(self.schemas.values()))
         group(Opcode.CHANNEL, list(self.channels.values()))
         group(Opcode.STATISTICS, [Statistics(
-            attachment_count=0, channel_count=len(self.channels), channel_message_counts=dict(self.channel_counts),
+            attachment_count=0, channel_count=len(self.channels),
+            channel_message_counts=dict(self.channel_counts),
             chunk_count=len(self.chunk_indexes), message_count=self.message_count,
             message_end_time=self.end_time, message_start_time=self.start_time or 0,
             metadata_count=len(self.metadata_indexes), schema_count=len(self.schemas))])
@@ -183,7 +191,9 @@ class ChunkedMcapWriter:
         summary = rb.end()
         self.stream.write(summary)
         crc = zlib.crc32(summary)
-        crc = zlib.crc32(struct.pack('<BQQQ', Opcode.FOOTER, 20, summary_start, summary_offset_start), crc)
-        self._write_record(Footer(summary_start=summary_start, summary_offset_start=summary_offset_start,
+        crc = zlib.crc32(struct.pack('<BQQQ', Opcode.FOOTER, 20, summary_start,
+                                     summary_offset_start), crc)
+        self._write_record(Footer(summary_start=summary_start,
+                                  summary_offset_start=summary_offset_start,
                                   summary_crc=crc))
         self.stream.write(MAGIC)

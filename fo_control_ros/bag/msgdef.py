@@ -1,10 +1,11 @@
 """Message definitions as rosbag2 stores them in MCAP schemas (ROS-free).
 
-rosbag2 (rosbag2_cpp LocalMessageDefinitionSource, Jazzy) builds a schema's text from the .msg files
-of the installed packages: the root .msg verbatim, then every dependency once, depth first in sorted
-order, each preceded by a newline, a line of 80 '=' and `MSG: pkg/Type`. This module reproduces that
-from the same .msg files (found through AMENT_PREFIX_PATH, which fo_control_ros/__init__ derives for a
-venv install), and looks up the RIHS01 type hash in the .json that rosidl installs next to each .msg.
+rosbag2 (rosbag2_cpp LocalMessageDefinitionSource, Jazzy) builds a schema's text from the .msg
+files of the installed packages: the root .msg verbatim, then every dependency once, depth first in
+sorted order, each preceded by a newline, a line of 80 '=' and `MSG: pkg/Type`. This module
+reproduces that from the same .msg files (found through AMENT_PREFIX_PATH, which
+fo_control_ros/__init__ derives for a venv install), and looks up the RIHS01 type hash in the .json
+that rosidl installs next to each .msg.
 """
 import json
 import os
@@ -27,7 +28,8 @@ class DefinitionNotFound(LookupError):
 
 
 def prefixes():
-    """Ament prefixes to search, in precedence order (AMENT_PREFIX_PATH, then this interpreter's)."""
+    """Ament prefixes to search, in precedence order (AMENT_PREFIX_PATH, then this interpreter's).
+    """
     out = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
     if sys.prefix not in out:
         out.append(sys.prefix)

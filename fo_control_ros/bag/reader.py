@@ -3,9 +3,9 @@
 MCAP files are read record by record from the start, chunk by chunk, without relying on the summary
 section, so a file cut short by SIGKILL or damaged in the middle still yields every intact message.
 Damage is reported with the file name and byte offset: `BagReader.errors` lists it, and iterating
-ends with a BagCorruptError (on_error='raise', the default) or a warning (on_error='warn') after all
-intact messages have been yielded. A chunk whose data is damaged but whose record framing is intact
-is skipped and reading continues after it.
+ends with a BagCorruptError (on_error='raise', the default) or a warning (on_error='warn') after
+all intact messages have been yielded. A chunk whose data is damaged but whose record framing is
+intact is skipped and reading continues after it.
 """
 import glob
 import io
@@ -61,13 +61,15 @@ class BagMessage:
 
 
 def mcap_files(path):
-    """The storage files of a bag: a directory (metadata.yaml order, else *.mcap) or a single file."""
+    """The storage files of a bag: a directory (metadata.yaml order, else *.mcap) or a single file.
+    """
     path = os.fspath(path)
     if os.path.isdir(path):
         meta = read_metadata_yaml(path)
         if meta is not None:
             files = [os.path.join(path, p) for p in meta.get('relative_file_paths', [])]
-            return [f for f in files if os.path.exists(f)] or sorted(glob.glob(os.path.join(path, '*.mcap')))
+            found = [f for f in files if os.path.exists(f)]
+            return found or sorted(glob.glob(os.path.join(path, '*.mcap')))
         return sorted(glob.glob(os.path.join(path, '*.mcap')), key=_split_index)
     if os.path.isfile(path):
         return [path]
@@ -116,7 +118,8 @@ class McapFile:
         if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
             raise ValueError('chunk CRC mismatch')
         if length != chunk.uncompressed_size:
-            raise ValueError(f'chunk uncompressed size {length} != declared {chunk.uncompressed_size}')
+            raise ValueError(
+                f'chunk uncompressed size {length} != declared {chunk.uncompressed_size}')
         out = []
         pos = 0
         while pos < length:
@@ -129,7 +132,8 @@ class McapFile:
                 if rlen < 22:
                     raise ValueError('message record shorter than its fixed fields')
                 cid, seq, log_time, pub_time = _MSG_FIELDS.unpack_from(data, pos + 9)
-                out.append(Message(channel_id=cid, sequence=seq, log_time=log_time, publish_time=pub_time,
+                out.append(Message(channel_id=cid, sequence=seq, log_time=log_time,
+                                   publish_time=pub_time,
                                    data=data[pos + 31:pos + 9 + rlen]))
             elif opcode in (Opcode.CHANNEL, Opcode.SCHEMA):
                 rs = ReadDataStream(io.BytesIO(data[pos + 9:pos + 9 + rlen]))
@@ -157,11 +161,13 @@ class McapFile:
                     return
                 opcode, rlen = struct.unpack('<BQ', hdr)
                 if offset + 9 + rlen > size:
-                    self._err(offset, f'record (opcode 0x{opcode:02x}, {rlen} bytes) runs past the end '
+                    self._err(offset,
+                              f'record (opcode 0x{opcode:02x}, {rlen} bytes) runs past the end '
                                       f'of the file ({size} bytes): truncated')
                     return
                 if opcode not in _KNOWN_OPCODES:
-                    self._err(offset, f'unknown opcode 0x{opcode:02x}: corrupt data, cannot resynchronise')
+                    self._err(offset,
+                              f'unknown opcode 0x{opcode:02x}: corrupt data, cannot resynchronise')
                     return
                 body = f.read(rlen) if opcode in _READ_OPCODES else None
                 try:
@@ -212,7 +218,8 @@ def _decompress(chunk):
     try:
         if chunk.compression == 'zstd':
             import zstandard
-            return zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+            return zstandard.ZstdDecompressor().decompress(chunk.data,
+                                                           max_output_size=chunk.uncompressed_size)
         if chunk.compression == 'lz4':
             import lz4.frame
             return lz4.frame.decompress(chunk.data)
@@ -269,7 +276,8 @@ class BagReader:
         try:
             qos = rosbag2_yaml.parse_qos_profiles(meta.get('offered_qos_profiles', ''))
         except ValueError as exc:
-            warnings.warn(f'{self.path}: topic {ch.topic}: {exc}; ignoring recorded QoS', BagCorruptWarning)
+            warnings.warn(f'{self.path}: topic {ch.topic}: {exc}; ignoring recorded QoS',
+                          BagCorruptWarning)
             qos = []
         return TopicInfo(name=ch.topic, type=schema.name if schema else '',
                          serialization_format=ch.message_encoding, offered_qos_profiles=qos,
@@ -302,7 +310,8 @@ class BagReader:
         if self.errors:
             if self.on_error == 'raise' and not count_only:
                 raise BagCorruptError(self.errors, count)
-            warnings.warn(str(BagCorruptError(self.errors, count)), BagCorruptWarning, stacklevel=2)
+            warnings.warn(str(BagCorruptError(self.errors, count)), BagCorruptWarning,
+                          stacklevel=2)
 
     def _iter_mcap(self, topics):
         for path in self.files:
@@ -318,11 +327,14 @@ class BagReader:
                             continue
                         info = topics.get(ch.topic)
                         if info is None:
-                            info = topics[ch.topic] = self._topic_from_channel(ch, mf.schemas.get(ch.schema_id))
+                            info = topics[ch.topic] = self._topic_from_channel(
+                                ch, mf.schemas.get(ch.schema_id))
                         by_channel[rec.channel_id] = info
-                    yield BagMessage(info.name, info.type, rec.data, rec.log_time, rec.publish_time)
+                    yield BagMessage(info.name, info.type, rec.data, rec.log_time,
+                                     rec.publish_time)
                 elif isinstance(rec, Channel) and rec.topic not in topics:
-                    topics[rec.topic] = self._topic_from_channel(rec, mf.schemas.get(rec.schema_id))
+                    topics[rec.topic] = self._topic_from_channel(rec,
+                                                                 mf.schemas.get(rec.schema_id))
             self.errors.extend(mf.errors)
 
     def _iter_rosbags(self, topics):
@@ -336,7 +348,8 @@ class BagReader:
                     topics[c.topic] = TopicInfo(
                         name=c.topic, type=c.msgtype,
                         serialization_format=getattr(ext, 'serialization_format', 'cdr'),
-                        offered_qos_profiles=_rosbags_qos(getattr(ext, 'offered_qos_profiles', [])),
+                        offered_qos_profiles=_rosbags_qos(
+                            getattr(ext, 'offered_qos_profiles', [])),
                         type_hash=c.digest or '', definition=c.msgdef.data if c.msgdef else '',
                         definition_encoding='ros2msg')
             for c, t, data in reader.messages():

@@ -1,11 +1,12 @@
 """rosbag2's YAML: QoS profiles and BagMetadata (version 9, Jazzy), emitted the way yaml-cpp does.
 
 Facts taken from rosbag2 (jazzy branch): rosbag2_storage/src/rosbag2_storage/qos.cpp (QoS keys and
-order; version 9 writes policies as rmw strings, version <= 8 as integers), include/rosbag2_storage/
-yaml.hpp (BagMetadata / TopicMetadata keys and order), metadata_io.cpp (metadata.yaml has the root key
-`rosbag2_bagfile_information`; the MCAP `rosbag2` metadata record holds the same map without the root
-under `serialized_metadata`). The channel metadata `offered_qos_profiles` is YAML::Dump of the
-profile sequence (serialize_rclcpp_qos_vector, version 9 by default).
+order; version 9 writes policies as rmw strings, version <= 8 as integers),
+include/rosbag2_storage/ yaml.hpp (BagMetadata / TopicMetadata keys and order), metadata_io.cpp
+(metadata.yaml has the root key `rosbag2_bagfile_information`; the MCAP `rosbag2` metadata record
+holds the same map without the root under `serialized_metadata`). The channel metadata
+`offered_qos_profiles` is YAML::Dump of the profile sequence (serialize_rclcpp_qos_vector, version
+9 by default).
 """
 import re
 
@@ -18,8 +19,10 @@ _FOXY_INFINITE = ((0x7FFFFFFF, 0xFFFFFFFF), (0x7FFFFFFF, 0x7FFFFFFF), (922337203
 
 # rmw enum values (rmw/types.h) -> rmw_qos_*_policy_to_str names.
 HISTORY = {0: 'system_default', 1: 'keep_last', 2: 'keep_all', 3: 'unknown'}
-RELIABILITY = {0: 'system_default', 1: 'reliable', 2: 'best_effort', 3: 'unknown', 4: 'best_available'}
-DURABILITY = {0: 'system_default', 1: 'transient_local', 2: 'volatile', 3: 'unknown', 4: 'best_available'}
+RELIABILITY = {0: 'system_default', 1: 'reliable', 2: 'best_effort', 3: 'unknown',
+               4: 'best_available'}
+DURABILITY = {0: 'system_default', 1: 'transient_local', 2: 'volatile', 3: 'unknown',
+              4: 'best_available'}
 LIVELINESS = {0: 'system_default', 1: 'automatic', 2: 'manual_by_node', 3: 'manual_by_topic',
               4: 'unknown', 5: 'best_available'}
 QOS_KEYS = ('history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan', 'liveliness',
@@ -106,7 +109,8 @@ def parse_qos_profiles(value):
 # --- a yaml-cpp-style emitter for the small structures rosbag2 writes ---------------------------
 
 _PLAIN = re.compile(r'^[A-Za-z0-9_/.][A-Za-z0-9_/.\-]*$')
-_SPECIAL = {'~', 'null', 'Null', 'NULL', 'true', 'True', 'TRUE', 'false', 'False', 'FALSE', 'y', 'Y',
+_SPECIAL = {'~', 'null', 'Null', 'NULL', 'true', 'True', 'TRUE', 'false', 'False', 'FALSE', 'y',
+            'Y',
             'n', 'N', 'yes', 'Yes', 'no', 'No', 'on', 'On', 'off', 'Off'}
 
 
@@ -134,7 +138,8 @@ def _looks_numeric(s):
 
 
 def _emit(value, indent, lines, first_prefix=None):
-    """Append lines for value (a dict or list) at indent; first_prefix replaces the first line's indent."""
+    """Append lines for value (a dict or list) at indent; first_prefix replaces the first line's
+    indent."""
     pad = ' ' * indent
     items = list(value.items()) if isinstance(value, dict) else list(value)
     for i, item in enumerate(items):
@@ -162,7 +167,8 @@ def _emit(value, indent, lines, first_prefix=None):
 
 
 def dump(value):
-    """YAML text as yaml-cpp's Dump writes it (block style, 2-space indent, no trailing newline)."""
+    """YAML text as yaml-cpp's Dump writes it (block style, 2-space indent, no trailing newline).
+    """
     if isinstance(value, (dict, list)):
         if not value:
             return '{}' if isinstance(value, dict) else '[]'
@@ -173,7 +179,8 @@ def dump(value):
 
 
 def dump_qos_profiles(profiles):
-    """The channel metadata string `offered_qos_profiles` (rosbag2 serialize_rclcpp_qos_vector, v9)."""
+    """The channel metadata string `offered_qos_profiles` (rosbag2 serialize_rclcpp_qos_vector,
+    v9)."""
     return dump([normalize_qos(p) for p in profiles])
 
 
@@ -181,8 +188,9 @@ def bag_metadata(topics, files, storage_identifier='mcap', compression_format=''
                  compression_mode='', custom_data=None, ros_distro='jazzy'):
     """BagMetadata v9 as a dict in rosbag2's key order.
 
-    topics: [{'name', 'type', 'serialization_format', 'offered_qos_profiles', 'type_description_hash',
-    'message_count'}]; files: [{'path', 'starting_time' ns, 'duration' ns, 'message_count'}].
+    topics: [{'name', 'type', 'serialization_format', 'offered_qos_profiles',
+    'type_description_hash', 'message_count'}]; files: [{'path', 'starting_time' ns, 'duration' ns,
+    'message_count'}].
     """
     starts = [f['starting_time'] for f in files if f['message_count']]
     ends = [f['starting_time'] + f['duration'] for f in files if f['message_count']]
@@ -199,7 +207,8 @@ def bag_metadata(topics, files, storage_identifier='mcap', compression_format=''
                 'name': t['name'],
                 'type': t['type'],
                 'serialization_format': t.get('serialization_format', 'cdr'),
-                'offered_qos_profiles': [normalize_qos(p) for p in t.get('offered_qos_profiles', [])],
+                'offered_qos_profiles': [normalize_qos(p)
+                                         for p in t.get('offered_qos_profiles', [])],
                 'type_description_hash': t.get('type_description_hash', ''),
             }, 'message_count': int(t['message_count'])}
             for t in topics],

@@ -1,4 +1,5 @@
-"""Write an offline run as a rosbag2 MCAP bag with the topics and layouts of a ROS run (no ROS needed).
+"""Write an offline run as a rosbag2 MCAP bag with the topics and layouts of a ROS run (no ROS
+needed).
 
 fo_control_ros.bag.BagWriter writes the rosbag2 container. Per step k (header stamp t_k = k dt in
 sim time, log_time = start_ns + t_k) one message on each of fo_control_ros.topics.RUN_TOPICS, with
@@ -21,21 +22,26 @@ RELIABLE = tuple(t.default for t in topics.RUN_TOPICS if t.qos != 'stream')
 
 
 def _header(ns):
-    return {'stamp': {'sec': ns // 1_000_000_000, 'nanosec': ns % 1_000_000_000}, 'frame_id': FRAME}
+    return {'stamp': {'sec': ns // 1_000_000_000, 'nanosec': ns % 1_000_000_000},
+            'frame_id': FRAME}
 
 
 def _v3(ns, v):
-    return {'header': _header(ns), 'vector': {'x': float(v[0]), 'y': float(v[1]), 'z': float(v[2])}}
+    return {'header': _header(ns),
+            'vector': {'x': float(v[0]), 'y': float(v[1]), 'z': float(v[2])}}
 
 
-def write_run_bag(result, path: str, start_ns: int | None = None, controller_name: str | None = None) -> str:
-    """Write `result` (RunResult) to the bag directory `path` (must not exist); returns the path."""
+def write_run_bag(result, path: str, start_ns: int | None = None,
+                  controller_name: str | None = None) -> str:
+    """Write `result` (RunResult) to the bag directory `path` (must not exist); returns the path.
+    """
     from fo_control_ros.bag import BagWriter
     from fo_control_ros.bag.cdr import encode
     from fo_control_ros.bag.rosbag2_yaml import make_qos
 
     if os.path.exists(path):
-        raise ValueError(f'--bag: output {path} already exists (remove it or choose another --output)')
+        raise ValueError(
+            f'--bag: output {path} already exists (remove it or choose another --output)')
     start = time.time_ns() if start_ns is None else int(start_ns)
     name = controller_name or result.name or 'controller'
     q = euler_to_quaternion(result.angles)
@@ -56,9 +62,11 @@ def write_run_bag(result, path: str, start_ns: int | None = None, controller_nam
             w(ATT, encode(TOPICS[ATT], _v3(ns, result.angles[k])), log, ns or None)
             w(IMU, encode(TOPICS[IMU], {
                 'header': _header(ns),
-                'orientation': {'w': float(q[k, 0]), 'x': float(q[k, 1]), 'y': float(q[k, 2]), 'z': float(q[k, 3])},
+                'orientation': {'w': float(q[k, 0]), 'x': float(q[k, 1]), 'y': float(q[k, 2]),
+                                'z': float(q[k, 3])},
                 'orientation_covariance': cov,
-                'angular_velocity': {'x': float(rates[k, 0]), 'y': float(rates[k, 1]), 'z': float(rates[k, 2])},
+                'angular_velocity': {'x': float(rates[k, 0]), 'y': float(rates[k, 1]),
+                                     'z': float(rates[k, 2])},
                 'angular_velocity_covariance': cov,
                 'linear_acceleration': {'x': 0.0, 'y': 0.0, 'z': 0.0},
                 'linear_acceleration_covariance': no_acc}), log, ns or None)
@@ -73,6 +81,7 @@ def write_run_bag(result, path: str, start_ns: int | None = None, controller_nam
                       if np.isfinite(diag[key][k])]
             w(DIAG, encode(TOPICS[DIAG], {
                 'header': _header(ns),
-                'status': [{'level': 0, 'name': topics.status_name(topics.CONTROLLER, name), 'message': 'ok',
+                'status': [{'level': 0, 'name': topics.status_name(topics.CONTROLLER, name),
+                            'message': 'ok',
                             'hardware_id': 'fo_control_ros', 'values': values}]}), log, ns or None)
     return path

@@ -63,8 +63,10 @@ def recover(src, dst, chunk_size=None, compression='zstd'):
             for m in reader:
                 if m.topic not in seen:
                     t = reader.topic(m.topic)
-                    writer.add_topic(m.topic, t.type, t.offered_qos_profiles, type_hash=t.type_hash,
-                                     definition=t.definition, definition_encoding=t.definition_encoding,
+                    writer.add_topic(m.topic, t.type, t.offered_qos_profiles,
+                                     type_hash=t.type_hash,
+                                     definition=t.definition,
+                                     definition_encoding=t.definition_encoding,
                                      serialization_format=t.serialization_format)
                     seen.add(m.topic)
                 writer.write(m.topic, m.data, m.log_time, m.publish_time)

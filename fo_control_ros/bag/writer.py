@@ -23,7 +23,8 @@ from .mcap_writer import ChunkedMcapWriter
 
 COMPRESSION = ('lz4', 'none', 'zstd')
 DEFAULT_CHUNK_SIZE = 256 * 1024
-LIBRARY = f'fo_control_ros {fo_control_ros.__version__} (mcap-python {getattr(mcap, "__version__", "")})'
+LIBRARY = (f'fo_control_ros {fo_control_ros.__version__} '
+           f'(mcap-python {getattr(mcap, "__version__", "")})')
 
 
 class _UnbufferedStream:
@@ -57,7 +58,8 @@ def bag_paths(path):
 
 
 class BagWriter:
-    """Write a rosbag2 MCAP bag. Usage: add_topic(...) once per topic, write(...) per message, close()."""
+    """Write a rosbag2 MCAP bag. Usage: add_topic(...) once per topic, write(...) per message,
+    close()."""
 
     def __init__(self, path, chunk_size=DEFAULT_CHUNK_SIZE, compression='zstd', chunk_interval=1.0,
                  custom_data=None, ros_distro=None):
@@ -72,7 +74,8 @@ class BagWriter:
             raise FileExistsError(f'bag output {self.dir} already exists')
         os.makedirs(self.dir)
         self._stream = _UnbufferedStream(self.mcap_path)
-        self._writer = ChunkedMcapWriter(self._stream, chunk_size=int(chunk_size), compression=compression)
+        self._writer = ChunkedMcapWriter(self._stream, chunk_size=int(chunk_size),
+                                         compression=compression)
         self._writer.start(profile='ros2', library=LIBRARY)
         self.chunk_interval = float(chunk_interval)
         self.custom_data = dict(custom_data or {})
@@ -105,7 +108,8 @@ class BagWriter:
             topic=name, message_encoding=serialization_format, schema_id=self._schemas[type_name],
             metadata={'offered_qos_profiles': rosbag2_yaml.dump_qos_profiles(qos),
                       'topic_type_hash': type_hash})
-        self.topics[name] = {'type': type_name, 'offered_qos_profiles': qos, 'type_hash': type_hash,
+        self.topics[name] = {'type': type_name, 'offered_qos_profiles': qos,
+                             'type_hash': type_hash,
                              'serialization_format': serialization_format,
                              'channel_id': channel_id, 'count': 0}
         self._channel_topic[channel_id] = name
@@ -156,7 +160,8 @@ class BagWriter:
                                          ros_distro=self.ros_distro)
 
     def _write_rosbag2_record(self):
-        self._writer.add_metadata('rosbag2', {'serialized_metadata': rosbag2_yaml.dump(self.metadata())})
+        self._writer.add_metadata('rosbag2',
+                                  {'serialized_metadata': rosbag2_yaml.dump(self.metadata())})
 
     def close(self):
         """Finish the MCAP (summary, indexes, footer) and write metadata.yaml."""

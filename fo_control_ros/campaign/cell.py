@@ -17,11 +17,16 @@ from fo_control_ros import __version__
 
 AXES = ('roll', 'pitch', 'yaw')
 # what a row always has (report and resume rely on these); metric columns are added per campaign
-BASE_COLUMNS = (('cell_id', 'string'), ('campaign', 'string'), ('controller', 'string'), ('algorithm', 'string'),
-                ('scenario', 'string'), ('perturbation', 'string'), ('group', 'string'), ('overrides', 'string'),
-                ('repeat', 'int64'), ('seed', 'int64'), ('t_from', 'float64'), ('rms_max', 'float64'),
-                ('sat_frac', 'float64'), ('saturated', 'bool'), ('diverged', 'bool'), ('finite', 'bool'),
-                ('error', 'string'), ('wall_s', 'float64'), ('worker', 'string'), ('finished_at', 'float64'),
+BASE_COLUMNS = (('cell_id', 'string'), ('campaign', 'string'), ('controller', 'string'),
+                ('algorithm', 'string'),
+                ('scenario', 'string'), ('perturbation', 'string'), ('group', 'string'),
+                ('overrides', 'string'),
+                ('repeat', 'int64'), ('seed', 'int64'), ('t_from', 'float64'),
+                ('rms_max', 'float64'),
+                ('sat_frac', 'float64'), ('saturated', 'bool'), ('diverged', 'bool'),
+                ('finite', 'bool'),
+                ('error', 'string'), ('wall_s', 'float64'), ('worker', 'string'),
+                ('finished_at', 'float64'),
                 ('version', 'string'), ('spec', 'string'))
 
 
@@ -47,7 +52,8 @@ def build_scenario(data: dict):
         for axis, v in (data.get('setpoint') or {}).items():
             if isinstance(v, dict) and v.get('type') == 'sine' and 'omega' in v:
                 v = dict(v, omega=v['omega'] * k)
-            elif isinstance(v, dict) and v.get('type') == 'steps' and isinstance(v.get('times'), list):
+            elif (isinstance(v, dict) and v.get('type') == 'steps'
+                  and isinstance(v.get('times'), list)):
                 v = dict(v, times=[t / k for t in v['times']])
             sp[axis] = v
         data['setpoint'] = sp
@@ -55,8 +61,10 @@ def build_scenario(data: dict):
     if 'motor_lag' in scale:
         k = number(scale['motor_lag'], 'scale.motor_lag', lo=0, lo_open=True)
         if s.plant_options.actuator != 'full':
-            raise ConfigError('scale.motor_lag', 'needs plant.actuator: full (the ideal actuator has no motor lag)')
-        s = replace(s, vehicle=replace(s.vehicle, tau_up=s.vehicle.tau_up * k, tau_down=s.vehicle.tau_down * k))
+            raise ConfigError('scale.motor_lag',
+                              'needs plant.actuator: full (the ideal actuator has no motor lag)')
+        s = replace(s, vehicle=replace(s.vehicle, tau_up=s.vehicle.tau_up * k,
+                                       tau_down=s.vehicle.tau_down * k))
     return s
 
 
@@ -67,7 +75,8 @@ def build_cell(spec: dict):
     # built for the airframe it flies, as filed: a motor-lag scale perturbs the plant, not what the
     # controller is told about it
     nominal = {k: v for k, v in spec['scenario_data'].items() if k != '_scale'}
-    controller = make_controller(spec['algorithm'], spec['params'], dt=scenario.dt, defaults='code',
+    controller = make_controller(spec['algorithm'], spec['params'], dt=scenario.dt,
+                                 defaults='code',
                                  vehicle=build_scenario(nominal).vehicle)
     t_from = spec.get('t_from')
     if t_from is None:
@@ -92,15 +101,18 @@ def reduce_result(result, t_from, spec) -> dict:
         for i, a in enumerate(AXES):
             row[f'{n}_{a}'] = float(v[i])
         if n != 'rms':
-            row[f'{n}_sum' if n == 'effort' else f'{n}_max'] = float(np.sum(v) if n == 'effort' else np.max(v))
+            key = f'{n}_sum' if n == 'effort' else f'{n}_max'
+            row[key] = float(np.sum(v) if n == 'effort' else np.max(v))
     rms = np.asarray(m['rms'], float)
     row['rms_max'] = float(np.max(rms)) if np.all(np.isfinite(rms)) else math.inf
     t = np.asarray(result.t)
     w = t >= t_from - 1e-9
     u = np.asarray(result.u)[w]
-    lim = np.asarray(result.torque_limit if result.torque_limit is not None else spec['params']['torque_limit'], float)
+    lim = np.asarray(result.torque_limit if result.torque_limit is not None else spec[
+        'params']['torque_limit'], float)
     # saturation against the flown vehicle's limit (the controller's own limit may be another one)
-    row['sat_frac'] = float(np.mean(np.any(np.abs(u) >= lim * (1 - 1e-6), axis=1))) if len(u) else 0.0
+    row['sat_frac'] = float(np.mean(np.any(np.abs(u) >= lim * (1 - 1e-6),
+                                           axis=1))) if len(u) else 0.0
     row['saturated'] = row['sat_frac'] > spec['saturated_above']
     row['finite'] = bool(m['finite'])
     max_e = float(np.max(np.abs(result.error[w]))) if m['finite'] else math.inf
@@ -112,7 +124,8 @@ def run_cell(spec: dict) -> dict:
     """The result row of one cell (never raises; `error` holds the failure)."""
     import json
     t0 = time.perf_counter()
-    row = {k: spec.get(k) for k in ('cell_id', 'campaign', 'controller', 'algorithm', 'scenario', 'perturbation',
+    row = {k: spec.get(k) for k in ('cell_id', 'campaign', 'controller', 'algorithm', 'scenario',
+                                    'perturbation',
                                     'group', 'repeat', 'seed')}
     row['overrides'] = json.dumps(spec.get('overrides', {}), sort_keys=True)
     row['spec'] = json.dumps(spec, sort_keys=True)

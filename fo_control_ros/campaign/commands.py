@@ -1,6 +1,7 @@
 """`fo-control campaign`, `fo-control tune` and `fo-control report`.
 
-    fo-control campaign FILE --output DIR [--scheduler tcp://HOST:8786] [--workers N] [--retry-errors]
+    fo-control campaign FILE --output DIR [--scheduler tcp://HOST:8786] [--workers N]
+                        [--retry-errors]
     fo-control tune FILE --output DIR [--scheduler ...] [--workers N] [--storage URL]
     fo-control report DIR [--worst N]
 """
@@ -22,7 +23,8 @@ def cmd_campaign(args) -> int:
 def cmd_tune(args) -> int:
     from fo_control_ros.campaign.tune import load_tuning, run_tuning
     spec = load_tuning(args.file)
-    out = run_tuning(spec, args.output, scheduler=args.scheduler, workers=args.workers, storage=args.storage,
+    out = run_tuning(spec, args.output, scheduler=args.scheduler, workers=args.workers,
+                     storage=args.storage,
                      progress=_progress(args))
     return 0 if all(v.get('best_file') for v in out.values()) else 1
 
@@ -36,7 +38,8 @@ def cmd_report(args) -> int:
 
 
 def _engine_args(p):
-    p.add_argument('--output', required=True, help='output directory (resumable: finished cells are skipped)')
+    p.add_argument('--output', required=True,
+                   help='output directory (resumable: finished cells are skipped)')
     p.add_argument('--scheduler', default=None, metavar='tcp://HOST:PORT',
                    help='run on an existing Dask cluster (default: an embedded LocalCluster)')
     p.add_argument('--workers', type=int, default=None,
@@ -47,14 +50,17 @@ def _engine_args(p):
 def register(sub):
     from fo_control_ros.models.config import available
     shipped = ', '.join(available('campaigns')) or 'none found'
-    p = sub.add_parser('campaign', help='run a robustness campaign (controllers x scenarios x perturbations x '
+    p = sub.add_parser('campaign',
+                       help='run a robustness campaign (controllers x scenarios x perturbations x '
                                         'seeds) on Dask; results in DIR/results.parquet')
     p.add_argument('file', help=f'campaign name in sim/campaigns/ ({shipped}) or a YAML path')
     _engine_args(p)
-    p.add_argument('--retry-errors', action='store_true', help='run again the cells that failed with an error')
+    p.add_argument('--retry-errors', action='store_true',
+                   help='run again the cells that failed with an error')
     p.set_defaults(func=cmd_campaign)
 
-    p = sub.add_parser('tune', help='tune controllers with Optuna (same trial budget each) on a nominal '
+    p = sub.add_parser('tune',
+                       help='tune controllers with Optuna (same trial budget each) on a nominal '
                                     'scenario set; writes the best set as ROS parameter files')
     p.add_argument('file', help='tuning file (YAML, see fo_control_ros/campaign/tune.py)')
     _engine_args(p)
@@ -62,8 +68,10 @@ def register(sub):
                    help='Optuna storage URL (default sqlite:///DIR/study.db, resumable)')
     p.set_defaults(func=cmd_tune)
 
-    p = sub.add_parser('report', help='figures and one self-contained HTML page of a campaign directory')
+    p = sub.add_parser('report',
+                       help='figures and one self-contained HTML page of a campaign directory')
     p.add_argument('dir', help='a campaign output directory (with results.parquet)')
-    p.add_argument('--worst', type=int, default=3, help='time series of the N worst cells (rerun; default 3)')
+    p.add_argument('--worst', type=int, default=3,
+                   help='time series of the N worst cells (rerun; default 3)')
     p.set_defaults(func=cmd_report)
 

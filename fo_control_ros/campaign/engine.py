@@ -51,7 +51,8 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, log=pr
             cluster.close()
 
 
-def run_cells(client, cells, store: ResultStore, progress=True, flush_s: float = 2.0, flush_rows: int = 200,
+def run_cells(client, cells, store: ResultStore, progress=True, flush_s: float = 2.0,
+              flush_rows: int = 200,
               desc='cells', initial=0, total=None, on_row=None) -> dict:
     """Submit every cell, write rows as they come back; returns counts. A task lost beyond the
     scheduler's allowed failures (KilledWorker) is written as an `engine:` error and retried by
@@ -59,7 +60,8 @@ def run_cells(client, cells, store: ResultStore, progress=True, flush_s: float =
     from distributed import as_completed
     from tqdm import tqdm
     total = len(cells) + initial if total is None else total
-    bar = tqdm(total=total, initial=initial, desc=desc, unit='cell', disable=not progress, smoothing=0.1,
+    bar = tqdm(total=total, initial=initial, desc=desc, unit='cell', disable=not progress,
+               smoothing=0.1,
                file=sys.stderr, dynamic_ncols=True)
     by_key = {}
     futures = []
@@ -88,7 +90,8 @@ def run_cells(client, cells, store: ResultStore, progress=True, flush_s: float =
                     seen.add(spec['cell_id'])
                     try:
                         row = fut.result()
-                    except Exception as exc:          # the task never returned (worker lost too often)
+                    # the task never returned (worker lost too often)
+                    except Exception as exc:
                         row = run_cell_failed(spec, exc)
                         counts['engine_errors'] += 1
                     fut.release()
@@ -116,10 +119,13 @@ def run_cells(client, cells, store: ResultStore, progress=True, flush_s: float =
 
 def run_cell_failed(spec, exc) -> dict:
     import json
-    row = {k: spec.get(k) for k in ('cell_id', 'campaign', 'controller', 'algorithm', 'scenario', 'perturbation',
+    row = {k: spec.get(k) for k in ('cell_id', 'campaign', 'controller', 'algorithm', 'scenario',
+                                    'perturbation',
                                     'group', 'repeat', 'seed')}
-    row.update(overrides=json.dumps(spec.get('overrides', {}), sort_keys=True), spec=json.dumps(spec, sort_keys=True),
-               error=f'engine: {type(exc).__name__}: {exc}', diverged=False, finished_at=time.time())
+    row.update(overrides=json.dumps(spec.get('overrides', {}), sort_keys=True),
+               spec=json.dumps(spec, sort_keys=True),
+               error=f'engine: {type(exc).__name__}: {exc}', diverged=False,
+               finished_at=time.time())
     return row
 
 
@@ -136,21 +142,23 @@ def run_campaign(campaign, outdir: str, scheduler: str | None = None, workers: i
     done = store.done(retry_errors)
     todo = [c for c in campaign.cells if c['cell_id'] not in done]
     skipped = len(campaign.cells) - len(todo)
-    log(f'campaign {campaign.name}: {len(campaign.cells)} cells ({len(campaign.controllers)} controllers x '
-        f'{len(campaign.scenarios)} scenarios x {len(campaign.perturbations)} perturbations x '
+    log(f'campaign {campaign.name}: {len(campaign.cells)} cells ({len(campaign.controllers)} '
+        f'controllers x {len(campaign.scenarios)} scenarios x {len(campaign.perturbations)} '
+        f'perturbations x '
         f'{campaign.repeats} seeds); {skipped} done already, {len(todo)} to run')
     t0 = time.perf_counter()
     counts = {'run': 0, 'errors': 0, 'diverged': 0, 'engine_errors': 0}
     try:
         if todo:
             with dask_client(scheduler, workers, log=log) as client:
-                counts = run_cells(client, todo, store, progress=progress, desc=campaign.name, initial=skipped,
+                counts = run_cells(client, todo, store, progress=progress, desc=campaign.name,
+                                   initial=skipped,
                                    total=len(campaign.cells))
     finally:
         rows = store.merge()
         log(f'results: {store.results_path} ({rows} rows)')
     counts.update(total=len(campaign.cells), skipped=skipped, wall_s=time.perf_counter() - t0,
                   results=store.results_path)
-    log(f'{counts["run"]} cells run in {counts["wall_s"]:.1f} s: {counts["errors"]} with an error, '
-        f'{counts["diverged"]} diverged')
+    log(f'{counts["run"]} cells run in {counts["wall_s"]:.1f} s: {counts["errors"]} with an '
+        f'error, {counts["diverged"]} diverged')
     return counts

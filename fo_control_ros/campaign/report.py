@@ -26,7 +26,8 @@ def load_rows(outdir: str) -> list:
     import pyarrow.parquet as pq
     path = os.path.join(outdir, 'results.parquet')
     if not os.path.isfile(path):
-        raise FileNotFoundError(f'{path} not found: run `fo-control campaign FILE --output {outdir}` first')
+        raise FileNotFoundError(
+            f'{path} not found: run `fo-control campaign FILE --output {outdir}` first')
     return pq.read_table(path).to_pylist()
 
 
@@ -38,11 +39,14 @@ def _baseline(outdir, rows) -> str:
             b = (yaml.safe_load(f) or {}).get('baseline')
         if b:
             return b
-    return 'nominal' if any(r['perturbation'] == 'nominal' for r in rows) else rows[0]['perturbation']
+    if any(r['perturbation'] == 'nominal' for r in rows):
+        return 'nominal'
+    return rows[0]['perturbation']
 
 
 def _order(outdir):
-    """(controllers, perturbations) in the campaign file's order, or None without a readable file."""
+    """(controllers, perturbations) in the campaign file's order, or None without a readable file.
+    """
     from fo_control_ros.campaign.spec import load_campaign
     try:
         c = load_campaign(os.path.join(outdir, 'campaign.yaml'))
@@ -52,28 +56,33 @@ def _order(outdir):
 
 
 def summarise(rows, baseline: str, order=None) -> dict:
-    """scenario -> {'controllers', 'perturbations', 'cells': {(ctrl, pert): {...}}}, in campaign order."""
+    """scenario -> {'controllers', 'perturbations', 'cells': {(ctrl, pert): {...}}}, in campaign
+    order."""
     out = {}
     if order:
         rank_c = {c: i for i, c in enumerate(order[0])}
         rank_p = {p: i for i, p in enumerate(order[1])}
-        rows = sorted(rows, key=lambda r: (rank_c.get(r['controller'], 1e9), rank_p.get(r['perturbation'], 1e9)))
+        rows = sorted(rows, key=lambda r: (rank_c.get(r['controller'], 1e9),
+                                           rank_p.get(r['perturbation'], 1e9)))
     for r in rows:
-        s = out.setdefault(r['scenario'], {'controllers': [], 'perturbations': [], 'groups': defaultdict(list)})
+        s = out.setdefault(r['scenario'],
+                           {'controllers': [], 'perturbations': [], 'groups': defaultdict(list)})
         if r['controller'] not in s['controllers']:
             s['controllers'].append(r['controller'])
         if r['perturbation'] not in s['perturbations']:
             s['perturbations'].append(r['perturbation'])
         s['groups'][(r['controller'], r['perturbation'])].append(r)
     for s in out.values():
-        if baseline in s['perturbations']:        # baseline first, then the file's order of first sight
+        # baseline first, then the file's order of first sight
+        if baseline in s['perturbations']:
             s['perturbations'].remove(baseline)
             s['perturbations'].insert(0, baseline)
         cells = {}
         for key, grp in s['groups'].items():
             ok = [g for g in grp if not g['error']]
             rms = [g['rms_max'] for g in ok]
-            cells[key] = {'n': len(grp), 'errors': len(grp) - len(ok), 'diverged': sum(bool(g['diverged']) for g in ok),
+            cells[key] = {'n': len(grp), 'errors': len(grp) - len(ok),
+                          'diverged': sum(bool(g['diverged']) for g in ok),
                           'median': float(np.median(rms)) if rms else math.nan, 'rms': rms,
                           'sat': float(np.mean([g['sat_frac'] for g in ok])) if ok else math.nan,
                           'error': next((g['error'] for g in grp if g['error']), '')}
@@ -108,7 +117,8 @@ def _matrix(s):
             if cell is None:
                 continue
             if cell['diverged'] or cell['errors'] == cell['n']:
-                z[i, j] = np.nan if cell['errors'] == cell['n'] else 3.0     # shown at the top of the scale
+                # shown at the top of the scale
+                z[i, j] = np.nan if cell['errors'] == cell['n'] else 3.0
             elif math.isfinite(cell['ratio']):
                 z[i, j] = min(3.0, math.log10(max(cell['ratio'], 1e-3)))
     return z, text
@@ -118,14 +128,17 @@ def worst_cells(rows, summary, n: int) -> list:
     """The n worst rows: diverged first, then by ratio to the controller's baseline median."""
     def key(r):
         cell = summary[r['scenario']]['cells'].get((r['controller'], r['perturbation']))
-        base = summary[r['scenario']]['cells'].get((r['controller'], summary[r['scenario']]['perturbations'][0]))
+        base = summary[r['scenario']]['cells'].get((r['controller'],
+                                                    summary[r['scenario']]['perturbations'][0]))
         b = base['median'] if base else math.nan
-        ratio = r['rms_max'] / b if b and math.isfinite(b) and b > 0 and r['rms_max'] is not None else 0.0
+        known = b and math.isfinite(b) and b > 0 and r['rms_max'] is not None
+        ratio = r['rms_max'] / b if known else 0.0
         return (bool(r['diverged']), ratio if math.isfinite(ratio) else 1e300, cell is not None)
     ok = [r for r in rows if not r['error']]
     ranked = sorted(ok, key=key, reverse=True)
     out, seen = [], set()
-    for r in ranked:                                  # one seed per (scenario, controller, perturbation)
+    # one seed per (scenario, controller, perturbation)
+    for r in ranked:
         k = (r['scenario'], r['controller'], r['perturbation'])
         if k not in seen:
             seen.add(k)
@@ -173,9 +186,11 @@ def write_pngs(outdir, summary, worst_runs) -> list:
         for i, c in enumerate(C):
             data = [s['cells'].get((c, p), {}).get('rms') or [np.nan] for p in P]
             pos = np.arange(len(P)) + (i - (len(C) - 1) / 2) * width
-            bp = ax.boxplot([[v for v in d if np.isfinite(v) and v > 0] or [np.nan] for d in data], positions=pos,
+            bp = ax.boxplot([[v for v in d if np.isfinite(v) and v > 0] or [np.nan] for d in data],
+                            positions=pos,
                             widths=width * 0.9, patch_artist=True, manage_ticks=False)
-            for part in ('boxes', 'medians', 'whiskers', 'caps'):   # seeds that agree give a flat box
+            # seeds that agree give a flat box
+            for part in ('boxes', 'medians', 'whiskers', 'caps'):
                 for b in bp[part]:
                     b.set_color(plt.cm.tab10(i))
                     b.set_linewidth(1.5)
@@ -207,7 +222,8 @@ def write_pngs(outdir, summary, worst_runs) -> list:
 
 def _cell_title(row) -> str:
     flag = ' DIVERGED' if row['diverged'] else ''
-    return (f'{row["controller"]} / {row["scenario"]} / {row["perturbation"]} / seed {row["seed"]}: '
+    return (
+        f'{row["controller"]} / {row["scenario"]} / {row["perturbation"]} / seed {row["seed"]}: '
             f'RMS max {row["rms_max"]:.3g} rad{flag}')
 
 
@@ -218,17 +234,20 @@ def write_html(outdir, summary, worst_runs, rows, baseline) -> str:
     config = {'displaylogo': False, 'responsive': True}
 
     def add(fig, div):
-        parts.append(fig.to_html(full_html=False, include_plotlyjs=False, div_id=div, config=config))
+        parts.append(fig.to_html(full_html=False, include_plotlyjs=False, div_id=div,
+                                 config=config))
 
     for n, (sname, s) in enumerate(summary.items()):
         z, text = _matrix(s)
         C, P = s['controllers'], s['perturbations']
         hover = [[_hover(s['cells'].get((c, p))) for p in P] for c in C]
-        fig = go.Figure(go.Heatmap(z=z.tolist(), x=P, y=C, text=text, texttemplate='%{text}', zmin=0, zmax=3,
+        fig = go.Figure(go.Heatmap(z=z.tolist(), x=P, y=C, text=text, texttemplate='%{text}',
+                                   zmin=0, zmax=3,
                                    colorscale='RdYlGn', reversescale=True, customdata=hover,
                                    hovertemplate='%{y} / %{x}<br>%{customdata}<extra></extra>',
                                    colorbar={'title': {'text': 'log10 ratio'}}))
-        fig.update_layout(title=f'{sname}: degradation ratio to {baseline} (median over seeds)', height=220 + 40 * len(C),
+        fig.update_layout(title=f'{sname}: degradation ratio to {baseline} (median over seeds)',
+                          height=220 + 40 * len(C),
                           margin={'l': 80, 'r': 20, 't': 50, 'b': 120})
         parts.append(f'<h2>{html.escape(sname)}</h2>')
         add(fig, f'heatmap-{n}')
@@ -241,7 +260,8 @@ def write_html(outdir, summary, worst_runs, rows, baseline) -> str:
                         xs.append(p)
                         ys.append(v)
             fig.add_trace(go.Box(x=xs, y=ys, name=c, boxpoints='all', jitter=0.3, pointpos=0))
-        fig.update_layout(boxmode='group', yaxis_type='log', yaxis_title='RMS max (rad)', height=420,
+        fig.update_layout(boxmode='group', yaxis_type='log', yaxis_title='RMS max (rad)',
+                          height=420,
                           title=f'{sname}: RMS over Monte Carlo seeds', margin={'b': 120})
         add(fig, f'box-{n}')
     if worst_runs:
@@ -250,10 +270,12 @@ def write_html(outdir, summary, worst_runs, rows, baseline) -> str:
         fig = go.Figure()
         for i, a in enumerate(AXES):
             t, e = _decimate(result.t, result.error[:, i])
-            fig.add_trace(go.Scatter(x=t.tolist(), y=[float(v) if np.isfinite(v) else None for v in e], name=a,
+            fig.add_trace(go.Scatter(x=t.tolist(),
+                                     y=[float(v) if np.isfinite(v) else None for v in e], name=a,
                                      mode='lines'))
         fig.add_vline(x=t_from, line_dash='dot')
-        fig.update_layout(title=_cell_title(row), xaxis_title='t (s)', yaxis_title='e (rad)', height=340)
+        fig.update_layout(title=_cell_title(row), xaxis_title='t (s)', yaxis_title='e (rad)',
+                          height=340)
         add(fig, f'worst-{k}')
     table = _table(summary)
     n_err = sum(bool(r['error']) for r in rows)
@@ -261,12 +283,15 @@ def write_html(outdir, summary, worst_runs, rows, baseline) -> str:
     title = html.escape(rows[0]['campaign'] if rows else 'campaign')
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>Campaign {title}</title>
-<style>body{{font-family:sans-serif;margin:1.5em;max-width:1400px}} table{{border-collapse:collapse;font-size:12px}}
-td,th{{border:1px solid #ccc;padding:2px 6px;text-align:right}} td:first-child,td:nth-child(2),td:nth-child(3){{text-align:left}}</style>
+<style>body{{font-family:sans-serif;margin:1.5em;max-width:1400px}}
+table{{border-collapse:collapse;font-size:12px}}
+td,th{{border:1px solid #ccc;padding:2px 6px;text-align:right}}
+td:first-child,td:nth-child(2),td:nth-child(3){{text-align:left}}</style>
 <script>{get_plotlyjs()}</script></head><body>
 <h1>Campaign {title}</h1>
-<p>{len(rows)} cells, {n_div} diverged, {n_err} failed. Ratio: median over seeds of the max-over-axes RMS
-tracking error, divided by the same controller's median on <b>{html.escape(baseline)}</b>.
+<p>{len(rows)} cells, {n_div} diverged, {n_err} failed. Ratio: median over seeds of the
+max-over-axes RMS tracking error, divided by the same controller's median on
+<b>{html.escape(baseline)}</b>.
 'div': diverged in at least one seed; 'err': every seed failed.</p>
 {''.join(parts)}
 <h2>All cells</h2>{table}
@@ -282,13 +307,15 @@ def _hover(cell) -> str:
     if cell is None:
         return 'no cell'
     return (f'median RMS {cell["median"]:.3g} rad, ratio {cell["ratio"]:.3g}, seeds {cell["n"]}, '
-            f'diverged {cell["diverged"]}, failed {cell["errors"]}, saturated {100 * cell["sat"]:.1f} %'
+            f'diverged {cell["diverged"]}, failed {cell["errors"]}, saturated '
+            f'{100 * cell["sat"]:.1f} %'
             + (f'<br>{html.escape(cell["error"][:120])}' if cell['error'] else ''))
 
 
 def _table(summary) -> str:
-    head = '<tr><th>scenario</th><th>controller</th><th>perturbation</th><th>seeds</th><th>median RMS (rad)</th>' \
-           '<th>ratio</th><th>diverged</th><th>failed</th><th>saturated %</th></tr>'
+    head = ('<tr><th>scenario</th><th>controller</th><th>perturbation</th><th>seeds</th>'
+            '<th>median RMS (rad)</th><th>ratio</th><th>diverged</th><th>failed</th>'
+            '<th>saturated %</th></tr>')
     body = []
     for sname, s in summary.items():
         for c in s['controllers']:
@@ -296,9 +323,11 @@ def _table(summary) -> str:
                 cell = s['cells'].get((c, p))
                 if cell is None:
                     continue
-                body.append(f'<tr><td>{html.escape(sname)}</td><td>{html.escape(c)}</td><td>{html.escape(p)}</td>'
-                            f'<td>{cell["n"]}</td><td>{cell["median"]:.4g}</td><td>{cell["ratio"]:.3g}</td>'
-                            f'<td>{cell["diverged"]}</td><td>{cell["errors"]}</td><td>{100 * cell["sat"]:.1f}</td></tr>')
+                body.append(
+                    f'<tr><td>{html.escape(sname)}</td><td>{html.escape(c)}</td>'
+                    f'<td>{html.escape(p)}</td><td>{cell["n"]}</td><td>{cell["median"]:.4g}</td>'
+                    f'<td>{cell["ratio"]:.3g}</td><td>{cell["diverged"]}</td>'
+                    f'<td>{cell["errors"]}</td><td>{100 * cell["sat"]:.1f}</td></tr>')
     return f'<table>{head}{"".join(body)}</table>'
 
 

@@ -1,10 +1,12 @@
-"""Campaign files (sim/campaigns/*.yaml): which controllers fly which scenarios under which perturbations.
+"""Campaign files (sim/campaigns/*.yaml): which controllers fly which scenarios under which
+perturbations.
 
     name: smoke
     description: text
     controllers:                    label -> parameter set; the label is the algorithm unless
       pid: {}                       `algorithm:` says otherwise
-      asc_act: {algorithm: asc, params_file: config/asc_actuators.yaml, params: {T: [0.3, 0.3, 0.3]}}
+      asc_act: {algorithm: asc, params_file: config/asc_actuators.yaml,
+                params: {T: [0.3, 0.3, 0.3]}}
     scenarios: [thesis_tracking, steps]       names in sim/scenarios/ or paths
     overrides: {duration: 4.0}      scenario-dict overrides applied to every base scenario
     perturbations:                  each entry gives one or more perturbations (overrides of the
@@ -20,7 +22,8 @@
     repeats: 3                      Monte Carlo seeds per cell (plant.seed: the noise generator)
     seed: 1                         campaign seed: random draws and the repeats' plant seeds
     baseline: nominal               the perturbation the report divides by (default: nominal)
-    metrics: {t_from: 2.0, names: [rms, max_abs_e, effort], diverge_above: 1.0, saturated_above: 0.05}
+    metrics: {t_from: 2.0, names: [rms, max_abs_e, effort], diverge_above: 1.0,
+              saturated_above: 0.05}
 
 Override keys are dotted paths into the scenario dict (plant.inertia_scale, plant.dead_zone,
 plant.gyro_noise, vehicle, setpoint.roll.omega, ...) and are validated by the scenario loader, so
@@ -44,13 +47,15 @@ from fo_control_ros.models.config import ConfigError, check_keys, join, load_yam
 from fo_control_ros.simulation.metrics import PER_AXIS
 from fo_control_ros.simulation.scenario import KEYS as SCENARIO_KEYS
 
-KEYS = ('name', 'description', 'controllers', 'scenarios', 'overrides', 'perturbations', 'repeats', 'seed',
+KEYS = ('name', 'description', 'controllers', 'scenarios', 'overrides', 'perturbations', 'repeats',
+        'seed',
         'baseline', 'metrics')
 CONTROLLER_KEYS = ('algorithm', 'params_file', 'params')
 PERTURBATION_KEYS = ('name', 'set', 'grid', 'random', 'samples', 'scenarios')
 METRIC_KEYS = ('t_from', 'names', 'diverge_above', 'saturated_above')
 SCALE_KEYS = ('scale.motor_lag', 'scale.frequency')
-DISTRIBUTIONS = {'uniform': ('low', 'high'), 'loguniform': ('low', 'high'), 'normal': ('mean', 'std'),
+DISTRIBUTIONS = {'uniform': ('low', 'high'), 'loguniform': ('low', 'high'),
+                 'normal': ('mean', 'std'),
                  'choice': ('values',)}
 
 
@@ -73,7 +78,8 @@ class Campaign:
 
 
 def load_campaign(name_or_path: str) -> Campaign:
-    """Campaign from sim/campaigns/<name>.yaml or a path; every cell validated (errors name key)."""
+    """Campaign from sim/campaigns/<name>.yaml or a path; every cell validated (errors name key).
+    """
     path = resolve(name_or_path, 'campaigns', 'campaign')
     return campaign_from_dict(load_yaml(path), path, name=str(name_or_path))
 
@@ -98,12 +104,14 @@ def _parse(data, name) -> Campaign:
     if isinstance(ctrls, list):
         ctrls = {c: {} for c in ctrls}
     if not isinstance(ctrls, dict):
-        raise ConfigError('controllers', f'must be a mapping label -> parameter set, got {ctrls!r}')
+        raise ConfigError('controllers',
+                          f'must be a mapping label -> parameter set, got {ctrls!r}')
     for label, entry in ctrls.items():
         controllers[str(label)] = controller_entry(entry, str(label), join('controllers', label))
     scen_list = data['scenarios']
     if not isinstance(scen_list, list) or not all(isinstance(s, str) for s in scen_list):
-        raise ConfigError('scenarios', f'must be a list of scenario names or paths, got {scen_list!r}')
+        raise ConfigError('scenarios',
+                          f'must be a list of scenario names or paths, got {scen_list!r}')
     if len(set(scen_list)) != len(scen_list):
         raise ConfigError('scenarios', f'duplicate names in {scen_list!r}')
     common = data.get('overrides') or {}
@@ -126,10 +134,12 @@ def _parse(data, name) -> Campaign:
     seed = number(data.get('seed', 0), 'seed', lo=0, hi=2 ** 31, integer=True)
     names = met.get('names', ['rms', 'max_abs_e', 'effort', 'max_abs_u'])
     if not isinstance(names, list) or not names:
-        raise ConfigError('metrics.names', f'must be a non-empty list of {", ".join(PER_AXIS)}, got {names!r}')
+        raise ConfigError('metrics.names',
+                          f'must be a non-empty list of {", ".join(PER_AXIS)}, got {names!r}')
     for i, n in enumerate(names):
         if n not in PER_AXIS:
-            raise ConfigError(f'metrics.names[{i}]', f'must be one of {", ".join(PER_AXIS)}, got {n!r}')
+            raise ConfigError(f'metrics.names[{i}]',
+                              f'must be one of {", ".join(PER_AXIS)}, got {n!r}')
     if 'rms' not in names:
         names = ['rms'] + list(names)
     perturbations = _perturbations(data.get('perturbations') or [{'name': 'nominal'}], seed,
@@ -137,13 +147,18 @@ def _parse(data, name) -> Campaign:
     labels = [p[0] for p in perturbations]
     baseline = data.get('baseline', 'nominal')
     if baseline not in labels:
-        raise ConfigError('baseline', f'must name one of the perturbations ({", ".join(labels)}), got {baseline!r}')
+        raise ConfigError('baseline',
+                          f'must name one of the perturbations ({", ".join(labels)}), got '
+                          f'{baseline!r}')
     return Campaign(
         name=str(data.get('name', name)), description=str(data.get('description', '')),
-        controllers=controllers, scenarios=scenarios, perturbations=perturbations, repeats=repeats, seed=seed,
+        controllers=controllers, scenarios=scenarios, perturbations=perturbations, repeats=repeats,
+        seed=seed,
         baseline=baseline, t_from=t_from, metric_names=tuple(dict.fromkeys(names)),
-        diverge_above=number(met.get('diverge_above', 1.0), 'metrics.diverge_above', lo=0, lo_open=True),
-        saturated_above=number(met.get('saturated_above', 0.05), 'metrics.saturated_above', lo=0, hi=1))
+        diverge_above=number(met.get('diverge_above', 1.0), 'metrics.diverge_above', lo=0,
+                             lo_open=True),
+        saturated_above=number(met.get('saturated_above', 0.05), 'metrics.saturated_above', lo=0,
+                               hi=1))
 
 
 def controller_entry(entry, label: str, key: str) -> dict:
@@ -159,7 +174,8 @@ def controller_entry(entry, label: str, key: str) -> dict:
         raise ConfigError(join(key, 'algorithm'), str(exc)) from None
     pfile = _params_path(entry.get('params_file'))
     try:
-        params = load_params(algo, pfile) if pfile else (load_params(algo) if _has_default(algo) else {})
+        params = (load_params(algo, pfile) if pfile
+                  else (load_params(algo) if _has_default(algo) else {}))
     except (ValueError, FileNotFoundError, OSError) as exc:
         raise ConfigError(join(key, 'params_file'), str(exc)) from None
     extra = entry.get('params') or {}
@@ -173,7 +189,8 @@ def controller_entry(entry, label: str, key: str) -> dict:
 
 
 def _params_path(pfile):
-    """A parameter file as given, or else inside the installed share/ (config/x.yaml of a shipped campaign)."""
+    """A parameter file as given, or else inside the installed share/ (config/x.yaml of a shipped
+    campaign)."""
     import os
     if not pfile or os.path.isabs(str(pfile)) or os.path.isfile(str(pfile)):
         return pfile
@@ -198,9 +215,11 @@ def check_overrides(overrides, key):
         head = str(k).split('.')[0]
         if head == 'scale':
             if k not in SCALE_KEYS:
-                raise ConfigError(join(key, k), f'unknown scale key (allowed: {", ".join(SCALE_KEYS)})')
+                raise ConfigError(join(key, k),
+                                  f'unknown scale key (allowed: {", ".join(SCALE_KEYS)})')
         elif head not in SCENARIO_KEYS:
-            raise ConfigError(join(key, k), f'not a scenario key (first part one of {", ".join(SCENARIO_KEYS)}, '
+            raise ConfigError(join(key, k),
+                              f'not a scenario key (first part one of {", ".join(SCENARIO_KEYS)}, '
                                             f'or {", ".join(SCALE_KEYS)})')
 
 
@@ -230,16 +249,19 @@ def _perturbations(entries, seed, scenario_names) -> list:
         key = f'perturbations[{i}]'
         check_keys(p, PERTURBATION_KEYS, key)
         if not isinstance(p.get('name'), str) or not p['name']:
-            raise ConfigError(join(key, 'name'), f'must be a non-empty string, got {p.get("name")!r}')
+            raise ConfigError(join(key, 'name'),
+                              f'must be a non-empty string, got {p.get("name")!r}')
         group = p['name']
         only = p.get('scenarios')
         if only is not None:
             if not isinstance(only, list) or not only:
-                raise ConfigError(join(key, 'scenarios'), f'must be a non-empty list of scenario names, got {only!r}')
+                raise ConfigError(join(key, 'scenarios'),
+                                  f'must be a non-empty list of scenario names, got {only!r}')
             for j, n in enumerate(only):
                 if n not in scenario_names:
                     raise ConfigError(f'{join(key, "scenarios")}[{j}]',
-                                      f'must name a base scenario ({", ".join(scenario_names)}), got {n!r}')
+                                      f'must name a base scenario ({", ".join(scenario_names)}), '
+                                      f'got {n!r}')
         fixed = p.get('set') or {}
         check_overrides(fixed, join(key, 'set'))
         made = []
@@ -248,16 +270,19 @@ def _perturbations(entries, seed, scenario_names) -> list:
             check_overrides(grid, join(key, 'grid'))
             for k, vals in grid.items():
                 if not isinstance(vals, list) or not vals:
-                    raise ConfigError(join(join(key, 'grid'), k), f'must be a non-empty list of values, got {vals!r}')
+                    raise ConfigError(join(join(key, 'grid'), k),
+                                      f'must be a non-empty list of values, got {vals!r}')
             keys = list(grid)
             for combo in itertools.product(*(grid[k] for k in keys)):
                 ov = dict(fixed, **dict(zip(keys, combo)))
-                label = group + '[' + ','.join(f'{k.split(".")[-1]}={_short(v)}' for k, v in zip(keys, combo)) + ']'
+                label = group + '[' + ','.join(f'{k.split(".")[-1]}={_short(v)}' for k,
+                                               v in zip(keys, combo)) + ']'
                 made.append((label, ov))
         if p.get('random'):
             rnd = p['random']
             check_overrides(rnd, join(key, 'random'))
-            samples = number(p.get('samples', 1), join(key, 'samples'), lo=1, hi=100000, integer=True)
+            samples = number(p.get('samples', 1), join(key, 'samples'), lo=1, hi=100000,
+                             integer=True)
             # one stream per entry: adding an entry does not move the draws of the others
             rng = np.random.default_rng([seed, i])
             for s in range(samples):
@@ -279,10 +304,13 @@ def _perturbations(entries, seed, scenario_names) -> list:
 
 def _draw(dist, rng, key):
     if not isinstance(dist, dict):
-        raise ConfigError(key, f'must be a distribution {{type: {" | ".join(DISTRIBUTIONS)}, ...}}, got {dist!r}')
+        raise ConfigError(key,
+                          f'must be a distribution {{type: {" | ".join(DISTRIBUTIONS)}, ...}}, '
+                          f'got {dist!r}')
     typ = dist.get('type')
     if typ not in DISTRIBUTIONS:
-        raise ConfigError(join(key, 'type'), f'must be one of {", ".join(DISTRIBUTIONS)}, got {typ!r}')
+        raise ConfigError(join(key, 'type'),
+                          f'must be one of {", ".join(DISTRIBUTIONS)}, got {typ!r}')
     check_keys(dist, ('type', 'round', 'size') + DISTRIBUTIONS[typ], key)
     for name in DISTRIBUTIONS[typ]:
         if name not in dist:
@@ -323,17 +351,20 @@ def _short(v) -> str:
 
 def _plain(obj):
     """JSON-able copy (numpy scalars and arrays to Python)."""
-    return json.loads(json.dumps(obj, default=lambda o: o.tolist() if hasattr(o, 'tolist') else str(o)))
+    return json.loads(json.dumps(
+        obj, default=lambda o: o.tolist() if hasattr(o, 'tolist') else str(o)))
 
 
 def cell_hash(spec: dict) -> str:
     """Key of a cell: hash of everything that decides its result, plus the package version."""
-    text = json.dumps({k: v for k, v in spec.items() if k != 'cell_id'}, sort_keys=True, separators=(',', ':'))
+    text = json.dumps({k: v for k, v in spec.items() if k != 'cell_id'}, sort_keys=True,
+                      separators=(',', ':'))
     return hashlib.sha256(f'{__version__}\n{text}'.encode()).hexdigest()[:20]
 
 
 def _cells(c: Campaign) -> list:
-    """Every cell spec (a JSON-able dict) of the campaign, each validated by the scenario loader."""
+    """Every cell spec (a JSON-able dict) of the campaign, each validated by the scenario loader.
+    """
     from fo_control_ros.campaign.cell import build_scenario
     cells = []
     for sname, sdata in c.scenarios:
@@ -348,17 +379,22 @@ def _cells(c: Campaign) -> list:
                     try:
                         build_scenario(data)
                     except ConfigError as exc:
-                        raise ConfigError(f'perturbations {label!r} on scenario {sname!r}: {exc.key}',
+                        raise ConfigError(
+                            f'perturbations {label!r} on scenario {sname!r}: {exc.key}',
                                           exc.reason) from None
                 for clabel, ctrl in c.controllers.items():
-                    spec = {'campaign': c.name, 'controller': clabel, 'algorithm': ctrl['algorithm'],
-                            'params': ctrl['params'], 'scenario': sname, 'scenario_data': _plain(data),
-                            'perturbation': label, 'group': group, 'overrides': ov, 'repeat': r, 'seed': seed,
+                    spec = {'campaign': c.name, 'controller': clabel,
+                            'algorithm': ctrl['algorithm'],
+                            'params': ctrl['params'], 'scenario': sname,
+                            'scenario_data': _plain(data),
+                            'perturbation': label, 'group': group, 'overrides': ov, 'repeat': r,
+                            'seed': seed,
                             't_from': c.t_from, 'metric_names': list(c.metric_names),
                             'diverge_above': c.diverge_above, 'saturated_above': c.saturated_above}
                     spec['cell_id'] = cell_hash(spec)
                     cells.append(spec)
     ids = [s['cell_id'] for s in cells]
     if len(set(ids)) != len(ids):
-        raise ConfigError('perturbations', 'two cells have the same specification (duplicate perturbations)')
+        raise ConfigError('perturbations',
+                          'two cells have the same specification (duplicate perturbations)')
     return cells

@@ -20,7 +20,8 @@ RESULTS = 'results.parquet'
 
 
 def schema(metric_names) -> pa.Schema:
-    types = {'string': pa.string(), 'int64': pa.int64(), 'float64': pa.float64(), 'bool': pa.bool_()}
+    types = {'string': pa.string(), 'int64': pa.int64(), 'float64': pa.float64(),
+             'bool': pa.bool_()}
     fields = [pa.field(n, types[t]) for n, t in BASE_COLUMNS]
     fields += [pa.field(c, pa.float64()) for c in metric_columns(metric_names)]
     return pa.schema(fields)
@@ -48,17 +49,20 @@ class ResultStore:
         return pa.concat_tables(tables, promote_options='permissive')
 
     def done(self, retry_errors: bool = False) -> set:
-        """cell_ids already finished (engine errors never count; with retry_errors no error does)."""
+        """cell_ids already finished (engine errors never count; with retry_errors no error does).
+        """
         t = self.read()
         if not t.num_rows:
             return set()
         ids, errs = t.column('cell_id').to_pylist(), t.column('error').to_pylist()
-        return {i for i, e in zip(ids, errs) if not (e or '').startswith('engine:') and not (retry_errors and e)}
+        return {i for i, e in zip(ids, errs) if not (e or '').startswith('engine:')
+                and not (retry_errors and e)}
 
     def append(self, rows: list) -> str | None:
         if not rows:
             return None
-        table = pa.Table.from_pylist([{f.name: r.get(f.name) for f in self.schema} for r in rows], schema=self.schema)
+        table = pa.Table.from_pylist([{f.name: r.get(f.name) for f in self.schema} for r in rows],
+                                     schema=self.schema)
         name = f'part-{time.time_ns():020d}-{uuid.uuid4().hex[:8]}.parquet'
         tmp = os.path.join(self.parts, '.' + name)
         pq.write_table(table, tmp)
@@ -66,13 +70,15 @@ class ResultStore:
         return name
 
     def merge(self) -> int:
-        """Fold the parts into results.parquet (one row per cell_id, the newest wins); rows kept."""
+        """Fold the parts into results.parquet (one row per cell_id, the newest wins); rows kept.
+        """
         files = self._files()
         if not files:
             return 0
         table = self.read()
         # newest row per cell (a retried engine error replaces the old row)
-        order = sorted(range(table.num_rows), key=lambda i: table.column('finished_at')[i].as_py() or 0.0)
+        order = sorted(range(table.num_rows), key=lambda i: table.column('finished_at')[i].as_py()
+                       or 0.0)
         last = {}
         for i in order:
             last[table.column('cell_id')[i].as_py()] = i

@@ -17,8 +17,8 @@ Tuning file (YAML; scenarios, overrides and metrics as in a campaign file):
           rate_d: {range: [0.0, 0.02]}              absolute value (the same on every axis)
 
 Cost of a trial, averaged over the scenarios (window t >= t_from):
-    mean over axes of RMS e (rad) + effort * (int |u|^2 dt) / window (N^2 m^2) + saturation * fraction
-    of samples with an axis at the vehicle's torque limit.
+    mean over axes of RMS e (rad) + effort * (int |u|^2 dt) / window (N^2 m^2)
+    + saturation * fraction of samples with an axis at the vehicle's torque limit.
 A trial whose run diverges (non-finite, or |e| > diverge_above) stops at that scenario and is
 pruned (Optuna keeps it as worse than every complete trial; it counts in the budget as a failed
 trial); a trial whose controller raises is failed.
@@ -43,7 +43,8 @@ from fo_control_ros import __version__
 from fo_control_ros.campaign.interrupt import graceful_sigint
 from fo_control_ros.models.config import ConfigError, check_keys, join, load_yaml, number
 
-KEYS = ('name', 'description', 'scenarios', 'overrides', 'metrics', 'trials', 'seed', 'cost', 'controllers')
+KEYS = ('name', 'description', 'scenarios', 'overrides', 'metrics', 'trials', 'seed', 'cost',
+        'controllers')
 
 
 @dataclass
@@ -71,7 +72,8 @@ def tuning_from_dict(data: dict, path: str | None = None) -> Tuning:
         check_keys(data, KEYS, '')
         ctrls = data.get('controllers')
         if not isinstance(ctrls, dict) or not ctrls:
-            raise ConfigError('controllers', 'missing required key (label -> {params_file, space})')
+            raise ConfigError('controllers',
+                              'missing required key (label -> {params_file, space})')
         name = str(data.get('name', os.path.splitext(os.path.basename(path or 'tune'))[0]))
         trials = number(data.get('trials', 20), 'trials', lo=1, hi=100000, integer=True)
         seed = number(data.get('seed', 0), 'seed', lo=0, integer=True)
@@ -85,13 +87,15 @@ def tuning_from_dict(data: dict, path: str | None = None) -> Tuning:
             check_keys(entry or {}, ('algorithm', 'params_file', 'params', 'space'), key)
             entry = dict(entry or {})
             space_data = entry.pop('space', None)
-            camp = {'name': name, 'controllers': {label: entry}, 'scenarios': data.get('scenarios'),
+            camp = {'name': name, 'controllers': {label: entry},
+                    'scenarios': data.get('scenarios'),
                     'overrides': data.get('overrides') or {}, 'metrics': data.get('metrics') or {}}
             c = campaign_from_dict(camp)
             ctrl = c.controllers[label]
             space = _space(space_data, ctrl, join(key, 'space'))
             out[label] = dict(ctrl, space=space, cells=c.cells)
-        return Tuning(name=name, trials=trials, seed=seed, effort_weight=ew, saturation_weight=sw, controllers=out,
+        return Tuning(name=name, trials=trials, seed=seed, effort_weight=ew, saturation_weight=sw,
+                      controllers=out,
                       path=path, description=str(data.get('description', '')))
     except ConfigError as exc:
         raise (exc.in_file(path) if path else exc) from None
@@ -100,7 +104,8 @@ def tuning_from_dict(data: dict, path: str | None = None) -> Tuning:
 def _space(data, ctrl, key) -> dict:
     from fo_control_ros.control import controller_class
     if not isinstance(data, dict) or not data:
-        raise ConfigError(key, 'missing: give at least one parameter {scale: [lo, hi]} or {range: [lo, hi]}')
+        raise ConfigError(
+            key, 'missing: give at least one parameter {scale: [lo, hi]} or {range: [lo, hi]}')
     names = {s.name for s in controller_class(ctrl['algorithm']).PARAMS}
     out = {}
     for pname, d in data.items():
@@ -115,7 +120,8 @@ def _space(data, ctrl, key) -> dict:
         b = d[kind]
         if not isinstance(b, list) or len(b) != 2:
             raise ConfigError(join(k, kind), f'must be [low, high], got {b!r}')
-        lo = number(b[0], f'{join(k, kind)}[0]', lo=0 if kind == 'range' else None, lo_open=kind == 'scale')
+        lo = number(b[0], f'{join(k, kind)}[0]', lo=0 if kind == 'range' else None,
+                    lo_open=kind == 'scale')
         hi = number(b[1], f'{join(k, kind)}[1]', lo=lo, lo_open=True)
         log = bool(d.get('log', False))
         if log and lo <= 0:
@@ -123,8 +129,9 @@ def _space(data, ctrl, key) -> dict:
         base = ctrl['params'].get(pname)
         if kind == 'scale' and lo <= 0:
             raise ConfigError(join(k, kind), 'scale factors must be > 0')
-        if not (isinstance(base, (int, float)) or (isinstance(base, list) and base and
-                                                    all(isinstance(x, (int, float)) for x in base))):
+        numeric_list = isinstance(base, list) and base and all(isinstance(x, (int, float))
+                                                               for x in base)
+        if not (isinstance(base, (int, float)) or numeric_list):
             raise ConfigError(k, f'only numeric parameters can be tuned, the set has {base!r}')
         out[pname] = {'kind': kind, 'low': lo, 'high': hi, 'log': log}
     return out
@@ -137,14 +144,17 @@ def trial_params(ctrl: dict, values: dict) -> dict:
         x = values[pname]
         base = params[pname]
         if sp['kind'] == 'scale':
-            params[pname] = [float(v) * x for v in base] if isinstance(base, list) else float(base) * x
+            params[pname] = ([float(v) * x for v in base] if isinstance(base, list)
+                             else float(base) * x)
         else:
             params[pname] = [float(x)] * len(base) if isinstance(base, list) else float(x)
     return params
 
 
-def evaluate_trial(cells: list, params: dict, effort_weight: float, saturation_weight: float) -> dict:
-    """Fly every nominal scenario with `params` (stops at the first divergence); the trial's cost."""
+def evaluate_trial(cells: list, params: dict, effort_weight: float,
+                   saturation_weight: float) -> dict:
+    """Fly every nominal scenario with `params` (stops at the first divergence); the trial's cost.
+    """
     from fo_control_ros.campaign.cell import run_cell
     t0 = time.perf_counter()
     out = {'scenarios': {}, 'diverged': None, 'error': '', 'cost': math.nan}
@@ -157,8 +167,10 @@ def evaluate_trial(cells: list, params: dict, effort_weight: float, saturation_w
             break
         window = float(spec['scenario_data']['duration']) - row['t_from']
         c = (sum(row[f'rms_{a}'] for a in ('roll', 'pitch', 'yaw')) / 3
-             + effort_weight * row['effort_sum'] / max(window, 1e-9) + saturation_weight * row['sat_frac'])
-        out['scenarios'][name] = {'cost': c, 'rms_max': row['rms_max'], 'sat_frac': row['sat_frac'],
+             + effort_weight * row['effort_sum'] / max(window, 1e-9)
+             + saturation_weight * row['sat_frac'])
+        out['scenarios'][name] = {'cost': c, 'rms_max': row['rms_max'],
+                                  'sat_frac': row['sat_frac'],
                                   'diverged': row['diverged']}
         if row['diverged'] or not math.isfinite(c):
             out['diverged'] = name
@@ -176,7 +188,8 @@ def _distributions(space):
 
 
 def _baseline_point(ctrl) -> dict | None:
-    """The parameter file's own set as a trial (factor 1, or the file value), when inside the space."""
+    """The parameter file's own set as a trial (factor 1, or the file value), when inside the
+    space."""
     point = {}
     for pname, sp in ctrl['space'].items():
         if sp['kind'] == 'scale':
@@ -194,7 +207,8 @@ def _baseline_point(ctrl) -> dict | None:
 
 
 def _counted(study) -> list:
-    """The trials of the budget: evaluated ones (complete, diverged, failed), not the interrupted."""
+    """The trials of the budget: evaluated ones (complete, diverged, failed), not the interrupted.
+    """
     from optuna.trial import TrialState
     skip = set(study.user_attrs.get('interrupted', []))
     return [t for t in study.get_trials(deepcopy=False)
@@ -206,7 +220,8 @@ def close_interrupted(study, number: int, params: dict, dists: dict):
     """Mark a trial cut off by an interruption: failed, listed in the study's 'interrupted' (not
     in the budget), and its point queued again (a half-asked point is completed by the sampler)."""
     from optuna.trial import TrialState
-    study.set_user_attr('interrupted', sorted(set(study.user_attrs.get('interrupted', [])) | {number}))
+    study.set_user_attr('interrupted',
+                        sorted(set(study.user_attrs.get('interrupted', [])) | {number}))
     study.tell(number, state=TrialState.FAIL, skip_if_finished=True)
     point = {k: v for k, v in params.items() if k in dists}
     study.enqueue_trial(point, user_attrs={'retry_of': number})
@@ -219,16 +234,20 @@ def open_studies(tuning: Tuning, storage: str, log=print) -> dict:
     studies = {}
     for i, (label, ctrl) in enumerate(tuning.controllers.items()):
         study = optuna.create_study(
-            storage=storage, study_name=f'{tuning.name}-{label}', direction='minimize', load_if_exists=True,
-            sampler=optuna.samplers.TPESampler(seed=tuning.seed + i, constant_liar=True,
-                                               n_startup_trials=max(2, min(10, tuning.trials // 3))))
+            storage=storage, study_name=f'{tuning.name}-{label}', direction='minimize',
+            load_if_exists=True,
+            sampler=optuna.samplers.TPESampler(
+                seed=tuning.seed + i, constant_liar=True,
+                n_startup_trials=max(2, min(10, tuning.trials // 3))))
         dists = _distributions(ctrl['space'])
-        stale = [t for t in study.get_trials(deepcopy=False) if t.state in (TrialState.RUNNING, TrialState.WAITING)]
+        stale = [t for t in study.get_trials(deepcopy=False) if t.state in (TrialState.RUNNING,
+                                                                            TrialState.WAITING)]
         for t in stale:                      # left by a killed run: evaluate the same point again
             if t.state == TrialState.RUNNING:
                 close_interrupted(study, t.number, t.params, dists)
         if stale:
-            log(f'tune {label}: {sum(t.state == TrialState.RUNNING for t in stale)} interrupted trial(s) '
+            log(f'tune {label}: {sum(t.state == TrialState.RUNNING for t in stale)} interrupted '
+                f'trial(s) '
                 'marked failed (not counted) and queued again')
         if not study.get_trials(deepcopy=False):
             point = _baseline_point(ctrl)
@@ -240,7 +259,8 @@ def open_studies(tuning: Tuning, storage: str, log=print) -> dict:
     return studies
 
 
-def run_tuning(tuning: Tuning, outdir: str, scheduler: str | None = None, workers: int | None = None,
+def run_tuning(tuning: Tuning, outdir: str, scheduler: str | None = None,
+               workers: int | None = None,
                storage: str | None = None, progress: bool = True, log=print) -> dict:
     from tqdm import tqdm
 
@@ -256,7 +276,8 @@ def run_tuning(tuning: Tuning, outdir: str, scheduler: str | None = None, worker
     if sum(done.values()) < total:
         with dask_client(scheduler, workers, log=log) as client:
             slots = max(1, len(client.scheduler_info().get('workers', {})))
-            bar = tqdm(total=total, initial=sum(done.values()), desc=f'tune {tuning.name}', unit='trial',
+            bar = tqdm(total=total, initial=sum(done.values()), desc=f'tune {tuning.name}',
+                       unit='trial',
                        disable=not progress, file=sys.stderr, dynamic_ncols=True)
             pending = {}
             try:
@@ -274,7 +295,8 @@ def run_tuning(tuning: Tuning, outdir: str, scheduler: str | None = None, worker
                             try:
                                 res = fut.result()
                             except Exception as exc:
-                                res = {'error': f'engine: {type(exc).__name__}: {exc}', 'scenarios': {},
+                                res = {'error': f'engine: {type(exc).__name__}: {exc}',
+                                       'scenarios': {},
                                        'diverged': None}
                             _tell(studies[label][0], trial, res)
                             done[label] += 1
@@ -292,9 +314,11 @@ def run_tuning(tuning: Tuning, outdir: str, scheduler: str | None = None, worker
     for label, (study, _) in studies.items():
         results[label] = write_best(tuning, label, study, outdir, storage)
         r = results[label]
-        log(f'tune {label}: {r["trials"]} trials ({r["complete"]} complete, {r["diverged"]} diverged, '
+        log(f'tune {label}: {r["trials"]} trials ({r["complete"]} complete, {r["diverged"]} '
+            f'diverged, '
             f'{r["failed"]} failed); best cost {r.get("best_cost", float("nan")):.6g}'
-            + (f' (file set {r["baseline_cost"]:.6g})' if r.get('baseline_cost') is not None else '')
+            + (f' (file set {r["baseline_cost"]:.6g})' if r.get(
+                'baseline_cost') is not None else '')
             + (f' -> {r["best_file"]}' if r.get('best_file') else ''))
     with open(os.path.join(outdir, 'tune_summary.json'), 'w') as f:
         json.dump(results, f, indent=2)
@@ -304,7 +328,8 @@ def run_tuning(tuning: Tuning, outdir: str, scheduler: str | None = None, worker
 def _fill(tuning, studies, done, pending, client, slots):
     """Ask new trials until every worker has one; controllers round-robin, so each advances at
     the same pace."""
-    for label in sorted(studies, key=lambda lb: done[lb] + sum(v[0] == lb for v in pending.values())):
+    for label in sorted(studies,
+                        key=lambda lb: done[lb] + sum(v[0] == lb for v in pending.values())):
         inflight = sum(v[0] == label for v in pending.values())
         if len(pending) >= slots or done[label] + inflight >= tuning.trials:
             continue
@@ -350,12 +375,15 @@ def write_best(tuning, label, study, outdir, storage) -> dict:
     ctrl = tuning.controllers[label]
     params = trial_params(ctrl, best.params)
     tuned = {n: params[n] for n in ctrl['space']}
-    summary.update(best_cost=best.value, best_trial=best.number, best_values=best.params, tuned=tuned,
+    summary.update(best_cost=best.value, best_trial=best.number, best_values=best.params,
+                   tuned=tuned,
                    best_scenarios=best.user_attrs.get('scenarios', {}))
     header = [
-        f'# {ctrl["algorithm"]}: tuned by `fo-control tune` (Optuna TPE), study {study.study_name!r}',
+        f'# {ctrl["algorithm"]}: tuned by `fo-control tune` (Optuna TPE), study '
+        f'{study.study_name!r}',
         f'# storage {storage}',
-        f'# budget {tuning.trials} trials: {summary["complete"]} complete, {summary["diverged"]} diverged '
+        f'# budget {tuning.trials} trials: {summary["complete"]} complete, {summary["diverged"]} '
+        f'diverged '
         f'(pruned), {summary["failed"]} failed; best trial #{best.number}, cost {best.value:.6g}'
         + (f' (the parameter file it started from: {summary["baseline_cost"]:.6g})'
            if summary['baseline_cost'] is not None else ''),
@@ -365,13 +393,15 @@ def write_best(tuning, label, study, outdir, storage) -> dict:
             f'{n} RMS max {v["rms_max"]:.4g} rad, saturated {100 * v["sat_frac"]:.1f} %'
             for n, v in summary['best_scenarios'].items()),
         '# tuned: ' + ', '.join(f'{n} = {_flow(v)}' for n, v in tuned.items()),
-        f'# base file {ctrl["params_file"] or "config/" + ctrl["algorithm"] + ".yaml"}; fo_control_ros {__version__}',
+        f'# base file {ctrl["params_file"] or "config/" + ctrl["algorithm"] + ".yaml"}; '
+        f'fo_control_ros {__version__}',
     ]
     text = _param_file_text(ctrl, params, header)
     path = os.path.join(outdir, f'{label}.yaml')
     with open(path, 'w') as f:
         f.write(text)
-    make_controller(ctrl['algorithm'], load_params(ctrl['algorithm'], path), defaults='code')  # loads as shipped
+    # loads as shipped
+    make_controller(ctrl['algorithm'], load_params(ctrl['algorithm'], path), defaults='code')
     summary['best_file'] = path
     return summary
 
@@ -383,7 +413,8 @@ def _flow(v) -> str:
 
 
 def _param_file_text(ctrl, params, header) -> str:
-    """The base parameter file with its header replaced and every parameter line set to `params`."""
+    """The base parameter file with its header replaced and every parameter line set to `params`.
+    """
     from fo_control_ros.paths import share_path
     src = ctrl['params_file'] or share_path('config', f'{ctrl["algorithm"]}.yaml')
     with open(src) as f:

@@ -2,8 +2,8 @@
 Mittag-Leffler.
 
 Discrete integral at alpha = 1 (for matching integer-order integrators, e.g. DSAC vs FO-DSAC):
-  RLIntegral(1.0, h)                     trapezoid rule    I_0 = 0, I_n = I_{n-1} + h/2 (x_{n-1} + x_n)
-  RLIntegral(1.0, h, rule='rectangle')   forward Euler     I_0 = 0, I_n = I_{n-1} + h x_{n-1}
+  RLIntegral(1.0, h)                   trapezoid rule  I_0 = 0, I_n = I_{n-1} + h/2 (x_{n-1} + x_n)
+  RLIntegral(1.0, h, rule='rectangle') forward Euler   I_0 = 0, I_n = I_{n-1} + h x_{n-1}
 Both are exact (no approximation) for every method ('exact', 'short' with enough window, 'soe':
 at alpha = 1 the SOE kernel is one exponential of rate 0). step(x_n) returns I at t_n = n h.
 CaputoDerivative(1.0, h) is the backward difference (x_n - x_{n-1})/h, GLDerivative(1.0, h) too.

@@ -1,4 +1,5 @@
-"""Argument checks shared by the fractional engine (ValueError naming the argument and its range)."""
+"""Argument checks shared by the fractional engine (ValueError naming the argument and its range).
+"""
 import math
 
 import numpy as np
@@ -54,16 +55,19 @@ def check_shape(shape, name='shape'):
         raise ValueError(f'{name} must be a tuple of positive ints (or () for a scalar), '
                          f'got {shape!r}') from None
     if any(s <= 0 for s in shape):
-        raise ValueError(f'{name} must be a tuple of positive ints (or () for a scalar), got {shape!r}')
+        raise ValueError(
+            f'{name} must be a tuple of positive ints (or () for a scalar), got {shape!r}')
     return shape
 
 
 def check_array(x, shape, name='x'):
-    """Float array of exactly `shape` with finite entries (NaN/Inf are rejected, never propagated)."""
+    """Float array of exactly `shape` with finite entries (NaN/Inf are rejected, never propagated).
+    """
     try:
         a = np.array(x, dtype=float)   # a copy: callers may reuse their buffers
     except (TypeError, ValueError):
-        raise ValueError(f'{name} must be a finite numeric array of shape {shape}, got {x!r}') from None
+        raise ValueError(
+            f'{name} must be a finite numeric array of shape {shape}, got {x!r}') from None
     if a.shape != shape:
         if a.size == int(np.prod(shape)) and a.size == 1:
             a = a.reshape(shape)
@@ -77,5 +81,6 @@ def check_array(x, shape, name='x'):
 
 def check_method(method, allowed, name='method'):
     if method not in allowed:
-        raise ValueError(f'{name} must be one of {", ".join(repr(m) for m in allowed)}, got {method!r}')
+        raise ValueError(
+            f'{name} must be one of {", ".join(repr(m) for m in allowed)}, got {method!r}')
     return method

@@ -25,7 +25,8 @@ def _dot_time(buf, w):
 class ExactMemory:
     def __init__(self, p, m, weights, variable=False):
         self.p, self.m = p, m
-        self.weights = weights          # weights(lags) -> (len, p); or weights(lags, step) if variable
+        # weights(lags) -> (len, p); or weights(lags, step) if variable
+        self.weights = weights
         self.variable = variable
         self.reset()
 
@@ -114,8 +115,10 @@ class SOEMemory:
         self.H = np.zeros((self.n_exp, self.m))
         self._tmp = np.empty((self.n_exp, self.m))
         self._ones = np.ones(self.n_exp)
-        self._rho_full = np.repeat(self.rho, self.m, axis=1)    # full-array multiply beats broadcasting
-        self.recent = []                                       # newest committed items, oldest first
+        # full-array multiply beats broadcasting
+        self._rho_full = np.repeat(self.rho, self.m, axis=1)
+        # newest committed items, oldest first
+        self.recent = []
         self.pending = None
 
     def advance(self, step=None):

@@ -1,4 +1,5 @@
-"""`fo-control fractional`: relaxation C D^alpha x = -lambda x solved numerically vs Mittag-Leffler."""
+"""`fo-control fractional`: relaxation C D^alpha x = -lambda x solved numerically vs
+Mittag-Leffler."""
 import time
 
 import numpy as np
@@ -8,7 +9,8 @@ def _parse_alphas(text):
     try:
         out = [float(a) for a in text.split(',') if a.strip()]
     except ValueError:
-        raise ValueError(f'--alphas must be comma-separated numbers in (0, 1], got {text!r}') from None
+        raise ValueError(
+            f'--alphas must be comma-separated numbers in (0, 1], got {text!r}') from None
     if not out:
         raise ValueError('--alphas must list at least one order in (0, 1]')
     return out
@@ -17,13 +19,16 @@ def _parse_alphas(text):
 def run_relaxation(args):
     from . import mittag_leffler, solve_fde
     alphas = _parse_alphas(args.alphas)
-    for name, v, lo in (('--h', args.h, 0.0), ('--t-end', args.t_end, 0.0), ('--lam', args.lam, 0.0)):
+    for name, v, lo in (('--h', args.h, 0.0), ('--t-end', args.t_end, 0.0),
+                        ('--lam', args.lam, 0.0)):
         if not (np.isfinite(v) and v > lo):
             raise ValueError(f'{name} must be a finite number > 0, got {v!r}')
-    print(f'Relaxation  C D^alpha x = -{args.lam:g} x,  x(0) = 1,  h = {args.h:g},  t in [0, {args.t_end:g}]')
+    print(f'Relaxation  C D^alpha x = -{args.lam:g} x,  x(0) = 1,  h = {args.h:g},  t in [0, '
+          f'{args.t_end:g}]')
     print(f'numerical: FDE solver (product-integration trapezoid, {args.memory} memory) '
           f'vs analytic x(t) = E_alpha(-{args.lam:g} t^alpha)')
-    print(f'{"alpha":>6} {"x(t_end) num":>14} {"x(t_end) exact":>15} {"max |error|":>12} {"N_exp":>6} {"time":>7}')
+    print(f'{"alpha":>6} {"x(t_end) num":>14} {"x(t_end) exact":>15} {"max |error|":>12} '
+          f'{"N_exp":>6} {"time":>7}')
     worst = 0.0
     for a in alphas:
         t0 = time.perf_counter()
@@ -45,12 +50,16 @@ def _n_exp(a, args):
 
 def register(sub):
     """Add this subpackage's subcommands to the fo-control parser."""
-    p = sub.add_parser('fractional', help='fractional-order relaxation example vs the Mittag-Leffler solution',
-                       description='Solve C D^alpha x = -lambda x, x(0) = 1 with the streaming FDE solver '
+    p = sub.add_parser('fractional',
+                       help='fractional-order relaxation example vs the Mittag-Leffler solution',
+                       description='Solve C D^alpha x = -lambda x, x(0) = 1 with the streaming '
+                                   'FDE solver '
                                    'and print the error against x0 E_alpha(-lambda t^alpha).')
-    p.add_argument('--alphas', default='0.3,0.5,0.7,0.9,1.0', help='comma-separated orders in (0, 1]')
+    p.add_argument('--alphas', default='0.3,0.5,0.7,0.9,1.0',
+                   help='comma-separated orders in (0, 1]')
     p.add_argument('--h', type=float, default=1e-3, help='step size (s), default 1e-3')
     p.add_argument('--t-end', type=float, default=10.0, help='end time (s), default 10')
     p.add_argument('--lam', type=float, default=1.0, help='lambda > 0, default 1')
-    p.add_argument('--memory', choices=('soe', 'exact'), default='soe', help='history: soe (default) or exact')
+    p.add_argument('--memory', choices=('soe', 'exact'), default='soe',
+                   help='history: soe (default) or exact')
     p.set_defaults(func=run_relaxation)

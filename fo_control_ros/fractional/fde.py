@@ -4,8 +4,9 @@ Equivalent Volterra form: x(t) = x0 + I^alpha[f](t). Schemes (fixed step h, one 
 
   'trapezoid' (default) product-integration trapezoid rule (piecewise-linear f), implicit in
               f(t_{n+1}, x_{n+1}): solved exactly for the linear case f = A x + B u, by
-              chord-Newton iterations (finite-difference Jacobian kept across steps) otherwise. Order 1 + alpha on the relaxation problem
-              without correction, 2 for smooth solutions; alpha = 1 is the implicit trapezoid rule.
+              chord-Newton iterations (finite-difference Jacobian kept across steps) otherwise.
+              Order 1 + alpha on the relaxation problem without correction, 2 for smooth
+              solutions; alpha = 1 is the implicit trapezoid rule.
   'abm'       Adams-Bashforth-Moulton predictor-corrector (Diethelm): product-rectangle predictor,
               one (or `corrector_iterations`) trapezoid corrector pass(es); explicit, no solve.
               With one pass the error at alpha = 0.3, h = 1e-3 is 6.7e-4; use 3 passes (2.9e-5).
@@ -67,7 +68,8 @@ class FDESolver:
             A = np.atleast_2d(np.asarray(f[0], dtype=float))
             B = None if len(f) < 2 or f[1] is None else np.asarray(f[1], dtype=float)
             if A.shape != (self.d, self.d):
-                raise ValueError(f'A must have shape ({self.d}, {self.d}) to match x0, got {A.shape}')
+                raise ValueError(
+                    f'A must have shape ({self.d}, {self.d}) to match x0, got {A.shape}')
             if B is not None:
                 B = B.reshape(self.d, -1)
             if not np.all(np.isfinite(A)) or (B is not None and not np.all(np.isfinite(B))):
@@ -77,7 +79,8 @@ class FDESolver:
             self.A = self.B = None
             self.f = f
         else:
-            raise ValueError('f must be a callable f(t, x, u) -> dx or a tuple (A, B) for A x + B u')
+            raise ValueError(
+                'f must be a callable f(t, x, u) -> dx or a tuple (A, B) for A x + B u')
         if correction == 'auto':
             # GL is only first order: its error is not the start-up one, leave it uncorrected
             correction = None if self.scheme == 'gl' else auto_correction(self.alpha)
@@ -86,7 +89,8 @@ class FDESolver:
         if not np.isfinite(self.t0):
             raise ValueError(f't0 must be finite, got {t0!r}')
         if int(corrector_iterations) < 1:
-            raise ValueError(f'corrector_iterations must be an int >= 1, got {corrector_iterations!r}')
+            raise ValueError(
+                f'corrector_iterations must be an int >= 1, got {corrector_iterations!r}')
         self.corrector_iterations = int(corrector_iterations)
         self.newton_tol, self.max_newton = float(newton_tol), int(max_newton)
         kw = dict(shape=(self.d,), method=self.memory, eps=eps, horizon=horizon,
@@ -110,7 +114,8 @@ class FDESolver:
         if start_substeps == 'auto':
             start_substeps = 32 if n_sig else 0
         if isinstance(start_substeps, bool) or int(start_substeps) < 0:
-            raise ValueError(f"start_substeps must be an int >= 0 or 'auto', got {start_substeps!r}")
+            raise ValueError(
+                f"start_substeps must be an int >= 0 or 'auto', got {start_substeps!r}")
         self.start_substeps = int(start_substeps)
         self.start_steps = max(1, n_sig - 2) if (n_sig and self.start_substeps > 1) else 0
         self._inner_args = (f, dict(memory='exact', scheme=self.scheme, correction=correction,
@@ -161,7 +166,8 @@ class FDESolver:
         if not np.all(np.isfinite(u)):
             raise ValueError(f'u must be finite (no NaN/Inf), got {u!r}')
         if self.B is not None and u.size != self.B.shape[1]:
-            raise ValueError(f'u must have {self.B.shape[1]} elements for B of shape {self.B.shape}, '
+            raise ValueError(
+                f'u must have {self.B.shape[1]} elements for B of shape {self.B.shape}, '
                              f'got shape {u.shape}')
         return u
 
@@ -271,8 +277,8 @@ class FDESolver:
 def solve_fde(f, alpha, h, x0, t_end, u=None, **options):
     """Batch solve on [t0, t_end]: returns (t (n+1,), x (n+1, *x0.shape)).
 
-    u: None, a callable u(t) sampled at t_n and held over each step, or an array with one row per step.
-    options: those of FDESolver (memory, scheme, eps, horizon, correction, t0, ...).
+    u: None, a callable u(t) sampled at t_n and held over each step, or an array with one row per
+    step. options: those of FDESolver (memory, scheme, eps, horizon, correction, t0, ...).
     """
     solver = FDESolver(f, alpha, h, x0, **options)
     t_end = float(t_end)

@@ -1,9 +1,9 @@
 """Mittag-Leffler function E_{a,b}(z) = sum_k z^k / Gamma(a k + b).
 
-Uses pymittagleffler (Garrappa's Laplace-inversion algorithm; checked here against
-E_{1/2}(-x) = erfcx(x) to ~3e-15 relative on [0, 1e3]). Without that library, or with
-method='series', the power series is summed (agrees with the library to 1e-12 relative for |z| <= 1; larger |z|
-is refused there because the alternating series cancels: 2e-11 at z = -2, a = 0.3).
+Uses pymittagleffler (Garrappa's Laplace-inversion algorithm; checked here against E_{1/2}(-x) =
+erfcx(x) to ~3e-15 relative on [0, 1e3]). Without that library, or with method='series', the power
+series is summed (agrees with the library to 1e-12 relative for |z| <= 1; larger |z| is refused
+there because the alternating series cancels: 2e-11 at z = -2, a = 0.3).
 """
 import math
 
@@ -39,7 +39,8 @@ def mittag_leffler(z, a, b=1.0, method='auto'):
         a = float(a)
         b = float(b)
     except (TypeError, ValueError):
-        raise ValueError(f'a must be a number > 0 and b a finite number, got a={a!r}, b={b!r}') from None
+        raise ValueError(
+            f'a must be a number > 0 and b a finite number, got a={a!r}, b={b!r}') from None
     if not (math.isfinite(a) and a > 0.0):
         raise ValueError(f'a must be a finite number > 0, got {a!r}')
     if not math.isfinite(b):

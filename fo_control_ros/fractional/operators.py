@@ -1,6 +1,7 @@
 """Streaming fractional operators at a fixed step h: one sample per call, any array shape.
 
-Sample n is x(t_n), t_n = n h, and step(x_n) returns the operator at t_n (the first call is t_0 = 0).
+Sample n is x(t_n), t_n = n h, and step(x_n) returns the operator at t_n (the first call is t_0 =
+0).
 
 RLIntegral     Riemann-Liouville integral I^alpha x by product integration:
                rule='trapezoid' (default): x interpolated piecewise linearly, order 2 for smooth x
@@ -9,8 +10,8 @@ RLIntegral     Riemann-Liouville integral I^alpha x by product integration:
                rule='rectangle': x held constant on each step (left end), alpha = 1 gives exactly
                  the forward-Euler sum I_n = I_{n-1} + h x_{n-1}, I_0 = 0 (the output at t_n does
                  not depend on x_n).
-CaputoDerivative  Caputo derivative by the L1 scheme (order 2 - alpha for smooth x); alpha = 1 gives
-               the backward difference (x_n - x_{n-1}) / h, and 0 at t_0.
+CaputoDerivative  Caputo derivative by the L1 scheme (order 2 - alpha for smooth x); alpha = 1
+               gives the backward difference (x_n - x_{n-1}) / h, and 0 at t_0.
 GLDerivative   Grünwald-Letnikov derivative h^-alpha sum_j w_j x_{n-j} (order 1); this is the
                Riemann-Liouville derivative, so feed x - x(0) to get the Caputo one.
 
@@ -20,9 +21,10 @@ method='exact'  full memory, O(n) per step: the test oracle. Supports a variable
                 C D^q(t) x(t) = 1/Gamma(1-q(t)) int_0^t (t-s)^(-q(t)) x'(s) ds.
 method='short'  short-memory principle: only the last `window` steps (default 1000) are kept.
                 Error for |x| <= M (Podlubny): GL and Caputo derivative |err| <= M (L h)^-alpha /
-                Gamma(1 - alpha) (Caputo: with M bounding |x - x(t - L h)|); for the RL integral the
-                dropped part is up to M (t^alpha - (L h)^alpha)/Gamma(alpha + 1), i.e. a windowed
-                integral is a different operator, not an approximation that improves with t.
+                Gamma(1 - alpha) (Caputo: with M bounding |x - x(t - L h)|); for the RL integral
+                the dropped part is up to M (t^alpha - (L h)^alpha)/Gamma(alpha + 1), i.e. a
+                windowed integral is a different operator, not an approximation that improves
+                with t.
 method='soe'    sum-of-exponentials history (soe.py): newest step exact, older memory through
                 N_exp exponentials fitted to the kernel on [h, horizon] with relative kernel error
                 <= eps, so |err| <= eps * (operator applied to |x|) up to t = horizon. O(N_exp) per
@@ -143,9 +145,11 @@ class _Operator:
         try:
             sig = sorted(set(float(s) for s in correction) | {0.0, 1.0})
         except (TypeError, ValueError):
-            raise ValueError(f'correction must be a sequence of exponents in [0, 3], got {correction!r}') from None
+            raise ValueError(f'correction must be a sequence of exponents in [0, 3], '
+                             f'got {correction!r}') from None
         if any(not (0.0 <= s <= 3.0) for s in sig) or len(sig) > 10:
-            raise ValueError(f'correction must be at most 8 exponents in [0, 3], got {correction!r}')
+            raise ValueError(
+                f'correction must be at most 8 exponents in [0, 3], got {correction!r}')
         sig = np.array(sig)
         j = np.arange(len(sig), dtype=float)
         minv = []
@@ -235,7 +239,8 @@ class _Operator:
     def solve_step(self, fn):
         """Implicit step: x = fn(lead, hist) is fed as the next sample, where the operator's value
         at that sample is lead * x + hist. Returns x (array of `shape`). One history evaluation."""
-        return self._implicit(lambda lead, hist: fn(lead, hist.reshape(self.shape))).reshape(self.shape)
+        return self._implicit(lambda lead,
+                              hist: fn(lead, hist.reshape(self.shape))).reshape(self.shape)
 
     def _implicit(self, fn):
         n = self.n
@@ -374,7 +379,8 @@ class RLIntegral(_Operator):
 
     def solve_interval(self, left, fn):
         """Zero-order-hold implicit step: interval with value `left` at its start and the right
-        value right = fn(lead, hist) at its end, where I at the new sample is lead * right + hist."""
+        value right = fn(lead, hist) at its end, where I at the new sample is lead * right +
+        hist."""
         if self.n == 0:
             raise ValueError('solve_interval needs a first sample: call step(x0) first')
         left = np.asarray(left, dtype=float).reshape(self.m)

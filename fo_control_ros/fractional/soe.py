@@ -111,7 +111,8 @@ def _power_soe_unit(beta, ratio, eps):
 
 
 def power_kernel_soe(beta, tmin, tmax, eps):
-    """(s, w, err): t^(beta-1)/Gamma(beta) ~ sum w e^(-s t) on [tmin, tmax], max rel. error err <= eps.
+    """(s, w, err): t^(beta-1)/Gamma(beta) ~ sum w e^(-s t) on [tmin, tmax], max rel. error err <=
+    eps.
 
     beta = 1 is exact with one exponential of rate 0 (the constant kernel of the integer integral).
     """
@@ -126,7 +127,8 @@ def power_kernel_soe(beta, tmin, tmax, eps):
 
 @functools.lru_cache(maxsize=64)
 def gl_weights_soe(alpha, kmin, kmax, eps):
-    """(r, c, err): GL weights w_k ~ sum c r^k for integer k in [kmin, kmax], rel. error err <= eps."""
+    """(r, c, err): GL weights w_k ~ sum c r^k for integer k in [kmin, kmax], rel. error err <=
+    eps."""
     eps = check_eps(eps)
     c = -math.sin(math.pi * alpha) / math.pi
 

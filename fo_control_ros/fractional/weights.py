@@ -4,11 +4,13 @@ All functions are vectorised over the lag array and avoid the cancellation of th
 difference formulas (k^p - (k-1)^p is computed with expm1/log1p, the product-integration
 moments with Gauss-Legendre quadrature), so they stay accurate for lags up to 1e7 and more.
 
-- Grünwald-Letnikov: w_j = (-1)^j binom(alpha, j), by the recurrence w_j = w_{j-1} (1 - (alpha+1)/j).
-- L1 (Caputo): b_l = (l+1)^(1-alpha) - l^(1-alpha); D^alpha x(t_n) ~ h^-alpha/Gamma(2-alpha)
+- Grünwald-Letnikov: w_j = (-1)^j binom(alpha, j), by the recurrence w_j = w_{j-1} (1 -
+(alpha+1)/j). - L1 (Caputo): b_l = (l+1)^(1-alpha) - l^(1-alpha); D^alpha x(t_n) ~
+h^-alpha/Gamma(2-alpha)
   sum_l b_l (x_{n-l} - x_{n-l-1}).
 - Product integration of the Riemann-Liouville integral with piecewise-linear interpolation:
-  interval j (from t_j to t_{j+1}) at lag l = n-1-j contributes A_l x_j^left + B_l x_{j+1}^right with
+  interval j (from t_j to t_{j+1}) at lag l = n-1-j contributes A_l x_j^left + B_l x_{j+1}^right
+  with
   A_l = h^alpha/Gamma(alpha) int_l^{l+1} tau^(alpha-1) (tau - l) dtau and
   B_l = h^alpha/Gamma(alpha) int_l^{l+1} tau^(alpha-1) (l + 1 - tau) dtau.
   A_l + B_l is the product-rectangle weight h^alpha/Gamma(alpha+1) ((l+1)^alpha - l^alpha).

@@ -44,7 +44,8 @@ def resolve(name_or_path: str, folder: str, kind: str) -> str:
         path = share_path('sim', folder, f'{name_or_path}.yaml')
     if not os.path.isfile(path):
         known = available(folder)
-        raise FileNotFoundError(f'{kind} {name_or_path!r} not found ({path}); known: {", ".join(known) or "none"}')
+        raise FileNotFoundError(
+            f'{kind} {name_or_path!r} not found ({path}); known: {", ".join(known) or "none"}')
     return path
 
 
@@ -62,7 +63,8 @@ def check_keys(mapping, allowed, prefix: str):
         raise ConfigError(prefix, f'must be a mapping, got {type(mapping).__name__}')
     unknown = sorted(set(mapping) - set(allowed))
     if unknown:
-        raise ConfigError(join(prefix, unknown[0]), f'unknown key (allowed: {", ".join(sorted(allowed))})')
+        raise ConfigError(join(prefix, unknown[0]),
+                          f'unknown key (allowed: {", ".join(sorted(allowed))})')
 
 
 def number(value, key: str, lo=None, hi=None, lo_open=False, integer=False) -> float:
@@ -80,12 +82,15 @@ def number(value, key: str, lo=None, hi=None, lo_open=False, integer=False) -> f
     return int(v) if integer else v
 
 
-def vector(value, key: str, n: int = 3, lo=None, hi=None, lo_open=False, broadcast=False) -> np.ndarray:
+def vector(value, key: str, n: int = 3, lo=None, hi=None, lo_open=False,
+           broadcast=False) -> np.ndarray:
     """A list of n numbers (or one number if broadcast)."""
     if broadcast and not isinstance(value, (list, tuple)):
         return np.full(n, number(value, key, lo, hi, lo_open))
     if not isinstance(value, (list, tuple)) or len(value) != n:
-        raise ConfigError(key, f'must be a list of {n} numbers{" or one number" if broadcast else ""}, got {value!r}')
+        raise ConfigError(key,
+                          f'must be a list of {n} numbers{" or one number" if broadcast else ""}, '
+                          f'got {value!r}')
     return np.array([number(v, f'{key}[{i}]', lo, hi, lo_open) for i, v in enumerate(value)])
 
 

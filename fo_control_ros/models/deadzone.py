@@ -1,4 +1,5 @@
-"""Asymmetric actuator dead zone (source 003, Zhou-Wen-Zhang 2006, eq. 3) and its smooth inverse (eqs 4-5).
+"""Asymmetric actuator dead zone (source 003, Zhou-Wen-Zhang 2006, eq. 3) and its smooth inverse
+(eqs 4-5).
 
     u = DZ(v) = m_r (v - b_r)   if v >= b_r
                 0               if b_l < v < b_r
@@ -8,8 +9,8 @@
     phi_r(u) = e^{u/eps} / (e^{u/eps} + e^{-u/eps}),  phi_l(u) = 1 - phi_r(u)
 
 DZ(DI(u)) = u up to an error that decays like e^{-2|u|/eps} (source 003 eq. 13), so the inverse is
-exact outside a smoothing region of a few eps around u = 0 (see `inverse_error_bound`). Parameters are
-scalars or per-axis arrays (broadcast against the signal).
+exact outside a smoothing region of a few eps around u = 0 (see `inverse_error_bound`). Parameters
+are scalars or per-axis arrays (broadcast against the signal).
 """
 from dataclasses import dataclass
 
@@ -39,7 +40,8 @@ class DeadZone:
                 raise ValueError(f'dead zone {name} must be finite, got {v}')
             setattr(self, name, v)
         if np.any(self.m_r <= 0) or np.any(self.m_l <= 0):
-            raise ValueError(f'dead zone slopes m_r, m_l must be > 0, got m_r={self.m_r}, m_l={self.m_l}')
+            raise ValueError(
+                f'dead zone slopes m_r, m_l must be > 0, got m_r={self.m_r}, m_l={self.m_l}')
         if np.any(self.b_r < 0):
             raise ValueError(f'dead zone break-point b_r must be >= 0, got {self.b_r}')
         if np.any(self.b_l > 0):
@@ -57,7 +59,8 @@ class DeadZone:
             raise ValueError(f'dead-zone inverse eps must be > 0, got {eps}')
         u = np.asarray(u, float)
         pr = _phi_r(u, eps)
-        return (u + self.m_r * self.b_r) / self.m_r * pr + (u + self.m_l * self.b_l) / self.m_l * (1.0 - pr)
+        return (u + self.m_r * self.b_r) / self.m_r * pr + (
+            u + self.m_l * self.b_l) / self.m_l * (1.0 - pr)
 
     def inverse_error_bound(self, u, eps: float):
         """Bound on |DZ(DI(u)) - u| for |u| large enough that DI(u) lies outside [b_l, b_r].
@@ -78,7 +81,8 @@ def smooth_inverse(u, m_r, m_l, b_r, b_l, eps):
 
 
 class DeadZoneCompensated:
-    """Wraps any controller: its torque output u goes through the smooth inverse DI before the plant.
+    """Wraps any controller: its torque output u goes through the smooth inverse DI before the
+    plant.
 
     The host (offline runner, controller node) builds it when a scenario asks for compensation of a
     known (or estimated) dead zone. Diagnostics gain 'dz_inv.<axis>' (the compensated command).

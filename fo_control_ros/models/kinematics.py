@@ -11,7 +11,9 @@ broadcasts over the leading axes.
     a_dot = W(a) omega,  W = [[1, s(phi) t(theta), c(phi) t(theta)],
                               [0, c(phi),          -s(phi)        ],
                               [0, s(phi)/c(theta),  c(phi)/c(theta)]]
-    omega = N(a) a_dot,  N = W^-1 = [[1, 0, -s(theta)], [0, c(phi), s(phi) c(theta)], [0, -s(phi), c(phi) c(theta)]]
+    omega = N(a) a_dot,  N = W^-1 = [[1,  0,       -s(theta)      ],
+                                     [0,  c(phi),   s(phi) c(theta)],
+                                     [0, -s(phi),   c(phi) c(theta)]]
 W is singular at theta = +-pi/2 (gimbal lock); the thesis restricts |theta| < pi/2.
 """
 import math
@@ -42,14 +44,16 @@ def euler_rates_matrix(angles) -> np.ndarray:
 def _single(v):
     if isinstance(v, np.ndarray):
         return v.shape == (3,)
-    return isinstance(v, (list, tuple)) and len(v) == 3 and not any(hasattr(x, '__len__') for x in v)
+    return isinstance(v,
+                      (list, tuple)) and len(v) == 3 and not any(hasattr(x, '__len__') for x in v)
 
 
 def euler_rates(angles, body_rates) -> np.ndarray:
     """a_dot = W(a) omega (Euler-angle rates from body rates)."""
     if _single(angles) and _single(body_rates):
         # one vector (every control step): plain floats are ~10x faster than the broadcast path
-        return np.array(euler_rates_floats(float(angles[0]), float(angles[1]), float(body_rates[0]),
+        return np.array(euler_rates_floats(float(angles[0]), float(angles[1]),
+                                           float(body_rates[0]),
                                            float(body_rates[1]), float(body_rates[2])))
     _, phi, theta, _ = _split3(angles)
     _, p, q, r = _split3(body_rates)

@@ -3,8 +3,8 @@
 A plain mapping (a scenario's `plant:` section, or a dict in code) is validated by
 `PlantOptions.from_dict(d, prefix='plant')`; errors name the key and the reason.
 
-    actuator: full | ideal        full (default): torque saturation -> [dead zone] -> X mixer at the
-                                  hover thrust -> rotor speed limits -> first-order motor lag
+    actuator: full | ideal        full (default): torque saturation -> [dead zone] -> X mixer at
+                                  the hover thrust -> rotor speed limits -> first-order motor lag
                                   (tau_up / tau_down) -> torque from the rotor speeds.
                                   ideal: applied torque = saturated [dead-zoned] command.
     thrust: N                     collective thrust held by the mixer (default mass * gravity)
@@ -27,7 +27,8 @@ A plain mapping (a scenario's `plant:` section, or a dict in code) is validated 
                                   the vehicle file, replaces inertia_scale from that time on)
     fractional: {alpha: (0, 1], memory: exact | soe}        fractional-order rigid body
                                   C D^alpha omega = J^-1(-omega x J omega + tau + tau_dist) on the
-                                  FDE solver of fo_control_ros.fractional (alpha = 1 is the RK4 model)
+                                  FDE solver of fo_control_ros.fractional (alpha = 1 is the RK4
+                                  model)
 """
 from dataclasses import dataclass, field
 
@@ -113,11 +114,13 @@ class PlantOptions:
         if d.get('disturbances') is not None:
             if not isinstance(d['disturbances'], list):
                 raise ConfigError(k('disturbances'), 'must be a list')
-            o.disturbances = [_disturbance(x, f'{k("disturbances")}[{i}]') for i, x in enumerate(d['disturbances'])]
+            o.disturbances = [_disturbance(x, f'{k("disturbances")}[{i}]') for i,
+                              x in enumerate(d['disturbances'])]
         if d.get('events') is not None:
             if not isinstance(d['events'], list):
                 raise ConfigError(k('events'), 'must be a list')
-            o.events = sorted((_event(x, f'{k("events")}[{i}]') for i, x in enumerate(d['events'])),
+            o.events = sorted((_event(x, f'{k("events")}[{i}]') for i,
+                               x in enumerate(d['events'])),
                               key=lambda e: e.time)
         if d.get('fractional') is not None:
             f = d['fractional']
@@ -125,8 +128,10 @@ class PlantOptions:
             if 'alpha' not in f:
                 raise ConfigError(join(k('fractional'), 'alpha'), 'missing required key')
             o.fractional = {
-                'alpha': number(f['alpha'], join(k('fractional'), 'alpha'), lo=0, hi=1, lo_open=True),
-                'memory': choice(f.get('memory', 'soe'), join(k('fractional'), 'memory'), ('exact', 'soe')),
+                'alpha': number(f['alpha'], join(k('fractional'), 'alpha'), lo=0, hi=1,
+                                lo_open=True),
+                'memory': choice(f.get('memory', 'soe'), join(k('fractional'), 'memory'),
+                                 ('exact', 'soe')),
             }
         return o
 
@@ -140,25 +145,31 @@ def _scale(value, key):
 def _dead_zone(d, key):
     check_keys(d, ('m_r', 'm_l', 'b_r', 'b_l', 'relative'), key)
     out = {'relative': boolean(d.get('relative', False), join(key, 'relative'))}
-    for name, default, lo, hi in (('m_r', 1.0, 0, None), ('m_l', 1.0, 0, None), ('b_r', 0.0, 0, None),
+    for name, default, lo, hi in (('m_r', 1.0, 0, None), ('m_l', 1.0, 0, None),
+                                  ('b_r', 0.0, 0, None),
                                   ('b_l', 0.0, None, 0)):
         kk = join(key, name)
         value = d.get(name, default)
-        out[name] = vector(value, kk, 3, lo=lo, hi=hi, lo_open=name.startswith('m'), broadcast=True)
+        out[name] = vector(value, kk, 3, lo=lo, hi=hi, lo_open=name.startswith('m'),
+                           broadcast=True)
     if out['relative'] and (np.any(out['b_r'] >= 1) or np.any(out['b_l'] <= -1)):
-        raise ConfigError(join(key, 'b_r'), 'relative break-points must lie in (-1, 1) (fractions of the torque limit)')
+        raise ConfigError(join(key, 'b_r'),
+                          'relative break-points must lie in (-1, 1) (fractions of the torque '
+                          'limit)')
     return out
 
 
 def _disturbance(d, key):
     check_keys(d, ('type', 'torque', 'amplitude', 'omega', 'phase', 't0', 'duration'), key)
     typ = choice(d.get('type'), join(key, 'type'), ('constant', 'sine', 'pulse'))
-    need = {'constant': ('torque',), 'sine': ('amplitude', 'omega'), 'pulse': ('torque', 't0', 'duration')}[typ]
+    need = {'constant': ('torque',), 'sine': ('amplitude', 'omega'),
+            'pulse': ('torque', 't0', 'duration')}[typ]
     allowed = {'constant': ('torque',), 'sine': ('amplitude', 'omega', 'phase'),
                'pulse': ('torque', 't0', 'duration')}[typ]
     for name in d:
         if name != 'type' and name not in allowed:
-            raise ConfigError(join(key, name), f'not used by a {typ} disturbance (uses {", ".join(allowed)})')
+            raise ConfigError(join(key, name),
+                              f'not used by a {typ} disturbance (uses {", ".join(allowed)})')
     for name in need:
         if name not in d:
             raise ConfigError(join(key, name), f'missing, required by a {typ} disturbance')

@@ -10,8 +10,9 @@ on u over one step dt, matrix exponential):
    G + F = (D s0 s^2 + b s + b s0) / (s^2 (s + s0)) is minimum-phase with relative degree 1
    (ASPR) for D, s0 > 0. With a first-order actuator lag tau in G the Routh condition adds
    s0 tau < 1, which `check_minimum_phase` finds.
-2. Thesis Theorem 2.2: if the controller  D^alpha x_d = A_d x_d + B_d y_p,  y_d = C_d x_d + D_d y_p,
-   u = -y_d  stabilises the plant, its inverse (eq. 2.24; u in, y_f = -y_p out)
+2. Thesis Theorem 2.2: if the controller  D^alpha x_d = A_d x_d + B_d y_p,
+   y_d = C_d x_d + D_d y_p,  u = -y_d  stabilises the plant, its inverse (eq. 2.24; u in,
+   y_f = -y_p out)
 
        D^alpha x_f = (A_d - B_d D_d^-1 C_d) x_f - B_d D_d^-1 u,   y_f = D_d^-1 C_d x_f + D_d^-1 u
 
@@ -72,7 +73,8 @@ def pade_delay(delay: float, order: int = 2):
     return tuple(np.atleast_2d(x) for x in tf2ss(num, den))
 
 
-def axis_plant(inertia: float, actuator_lag: float = 0.0, delay: float = 0.0, output: str = 'angle',
+def axis_plant(inertia: float, actuator_lag: float = 0.0, delay: float = 0.0,
+               output: str = 'angle',
                pade_order: int = 2):
     """(A_p, B_p, C_p) of one linearised attitude axis: angle = b/s^2 torque, b = 1/inertia,
     optionally behind a first-order actuator lag 1/(tau s + 1) and a loop delay (Pade approximant,
@@ -82,7 +84,8 @@ def axis_plant(inertia: float, actuator_lag: float = 0.0, delay: float = 0.0, ou
         C = C.copy()
         C[0, 1] = 1.0
     elif output != 'angle':
-        raise ValueError(f"axis_plant: output = {output!r} refused; accepted: 'angle', 'angle_plus_rate'")
+        raise ValueError(
+            f"axis_plant: output = {output!r} refused; accepted: 'angle', 'angle_plus_rate'")
     if not (delay >= 0 and math.isfinite(delay)):
         raise ValueError(f'axis_plant: delay = {delay!r} refused; accepted: a number >= 0 (s)')
     if delay == 0:
@@ -100,9 +103,11 @@ def axis_plant(inertia: float, actuator_lag: float = 0.0, delay: float = 0.0, ou
 
 def _axis_plant(inertia: float, actuator_lag: float = 0.0):
     if not (inertia > 0 and math.isfinite(inertia)):
-        raise ValueError(f'axis_plant: inertia = {inertia!r} refused; accepted: a number > 0 (kg m^2)')
+        raise ValueError(
+            f'axis_plant: inertia = {inertia!r} refused; accepted: a number > 0 (kg m^2)')
     if not (actuator_lag >= 0 and math.isfinite(actuator_lag)):
-        raise ValueError(f'axis_plant: actuator_lag = {actuator_lag!r} refused; accepted: a number >= 0 (s)')
+        raise ValueError(
+            f'axis_plant: actuator_lag = {actuator_lag!r} refused; accepted: a number >= 0 (s)')
     b = 1.0 / inertia
     if actuator_lag == 0:
         return np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [b]]), np.array([[1.0, 0.0]])
@@ -137,10 +142,12 @@ def check_minimum_phase(plant, pfc_ss, alpha: float = 1.0, what: str = 'PFC'):
     """The zeros of G + F; PFCRejected naming the offending zeros if any lies outside the
     stability sector |arg z| > alpha pi/2 (or at the origin)."""
     z = augmented_zeros(plant, pfc_ss)
-    bad = [complex(v) for v in z if abs(v) < 1e-9 or abs(cmath.phase(complex(v))) <= alpha * math.pi / 2 + 1e-12]
+    bad = [complex(v) for v in z if abs(v) < 1e-9
+           or abs(cmath.phase(complex(v))) <= alpha * math.pi / 2 + 1e-12]
     if bad:
         txt = ', '.join(f'{v.real:.4g}{v.imag:+.4g}j' for v in bad)
-        raise PFCRejected(f'{what} refused: the augmented plant G + F is not minimum-phase (eq. 2.26): '
+        raise PFCRejected(
+            f'{what} refused: the augmented plant G + F is not minimum-phase (eq. 2.26): '
                           f'zero(s) {txt} outside the stable sector |arg z| > {alpha:g}*pi/2')
     return z
 
@@ -181,11 +188,13 @@ class _LTIPFC:
 
 
 class FirstOrderPFC(_LTIPFC):
-    """F(s) = D / (1 + s/s0) per axis: x' = -s0 x + s0 D u, y_f = x. Scalar float math at run time."""
+    """F(s) = D / (1 + s/s0) per axis: x' = -s0 x + s0 D u, y_f = x. Scalar float math at run time.
+    """
 
     def __init__(self, D: float, s0: float, dt: float):
         if not (math.isfinite(D) and D != 0):
-            raise ValueError(f'FirstOrderPFC: D = {D!r} refused; accepted: a finite non-zero number')
+            raise ValueError(
+                f'FirstOrderPFC: D = {D!r} refused; accepted: a finite non-zero number')
         if not (s0 > 0 and math.isfinite(s0)):
             raise ValueError(f'FirstOrderPFC: s0 = {s0!r} refused; accepted: a number > 0 (rad/s)')
         self.gain, self.s0 = float(D), float(s0)
@@ -217,8 +226,10 @@ def inverse_system(Ad, Bd, Cd, Dd):
     and y_f = -y_p as output. PFCRejected if D_d is singular (the inverse would not be proper)."""
     Ad, Bd, Cd, Dd = (np.atleast_2d(np.asarray(x, float)) for x in (Ad, Bd, Cd, Dd))
     if abs(np.linalg.det(Dd)) < 1e-12:
-        raise PFCRejected('PFC refused: the stabilising controller has a singular feed-through D_d, so its '
-                          'inverse (Theorem 2.2, eq. 2.24) is not proper; use a proper controller with D_d invertible')
+        raise PFCRejected(
+            'PFC refused: the stabilising controller has a singular feed-through D_d, so its '
+                          'inverse (Theorem 2.2, eq. 2.24) is not proper; use a proper controller '
+                          'with D_d invertible')
     Di = np.linalg.inv(Dd)
     return Ad - Bd @ Di @ Cd, -Bd @ Di, Di @ Cd, Di
 
@@ -230,10 +241,12 @@ def fractional_realisation(Af, Bf, Cf, Df, alpha: float, wb: float, wh: float, N
     if alpha == 1.0:
         return Af, Bf, Cf, Df
     from fo_control_ros.fractional import oustaloup
-    Ao, Bo, Co, Do = (np.atleast_2d(np.asarray(x, float)) for x in oustaloup(1.0 - alpha, wb, wh, N))
+    Ao, Bo, Co, Do = (np.atleast_2d(np.asarray(x, float))
+                      for x in oustaloup(1.0 - alpha, wb, wh, N))
     n, no = Af.shape[0], Ao.shape[0]
     I = np.eye(n)
-    # states z = [x (n); w (n*no)]:  w' = (I kron Ao) w + (I kron Bo) v,  x' = (I kron Co) w + Do v,  v = Af x + Bf u
+    # states z = [x (n); w (n*no)]:  w' = (I kron Ao) w + (I kron Bo) v,  x' = (I kron Co) w + Do
+    # v,  v = Af x + Bf u
     KA, KB, KC = np.kron(I, Ao), np.kron(I, Bo), np.kron(I, Co)
     d = float(Do.reshape(-1)[0])
     A = np.block([[d * Af, KC], [KB @ Af, KA]])
@@ -244,7 +257,8 @@ def fractional_realisation(Af, Bf, Cf, Df, alpha: float, wb: float, wh: float, N
 
 class InversePFC(_LTIPFC):
     """Theorem 2.2 PFC: the inverse of the lead controller H(s) = k (s + z)/(s + p) (alpha = 1),
-    or of its fractional version D^alpha x_d = -p x_d + y_p, y_d = k (z - p) x_d + k y_p (alpha < 1,
+    or of its fractional version D^alpha x_d = -p x_d + y_p, y_d = k (z - p) x_d + k y_p (alpha <
+    1,
     Oustaloup order N on [wb, wh] rad/s). F has feed-through D_f = 1/k."""
 
     def __init__(self, k: float, z: float, p: float, dt: float, alpha: float = 1.0,
@@ -253,7 +267,8 @@ class InversePFC(_LTIPFC):
             if not (v > 0 and math.isfinite(v)):
                 raise ValueError(f'InversePFC: {name} = {v!r} refused; accepted: a number > 0')
         if not (0 < alpha <= 1):
-            raise ValueError(f'InversePFC: alpha = {alpha!r} refused; accepted: a number in (0, 1]')
+            raise ValueError(
+                f'InversePFC: alpha = {alpha!r} refused; accepted: a number in (0, 1]')
         self.k, self.z, self.p, self.alpha = float(k), float(z), float(p), float(alpha)
         self.controller = lead_controller(k, z, p)
         self.fo_ss = inverse_system(*self.controller)       # eq. 2.24 (fractional order alpha)
@@ -277,30 +292,37 @@ def check_aspr(plant, pfc_ss, what: str = 'PFC'):
     d = float(Df[0, 0])
     cb = float((Cp @ Bp)[0, 0] + (Cf @ Bf)[0, 0])
     if d < 0 or (d == 0 and cb <= 0):
-        raise PFCRejected(f'{what} refused: the augmented plant G + F is not ASPR: its high-frequency gain '
-                          f'(D_f = {d:.4g}, C B = {cb:.4g}) is not positive (relative degree 1 with C B > 0 needed)')
+        raise PFCRejected(
+            f'{what} refused: the augmented plant G + F is not ASPR: its high-frequency gain '
+                          f'(D_f = {d:.4g}, C B = {cb:.4g}) is not positive (relative degree 1 '
+                          f'with C B > 0 needed)')
     return check_minimum_phase(plant, pfc_ss, 1.0, what=what)
 
 
 def build_pfc(kind: str, axis: int, p: dict, dt: float, output: str = 'angle'):
-    """The PFC of one axis from a controller's parameters (keys pfc_*), checked (check_aspr) against
-    the nominal plant model: nominal_inertia, nominal_actuator_lag and the nominal_loop_delay
-    (2nd-order Pade approximant, when the parameters have one); PFCRejected naming the reason."""
+    """The PFC of one axis from a controller's parameters (keys pfc_*), checked (check_aspr)
+    against the nominal plant model: nominal_inertia, nominal_actuator_lag and the
+    nominal_loop_delay (2nd-order Pade approximant, when the parameters have one); PFCRejected
+    naming the reason."""
     if kind == 'none':
         return None
     names = ('roll', 'pitch', 'yaw')
     if kind == 'first_order':
         pfc = FirstOrderPFC(p['pfc_D'][axis], p['pfc_s0'][axis], dt)
     elif kind == 'inverse':
-        pfc = InversePFC(p['pfc_k'][axis], p['pfc_zero'][axis], p['pfc_pole'][axis], dt, alpha=p['pfc_alpha'],
-                         wb=p['pfc_oustaloup_wb'], wh=p['pfc_oustaloup_wh'], N=p['pfc_oustaloup_N'])
+        pfc = InversePFC(p['pfc_k'][axis], p['pfc_zero'][axis], p['pfc_pole'][axis], dt,
+                         alpha=p['pfc_alpha'],
+                         wb=p['pfc_oustaloup_wb'], wh=p['pfc_oustaloup_wh'],
+                         N=p['pfc_oustaloup_N'])
     else:
         raise ValueError(f'PFC: kind {kind!r} refused; accepted: none, first_order, inverse')
     delay = p.get('nominal_loop_delay', 0.0)
-    plant = axis_plant(p['nominal_inertia'][axis], p['nominal_actuator_lag'], delay=delay, output=output)
+    plant = axis_plant(p['nominal_inertia'][axis], p['nominal_actuator_lag'], delay=delay,
+                       output=output)
     try:
         check_aspr(plant, pfc.state_space(), what=f'{kind} PFC on the {names[axis]} axis')
     except PFCRejected as exc:
-        raise PFCRejected(f'{exc} (nominal plant: inertia {p["nominal_inertia"][axis]:.4g} kg m^2, actuator lag '
-                          f'{p["nominal_actuator_lag"]:.4g} s, loop delay {delay:.4g} s)') from None
+        raise PFCRejected(
+            f'{exc} (nominal plant: inertia {p["nominal_inertia"][axis]:.4g} kg m^2, actuator lag '
+            f'{p["nominal_actuator_lag"]:.4g} s, loop delay {delay:.4g} s)') from None
     return pfc

@@ -2,16 +2,18 @@
 
     J omega_dot = -omega x (J omega) + tau + tau_dist,    a_dot = W(a) omega   (ZYX, kinematics.py)
 
-One `step(torque_cmd)` advances dt (fixed step RK4 over the rigid body and the rotor states together)
-in this order:
+One `step(torque_cmd)` advances dt (fixed step RK4 over the rigid body and the rotor states
+together) in this order:
   1. events due at t (inertia change) are applied;
-  2. a non-finite command is rejected (counted in `rejected_commands`, the last finite one is held);
+  2. a non-finite command is rejected (counted in `rejected_commands`, the last finite one is
+     held);
   3. input delay (FIFO of N_in = input_delay / dt commands, zeros at start);
   4. torque saturation to the vehicle's torque_limit;
   5. optional dead zone (source 003 eq. 3) per axis;
   6. actuator 'full' (the default): X mixer at the collective thrust (default m g) -> rotor speed
      commands clipped to [w_min, w_max], held over the step -> first-order motor lag
-     dw/dt = (w_cmd - w) / tau, tau = tau_up when w_cmd > w else tau_down (integrated with the body)
+     dw/dt = (w_cmd - w) / tau, tau = tau_up when w_cmd > w else tau_down (integrated with the
+     body)
      -> torque from the rotor speeds. actuator 'ideal': the dead-zoned, saturated command is
      applied directly (held over the step), i.e. exactly the thesis model;
   7. RK4 over [t, t + dt], constant/sine disturbances evaluated at the stage times, a pulse held
@@ -62,7 +64,8 @@ class Measurement:
         return np.array([0.0, 0.0, -self._thrust_per_mass])
 
     def __repr__(self):
-        return (f'Measurement(t={self.t!r}, angles={self.angles!r}, body_rates={self.body_rates!r}, '
+        return (
+            f'Measurement(t={self.t!r}, angles={self.angles!r}, body_rates={self.body_rates!r}, '
                 f'quaternion={self.quaternion!r}, accel={self.accel!r})')
 
 
@@ -120,7 +123,8 @@ class AttitudePlant:
             scale = self.torque_limit if dz['relative'] else 1.0
             self.dead_zone = DeadZone(dz['m_r'], dz['m_l'], dz['b_r'] * scale, dz['b_l'] * scale)
             z = self.dead_zone
-            # per-axis (m_r, m_l, b_r, b_l) floats: DeadZone.__call__ element by element, in plain floats
+            # per-axis (m_r, m_l, b_r, b_l) floats: DeadZone.__call__ element by element, in plain
+            # floats
             self._dz = tuple(zip(*(np.broadcast_to(np.asarray(v, float), (3,)).tolist()
                                    for v in (z.m_r, z.m_l, z.b_r, z.b_l))))
         self.n_in = _delay_steps(o.input_delay, self.dt, 'input_delay')
@@ -182,7 +186,8 @@ class AttitudePlant:
 
     # ---- dynamics ----------------------------------------------------------------------------
     def _disturbance(self, t, t_mid=None):
-        # pulses are held over a whole step (evaluated at the step midpoint t_mid) so a pulse on the
+        # pulses are held over a whole step (evaluated at the step midpoint t_mid) so a pulse on
+        # the
         # time grid delivers exactly torque * duration; constant and sine are evaluated at t.
         if not self._dist:
             return (0.0, 0.0, 0.0)
@@ -254,32 +259,49 @@ class AttitudePlant:
             tx, ty, tz = tau
             x0, x1, x2, x3, x4, x5 = x
             p, q, r, phi, theta = x0, x1, x2, x3, x4                                    # stage 1
-            h0, h1, hz = J0 * p + J1 * q + J2 * r, J3 * p + J4 * q + J5 * r, J6 * p + J7 * q + J8 * r
-            mx, my, mz = tx + da0 - (q * hz - r * h1), ty + da1 - (r * h0 - p * hz), tz + da2 - (p * h1 - q * h0)
+            h0, h1, hz = (J0 * p + J1 * q + J2 * r, J3 * p + J4 * q + J5 * r,
+                          J6 * p + J7 * q + J8 * r)
+            mx, my, mz = (tx + da0 - (q * hz - r * h1), ty + da1 - (r * h0 - p * hz),
+                          tz + da2 - (p * h1 - q * h0))
             sp, cp, ct = sin(phi), cos(phi), cos(theta)
             a = sp * q + cp * r
-            a0, a1, a2 = I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz, I6 * mx + I7 * my + I8 * mz
+            a0, a1, a2 = (I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz,
+                          I6 * mx + I7 * my + I8 * mz)
             a3, a4, a5 = p + a * (sin(theta) / ct), cp * q - sp * r, a / ct
-            p, q, r, phi, theta = x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4  # 2
-            h0, h1, hz = J0 * p + J1 * q + J2 * r, J3 * p + J4 * q + J5 * r, J6 * p + J7 * q + J8 * r
-            mx, my, mz = tx + db0 - (q * hz - r * h1), ty + db1 - (r * h0 - p * hz), tz + db2 - (p * h1 - q * h0)
+            # stage 2
+            p, q, r, phi, theta = (x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3,
+                                   x4 + h2 * a4)
+            h0, h1, hz = (J0 * p + J1 * q + J2 * r, J3 * p + J4 * q + J5 * r,
+                          J6 * p + J7 * q + J8 * r)
+            mx, my, mz = (tx + db0 - (q * hz - r * h1), ty + db1 - (r * h0 - p * hz),
+                          tz + db2 - (p * h1 - q * h0))
             sp, cp, ct = sin(phi), cos(phi), cos(theta)
             a = sp * q + cp * r
-            b0, b1, b2 = I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz, I6 * mx + I7 * my + I8 * mz
+            b0, b1, b2 = (I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz,
+                          I6 * mx + I7 * my + I8 * mz)
             b3, b4, b5 = p + a * (sin(theta) / ct), cp * q - sp * r, a / ct
-            p, q, r, phi, theta = x0 + h2 * b0, x1 + h2 * b1, x2 + h2 * b2, x3 + h2 * b3, x4 + h2 * b4  # 3
-            h0, h1, hz = J0 * p + J1 * q + J2 * r, J3 * p + J4 * q + J5 * r, J6 * p + J7 * q + J8 * r
-            mx, my, mz = tx + db0 - (q * hz - r * h1), ty + db1 - (r * h0 - p * hz), tz + db2 - (p * h1 - q * h0)
+            # stage 3
+            p, q, r, phi, theta = (x0 + h2 * b0, x1 + h2 * b1, x2 + h2 * b2, x3 + h2 * b3,
+                                   x4 + h2 * b4)
+            h0, h1, hz = (J0 * p + J1 * q + J2 * r, J3 * p + J4 * q + J5 * r,
+                          J6 * p + J7 * q + J8 * r)
+            mx, my, mz = (tx + db0 - (q * hz - r * h1), ty + db1 - (r * h0 - p * hz),
+                          tz + db2 - (p * h1 - q * h0))
             sp, cp, ct = sin(phi), cos(phi), cos(theta)
             a = sp * q + cp * r
-            c0, c1, c2 = I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz, I6 * mx + I7 * my + I8 * mz
+            c0, c1, c2 = (I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz,
+                          I6 * mx + I7 * my + I8 * mz)
             c3, c4, c5 = p + a * (sin(theta) / ct), cp * q - sp * r, a / ct
-            p, q, r, phi, theta = x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4  # stage 4
-            h0, h1, hz = J0 * p + J1 * q + J2 * r, J3 * p + J4 * q + J5 * r, J6 * p + J7 * q + J8 * r
-            mx, my, mz = tx + dc0 - (q * hz - r * h1), ty + dc1 - (r * h0 - p * hz), tz + dc2 - (p * h1 - q * h0)
+            # stage 4
+            p, q, r, phi, theta = (x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4)
+            h0, h1, hz = (J0 * p + J1 * q + J2 * r, J3 * p + J4 * q + J5 * r,
+                          J6 * p + J7 * q + J8 * r)
+            mx, my, mz = (tx + dc0 - (q * hz - r * h1), ty + dc1 - (r * h0 - p * hz),
+                          tz + dc2 - (p * h1 - q * h0))
             sp, cp, ct = sin(phi), cos(phi), cos(theta)
             a = sp * q + cp * r
-            d0, d1, d2 = I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz, I6 * mx + I7 * my + I8 * mz
+            d0, d1, d2 = (I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz,
+                          I6 * mx + I7 * my + I8 * mz)
             d3, d4, d5 = p + a * (sin(theta) / ct), cp * q - sp * r, a / ct
             return [x0 + h6 * (a0 + 2 * b0 + 2 * c0 + d0), x1 + h6 * (a1 + 2 * b1 + 2 * c1 + d1),
                     x2 + h6 * (a2 + 2 * b2 + 2 * c2 + d2), x3 + h6 * (a3 + 2 * b3 + 2 * c3 + d3),
@@ -295,7 +317,8 @@ class AttitudePlant:
             mz = tz - (p * h1 - q * h0)
             sp, cp, ct = sin(phi), cos(phi), cos(theta)
             a = sp * q + cp * r
-            return (I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz, I6 * mx + I7 * my + I8 * mz,
+            return (I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz,
+                    I6 * mx + I7 * my + I8 * mz,
                     p + a * (sin(theta) / ct), cp * q - sp * r, a / ct)
 
         cx0, cx1, cx2, cx3 = self._cx
@@ -315,7 +338,9 @@ class AttitudePlant:
                 (m2 - w2) / (up if m2 > w2 else down), (m3 - w3) / (up if m3 > w3 else down))
 
         x0, x1, x2, x3, x4, x5, x6, x7, x8, x9 = x
-        a0, a1, a2, a3, a4, a5, a6, a7, a8, a9 = full(x0, x1, x2, x3, x4, x6, x7, x8, x9, da0, da1, da2)
+        a0, a1, a2, a3, a4, a5, a6, a7, a8, a9 = (
+                                                  full(x0, x1, x2, x3, x4, x6, x7, x8, x9, da0,
+                                                       da1, da2))
         b0, b1, b2, b3, b4, b5, b6, b7, b8, b9 = full(
             x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4,
             x6 + h2 * a6, x7 + h2 * a7, x8 + h2 * a8, x9 + h2 * a9, db0, db1, db2)
@@ -333,7 +358,8 @@ class AttitudePlant:
 
     # ---- stepping ----------------------------------------------------------------------------
     def actuator_command(self, torque_cmd) -> list:
-        """Steps 2-5 of the step order: guard, delay, saturation, dead zone (advances the delay line)."""
+        """Steps 2-5 of the step order: guard, delay, saturation, dead zone (advances the delay
+        line)."""
         return self._command(_as_floats(torque_cmd))
 
     def _command(self, c: list) -> list:
@@ -360,7 +386,8 @@ class AttitudePlant:
         self._advance(_as_floats(torque_cmd))
 
     def _advance(self, c: list) -> None:
-        """step() for a fresh list of floats (the offline runner's path; the plant keeps the list)."""
+        """step() for a fresh list of floats (the offline runner's path; the plant keeps the list).
+        """
         while self._events and self._events[0].time <= self.t + 0.5 * self.dt:
             self._set_inertia(self._events.popleft().inertia_scale)
         tau = self._command(c)
@@ -396,7 +423,8 @@ class AttitudePlant:
 
         def rhs(t, omega, u):
             d = self._disturbance(t, self._t_mid)
-            return np.array(self._omega_dot(omega[0], omega[1], omega[2], u[0] + d[0], u[1] + d[1], u[2] + d[2]))
+            return np.array(self._omega_dot(omega[0], omega[1], omega[2], u[0] + d[0], u[1] + d[1],
+                                            u[2] + d[2]))
 
         self._fde = FDESolver(rhs, f['alpha'], self.dt, np.array(self._x[0:3]), memory=f['memory'])
 
@@ -425,7 +453,8 @@ class AttitudePlant:
         k2 = f(0.5, [x + h / 2 * y for x, y in zip(a, k1)])
         k3 = f(0.5, [x + h / 2 * y for x, y in zip(a, k2)])
         k4 = f(1.0, [x + h * y for x, y in zip(a, k3)])
-        self._x[3:6] = [x + h / 6 * (b + 2 * c + 2 * d + e) for x, b, c, d, e in zip(a, k1, k2, k3, k4)]
+        self._x[3:6] = [x + h / 6 * (b + 2 * c + 2 * d + e) for x, b, c, d,
+                        e in zip(a, k1, k2, k3, k4)]
         self._x[0:3] = w_new
 
     # ---- measurement -------------------------------------------------------------------------
@@ -435,7 +464,8 @@ class AttitudePlant:
             self._meas_fifo.append((x[3:6], x[0:3], None if self.ideal else x[6:10]))
             while len(self._meas_fifo) > self.n_meas + 1:
                 self._meas_fifo.popleft()
-            angles, rates, rotors = self._meas_fifo[0]   # oldest = N_meas steps ago (initial state at start)
+            # oldest = N_meas steps ago (initial state at start)
+            angles, rates, rotors = (self._meas_fifo[0])
         else:
             angles, rates, rotors = x[3:6], x[0:3], None if self.ideal else x[6:10]
         # noise is drawn here, once per step, so measure() is a pure read and runs are reproducible
@@ -449,7 +479,8 @@ class AttitudePlant:
             if self._gyro_bias:
                 rates = rates + self.options.gyro_bias
             angles, rates = angles.tolist(), rates.tolist()
-        self._raw = (self.t, angles, rates, rotors)     # floats; arrays only when measure() is called
+        # floats; arrays only when measure() is called
+        self._raw = (self.t, angles, rates, rotors)
         self._measurement = None
 
     def _measured(self):
@@ -459,8 +490,11 @@ class AttitudePlant:
     def measure(self) -> Measurement:
         if self._measurement is None:
             t, angles, rates, rotors = self._raw
-            thrust = self.thrust if rotors is None else self.vehicle.k_thrust * sum(w * w for w in rotors)
-            self._measurement = Measurement(t, np.array(angles), np.array(rates), thrust / self.vehicle.mass)
+            thrust = (
+                      self.thrust if rotors is None else self.vehicle.k_thrust * sum(
+                          w * w for w in rotors))
+            self._measurement = Measurement(t, np.array(angles), np.array(rates),
+                                            thrust / self.vehicle.mass)
         return self._measurement
 
     def state(self) -> dict:

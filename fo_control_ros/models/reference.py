@@ -1,16 +1,18 @@
 """Reference model (thesis section 1.6): per axis G_m(s) = 2 / (s^2 + 3 s + 2), unit DC gain.
 
-State channel-interleaved (docs/controllers.md, DSAC decentralisation): x_m = (y_m[0:3], y_m_dot[0:3]), so
+State channel-interleaved (docs/controllers.md, DSAC decentralisation): x_m = (y_m[0:3],
+y_m_dot[0:3]), so
 
-    x_m_dot = A_m x_m + B_m u_m,   A_m = [[0, I], [-2 I, -3 I]],  B_m = [[0], [2 I]],  y_m = x_m[0:3]
+    x_m_dot = A_m x_m + B_m u_m,   A_m = [[0, I], [-2 I, -3 I]],  B_m = [[0], [2 I]],
+    y_m = x_m[0:3]
 
-Integer order (alpha = 1): exact zero-order-hold discretisation, Phi = expm(A_m dt) and
-Gamma = int_0^dt expm(A_m s) ds B_m (one scipy expm of the augmented matrix, computed once); u_m is
-held over each step, as the offline runner and the reference node do. It is exact for piecewise-
-constant u_m (no truncation error), which is why it is preferred to RK4.
-Fractional order (0 < alpha < 1): C D^alpha x_m = A_m x_m + B_m u_m (thesis eq. 2.30) on the FDE
-solver of fo_control_ros.fractional (memory 'soe' by default, 'exact' for validation), u_m held over
-the step.
+Integer order (alpha = 1): exact zero-order-hold discretisation, Phi = expm(A_m dt) and Gamma =
+int_0^dt expm(A_m s) ds B_m (one scipy expm of the augmented matrix, computed once); u_m is held
+over each step, as the offline runner and the reference node do. It is exact for piecewise-
+constant u_m (no truncation error), which is why it is preferred to RK4. Fractional order (0 <
+alpha < 1): C D^alpha x_m = A_m x_m + B_m u_m (thesis eq. 2.30) on the FDE solver of
+fo_control_ros.fractional (memory 'soe' by default, 'exact' for validation), u_m held over the
+step.
 """
 import math
 
@@ -47,13 +49,18 @@ class ReferenceModel:
         self.Phi, self.Gamma = E[:n, :n], E[:n, n:]
         self._x0 = np.zeros(6) if x0 is None else np.asarray(x0, float).reshape(6)
         # Phi and Gamma keep the axis structure of A_m: Phi = [[a I, b I], [c I, d I]], Gamma =
-        # [[g I], [k I]] (expm of a Kronecker-structured matrix; the other entries are exact zeros).
-        # The step runs on these six floats: (a y + b v) + g u is the matmul's sum of the non-zero terms.
+        # [[g I], [k I]] (expm of a Kronecker-structured matrix; the other entries are exact
+        # zeros).
+        # The step runs on these six floats: (a y + b v) + g u is the matmul's sum of the non-zero
+        # terms.
         P, G = self.Phi, self.Gamma
-        self._coef = tuple(float(v) for v in (P[0, 0], P[0, 3], P[3, 0], P[3, 3], G[0, 0], G[3, 0]))
-        if not (np.array_equal(P, interleaved_matrices(np.reshape(self._coef[:4], (2, 2)), [0.0, 0.0])[0])
+        self._coef = tuple(float(v) for v in (P[0, 0], P[0, 3], P[3, 0], P[3, 3], G[0, 0],
+                                              G[3, 0]))
+        if not (np.array_equal(P, interleaved_matrices(np.reshape(self._coef[:4], (2, 2)),
+                                                       [0.0, 0.0])[0])
                 and np.array_equal(G, interleaved_matrices(A_AXIS, self._coef[4:])[1])):
-            raise ValueError('reference model: the discretised matrices lost the per-axis structure')
+            raise ValueError(
+                'reference model: the discretised matrices lost the per-axis structure')
         self.rejected_inputs = 0
         self.reset()
 
@@ -97,8 +104,8 @@ class ReferenceModel:
         return self.A @ self.x_m + self.B @ np.asarray(u_m, float)
 
     def step(self, u_m) -> np.ndarray:
-        """Advance one dt with u_m held; returns the new x_m. Non-finite u_m is rejected and counted
-        (the last finite u_m is held)."""
+        """Advance one dt with u_m held; returns the new x_m. Non-finite u_m is rejected and
+        counted (the last finite u_m is held)."""
         u = np.array(u_m, dtype=float).reshape(-1)   # a copy: the caller may reuse its array
         self._advance(u.tolist() if u.shape == (3,) else None)
         return self.x_m
@@ -114,8 +121,10 @@ class ReferenceModel:
             a, b, c, d, g, k = self._coef
             y0, y1, y2, v0, v1, v2 = self._x
             u0, u1, u2 = u
-            self._x = [a * y0 + b * v0 + g * u0, a * y1 + b * v1 + g * u1, a * y2 + b * v2 + g * u2,
-                       c * y0 + d * v0 + k * u0, c * y1 + d * v1 + k * u1, c * y2 + d * v2 + k * u2]
+            self._x = [a * y0 + b * v0 + g * u0, a * y1 + b * v1 + g * u1,
+                       a * y2 + b * v2 + g * u2,
+                       c * y0 + d * v0 + k * u0, c * y1 + d * v1 + k * u1,
+                       c * y2 + d * v2 + k * u2]
             self._x_arr = None
         else:
             self.x_m = np.asarray(self._fde.step(np.array(u)), float)

@@ -3,7 +3,8 @@
 Body frame FRD. Rotor i at (x_i, y_i) pushes thrust f_i = k_thrust w_i^2 along -z and a reaction
 torque spin_i k_moment w_i^2 about z, so
 
-    [T, tau_x, tau_y, tau_z]^T = B f,   B = [[1 ...], [-y_i ...], [x_i ...], [spin_i k_moment/k_thrust ...]]
+    [T, tau_x, tau_y, tau_z]^T = B f,
+    B = [[1 ...], [-y_i ...], [x_i ...], [spin_i k_moment/k_thrust ...]]
 
 `mix(thrust, torque)` inverts B (rotor speeds, clipped to [w_min, w_max]); `unmix(w)` applies it.
 """
@@ -44,7 +45,8 @@ class Vehicle:
         B = np.vstack([np.ones(4), -self.rotor_xy[:, 1], self.rotor_xy[:, 0],
                        self.spin * self.k_moment / self.k_thrust])
         if abs(np.linalg.det(B)) < 1e-12:
-            raise ConfigError('rotors', 'rotor layout cannot produce independent thrust and torques', self.path)
+            raise ConfigError(
+                'rotors', 'rotor layout cannot produce independent thrust and torques', self.path)
         self.allocation = B
         self.allocation_inv = np.linalg.inv(B)
         if self.torque_limit is None:
@@ -97,7 +99,8 @@ def scale_inertia(J, s) -> np.ndarray:
 
 
 def _inertia(value, key):
-    if isinstance(value, (list, tuple)) and len(value) == 3 and all(isinstance(r, (list, tuple)) for r in value):
+    if isinstance(value, (
+            list, tuple)) and len(value) == 3 and all(isinstance(r, (list, tuple)) for r in value):
         J = np.array([vector(r, f'{key}[{i}]', 3) for i, r in enumerate(value)])
     else:
         J = np.diag(vector(value, key, 3, lo=0, lo_open=True))
@@ -126,7 +129,8 @@ def vehicle_from_dict(data: dict, path: str | None = None, name: str = 'vehicle'
                     raise ConfigError(join(key, k), 'missing required key')
             xy.append((number(r['x'], join(key, 'x')), number(r['y'], join(key, 'y'))))
             if r['spin'] not in (1, -1):
-                raise ConfigError(join(key, 'spin'), f'must be 1 (CCW) or -1 (CW), got {r["spin"]!r}')
+                raise ConfigError(join(key, 'spin'),
+                                  f'must be 1 (CCW) or -1 (CW), got {r["spin"]!r}')
             spin.append(r['spin'])
         w_max = number(data['w_max'], 'w_max', lo=0, lo_open=True)
         w_min = number(data.get('w_min', 0.0), 'w_min', lo=0, hi=w_max)
@@ -145,11 +149,13 @@ def vehicle_from_dict(data: dict, path: str | None = None, name: str = 'vehicle'
             w_min=w_min, w_max=w_max,
             tau_up=number(data['tau_up'], 'tau_up', lo=0, lo_open=True),
             tau_down=number(data['tau_down'], 'tau_down', lo=0, lo_open=True),
-            torque_limit=None if limit is None else vector(limit, 'torque_limit', 3, lo=0, lo_open=True),
+            torque_limit=None if limit is None else vector(limit, 'torque_limit', 3, lo=0,
+                                                           lo_open=True),
             path=path,
         )
         if v.hover_thrust > 4 * v.f_max * 0.999:
-            raise ConfigError('w_max', f'rotors cannot lift the vehicle (hover thrust {v.hover_thrust:.3g} N '
+            raise ConfigError(
+                'w_max', f'rotors cannot lift the vehicle (hover thrust {v.hover_thrust:.3g} N '
                                        f'> 4 k_thrust w_max^2 = {4 * v.f_max:.3g} N)')
         if np.any(v.torque_limit <= 0):
             raise ConfigError('torque_limit', f'no torque margin at hover ({v.torque_limit})')
@@ -159,6 +165,7 @@ def vehicle_from_dict(data: dict, path: str | None = None, name: str = 'vehicle'
 
 
 def load_vehicle(name_or_path: str = 'iris') -> Vehicle:
-    """Vehicle from sim/vehicles/<name>.yaml or a file path; errors name the file, key and reason."""
+    """Vehicle from sim/vehicles/<name>.yaml or a file path; errors name the file, key and reason.
+    """
     path = resolve(name_or_path, 'vehicles', 'vehicle')
     return vehicle_from_dict(load_yaml(path), path, name=str(name_or_path))

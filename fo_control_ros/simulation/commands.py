@@ -1,7 +1,9 @@
 """`fo-control sim` and `fo-control compare`: offline closed-loop runs, metrics table, PNG figures.
 
-    fo-control sim --scenario thesis_tracking --algorithm dsac [--param k=v ...] [--output DIR] [--bag]
-    fo-control compare --scenario thesis_tracking [--controllers asc,dsac,fodsac,sac,pid] [--output DIR]
+    fo-control sim --scenario thesis_tracking --algorithm dsac [--param k=v ...] [--output DIR]
+                   [--bag]
+    fo-control compare --scenario thesis_tracking [--controllers asc,dsac,fodsac,sac,pid]
+                       [--output DIR]
     fo-control scenarios
 
 Each writes into DIR (default sim_output/<scenario>-<controller> or sim_output/<scenario>-compare):
@@ -64,7 +66,8 @@ def _finish(results, scenario, outdir, t_from, plots=True, bag=False):
     os.makedirs(outdir, exist_ok=True)
     metrics = {n: compute_metrics(r, t_from) for n, r in results.items()}
     table = format_table(metrics)
-    head = f'scenario {scenario.name} ({scenario.duration:g} s at {1 / scenario.dt:g} Hz, vehicle {scenario.vehicle.name})'
+    head = (f'scenario {scenario.name} ({scenario.duration:g} s at {1 / scenario.dt:g} Hz, '
+            f'vehicle {scenario.vehicle.name})')
     print(head)
     print(table)
     with open(os.path.join(outdir, 'metrics.txt'), 'w') as f:
@@ -96,12 +99,14 @@ def cmd_sim(args) -> int:
     params = {}
     if args.params_file:
         from fo_control_ros.control import load_params
-        params.update(load_params(args.controller, args.params_file))  # e.g. config/asc_actuators.yaml
+        # e.g. config/asc_actuators.yaml
+        params.update(load_params(args.controller, args.params_file))
     params.update(parse_params(args.param))
     result = _run_one(scenario, args.controller, params, _progress(args))
     outdir = args.output or os.path.join('sim_output', f'{scenario.name}-{args.controller}')
     t_from = _t_from(args, scenario)
-    _finish({args.controller: result}, scenario, outdir, t_from, plots=not args.no_plots, bag=args.bag)
+    _finish({args.controller: result}, scenario, outdir, t_from, plots=not args.no_plots,
+            bag=args.bag)
     return 0
 
 
@@ -115,7 +120,8 @@ def cmd_compare(args) -> int:
     params = parse_params(args.param, prefix_ok=True)
     unknown = [k for k, v in params.items() if not isinstance(v, dict) or k not in names]
     if unknown:
-        raise ValueError(f'--param {unknown[0]}: use CONTROLLER.NAME=VALUE with CONTROLLER in {",".join(names)}')
+        raise ValueError(f'--param {unknown[0]}: use CONTROLLER.NAME=VALUE with CONTROLLER in '
+                         f'{",".join(names)}')
     results = {n: _run_one(scenario, n, params.get(n), _progress(args)) for n in names}
     outdir = args.output or os.path.join('sim_output', f'{scenario.name}-compare')
     t_from = _t_from(args, scenario)
@@ -133,7 +139,8 @@ def _effects(s) -> str:
         ('measurement delay', o.measurement_delay > 0), ('gyro noise', np.any(o.gyro_noise > 0)),
         ('gyro bias', np.any(o.gyro_bias != 0)), ('angle noise', np.any(o.angle_noise > 0)),
         ('disturbances', bool(o.disturbances)), ('inertia events', bool(o.events)),
-        ('fractional plant', o.fractional is not None), ('fractional reference', s.reference_alpha < 1),
+        ('fractional plant', o.fractional is not None),
+        ('fractional reference', s.reference_alpha < 1),
         ('dead-zone inverse', bool(s.dead_zone_inverse))) if flag]
     return ', '.join(on)
 
@@ -151,35 +158,46 @@ def cmd_scenarios(args) -> int:
 def _common(p):
     from fo_control_ros.models.config import available
     shipped = ', '.join(available('scenarios')) or 'none found'
-    p.add_argument('--scenario', required=True, help=f'scenario name in sim/scenarios/ ({shipped}) or a YAML path')
-    p.add_argument('--output', default=None, help='output directory (default sim_output/<scenario>-...)')
-    p.add_argument('--duration', type=float, default=None, help='override the scenario duration (s)')
-    p.add_argument('--t-from', type=float, default=None, help='metrics window start (s; default from the scenario)')
+    p.add_argument('--scenario', required=True,
+                   help=f'scenario name in sim/scenarios/ ({shipped}) or a YAML path')
+    p.add_argument('--output', default=None,
+                   help='output directory (default sim_output/<scenario>-...)')
+    p.add_argument('--duration', type=float, default=None,
+                   help='override the scenario duration (s)')
+    p.add_argument('--t-from', type=float, default=None,
+                   help='metrics window start (s; default from the scenario)')
     p.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     p.add_argument('--bag', action='store_true',
-                   help='also write each run as a rosbag2 MCAP bag DIR/<controller>_bag (topics of a ROS run)')
+                   help='also write each run as a rosbag2 MCAP bag DIR/<controller>_bag (topics '
+                        'of a ROS run)')
 
 
 def register(sub):
     """Add this subpackage's subcommands to the fo-control parser."""
-    p = sub.add_parser('scenarios', help='list the shipped simulation scenarios and the plant effects each switches on')
+    p = sub.add_parser('scenarios',
+                       help='list the shipped simulation scenarios and the plant effects each '
+                            'switches on')
     p.set_defaults(func=cmd_scenarios)
 
-    p = sub.add_parser('sim', help='run one controller on a scenario offline (no ROS): metrics + plots')
+    p = sub.add_parser('sim',
+                       help='run one controller on a scenario offline (no ROS): metrics + plots')
     _common(p)
     p.add_argument('--algorithm', '--controller', dest='controller', required=True,
                    help='asc, dsac, fodsac, sac or pid (--controller: the old spelling)')
     p.add_argument('--param', action='append', default=[], metavar='NAME=VALUE',
                    help='controller parameter override (repeatable; VALUE parsed as YAML)')
     p.add_argument('--params-file', metavar='YAML',
-                   help='controller parameter set (ROS parameter file, e.g. config/asc_actuators.yaml); '
+                   help='controller parameter set (ROS parameter file, e.g. '
+                        'config/asc_actuators.yaml); '
                         '--param values override it')
     p.set_defaults(func=cmd_sim)
 
-    p = sub.add_parser('compare', help='run several controllers on one scenario: one table, one figure set')
+    p = sub.add_parser('compare',
+                       help='run several controllers on one scenario: one table, one figure set')
     _common(p)
-    p.add_argument('--controllers', default=DEFAULT_CONTROLLERS, help=f'comma-separated (default {DEFAULT_CONTROLLERS})')
+    p.add_argument('--controllers', default=DEFAULT_CONTROLLERS,
+                   help=f'comma-separated (default {DEFAULT_CONTROLLERS})')
     p.add_argument('--param', action='append', default=[], metavar='CONTROLLER.NAME=VALUE',
                    help='parameter override for one controller (repeatable)')
     p.set_defaults(func=cmd_compare)

@@ -44,9 +44,11 @@ def settling_time(t, e, band) -> float:
     return float('nan') if last == len(t) - 1 else float(t[last + 1])
 
 
-def compute_metrics(result, t_from: float = 5.0, settle_frac: float = 0.02, settle_abs: float = 1e-3) -> dict:
+def compute_metrics(result, t_from: float = 5.0, settle_frac: float = 0.02,
+                    settle_abs: float = 1e-3) -> dict:
     """Metrics of a RunResult: dict with per-axis arrays (3,) under PER_AXIS names, 'final_gains'
-    (name -> float), 'faults' (last value of a 'faults' diagnostic, 0 if none), 't_from', 'samples'."""
+    (name -> float), 'faults' (last value of a 'faults' diagnostic, 0 if none), 't_from',
+    'samples'."""
     t = np.asarray(result.t, float)
     e = result.error
     u = np.asarray(result.u, float)
@@ -97,7 +99,8 @@ HEADERS = ('controller', 'axis', 'RMS e', 'IAE', 'ITAE', 'max|e|', 'settle s', '
 
 
 def format_table(rows, gains: bool = True) -> str:
-    """Plain-text table: rows is a dict name -> compute_metrics() output, or a list of (name, metrics).
+    """Plain-text table: rows is a dict name -> compute_metrics() output, or a list of (name,
+    metrics).
 
     One line per controller and axis; then, if gains, the final adaptive gains per controller
     (max |K| over each gain family, e.g. K_e, K_x)."""
@@ -106,12 +109,15 @@ def format_table(rows, gains: bool = True) -> str:
     for name, m in items:
         for i, axis in enumerate(AXES):
             lines.append((name if i == 0 else '', axis, *(_fmt(float(m[k][i])) for k in PER_AXIS)))
-    widths = [max(len(h), *(len(r[j]) for r in lines)) if lines else len(h) for j, h in enumerate(HEADERS)]
+    widths = [max(len(h), *(len(r[j]) for r in lines)) if lines else len(h) for j,
+              h in enumerate(HEADERS)]
     sep = '  '
-    text = [sep.join(h.ljust(w) if j < 2 else h.rjust(w) for j, (h, w) in enumerate(zip(HEADERS, widths)))]
+    text = [sep.join(h.ljust(w) if j < 2 else h.rjust(w) for j,
+                     (h, w) in enumerate(zip(HEADERS, widths)))]
     text.append(sep.join('-' * w for w in widths))
     for r in lines:
-        text.append(sep.join(c.ljust(w) if j < 2 else c.rjust(w) for j, (c, w) in enumerate(zip(r, widths))))
+        text.append(sep.join(c.ljust(w) if j < 2 else c.rjust(w) for j,
+                             (c, w) in enumerate(zip(r, widths))))
     if items:
         t_from = items[0][1].get('t_from')
         text.append(f'(window t >= {t_from:g} s; e = y_m - angle in rad, u in N m)')

@@ -1,12 +1,14 @@
 """PNG figures in the layout of the thesis figures (matplotlib, Agg backend, no display needed).
 
 plot_runs(results, outdir, prefix='') with results a dict name -> RunResult writes
-    <prefix>attitude.png   roll / pitch / yaw vs the reference y_m (thesis fig. 1.1: desired red, actual)
+    <prefix>attitude.png   roll / pitch / yaw vs the reference y_m (thesis fig. 1.1: desired red,
+                           actual)
     <prefix>errors.png     tracking errors e = y_m - a per axis (fig. 1.2)
     <prefix>controls.png   torque commands u per axis, with the torque limit (fig. 1.3)
     <prefix>pfc.png        PFC outputs, diagnostics keys 'y_f.*' (only if a run has them)
     <prefix>gains.png      adaptive gains, diagnostics keys 'K*', one panel per gain family
-                           (metrics.gain_family: K_e.roll and K_e[0,1] -> K_e) (only if a run has them)
+                           (metrics.gain_family: K_e.roll and K_e[0,1] -> K_e) (only if a run
+                           has them)
 Several runs are overlaid (one colour per run) with one reference curve. Returns the paths written.
 """
 import os
@@ -27,7 +29,8 @@ def _plt():
 
 
 def _colours(n):
-    base = ['tab:blue', 'tab:green', 'tab:orange', 'tab:purple', 'tab:brown', 'tab:pink', 'tab:gray',
+    base = ['tab:blue', 'tab:green', 'tab:orange', 'tab:purple', 'tab:brown', 'tab:pink',
+            'tab:gray',
             'tab:olive', 'tab:cyan']
     return [base[i % len(base)] for i in range(n)]
 
@@ -74,7 +77,8 @@ def plot_runs(results: dict, outdir: str, prefix: str = '', title: str | None = 
             d = _decimate(r)
             ax.plot(r.t[d], r.tracked_angles[d, i], color=colours[n], lw=1.2, label=n)
         # reference drawn last, dashed, so it stays visible on top of close tracking
-        ax.plot(first.t[s], first.y_m[s, i], color='red', ls='--', lw=1.2, label='desired y_m', zorder=5)
+        ax.plot(first.t[s], first.y_m[s, i], color='red', ls='--', lw=1.2, label='desired y_m',
+                zorder=5)
     axs[0].legend(loc='upper right', fontsize=8)
     paths.append(_save(fig, os.path.join(outdir, f'{prefix}attitude.png'), plt))
 
@@ -125,7 +129,8 @@ def plot_runs(results: dict, outdir: str, prefix: str = '', title: str | None = 
         fams = sorted(families)[:MAX_GAIN_PANELS]
         ncol = 2 if len(fams) > 3 else 1
         nrow = int(np.ceil(len(fams) / ncol))
-        fig, axs = plt.subplots(nrow, ncol, sharex=True, figsize=(9 if ncol == 2 else 8, 2.2 * nrow + 1),
+        fig, axs = plt.subplots(nrow, ncol, sharex=True,
+                                figsize=(9 if ncol == 2 else 8, 2.2 * nrow + 1),
                                 squeeze=False)
         fig.suptitle(f'{scen}: adaptive gains')
         styles = ['-', '--', ':', '-.']
@@ -152,7 +157,8 @@ def plot_runs(results: dict, outdir: str, prefix: str = '', title: str | None = 
         with_gains = [n for n in names if any(n == m for fam in families.values() for m, _ in fam)]
         if len(names) > 1:
             from matplotlib.lines import Line2D
-            fig.legend([Line2D([], [], color=colours[n]) for n in with_gains], with_gains, loc='upper right',
+            fig.legend([Line2D([], [], color=colours[n]) for n in with_gains], with_gains,
+                       loc='upper right',
                        ncol=min(len(with_gains), 5), fontsize=8)
         paths.append(_save(fig, os.path.join(outdir, f'{prefix}gains.png'), plt))
     return paths

@@ -1,4 +1,5 @@
-"""Offline closed loop: plant + reference model + controller at a fixed step (1 kHz default), no ROS.
+"""Offline closed loop: plant + reference model + controller at a fixed step (1 kHz default), no
+ROS.
 
 The step order (the ROS lockstep loop reproduces it exactly, so a lockstep ROS run equals this run
 to 1e-6 rad). At step k = 0 .. N-1, t_k = k dt:
@@ -59,10 +60,12 @@ def _fill_histories(diag: dict, segments, n: int) -> dict:
     return diag
 
 
-CHUNK = 1000     # steps between conversions of the recorded rows to arrays (bounded memory, cache-warm)
+# steps between conversions of the recorded rows to arrays (bounded memory, cache-warm)
+CHUNK = 1000
 
 
-def run(scenario, controller, progress=False, name: str | None = None, control_rate: float | None = None,
+def run(scenario, controller, progress=False, name: str | None = None,
+        control_rate: float | None = None,
         drive=None) -> RunResult:
     """Fly `controller` through `scenario` (see the module docstring for the exact step order).
 
@@ -92,7 +95,8 @@ def run(scenario, controller, progress=False, name: str | None = None, control_r
     same floats that measure() / euler_rates / setpoint() / x_m / step() carry in arrays, so the
     result is the one of the array-based step order. A controller that is not a
     control.base.Controller (e.g. the dead-zone wrapper) is called through its public step()."""
-    if drive is not None or (control_rate is not None and abs(control_rate * scenario.dt - 1.0) > 1e-9):
+    if drive is not None or (control_rate is not None
+                             and abs(control_rate * scenario.dt - 1.0) > 1e-9):
         return _run_held(scenario, controller, control_rate or 1.0 / scenario.dt, drive, name)
     plant = scenario.build_plant()
     reference = scenario.build_reference()
@@ -116,7 +120,8 @@ def run(scenario, controller, progress=False, name: str | None = None, control_r
     bar = None
     if progress:
         from tqdm import tqdm
-        bar = tqdm(total=n, desc=f'{scenario.name}/{name or getattr(controller, "NAME", "controller")}',
+        bar = tqdm(total=n,
+                   desc=f'{scenario.name}/{name or getattr(controller, "NAME", "controller")}',
                    unit='step', unit_scale=True, leave=False, mininterval=0.5)
     for c0 in range(0, n, CHUNK):
         # this chunk's rows, flat (list += list is the cheapest way to collect floats in CPython)
@@ -161,10 +166,12 @@ def run(scenario, controller, progress=False, name: str | None = None, control_r
         bar.close()
     R = np.concatenate(blocks) if blocks else np.zeros((0, width))
     X = R[:, 0:6]
-    Y, YR, XM, UM, U, TQ = (R[:, nx + a:nx + b].copy() for a, b in ((0, 3), (3, 6), (6, 12), (12, 15), (15, 18),
+    Y, YR, XM, UM, U, TQ = (R[:, nx + a:nx + b].copy() for a,
+                            b in ((0, 3), (3, 6), (6, 12), (12, 15), (15, 18),
                                                                   (18, 21)))
     return RunResult(t=t, angles=Y, y_rate=YR, x_m=XM, u_m=UM, u=U, diagnostics=diag,
-                     name=name or getattr(controller, 'NAME', 'controller'), scenario=scenario.name,
+                     name=name or getattr(controller, 'NAME', 'controller'),
+                     scenario=scenario.name,
                      true_angles=X[:, 3:6].copy(), body_rates=X[:, 0:3].copy(), applied_torque=TQ,
                      torque_limit=plant.torque_limit.copy(),
                      meta={'dt': dt, 'rejected_commands': plant.rejected_commands,
@@ -177,7 +184,8 @@ def _run_held(scenario, controller, control_rate, drive, name) -> RunResult:
     plant = scenario.build_plant()
     n_sub = int(round(1.0 / (control_rate * plant.dt)))
     if n_sub < 1 or abs(n_sub * plant.dt * control_rate - 1.0) > 1e-9:
-        raise ValueError(f'control_rate {control_rate:g} Hz must divide the plant rate {1 / plant.dt:g} Hz')
+        raise ValueError(
+            f'control_rate {control_rate:g} Hz must divide the plant rate {1 / plant.dt:g} Hz')
     dtc = n_sub * plant.dt
     reference = scenario.build_reference(dtc)
     ctrl = scenario.host_controller(controller, plant)
@@ -201,14 +209,16 @@ def _run_held(scenario, controller, control_rate, drive, name) -> RunResult:
         u = np.asarray(out.u, float).reshape(-1)
         advance(u, n_sub)
         reference.step(u_m)
-        rows.append(true + list(m.angles) + list(y_rate) + list(x_m) + list(u_m) + list(u) + list(plant._applied))
+        rows.append(true + list(
+            m.angles) + list(y_rate) + list(x_m) + list(u_m) + list(u) + list(plant._applied))
         d = out.diagnostics
         diag.append((tuple(d), k, list(d.values())))
     R = np.array(rows, dtype=float).reshape(-1, 27)
     hist = _fill_histories({}, diag, n)
     return RunResult(t=np.arange(n) * dtc, angles=R[:, 6:9], y_rate=R[:, 9:12], x_m=R[:, 12:18],
                      u_m=R[:, 18:21], u=R[:, 21:24], diagnostics=hist,
-                     name=name or getattr(controller, 'NAME', 'controller'), scenario=scenario.name,
+                     name=name or getattr(controller, 'NAME', 'controller'),
+                     scenario=scenario.name,
                      true_angles=R[:, 3:6], body_rates=R[:, 0:3], applied_torque=R[:, 24:27],
                      torque_limit=plant.torque_limit.copy(),
                      meta={'dt': dtc, 'rejected_commands': plant.rejected_commands,

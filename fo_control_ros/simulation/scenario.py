@@ -1,4 +1,5 @@
-"""Scenarios (sim/scenarios/*.yaml): duration, step, vehicle, initial state, setpoint, plant options.
+"""Scenarios (sim/scenarios/*.yaml): duration, step, vehicle, initial state, setpoint, plant
+options.
 
 File layout (every key but `duration` optional; unknown keys are refused):
 
@@ -13,7 +14,8 @@ File layout (every key but `duration` optional; unknown keys are refused):
       pitch: {type: sine, amplitude: 0.3, omega: 0.5, phase: 1.0, offset: 0.0}
       yaw: {type: steps, times: [0, 5], values: [0.0, 0.5]}   piecewise constant from each time
     reference: {alpha: 1.0, memory: soe}       reference-model order (alpha < 1: thesis eq. 2.30)
-    plant: {...}                   fo_control_ros.models.options.PlantOptions (actuator, dead_zone, ...)
+    plant: {...}                   fo_control_ros.models.options.PlantOptions (actuator,
+                                   dead_zone, ...)
     host: {dead_zone_inverse: {eps: 0.01}}     the smooth inverse of the plant's dead zone in front
                                    of the controller output (source 003 eqs 4-5)
     metrics: {t_from: 5.0}         start of the metrics window (s)
@@ -25,7 +27,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from fo_control_ros.models.config import ConfigError, check_keys, choice, join, load_yaml, number, resolve, vector
+from fo_control_ros.models.config import (ConfigError, check_keys, choice, join, load_yaml, number,
+                                          resolve, vector)
 from fo_control_ros.models.deadzone import DeadZoneCompensated
 from fo_control_ros.models.options import PlantOptions
 from fo_control_ros.models.plant import AttitudePlant
@@ -33,7 +36,8 @@ from fo_control_ros.models.reference import ReferenceModel
 from fo_control_ros.models.vehicle import Vehicle, load_vehicle
 
 AXES = ('roll', 'pitch', 'yaw')
-KEYS = ('name', 'description', 'duration', 'dt', 'vehicle', 'initial', 'setpoint', 'reference', 'plant',
+KEYS = ('name', 'description', 'duration', 'dt', 'vehicle', 'initial', 'setpoint', 'reference',
+        'plant',
         'host', 'metrics')
 
 
@@ -66,7 +70,8 @@ def _axis_setpoint(value, key) -> AxisSetpoint:
     if not isinstance(value, dict):
         return AxisSetpoint(value=number(value, key, lo=-math.pi, hi=math.pi))
     typ = choice(value.get('type'), join(key, 'type'), ('constant', 'sine', 'steps'))
-    allowed = {'constant': ('type', 'value'), 'sine': ('type', 'amplitude', 'omega', 'phase', 'offset'),
+    allowed = {'constant': ('type', 'value'),
+               'sine': ('type', 'amplitude', 'omega', 'phase', 'offset'),
                'steps': ('type', 'times', 'values')}[typ]
     check_keys(value, allowed, key)
     sp = AxisSetpoint(type=typ)
@@ -83,9 +88,11 @@ def _axis_setpoint(value, key) -> AxisSetpoint:
     else:
         times, values = value.get('times'), value.get('values')
         if not isinstance(times, list) or not times:
-            raise ConfigError(join(key, 'times'), f'must be a non-empty list of times, got {times!r}')
+            raise ConfigError(join(key, 'times'),
+                              f'must be a non-empty list of times, got {times!r}')
         if not isinstance(values, list) or len(values) != len(times):
-            raise ConfigError(join(key, 'values'), f'must be a list as long as times ({len(times)}), got {values!r}')
+            raise ConfigError(join(key, 'values'),
+                              f'must be a list as long as times ({len(times)}), got {values!r}')
         ts = [number(x, f'{join(key, "times")}[{i}]', lo=0) for i, x in enumerate(times)]
         if any(b <= a for a, b in zip(ts, ts[1:])):
             raise ConfigError(join(key, 'times'), f'must be strictly increasing, got {times!r}')
@@ -136,13 +143,15 @@ class Scenario:
                               memory=self.reference_memory)
 
     def host_controller(self, controller, plant: AttitudePlant | None = None):
-        """The controller as the host runs it: wrapped in the dead-zone inverse if the scenario asks."""
+        """The controller as the host runs it: wrapped in the dead-zone inverse if the scenario
+        asks."""
         if not self.dead_zone_inverse:
             return controller
         plant = plant or self.build_plant()
         if plant.dead_zone is None:
             raise ValueError(f'{self.name}: host.dead_zone_inverse needs plant.dead_zone')
-        return DeadZoneCompensated(controller, plant.dead_zone, self.dead_zone_inverse['eps'], plant.torque_limit)
+        return DeadZoneCompensated(controller, plant.dead_zone, self.dead_zone_inverse['eps'],
+                                   plant.torque_limit)
 
     def with_dt(self, dt: float) -> 'Scenario':
         """The same scenario at another fixed step (delays must stay multiples of dt)."""
@@ -150,7 +159,8 @@ class Scenario:
         for key, seconds in (('plant.input_delay', self.plant_options.input_delay),
                              ('plant.measurement_delay', self.plant_options.measurement_delay)):
             if abs(round(seconds / dt) * dt - seconds) > 1e-9 * max(1.0, seconds):
-                raise ConfigError(key, f'must be a multiple of dt = {dt} s, got {seconds}', self.path)
+                raise ConfigError(key, f'must be a multiple of dt = {dt} s, got {seconds}',
+                                  self.path)
         return replace(self, dt=float(dt))
 
     def with_duration(self, duration: float) -> 'Scenario':
@@ -176,10 +186,13 @@ def scenario_from_dict(data: dict, path: str | None = None, name: str = 'scenari
             raise ConfigError('vehicle', str(exc)) from None
         init = data.get('initial') or {}
         check_keys(init, ('angles', 'body_rates'), 'initial')
-        a0 = vector(init.get('angles', [0.0, 0.0, 0.0]), 'initial.angles', 3, lo=-math.pi, hi=math.pi)
+        a0 = vector(init.get('angles', [0.0, 0.0, 0.0]), 'initial.angles', 3, lo=-math.pi,
+                    hi=math.pi)
         if abs(a0[1]) >= math.pi / 2:
-            raise ConfigError('initial.angles[1]', f'pitch must satisfy |theta| < pi/2, got {a0[1]}')
-        w0 = vector(init.get('body_rates', [0.0, 0.0, 0.0]), 'initial.body_rates', 3, lo=-100, hi=100)
+            raise ConfigError('initial.angles[1]',
+                              f'pitch must satisfy |theta| < pi/2, got {a0[1]}')
+        w0 = vector(init.get('body_rates', [0.0, 0.0, 0.0]), 'initial.body_rates', 3, lo=-100,
+                    hi=100)
         sp = data.get('setpoint') or {}
         check_keys(sp, AXES, 'setpoint')
         setpoints = tuple(_axis_setpoint(sp.get(a, 0.0), join('setpoint', a)) for a in AXES)
@@ -188,7 +201,8 @@ def scenario_from_dict(data: dict, path: str | None = None, name: str = 'scenari
         alpha = number(ref.get('alpha', 1.0), 'reference.alpha', lo=0, lo_open=True, hi=1)
         memory = choice(ref.get('memory', 'soe'), 'reference.memory', ('soe', 'exact'))
         opts = PlantOptions.from_dict(data.get('plant') or {}, 'plant')
-        for key, seconds in (('plant.input_delay', opts.input_delay), ('plant.measurement_delay', opts.measurement_delay)):
+        for key, seconds in (('plant.input_delay', opts.input_delay),
+                             ('plant.measurement_delay', opts.measurement_delay)):
             if abs(round(seconds / dt) * dt - seconds) > 1e-9 * max(1.0, seconds):
                 raise ConfigError(key, f'must be a multiple of dt = {dt} s, got {seconds}')
         host = data.get('host') or {}
@@ -197,22 +211,27 @@ def scenario_from_dict(data: dict, path: str | None = None, name: str = 'scenari
         if host.get('dead_zone_inverse') is not None:
             d = host['dead_zone_inverse']
             check_keys(d, ('eps',), 'host.dead_zone_inverse')
-            dzi = {'eps': number(d.get('eps', 0.01), 'host.dead_zone_inverse.eps', lo=0, lo_open=True)}
+            dzi = {'eps': number(d.get('eps', 0.01), 'host.dead_zone_inverse.eps', lo=0,
+                                 lo_open=True)}
             if opts.dead_zone is None:
-                raise ConfigError('host.dead_zone_inverse', 'needs plant.dead_zone (the dead zone to invert)')
+                raise ConfigError('host.dead_zone_inverse',
+                                  'needs plant.dead_zone (the dead zone to invert)')
         met = data.get('metrics') or {}
         check_keys(met, ('t_from',), 'metrics')
-        t_from = number(met.get('t_from', min(5.0, duration / 2)), 'metrics.t_from', lo=0, hi=duration)
+        t_from = number(met.get('t_from', min(5.0, duration / 2)), 'metrics.t_from', lo=0,
+                        hi=duration)
         return Scenario(
             name=str(data.get('name', name)), description=str(data.get('description', '')),
             duration=duration, dt=dt, vehicle=vehicle, initial_angles=a0, initial_rates=w0,
-            setpoints=setpoints, plant_options=opts, reference_alpha=alpha, reference_memory=memory,
+            setpoints=setpoints, plant_options=opts, reference_alpha=alpha,
+            reference_memory=memory,
             dead_zone_inverse=dzi, t_from=t_from, path=path)
     except ConfigError as exc:
         raise (exc.in_file(path) if path else exc) from None
 
 
 def load_scenario(name_or_path: str) -> Scenario:
-    """Scenario from sim/scenarios/<name>.yaml or a file path; errors name the file, key and reason."""
+    """Scenario from sim/scenarios/<name>.yaml or a file path; errors name the file, key and
+    reason."""
     path = resolve(name_or_path, 'scenarios', 'scenario')
     return scenario_from_dict(load_yaml(path), path, name=str(name_or_path))
