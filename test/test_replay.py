@@ -203,3 +203,95 @@ def test_replay_qos_from_recorded_offers():
     assert parse_remaps(['/a:=/b', '/c=/d']) == {'/a': '/b', '/c': '/d'}
     with pytest.raises(ValueError, match="remap"):
         parse_remaps(['/a'])
+
+
+def test_clock_schedule_keeps_its_rate_when_every_wakeup_is_late():
+    """/clock ticks on a fixed grid: a loop that wakes 4.6 ms late each time (on a fake clock)
+    still gets 100 ticks per second at 100 Hz; scheduling from the late wake-up gave 68."""
+    from fo_control_ros.bag.playback import ClockSchedule
+    clock = ClockSchedule(100.0)
+    now, ticks = 0.0, 0
+    while now < 10.0 - 1e-9:
+        if clock.due(now):
+            ticks += 1
+        now += clock.wait(now) + 0.0046     # sleep until due, wake late
+    assert ticks in (1000, 1001)
+    # more than a period behind (a stall): one tick, then the grid restarts from now
+    late = ClockSchedule(100.0)
+    assert late.due(0.0) and late.due(1.0) and not late.due(1.001)
+    assert abs(late.wait(1.001) - 0.009) < 1e-12
+    import pytest
+    with pytest.raises(ValueError, match='clock'):
+        ClockSchedule(0.0)
+
+
+COUNT_SINK = textwrap.dedent('''
+    import json, sys, time
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
+    from std_msgs.msg import String
+    rclpy.init()
+    node = rclpy.create_node('fo_test_count_sink')
+    got = {'/a': [], '/b': []}
+    qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+    for t in got:
+        node.create_subscription(String, t, lambda m, t=t: got[t].append(m.data), qos)
+    print('READY', flush=True)
+    while sys.stdin.readline().strip() != 'STOP':   # the test says when the replay has ended
+        pass
+    end = time.monotonic() + 5
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    print('GOT ' + json.dumps(got), flush=True)
+    node.destroy_node(); rclpy.try_shutdown()
+''')
+
+
+def test_replay_waits_for_subscribers_by_default_and_delivers_every_message(tmp_path):
+    """200 messages on each of two reliable topics, 1 ms apart, played by the node (waiting for
+    subscribers by default) to a subscriber started after it: none is lost to discovery."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    String = store.types['std_msgs/msg/String']
+    bag = tmp_path / 'burst'
+    n = 200
+    with Writer(bag, version=9) as w:
+        conns = {t: w.add_connection(t, 'std_msgs/msg/String', typestore=store,
+                                     offered_qos_profiles=qos('reliable', 'volatile'))
+                 for t in ('/a', '/b')}
+        for i in range(n):
+            for j, (t, c) in enumerate(conns.items()):
+                w.write(c, T0 + i * 1_000_000 + j, store.serialize_cdr(String(data=f'{t} {i}'),
+                                                                       String.__msgtype__))
+    # The sink starts once the replay is up: without waiting for subscribers the 0.2 s bag would
+    # be over before the sink exists. wait_timeout is raised only so that a slow start cannot end the wait.
+    play = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.nodes.replay', '--ros-args',
+                             '-p', f'bag:={bag}', '-p', 'queue_depth:=1000',
+                             '-p', 'wait_timeout:=300.0'],
+                            env=env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    sink = None
+    try:
+        head = []
+        for ln in play.stderr:       # the node's start line: its publishers exist from here on
+            head.append(ln)
+            if 'topics=' in ln:
+                break
+        sink = subprocess.Popen([sys.executable, '-c', COUNT_SINK], env=env(),
+                                stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        assert sink.stdout.readline().strip() == 'READY', ''.join(head)
+        # The sink takes nothing until STOP: DDS receives and acknowledges in its own threads,
+        # into the subscription's keep-all history, so the count does not depend on spinning.
+        play_out, play_err = play.communicate(timeout=400)
+        play_err = ''.join(head) + play_err
+        out, err = sink.communicate('STOP\n', timeout=120)
+    finally:
+        for proc in (play, sink):
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+    assert play.returncode == 0, play_err
+    assert f'published {2 * n} messages' in play_err + play_out
+    line = [ln for ln in out.splitlines() if ln.startswith('GOT ')]
+    assert line, err
+    got = json.loads(line[0][4:])
+    for t in ('/a', '/b'):
+        assert got[t] == [f'{t} {i}' for i in range(n)], (t, len(got[t]))

@@ -25,6 +25,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPro
 
 from fo_control_ros.bag import BagCorruptWarning, BagReader
 from fo_control_ros.bag import rosbag2_yaml
+from fo_control_ros.bag.playback import ClockSchedule, message_due
 from fo_control_ros.control.base import ParamSpec
 from fo_control_ros.nodes.common import CLOCK_QOS, ParameterSet, ns_to_stamp, run_node, summary_line
 from fo_control_ros.nodes.recorder import load_msg_class
@@ -38,8 +39,9 @@ PARAMS = (
               runtime=False),
     ParamSpec('queue_depth', 100, 'publisher history depth', lo=1, hi=1_000_000, runtime=False),
     ParamSpec('qos_overrides', '', 'YAML file of per-topic QoS overrides (rosbag2 format)', runtime=False),
-    ParamSpec('wait_for_subscribers', 0, 'before playing, wait until every topic has this many '
-              'subscribers (up to wait_timeout)', lo=0, hi=1000, runtime=False),
+    ParamSpec('wait_for_subscribers', 1, 'before playing, wait until every topic has this many '
+              'subscribers (up to wait_timeout; 0: publish at once)', lo=0, hi=1000,
+              runtime=False),
     ParamSpec('wait_timeout', 10.0, 'longest wait for subscribers (s)', lo=0.0, hi=3600.0, runtime=False),
 )
 _HISTORY = {'keep_last': HistoryPolicy.KEEP_LAST, 'keep_all': HistoryPolicy.KEEP_ALL,
@@ -188,8 +190,7 @@ class Replay(Node):
         offset_ns = int(self.v['start_offset'] * 1e9)
         t_first = None
         wall0 = None
-        clock_period = 1.0 / self.v['clock'] if self.clock_pub else None
-        next_clock = 0.0
+        clock = ClockSchedule(self.v['clock']) if self.clock_pub else None
         for m in self.reader:
             if not rclpy.ok():
                 return False
@@ -203,17 +204,16 @@ class Replay(Node):
             if wall0 is None:
                 wall0 = time.monotonic()
                 bag0 = t_first + offset_ns
-            due = wall0 + (m.log_time - bag0) * 1e-9 / rate
+            due = message_due(wall0, bag0, m.log_time, rate)
             while True:
                 now = time.monotonic()
-                if clock_period is not None and now >= next_clock:
+                if clock is not None and clock.due(now):
                     self._publish_clock(bag0 + int((now - wall0) * rate * 1e9))
-                    next_clock = now + clock_period
                 wait = due - now
                 if wait <= 0:
                     break
-                if clock_period is not None:
-                    wait = min(wait, max(0.0, next_clock - now))
+                if clock is not None:
+                    wait = min(wait, clock.wait(now))
                 executor.spin_once(timeout_sec=min(wait, 0.05))
                 if not rclpy.ok():
                     return False
@@ -226,7 +226,13 @@ class Replay(Node):
         while rclpy.ok():
             if not self.play_once(executor) or not self.v['loop']:
                 break
-        # Give reliable subscribers a moment to fetch the last samples before the publishers vanish.
+        # Reliable subscribers must have every sample before the publishers vanish: wait for
+        # their acknowledgements (bounded), then a moment for best-effort ones.
+        for pub in self.pubs.values():
+            if rclpy.ok() and pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE:
+                if not pub.wait_for_all_acked(Duration(seconds=self.v['wait_timeout'])):
+                    self.get_logger().warning(f'{pub.topic_name}: not every subscriber '
+                                              'acknowledged the last messages')
         end = time.monotonic() + 0.5
         while time.monotonic() < end and rclpy.ok():
             executor.spin_once(timeout_sec=0.05)
