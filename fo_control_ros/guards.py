@@ -104,19 +104,23 @@ class InputGuard(Rejections):
             return False
         return True
 
-    def attitude(self, msg, contract, now_ns, limits=LIMITS):
-        """(stamp_ns, angles) of a Vector3Stamped attitude, or None (counted)."""
-        if not self.frame('attitude', msg.header.frame_id):
+    def _vector3(self, name, msg, contract, now_ns, limit):
+        """(stamp_ns, vector) of a Vector3Stamped: frame, values, then stamp; or None (counted)."""
+        if not self.frame(name, msg.header.frame_id):
             return None
         v = msg.vector
-        y = self.check('attitude', (v.x, v.y, v.z), 3, limits['angle'])
+        y = self.check(name, (v.x, v.y, v.z), 3, limit)
         if y is None:
             return None
         ns = _ns(msg.header.stamp)
-        if not self.stamp('attitude', ns, contract, now_ns):
+        if not self.stamp(name, ns, contract, now_ns):
             return None
-        contract.accepted('attitude', ns)
+        contract.accepted(name, ns)
         return ns, y
+
+    def attitude(self, msg, contract, now_ns, limits=LIMITS):
+        """(stamp_ns, angles) of a Vector3Stamped attitude, or None (counted)."""
+        return self._vector3('attitude', msg, contract, now_ns, limits['angle'])
 
     def imu(self, msg, contract, now_ns, limits=LIMITS):
         """(stamp_ns, body rates) of an Imu, or None (counted). The orientation must be a finite
@@ -171,17 +175,7 @@ class InputGuard(Rejections):
 
     def torque(self, msg, contract, now_ns, limits=LIMITS):
         """(stamp_ns, torque) of a /fo/torque_cmd, or None (counted)."""
-        if not self.frame('torque_cmd', msg.header.frame_id):
-            return None
-        v = msg.vector
-        u = self.check('torque_cmd', (v.x, v.y, v.z), 3, limits['torque'])
-        if u is None:
-            return None
-        ns = _ns(msg.header.stamp)
-        if not self.stamp('torque_cmd', ns, contract, now_ns):
-            return None
-        contract.accepted('torque_cmd', ns)
-        return ns, u
+        return self._vector3('torque_cmd', msg, contract, now_ns, limits['torque'])
 
 
 def _ns(stamp) -> int:

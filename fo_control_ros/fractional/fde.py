@@ -48,6 +48,14 @@ def auto_correction(alpha, max_terms=6):
     return tuple(out[:max_terms]) or None
 
 
+def linear_rate(A, B, x, u):
+    """A x + B u (B u left out without B or u): the linear right-hand side of both solvers."""
+    out = A @ x
+    if B is not None and u is not None:
+        out = out + B @ np.asarray(u, dtype=float).reshape(-1)
+    return out
+
+
 class FDESolver:
     """Streaming solver: FDESolver(f, alpha, h, x0).step(u) -> x(t_{n+1})."""
 
@@ -150,10 +158,7 @@ class FDESolver:
 
     def rhs(self, t, x, u):
         if self.f is None:
-            out = self.A @ x
-            if self.B is not None and u is not None:
-                out = out + self.B @ np.asarray(u, dtype=float).reshape(-1)
-            return out
+            return linear_rate(self.A, self.B, x, u)
         out = np.asarray(self.f(t, x.reshape(self._shape), u), dtype=float).reshape(-1)
         if out.size != self.d:
             raise ValueError(f'f(t, x, u) must return {self.d} values, got shape {out.shape}')

@@ -19,6 +19,7 @@ O(n) per step) or 'short' (last `window` samples). Order 2 - q for smooth soluti
 import numpy as np
 
 from ._checks import check_alpha, check_array, check_positive
+from .fde import linear_rate
 from .operators import CaputoDerivative
 
 
@@ -64,10 +65,7 @@ class VOFDESolver:
 
     def rate(self, t, x, u):
         if self.f is None:
-            out = self.A @ x
-            if self.B is not None and u is not None:
-                out = out + self.B @ np.asarray(u, dtype=float).reshape(-1)
-            return out
+            return linear_rate(self.A, self.B, x, u)
         return np.asarray(self.f(t, x, u), dtype=float).reshape(self.d)
 
     def step(self, u=None):

@@ -57,6 +57,13 @@ def _decimate(r, max_points=4000):
     return slice(None, None, step)
 
 
+def _overlay(ax, results, colours, field, i, lw=1.0):
+    """Axis i of `field` of every run on one panel, a colour per run."""
+    for n, r in results.items():
+        d = _decimate(r)
+        ax.plot(r.t[d], getattr(r, field)[d, i], color=colours[n], lw=lw, label=n)
+
+
 def plot_runs(results: dict, outdir: str, prefix: str = '', title: str | None = None) -> list:
     if not results:
         raise ValueError('plot_runs needs at least one run')
@@ -72,10 +79,7 @@ def plot_runs(results: dict, outdir: str, prefix: str = '', title: str | None = 
     fig, axs = _three_axes(plt, f'{scen}: attitude angles, desired (red) and actual', '(rad)')
     s = _decimate(first)
     for i, ax in enumerate(axs):
-        for n in names:
-            r = results[n]
-            d = _decimate(r)
-            ax.plot(r.t[d], r.tracked_angles[d, i], color=colours[n], lw=1.2, label=n)
+        _overlay(ax, results, colours, 'tracked_angles', i, lw=1.2)
         # reference drawn last, dashed, so it stays visible on top of close tracking
         ax.plot(first.t[s], first.y_m[s, i], color='red', ls='--', lw=1.2, label='desired y_m',
                 zorder=5)
@@ -85,20 +89,14 @@ def plot_runs(results: dict, outdir: str, prefix: str = '', title: str | None = 
     # errors
     fig, axs = _three_axes(plt, f'{scen}: tracking errors e = y_m - a', 'error (rad)')
     for i, ax in enumerate(axs):
-        for n in names:
-            r = results[n]
-            d = _decimate(r)
-            ax.plot(r.t[d], r.error[d, i], color=colours[n], lw=1.0, label=n)
+        _overlay(ax, results, colours, 'error', i)
     axs[0].legend(loc='upper right', fontsize=8)
     paths.append(_save(fig, os.path.join(outdir, f'{prefix}errors.png'), plt))
 
     # controls
     fig, axs = _three_axes(plt, f'{scen}: control inputs (body torque)', 'u (N m)')
     for i, ax in enumerate(axs):
-        for n in names:
-            r = results[n]
-            d = _decimate(r)
-            ax.plot(r.t[d], r.u[d, i], color=colours[n], lw=1.0, label=n)
+        _overlay(ax, results, colours, 'u', i)
         lim = first.torque_limit
         if lim is not None:
             for sgn in (1, -1):
