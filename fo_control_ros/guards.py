@@ -85,14 +85,16 @@ class InputGuard(Rejections):
         if not np.all(np.isfinite(arr)):
             return self.reject(name, 'non_finite')
         if limit is not None and np.any(np.abs(arr) > limit):
-            return self.reject(name, 'out_of_range', f'|value| {float(np.max(np.abs(arr))):.3g} > {limit:g}')
+            return self.reject(name, 'out_of_range',
+                               f'|value| {float(np.max(np.abs(arr))):.3g} > {limit:g}')
         self.accept(name)
         return arr
 
     def stamp(self, name: str, stamp_ns: int, contract: 'TimeContract', now_ns: int) -> bool:
         reason = contract.check(name, stamp_ns, now_ns)
         if reason is not None:
-            self.reject(name, reason, f'stamp {stamp_ns * 1e-9:.6f} s, clock {now_ns * 1e-9:.6f} s')
+            self.reject(name, reason,
+                        f'stamp {stamp_ns * 1e-9:.6f} s, clock {now_ns * 1e-9:.6f} s')
             return False
         return True
 
@@ -102,19 +104,23 @@ class InputGuard(Rejections):
             return False
         return True
 
-    def attitude(self, msg, contract, now_ns, limits=LIMITS):
-        """(stamp_ns, angles) of a Vector3Stamped attitude, or None (counted)."""
-        if not self.frame('attitude', msg.header.frame_id):
+    def _vector3(self, name, msg, contract, now_ns, limit):
+        """(stamp_ns, vector) of a Vector3Stamped: frame, values, then stamp; or None (counted)."""
+        if not self.frame(name, msg.header.frame_id):
             return None
         v = msg.vector
-        y = self.check('attitude', (v.x, v.y, v.z), 3, limits['angle'])
+        y = self.check(name, (v.x, v.y, v.z), 3, limit)
         if y is None:
             return None
         ns = _ns(msg.header.stamp)
-        if not self.stamp('attitude', ns, contract, now_ns):
+        if not self.stamp(name, ns, contract, now_ns):
             return None
-        contract.accepted('attitude', ns)
+        contract.accepted(name, ns)
         return ns, y
+
+    def attitude(self, msg, contract, now_ns, limits=LIMITS):
+        """(stamp_ns, angles) of a Vector3Stamped attitude, or None (counted)."""
+        return self._vector3('attitude', msg, contract, now_ns, limits['angle'])
 
     def imu(self, msg, contract, now_ns, limits=LIMITS):
         """(stamp_ns, body rates) of an Imu, or None (counted). The orientation must be a finite
@@ -125,7 +131,8 @@ class InputGuard(Rejections):
         q = np.array([o.w, o.x, o.y, o.z], dtype=float)
         if not np.all(np.isfinite(q)):
             return self.reject('imu', 'non_finite', 'orientation')
-        if msg.orientation_covariance[0] != -1.0 and abs(float(np.linalg.norm(q)) - 1.0) > QUATERNION_NORM_TOL:
+        if msg.orientation_covariance[
+                0] != -1.0 and abs(float(np.linalg.norm(q)) - 1.0) > QUATERNION_NORM_TOL:
             return self.reject('imu', 'bad_quaternion', f'|q| = {float(np.linalg.norm(q)):.3g}')
         a = msg.angular_velocity
         w = self.check('imu', (a.x, a.y, a.z), 3, limits['rate'])
@@ -144,9 +151,11 @@ class InputGuard(Rejections):
             return self.reject('reference', 'bad_names', f'{list(msg.name)}')
         if len(msg.position) != 3 or len(msg.velocity) != 3:
             return self.reject('reference', 'wrong_size',
-                               f'{len(msg.position)} positions, {len(msg.velocity)} velocities, expected 3')
+                               f'{len(msg.position)} positions, {len(msg.velocity)} velocities, '
+                               f'expected 3')
         if len(msg.effort) not in (0, 3):
-            return self.reject('reference', 'wrong_size', f'{len(msg.effort)} efforts, expected 0 or 3')
+            return self.reject('reference', 'wrong_size',
+                               f'{len(msg.effort)} efforts, expected 0 or 3')
         pos = self.check('reference', list(msg.position), 3, limits['angle'])
         if pos is None:
             return None
@@ -166,17 +175,7 @@ class InputGuard(Rejections):
 
     def torque(self, msg, contract, now_ns, limits=LIMITS):
         """(stamp_ns, torque) of a /fo/torque_cmd, or None (counted)."""
-        if not self.frame('torque_cmd', msg.header.frame_id):
-            return None
-        v = msg.vector
-        u = self.check('torque_cmd', (v.x, v.y, v.z), 3, limits['torque'])
-        if u is None:
-            return None
-        ns = _ns(msg.header.stamp)
-        if not self.stamp('torque_cmd', ns, contract, now_ns):
-            return None
-        contract.accepted('torque_cmd', ns)
-        return ns, u
+        return self._vector3('torque_cmd', msg, contract, now_ns, limits['torque'])
 
 
 def _ns(stamp) -> int:
