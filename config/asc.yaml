@@ -73,6 +73,10 @@ controller:
     Lambda: [0.5, 0.5, 0.5]
     # anti-windup clip of integral(e_a) (rad s) [1e-09, 1e+09]
     e_integral_limit: [10.0, 10.0, 10.0]
+    # bound |K_P| <= this per axis on every proportional gain Gamma_P s r (s scaled down for the adaptation beyond it) [1e-09, 1e+09]
+    # nominal |K_P| <= 0.25 on thesis_tracking (unchanged by it); a large error (a restart far off, a starved
+    # loop) otherwise grows K_P quadratically (5.6e4 in a wall-clock soak) and the torque chatters
+    gain_bound_p: [20.0, 20.0, 20.0]
     # proportional adaptation weights Gamma_P for the output error e_a [0, 1e+09]
     gamma_p_e: [20.0, 20.0, 20.0]
     # integral adaptation weights Gamma_I for the output error e_a [0, 1e+09]

@@ -1,15 +1,24 @@
-"""Restart semantics over real DDS, wall clock, nodes in separate processes:
+"""Restart semantics.
+
+Over real DDS, nodes in separate processes, wall clock (PID):
 - the controller SIGKILLed mid-flight: the plant falls back to zero torque after its command timeout
   (instead of holding the last torque); a restarted controller starts from the live state with a
   fresh adaptive state and tracks again;
 - the plant SIGKILLed and restarted (from its initial state): the reference model restarts at the
   plant's t = 0 and the controller resets after the outage, so tracking recovers.
+In lockstep (ASC): the restarted controller joins at the live step and tracks again.
+Waits are event-based and generous (a restarted process may take many seconds to come up on a
+loaded machine, and the plant drifts meanwhile): each recovery is a tracking bound reached.
+
+Offline (no ROS): the ASC restarted fresh far from its reference, with the torque at its limit,
+recovers (its error integral does not wind up while the torque is saturated).
 """
 import signal
 import subprocess
 import threading
 import time
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 
 from fo_control_ros.nodes import common as c
@@ -17,6 +26,8 @@ from fo_control_ros.nodes.monitor import Monitor
 from fo_control_ros.nodes.suite import Suite, SuiteOptions, node_command
 
 RATE = 100.0   # the cheapest rate: the loop must keep up on a loaded 2-core machine
+BOUND = 0.05   # rad: max |track error| over 1 s that counts as tracking again
+WAIT = 120.0   # s: generous, a restart on a starved machine takes long
 
 
 def _track(monitor, since):
@@ -28,7 +39,28 @@ def _track(monitor, since):
     return max(max(abs(d[f'track_error.{a}']) for a in c.AXES) for d in rows)
 
 
-def test_controller_and_plant_restarts_recover(ros_context, tmp_path):
+def _tracking_again(monitor, since, timeout=WAIT):
+    """Wait until the controller, heard after `since` (monotonic), has tracked within BOUND over a
+    whole second of control (RATE steps, counted by its own step counter: the same in wall clock and
+    lockstep); that second's max |track error| (None: never)."""
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        with monitor.lock:
+            rows = [d for tr, lvl, msg, d, _ in monitor.diagnostics if tr > since and 'track_error.roll' in d]
+        if rows and rows[-1].get('steps', 0) - rows[0].get('steps', 0) >= RATE:
+            last = [d for d in rows if d['steps'] >= rows[-1]['steps'] - RATE]
+            worst = max(max(abs(d[f'track_error.{a}']) for a in c.AXES) for d in last)
+            if worst < BOUND:
+                return worst
+        time.sleep(0.5)
+    return None
+
+
+def test_controller_and_plant_restarts_recover(ros_context, tmp_path, algorithm='pid'):
+    # Wall clock: PID. How far the plant drifts before a restarted controller is up, and the loop's
+    # delay on a starved machine, are the machine's: the default ASC set diverges once sensing plus
+    # actuation delay reach about 20 ms (docs/safety.md), so its wall-clock recovery is measured
+    # (benchmarks/fault_campaign.py), and asserted below in lockstep and offline.
     monitor = Monitor('wall', name='fo_test_restart_monitor', context=ros_context, imu=False, torque=False)
     plant_diag = []
     lock = threading.Lock()
@@ -39,48 +71,45 @@ def test_controller_and_plant_restarts_recover(ros_context, tmp_path):
             with lock:
                 plant_diag.append((time.monotonic(), msg.status[0].level[0], d))
     monitor.node.create_subscription(DiagnosticArray, c.TOPIC_DIAGNOSTICS, on_plant, c.RELIABLE_QOS)
-    # PID: restart semantics are the hosts' (plant, reference, controller node), the same for every
-    # law; an adaptive law restarted far from its reference on a starved machine is a robustness
-    # question measured by benchmarks/fault_campaign.py, not asserted here.
-    opts = SuiteOptions(mode='wall', rate=RATE, algorithm='pid', scenario='thesis_tracking',
+    opts = SuiteOptions(mode='wall', rate=RATE, algorithm=algorithm, scenario='thesis_tracking',
                         overrides={'controller': {'input_timeout': 0.1},
                                    'attitude_plant': {'diagnostics_period': 0.2, 'command_timeout': 0.1}})
     suite = Suite(opts, log_dir=str(tmp_path / 'logs'))
     extra = []
     try:
         suite.start()
-        assert monitor.wait_for(lambda m: any(d[3].get('steps', 0) > 6 * RATE for d in m.diagnostics), 90)
-        before = _track(monitor, time.monotonic() - 1.0)
+        assert monitor.wait_for(lambda m: any(d[3].get('steps', 0) > 6 * RATE for d in m.diagnostics), WAIT)
+        before = _tracking_again(monitor, 0.0)
+        assert before is not None, f'{algorithm} does not track before any fault'
         # -- controller killed: zero torque at the plant after its command timeout
         suite.procs['controller'].send_signal(signal.SIGKILL)
         killed = time.monotonic()
-        time.sleep(1.0)
-        with lock:
-            timeouts = [d for tr, lvl, d in plant_diag if tr > killed and d.get('command_timeout.active') == 1.0]
-        assert timeouts, 'the plant kept applying the dead controller\'s last torque'
+
+        def timed_out():
+            with lock:
+                return any(tr > killed and d.get('command_timeout.active') == 1.0 for tr, lvl, d in plant_diag)
+        assert monitor.wait_for(lambda m: timed_out(), WAIT), \
+            'the plant kept applying the dead controller\'s last torque'
         ctrl = subprocess.Popen(node_command('controller', opts, str(tmp_path)), env=suite.env,
                                 stdout=open(tmp_path / 'controller2.log', 'w'), stderr=subprocess.STDOUT)
         extra.append(ctrl)
         back = time.monotonic()
-        assert monitor.wait_for(lambda m: any(tr > back and d.get('steps', 0) > 5 * RATE
-                                              for tr, lvl, msg, d, _ in m.diagnostics), 90)
-        after_ctrl = _track(monitor, time.monotonic() - 1.0)
+        after_ctrl = _tracking_again(monitor, back)
+        assert after_ctrl is not None, f'{algorithm}: no tracking within {BOUND} rad after a controller restart'
         # -- plant killed and restarted from its initial state: reference realigns, controller resets
         suite.procs['attitude_plant'].send_signal(signal.SIGKILL)
-        time.sleep(1.0)
+        suite.procs['attitude_plant'].wait()
         plant = subprocess.Popen(node_command('attitude_plant', opts, str(tmp_path)), env=suite.env,
                                  stdout=open(tmp_path / 'plant2.log', 'w'), stderr=subprocess.STDOUT)
         extra.append(plant)
         back2 = time.monotonic()
         assert monitor.wait_for(lambda m: any(tr > back2 and d.get('resets', 0) >= 1 and d.get('steps', 0)
-                                              for tr, lvl, msg, d, _ in m.diagnostics), 60)
+                                              for tr, lvl, msg, d, _ in m.diagnostics), WAIT)
         reset_at = min(tr for tr, lvl, msg, d, _ in monitor.diagnostics if tr > back2 and d.get('resets', 0) >= 1)
-        time.sleep(5.0)
-        after_plant = _track(monitor, time.monotonic() - 1.0)
-        print(f'max |track error| over 1 s: before {before:.3g} rad, 5 s after a controller restart '
-              f'{after_ctrl:.3g} rad, 5 s after a plant restart {after_plant:.3g} rad')
-        assert after_ctrl < 0.05 and after_plant < 0.05, (before, after_ctrl, after_plant)
-        assert reset_at > back2
+        after_plant = _tracking_again(monitor, reset_at)
+        print(f'{algorithm}: max |track error| over 1 s: before {before:.3g} rad, after a controller restart '
+              f'{after_ctrl}, after a plant restart {after_plant}')
+        assert after_plant is not None, f'{algorithm}: no tracking within {BOUND} rad after a plant restart'
     finally:
         for p in extra:
             if p.poll() is None:
@@ -93,3 +122,81 @@ def test_controller_and_plant_restarts_recover(ros_context, tmp_path):
         monitor.close()
     ref_log = (tmp_path / 'logs' / 'reference_model.log').read_text()
     assert 'reference restarted at its t = 0' in ref_log, ref_log
+
+
+def test_asc_controller_restart_in_lockstep_recovers(ros_context, tmp_path):
+    """Lockstep: the plant waits for the restarted ASC (no drift, no delay), which joins at the
+    live step with a fresh adaptive state and its time from the step's stamp, and tracks again."""
+    monitor = Monitor('lockstep', name='fo_test_restart_ls_monitor', context=ros_context, imu=False,
+                      torque=False)
+    opts = SuiteOptions(mode='lockstep', rate=RATE, algorithm='asc', scenario='thesis_tracking')
+    suite = Suite(opts, log_dir=str(tmp_path / 'logs'))
+    extra = []
+    try:
+        suite.start()
+        before = _tracking_again(monitor, 0.0)
+        assert before is not None, 'asc does not track in lockstep before any fault'
+        with monitor.lock:
+            steps_before = max(d[3].get('steps', 0) for d in monitor.diagnostics)
+        suite.procs['controller'].send_signal(signal.SIGKILL)
+        suite.procs['controller'].wait()
+        ctrl = subprocess.Popen(node_command('controller', opts, str(tmp_path)), env=suite.env,
+                                stdout=open(tmp_path / 'controller2.log', 'w'), stderr=subprocess.STDOUT)
+        extra.append(ctrl)
+        back = time.monotonic()
+        after = _tracking_again(monitor, back)
+        with monitor.lock:
+            fresh = [d for tr, lvl, msg, d, _ in monitor.diagnostics if tr > back and 'steps' in d]
+        print(f'asc lockstep: max |track error| over 1 s before {before:.3g} rad, after a restart {after}')
+        assert after is not None, f'asc: no tracking within {BOUND} rad after a controller restart'
+        # a new controller (its own step count from 0) at the live step: the plant went on from
+        # where it waited, not from t = 0
+        assert fresh[0]['steps'] < steps_before <= round(fresh[0]['t'] * RATE)
+    finally:
+        for p in extra:
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+                try:
+                    p.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+        suite.stop()
+        monitor.close()
+
+
+class _Restarted:
+    """A fresh controller (its time from 0) after `gap` s of zero torque from t = t1: what the loop
+    sees when the controller process is killed and started again while the plant drifts."""
+
+    def __init__(self, algorithm, dt, t1, gap):
+        from fo_control_ros import control
+        self._make = lambda: control.make_controller(algorithm, control.load_params(algorithm), dt)
+        self.ctrl, self.t1, self.gap, self.t0 = self._make(), t1, gap, None
+
+    def reset(self):
+        self.ctrl.reset()
+
+    def step(self, t, y, y_rate, x_m, u_m):
+        if t < self.t1:
+            return self.ctrl.step(t, y, y_rate, x_m, u_m)
+        if t < self.t1 + self.gap:
+            out = self.ctrl.step(t, y, y_rate, x_m, u_m)
+            out.u = np.zeros(3)
+            return out
+        if self.t0 is None:
+            self.t0, self.ctrl = t, self._make()
+        return self.ctrl.step(t - self.t0, y, y_rate, x_m, u_m)
+
+
+def test_asc_restarted_far_from_its_reference_recovers():
+    """8 s of zero torque leave yaw 1.2 rad off its reference; the fresh ASC drives the yaw torque
+    into its limit. Without conditional integration its error integral wound up there and yaw sat
+    in a limit cycle 1.33 rad off (gains 80-430); now it comes back (PID: 4e-4 rad)."""
+    from fo_control_ros.simulation import runner
+    from fo_control_ros.simulation.scenario import load_scenario
+    sc = load_scenario('thesis_tracking')
+    res = runner.run(sc, _Restarted('asc', 1 / 250, 6.0, 8.0), control_rate=250.0)
+    e = np.abs(res.x_m[:, :3] - res.true_angles)
+    assert e[(res.t > 13.0) & (res.t < 14.0)].max() > 1.0      # the restart really is far off
+    assert np.asarray(res.diagnostics['sat.yaw'])[res.t > 14.0].max() == 1.0   # at the limit
+    assert e[res.t > 18.0].max() < 0.03, e[res.t > 18.0].max(axis=0)

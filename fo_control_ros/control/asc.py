@@ -18,7 +18,10 @@ psi_dot = e_a_dot + Lambda e_a, with e_a_dot = y_m_dot - y_rate - y_f_dot from t
 sample: no numerical differentiation of measurements. With T -> 0 and Lambda = 0, s = psi = e_a
 and ASC reduces to DSAC (with K_e + K_s as the error gain).
 
-The error integral uses the trapezoidal rule and is clipped to +-e_integral_limit (anti-windup).
+The error integral uses the trapezoidal rule and is clipped to +-e_integral_limit (anti-windup);
+it is held while the axis torque is at its limit in the direction of e_a (conditional
+integration: a fresh controller far from its reference, e.g. after a restart, otherwise winds it
+up at the limit and ends in a limit cycle, docs/safety.md).
 Diagnostics add 'psi.<axis>', 's.<axis>' and the gains 'K_s.<axis>', 'K_Is.<axis>'.
 """
 from fo_control_ros.control.adaptive import COMMON_PARAMS, DecentralisedAdaptive, ParamSpec, gain_specs, output_specs
@@ -37,6 +40,9 @@ class ASC(DecentralisedAdaptive):
         ParamSpec('T', [0.2, 0.2, 0.2], 'synergetic time constant T of the manifold T psi_dot + psi = 0 (s)', 0.0, 1e3),
         ParamSpec('Lambda', [0.5, 0.5, 0.5], 'integral weight Lambda of the macro-variable psi (1/s)', 0.0, 1e3),
         ParamSpec('e_integral_limit', [10.0, 10.0, 10.0], 'anti-windup clip of integral(e_a) (rad s)', 1e-9, 1e9),
+        ParamSpec('gain_bound_p', [1e9, 1e9, 1e9], 'bound |K_P| <= this per axis on every proportional gain '
+                  'Gamma_P s r: s is scaled down for the adaptation where the largest would exceed it',
+                  1e-9, 1e9, unit='J'),
     ) + gain_specs(GROUPS, QUICK_GP, QUICK_GI)
 
     def _configure(self, changed=None):
@@ -44,6 +50,10 @@ class ASC(DecentralisedAdaptive):
         self._T = list(self.p['T'])
         self._lam = list(self.p['Lambda'])
         self._ilim = list(self.p['e_integral_limit'])
+        self._pbnd = list(self.q['gain_bound_p'])
+        nc = self._nc
+        self._gpj = [self._gp[j * nc:(j + 1) * nc] for j in range(3)]
+        self._pbnd_on = min(self._pbnd) < 1e9
 
     def _reset(self):
         super()._reset()
@@ -76,15 +86,36 @@ class ASC(DecentralisedAdaptive):
         r = [e0, p0, xm[0], xm[3], um[0], e1, p1, xm[1], xm[4], um[1], e2, p2, xm[2], xm[5], um[2]]
         vals = [e0, f0, xm[0] - y[0], p0, s0, e1, f1, xm[1] - y[1], p1, s1,      # SIGNAL_KEYS
                 e2, f2, xm[2] - y[2], p2, s2]
-        u = self._adapt((s0, s1, s2), r, vals)
+        w = self._bounded((s0, s1, s2), r) if self._pbnd_on else (s0, s1, s2)
+        u = self._adapt(w, r, vals)
         if u is None:
             return None
         self._pending_e = ([i0, i1, i2], [e0, e1, e2])
         return u, vals
 
+    def _bounded(self, s, r):
+        """The adaptation signal with every |K_P| = |Gamma_P s r| <= gain_bound_p: K_P grows with s
+        times r, quadratically in the error, and through the PFC's y_f_dot in s it feeds the last
+        torque back within one sample; a large error (a restart far off, a starved loop) would
+        make that loop's gain exceed 1 and the torque chatter between its limits."""
+        out = list(s)
+        nc = self._nc
+        for j in range(3):
+            big = max(abs(g * x) for g, x in zip(self._gpj[j], r[j * nc:(j + 1) * nc])) * abs(s[j])
+            if big > self._pbnd[j]:
+                out[j] = s[j] * self._pbnd[j] / big
+        return out
+
     def _after_output(self, v):
         DecentralisedAdaptive._after_output(self, v)
-        self._ie, self._e_prev = self._pending_e
+        ie, e = self._pending_e
+        lim = self._lim
+        for j in range(3):
+            # conditional integration: a torque at its limit cannot remove the error, so its
+            # integral would only wind up (and overshoot once the torque comes off the limit)
+            if (v[j] >= lim[j] and e[j] > 0.0) or (v[j] <= -lim[j] and e[j] < 0.0):
+                ie[j] = self._ie[j]
+        self._ie, self._e_prev = ie, e
         self._first = False
 
     def _reset_integrator(self):
