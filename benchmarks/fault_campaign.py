@@ -185,6 +185,20 @@ def flood(watch, seconds, rate=500.0):
     return sent, i / (time.monotonic() - start)
 
 
+def closed_chunk_messages(bag_dir):
+    """Messages in the complete chunks of a killed bag, as the mcap library's own reader gets them."""
+    from mcap.records import Message
+    from mcap.stream_reader import StreamReader
+    from fo_control_ros.bag.writer import bag_paths
+    n = 0
+    try:
+        for rec in StreamReader(bag_paths(bag_dir)[1]).records:
+            n += isinstance(rec, Message)
+    except Exception:   # the truncated end
+        pass
+    return n
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--rate', type=float, default=250.0, help='suite rate in Hz (wall clock)')
@@ -270,6 +284,7 @@ def main():
             count += 1
             last = max(last, m.log_time)
         lost = (kill_ns - last) * 1e-9 if last else float('nan')
+        in_chunks = closed_chunk_messages(bag)
         rows.append(('SIGKILL recorder', f'bag recover: {count} messages, exit {r.returncode}', None))
     finally:
         codes = suite.stop()
@@ -284,7 +299,8 @@ def main():
     for fault, what, rec in rows:
         r = 'n/a' if fault.startswith('SIGKILL recorder') else ('NOT RECOVERED' if rec is None else f'{rec:.2f}')
         print(f'{fault:26s} {what:52s} {r:>12s}')
-    print(f'recorder: last message {lost:.3f} s before the SIGKILL (lost to the unclosed chunk)')
+    print(f'recorder: {count} messages recovered of {in_chunks} in the closed chunks of the killed bag; '
+          f'the last one {lost:.3f} s before the SIGKILL (the open chunk, at most chunk_interval, is lost)')
     print(f'\nflood rejections: {"input":12s} {"reason":14s} {"sent":>6s} {"counted":>8s}')
     for (name, reason), n in sorted(sent.items()):
         print(f'{"":18s}{name:12s} {reason:14s} {n:6d} {counted[(name, reason)]:8d}')

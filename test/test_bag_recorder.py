@@ -288,3 +288,49 @@ def test_topic_seen_only_through_a_subscriber_is_recorded_from_its_first_message
         assert c.topic == '/fo/torque_cmd' and c.msgcount == 100
         assert c.ext.offered_qos_profiles[0].durability.name == 'TRANSIENT_LOCAL'  # the publisher's offer
         assert [ar.deserialize(d, c.msgtype).header.stamp.sec for _, _, d in ar.messages()] == list(range(100))
+
+
+def test_sigkill_mid_stream_keeps_every_message_up_to_the_last_closed_chunk(tmp_path):
+    """Chunks closed on their age (as in a running suite), three topics published together, the
+    recorder SIGKILLed while they still flow: the recovered bag holds every message of every closed
+    chunk, each topic's messages without a gap from the first, and every topic up to the newest
+    message recovered (a chunk closes between two take passes, never with one topic drained and
+    another's older messages still queued); only the open chunk is lost."""
+    out = tmp_path / 'killed'
+    topics = ('/fo_kill/a', '/fo_kill/b', '/fo_kill/c')
+    rec = start_recorder(out, 'chunk_interval:=0.2', 'batch_period:=0.02', "regex:='^/fo_kill/'")
+    wait_started(rec)
+    pub = subprocess.Popen([sys.executable, '-c', PUBLISHER, json.dumps({'rate': 100.0, 'linger': 0.1, 'topics': {
+        t: {'kind': 'v3', 'count': 3000, 'reliability': 'reliable'} for t in topics}})],
+        env=env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    mcap = out / 'killed_0.mcap'
+    try:
+        end = time.monotonic() + 120
+        while time.monotonic() < end and (not mcap.exists() or _mcap_library_count(mcap) < 600):
+            assert pub.poll() is None, pub.stdout.read()
+            time.sleep(0.2)
+        assert pub.poll() is None, 'the publisher ended before the kill'
+        rec.send_signal(signal.SIGKILL)
+        rec.communicate(timeout=30)
+    finally:
+        pub.kill()
+        pub.communicate(timeout=30)
+        if rec.poll() is None:
+            rec.kill()
+    assert rec.returncode == -signal.SIGKILL
+    in_chunks = _mcap_library_count(mcap)
+    count, errors = recover(str(out), str(tmp_path / 'recovered'))
+    assert errors and count == in_chunks >= 600
+    from rosbags.typesys import Stores, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    seqs = {t: [] for t in topics}
+    for m in BagReader(tmp_path / 'recovered'):
+        seqs[m.topic].append(int(store.deserialize_cdr(m.data, m.type).header.stamp.sec))
+    for t, s in seqs.items():
+        assert s == list(range(len(s))), t
+    newest = max(len(s) for s in seqs.values()) - 1
+    published = len(topics) * (newest + 1)          # every topic up to the newest message recovered
+    print(f'recovered {count} of {published} published up to the last closed chunk '
+          f'({", ".join(f"{t} {len(s)}" for t, s in seqs.items())})')
+    # only the newest publication round may be split by the chunk boundary
+    assert count >= published - (len(topics) - 1), seqs

@@ -9,7 +9,10 @@ at close (a killed recording has none, as with rosbag2; `fo-control bag recover`
 
 Crash safety: chunks are written with an unbuffered file, so every finished chunk is in the file
 as soon as it is complete; a chunk is closed when it reaches chunk_size bytes or is older than
-chunk_interval seconds, so SIGKILL loses at most the open chunk.
+chunk_interval seconds, so SIGKILL loses at most the open chunk. With flush_on_write=False the
+age is only checked in maybe_flush(): a recorder calls it between two take passes, so a chunk never
+closes in the middle of draining its queues and holds every message received before that pass, on
+every topic (not one topic's newest beside another's still queued older ones).
 """
 import io
 import os
@@ -60,7 +63,7 @@ class BagWriter:
     """Write a rosbag2 MCAP bag. Usage: add_topic(...) once per topic, write(...) per message, close()."""
 
     def __init__(self, path, chunk_size=DEFAULT_CHUNK_SIZE, compression='zstd', chunk_interval=1.0,
-                 custom_data=None, ros_distro=None):
+                 custom_data=None, ros_distro=None, flush_on_write=True):
         if compression not in COMPRESSION:
             raise ValueError(f'compression: {compression!r} not one of {sorted(COMPRESSION)}')
         if not 1024 <= int(chunk_size) <= 64 * 1024 * 1024:
@@ -75,6 +78,7 @@ class BagWriter:
         self._writer = ChunkedMcapWriter(self._stream, chunk_size=int(chunk_size), compression=compression)
         self._writer.start(profile='ros2', library=LIBRARY)
         self.chunk_interval = float(chunk_interval)
+        self.flush_on_write = bool(flush_on_write)
         self.custom_data = dict(custom_data or {})
         self.ros_distro = ros_distro or os.environ.get('ROS_DISTRO') or 'jazzy'
         self._schemas = {}   # type -> schema id
@@ -124,7 +128,7 @@ class BagWriter:
             self._chunk_opened = time.monotonic()
         w.add_message(info['channel_id'], log_time, data, publish_time or log_time)
         info['count'] += 1
-        if w._size and time.monotonic() - self._chunk_opened > self.chunk_interval:
+        if self.flush_on_write and w._size and time.monotonic() - self._chunk_opened > self.chunk_interval:
             self.flush()
 
     @property

@@ -9,7 +9,9 @@ publishers' offered QoS (get_publishers_info_by_topic, taken at the topic's firs
 the bag's offered_qos_profiles; the subscription asks for what those offers can all satisfy
 (rosbag2's adapt_request_to_offers), or, for a topic seen only through its subscribers so far, for
 what those subscribers ask (any publisher they match, it matches too). SIGINT/SIGTERM finalise
-the bag (summary, metadata.yaml); after SIGKILL at most the open chunk is lost.
+the bag (summary, metadata.yaml); after SIGKILL at most the open chunk is lost. A chunk closes on
+its age only between two take passes of the loop (every closed chunk holds everything received
+before the last pass on every topic), checked every 50 ms at most.
 
 Parameters: output, topics, regex, chunk_size, compression, chunk_interval, discovery_period,
 queue_depth (see PARAMS). Example:
@@ -112,7 +114,7 @@ class Recorder(Node):
         out = v['output'] or os.path.join(
             os.getcwd(), 'fo_bag_' + datetime.datetime.now(datetime.timezone.utc).strftime('%Y%m%d_%H%M%S'))
         self.writer = BagWriter(out, chunk_size=v['chunk_size'], compression=v['compression'],
-                                chunk_interval=v['chunk_interval'])
+                                chunk_interval=v['chunk_interval'], flush_on_write=False)
         self.depth = v['queue_depth']
         self.subs = {}
         self.received = 0
@@ -121,7 +123,8 @@ class Recorder(Node):
         # lockstep plant only starts once the recorder has subscribed.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._timers = [self.create_timer(v['discovery_period'], self.discover, clock=steady),
-                        self.create_timer(min(0.2, v['chunk_interval']), self.writer.maybe_flush, clock=steady)]
+                        self.create_timer(min(0.05, v['chunk_interval']), self.writer.maybe_flush,
+                                          clock=steady)]
         self.discover()
         self.get_logger().info(summary_line('recorder', dict(v, topics=self.topics)) + f' -> {self.writer.dir}')
 
