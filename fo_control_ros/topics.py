@@ -63,6 +63,9 @@ DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'reli
                     "key[i]")
 VEHICLE_STATE = Topic(f'{NAMESPACE}/vehicle_state', 'diagnostic_msgs/msg/DiagnosticArray', 'state',
                       'MAVLink bridge: link, armed, mode, counters')
+RESET = Topic(f'{NAMESPACE}/reset', 'std_msgs/msg/Header', 'reliable',
+              'stamp = the time the loop restarts at (t = 0 of controller and reference model), '
+              'frame_id = why (the MAVLink bridge at the offboard switch: offboard)')
 CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', 'clock',
               'sim time of the lockstep plant (or of the MAVLink vehicle in lockstep)')
 

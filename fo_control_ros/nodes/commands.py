@@ -36,10 +36,41 @@ def _options(args, record=None):
                         duration=args.duration, record=record, params_files=list(args.params_file))
 
 
+def connect_options(opts, url: str, flavour: str):
+    """The suite flying an external autopilot over MAVLink: mavlink_bridge (body rates, wall clock)
+    in place of the plant, with reference model and controller (config/body_rate.yaml for the ASC:
+    its output is a body-rate setpoint). Arm and switch with the bridge's ~/arm and ~/offboard; at
+    the switch it publishes /fo/reset and controller and reference restart there."""
+    from fo_control_ros.paths import share_path
+    if opts.mode != 'wall':
+        raise ValueError('up --connect: an external autopilot runs on its own clock; use --mode wall')
+    files = [share_path('config', 'mavlink_body_rate.yaml')]
+    if opts.algorithm == 'asc':
+        files.append(share_path('config', 'body_rate.yaml'))
+    elif not opts.params_files:
+        raise ValueError(f'up --connect: {opts.algorithm} has no body-rate parameter set; give its gains '
+                         'for a rate-setpoint output with --params-file (config/body_rate.yaml is the ASC\'s)')
+    bridge = {'connection': url, 'flavour': flavour, 'output_mode': 'body_rate', 'mode': 'wall',
+              'stream_rate_attitude': float(opts.rate), 'setpoint_rate': float(opts.rate)}
+    opts.params_files = files + list(opts.params_files)
+    opts.overrides = {**opts.overrides, 'mavlink_bridge': bridge}
+    opts.nodes = ('mavlink_bridge', 'reference_model', 'controller')
+    return opts
+
+
 def _up(args) -> int:
     from fo_control_ros.nodes.suite import Suite, supervise
     record = os.path.abspath(args.record) if args.record else None
-    suite = Suite(_options(args, record), log_dir=args.log_dir)
+    if args.rate is None:
+        args.rate = 250.0 if args.connect else 1000.0
+    if args.mode is None:
+        args.mode = 'wall' if args.connect else 'lockstep'
+    opts = _options(args, record)
+    if args.connect:
+        opts = connect_options(opts, args.connect, args.flavour or 'px4')
+    elif args.flavour is not None:
+        raise ValueError('up --flavour: only with --connect URL')
+    suite = Suite(opts, log_dir=args.log_dir)
     return supervise(suite, timeout=args.timeout)
 
 
@@ -72,9 +103,16 @@ def register(sub):
                                    'reported.')
     _suite_args(p, 0.0)
     p.add_argument('--record', metavar='BAG_DIR', help='also run the recorder into this bag directory')
+    p.add_argument('--connect', metavar='URL', default=None,
+                   help='fly an external autopilot over MAVLink (e.g. udpin:127.0.0.1:14550): mavlink_bridge '
+                        '(body rates) instead of the plant, wall clock, default rate 250 Hz; arm and switch '
+                        'with /mavlink_bridge/arm and /mavlink_bridge/offboard')
+    p.add_argument('--flavour', choices=('px4', 'ardupilot'), default=None,
+                   help='autopilot flavour for --connect (default px4)')
     p.add_argument('--log-dir', metavar='DIR', help='write each node\'s output to DIR/<node>.log')
     p.add_argument('--timeout', type=float, default=None, help='stop the suite after this many wall seconds')
-    p.set_defaults(func=_up)
+    # --connect changes the defaults: wall clock at 250 Hz
+    p.set_defaults(func=_up, mode=None, rate=None)
 
     p = sub.add_parser('demo', help='fly the thesis tracking case with the ASC over ROS, record, analyse, plot',
                        description='Run the node suite (lockstep by default) on thesis_tracking with the ASC for '

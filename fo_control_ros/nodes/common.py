@@ -34,6 +34,7 @@ TOPIC_TORQUE = topics.TORQUE.name
 TOPIC_DIAGNOSTICS = topics.DIAGNOSTICS.name
 TOPIC_VEHICLE_STATE = topics.VEHICLE_STATE.name
 TOPIC_CLOCK = topics.CLOCK.name
+TOPIC_RESET = topics.RESET.name
 
 # ---------------------------------------------------------------- QoS
 # Sensor and command streams in wall-clock mode: the newest sample is all that matters.

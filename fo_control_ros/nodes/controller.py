@@ -127,6 +127,9 @@ class ControllerNode(Node):
         self.create_subscription(c.Imu, c.TOPIC_IMU, self._on_imu, qos)
         self.create_subscription(c.JointState, c.TOPIC_REFERENCE, self._on_reference, qos)
         self.create_subscription(Vector3Stamped, c.TOPIC_SETPOINT, self._on_setpoint, qos)
+        if self.mode == 'wall':
+            from std_msgs.msg import Header
+            self.create_subscription(Header, c.TOPIC_RESET, self._on_reset, c.RELIABLE_QOS)
 
         self.guard = c.InputGuard()
         self.contract = c.time_contract(self.node_params, self.mode, self.dt)
@@ -209,6 +212,18 @@ class ControllerNode(Node):
         u = self.guard.check('setpoint', c.vector3_array(msg), 3, self.limits['angle'])
         if u is not None:
             self.u_m_hold = u
+
+    def _on_reset(self, msg):
+        # The loop restarts (the MAVLink bridge at the offboard switch): what was adapted before
+        # (on the ground, in another mode) is not this loop's; references of before are dropped,
+        # the reference model restarts at the same stamp.
+        ns = c.stamp_to_ns(msg.stamp)
+        self.controller.reset()
+        self.t0_ns = None
+        self.ref = {k: v for k, v in self.ref.items() if k >= ns}
+        self.resets += 1
+        self.get_logger().info(f'reset ({msg.frame_id or "requested"}): adaptive state reset, controller '
+                               'time restarts at the next sample')
 
     def _store(self, buf, ns, value, kind):
         self.recv[kind] = time.monotonic()

@@ -6,6 +6,8 @@ Publishes  /fo/attitude (Vector3Stamped, Euler angles of each ATTITUDE), /fo/imu
            why, counters), /diagnostics (the same status at 1 Hz).
 Subscribes /fo/torque_cmd (Vector3Stamped): the controller output, forwarded as a setpoint
            (torque mode: N m, normalised by the vehicle's torque limit; body_rate mode: rad/s).
+           /fo/reset (std_msgs/Header, wall mode): at the offboard switch, so the controller and
+           the reference model restart there (t = 0).
 Services   ~/arm (std_srvs/SetBool: true arm, false disarm), ~/offboard (SetBool: true pre-streams
            neutral setpoints for `prestream_time` s of vehicle time if not yet streaming, requests
            OFFBOARD / GUIDED_NOGPS, then forwards the controller; false leaves it), ~/request_streams
@@ -114,6 +116,9 @@ class MavlinkBridge(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, common.TOPIC_DIAGNOSTICS, common.RELIABLE_QOS)
         self.rejected_torque = 0
         self.create_subscription(Vector3Stamped, common.TOPIC_TORQUE, self._on_torque, qos)
+        from std_msgs.msg import Header
+        self.pub_reset = self.create_publisher(Header, common.TOPIC_RESET, common.RELIABLE_QOS)
+        self.resets_sent = 0
         srv = MutuallyExclusiveCallbackGroup()     # one command at a time, apart from the data path
         self.create_service(SetBool, '~/arm', self._srv_arm, callback_group=srv)
         self.create_service(SetBool, '~/offboard', self._srv_offboard, callback_group=srv)
@@ -160,6 +165,7 @@ class MavlinkBridge(Node):
             st.message = f'{state["mode"]}, {"armed" if state["armed"] else "disarmed"}, {state["output_state"]}'
         vals = dict(state)
         vals['rejected_torque_cmd'] = self.rejected_torque
+        vals['resets_sent'] = getattr(self, 'resets_sent', 0)
         st.values = [KeyValue(key=k, value=_text(v)) for k, v in vals.items()]
         return st
 
@@ -232,6 +238,8 @@ class MavlinkBridge(Node):
                 core.set_offboard(True)
                 if not core.wait_mode(lambda b: b.offboard, 3.0):
                     raise CommandFailed(f'offboard accepted but the heartbeat still shows {core.mode}')
+                if self.mode == 'wall':
+                    self._reset_loop('offboard')
                 core.start_streaming('controller')
                 self._flight = True
                 response.message = f'offboard ({core.mode}); forwarding {common.TOPIC_TORQUE}'
@@ -246,6 +254,17 @@ class MavlinkBridge(Node):
         except CommandFailed as exc:
             response.success, response.message = False, str(exc)
         return response
+
+    def _reset_loop(self, why):
+        # Wall clock: controller and reference model restart here (t = 0 at the switch): what the
+        # controller adapted before, on the ground or in another mode, is not this loop's, and the
+        # reference would otherwise be seconds into its scenario already. (Lockstep restarts its
+        # flight clock at the switch instead.)
+        from std_msgs.msg import Header
+        msg = Header(frame_id=why)
+        msg.stamp = self.get_clock().now().to_msg()
+        self.pub_reset.publish(msg)
+        self.resets_sent += 1
 
     def _srv_land(self, request, response):
         from fo_control_ros.mavlink.flight import finish

@@ -81,6 +81,9 @@ class ReferenceModelNode(Node):
             self.create_subscription(DiagnosticArray, TOPIC_PLANT_DIAGNOSTICS, self._on_plant_diagnostics,
                                      c.RELIABLE_QOS)
         self.u_hold = np.zeros(3)
+        if self.mode == 'wall':
+            from std_msgs.msg import Header
+            self.create_subscription(Header, c.TOPIC_RESET, self._on_reset, c.RELIABLE_QOS)
         self.j = 0                                    # step of self.model.x_m
         self.window = collections.deque()             # lockstep: (k, ref msg, setpoint msg) published
         self.last_clock_k = -1
@@ -132,6 +135,19 @@ class ReferenceModelNode(Node):
         self.realigned += 1
         self.get_logger().warning(f'plant {"restarted" if known is not None else "running"} since '
                                   f'{(now_ns - start) * 1e-9:.2f} s: reference restarted at its t = 0')
+
+    def _on_reset(self, msg):
+        # The loop restarts at the stamp (the MAVLink bridge at the offboard switch): the model
+        # starts again from its initial state at t = 0 there, caught up to now.
+        start = c.stamp_to_ns(msg.stamp)
+        now_ns = self.get_clock().now().nanoseconds
+        self.model = self._build_model()
+        self.j = 0
+        self.start_ns = start
+        self.start = time.monotonic() - max(0, now_ns - start) * 1e-9
+        self.waiting = False
+        self.realigned += 1
+        self.get_logger().info(f'reset ({msg.frame_id or "requested"}): reference restarted at its t = 0')
 
     def _on_setpoint(self, msg):
         u = self.guard.check('setpoint', c.vector3_array(msg), 3, self.params.value('limit_angle'))
