@@ -125,8 +125,9 @@ def test_controller_and_plant_restarts_recover(ros_context, tmp_path, algorithm=
 
 
 def test_asc_controller_restart_in_lockstep_recovers(ros_context, tmp_path):
-    """Lockstep: the plant waits for the restarted ASC (no drift, no delay), which joins at the
-    live step with a fresh adaptive state and its time from the step's stamp, and tracks again."""
+    """Lockstep: the plant waits for the restarted ASC (no drift, no delay), re-publishing the step
+    with /clock (the new controller's sim clock starts at 0 and would reject t_k as future), and
+    the controller joins at the live step with a fresh adaptive state and tracks again."""
     monitor = Monitor('lockstep', name='fo_test_restart_ls_monitor', context=ros_context, imu=False,
                       torque=False)
     opts = SuiteOptions(mode='lockstep', rate=RATE, algorithm='asc', scenario='thesis_tracking')
@@ -136,6 +137,8 @@ def test_asc_controller_restart_in_lockstep_recovers(ros_context, tmp_path):
         suite.start()
         before = _tracking_again(monitor, 0.0)
         assert before is not None, 'asc does not track in lockstep before any fault'
+        # beyond the 256 steps a controller without /clock accepts: the waiting plant must send it
+        assert monitor.wait_for(lambda m: any(d[3].get('steps', 0) > 4 * RATE for d in m.diagnostics), WAIT)
         with monitor.lock:
             steps_before = max(d[3].get('steps', 0) for d in monitor.diagnostics)
         suite.procs['controller'].send_signal(signal.SIGKILL)

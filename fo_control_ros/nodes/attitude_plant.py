@@ -126,8 +126,8 @@ class AttitudePlantNode(Node):
         self._send()
         return True
 
-    def _send(self):
-        if self.pub_clock is not None and self.k % self.clock_every == 0:
+    def _send(self, clock_too=False):
+        if self.pub_clock is not None and (clock_too or self.k % self.clock_every == 0):
             clock = Clock()
             clock.clock = self._msgs[0].header.stamp
             self.pub_clock.publish(clock)
@@ -240,7 +240,9 @@ class AttitudePlantNode(Node):
                     self._diagnostics()
                     next_diag = sent + diag_period
             elif time.monotonic() - sent >= period:
-                self._send()  # nobody answered step k yet: discovery still going or a message lost
+                # nobody answered step k yet: discovery still going, a message lost, or a restarted
+                # controller that has no /clock yet (it would reject t_k as future): the clock too
+                self._send(clock_too=True)
                 self.republished += 1
                 sent = time.monotonic()
                 period = min(2.0 * period, 8.0 * self.params.value('republish_period'))
