@@ -5,6 +5,7 @@ One suite run serves all checks (starting ROS processes is the expensive part on
 Only behaviour is asserted: the tracking quality and the failsafe's latency in wall-clock mode
 depend on scheduling and are measured by benchmarks/wall_tracking.py and printed here.
 """
+import re
 import signal
 import subprocess
 import time
@@ -82,16 +83,21 @@ def test_wall_clock_hygiene_parameters_failsafe_and_recovery(ros_context, tmp_pa
         with monitor.lock:
             last_att = max(tr for tr, _ in monitor.attitude_recv)
             first_zero = min(tr for tr, _, u in monitor.torque if tr > killed and not np.any(u))
-        assert monitor.wait_for(lambda m: any(lvl == c.LEVEL_ERROR and 'attitude' in msg and 'stale' in msg
+        stale_attitude = lambda msg: re.search(r'attitude stale ([0-9.]+) ms', msg)  # noqa: E731
+        assert monitor.wait_for(lambda m: any(lvl == c.LEVEL_ERROR and stale_attitude(msg)
                                               for tr, lvl, msg, d, _ in m.diagnostics if tr > killed), 10)
         with monitor.lock:
-            fault = [d for tr, lvl, msg, d, _ in monitor.diagnostics if tr > killed and lvl == c.LEVEL_ERROR][0]
+            # the report that names the dead plant's attitude (under load another input may have
+            # gone stale first and opened the failsafe; its reason then lists attitude too)
+            msg, fault = [(msg, d) for tr, lvl, msg, d, _ in monitor.diagnostics
+                          if tr > killed and lvl == c.LEVEL_ERROR and stale_attitude(msg)][0]
+        age_ms = float(stale_attitude(msg).group(1))
         gap = first_zero - last_att
         print(f'failsafe: zero torque {gap * 1e3:.1f} ms after the last attitude (input_timeout '
-              f'{TIMEOUT * 1e3:.0f} ms), detected at data age {fault["failsafe.age_ms"]:.1f} ms')
+              f'{TIMEOUT * 1e3:.0f} ms), reported at data age {age_ms:.1f} ms')
         assert fault['failsafe.active'] == 1.0
         # Never before the data is older than input_timeout (how much later depends on scheduling)
-        assert fault['failsafe.age_ms'] >= TIMEOUT * 1e3, fault['failsafe.age_ms']
+        assert age_ms >= TIMEOUT * 1e3, msg
 
         # -- 5. the plant comes back: control resumes (non-zero torque, fault cleared)
         plant2 = spawn(node_command('attitude_plant', opts, str(tmp_path)), env=suite.env,
