@@ -132,7 +132,8 @@ class BagWriter:
             self._chunk_opened = time.monotonic()
         w.add_message(info['channel_id'], log_time, data, publish_time or log_time)
         info['count'] += 1
-        if self.flush_on_write and w._size and time.monotonic() - self._chunk_opened > self.chunk_interval:
+        if (self.flush_on_write and w._size
+                and time.monotonic() - self._chunk_opened > self.chunk_interval):
             self.flush()
 
     @property
