@@ -122,13 +122,19 @@ def ping_pong(way, n=2000):
     return np.asarray(rtt)
 
 
-def _cpu_seconds(pid):
+def _cpu_seconds(pid, task=None):
+    path = f'/proc/{pid}/stat' if task is None else f'/proc/{pid}/task/{task}/stat'
     try:
-        with open(f'/proc/{pid}/stat') as f:
+        with open(path) as f:
             fields = f.read().rsplit(')', 1)[1].split()
     except OSError:
         return float('nan')
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def _cpu(pid):
+    """(all threads, the Python main thread) CPU seconds of a process; the rest is DDS threads."""
+    return _cpu_seconds(pid), _cpu_seconds(pid, pid)
 
 
 def run_suite(mode, rate, seconds, bag):
@@ -151,7 +157,7 @@ def run_suite(mode, rate, seconds, bag):
         d = c.diagnostics_dict(msg, 'attitude_plant')
         last.update(d)
         seen.append((time.monotonic(), d.get('steps', 0.0),
-                     {n: _cpu_seconds(p.pid) for n, p in suite.procs.items()}))
+                     {n: _cpu(p.pid) for n, p in suite.procs.items()}))
     try:
         node = rclpy.create_node('fo_bench_loop', context=ctx)
         node.create_subscription(DiagnosticArray, TOPIC_PLANT_DIAGNOSTICS, on_diag, c.RELIABLE_QOS)
@@ -177,7 +183,7 @@ def run_suite(mode, rate, seconds, bag):
         (t0, k0, c0), (t1, k1, c1) = running[0], running[-2]
         if k1 > k0:
             rate_steps = (k1 - k0) / (t1 - t0)
-            cpu = {n: (c1[n] - c0[n]) / (k1 - k0) for n in c0}
+            cpu = {n: tuple((b - a) / (k1 - k0) for a, b in zip(c0[n], c1[n])) for n in c0}
     return last, rate_steps, cpu
 
 
@@ -224,8 +230,10 @@ def main(argv=None):
               f'{step_us:.0f} us per step = {step_us / floor["waitset"]:.2f}x the wait-set round trip '
               f'({step_us / floor["executor"]:.2f}x the executor one) (aims >= 2x real time, <= 2x)   [{_load()}]')
         if cpu:
-            print('  CPU per step: ' + ', '.join(f'{k} {v * 1e6:.0f} us' for k, v in cpu.items())
-                  + f'; total {sum(cpu.values()) * 1e6:.0f} us')
+            print('  CPU per step (all threads / Python main thread): '
+                  + ', '.join(f'{k} {v[0] * 1e6:.0f} / {v[1] * 1e6:.0f} us' for k, v in cpu.items())
+                  + f'; total {sum(v[0] for v in cpu.values()) * 1e6:.0f}'
+                  f' / {sum(v[1] for v in cpu.values()) * 1e6:.0f} us')
         counts = bag_counts(bag)
         short = {t: counts.get(t, 0) for t in ('/fo/attitude', '/fo/imu', '/fo/torque_cmd', '/fo/reference', '/fo/setpoint')
                  if counts.get(t, 0) < n}

@@ -76,6 +76,16 @@ class InputGuard(Rejections):
 
     def check(self, name: str, values, size: int | None = None, limit: float | None = None):
         """The data as a float array, or None (counted with its reason)."""
+        if type(values) in (tuple, list) and (size is None or len(values) == size):
+            # the common case, a few floats, without numpy reductions (same accept/reject outcome:
+            # anything unusual falls through to the checks below, which name the reason)
+            try:
+                good = all(math.isfinite(v) and (limit is None or -limit <= v <= limit) for v in values)
+            except TypeError:
+                good = False
+            if good:
+                self.accept(name)
+                return np.array(values, dtype=float)
         try:
             arr = np.asarray(values, dtype=float).reshape(-1)
         except (TypeError, ValueError):
@@ -122,11 +132,12 @@ class InputGuard(Rejections):
         if not self.frame('imu', msg.header.frame_id):
             return None
         o = msg.orientation
-        q = np.array([o.w, o.x, o.y, o.z], dtype=float)
-        if not np.all(np.isfinite(q)):
+        q = (float(o.w), float(o.x), float(o.y), float(o.z))
+        if not all(math.isfinite(v) for v in q):
             return self.reject('imu', 'non_finite', 'orientation')
-        if msg.orientation_covariance[0] != -1.0 and abs(float(np.linalg.norm(q)) - 1.0) > QUATERNION_NORM_TOL:
-            return self.reject('imu', 'bad_quaternion', f'|q| = {float(np.linalg.norm(q)):.3g}')
+        norm = math.hypot(*q)
+        if msg.orientation_covariance[0] != -1.0 and abs(norm - 1.0) > QUATERNION_NORM_TOL:
+            return self.reject('imu', 'bad_quaternion', f'|q| = {norm:.3g}')
         a = msg.angular_velocity
         w = self.check('imu', (a.x, a.y, a.z), 3, limits['rate'])
         if w is None:

@@ -221,7 +221,7 @@ class AttitudePlantNode(Node):
         diag_period = self.params.value('diagnostics_period')
         next_diag = time.monotonic() + diag_period
         self._wait_subscribers(executor)
-        loop = WaitSetLoop(self, executor)
+        loop = WaitSetLoop(self, executor, drain=False)
         if not self._publish_measurement():
             return
         sent = time.monotonic()
@@ -302,7 +302,7 @@ class AttitudePlantNode(Node):
 
     def _spin_quietly(self, executor):
         try:
-            WaitSetLoop(self, executor, max_wait=0.05).spin_until(lambda: self._stop_spinner)
+            WaitSetLoop(self, executor, max_wait=0.05, drain=False).spin_until(lambda: self._stop_spinner)
         except Exception:  # shutdown while stopping
             pass
 

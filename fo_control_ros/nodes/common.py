@@ -81,6 +81,13 @@ def ns_to_stamp(ns: int) -> Time:
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
+def set_stamp(header, ns: int) -> None:
+    """header.stamp = ns in place (no Time object built per message)."""
+    ns = int(ns)
+    stamp = header.stamp
+    stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
+
+
 def step_time_ns(k: int, dt: float) -> int:
     """Stamp of step k (t_k = k dt) in integer nanoseconds; exact for dt in whole nanoseconds."""
     return int(k) * int(round(dt * 1e9))
@@ -362,12 +369,17 @@ def time_contract(params, mode: str, dt: float) -> guards.TimeContract:
 
 # ---------------------------------------------------------------- conversions
 def vector3_msg(stamp_ns: int, values, frame_id: str = FRAME_BODY) -> Vector3Stamped:
-    v = np.asarray(values, dtype=float)
     msg = Vector3Stamped()
-    msg.header.stamp = ns_to_stamp(stamp_ns)
+    set_stamp(msg.header, stamp_ns)
     msg.header.frame_id = frame_id
-    msg.vector.x, msg.vector.y, msg.vector.z = float(v[0]), float(v[1]), float(v[2])
+    v = msg.vector
+    v.x, v.y, v.z = (float(x) for x in values[:3]) if len(values) >= 3 else _three(values)
     return msg
+
+
+def _three(values):
+    v = np.asarray(values, dtype=float)
+    return float(v[0]), float(v[1]), float(v[2])
 
 
 def vector3_array(msg: Vector3Stamped) -> np.ndarray:
@@ -378,7 +390,7 @@ def imu_msg(stamp_ns: int, quaternion_wxyz, body_rates, accel=None, frame_id: st
     q = np.asarray(quaternion_wxyz, dtype=float)
     w = np.asarray(body_rates, dtype=float)
     msg = Imu()
-    msg.header.stamp = ns_to_stamp(stamp_ns)
+    set_stamp(msg.header, stamp_ns)
     msg.header.frame_id = frame_id
     msg.orientation.w, msg.orientation.x = float(q[0]), float(q[1])
     msg.orientation.y, msg.orientation.z = float(q[2]), float(q[3])
@@ -403,7 +415,7 @@ def reference_msg(stamp_ns: int, x_m, u_m=None) -> JointState:
     """x_m channel-interleaved (y_m[0:3], y_m_dot[0:3]); u_m (3,) into effort."""
     x = np.asarray(x_m, dtype=float).reshape(-1)
     msg = JointState()
-    msg.header.stamp = ns_to_stamp(stamp_ns)
+    set_stamp(msg.header, stamp_ns)
     msg.name = list(AXES)
     msg.position = [float(v) for v in x[0:3]]
     msg.velocity = [float(v) for v in x[3:6]]

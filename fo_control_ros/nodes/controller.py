@@ -126,7 +126,10 @@ class ControllerNode(Node):
         self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_attitude, qos)
         self.create_subscription(c.Imu, c.TOPIC_IMU, self._on_imu, qos)
         self.create_subscription(c.JointState, c.TOPIC_REFERENCE, self._on_reference, qos)
-        self.create_subscription(Vector3Stamped, c.TOPIC_SETPOINT, self._on_setpoint, qos)
+        if self.mode == 'wall':
+            # u_m for a reference without effort; in lockstep the reference model's message
+            # always carries u_m, so /fo/setpoint would be one more delivery per step for nothing
+            self.create_subscription(Vector3Stamped, c.TOPIC_SETPOINT, self._on_setpoint, qos)
 
         self.guard = c.InputGuard()
         self.contract = c.time_contract(self.node_params, self.mode, self.dt)
@@ -163,7 +166,7 @@ class ControllerNode(Node):
             # Answer the first step only once every known torque subscriber (the plant, a recorder)
             # is matched, so a recording holds the commands from step 0 on.
             wait_matched(self, self.pub_u, c.TOPIC_TORQUE)
-        WaitSetLoop(self, executor).spin_until(lambda: False)
+        WaitSetLoop(self, executor, drain=False).spin_until(lambda: False)
         return 0
 
     # -- parameters

@@ -21,12 +21,17 @@ WITH_INFO = Subscription.CallbackType.WithMessageInfo
 
 
 class WaitSetLoop:
-    def __init__(self, node, executor, service_period: float = 0.1, max_wait: float = 0.1):
+    def __init__(self, node, executor, service_period: float = 1.0, max_wait: float = 0.1,
+                 drain: bool = True):
         self.node = node
         self.executor = executor
         self.context = node.context
         self.service_period = service_period
         self.max_wait = max_wait
+        # drain: after a wake-up take every queued message (a batching reader: the recorder);
+        # else one message per ready subscription per turn, so no take comes back empty (the
+        # next wait returns at once while more are queued)
+        self.drain = drain
         self._next_service = time.monotonic() + service_period
         self._layout = None
         self._periodic = []          # [next_due, period, fn]
@@ -77,7 +82,7 @@ class WaitSetLoop:
         if not self.context.ok():
             return 0
         self.wakeups += 1
-        n = self.take_all() if self.subs else 0
+        n = (self.take_all() if self.drain else self.take_ready()) if self.subs else 0
         others = ((self.timer_handles and ws.get_ready_entities('timer'))
                   or (self.service_handles and ws.get_ready_entities('service')))
         if others or time.monotonic() >= self._next_service:
@@ -97,6 +102,24 @@ class WaitSetLoop:
                     callback(*got)
                 else:
                     callback(got[0])
+        self.taken += n
+        return n
+
+    def take_ready(self) -> int:
+        """Take one message of each subscription the last wait found ready; run its callback."""
+        n = 0
+        ws = self.ws
+        for i, (handle, msg_type, raw, callback, with_info) in enumerate(self.subs):
+            if not ws.is_ready('subscription', i):
+                continue
+            got = handle.take_message(msg_type, raw)
+            if got is None:
+                continue
+            n += 1
+            if with_info:
+                callback(*got)
+            else:
+                callback(got[0])
         self.taken += n
         return n
 

@@ -97,7 +97,7 @@ class ReferenceModelNode(Node):
         self.get_logger().info(c.summary_line(self.get_name(), p) + f' dt={self.dt:g}s')
 
     def run(self, executor):
-        loop = WaitSetLoop(self, executor)
+        loop = WaitSetLoop(self, executor, drain=False)
         if self.mode == 'wall':
             loop.every(self.dt, self._on_timer)
         loop.spin_until(lambda: False)
