@@ -20,7 +20,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from fo_control_ros import guards
 from fo_control_ros.control.base import ParamSpec
-from fo_control_ros.nodes import common as c
+from fo_control_ros.nodes import cdr, common as c
 from fo_control_ros.nodes.loop import WaitSetLoop, wait_acked
 
 PARAMS = (
@@ -79,7 +79,8 @@ class AttitudePlantNode(Node):
         self.pub_imu = self.create_publisher(c.Imu, c.TOPIC_IMU, qos)
         self.pub_clock = self.create_publisher(Clock, c.TOPIC_CLOCK, c.CLOCK_QOS) if self.mode == 'lockstep' else None
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_PLANT_DIAGNOSTICS, c.RELIABLE_QOS)
-        self.torque_sub = self.create_subscription(Vector3Stamped, c.TOPIC_TORQUE, self._on_torque, qos)
+        self.torque_sub = self.create_subscription(Vector3Stamped, c.TOPIC_TORQUE, self._on_torque, qos,
+                                                   raw=True)
         self.guard = c.InputGuard()
         self.contract = c.time_contract(self.params, self.mode, self.dt)
         self.limits = c.guard_limits(self.params)
@@ -114,8 +115,10 @@ class AttitudePlantNode(Node):
             self.get_logger().error(self.fault + '; stopping')
             return False
         ns = self._stamp_ns()
-        self._msgs = (c.vector3_msg(ns, m.angles),
-                      c.imu_msg(ns, m.quaternion, m.body_rates, getattr(m, 'accel', None)))
+        # serialised here (nodes/cdr.py): no message objects on the loop's path
+        self._msgs = (cdr.vector3_stamped(ns, c.FRAME_BODY, *(float(v) for v in m.angles[:3])),
+                      cdr.imu(ns, c.FRAME_BODY, m.quaternion, m.body_rates, getattr(m, 'accel', None)),
+                      ns)
         if self.mode == 'wall':
             # for the step round trip to the command answering it (noted before sending: the answer
             # may come back on the executor thread before _send returns)
@@ -128,13 +131,12 @@ class AttitudePlantNode(Node):
 
     def _send(self):
         if self.pub_clock is not None and self.k % self.clock_every == 0:
-            clock = Clock()
-            clock.clock = self._msgs[0].header.stamp
-            self.pub_clock.publish(clock)
+            self.pub_clock.publish(cdr.clock(self._msgs[2]))
         self.pub_att.publish(self._msgs[0])
         self.pub_imu.publish(self._msgs[1])
 
-    def _on_torque(self, msg):
+    def _on_torque(self, data):
+        msg = c.view(data, cdr.read_vector3_stamped, Vector3Stamped)
         got = self.guard.torque(msg, self.contract, self.get_clock().now().nanoseconds, self.limits)
         if got is None:
             return  # rejected and counted; keep the last good command

@@ -24,6 +24,7 @@ from fo_control_ros import topics
 from fo_control_ros.topics import AXES, FRAME_BODY, diagnostics_values
 from fo_control_ros import guards, paramfile, validation
 from fo_control_ros.control.base import ParamSpec
+from fo_control_ros.nodes import cdr
 
 # ---------------------------------------------------------------- topics (relative: __ns moves them)
 TOPIC_ATTITUDE = topics.ATTITUDE.name
@@ -384,6 +385,16 @@ def _three(values):
 
 def vector3_array(msg: Vector3Stamped) -> np.ndarray:
     return np.array([msg.vector.x, msg.vector.y, msg.vector.z], dtype=float)
+
+
+def view(data: bytes, reader, msg_type):
+    """A raw subscription's CDR bytes as a message with the ROS attribute paths: the struct
+    decoder of nodes/cdr.py, or rclpy's for what it does not read (e.g. big-endian CDR)."""
+    try:
+        return reader(data)
+    except cdr.CdrError:
+        from rclpy.serialization import deserialize_message
+        return deserialize_message(data, msg_type)
 
 
 def imu_msg(stamp_ns: int, quaternion_wxyz, body_rates, accel=None, frame_id: str = FRAME_BODY) -> Imu:

@@ -34,7 +34,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from fo_control_ros import guards
 from fo_control_ros.control.base import ParamSpec
-from fo_control_ros.nodes import common as c
+from fo_control_ros.nodes import cdr, common as c
 from fo_control_ros.nodes.loop import WaitSetLoop, wait_matched
 from fo_control_ros.topics import CONTROLLER, status_name
 
@@ -123,9 +123,10 @@ class ControllerNode(Node):
         qos = c.stream_qos(self.mode)
         self.pub_u = self.create_publisher(Vector3Stamped, c.TOPIC_TORQUE, qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, c.TOPIC_DIAGNOSTICS, c.RELIABLE_QOS)
-        self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_attitude, qos)
-        self.create_subscription(c.Imu, c.TOPIC_IMU, self._on_imu, qos)
-        self.create_subscription(c.JointState, c.TOPIC_REFERENCE, self._on_reference, qos)
+        # raw: CDR bytes decoded by nodes/cdr.py, no message objects per step
+        self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_attitude, qos, raw=True)
+        self.create_subscription(c.Imu, c.TOPIC_IMU, self._on_imu, qos, raw=True)
+        self.create_subscription(c.JointState, c.TOPIC_REFERENCE, self._on_reference, qos, raw=True)
         if self.mode == 'wall':
             # u_m for a reference without effort; in lockstep the reference model's message
             # always carries u_m, so /fo/setpoint would be one more delivery per step for nothing
@@ -187,19 +188,22 @@ class ControllerNode(Node):
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
-    def _on_attitude(self, msg):
+    def _on_attitude(self, data):
+        msg = c.view(data, cdr.read_vector3_stamped, Vector3Stamped)
         got = self.guard.attitude(msg, self.contract, self._now_ns(), self.limits)
         if got is not None:
             self._store(self.att, got[0], got[1], 'attitude')
             self._try_step(got[0], source='attitude')
 
-    def _on_imu(self, msg):
+    def _on_imu(self, data):
+        msg = c.view(data, cdr.read_imu, c.Imu)
         got = self.guard.imu(msg, self.contract, self._now_ns(), self.limits)
         if got is not None:
             self._store(self.imu, got[0], got[1], 'imu')
             self._try_step(got[0], source='imu')
 
-    def _on_reference(self, msg):
+    def _on_reference(self, data):
+        msg = c.view(data, cdr.read_joint_state, c.JointState)
         got = self.guard.reference(msg, self.contract, self._now_ns(), self.limits)
         if got is None:
             return
@@ -318,7 +322,7 @@ class ControllerNode(Node):
             self._publish_diag(ns)
 
     def _publish_u(self, ns, u):
-        self.pub_u.publish(c.vector3_msg(ns, u))
+        self.pub_u.publish(cdr.vector3_stamped(ns, c.FRAME_BODY, float(u[0]), float(u[1]), float(u[2])))
 
     # -- failsafe
     def _ages(self):

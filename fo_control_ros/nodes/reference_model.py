@@ -28,7 +28,7 @@ from geometry_msgs.msg import Vector3Stamped
 from diagnostic_msgs.msg import DiagnosticArray
 
 from fo_control_ros.control.base import ParamSpec
-from fo_control_ros.nodes import common as c
+from fo_control_ros.nodes import cdr, common as c
 from fo_control_ros.nodes.loop import WaitSetLoop
 
 PARAMS = (
@@ -146,8 +146,11 @@ class ReferenceModelNode(Node):
     def _make(self, stamp_ns: int):
         """Messages for the current step j, then advance the model one step."""
         u_m = self._u_m(self.j)
-        ref = c.reference_msg(stamp_ns, self.model.x_m, u_m)
-        sp = c.vector3_msg(stamp_ns, u_m) if self.pub_sp is not None else None
+        x = np.asarray(self.model.x_m, dtype=float).reshape(-1)
+        # serialised here (nodes/cdr.py); the layout of c.reference_msg
+        ref = cdr.joint_state(stamp_ns, '', c.AXES, x[0:3], x[3:6], u_m[:3])
+        sp = (cdr.vector3_stamped(stamp_ns, c.FRAME_BODY, float(u_m[0]), float(u_m[1]), float(u_m[2]))
+              if self.pub_sp is not None else None)
         self.model.step(u_m)
         self.j += 1
         return ref, sp
@@ -162,7 +165,8 @@ class ReferenceModelNode(Node):
             return
         self._follow_timer.cancel()
         if self.mode == 'lockstep':
-            self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_attitude, self.qos)
+            self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_attitude, self.qos,
+                                     raw=True)
         elif self.waiting:
             self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_first_attitude, self.qos)
 
@@ -186,7 +190,8 @@ class ReferenceModelNode(Node):
         if ref is not None:
             self._publish(ref, sp)
 
-    def _on_attitude(self, msg):
+    def _on_attitude(self, data):
+        msg = c.view(data, cdr.read_vector3_stamped, Vector3Stamped)
         k = int(round(c.stamp_to_ns(msg.header.stamp) / (self.dt * 1e9)))
         lead = self.params.value('lead') if self.scenario is not None else 0
         repeat = k <= self.last_clock_k

@@ -1,0 +1,213 @@
+"""CDR (little-endian XCDR1, what rmw_fastrtps puts on the wire) of the loop's messages, by struct.
+
+The loop nodes publish and take Vector3Stamped, Imu, JointState and Clock as serialised bytes
+(`Publisher.publish(bytes)`, `create_subscription(..., raw=True)`): the generated message classes
+cost a Python object per nested field and, for Imu, three numpy arrays per message, both ways.
+Decoded messages are small read-only views with the attribute paths of the ROS messages
+(msg.header.stamp.sec, msg.vector.x, ...), so the input guards read them unchanged. Other readers
+(recorder, monitor, tools) see ordinary CDR. Doubles are packed bit for bit.
+See docs/ros_loop.md.
+"""
+import struct
+from typing import NamedTuple, Sequence, Tuple
+
+ENCAPSULATION = b'\x00\x01\x00\x00'     # CDR_LE, no options
+
+
+class Stamp(NamedTuple):
+    sec: int
+    nanosec: int
+
+
+class Header(NamedTuple):
+    stamp: Stamp
+    frame_id: str
+
+
+class Vector3(NamedTuple):
+    x: float
+    y: float
+    z: float
+
+
+class Quaternion(NamedTuple):
+    x: float
+    y: float
+    z: float
+    w: float
+
+
+class Vector3StampedView(NamedTuple):
+    header: Header
+    vector: Vector3
+
+
+class ImuView(NamedTuple):
+    header: Header
+    orientation: Quaternion
+    orientation_covariance: Tuple[float, ...]
+    angular_velocity: Vector3
+    angular_velocity_covariance: Tuple[float, ...]
+    linear_acceleration: Vector3
+    linear_acceleration_covariance: Tuple[float, ...]
+
+
+class JointStateView(NamedTuple):
+    header: Header
+    name: Tuple[str, ...]
+    position: Tuple[float, ...]
+    velocity: Tuple[float, ...]
+    effort: Tuple[float, ...]
+
+
+_I32U32 = struct.Struct('<iI')
+_U32 = struct.Struct('<I')
+_D3 = struct.Struct('<3d')
+_IMU_DOUBLES = struct.Struct('<37d')   # quaternion 4, cov 9, rates 3, cov 9, accel 3, cov 9
+_NO_ACCEL_COV = (-1.0,) + (0.0,) * 8   # REP 145: no acceleration estimate
+_ZERO9 = (0.0,) * 9
+
+
+class CdrError(ValueError):
+    pass
+
+
+def _pad(n: int, align: int) -> int:
+    return (-n) % align
+
+
+# -- encoding: body offsets count from the end of the 4-byte encapsulation
+def _header(ns: int, frame_id: str) -> bytearray:
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    name = frame_id.encode() + b'\x00'
+    out = bytearray(ENCAPSULATION)
+    out += _I32U32.pack(sec, nanosec)
+    out += _U32.pack(len(name))
+    out += name
+    return out
+
+
+def _align(out: bytearray, align: int) -> None:
+    out += b'\x00' * _pad(len(out) - 4, align)
+
+
+def vector3_stamped(ns: int, frame_id: str, x: float, y: float, z: float) -> bytes:
+    out = _header(ns, frame_id)
+    _align(out, 8)
+    out += _D3.pack(x, y, z)
+    return bytes(out)
+
+
+def imu(ns: int, frame_id: str, quaternion_wxyz: Sequence[float], rates: Sequence[float],
+        accel: Sequence[float] | None) -> bytes:
+    w, x, y, z = (float(v) for v in quaternion_wxyz[:4])
+    acc = (0.0, 0.0, 0.0) if accel is None else tuple(float(v) for v in accel[:3])
+    out = _header(ns, frame_id)
+    _align(out, 8)
+    out += _IMU_DOUBLES.pack(x, y, z, w, *_ZERO9, *(float(v) for v in rates[:3]), *_ZERO9,
+                             *acc, *(_NO_ACCEL_COV if accel is None else _ZERO9))
+    return bytes(out)
+
+
+def _doubles(out: bytearray, values: Sequence[float]) -> None:
+    _align(out, 4)
+    out += _U32.pack(len(values))
+    if values:
+        _align(out, 8)
+        out += struct.pack(f'<{len(values)}d', *values)
+
+
+def joint_state(ns: int, frame_id: str, names: Sequence[str], position: Sequence[float],
+                velocity: Sequence[float], effort: Sequence[float]) -> bytes:
+    out = _header(ns, frame_id)
+    _align(out, 4)
+    out += _U32.pack(len(names))
+    for n in names:
+        _align(out, 4)
+        b = n.encode() + b'\x00'
+        out += _U32.pack(len(b))
+        out += b
+    for values in (position, velocity, effort):
+        _doubles(out, [float(v) for v in values])
+    return bytes(out)
+
+
+def clock(ns: int) -> bytes:
+    return ENCAPSULATION + _I32U32.pack(*divmod(int(ns), 1_000_000_000))
+
+
+# -- decoding
+def _check(data: bytes) -> None:
+    if len(data) < 4 or data[:2] != ENCAPSULATION[:2]:
+        raise CdrError(f'not little-endian CDR (encapsulation {bytes(data[:4]).hex()})')
+
+
+def _read_header(data: bytes) -> Tuple[Header, int]:
+    """(header, offset after it) with offsets into data (body = data[4:])."""
+    _check(data)
+    try:
+        sec, nanosec = _I32U32.unpack_from(data, 4)
+        (n,) = _U32.unpack_from(data, 12)
+        end = 16 + n
+        if n == 0 or end > len(data):
+            raise CdrError('frame_id runs past the message')
+        frame_id = data[16:end - 1].decode()
+    except (struct.error, UnicodeDecodeError) as exc:
+        raise CdrError(f'bad header: {exc}') from None
+    return Header(Stamp(sec, nanosec), frame_id), end
+
+
+def _aligned(pos: int, align: int) -> int:
+    return pos + _pad(pos - 4, align)
+
+
+def read_vector3_stamped(data: bytes) -> Vector3StampedView:
+    header, pos = _read_header(data)
+    try:
+        return Vector3StampedView(header, Vector3(*_D3.unpack_from(data, _aligned(pos, 8))))
+    except struct.error as exc:
+        raise CdrError(f'bad Vector3Stamped: {exc}') from None
+
+
+def read_imu(data: bytes) -> ImuView:
+    header, pos = _read_header(data)
+    try:
+        d = _IMU_DOUBLES.unpack_from(data, _aligned(pos, 8))
+    except struct.error as exc:
+        raise CdrError(f'bad Imu: {exc}') from None
+    return ImuView(header, Quaternion(*d[0:4]), d[4:13], Vector3(*d[13:16]), d[16:25],
+                   Vector3(*d[25:28]), d[28:37])
+
+
+def read_joint_state(data: bytes) -> JointStateView:
+    header, pos = _read_header(data)
+    try:
+        pos = _aligned(pos, 4)
+        (count,) = _U32.unpack_from(data, pos)
+        pos += 4
+        if count > 64:
+            raise CdrError(f'{count} joint names')
+        names = []
+        for _ in range(count):
+            pos = _aligned(pos, 4)
+            (n,) = _U32.unpack_from(data, pos)
+            if n == 0 or pos + 4 + n > len(data):
+                raise CdrError('joint name runs past the message')
+            names.append(data[pos + 4:pos + 3 + n].decode())
+            pos += 4 + n
+        arrays = []
+        for _ in range(3):
+            pos = _aligned(pos, 4)
+            (count,) = _U32.unpack_from(data, pos)
+            pos += 4
+            if count:
+                pos = _aligned(pos, 8)
+                if pos + 8 * count > len(data):
+                    raise CdrError('array runs past the message')
+                arrays.append(struct.unpack_from(f'<{count}d', data, pos))
+                pos += 8 * count
+            else:
+                arrays.append(())
+    except (struct.error, UnicodeDecodeError) as exc:
+        raise CdrError(f'bad JointState: {exc}') from None
+    return JointStateView(header, tuple(names), *arrays)
