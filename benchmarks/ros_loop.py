@@ -187,12 +187,29 @@ def run_suite(mode, rate, seconds, bag):
     return last, rate_steps, cpu
 
 
-def bag_counts(bag):
+def bag_counts(bag, dt):
+    """Messages per topic, and for each vehicle stream the steps (from header stamps) it lacks."""
     from fo_control_ros.bag.reader import BagReader
-    counts = {}
+    from fo_control_ros.nodes import cdr
+    counts, steps = {}, {}
     for m in BagReader(bag).messages():
         counts[m.topic] = counts.get(m.topic, 0) + 1
-    return counts
+        if m.topic.startswith('/fo/'):
+            stamp = cdr._read_header(m.data)[0].stamp
+            steps.setdefault(m.topic, set()).add(round((stamp.sec * 1e9 + stamp.nanosec) * 1e-9 / dt))
+    return counts, steps
+
+
+def _ranges(missing):
+    out, run = [], []
+    for k in sorted(missing):
+        if run and k != run[-1] + 1:
+            out.append(run)
+            run = []
+        run.append(k)
+    if run:
+        out.append(run)
+    return ', '.join(f'{r[0]}-{r[-1]}' if len(r) > 1 else str(r[0]) for r in out[:5])
 
 
 def start_hogs(n):
@@ -234,11 +251,12 @@ def main(argv=None):
                   + ', '.join(f'{k} {v[0] * 1e6:.0f} / {v[1] * 1e6:.0f} us' for k, v in cpu.items())
                   + f'; total {sum(v[0] for v in cpu.values()) * 1e6:.0f}'
                   f' / {sum(v[1] for v in cpu.values()) * 1e6:.0f} us')
-        counts = bag_counts(bag)
-        short = {t: counts.get(t, 0) for t in ('/fo/attitude', '/fo/imu', '/fo/torque_cmd', '/fo/reference', '/fo/setpoint')
-                 if counts.get(t, 0) < n}
+        counts, steps = bag_counts(bag, 1.0 / args.rate)
+        streams = ('/fo/attitude', '/fo/imu', '/fo/torque_cmd', '/fo/reference', '/fo/setpoint')
+        short = {t: _ranges(set(range(n)) - steps.get(t, set())) for t in streams
+                 if not set(range(n)) <= steps.get(t, set())}
         print(f'  bag: {sum(counts.values())} messages; ' + ', '.join(f'{t} {c}' for t, c in sorted(counts.items()))
-              + (f'; INCOMPLETE {short} (expected {n} each)' if short else f'; every stream has all {n} steps'),
+              + (f'; INCOMPLETE, steps missing: {short}' if short else f'; every stream has all {n} steps'),
               flush=True)
 
         if not args.skip_wall:
