@@ -1,4 +1,6 @@
 """nodes/cdr.py: the struct codec of the loop's messages against rclpy's own (de)serialisation."""
+import struct
+
 import numpy as np
 import pytest
 from geometry_msgs.msg import Vector3Stamped
@@ -77,6 +79,11 @@ def test_bad_bytes_named():
     good = cdr.vector3_stamped(5, 'base_link', 1.0, 2.0, 3.0)
     with pytest.raises(cdr.CdrError, match='Vector3Stamped'):
         cdr.read_vector3_stamped(good[:-4])
-    # what the struct decoder does not read goes to rclpy's (the nodes' fallback)
-    be = bytearray(serialize_message(c.vector3_msg(5, [1.0, 2.0, 3.0])))
-    assert c.view(bytes(be), cdr.read_vector3_stamped, Vector3Stamped).vector.y == 2.0
+    # what the struct decoder does not read (big-endian CDR) goes to rclpy's: the nodes' fallback
+    name = b'base_link\x00'
+    be = b'\x00\x00\x00\x00' + struct.pack('>iI', 3, 4) + struct.pack('>I', len(name)) + name
+    be += b'\x00' * ((4 - len(be)) % 8) + struct.pack('>3d', 1.0, 2.0, 3.0)
+    with pytest.raises(cdr.CdrError):
+        cdr.read_vector3_stamped(be)
+    msg = c.view(be, cdr.read_vector3_stamped, Vector3Stamped)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.vector.y) == (3, 4, 2.0)
