@@ -196,7 +196,8 @@ def bag_counts(bag, dt):
         counts[m.topic] = counts.get(m.topic, 0) + 1
         if m.topic.startswith('/fo/'):
             stamp = cdr._read_header(m.data)[0].stamp
-            steps.setdefault(m.topic, set()).add(round((stamp.sec * 1e9 + stamp.nanosec) * 1e-9 / dt))
+            t = stamp.sec + stamp.nanosec * 1e-9
+            steps.setdefault(m.topic, set()).add(round(t / dt))
     return counts, steps
 
 
@@ -248,7 +249,8 @@ def main(argv=None):
               f'({step_us / floor["executor"]:.2f}x the executor one) (aims >= 2x real time, <= 2x)   [{_load()}]')
         if cpu:
             print('  CPU per step (all threads / Python main thread): '
-                  + ', '.join(f'{k} {v[0] * 1e6:.0f} / {v[1] * 1e6:.0f} us' for k, v in cpu.items())
+                  + ', '.join(f'{k} {v[0] * 1e6:.0f} / {v[1] * 1e6:.0f} us'
+                              for k, v in cpu.items())
                   + f'; total {sum(v[0] for v in cpu.values()) * 1e6:.0f}'
                   f' / {sum(v[1] for v in cpu.values()) * 1e6:.0f} us')
         counts, steps = bag_counts(bag, 1.0 / args.rate)
@@ -256,7 +258,8 @@ def main(argv=None):
         short = {t: _ranges(set(range(n)) - steps.get(t, set())) for t in streams
                  if not set(range(n)) <= steps.get(t, set())}
         print(f'  bag: {sum(counts.values())} messages; ' + ', '.join(f'{t} {c}' for t, c in sorted(counts.items()))
-              + (f'; INCOMPLETE, steps missing: {short}' if short else f'; every stream has all {n} steps'),
+              + (f'; INCOMPLETE, steps missing: {short}' if short
+                 else f'; every stream has all {n} steps'),
               flush=True)
 
         if not args.skip_wall:

@@ -80,7 +80,8 @@ class InputGuard(Rejections):
             # the common case, a few floats, without numpy reductions (same accept/reject outcome:
             # anything unusual falls through to the checks below, which name the reason)
             try:
-                good = all(math.isfinite(v) and (limit is None or -limit <= v <= limit) for v in values)
+                good = all(math.isfinite(v) and (limit is None or -limit <= v <= limit)
+                           for v in values)
             except TypeError:
                 good = False
             if good:

@@ -50,7 +50,8 @@ def test_joint_state_both_ways(n):
         r = cdr.read_joint_state(serialize_message(msg))
         assert r.name == c.AXES and r.position == tuple(x[:3]) and r.velocity == tuple(x[3:])
         assert r.effort == (() if u is None else tuple(u)) and r.header.frame_id == 'f' * n
-        ours = cdr.joint_state(7 * 10**9 + n, 'f' * n, c.AXES, x[:3], x[3:], [] if u is None else u)
+        ours = cdr.joint_state(7 * 10**9 + n, 'f' * n, c.AXES, x[:3], x[3:],
+                               [] if u is None else u)
         assert deserialize_message(ours, JointState) == msg
     # empty arrays between full ones, names of every length (alignment)
     m = JointState()
@@ -60,8 +61,8 @@ def test_joint_state_both_ways(n):
     r = cdr.read_joint_state(serialize_message(m))
     assert r.name == ('a' * n, 'bb') and r.position == () and r.velocity == (1.0,) * n
     assert r.effort == (2.0,)
-    assert deserialize_message(cdr.joint_state(0, m.header.frame_id, r.name, [], r.velocity, r.effort),
-                               JointState) == m
+    ours = cdr.joint_state(0, m.header.frame_id, r.name, [], r.velocity, r.effort)
+    assert deserialize_message(ours, JointState) == m
 
 
 def test_clock():

@@ -79,8 +79,8 @@ class AttitudePlantNode(Node):
         self.pub_imu = self.create_publisher(c.Imu, c.TOPIC_IMU, qos)
         self.pub_clock = self.create_publisher(Clock, c.TOPIC_CLOCK, c.CLOCK_QOS) if self.mode == 'lockstep' else None
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_PLANT_DIAGNOSTICS, c.RELIABLE_QOS)
-        self.torque_sub = self.create_subscription(Vector3Stamped, c.TOPIC_TORQUE, self._on_torque, qos,
-                                                   raw=True)
+        self.torque_sub = self.create_subscription(Vector3Stamped, c.TOPIC_TORQUE, self._on_torque,
+                                                   qos, raw=True)
         self.guard = c.InputGuard()
         self.contract = c.time_contract(self.params, self.mode, self.dt)
         self.limits = c.guard_limits(self.params)
@@ -117,7 +117,8 @@ class AttitudePlantNode(Node):
         ns = self._stamp_ns()
         # serialised here (nodes/cdr.py): no message objects on the loop's path
         self._msgs = (cdr.vector3_stamped(ns, c.FRAME_BODY, *(float(v) for v in m.angles[:3])),
-                      cdr.imu(ns, c.FRAME_BODY, m.quaternion, m.body_rates, getattr(m, 'accel', None)),
+                      cdr.imu(ns, c.FRAME_BODY, m.quaternion, m.body_rates,
+                              getattr(m, 'accel', None)),
                       ns)
         if self.mode == 'wall':
             # for the step round trip to the command answering it (noted before sending: the answer
@@ -304,7 +305,8 @@ class AttitudePlantNode(Node):
 
     def _spin_quietly(self, executor):
         try:
-            WaitSetLoop(self, executor, max_wait=0.05, drain=False).spin_until(lambda: self._stop_spinner)
+            loop = WaitSetLoop(self, executor, max_wait=0.05, drain=False)
+            loop.spin_until(lambda: self._stop_spinner)
         except Exception:  # shutdown while stopping
             pass
 

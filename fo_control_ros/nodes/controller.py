@@ -124,9 +124,11 @@ class ControllerNode(Node):
         self.pub_u = self.create_publisher(Vector3Stamped, c.TOPIC_TORQUE, qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, c.TOPIC_DIAGNOSTICS, c.RELIABLE_QOS)
         # raw: CDR bytes decoded by nodes/cdr.py, no message objects per step
-        self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_attitude, qos, raw=True)
+        self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_attitude, qos,
+                                 raw=True)
         self.create_subscription(c.Imu, c.TOPIC_IMU, self._on_imu, qos, raw=True)
-        self.create_subscription(c.JointState, c.TOPIC_REFERENCE, self._on_reference, qos, raw=True)
+        self.create_subscription(c.JointState, c.TOPIC_REFERENCE, self._on_reference, qos,
+                                 raw=True)
         if self.mode == 'wall':
             # u_m for a reference without effort; in lockstep the reference model's message
             # always carries u_m, so /fo/setpoint would be one more delivery per step for nothing
@@ -322,7 +324,8 @@ class ControllerNode(Node):
             self._publish_diag(ns)
 
     def _publish_u(self, ns, u):
-        self.pub_u.publish(cdr.vector3_stamped(ns, c.FRAME_BODY, float(u[0]), float(u[1]), float(u[2])))
+        self.pub_u.publish(cdr.vector3_stamped(ns, c.FRAME_BODY, float(u[0]), float(u[1]),
+                                               float(u[2])))
 
     # -- failsafe
     def _ages(self):

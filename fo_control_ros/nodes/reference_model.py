@@ -149,7 +149,7 @@ class ReferenceModelNode(Node):
         x = np.asarray(self.model.x_m, dtype=float).reshape(-1)
         # serialised here (nodes/cdr.py); the layout of c.reference_msg
         ref = cdr.joint_state(stamp_ns, '', c.AXES, x[0:3], x[3:6], u_m[:3])
-        sp = (cdr.vector3_stamped(stamp_ns, c.FRAME_BODY, float(u_m[0]), float(u_m[1]), float(u_m[2]))
+        sp = (cdr.vector3_stamped(stamp_ns, c.FRAME_BODY, *(float(v) for v in u_m[:3]))
               if self.pub_sp is not None else None)
         self.model.step(u_m)
         self.j += 1
