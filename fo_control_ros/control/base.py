@@ -110,6 +110,10 @@ COMMON_PARAMS = (
     ParamSpec('deadzone_gain', [2.0, 2.0, 2.0], 'adaptation gain of the dead-zone estimates (1/(rad s)); the break '
               'point rate is this times the axis torque limit', 0.0, 1e6),
     ParamSpec('deadzone_rate_weight', 0.2, 'error signal of the dead-zone update: e + this * e_dot (s)', 0.0, 10.0),
+    ParamSpec('gyro_bias_estimate', False, 'online gyro-bias estimate (complementary filter of the measured '
+              'attitude against the integrated rate, robust/gyro_bias.py); the law gets the corrected rate',
+              runtime=False),
+    ParamSpec('gyro_bias_tau', 0.25, 'time constant of the gyro-bias estimate (s)', 1e-3, 1e4, runtime=False),
     ParamSpec('dob', 'none', "disturbance observer on the Euler-rate channel (source 000 eqs 26-27, 55): 'none', "
               "'integer', 'fractional' (order dob_order) or 'variable' (order dob_order + (1 - dob_order) e^(-t/1 s))",
               choices=('none', 'integer', 'fractional', 'variable'), runtime=False),
@@ -320,6 +324,7 @@ class Controller:
         if math.isfinite(t + sum(yl) + sum(rl) + sum(xl) + sum(ul)):
             y_true = yl
             if opts is not None:
+                rl = opts.correct_rates(yl, rl)             # gyro-bias estimate
                 yl = opts.error_transform(t, yl, xl)        # prescribed performance: the law's y
             res = self._step(t, yl, rl, xl, ul)      # None: the law itself produced a non-finite value
         if res is None or not math.isfinite(sum(res[0])):

@@ -16,7 +16,10 @@ Per sample, around the law (control/base.py, Controller._step_lists):
    robust/deadzone_inverse.py): after the saturation, the command is v = DI(u) with estimated
    slopes and break points, updated with the error signal s = -(e + deadzone_rate_weight e_dot)
    (a positive e asks for more torque, so the estimate of the break point grows).
-Diagnostics: 'dob.<axis>' (J d_hat, N m), 'dz_v.<axis>' (command after the adaptive inverse),
+4. gyro-bias estimate (gyro_bias_estimate: true; robust/gyro_bias.py): before everything else,
+   the measured rate is replaced by r - b_hat, b_hat from a complementary filter of the measured
+   attitude against the integrated rate (time constant gyro_bias_tau).
+Diagnostics: 'gyro_bias.<axis>' (b_hat, rad/s), 'dob.<axis>' (J d_hat, N m), 'dz_v.<axis>' (command after the adaptive inverse),
 'dz_br.<axis>', 'dz_bl.<axis>' (estimated break points), 'ppf_e.<axis>' (error the law sees).
 """
 import math
@@ -35,6 +38,11 @@ class Options:
         self.J = list(vs.inertia)
         self.lim = np.array(ctrl._lim)
         self.keys = ()
+        self.gbe = None
+        if q['gyro_bias_estimate']:
+            from fo_control_ros.robust.gyro_bias import GyroBiasEstimator
+            self.gbe = GyroBiasEstimator(q['gyro_bias_tau'], self.dt)
+            self.keys += tuple('gyro_bias.' + a for a in AXES)
         self.pf = None
         if q['ppf']:
             from fo_control_ros.robust.ppf import PerformanceFunction
@@ -82,6 +90,13 @@ class Options:
             self.dob.reset()
         if self.dzi is not None:
             self.dzi.reset()
+        if self.gbe is not None:
+            self.gbe.reset()
+
+    def correct_rates(self, yl, rl):
+        if self.gbe is None:
+            return rl
+        return self.gbe.step(yl, rl)
 
     def _time(self, t):
         if self._t0 is None:
@@ -106,6 +121,9 @@ class Options:
 
     def after_output(self, t, u, yl, rl, xl, vals):
         """u: the saturated (and fixed-inverse) command; returns the command sent; appends diagnostics."""
+        if self.gbe is not None:
+            self.gbe.commit()
+            vals += self.gbe.bias
         if self.pf is not None:
             vals += self._ppf_e
         if self.dob is not None:
@@ -128,7 +146,7 @@ class Options:
 def configure_options(ctrl):
     """Set ctrl._opts (None when no option is on) and ctrl._opt_keys."""
     q = ctrl.q
-    if not (q['ppf'] or q['dob'] != 'none' or q['deadzone_adaptive']):
+    if not (q['ppf'] or q['dob'] != 'none' or q['deadzone_adaptive'] or q['gyro_bias_estimate']):
         ctrl._opts, ctrl._opt_keys = None, ()
         return
     old = getattr(ctrl, '_opts', None)
