@@ -20,7 +20,7 @@ streaming Riemann-Liouville integral I^alpha of the same integrand.
 
 Drift protection (all off in the code defaults, on in the shipped files, see docs/robustness.md):
 leak_to 'initial' makes the sigma term -sigma (K_I - K_I(0)); emod_<g> adds the e-modification
--emod |w_j| (K_I - K_target); dead_band stops the Gamma_I term while |w_j| is inside the band.
+-emod |w_j| (K_I - K_target); dead_band stops the Gamma_I term while |w_j| is inside the band (dead_band_freeze: the leak too).
 
 Gain bounds (projection): if |K_I[j,c]| has reached gain_bound[c] and the integrand pushes it
 further out, the integrand is set to 0 for that sample, and K_I is clipped to the bound; any
@@ -69,6 +69,8 @@ def gain_specs(groups, gp, gi, sigma=None, k0=None, bound=None):
                   "'initial' (K_I is pulled back to K_I(0), the nominal stabilising gains)", choices=('zero', 'initial')),
         ParamSpec('dead_band', [0.0, 0.0, 0.0], 'no adaptation of K_I while |w| (the adaptation signal) is below '
                   'this per axis (rad)', 0.0, 1e3),
+        ParamSpec('dead_band_freeze', False, 'inside the dead band also stop the sigma / e-modification leak, '
+                  'so K_I is held (the dead-zone modification of Ioannou and Sun, sec. 8.5.4)'),
     ]
     return tuple(out)
 
@@ -128,6 +130,7 @@ class DecentralisedAdaptive(Controller):
         # drift protection (control/adaptive.py docstring): leak target, e-modification, dead band
         self._em = [p['emod_' + g][i] for g, i in comps]
         self._db = list(p['dead_band'])
+        self._freeze = 0.0 if p['dead_band_freeze'] else 1.0    # leak factor inside the band
         self._kt = list(self._k0) if p['leak_to'] == 'initial' else [0.0] * len(comps)
         self._robust = any(self._em) or any(self._db) or any(self._kt)
         self._bmin = min(self._bnd)
@@ -267,13 +270,15 @@ class DecentralisedAdaptive(Controller):
         Ioannou and Kokotovic 1983) and e-modification (Narendra and Annaswamy 1987) leak toward
         K_T = K_I(0) when leak_to is 'initial' (the nominal gains are the safe ones), else 0."""
         nc = self._nc
-        aw, on = [], []
+        aw, on, lk = [], [], []
         for j in range(3):
             a = abs(w[j])
             aw += [a] * nc
-            on += [0.0 if a < self._db[j] else 1.0] * nc
-        return [o * g * x - (sg + em * a) * (k - kt) for o, g, x, sg, em, a, k, kt
-                in zip(on, self._gi, wr, self._sig, self._em, aw, kI, self._kt)]
+            inside = a < self._db[j]
+            on += [0.0 if inside else 1.0] * nc
+            lk += [self._freeze if inside else 1.0] * nc
+        return [o * g * x - q * (sg + em * a) * (k - kt) for o, q, g, x, sg, em, a, k, kt
+                in zip(on, lk, self._gi, wr, self._sig, self._em, aw, kI, self._kt)]
 
     def _after_output(self, v):
         self._kI = self._kI_pending
