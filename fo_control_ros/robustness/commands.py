@@ -10,7 +10,20 @@ def register(sub):
     p.add_argument('--duration', type=float, default=None, help='seconds per cell (default 20, quick 4)')
     p.add_argument('--variants', default=None,
                    help='comma list of variants, e.g. dsac,pid,asc+dob (default: the five controllers)')
+    p.add_argument('--perturbations', default=None,
+                   help='comma list of single perturbations (default: all), e.g. dead_zone,gyro_noise_bias')
+    p.add_argument('--models', default=None, help='comma list of actuator models: ideal, full (default both)')
+    p.add_argument('--maneuvers', default=None, help='comma list of maneuvers: thesis, hard (default both)')
+    p.add_argument('--no-combined', action='store_true', help='skip the combined worst pairs')
     p.set_defaults(func=_run)
+
+
+def _pick(text, accepted, what):
+    out = [x for x in text.split(',') if x]
+    bad = [x for x in out if x not in accepted]
+    if bad or not out:
+        raise ValueError(f'--{what} {text!r} refused; accepted: a comma list of {", ".join(accepted)}')
+    return tuple(out)
 
 
 def _run(args):
@@ -24,6 +37,15 @@ def _run(args):
     if args.variants:
         plan['variants'] = [{'controller': v.split('+')[0], 'options': v.split('+')[1:]}
                             for v in args.variants.split(',') if v]
+    from fo_control_ros.robustness.cells import SINGLE
+    if args.perturbations:
+        plan['perturbations'] = _pick(args.perturbations, SINGLE, 'perturbations')
+    if args.models:
+        plan['models'] = _pick(args.models, ('ideal', 'full'), 'models')
+    if args.maneuvers:
+        plan['maneuvers'] = _pick(args.maneuvers, ('thesis', 'hard'), 'maneuvers')
+    if args.no_combined:
+        plan['combined'] = False
     if args.workers < 1:
         raise ValueError(f'--workers = {args.workers} refused; accepted: an integer >= 1')
     records = run_table(plan, workers=args.workers, log=lambda m: print(m, flush=True))
