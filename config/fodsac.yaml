@@ -14,6 +14,9 @@
 #   unstable end for this plant). Measured (full actuators, thesis references, 8 s): 20 / 30 ms input delay
 #   RMS 6.0e-3 / 8.9e-3 rad with no saturation, where the unprotected thesis set limit-cycles at the torque limit
 #   (RMS 3.7e-2 / 5.3e-2, 56 % / 79 % saturated; K_Ie ran to 158); nominal RMS 3.3e-4 (6.6e-4 unprotected).
+# GYRO BIAS: gyro_bias_estimate on (docs/robustness.md section 3b): the bias enters y = a + a_dot directly.
+# STRONGER LEAK (sigma 0.3 for every group) cuts the 60 s gain drift 9x but costs accuracy on the dead zone
+#   and fast references (measured, docs/robustness.md section 7); not the default.
 controller:
   ros__parameters:
     algorithm: fodsac
@@ -115,6 +118,10 @@ controller:
     deadzone_gain: [2.0, 2.0, 2.0]
     # error signal of the dead-zone update: e + this * e_dot (s) a number in [0, 10]
     deadzone_rate_weight: 0.2
+    # online gyro-bias estimate (complementary filter of the measured attitude against the integrated rate, robust/gyro_bias.py); the law gets the corrected rate (construction only)
+    gyro_bias_estimate: true
+    # time constant of the gyro-bias estimate (s) a number in [0.001, 10000] (construction only)
+    gyro_bias_tau: 0.25
     # disturbance observer on the Euler-rate channel (source 000 eqs 26-27, 55): 'none', 'integer', 'fractional' (order dob_order) or 'variable' (order dob_order + (1 - dob_order) e^(-t/1 s)) one of 'none', 'integer', 'fractional', 'variable' (construction only)
     dob: none
     # DOB gain c per axis (rad/s): bandwidth of the estimate a list of 3 numbers in [0.001, 10000] (construction only)

@@ -5,6 +5,7 @@
 # For reference, PX4's default normalised gains mapped to torque by the torque limit
 # (rate_p = 0.15 L, rate_i = 0.2 L, rate_d = 0.003 L, int limit 0.3 L) track worse on this vehicle
 # (yaw RMS ~ 1.4e-3 rad) and were not used.
+# GYRO BIAS: gyro_bias_estimate on (docs/robustness.md section 3b), as an autopilot's attitude estimator does.
 controller:
   ros__parameters:
     algorithm: pid
@@ -50,6 +51,10 @@ controller:
     deadzone_gain: [2.0, 2.0, 2.0]
     # error signal of the dead-zone update: e + this * e_dot (s) a number in [0, 10]
     deadzone_rate_weight: 0.2
+    # online gyro-bias estimate (complementary filter of the measured attitude against the integrated rate, robust/gyro_bias.py); the law gets the corrected rate (construction only)
+    gyro_bias_estimate: true
+    # time constant of the gyro-bias estimate (s) a number in [0.001, 10000] (construction only)
+    gyro_bias_tau: 0.25
     # disturbance observer on the Euler-rate channel (source 000 eqs 26-27, 55): 'none', 'integer', 'fractional' (order dob_order) or 'variable' (order dob_order + (1 - dob_order) e^(-t/1 s)) one of 'none', 'integer', 'fractional', 'variable' (construction only)
     dob: none
     # DOB gain c per axis (rad/s): bandwidth of the estimate a list of 3 numbers in [0.001, 10000] (construction only)

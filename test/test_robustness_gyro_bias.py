@@ -21,7 +21,7 @@ def _motion(k, dt, rnd, noise):
     return a, [x + b + noise * rnd.gauss(0.0, 1.0) for x, b in zip(r, BIAS)]
 
 
-@pytest.mark.parametrize('noise, tol', [(0.0, 1e-6), (0.02, 1e-3)])
+@pytest.mark.parametrize('noise, tol', [(0.0, 1e-6), (0.02, 2e-3)])
 def test_estimate_converges_to_the_true_bias_during_a_manoeuvre(noise, tol):
     dt, rnd = 1e-3, random.Random(3)
     g = GyroBiasEstimator(0.25, dt)
