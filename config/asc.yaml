@@ -127,12 +127,18 @@ controller:
     leak_to: zero
     # no adaptation of K_I while |w| (the adaptation signal) is below this per axis (rad) a list of 3 numbers in [0, 1000]
     dead_band: [0.0, 0.0, 0.0]
+    # inside the dead band also stop the sigma / e-modification leak, so K_I is held (the dead-zone modification of Ioannou and Sun, sec. 8.5.4)
+    dead_band_freeze: false
     # adaptive smooth dead-zone inverse (source 003 eqs 4-12, update eq. 28): slopes and break points estimated online from deadzone_m_*/b_* as initial guesses true or false (construction only)
     deadzone_adaptive: false
     # adaptation gain of the dead-zone estimates (1/(rad s)); the break point rate is this times the axis torque limit a list of 3 numbers in [0, 1e+06]
     deadzone_gain: [2.0, 2.0, 2.0]
     # error signal of the dead-zone update: e + this * e_dot (s) a number in [0, 10]
     deadzone_rate_weight: 0.2
+    # online gyro-bias estimate (complementary filter of the measured attitude against the integrated rate, robust/gyro_bias.py); the law gets the corrected rate (construction only)
+    gyro_bias_estimate: false
+    # time constant of the gyro-bias estimate (s) a number in [0.001, 10000] (construction only)
+    gyro_bias_tau: 0.25
     # disturbance observer on the Euler-rate channel (source 000 eqs 26-27, 55): 'none', 'integer', 'fractional' (order dob_order) or 'variable' (order dob_order + (1 - dob_order) e^(-t/1 s)) one of 'none', 'integer', 'fractional', 'variable' (construction only)
     dob: none
     # DOB gain c per axis (rad/s): bandwidth of the estimate a list of 3 numbers in [0.001, 10000] (construction only)

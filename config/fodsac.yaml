@@ -112,6 +112,8 @@ controller:
     leak_to: initial
     # no adaptation of K_I while |w| (the adaptation signal) is below this per axis (rad) a list of 3 numbers in [0, 1000]
     dead_band: [0.0, 0.0, 0.0]
+    # inside the dead band also stop the sigma / e-modification leak, so K_I is held (the dead-zone modification of Ioannou and Sun, sec. 8.5.4)
+    dead_band_freeze: false
     # adaptive smooth dead-zone inverse (source 003 eqs 4-12, update eq. 28): slopes and break points estimated online from deadzone_m_*/b_* as initial guesses true or false (construction only)
     deadzone_adaptive: false
     # adaptation gain of the dead-zone estimates (1/(rad s)); the break point rate is this times the axis torque limit a list of 3 numbers in [0, 1e+06]

@@ -123,3 +123,11 @@ def test_bad_tuning_file_refused_with_key(tmp_path):
         assert key in str(e.value), str(e.value)
     with pytest.raises(ConfigError, match='trials'):
         tuning_from_dict(dict(base, trials=0))
+
+
+def test_tuned_file_numbers_read_back_as_numbers():
+    import yaml
+    from fo_control_ros.campaign.tune import _flow
+    v = [1e-06, 2.5e-12, 0.3, 100.0, 1e20]
+    assert yaml.safe_load(_flow(v)) == v
+    assert yaml.safe_load(_flow(1e-06)) == 1e-06

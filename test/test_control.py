@@ -53,7 +53,8 @@ def thesis_dsac_reference(params, dt, seq):
 def test_dsac_matches_the_thesis_matrix_form():
     p = load_params('dsac')
     # the thesis law itself: leak toward 0 (eq. 1.57), zero initial gains, no active projection
-    p.update(leak_to='zero', k_i0_e=[0.0] * 3, gain_bound_e=[1e3] * 3, gain_bound_x=[1e3] * 6, gain_bound_u=[1e3] * 3, sigma_e=[0.3, 0.2, 0.1], sigma_x=[0.05] * 6, sigma_u=[0.5, 0.5, 0.5], torque_limit=[1e3] * 3)
+    p.update(leak_to='zero', k_i0_e=[0.0] * 3, gain_bound_e=[1e3] * 3, gain_bound_x=[1e3] * 6, gain_bound_u=[1e3] * 3, sigma_e=[0.3, 0.2, 0.1], sigma_x=[0.05] * 6, sigma_u=[0.5, 0.5, 0.5], torque_limit=[1e3] * 3,
+             gyro_bias_estimate=False)
     seq = samples(400)
     ref = thesis_dsac_reference(p, 1e-3, seq)
     c = make_controller('dsac', p)
@@ -67,7 +68,8 @@ def test_dsac_matches_the_thesis_matrix_form():
 
 def test_sac_matches_full_matrix_law():
     p = load_params('sac')
-    p.update(leak_to='zero', k_i0_e=[0.0] * 3, gain_bound_e=[1e3] * 3, gain_bound_x=[1e3] * 6, gain_bound_u=[1e3] * 3, torque_limit=[1e3] * 3, sigma_e=[0.1] * 3)
+    p.update(leak_to='zero', k_i0_e=[0.0] * 3, gain_bound_e=[1e3] * 3, gain_bound_x=[1e3] * 6, gain_bound_u=[1e3] * 3, torque_limit=[1e3] * 3, sigma_e=[0.1] * 3,
+             gyro_bias_estimate=False)
     seq = samples(300, seed=5)
     GP = np.array(p['gamma_p_e'] + p['gamma_p_x'] + p['gamma_p_u'])
     GI = np.array(p['gamma_i_e'] + p['gamma_i_x'] + p['gamma_i_u'])
@@ -230,10 +232,15 @@ def test_config_files_hold_every_parameter_and_match_code_defaults():
         p = load_params(name)
         assert set(p) == {s.name for s in cls.PARAMS}, name
         if name in ('asc', 'pid'):
-            assert make_controller(name).params() == make_controller(name, defaults='code').params()
+            shipped = make_controller(name).params()
+            # the PID file adds the gyro-bias estimate (docs/robustness.md, section 3b)
+            assert shipped.pop('gyro_bias_estimate') == (name == 'pid')
+            code = make_controller(name, defaults='code').params()
+            assert code.pop('gyro_bias_estimate') is False and shipped == code
         else:       # the shipped DSAC-family files add drift protection to the thesis set (docs/robustness.md)
             p = load_params(name)
             assert p['leak_to'] == 'initial' and p['gain_bound_e'] == [0.3, 0.3, 0.6], name
+            assert p['gyro_bias_estimate'] is True, name
     thesis = load_params('dsac')
     assert thesis['output'] == 'angle_plus_rate' and thesis['pfc'] == 'none'
     assert thesis['gamma_p_e'] == [1.0] * 3 and thesis['gamma_p_x'] == [1.0] * 6

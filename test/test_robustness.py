@@ -164,3 +164,16 @@ def test_robustness_quick_command_writes_the_table(tmp_path):
         rows = list(csv.DictReader(f))
     assert len(rows) == len(recs) and float(rows[0]['ratio']) == pytest.approx(recs[0]['ratio'], rel=1e-5)
     assert (tmp_path / 'robustness.png').read_bytes()[:4] == b'\x89PNG'
+
+
+def test_robustness_command_runs_a_subset_and_refuses_unknown_names(tmp_path, capsys):
+    from fo_control_ros.cli import main
+    args = ['robustness', '--quick', '--workers', '1', '--duration', '2', '--variants', 'pid', '--models', 'ideal',
+            '--perturbations', 'dead_zone', '--no-combined', '--output', str(tmp_path)]
+    assert main(args) == 0
+    recs = json.loads((tmp_path / 'robustness.json').read_text())
+    assert {(r['model'], r['maneuver'], r['perturbation']) for r in recs} == {('ideal', 'hard', 'nominal'),
+                                                                               ('ideal', 'hard', 'dead_zone')}
+    for flag, bad in (('--perturbations', 'dead_zone,wind'), ('--models', 'exact'), ('--maneuvers', 'loop')):
+        assert main(['robustness', '--quick', flag, bad, '--output', str(tmp_path)]) != 0
+        assert f'{flag} {bad!r} refused' in capsys.readouterr().err

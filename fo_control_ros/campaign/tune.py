@@ -376,10 +376,16 @@ def write_best(tuning, label, study, outdir, storage) -> dict:
     return summary
 
 
+def _num(x) -> str:
+    # YAML 1.1 (PyYAML) reads '1e-06' as a string: the mantissa needs a dot
+    s = f'{float(x):.9g}'
+    return s.replace('e', '.0e') if 'e' in s and '.' not in s else s
+
+
 def _flow(v) -> str:
     if isinstance(v, list):
-        return '[' + ', '.join(f'{float(x):.9g}' for x in v) + ']'
-    return f'{float(v):.9g}' if isinstance(v, float) else json.dumps(v)
+        return '[' + ', '.join(_num(x) for x in v) + ']'
+    return _num(v) if isinstance(v, float) else json.dumps(v)
 
 
 def _param_file_text(ctrl, params, header) -> str:
