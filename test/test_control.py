@@ -236,7 +236,10 @@ def test_config_files_hold_every_parameter_and_match_code_defaults():
             # the PID file adds the gyro-bias estimate (docs/robustness.md, section 3b)
             assert shipped.pop('gyro_bias_estimate') == (name == 'pid')
             code = make_controller(name, defaults='code').params()
-            assert code.pop('gyro_bias_estimate') is False and shipped == code
+            assert code.pop('gyro_bias_estimate') is False
+            if name == 'asc':   # the ASC file bounds its proportional gains (docs/safety.md)
+                assert shipped.pop('gain_bound_p') == [20.0] * 3 and code.pop('gain_bound_p') == [1e9] * 3
+            assert shipped == code
         else:       # the shipped DSAC-family files add drift protection to the thesis set (docs/robustness.md)
             p = load_params(name)
             assert p['leak_to'] == 'initial' and p['gain_bound_e'] == [0.3, 0.3, 0.6], name
