@@ -42,9 +42,11 @@ TOPIC_RESET = topics.RESET.name
 SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                         reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
 # Lockstep streams: every step's message must arrive (a lost one would stall the handshake until the
-# re-publish), so reliable. The handshake bounds what is in flight to a few steps; the depth of 100
-# lets a slower subscriber (recorder, monitor) lag that far behind without losing samples.
-LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+# re-publish), so reliable. The handshake bounds what is in flight to a few steps, but a reliable
+# KEEP_LAST writer drops what a slower subscriber (recorder, monitor) has not acknowledged once its
+# history is full: 1000 samples (1 s at 1 kHz) let it lag that far behind without a loss (100 lost
+# steps under two CPU hogs).
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                           reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 # Diagnostics, state, parameters.
 RELIABLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,

@@ -61,6 +61,10 @@ NODE_PARAMS = (
               1e-6, 1e3),
     ParamSpec('gain_limit', 1e6, 'diagnostics ERROR when any adaptive gain |K| exceeds this (diverging)',
               1.0, 1e300),
+    ParamSpec('wait_subscribers', 0, 'lockstep: answer the first step only once /fo/torque_cmd has this many '
+              'matched subscribers (the plant and a recorder: 2), besides every one the graph shows; a '
+              'recorder whose participant this node has not discovered yet is not in the graph',
+              0, 100, runtime=False),
     ParamSpec('restart_gap', 1.0, 'wall: after a failsafe longer than this (s) the controller resets its '
               'adaptive state and restarts its time from the live measurement', 0.0, 3600.0),
 ) + c.guard_specs()
@@ -170,7 +174,14 @@ class ControllerNode(Node):
         if self.mode == 'lockstep':
             # Answer the first step only once every known torque subscriber (the plant, a recorder)
             # is matched, so a recording holds the commands from step 0 on.
-            wait_matched(self, self.pub_u, c.TOPIC_TORQUE)
+            want = self.node_params.value('wait_subscribers')
+            # a named count (the suite's, with a recorder) is worth a long wait; the graph's own
+            # count only a short one (a subscriber that never matches must not hold the loop)
+            if not wait_matched(self, self.pub_u, c.TOPIC_TORQUE, minimum=want,
+                                timeout=60.0 if want > 1 else 5.0):
+                self.get_logger().warning(
+                    f'{c.TOPIC_TORQUE}: {self.pub_u.get_subscription_count()} matched subscriber(s), '
+                    f'wanted {want}: stepping anyway (a recording may miss the first commands)')
         WaitSetLoop(self, executor, drain=False).spin_until(lambda: False)
         return 0
 

@@ -135,14 +135,16 @@ class WaitSetLoop:
             self.spin_once(timeout)
 
 
-def wait_matched(node, publisher, topic: str, timeout: float = 5.0, settle: float = 0.2) -> bool:
+def wait_matched(node, publisher, topic: str, timeout: float = 5.0, settle: float = 0.2,
+                 minimum: int = 1) -> bool:
     """Wait (without taking anything) until `publisher` is matched with every subscription of `topic`
-    the graph shows, at least one, and has stayed so for `settle` s. False on timeout."""
+    the graph shows, and with at least `minimum` (1 if 0), and has stayed so for `settle` s. False
+    on timeout."""
     deadline = time.monotonic() + timeout
     since = None
     while time.monotonic() < deadline and rclpy.ok(context=node.context):
         matched = publisher.get_subscription_count()
-        if matched >= max(1, node.count_subscribers(topic)):
+        if matched >= max(1, minimum, node.count_subscribers(topic)):
             since = since or time.monotonic()
             if time.monotonic() - since >= settle:
                 return True

@@ -20,8 +20,10 @@ from fo_control_ros.topics import CONTROLLER, find_status, status_values
 
 def monitor_qos(mode: str) -> QoSProfile:
     # Reliable subscribers to reliable lockstep streams get every step; best effort matches both.
+    # The depth holds a whole test flight (10 s at 1 kHz): a monitor thread starved for seconds on a
+    # busy machine must not lose what queued meanwhile.
     rel = ReliabilityPolicy.RELIABLE if mode == 'lockstep' else ReliabilityPolicy.BEST_EFFORT
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=rel,
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20000, reliability=rel,
                       durability=DurabilityPolicy.VOLATILE)
 
 

@@ -75,8 +75,14 @@ def node_parameters(node: str, opts: SuiteOptions) -> Tuple[List[str], Dict[str,
         params['wait_subscribers'] = 2 + (1 if opts.record else 0)
     elif node == 'reference_model':
         params.update(scenario=opts.scenario)
+        if opts.mode == 'lockstep':
+            # /fo/reference: the controller (and the recorder, from the first step on)
+            params['wait_subscribers'] = 1 + (1 if opts.record else 0)
     elif node == 'controller':
         params.update(algorithm=opts.algorithm, scenario=opts.scenario, vehicle=_scenario_vehicle(opts.scenario))
+        if opts.mode == 'lockstep':
+            # /fo/torque_cmd: the plant or the MAVLink bridge (and the recorder)
+            params['wait_subscribers'] = 1 + (1 if opts.record else 0)
     elif node == 'mavlink_bridge':
         del params['rate']  # it streams at its own setpoint_rate
     elif node == 'recorder':
