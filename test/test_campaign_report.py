@@ -52,7 +52,7 @@ def open_page(path, tmp_path):
 
 @pytest.fixture(scope='module')
 def campaign_dir(tmp_path_factory):
-    """The shipped smoke campaign's thesis_tracking half, run cell by cell with the runner."""
+    """The shipped smoke campaign (64 cells), run cell by cell with the runner."""
     from fo_control_ros.campaign.cell import run_cell
     from fo_control_ros.campaign.spec import load_campaign
     from fo_control_ros.campaign.store import ResultStore
@@ -60,7 +60,7 @@ def campaign_dir(tmp_path_factory):
     c = load_campaign('smoke')
     shutil.copyfile(c.path, out / 'campaign.yaml')
     store = ResultStore(str(out), c.metric_names)
-    cells = [s for s in c.cells if s['scenario'] == 'thesis_tracking']
+    cells = list(c.cells)
     # one cell that fails and one pushed to divergence, so the page shows both markers
     bad = dict(cells[0], cell_id='failing', perturbation='broken', params=dict(cells[0]['params'], att_p='x'))
     wild = dict(cells[0], cell_id='wild', perturbation='wild', diverge_above=1e-6)
@@ -73,8 +73,8 @@ def test_report_files_and_numbers(campaign_dir):
     out, n = campaign_dir
     r = fo_control('report', out, '--worst', '2')
     assert r.returncode == 0, r.stderr
-    for name in ('heatmap_thesis_tracking.png', 'box_thesis_tracking.png', 'worst_1.png', 'worst_2.png',
-                 'report.html'):
+    for name in ('heatmap_thesis_tracking.png', 'box_thesis_tracking.png', 'heatmap_steps.png', 'box_steps.png',
+                 'worst_1.png', 'worst_2.png', 'report.html'):
         assert os.path.getsize(out / name) > 5000, name
     from fo_control_ros.campaign.report import load_rows, summarise
     rows = load_rows(str(out))
@@ -83,7 +83,8 @@ def test_report_files_and_numbers(campaign_dir):
     nominal = s['cells'][('pid', 'nominal')]
     assert nominal['ratio'] == pytest.approx(1.0)
     inertia = s['cells'][('pid', 'inertia[inertia_scale=2]')]
-    pid_rows = [x for x in rows if x['controller'] == 'pid' and x['error'] == '']
+    pid_rows = [x for x in rows if x['controller'] == 'pid' and x['error'] == ''
+                and x['scenario'] == 'thesis_tracking']
     med = lambda p: np.median([x['rms_max'] for x in pid_rows if x['perturbation'] == p])  # noqa: E731
     assert inertia['ratio'] == pytest.approx(med('inertia[inertia_scale=2]') / med('nominal'))
     assert s['cells'][('pid', 'broken')]['errors'] == 1 and s['cells'][('pid', 'wild')]['diverged'] == 1
@@ -108,9 +109,10 @@ def test_report_opens_in_headless_chromium(campaign_dir, tmp_path):
         assert fo_control('report', out, '--worst', '2').returncode == 0
     recorded, uncaught, dom = open_page(out / 'report.html', tmp_path)
     assert recorded == [] and uncaught == []
-    # every plot rendered by plotly.js: one main SVG per figure at least (heatmap, box, 2 worst)
+    # every plot rendered by plotly.js: one main SVG per figure at least (a heatmap and a box per
+    # scenario, 2 worst)
     figures = len(re.findall(r'<div id="(heatmap|box|worst)-\d+"', dom))
-    assert figures == 4
+    assert figures == 6
     assert len(re.findall(r'class="main-svg"', dom)) >= figures
     assert 'class="heatmaplayer' in dom and 'class="boxlayer' in dom and 'class="scatterlayer' in dom
     shot = tmp_path / 'shot.png'
