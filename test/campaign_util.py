@@ -121,6 +121,23 @@ def part_rows(outdir) -> int:
     return n
 
 
+def interrupt_when(cluster, args, cond, what, timeout=300):
+    """Start `fo-control ARGS --scheduler <cluster>`, wait until cond(), send SIGINT, open the gate;
+    returns (return code, output)."""
+    import signal
+    p = subprocess.Popen([FO, *map(str, args), '--scheduler', cluster.address, '--no-progress'],
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        assert wait_for(cond, timeout=timeout), what
+        p.send_signal(signal.SIGINT)
+        log, _ = p.communicate(timeout=120)
+    finally:
+        cluster.release()
+        if p.poll() is None:
+            p.kill()
+    return p.returncode, log
+
+
 def wait_for(cond, timeout=300, every=0.2):
     end = time.monotonic() + timeout
     while time.monotonic() < end:

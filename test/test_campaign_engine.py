@@ -1,13 +1,12 @@
 """Campaigns on real Dask processes: an external `dask scheduler` + `dask worker`s on 127.0.0.1, the
 embedded LocalCluster, a worker killed mid-campaign, SIGINT and resume."""
 import os
-import signal
 import subprocess
 import time
 
 import pytest
 
-from campaign_util import FO, Cluster, fo_control, part_rows, rows, wait_for, write_campaign
+from campaign_util import FO, Cluster, fo_control, interrupt_when, part_rows, rows, wait_for, write_campaign
 
 SAME = ('controller', 'scenario', 'perturbation', 'seed', 'rms_max', 'rms_roll', 'rms_pitch', 'rms_yaw',
         'max_abs_e_max', 'effort_sum', 'max_abs_u_max', 'sat_frac', 'diverged', 'saturated', 'error', 'overrides')
@@ -64,18 +63,10 @@ def test_sigint_then_resume_skips_finished_cells(cluster, tmp_path):
     f = write_campaign(tmp_path / 'c.yaml', controllers=('pid', 'asc'), duration=5.0, repeats=3)   # 24 cells
     out = tmp_path / 'out'
     cluster.hold(2)                               # two cells finish, the others wait at the gate
-    p = subprocess.Popen([FO, 'campaign', f, '--output', out, '--scheduler', cluster.address, '--no-progress'],
-                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        # the two rows reach the disk although no further cell finishes (flushed when idle)
-        assert wait_for(lambda: part_rows(out) >= 2, timeout=300), 'no rows written'
-        p.send_signal(signal.SIGINT)
-        log, _ = p.communicate(timeout=120)
-    finally:
-        cluster.release()
-        if p.poll() is None:
-            p.kill()
-    assert p.returncode == 130, log
+    # the two rows reach the disk although no further cell finishes (flushed when idle)
+    code, log = interrupt_when(cluster, ('campaign', f, '--output', out), lambda: part_rows(out) >= 2,
+                               'no rows written')
+    assert code == 130, log
     assert 'interrupted: finishing the writes' in log
     first = {r['cell_id']: r for r in rows(out)}
     assert len(first) == 2, log

@@ -1,12 +1,10 @@
 """fo-control tune: PID and ASC with the same budget on Dask workers, interrupted and resumed, best
 sets written as ROS parameter files that `fo-control sim --params-file` runs."""
-import signal
-import subprocess
 
 import pytest
 import yaml
 
-from campaign_util import FO, Cluster, fo_control, wait_for
+from campaign_util import Cluster, fo_control, interrupt_when
 
 BUDGET = 6
 
@@ -49,17 +47,9 @@ def test_tune_pid_and_asc_same_budget_resumed_after_interrupt(tmp_path):
     cluster = Cluster(2, log_dir=str(tmp_path))
     try:
         cluster.hold(3)                           # three trials finish, the next ones wait at the gate
-        p = subprocess.Popen([FO, 'tune', f, '--output', out, '--scheduler', cluster.address, '--no-progress'],
-                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        try:
-            assert wait_for(lambda: finished(db) >= 3, timeout=400), 'no trial finished'
-            p.send_signal(signal.SIGINT)
-            log, _ = p.communicate(timeout=120)
-        finally:
-            cluster.release()
-            if p.poll() is None:
-                p.kill()
-        assert p.returncode == 130, log
+        code, log = interrupt_when(cluster, ('tune', f, '--output', out), lambda: finished(db) >= 3,
+                                   'no trial finished', timeout=400)
+        assert code == 130, log
         before = {name: {t.number: (t.state, t.value, t.params) for t in s.trials} for name, s in studies(db).items()}
         n_before = sum(st == TrialState.COMPLETE for v in before.values() for st, _, _ in v.values())
         assert n_before == 3
