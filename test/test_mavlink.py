@@ -277,8 +277,7 @@ def test_stale_controller_gets_neutral_setpoint_at_once_not_the_last_command(mod
         print(f'{mode}: neutral setpoint {neutral_after * 1e3:.0f} ms (vehicle time) after the last command')
         if mode == 'body_rate':                     # zero rates keep streaming: the vehicle holds
             n = b.counters['stale_neutral_tx']
-            time.sleep(0.3)
-            assert b.counters['stale_neutral_tx'] > n and b.offboard
+            assert _wait(lambda: b.counters['stale_neutral_tx'] > n) and b.offboard
         # Output resumes: streaming the controller again.
         assert b.send_output(u) and b.state()['output_state'] == 'streaming controller'
     finally:
