@@ -258,6 +258,8 @@ def test_stale_controller_gets_neutral_setpoint_at_once_not_the_last_command(mod
     b, v = pair(bridge_kw={'output_timeout': 0.1, 'output_mode': mode})
     try:
         prepare(b, log=lambda *_: None)
+        # (armed arrives with the heartbeat, the landed state in the message after it)
+        assert _wait(lambda: b.engaged), b.state()
         b.start_streaming('controller')
         u = [0.5, 0.0, 0.0]                         # 0.5 N m, or 0.5 rad/s
         for _ in range(30):
@@ -320,6 +322,7 @@ def test_keep_rate_answers_every_attitude_sample_when_outputs_come_unevenly():
     b, v = pair(bridge_kw={'output_mode': 'body_rate', 'keep_rate': True, 'output_timeout': 1.0})
     try:
         prepare(b, log=lambda *_: None)
+        assert _wait(lambda: b.engaged), b.state()
         b.start_streaming('controller')
         assert b.send_output([0.1, 0.0, 0.0])
         att0, sp0 = b.counters['attitude_rx'], v.counters['setpoints_rate']

@@ -80,7 +80,7 @@ class BridgeConfig:
             if not (isinstance(v, int) and 0 <= v <= 255):
                 raise ValueError(f'{k}: expected an integer in [0, 255], got {v!r}')
         for k, lo, hi in (('setpoint_rate', 1.0, 2000.0), ('heartbeat_timeout', 0.1, 60.0),
-                          ('output_timeout', 0.001, 10.0), ('command_timeout', 0.01, 10.0),
+                          ('output_timeout', 0.001, 60.0), ('command_timeout', 0.01, 10.0),
                           ('thrust', 0.0, 1.0)):
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):

@@ -228,8 +228,7 @@ class SitlVehicle:
                     next_tick = time.monotonic()
                     continue
                 self.counters.inc('lockstep_timeouts')
-                self._lockstep_live = False
-                self._sp_at_timeout = self._sp_count   # free-run until a new setpoint arrives
+                self._leave_lockstep()
                 next_tick = time.monotonic()
             now = time.monotonic()
             self._poll(max(0.0, min(next_tick - now, 0.05)))
@@ -244,6 +243,11 @@ class SitlVehicle:
             if now - next_tick > 0.1:      # stalled (machine busy): re-anchor instead of racing
                 self.counters.inc('overruns')
                 next_tick = now
+
+    def _leave_lockstep(self):
+        """Free-run until a new setpoint arrives (lockstep resumes on it)."""
+        self._lockstep_live = False
+        self._sp_at_timeout = self._sp_count
 
     def _wait_lockstep(self) -> bool:
         """Wait (wall time) for the setpoint answering the last ATTITUDE sample."""
@@ -619,6 +623,7 @@ class SitlVehicle:
             elif not arm and self.armed:
                 self.landed_state = d.MAV_LANDED_STATE_ON_GROUND
                 self.land_t = None
+                self._leave_lockstep()
                 self._event('disarmed')
             self.armed = arm
             return d.MAV_RESULT_ACCEPTED
@@ -734,6 +739,8 @@ class SitlVehicle:
 
     def _set_mode(self, custom_mode, text):
         self.custom_mode = custom_mode
+        if not link.is_offboard(self.flavour, custom_mode):
+            self._leave_lockstep()      # no setpoints expected now: run in real time
         self._event(text)
         self._send_heartbeat()
 

@@ -43,11 +43,15 @@ def fly_ros(scenario, algorithm='asc', mode='torque', rate=1000.0, duration=None
     duration = float(scenario.duration if duration is None else duration)
     port = free_udp_port()
     plant = scenario.build_plant()
-    # A generous lockstep wait: five loaded processes may each be descheduled for a while.
-    vehicle = SitlVehicle(plant, VehicleConfig(remotes=[('127.0.0.1', port)], lockstep=True, lockstep_timeout=1.0))
+    # A generous lockstep wait: five processes on a loaded machine may each be descheduled for
+    # seconds, and a vehicle that free-runs meanwhile is no longer lockstep (the loop then sees
+    # a delay). The bridge's stale-output guard waits as long; the vehicle leaves lockstep at
+    # once when the flight leaves OFFBOARD.
+    wait_s = 30.0
+    vehicle = SitlVehicle(plant, VehicleConfig(remotes=[('127.0.0.1', port)], lockstep=True, lockstep_timeout=wait_s))
     bridge = {'connection': f'udpin:127.0.0.1:{port}', 'mode': 'lockstep', 'use_sim_time': False,
               'output_mode': mode, 'stream_rate_attitude': float(rate), 'setpoint_rate': float(rate),
-              'vehicle': scenario.vehicle.name, 'output_timeout': 1.0}
+              'vehicle': scenario.vehicle.name, 'output_timeout': wait_s}
     opts = SuiteOptions(mode='lockstep', rate=rate, scenario=scenario.path or scenario.name, algorithm=algorithm,
                         duration=duration, record=bag_dir, params_files=list(params_files),
                         overrides={'mavlink_bridge': bridge},

@@ -70,7 +70,7 @@ PARAMS = (
     ParamSpec('max_body_rate', [3.8, 3.8, 3.5], 'body_rate mode setpoint clip (rad/s)', 1e-3, 100.0, runtime=False),
     ParamSpec('thrust', 0.5, 'normalised thrust sent with every setpoint', 0.0, 1.0, runtime=False),
     ParamSpec('heartbeat_timeout', 3.0, 'autopilot heartbeat silence -> link down (s)', 0.1, 60.0, runtime=False),
-    ParamSpec('output_timeout', 0.1, 'controller output silence -> stop streaming (s)', 0.001, 10.0, runtime=False),
+    ParamSpec('output_timeout', 0.1, 'controller output silence -> stop streaming (s)', 0.001, 60.0, runtime=False),
     ParamSpec('command_timeout', 0.5, 'COMMAND_ACK wait per try (s)', 0.01, 10.0, runtime=False),
     ParamSpec('command_retries', 3, 'resends of an unacknowledged command', 0, 20, runtime=False),
     ParamSpec('prestream_time', 1.2, 'neutral setpoints before OFFBOARD is requested (s of vehicle time)', 0.0, 10.0,
