@@ -85,8 +85,7 @@ def test_bridge_reports_link_down_when_heartbeat_lost_and_stops_commanding():
         assert b.wait_heartbeat(10)
         assert b.request_streams() == {k: 0 for k in ('ATTITUDE', 'ATTITUDE_QUATERNION', 'HIGHRES_IMU', 'SYS_STATUS')}
         b.start_streaming('neutral')
-        time.sleep(0.3)
-        assert b.state()['link_up'] and b.counters['neutral_tx'] > 10
+        assert _wait(lambda: b.counters['neutral_tx'] > 10) and b.state()['link_up']
         v.stop()                                    # autopilot gone
         t0 = time.monotonic()
         while b.state()['link_up'] and time.monotonic() - t0 < 10:
@@ -157,9 +156,9 @@ def test_fuzz_1e5_frames_at_bridge_no_crash_all_counted_no_nan_published():
         assert c['nan_rejected'] == per_kind['nan']
         assert c['truncated'] >= per_kind['truncated'] and c['bad_crc'] >= per_kind['bad_crc']
         assert sum(c[k] for k in link.INTAKE_COUNTERS if k not in ('frames_ok', 'datagrams', 'bad_datagrams')) >= n
-        time.sleep(0.2)
+        assert _wait(lambda: len(seen) > 100)
         arr = np.array(seen)
-        assert len(arr) > 100 and np.all(np.isfinite(arr))
+        assert np.all(np.isfinite(arr))
         # Only the vehicle's true (level, resting) attitude was ever published, never fuzz values.
         assert np.max(np.abs(arr[:, :9])) < 1e-9
         assert b.state()['link_up'] and b._thread.is_alive()
@@ -190,9 +189,10 @@ def test_bridge_signing_rejects_unsigned_spoofed_attitude_and_never_shows_key(tm
         for i in range(200):
             s.sendto(bytes(D.MAVLink_attitude_message(i, 1.0, 1.0, 1.0, 0, 0, 0).pack(wrong)), ('127.0.0.1', port))
         s.close()
-        time.sleep(0.3)
+        # (awaited, not slept: a loaded machine may take its time over the 400 datagrams)
+        assert _wait(lambda: b.counters['unsigned_rejected'] - before >= 200 and b.counters['bad_signature'] >= 200), \
+            b.counters
         assert b.counters['unsigned_rejected'] - before == 200
-        assert b.counters['bad_signature'] >= 200
         assert np.max(np.abs(np.array(seen))) < 0.1   # the spoofed 1.0 rad never got through
         text = repr(b.state()) + repr(b.cfg) + repr(v.cfg)
         assert key.hex() not in text and repr(key) not in text and 'horse' not in text
@@ -299,8 +299,9 @@ def test_outputs_held_neutral_and_host_frozen_when_disarmed_or_out_of_mode():
         b.wait_heartbeat(10)
         b.start_streaming('controller')
         host.active = True
-        time.sleep(0.3)                            # disarmed: frozen, neutral
-        assert not host.rows and host.held > 0 and b.counters['output_held'] > 0
+        # disarmed: frozen, neutral
+        assert _wait(lambda: host.held > 0 and b.counters['output_held'] > 0)
+        assert not host.rows
         assert v.counters['setpoints_rate'] == 0 or np.all(v.setpoint[1] == 0)
         prepare(b, log=lambda *_: None)            # (re-streams neutral, arms, OFFBOARD)
         b.start_streaming('controller')

@@ -16,6 +16,14 @@ from fo_control_ros.mavlink.netutil import free_udp_port  # noqa: E402
 from fo_control_ros.mavlink.vehicle import SitlVehicle, VehicleConfig  # noqa: E402
 from fo_control_ros.models.plant import AttitudePlant  # noqa: E402
 
+
+def _wait(cond, timeout=10.0):
+    """Wait for a condition (an event, not a time: a loaded machine may be slow)."""
+    t_end = time.monotonic() + timeout
+    while not cond() and time.monotonic() < t_end:
+        time.sleep(0.002)
+    return cond()
+
 D = link.dialect('px4')
 NEAR_2_48 = 2**48 - 1000
 
@@ -64,8 +72,7 @@ def test_forged_future_timestamp_does_not_lock_a_signed_client_out_of_the_vehicl
         for _ in range(20):
             s.sendto(bytes(D.MAVLink_command_long_message(1, 1, D.MAV_CMD_COMPONENT_ARM_DISARM, 0,
                                                           1, 0, 0, 0, 0, 0, 0).pack(bad)), ('127.0.0.1', v.port))
-        time.sleep(0.2)
-        assert v.counters['bad_signature'] >= 20 and not v.armed
+        assert _wait(lambda: v.counters['bad_signature'] >= 20) and not v.armed
         # The genuine client is still heard, and so is a fresh one with the same ids.
         assert ack(good, D.MAV_CMD_COMPONENT_ARM_DISARM, [1]) == D.MAV_RESULT_ACCEPTED
         assert v.armed
@@ -81,7 +88,7 @@ def test_forged_future_timestamp_does_not_lock_a_signed_client_out_of_the_vehicl
         for _ in range(5):
             s.sendto(bytes(D.MAVLink_command_long_message(1, 1, D.MAV_CMD_COMPONENT_ARM_DISARM, 0,
                                                           1, 0, 0, 0, 0, 0, 0).pack(old)), ('127.0.0.1', v.port))
-        time.sleep(0.2)
+        assert _wait(lambda: v.counters['replay'] >= 5), v.counters
         assert v.counters['replay'] == 5 and v.counters['bad_signature'] == forgeries and not v.armed
     finally:
         s.close()
@@ -103,12 +110,11 @@ def test_forged_future_timestamp_on_the_vehicle_stream_does_not_cut_the_bridge_o
         bad = forger(1, 1)                      # claims the autopilot's stream, no key
         for i in range(50):
             s.sendto(bytes(D.MAVLink_attitude_message(i, 1.0, 1.0, 1.0, 0, 0, 0).pack(bad)), ('127.0.0.1', port))
-        time.sleep(0.2)
+        assert _wait(lambda: b.counters['bad_signature'] >= 50), b.counters
         before = b.counters['frames_ok']
-        time.sleep(1.5)
-        got = b.counters['frames_ok'] - before
         # Genuine telemetry keeps coming (ATTITUDE alone streams at 250 Hz) and the link stays up.
-        assert got > 100, f'only {got} genuine frames accepted in 1.5 s after the forgery'
+        ok = _wait(lambda: b.counters['frames_ok'] - before > 100)
+        assert ok, f'only {b.counters["frames_ok"] - before} genuine frames accepted in 10 s after the forgery'
         assert b.state()['link_up']
         assert b.counters['bad_signature'] >= 50 and b.counters['replay'] == 0
     finally:

@@ -35,6 +35,14 @@ def client(port, key=None, sysid=255):
     return c
 
 
+def _wait(cond, timeout=10.0):
+    """Wait for a condition (an event, not a time: a loaded machine may be slow)."""
+    t_end = time.monotonic() + timeout
+    while not cond() and time.monotonic() < t_end:
+        time.sleep(0.002)
+    return cond()
+
+
 def recv(c, kind, timeout=5.0, cond=lambda m: True):
     t_end = time.monotonic() + timeout
     while time.monotonic() < t_end:
@@ -189,12 +197,12 @@ def test_ardupilot_flavour_guided_nogps_and_silent_drop_outside_guided():
         assert hb.autopilot == A.MAV_AUTOPILOT_ARDUPILOTMEGA and hb.custom_mode == link.APM_STABILIZE
         for _ in range(20):
             c.mav.set_attitude_target_send(0, 1, 1, 0x80, [1, 0, 0, 0], 0.3, 0, 0, 0.5)
-        time.sleep(0.2)
+        assert _wait(lambda: v.counters['setpoints_outside_offboard'] >= 20), v.counters
         assert v.counters['setpoints_outside_offboard'] == 20 and v.counters['setpoints_rate'] == 0
         assert ack(c, A.MAV_CMD_DO_SET_MODE, [1, link.APM_GUIDED_NOGPS]) == A.MAV_RESULT_ACCEPTED
         recv(c, 'HEARTBEAT', cond=lambda m: m.custom_mode == link.APM_GUIDED_NOGPS)
         c.mav.set_attitude_target_send(0, 1, 1, 0x80, [1, 0, 0, 0], 0.3, 0, 0, 0.5)
-        time.sleep(0.2)
+        assert _wait(lambda: v.counters['setpoints_rate'] >= 1)
         assert v.counters['setpoints_rate'] == 1
     finally:
         c.close()
