@@ -1,10 +1,12 @@
 """Campaign engine on Dask: throughput with 1 and 2 workers, per-cell overhead, projected wall time.
 
-    .venv/bin/python benchmarks/campaign.py [--cells 16] [--duration 10] [--repeat 3]
+    .venv/bin/python benchmarks/campaign.py [--cells 32] [--durations 10 20] [--repeat 2]
 
-1. Throughput: the same cells (pid and asc on the thesis references, `--duration` s each) on an
-   embedded LocalCluster of 1 then 2 single-threaded worker processes; cells/s from the first
-   submit to the last row (the cluster's start is not counted). Aim: 2 workers >= 1.8x of 1.
+1. Throughput: the same cells (pid and asc on the thesis references, `--durations` s each: 10 s,
+   and 20 s as the overhead figure's cell) on an embedded LocalCluster of 1 then 2
+   single-threaded worker processes; cells/s from the first submit to the last row (the
+   cluster's start is not counted). Aim: 2 workers >= 1.8x of 1. On 2 cores the scheduler and
+   the client share the cores with the 2 workers, so shorter cells pay relatively more.
 2. Overhead per cell against a 20 s cell: on 1 worker, (wall of the batch - sum of the cells' own
    run time measured inside the worker) / cells, divided by the run time of that 20 s cell. Aim < 5 %.
 3. Projection for sim/campaigns/robustness.yaml: one run per (controller, scenario, actuator) class
@@ -55,29 +57,35 @@ def batch(client, cells, names):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    ap.add_argument('--cells', type=int, default=16)
-    ap.add_argument('--duration', type=float, default=10.0, help='simulated seconds per throughput cell')
+    # (a shipped campaign has hundreds of cells; with few, the last cells' tail, one worker idle,
+    # weighs on the 2-worker figure)
+    ap.add_argument('--cells', type=int, default=32)
+    ap.add_argument('--durations', type=float, nargs='+', default=[10.0, 20.0],
+                    help='simulated seconds per throughput cell (one measurement each)')
     ap.add_argument('--repeat', type=int, default=2, help='best of N batches per figure')
     args = ap.parse_args()
     from fo_control_ros.campaign.cell import run_cell
     from fo_control_ros.campaign.engine import dask_client
 
     print(f'load average at start: {load()} ({os.cpu_count()} cores)')
-    cells, names = cells_for(args.duration, args.cells)
-    for c in cells[:2]:                        # warm the imports of this process (not measured)
-        run_cell(dict(c, scenario_data=dict(c['scenario_data'], duration=0.1)))
-    rate, eff_n = {}, {}
-    for n in (1, 2):
-        with dask_client(workers=n, log=lambda *_: None) as client:
-            client.run(lambda: __import__('fo_control_ros.campaign.cell'))     # imports done before timing
-            best = min(batch(client, cells, names) for _ in range(args.repeat))
-        rate[n] = len(cells) / best[0]
-        eff_n[n] = best[1] / (n * best[0])       # busy fraction of the workers: load-independent
-        print(f'{n} worker(s): {len(cells)} cells of {args.duration:g} s in {best[0]:.2f} s = {rate[n]:.2f} cells/s '
-              f'(cells own run time {best[1]:.2f} s, workers busy {100 * eff_n[n]:.0f} %); load {load()}')
-    speedup = rate[2] / rate[1]
-    print(f'2 workers / 1 worker: {speedup:.2f}x (aim >= 1.8x); at equal cell cost (busy fractions) '
-          f'{2 * eff_n[2] / eff_n[1]:.2f}x')
+    eff_n = {}
+    for duration in args.durations:
+        cells, names = cells_for(duration, args.cells)
+        for c in cells[:2]:                    # warm the imports of this process (not measured)
+            run_cell(dict(c, scenario_data=dict(c['scenario_data'], duration=0.1)))
+        rate, eff_n = {}, {}
+        for n in (1, 2):
+            with dask_client(workers=n, log=lambda *_: None) as client:
+                client.run(lambda: __import__('fo_control_ros.campaign.cell'))  # imports before timing
+                best = min(batch(client, cells, names) for _ in range(args.repeat))
+            rate[n] = len(cells) / best[0]
+            eff_n[n] = best[1] / (n * best[0])   # busy fraction of the workers: load-independent
+            print(f'{n} worker(s): {len(cells)} cells of {duration:g} s in {best[0]:.2f} s = '
+                  f'{rate[n]:.2f} cells/s (cells own run time {best[1]:.2f} s, workers busy '
+                  f'{100 * eff_n[n]:.0f} %); load {load()}')
+        speedup = rate[2] / rate[1]
+        print(f'{duration:g} s cells, 2 workers / 1 worker: {speedup:.2f}x (aim >= 1.8x); at equal '
+              f'cell cost (busy fractions) {2 * eff_n[2] / eff_n[1]:.2f}x')
 
     long, names = cells_for(20.0, 4, controllers=('pid',))
     direct = min(run_cell(long[0])['wall_s'] for _ in range(2))

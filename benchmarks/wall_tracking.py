@@ -1,12 +1,15 @@
-"""Wall-clock tracking of the node suite at 500 Hz over real DDS, against the offline run.
+"""Wall-clock tracking of the node suite over real DDS, against the offline run at 1 kHz and at
+the flight's own rate (what the lockstep suite flies, bit-equal to offline at that rate).
 
 Wall-clock Python nodes on a shared 2-core machine: the tracking quality depends on scheduling
 (measured 1.1-1.9x the offline RMS on a quiet machine, 3.5x to divergence under load), so it is
-measured here and printed, never asserted in the tests.
-Usage: python benchmarks/wall_tracking.py [--flights 2]
+measured here and printed, never asserted in the tests. --hogs starts that many busy-loop
+processes beside the suite.
+Usage: python benchmarks/wall_tracking.py [--flights 2] [--rate 500] [--hogs 0]
 """
 import argparse
 import os
+import subprocess
 import sys
 import tempfile
 
@@ -26,7 +29,6 @@ from fo_control_ros.simulation.metrics import compute_metrics  # noqa: E402
 from fo_control_ros.simulation.runner import run  # noqa: E402
 from fo_control_ros.simulation.scenario import load_scenario  # noqa: E402
 
-RATE = 500.0
 FLY = 12.0          # seconds of flight used for the RMS (window t >= 5 s, as the offline metric)
 
 
@@ -46,8 +48,8 @@ def _tracking_wall(monitor, t_first):
     return (st[keep] - t_first) * 1e-9, y[keep], y_m
 
 
-def _fly_wall(ctx, tmp_path, attempt):
-    """One 500 Hz wall-clock flight of the suite; (RMS ROS, RMS offline) as totals and per axis."""
+def _fly_wall(ctx, tmp_path, attempt, rate):
+    """One wall-clock flight at `rate` Hz of the suite; (RMS ROS, RMS offline) as totals and per axis."""
     # only what the RMS needs: every callback in this process takes CPU from the nodes on 2 cores
     monitor = Monitor('wall', name=f'fo_test_wall_monitor{attempt}', context=ctx, imu=False, torque=False)
     # While measuring tracking, a generous input_timeout: on a loaded 2-core machine scheduling stalls
@@ -55,14 +57,13 @@ def _fly_wall(ctx, tmp_path, attempt):
     # checked in the next test with the default 20 ms.
     # The plant starts once controller, reference model and this monitor listen to it, and the
     # reference model once controller and monitor listen to it: the run is seen from its first step.
-    opts = SuiteOptions(mode='wall', rate=RATE, algorithm='asc', scenario='thesis_tracking',
+    opts = SuiteOptions(mode='wall', rate=rate, algorithm='asc', scenario='thesis_tracking',
                         overrides={'controller': {'input_timeout': 0.1},
                                    'attitude_plant': {'wait_subscribers': 3},
                                    'reference_model': {'wait_subscribers': 2}})
     suite = Suite(opts, log_dir=str(tmp_path / f'logs{attempt}'))
     try:
         suite.start()
-        # -- 1. tracking at 500 Hz over DDS vs the offline thesis run (1 kHz)
         # flight time starts with the reference model, which starts at the plant's first attitude
         if not monitor.wait_for(lambda m: any(d[3].get('steps', 0) > 0 for d in m.diagnostics), 120):
             raise SystemExit('the controller never stepped')
@@ -75,34 +76,48 @@ def _fly_wall(ctx, tmp_path, attempt):
         rms_ros = np.sqrt(np.mean((y_m[sel] - y[sel]) ** 2, axis=0))
         scenario = load_scenario('thesis_tracking').with_duration(FLY)
         rms_off = compute_metrics(run(scenario, make_controller('asc', None, scenario.dt)), t_from=5.0)['rms']
+        same = scenario.with_dt(1.0 / rate)
+        rms_lock = compute_metrics(run(same, make_controller('asc', None, same.dt)), t_from=5.0)['rms']
         # The tracking error as one number: RMS of |y_m - y| (Euclidean over the three axes).
         total_ros, total_off = float(np.sqrt(np.sum(rms_ros ** 2))), float(np.sqrt(np.sum(rms_off ** 2)))
-        print(f'wall {RATE:g} Hz RMS per axis {rms_ros} total {total_ros:.3e}; offline (1 kHz) {rms_off} total '
-              f'{total_off:.3e}; ratio {total_ros / total_off:.2f}; samples {int(sel.sum())} of {int((FLY - 5.0) * RATE)}; first attitude seen '
-              f'{late * 1e3:.1f} ms after the first reference')
+        total_lock = float(np.sqrt(np.sum(rms_lock ** 2)))
+        print(f'wall {rate:g} Hz RMS per axis {rms_ros} total {total_ros:.3e}; offline (1 kHz) {rms_off} total '
+              f'{total_off:.3e}; ratio {total_ros / total_off:.2f}; lockstep/offline at {rate:g} Hz total '
+              f'{total_lock:.3e}, ratio {total_ros / total_lock:.2f}; samples {int(sel.sum())} of '
+              f'{int((FLY - 5.0) * rate)}; first attitude seen {late * 1e3:.1f} ms after the first reference; '
+              f'load {os.getloadavg()[0]:.1f}')
 
     finally:
         codes = suite.stop()
         monitor.close()
     print('exit codes', codes)
-    return total_ros, total_off, rms_ros, rms_off
+    return total_ros, total_off, total_lock
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--flights', type=int, default=2)
+    ap.add_argument('--rate', type=float, default=500.0)
+    ap.add_argument('--hogs', type=int, default=0, help='busy-loop processes started beside the suite')
     args = ap.parse_args()
+    hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(args.hogs)]
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
-    ratios = []
+    ratios, lock = [], []
     try:
         with tempfile.TemporaryDirectory() as tmp:
             for attempt in range(args.flights):
-                total_ros, total_off, _, _ = _fly_wall(ctx, __import__('pathlib').Path(tmp), attempt)
+                total_ros, total_off, total_lock = _fly_wall(ctx, __import__('pathlib').Path(tmp), attempt,
+                                                             args.rate)
                 ratios.append(total_ros / total_off)
+                lock.append(total_ros / total_lock)
     finally:
         rclpy.try_shutdown(context=ctx)
-    print(f'wall {RATE:g} Hz flights, RMS ratio to offline (aim <= 2):', ['%.2f' % r for r in ratios])
+        for h in hogs:
+            h.kill()
+            h.wait()
+    print(f'wall {args.rate:g} Hz flights, {args.hogs} hogs: RMS ratio to offline at 1 kHz (aim <= 2):',
+          ['%.2f' % r for r in ratios], f'; to lockstep at {args.rate:g} Hz (aim <= 3):', ['%.2f' % r for r in lock])
 
 
 if __name__ == '__main__':

@@ -28,6 +28,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, log=pr
     """A distributed.Client on `scheduler`, or on a new LocalCluster of `workers` processes."""
     import logging
 
+    import dask
     from distributed import Client, LocalCluster
     cluster = None
     if scheduler:
@@ -37,8 +38,13 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, log=pr
         # workers inherit the environment: single-threaded BLAS, like fo-control's own runs
         os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
         os.environ.setdefault('OMP_NUM_THREADS', '1')
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host='127.0.0.1',
-                               dashboard_address='127.0.0.1:0', silence_logs=logging.ERROR)
+        # Our workers run CPU-bound pure-Python cells: Dask's statistical profiler (a stack sample
+        # every 10 ms in each worker) and its GIL monitor only take CPU from them.
+        with dask.config.set({'distributed.worker.profile.enabled': False,
+                              'distributed.admin.system-monitor.gil.enabled': False}):
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   host='127.0.0.1', dashboard_address='127.0.0.1:0',
+                                   silence_logs=logging.ERROR)
         client = Client(cluster)
     try:
         info = client.scheduler_info()
