@@ -1,9 +1,9 @@
-"""Controllers (ROS-free): SAC, DSAC, FO-DSAC, ASC and a PX4-structure PID, one interface (base.py).
+"""Controllers (ROS-free): SAC, DSAC, FO-DSAC, ASC, a PX4-structure PID; one interface (base.py).
 
     ctrl = make_controller('dsac')                 # parameters from config/dsac.yaml
     ctrl = make_controller('asc', {'T': 0.1})      # file values, then these overrides
-    out = ctrl.step(t, y, y_rate, x_m, u_m)        # out.u (3,) torque N m, out.diagnostics {name: float}
-    ctrl.set_param('gamma_i_e', [50.0] * 3)         # next step; ValueError naming parameter and range
+    out = ctrl.step(t, y, y_rate, x_m, u_m)        # out.u (3,) torque N m, out.diagnostics dict
+    ctrl.set_param('gamma_i_e', [50.0] * 3)         # next step; ValueError naming name and range
     ctrl.reset()
 
 Inputs: y Euler angles (3,), y_rate Euler-angle rates (3,), x_m (6,) = (y_m[0:3], y_m_dot[0:3]),
@@ -20,7 +20,8 @@ Diagnostics (flat dict str -> float, <axis> in roll, pitch, yaw), every controll
     fault           1.0 on a held sample, else 0.0
     dz_inv.<axis>   command after the dead-zone inverse (only with deadzone_inverse: true)
 DSAC, FO-DSAC, ASC, SAC (decentralised entries):
-    K_e.<axis> K_x.<axis> K_xd.<axis> K_u.<axis>       total gains K = K_P + K_I on e_a, y_m, y_m_dot, u_m
+    K_e.<axis> K_x.<axis> K_xd.<axis> K_u.<axis>       total gains K = K_P + K_I on e_a, y_m,
+                                                       y_m_dot, u_m
     K_Ie.<axis> K_Ix.<axis> K_Ixd.<axis> K_Iu.<axis>   their integral (adaptive-state) parts
     proj.<axis>     1.0 if a gain projection/clip acted on that axis this sample
 ASC adds K_s.<axis>, K_Is.<axis> (gain on psi), psi.<axis> (macro-variable), s.<axis> (residual).
@@ -45,7 +46,8 @@ def controller_class(name: str):
     try:
         return CONTROLLERS[name]
     except KeyError:
-        raise ValueError(f'controller {name!r} unknown; accepted: {", ".join(CONTROLLERS)}') from None
+        raise ValueError(
+            f'controller {name!r} unknown; accepted: {", ".join(CONTROLLERS)}') from None
 
 
 def load_params(name: str, path: str | None = None) -> dict:
@@ -60,7 +62,8 @@ def load_params(name: str, path: str | None = None) -> dict:
     try:
         params = dict(data['controller']['ros__parameters'])
     except (TypeError, KeyError):
-        raise ValueError(f'{path}: expected the ROS parameter layout controller: ros__parameters: ...') from None
+        raise ValueError(f'{path}: expected the ROS parameter layout '
+                         'controller: ros__parameters: ...') from None
     algo = params.pop('algorithm', name)
     if algo != name:
         raise ValueError(f'{path}: algorithm = {algo!r} but the file is loaded for {name!r}')
@@ -71,13 +74,14 @@ def load_params(name: str, path: str | None = None) -> dict:
     return params
 
 
-def make_controller(name: str, params: dict | None = None, dt: float = 1e-3, defaults: str = 'file',
+def make_controller(name: str, params: dict | None = None, dt: float = 1e-3,
+                    defaults: str = 'file',
                     vehicle=None) -> Controller:
     """A controller by name (asc | dsac | fodsac | sac | pid). defaults='file' starts from
     config/NAME.yaml, defaults='code' from the ParamSpec defaults; `params` override either.
-    `vehicle` (a models.vehicle.Vehicle, a vehicle name or YAML path; None: the Iris) is the vehicle
-    the controller flies: with `scaling: vehicle` (the shipped files) the normalised values are
-    turned into physical ones for it (Controller.physical())."""
+    `vehicle` (a models.vehicle.Vehicle, a vehicle name or YAML path; None: the Iris) is the
+    vehicle the controller flies: with `scaling: vehicle` (the shipped files) the normalised values
+    are turned into physical ones for it (Controller.physical())."""
     cls = controller_class(name)
     base = {}
     if defaults == 'file':
@@ -90,5 +94,6 @@ def make_controller(name: str, params: dict | None = None, dt: float = 1e-3, def
     return cls(base, dt=dt, vehicle=vehicle)
 
 
-__all__ = ['ASC', 'AXES', 'CONTROLLERS', 'ControlOutput', 'Controller', 'DSAC', 'FODSAC', 'PID', 'ParamSpec', 'SAC',
+__all__ = ['ASC', 'AXES', 'CONTROLLERS', 'ControlOutput', 'Controller', 'DSAC', 'FODSAC', 'PID',
+           'ParamSpec', 'SAC',
            'controller_class', 'load_params', 'make_controller']

@@ -14,13 +14,15 @@ synergetic residual s_j for ASC.
 
 Discrete integrator, shared by DSAC and FO-DSAC so that FO-DSAC at alpha = 1 is DSAC to round-off:
 the integrand f_k is formed at sample k with the sigma term on the previous gain K_I,k-1 (explicit,
-no implicit solve), and K_I,k = K_I0 + I_k[f] with the rule of `fo_control_ros.fractional.RLIntegral`
-at order 1 (see `integrate_rule` below for which rule that is); FO-DSAC replaces I_k by the
-streaming Riemann-Liouville integral I^alpha of the same integrand.
+no implicit solve), and K_I,k = K_I0 + I_k[f] with the rule of
+`fo_control_ros.fractional.RLIntegral` at order 1 (see `integrate_rule` below for which rule that
+is); FO-DSAC replaces I_k by the streaming Riemann-Liouville integral I^alpha of the same
+integrand.
 
 Drift protection (all off in the code defaults, on in the shipped files, see docs/robustness.md):
 leak_to 'initial' makes the sigma term -sigma (K_I - K_I(0)); emod_<g> adds the e-modification
--emod |w_j| (K_I - K_target); dead_band stops the Gamma_I term while |w_j| is inside the band (dead_band_freeze: the leak too).
+-emod |w_j| (K_I - K_target); dead_band stops the Gamma_I term while |w_j| is inside the band
+(dead_band_freeze: the leak too).
 
 Gain bounds (projection): if |K_I[j,c]| has reached gain_bound[c] and the integrand pushes it
 further out, the integrand is set to 0 for that sample, and K_I is clipped to the bound; any
@@ -40,62 +42,87 @@ from fo_control_ros.models.pfc import build_pfc
 
 # component name -> (length of its parameter lists, diagnostic name(s) per axis)
 _SIZES = {'e': 3, 'x': 6, 'u': 3, 's': 3}
-_LONG = {'e': 'output error e_a', 'x': 'model state x_m (interleaved y_m, y_m_dot)', 'u': 'model input u_m',
+_LONG = {'e': 'output error e_a', 'x': 'model state x_m (interleaved y_m, y_m_dot)',
+         'u': 'model input u_m',
          's': 'macro-variable psi'}
 
 
 def gain_specs(groups, gp, gi, sigma=None, k0=None, bound=None):
-    """ParamSpecs gamma_p_<g>, gamma_i_<g>, sigma_<g>, emod_<g>, k_i0_<g>, gain_bound_<g> for groups
-    (e, x, u, s), plus the shared drift-protection switches leak_to and dead_band."""
+    """ParamSpecs gamma_p_<g>, gamma_i_<g>, sigma_<g>, emod_<g>, k_i0_<g>, gain_bound_<g> for
+    groups (e, x, u, s), plus the shared drift-protection switches leak_to and dead_band."""
     sigma, k0, bound = sigma or {}, k0 or {}, bound or {}
     out = []
     for g in groups:
         n = _SIZES[g]
         out += [
-            ParamSpec(f'gamma_p_{g}', [float(gp[g])] * n, f'proportional adaptation weights Gamma_P for the {_LONG[g]}',
+            ParamSpec(f'gamma_p_{g}', [float(gp[g])] * n,
+                      f'proportional adaptation weights Gamma_P for the {_LONG[g]}',
                       0.0, 1e9, unit='J'),
-            ParamSpec(f'gamma_i_{g}', [float(gi[g])] * n, f'integral adaptation weights Gamma_I for the {_LONG[g]}',
+            ParamSpec(f'gamma_i_{g}', [float(gi[g])] * n,
+                      f'integral adaptation weights Gamma_I for the {_LONG[g]}',
                       0.0, 1e9, unit='J'),
-            ParamSpec(f'sigma_{g}', [float(sigma.get(g, 0.0))] * n, f'sigma-modification leak of K_I for the {_LONG[g]} (1/s)', 0.0, 1e4),
-            ParamSpec(f'emod_{g}', [0.0] * n, f'e-modification leak of K_I for the {_LONG[g]}, times |w| (1/(rad s))',
+            ParamSpec(f'sigma_{g}', [float(sigma.get(g, 0.0))] * n,
+                      f'sigma-modification leak of K_I for the {_LONG[g]} (1/s)', 0.0, 1e4),
+            ParamSpec(f'emod_{g}', [0.0] * n,
+                      f'e-modification leak of K_I for the {_LONG[g]}, times |w| (1/(rad s))',
                       0.0, 1e6),
-            ParamSpec(f'k_i0_{g}', [float(k0.get(g, 0.0))] * n, f'initial integral gain K_I(0) for the {_LONG[g]}', -1e6, 1e6,
+            ParamSpec(f'k_i0_{g}', [float(k0.get(g, 0.0))] * n,
+                      f'initial integral gain K_I(0) for the {_LONG[g]}', -1e6, 1e6,
                       runtime=False, unit='J'),
-            ParamSpec(f'gain_bound_{g}', [float(bound.get(g, 1e3))] * n, f'projection bound |K_I| <= bound for the {_LONG[g]}',
+            ParamSpec(f'gain_bound_{g}', [float(bound.get(g, 1e3))] * n,
+                      f'projection bound |K_I| <= bound for the {_LONG[g]}',
                       1e-9, 1e9, unit='J'),
         ]
     out += [
-        ParamSpec('leak_to', 'zero', "target of the sigma / e-modification leak: 'zero' (thesis eq. 1.57) or "
-                  "'initial' (K_I is pulled back to K_I(0), the nominal stabilising gains)", choices=('zero', 'initial')),
-        ParamSpec('dead_band', [0.0, 0.0, 0.0], 'no adaptation of K_I while |w| (the adaptation signal) is below '
+        ParamSpec('leak_to', 'zero',
+                  "target of the sigma / e-modification leak: 'zero' (thesis eq. 1.57) or "
+                  "'initial' (K_I is pulled back to K_I(0), the nominal stabilising gains)",
+                  choices=('zero', 'initial')),
+        ParamSpec('dead_band', [0.0, 0.0, 0.0],
+                  'no adaptation of K_I while |w| (the adaptation signal) is below '
                   'this per axis (rad)', 0.0, 1e3),
-        ParamSpec('dead_band_freeze', False, 'inside the dead band also stop the sigma / e-modification leak, '
+        ParamSpec('dead_band_freeze', False,
+                  'inside the dead band also stop the sigma / e-modification leak, '
                   'so K_I is held (the dead-zone modification of Ioannou and Sun, sec. 8.5.4)'),
     ]
     return tuple(out)
 
 
-def output_specs(outputs=('angle_plus_rate', 'angle'), default_output='angle_plus_rate', default_pfc='none',
+def output_specs(outputs=('angle_plus_rate', 'angle'), default_output='angle_plus_rate',
+                 default_pfc='none',
                  D=0.02, s0=20.0):
     return (
-        ParamSpec('output', default_output, "controlled output: 'angle_plus_rate' y = a + a_dot (C = [I I], eq. 1.67) "
+        ParamSpec('output', default_output,
+                  "controlled output: 'angle_plus_rate' y = a + a_dot (C = [I I], eq. 1.67) "
                   "or 'angle' y = a (use a PFC)", choices=tuple(outputs), runtime=False),
-        ParamSpec('pfc', default_pfc, "parallel feedforward compensator: 'none', 'first_order' D/(1+s/s0), "
-                  "'inverse' (Theorem 2.2: inverse of a lead controller k(s+z)/(s+p), fractional if pfc_alpha < 1)",
+        ParamSpec('pfc', default_pfc,
+                  "parallel feedforward compensator: 'none', 'first_order' D/(1+s/s0), "
+                  "'inverse' (Theorem 2.2: inverse of a lead controller k(s+z)/(s+p), fractional "
+                  "if pfc_alpha < 1)",
                   choices=('none', 'first_order', 'inverse'), runtime=False),
-        ParamSpec('pfc_D', [D] * 3, 'first-order PFC gain D per axis (rad/(N m))', -1e3, 1e3, unit='1/J'),
-        ParamSpec('pfc_s0', [s0] * 3, 'first-order PFC corner frequency s0 per axis (rad/s)', 1e-6, 1e6),
-        ParamSpec('pfc_k', [20.0] * 3, 'inverse PFC: gain k of the stabilising lead controller (N m/rad)', 1e-9, 1e9,
+        ParamSpec('pfc_D', [D] * 3, 'first-order PFC gain D per axis (rad/(N m))', -1e3, 1e3,
+                  unit='1/J'),
+        ParamSpec('pfc_s0', [s0] * 3,
+                  'first-order PFC corner frequency s0 per axis (rad/s)', 1e-6, 1e6),
+        ParamSpec('pfc_k', [20.0] * 3,
+                  'inverse PFC: gain k of the stabilising lead controller (N m/rad)', 1e-9, 1e9,
                   unit='J'),
-        ParamSpec('pfc_zero', [2.0] * 3, 'inverse PFC: zero z of the lead controller (rad/s)', 1e-9, 1e6),
-        ParamSpec('pfc_pole', [40.0] * 3, 'inverse PFC: pole p of the lead controller (rad/s)', 1e-9, 1e6),
-        ParamSpec('pfc_alpha', 1.0, 'inverse PFC: fractional order of the controller/PFC (1 = integer)', 1e-3, 1.0),
-        ParamSpec('pfc_oustaloup_wb', 0.01, 'inverse FO-PFC: Oustaloup band low edge (rad/s)', 1e-9, 1e9),
-        ParamSpec('pfc_oustaloup_wh', 1000.0, 'inverse FO-PFC: Oustaloup band high edge (rad/s)', 1e-9, 1e9),
+        ParamSpec('pfc_zero', [2.0] * 3,
+                  'inverse PFC: zero z of the lead controller (rad/s)', 1e-9, 1e6),
+        ParamSpec('pfc_pole', [40.0] * 3,
+                  'inverse PFC: pole p of the lead controller (rad/s)', 1e-9, 1e6),
+        ParamSpec('pfc_alpha', 1.0,
+                  'inverse PFC: fractional order of the controller/PFC (1 = integer)', 1e-3, 1.0),
+        ParamSpec('pfc_oustaloup_wb', 0.01,
+                  'inverse FO-PFC: Oustaloup band low edge (rad/s)', 1e-9, 1e9),
+        ParamSpec('pfc_oustaloup_wh', 1000.0,
+                  'inverse FO-PFC: Oustaloup band high edge (rad/s)', 1e-9, 1e9),
         ParamSpec('pfc_oustaloup_N', 5, 'inverse FO-PFC: Oustaloup order N (2N+1 poles)', 1, 20),
         ParamSpec('nominal_inertia', [0.029125, 0.029125, 0.055225],
-                  'nominal axis inertias for the PFC minimum-phase check only (kg m^2)', 1e-12, 1e6, unit='J'),
-        ParamSpec('nominal_actuator_lag', 0.025, 'nominal actuator time constant for the PFC check (s)', 0.0, 10.0,
+                  'nominal axis inertias for the PFC minimum-phase check only (kg m^2)', 1e-12,
+                  1e6, unit='J'),
+        ParamSpec('nominal_actuator_lag', 0.025,
+                  'nominal actuator time constant for the PFC check (s)', 0.0, 10.0,
                   unit='tau'),
     )
 
@@ -110,8 +137,9 @@ class DecentralisedAdaptive(Controller):
     SIGNAL_KEYS = tuple(f'{k}.{a}' for k in ('e_a', 'y_f', 'e') for a in AXES)
 
     # ---- configuration -----------------------------------------------------------------------
-    # Internal layout: flat lists of 3 * nc floats, axis-major (axis j owns entries j*nc .. j*nc+nc-1),
-    # so the per-step law is a handful of list comprehensions over zip() (fast in CPython).
+    # Internal layout: flat lists of 3 * nc floats, axis-major (axis j owns entries j*nc ..
+    # j*nc+nc-1), so the per-step law is a handful of list comprehensions over zip() (fast in
+    # CPython).
     def _configure(self, changed=None):
         p = self.q                       # physical values (see Controller.physical)
         comps = []                       # flat: (group, index into the group's lists)
@@ -134,7 +162,8 @@ class DecentralisedAdaptive(Controller):
         self._kt = list(self._k0) if p['leak_to'] == 'initial' else [0.0] * len(comps)
         self._robust = any(self._em) or any(self._db) or any(self._kt)
         self._bmin = min(self._bnd)
-        self._near = None                # "some K_I possibly at its bound": recompute on the next step
+        # "some K_I possibly at its bound": recompute on the next step
+        self._near = None
         self._out_sum = p['output'] == 'angle_plus_rate'
         if changed is None or changed.startswith(('pfc', 'nominal', 'output')):
             old = getattr(self, '_pfc', None)
@@ -174,7 +203,8 @@ class DecentralisedAdaptive(Controller):
         """I_k[f] for the flat integrand list of sample k by the trapezoidal rule
         I_0 = 0, I_k = I_{k-1} + h/2 (f_{k-1} + f_k): exactly what RLIntegral (rule 'trapezoid',
         its default) gives at alpha = 1, so FO-DSAC with alpha = 1 reproduces DSAC.
-        Pure: the new accumulator is committed in _commit_integrator once the output is accepted."""
+        Pure: the new accumulator is committed in _commit_integrator once the output is
+        accepted."""
         if self._f_prev is None:
             out = [0.0] * len(f)
         else:
@@ -211,10 +241,12 @@ class DecentralisedAdaptive(Controller):
         w0, w1, w2 = w
         kI, bnd, bmin = self._kI, self._bnd, self._bmin
         if nc == 4:                                              # w_j r_j[c]
-            wr = [w0 * r[0], w0 * r[1], w0 * r[2], w0 * r[3], w1 * r[4], w1 * r[5], w1 * r[6], w1 * r[7],
+            wr = [w0 * r[0], w0 * r[1], w0 * r[2], w0 * r[3], w1 * r[4], w1 * r[5],
+                  w1 * r[6], w1 * r[7],
                   w2 * r[8], w2 * r[9], w2 * r[10], w2 * r[11]]
         elif nc == 5:
-            wr = [w0 * r[0], w0 * r[1], w0 * r[2], w0 * r[3], w0 * r[4], w1 * r[5], w1 * r[6], w1 * r[7],
+            wr = [w0 * r[0], w0 * r[1], w0 * r[2], w0 * r[3], w0 * r[4], w1 * r[5],
+                  w1 * r[6], w1 * r[7],
                   w1 * r[8], w1 * r[9], w2 * r[10], w2 * r[11], w2 * r[12], w2 * r[13], w2 * r[14]]
         else:
             wr = [a * x for a, x in zip([w0] * nc + [w1] * nc + [w2] * nc, r)]
@@ -243,7 +275,8 @@ class DecentralisedAdaptive(Controller):
         # the next step's "near" test on these gains (a clipped gain sits at its bound >= bmin)
         self._near_pending = hi >= bmin or lo <= -bmin
         k = [gp * a + ki for gp, a, ki in zip(self._gp, wr, kn)]             # K = K_P + K_I
-        # u_j = sum_c K[j,c] r_j[c], added left to right from 0.0 (not sum(): Python >= 3.12 compensates)
+        # u_j = sum_c K[j,c] r_j[c], added left to right from 0.0 (not sum(): Python >= 3.12
+        # compensates)
         if nc == 4:
             u = [0.0 + k[0] * r[0] + k[1] * r[1] + k[2] * r[2] + k[3] * r[3],
                  0.0 + k[4] * r[4] + k[5] * r[5] + k[6] * r[6] + k[7] * r[7],
@@ -251,7 +284,8 @@ class DecentralisedAdaptive(Controller):
         elif nc == 5:
             u = [0.0 + k[0] * r[0] + k[1] * r[1] + k[2] * r[2] + k[3] * r[3] + k[4] * r[4],
                  0.0 + k[5] * r[5] + k[6] * r[6] + k[7] * r[7] + k[8] * r[8] + k[9] * r[9],
-                 0.0 + k[10] * r[10] + k[11] * r[11] + k[12] * r[12] + k[13] * r[13] + k[14] * r[14]]
+                 0.0 + k[10] * r[10] + k[11] * r[11] + k[12] * r[12] + k[13] * r[13]
+                 + k[14] * r[14]]
         else:
             u = [0.0, 0.0, 0.0]
             for i, (kt, x) in enumerate(zip(k, r)):
@@ -265,10 +299,11 @@ class DecentralisedAdaptive(Controller):
     def _robust_integrand(self, w, wr, kI):
         """Integrand with drift protection, per component c of axis j:
             f = g_j Gamma_I w_j r_c - (sigma + emod |w_j|) (K_I - K_T)
-        g_j = 0 inside the dead band |w_j| < dead_band_j (Peterson and Narendra 1982; Ioannou and Sun,
-        Robust Adaptive Control, section 8.5.4), else 1; sigma-modification (thesis eqs 1.54-1.57;
-        Ioannou and Kokotovic 1983) and e-modification (Narendra and Annaswamy 1987) leak toward
-        K_T = K_I(0) when leak_to is 'initial' (the nominal gains are the safe ones), else 0."""
+        g_j = 0 inside the dead band |w_j| < dead_band_j (Peterson and Narendra 1982; Ioannou and
+        Sun, Robust Adaptive Control, section 8.5.4), else 1; sigma-modification (thesis eqs
+        1.54-1.57; Ioannou and Kokotovic 1983) and e-modification (Narendra and Annaswamy 1987)
+        leak toward K_T = K_I(0) when leak_to is 'initial' (the nominal gains are the safe ones),
+        else 0."""
         nc = self._nc
         aw, on, lk = [], [], []
         for j in range(3):
@@ -295,7 +330,8 @@ class DecentralisedAdaptive(Controller):
     def gains(self):
         """Current integral gains K_I per axis as {component name: [roll, pitch, yaw]}."""
         nc = self._nc
-        return {n: [self._kI[j * nc + c] for j in range(3)] for c, n in enumerate(self._gain_names)}
+        return {
+            n: [self._kI[j * nc + c] for j in range(3)] for c, n in enumerate(self._gain_names)}
 
 
 __all__ = ['DecentralisedAdaptive', 'gain_specs', 'output_specs', 'COMMON_PARAMS', 'ParamSpec']

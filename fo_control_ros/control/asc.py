@@ -24,10 +24,12 @@ integration: a fresh controller far from its reference, e.g. after a restart, ot
 up at the limit and ends in a limit cycle, docs/safety.md).
 Diagnostics add 'psi.<axis>', 's.<axis>' and the gains 'K_s.<axis>', 'K_Is.<axis>'.
 """
-from fo_control_ros.control.adaptive import COMMON_PARAMS, DecentralisedAdaptive, ParamSpec, gain_specs, output_specs
+from fo_control_ros.control.adaptive import (COMMON_PARAMS, DecentralisedAdaptive, ParamSpec,
+                                             gain_specs, output_specs)
 from fo_control_ros.control.base import AXES
 
-# docs/controllers.md quick-check set (y = angle, PFC D = 0.02, s0 = 20 rad/s, T = 0.2 s, Lambda = 0.5).
+# docs/controllers.md quick-check set (y = angle, PFC D = 0.02, s0 = 20 rad/s, T = 0.2 s, Lambda =
+# 0.5).
 QUICK_GP = {'e': 20.0, 's': 20.0, 'x': 20.0, 'u': 1e-3}
 QUICK_GI = {'e': 200.0, 's': 200.0, 'x': 200.0, 'u': 1.0}
 
@@ -36,12 +38,18 @@ class ASC(DecentralisedAdaptive):
     NAME = 'asc'
     GROUPS = ('e', 's', 'x', 'u')          # r_j = (e_a, psi, y_m, y_m_dot, u_m)
     SIGNAL_KEYS = tuple(f'{k}.{a}' for a in AXES for k in ('e_a', 'y_f', 'e', 'psi', 's'))
-    PARAMS = COMMON_PARAMS + output_specs(outputs=('angle',), default_output='angle', default_pfc='first_order') + (
-        ParamSpec('T', [0.2, 0.2, 0.2], 'synergetic time constant T of the manifold T psi_dot + psi = 0 (s)', 0.0, 1e3),
-        ParamSpec('Lambda', [0.5, 0.5, 0.5], 'integral weight Lambda of the macro-variable psi (1/s)', 0.0, 1e3),
-        ParamSpec('e_integral_limit', [10.0, 10.0, 10.0], 'anti-windup clip of integral(e_a) (rad s)', 1e-9, 1e9),
-        ParamSpec('gain_bound_p', [1e9, 1e9, 1e9], 'bound |K_P| <= this per axis on every proportional gain '
-                  'Gamma_P s r: s is scaled down for the adaptation where the largest would exceed it',
+    PARAMS = COMMON_PARAMS + output_specs(outputs=('angle',), default_output='angle',
+                                          default_pfc='first_order') + (
+        ParamSpec('T', [0.2, 0.2, 0.2],
+                  'synergetic time constant T of the manifold T psi_dot + psi = 0 (s)', 0.0, 1e3),
+        ParamSpec('Lambda', [0.5, 0.5, 0.5],
+                  'integral weight Lambda of the macro-variable psi (1/s)', 0.0, 1e3),
+        ParamSpec('e_integral_limit', [10.0, 10.0, 10.0],
+                  'anti-windup clip of integral(e_a) (rad s)', 1e-9, 1e9),
+        ParamSpec('gain_bound_p', [1e9, 1e9, 1e9],
+                  'bound |K_P| <= this per axis on every proportional gain '
+                  'Gamma_P s r: s is scaled down for the adaptation where the largest would '
+                  'exceed it',
                   1e-9, 1e9, unit='J'),
     ) + gain_specs(GROUPS, QUICK_GP, QUICK_GI)
 
@@ -75,12 +83,15 @@ class ASC(DecentralisedAdaptive):
         else:
             f0 = f1 = f2 = fd0 = fd1 = fd2 = 0.0
         e0, e1, e2 = xm[0] - y[0] - f0, xm[1] - y[1] - f1, xm[2] - y[2] - f2                # e_a
-        i0, i1, i2 = ie0 + h2 * (e0 + ep0), ie1 + h2 * (e1 + ep1), ie2 + h2 * (e2 + ep2)    # integral(e_a)
-        i0 = l0 if i0 > l0 else (-l0 if i0 < -l0 else i0)                                  # anti-windup
+        # integral(e_a)
+        i0, i1, i2 = ie0 + h2 * (e0 + ep0), ie1 + h2 * (e1 + ep1), ie2 + h2 * (e2 + ep2)
+        # anti-windup
+        i0 = l0 if i0 > l0 else (-l0 if i0 < -l0 else i0)
         i1 = l1 if i1 > l1 else (-l1 if i1 < -l1 else i1)
         i2 = l2 if i2 > l2 else (-l2 if i2 < -l2 else i2)
         p0, p1, p2 = e0 + a0 * i0, e1 + a1 * i1, e2 + a2 * i2                              # psi
-        s0 = T0 * (xm[3] - yr[0] - fd0 + a0 * e0) + p0           # s = T (e_a_dot + Lambda e_a) + psi
+        # s = T (e_a_dot + Lambda e_a) + psi
+        s0 = T0 * (xm[3] - yr[0] - fd0 + a0 * e0) + p0
         s1 = T1 * (xm[4] - yr[1] - fd1 + a1 * e1) + p1
         s2 = T2 * (xm[5] - yr[2] - fd2 + a2 * e2) + p2
         r = [e0, p0, xm[0], xm[3], um[0], e1, p1, xm[1], xm[4], um[1], e2, p2, xm[2], xm[5], um[2]]

@@ -1,4 +1,5 @@
-"""The one controller interface shared by the offline runner, the controller node and the MAVLink bridge.
+"""The one controller interface shared by the offline runner, the controller node and the MAVLink
+bridge.
 
 Signals (SI units, per axis roll, pitch, yaw; numpy arrays or sequences of floats):
     t       time of the sample (s); the controller runs at the fixed step `dt` it was built with
@@ -80,53 +81,79 @@ def _range_text(spec: ParamSpec) -> str:
 
 
 def validate_value(owner: str, spec: ParamSpec, value: Any) -> Any:
-    """The value normalised (float, list of floats, bool, str, int), or ValueError naming it and its
-    range. The same validator the nodes use for ROS parameters (fo_control_ros/validation.py)."""
+    """The value normalised (float, list of floats, bool, str, int), or ValueError naming it and
+    its range. The same validator the nodes use for ROS parameters
+    (fo_control_ros/validation.py)."""
     return validation.validate(spec, value, owner)
 
 
 # Parameters every controller has (torque limits of the PX4 SITL Iris-like default vehicle).
 COMMON_PARAMS = (
-    ParamSpec('scaling', 'vehicle', "'vehicle': values are normalised to the reference vehicle (the Iris: "
-              "gains per unit of its axis inertia, torques per unit of its torque limit, lags per unit of its motor "
-              "time constant) and the physical values are derived for the vehicle the controller flies "
-              "(physical() shows them); 'none': values are physical (SI) whatever the vehicle",
+    ParamSpec('scaling', 'vehicle',
+              "'vehicle': values are normalised to the reference vehicle (the Iris: "
+              "gains per unit of its axis inertia, torques per unit of its torque limit, lags per "
+              "unit of its motor time constant) and the physical values are derived for the "
+              "vehicle the controller flies (physical() shows them); 'none': values are "
+              "physical (SI) whatever the vehicle",
               choices=('none', 'vehicle'), runtime=False),
-    ParamSpec('torque_limit', [2.845626, 1.761578, 0.77608], 'per-axis torque saturation |u_i| <= limit (N m); '
+    ParamSpec('torque_limit', [2.845626, 1.761578, 0.77608],
+              'per-axis torque saturation |u_i| <= limit (N m); '
               'default: the Iris-like vehicle at hover thrust', 1e-9, 1e4, unit='L'),
-    ParamSpec('nominal_loop_delay', 0.0, 'nominal sensing + actuation delay of the loop (s), used by the PFC '
+    ParamSpec('nominal_loop_delay', 0.0,
+              'nominal sensing + actuation delay of the loop (s), used by the PFC '
               'design check (Pade approximant)', 0.0, 1.0),
-    ParamSpec('deadzone_inverse', False, 'smooth dead-zone inverse (source 003 eqs 4-5) in front of the output'),
-    ParamSpec('deadzone_m_r', [1.0, 1.0, 1.0], 'dead-zone right slope m_r per axis (compensator model)', 1e-6, 1e6),
-    ParamSpec('deadzone_m_l', [1.0, 1.0, 1.0], 'dead-zone left slope m_l per axis (compensator model)', 1e-6, 1e6),
-    ParamSpec('deadzone_b_r', [0.0, 0.0, 0.0], 'dead-zone right break-point b_r >= 0 per axis (N m)', 0.0, 1e4,
+    ParamSpec('deadzone_inverse', False,
+              'smooth dead-zone inverse (source 003 eqs 4-5) in front of the output'),
+    ParamSpec('deadzone_m_r', [1.0, 1.0, 1.0],
+              'dead-zone right slope m_r per axis (compensator model)', 1e-6, 1e6),
+    ParamSpec('deadzone_m_l', [1.0, 1.0, 1.0],
+              'dead-zone left slope m_l per axis (compensator model)', 1e-6, 1e6),
+    ParamSpec('deadzone_b_r', [0.0, 0.0, 0.0],
+              'dead-zone right break-point b_r >= 0 per axis (N m)', 0.0, 1e4,
               unit='L'),
-    ParamSpec('deadzone_b_l', [0.0, 0.0, 0.0], 'dead-zone left break-point magnitude |b_l| per axis (N m)', 0.0, 1e4,
+    ParamSpec('deadzone_b_l', [0.0, 0.0, 0.0],
+              'dead-zone left break-point magnitude |b_l| per axis (N m)', 0.0, 1e4,
               unit='L'),
-    ParamSpec('deadzone_smoothing', 0.01, 'smoothing width of the inverse (N m), 0 < eps', 1e-9, 1e3, unit='L'),
+    ParamSpec('deadzone_smoothing', 0.01, 'smoothing width of the inverse (N m), 0 < eps', 1e-9,
+              1e3, unit='L'),
     # --- options from the source papers (fo_control_ros/robust/), see control/options.py ---
-    ParamSpec('deadzone_adaptive', False, 'adaptive smooth dead-zone inverse (source 003 eqs 4-12, update eq. 28): '
-              'slopes and break points estimated online from deadzone_m_*/b_* as initial guesses', runtime=False),
-    ParamSpec('deadzone_gain', [2.0, 2.0, 2.0], 'adaptation gain of the dead-zone estimates (1/(rad s)); the break '
-              'point rate is this times the axis torque limit', 0.0, 1e6),
-    ParamSpec('deadzone_rate_weight', 0.2, 'error signal of the dead-zone update: e + this * e_dot (s)', 0.0, 10.0),
-    ParamSpec('gyro_bias_estimate', False, 'online gyro-bias estimate (complementary filter of the measured '
-              'attitude against the integrated rate, robust/gyro_bias.py); the law gets the corrected rate',
+    ParamSpec('deadzone_adaptive', False,
+              'adaptive smooth dead-zone inverse (source 003 eqs 4-12, update eq. 28): '
+              'slopes and break points estimated online from deadzone_m_*/b_* as initial guesses',
               runtime=False),
-    ParamSpec('gyro_bias_tau', 0.25, 'time constant of the gyro-bias estimate (s)', 1e-3, 1e4, runtime=False),
-    ParamSpec('dob', 'none', "disturbance observer on the Euler-rate channel (source 000 eqs 26-27, 55): 'none', "
-              "'integer', 'fractional' (order dob_order) or 'variable' (order dob_order + (1 - dob_order) e^(-t/1 s))",
+    ParamSpec('deadzone_gain', [2.0, 2.0, 2.0],
+              'adaptation gain of the dead-zone estimates (1/(rad s)); the break '
+              'point rate is this times the axis torque limit', 0.0, 1e6),
+    ParamSpec('deadzone_rate_weight', 0.2,
+              'error signal of the dead-zone update: e + this * e_dot (s)', 0.0, 10.0),
+    ParamSpec('gyro_bias_estimate', False,
+              'online gyro-bias estimate (complementary filter of the measured '
+              'attitude against the integrated rate, robust/gyro_bias.py); the law gets the '
+              'corrected rate', runtime=False),
+    ParamSpec('gyro_bias_tau', 0.25, 'time constant of the gyro-bias estimate (s)', 1e-3, 1e4,
+              runtime=False),
+    ParamSpec('dob', 'none',
+              "disturbance observer on the Euler-rate channel (source 000 eqs 26-27, 55): 'none', "
+              "'integer', 'fractional' (order dob_order) or 'variable' (order dob_order + (1 - "
+              "dob_order) e^(-t/1 s))",
               choices=('none', 'integer', 'fractional', 'variable'), runtime=False),
-    ParamSpec('dob_bandwidth', [10.0, 10.0, 10.0], 'DOB gain c per axis (rad/s): bandwidth of the estimate', 1e-3, 1e4,
+    ParamSpec('dob_bandwidth', [10.0, 10.0, 10.0],
+              'DOB gain c per axis (rad/s): bandwidth of the estimate', 1e-3, 1e4,
               runtime=False),
     ParamSpec('dob_order', 0.9, 'DOB fractional order q in (0, 1]', 1e-3, 1.0, runtime=False),
-    ParamSpec('dob_share', 1.0, 'fraction of the estimated disturbance torque J d_hat compensated', 0.0, 1.0),
-    ParamSpec('ppf', False, 'prescribed-performance error transformation (source 001 eqs 8-9): the law sees '
-              'kappa P(t) eps(e / ...) instead of e = y_m - y, which grows without bound at the envelope', runtime=False),
-    ParamSpec('ppf_T', 2.0, 'settling time T of the performance function (s)', 1e-3, 1e4, runtime=False),
-    ParamSpec('ppf_k_a', 0.2, 'final envelope fraction k_a in (0, 1)', 1e-4, 0.9999, runtime=False),
+    ParamSpec('dob_share', 1.0,
+              'fraction of the estimated disturbance torque J d_hat compensated', 0.0, 1.0),
+    ParamSpec('ppf', False,
+              'prescribed-performance error transformation (source 001 eqs 8-9): the law sees '
+              'kappa P(t) eps(e / ...) instead of e = y_m - y, which grows without bound at the '
+              'envelope', runtime=False),
+    ParamSpec('ppf_T', 2.0, 'settling time T of the performance function (s)', 1e-3, 1e4,
+              runtime=False),
+    ParamSpec('ppf_k_a', 0.2, 'final envelope fraction k_a in (0, 1)', 1e-4, 0.9999,
+              runtime=False),
     ParamSpec('ppf_m', 3.2, 'settling-regulator exponent m (> 0.5)', 0.51, 100.0, runtime=False),
-    ParamSpec('ppf_width', [0.5, 0.5, 0.5], 'envelope half-width kappa at t = 0 per axis (rad)', 1e-4, 10.0,
+    ParamSpec('ppf_width', [0.5, 0.5, 0.5], 'envelope half-width kappa at t = 0 per axis (rad)',
+              1e-4, 10.0,
               runtime=False),
 )
 
@@ -186,7 +213,8 @@ def scale_value(spec: ParamSpec, value, vs: VehicleScale):
         return value
     if u == 'tau':
         return value * vs.lag_ratio
-    base = {'J': vs.inertia_ratio, '1/J': tuple(1.0 / j for j in vs.inertia_ratio), 'L': vs.torque_ratio}[u]
+    base = {'J': vs.inertia_ratio, '1/J': tuple(1.0 / j for j in vs.inertia_ratio),
+            'L': vs.torque_ratio}[u]
     if isinstance(value, list):
         return [v * base[i % 3] for i, v in enumerate(value)]
     return value * min(base)          # a scalar torque (smoothing width): the smallest axis ratio
@@ -201,16 +229,16 @@ class Controller:
     def __init__(self, params: Mapping[str, Any] | None = None, dt: float = 1e-3, vehicle=None):
         if type(self) is Controller:
             raise TypeError('Controller is abstract')
-        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (0.0 < float(dt) <= 0.1) \
-                or not math.isfinite(float(dt)):
+        if isinstance(dt, bool) or not isinstance(dt, (int, float)) \
+                or not (0.0 < float(dt) <= 0.1) or not math.isfinite(float(dt)):
             raise ValueError(f'{self.NAME}: dt = {dt!r} refused; accepted: a number in (0, 0.1] s')
         self.dt = float(dt)
         self._specs = {s.name: s for s in self.PARAMS}
         given = dict(params or {})
         algo = given.pop('algorithm', self.NAME)
         if algo != self.NAME:
-            raise ValueError(f'{self.NAME}: parameter \'algorithm\' = {algo!r} does not match this controller '
-                             f'(expected {self.NAME!r})')
+            raise ValueError(f'{self.NAME}: parameter \'algorithm\' = {algo!r} does not match '
+                             f'this controller (expected {self.NAME!r})')
         unknown = sorted(set(given) - set(self._specs))
         if unknown:
             raise ValueError(f'{self.NAME}: unknown parameter(s) {", ".join(map(repr, unknown))}; '
@@ -231,20 +259,24 @@ class Controller:
 
     def set_param(self, name: str, value: Any) -> None:
         """Change one parameter at run time (effective on the next step); ValueError naming the
-        parameter and its range if refused. The controller's state (gains, PFC, integrators) is kept."""
+        parameter and its range if refused. The controller's state (gains, PFC, integrators) is
+        kept."""
         spec = self._specs.get(name)
         if spec is None:
-            raise ValueError(f'{self.NAME}: unknown parameter {name!r}; known: {", ".join(sorted(self._specs))}')
+            raise ValueError(f'{self.NAME}: unknown parameter {name!r}; known: '
+                             f'{", ".join(sorted(self._specs))}')
         v = validate_value(self.NAME, spec, value)
         if not spec.runtime and v != self.p[name]:
-            raise ValueError(f'{self.NAME}: parameter {name!r} changes the controller structure and cannot be '
-                             f'set at run time (build a new controller); accepted: {_range_text(spec)}')
+            raise ValueError(f'{self.NAME}: parameter {name!r} changes the controller structure '
+                             'and cannot be set at run time (build a new controller); '
+                             f'accepted: {_range_text(spec)}')
         old = self.p[name]
         self.p[name] = v
         try:
             self._configure_all(changed=name)
         except ValueError:
-            self.p[name] = old            # refused by a cross-parameter check: keep the old configuration
+            # refused by a cross-parameter check: keep the old configuration
+            self.p[name] = old
             self._configure_all(changed=name)
             raise
 
@@ -264,7 +296,8 @@ class Controller:
         self._configure_common()
         self._configure(changed=changed)
         # every normal sample's diagnostics: the law's, the saturation, [dead-zone inverse], faults
-        self._keys = tuple(self._law_keys) + _SAT_U + (_DZ if self._dz is not None else ()) + self._opt_keys + _FAULTS
+        self._keys = (tuple(self._law_keys) + _SAT_U + (_DZ if self._dz is not None else ())
+                      + self._opt_keys + _FAULTS)
 
     def _configure_common(self):
         q = self.q
@@ -286,7 +319,8 @@ class Controller:
 
     # -- state ----------------------------------------------------------------------------------
     def reset(self) -> None:
-        """Back to the state right after construction (gains, integrators, PFC, held output, faults)."""
+        """Back to the state right after construction (gains, integrators, PFC, held output,
+        faults)."""
         self.faults = 0
         self._last_u = [0.0, 0.0, 0.0]
         self._last_diag = ((), [])          # (keys, values) of the last accepted sample
@@ -301,8 +335,10 @@ class Controller:
     def step(self, t: float, y, y_rate, x_m, u_m) -> ControlOutput:
         nd = np.ndarray
         if type(y) is nd and type(y_rate) is nd and type(x_m) is nd and type(u_m) is nd \
-                and y.shape == (3,) and y_rate.shape == (3,) and x_m.shape == (6,) and u_m.shape == (3,):
-            yl, rl, xl, ul = y.tolist(), y_rate.tolist(), x_m.tolist(), u_m.tolist()   # the fast path
+                and y.shape == (3,) and y_rate.shape == (3,) and x_m.shape == (6,) \
+                and u_m.shape == (3,):
+            # the fast path
+            yl, rl, xl, ul = y.tolist(), y_rate.tolist(), x_m.tolist(), u_m.tolist()
         else:
             yl = _as_list(y, 3, 'y')
             rl = _as_list(y_rate, 3, 'y_rate')
@@ -318,7 +354,8 @@ class Controller:
     def _step_lists(self, t: float, yl: list, rl: list, xl: list, ul: list):
         """step() on lists of floats (read, never modified): (u list, diagnostic keys, values).
         The offline runner calls it directly; step() is this plus the array/dict packaging."""
-        # A sum is non-finite iff some element is NaN/Inf (or the finite values overflow, equally bad).
+        # A sum is non-finite iff some element is NaN/Inf (or the finite values overflow, equally
+        # bad).
         res = None
         opts = self._opts
         if math.isfinite(t + sum(yl) + sum(rl) + sum(xl) + sum(ul)):
@@ -326,7 +363,8 @@ class Controller:
             if opts is not None:
                 rl = opts.correct_rates(yl, rl)             # gyro-bias estimate
                 yl = opts.error_transform(t, yl, xl)        # prescribed performance: the law's y
-            res = self._step(t, yl, rl, xl, ul)      # None: the law itself produced a non-finite value
+            # None: the law itself produced a non-finite value
+            res = self._step(t, yl, rl, xl, ul)
         if res is None or not math.isfinite(sum(res[0])):
             self.faults += 1
             keys, vals = self._last_diag         # the last accepted sample's diagnostics, flagged
@@ -354,13 +392,17 @@ class Controller:
         elif v2 < -l2:
             v2, s2 = -l2, 1.0
         u = [v0, v1, v2]
-        self._after_output(u)             # the torque the controller asked for (PFC input, anti-windup)
+        # the torque the controller asked for (PFC input, anti-windup)
+        self._after_output(u)
         vals += (s0, v0, s1, v1, s2, v2)  # sat.roll, u.roll, sat.pitch, u.pitch, sat.yaw, u.yaw
-        if self._dz is not None:          # pre-compensate the dead zone, then the actuator limit again
-            u = np.clip(self._dz.inverse(np.array(u), self._dz_eps), -self._lim_arr, self._lim_arr).tolist()
+        # pre-compensate the dead zone, then the actuator limit again
+        if self._dz is not None:
+            u = np.clip(self._dz.inverse(np.array(u), self._dz_eps), -self._lim_arr,
+                        self._lim_arr).tolist()
             vals += u
         if opts is not None:
-            u = opts.after_output(t, u, y_true, rl, xl, vals)    # adaptive dead-zone inverse, DOB input
+            # adaptive dead-zone inverse, DOB input
+            u = opts.after_output(t, u, y_true, rl, xl, vals)
         vals += (float(self.faults), 0.0)
         keys = self._keys
         self._last_u = u
@@ -371,7 +413,8 @@ class Controller:
         raise TypeError('Controller is abstract')
 
     def _after_output(self, v):
-        """Hook: the saturated torque the controller actually asked for (PFC input, anti-windup)."""
+        """Hook: the saturated torque the controller actually asked for (PFC input,
+        anti-windup)."""
 
 
 def _as_list(v, n, name):

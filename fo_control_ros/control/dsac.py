@@ -1,4 +1,5 @@
-"""DSAC (thesis ch. 1, eqs 1.14-1.29 with the sigma terms 1.54-1.57) and FO-DSAC (ch. 2, eqs 2.32-2.44).
+"""DSAC (thesis ch. 1, eqs 1.14-1.29 with the sigma terms 1.54-1.57) and FO-DSAC (ch. 2, eqs
+2.32-2.44).
 
 DSAC, per axis j (decentralised, S = col(I_m, ..., I_m); see control/adaptive.py):
     e_j = y_m,j - y_a,j                                   (eq. 1.13, or e_a with a PFC, eq. 2.31)
@@ -17,10 +18,12 @@ safeguard carried over (default 0, as in the thesis).
 """
 import numpy as np
 
-from fo_control_ros.control.adaptive import COMMON_PARAMS, DecentralisedAdaptive, ParamSpec, gain_specs, output_specs
+from fo_control_ros.control.adaptive import (COMMON_PARAMS, DecentralisedAdaptive, ParamSpec,
+                                             gain_specs, output_specs)
 
-# Thesis section 1.6 (Gamma_Pe = Gamma_Px = I, Gamma_Pu = 1e-6 I, Gamma_Ie = Gamma_Ix = 100 I, Gamma_Iu = 1e-2 I;
-# the extracted text of Gamma_Pu lost its exponent's sign, 1e-6 is the value docs/controllers.md gives).
+# Thesis section 1.6 (Gamma_Pe = Gamma_Px = I, Gamma_Pu = 1e-6 I, Gamma_Ie = Gamma_Ix = 100 I,
+# Gamma_Iu = 1e-2 I; the extracted text of Gamma_Pu lost its exponent's sign, 1e-6 is the value
+# docs/controllers.md gives).
 THESIS_GP = {'e': 1.0, 'x': 1.0, 'u': 1e-6}
 THESIS_GI = {'e': 100.0, 'x': 100.0, 'u': 1e-2}
 
@@ -34,7 +37,8 @@ class DSAC(DecentralisedAdaptive):
         ym, yv, yf = self._errors(y, yr, xm)
         e0, e1, e2 = ym[0] - yv[0] - yf[0], ym[1] - yv[1] - yf[1], ym[2] - yv[2] - yf[2]
         r = [e0, xm[0], xm[3], um[0], e1, xm[1], xm[4], um[1], e2, xm[2], xm[5], um[2]]
-        vals = [e0, e1, e2, yf[0], yf[1], yf[2], xm[0] - y[0], xm[1] - y[1], xm[2] - y[2]]   # SIGNAL_KEYS
+        # SIGNAL_KEYS
+        vals = [e0, e1, e2, yf[0], yf[1], yf[2], xm[0] - y[0], xm[1] - y[1], xm[2] - y[2]]
         u = self._adapt((e0, e1, e2), r, vals)
         return None if u is None else (u, vals)
 
@@ -42,11 +46,15 @@ class DSAC(DecentralisedAdaptive):
 class FODSAC(DSAC):
     NAME = 'fodsac'
     PARAMS = DSAC.PARAMS + (
-        ParamSpec('alpha', 0.8, 'Caputo order of the integral adaptive gains (eq. 2.44); 1 = DSAC', 1e-3, 1.0, runtime=False),
-        ParamSpec('fo_method', 'soe', "history of I^alpha: 'soe' (sum of exponentials, O(1) per step) or "
-                  "'exact' (full memory, O(n) per step, validation)", choices=('soe', 'exact'), runtime=False),
+        ParamSpec('alpha', 0.8, 'Caputo order of the integral adaptive gains (eq. 2.44); 1 = DSAC',
+                  1e-3, 1.0, runtime=False),
+        ParamSpec('fo_method', 'soe',
+                  "history of I^alpha: 'soe' (sum of exponentials, O(1) per step) or "
+                  "'exact' (full memory, O(n) per step, validation)", choices=('soe', 'exact'),
+                  runtime=False),
         ParamSpec('fo_eps', 1e-10, 'SOE kernel tolerance', 1e-15, 1e-2, runtime=False),
-        ParamSpec('fo_horizon', 3600.0, 'SOE horizon: flight length the kernel approximation covers (s)', 1.0, 1e7,
+        ParamSpec('fo_horizon', 3600.0,
+                  'SOE horizon: flight length the kernel approximation covers (s)', 1.0, 1e7,
                   runtime=False),
     )
 

@@ -1,4 +1,5 @@
-"""The source papers' techniques as options of every controller (components in fo_control_ros/robust/).
+"""The source papers' techniques as options of every controller (components in
+fo_control_ros/robust/).
 
 Per sample, around the law (control/base.py, Controller._step_lists):
 
@@ -19,8 +20,9 @@ Per sample, around the law (control/base.py, Controller._step_lists):
 4. gyro-bias estimate (gyro_bias_estimate: true; robust/gyro_bias.py): before everything else,
    the measured rate is replaced by r - b_hat, b_hat from a complementary filter of the measured
    attitude against the integrated rate (time constant gyro_bias_tau).
-Diagnostics: 'gyro_bias.<axis>' (b_hat, rad/s), 'dob.<axis>' (J d_hat, N m), 'dz_v.<axis>' (command after the adaptive inverse),
-'dz_br.<axis>', 'dz_bl.<axis>' (estimated break points), 'ppf_e.<axis>' (error the law sees).
+Diagnostics: 'gyro_bias.<axis>' (b_hat, rad/s), 'dob.<axis>' (J d_hat, N m), 'dz_v.<axis>' (command
+after the adaptive inverse), 'dz_br.<axis>', 'dz_bl.<axis>' (estimated break points),
+'ppf_e.<axis>' (error the law sees).
 """
 import math
 
@@ -47,7 +49,8 @@ class Options:
         if q['ppf']:
             from fo_control_ros.robust.ppf import PerformanceFunction
             w = np.array(q['ppf_width'])
-            self.pf = PerformanceFunction(T=q['ppf_T'], k_a=q['ppf_k_a'], m=q['ppf_m'], kappa_low=w, kappa_high=w)
+            self.pf = PerformanceFunction(T=q['ppf_T'], k_a=q['ppf_k_a'], m=q['ppf_m'],
+                                          kappa_low=w, kappa_high=w)
             self.kappa = w
             self.keys += tuple('ppf_e.' + a for a in AXES)
         self.dob_kind = q['dob']
@@ -58,11 +61,13 @@ class Options:
             if self.dob_kind == 'integer':
                 self.dob = DisturbanceObserver(c, self.dt, shape=(3,), order=1.0)
             elif self.dob_kind == 'fractional':
-                self.dob = DisturbanceObserver(c, self.dt, shape=(3,), order=q['dob_order'], method='soe')
+                self.dob = DisturbanceObserver(c, self.dt, shape=(3,), order=q['dob_order'],
+                                               method='soe')
             else:
                 q0 = q['dob_order']
                 self.dob = DisturbanceObserver(c, self.dt, shape=(3,), method='short', window=400,
-                                               order=lambda t, q0=q0: q0 + (1.0 - q0) * math.exp(-t))
+                                               order=lambda t, q0=q0: q0
+                                               + (1.0 - q0) * math.exp(-t))
             self.share = q['dob_share']
             self.keys += tuple('dob.' + a for a in AXES)
         self.dzi = None
@@ -76,7 +81,8 @@ class Options:
             gain = np.stack([g / L, g * L, g / L, g * L], axis=1)
             lower = np.stack([0.5 * np.ones(3), np.zeros(3), 0.5 * np.ones(3), -L], axis=1)
             upper = np.stack([2.0 * np.ones(3), L, 2.0 * np.ones(3), np.zeros(3)], axis=1)
-            self.dzi = AdaptiveDeadZoneInverse(3, theta0=theta0, lower=lower, upper=upper, gain=gain,
+            self.dzi = AdaptiveDeadZoneInverse(3, theta0=theta0, lower=lower,
+                                               upper=upper, gain=gain,
                                                eps=q['deadzone_smoothing'])
             self.rw = q['deadzone_rate_weight']
             self.keys += tuple(f'dz_{k}.{a}' for k in ('v', 'br', 'bl') for a in AXES)
@@ -120,7 +126,8 @@ class Options:
         return [v[0] - k * J[0] * d[0], v[1] - k * J[1] * d[1], v[2] - k * J[2] * d[2]]
 
     def after_output(self, t, u, yl, rl, xl, vals):
-        """u: the saturated (and fixed-inverse) command; returns the command sent; appends diagnostics."""
+        """u: the saturated (and fixed-inverse) command; returns the command sent; appends
+        diagnostics."""
         if self.gbe is not None:
             self.gbe.commit()
             vals += self.gbe.bias
@@ -150,7 +157,8 @@ def configure_options(ctrl):
         ctrl._opts, ctrl._opt_keys = None, ()
         return
     old = getattr(ctrl, '_opts', None)
-    if old is not None and getattr(ctrl, '_opts_q', None) == {k: q[k] for k in q if not ctrl._specs[k].runtime}:
+    if old is not None and getattr(ctrl, '_opts_q', None) == {
+        k: q[k] for k in q if not ctrl._specs[k].runtime}:
         old.share = q['dob_share']            # runtime-changeable: keep the observer state
         old.rw = q['deadzone_rate_weight']
         ctrl._opt_keys = old.keys

@@ -77,7 +77,8 @@ class SAC(DecentralisedAdaptive):
         if not np.all(np.isfinite(f)):
             return None
         # trapezoidal rule, I_0 = 0 (the same rule as DSAC)
-        acc = self._acc_sac if self._f_sac is None else self._acc_sac + 0.5 * self.dt * (self._f_sac + f)
+        acc = self._acc_sac if self._f_sac is None \
+            else self._acc_sac + 0.5 * self.dt * (self._f_sac + f)
         KI_new = self._K0 + acc
         clipped = np.abs(KI_new) > self._BD
         KI_new = np.clip(KI_new, -self._BD, self._BD)
@@ -90,7 +91,8 @@ class SAC(DecentralisedAdaptive):
         for j in range(3):
             Kj, KIj = Kl[j], KIl[j]
             vals += (el[j], yf[j], xm[j] - y[j], float(proj[j]),
-                     Kj[j], KIj[j], Kj[3 + j], KIj[3 + j], Kj[6 + j], KIj[6 + j], Kj[9 + j], KIj[9 + j])
+                     Kj[j], KIj[j], Kj[3 + j], KIj[3 + j], Kj[6 + j], KIj[6 + j],
+                     Kj[9 + j], KIj[9 + j])
         for (i, c) in self._full_names:
             vals.append(Kl[i][c])
         vals.append(float(np.sqrt((K * K).sum())))
