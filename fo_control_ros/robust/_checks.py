@@ -28,7 +28,8 @@ def positive_array(value, name, shape=None):
         try:
             a = np.broadcast_to(a, shape).copy()
         except ValueError:
-            raise ValueError(f'{name} must broadcast to shape {shape}, got shape {a.shape}') from None
+            raise ValueError(
+                f'{name} must broadcast to shape {shape}, got shape {a.shape}') from None
     return a
 
 

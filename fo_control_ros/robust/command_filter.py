@@ -1,4 +1,4 @@
-"""Second-order command filter, integer or (variable-)fractional order (source 000, Lemma 4, eq. 8).
+"""Second-order command filter, integer or (variable-)fractional order (source 000, Lemma 4, eq 8).
 
   D^q psi_1 = w psi_2
   D^q psi_2 = -2 w zeta psi_2 - w (psi_1 - a(t))          psi_1(0) = a(0), psi_2(0) = 0

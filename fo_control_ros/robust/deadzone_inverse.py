@@ -1,7 +1,8 @@
-"""Adaptive smooth dead-zone inverse for n actuator channels (source 003, Zhou-Wen-Zhang 2006, eqs 3-12, 28).
+"""Adaptive smooth dead-zone inverse for n actuator channels (source 003, Zhou-Wen-Zhang 2006, eqs
+3-12, 28).
 
-Each channel i has an unknown dead zone u = DZ(v) (eq 3, `fo_control_ros.models.deadzone.DeadZone`),
-parameterised linearly (eq 6) as
+Each channel i has an unknown dead zone u = DZ(v) (eq 3,
+`fo_control_ros.models.deadzone.DeadZone`), parameterised linearly (eq 6) as
 
     u = -theta^T omega(v),   theta = [m_r, m_r b_r, m_l, m_l b_l],
     omega(v) = [-chi_r v, chi_r, -chi_l v, chi_l]     (chi_r = 1 if v > b_r, chi_l = 1 if v < b_l).
@@ -16,9 +17,9 @@ is sent to the actuator, and the smooth regressor (eq 10)
     omega_hat(v) = [-phi_r(v) v, phi_r(v), -phi_l(v) v, phi_l(v)]
 
 makes the delivered input u = u_d + (theta_hat - theta)^T omega_hat + d_N (eq 11) with d_N bounded
-(eq 13) and d_N -> 0 as theta_hat -> theta and eps -> 0. The host's error dynamics therefore contain
-b (theta_hat - theta)^T omega_hat times its error variable; the update law (eq 28) cancels that term
-in the Lyapunov derivative:
+(eq 13) and d_N -> 0 as theta_hat -> theta and eps -> 0. The host's error dynamics therefore
+contain b (theta_hat - theta)^T omega_hat times its error variable; the update law (eq 28)
+cancels that term in the Lyapunov derivative:
 
     theta_hat' = Proj( -Gamma omega_hat s ),   s = sign(b) * (host error signal),
 
@@ -26,8 +27,8 @@ with Proj the projection onto the box [lower, upper] (per channel and parameter)
 frozen when it sits on a bound and the raw rate points outwards. For a diagonal Gamma this keeps
 theta_tilde^T Gamma^-1 theta_hat' no smaller than without projection, so the host's Lyapunov
 argument is unchanged, and it keeps m_r, m_l >= their lower bounds (Assumption 2), so the inverse
-never divides by ~0. An output-feedback host passes its filtered regressor (the paper's omega_hat_2)
-through `regressor=`; otherwise the regressor of the last commanded v is used.
+never divides by ~0. An output-feedback host passes its filtered regressor (the paper's
+omega_hat_2) through `regressor=`; otherwise the regressor of the last commanded v is used.
 
 For plain identification (measured dead-zone output u available), s = u - u_model(v) gives
 theta_tilde' = -Gamma omega_hat omega_hat^T theta_tilde: convergence under persistent excitation.
@@ -115,11 +116,13 @@ class AdaptiveDeadZoneInverse:
             for j in (0, 2):
                 if not (np.isfinite(self.lower[i, j]) and self.lower[i, j] > 0):
                     raise ConfigError(f'lower[{i}].{PARAMS[j]}',
-                                      f'slope lower bound must be finite and > 0, got {self.lower[i, j]}')
+                                      'slope lower bound must be finite and > 0, got '
+                                      f'{self.lower[i, j]}')
             for j in range(4):
                 if self.lower[i, j] > self.upper[i, j]:
                     raise ConfigError(f'upper[{i}].{PARAMS[j]}',
-                                      f'must be >= lower ({self.lower[i, j]}), got {self.upper[i, j]}')
+                                      f'must be >= lower ({self.lower[i, j]}), got '
+                                      f'{self.upper[i, j]}')
         self.theta0 = _per_param(theta0, self.n, 'theta0')
         for (i, j), x in np.ndenumerate(self.theta0):
             if not (np.isfinite(x) and self.lower[i, j] <= x <= self.upper[i, j]):
@@ -132,7 +135,8 @@ class AdaptiveDeadZoneInverse:
         try:
             self.eps = np.broadcast_to(eps_arr, (self.n,)).copy()
         except ValueError:
-            raise ConfigError('eps', f'must be a scalar or {self.n} values, got shape {eps_arr.shape}') from None
+            raise ConfigError('eps', f'must be a scalar or {self.n} values, '
+                                     f'got shape {eps_arr.shape}') from None
         if not np.all(np.isfinite(self.eps) & (self.eps > 0)):
             raise ConfigError('eps', f'smoothing width must be finite and > 0, got {eps}')
         self.reset()
@@ -150,7 +154,8 @@ class AdaptiveDeadZoneInverse:
 
     @estimates.setter
     def estimates(self, theta):
-        """Set theta_hat (e.g. by a host integrating it with its own ODE solver); clipped to the box."""
+        """Set theta_hat (e.g. by a host integrating it with its own ODE solver); clipped to the
+        box."""
         th = np.broadcast_to(np.asarray(theta, float), (self.n, 4))
         if not np.all(np.isfinite(th)):
             raise ValueError(f'dead-zone estimates must be finite, got {th}')
@@ -159,7 +164,8 @@ class AdaptiveDeadZoneInverse:
     def dead_zone(self) -> DeadZone:
         """The dead zone the current estimates describe (m_r, m_l, b_r, b_l per channel)."""
         th = self._theta
-        return DeadZone(m_r=th[:, 0], m_l=th[:, 2], b_r=th[:, 1] / th[:, 0], b_l=th[:, 3] / th[:, 2])
+        return DeadZone(m_r=th[:, 0], m_l=th[:, 2], b_r=th[:, 1] / th[:, 0],
+                        b_l=th[:, 3] / th[:, 2])
 
     # -- signals -----------------------------------------------------------------------------
     def _vec(self, x, name):
@@ -167,7 +173,8 @@ class AdaptiveDeadZoneInverse:
         try:
             arr = np.broadcast_to(arr, (self.n,))
         except ValueError:
-            raise ValueError(f'{name} must have {self.n} channel(s), got shape {arr.shape}') from None
+            raise ValueError(
+                f'{name} must have {self.n} channel(s), got shape {arr.shape}') from None
         if not np.all(np.isfinite(arr)):
             raise ValueError(f'{name} must be finite, got {arr}')
         return arr
@@ -175,7 +182,8 @@ class AdaptiveDeadZoneInverse:
     def inverse(self, u_desired, theta=None) -> np.ndarray:
         """v = DI(u_d) of eq 12 with the current estimates (or the given theta); remembers v."""
         ud = self._vec(u_desired, 'u_desired')
-        th = self._theta if theta is None else np.broadcast_to(np.asarray(theta, float), (self.n, 4))
+        th = self._theta if theta is None else np.broadcast_to(np.asarray(theta, float),
+                                                               (self.n, 4))
         pr = smooth_indicator(ud, self.eps)
         v = (ud + th[:, 1]) / th[:, 0] * pr + (ud + th[:, 3]) / th[:, 2] * (1.0 - pr)
         self._v = v
@@ -196,9 +204,11 @@ class AdaptiveDeadZoneInverse:
 
     # -- adaptation --------------------------------------------------------------------------
     def rate(self, error_signal, regressor=None, theta=None) -> np.ndarray:
-        """theta_hat' = Proj(-Gamma omega_hat s) (eq 28), shape (n, 4), at theta (default: current)."""
+        """theta_hat' = Proj(-Gamma omega_hat s) (eq 28), shape (n, 4), at theta (default:
+        current)."""
         s = self._vec(error_signal, 'error_signal')
-        w = self.regressor() if regressor is None else np.broadcast_to(np.asarray(regressor, float), (self.n, 4))
+        w = self.regressor() if regressor is None else np.broadcast_to(
+            np.asarray(regressor, float), (self.n, 4))
         if not np.all(np.isfinite(w)):
             raise ValueError(f'regressor must be finite, got {w}')
         th = self._theta if theta is None else np.asarray(theta, float)
@@ -210,5 +220,6 @@ class AdaptiveDeadZoneInverse:
         """Advance the estimates by one step dt (explicit Euler of `rate`, kept in the box)."""
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f'dt must be finite and > 0, got {dt}')
-        self._theta = np.clip(self._theta + dt * self.rate(error_signal, regressor), self.lower, self.upper)
+        self._theta = np.clip(self._theta + dt * self.rate(error_signal, regressor), self.lower,
+                              self.upper)
         return self.estimates

@@ -19,7 +19,8 @@ evaluated at the current time as in source 000, Definition 1). The auxiliary sta
 integrated by the project's fractional engine: the L1 Caputo operator (CaputoDerivative) solved
 implicitly at every sample (chi enters linearly, so the implicit step is exact algebra):
 
-  lead chi_n + hist = -c (chi_n + c x_n + known_n)   =>   chi_n = -(c (c x_n + known_n) + hist) / (lead + c)
+  lead chi_n + hist = -c (chi_n + c x_n + known_n)
+      =>   chi_n = -(c (c x_n + known_n) + hist) / (lead + c)
 
 q = 1 makes this backward Euler. Memory: 'soe' (default for a constant order: O(1) per step),
 'exact' (default for a variable order; full history) or 'short' (last `window` samples).

@@ -23,7 +23,9 @@ class GyroBiasEstimator:
     keeps the new state pending); commit() accepts it, so a rejected sample changes nothing."""
 
     def __init__(self, tau, dt, n=3):
-        self.tau = [positive(x, 'gyro_bias_tau') for x in (tau if isinstance(tau, (list, tuple)) else [tau] * n)]
+        self.tau = [
+            positive(x, 'gyro_bias_tau')
+            for x in (tau if isinstance(tau, (list, tuple)) else [tau] * n)]
         if len(self.tau) != n:
             raise ValueError(f'gyro_bias_tau must have {n} entries, got {len(self.tau)}')
         self.dt = positive(dt, 'dt')

@@ -1,6 +1,7 @@
-"""Robust adaptive fuzzy state observer for n second-order channels (source 002, Chiang-Chang 2019, eqs 13-43).
+"""Robust adaptive fuzzy state observer, n second-order channels (source 002, Chiang-Chang 2019,
+eqs 13-43).
 
-Plant class (eq 2): x = [x_11, x_12, ..., x_n1, x_n2], y = C x = [x_11, ..., x_n1] (positions only),
+Plant class (eq 2): x = [x_11, x_12, ..., x_n1, x_n2], y = C x = [x_11, ..., x_n1] (positions),
 
     x' = A x + B [ f(x(t - tau)) + E D(u) + delta(x, t) ],
 
@@ -9,20 +10,22 @@ disturbance. Observer (eq 13), with the fuzzy estimate f_hat = Theta^T xi(x_hat(
 
     x_hat' = A x_hat + B [ f_hat + E D + nu ] + L (y - C x_hat)
 
-so the error x~ = x - x_hat obeys x~' = (A - LC) x~ + B [Theta~^T xi + w + delta - nu] (eqs 14, 21).
-x~ is not measured; a state-variable filter G(s) = g0/(s + g0) (eqs 23-31, normalised to unit DC
-gain) of the output error y~_i = x~_i1 gives the filtered error x~_f = G x~ exactly:
+so the error x~ = x - x_hat obeys x~' = (A - LC) x~ + B [Theta~^T xi + w + delta - nu] (eqs 14,
+21). x~ is not measured; a state-variable filter G(s) = g0/(s + g0) (eqs 23-31, normalised to unit
+DC gain) of the output error y~_i = x~_i1 gives the filtered error x~_f = G x~ exactly:
 G x~_i1 = G y~_i and, since x~_i1' = x~_i2 - l_i1 x~_i1, G x~_i2 = s G y~_i + l_i1 G y~_i (the
 paper's T_0, T_1 of eq 28 with the l_i1 term written out). For frequencies below g0, x~_f ~ x~.
 With P from (A - LC)^T P + P (A - LC) = -Q (eq 43) and r = B^T P x~_f (one value per channel):
 
     Theta' = Proj( gamma_f xi(x_hat(t - tau)) r^T )        (eqs 38, 41-42, ||Theta|| <= N_f)
     w1_hat' = gamma_w1 ||r||,   h_hat' = gamma_h ||r||      (eqs 39-40)
-    nu = (w1_hat + h_hat) r / (||r|| + eps_nu)              (eq 37; eps_nu > 0 smooths the unit vector,
-                                                            as Remark 2 does for the controller's sgn)
+    nu = (w1_hat + h_hat) r / (||r|| + eps_nu)              (eq 37; eps_nu > 0 smooths the unit
+                                                            vector, as Remark 2 does for the
+                                                            controller's sgn)
 
 The input term E D is what reaches the plant; eqs 13-14 need it (D cancels in x~' only if the
-observer sees the same input), so the host passes the actuator output it has: measured, or modelled.
+observer sees the same input), so the host passes the actuator output it has: measured or
+modelled.
 """
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
@@ -59,7 +62,8 @@ class FuzzyStateObserver:
         self.fuzzy = approximator
         l = np.asarray(l, float)
         if l.shape != (self.n, 2) or not np.all(np.isfinite(l)):
-            raise ConfigError('l', f'observer gains must be finite, shape ({self.n}, 2), got {l.shape}')
+            raise ConfigError('l',
+                              f'observer gains must be finite, shape ({self.n}, 2), got {l.shape}')
         self.L = np.zeros((2 * self.n, self.n))
         for i in range(self.n):
             self.L[2 * i, i], self.L[2 * i + 1, i] = l[i]
@@ -67,10 +71,14 @@ class FuzzyStateObserver:
         self.A0 = self.A - self.L @ self.C
         eig = np.linalg.eigvals(self.A0)
         if not np.all(eig.real < 0):
-            raise ConfigError('l', f'A - L C must be Hurwitz (l_i1, l_i2 > 0), eigenvalues {np.round(eig, 4)}')
+            raise ConfigError('l',
+                              'A - L C must be Hurwitz (l_i1, l_i2 > 0), eigenvalues '
+                              f'{np.round(eig, 4)}')
         Q = np.eye(2 * self.n) if Q is None else np.asarray(Q, float)
-        if Q.shape != (2 * self.n, 2 * self.n) or not np.allclose(Q, Q.T) or np.linalg.eigvalsh(Q).min() <= 0:
-            raise ConfigError('Q', f'must be symmetric positive definite ({2 * self.n}x{2 * self.n})')
+        if Q.shape != (2 * self.n, 2 * self.n) or not np.allclose(Q, Q.T) \
+                or np.linalg.eigvalsh(Q).min() <= 0:
+            raise ConfigError('Q',
+                              f'must be symmetric positive definite ({2 * self.n}x{2 * self.n})')
         self.Q = Q
         self.P = solve_continuous_lyapunov(self.A0.T, -Q)            # eq 43
         for name, v in (('gamma_f', gamma_f), ('gamma_w1', gamma_w1), ('gamma_h', gamma_h)):
@@ -83,7 +91,8 @@ class FuzzyStateObserver:
         self.g0, self.eps_nu = float(g0), float(eps_nu)
         self.x_hat0 = np.zeros(2 * self.n) if x_hat0 is None else np.asarray(x_hat0, float).copy()
         if self.x_hat0.shape != (2 * self.n,):
-            raise ConfigError('x_hat0', f'must have {2 * self.n} values, got shape {self.x_hat0.shape}')
+            raise ConfigError('x_hat0',
+                              f'must have {2 * self.n} values, got shape {self.x_hat0.shape}')
         self.w1_0, self.h0 = float(w1_0), float(h0)
 
     # The observer's state is one flat vector, so a host integrates it with its plant:
@@ -93,7 +102,8 @@ class FuzzyStateObserver:
         return 3 * self.n + self.fuzzy.n_rules * self.n + 2
 
     def initial_state(self):
-        return np.concatenate([self.x_hat0, np.zeros(self.n), self.fuzzy.theta0.ravel(), [self.w1_0, self.h0]])
+        return np.concatenate([self.x_hat0, np.zeros(self.n), self.fuzzy.theta0.ravel(),
+                               [self.w1_0, self.h0]])
 
     def unpack(self, s):
         n, M = self.n, self.fuzzy.n_rules
@@ -125,7 +135,8 @@ class FuzzyStateObserver:
         xi = self.fuzzy.basis(x_hat_delayed)
         f_hat = theta.T @ xi
         nu = (w1 + h) * r / (np.linalg.norm(r) + self.eps_nu)
-        dx = self.A @ x_hat + self.B @ (f_hat + np.asarray(plant_input, float) + nu) + self.L @ ytil
+        dx = (self.A @ x_hat + self.B @ (f_hat + np.asarray(plant_input, float) + nu)
+              + self.L @ ytil)
         dsvf = self.g0 * (ytil - svf)
         dth = self.fuzzy.rate(x_hat_delayed, r, self.gamma_f, theta=theta)
         nr = np.linalg.norm(r)

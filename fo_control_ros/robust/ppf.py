@@ -129,7 +129,8 @@ class PerformanceFunction:
             margin = 1e-9
             z = np.clip(z, -Fl * (1.0 - margin), Fu * (1.0 - margin))
         elif not np.all((z > -Fl) & (z < Fu)):
-            raise ValueError(f'z must be inside the performance envelope (-{Fl}, {Fu}) at t={t!r}, '
+            raise ValueError(f'z must be inside the performance envelope (-{Fl}, {Fu}) at '
+                             f't={t!r}, '
                              f'got {z!r}')
         return z, Fl, Fu
 

@@ -4,7 +4,8 @@ f(x) ~ theta^T S(x) of source 001 (section 4, eq. 15), for an input of any dimen
   S_j(x) = exp(-|x - c_j|^2 / (2 w_j^2)),  j = 1..N   (centres c_j in R^d, widths w_j > 0)
 
 API
-  net = RBFNetwork(centres, widths)        centres (N, d) (or (N,) for d = 1), widths scalar or (N,)
+  net = RBFNetwork(centres, widths)        centres (N, d) (or (N,) for d = 1), widths scalar or
+                                           (N,)
   net = RBFNetwork.grid(lows, highs, points, width)   centres on a regular grid of the box
   net.basis(x) -> S (N,)                   x of shape (d,)
   net.value(theta, x) -> theta^T S(x)
@@ -38,7 +39,8 @@ class RBFNetwork:
         lows = np.atleast_1d(finite_array(lows, 'lows'))
         highs = np.atleast_1d(finite_array(highs, 'highs'))
         if lows.shape != highs.shape or np.any(highs <= lows):
-            raise ValueError(f'highs must exceed lows elementwise, got lows={lows!r}, highs={highs!r}')
+            raise ValueError(f'highs must exceed lows elementwise, got lows={lows!r}, '
+                             f'highs={highs!r}')
         pts = np.broadcast_to(np.atleast_1d(points), lows.shape)
         if np.any(pts < 1):
             raise ValueError(f'points must be >= 1 per dimension, got {points!r}')

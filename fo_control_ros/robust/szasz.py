@@ -40,7 +40,8 @@ def szasz_basis(t, N, mu=1.0):
     k = np.arange(N + 1)
     tt = t[..., None]
     with np.errstate(divide='ignore'):
-        logs = np.where(tt > 0, k * np.log(np.where(tt > 0, tt, 1.0)), np.where(k == 0, 0.0, -np.inf))
+        logs = np.where(tt > 0, k * np.log(np.where(tt > 0, tt, 1.0)),
+                        np.where(k == 0, 0.0, -np.inf))
     return np.exp(logs - mu * tt)
 
 
