@@ -32,15 +32,19 @@ PERTURBATIONS = {
     'input_delay_10ms': ('input delay 10 ms', 'delay'),
     'input_delay_20ms': ('input delay 20 ms', 'delay'),
     'input_delay_30ms': ('input delay 30 ms', 'delay'),
-    'dead_zone': ('asymmetric dead zone, break points 20 % / -50 % of nominal peak |u|, slopes 1.05', 'dead_zone'),
-    'gyro_noise_bias': ('gyro noise 0.02 rad/s per sample, bias (0.01, -0.01, 0.005) rad/s', 'sensor'),
+    'dead_zone': (
+        'asymmetric dead zone, break points 20 % / -50 % of nominal peak |u|, slopes 1.05',
+        'dead_zone'),
+    'gyro_noise_bias': ('gyro noise 0.02 rad/s per sample, bias (0.01, -0.01, 0.005) rad/s',
+                        'sensor'),
     'ref_freq_x2': ('reference frequencies x2', 'freq'),
     'ref_freq_x3': ('reference frequencies x3', 'freq'),
     'hand_push': ('extra hand pushes (pulses of 25-35 % of the torque limit)', 'push'),
     'crazyflie': ('Crazyflie vehicle, same references (ratio to the Iris nominal)', 'vehicle'),
 }
 SINGLE = tuple(k for k in PERTURBATIONS if k != 'nominal')
-DIVERGED_ERROR = 1.0          # rad: a max |e| above this (or a non-finite state) counts as diverged
+# rad: a max |e| above this (or a non-finite state) counts as diverged
+DIVERGED_ERROR = 1.0
 
 
 def _thesis_setpoint(k):
@@ -65,14 +69,16 @@ def _push_scale(vehicle):
     angular acceleration; a push of a fraction of its own limit would be a 6x harder push)."""
     from fo_control_ros.models.vehicle import load_vehicle
     iris = load_vehicle('iris')
-    return [float(L * j / ji) for L, j, ji in zip(iris.torque_limit, np.diag(vehicle.inertia), np.diag(iris.inertia))]
+    return [float(L * j / ji) for L, j, ji in zip(iris.torque_limit, np.diag(vehicle.inertia),
+                                                  np.diag(iris.inertia))]
 
 
 def _pushes(vehicle, t0, frac=(0.5, 0.4, 0.4)):
     """Hand pushes as 0.2 s pulses: fractions of the Iris torque limit, in angular acceleration."""
     L = _push_scale(vehicle)
     return [{'type': 'pulse', 'torque': [frac[0] * L[0], 0.0, 0.0], 't0': t0, 'duration': 0.2},
-            {'type': 'pulse', 'torque': [0.0, -frac[1] * L[1], frac[2] * L[2]], 't0': t0 + 1.5, 'duration': 0.2}]
+            {'type': 'pulse', 'torque': [0.0, -frac[1] * L[1], frac[2] * L[2]], 't0': t0 + 1.5,
+             'duration': 0.2}]
 
 
 def build_scenario(spec):
@@ -82,7 +88,8 @@ def build_scenario(spec):
     perts = spec['perturbation'].split('&')
     for p in perts:
         if p not in PERTURBATIONS:
-            raise ValueError(f'perturbation {p!r} unknown; accepted: {", ".join(PERTURBATIONS)} or a&b')
+            raise ValueError(
+                f'perturbation {p!r} unknown; accepted: {", ".join(PERTURBATIONS)} or a&b')
     duration = float(spec['duration'])
     vehicle = load_vehicle('crazyflie' if 'crazyflie' in perts else 'iris')
     k = 3.0 if 'ref_freq_x3' in perts else (2.0 if 'ref_freq_x2' in perts else 1.0)
@@ -105,18 +112,23 @@ def build_scenario(spec):
         elif p == 'dead_zone':
             peak = spec.get('peak_u')
             if peak is None:
-                raise ValueError('perturbation dead_zone needs peak_u (the nominal run\'s peak |u| per axis)')
+                raise ValueError('perturbation dead_zone needs peak_u (the nominal run\'s peak '
+                                 '|u| per axis)')
             plant['dead_zone'] = {'m_r': 1.05, 'm_l': 1.05, 'b_r': [0.2 * float(x) for x in peak],
                                   'b_l': [-0.5 * float(x) for x in peak]}
         elif p == 'gyro_noise_bias':
             plant.update(gyro_noise=0.02, gyro_bias=[0.01, -0.01, 0.005], seed=1)
         elif p == 'hand_push':
             plant['disturbances'] += _pushes(vehicle, 0.7 * duration, (0.35, 0.3, 0.25))
-    sc = scenario_from_dict({'name': f"{spec['maneuver']}/{spec['perturbation']}", 'duration': duration, 'dt': dt,
+    sc = scenario_from_dict({'name': f"{spec['maneuver']}/{spec['perturbation']}",
+                             'duration': duration, 'dt': dt,
                              'vehicle': vehicle.path, 'setpoint': setpoint, 'plant': plant,
-                             'metrics': {'t_from': float(spec.get('t_from', min(5.0, duration / 2)))}})
+                             'metrics': {'t_from': float(spec.get('t_from',
+                                                                  min(5.0, duration / 2)))}})
     if 'motor_lag_x2' in perts:
-        sc = replace(sc, vehicle=replace(sc.vehicle, tau_up=2 * sc.vehicle.tau_up, tau_down=2 * sc.vehicle.tau_down))
+        sc = replace(sc,
+                     vehicle=replace(sc.vehicle, tau_up=2 * sc.vehicle.tau_up,
+                                     tau_down=2 * sc.vehicle.tau_down))
     return sc
 
 
@@ -129,7 +141,8 @@ def build_controller(spec, scenario):
     for opt in spec.get('options') or ():
         params.update(option_params(spec['controller'], opt))
     params.update(spec.get('params') or {})
-    nominal_vehicle = load_vehicle(scenario.vehicle.name)     # motor_lag_x2 is a plant perturbation
+    # motor_lag_x2 is a plant perturbation
+    nominal_vehicle = load_vehicle(scenario.vehicle.name)
     return make_controller(spec['controller'], params, dt=scenario.dt, vehicle=nominal_vehicle)
 
 
@@ -139,7 +152,8 @@ VARIANT_OPTIONS = {
     'fodob': lambda c: {'dob': 'fractional'},           # fractional order 0.9
     'vodob': lambda c: {'dob': 'variable'},             # variable order 1 -> 0.9
     'adzi': lambda c: {'deadzone_adaptive': True},      # adaptive smooth dead-zone inverse
-    'ppf': lambda c: {'ppf': True},                     # prescribed-performance error transformation
+    # prescribed-performance error transformation
+    'ppf': lambda c: {'ppf': True},
 }
 
 
@@ -147,7 +161,8 @@ def option_params(controller, option):
     try:
         make = VARIANT_OPTIONS[option]
     except KeyError:
-        raise ValueError(f'option {option!r} unknown; accepted: {", ".join(VARIANT_OPTIONS) or "none"}') from None
+        raise ValueError(f'option {option!r} unknown; accepted: '
+                         f'{", ".join(VARIANT_OPTIONS) or "none"}') from None
     return make(controller)
 
 
@@ -159,8 +174,8 @@ def gain_slope(t, diag, tail=0.25):
     """Max over the integral gains K_I* of the relative drift rate at the end of the run (1/s):
     |mean over the last `tail` of the run - mean over the `tail` before| / (tail duration) / scale,
     scale = max(|mean over the last tail|, 0.05 max |gain| over the run, 1e-12). Means over windows
-    (not a line fit) so a gain that oscillates with a periodic reference but does not drift reads ~0;
-    the floor keeps gains that sit near zero from dividing by ~0."""
+    (not a line fit) so a gain that oscillates with a periodic reference but does not drift reads
+    ~0; the floor keeps gains that sit near zero from dividing by ~0."""
     keys = [k for k in diag if k.startswith('K_I')]
     if not keys:
         return 0.0
@@ -188,7 +203,8 @@ def evaluate_cell(spec: dict) -> dict:
     ctrl = build_controller(spec, sc)
     perts = spec['perturbation'].split('&')
     rec = {'controller': spec['controller'], 'variant': variant_name(spec), 'model': spec['model'],
-           'maneuver': spec['maneuver'], 'perturbation': spec['perturbation'], 'combined': len(perts) > 1,
+           'maneuver': spec['maneuver'], 'perturbation': spec['perturbation'],
+           'combined': len(perts) > 1,
            'duration': sc.duration}
     with np.errstate(all='ignore'):
         r = run(sc, ctrl)
@@ -203,8 +219,8 @@ def evaluate_cell(spec: dict) -> dict:
                    diverged=bool(not finite or max_e > DIVERGED_ERROR),
                    gain_slope=gain_slope(r.t, r.diagnostics),
                    peak_u=[float(x) for x in np.max(np.abs(r.u), axis=0)],
-                   physical={k: v for k, v in ctrl.physical().items() if k in ('torque_limit', 'gamma_i_e', 'k_i0_e',
-                                                                               'pfc_D', 'rate_p')},
+                   physical={k: v for k, v in ctrl.physical().items()
+                             if k in ('torque_limit', 'gamma_i_e', 'k_i0_e', 'pfc_D', 'rate_p')},
                    wall=time.perf_counter() - t0)
     for k in ('rms',):
         rec[k] = [x if math.isfinite(x) else 1e9 for x in rec[k]]

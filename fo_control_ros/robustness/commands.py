@@ -3,17 +3,24 @@ import os
 
 
 def register(sub):
-    p = sub.add_parser('robustness', help='robustness table: controllers x perturbations (JSON, CSV, heatmap)')
+    p = sub.add_parser('robustness',
+                       help='robustness table: controllers x perturbations (JSON, CSV, heatmap)')
     p.add_argument('--output', required=True, help='directory for robustness.json / .csv / .png')
-    p.add_argument('--quick', action='store_true', help='a small subset with short runs (seconds of CPU)')
+    p.add_argument('--quick', action='store_true',
+                   help='a small subset with short runs (seconds of CPU)')
     p.add_argument('--workers', type=int, default=2, help='processes (default 2)')
-    p.add_argument('--duration', type=float, default=None, help='seconds per cell (default 20, quick 4)')
+    p.add_argument('--duration', type=float, default=None,
+                   help='seconds per cell (default 20, quick 4)')
     p.add_argument('--variants', default=None,
-                   help='comma list of variants, e.g. dsac,pid,asc+dob (default: the five controllers)')
+                   help='comma list of variants, e.g. dsac,pid,asc+dob (default: the five '
+                        'controllers)')
     p.add_argument('--perturbations', default=None,
-                   help='comma list of single perturbations (default: all), e.g. dead_zone,gyro_noise_bias')
-    p.add_argument('--models', default=None, help='comma list of actuator models: ideal, full (default both)')
-    p.add_argument('--maneuvers', default=None, help='comma list of maneuvers: thesis, hard (default both)')
+                   help='comma list of single perturbations (default: all), e.g. '
+                        'dead_zone,gyro_noise_bias')
+    p.add_argument('--models', default=None,
+                   help='comma list of actuator models: ideal, full (default both)')
+    p.add_argument('--maneuvers', default=None,
+                   help='comma list of maneuvers: thesis, hard (default both)')
     p.add_argument('--no-combined', action='store_true', help='skip the combined worst pairs')
     p.set_defaults(func=_run)
 
@@ -22,7 +29,8 @@ def _pick(text, accepted, what):
     out = [x for x in text.split(',') if x]
     bad = [x for x in out if x not in accepted]
     if bad or not out:
-        raise ValueError(f'--{what} {text!r} refused; accepted: a comma list of {", ".join(accepted)}')
+        raise ValueError(f'--{what} {text!r} refused; accepted: a comma list of '
+                         f'{", ".join(accepted)}')
     return tuple(out)
 
 

@@ -19,8 +19,10 @@ CONTROLLERS = ('asc', 'dsac', 'fodsac', 'sac', 'pid')
 FULL = {'variants': [{'controller': c} for c in CONTROLLERS], 'models': ('ideal', 'full'),
         'maneuvers': ('thesis', 'hard'), 'perturbations': SINGLE, 'duration': 20.0, 't_from': 5.0,
         'combined': True}
-QUICK = {'variants': [{'controller': 'dsac'}, {'controller': 'pid'}], 'models': ('full',), 'maneuvers': ('hard',),
-         'perturbations': ('inertia_x2', 'input_delay_20ms', 'dead_zone', 'crazyflie'), 'duration': 4.0,
+QUICK = {'variants': [{'controller': 'dsac'}, {'controller': 'pid'}], 'models': ('full',),
+         'maneuvers': ('hard',),
+         'perturbations': ('inertia_x2', 'input_delay_20ms', 'dead_zone', 'crazyflie'),
+         'duration': 4.0,
          't_from': 1.5, 'combined': True}
 
 
@@ -32,7 +34,8 @@ def _mapper(workers):
 
 
 def _spec(v, model, maneuver, pert, plan, peak=None):
-    s = {'controller': v['controller'], 'options': list(v.get('options') or ()), 'params': dict(v.get('params') or {}),
+    s = {'controller': v['controller'], 'options': list(v.get('options') or ()),
+         'params': dict(v.get('params') or {}),
          'model': model, 'maneuver': maneuver, 'perturbation': pert, 'duration': plan['duration'],
          't_from': plan['t_from'], 'dt': plan.get('dt', 1e-3)}
     if peak is not None:
@@ -41,10 +44,12 @@ def _spec(v, model, maneuver, pert, plan, peak=None):
 
 
 def worst_pairs(records, model, maneuver, n=2):
-    """The n worst pairs of single perturbations of different families (mean ratio over variants)."""
+    """The n worst pairs of single perturbations of different families (mean ratio over
+    variants)."""
     score = {}
     for r in records:
-        if r['model'] == model and r['maneuver'] == maneuver and not r['combined'] and r['perturbation'] != 'nominal':
+        if r['model'] == model and r['maneuver'] == maneuver and not r['combined'] \
+                and r['perturbation'] != 'nominal':
             score.setdefault(r['perturbation'], []).append(min(r['ratio'], 1e6))
     ranked = sorted(score, key=lambda p: -float(np.mean(score[p])))
     picked = []
@@ -58,23 +63,27 @@ def worst_pairs(records, model, maneuver, n=2):
 
 def fill_ratios(records):
     """ratio = max over axes of rms / the same variant's nominal rms (same model and maneuver)."""
-    nom = {(r['variant'], r['model'], r['maneuver']): r['rms'] for r in records if r['perturbation'] == 'nominal'}
+    nom = {
+        (r['variant'], r['model'], r['maneuver']): r['rms'] for r in records
+        if r['perturbation'] == 'nominal'}
     for r in records:
         base = nom.get((r['variant'], r['model'], r['maneuver']))
-        r['ratio'] = None if base is None else float(max(a / max(b, 1e-12) for a, b in zip(r['rms'], base)))
+        r['ratio'] = None if base is None else float(
+            max(a / max(b, 1e-12) for a, b in zip(r['rms'], base)))
     return records
 
 
 def run_table(plan, workers=2, log=print):
     ex, mapper = _mapper(workers)
     try:
-        nominal = [_spec(v, m, mn, 'nominal', plan) for v in plan['variants'] for m in plan['models']
-                   for mn in plan['maneuvers']]
+        nominal = [_spec(v, m, mn, 'nominal', plan) for v in plan['variants']
+                   for m in plan['models'] for mn in plan['maneuvers']]
         records = list(mapper(evaluate_cell, nominal))
         log(f'nominal: {len(records)} cells')
         peak = {(r['variant'], r['model'], r['maneuver']): r['peak_u'] for r in records}
-        singles = [_spec(v, m, mn, p, plan, peak[(variant_name(v), m, mn)]) for v in plan['variants']
-                   for m in plan['models'] for mn in plan['maneuvers'] for p in plan['perturbations']]
+        singles = [_spec(v, m, mn, p, plan, peak[(variant_name(v), m, mn)])
+                   for v in plan['variants'] for m in plan['models'] for mn in plan['maneuvers']
+                   for p in plan['perturbations']]
         records += list(mapper(evaluate_cell, singles))
         log(f'single perturbations: {len(singles)} cells')
         fill_ratios(records)
@@ -83,7 +92,9 @@ def run_table(plan, workers=2, log=print):
             for m in plan['models']:
                 for mn in plan['maneuvers']:
                     for pair in worst_pairs(records, m, mn):
-                        combos += [_spec(v, m, mn, pair, plan, peak[(variant_name(v), m, mn)]) for v in plan['variants']]
+                        combos += [
+                            _spec(v, m, mn, pair, plan, peak[(variant_name(v), m, mn)])
+                            for v in plan['variants']]
             records += list(mapper(evaluate_cell, combos))
             log(f'combined: {len(combos)} cells')
             fill_ratios(records)
@@ -95,25 +106,30 @@ def run_table(plan, workers=2, log=print):
 
 def write_outputs(records, outdir):
     os.makedirs(outdir, exist_ok=True)
-    paths = {'json': os.path.join(outdir, 'robustness.json'), 'csv': os.path.join(outdir, 'robustness.csv'),
+    paths = {'json': os.path.join(outdir, 'robustness.json'),
+             'csv': os.path.join(outdir, 'robustness.csv'),
              'png': os.path.join(outdir, 'robustness.png')}
     with open(paths['json'], 'w') as f:
         json.dump(records, f, indent=1)
-    cols = ('controller', 'variant', 'model', 'maneuver', 'perturbation', 'combined', 'rms_roll', 'rms_pitch',
+    cols = ('controller', 'variant', 'model', 'maneuver', 'perturbation', 'combined', 'rms_roll',
+            'rms_pitch',
             'rms_yaw', 'ratio', 'max_abs_e', 'saturated', 'diverged', 'gain_slope')
     with open(paths['csv'], 'w', newline='') as f:
         w = csv.writer(f)
         w.writerow(cols)
         for r in records:
-            w.writerow([r['controller'], r['variant'], r['model'], r['maneuver'], r['perturbation'], r['combined'],
-                        *[f'{x:.6g}' for x in r['rms']], f'{r["ratio"]:.6g}', f'{r["max_abs_e"]:.6g}',
+            w.writerow([r['controller'], r['variant'], r['model'], r['maneuver'],
+                        r['perturbation'], r['combined'],
+                        *[f'{x:.6g}' for x in r['rms']], f'{r["ratio"]:.6g}',
+                        f'{r["max_abs_e"]:.6g}',
                         f'{r["saturated"]:.4f}', r['diverged'], f'{r["gain_slope"]:.4g}'])
     heatmap(records, paths['png'])
     return paths
 
 
 def heatmap(records, path):
-    """log10(ratio) per (variant, model, maneuver) row and perturbation column; D marks divergence."""
+    """log10(ratio) per (variant, model, maneuver) row and perturbation column; D marks
+    divergence."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -150,9 +166,12 @@ def summary(records):
         comb = [r for r in rs if r['combined']]
         ws = max(single, key=lambda r: r['ratio']) if single else None
         wc = max(comb, key=lambda r: r['ratio']) if comb else None
-        out.append(f'{v:14s} worst single x{ws["ratio"]:.3g} ({ws["model"]}/{ws["maneuver"]}/{ws["perturbation"]})'
-                   + (f', worst combined x{wc["ratio"]:.3g} ({wc["model"]}/{wc["maneuver"]}/{wc["perturbation"]})'
+        out.append(f'{v:14s} worst single x{ws["ratio"]:.3g} '
+                   f'({ws["model"]}/{ws["maneuver"]}/{ws["perturbation"]})'
+                   + (f', worst combined x{wc["ratio"]:.3g} '
+                      f'({wc["model"]}/{wc["maneuver"]}/{wc["perturbation"]})'
                       if wc else '')
-                   + f', diverged {sum(r["diverged"] for r in rs)}, max saturated {max(r["saturated"] for r in rs):.3f}'
+                   + f', diverged {sum(r["diverged"] for r in rs)}, max saturated '
+                     f'{max(r["saturated"] for r in rs):.3f}'
                    + f', max gain slope {max(r["gain_slope"] for r in rs):.3g}/s')
     return out

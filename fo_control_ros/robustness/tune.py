@@ -43,19 +43,23 @@ def objective(args):
     params = overrides(controller, factors)
     total = 0.0
     for maneuver in ('thesis', 'hard'):
-        r = evaluate_cell({'controller': controller, 'params': params, 'model': 'full', 'maneuver': maneuver,
-                           'perturbation': 'nominal', 'duration': duration, 't_from': duration / 3})
+        r = evaluate_cell({'controller': controller, 'params': params, 'model': 'full',
+                           'maneuver': maneuver,
+                           'perturbation': 'nominal', 'duration': duration,
+                           't_from': duration / 3})
         total += 1e3 if r['diverged'] else max(r['rms'])
     return total
 
 
 def search(controller, evals=12, duration=8.0, seed=0, workers=2):
     rng = np.random.default_rng(seed)
-    cands = [(1.0, 1.0, 1.0)] + [tuple(float(x) for x in 2.0 ** rng.uniform(-1, 1, 3)) for _ in range(evals)]
+    cands = [(1.0, 1.0, 1.0)] + [
+        tuple(float(x) for x in 2.0 ** rng.uniform(-1, 1, 3)) for _ in range(evals)]
     with ProcessPoolExecutor(workers) as ex:
         scores = list(ex.map(objective, [(controller, c, duration) for c in cands]))
     i = int(np.argmin(scores))
-    return {'controller': controller, 'evaluations': len(cands), 'file_score': scores[0], 'best_score': scores[i],
+    return {'controller': controller, 'evaluations': len(cands), 'file_score': scores[0],
+            'best_score': scores[i],
             'best_factors': cands[i], 'best_overrides': overrides(controller, cands[i]),
             'groups': SEARCH[controller]}
 
