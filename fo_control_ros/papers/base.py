@@ -17,7 +17,7 @@ class Claim:
 
 @dataclass
 class PaperResult:
-    """An example's outcome: claims, the figures written (paths) and the time series behind them."""
+    """An example's outcome: claims, the figures written (paths), the time series behind them."""
     name: str
     title: str
     claims: list = field(default_factory=list)

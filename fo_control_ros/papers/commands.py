@@ -10,7 +10,8 @@ def register(sub):
                        description="Run a source paper's example; print its stated bounds next to "
                                    'the measured values and write figures in the paper\'s layout.')
     p.add_argument('name', help="an example name, or 'list'")
-    p.add_argument('--output', default=None, help='folder for the figures (default paper_output/NAME)')
+    p.add_argument('--output', default=None,
+                   help='folder for the figures (default paper_output/NAME)')
     p.add_argument('--json', action='store_true', help='print the claims as JSON on the last line')
     p.set_defaults(func=run)
 
@@ -26,7 +27,8 @@ def run(args) -> int:
     result = mod.run(output_dir=out)
     print(f'{result.name}: {result.title}')
     for c in result.claims:
-        print(f"  {'met ' if c.met else 'MISS'}  {c.what}: paper {c.bound}, measured {c.measured:.6g}")
+        print(f"  {'met ' if c.met else 'MISS'}  {c.what}: paper {c.bound}, measured "
+              f"{c.measured:.6g}")
     for f in result.figures:
         print(f'  figure: {f}')
     if args.json:

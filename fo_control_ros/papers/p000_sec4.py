@@ -227,8 +227,9 @@ def _claims(runs):
     r_main, r_un = _rms(main, t_from), _rms(runs['uncontrolled'], t_from)
     for j in range(3):
         ratio = float(r_main[j] / r_un[j])
-        claims.append(Claim(f'w = {W_FAST:g}: rms z_{j + 1}, t >= {t_from:g} s: controlled / uncontrolled '
-                            '(Figs 2 vs 1)', '< 1 (synchronisation improved)', ratio, ratio < 1))
+        claims.append(Claim(f'w = {W_FAST:g}: rms z_{j + 1}, t >= {t_from:g} s: controlled / '
+                            'uncontrolled (Figs 2 vs 1)', '< 1 (synchronisation improved)', ratio,
+                            ratio < 1))
     a, b = np.sum(r_main), np.sum(_rms(runs['no_observer'], t_from))
     claims.append(Claim(f'w = {W_FAST:g}: sum rms z_j, t >= {t_from:g} s: with VO DOB / without '
                         '(Figs 2 vs 8)',
@@ -236,7 +237,8 @@ def _claims(runs):
     a = np.sum(_rms(runs['cmp_proposed'], t_from))
     b = np.sum(_rms(runs['cmp_no_observer'], t_from))
     claims.append(Claim(f'w = {W_FAST:g}: sum rms z_j, t >= {t_from:g} s, comparison system: '
-                        'proposed / without observer (Figs 9 vs 10)', '"better performance" (< 1)', float(a / b),
+                        'proposed / without observer (Figs 9 vs 10)', '"better performance" (< 1)',
+                        float(a / b),
                         bool(a < b)))
     umax = float(np.max(np.abs(main['alpha'])))
     claims.append(Claim(f'w = {W_FAST:g}: max |alpha(t)| (Fig. 7)', 'bounded', umax,

@@ -20,7 +20,8 @@ b = (15, 5 | 15, 5), r = 0.01, sigma = 0.001, T = 2 s, k_a = 0.45, m = 3.2:
   virtual (31)   tau_k1 = [-b_k1 z_k1 - (1 + 5 h_k1^2/4) H_k1 z_k1 - th_k1' S_k1 + D^a y_kd
                            + z_k1 N_k1 / H_k1] / h_k1
   filter (33)    s_k2 D^a tf_k + tf_k = tau_k1,  tf_k(0) = tau_k1(0)
-  control (48)   u_k = [-(1 + b_k2) z_k2 - (K_k2^2/4 + 1/2) H_k2 z_k2 - th_k2' S_k2 + D^a tf_k] / h_k2
+  control (48)   u_k = [-(1 + b_k2) z_k2 - (K_k2^2/4 + 1/2) H_k2 z_k2 - th_k2' S_k2 + D^a tf_k]
+                       / h_k2
   laws (31, 48)  D^a th_ki = r H_ki z_ki S_ki - sigma th_ki
 with D^a tf_k = (tau_k1 - tf_k) / s_k2 from the filter itself (no differentiation).
 
@@ -167,7 +168,8 @@ class ClosedLoop:
             K2 = K_OBS[k, 1]
             u = (-(1.0 + B_GAIN[k, 1]) * z2 - (0.25 * K2 * K2 + 0.5) * H2 * z2
                  - th[self.th_sl[k, 1]] @ S2 + Dtf) / h2
-            out['z1'][k], out['z2'][k], out['u'][k], out['tau1'][k], out['Dtf'][k] = z1, z2, u, tau1, Dtf
+            (out['z1'][k], out['z2'][k], out['u'][k], out['tau1'][k],
+             out['Dtf'][k]) = z1, z2, u, tau1, Dtf
             out['Hz'][k] = H1 * z1, H2 * z2
             out['S'][k, 0], out['S'][k, 1] = S1, S2
         return out

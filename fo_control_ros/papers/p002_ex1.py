@@ -1,26 +1,29 @@
-"""Source 002 (Chiang, Chang, Int. J. Control Sci. Eng. 2019), example 1: observer-based robust adaptive
-fuzzy regulation of an underactuated system with input time delay in the nonlinearity and a dead-zone
-input, with `fo_control_ros.robust.fuzzy.FuzzyApproximator` and `robust.observer.FuzzyStateObserver`.
+"""Source 002 (Chiang, Chang, Int. J. Control Sci. Eng. 2019), example 1: observer-based robust
+adaptive fuzzy regulation of an underactuated system with input time delay in the nonlinearity and
+a dead-zone input, with `fo_control_ros.robust.fuzzy.FuzzyApproximator` and
+`robust.observer.FuzzyStateObserver`.
 
-Plant (eq 68, two second-order channels driven by the one input u through the dead zone, E = [1, 1]):
+Plant (eq 68, two second-order channels driven by the one input u through the dead zone,
+E = [1, 1]):
 
     x_11' = x_12,  x_12' = f_1(x(t - tau)) + D(u) + delta_1(x, t)
     x_21' = x_22,  x_22' = f_2(x(t - tau)) + D(u) + delta_2(x, t),     y = [x_11, x_21]
     D: dead zone (eq 3) m_r = m_l = 0.7, E_a = E_b = 0.5 (break-points +-0.5), tau = 1 s.
 
 Observer (eqs 13, 37-43): see the component. Controller: eq 50 makes x_hat^T P B E D(u) cancel
-every other term of V' for V = x_hat^T P x_hat / 2, dividing by |x_hat^T P B E|^2. Implemented literally
-(`Example(controller='eq50')`: division regularised, sgn -> sat) it diverges here: x_hat^T P B E
-vanishes on a hyperplane where V' cannot be assigned, the control chatters there (|u| up to 5e3) and
-|x_11| grows from 3 to 13.6 within 6 s. The two channels share the one input, so only their common mode is controllable
-(x_11 - x_21 obeys its own unforced dynamics; with the example's equal initial states and equal f_i,
-delta_i it stays 0). The reconstruction keeps eq 50's parts (the fuzzy estimate f_hat, the observer's
-robust term nu, the estimate phi_hat of 1/m, the robust dead-zone term rho_hat sgn) on the common mode
+every other term of V' for V = x_hat^T P x_hat / 2, dividing by |x_hat^T P B E|^2. Implemented
+literally (`Example(controller='eq50')`: division regularised, sgn -> sat) it diverges here:
+x_hat^T P B E vanishes on a hyperplane where V' cannot be assigned, the control chatters there (|u|
+up to 5e3) and |x_11| grows from 3 to 13.6 within 6 s. The two channels share the one input, so
+only their common mode is controllable (x_11 - x_21 obeys its own unforced dynamics; with the
+example's equal initial states and equal f_i, delta_i it stays 0). The reconstruction keeps eq 50's
+parts (the fuzzy estimate f_hat, the observer's robust term nu, the estimate phi_hat of 1/m, the
+robust dead-zone term rho_hat sgn) on the common mode
 q = mean(x_hat_i1), r = mean(x_hat_i2):
 
     w = -mean(f_hat + nu) - k_1 q - k_2 r,    s_c = [0 1] P_c [q, r]^T,
     u = phi_hat w - (rho_hat / m_min) sat(s_c / eps)
-    phi_hat' = Proj_[0, 1/m_min](-eta s_c w),   rho_hat' = gamma_rho |s_c|          (eqs 53-54 form)
+    phi_hat' = Proj_[0, 1/m_min](-eta s_c w),   rho_hat' = gamma_rho |s_c|      (eqs 53-54 form)
 
 with P_c from A_c^T P_c + P_c A_c = -I, A_c = [[0, 1], [-k_1, -k_2]]: V_c = [q r] P_c [q r]^T / 2
 + m phi~^2 / (2 eta) + ... gives V_c' <= -|(q, r)|^2 / 2 + terms in y~ (-> 0 with the observer)
@@ -37,8 +40,9 @@ Reconstructed (the extracted text lost symbols):
   gain), Q = I, N_f = 50 (fuzzy parameter bound), eps_nu = 0.01, 20 s simulated (RK4, dt = 0.01 s,
   the paper's sampling time; tau = 100 steps exactly, delayed values interpolated at half steps).
 - The observer is driven by D(u), as eqs 13-14 require (see the component's note).
-Figs 3-6 (states and estimates) and 7-8 (estimation errors x~_11, x~_12) have no numbers in the text:
-the claims are the theorems' (bounded signals, estimation errors and states to a neighbourhood of 0).
+Figs 3-6 (states and estimates) and 7-8 (estimation errors x~_11, x~_12) have no numbers in the
+text: the claims are the theorems' (bounded signals, estimation errors and states to a
+neighbourhood of 0).
 """
 import math
 import os
@@ -52,12 +56,15 @@ from fo_control_ros.papers.base import Claim, PaperResult
 from fo_control_ros.robust.fuzzy import FuzzyApproximator
 from fo_control_ros.robust.observer import FuzzyStateObserver
 
-TITLE = 'Chiang-Chang 2019, example 1: observer-based robust adaptive fuzzy control, time delay and dead zone'
+TITLE = ('Chiang-Chang 2019, example 1: observer-based robust adaptive fuzzy control, '
+         'time delay and dead zone')
 NAME = '002-ex1'
 
 DEAD_ZONE = dict(m_r=0.7, m_l=0.7, b_r=0.5, b_l=-0.5)
-PARAMS = dict(tau=1.0, m_min=0.5, m_max=1.0, gamma_f=0.7, gamma_h=4.0, gamma_w1=9.0, gamma_rho=0.01,
-              eta=5.0, l=((1.0, 0.7), (1.0, 0.7)), g0=10.0, bound=50.0, eps=0.05, eps_nu=0.01, k1=1.0, k2=2.0)
+PARAMS = dict(tau=1.0, m_min=0.5, m_max=1.0, gamma_f=0.7, gamma_h=4.0, gamma_w1=9.0,
+              gamma_rho=0.01,
+              eta=5.0, l=((1.0, 0.7), (1.0, 0.7)), g0=10.0, bound=50.0, eps=0.05, eps_nu=0.01,
+              k1=1.0, k2=2.0)
 X0 = (3.0, 1.0, 3.0, 1.0)
 X_HAT0 = (2.8, 0.9, 2.8, 0.9)
 THETA0 = 0.18
@@ -96,7 +103,8 @@ class Example:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f'002-ex1 {k} must be a finite number > 0, got {v!r}')
         if not self.p['m_min'] <= self.p['m_max']:
-            raise ValueError(f'002-ex1 m_min must be <= m_max, got {self.p["m_min"]} > {self.p["m_max"]}')
+            raise ValueError(f'002-ex1 m_min must be <= m_max, got {self.p["m_min"]} > '
+                             f'{self.p["m_max"]}')
         if abs(self.p['tau'] / DT - round(self.p['tau'] / DT)) > 1e-9:
             raise ValueError(f'002-ex1 tau must be a multiple of dt = {DT}, got {self.p["tau"]}')
         self.dz = DeadZone(**DEAD_ZONE)
@@ -112,8 +120,8 @@ class Example:
 
     def control_eq50(self, s_obs, phi, rho, y, xhd):
         """Eq 50 as printed: a D(u) cancels N in V' for V = x_hat^T P x_hat / 2, a = x_hat^T P B E,
-        the division by a^2 regularised by EPS_50^2; returns u and (w, s) such that phi' = -eta s w is
-        the gradient law of phi_hat, rho' = gamma_rho |s|."""
+        the division by a^2 regularised by EPS_50^2; returns u and (w, s) such that phi' = -eta s w
+        is the gradient law of phi_hat, rho' = gamma_rho |s|."""
         p, P = self.p, self.obs.P
         x_hat = s_obs[:4]
         pv = self.obs.B.T @ P @ x_hat
@@ -163,7 +171,8 @@ class Example:
         X[0] = st
         U, Dz = np.zeros(n + 1), np.zeros(n + 1)
 
-        def delayed(k, frac):          # x(t_k + frac dt - tau), x_hat likewise; constant before t = 0
+        # x(t_k + frac dt - tau), x_hat likewise; constant before t = 0
+        def delayed(k, frac):
             j = k - lag
             if j < 0:
                 a = X[0]
@@ -232,7 +241,8 @@ def run(output_dir=None, t_end=None) -> PaperResult:
     tail = t >= t[-1] - 5.0
     e0 = float(err[0].max())
     claims = [
-        Claim('max |x| over the run', '< inf (Theorem 2: all signals bounded)', float(np.abs(x).max()),
+        Claim('max |x| over the run', '< inf (Theorem 2: all signals bounded)',
+              float(np.abs(x).max()),
               bool(np.all(np.isfinite(x)) and np.abs(x).max() < 1e3)),
         Claim('max |u| over the run', '< inf (Theorem 2)', float(np.abs(o['u']).max()),
               bool(np.all(np.isfinite(o['u'])))),

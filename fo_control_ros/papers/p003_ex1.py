@@ -1,5 +1,6 @@
-"""Source 003 (Zhou, Wen, Zhang, IEEE TAC 51(3) 2006), example 1: adaptive output control through an
-unknown dead zone, with the adaptive smooth dead-zone inverse (`fo_control_ros.robust.deadzone_inverse`).
+"""Source 003 (Zhou, Wen, Zhang, IEEE TAC 51(3) 2006), example 1: adaptive output control through
+an unknown dead zone, with the adaptive smooth dead-zone inverse
+(`fo_control_ros.robust.deadzone_inverse`).
 
 Plant (eq 56), a = b = 1, dead zone (eq 3) m_r = m_l = 1.05, b_r = 0.3, b_l = -0.5:
 
@@ -8,7 +9,7 @@ Plant (eq 56), a = b = 1, dead zone (eq 3) m_r = m_l = 1.05, b_r = 0.3, b_l = -0
 
 Controller (Section IV with n = 1, where step 1 is also the last step n):
 
-    z = y - y_r,  s = (|z| - delta_1) f_1(z) sg_1(z)          (f_1 = 1 outside the band |z| < delta_1)
+    z = y - y_r,  s = (|z| - delta_1) f_1(z) sg_1(z)     (f_1 = 1 outside the band |z| < delta_1)
     alpha = -c_1 (|z| - delta_1) sg_1 - a_hat psi(y) + y_r' - D_hat sg_1
     u_d = e_hat alpha,   v = DI(u_d) with the estimates theta_hat (eqs 12, 45)
     e_hat' = -sign(b) gamma_1 alpha s                            (eq 29)
@@ -17,38 +18,40 @@ Controller (Section IV with n = 1, where step 1 is also the last step n):
     theta_hat' = Proj(-sign(b) Gamma_theta omega_hat(v) s)       (eq 28)
 
 With V = (|z|-delta_1)^2 f_1 / 2 + |b| theta~^T Gamma^-1 theta~ / 2 + a~^2/(2 Gamma_a)
-+ |b| e~^2/(2 gamma_1) + D~^2/(2 gamma_d) these laws give V' <= -c_1 (|z| - delta_1)^2 f_1 (eq 46), so
-|z| -> delta_1 (eq 47): the tracking error enters the band |z| <= delta_1 = 0.02.
++ |b| e~^2/(2 gamma_1) + D~^2/(2 gamma_d) these laws give V' <= -c_1 (|z| - delta_1)^2 f_1 (eq 46),
+so |z| -> delta_1 (eq 47): the tracking error enters the band |z| <= delta_1 = 0.02.
 
 K-filters (eqs 15-19, n = 1, k = k_1): xi_0' = -k_1 xi_0 + k_1 y, Xi_1' = -k_1 Xi_1 + psi(y),
-omega_hat_1' = -k_1 omega_hat_1 + omega_hat(v), and lambda' = -k_1 lambda + u (needs the unavailable u,
-kept to check eq 15). The observer x_hat = xi_0 + a Xi_1 + b lambda satisfies eps' = -k_1 eps exactly;
-the implementable one uses lambda = -theta^T omega_hat_1 + d_1 (eq 18) and the estimates:
-x_hat = xi_0 + a_hat Xi_1 - theta_hat^T omega_hat_1 / e_hat. For n = 1 the control needs no filtered
-signal (the paper's omega_hat_2, xi_02 exist only for n >= 2), so the filters are an observer check.
+omega_hat_1' = -k_1 omega_hat_1 + omega_hat(v), and lambda' = -k_1 lambda + u (needs the
+unavailable u, kept to check eq 15). The observer x_hat = xi_0 + a Xi_1 + b lambda satisfies eps' =
+-k_1 eps exactly; the implementable one uses lambda = -theta^T omega_hat_1 + d_1 (eq 18) and the
+estimates: x_hat = xi_0 + a_hat Xi_1 - theta_hat^T omega_hat_1 / e_hat. For n = 1 the control needs
+no filtered signal (the paper's omega_hat_2, xi_02 exist only for n >= 2), so the filters are an
+observer check.
 
 Reconstructed (the extracted text lost symbols):
 - theta_hat(0): the example lists "[1; 1; 0.2; 0.3]" next to a detached minus glyph ("0" in this
   extraction). Read in the order of eq 6, [m_r, m_r b_r, m_l, m_l b_l], it would be m_r = 1,
-  b_r = 1, m_l = 0.2, b_l = -1.5: slopes 5x apart and break-points 3x too wide, for a dead zone with
-  equal slopes. Example 2 settles the order the authors' vectors are written in: its "[1; 1; 0.4;
-  -0.4]" for the symmetric dead zone m_r = m_l = 1, b_r = -b_l = 0.5 is symmetric only as
-  [m_r, m_l, m_r b_r, m_l b_l] (slopes 1, 1; products 0.4, -0.4 against 0.5, -0.5); in eq 6 order it
-  would be b_r = 1, m_l = 0.4, b_l = -1. So the run "paper theta_hat(0)" starts at
+  b_r = 1, m_l = 0.2, b_l = -1.5: slopes 5x apart and break-points 3x too wide, for a dead zone
+  with equal slopes. Example 2 settles the order the authors' vectors are written in: its
+  "[1; 1; 0.4; -0.4]" for the symmetric dead zone m_r = m_l = 1, b_r = -b_l = 0.5 is symmetric
+  only as [m_r, m_l, m_r b_r, m_l b_l] (slopes 1, 1; products 0.4, -0.4 against 0.5, -0.5); in
+  eq 6 order it would be b_r = 1, m_l = 0.4, b_l = -1. So the run "paper theta_hat(0)" starts at
   m_r = m_l = 1, m_r b_r = 0.2, m_l b_l = -0.3, i.e. theta_hat(0) = [1, 0.2, 1, -0.3] in eq 6 order
-  (true: [1.05, 0.315, 1.05, -0.525]); the minus is the one m_l b_l <= 0 needs (b_l <= 0, eq 3). The
-  eq 6 order reading [1, 1, 0.2, -0.3] is run too and reported next to it (`INITIAL_EQ6_ORDER`).
+  (true: [1.05, 0.315, 1.05, -0.525]); the minus is the one m_l b_l <= 0 needs (b_l <= 0, eq 3).
+  The eq 6 order reading [1, 1, 0.2, -0.3] is run too and reported next to it
+  (`INITIAL_EQ6_ORDER`).
 - x(0) = 0.5, D_hat(0) = 0.4, e_hat(0) = 0.3, a_hat(0) = 1.5 as listed (a second detached minus may
-  belong to x(0); x(0) = -0.5 changes the peak error after 20 s from 0.038 to 0.043). "gamma_2 = 0.2"
-  is taken as the D_hat gain gamma_d: for n = 1 the b_hat of step i >= 2 (the paper's gamma_2 law,
-  eq 33) does not exist and gamma_d is otherwise not given. k_1 = 2 (not given; it does not enter
-  the control for n = 1).
-- sg_1(z) = z/|z| for |z| >= delta_1, z/((delta_1^2 - z^2)^q + |z|) inside, q = round((n + 1)/2) = 1
-  (from the text: "q = round{(n - i + 2)/2}", "2q + 1 >= n - i + 2"); e_0 = 1 is the smoothing
+  belong to x(0); x(0) = -0.5 changes the peak error after 20 s from 0.038 to 0.043). "gamma_2 =
+  0.2" is taken as the D_hat gain gamma_d: for n = 1 the b_hat of step i >= 2 (the paper's gamma_2
+  law, eq 33) does not exist and gamma_d is otherwise not given. k_1 = 2 (not given; it does not
+  enter the control for n = 1).
+- sg_1(z) = z/|z| for |z| >= delta_1, z/((delta_1^2 - z^2)^q + |z|) inside, q = round((n + 1)/2) =
+  1 (from the text: "q = round{(n - i + 2)/2}", "2q + 1 >= n - i + 2"); e_0 = 1 is the smoothing
   width eps of eq 5.
-- The comparison scheme is this controller with v = u_d (no inverse, theta_hat unused): the dead zone
-  acts as a slope error (absorbed by e_hat) plus a bounded disturbance (absorbed by D_hat), which is the
-  treatment of the paper's reference [9].
+- The comparison scheme is this controller with v = u_d (no inverse, theta_hat unused): the dead
+  zone acts as a slope error (absorbed by e_hat) plus a bounded disturbance (absorbed by D_hat),
+  which is the treatment of the paper's reference [9].
 Figures 2-3 are not in the extracted text, so their level is read from the theorem: delta_1.
 
 Why the band is not reached from the paper's initial estimates (checked term by term: the update
@@ -77,14 +80,16 @@ from fo_control_ros.models.deadzone import DeadZone
 from fo_control_ros.papers.base import Claim, PaperResult
 from fo_control_ros.robust.deadzone_inverse import AdaptiveDeadZoneInverse, parameters_of
 
-TITLE = 'Zhou-Wen-Zhang 2006, example 1: adaptive backstepping with an adaptive smooth dead-zone inverse'
+TITLE = ('Zhou-Wen-Zhang 2006, example 1: adaptive backstepping with an adaptive smooth '
+         'dead-zone inverse')
 NAME = '003-ex1'
 
 PLANT = dict(a=1.0, b=1.0, x0=0.5)
 DEAD_ZONE = dict(m_r=1.05, m_l=1.05, b_r=0.3, b_l=-0.5)
 DESIGN = dict(c1=4.0, gamma_a=0.1, gamma_1=0.3, gamma_d=0.2, gamma_theta=0.1, e0=1.0, delta1=0.02,
               k1=2.0, m0=0.1)
-# theta_hat(0) in eq 6 order [m_r, m_r b_r, m_l, m_l b_l]; the paper lists [m_r, m_l, m_r b_r, m_l b_l]
+# theta_hat(0) in eq 6 order [m_r, m_r b_r, m_l, m_l b_l];
+# the paper lists [m_r, m_l, m_r b_r, m_l b_l]
 INITIAL = dict(e_hat=0.3, a_hat=1.5, D_hat=0.4, theta_hat=(1.0, 0.2, 1.0, -0.3))
 INITIAL_EQ6_ORDER = dict(theta_hat=(1.0, 1.0, 0.2, -0.3))   # the list read as if in eq 6 order
 T_END, DT, T_TRANSIENT = 40.0, 2e-3, 20.0
@@ -121,7 +126,8 @@ class Example:
             raise ValueError('003-ex1 plant.b must be != 0 (its sign is known, Assumption 1)')
         m0 = self.p['m0']
         self.dzi = AdaptiveDeadZoneInverse(
-            1, theta0=self.ini['theta_hat'], lower=[m0, 0.0, m0, -np.inf], upper=[np.inf, np.inf, np.inf, 0.0],
+            1, theta0=self.ini['theta_hat'], lower=[m0, 0.0, m0, -np.inf],
+            upper=[np.inf, np.inf, np.inf, 0.0],
             gain=self.p['gamma_theta'], eps=self.p['e0'])
 
     def x0(self):
@@ -163,7 +169,8 @@ class Example:
         d[2] = p['gamma_a'] * psi(x) * s
         d[3] = p['gamma_d'] * abs(s)
         if self.compensate:
-            d[4:8] = self.dzi.rate([sb * s], regressor=sig['w'][None, :], theta=st[4:8][None, :])[0]
+            d[4:8] = self.dzi.rate([sb * s], regressor=sig['w'][None, :],
+                                   theta=st[4:8][None, :])[0]
         else:
             d[4:8] = 0.0
         d[8] = -k1 * st[8] + k1 * x
@@ -194,8 +201,10 @@ class Example:
         for key in ('yr', 'z', 'v', 'u', 'ud'):
             out[key] = np.array([s[key] for s in sig])
         a, b = self.pl['a'], self.pl['b']
-        out['x_hat_exact'] = X[:, 8] + a * X[:, 9] + b * X[:, 14]               # eq 15, true a, b, u
-        out['x_hat'] = X[:, 8] + X[:, 2] * X[:, 9] - np.einsum('ij,ij->i', X[:, 4:8], X[:, 10:14]) / X[:, 1]
+        # eq 15, true a, b, u
+        out['x_hat_exact'] = X[:, 8] + a * X[:, 9] + b * X[:, 14]
+        out['x_hat'] = X[:, 8] + X[:, 2] * X[:, 9] - np.einsum('ij,ij->i', X[:, 4:8],
+                                                               X[:, 10:14]) / X[:, 1]
         return out
 
 
@@ -218,7 +227,8 @@ def _figures(comp, plain, exact, eq6, output_dir):
     inset.plot(t[m], eq6['z'][m], color='0.6', lw=0.6)
     inset.plot(t[m], comp['z'][m], 'b-', lw=0.8)
     inset.plot(t[m], exact['z'][m], 'g-', lw=0.6)
-    inset.axhline(DESIGN['delta1'], color='k', lw=0.5); inset.axhline(-DESIGN['delta1'], color='k', lw=0.5)
+    inset.axhline(DESIGN['delta1'], color='k', lw=0.5)
+    inset.axhline(-DESIGN['delta1'], color='k', lw=0.5)
     inset.tick_params(labelsize=6)
     fig.tight_layout()
     paths.append(os.path.join(output_dir, 'p003_fig2_tracking_error.png'))
@@ -239,7 +249,8 @@ def _figures(comp, plain, exact, eq6, output_dir):
     for j, (name, c) in enumerate(zip(('m_r', 'm_r b_r', 'm_l', 'm_l b_l'), 'bgrm')):
         axs[0].plot(t, th[:, j], c, lw=1.0, label=name)
         axs[0].axhline(true[j], color=c, ls=':', lw=0.8)
-    axs[0].set_title('dead-zone estimates (dotted: true)', fontsize=9); axs[0].legend(fontsize=7, ncol=2)
+    axs[0].set_title('dead-zone estimates (dotted: true)', fontsize=9)
+    axs[0].legend(fontsize=7, ncol=2)
     axs[0].set_xlabel('time (s)')
     axs[1].plot(t, comp['x'], 'k', lw=1.0, label='x')
     axs[1].plot(t, comp['x_hat'], 'c--', lw=1.0, label='x_hat (K-filters)')
@@ -258,7 +269,8 @@ def _tail(o, key='z'):
 
 def _lumped(o):
     """max |L| and min D_hat after the transient, L = (a - a_hat) psi(x) + b u - alpha: what the
-    robust term D_hat sg_1 has to cover once c_1 (|z| - delta_1) ~ 0 (z' = -c_1 (..) sg_1 - D_hat sg_1 + L)."""
+    robust term D_hat sg_1 has to cover once c_1 (|z| - delta_1) ~ 0 (z' = -c_1 (..) sg_1 - D_hat
+    sg_1 + L)."""
     m = o['t'] >= T_TRANSIENT
     alpha = o['ud'][m] / o['e_hat'][m]
     L = (PLANT['a'] - o['a_hat'][m]) * np.tanh(0.5 * o['x'][m]) + PLANT['b'] * o['u'][m] - alpha
@@ -276,7 +288,8 @@ def run(output_dir=None, t_end=None, dt=None) -> PaperResult:
     peak = {k: float(z.max()) for k, z in tails.items()}
     rms = {k: float(np.sqrt(np.mean(z ** 2))) for k, z in tails.items()}
     th = comp['theta_hat']
-    m_min = float(min(th[:, 0].min(), th[:, 2].min(), eq6['theta_hat'][:, 0].min(), eq6['theta_hat'][:, 2].min()))
+    m_min = float(min(th[:, 0].min(), th[:, 2].min(), eq6['theta_hat'][:, 0].min(),
+                      eq6['theta_hat'][:, 2].min()))
     lumped, d_hat = _lumped(comp)
     eps_obs = comp['x'] - comp['x_hat_exact']
     eps_dev = float(np.abs(eps_obs - eps_obs[0] * np.exp(-DESIGN['k1'] * comp['t'])).max())
@@ -286,21 +299,26 @@ def run(output_dir=None, t_end=None, dt=None) -> PaperResult:
             ('e', 'theta_hat(0) = true theta'))
     claims = [Claim(f'max |y - y_r|, {after}, adaptive inverse, {label}', band, peak[k],
                     bool(peak[k] <= 1.1 * d1)) for k, label in runs]
-    claims.append(Claim(f'max |y - y_r|, {after}, without compensation', 'reference', peak['p'], True))
+    claims.append(Claim(f'max |y - y_r|, {after}, without compensation', 'reference',
+                        peak['p'], True))
     better = '< 1 (Figs 2-3: "performance is improved")'
     for k, label in runs:
         for what, val in (('max', peak), ('RMS', rms)):
-            claims.append(Claim(f'{what} |y - y_r| ratio, {after}: adaptive inverse ({label}) / without',
+            claims.append(Claim(f'{what} |y - y_r| ratio, {after}: '
+                                f'adaptive inverse ({label}) / without',
                                 better, val[k] / val['p'], bool(val[k] < val['p'])))
     claims += [
-        Claim(f'max |L|, {after}, paper theta_hat(0): lumped mismatch L = (a - a_hat) psi + b u - alpha',
+        Claim(f'max |L|, {after}, paper theta_hat(0): '
+              'lumped mismatch L = (a - a_hat) psi + b u - alpha',
               f'<= D_hat (= {d_hat:.3g}) suffices for the band (robust term D_hat sg_1)', lumped,
               bool(lumped <= d_hat)),
-        Claim('min of m_r_hat, m_l_hat over the run', f'>= m_0 = {DESIGN["m0"]:g} (projection, eq 28)',
+        Claim('min of m_r_hat, m_l_hat over the run',
+              f'>= m_0 = {DESIGN["m0"]:g} (projection, eq 28)',
               m_min, bool(m_min >= DESIGN['m0'])),
         Claim('max |v| over the run', '< inf (Theorem 1: all signals bounded)',
               float(np.abs(comp['v']).max()), bool(np.all(np.isfinite(comp['v'])))),
-        Claim("max |eps(t) - eps(0) e^(-k_1 t)| (observer eq 15, true a, b)", "~ 0 (eps' = A_0 eps)",
+        Claim("max |eps(t) - eps(0) e^(-k_1 t)| (observer eq 15, true a, b)",
+              "~ 0 (eps' = A_0 eps)",
               eps_dev, bool(eps_dev < 1e-6)),
     ]
     figures = _figures(comp, plain, exact, eq6, output_dir) if output_dir else []
