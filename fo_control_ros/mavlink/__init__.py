@@ -1,8 +1,8 @@
 """MAVLink bridge logic and the SITL-style vehicle, ROS-free (the ROS flight, bridge/controller/
 reference/recorder as node processes, is nodes/fly.py; the bridge node nodes/mavlink_bridge.py).
 
-    link.py         dialects, PX4/ArduPilot mode numbers, counters, signing, frame intake (the filter
-                    every received datagram goes through)
+    link.py         dialects, PX4/ArduPilot mode numbers, counters, signing, frame intake (the
+                    filter every received datagram goes through)
     vehicle.py      SitlVehicle: the attitude plant behind a PX4/ArduPilot-like MAVLink endpoint
     ratecontrol.py  the vehicle's PX4-structure attitude P -> body-rate PID
     bridge.py       BridgeCore: the companion side (heartbeat, streams, commands with ACK/resend,

@@ -1,4 +1,4 @@
-"""Bridge core (ROS-free): an onboard companion's side of a MAVLink link to a PX4/ArduPilot autopilot.
+"""Bridge core (ROS-free): an onboard companion's side of a MAVLink link to a PX4 or ArduPilot.
 
 A reader thread owns the receive side: it parses every datagram through `link.Intake` (malformed,
 foreign, unsigned and non-finite frames are dropped and counted), tracks the autopilot's
@@ -61,16 +61,19 @@ class BridgeConfig:
     command_timeout: float = 0.5           # s per try
     command_retries: int = 3               # resends after the first try
     ardupilot_offboard_mode: int = link.APM_GUIDED_NOGPS
-    keep_rate: bool = False                # answer every ATTITUDE: re-send the newest output when none came
-                                           # since the last sample (wall-clock hosts, uneven outputs)
-    rt_priority: int = 0                   # >0: SCHED_FIFO priority of the reader thread (Linux, needs root
-                                           # or CAP_SYS_NICE), as companion-computer stacks run their links
+    # answer every ATTITUDE: re-send the newest output when none came since the last sample
+    # (wall-clock hosts, uneven outputs)
+    keep_rate: bool = False
+    # >0: SCHED_FIFO priority of the reader thread (Linux, needs root or CAP_SYS_NICE), as
+    # companion-computer stacks run their links
+    rt_priority: int = 0
     signing_key: bytes | None = field(default=None, repr=False)   # never printed
 
     def __post_init__(self):
         link.dialect(self.flavour)
         if self.output_mode not in OUTPUT_MODES:
-            raise ValueError(f'output_mode must be one of {OUTPUT_MODES}, got {self.output_mode!r}')
+            raise ValueError(
+                f'output_mode must be one of {OUTPUT_MODES}, got {self.output_mode!r}')
         for k in ('target_system', 'source_system'):
             v = getattr(self, k)
             if not (isinstance(v, int) and 1 <= v <= 255):
@@ -86,18 +89,22 @@ class BridgeConfig:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
                 raise ValueError(f'{k}: expected a number in [{lo}, {hi}], got {v!r}')
         if not (isinstance(self.rt_priority, int) and 0 <= self.rt_priority <= 99):
-            raise ValueError(f'rt_priority: expected an integer in [0, 99] (0: normal scheduling), got {self.rt_priority!r}')
+            raise ValueError('rt_priority: expected an integer in [0, 99] (0: normal '
+                             f'scheduling), got {self.rt_priority!r}')
         if not (isinstance(self.command_retries, int) and 0 <= self.command_retries <= 20):
-            raise ValueError(f'command_retries: expected an integer in [0, 20], got {self.command_retries!r}')
+            raise ValueError('command_retries: expected an integer in [0, 20], got '
+                             f'{self.command_retries!r}')
         for name, hz in self.stream_rates.items():
             if name not in STREAMS:
                 raise ValueError(f'stream_rates: unknown stream {name!r} (accepted: {STREAMS})')
             if not (isinstance(hz, (int, float)) and math.isfinite(hz) and 0 <= hz <= 2000):
-                raise ValueError(f'stream_rates.{name}: expected Hz in [0, 2000] (0 disables), got {hz!r}')
+                raise ValueError(
+                    f'stream_rates.{name}: expected Hz in [0, 2000] (0 disables), got {hz!r}')
         for k in ('torque_limit', 'max_body_rate'):
             v = np.asarray(getattr(self, k), float)
             if v.shape != (3,) or not np.all(np.isfinite(v)) or np.any(v <= 0):
-                raise ValueError(f'{k}: expected 3 positive finite numbers, got {getattr(self, k)!r}')
+                raise ValueError(f'{k}: expected 3 positive finite numbers, got '
+                                 f'{getattr(self, k)!r}')
 
 
 @dataclass
@@ -124,12 +131,15 @@ class BridgeCore:
         self.counters = Counters(*BRIDGE_COUNTERS)
         self.on_attitude = on_attitude
         self.on_state = on_state
-        self.conn = mavutil.mavlink_connection(config.connection, source_system=config.source_system,
+        self.conn = mavutil.mavlink_connection(config.connection,
+                                               source_system=config.source_system,
                                                source_component=config.source_component,
-                                               dialect='ardupilotmega' if config.flavour == 'ardupilot' else 'common')
+                                               dialect='ardupilotmega'
+                                               if config.flavour == 'ardupilot' else 'common')
         self._udp = isinstance(self.conn, mavutil.mavudp)
         if self._udp:
-            self.conn.port.setsockopt(__import__('socket').SOL_SOCKET, __import__('socket').SO_RCVBUF, 8 << 20)
+            self.conn.port.setsockopt(__import__('socket').SOL_SOCKET,
+                                      __import__('socket').SO_RCVBUF, 8 << 20)
         self.mav = self.d.MAVLink(self, config.source_system, config.source_component)
         link.setup_signing(self.mav, config.signing_key)
         self.intake = Intake(self.mav, self.counters, accept_systems={config.target_system})
@@ -162,8 +172,10 @@ class BridgeCore:
         self._last_sp_tx = -math.inf
         self.latest = None              # newest AttitudeSample
         self._accel = np.zeros(3)
-        self.accel_source = 'ATTITUDE'  # which message the acceleration comes from (see IMU_FALLBACK)
-        self.landed_state = None        # MAV_LANDED_STATE from EXTENDED_SYS_STATE (None: not reported)
+        # which message the acceleration comes from (see IMU_FALLBACK)
+        self.accel_source = 'ATTITUDE'
+        # MAV_LANDED_STATE from EXTENDED_SYS_STATE (None: not reported)
+        self.landed_state = None
         self.relative_alt = None        # m above home from GLOBAL_POSITION_INT
         self.stale_reason = ''
         self.sensors = None             # (present, health) bits of the newest SYS_STATUS
@@ -243,10 +255,12 @@ class BridgeCore:
         self._params.pop(name, None)
         t_end = time.monotonic() + timeout
         while time.monotonic() < t_end:
-            self._send(self.mav.param_request_read_send, self.cfg.target_system, self.cfg.target_component,
+            self._send(self.mav.param_request_read_send, self.cfg.target_system,
+                       self.cfg.target_component,
                        name.encode(), -1)
             with self._ack_cond:
-                self._ack_cond.wait_for(lambda: name in self._params, min(0.5, max(0.0, t_end - time.monotonic())))
+                self._ack_cond.wait_for(lambda: name in self._params,
+                                        min(0.5, max(0.0, t_end - time.monotonic())))
                 if name in self._params:
                     return self._params[name]
         return None
@@ -257,10 +271,12 @@ class BridgeCore:
         t_end = time.monotonic() + timeout
         while time.monotonic() < t_end:
             self._params.pop(name, None)
-            self._send(self.mav.param_set_send, self.cfg.target_system, self.cfg.target_component, name.encode(),
+            self._send(self.mav.param_set_send, self.cfg.target_system, self.cfg.target_component,
+                       name.encode(),
                        float(value), self.d.MAV_PARAM_TYPE_REAL32)
             with self._ack_cond:
-                self._ack_cond.wait_for(lambda: name in self._params, min(0.5, max(0.0, t_end - time.monotonic())))
+                self._ack_cond.wait_for(lambda: name in self._params,
+                                        min(0.5, max(0.0, t_end - time.monotonic())))
                 got = self._params.get(name)
             if got is not None and abs(got - float(value)) <= 1e-6 * max(1.0, abs(float(value))):
                 return got
@@ -278,7 +294,8 @@ class BridgeCore:
         age = math.inf if self.last_heartbeat is None else time.monotonic() - self.last_heartbeat
         s = {'link_up': self.link_up, 'link_reason': self.link_reason, 'armed': self.armed,
              'mode': self.mode, 'custom_mode': self.custom_mode, 'offboard': self.offboard,
-             'system_status': self.system_status, 'heartbeat_age': age, 'streaming': self.streaming,
+             'system_status': self.system_status, 'heartbeat_age': age,
+             'streaming': self.streaming,
              'source': self.source, 'output_state': self.output_state, 'engaged': self.engaged,
              'landed_state': self.landed_state_name, 'relative_alt': self.relative_alt,
              'accel_source': self.accel_source,
@@ -345,7 +362,8 @@ class BridgeCore:
     def _send_heartbeat(self, now):
         self._last_tx_hb = now
         d = self.d
-        self._send(self.mav.heartbeat_send, d.MAV_TYPE_ONBOARD_CONTROLLER, d.MAV_AUTOPILOT_INVALID, 0, 0,
+        self._send(self.mav.heartbeat_send, d.MAV_TYPE_ONBOARD_CONTROLLER,
+                   d.MAV_AUTOPILOT_INVALID, 0, 0,
                    d.MAV_STATE_ACTIVE)
         self.counters.inc('heartbeats_tx')
 
@@ -364,15 +382,18 @@ class BridgeCore:
                 # command until the autopilot's own setpoint timeout.
                 self.output_state = 'stale'
                 self.stale_reason = (f'no controller output for {self.cfg.output_timeout:g} s: '
-                                     + ('zero body rates (hold) streamed' if self.cfg.output_mode == 'body_rate'
-                                        else 'zero torque sent, then silence (autopilot failsafe levels)'))
+                                     + ('zero body rates (hold) streamed'
+                                        if self.cfg.output_mode == 'body_rate'
+                                        else 'zero torque sent, then silence (autopilot failsafe '
+                                             'levels)'))
                 self.counters.inc('output_stale_events')
                 if self.latest is not None and self.link_up:
                     self._send_setpoint((0.0, 0.0, 0.0), self.latest.time_boot_ms, neutral=True)
                     self.counters.inc('stale_neutral_tx')
                 self._notify()
-            elif self.cfg.output_mode == 'body_rate' and self.link_up and self.latest is not None and \
-                    now - self._last_sp_tx > 1.0 / self.cfg.setpoint_rate:
+            elif self.cfg.output_mode == 'body_rate' and self.link_up \
+                    and self.latest is not None \
+                    and now - self._last_sp_tx > 1.0 / self.cfg.setpoint_rate:
                 self._send_setpoint((0.0, 0.0, 0.0), self.latest.time_boot_ms, neutral=True)
                 self.counters.inc('stale_neutral_tx')
         if self.streaming and self.source == 'neutral' and self.link_up and \
@@ -410,7 +431,8 @@ class BridgeCore:
             self.accel_source = t
             self._accel = np.array([m.xacc, m.yacc, m.zacc])
         elif t in ('SCALED_IMU', 'RAW_IMU'):
-            if self.accel_source == 'HIGHRES_IMU' or (t == 'RAW_IMU' and self.accel_source == 'SCALED_IMU'):
+            if self.accel_source == 'HIGHRES_IMU' \
+                    or (t == 'RAW_IMU' and self.accel_source == 'SCALED_IMU'):
                 return
             self.counters.inc('imu_rx')
             self.accel_source = t
@@ -449,13 +471,15 @@ class BridgeCore:
         if self.accel_source == 'ATTITUDE':   # no IMU stream: specific force of gravity (FRD)
             self._accel = np.array((G * math.sin(th), -G * sp * ct, -G * cp * ct))
         sample = AttitudeSample(int(m.time_boot_ms), self._rx_time, np.array((phi, th, psi)),
-                                np.array((p, q, r)), np.array(a_dot), np.array(quat), self._accel.copy(),
+                                np.array((p, q, r)), np.array(a_dot), np.array(quat),
+                                self._accel.copy(),
                                 self._rx_cpu)
         self.latest = sample
         if self.streaming and self.source == 'neutral' and self.link_up:
             self._send_setpoint((0.0, 0.0, 0.0), sample.time_boot_ms, neutral=True)
-        elif self.cfg.keep_rate and self.streaming and self.source == 'controller' and self.link_up and \
-                not self._sent_since_att and self._last_u is not None and self.output_state != 'stale':
+        elif self.cfg.keep_rate and self.streaming and self.source == 'controller' \
+                and self.link_up and not self._sent_since_att and self._last_u is not None \
+                and self.output_state != 'stale':
             # No new output since the previous sample: the newest again, so one setpoint answers
             # every ATTITUDE (the configured rate) however unevenly outputs arrive.
             self._send_setpoint(self._last_u, sample.time_boot_ms)
@@ -523,7 +547,8 @@ class BridgeCore:
                        c.target_system, c.target_component, controls)
         else:
             r = [max(-L, min(L, float(x))) for x, L in zip(u, self._max_rate_f)]
-            self._send(self.mav.set_attitude_target_send, int(stamp_ms) & 0xFFFFFFFF, c.target_system,
+            self._send(self.mav.set_attitude_target_send, int(stamp_ms) & 0xFFFFFFFF,
+                       c.target_system,
                        c.target_component, self.d.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE,
                        [1.0, 0.0, 0.0, 0.0], r[0], r[1], r[2], c.thrust)
         self._last_sp_tx = time.monotonic()
@@ -541,7 +566,8 @@ class BridgeCore:
         t0 = time.monotonic()
         for attempt in range(retries + 1):
             sent = time.monotonic()
-            self._send(self.mav.command_long_send, self.cfg.target_system, self.cfg.target_component,
+            self._send(self.mav.command_long_send, self.cfg.target_system,
+                       self.cfg.target_component,
                        int(cmd), attempt, *p)
             self.counters.inc('commands_tx')
             if attempt:
@@ -561,12 +587,14 @@ class BridgeCore:
                         break
                     self._ack_cond.wait(left)
         self.counters.inc('command_timeouts')
-        raise CommandFailed(f'command {cmd}: no COMMAND_ACK after {retries + 1} tries of {timeout:g} s')
+        raise CommandFailed(f'command {cmd}: no COMMAND_ACK after {retries + 1} tries of '
+                            f'{timeout:g} s')
 
     def _expect(self, what, result):
         if result != self.d.MAV_RESULT_ACCEPTED:
             self.counters.inc('commands_failed')
-            name = self.d.enums['MAV_RESULT'][result].name if result in self.d.enums['MAV_RESULT'] else result
+            name = self.d.enums['MAV_RESULT'][result].name \
+                if result in self.d.enums['MAV_RESULT'] else result
             raise CommandFailed(f'{what} refused by the autopilot: {name}')
         return True
 
@@ -614,7 +642,9 @@ class BridgeCore:
 
     def missing_required(self, results: dict) -> dict:
         """The required streams a request_streams() result did not get accepted."""
-        return {k: v for k, v in results.items() if k in REQUIRED_STREAMS and v != self.d.MAV_RESULT_ACCEPTED}
+        return {
+            k: v for k, v in results.items()
+            if k in REQUIRED_STREAMS and v != self.d.MAV_RESULT_ACCEPTED}
 
     def result_name(self, result) -> str:
         if result is None:

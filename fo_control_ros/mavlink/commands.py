@@ -22,7 +22,8 @@ def cmd_sitl(args) -> int:
         rates['ATTITUDE'] = args.attitude_rate
     key = load_signing_key(args.signing_key_file) if args.signing_key_file else None
     cfg = VehicleConfig(flavour=args.flavour, host=args.host, port=args.port,
-                        remotes=[_hostport(r) for r in args.remote], rates=rates, lockstep=args.lockstep,
+                        remotes=[_hostport(r) for r in args.remote], rates=rates,
+                        lockstep=args.lockstep,
                         signing_key=key)
     v = SitlVehicle(plant, cfg)
     stop = []
@@ -30,7 +31,8 @@ def cmd_sitl(args) -> int:
     v.start()
     print(f'SITL vehicle ({args.flavour}, {scenario.vehicle.name}, plant {1 / plant.dt:g} Hz'
           f'{", lockstep" if args.lockstep else ""}{", signing on" if key else ""}) on udp '
-          f'{args.host}:{v.port}; sending to {", ".join(f"{h}:{p}" for h, p in cfg.remotes) or "peers that call in"}',
+          f'{args.host}:{v.port}; sending to '
+          f'{", ".join(f"{h}:{p}" for h, p in cfg.remotes) or "peers that call in"}',
           flush=True)
     t_end = None if args.duration is None else time.monotonic() + args.duration
     last = 0.0
@@ -41,7 +43,8 @@ def cmd_sitl(args) -> int:
                 last = time.monotonic()
                 st = v.state()
                 print(f't={st["t"]:.1f}s mode={st["mode"]} armed={st["armed"]} '
-                      f'rpy={st["angles"].round(3).tolist()} bad_datagrams={v.counters["bad_datagrams"]}',
+                      f'rpy={st["angles"].round(3).tolist()} '
+                      f'bad_datagrams={v.counters["bad_datagrams"]}',
                       flush=True)
     except KeyboardInterrupt:
         pass
@@ -56,8 +59,8 @@ def cmd_fly(args) -> int:
     if args.connect:
         return _fly_external(args)
     if not args.sitl:
-        raise ValueError('fly: give --sitl (loopback with the built-in SITL vehicle) or --connect URL '
-                         '(an external autopilot, e.g. udpin:127.0.0.1:14550)')
+        raise ValueError('fly: give --sitl (loopback with the built-in SITL vehicle) or --connect '
+                         'URL (an external autopilot, e.g. udpin:127.0.0.1:14550)')
     from fo_control_ros.control import load_params, make_controller
     from fo_control_ros.paths import share_path
     from fo_control_ros.simulation.metrics import compute_metrics, format_table
@@ -77,14 +80,17 @@ def cmd_fly(args) -> int:
     os.makedirs(outdir, exist_ok=True)
     if not args.in_process and not args.realtime:
         return _fly_ros(args, scenario, rate, params, outdir)
-    print(f'loopback flight: {scenario.name} {scenario.duration:g} s, {args.controller}, mode {args.mode}, '
-          f'{rate:g} Hz, {"lockstep" if not args.realtime else "real time"}', flush=True)
-    flight = fly_loopback(scenario, make_controller(args.controller, params, dt=1.0 / rate, vehicle=scenario.vehicle), mode=args.mode,
+    print(f'loopback flight: {scenario.name} {scenario.duration:g} s, {args.controller}, mode '
+          f'{args.mode}, {rate:g} Hz, {"lockstep" if not args.realtime else "real time"}',
+          flush=True)
+    flight = fly_loopback(scenario, make_controller(args.controller, params, dt=1.0 / rate,
+                                                    vehicle=scenario.vehicle), mode=args.mode,
                           control_rate=rate, lockstep=not args.realtime,
                           log=lambda m: print(m, flush=True), vehicle_process=args.realtime)
     results = {'loopback': flight.to_run_result(scenario.name)}
     if not args.no_offline:
-        off = run_offline(scenario, make_controller(args.controller, params, dt=1.0 / rate, vehicle=scenario.vehicle), args.mode, rate)
+        off = run_offline(scenario, make_controller(args.controller, params, dt=1.0 / rate,
+                                                    vehicle=scenario.vehicle), args.mode, rate)
         results['offline'] = off
     t_from = scenario.t_from
     metrics = {n: compute_metrics(r, t_from) for n, r in results.items()}
@@ -92,14 +98,15 @@ def cmd_fly(args) -> int:
     lat = flight.latency * 1e6
     import numpy as np
     summary = (f'samples {len(flight.t)}, latency ATTITUDE->setpoint (incl. controller) p50 '
-               f'{np.percentile(lat, 50):.0f} us p99 {np.percentile(lat, 99):.0f} us; bridge bad datagrams '
-               f'{flight.bridge_state["bad_datagrams"]}, vehicle events: '
+               f'{np.percentile(lat, 50):.0f} us p99 {np.percentile(lat, 99):.0f} us; bridge bad '
+               f'datagrams {flight.bridge_state["bad_datagrams"]}, vehicle events: '
                + '; '.join(f'{t:.2f}s {e}' for t, e in flight.events))
     _write_table(outdir, table, summary)
     results['loopback'].save_npz(os.path.join(outdir, 'loopback.npz'))
     if not args.no_bag:
         from fo_control_ros.bag.runbag import write_run_bag
-        bag = write_run_bag(results['loopback'], os.path.join(outdir, 'bag'), controller_name=args.controller)
+        bag = write_run_bag(results['loopback'], os.path.join(outdir, 'bag'),
+                            controller_name=args.controller)
         print(f'bag: {bag}')
     _finish_plots(args, results, outdir, f'loopback {args.mode} vs offline')
     return 0 if metrics['loopback']['finite'] else 1
@@ -112,21 +119,24 @@ def _fly_external(args) -> int:
     from fo_control_ros.simulation.scenario import load_scenario
     from .external import fly_external, format_summary
     if args.mode != 'body_rate':
-        raise ValueError('fly --connect: only --mode body_rate (SET_ATTITUDE_TARGET body rates). Torque mode '
-                         '(SET_ACTUATOR_CONTROL_TARGET) is not accepted over MAVLink by current PX4 releases, nor '
-                         'by ArduPilot')
+        raise ValueError('fly --connect: only --mode body_rate (SET_ATTITUDE_TARGET body rates). '
+                         'Torque mode (SET_ACTUATOR_CONTROL_TARGET) is not accepted over MAVLink '
+                         'by current PX4 releases, nor by ArduPilot')
     scenario = load_scenario(args.scenario)
     if args.duration is not None:
         scenario = scenario.with_duration(args.duration)
     rate = args.rate or 250.0
     params = load_params(args.controller, args.params or share_path('config', 'body_rate.yaml'))
-    print(f'external flight: {args.connect} ({args.flavour}), {scenario.name} {scenario.duration:g} s, '
-          f'{args.controller}, body_rate {rate:g} Hz, take-off to {args.takeoff_alt:g} m', flush=True)
+    print(f'external flight: {args.connect} ({args.flavour}), {scenario.name} '
+          f'{scenario.duration:g} s, {args.controller}, body_rate {rate:g} Hz, take-off to '
+          f'{args.takeoff_alt:g} m', flush=True)
     from .bridge import CommandFailed
     try:
         res, summary = fly_external(args.connect, args.flavour, scenario,
-                                    make_controller(args.controller, params, dt=1.0 / rate, vehicle=scenario.vehicle), rate=rate,
-                                    takeoff_alt=args.takeoff_alt, log=lambda m: print(m, flush=True),
+                                    make_controller(args.controller, params, dt=1.0 / rate,
+                                                    vehicle=scenario.vehicle), rate=rate,
+                                    takeoff_alt=args.takeoff_alt,
+                                    log=lambda m: print(m, flush=True),
                                     autopilot_params=_name_values(args.set_param),
                                     max_body_rate=tuple(args.max_body_rate))
     except CommandFailed as exc:
@@ -181,25 +191,31 @@ def _fly_ros(args, scenario, rate, params, outdir) -> int:
     from .flight import run_offline
     from fo_control_ros.nodes.fly import fly_ros  # the ROS flight: node processes
     if args.realtime:
-        raise ValueError('the ROS flight runs in lockstep (the nodes follow the vehicle clock); use --in-process')
+        raise ValueError('the ROS flight runs in lockstep (the nodes follow the vehicle clock); '
+                         'use --in-process')
     files = []
     if args.mode == 'body_rate' or args.params:
         files.append(args.params or share_path('config', 'body_rate.yaml'))
-    print(f'loopback flight over ROS: {scenario.name} {scenario.duration:g} s, {args.controller}, mode {args.mode}, '
-          f'{rate:g} Hz, lockstep, nodes: mavlink_bridge, reference_model, controller, recorder', flush=True)
+    print(f'loopback flight over ROS: {scenario.name} {scenario.duration:g} s, {args.controller}, '
+          f'mode {args.mode}, {rate:g} Hz, lockstep, nodes: mavlink_bridge, reference_model, '
+          'controller, recorder', flush=True)
     bag = os.path.join(outdir, 'bag')
     if os.path.exists(bag):
         raise ValueError(f'{bag} exists already: choose another --output')
-    bag, events, counters = fly_ros(scenario, args.controller, args.mode, rate, bag_dir=bag, params_files=files,
-                                    log=lambda m: print(m, flush=True), log_dir=os.path.join(outdir, 'logs'))
+    bag, events, counters = fly_ros(scenario, args.controller, args.mode, rate, bag_dir=bag,
+                                    params_files=files,
+                                    log=lambda m: print(m, flush=True),
+                                    log_dir=os.path.join(outdir, 'logs'))
     results = {'ros_loopback': run_from_bag(bag, name='ros_loopback', scenario=scenario.name)}
     if not args.no_offline:
-        off = run_offline(scenario, make_controller(args.controller, params, dt=1.0 / rate, vehicle=scenario.vehicle), args.mode, rate)
+        off = run_offline(scenario, make_controller(args.controller, params, dt=1.0 / rate,
+                                                    vehicle=scenario.vehicle), args.mode, rate)
         results['offline'] = off
     metrics = {n: compute_metrics(r, scenario.t_from) for n, r in results.items()}
     table = format_table(metrics)
     summary = 'vehicle events: ' + '; '.join(f'{t:.2f}s {e}' for t, e in events) + \
-        f'; lockstep timeouts {counters["lockstep_timeouts"]}, bad datagrams {counters["bad_datagrams"]}'
+        f'; lockstep timeouts {counters["lockstep_timeouts"]}, ' \
+        f'bad datagrams {counters["bad_datagrams"]}'
     _write_table(outdir, table, summary)
     print(f'bag: {bag}')
     _finish_plots(args, results, outdir, f'ROS loopback {args.mode} vs offline')
@@ -208,46 +224,68 @@ def _fly_ros(args, scenario, rate, params, outdir) -> int:
 
 def register(sub):
     """Add this subpackage's subcommands to the fo-control parser."""
-    p = sub.add_parser('sitl', help='run the SITL-style MAVLink vehicle (PX4 or ArduPilot flavour) on UDP')
+    p = sub.add_parser('sitl',
+                       help='run the SITL-style MAVLink vehicle (PX4 or ArduPilot flavour) on UDP')
     p.add_argument('--host', default='127.0.0.1', help='address to bind (default 127.0.0.1)')
-    p.add_argument('--port', type=int, default=14580, help='UDP port to bind (0: any free port; default 14580)')
+    p.add_argument('--port', type=int, default=14580,
+                   help='UDP port to bind (0: any free port; default 14580)')
     p.add_argument('--remote', action='append', default=[], metavar='HOST:PORT',
-                   help='always send to this address (e.g. 127.0.0.1:14540, the bridge/MAVSDK port); repeatable')
+                   help='always send to this address (e.g. 127.0.0.1:14540, the bridge/MAVSDK '
+                        'port); repeatable')
     p.add_argument('--flavour', choices=('px4', 'ardupilot'), default='px4')
-    p.add_argument('--scenario', default='thesis_tracking', help='vehicle, initial state and plant options')
-    p.add_argument('--attitude-rate', type=float, default=None, help='ATTITUDE rate (Hz; default 250)')
-    p.add_argument('--lockstep', action='store_true', help='advance only when the answering setpoint arrived')
-    p.add_argument('--signing-key-file', default=None, help='MAVLink 2 signing key (32 bytes, hex, or passphrase)')
-    p.add_argument('--duration', type=float, default=None, help='stop after this many seconds (default: run)')
+    p.add_argument('--scenario', default='thesis_tracking',
+                   help='vehicle, initial state and plant options')
+    p.add_argument('--attitude-rate', type=float, default=None,
+                   help='ATTITUDE rate (Hz; default 250)')
+    p.add_argument('--lockstep', action='store_true',
+                   help='advance only when the answering setpoint arrived')
+    p.add_argument('--signing-key-file', default=None,
+                   help='MAVLink 2 signing key (32 bytes, hex, or passphrase)')
+    p.add_argument('--duration', type=float, default=None,
+                   help='stop after this many seconds (default: run)')
     p.add_argument('--status', type=float, default=2.0, help='status line every N s (0: quiet)')
     p.set_defaults(func=cmd_sitl)
 
-    p = sub.add_parser('fly', help='fly a controller through MAVLink: --sitl = loopback with the SITL vehicle')
-    p.add_argument('--sitl', action='store_true', help='start the SITL vehicle and fly over UDP loopback')
+    p = sub.add_parser('fly',
+                       help='fly a controller through MAVLink: --sitl = loopback with the SITL '
+                            'vehicle')
+    p.add_argument('--sitl', action='store_true',
+                   help='start the SITL vehicle and fly over UDP loopback')
     p.add_argument('--connect', default=None, metavar='URL',
-                   help='fly an external autopilot (mavutil URL, e.g. udpin:127.0.0.1:14550): wait for health, '
-                        'take off, attitude mode (body rates), references, hold, land, disarm on the ground')
-    p.add_argument('--flavour', choices=('px4', 'ardupilot'), default='px4', help='autopilot flavour for --connect')
-    p.add_argument('--takeoff-alt', type=float, default=5.0, help='--connect: take-off altitude (m)')
-    p.add_argument('--max-body-rate', type=float, nargs=3, default=(3.8, 3.8, 0.5), metavar=('P', 'Q', 'R'),
-                   help='--connect: body-rate setpoint clip in rad/s (default 3.8 3.8 0.5: the yaw clip bounds '
-                        'a limit cycle against a lagging autopilot yaw loop, see docs/mavlink.md)')
+                   help='fly an external autopilot (mavutil URL, e.g. udpin:127.0.0.1:14550): '
+                        'wait for health, take off, attitude mode (body rates), references, hold, '
+                        'land, disarm on the ground')
+    p.add_argument('--flavour', choices=('px4', 'ardupilot'), default='px4',
+                   help='autopilot flavour for --connect')
+    p.add_argument('--takeoff-alt', type=float, default=5.0,
+                   help='--connect: take-off altitude (m)')
+    p.add_argument('--max-body-rate', type=float, nargs=3, default=(3.8, 3.8, 0.5),
+                   metavar=('P', 'Q', 'R'),
+                   help='--connect: body-rate setpoint clip in rad/s (default 3.8 3.8 0.5: the '
+                        'yaw clip bounds a limit cycle against a lagging autopilot yaw loop, see '
+                        'docs/mavlink.md)')
     p.add_argument('--set-param', action='append', default=[], metavar='NAME=VALUE',
-                   help='--connect: set an autopilot parameter (REAL32) before take-off; repeatable')
+                   help='--connect: set an autopilot parameter (REAL32) before take-off; '
+                        'repeatable')
     p.add_argument('--mode', choices=('torque', 'body_rate'), default=None,
-                   help='bridge output mode (default: torque with --sitl, body_rate with --connect)')
+                   help='bridge output mode (default: torque with --sitl, body_rate with '
+                        '--connect)')
     p.add_argument('--algorithm', '--controller', dest='controller', default='asc',
                    help='asc | dsac | fodsac | sac | pid (--controller: the old spelling)')
     p.add_argument('--params-file', '--params', dest='params', default=None, metavar='YAML',
                    help='controller parameter file (body_rate default: config/body_rate.yaml)')
     p.add_argument('--scenario', default='thesis_tracking')
-    p.add_argument('--duration', type=float, default=None, help='override the scenario duration (s)')
-    p.add_argument('--rate', type=float, default=None, help='control/ATTITUDE rate (Hz; torque 1000, body_rate 250)')
+    p.add_argument('--duration', type=float, default=None,
+                   help='override the scenario duration (s)')
+    p.add_argument('--rate', type=float, default=None,
+                   help='control/ATTITUDE rate (Hz; torque 1000, body_rate 250)')
     p.add_argument('--realtime', action='store_true',
-                   help='vehicle on the wall clock (its own process) instead of lockstep; implies --in-process')
+                   help='vehicle on the wall clock (its own process) instead of lockstep; implies '
+                        '--in-process')
     p.add_argument('--in-process', action='store_true',
-                   help='no ROS: host controller + reference model on the bridge core in this process (fast); '
-                        'default: mavlink_bridge, reference_model, controller, recorder node processes over DDS')
+                   help='no ROS: host controller + reference model on the bridge core in this '
+                        'process (fast); default: mavlink_bridge, reference_model, controller, '
+                        'recorder node processes over DDS')
     p.add_argument('--output', default=None, help='output directory (bag, plots, metrics)')
     p.add_argument('--no-offline', action='store_true', help='skip the offline comparison run')
     p.add_argument('--no-bag', action='store_true')

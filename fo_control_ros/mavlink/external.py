@@ -11,13 +11,14 @@ with the controller hosted on the bridge core as in the loopback flight (flight.
        rate, 0.5 = hold altitude; with bit 3 set, or on PX4, it is collective thrust and the
        autopilot's hover thrust (MOT_THST_HOVER / MPC_THR_HOVER) is sent.
        Controller and reference reset at the switch; yaw reference relative to the heading then.
-    5. fly the scenario's references; any mode change / disarm / touchdown ends it (frozen, neutral)
+    5. fly the scenario's references; any mode change / disarm / touchdown ends it
+       (frozen, neutral)
     6. leave through a mode that holds (GUIDED / AUTO.LOITER), land, disarm only on the ground.
 
 Body-rate setpoints are clipped to `max_body_rate` (default 3.8, 3.8, 0.5 rad/s): ArduCopter's yaw
-follows a rate target with a lag of a few tenths of a second (yaw acceleration limit, attitude-target
-shaping), and against the 3.5 rad/s clip of the built-in vehicle the adaptive yaw loop limit-cycles
-there (yaw RMS 1.5-1.7 rad measured); 0.5 rad/s bounds that cycle (0.18 rad).
+follows a rate target with a lag of a few tenths of a second (yaw acceleration limit,
+attitude-target shaping), and against the 3.5 rad/s clip of the built-in vehicle the adaptive yaw
+loop limit-cycles there (yaw RMS 1.5-1.7 rad measured); 0.5 rad/s bounds that cycle (0.18 rad).
 
 Torque mode (SET_ACTUATOR_CONTROL_TARGET) is not offered here: current PX4 releases do not accept
 it over MAVLink and ArduPilot never did; body rates are the path for real autopilots.
@@ -38,11 +39,13 @@ class FlightLog:
     def __init__(self, bridge):
         self.bridge = bridge
         self.phase = 'connect'
-        self.rows = []          # (monotonic t, phase, roll, pitch, yaw, relative_alt, landed_state)
+        # (monotonic t, phase, roll, pitch, yaw, relative_alt, landed_state)
+        self.rows = []
 
     def on_attitude(self, s):
         b = self.bridge
-        self.rows.append((s.received, self.phase, *s.angles, b.relative_alt if b.relative_alt is not None else math.nan,
+        self.rows.append((s.received, self.phase, *s.angles,
+                          b.relative_alt if b.relative_alt is not None else math.nan,
                           b.landed_state if b.landed_state is not None else -1))
 
     def phase_rows(self, phase):
@@ -63,12 +66,14 @@ def _thrust(bridge, log):
     if bridge.cfg.flavour == 'ardupilot':
         opts = bridge.read_param('GUID_OPTIONS')
         if opts is None or not int(opts) & 8:
-            log('thrust 0.5: ArduCopter GUIDED_NOGPS reads thrust as a climb rate (GUID_OPTIONS bit 3 '
-                f'clear{"" if opts is not None else ", GUID_OPTIONS not reported"}): 0.5 holds altitude')
+            log('thrust 0.5: ArduCopter GUIDED_NOGPS reads thrust as a climb rate (GUID_OPTIONS '
+                f'bit 3 clear{"" if opts is not None else ", GUID_OPTIONS not reported"}): 0.5 '
+                'holds altitude')
             return 0.5
         hover = bridge.read_param('MOT_THST_HOVER')
         if hover is None:
-            raise CommandFailed('GUID_OPTIONS bit 3 (thrust as throttle) set but MOT_THST_HOVER unreadable')
+            raise CommandFailed(
+                'GUID_OPTIONS bit 3 (thrust as throttle) set but MOT_THST_HOVER unreadable')
         log(f'thrust {hover:.3f}: raw throttle (GUID_OPTIONS bit 3), MOT_THST_HOVER')
         return float(hover)
     hover = bridge.read_param('MPC_THR_HOVER')
@@ -81,7 +86,8 @@ def _thrust(bridge, log):
 
 def _arm_when_ready(bridge, timeout, log):
     """Arm, retrying while the autopilot refuses (its pre-arm checks, e.g. the EKF, may still be
-    settling after SYS_STATUS first says armable); the refusal reasons come from its STATUSTEXTs."""
+    settling after SYS_STATUS first says armable); the refusal reasons come from its
+    STATUSTEXTs."""
     t_end = time.monotonic() + timeout
     while True:
         since = time.monotonic()
@@ -96,22 +102,27 @@ def _arm_when_ready(bridge, timeout, log):
             time.sleep(2.0)
 
 
-def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_alt=5.0, duration=None,
-                 hover_time=2.0, health_timeout=180.0, log=print, bridge_overrides=None, tilt_limit=0.8,
+def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_alt=5.0,
+                 duration=None,
+                 hover_time=2.0, health_timeout=180.0, log=print, bridge_overrides=None,
+                 tilt_limit=0.8,
                  autopilot_params=None, max_body_rate=(3.8, 3.8, 0.5)):
     """Fly `scenario` with `controller` (built with dt = 1/rate, body-rate output) on the autopilot
     at `connection`. Returns (FlightResult, summary dict)."""
     duration = float(scenario.duration if duration is None else duration)
     from fo_control_ros.models.reference import ReferenceModel
-    opts = dict(connection=connection, flavour=flavour, output_mode='body_rate', setpoint_rate=rate,
-                stream_rates={'ATTITUDE': rate, 'HIGHRES_IMU': 50.0, 'SYS_STATUS': 2.0, 'EXTENDED_SYS_STATE': 5.0,
+    opts = dict(connection=connection, flavour=flavour, output_mode='body_rate',
+                setpoint_rate=rate,
+                stream_rates={'ATTITUDE': rate, 'HIGHRES_IMU': 50.0, 'SYS_STATUS': 2.0,
+                              'EXTENDED_SYS_STATE': 5.0,
                               'GLOBAL_POSITION_INT': 10.0},
                 output_timeout=0.1, command_timeout=1.0, heartbeat_timeout=5.0,
                 max_body_rate=tuple(float(x) for x in max_body_rate))
     opts.update(bridge_overrides or {})
     bridge = BridgeCore(BridgeConfig(**opts))
     flog = FlightLog(bridge)
-    host = ControllerHost(bridge, controller, ReferenceModel(1.0 / rate), scenario.setpoint, duration, 1.0 / rate,
+    host = ControllerHost(bridge, controller, ReferenceModel(1.0 / rate), scenario.setpoint,
+                          duration, 1.0 / rate,
                           yaw_relative=True, tilt_limit=tilt_limit)
 
     def on_attitude(s):
@@ -141,24 +152,29 @@ def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_
         if flavour == 'ardupilot':
             set_mode_confirmed(bridge, link.APM_GUIDED)
             _arm_when_ready(bridge, health_timeout, log)
-            bridge._expect('take-off', bridge.command(d.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, takeoff_alt)))
+            bridge._expect('take-off',
+                           bridge.command(d.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, takeoff_alt)))
         else:
             mis = bridge.read_param('MIS_TAKEOFF_ALT')   # PX4 climbs to it (param7 would be AMSL)
             takeoff_alt = float(mis) if mis is not None else takeoff_alt
             _arm_when_ready(bridge, health_timeout, log)
             bridge._expect('take-off', bridge.command(d.MAV_CMD_NAV_TAKEOFF,
-                                                      (math.nan, 0, 0, math.nan, math.nan, math.nan, math.nan)))
+                                                      (math.nan, 0, 0, math.nan, math.nan,
+                                                       math.nan, math.nan)))
         times['armed_s'] = time.monotonic() - t0
         t_to = time.monotonic()
         if bridge.relative_alt is None:
             time.sleep(1.0)
         if bridge.relative_alt is not None:
-            _wait(lambda: bridge.relative_alt >= 0.9 * takeoff_alt, 60, f'take-off to {takeoff_alt:g} m')
+            _wait(lambda: bridge.relative_alt >= 0.9 * takeoff_alt, 60,
+                  f'take-off to {takeoff_alt:g} m')
         else:
             log('no altitude reported (no GLOBAL_POSITION_INT): take-off not measured')
         times['takeoff_s'] = time.monotonic() - t_to
-        log(f'airborne at {bridge.relative_alt if bridge.relative_alt is not None else float("nan"):.2f} m after '
-            f'{times["takeoff_s"]:.1f} s, mode {bridge.mode}, landed state {bridge.landed_state_name}')
+        log('airborne at '
+            f'{bridge.relative_alt if bridge.relative_alt is not None else float("nan"):.2f} m '
+            f'after {times["takeoff_s"]:.1f} s, mode {bridge.mode}, landed state '
+            f'{bridge.landed_state_name}')
         flog.phase = 'hover'
         time.sleep(hover_time)
 
@@ -201,12 +217,16 @@ def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_
         'times_s': {k: round(v, 2) for k, v in times.items()},
         'samples': int(len(res.t)), 'flown_s': float(res.t[-1]) if len(res.t) else 0.0,
         'attitude_rate_hz': float(1.0 / np.median(dt)) if len(dt) else math.nan,
-        'rms_rad': [float(x) for x in per_axis], 'rms_total_rad': float(np.sqrt(np.mean(err ** 2))) if len(err) else math.nan,
-        'max_tilt_rad': float(tilt), 'min_alt_attitude_m': float(np.nanmin(alts)) if np.isfinite(alts).any() else math.nan,
+        'rms_rad': [float(x) for x in per_axis],
+        'rms_total_rad': float(np.sqrt(np.mean(err ** 2))) if len(err) else math.nan,
+        'max_tilt_rad': float(tilt),
+        'min_alt_attitude_m': float(np.nanmin(alts)) if np.isfinite(alts).any() else math.nan,
         'ground_contacts_attitude': int(ground), 'disarmed_on_ground': bool(ok_end),
         'disengaged': host.disengaged, 'held_samples': host.held,
-        'latency_p99_ms': float(np.percentile(res.latency, 99) * 1e3) if len(res.latency) else math.nan,
-        'setpoints_tx': bridge.counters['setpoints_tx'], 'bad_datagrams': bridge.counters['bad_datagrams'],
+        'latency_p99_ms': float(np.percentile(res.latency, 99) * 1e3) if len(res.latency)
+        else math.nan,
+        'setpoints_tx': bridge.counters['setpoints_tx'],
+        'bad_datagrams': bridge.counters['bad_datagrams'],
         'accel_source': bridge.accel_source,
     }
     return res, summary
@@ -214,8 +234,10 @@ def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_
 
 def format_summary(s) -> str:
     r = s['rms_rad']
-    return (f'attitude phase {s["flown_s"]:.1f} s, {s["samples"]} samples at {s["attitude_rate_hz"]:.0f} Hz; RMS (t >= t_from) '
-            f'roll {r[0]:.4f} pitch {r[1]:.4f} yaw {r[2]:.4f} rad (total {s["rms_total_rad"]:.4f}); max tilt '
-            f'{s["max_tilt_rad"]:.3f} rad; min altitude {s["min_alt_attitude_m"]:.2f} m; ground contacts '
-            f'{s["ground_contacts_attitude"]}; disarmed on the ground {s["disarmed_on_ground"]}; times {s["times_s"]}; '
-            f'latency p99 {s["latency_p99_ms"]:.2f} ms; acceleration from {s["accel_source"]}')
+    return (f'attitude phase {s["flown_s"]:.1f} s, {s["samples"]} samples at '
+            f'{s["attitude_rate_hz"]:.0f} Hz; RMS (t >= t_from) roll {r[0]:.4f} pitch {r[1]:.4f} '
+            f'yaw {r[2]:.4f} rad (total {s["rms_total_rad"]:.4f}); max tilt '
+            f'{s["max_tilt_rad"]:.3f} rad; min altitude {s["min_alt_attitude_m"]:.2f} m; ground '
+            f'contacts {s["ground_contacts_attitude"]}; disarmed on the ground '
+            f'{s["disarmed_on_ground"]}; times {s["times_s"]}; latency p99 '
+            f'{s["latency_p99_ms"]:.2f} ms; acceleration from {s["accel_source"]}')

@@ -36,7 +36,8 @@ from .vehicle import SitlVehicle, VehicleConfig
 class FlightResult(RunResult):
     """A loopback flight: the offline runner's RunResult plus what the link measured."""
     name: str = 'loopback'
-    latency: np.ndarray = field(default_factory=lambda: np.zeros(0))  # s, ATTITUDE -> setpoint sent
+    # s, ATTITUDE -> setpoint sent
+    latency: np.ndarray = field(default_factory=lambda: np.zeros(0))
     bridge_state: dict = field(default_factory=dict)
     vehicle_counters: dict = field(default_factory=dict)
     events: list = field(default_factory=list)
@@ -58,7 +59,8 @@ class FlightResult(RunResult):
 class ControllerHost:
     """Runs controller + reference model on each attitude sample; records the flight."""
 
-    def __init__(self, bridge, controller, reference, setpoint, duration, dt, yaw_relative=False, tilt_limit=None):
+    def __init__(self, bridge, controller, reference, setpoint, duration, dt, yaw_relative=False,
+                 tilt_limit=None):
         self.bridge, self.controller, self.reference = bridge, controller, reference
         self.setpoint, self.duration, self.dt = setpoint, float(duration), float(dt)
         # yaw_relative: the yaw reference is relative to the heading at the switch (a real vehicle
@@ -88,8 +90,9 @@ class ControllerHost:
             self.held += 1
             b.send_output((0.0, 0.0, 0.0), s.time_boot_ms)
             if self.rows:
-                self.disengaged = (f'vehicle left the attitude loop at t={self.rows[-1][0]:.2f} s: mode {b.mode}, '
-                                   f'{"armed" if b.armed else "disarmed"}, landed state {b.landed_state_name}')
+                self.disengaged = (f'vehicle left the attitude loop at t={self.rows[-1][0]:.2f} '
+                                   f's: mode {b.mode}, {"armed" if b.armed else "disarmed"}, '
+                                   f'landed state {b.landed_state_name}')
                 self.done.set()
             return
         if self.t0_ms is None:
@@ -99,10 +102,12 @@ class ControllerHost:
             self.t0_ms = s.time_boot_ms
             self.yaw0 = float(s.angles[2]) if self.yaw_relative else 0.0
         t = (s.time_boot_ms - self.t0_ms) / 1000.0
-        if self.tilt_limit is not None and max(abs(s.angles[0]), abs(s.angles[1])) > self.tilt_limit:
+        if self.tilt_limit is not None \
+                and max(abs(s.angles[0]), abs(s.angles[1])) > self.tilt_limit:
             b.start_streaming('neutral')
-            self.disengaged = (f'tilt {max(abs(s.angles[0]), abs(s.angles[1])):.2f} rad beyond {self.tilt_limit:g} rad '
-                               f'at t={t:.2f} s: controller stopped, neutral setpoints')
+            self.disengaged = (f'tilt {max(abs(s.angles[0]), abs(s.angles[1])):.2f} rad beyond '
+                               f'{self.tilt_limit:g} rad at t={t:.2f} s: controller stopped, '
+                               'neutral setpoints')
             self.done.set()
             return
         angles = s.angles
@@ -161,17 +166,19 @@ class RateLoopPlant:
             self.plant.step(self.rate_ctl.step(rate_sp, self.plant.body_rates))
 
 
-def run_offline(scenario, controller, mode='torque', control_rate=1000.0, duration=None, rate_gains=None):
-    """The offline runner (simulation.runner.run: same step order, same host wrapper) at the control
-    rate, the command held over the plant steps in between; mode 'body_rate' puts RateLoopPlant
-    between controller and plant."""
+def run_offline(scenario, controller, mode='torque', control_rate=1000.0, duration=None,
+                rate_gains=None):
+    """The offline runner (simulation.runner.run: same step order, same host wrapper) at the
+    control rate, the command held over the plant steps in between; mode 'body_rate' puts
+    RateLoopPlant between controller and plant."""
     if duration is not None:
         scenario = scenario.with_duration(float(duration))
     drive = None
     if mode == 'body_rate':
         _no_torque_wrapper(scenario)
         drive = lambda plant: RateLoopPlant(plant, rate_gains).step  # noqa: E731
-    return run(scenario, controller, name=f'offline_{mode}', control_rate=control_rate, drive=drive)
+    return run(scenario, controller, name=f'offline_{mode}', control_rate=control_rate,
+               drive=drive)
 
 
 def _no_torque_wrapper(scenario):
@@ -199,10 +206,13 @@ def request_streams(bridge, log=print):
     missing = bridge.missing_required(results)
     if missing:
         raise CommandFailed('required streams not accepted: '
-                            + ', '.join(f'{k} {bridge.result_name(v)}' for k, v in missing.items()))
-    refused = {k: bridge.result_name(v) for k, v in results.items() if v != bridge.d.MAV_RESULT_ACCEPTED}
+                            + ', '.join(
+                                f'{k} {bridge.result_name(v)}' for k, v in missing.items()))
+    refused = {
+        k: bridge.result_name(v) for k, v in results.items() if v != bridge.d.MAV_RESULT_ACCEPTED}
     log(f'streams accepted: {sorted(k for k in results if k not in refused)}'
-        + (f'; optional streams refused: {refused} (acceleration from {bridge.accel_source})' if refused else ''))
+        + (f'; optional streams refused: {refused} (acceleration from {bridge.accel_source})'
+           if refused else ''))
     return results
 
 
@@ -217,7 +227,8 @@ def prepare(bridge, prestream=1.2, timeout=20.0, log=print):
     bridge.set_offboard(True)
     bridge.arm(True)
     if not bridge.wait_mode(lambda b: b.armed and b.offboard, 3.0):
-        raise CommandFailed(f'vehicle did not report armed + offboard (mode {bridge.mode}, armed {bridge.armed})')
+        raise CommandFailed(f'vehicle did not report armed + offboard (mode {bridge.mode}, armed '
+                            f'{bridge.armed})')
     log(f'vehicle armed, mode {bridge.mode}')
 
 
@@ -231,20 +242,21 @@ def set_mode_confirmed(bridge, custom_mode, timeout=5.0):
     bridge._expect(f'mode {link.mode_name(bridge.cfg.flavour, custom_mode)}',
                    bridge.command(bridge.d.MAV_CMD_DO_SET_MODE, params))
     if not bridge.wait_mode(lambda b: b.custom_mode == custom_mode, timeout):
-        raise CommandFailed(f'mode {link.mode_name(bridge.cfg.flavour, custom_mode)} not confirmed by the '
-                            f'heartbeat within {timeout:g} s (shows {bridge.mode})')
+        raise CommandFailed(f'mode {link.mode_name(bridge.cfg.flavour, custom_mode)} not '
+                            f'confirmed by the heartbeat within {timeout:g} s (shows '
+                            f'{bridge.mode})')
 
 
 def hold_mode(flavour) -> int:
     """A mode that holds position without pilot input: ArduCopter GUIDED (LOITER would follow a
     zero RC throttle down), PX4 AUTO.LOITER."""
-    return link.APM_GUIDED if flavour == 'ardupilot' else link.px4_custom_mode(link.PX4_MAIN_AUTO,
-                                                                                link.PX4_SUB_AUTO_LOITER)
+    return link.APM_GUIDED if flavour == 'ardupilot' \
+        else link.px4_custom_mode(link.PX4_MAIN_AUTO, link.PX4_SUB_AUTO_LOITER)
 
 
 def land_mode(flavour) -> int:
-    return link.APM_LAND if flavour == 'ardupilot' else link.px4_custom_mode(link.PX4_MAIN_AUTO,
-                                                                              link.PX4_SUB_AUTO_LAND)
+    return link.APM_LAND if flavour == 'ardupilot' \
+        else link.px4_custom_mode(link.PX4_MAIN_AUTO, link.PX4_SUB_AUTO_LAND)
 
 
 def finish(bridge, log=print, hold_time=1.0, land_timeout=90.0):
@@ -262,7 +274,8 @@ def finish(bridge, log=print, hold_time=1.0, land_timeout=90.0):
         bridge.stop_streaming()
         t_end = time.monotonic() + land_timeout
         while bridge.armed and time.monotonic() < t_end:
-            on_ground = bridge.on_ground or (bridge.landed_state is None and bridge.relative_alt is not None
+            on_ground = bridge.on_ground or (bridge.landed_state is None
+                                             and bridge.relative_alt is not None
                                              and bridge.relative_alt < 0.2)
             if on_ground:
                 bridge.arm(False)
@@ -270,7 +283,8 @@ def finish(bridge, log=print, hold_time=1.0, land_timeout=90.0):
             time.sleep(0.05)
         bridge.wait_mode(lambda b: not b.armed, 3.0)
         if bridge.armed:
-            log(f'vehicle still armed in {bridge.mode}: not confirmed on the ground, no disarm sent')
+            log(f'vehicle still armed in {bridge.mode}: not confirmed on the ground, '
+                'no disarm sent')
             return False
         log(f'vehicle on the ground and disarmed, mode {bridge.mode}')
         return True
@@ -289,7 +303,8 @@ class _VehicleProcess:
         import subprocess
         import sys
         cmd = [sys.executable, '-m', 'fo_control_ros.cli', 'sitl', '--port', '0', '--remote',
-               f'127.0.0.1:{remote_port}', '--scenario', scenario.path or scenario.name, '--status', '0',
+               f'127.0.0.1:{remote_port}', '--scenario', scenario.path or scenario.name,
+               '--status', '0',
                '--flavour', flavour] + (['--lockstep'] if lockstep else [])
         self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL)
         self.events = []
@@ -333,7 +348,8 @@ def fly_loopback(scenario, controller, mode='torque', control_rate=1000.0, locks
                 output_timeout=max(0.1, 5.0 / control_rate))
     opts.update(bridge_overrides or {})
     bridge = BridgeCore(BridgeConfig(**opts))
-    host = ControllerHost(bridge, controller, reference, scenario.setpoint, duration, 1.0 / control_rate)
+    host = ControllerHost(bridge, controller, reference, scenario.setpoint, duration,
+                          1.0 / control_rate)
     bridge.on_attitude = host.on_attitude
     bridge.start()
     if not vehicle_process:
@@ -357,5 +373,6 @@ def fly_loopback(scenario, controller, mode='torque', control_rate=1000.0, locks
                        events=list(vehicle.events), name=f'loopback_{mode}')
 
 
-__all__ = ['FlightResult', 'ControllerHost', 'RateLoopPlant', 'run_offline', 'prepare', 'finish', 'fly_loopback',
+__all__ = ['FlightResult', 'ControllerHost', 'RateLoopPlant', 'run_offline', 'prepare', 'finish',
+           'fly_loopback',
            'request_streams', 'set_mode_confirmed', 'hold_mode', 'land_mode']

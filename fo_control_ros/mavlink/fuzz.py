@@ -49,7 +49,9 @@ def at_bridge(n, seed=0, target_system=1, target_component=1):
         if which == 0:
             return _pack(mav, d.MAVLink_attitude_message(int(rng.integers(0, 2**31)), *f))
         if which == 1:
-            return _pack(mav, d.MAVLink_attitude_quaternion_message(int(rng.integers(0, 2**31)), *f[:7], f[7:11]))
+            return _pack(mav,
+                         d.MAVLink_attitude_quaternion_message(int(rng.integers(0, 2**31)),
+                                                               *f[:7], f[7:11]))
         return _pack(mav, d.MAVLink_highres_imu_message(int(rng.integers(0, 2**60)), *f, 0x3F, 0))
 
     def wrong():
@@ -71,14 +73,16 @@ _COMMANDS = ((400, (1.0, 0.0)),                 # MAV_CMD_COMPONENT_ARM_DISARM a
              (21, (0.0, 0.0, 0.0, 0.0)),        # MAV_CMD_NAV_LAND
              (22, (0.0, 0.0, 0.0, 0.0)))        # MAV_CMD_NAV_TAKEOFF
 
-VEHICLE_MESSAGES = ('SET_ATTITUDE_TARGET', 'SET_ACTUATOR_CONTROL_TARGET', 'COMMAND_LONG', 'COMMAND_INT',
+VEHICLE_MESSAGES = ('SET_ATTITUDE_TARGET', 'SET_ACTUATOR_CONTROL_TARGET', 'COMMAND_LONG',
+                    'COMMAND_INT',
                     'PARAM_SET', 'MISSION_ITEM_INT')
 
 
 def at_vehicle(n, seed=0, vehicle_system=1, vehicle_component=1, sender_system=255):
     """Frames aimed at a vehicle (sysid vehicle_system): setpoints, commands (COMMAND_LONG and
     COMMAND_INT), PARAM_SET and MISSION_ITEM_INT. In 'nan' frames NaN/Inf replace a random,
-    non-empty subset of the message's float fields, so every float field of every message is hit."""
+    non-empty subset of the message's float fields, so every float field of every message is
+    hit."""
     rng = np.random.default_rng(seed)
     d, mav = _packer(sender_system, 190)
 
@@ -110,20 +114,25 @@ def at_vehicle(n, seed=0, vehicle_system=1, vehicle_component=1, sender_system=2
             f = [p[0], p[1], p[2], p[3], p[6]]
             if bad:
                 f = [m if not math.isfinite(m) else x for x, m in zip(f, _bad_floats(rng, 5))]
-            return _pack(mav, d.MAVLink_command_int_message(ts, tc, 0, cmd, 0, 0, *f[:4], 0, 0, f[4]))
+            return _pack(mav,
+                         d.MAVLink_command_int_message(ts, tc, 0, cmd, 0, 0, *f[:4], 0, 0, f[4]))
         if which == 'PARAM_SET':
-            return _pack(mav, d.MAVLink_param_set_message(ts, tc, b'MC_ROLL_P', fl(1, bad)[0] + 6.0, 9))
+            return _pack(mav,
+                         d.MAVLink_param_set_message(ts, tc, b'MC_ROLL_P', fl(1, bad)[0] + 6.0, 9))
         f = fl(5, bad)
-        return _pack(mav, d.MAVLink_mission_item_int_message(ts, tc, 0, 6, 16, 0, 1, *f[:4], 473977420,
+        return _pack(mav,
+                     d.MAVLink_mission_item_int_message(ts, tc, 0, 6, 16, 0, 1, *f[:4], 473977420,
                                                              85455940, f[4], 0))
 
     def valid():
         return msg(vehicle_system, vehicle_component)
 
     def wrong():
-        return msg(int(rng.choice([s for s in range(1, 256) if s != vehicle_system])), vehicle_component)
+        return msg(int(rng.choice([s for s in range(1, 256) if s != vehicle_system])),
+                   vehicle_component)
 
-    return _generate(n, rng, valid, wrong, lambda: msg(vehicle_system, vehicle_component, bad=True))
+    return _generate(n, rng, valid, wrong,
+                     lambda: msg(vehicle_system, vehicle_component, bad=True))
 
 
 def _generate(n, rng, valid, wrong, nan, pool=500):

@@ -31,7 +31,8 @@ PX4_SUB_AUTO_TAKEOFF = 2
 PX4_SUB_AUTO_LOITER = 3
 PX4_SUB_AUTO_RTL = 5
 PX4_SUB_AUTO_LAND = 6
-_PX4_AUTO_SUBS = {1: 'READY', 2: 'TAKEOFF', 3: 'LOITER', 4: 'MISSION', 5: 'RTL', 6: 'LAND', 8: 'FOLLOW_TARGET',
+_PX4_AUTO_SUBS = {1: 'READY', 2: 'TAKEOFF', 3: 'LOITER', 4: 'MISSION', 5: 'RTL', 6: 'LAND',
+                  8: 'FOLLOW_TARGET',
                   9: 'PRECLAND'}
 # ArduPilot copter mode numbers.
 APM_STABILIZE = 0
@@ -65,7 +66,8 @@ def mode_name(flavour: str, custom_mode: int) -> str:
         return mavutil.mode_mapping_acm.get(int(custom_mode), f'MODE_{int(custom_mode)}')
     main = px4_main_mode(custom_mode)
     sub = (int(custom_mode) >> 24) & 0xFF
-    names = {PX4_MAIN_MANUAL: 'MANUAL', 2: 'ALTCTL', PX4_MAIN_POSCTL: 'POSCTL', PX4_MAIN_AUTO: 'AUTO',
+    names = {PX4_MAIN_MANUAL: 'MANUAL', 2: 'ALTCTL', PX4_MAIN_POSCTL: 'POSCTL',
+             PX4_MAIN_AUTO: 'AUTO',
              5: 'ACRO', PX4_MAIN_OFFBOARD: 'OFFBOARD', PX4_MAIN_STABILIZED: 'STABILIZED'}
     name = names.get(main, f'MAIN_{main}')
     if main == PX4_MAIN_AUTO and sub in _PX4_AUTO_SUBS:
@@ -106,7 +108,8 @@ def key_fingerprint(key: bytes) -> str:
 
 
 def setup_signing(mav, key: bytes | None, link_id: int = 0) -> None:
-    """Sign outgoing frames and reject unsigned/badly signed incoming ones (no allow-all callback)."""
+    """Sign outgoing frames and reject unsigned/badly signed incoming ones (no allow-all
+    callback)."""
     if key is None:
         return
     if len(key) != 32:
@@ -123,8 +126,9 @@ _SIG_TS = struct.Struct('<IH')
 
 
 def signature_valid(key: bytes, msgbuf) -> bool:
-    """True if the 6-byte signature at the end of a signed MAVLink 2 frame matches the key: the first
-    6 bytes of SHA-256(key + frame up to and including the timestamp), as in the MAVLink spec."""
+    """True if the 6-byte signature at the end of a signed MAVLink 2 frame matches the key: the
+    first 6 bytes of SHA-256(key + frame up to and including the timestamp), as in the MAVLink
+    spec."""
     return hmac.compare_digest(hashlib.sha256(bytes(key) + bytes(msgbuf[:-6])).digest()[:6],
                                bytes(msgbuf[-6:]))
 
@@ -175,7 +179,8 @@ class Counters:
         return dict(self._c)
 
 
-INTAKE_COUNTERS = ('frames_ok', 'datagrams', 'bad_datagrams', 'bad_prefix', 'bad_crc', 'bad_length',
+INTAKE_COUNTERS = ('frames_ok', 'datagrams', 'bad_datagrams', 'bad_prefix', 'bad_crc',
+                   'bad_length',
                    'truncated', 'malformed', 'unknown_msg', 'unsigned_rejected', 'bad_signature',
                    'replay', 'foreign_system', 'nan_rejected')
 

@@ -74,45 +74,59 @@ class ParamTable:
             return lo, hi, get, put, doc
 
         def cfg(field, lo, hi, doc):
-            return lo, hi, lambda: float(getattr(v.cfg, field)), lambda val: setattr(v.cfg, field, float(val)), doc
+            return (lo, hi, lambda: float(getattr(v.cfg, field)),
+                    lambda val: setattr(v.cfg, field, float(val)), doc)
 
         sysid = v.cfg.sysid
 
         def sysid_entry():
-            return float(sysid), float(sysid), lambda: sysid, lambda val: None, 'MAVLink system id (fixed at start)'
+            return (float(sysid), float(sysid), lambda: sysid, lambda val: None,
+                    'MAVLink system id (fixed at start)')
 
         deg = 180.0 / math.pi
         rows = []
         if self.flavour == 'px4':
             for ax, (long, short) in enumerate(_AXES_PX4):
-                rows += [(f'MC_{long}_P', REAL32, gain('p', ax, 0.0, 5.0, 'rate P (normalised torque per rad/s)')),
-                         (f'MC_{long}_I', REAL32, gain('i', ax, 0.0, 20.0, 'rate I (normalised torque per rad)')),
-                         (f'MC_{long}_D', REAL32, gain('d', ax, 0.0, 1.0, 'rate D (normalised torque per rad/s^2)')),
+                rows += [(f'MC_{long}_P', REAL32,
+                          gain('p', ax, 0.0, 5.0, 'rate P (normalised torque per rad/s)')),
+                         (f'MC_{long}_I', REAL32,
+                          gain('i', ax, 0.0, 20.0, 'rate I (normalised torque per rad)')),
+                         (f'MC_{long}_D', REAL32,
+                          gain('d', ax, 0.0, 1.0, 'rate D (normalised torque per rad/s^2)')),
                          (f'MC_{long}_FF', REAL32, gain('ff', ax, 0.0, 5.0, 'rate feed-forward')),
-                         (f'MC_{short}_INT_LIM', REAL32, gain('i_limit', ax, 0.0, 5.0, 'rate integrator limit'))]
+                         (f'MC_{short}_INT_LIM', REAL32,
+                          gain('i_limit', ax, 0.0, 5.0, 'rate integrator limit'))]
             for ax, n in enumerate(('ROLL', 'PITCH', 'YAW')):
-                rows.append((f'MC_{n}_P', REAL32, plain('att_p', ax, 1.0, 0.0, 20.0, 'attitude P (1/s)')))
+                rows.append((f'MC_{n}_P', REAL32,
+                             plain('att_p', ax, 1.0, 0.0, 20.0, 'attitude P (1/s)')))
             for ax, long in enumerate(('ROLLRATE', 'PITCHRATE', 'YAWRATE')):
-                rows.append((f'MC_{long}_MAX', REAL32, plain('max_rate', ax, deg, 1.0, 1800.0, 'max body rate (deg/s)')))
+                rows.append((f'MC_{long}_MAX', REAL32,
+                             plain('max_rate', ax, deg, 1.0, 1800.0, 'max body rate (deg/s)')))
             rows.append(('COM_OF_LOSS_T', REAL32, cfg('setpoint_timeout', 0.01, 60.0,
                                                       'offboard setpoint loss timeout (s)')))
             rows.append(('MAV_SYS_ID', INT32, sysid_entry()))
         else:
             for ax, n in enumerate(_AXES_APM):
-                rows += [(f'ATC_RAT_{n}_P', REAL32, gain('p', ax, 0.0, 5.0, 'rate P (normalised output per rad/s)')),
-                         (f'ATC_RAT_{n}_I', REAL32, gain('i', ax, 0.0, 20.0, 'rate I (normalised output per rad)')),
+                rows += [(f'ATC_RAT_{n}_P', REAL32,
+                          gain('p', ax, 0.0, 5.0, 'rate P (normalised output per rad/s)')),
+                         (f'ATC_RAT_{n}_I', REAL32,
+                          gain('i', ax, 0.0, 20.0, 'rate I (normalised output per rad)')),
                          (f'ATC_RAT_{n}_D', REAL32, gain('d', ax, 0.0, 1.0, 'rate D')),
-                         (f'ATC_RAT_{n}_FF', REAL32, gain('ff', ax, 0.0, 5.0, 'rate feed-forward')),
-                         (f'ATC_RAT_{n}_IMAX', REAL32, gain('i_limit', ax, 0.0, 5.0, 'rate integrator limit'))]
+                         (f'ATC_RAT_{n}_FF', REAL32,
+                          gain('ff', ax, 0.0, 5.0, 'rate feed-forward')),
+                         (f'ATC_RAT_{n}_IMAX', REAL32,
+                          gain('i_limit', ax, 0.0, 5.0, 'rate integrator limit'))]
             for ax, n in enumerate(_AXES_APM):
-                rows.append((f'ATC_ANG_{n}_P', REAL32, plain('att_p', ax, 1.0, 0.0, 20.0, 'attitude P (1/s)')))
+                rows.append((f'ATC_ANG_{n}_P', REAL32,
+                             plain('att_p', ax, 1.0, 0.0, 20.0, 'attitude P (1/s)')))
             for ax, n in enumerate('RPY'):
                 rows.append((f'ATC_RATE_{n}_MAX', REAL32, plain('max_rate', ax, deg, 1.0, 1800.0,
                                                                  'max body rate (deg/s)')))
             rows.append(('GUID_TIMEOUT', REAL32, cfg('setpoint_timeout', 0.01, 60.0,
                                                      'guided attitude target timeout (s)')))
             rows.append(('SYSID_THISMAV', INT16, sysid_entry()))
-        return [Param(name, ptype, lo, hi, get, put, doc) for name, ptype, (lo, hi, get, put, doc) in rows]
+        return [Param(name, ptype, lo, hi, get, put, doc)
+                for name, ptype, (lo, hi, get, put, doc) in rows]
 
     # ------------------------------------------------------------ encoding
     def encode(self, p: Param) -> float:

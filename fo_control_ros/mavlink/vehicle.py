@@ -37,7 +37,8 @@ from .ratecontrol import RateController, RateGains
 
 # Telemetry streams: name -> default rate (Hz). ATTITUDE at 250 Hz (the control rate); the others
 # are PX4's onboard-link defaults.
-DEFAULT_RATES = {'ATTITUDE': 250.0, 'ATTITUDE_QUATERNION': 50.0, 'HIGHRES_IMU': 50.0, 'SYS_STATUS': 5.0,
+DEFAULT_RATES = {'ATTITUDE': 250.0, 'ATTITUDE_QUATERNION': 50.0, 'HIGHRES_IMU': 50.0,
+                 'SYS_STATUS': 5.0,
                  'EXTENDED_SYS_STATE': 5.0, 'HOME_POSITION': 0.5}
 
 # Float fields in which the MAVLink spec lets NaN mean "unused / default" (MAVSDK fills unused
@@ -55,7 +56,8 @@ FTP_NAK, FTP_ERR_FILE_NOT_FOUND, FTP_ERR_UNKNOWN_COMMAND = 129, 10, 7
 VEHICLE_COUNTERS = link.INTAKE_COUNTERS + (
     'commands', 'commands_unsupported', 'wrong_target', 'setpoints_torque', 'setpoints_rate',
     'setpoints_attitude', 'setpoints_ignored', 'setpoints_outside_offboard', 'offboard_refused',
-    'offboard_lost', 'nonfinite_torque_blocked', 'overruns', 'lockstep_timeouts', 'ticks', 'handler_errors',
+    'offboard_lost', 'nonfinite_torque_blocked', 'overruns', 'lockstep_timeouts', 'ticks',
+    'handler_errors',
     'command_invalid', 'nan_unused', 'params_sent', 'param_set', 'param_rejected', 'param_unknown',
     'mission_items', 'mission_errors', 'timesync', 'set_mode_msg', 'ftp_nak', 'messages_ignored')
 
@@ -81,9 +83,11 @@ class VehicleConfig:
         link.dialect(self.flavour)
         for name, hz in self.rates.items():
             if name not in DEFAULT_RATES:
-                raise ValueError(f'rates: unknown stream {name!r} (accepted: {sorted(DEFAULT_RATES)})')
+                raise ValueError(f'rates: unknown stream {name!r} (accepted: '
+                                 f'{sorted(DEFAULT_RATES)})')
             if not (isinstance(hz, (int, float)) and math.isfinite(hz) and hz >= 0):
-                raise ValueError(f'rates.{name}: expected a rate in Hz >= 0 (0 disables), got {hz!r}')
+                raise ValueError(
+                    f'rates.{name}: expected a rate in Hz >= 0 (0 disables), got {hz!r}')
         for k in ('lockstep_timeout', 'offboard_prestream', 'setpoint_timeout', 'land_time'):
             v = getattr(self, k)
             if not (math.isfinite(v) and v > 0):
@@ -148,7 +152,8 @@ class SitlVehicle:
         self.sock.setblocking(False)
         self.port = self.sock.getsockname()[1]
         self.peers = set((h, int(p)) for h, p in self.cfg.remotes)
-        self.mav = self.d.MAVLink(_PeerFile(self.sock, self.peers), self.cfg.sysid, self.cfg.compid)
+        self.mav = self.d.MAVLink(_PeerFile(self.sock, self.peers), self.cfg.sysid,
+                                  self.cfg.compid)
         link.setup_signing(self.mav, self.cfg.signing_key)
         self.intake = VehicleIntake(self.mav, self.counters)
 
@@ -165,7 +170,8 @@ class SitlVehicle:
             self.custom_mode = link.APM_STABILIZE
         else:
             self.custom_mode = link.px4_custom_mode(link.PX4_MAIN_POSCTL)
-        self.setpoint = None            # ('torque', controls(4,)) | ('rate', rates(3,), thrust) | ('attitude', angles(3,), thrust)
+        # ('torque', controls(4,)) | ('rate', rates(3,), thrust) | ('attitude', angles(3,), thrust)
+        self.setpoint = None
         self.setpoint_t = -math.inf     # sim time of the last accepted setpoint
         self.stream_start_t = None      # sim time the current setpoint stream began
         self.setpoint_stamp_us = -1     # stamp carried by the last setpoint (lockstep release)
@@ -214,7 +220,8 @@ class SitlVehicle:
                     'mode': link.mode_name(self.flavour, self.custom_mode),
                     'offboard': link.is_offboard(self.flavour, self.custom_mode),
                     'landed_state': self.landed_state,
-                    'angles': np.array(self.plant.angles), 'body_rates': np.array(self.plant.body_rates)}
+                    'angles': np.array(self.plant.angles),
+                    'body_rates': np.array(self.plant.body_rates)}
 
     # ---------------------------------------------------------------- main loop
     def run(self):
@@ -236,7 +243,8 @@ class SitlVehicle:
             if now - self._last_heartbeat >= 1.0:
                 self._send_heartbeat()
             steps = 0
-            while next_tick <= now and steps < 50 and not (self.cfg.lockstep and self._lockstep_live):
+            while next_tick <= now and steps < 50 \
+                    and not (self.cfg.lockstep and self._lockstep_live):
                 self._step()
                 next_tick += self.dt
                 steps += 1
@@ -358,8 +366,9 @@ class SitlVehicle:
                 a, w = m.angles, m.body_rates
                 self.mav.attitude_send(ms, a[0], a[1], a[2], w[0], w[1], w[2])
                 self.last_att_us = t_us
-                if self.cfg.lockstep and self.setpoint is not None and self._sp_count > self._sp_at_timeout and \
-                        self.t - self.setpoint_t <= self.cfg.lockstep_timeout:
+                if self.cfg.lockstep and self.setpoint is not None \
+                        and self._sp_count > self._sp_at_timeout \
+                        and self.t - self.setpoint_t <= self.cfg.lockstep_timeout:
                     self._lockstep_live = True
             elif name == 'ATTITUDE_QUATERNION':
                 q, w = m.quaternion, m.body_rates
@@ -375,10 +384,12 @@ class SitlVehicle:
                 self.mav.sys_status_send(sensors, sensors, sensors, 250, 12600, 500, 90,
                                          0, 0, 0, 0, 0, 0)
             elif name == 'EXTENDED_SYS_STATE':
-                self.mav.extended_sys_state_send(self.d.MAV_VTOL_STATE_UNDEFINED, self.landed_state)
+                self.mav.extended_sys_state_send(self.d.MAV_VTOL_STATE_UNDEFINED,
+                                                 self.landed_state)
             elif name == 'HOME_POSITION':
                 lat, lon, alt = HOME
-                self.mav.home_position_send(int(lat * 1e7), int(lon * 1e7), int(alt * 1000), 0.0, 0.0, 0.0,
+                self.mav.home_position_send(int(lat * 1e7), int(lon * 1e7), int(alt * 1000),
+                                            0.0, 0.0, 0.0,
                                             [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, t_us)
 
     def _send_heartbeat(self):
@@ -387,10 +398,12 @@ class SitlVehicle:
         base = d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
         if self.armed:
             base |= d.MAV_MODE_FLAG_SAFETY_ARMED
-        autopilot = d.MAV_AUTOPILOT_ARDUPILOTMEGA if self.flavour == 'ardupilot' else d.MAV_AUTOPILOT_PX4
+        autopilot = d.MAV_AUTOPILOT_ARDUPILOTMEGA if self.flavour == 'ardupilot' \
+            else d.MAV_AUTOPILOT_PX4
         status = d.MAV_STATE_ACTIVE if self.armed else d.MAV_STATE_STANDBY
         with self.lock:
-            self.mav.heartbeat_send(d.MAV_TYPE_QUADROTOR, autopilot, base, self.custom_mode, status)
+            self.mav.heartbeat_send(d.MAV_TYPE_QUADROTOR, autopilot, base,
+                                    self.custom_mode, status)
             # The landed state with every heartbeat too: it changes with arm, land and disarm.
             self.mav.extended_sys_state_send(d.MAV_VTOL_STATE_UNDEFINED, self.landed_state)
 
@@ -413,10 +426,12 @@ class SitlVehicle:
         h(self, m)
 
     def _on_command_long(self, m):
-        self._command(m, m.command, (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7))
+        self._command(m, m.command,
+                      (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7))
 
     def _on_command_int(self, m):
-        self._command(m, m.command, (m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y), m.z))
+        self._command(m, m.command,
+                      (m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y), m.z))
 
     def _on_actuator_target(self, m):
         if m.group_mlx != 0:
@@ -480,19 +495,23 @@ class SitlVehicle:
     # ---------------------------------------------------------------- mission protocol
     def _on_mission_request_list(self, m):
         items = self.missions.get(int(m.mission_type), [])
-        self.mav.mission_count_send(m.get_srcSystem(), m.get_srcComponent(), len(items), m.mission_type)
+        self.mav.mission_count_send(m.get_srcSystem(), m.get_srcComponent(), len(items),
+                                    m.mission_type)
 
     def _on_mission_request(self, m):
         items = self.missions.get(int(m.mission_type), [])
         seq = int(m.seq)
         if seq >= len(items):
             self.counters.inc('mission_errors')
-            self.mav.mission_ack_send(m.get_srcSystem(), m.get_srcComponent(), self.d.MAV_MISSION_INVALID_SEQUENCE,
+            self.mav.mission_ack_send(m.get_srcSystem(), m.get_srcComponent(),
+                                      self.d.MAV_MISSION_INVALID_SEQUENCE,
                                       m.mission_type)
             return
         it = items[seq]
-        self.mav.mission_item_int_send(m.get_srcSystem(), m.get_srcComponent(), seq, it.frame, it.command,
-                                       it.current, it.autocontinue, it.param1, it.param2, it.param3, it.param4,
+        self.mav.mission_item_int_send(m.get_srcSystem(), m.get_srcComponent(), seq, it.frame,
+                                       it.command,
+                                       it.current, it.autocontinue, it.param1, it.param2,
+                                       it.param3, it.param4,
                                        it.x, it.y, it.z, it.mission_type)
 
     def _on_mission_count(self, m):
@@ -500,7 +519,8 @@ class SitlVehicle:
         if n == 0:
             self.missions[mt] = []
             self._upload = None
-            self.mav.mission_ack_send(m.get_srcSystem(), m.get_srcComponent(), self.d.MAV_MISSION_ACCEPTED, mt)
+            self.mav.mission_ack_send(m.get_srcSystem(), m.get_srcComponent(),
+                                      self.d.MAV_MISSION_ACCEPTED, mt)
             return
         self._upload = (mt, n, [], m.get_srcSystem(), m.get_srcComponent())
         self.mav.mission_request_int_send(m.get_srcSystem(), m.get_srcComponent(), 0, mt)
@@ -509,7 +529,8 @@ class SitlVehicle:
         up = self._upload
         if up is None or int(m.mission_type) != up[0]:
             self.counters.inc('mission_errors')
-            self.mav.mission_ack_send(m.get_srcSystem(), m.get_srcComponent(), self.d.MAV_MISSION_DENIED,
+            self.mav.mission_ack_send(m.get_srcSystem(), m.get_srcComponent(),
+                                      self.d.MAV_MISSION_DENIED,
                                       m.mission_type)
             return
         mt, n, items, sysid, compid = up
@@ -519,8 +540,10 @@ class SitlVehicle:
             return
         if m.get_type() == 'MISSION_ITEM':   # float lat/lon: store as MISSION_ITEM_INT
             m = self.d.MAVLink_mission_item_int_message(
-                m.target_system, m.target_component, m.seq, m.frame, m.command, m.current, m.autocontinue,
-                m.param1, m.param2, m.param3, m.param4, int(round(m.x * 1e7)), int(round(m.y * 1e7)), m.z, mt)
+                m.target_system, m.target_component, m.seq, m.frame, m.command, m.current,
+                m.autocontinue,
+                m.param1, m.param2, m.param3, m.param4, int(round(m.x * 1e7)),
+                int(round(m.y * 1e7)), m.z, mt)
         items.append(m)
         self.counters.inc('mission_items')
         if len(items) < n:
@@ -532,7 +555,8 @@ class SitlVehicle:
 
     def _on_mission_clear_all(self, m):
         self.missions[int(m.mission_type)] = []
-        self.mav.mission_ack_send(m.get_srcSystem(), m.get_srcComponent(), self.d.MAV_MISSION_ACCEPTED,
+        self.mav.mission_ack_send(m.get_srcSystem(), m.get_srcComponent(),
+                                  self.d.MAV_MISSION_ACCEPTED,
                                   m.mission_type)
 
     def _on_mission_ack(self, m):
@@ -578,7 +602,8 @@ class SitlVehicle:
 
     def _accept_setpoint(self, sp, stamp_us, counter):
         with self.lock:
-            if self.flavour == 'ardupilot' and not link.is_offboard(self.flavour, self.custom_mode):
+            if self.flavour == 'ardupilot' and not link.is_offboard(self.flavour,
+                                                                    self.custom_mode):
                 # ArduPilot drops attitude targets outside GUIDED silently.
                 self.counters.inc('setpoints_outside_offboard')
                 return
@@ -617,7 +642,8 @@ class SitlVehicle:
             if arm and not self.armed:
                 self.rate_ctl.reset()
                 self.yaw_hold = float(self.plant.angles[2])
-                self.landed_state = d.MAV_LANDED_STATE_IN_AIR   # attitude-only plant: airborne when armed
+                # attitude-only plant: airborne when armed
+                self.landed_state = d.MAV_LANDED_STATE_IN_AIR
                 self.land_t = None
                 self._event('armed')
             elif not arm and self.armed:
@@ -705,7 +731,8 @@ class SitlVehicle:
             mode = int(p[1])
             if mode == link.APM_LAND:
                 return self._start_land()
-            if mode not in (link.APM_STABILIZE, link.APM_GUIDED, link.APM_LOITER, link.APM_GUIDED_NOGPS):
+            if mode not in (link.APM_STABILIZE, link.APM_GUIDED, link.APM_LOITER,
+                            link.APM_GUIDED_NOGPS):
                 return d.MAV_RESULT_UNSUPPORTED
             self.land_t = None
             if self.armed:
@@ -734,7 +761,8 @@ class SitlVehicle:
         if self.armed:
             self.landed_state = d.MAV_LANDED_STATE_IN_AIR
         self.yaw_hold = float(self.plant.angles[2])
-        self._set_mode(link.px4_custom_mode(main, sub), f'mode {link.mode_name("px4", link.px4_custom_mode(main, sub))}')
+        self._set_mode(link.px4_custom_mode(main, sub),
+                       f'mode {link.mode_name("px4", link.px4_custom_mode(main, sub))}')
         return d.MAV_RESULT_ACCEPTED
 
     def _set_mode(self, custom_mode, text):
@@ -765,7 +793,9 @@ class SitlVehicle:
         if interval == -1:
             self.intervals_us[name] = 0
         elif interval == 0:
-            self._set_rate(name, DEFAULT_RATES[name] if name not in self.cfg.rates else self.cfg.rates[name])
+            self._set_rate(name,
+                           DEFAULT_RATES[name] if name not in self.cfg.rates
+                           else self.cfg.rates[name])
         elif interval > 0:
             self.intervals_us[name] = max(int(self.dt * 1e6), int(interval))
         else:
@@ -776,12 +806,15 @@ class SitlVehicle:
     def _send_autopilot_version(self):
         d = self.d
         # No MAV_PROTOCOL_CAPABILITY_FTP: clients then use PARAM_REQUEST_LIST and plain missions.
-        caps = (d.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | d.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET |
+        caps = (d.MAV_PROTOCOL_CAPABILITY_MAVLINK2 |
+                d.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET |
                 d.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | d.MAV_PROTOCOL_CAPABILITY_MISSION_INT |
                 (d.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE if self.flavour == 'px4'
                  else d.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST))
-        version = (1 << 24) | (13 << 16) | (0 << 8) | 255 if self.flavour == 'px4' else (4 << 24) | (5 << 16) | 255
-        self.mav.autopilot_version_send(caps, version, 0, 0, 1, b'\x00' * 8, b'\x00' * 8, b'\x00' * 8,
+        version = (1 << 24) | (13 << 16) | (0 << 8) | 255 if self.flavour == 'px4' \
+            else (4 << 24) | (5 << 16) | 255
+        self.mav.autopilot_version_send(caps, version, 0, 0, 1, b'\x00' * 8, b'\x00' * 8,
+                                        b'\x00' * 8,
                                         0, 0, 0x464F434F4E54524F, [0] * 18)
 
 
@@ -797,11 +830,15 @@ SitlVehicle._HANDLERS = {
     'SET_ACTUATOR_CONTROL_TARGET': SitlVehicle._on_actuator_target,
     'SET_ATTITUDE_TARGET': SitlVehicle._on_attitude_target,
     'PARAM_REQUEST_LIST': SitlVehicle._on_param_request_list,
-    'PARAM_REQUEST_READ': SitlVehicle._on_param_request_read, 'PARAM_SET': SitlVehicle._on_param_set,
+    'PARAM_REQUEST_READ': SitlVehicle._on_param_request_read,
+    'PARAM_SET': SitlVehicle._on_param_set,
     'MISSION_REQUEST_LIST': SitlVehicle._on_mission_request_list,
-    'MISSION_REQUEST_INT': SitlVehicle._on_mission_request, 'MISSION_REQUEST': SitlVehicle._on_mission_request,
-    'MISSION_COUNT': SitlVehicle._on_mission_count, 'MISSION_ITEM_INT': SitlVehicle._on_mission_item,
-    'MISSION_ITEM': SitlVehicle._on_mission_item, 'MISSION_CLEAR_ALL': SitlVehicle._on_mission_clear_all,
+    'MISSION_REQUEST_INT': SitlVehicle._on_mission_request,
+    'MISSION_REQUEST': SitlVehicle._on_mission_request,
+    'MISSION_COUNT': SitlVehicle._on_mission_count,
+    'MISSION_ITEM_INT': SitlVehicle._on_mission_item,
+    'MISSION_ITEM': SitlVehicle._on_mission_item,
+    'MISSION_CLEAR_ALL': SitlVehicle._on_mission_clear_all,
     'MISSION_ACK': SitlVehicle._on_mission_ack, 'TIMESYNC': SitlVehicle._on_timesync,
     'SET_MODE': SitlVehicle._on_set_mode, 'FILE_TRANSFER_PROTOCOL': SitlVehicle._on_ftp,
 }
