@@ -3,12 +3,14 @@
 Publishes /fo/attitude and /fo/imu (and /clock in lockstep), subscribes /fo/torque_cmd.
 
 mode=wall: a fixed-rate loop (rate Hz); each period it publishes the measurement stamped with the
-  node clock, processes incoming commands until the period ends, then steps the model with the latest
-  command (zero-order hold). Deadline misses (a measurement published more than one period after its
-  release time, i.e. after the next step should have started) are counted and published on /diagnostics (status 'attitude_plant').
-mode=lockstep: step k publishes attitude and imu stamped t_k = k dt (and /clock = t_k every clock_every
-  steps, before them), and waits for a torque stamped t_k; only then the model advances. While waiting it re-publishes the step (same
-  messages) every republish_period, so start-up discovery and lost messages never deadlock the loop.
+  node clock, processes incoming commands until the period ends, then steps the model with the
+  latest command (zero-order hold). Deadline misses (a measurement published more than one period
+  after its release time, i.e. after the next step should have started) are counted and published
+  on /diagnostics (status 'attitude_plant').
+mode=lockstep: step k publishes attitude and imu stamped t_k = k dt (and /clock = t_k every
+  clock_every steps, before them), and waits for a torque stamped t_k; only then the model
+  advances. While waiting it re-publishes the step (same messages) every republish_period, so
+  start-up discovery and lost messages never deadlock the loop.
 """
 import time
 
@@ -24,37 +26,47 @@ from fo_control_ros.nodes import cdr, common as c
 from fo_control_ros.nodes.loop import WaitSetLoop, wait_acked
 
 PARAMS = (
-    ParamSpec('scenario', 'thesis_tracking', 'scenario name or YAML path (vehicle, initial state, plant options)',
+    ParamSpec('scenario', 'thesis_tracking',
+              'scenario name or YAML path (vehicle, initial state, plant options)',
               runtime=False),
-    ParamSpec('mode', 'wall', 'timing: wall (fixed-rate loop) or lockstep (sim time, waits for each command)',
+    ParamSpec('mode', 'wall',
+              'timing: wall (fixed-rate loop) or lockstep (sim time, waits for each command)',
               choices=c.MODES, runtime=False),
     ParamSpec('rate', 1000.0, 'step rate in Hz (model dt = 1/rate)', 100.0, 2000.0, runtime=False),
-    ParamSpec('duration', 0.0, 'stop after this much simulated time (s); 0 runs until shut down', 0.0, 1e6,
+    ParamSpec('duration', 0.0,
+              'stop after this much simulated time (s); 0 runs until shut down', 0.0, 1e6,
               runtime=False),
-    ParamSpec('republish_period', 0.25, 'lockstep: re-publish the current step after this wall time (s) '
-              'without an answer (doubling up to 8x while unanswered; a bag then holds the step twice)',
+    ParamSpec('republish_period', 0.25,
+              'lockstep: re-publish the current step after this wall time (s) without an '
+              'answer (doubling up to 8x while unanswered; a bag then holds the step twice)',
               0.001, 10.0),
-    ParamSpec('wait_subscribers', 0, 'start stepping only once /fo/attitude has this many subscribers (e.g. '
-              'controller, reference model, recorder) and /fo/torque_cmd a publisher: the run and its '
-              'recording start together at t = 0',
+    ParamSpec('wait_subscribers', 0,
+              'start stepping only once /fo/attitude has this many subscribers (e.g. '
+              'controller, reference model, recorder) and /fo/torque_cmd a publisher: the run and '
+              'its recording start together at t = 0',
               0, 100, runtime=False),
-    ParamSpec('clock_every', 10, 'lockstep: publish /clock every N steps (sim-time granularity N dt; every step '
+    ParamSpec('clock_every', 10,
+              'lockstep: publish /clock every N steps (sim-time granularity N dt; every step '
               'costs each use_sim_time node a callback per step)', 1, 1000),
-    ParamSpec('diagnostics_period', 1.0, 'wall time between the plant\'s /diagnostics messages (s)', 0.01, 60.0),
+    ParamSpec('diagnostics_period', 1.0,
+              'wall time between the plant\'s /diagnostics messages (s)', 0.01, 60.0),
     ParamSpec('command_timeout', 0.1, 'wall: no accepted torque command for this long (s) -> the '
               'command_timeout_action until commands come again (logged)', 0.001, 60.0),
-    ParamSpec('command_timeout_action', 'zero', 'wall: on command timeout apply zero torque or hold the '
+    ParamSpec('command_timeout_action', 'zero',
+              'wall: on command timeout apply zero torque or hold the '
               'last command', choices=('zero', 'hold')),
 ) + c.guard_specs()
 TOPIC_PLANT_DIAGNOSTICS = c.TOPIC_DIAGNOSTICS   # statuses named 'attitude_plant'
 
 
 def build_plant(scenario_name: str, dt: float):
-    """(scenario, plant) with the plant at step dt (the scenario's own dt unless the rate differs)."""
+    """(scenario, plant) with the plant at step dt (the scenario's own dt unless the rate
+    differs)."""
     from fo_control_ros.simulation.scenario import load_scenario
     scenario = load_scenario(scenario_name)
     if abs(scenario.dt - dt) > 1e-12:
-        scenario = scenario.with_dt(dt) if hasattr(scenario, 'with_dt') else _replace_dt(scenario, dt)
+        scenario = scenario.with_dt(dt) if hasattr(scenario, 'with_dt') else _replace_dt(scenario,
+                                                                                         dt)
     return scenario, scenario.build_plant()
 
 
@@ -77,8 +89,10 @@ class AttitudePlantNode(Node):
         qos = c.stream_qos(self.mode)
         self.pub_att = self.create_publisher(Vector3Stamped, c.TOPIC_ATTITUDE, qos)
         self.pub_imu = self.create_publisher(c.Imu, c.TOPIC_IMU, qos)
-        self.pub_clock = self.create_publisher(Clock, c.TOPIC_CLOCK, c.CLOCK_QOS) if self.mode == 'lockstep' else None
-        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_PLANT_DIAGNOSTICS, c.RELIABLE_QOS)
+        self.pub_clock = self.create_publisher(Clock, c.TOPIC_CLOCK, c.CLOCK_QOS) \
+            if self.mode == 'lockstep' else None
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_PLANT_DIAGNOSTICS,
+                                              c.RELIABLE_QOS)
         self.torque_sub = self.create_subscription(Vector3Stamped, c.TOPIC_TORQUE, self._on_torque,
                                                    qos, raw=True)
         self.guard = c.InputGuard()
@@ -138,7 +152,8 @@ class AttitudePlantNode(Node):
 
     def _on_torque(self, data):
         msg = c.view(data, cdr.read_vector3_stamped, Vector3Stamped)
-        got = self.guard.torque(msg, self.contract, self.get_clock().now().nanoseconds, self.limits)
+        got = self.guard.torque(msg, self.contract, self.get_clock().now().nanoseconds,
+                                self.limits)
         if got is None:
             return  # rejected and counted; keep the last good command
         ns, u = got
@@ -162,7 +177,8 @@ class AttitudePlantNode(Node):
                   'deadline_misses': self.misses, 'republished': self.republished,
                   'stale_commands': self.stale_commands, 'start_ns': self.start_ns,
                   'command_timeout.active': float(self.watch.timed_out),
-                  'command_timeout.count': self.watch.count, 'diverged': float(self.fault is not None)}
+                  'command_timeout.count': self.watch.count,
+                  'diverged': float(self.fault is not None)}
         if self.lateness:
             lat = np.asarray(self.lateness)
             values.update({'lateness_p50_us': float(np.percentile(lat, 50) * 1e6),
@@ -179,13 +195,16 @@ class AttitudePlantNode(Node):
         if self.fault is not None:
             level, message = c.LEVEL_ERROR, self.fault
         elif self.watch.timed_out:
-            level, message = c.LEVEL_ERROR, (f'no torque command for > {self.watch.timeout:g} s: applying '
-                                             f'{"zero torque" if self.watch.action == "zero" else "the last command"}')
+            level, message = c.LEVEL_ERROR, (
+                f'no torque command for > {self.watch.timeout:g} s: applying '
+                f'{"zero torque" if self.watch.action == "zero" else "the last command"}')
         elif new:
-            level, message = c.LEVEL_WARN, f'{new} commands rejected (last: {self.guard.last_reason})'
+            level, message = c.LEVEL_WARN, \
+                f'{new} commands rejected (last: {self.guard.last_reason})'
         else:
             level, message = c.LEVEL_OK, 'ok'
-        self.pub_diag.publish(c.diagnostics_msg(self.get_clock().now().nanoseconds, 'attitude_plant', values,
+        self.pub_diag.publish(c.diagnostics_msg(self.get_clock().now().nanoseconds,
+                                                'attitude_plant', values,
                                                 level, message))
 
     def _done(self) -> bool:
@@ -206,7 +225,8 @@ class AttitudePlantNode(Node):
             q = np.percentile(np.asarray(self.lateness) * 1e6, [50, 99, 100])
             lat = f' (lateness p50 {q[0]:.0f} us, p99 {q[1]:.0f} us, max {q[2]:.0f} us)'
         self.get_logger().info(f'finished after {self.k} steps (t={self.k * self.dt:.3f} s), '
-                               f'{self.misses} deadline misses{lat}, {self.guard.total_rejected} commands rejected')
+                               f'{self.misses} deadline misses{lat}, {self.guard.total_rejected} '
+                               'commands rejected')
         return 0 if self.fault is None else 3
 
     def _wait_subscribers(self, executor):
@@ -215,7 +235,8 @@ class AttitudePlantNode(Node):
             while c.ok() and (self.pub_att.get_subscription_count() < want
                               or self.torque_sub.get_publisher_count() < 1):
                 executor.spin_once(timeout_sec=0.05)
-            settle = time.monotonic() + 0.5  # their other subscriptions are discovered about together
+            # their other subscriptions are discovered about together
+            settle = time.monotonic() + 0.5
             while c.ok() and time.monotonic() < settle:
                 executor.spin_once(timeout_sec=0.05)
 
@@ -279,7 +300,8 @@ class AttitudePlantNode(Node):
                     del self.lateness[:10000]
                 if late > period:
                     self.misses += 1
-                # The model steps at the end of the period with the newest command (zero-order hold).
+                # The model steps at the end of the period with the newest command (zero-order
+                # hold).
                 wait = release + period - time.monotonic()
                 if wait > 0:
                     time.sleep(wait)
@@ -287,7 +309,8 @@ class AttitudePlantNode(Node):
                 if event == 'timeout':
                     self.get_logger().warning(
                         f'no torque command for {self.watch.timeout * 1e3:.0f} ms: applying '
-                        f'{"zero torque" if self.watch.action == "zero" else "the last command"} until commands resume')
+                        f'{"zero torque" if self.watch.action == "zero" else "the last command"} '
+                        'until commands resume')
                 elif event == 'resumed':
                     self.get_logger().info('torque commands again: applying them')
                 self.plant.step(u)

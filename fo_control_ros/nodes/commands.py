@@ -1,4 +1,4 @@
-"""`fo-control` subcommands of the nodes subpackage: `up` (the suite, a process per node) and `demo`."""
+"""`fo-control` subcommands of nodes/: `up` (the suite, a process per node) and `demo`."""
 import os
 
 MODES = ('lockstep', 'wall')
@@ -7,13 +7,17 @@ ALGORITHMS = ('asc', 'dsac', 'fodsac', 'sac', 'pid')
 
 def _suite_args(p, duration_default):
     p.add_argument('--mode', choices=MODES, default='lockstep',
-                   help='lockstep: plant publishes /clock, deterministic and faster than real time (default); '
-                        'wall: fixed-rate loops on the wall clock')
-    p.add_argument('--algorithm', choices=ALGORITHMS, default='asc', help='controller (default asc)')
-    p.add_argument('--scenario', default='thesis_tracking', help='scenario name or YAML path (default thesis_tracking)')
-    p.add_argument('--rate', type=float, default=1000.0, help='step rate in Hz, 100-2000 (default 1000)')
+                   help='lockstep: plant publishes /clock, deterministic and faster than real '
+                        'time (default); wall: fixed-rate loops on the wall clock')
+    p.add_argument('--algorithm', choices=ALGORITHMS, default='asc',
+                   help='controller (default asc)')
+    p.add_argument('--scenario', default='thesis_tracking',
+                   help='scenario name or YAML path (default thesis_tracking)')
+    p.add_argument('--rate', type=float, default=1000.0,
+                   help='step rate in Hz, 100-2000 (default 1000)')
     p.add_argument('--duration', type=float, default=duration_default,
-                   help=f'simulated seconds; the suite stops when the plant is done (default {duration_default:g}'
+                   help='simulated seconds; the suite stops when the plant is done (default '
+                        f'{duration_default:g}'
                         + (', 0 = until Ctrl-C)' if duration_default == 0 else ')'))
     p.add_argument('--params-file', action='append', default=[], metavar='YAML',
                    help='extra ROS parameter file for every node (repeatable)')
@@ -32,7 +36,8 @@ def _options(args, record=None):
     # a traceback each
     from fo_control_ros.simulation.scenario import load_scenario
     load_scenario(args.scenario)
-    return SuiteOptions(mode=args.mode, rate=args.rate, scenario=args.scenario, algorithm=args.algorithm,
+    return SuiteOptions(mode=args.mode, rate=args.rate, scenario=args.scenario,
+                        algorithm=args.algorithm,
                         duration=args.duration, record=record, params_files=list(args.params_file))
 
 
@@ -43,13 +48,15 @@ def connect_options(opts, url: str, flavour: str):
     the switch it publishes /fo/reset and controller and reference restart there."""
     from fo_control_ros.paths import share_path
     if opts.mode != 'wall':
-        raise ValueError('up --connect: an external autopilot runs on its own clock; use --mode wall')
+        raise ValueError(
+            'up --connect: an external autopilot runs on its own clock; use --mode wall')
     files = [share_path('config', 'mavlink_body_rate.yaml')]
     if opts.algorithm == 'asc':
         files.append(share_path('config', 'body_rate.yaml'))
     elif not opts.params_files:
-        raise ValueError(f'up --connect: {opts.algorithm} has no body-rate parameter set; give its gains '
-                         'for a rate-setpoint output with --params-file (config/body_rate.yaml is the ASC\'s)')
+        raise ValueError(f'up --connect: {opts.algorithm} has no body-rate parameter set; give '
+                         'its gains for a rate-setpoint output with --params-file '
+                         '(config/body_rate.yaml is the ASC\'s)')
     bridge = {'connection': url, 'flavour': flavour, 'output_mode': 'body_rate', 'mode': 'wall',
               'stream_rate_attitude': float(opts.rate), 'setpoint_rate': float(opts.rate)}
     opts.params_files = files + list(opts.params_files)
@@ -81,8 +88,10 @@ def _demo(args) -> int:
 
 def cmd_replay(args):
     ros_args = ['replay', '--ros-args', '-p', f'bag:={os.path.abspath(args.bag)}',
-                '-p', f'rate:={float(args.rate)}', '-p', f'loop:={"true" if args.loop else "false"}',
-                '-p', f'start_offset:={float(args.start_offset)}', '-p', f'clock:={float(args.clock)}',
+                '-p', f'rate:={float(args.rate)}', '-p',
+                f'loop:={"true" if args.loop else "false"}',
+                '-p', f'start_offset:={float(args.start_offset)}', '-p',
+                f'clock:={float(args.clock)}',
                 '-p', f'wait_for_subscribers:={int(args.wait_for_subscribers)}']
     if args.topics:
         ros_args += ['-p', 'topics:=[' + ','.join(f"'{t}'" for t in args.topics) + ']']
@@ -96,30 +105,40 @@ def cmd_replay(args):
 
 def register(sub):
     """Add this subpackage's subcommands to the fo-control parser."""
-    p = sub.add_parser('up', help='start the node suite (plant, reference model, controller), a process per node',
-                       description='Start attitude_plant, reference_model and controller (and the recorder with '
-                                   '--record) as separate processes with the parameters of launch/sim.launch.py. '
-                                   'Ctrl-C stops all; when one node ends the others are stopped and its exit code '
+    p = sub.add_parser('up',
+                       help='start the node suite (plant, reference model, controller), a process '
+                            'per node',
+                       description='Start attitude_plant, reference_model and controller (and the '
+                                   'recorder with --record) as separate processes with the '
+                                   'parameters of launch/sim.launch.py. Ctrl-C stops all; when '
+                                   'one node ends the others are stopped and its exit code '
                                    'reported.')
     _suite_args(p, 0.0)
-    p.add_argument('--record', metavar='BAG_DIR', help='also run the recorder into this bag directory')
+    p.add_argument('--record', metavar='BAG_DIR',
+                   help='also run the recorder into this bag directory')
     p.add_argument('--connect', metavar='URL', default=None,
-                   help='fly an external autopilot over MAVLink (e.g. udpin:127.0.0.1:14550): mavlink_bridge '
-                        '(body rates) instead of the plant, wall clock, default rate 250 Hz; arm and switch '
-                        'with /mavlink_bridge/arm and /mavlink_bridge/offboard')
+                   help='fly an external autopilot over MAVLink (e.g. udpin:127.0.0.1:14550): '
+                        'mavlink_bridge (body rates) instead of the plant, wall clock, default '
+                        'rate 250 Hz; arm and switch with /mavlink_bridge/arm and '
+                        '/mavlink_bridge/offboard')
     p.add_argument('--flavour', choices=('px4', 'ardupilot'), default=None,
                    help='autopilot flavour for --connect (default px4)')
     p.add_argument('--log-dir', metavar='DIR', help='write each node\'s output to DIR/<node>.log')
-    p.add_argument('--timeout', type=float, default=None, help='stop the suite after this many wall seconds')
+    p.add_argument('--timeout', type=float, default=None,
+                   help='stop the suite after this many wall seconds')
     # --connect changes the defaults: wall clock at 250 Hz
     p.set_defaults(func=_up, mode=None, rate=None)
 
-    p = sub.add_parser('demo', help='fly the thesis tracking case with the ASC over ROS, record, analyse, plot',
-                       description='Run the node suite (lockstep by default) on thesis_tracking with the ASC for '
-                                   '20 s, record the bag, then print the metrics and write the thesis-style '
-                                   'plots computed from the bag, next to the offline run of the same case.')
+    p = sub.add_parser('demo',
+                       help='fly the thesis tracking case with the ASC over ROS, record, analyse, '
+                            'plot',
+                       description='Run the node suite (lockstep by default) on thesis_tracking '
+                                   'with the ASC for 20 s, record the bag, then print the metrics '
+                                   'and write the thesis-style plots computed from the bag, next '
+                                   'to the offline run of the same case.')
     _suite_args(p, 20.0)
-    p.add_argument('--output', default='demo_output', metavar='DIR', help='where bag, plots, metrics go')
+    p.add_argument('--output', default='demo_output', metavar='DIR',
+                   help='where bag, plots, metrics go')
     p.add_argument('--no-offline', action='store_true', help='skip the offline comparison run')
     p.set_defaults(func=_demo)
 
@@ -129,10 +148,13 @@ def register(sub):
     p.add_argument('--loop', action='store_true', help='repeat at the end')
     p.add_argument('--start-offset', type=float, default=0.0, help='skip the first seconds')
     p.add_argument('--topics', nargs='+', default=[], help='play only these topics')
-    p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO', help='rename a topic (repeatable)')
-    p.add_argument('--clock', type=float, default=0.0, metavar='HZ', help='publish /clock at HZ (0: off)')
-    p.add_argument('--qos-overrides', default='', metavar='YAML', help='per-topic QoS overrides (rosbag2 format)')
+    p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO',
+                   help='rename a topic (repeatable)')
+    p.add_argument('--clock', type=float, default=0.0, metavar='HZ',
+                   help='publish /clock at HZ (0: off)')
+    p.add_argument('--qos-overrides', default='', metavar='YAML',
+                   help='per-topic QoS overrides (rosbag2 format)')
     p.add_argument('--wait-for-subscribers', type=int, default=1, metavar='N',
-                   help='wait (up to 10 s) until every topic has N subscribers, so the first messages '
-                        'are not lost to discovery (default 1; 0: publish at once)')
+                   help='wait (up to 10 s) until every topic has N subscribers, so the first '
+                        'messages are not lost to discovery (default 1; 0: publish at once)')
     p.set_defaults(func=cmd_replay)

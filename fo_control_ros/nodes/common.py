@@ -26,7 +26,7 @@ from fo_control_ros import guards, paramfile, validation
 from fo_control_ros.control.base import ParamSpec
 from fo_control_ros.nodes import cdr
 
-# ---------------------------------------------------------------- topics (relative: __ns moves them)
+# ------------------------------------------------------- topics (relative: __ns moves them)
 TOPIC_ATTITUDE = topics.ATTITUDE.name
 TOPIC_IMU = topics.IMU.name
 TOPIC_SETPOINT = topics.SETPOINT.name
@@ -40,22 +40,27 @@ TOPIC_RESET = topics.RESET.name
 # ---------------------------------------------------------------- QoS
 # Sensor and command streams in wall-clock mode: the newest sample is all that matters.
 SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                        reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
-# Lockstep streams: every step's message must arrive (a lost one would stall the handshake until the
-# re-publish), so reliable. The handshake bounds what is in flight to a few steps, but a reliable
-# KEEP_LAST writer drops what a slower subscriber (recorder, monitor) has not acknowledged once its
-# history is full: 1000 samples (1 s at 1 kHz) let it lag that far behind without a loss (100 lost
-# steps under two CPU hogs).
+                        reliability=ReliabilityPolicy.BEST_EFFORT,
+                        durability=DurabilityPolicy.VOLATILE)
+# Lockstep streams: every step's message must arrive (a lost one would stall the handshake until
+# the re-publish), so reliable. The handshake bounds what is in flight to a few steps, but a
+# reliable KEEP_LAST writer drops what a slower subscriber (recorder, monitor) has not acknowledged
+# once its history is full: 1000 samples (1 s at 1 kHz) let it lag that far behind without a loss
+# (100 lost steps under two CPU hogs).
 LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
 # Diagnostics, state, parameters.
 RELIABLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
 # /clock: reliable publisher matches both rclpy's best-effort TimeSource and reliable subscribers.
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
 # State (the MAVLink vehicle's): late joiners get the last one.
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                       reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 MODES = ('wall', 'lockstep')
@@ -98,7 +103,7 @@ def step_time_ns(k: int, dt: float) -> int:
 
 
 # ---------------------------------------------------------------- parameters
-# One validator for the core and the nodes (fo_control_ros/validation.py); ROS types follow the kind.
+# One validator for the core and the nodes (fo_control_ros/validation.py); ROS types follow kind.
 _ROS_TYPE = {'bool': ParameterType.PARAMETER_BOOL, 'int': ParameterType.PARAMETER_INTEGER,
              'float': ParameterType.PARAMETER_DOUBLE, 'str': ParameterType.PARAMETER_STRING,
              'float_list': ParameterType.PARAMETER_DOUBLE_ARRAY,
@@ -116,7 +121,8 @@ def _range_text(spec) -> str:
 
 
 def to_ros_value(spec, value):
-    """A Python value as the ROS parameter value of the spec's type (lists of floats as float lists)."""
+    """A Python value as the ROS parameter value of the spec's type (lists of floats as float
+    lists)."""
     kind = _kind(spec.default)
     if kind == 'float':
         return float(value)
@@ -168,7 +174,8 @@ def _as_declared_type(spec, param: Parameter) -> Parameter:
         if kind == 'int' and t == T.DOUBLE and math.isfinite(v) and float(v).is_integer():
             return Parameter(param.name, T.INTEGER, int(v))
         if kind == 'float_list' and t in (T.INTEGER_ARRAY, T.DOUBLE_ARRAY, T.INTEGER, T.DOUBLE):
-            if validation.check(spec, list(v) if t in (T.INTEGER_ARRAY, T.DOUBLE_ARRAY) else v) is None:
+            if validation.check(spec,
+                                list(v) if t in (T.INTEGER_ARRAY, T.DOUBLE_ARRAY) else v) is None:
                 return Parameter(param.name, T.DOUBLE_ARRAY, to_ros_value(
                     spec, list(v) if t in (T.INTEGER_ARRAY, T.DOUBLE_ARRAY) else v))
     except (TypeError, ValueError, OverflowError):
@@ -178,7 +185,8 @@ def _as_declared_type(spec, param: Parameter) -> Parameter:
 
 def _plain(value):
     """A ROS parameter value as plain Python (array.array -> list)."""
-    if value is not None and not isinstance(value, (str, bytes, bool, int, float)) and hasattr(value, '__iter__'):
+    if value is not None and not isinstance(value, (str, bytes, bool, int, float)) \
+            and hasattr(value, '__iter__'):
         return list(value)
     return value
 
@@ -220,7 +228,8 @@ class ParameterSet:
                     raise ValueError(f'{node.get_name()}: {reason}')
                 # rclpy declares with the override as given (no pre-set stage): give it the type.
                 overrides[spec.name] = given
-            node.declare_parameter(spec.name, to_ros_value(spec, spec.default), descriptor_for(spec))
+            node.declare_parameter(spec.name, to_ros_value(spec, spec.default),
+                                   descriptor_for(spec))
         self._declaring = False
 
     def value(self, name: str):
@@ -232,7 +241,8 @@ class ParameterSet:
         return {name: self.value(name) for name in self.specs}
 
     def _pre_set(self, params):
-        return [_as_declared_type(self.specs[p.name], p) if p.name in self.specs else p for p in params]
+        return [_as_declared_type(self.specs[p.name], p) if p.name in self.specs else p
+                for p in params]
 
     def refusal(self, params) -> str | None:
         """The reason this set refuses the batch, or None."""
@@ -350,15 +360,20 @@ def guard_specs(mode_default=None):
     """Parameters of the time contract and the declared value ranges, shared by the nodes."""
     L = guards.LIMITS
     return (
-        ParamSpec('stamp_max_future', 0.05, 'time contract: a stamp later than the receiver\'s clock by '
+        ParamSpec('stamp_max_future', 0.05,
+                  'time contract: a stamp later than the receiver\'s clock by '
                   'more than this (s) is rejected as future', 0.0, 10.0),
-        ParamSpec('stamp_max_age', 0.5, 'time contract (wall): a stamp older than the receiver\'s clock '
+        ParamSpec('stamp_max_age', 0.5,
+                  'time contract (wall): a stamp older than the receiver\'s clock '
                   'by more than this (s) is rejected as past', 0.001, 60.0),
-        ParamSpec('limit_angle', L['angle'], 'declared range |angle| (rad) of attitude and reference; '
+        ParamSpec('limit_angle', L['angle'],
+                  'declared range |angle| (rad) of attitude and reference; '
                   'beyond it rejected as out_of_range', 0.1, 1e4),
-        ParamSpec('limit_rate', L['rate'], 'declared range |rate| (rad/s) of body and reference rates',
+        ParamSpec('limit_rate', L['rate'],
+                  'declared range |rate| (rad/s) of body and reference rates',
                   0.1, 1e5),
-        ParamSpec('limit_torque', L['torque'], 'declared range |torque| (N m) of torque commands', 1e-3, 1e6),
+        ParamSpec('limit_torque', L['torque'],
+                  'declared range |torque| (N m) of torque commands', 1e-3, 1e6),
     )
 
 
@@ -368,7 +383,8 @@ def guard_limits(params) -> dict:
 
 
 def time_contract(params, mode: str, dt: float) -> guards.TimeContract:
-    return guards.TimeContract(mode, dt, params.value('stamp_max_future'), params.value('stamp_max_age'))
+    return guards.TimeContract(mode, dt, params.value('stamp_max_future'),
+                               params.value('stamp_max_age'))
 
 
 # ---------------------------------------------------------------- conversions
@@ -400,7 +416,8 @@ def view(data: bytes, reader, msg_type):
         return deserialize_message(data, msg_type)
 
 
-def imu_msg(stamp_ns: int, quaternion_wxyz, body_rates, accel=None, frame_id: str = FRAME_BODY) -> Imu:
+def imu_msg(stamp_ns: int, quaternion_wxyz, body_rates, accel=None,
+            frame_id: str = FRAME_BODY) -> Imu:
     q = np.asarray(quaternion_wxyz, dtype=float)
     w = np.asarray(body_rates, dtype=float)
     msg = Imu()
@@ -408,20 +425,25 @@ def imu_msg(stamp_ns: int, quaternion_wxyz, body_rates, accel=None, frame_id: st
     msg.header.frame_id = frame_id
     msg.orientation.w, msg.orientation.x = float(q[0]), float(q[1])
     msg.orientation.y, msg.orientation.z = float(q[2]), float(q[3])
-    msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = (float(x) for x in w[:3])
+    (msg.angular_velocity.x, msg.angular_velocity.y,
+     msg.angular_velocity.z) = (float(x) for x in w[:3])
     if accel is None:
         msg.linear_acceleration_covariance[0] = -1.0  # REP 145: no acceleration estimate
     else:
         a = np.asarray(accel, dtype=float)
-        msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = (float(x) for x in a[:3])
+        (msg.linear_acceleration.x, msg.linear_acceleration.y,
+         msg.linear_acceleration.z) = (float(x) for x in a[:3])
     return msg
 
 
 def imu_arrays(msg: Imu):
     """(quaternion (w,x,y,z), body rates (3,), accel (3,))."""
-    q = np.array([msg.orientation.w, msg.orientation.x, msg.orientation.y, msg.orientation.z], dtype=float)
-    w = np.array([msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z], dtype=float)
-    a = np.array([msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z], dtype=float)
+    q = np.array([msg.orientation.w, msg.orientation.x, msg.orientation.y, msg.orientation.z],
+                 dtype=float)
+    w = np.array([msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z],
+                 dtype=float)
+    a = np.array([msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z],
+                 dtype=float)
     return q, w, a
 
 
@@ -494,15 +516,17 @@ def _on_stop_signal(signum, frame):
 
 
 def run_node(node_class, args: Sequence[str] | None = None) -> int:
-    """Jazzy-safe main: rclpy.init() returns None on Jazzy, so no `with`; try/finally try_shutdown().
+    """Jazzy-safe main: rclpy.init() returns None on Jazzy, so no `with`; try/finally
+    try_shutdown().
 
-    SIGINT and SIGTERM end the node cleanly with exit 0. The node may define `run(executor)` for its
-    own loop (default executor.spin()) and `close()` for clean-up; it is expected to log its one-line
-    parameter summary from its constructor.
+    SIGINT and SIGTERM end the node cleanly with exit 0. The node may define `run(executor)` for
+    its own loop (default executor.spin()) and `close()` for clean-up; it is expected to log its
+    one-line parameter summary from its constructor.
     """
     if args is None:
         args = sys.argv
-    previous = {sig: signal.signal(sig, _on_stop_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous = {sig: signal.signal(sig, _on_stop_signal) for sig in (signal.SIGINT,
+                                                                     signal.SIGTERM)}
     node = None
     code = 0
     try:

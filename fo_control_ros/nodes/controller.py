@@ -1,28 +1,30 @@
-"""controller node: hosts any controller of fo_control_ros.control (asc | dsac | fodsac | sac | pid).
+"""controller node: hosts any controller of fo_control_ros.control (asc|dsac|fodsac|sac|pid).
 
 Subscribes fo/attitude, fo/imu (y and body rates -> y_rate = kinematics.euler_rates(y, omega)) and
-fo/reference (x_m and u_m of one step, see reference_model.py); publishes fo/torque_cmd stamped with
-the measurement's stamp, and its status 'controller: <algorithm>' on /diagnostics
+fo/reference (x_m and u_m of one step, see reference_model.py); publishes fo/torque_cmd stamped
+with the measurement's stamp, and its status 'controller: <algorithm>' on /diagnostics
 (fo_control_ros.topics; relative names resolve to /fo/... in the root namespace).
 
 Parameters: the node's own (below) plus the chosen controller's PARAMS under their own names, with
 defaults from config/<algorithm>.yaml; runtime ones can be set while running and take effect on the
 next step (controller.set_param), others are read-only.
 
-mode=lockstep: steps exactly once per measurement stamp t_k, when attitude, imu and reference stamped
-  t_k are all there (reference may have arrived earlier). A repeated measurement for a step already
-  answered (the plant re-publishing) gets the cached command again, never a second controller step.
+mode=lockstep: steps exactly once per measurement stamp t_k, when attitude, imu and reference
+  stamped t_k are all there (reference may have arrived earlier). A repeated measurement for a
+  step already answered (the plant re-publishing) gets the cached command again, never a second
+  controller step.
 mode=wall: steps on each new measurement (attitude and imu with the same stamp, or, with
   trigger=attitude, each attitude with the latest imu) using the newest reference, its y_m moved to
   the measurement's stamp with y_m_dot (align_reference; both are stamped with the time they stand
   for). A watchdog (every input_timeout/4) checks input ages (receive time, monotonic clock):
-  attitude, imu or reference older than input_timeout -> failsafe: the hold command (zero torque, or the last command with hold=last) is published every
-  watchdog tick and the diagnostics report the fault at level ERROR; control resumes on fresh data.
-  In lockstep there is no watchdog: sim time only advances when the loop does, so nothing goes stale.
+  attitude, imu or reference older than input_timeout -> failsafe: the hold command (zero torque,
+  or the last command with hold=last) is published every watchdog tick and the diagnostics report
+  the fault at level ERROR; control resumes on fresh data. In lockstep there is no watchdog: sim
+  time only advances when the loop does, so nothing goes stale.
 NaN/Inf or wrongly sized inputs are rejected and counted (diagnostics rejected.*), never used.
 The controller is stepped with t_k = k dt (k from the stamp), y, y_rate, x_m, u_m exactly as in the
-offline runner (simulation/runner.py). With `scenario` set, the scenario's host settings apply as in
-every host (Scenario.host_controller: the dead-zone inverse in front of the output).
+offline runner (simulation/runner.py). With `scenario` set, the scenario's host settings apply as
+in every host (Scenario.host_controller: the dead-zone inverse in front of the output).
 """
 import math
 import time
@@ -41,37 +43,52 @@ from fo_control_ros.topics import CONTROLLER, status_name
 ALGORITHMS = ('asc', 'dsac', 'fodsac', 'sac', 'pid')
 NODE_PARAMS = (
     ParamSpec('algorithm', 'asc', 'controller to host', choices=ALGORITHMS, runtime=False),
-    ParamSpec('mode', 'wall', 'timing: wall or lockstep (see attitude_plant)', choices=c.MODES, runtime=False),
-    ParamSpec('rate', 1000.0, 'control rate in Hz (controller dt = 1/rate; equal to the plant rate)',
+    ParamSpec('mode', 'wall', 'timing: wall or lockstep (see attitude_plant)', choices=c.MODES,
+              runtime=False),
+    ParamSpec('rate', 1000.0,
+              'control rate in Hz (controller dt = 1/rate; equal to the plant rate)',
               100.0, 2000.0, runtime=False),
-    ParamSpec('input_timeout', 0.02, 'wall: attitude/imu/reference older than this (s) -> failsafe', 0.001, 10.0),
-    ParamSpec('hold', 'zero', 'failsafe command: zero torque or the last command', choices=('zero', 'last')),
-    ParamSpec('trigger', 'pair', 'wall: step on attitude+imu with equal stamps (pair) or on each attitude',
+    ParamSpec('input_timeout', 0.02,
+              'wall: attitude/imu/reference older than this (s) -> failsafe', 0.001, 10.0),
+    ParamSpec('hold', 'zero', 'failsafe command: zero torque or the last command',
+              choices=('zero', 'last')),
+    ParamSpec('trigger', 'pair',
+              'wall: step on attitude+imu with equal stamps (pair) or on each attitude',
               choices=('pair', 'attitude'), runtime=False),
-    ParamSpec('align_reference', True, 'wall: move y_m to the measurement stamp with y_m_dot (the reference '
+    ParamSpec('align_reference', True,
+              'wall: move y_m to the measurement stamp with y_m_dot (the reference '
               'sample is up to a period plus transport older than the measurement)'),
-    ParamSpec('vehicle', 'iris', 'vehicle the controller flies (sim/vehicles/ name or YAML path): a normalised '
-              'parameter file (scaling: vehicle) is turned into physical gains for it', runtime=False),
+    ParamSpec('vehicle', 'iris',
+              'vehicle the controller flies (sim/vehicles/ name or YAML path): a normalised '
+              'parameter file (scaling: vehicle) is turned into physical gains for it',
+              runtime=False),
     ParamSpec('diagnostics_every', 10, 'publish diagnostics every N control steps', 1, 100000),
     ParamSpec('scenario', '', "scenario whose host settings apply (dead-zone inverse); '' = none",
               runtime=False),
-    ParamSpec('track_error_warn', 0.5, 'diagnostics WARN when |y_m - y| on any axis exceeds this (rad)',
+    ParamSpec('track_error_warn', 0.5,
+              'diagnostics WARN when |y_m - y| on any axis exceeds this (rad)',
               1e-6, 1e3),
-    ParamSpec('track_error_error', 2.0, 'diagnostics ERROR when |y_m - y| on any axis exceeds this (rad)',
+    ParamSpec('track_error_error', 2.0,
+              'diagnostics ERROR when |y_m - y| on any axis exceeds this (rad)',
               1e-6, 1e3),
-    ParamSpec('gain_limit', 1e6, 'diagnostics ERROR when any adaptive gain |K| exceeds this (diverging)',
+    ParamSpec('gain_limit', 1e6,
+              'diagnostics ERROR when any adaptive gain |K| exceeds this (diverging)',
               1.0, 1e300),
-    ParamSpec('wait_subscribers', 0, 'lockstep: answer the first step only once /fo/torque_cmd has this many '
-              'matched subscribers (the plant and a recorder: 2), besides every one the graph shows; a '
-              'recorder whose participant this node has not discovered yet is not in the graph',
+    ParamSpec('wait_subscribers', 0,
+              'lockstep: answer the first step only once /fo/torque_cmd has this many '
+              'matched subscribers (the plant and a recorder: 2), besides every one the graph '
+              'shows; a recorder whose participant this node has not discovered yet is not in the '
+              'graph',
               0, 100, runtime=False),
-    ParamSpec('restart_gap', 1.0, 'wall: after a failsafe longer than this (s) the controller resets its '
+    ParamSpec('restart_gap', 1.0,
+              'wall: after a failsafe longer than this (s) the controller resets its '
               'adaptive state and restarts its time from the live measurement', 0.0, 3600.0),
 ) + c.guard_specs()
 
 
 def controller_specs(algorithm: str):
-    """The controller class's PARAMS with defaults from config/<algorithm>.yaml where it has them."""
+    """The controller class's PARAMS with defaults from config/<algorithm>.yaml where it has
+    them."""
     import dataclasses
     from fo_control_ros import control
     specs = tuple(control.controller_class(algorithm).PARAMS)
@@ -79,8 +96,8 @@ def controller_specs(algorithm: str):
         defaults = dict(control.load_params(algorithm))
     except FileNotFoundError:
         defaults = {}
-    return tuple(dataclasses.replace(s, default=_as_default(s.default, defaults[s.name])) if s.name in defaults
-                 else s for s in specs)
+    return tuple(dataclasses.replace(s, default=_as_default(s.default, defaults[s.name]))
+                 if s.name in defaults else s for s in specs)
 
 
 def _as_default(template, value):
@@ -110,11 +127,14 @@ class ControllerNode(Node):
         # (parameter file overrides included), then later sets go through controller.set_param.
         self.ctrl_params = c.ParameterSet(self, specs, on_change=None)
         cp = self.ctrl_params.values()
-        self.controller = self.law = control.make_controller(self.algorithm, cp, self.dt, vehicle=p['vehicle'])
+        self.controller = self.law = control.make_controller(self.algorithm, cp, self.dt,
+                                                             vehicle=p['vehicle'])
         if self.controller.vehicle is not None:     # the physical values the normalised file gave
             q = self.controller.physical()
-            self.get_logger().debug(f'{self.algorithm} for vehicle {self.controller.vehicle.name}: ' + ', '.join(
-                f'{k}={q[k]}' for k in ('torque_limit', 'gamma_i_e', 'k_i0_e', 'pfc_D', 'rate_p') if k in q))
+            self.get_logger().debug(
+                f'{self.algorithm} for vehicle {self.controller.vehicle.name}: ' + ', '.join(
+                    f'{k}={q[k]}' for k in ('torque_limit', 'gamma_i_e', 'k_i0_e', 'pfc_D',
+                                            'rate_p') if k in q))
         scenario = self.node_params.value('scenario')
         if scenario:
             from fo_control_ros.simulation.scenario import load_scenario
@@ -180,15 +200,17 @@ class ControllerNode(Node):
             if not wait_matched(self, self.pub_u, c.TOPIC_TORQUE, minimum=want,
                                 timeout=60.0 if want > 1 else 5.0):
                 self.get_logger().warning(
-                    f'{c.TOPIC_TORQUE}: {self.pub_u.get_subscription_count()} matched subscriber(s), '
-                    f'wanted {want}: stepping anyway (a recording may miss the first commands)')
+                    f'{c.TOPIC_TORQUE}: {self.pub_u.get_subscription_count()} matched '
+                    f'subscriber(s), wanted {want}: stepping anyway (a recording may miss the '
+                    'first commands)')
         WaitSetLoop(self, executor, drain=False).spin_until(lambda: False)
         return 0
 
     # -- parameters
     def _set_node_param(self, name, value):
         if name == 'input_timeout' and self.mode == 'wall':
-            self.watchdog.timer_period_ns = int(value / 4.0 * 1e9)   # keep ticking at a quarter of it
+            # keep ticking at a quarter of it
+            self.watchdog.timer_period_ns = int(value / 4.0 * 1e9)
 
     def _check_gains(self, changes):
         # Dry run of the controller's own cross-parameter checks (e.g. a PFC that must stay
@@ -241,8 +263,8 @@ class ControllerNode(Node):
         self.t0_ns = None
         self.ref = {k: v for k, v in self.ref.items() if k >= ns}
         self.resets += 1
-        self.get_logger().info(f'reset ({msg.frame_id or "requested"}): adaptive state reset, controller '
-                               'time restarts at the next sample')
+        self.get_logger().info(f'reset ({msg.frame_id or "requested"}): adaptive state reset, '
+                               'controller time restarts at the next sample')
 
     def _store(self, buf, ns, value, kind):
         self.recv[kind] = time.monotonic()
@@ -310,13 +332,15 @@ class ControllerNode(Node):
             u_m = self.u_m_hold if self.u_m_hold is not None else x_m[:3]
         if self.failsafe and self.mode == 'wall' and self._last_step_mono is not None and \
                 time.monotonic() - self._last_step_mono > self.node_params.value('restart_gap'):
-            # Back after a long outage (a restarted plant, or a reference or sensor gap): the adaptive
-            # state learnt before is stale, so start again as a fresh controller on the live state.
+            # Back after a long outage (a restarted plant, or a reference or sensor gap): the
+            # adaptive state learnt before is stale, so start again as a fresh controller on the
+            # live state.
             self.controller.reset()
             self.t0_ns = None
             self.resets += 1
-            self.get_logger().warning(f'inputs back after {time.monotonic() - self._last_step_mono:.2f} s: '
-                                      'adaptive state reset, controller time restarted at this sample')
+            self.get_logger().warning('inputs back after '
+                                      f'{time.monotonic() - self._last_step_mono:.2f} s: adaptive '
+                                      'state reset, controller time restarted at this sample')
         if self.t0_ns is None:
             self.t0_ns = ns if self.mode == 'wall' else 0
         # t_k = k dt exactly as the offline runner computes it (k from the stamp)
@@ -337,8 +361,9 @@ class ControllerNode(Node):
         if self.failsafe:
             # Throttled: on a loaded machine inputs can flap around input_timeout many times a
             # second; failsafe.count in the diagnostics keeps the exact number.
-            self.get_logger().info(f'fresh inputs again: control resumed after failsafe ({self.failsafe_reason}; '
-                                   f'{self.failsafe_count} failsafe(s) so far)',
+            self.get_logger().info('fresh inputs again: control resumed after failsafe '
+                                   f'({self.failsafe_reason}; {self.failsafe_count} failsafe(s) '
+                                   'so far)',
                                    throttle_duration_sec=LOG_THROTTLE_S)
             self.failsafe = False
         self._publish_u(ns, u)
@@ -369,16 +394,19 @@ class ControllerNode(Node):
             return
         if self.steps == 0 and all(math.isinf(a) for a in ages.values()):
             return  # nothing received yet: not flying, nothing to fail safe from
-        # the reason names what is stale now (an input may go stale during a failsafe begun by another)
-        self.failsafe_reason = ', '.join(f'{k} {"never received" if math.isinf(a) else f"stale {a * 1e3:.1f} ms"}'
-                                         for k, a in stale.items())
+        # the reason names what is stale now (an input may go stale during a failsafe begun by
+        # another)
+        self.failsafe_reason = ', '.join(
+            f'{k} {"never received" if math.isinf(a) else f"stale {a * 1e3:.1f} ms"}'
+            for k, a in stale.items())
         if not self.failsafe:
             self.failsafe = True
             self.failsafe_count += 1
             self.failsafe_age = max(a for a in stale.values() if not math.isinf(a)) if any(
                 not math.isinf(a) for a in stale.values()) else math.inf
             self.get_logger().warning(f'failsafe: {self.failsafe_reason} (input_timeout '
-                                      f'{timeout * 1e3:.1f} ms): publishing {self.node_params.value("hold")} command',
+                                      f'{timeout * 1e3:.1f} ms): publishing '
+                                      f'{self.node_params.value("hold")} command',
                                       throttle_duration_sec=LOG_THROTTLE_S)
         hold = self.last_u if self.node_params.value('hold') == 'last' else np.zeros(3)
         self._publish_u(self.get_clock().now().nanoseconds, hold)
@@ -386,11 +414,14 @@ class ControllerNode(Node):
 
     # -- diagnostics
     def _publish_diag(self, ns):
-        values = {'t': (ns - (self.t0_ns or 0)) * 1e-9 if self.mode == 'lockstep' else self.steps * self.dt,
+        values = {'t': (ns - (self.t0_ns or 0)) * 1e-9 if self.mode == 'lockstep'
+                  else self.steps * self.dt,
                   'steps': self.steps, 'step_time_us': self.step_us,
                   'failsafe.active': float(self.failsafe), 'failsafe.count': self.failsafe_count,
-                  'failsafe.age_ms': self.failsafe_age * 1e3 if math.isfinite(self.failsafe_age) else -1.0,
-                  'republished': self.republished, 'param_sets': self.set_count, 'resets': self.resets}
+                  'failsafe.age_ms': self.failsafe_age * 1e3 if math.isfinite(self.failsafe_age)
+                  else -1.0,
+                  'republished': self.republished, 'param_sets': self.set_count,
+                  'resets': self.resets}
         for i, ax in enumerate(c.AXES):
             values[f'u.{ax}'] = float(self.last_u[i])
             if hasattr(self, '_track'):
@@ -398,7 +429,8 @@ class ControllerNode(Node):
         values.update(self.guard.diagnostics())
         values.update(c.flatten_diagnostics(self.last_diag))
         P = self.node_params.value
-        health = guards.assess_controller(values, getattr(self, '_track', None), P('track_error_warn'),
+        health = guards.assess_controller(values, getattr(self, '_track', None),
+                                          P('track_error_warn'),
                                           P('track_error_error'), P('gain_limit'))
         new_rejections = self.guard.total_rejected - self._rejected_seen
         self._rejected_seen = self.guard.total_rejected
@@ -407,8 +439,8 @@ class ControllerNode(Node):
         elif health[0] == c.LEVEL_ERROR:
             level, message = health
         elif new_rejections:
-            level, message = c.LEVEL_WARN, (f'{new_rejections} inputs rejected since the last report '
-                                            f'(last: {self.guard.last_reason})')
+            level, message = c.LEVEL_WARN, (f'{new_rejections} inputs rejected since the last '
+                                            f'report (last: {self.guard.last_reason})')
         else:
             level, message = health
         if level != self.health[0]:
@@ -421,7 +453,8 @@ class ControllerNode(Node):
             else:
                 self.get_logger().info(text, throttle_duration_sec=2.0)
         self.health = (level, message)
-        self.pub_diag.publish(c.diagnostics_msg(ns, status_name(CONTROLLER, self.algorithm), values, level,
+        self.pub_diag.publish(c.diagnostics_msg(ns, status_name(CONTROLLER, self.algorithm),
+                                                values, level,
                                                 message))
 
 

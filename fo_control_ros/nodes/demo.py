@@ -1,6 +1,7 @@
-"""`fo-control demo`: the node suite flies a scenario (thesis_tracking, ASC, 20 s, lockstep by default)
-while the recorder writes the bag; then the metrics and the thesis-style plots are computed from the
-bag (bag.analysis.run_from_bag, the `fo-control analyze` logic) next to the offline run of the same case.
+"""`fo-control demo`: the node suite flies a scenario (thesis_tracking, ASC, 20 s, lockstep by
+default) while the recorder writes the bag; then the metrics and the thesis-style plots are
+computed from the bag (bag.analysis.run_from_bag, the `fo-control analyze` logic) next to the
+offline run of the same case.
 """
 import json
 import os
@@ -58,12 +59,14 @@ def run_demo(args) -> int:
     os.makedirs(out, exist_ok=True)
     if os.path.exists(bag):
         if not _is_bag_dir(bag):
-            raise ValueError(f'--output {out}: {bag} exists and is not a bag directory; choose another --output')
+            raise ValueError(f'--output {out}: {bag} exists and is not a bag directory; choose '
+                             'another --output')
         shutil.rmtree(bag)  # a previous demo's bag
     logs = os.path.join(out, 'logs')
-    print(f'fo-control demo: {opts.scenario} with {opts.algorithm} for {opts.duration:g} s, {opts.mode} mode at '
-          f'{opts.rate:g} Hz; nodes in separate processes over DDS (ROS_DOMAIN_ID='
-          f'{os.environ.get("ROS_DOMAIN_ID", "0")}); recording to {bag}', flush=True)
+    print(f'fo-control demo: {opts.scenario} with {opts.algorithm} for {opts.duration:g} s, '
+          f'{opts.mode} mode at {opts.rate:g} Hz; nodes in separate processes over DDS '
+          f'(ROS_DOMAIN_ID={os.environ.get("ROS_DOMAIN_ID", "0")}); recording to {bag}',
+          flush=True)
 
     context = rclpy.Context()
     rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
@@ -85,7 +88,8 @@ def run_demo(args) -> int:
                 print(f'  t = {state.get("t", 0.0):6.2f} / {opts.duration:g} s simulated, '
                       f'{now - started:5.1f} s wall', flush=True)
             if now - started > 60 + 20 * opts.duration:
-                print('fo-control demo: the suite did not finish in time; stopping it', file=sys.stderr)
+                print('fo-control demo: the suite did not finish in time; stopping it',
+                      file=sys.stderr)
                 break
     except KeyboardInterrupt:
         print('fo-control demo: interrupted; stopping the suite', file=sys.stderr)
@@ -100,7 +104,8 @@ def run_demo(args) -> int:
         rclpy.try_shutdown(context=context)
     wall = time.monotonic() - started
     if ended is None or ended != ('attitude_plant', 0):
-        print(f'fo-control demo: the suite ended early: {ended} (exit codes {codes}); logs in {logs}', file=sys.stderr)
+        print(f'fo-control demo: the suite ended early: {ended} (exit codes {codes}); '
+              f'logs in {logs}', file=sys.stderr)
         return 1
     print(f'suite finished: {opts.duration:g} s simulated in {wall:.1f} s wall; exit codes '
           + ', '.join(f'{n}={c}' for n, c in codes.items()), flush=True)
@@ -124,7 +129,9 @@ def _analyse(opts, bag, out, logs, compare=True) -> int:
         scenario = load_scenario(opts.scenario).with_duration(opts.duration)
         if abs(scenario.dt - 1.0 / opts.rate) > 1e-12:
             scenario = scenario.with_dt(1.0 / opts.rate)
-        offline = run(scenario, make_controller(opts.algorithm, None, scenario.dt, vehicle=scenario.vehicle), name=f'offline ({opts.algorithm})')
+        offline = run(scenario,
+                      make_controller(opts.algorithm, None, scenario.dt, vehicle=scenario.vehicle),
+                      name=f'offline ({opts.algorithm})')
         rows[offline.name] = compute_metrics(offline, t_from=t_from)
         runs[offline.name] = offline
     print(f'\nmetrics from the bag ({len(result.t)} steps, t >= {t_from:g} s):')
@@ -133,14 +140,17 @@ def _analyse(opts, bag, out, logs, compare=True) -> int:
     if compare:
         diff = np.abs(rows[name]['rms'] - rows[offline.name]['rms'])
         print(f'|RMS(ROS) - RMS(offline)| per axis: {", ".join(f"{d:.2e}" for d in diff)} rad'
-              + (' (lockstep reproduces the offline step order)' if opts.mode == 'lockstep' else ''))
-    plots = plot_runs(runs, os.path.join(out, 'plots'), title=f'{opts.scenario}: {opts.algorithm} over ROS 2')
+              + (' (lockstep reproduces the offline step order)' if opts.mode == 'lockstep'
+                 else ''))
+    plots = plot_runs(runs, os.path.join(out, 'plots'),
+                      title=f'{opts.scenario}: {opts.algorithm} over ROS 2')
     with open(os.path.join(out, 'metrics.txt'), 'w') as f:
         f.write(table + '\n')
     with open(os.path.join(out, 'metrics.json'), 'w') as f:
         json.dump({k: _jsonable(v) for k, v in rows.items()}, f, indent=2)
     print(f'\nbag:      {bag}   (ros2 bag info / Foxglove / rosbags; fo-control analyze {bag})')
-    print(f'plots:    {os.path.join(out, "plots")}  ({len(plots)} PNG: ' + ', '.join(os.path.basename(p) for p in plots) + ')')
+    print(f'plots:    {os.path.join(out, "plots")}  ({len(plots)} PNG: '
+          + ', '.join(os.path.basename(p) for p in plots) + ')')
     print(f'metrics:  {os.path.join(out, "metrics.txt")}, {os.path.join(out, "metrics.json")}')
     print(f'node logs: {logs}')
     return 0

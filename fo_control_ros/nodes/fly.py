@@ -48,17 +48,22 @@ def fly_ros(scenario, algorithm='asc', mode='torque', rate=1000.0, duration=None
     # a delay). The bridge's stale-output guard waits as long; the vehicle leaves lockstep at
     # once when the flight leaves OFFBOARD.
     wait_s = 30.0
-    vehicle = SitlVehicle(plant, VehicleConfig(remotes=[('127.0.0.1', port)], lockstep=True, lockstep_timeout=wait_s))
+    vehicle = SitlVehicle(plant,
+                          VehicleConfig(remotes=[('127.0.0.1', port)], lockstep=True,
+                                        lockstep_timeout=wait_s))
     bridge = {'connection': f'udpin:127.0.0.1:{port}', 'mode': 'lockstep', 'use_sim_time': False,
-              'output_mode': mode, 'stream_rate_attitude': float(rate), 'setpoint_rate': float(rate),
+              'output_mode': mode, 'stream_rate_attitude': float(rate),
+              'setpoint_rate': float(rate),
               'vehicle': scenario.vehicle.name, 'output_timeout': wait_s}
-    opts = SuiteOptions(mode='lockstep', rate=rate, scenario=scenario.path or scenario.name, algorithm=algorithm,
+    opts = SuiteOptions(mode='lockstep', rate=rate, scenario=scenario.path or scenario.name,
+                        algorithm=algorithm,
                         duration=duration, record=bag_dir, params_files=list(params_files),
                         overrides={'mavlink_bridge': bridge},
                         nodes=('mavlink_bridge', 'reference_model', 'controller'))
     suite = Suite(opts, log_dir=log_dir, quiet=log_dir is None)
     vehicle.start()
-    ctx = rclpy.Context()            # our own context: callers (tests, hosts) may have rclpy running
+    # our own context: callers (tests, hosts) may have rclpy running
+    ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node('fo_fly_sitl', context=ctx)
     executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
@@ -73,10 +78,12 @@ def fly_ros(scenario, algorithm='asc', mode='torque', rate=1000.0, duration=None
         log(f'started {", ".join(f"{n} (pid {p.pid})" for n, p in suite.procs.items())}')
 
         def link_up():
-            return states and any(kv.key == 'link_up' and kv.value == '1' for kv in states[-1].status[0].values)
+            return states and any(
+                kv.key == 'link_up' and kv.value == '1' for kv in states[-1].status[0].values)
 
         def ready():
-            # controller + reference + recorder subscribe to the attitude; the controller publishes torque
+            # controller + reference + recorder subscribe to the attitude; the controller publishes
+            # torque
             return (link_up() and node.count_subscribers(topics.ATTITUDE.name) >= 3 and
                     node.count_publishers(topics.TORQUE.name) >= 1 and
                     node.count_publishers(topics.REFERENCE.name) >= 1)
@@ -88,7 +95,8 @@ def fly_ros(scenario, algorithm='asc', mode='torque', rate=1000.0, duration=None
             if ended:
                 raise RuntimeError(f'node {ended[0]} exited with code {ended[1]} during start-up')
         if not ready():
-            raise RuntimeError(f'suite not ready after {startup_timeout:g} s (link up: {bool(link_up())})')
+            raise RuntimeError(f'suite not ready after {startup_timeout:g} s (link up: '
+                               f'{bool(link_up())})')
         time.sleep(1.0)    # let DDS finish matching the lockstep (reliable) endpoints
         log(_call(node, executor, arm, True, 30))
         log(_call(node, executor, offboard, True, 60))
@@ -98,8 +106,10 @@ def fly_ros(scenario, algorithm='asc', mode='torque', rate=1000.0, duration=None
             executor.spin_once(timeout_sec=0.1)
             ended = suite.poll()
             if ended:
-                raise RuntimeError(f'node {ended[0]} exited with code {ended[1]} during the flight')
-        log(f'flew {vehicle.t - t0:.2f} s of vehicle time; lockstep timeouts {vehicle.counters["lockstep_timeouts"]}')
+                raise RuntimeError(
+                    f'node {ended[0]} exited with code {ended[1]} during the flight')
+        log(f'flew {vehicle.t - t0:.2f} s of vehicle time; lockstep timeouts '
+            f'{vehicle.counters["lockstep_timeouts"]}')
         log(_call(node, executor, offboard, False, 30))
         log(_call(node, executor, land, None, 60))      # hold, LAND, disarm on the ground
     finally:

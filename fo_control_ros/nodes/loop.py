@@ -46,21 +46,24 @@ class WaitSetLoop:
         if layout == self._layout:
             return
         self._layout = layout
-        self.subs = [(s.handle, s.msg_type, s.raw, s.callback, s._callback_type is WITH_INFO) for s in subs]
+        self.subs = [(s.handle, s.msg_type, s.raw, s.callback,
+                      s._callback_type is WITH_INFO) for s in subs]
         self.timer_handles = [t.handle for t in timers]
         self.service_handles = [s.handle for s in services]
-        self.ws = _rclpy.WaitSet(len(subs), 0, len(timers), 0, len(services), 0, self.context.handle)
+        self.ws = _rclpy.WaitSet(len(subs), 0, len(timers), 0, len(services), 0,
+                                 self.context.handle)
 
     def every(self, period: float, fn):
-        """Call fn() every `period` s (monotonic) from the loop; returns the entry (its period may change)."""
+        """Call fn() every `period` s (monotonic) from the loop; returns the entry (its period may
+        change)."""
         entry = [time.monotonic() + period, period, fn]
         self._periodic.append(entry)
         return entry
 
     # -- one turn
     def spin_once(self, timeout: float) -> int:
-        """Wait up to `timeout` s (bounded by max_wait and by own periodic calls) for work; handle all
-        of it. Returns the number of messages taken."""
+        """Wait up to `timeout` s (bounded by max_wait and by own periodic calls) for work; handle
+        all of it. Returns the number of messages taken."""
         self._rebuild()
         now = time.monotonic()
         for entry in self._periodic:
@@ -137,9 +140,9 @@ class WaitSetLoop:
 
 def wait_matched(node, publisher, topic: str, timeout: float = 5.0, settle: float = 0.2,
                  minimum: int = 1) -> bool:
-    """Wait (without taking anything) until `publisher` is matched with every subscription of `topic`
-    the graph shows, and with at least `minimum` (1 if 0), and has stayed so for `settle` s. False
-    on timeout."""
+    """Wait (without taking anything) until `publisher` is matched with every subscription of
+    `topic` the graph shows, and with at least `minimum` (1 if 0), and has stayed so for `settle`
+    s. False on timeout."""
     deadline = time.monotonic() + timeout
     since = None
     while time.monotonic() < deadline and rclpy.ok(context=node.context):
@@ -156,7 +159,8 @@ def wait_matched(node, publisher, topic: str, timeout: float = 5.0, settle: floa
 
 def wait_acked(publishers, timeout: float = 5.0) -> bool:
     """Wait until every reliable subscriber (a lagging recorder too) acknowledged everything these
-    publishers sent, so a node that ends after its last message loses nothing of it. False on timeout."""
+    publishers sent, so a node that ends after its last message loses nothing of it. False on
+    timeout."""
     from rclpy.duration import Duration
     deadline = time.monotonic() + timeout
     ok = True
@@ -164,7 +168,8 @@ def wait_acked(publishers, timeout: float = 5.0) -> bool:
         if pub is None:
             continue
         try:
-            ok = pub.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic()))) and ok
+            ok = pub.wait_for_all_acked(
+                Duration(seconds=max(0.0, deadline - time.monotonic()))) and ok
         except Exception:  # context already down (stopped by a signal)
             return False
     return ok

@@ -10,12 +10,12 @@ Subscribes /fo/torque_cmd (Vector3Stamped): the controller output, forwarded as 
            the reference model restart there (t = 0).
 Services   ~/arm (std_srvs/SetBool: true arm, false disarm), ~/offboard (SetBool: true pre-streams
            neutral setpoints for `prestream_time` s of vehicle time if not yet streaming, requests
-           OFFBOARD / GUIDED_NOGPS, then forwards the controller; false leaves it), ~/request_streams
-           (Trigger), ~/land (Trigger: hold, LAND, disarm once the vehicle reports itself on the
-           ground). Each sends COMMAND_LONG with resend and timeout and reports the ACK; a mode is
-           reported only once the autopilot's HEARTBEAT shows it. The services run in their own
-           callback group on a multi-threaded executor: while one waits for an ACK, attitude and
-           torque messages keep flowing.
+           OFFBOARD / GUIDED_NOGPS, then forwards the controller; false leaves it),
+           ~/request_streams (Trigger), ~/land (Trigger: hold, LAND, disarm once the vehicle
+           reports itself on the ground). Each sends COMMAND_LONG with resend and timeout and
+           reports the ACK; a mode is reported only once the autopilot's HEARTBEAT shows it. The
+           services run in their own callback group on a multi-threaded executor: while one waits
+           for an ACK, attitude and torque messages keep flowing.
 A controller that goes silent for `output_timeout` gets a neutral setpoint at once (zero torque,
 or zero body rates streamed = hold) and /diagnostics says WARN with the reason. While the vehicle
 is disarmed, on the ground or out of the attitude mode, outputs are replaced by neutral ones.
@@ -50,36 +50,58 @@ def _text(v) -> str:
 
 
 PARAMS = (
-    ParamSpec('connection', 'udpin:127.0.0.1:14540', 'mavutil connection string (udpin:, udpout:, tcp:, tcpin:, serial)',
+    ParamSpec('connection', 'udpin:127.0.0.1:14540',
+              'mavutil connection string (udpin:, udpout:, tcp:, tcpin:, serial)',
               runtime=False),
-    ParamSpec('target_system', 1, 'autopilot system id (frames from others are ignored and counted)', 1, 255, runtime=False),
+    ParamSpec('target_system', 1,
+              'autopilot system id (frames from others are ignored and counted)', 1, 255,
+              runtime=False),
     ParamSpec('target_component', 1, 'autopilot component id', 0, 255, runtime=False),
     ParamSpec('source_system', 1, 'our system id', 1, 255, runtime=False),
-    ParamSpec('source_component', 191, 'our component id (191: onboard computer)', 0, 255, runtime=False),
-    ParamSpec('flavour', 'px4', 'autopilot flavour', choices=link.FLAVOURS, runtime=False),
-    ParamSpec('output_mode', 'torque', "'torque' (SET_ACTUATOR_CONTROL_TARGET) or 'body_rate' (SET_ATTITUDE_TARGET)",
-              choices=OUTPUT_MODES, runtime=False),
-    ParamSpec('setpoint_rate', 250.0, 'neutral pre-stream rate fallback (Hz)', 1.0, 2000.0, runtime=False),
-    ParamSpec('stream_rate_attitude', 250.0, 'requested ATTITUDE rate (Hz, 0 disables)', 0.0, 2000.0, runtime=False),
-    ParamSpec('stream_rate_attitude_quaternion', 50.0, 'requested ATTITUDE_QUATERNION rate (Hz)', 0.0, 2000.0, runtime=False),
-    ParamSpec('stream_rate_highres_imu', 50.0, 'requested HIGHRES_IMU rate (Hz)', 0.0, 2000.0, runtime=False),
-    ParamSpec('stream_rate_sys_status', 5.0, 'requested SYS_STATUS rate (Hz)', 0.0, 2000.0, runtime=False),
-    ParamSpec('request_streams_on_connect', True, 'send MAV_CMD_SET_MESSAGE_INTERVAL once the autopilot is seen',
+    ParamSpec('source_component', 191, 'our component id (191: onboard computer)', 0, 255,
               runtime=False),
-    ParamSpec('vehicle', 'iris', 'vehicle (sim/vehicles) whose torque limit normalises torque-mode controls', runtime=False),
-    ParamSpec('max_body_rate', [3.8, 3.8, 3.5], 'body_rate mode setpoint clip (rad/s)', 1e-3, 100.0, runtime=False),
-    ParamSpec('thrust', 0.5, 'normalised thrust sent with every setpoint', 0.0, 1.0, runtime=False),
-    ParamSpec('heartbeat_timeout', 3.0, 'autopilot heartbeat silence -> link down (s)', 0.1, 60.0, runtime=False),
-    ParamSpec('output_timeout', 0.1, 'controller output silence -> stop streaming (s)', 0.001, 60.0, runtime=False),
+    ParamSpec('flavour', 'px4', 'autopilot flavour', choices=link.FLAVOURS, runtime=False),
+    ParamSpec('output_mode', 'torque',
+              "'torque' (SET_ACTUATOR_CONTROL_TARGET) or 'body_rate' (SET_ATTITUDE_TARGET)",
+              choices=OUTPUT_MODES, runtime=False),
+    ParamSpec('setpoint_rate', 250.0, 'neutral pre-stream rate fallback (Hz)', 1.0, 2000.0,
+              runtime=False),
+    ParamSpec('stream_rate_attitude', 250.0, 'requested ATTITUDE rate (Hz, 0 disables)', 0.0,
+              2000.0, runtime=False),
+    ParamSpec('stream_rate_attitude_quaternion', 50.0, 'requested ATTITUDE_QUATERNION rate (Hz)',
+              0.0, 2000.0, runtime=False),
+    ParamSpec('stream_rate_highres_imu', 50.0, 'requested HIGHRES_IMU rate (Hz)', 0.0, 2000.0,
+              runtime=False),
+    ParamSpec('stream_rate_sys_status', 5.0, 'requested SYS_STATUS rate (Hz)', 0.0, 2000.0,
+              runtime=False),
+    ParamSpec('request_streams_on_connect', True,
+              'send MAV_CMD_SET_MESSAGE_INTERVAL once the autopilot is seen',
+              runtime=False),
+    ParamSpec('vehicle', 'iris',
+              'vehicle (sim/vehicles) whose torque limit normalises torque-mode controls',
+              runtime=False),
+    ParamSpec('max_body_rate', [3.8, 3.8, 3.5], 'body_rate mode setpoint clip (rad/s)', 1e-3,
+              100.0, runtime=False),
+    ParamSpec('thrust', 0.5, 'normalised thrust sent with every setpoint', 0.0, 1.0,
+              runtime=False),
+    ParamSpec('heartbeat_timeout', 3.0, 'autopilot heartbeat silence -> link down (s)', 0.1, 60.0,
+              runtime=False),
+    ParamSpec('output_timeout', 0.1, 'controller output silence -> stop streaming (s)', 0.001,
+              60.0, runtime=False),
     ParamSpec('command_timeout', 0.5, 'COMMAND_ACK wait per try (s)', 0.01, 10.0, runtime=False),
     ParamSpec('command_retries', 3, 'resends of an unacknowledged command', 0, 20, runtime=False),
-    ParamSpec('prestream_time', 1.2, 'neutral setpoints before OFFBOARD is requested (s of vehicle time)', 0.0, 10.0,
+    ParamSpec('prestream_time', 1.2,
+              'neutral setpoints before OFFBOARD is requested (s of vehicle time)', 0.0, 10.0,
               runtime=False),
-    ParamSpec('signing_key_file', '', 'MAVLink 2 signing key file (empty: no signing)', runtime=False),
-    ParamSpec('mode', 'wall', "wall: topics stamped with the ROS clock; lockstep: stamped with flight time "
-              "k dt (vehicle clock, 0 at the offboard switch) and published from then on, reliable QoS, for the "
-              "lockstep controller/reference nodes and a lockstep SITL vehicle", choices=common.MODES, runtime=False),
-    ParamSpec('rt_priority', 0, 'SCHED_FIFO priority of the MAVLink reader thread (0: normal; needs CAP_SYS_NICE)',
+    ParamSpec('signing_key_file', '', 'MAVLink 2 signing key file (empty: no signing)',
+              runtime=False),
+    ParamSpec('mode', 'wall',
+              "wall: topics stamped with the ROS clock; lockstep: stamped with flight time "
+              "k dt (vehicle clock, 0 at the offboard switch) and published from then on, "
+              "reliable QoS, for the lockstep controller/reference nodes and a lockstep SITL "
+              "vehicle", choices=common.MODES, runtime=False),
+    ParamSpec('rt_priority', 0,
+              'SCHED_FIFO priority of the MAVLink reader thread (0: normal; needs CAP_SYS_NICE)',
               0, 99, runtime=False),
 )
 
@@ -93,15 +115,20 @@ class MavlinkBridge(Node):
         from fo_control_ros.models.vehicle import load_vehicle
         vehicle = load_vehicle(p['vehicle'])
         self.cfg = BridgeConfig(
-            connection=p['connection'], target_system=p['target_system'], target_component=p['target_component'],
-            source_system=p['source_system'], source_component=p['source_component'], flavour=p['flavour'],
+            connection=p['connection'], target_system=p['target_system'],
+            target_component=p['target_component'],
+            source_system=p['source_system'], source_component=p['source_component'],
+            flavour=p['flavour'],
             output_mode=p['output_mode'], setpoint_rate=p['setpoint_rate'],
             stream_rates={'ATTITUDE': p['stream_rate_attitude'],
                           'ATTITUDE_QUATERNION': p['stream_rate_attitude_quaternion'],
-                          'HIGHRES_IMU': p['stream_rate_highres_imu'], 'SYS_STATUS': p['stream_rate_sys_status']},
-            torque_limit=tuple(vehicle.torque_limit), max_body_rate=tuple(p['max_body_rate']), thrust=p['thrust'],
+                          'HIGHRES_IMU': p['stream_rate_highres_imu'],
+                          'SYS_STATUS': p['stream_rate_sys_status']},
+            torque_limit=tuple(vehicle.torque_limit), max_body_rate=tuple(p['max_body_rate']),
+            thrust=p['thrust'],
             heartbeat_timeout=p['heartbeat_timeout'], output_timeout=p['output_timeout'],
-            command_timeout=p['command_timeout'], command_retries=p['command_retries'], signing_key=key,
+            command_timeout=p['command_timeout'], command_retries=p['command_retries'],
+            signing_key=key,
             rt_priority=p['rt_priority'], keep_rate=p['mode'] == 'wall')
         self.prestream_time = p['prestream_time']
         self.mode = p['mode']
@@ -113,18 +140,21 @@ class MavlinkBridge(Node):
         self.pub_att = self.create_publisher(Vector3Stamped, common.TOPIC_ATTITUDE, qos)
         self.pub_imu = self.create_publisher(Imu, common.TOPIC_IMU, qos)
         self.pub_state = self.create_publisher(DiagnosticArray, TOPIC_VEHICLE_STATE, STATE_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, common.TOPIC_DIAGNOSTICS, common.RELIABLE_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, common.TOPIC_DIAGNOSTICS,
+                                              common.RELIABLE_QOS)
         self.rejected_torque = 0
         self.create_subscription(Vector3Stamped, common.TOPIC_TORQUE, self._on_torque, qos)
         from std_msgs.msg import Header
         self.pub_reset = self.create_publisher(Header, common.TOPIC_RESET, common.RELIABLE_QOS)
         self.resets_sent = 0
-        srv = MutuallyExclusiveCallbackGroup()     # one command at a time, apart from the data path
+        # one command at a time, apart from the data path
+        srv = MutuallyExclusiveCallbackGroup()
         self.create_service(SetBool, '~/arm', self._srv_arm, callback_group=srv)
         self.create_service(SetBool, '~/offboard', self._srv_offboard, callback_group=srv)
         self.create_service(Trigger, '~/request_streams', self._srv_streams, callback_group=srv)
         self.create_service(Trigger, '~/land', self._srv_land, callback_group=srv)
-        self.core = BridgeCore(self.cfg, on_attitude=self._on_attitude, on_state=self._publish_state)
+        self.core = BridgeCore(self.cfg, on_attitude=self._on_attitude,
+                               on_state=self._publish_state)
         self._streams_requested = not p['request_streams_on_connect']
         self.create_timer(1.0, self._tick)
         self.core.start()
@@ -152,17 +182,20 @@ class MavlinkBridge(Node):
         st.name = 'mavlink_bridge: vehicle'
         st.hardware_id = f'mavlink {state["target"]}'
         if not state['link_up']:
-            st.level, st.message = bytes([common.LEVEL_ERROR]), f'link down: {state["link_reason"]}'
+            st.level, st.message = bytes([common.LEVEL_ERROR]), \
+                f'link down: {state["link_reason"]}'
         elif state['output_state'] == 'stale':
             st.level = bytes([common.LEVEL_WARN])
             st.message = f'controller output stale: {self.core.stale_reason}'
         elif state['source'] == 'controller' and not state['engaged']:
             st.level = bytes([common.LEVEL_OK])
-            st.message = (f'{state["mode"]}, {"armed" if state["armed"] else "disarmed"}, landed state '
-                          f'{state["landed_state"]}: outputs held neutral (not in the attitude loop)')
+            st.message = (f'{state["mode"]}, {"armed" if state["armed"] else "disarmed"}, landed '
+                          f'state {state["landed_state"]}: outputs held neutral (not in the '
+                          'attitude loop)')
         else:
             st.level = bytes([common.LEVEL_OK])
-            st.message = f'{state["mode"]}, {"armed" if state["armed"] else "disarmed"}, {state["output_state"]}'
+            st.message = (f'{state["mode"]}, {"armed" if state["armed"] else "disarmed"}, '
+                          f'{state["output_state"]}')
         vals = dict(state)
         vals['rejected_torque_cmd'] = self.rejected_torque
         vals['resets_sent'] = getattr(self, 'resets_sent', 0)
@@ -193,7 +226,8 @@ class MavlinkBridge(Node):
             if self.t0_ms is None:
                 return
             # Answer the sample the command was computed for (its stamp), as the vehicle expects.
-            self.core.send_output(u, self.t0_ms + common.stamp_to_ns(msg.header.stamp) // 1_000_000)
+            self.core.send_output(u,
+                                  self.t0_ms + common.stamp_to_ns(msg.header.stamp) // 1_000_000)
         else:
             self.core.send_output(u)
 
@@ -237,7 +271,8 @@ class MavlinkBridge(Node):
                         time.sleep(0.005)
                 core.set_offboard(True)
                 if not core.wait_mode(lambda b: b.offboard, 3.0):
-                    raise CommandFailed(f'offboard accepted but the heartbeat still shows {core.mode}')
+                    raise CommandFailed('offboard accepted but the heartbeat still shows '
+                                        f'{core.mode}')
                 if self.mode == 'wall':
                     self._reset_loop('offboard')
                 core.start_streaming('controller')
@@ -248,7 +283,8 @@ class MavlinkBridge(Node):
                 self._flight = False
                 core.start_streaming('neutral')
                 if not core.wait_mode(lambda b: not b.offboard, 3.0):
-                    raise CommandFailed(f'leave offboard accepted but the heartbeat still shows {core.mode}')
+                    raise CommandFailed('leave offboard accepted but the heartbeat still shows '
+                                        f'{core.mode}')
                 response.message = f'left offboard ({core.mode})'
             response.success = True
         except CommandFailed as exc:

@@ -20,8 +20,8 @@ from fo_control_ros.topics import CONTROLLER, find_status, status_values
 
 def monitor_qos(mode: str) -> QoSProfile:
     # Reliable subscribers to reliable lockstep streams get every step; best effort matches both.
-    # The depth holds a whole test flight (10 s at 1 kHz): a monitor thread starved for seconds on a
-    # busy machine must not lose what queued meanwhile.
+    # The depth holds a whole test flight (10 s at 1 kHz): a monitor thread starved for seconds on
+    # a busy machine must not lose what queued meanwhile.
     rel = ReliabilityPolicy.RELIABLE if mode == 'lockstep' else ReliabilityPolicy.BEST_EFFORT
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20000, reliability=rel,
                       durability=DurabilityPolicy.VOLATILE)
@@ -122,7 +122,9 @@ class Monitor:
     def tracking(self):
         """(t (s), y (N,3), y_m (N,3)) over the stamps that have both attitude and reference."""
         with self.lock:
-            stamps = sorted(s for s in self.attitude if s in self.reference and self.reference[s][0] is not None)
+            stamps = sorted(
+                s for s in self.attitude
+                if s in self.reference and self.reference[s][0] is not None)
             y = np.array([self.attitude[s] for s in stamps]).reshape(-1, 3)
             y_m = np.array([self.reference[s][0][:3] for s in stamps]).reshape(-1, 3)
         t = np.array(stamps, dtype=float) * 1e-9
@@ -130,9 +132,9 @@ class Monitor:
 
 
     def to_result(self, name='ros', scenario='', t0_ns=None):
-        """A simulation.runner.RunResult of the steps seen completely (attitude, imu, reference, torque),
-        so the offline metrics and plots apply. Controller diagnostics (published every N steps) are
-        held between their samples."""
+        """A simulation.runner.RunResult of the steps seen completely (attitude, imu, reference,
+        torque), so the offline metrics and plots apply. Controller diagnostics (published every N
+        steps) are held between their samples."""
         from fo_control_ros.models.kinematics import euler_rates
         from fo_control_ros.result import RunResult
         with self.lock:
@@ -141,8 +143,8 @@ class Monitor:
             y = np.array([self.attitude[s] for s in stamps]).reshape(-1, 3)
             w = np.array([self.imu[s] for s in stamps]).reshape(-1, 3)
             x_m = np.array([self.reference[s][0] for s in stamps]).reshape(-1, 6)
-            u_m = np.array([self.reference[s][1] if self.reference[s][1] is not None else np.full(3, np.nan)
-                            for s in stamps]).reshape(-1, 3)
+            u_m = np.array([self.reference[s][1] if self.reference[s][1] is not None
+                            else np.full(3, np.nan) for s in stamps]).reshape(-1, 3)
             u = np.array([self.torque_by_stamp[s] for s in stamps]).reshape(-1, 3)
             diags = sorted((d[4], d[3]) for d in self.diagnostics)
         st = np.array(stamps, dtype=np.int64)
@@ -151,10 +153,12 @@ class Monitor:
         hist = {}
         keys = sorted({k for _, d in diags for k in d})
         dstamps = np.array([s for s, _ in diags], dtype=np.int64)
-        pos = np.searchsorted(dstamps, st, side='right') - 1   # last diagnostics at or before each step
+        # last diagnostics at or before each step
+        pos = np.searchsorted(dstamps, st, side='right') - 1
         for key in keys:
             vals = np.array([d.get(key, np.nan) for _, d in diags] + [np.nan])
             hist[key] = vals[np.where(pos >= 0, pos, len(diags))]
-        return RunResult(t=t, angles=y, y_rate=euler_rates(y, w) if len(y) else y, x_m=x_m, u_m=u_m, u=u,
+        return RunResult(t=t, angles=y, y_rate=euler_rates(y, w) if len(y) else y, x_m=x_m,
+                         u_m=u_m, u=u,
                          diagnostics=hist, name=name, scenario=scenario)
 

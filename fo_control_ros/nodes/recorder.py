@@ -5,8 +5,8 @@ message info gives the source timestamp (-> publish_time) and the receive timest
 Topics: an explicit list (parameter `topics`) or every topic matching `regex` (default the
 vehicle's fo/* topics in the node's namespace and /diagnostics),
 discovered over the ROS graph and re-checked every `discovery_period` s (steady clock). The
-publishers' offered QoS (get_publishers_info_by_topic, taken at the topic's first message) goes into
-the bag's offered_qos_profiles; the subscription asks for what those offers can all satisfy
+publishers' offered QoS (get_publishers_info_by_topic, taken at the topic's first message) goes
+into the bag's offered_qos_profiles; the subscription asks for what those offers can all satisfy
 (rosbag2's adapt_request_to_offers), or, for a topic seen only through its subscribers so far, for
 what those subscribers ask (any publisher they match, it matches too). SIGINT/SIGTERM finalise
 the bag (summary, metadata.yaml); after SIGKILL at most the open chunk is lost. A chunk closes on
@@ -40,19 +40,25 @@ from fo_control_ros.nodes.loop import WaitSetLoop
 from fo_control_ros.topics import record_regex
 
 PARAMS = (
-    ParamSpec('output', '', 'bag directory to create (default ./fo_bag_<UTC time>)', runtime=False),
-    ParamSpec('regex', '', "record every topic matching this regular expression (when topics is empty); "
+    ParamSpec('output', '', 'bag directory to create (default ./fo_bag_<UTC time>)',
+              runtime=False),
+    ParamSpec('regex', '',
+              "record every topic matching this regular expression (when topics is empty); "
               "'' = this vehicle's: ^<namespace>/fo/ and /diagnostics", runtime=False),
-    ParamSpec('chunk_size', DEFAULT_CHUNK_SIZE, 'MCAP chunk size in bytes (a SIGKILL loses at most one chunk)',
+    ParamSpec('chunk_size', DEFAULT_CHUNK_SIZE,
+              'MCAP chunk size in bytes (a SIGKILL loses at most one chunk)',
               lo=1024, hi=64 * 1024 * 1024, runtime=False),
-    ParamSpec('compression', 'zstd', 'chunk compression', choices=tuple(sorted(COMPRESSION)), runtime=False),
+    ParamSpec('compression', 'zstd', 'chunk compression', choices=tuple(sorted(COMPRESSION)),
+              runtime=False),
     ParamSpec('chunk_interval', 1.0, 'close the open chunk when it is older than this (s)',
               lo=0.01, hi=60.0, runtime=False),
     ParamSpec('discovery_period', 0.2, 'how often the ROS graph is checked for new topics (s)',
               lo=0.05, hi=60.0, runtime=False),
-    ParamSpec('batch_period', 0.005, 'pause after taking messages so the next wake-up takes a batch (s); '
+    ParamSpec('batch_period', 0.005,
+              'pause after taking messages so the next wake-up takes a batch (s); '
               'queue_depth must hold what arrives meanwhile', lo=0.0, hi=0.1, runtime=False),
-    ParamSpec('queue_depth', 10000, 'subscription history depth (messages buffered while the recorder is busy)',
+    ParamSpec('queue_depth', 10000,
+              'subscription history depth (messages buffered while the recorder is busy)',
               lo=1, hi=1_000_000, runtime=False),
 )
 
@@ -84,17 +90,20 @@ def qos_to_dict(q):
 def request_qos(offers, depth):
     """What a subscription may ask so every offer matches (rosbag2 adapt_request_to_offers)."""
     reliable = bool(offers) and all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
-    latched = bool(offers) and all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
+    latched = bool(offers) and all(
+        o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+                      reliability=ReliabilityPolicy.RELIABLE if reliable
+                      else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                      else DurabilityPolicy.VOLATILE)
 
 
 class Recorder(Node):
     def __init__(self):
         super().__init__('recorder')
-        # From here on SIGTERM only asks the loop to stop, so it can never interrupt the set-up or a
-        # write and leave the bag unfinalised (see run()).
+        # From here on SIGTERM only asks the loop to stop, so it can never interrupt the set-up or
+        # a write and leave the bag unfinalised (see run()).
         self._stop = False
         signal.signal(signal.SIGTERM, self._on_signal)
         self.params = ParameterSet(self, PARAMS)
@@ -110,23 +119,26 @@ class Recorder(Node):
         try:
             self.regex = re.compile(v['regex'] or record_regex(self.get_namespace()))
         except re.error as exc:
-            raise ValueError(f"parameter 'regex' = {v['regex']!r} is not a regular expression: {exc}") from None
+            raise ValueError(
+                f"parameter 'regex' = {v['regex']!r} is not a regular expression: {exc}") from None
         out = v['output'] or os.path.join(
-            os.getcwd(), 'fo_bag_' + datetime.datetime.now(datetime.timezone.utc).strftime('%Y%m%d_%H%M%S'))
+            os.getcwd(),
+            'fo_bag_' + datetime.datetime.now(datetime.timezone.utc).strftime('%Y%m%d_%H%M%S'))
         self.writer = BagWriter(out, chunk_size=v['chunk_size'], compression=v['compression'],
                                 chunk_interval=v['chunk_interval'], flush_on_write=False)
         self.depth = v['queue_depth']
         self.subs = {}
         self.received = 0
         self._own = f'{self.get_namespace().rstrip("/")}/{self.get_name()}'
-        # Steady-clock timers: with use_sim_time the node clock stands still until /clock runs, and the
-        # lockstep plant only starts once the recorder has subscribed.
+        # Steady-clock timers: with use_sim_time the node clock stands still until /clock runs, and
+        # the lockstep plant only starts once the recorder has subscribed.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._timers = [self.create_timer(v['discovery_period'], self.discover, clock=steady),
                         self.create_timer(min(0.05, v['chunk_interval']), self.writer.maybe_flush,
                                           clock=steady)]
         self.discover()
-        self.get_logger().info(summary_line('recorder', dict(v, topics=self.topics)) + f' -> {self.writer.dir}')
+        self.get_logger().info(
+            summary_line('recorder', dict(v, topics=self.topics)) + f' -> {self.writer.dir}')
 
     def wanted(self, topic):
         return topic in self.topics if self.topics else bool(self.regex.search(topic))
@@ -139,11 +151,12 @@ class Recorder(Node):
             if offers:
                 qos = request_qos(offers, self.depth)
             else:
-                # Known only from its subscribers (e.g. the plant listening for /fo/torque_cmd before
-                # the controller is up): any publisher they accept, a subscription with their QoS
-                # accepts too, so subscribe now and miss nothing of the first steps.
+                # Known only from its subscribers (e.g. the plant listening for /fo/torque_cmd
+                # before the controller is up): any publisher they accept, a subscription with
+                # their QoS accepts too, so subscribe now and miss nothing of the first steps.
                 others = [i.qos_profile for i in self.get_subscriptions_info_by_topic(topic)
-                          if (i.node_name, i.node_namespace) != (self.get_name(), self.get_namespace())]
+                          if (i.node_name, i.node_namespace) != (self.get_name(),
+                                                                 self.get_namespace())]
                 if not others:
                     continue
                 qos = request_qos(others, self.depth)
@@ -151,15 +164,18 @@ class Recorder(Node):
             try:
                 cls = load_msg_class(type_name)
             except (ImportError, AttributeError, ValueError) as exc:
-                self.get_logger().warning(f'not recording {topic}: type {type_name} not importable ({exc})')
+                self.get_logger().warning(f'not recording {topic}: type {type_name} not '
+                                          f'importable ({exc})')
                 self.subs[topic] = None
                 continue
             self.subs[topic] = self.create_subscription(
                 cls, topic, self._callback(topic, type_name, cls), qos, raw=True)
-            self.get_logger().info(f'recording {topic} [{type_name}] ({len(offers)} publisher(s) so far)')
+            self.get_logger().info(
+                f'recording {topic} [{type_name}] ({len(offers)} publisher(s) so far)')
 
     def _register(self, topic, type_name):
-        """Add the topic to the bag at its first message, with the offers of its publishers then."""
+        """Add the topic to the bag at its first message, with the offers of its publishers
+        then."""
         offers = [qos_to_dict(i.qos_profile) for i in self.get_publishers_info_by_topic(topic)]
         self.writer.add_topic(topic, type_name, offers)
 
@@ -190,13 +206,14 @@ class Recorder(Node):
         return callback
 
     def run(self, executor):
-        # SIGTERM (and SIGINT, through rclpy's handler shutting the context down) end the loop between
-        # callbacks, never inside a write; close() then finalises the bag.
-        # One wait set over all recorded topics (nodes/loop.py); after a wake-up that found messages
-        # it pauses `batch_period`, so it wakes a few hundred times a second, not once per message,
-        # and takes what queued meanwhile in one go (queue_depth bounds what may queue).
+        # SIGTERM (and SIGINT, through rclpy's handler shutting the context down) end the loop
+        # between callbacks, never inside a write; close() then finalises the bag.
+        # One wait set over all recorded topics (nodes/loop.py); after a wake-up that found
+        # messages it pauses `batch_period`, so it wakes a few hundred times a second, not once per
+        # message, and takes what queued meanwhile in one go (queue_depth bounds what may queue).
         loop = WaitSetLoop(self, executor)
-        # discovery and chunk flushing from the loop itself (steady clock), not through the executor
+        # discovery and chunk flushing from the loop itself (steady clock), not through the
+        # executor
         for timer in self._timers:
             loop.every(timer.timer_period_ns * 1e-9, timer.callback)
             self.destroy_timer(timer)
@@ -216,7 +233,8 @@ class Recorder(Node):
     def close(self):
         self.writer.close()
         counts = ', '.join(f'{n}: {t["count"]}' for n, t in self.writer.topics.items())
-        print(f'recorder: wrote {self.writer.message_count} messages to {self.writer.dir} ({counts})',
+        print(f'recorder: wrote {self.writer.message_count} messages to {self.writer.dir} '
+              f'({counts})',
               file=sys.stderr, flush=True)
 
 

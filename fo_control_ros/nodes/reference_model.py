@@ -1,22 +1,23 @@
 """reference_model node: hosts models.reference.ReferenceModel, publishes /fo/reference.
 
-/fo/reference (sensor_msgs/JointState) carries, for ONE step k and stamped t_k: position = y_m(t_k),
-velocity = y_m_dot(t_k) (x_m channel-interleaved) and effort = u_m(t_k), the model input of that step.
-The controller therefore gets x_m and u_m of the same step from one message, as the offline runner
-uses them (u_m = setpoint(t_k), x_m = reference.x_m, then reference.step(u_m)).
+/fo/reference (sensor_msgs/JointState) carries, for ONE step k and stamped t_k: position =
+y_m(t_k), velocity = y_m_dot(t_k) (x_m channel-interleaved) and effort = u_m(t_k), the model input
+of that step. The controller therefore gets x_m and u_m of the same step from one message, as the
+offline runner uses them (u_m = setpoint(t_k), x_m = reference.x_m, then reference.step(u_m)).
 
-Input: `scenario` set -> u_m(t) = scenario.setpoint(t) and /fo/setpoint is published too (stamped t_k);
-`scenario` empty -> u_m = the latest /fo/setpoint received (held).
+Input: `scenario` set -> u_m(t) = scenario.setpoint(t) and /fo/setpoint is published too (stamped
+t_k); `scenario` empty -> u_m = the latest /fo/setpoint received (held).
 
-mode=wall: a timer at `rate` publishes x_m, u_m then steps the model (catching up late ticks, so model
-  time follows the wall clock); with wait_for_attitude it starts at the first /fo/attitude, so the
-  reference and the plant begin together as in the offline run.
-mode=lockstep: driven by the plant's steps, seen as /fo/attitude stamps (the plant publishes /clock only
-every few steps). On an attitude stamped t_k it makes sure the references of steps
+mode=wall: a timer at `rate` publishes x_m, u_m then steps the model (catching up late ticks, so
+  model time follows the wall clock); with wait_for_attitude it starts at the first /fo/attitude,
+  so the reference and the plant begin together as in the offline run.
+mode=lockstep: driven by the plant's steps, seen as /fo/attitude stamps (the plant publishes /clock
+only every few steps). On an attitude stamped t_k it makes sure the references of steps
 k..k+lead have been published (a scenario reference is open loop, so it may run `lead` steps ahead;
 that takes it off the critical path of the plant -> controller -> plant handshake). A step that
-does not advance (same attitude stamp again) means the plant is re-publishing a step nobody answered: then the cached window
-k..k+lead is published again, so a controller that joined late still gets step k.
+does not advance (same attitude stamp again) means the plant is re-publishing a step nobody
+answered: then the cached window k..k+lead is published again, so a controller that joined late
+still gets step k.
 """
 import collections
 import time
@@ -32,23 +33,30 @@ from fo_control_ros.nodes import cdr, common as c
 from fo_control_ros.nodes.loop import WaitSetLoop
 
 PARAMS = (
-    ParamSpec('scenario', 'thesis_tracking', "scenario whose setpoint(t) drives the model; '' = follow /fo/setpoint",
+    ParamSpec('scenario', 'thesis_tracking',
+              "scenario whose setpoint(t) drives the model; '' = follow /fo/setpoint",
               runtime=False),
     ParamSpec('mode', 'wall', 'timing: wall (timer at rate) or lockstep (follows the plant steps)',
               choices=c.MODES, runtime=False),
     ParamSpec('rate', 1000.0, 'step rate in Hz (model dt = 1/rate)', 100.0, 2000.0, runtime=False),
-    ParamSpec('alpha', 1.0, "reference-model order (1 = integer G_m; <1 fractional, used when scenario is '')",
+    ParamSpec('alpha', 1.0,
+              "reference-model order (1 = integer G_m; <1 fractional, used when scenario is '')",
               0.05, 1.0, runtime=False),
-    ParamSpec('wait_for_attitude', True, 'wall: start the model (t = 0) at the first /fo/attitude, i.e. when the '
+    ParamSpec('wait_for_attitude', True,
+              'wall: start the model (t = 0) at the first /fo/attitude, i.e. when the '
               'plant or vehicle starts, instead of at node start', runtime=False),
-    ParamSpec('wait_subscribers', 1, 'follow the plant only once /fo/reference has this many subscribers (the '
-              'controller): the plant, which waits for this node on /fo/attitude, then starts with the whole '
-              'loop connected', 0, 100, runtime=False),
-    ParamSpec('lead', 5, 'lockstep: steps the reference may run ahead of the plant (scenario mode)', 0, 100),
-    ParamSpec('realign', True, 'wall: follow the plant\'s start time (start_ns in the plant\'s /diagnostics status): when '
-              'the plant restarts, or this node joins a running plant, the model restarts at the plant\'s '
-              't = 0', runtime=False),
-    ParamSpec('limit_angle', 50.0, 'declared range |setpoint| (rad); beyond it rejected as out_of_range', 0.1, 1e4),
+    ParamSpec('wait_subscribers', 1,
+              'follow the plant only once /fo/reference has this many subscribers (the '
+              'controller): the plant, which waits for this node on /fo/attitude, then starts '
+              'with the whole loop connected', 0, 100, runtime=False),
+    ParamSpec('lead', 5,
+              'lockstep: steps the reference may run ahead of the plant (scenario mode)', 0, 100),
+    ParamSpec('realign', True,
+              'wall: follow the plant\'s start time (start_ns in the plant\'s /diagnostics '
+              'status): when the plant restarts, or this node joins a running plant, the model '
+              'restarts at the plant\'s t = 0', runtime=False),
+    ParamSpec('limit_angle', 50.0,
+              'declared range |setpoint| (rad); beyond it rejected as out_of_range', 0.1, 1e4),
 )
 TOPIC_PLANT_DIAGNOSTICS = c.TOPIC_DIAGNOSTICS   # the plant's status: 'attitude_plant'
 
@@ -66,35 +74,40 @@ class ReferenceModelNode(Node):
             self.scenario = load_scenario(p['scenario'])
             if abs(self.scenario.dt - self.dt) > 1e-12:
                 from fo_control_ros.nodes.attitude_plant import _replace_dt
-                self.scenario = (self.scenario.with_dt(self.dt) if hasattr(self.scenario, 'with_dt')
+                self.scenario = (self.scenario.with_dt(self.dt) if hasattr(self.scenario,
+                                                                           'with_dt')
                                  else _replace_dt(self.scenario, self.dt))
         self.model = self._build_model()
         qos = c.stream_qos(self.mode)
         self.pub_ref = self.create_publisher(c.JointState, c.TOPIC_REFERENCE, qos)
-        self.pub_sp = self.create_publisher(Vector3Stamped, c.TOPIC_SETPOINT, qos) if self.scenario else None
+        self.pub_sp = self.create_publisher(Vector3Stamped, c.TOPIC_SETPOINT, qos) \
+            if self.scenario else None
         if self.scenario is None:
             self.create_subscription(Vector3Stamped, c.TOPIC_SETPOINT, self._on_setpoint, qos)
         self.guard = c.InputGuard()
         self.plant_start_ns = None
         self.realigned = 0
         if self.mode == 'wall' and p['realign']:
-            self.create_subscription(DiagnosticArray, TOPIC_PLANT_DIAGNOSTICS, self._on_plant_diagnostics,
+            self.create_subscription(DiagnosticArray, TOPIC_PLANT_DIAGNOSTICS,
+                                     self._on_plant_diagnostics,
                                      c.RELIABLE_QOS)
         self.u_hold = np.zeros(3)
         if self.mode == 'wall':
             from std_msgs.msg import Header
             self.create_subscription(Header, c.TOPIC_RESET, self._on_reset, c.RELIABLE_QOS)
         self.j = 0                                    # step of self.model.x_m
-        self.window = collections.deque()             # lockstep: (k, ref msg, setpoint msg) published
+        # lockstep: (k, ref msg, setpoint msg) published
+        self.window = collections.deque()
         self.last_clock_k = -1
         self.qos = qos
         self.start = None
         self.waiting = self.mode == 'wall' and p['wait_for_attitude']
         # wall: _on_timer runs every dt from run()'s loop (an rclpy timer at 1 kHz would cost an
         # executor turn per tick)
-        # Subscribe to the plant only once the controller listens to us (discovery of each topic pair
-        # takes its own time): a plant waiting for its subscribers then starts a connected loop.
-        # A steady-clock timer: in lockstep (use_sim_time) no /clock comes before the plant starts.
+        # Subscribe to the plant only once the controller listens to us (discovery of each topic
+        # pair takes its own time): a plant waiting for its subscribers then starts a connected
+        # loop. A steady-clock timer: in lockstep (use_sim_time) no /clock comes before the plant
+        # starts.
         self._follow_timer = self.create_timer(0.05, self._follow_when_ready,
                                                clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(c.summary_line(self.get_name(), p) + f' dt={self.dt:g}s')
@@ -134,7 +147,8 @@ class ReferenceModelNode(Node):
         self.start = time.monotonic() - (now_ns - start) * 1e-9
         self.realigned += 1
         self.get_logger().warning(f'plant {"restarted" if known is not None else "running"} since '
-                                  f'{(now_ns - start) * 1e-9:.2f} s: reference restarted at its t = 0')
+                                  f'{(now_ns - start) * 1e-9:.2f} s: reference restarted at its t '
+                                  '= 0')
 
     def _on_reset(self, msg):
         # The loop restarts at the stamp (the MAVLink bridge at the offboard switch): the model
@@ -147,7 +161,8 @@ class ReferenceModelNode(Node):
         self.start = time.monotonic() - max(0, now_ns - start) * 1e-9
         self.waiting = False
         self.realigned += 1
-        self.get_logger().info(f'reset ({msg.frame_id or "requested"}): reference restarted at its t = 0')
+        self.get_logger().info(
+            f'reset ({msg.frame_id or "requested"}): reference restarted at its t = 0')
 
     def _on_setpoint(self, msg):
         u = self.guard.check('setpoint', c.vector3_array(msg), 3, self.params.value('limit_angle'))
@@ -184,7 +199,8 @@ class ReferenceModelNode(Node):
             self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_attitude, self.qos,
                                      raw=True)
         elif self.waiting:
-            self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_first_attitude, self.qos)
+            self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE,
+                                     self._on_first_attitude, self.qos)
 
     def _on_first_attitude(self, msg):
         self.waiting = False
@@ -192,8 +208,8 @@ class ReferenceModelNode(Node):
     def _on_timer(self):
         if self.waiting:
             return
-        # Keep model time = elapsed time: a late or skipped timer tick (loaded machine) is caught up
-        # with extra steps instead of slowing the reference down against the plant.
+        # Keep model time = elapsed time: a late or skipped timer tick (loaded machine) is caught
+        # up with extra steps instead of slowing the reference down against the plant.
         now = time.monotonic()
         if self.start is None:
             self.start = now
@@ -217,7 +233,8 @@ class ReferenceModelNode(Node):
         if repeat:
             for _, ref, sp in self.window:
                 self._publish(ref, sp)
-        while self.j < k:  # the plant moved on further than we published (a lost message): catch up
+        # the plant moved on further than we published (a lost message): catch up
+        while self.j < k:
             self._make(c.step_time_ns(self.j, self.dt))
         while self.j <= k + lead:
             kk = self.j

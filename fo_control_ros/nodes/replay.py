@@ -27,30 +27,37 @@ from fo_control_ros.bag import BagCorruptWarning, BagReader
 from fo_control_ros.bag import rosbag2_yaml
 from fo_control_ros.bag.playback import ClockSchedule, message_due
 from fo_control_ros.control.base import ParamSpec
-from fo_control_ros.nodes.common import CLOCK_QOS, ParameterSet, ns_to_stamp, run_node, summary_line
+from fo_control_ros.nodes.common import (CLOCK_QOS, ParameterSet, ns_to_stamp, run_node,
+                                         summary_line)
 from fo_control_ros.nodes.recorder import load_msg_class
 
 PARAMS = (
     ParamSpec('bag', '', 'bag directory or .mcap file to play', runtime=False),
     ParamSpec('rate', 1.0, 'playback speed factor', lo=0.01, hi=1000.0, runtime=False),
     ParamSpec('loop', False, 'play again from the start when the bag ends', runtime=False),
-    ParamSpec('start_offset', 0.0, 'skip the first seconds of the bag', lo=0.0, hi=1e9, runtime=False),
+    ParamSpec('start_offset', 0.0, 'skip the first seconds of the bag', lo=0.0, hi=1e9,
+              runtime=False),
     ParamSpec('clock', 0.0, 'publish /clock at this frequency in Hz (0: off)', lo=0.0, hi=10000.0,
               runtime=False),
     ParamSpec('queue_depth', 100, 'publisher history depth', lo=1, hi=1_000_000, runtime=False),
-    ParamSpec('qos_overrides', '', 'YAML file of per-topic QoS overrides (rosbag2 format)', runtime=False),
+    ParamSpec('qos_overrides', '', 'YAML file of per-topic QoS overrides (rosbag2 format)',
+              runtime=False),
     ParamSpec('wait_for_subscribers', 1, 'before playing, wait until every topic has this many '
               'subscribers (up to wait_timeout; 0: publish at once)', lo=0, hi=1000,
               runtime=False),
-    ParamSpec('wait_timeout', 10.0, 'longest wait for subscribers (s)', lo=0.0, hi=3600.0, runtime=False),
+    ParamSpec('wait_timeout', 10.0, 'longest wait for subscribers (s)', lo=0.0, hi=3600.0,
+              runtime=False),
 )
 _HISTORY = {'keep_last': HistoryPolicy.KEEP_LAST, 'keep_all': HistoryPolicy.KEEP_ALL,
             'system_default': HistoryPolicy.SYSTEM_DEFAULT}
-_RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE, 'best_effort': ReliabilityPolicy.BEST_EFFORT,
+_RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE,
+                'best_effort': ReliabilityPolicy.BEST_EFFORT,
                 'system_default': ReliabilityPolicy.SYSTEM_DEFAULT}
-_DURABILITY = {'volatile': DurabilityPolicy.VOLATILE, 'transient_local': DurabilityPolicy.TRANSIENT_LOCAL,
+_DURABILITY = {'volatile': DurabilityPolicy.VOLATILE,
+               'transient_local': DurabilityPolicy.TRANSIENT_LOCAL,
                'system_default': DurabilityPolicy.SYSTEM_DEFAULT}
-_LIVELINESS = {'automatic': LivelinessPolicy.AUTOMATIC, 'manual_by_topic': LivelinessPolicy.MANUAL_BY_TOPIC,
+_LIVELINESS = {'automatic': LivelinessPolicy.AUTOMATIC,
+               'manual_by_topic': LivelinessPolicy.MANUAL_BY_TOPIC,
                'system_default': LivelinessPolicy.SYSTEM_DEFAULT}
 _COMPAT_KEYS = ('reliability', 'durability', 'deadline', 'liveliness', 'liveliness_lease_duration')
 
@@ -83,10 +90,12 @@ def apply_overrides(profile, override, topic):
 
 
 def to_qos(profile):
-    """rosbag2_yaml profile dict -> rclpy QoSProfile (unknown/best_available policies -> defaults)."""
+    """rosbag2_yaml profile dict -> rclpy QoSProfile (unknown/best_available policies ->
+    defaults)."""
     q = QoSProfile(history=_HISTORY.get(profile['history'], HistoryPolicy.KEEP_LAST),
                    depth=max(1, int(profile['depth'])),
-                   reliability=_RELIABILITY.get(profile['reliability'], ReliabilityPolicy.RELIABLE),
+                   reliability=_RELIABILITY.get(profile['reliability'],
+                                                ReliabilityPolicy.RELIABLE),
                    durability=_DURABILITY.get(profile['durability'], DurabilityPolicy.VOLATILE))
     if profile['liveliness'] in _LIVELINESS:
         q.liveliness = _LIVELINESS[profile['liveliness']]
@@ -118,7 +127,8 @@ class Replay(Node):
         for name, desc in (('topics', 'play only these topics (default all)'),
                            ('remap', "rename topics: 'from:=to' entries")):
             self.declare_parameter(name, Parameter.Type.STRING_ARRAY, ParameterDescriptor(
-                name=name, type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True, description=desc))
+                name=name, type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
+                description=desc))
         if not v['bag']:
             raise ValueError("parameter 'bag' is required: a bag directory or .mcap file")
         self.select = [t for t in self._list('topics') if t]
@@ -128,7 +138,8 @@ class Replay(Node):
             with open(v['qos_overrides'], encoding='utf-8') as f:
                 overrides = yaml.safe_load(f) or {}
             if not isinstance(overrides, dict):
-                raise ValueError(f"parameter 'qos_overrides': {v['qos_overrides']} is not a topic map")
+                raise ValueError(
+                    f"parameter 'qos_overrides': {v['qos_overrides']} is not a topic map")
         try:
             self.reader = BagReader(v['bag'], on_error='warn', topics=self.select or None)
         except FileNotFoundError as exc:
@@ -148,7 +159,8 @@ class Replay(Node):
             try:
                 cls = load_msg_class(info.type)
             except (ImportError, AttributeError, ValueError) as exc:
-                self.get_logger().warning(f'skipping {name}: type {info.type} not importable ({exc})')
+                self.get_logger().warning(
+                    f'skipping {name}: type {info.type} not importable ({exc})')
                 continue
             prof = offer_profile(info.offered_qos_profiles, v['queue_depth'])
             prof = apply_overrides(prof, overrides.get(out, overrides.get(name)), name)
@@ -158,9 +170,11 @@ class Replay(Node):
         if missing:
             self.get_logger().warning(f'topics not in bag: {missing}')
         self.clock_pub = self.create_publisher(
-            load_msg_class('rosgraph_msgs/msg/Clock'), '/clock', CLOCK_QOS) if v['clock'] > 0 else None
+            load_msg_class('rosgraph_msgs/msg/Clock'), '/clock',
+            CLOCK_QOS) if v['clock'] > 0 else None
         self.published = 0
-        self.get_logger().info(summary_line('replay', v) + f' topics={list(self.out_names.values())}')
+        self.get_logger().info(
+            summary_line('replay', v) + f' topics={list(self.out_names.values())}')
 
     def _list(self, name):
         try:
@@ -177,7 +191,8 @@ class Replay(Node):
             if all(p.get_subscription_count() >= n for p in self.pubs.values()):
                 return
             executor.spin_once(timeout_sec=0.05)
-        self.get_logger().warning(f'not every topic had {n} subscriber(s) after {self.v["wait_timeout"]} s')
+        self.get_logger().warning(f'not every topic had {n} subscriber(s) after '
+                                  f'{self.v["wait_timeout"]} s')
 
     def _publish_clock(self, bag_ns):
         msg = self.clock_pub.msg_type()

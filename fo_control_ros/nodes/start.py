@@ -23,7 +23,8 @@ def main(argv=None) -> int:
         signal.signal(sig, _stop_early)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
     if not argv:
-        print('usage: python -m fo_control_ros.nodes.start <node> [--ros-args ...]', file=sys.stderr)
+        print('usage: python -m fo_control_ros.nodes.start <node> [--ros-args ...]',
+              file=sys.stderr)
         return 2
     node = argv[0]
     module = importlib.import_module(f'fo_control_ros.nodes.{node}')

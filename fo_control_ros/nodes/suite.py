@@ -3,9 +3,9 @@
 The same parameters as launch/sim.launch.py (both use node_parameters): each node gets
 config/suite.yaml (shared timing settings, the `/**` section) and its own config file, then the
 choices of this run as a last, node-specific file.
-Shutdown: SIGINT to every child (rclpy finalises: the recorder closes its bag), SIGTERM after a grace
-period, SIGKILL as the last resort. When one child ends, the others are stopped and which one ended,
-with its exit code, is reported.
+Shutdown: SIGINT to every child (rclpy finalises: the recorder closes its bag), SIGTERM after a
+grace period, SIGKILL as the last resort. When one child ends, the others are stopped and which one
+ended, with its exit code, is reported.
 """
 import os
 import signal
@@ -65,7 +65,8 @@ def node_parameters(node: str, opts: SuiteOptions) -> Tuple[List[str], Dict[str,
     parameter dicts become, so those could not override config/<node>.yaml."""
     files = [SUITE_CONFIG, NODE_CONFIG.get(node)]
     if node == 'controller':
-        files.insert(1, f'{opts.algorithm}.yaml')  # the controller's gains (controller: ros__parameters:)
+        # the controller's gains (controller: ros__parameters:)
+        files.insert(1, f'{opts.algorithm}.yaml')
     paths = [share_path('config', name) for name in files if name]
     paths = [p for p in paths if os.path.isfile(p)] + list(opts.params_files)
     params: Dict[str, object] = {'mode': opts.mode, 'rate': float(opts.rate)}
@@ -79,7 +80,8 @@ def node_parameters(node: str, opts: SuiteOptions) -> Tuple[List[str], Dict[str,
             # /fo/reference: the controller (and the recorder, from the first step on)
             params['wait_subscribers'] = 1 + (1 if opts.record else 0)
     elif node == 'controller':
-        params.update(algorithm=opts.algorithm, scenario=opts.scenario, vehicle=_scenario_vehicle(opts.scenario))
+        params.update(algorithm=opts.algorithm, scenario=opts.scenario,
+                      vehicle=_scenario_vehicle(opts.scenario))
         if opts.mode == 'lockstep':
             # /fo/torque_cmd: the plant or the MAVLink bridge (and the recorder)
             params['wait_subscribers'] = 1 + (1 if opts.record else 0)
@@ -99,7 +101,8 @@ def node_parameters(node: str, opts: SuiteOptions) -> Tuple[List[str], Dict[str,
         params['use_sim_time'] = opts.mode == 'lockstep'
     else:
         params['use_sim_time'] = bool(opts.use_sim_time)
-    known = known_parameters(node, opts.algorithm)   # the suite's shared settings only where declared
+    # the suite's shared settings only where declared
+    known = known_parameters(node, opts.algorithm)
     params = {k: v for k, v in params.items() if k in known}
     params.update(opts.overrides.get(node, {}))
     return paths, params
@@ -125,13 +128,16 @@ def node_command(node: str, opts: SuiteOptions, override_dir: str) -> List[str]:
 
 # The arguments of launch/sim.launch.py: name, default, description, choices (None: free).
 LAUNCH_ARGUMENTS = (
-    ('mode', 'lockstep', 'wall clock loops, or lockstep sim time driven by the plant', ('wall', 'lockstep')),
+    ('mode', 'lockstep', 'wall clock loops, or lockstep sim time driven by the plant',
+     ('wall', 'lockstep')),
     ('rate', '1000.0', 'step rate, Hz (100-2000)', None),
-    ('algorithm', 'asc', 'controller hosted by the controller node', ('asc', 'dsac', 'fodsac', 'sac', 'pid')),
+    ('algorithm', 'asc', 'controller hosted by the controller node',
+     ('asc', 'dsac', 'fodsac', 'sac', 'pid')),
     ('scenario', 'thesis_tracking', 'sim/scenarios name or path', None),
     ('duration', '0.0', 'simulated seconds (0 = until Ctrl-C)', None),
     ('record', '', 'bag directory to record to (empty: none)', None),
-    ('use_sim_time', 'auto', 'loop nodes on /clock: auto (in lockstep), true or false', ('auto', 'true', 'false')),
+    ('use_sim_time', 'auto', 'loop nodes on /clock: auto (in lockstep), true or false',
+     ('auto', 'true', 'false')),
     ('params_file', '', 'extra ROS parameter file for every node, before the choices above', None),
 )
 
@@ -145,11 +151,14 @@ def options_from_launch(values: Dict[str, str]) -> SuiteOptions:
     try:
         rate, duration = float(v['rate']), float(v['duration'])
     except ValueError:
-        raise ValueError(f"launch arguments rate:={v['rate']!r} and duration:={v['duration']!r} must be "
+        raise ValueError(f"launch arguments rate:={v['rate']!r} and duration:={v['duration']!r} "
+                         "must be "
                          'numbers') from None
     sim_time = {'auto': None, 'true': True, 'false': False}[v['use_sim_time']]
-    nodes = ('attitude_plant', 'reference_model', 'controller') + (('recorder',) if v['record'] else ())
-    return SuiteOptions(mode=v['mode'], rate=rate, scenario=v['scenario'], algorithm=v['algorithm'],
+    nodes = ('attitude_plant', 'reference_model', 'controller') \
+        + (('recorder',) if v['record'] else ())
+    return SuiteOptions(mode=v['mode'], rate=rate, scenario=v['scenario'],
+                        algorithm=v['algorithm'],
                         duration=duration, record=v['record'] or None, use_sim_time=sim_time,
                         params_files=[v['params_file']] if v['params_file'] else [], nodes=nodes)
 
@@ -283,7 +292,8 @@ def supervise(suite: Suite, timeout=None, out=sys.stdout) -> int:
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         suite.start()
-        print(f'fo-control up: started {", ".join(f"{n} (pid {p.pid})" for n, p in suite.procs.items())}; '
+        print('fo-control up: started '
+              f'{", ".join(f"{n} (pid {p.pid})" for n, p in suite.procs.items())}; '
               f'mode={suite.opts.mode}', file=out, flush=True)
         deadline = None if timeout is None else time.monotonic() + timeout
         ended = None
@@ -295,9 +305,11 @@ def supervise(suite: Suite, timeout=None, out=sys.stdout) -> int:
         if ended is not None:
             name, rc = ended
             what = 'finished' if rc == 0 else 'died'
-            print(f'fo-control up: {name} {what} with exit code {rc}; stopping the others', file=out, flush=True)
+            print(f'fo-control up: {name} {what} with exit code {rc}; stopping the others',
+                  file=out, flush=True)
         codes = suite.stop()
-        print('fo-control up: exit codes ' + ', '.join(f'{n}={c}' for n, c in codes.items()), file=out, flush=True)
+        print('fo-control up: exit codes ' + ', '.join(f'{n}={c}' for n, c in codes.items()),
+              file=out, flush=True)
         if ended is not None and ended[1] != 0:
             return ended[1] if ended[1] > 0 else 1
         bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
