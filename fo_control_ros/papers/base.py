@@ -1,4 +1,5 @@
 """What a paper example returns: its stated claims next to the measured values."""
+import os
 from dataclasses import dataclass, field
 
 
@@ -30,3 +31,19 @@ class PaperResult:
 
     def as_dict(self) -> dict:
         return {'name': self.name, 'claims': [c.as_dict() for c in self.claims]}
+
+
+def figure_saver(output_dir: str, files: list):
+    """save(fig, name): the figure laid out tight, written as output_dir/name at 72 dpi, closed,
+    and its path appended to `files` (matplotlib, Agg backend, loaded on first use)."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    def save(fig, name):
+        path = os.path.join(output_dir, name)
+        fig.tight_layout()
+        fig.savefig(path, dpi=72)
+        plt.close(fig)
+        files.append(path)
+    return save

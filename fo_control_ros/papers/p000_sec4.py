@@ -62,7 +62,7 @@ from fo_control_ros.robust.command_filter import CommandFilter
 from fo_control_ros.robust.dob import DisturbanceObserver
 from fo_control_ros.robust.szasz import szasz_basis
 
-from .base import Claim, PaperResult
+from .base import Claim, PaperResult, figure_saver
 
 TITLE = ('Source 000 sec. 4: VO fractional Chua-Hartley synchronisation with Szász-Mirakyan '
          'approximation, VO command filter, VO disturbance observer and dead zone')
@@ -247,17 +247,9 @@ def _claims(runs):
 
 
 def plot(runs, output_dir):
-    import matplotlib
-    matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     files = []
-
-    def save(fig, name):
-        path = os.path.join(output_dir, name)
-        fig.tight_layout()
-        fig.savefig(path, dpi=72)
-        plt.close(fig)
-        files.append(path)
+    save = figure_saver(output_dir, files)
 
     def states(s, name):
         fig, ax = plt.subplots(3, 1, figsize=(6, 5), sharex=True)

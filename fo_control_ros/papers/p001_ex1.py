@@ -72,7 +72,7 @@ from fo_control_ros.robust.barrier import blf_gain, blf_rate_gain
 from fo_control_ros.robust.ppf import PerformanceFunction
 from fo_control_ros.robust.rbf import RBFNetwork
 
-from .base import Claim, PaperResult
+from .base import Claim, PaperResult, figure_saver
 
 TITLE = ('Source 001 ex. 1: observer-based prescribed-performance NN tracking, '
          'fractional MIMO plant (alpha = 0.6) with asymmetric full-state constraints')
@@ -269,18 +269,10 @@ def _claims(s):
 
 
 def plot(s, output_dir):
-    import matplotlib
-    matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     t, x, yd, P = s['t'], s['x'], s['yd'], s['P']
     files = []
-
-    def save(fig, name):
-        path = os.path.join(output_dir, name)
-        fig.tight_layout()
-        fig.savefig(path, dpi=72)
-        plt.close(fig)
-        files.append(path)
+    save = figure_saver(output_dir, files)
 
     fig, ax = plt.subplots(2, 1, figsize=(6, 4.2), sharex=True)
     for k in (0, 1):
