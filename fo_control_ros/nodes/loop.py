@@ -20,6 +20,23 @@ from rclpy.subscription import Subscription
 WITH_INFO = Subscription.CallbackType.WithMessageInfo
 
 
+def _take(handle, msg_type, raw, callback, with_info, drain: bool) -> int:
+    """Take the subscription's queued messages (drain) or at most one, running the callback on
+    each (with its message info when the callback wants it); returns how many were taken."""
+    n = 0
+    while True:
+        got = handle.take_message(msg_type, raw)
+        if got is None:
+            return n
+        n += 1
+        if with_info:
+            callback(*got)
+        else:
+            callback(got[0])
+        if not drain:
+            return n
+
+
 class WaitSetLoop:
     def __init__(self, node, executor, service_period: float = 1.0, max_wait: float = 0.1,
                  drain: bool = True):
@@ -95,16 +112,8 @@ class WaitSetLoop:
     def take_all(self) -> int:
         """Take every queued message of every subscription and run its callback."""
         n = 0
-        for handle, msg_type, raw, callback, with_info in self.subs:
-            while True:
-                got = handle.take_message(msg_type, raw)
-                if got is None:
-                    break
-                n += 1
-                if with_info:
-                    callback(*got)
-                else:
-                    callback(got[0])
+        for sub in self.subs:
+            n += _take(*sub, drain=True)
         self.taken += n
         return n
 
@@ -112,17 +121,9 @@ class WaitSetLoop:
         """Take one message of each subscription the last wait found ready; run its callback."""
         n = 0
         ws = self.ws
-        for i, (handle, msg_type, raw, callback, with_info) in enumerate(self.subs):
-            if not ws.is_ready('subscription', i):
-                continue
-            got = handle.take_message(msg_type, raw)
-            if got is None:
-                continue
-            n += 1
-            if with_info:
-                callback(*got)
-            else:
-                callback(got[0])
+        for i, sub in enumerate(self.subs):
+            if ws.is_ready('subscription', i):
+                n += _take(*sub, drain=False)
         self.taken += n
         return n
 
