@@ -20,6 +20,23 @@ from rclpy.subscription import Subscription
 WITH_INFO = Subscription.CallbackType.WithMessageInfo
 
 
+def _take(handle, msg_type, raw, callback, with_info, drain: bool) -> int:
+    """Take the subscription's queued messages (drain) or at most one, running the callback on
+    each (with its message info when the callback wants it); returns how many were taken."""
+    n = 0
+    while True:
+        got = handle.take_message(msg_type, raw)
+        if got is None:
+            return n
+        n += 1
+        if with_info:
+            callback(*got)
+        else:
+            callback(got[0])
+        if not drain:
+            return n
+
+
 class WaitSetLoop:
     def __init__(self, node, executor, service_period: float = 1.0, max_wait: float = 0.1,
                  drain: bool = True):
@@ -46,21 +63,24 @@ class WaitSetLoop:
         if layout == self._layout:
             return
         self._layout = layout
-        self.subs = [(s.handle, s.msg_type, s.raw, s.callback, s._callback_type is WITH_INFO) for s in subs]
+        self.subs = [(s.handle, s.msg_type, s.raw, s.callback,
+                      s._callback_type is WITH_INFO) for s in subs]
         self.timer_handles = [t.handle for t in timers]
         self.service_handles = [s.handle for s in services]
-        self.ws = _rclpy.WaitSet(len(subs), 0, len(timers), 0, len(services), 0, self.context.handle)
+        self.ws = _rclpy.WaitSet(len(subs), 0, len(timers), 0, len(services), 0,
+                                 self.context.handle)
 
     def every(self, period: float, fn):
-        """Call fn() every `period` s (monotonic) from the loop; returns the entry (its period may change)."""
+        """Call fn() every `period` s (monotonic) from the loop; returns the entry (its period may
+        change)."""
         entry = [time.monotonic() + period, period, fn]
         self._periodic.append(entry)
         return entry
 
     # -- one turn
     def spin_once(self, timeout: float) -> int:
-        """Wait up to `timeout` s (bounded by max_wait and by own periodic calls) for work; handle all
-        of it. Returns the number of messages taken."""
+        """Wait up to `timeout` s (bounded by max_wait and by own periodic calls) for work; handle
+        all of it. Returns the number of messages taken."""
         self._rebuild()
         now = time.monotonic()
         for entry in self._periodic:
@@ -92,16 +112,8 @@ class WaitSetLoop:
     def take_all(self) -> int:
         """Take every queued message of every subscription and run its callback."""
         n = 0
-        for handle, msg_type, raw, callback, with_info in self.subs:
-            while True:
-                got = handle.take_message(msg_type, raw)
-                if got is None:
-                    break
-                n += 1
-                if with_info:
-                    callback(*got)
-                else:
-                    callback(got[0])
+        for sub in self.subs:
+            n += _take(*sub, drain=True)
         self.taken += n
         return n
 
@@ -109,17 +121,9 @@ class WaitSetLoop:
         """Take one message of each subscription the last wait found ready; run its callback."""
         n = 0
         ws = self.ws
-        for i, (handle, msg_type, raw, callback, with_info) in enumerate(self.subs):
-            if not ws.is_ready('subscription', i):
-                continue
-            got = handle.take_message(msg_type, raw)
-            if got is None:
-                continue
-            n += 1
-            if with_info:
-                callback(*got)
-            else:
-                callback(got[0])
+        for i, sub in enumerate(self.subs):
+            if ws.is_ready('subscription', i):
+                n += _take(*sub, drain=False)
         self.taken += n
         return n
 
@@ -137,9 +141,9 @@ class WaitSetLoop:
 
 def wait_matched(node, publisher, topic: str, timeout: float = 5.0, settle: float = 0.2,
                  minimum: int = 1) -> bool:
-    """Wait (without taking anything) until `publisher` is matched with every subscription of `topic`
-    the graph shows, and with at least `minimum` (1 if 0), and has stayed so for `settle` s. False
-    on timeout."""
+    """Wait (without taking anything) until `publisher` is matched with every subscription of
+    `topic` the graph shows, and with at least `minimum` (1 if 0), and has stayed so for `settle`
+    s. False on timeout."""
     deadline = time.monotonic() + timeout
     since = None
     while time.monotonic() < deadline and rclpy.ok(context=node.context):
@@ -156,7 +160,8 @@ def wait_matched(node, publisher, topic: str, timeout: float = 5.0, settle: floa
 
 def wait_acked(publishers, timeout: float = 5.0) -> bool:
     """Wait until every reliable subscriber (a lagging recorder too) acknowledged everything these
-    publishers sent, so a node that ends after its last message loses nothing of it. False on timeout."""
+    publishers sent, so a node that ends after its last message loses nothing of it. False on
+    timeout."""
     from rclpy.duration import Duration
     deadline = time.monotonic() + timeout
     ok = True
@@ -164,7 +169,8 @@ def wait_acked(publishers, timeout: float = 5.0) -> bool:
         if pub is None:
             continue
         try:
-            ok = pub.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic()))) and ok
+            ok = pub.wait_for_all_acked(
+                Duration(seconds=max(0.0, deadline - time.monotonic()))) and ok
         except Exception:  # context already down (stopped by a signal)
             return False
     return ok

@@ -62,7 +62,7 @@ from fo_control_ros.robust.command_filter import CommandFilter
 from fo_control_ros.robust.dob import DisturbanceObserver
 from fo_control_ros.robust.szasz import szasz_basis
 
-from .base import Claim, PaperResult
+from .base import Claim, PaperResult, figure_saver
 
 TITLE = ('Source 000 sec. 4: VO fractional Chua-Hartley synchronisation with Szász-Mirakyan '
          'approximation, VO command filter, VO disturbance observer and dead zone')
@@ -227,8 +227,9 @@ def _claims(runs):
     r_main, r_un = _rms(main, t_from), _rms(runs['uncontrolled'], t_from)
     for j in range(3):
         ratio = float(r_main[j] / r_un[j])
-        claims.append(Claim(f'w = {W_FAST:g}: rms z_{j + 1}, t >= {t_from:g} s: controlled / uncontrolled '
-                            '(Figs 2 vs 1)', '< 1 (synchronisation improved)', ratio, ratio < 1))
+        claims.append(Claim(f'w = {W_FAST:g}: rms z_{j + 1}, t >= {t_from:g} s: controlled / '
+                            'uncontrolled (Figs 2 vs 1)', '< 1 (synchronisation improved)', ratio,
+                            ratio < 1))
     a, b = np.sum(r_main), np.sum(_rms(runs['no_observer'], t_from))
     claims.append(Claim(f'w = {W_FAST:g}: sum rms z_j, t >= {t_from:g} s: with VO DOB / without '
                         '(Figs 2 vs 8)',
@@ -236,7 +237,8 @@ def _claims(runs):
     a = np.sum(_rms(runs['cmp_proposed'], t_from))
     b = np.sum(_rms(runs['cmp_no_observer'], t_from))
     claims.append(Claim(f'w = {W_FAST:g}: sum rms z_j, t >= {t_from:g} s, comparison system: '
-                        'proposed / without observer (Figs 9 vs 10)', '"better performance" (< 1)', float(a / b),
+                        'proposed / without observer (Figs 9 vs 10)', '"better performance" (< 1)',
+                        float(a / b),
                         bool(a < b)))
     umax = float(np.max(np.abs(main['alpha'])))
     claims.append(Claim(f'w = {W_FAST:g}: max |alpha(t)| (Fig. 7)', 'bounded', umax,
@@ -245,17 +247,9 @@ def _claims(runs):
 
 
 def plot(runs, output_dir):
-    import matplotlib
-    matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     files = []
-
-    def save(fig, name):
-        path = os.path.join(output_dir, name)
-        fig.tight_layout()
-        fig.savefig(path, dpi=72)
-        plt.close(fig)
-        files.append(path)
+    save = figure_saver(output_dir, files)
 
     def states(s, name):
         fig, ax = plt.subplots(3, 1, figsize=(6, 5), sharex=True)
