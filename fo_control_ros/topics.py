@@ -56,8 +56,7 @@ REFERENCE = Topic(f'{NAMESPACE}/reference', 'sensor_msgs/msg/JointState', 'strea
                   'x_m(t_k) and the model input u_m(t_k) of one step in one message')
 TORQUE = Topic(f'{NAMESPACE}/torque_cmd', 'geometry_msgs/msg/Vector3Stamped', 'stream',
                'vector = body torque N m (rate commands rad/s in body_rate mode); stamp = the '
-               'stamp '
-               'of the measurement it answers (lockstep matching)')
+               'stamp of the measurement it answers (lockstep matching)')
 DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'reliable',
                     "one status named '<node>: <what>'; one KeyValue per number, written as the "
                     "number's text (counts '10890', reals shortest round-trip repr); arrays as "
