@@ -105,6 +105,30 @@ def _delay_steps(seconds: float, dt: float, name: str) -> int:
     return int(n)
 
 
+def _rigid_body(J, Ji):
+    """The rigid body's derivatives as one closure over the inertia J and its inverse Ji (both
+    row-major 9-tuples): body(p, q, r, phi, theta, tx, ty, tz) -> (p_dot, q_dot, r_dot, phi_dot,
+    theta_dot, psi_dot) for the total torque (tx, ty, tz): J omega_dot = tau - omega x J omega
+    (thesis eqs 1.59-1.61). Plain floats: it runs four times a step."""
+    J0, J1, J2, J3, J4, J5, J6, J7, J8 = J
+    I0, I1, I2, I3, I4, I5, I6, I7, I8 = Ji
+    sin, cos = math.sin, math.cos
+
+    def body(p, q, r, phi, theta, tx, ty, tz):
+        h0 = J0 * p + J1 * q + J2 * r
+        h1 = J3 * p + J4 * q + J5 * r
+        h2 = J6 * p + J7 * q + J8 * r
+        mx = tx - (q * h2 - r * h1)
+        my = ty - (r * h0 - p * h2)
+        mz = tz - (p * h1 - q * h0)
+        sp, cp, ct = sin(phi), cos(phi), cos(theta)
+        a = sp * q + cp * r
+        return (I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz,
+                I6 * mx + I7 * my + I8 * mz,
+                p + a * (sin(theta) / ct), cp * q - sp * r, a / ct)
+    return body
+
+
 class AttitudePlant:
     def __init__(self, vehicle: Vehicle | str = 'iris', dt: float = 1e-3, options=None):
         if isinstance(vehicle, str):
@@ -175,6 +199,7 @@ class AttitudePlant:
         self.inertia = scale_inertia(self.vehicle.inertia, s)
         self._J = tuple(map(float, self.inertia.ravel()))
         self._Ji = tuple(map(float, np.linalg.inv(self.inertia).ravel()))
+        self._body = _rigid_body(self._J, self._Ji)
 
     @property
     def body_rates(self) -> np.ndarray:
@@ -216,34 +241,12 @@ class AttitudePlant:
                 cy[0] * w0 + cy[1] * w1 + cy[2] * w2 + cy[3] * w3,
                 cz[0] * w0 + cz[1] * w1 + cz[2] * w2 + cz[3] * w3)
 
-    def _omega_dot(self, p, q, r, tx, ty, tz):
-        J, Ji = self._J, self._Ji
-        h0 = J[0] * p + J[1] * q + J[2] * r
-        h1 = J[3] * p + J[4] * q + J[5] * r
-        h2 = J[6] * p + J[7] * q + J[8] * r
-        mx = tx - (q * h2 - r * h1)
-        my = ty - (r * h0 - p * h2)
-        mz = tz - (p * h1 - q * h0)
-        return (Ji[0] * mx + Ji[1] * my + Ji[2] * mz,
-                Ji[3] * mx + Ji[4] * my + Ji[5] * mz,
-                Ji[6] * mx + Ji[7] * my + Ji[8] * mz)
-
-    @staticmethod
-    def _euler_dot(p, q, r, phi, theta):
-        sp, cp = math.sin(phi), math.cos(phi)
-        ct = math.cos(theta)
-        tt = math.sin(theta) / ct
-        return (p + (sp * q + cp * r) * tt, cp * q - sp * r, (sp * q + cp * r) / ct)
-
     def _rk4(self, t, x, tau):
         """One classical RK4 step of the rigid body (+ rotor lag in 'full' mode), written out in
         plain floats because it runs every step: x = [p, q, r, phi, theta, psi (, w0..w3)].
-        Stage derivatives are scalars (no per-stage lists; the ideal-actuator case, the thesis
-        model, has its four stages written out); each sum keeps the order of k1 + 2 k2 + 2 k3 + k4,
-        so the result is the textbook RK4 to the last bit."""
-        J0, J1, J2, J3, J4, J5, J6, J7, J8 = self._J
-        I0, I1, I2, I3, I4, I5, I6, I7, I8 = self._Ji
-        sin, cos = math.sin, math.cos
+        Stage derivatives are scalars from the one body() closure (no per-stage lists); each sum
+        keeps the order of k1 + 2 k2 + 2 k3 + k4, so the result is the textbook RK4 to the last
+        bit."""
         h = self.dt
         h2 = h / 2
         if self._dist:
@@ -254,72 +257,21 @@ class AttitudePlant:
             da0 = da1 = da2 = db0 = db1 = db2 = dc0 = dc1 = dc2 = 0.0
 
         h6 = h / 6
+        body = self._body
         if self.ideal:
-            # the thesis model, the hot path: the four stages of body() written out (no calls)
+            # the thesis model
             tx, ty, tz = tau
             x0, x1, x2, x3, x4, x5 = x
-            p, q, r, phi, theta = x0, x1, x2, x3, x4                                    # stage 1
-            h0, h1, hz = (J0 * p + J1 * q + J2 * r, J3 * p + J4 * q + J5 * r,
-                          J6 * p + J7 * q + J8 * r)
-            mx, my, mz = (tx + da0 - (q * hz - r * h1), ty + da1 - (r * h0 - p * hz),
-                          tz + da2 - (p * h1 - q * h0))
-            sp, cp, ct = sin(phi), cos(phi), cos(theta)
-            a = sp * q + cp * r
-            a0, a1, a2 = (I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz,
-                          I6 * mx + I7 * my + I8 * mz)
-            a3, a4, a5 = p + a * (sin(theta) / ct), cp * q - sp * r, a / ct
-            # stage 2
-            p, q, r, phi, theta = (x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3,
-                                   x4 + h2 * a4)
-            h0, h1, hz = (J0 * p + J1 * q + J2 * r, J3 * p + J4 * q + J5 * r,
-                          J6 * p + J7 * q + J8 * r)
-            mx, my, mz = (tx + db0 - (q * hz - r * h1), ty + db1 - (r * h0 - p * hz),
-                          tz + db2 - (p * h1 - q * h0))
-            sp, cp, ct = sin(phi), cos(phi), cos(theta)
-            a = sp * q + cp * r
-            b0, b1, b2 = (I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz,
-                          I6 * mx + I7 * my + I8 * mz)
-            b3, b4, b5 = p + a * (sin(theta) / ct), cp * q - sp * r, a / ct
-            # stage 3
-            p, q, r, phi, theta = (x0 + h2 * b0, x1 + h2 * b1, x2 + h2 * b2, x3 + h2 * b3,
-                                   x4 + h2 * b4)
-            h0, h1, hz = (J0 * p + J1 * q + J2 * r, J3 * p + J4 * q + J5 * r,
-                          J6 * p + J7 * q + J8 * r)
-            mx, my, mz = (tx + db0 - (q * hz - r * h1), ty + db1 - (r * h0 - p * hz),
-                          tz + db2 - (p * h1 - q * h0))
-            sp, cp, ct = sin(phi), cos(phi), cos(theta)
-            a = sp * q + cp * r
-            c0, c1, c2 = (I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz,
-                          I6 * mx + I7 * my + I8 * mz)
-            c3, c4, c5 = p + a * (sin(theta) / ct), cp * q - sp * r, a / ct
-            # stage 4
-            p, q, r, phi, theta = (x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4)
-            h0, h1, hz = (J0 * p + J1 * q + J2 * r, J3 * p + J4 * q + J5 * r,
-                          J6 * p + J7 * q + J8 * r)
-            mx, my, mz = (tx + dc0 - (q * hz - r * h1), ty + dc1 - (r * h0 - p * hz),
-                          tz + dc2 - (p * h1 - q * h0))
-            sp, cp, ct = sin(phi), cos(phi), cos(theta)
-            a = sp * q + cp * r
-            d0, d1, d2 = (I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz,
-                          I6 * mx + I7 * my + I8 * mz)
-            d3, d4, d5 = p + a * (sin(theta) / ct), cp * q - sp * r, a / ct
+            a0, a1, a2, a3, a4, a5 = body(x0, x1, x2, x3, x4, tx + da0, ty + da1, tz + da2)
+            b0, b1, b2, b3, b4, b5 = body(x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3,
+                                          x4 + h2 * a4, tx + db0, ty + db1, tz + db2)
+            c0, c1, c2, c3, c4, c5 = body(x0 + h2 * b0, x1 + h2 * b1, x2 + h2 * b2, x3 + h2 * b3,
+                                          x4 + h2 * b4, tx + db0, ty + db1, tz + db2)
+            d0, d1, d2, d3, d4, d5 = body(x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3,
+                                          x4 + h * c4, tx + dc0, ty + dc1, tz + dc2)
             return [x0 + h6 * (a0 + 2 * b0 + 2 * c0 + d0), x1 + h6 * (a1 + 2 * b1 + 2 * c1 + d1),
                     x2 + h6 * (a2 + 2 * b2 + 2 * c2 + d2), x3 + h6 * (a3 + 2 * b3 + 2 * c3 + d3),
                     x4 + h6 * (a4 + 2 * b4 + 2 * c4 + d4), x5 + h6 * (a5 + 2 * b5 + 2 * c5 + d5)]
-
-        def body(p, q, r, phi, theta, tx, ty, tz):
-            # (omega_dot, a_dot) for torque (tx, ty, tz) (disturbance included)
-            h0 = J0 * p + J1 * q + J2 * r
-            h1 = J3 * p + J4 * q + J5 * r
-            h2_ = J6 * p + J7 * q + J8 * r
-            mx = tx - (q * h2_ - r * h1)
-            my = ty - (r * h0 - p * h2_)
-            mz = tz - (p * h1 - q * h0)
-            sp, cp, ct = sin(phi), cos(phi), cos(theta)
-            a = sp * q + cp * r
-            return (I0 * mx + I1 * my + I2 * mz, I3 * mx + I4 * my + I5 * mz,
-                    I6 * mx + I7 * my + I8 * mz,
-                    p + a * (sin(theta) / ct), cp * q - sp * r, a / ct)
 
         cx0, cx1, cx2, cx3 = self._cx
         cy0, cy1, cy2, cy3 = self._cy
@@ -338,9 +290,8 @@ class AttitudePlant:
                 (m2 - w2) / (up if m2 > w2 else down), (m3 - w3) / (up if m3 > w3 else down))
 
         x0, x1, x2, x3, x4, x5, x6, x7, x8, x9 = x
-        a0, a1, a2, a3, a4, a5, a6, a7, a8, a9 = (
-                                                  full(x0, x1, x2, x3, x4, x6, x7, x8, x9, da0,
-                                                       da1, da2))
+        a0, a1, a2, a3, a4, a5, a6, a7, a8, a9 = full(x0, x1, x2, x3, x4, x6, x7, x8, x9,
+                                                      da0, da1, da2)
         b0, b1, b2, b3, b4, b5, b6, b7, b8, b9 = full(
             x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4,
             x6 + h2 * a6, x7 + h2 * a7, x8 + h2 * a8, x9 + h2 * a9, db0, db1, db2)
@@ -423,8 +374,8 @@ class AttitudePlant:
 
         def rhs(t, omega, u):
             d = self._disturbance(t, self._t_mid)
-            return np.array(self._omega_dot(omega[0], omega[1], omega[2], u[0] + d[0], u[1] + d[1],
-                                            u[2] + d[2]))
+            return np.array(self._body(omega[0], omega[1], omega[2], 0.0, 0.0, u[0] + d[0],
+                                       u[1] + d[1], u[2] + d[2])[:3])
 
         self._fde = FDESolver(rhs, f['alpha'], self.dt, np.array(self._x[0:3]), memory=f['memory'])
 
@@ -446,7 +397,7 @@ class AttitudePlant:
 
         def f(s, a):
             p, q, r = om(s)
-            return self._euler_dot(p, q, r, a[0], a[1])
+            return self._body(p, q, r, a[0], a[1], 0.0, 0.0, 0.0)[3:]
 
         a = self._x[3:6]
         k1 = f(0.0, a)
