@@ -66,6 +66,10 @@ VEHICLE_STATE = Topic(f'{NAMESPACE}/vehicle_state', 'diagnostic_msgs/msg/Diagnos
 RESET = Topic(f'{NAMESPACE}/reset', 'std_msgs/msg/Header', 'reliable',
               'stamp = the time the loop restarts at (t = 0 of controller and reference model), '
               'frame_id = why (the MAVLink bridge at the offboard switch: offboard)')
+ENGAGED = Topic(f'{NAMESPACE}/engaged', 'std_msgs/msg/Bool', 'state',
+                'MAVLink bridge: data = the controller output reaches the vehicle (armed, in the '
+                'attitude mode, not on the ground); while False the controller node freezes '
+                '(no step, no adaptation) and publishes zero')
 CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', 'clock',
               'sim time of the lockstep plant (or of the MAVLink vehicle in lockstep)')
 

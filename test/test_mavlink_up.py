@@ -2,7 +2,8 @@
 the built-in SITL vehicle (`fo-control sitl`, its own process) over UDP 127.0.0.1, every node a
 process, real DDS. At the offboard switch the bridge publishes /fo/reset: the controller resets
 (its `resets` count) and the reference model restarts at the switch (its stamps on the grid of the
-reset stamp). Waits are event-based and generous; nothing here depends on the machine's speed."""
+reset stamp). Disarmed, or out of the attitude mode, the bridge publishes /fo/engaged false and the
+controller is frozen: its `steps` stop while its `held` samples grow. Waits are event-based and generous; nothing here depends on the machine's speed."""
 import os
 import signal
 import subprocess
@@ -75,7 +76,12 @@ def test_up_connect_resets_controller_and_reference_at_the_offboard_switch(ros_c
         assert _until(ex, lambda: state and state[-1].get('link_up') == '1'), 'bridge never saw the vehicle'
         assert _until(ex, lambda: len(ctrl) > 5 and node.count_subscribers(c.TOPIC_RESET) >= 2), \
             'controller / reference model not up'
-        steps_before = ctrl[-1]['steps']
+        # disarmed on the ground: the bridge says not engaged, the controller is frozen (no
+        # step, zero output) while samples keep coming
+        assert _until(ex, lambda: ctrl[-1].get('engaged') == 0 and ctrl[-1].get('held', 0) > 0)
+        steps_before, held_before = ctrl[-1]['steps'], ctrl[-1]['held']
+        assert _until(ex, lambda: ctrl[-1]['held'] > held_before + RATE)
+        assert ctrl[-1]['steps'] == steps_before
         assert ctrl[-1].get('resets', 0) == 0
         _call(node, ex, arm, True, 60)
         _call(node, ex, offboard, True, 90)
@@ -85,12 +91,20 @@ def test_up_connect_resets_controller_and_reference_at_the_offboard_switch(ros_c
         reset_ns = c.stamp_to_ns(reset.stamp)
         # the controller reset once and goes on stepping; the reference restarted at the switch:
         # every reference from then on is stamped reset + j dt
-        assert _until(ex, lambda: ctrl[-1].get('resets', 0) == 1 and ctrl[-1]['steps'] > steps_before + RATE)
+        assert _until(ex, lambda: ctrl[-1].get('resets', 0) == 1 and ctrl[-1]['steps'] > steps_before + RATE), \
+            [ctrl[-1].get(k) for k in ('resets', 'steps', 'held', 'engaged', 'failsafe.count')]
         dt_ns = round(1e9 / RATE)
         assert _until(ex, lambda: len([s for s in refs if s >= reset_ns]) > RATE)
         after = [s for s in refs if s >= reset_ns]
         assert all((s - reset_ns) % dt_ns == 0 for s in after), [(s - reset_ns) % dt_ns for s in after[:5]]
         assert _until(ex, lambda: state[-1].get('resets_sent') == '1' and state[-1].get('engaged') == '1')
+        assert ctrl[-1]['engaged'] == 1
+        # out of the attitude mode: frozen again
+        _call(node, ex, offboard, False, 90)
+        assert _until(ex, lambda: ctrl[-1].get('engaged') == 0)
+        steps_out, held_out = ctrl[-1]['steps'], ctrl[-1]['held']
+        assert _until(ex, lambda: ctrl[-1]['held'] > held_out + RATE)
+        assert ctrl[-1]['steps'] == steps_out
     finally:
         os.killpg(up.pid, signal.SIGINT)
         try:

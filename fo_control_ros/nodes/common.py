@@ -36,6 +36,7 @@ TOPIC_DIAGNOSTICS = topics.DIAGNOSTICS.name
 TOPIC_VEHICLE_STATE = topics.VEHICLE_STATE.name
 TOPIC_CLOCK = topics.CLOCK.name
 TOPIC_RESET = topics.RESET.name
+TOPIC_ENGAGED = topics.ENGAGED.name
 
 # ---------------------------------------------------------------- QoS
 # Sensor and command streams in wall-clock mode: the newest sample is all that matters.

@@ -19,7 +19,10 @@ mode=wall: steps on each new measurement (attitude and imu with the same stamp, 
   for). A watchdog (every input_timeout/4) checks input ages (receive time, monotonic clock):
   attitude, imu or reference older than input_timeout -> failsafe: the hold command (zero torque,
   or the last command with hold=last) is published every watchdog tick and the diagnostics report
-  the fault at level ERROR; control resumes on fresh data. In lockstep there is no watchdog: sim
+  the fault at level ERROR; control resumes on fresh data. While fo/engaged (the MAVLink bridge,
+  latched) is false, the node is frozen: each measurement is answered with zero and counted
+  (`held`), the controller is not stepped, so nothing adapts on the ground or out of the attitude
+  mode. In lockstep there is no watchdog: sim
   time only advances when the loop does, so nothing goes stale.
 NaN/Inf or wrongly sized inputs are rejected and counted (diagnostics rejected.*), never used.
 The controller is stepped with t_k = k dt (k from the stamp), y, y_rate, x_m, u_m exactly as in the
@@ -157,14 +160,19 @@ class ControllerNode(Node):
             # u_m for a reference without effort; in lockstep the reference model's message
             # always carries u_m, so /fo/setpoint would be one more delivery per step for nothing
             self.create_subscription(Vector3Stamped, c.TOPIC_SETPOINT, self._on_setpoint, qos)
-            from std_msgs.msg import Header
+            from std_msgs.msg import Bool, Header
             self.create_subscription(Header, c.TOPIC_RESET, self._on_reset, c.RELIABLE_QOS)
+            self.create_subscription(Bool, c.TOPIC_ENGAGED, self._on_engaged, c.STATE_QOS)
 
         self.guard = c.InputGuard()
         self.contract = c.time_contract(self.node_params, self.mode, self.dt)
         self.limits = c.guard_limits(self.node_params)
         self.health = (c.LEVEL_OK, 'ok')
         self.resets = 0
+        # wall: False while the MAVLink bridge says the output does not reach the vehicle
+        # (/fo/engaged); without a bridge nothing says so and the node always steps
+        self.engaged = True
+        self.held = 0
         self._last_step_mono = None
         self._rejected_seen = 0
         # newest accepted input of each kind: stamp_ns -> data (lockstep keeps a few stamps)
@@ -266,6 +274,13 @@ class ControllerNode(Node):
         self.get_logger().info(f'reset ({msg.frame_id or "requested"}): adaptive state reset, '
                                'controller time restarts at the next sample')
 
+    def _on_engaged(self, msg):
+        if bool(msg.data) != self.engaged:
+            self.engaged = bool(msg.data)
+            self.get_logger().info('engaged: stepping the controller' if self.engaged else
+                                   'not engaged (disarmed, on the ground or out of the attitude '
+                                   'mode): frozen, no adaptation, zero output')
+
     def _store(self, buf, ns, value, kind):
         self.recv[kind] = time.monotonic()
         buf[ns] = value
@@ -314,12 +329,28 @@ class ControllerNode(Node):
             return
         if not self._fresh():
             return  # the watchdog publishes the hold command
+        if not self.engaged:
+            # Frozen: what the vehicle does now is not this controller's doing, so learning from
+            # it would only wind the gains up; the adaptive state waits as it is.
+            self.held += 1
+            self.last_k_ns = ns
+            # fresh inputs: not an outage (no restart-gap reset when it engages)
+            self._last_step_mono = time.monotonic()
+            self._failsafe_over()
+            self._publish_u(ns, np.zeros(3))
+            self._drop_upto(ns)
+            if self.held % self.node_params.value('diagnostics_every') == 0:
+                self._publish_diag(ns)
+            return
         ref_ns = max(self.ref)
         x_m, u_m = self.ref[ref_ns]
         if self.node_params.value('align_reference'):
             lag = min(max((ns - ref_ns) * 1e-9, -0.05), 0.05)
             x_m = np.concatenate([x_m[:3] + x_m[3:] * lag, x_m[3:]])
         self._step(ns, y, w, (x_m, u_m))
+        self._drop_upto(ns)
+
+    def _drop_upto(self, ns):
         for buf in (self.att, self.imu):
             for old in [x for x in buf if x <= ns]:
                 del buf[old]
@@ -358,6 +389,15 @@ class ControllerNode(Node):
         self.last_u = u
         self.steps += 1
         self._last_step_mono = time.monotonic()
+        self._failsafe_over()
+        self._publish_u(ns, u)
+        self.last_diag = out.diagnostics
+        track = x_m[:3] - y
+        self._track = track
+        if self.steps % self.node_params.value('diagnostics_every') == 0:
+            self._publish_diag(ns)
+
+    def _failsafe_over(self):
         if self.failsafe:
             # Throttled: on a loaded machine inputs can flap around input_timeout many times a
             # second; failsafe.count in the diagnostics keeps the exact number.
@@ -366,12 +406,6 @@ class ControllerNode(Node):
                                    'so far)',
                                    throttle_duration_sec=LOG_THROTTLE_S)
             self.failsafe = False
-        self._publish_u(ns, u)
-        self.last_diag = out.diagnostics
-        track = x_m[:3] - y
-        self._track = track
-        if self.steps % self.node_params.value('diagnostics_every') == 0:
-            self._publish_diag(ns)
 
     def _publish_u(self, ns, u):
         self.pub_u.publish(cdr.vector3_stamped(ns, c.FRAME_BODY, float(u[0]), float(u[1]),
@@ -421,7 +455,7 @@ class ControllerNode(Node):
                   'failsafe.age_ms': self.failsafe_age * 1e3 if math.isfinite(self.failsafe_age)
                   else -1.0,
                   'republished': self.republished, 'param_sets': self.set_count,
-                  'resets': self.resets}
+                  'resets': self.resets, 'engaged': float(self.engaged), 'held': self.held}
         for i, ax in enumerate(c.AXES):
             values[f'u.{ax}'] = float(self.last_u[i])
             if hasattr(self, '_track'):

@@ -3,11 +3,13 @@
 Publishes  /fo/attitude (Vector3Stamped, Euler angles of each ATTITUDE), /fo/imu (Imu: quaternion
            and body rates of the same ATTITUDE sample, acceleration of the newest HIGHRES_IMU),
            /fo/vehicle_state (DiagnosticArray, reliable + transient local: armed, mode, link up and
-           why, counters), /diagnostics (the same status at 1 Hz).
+           why, counters), /diagnostics (the same status at 1 Hz), /fo/reset (std_msgs/Header,
+           wall mode): at the offboard switch, so the controller and the reference model restart
+           there (t = 0), /fo/engaged (std_msgs/Bool, latched, on each change): whether the
+           controller's output reaches the vehicle; the controller node is frozen while it is
+           false.
 Subscribes /fo/torque_cmd (Vector3Stamped): the controller output, forwarded as a setpoint
            (torque mode: N m, normalised by the vehicle's torque limit; body_rate mode: rad/s).
-           /fo/reset (std_msgs/Header, wall mode): at the offboard switch, so the controller and
-           the reference model restart there (t = 0).
 Services   ~/arm (std_srvs/SetBool: true arm, false disarm), ~/offboard (SetBool: true pre-streams
            neutral setpoints for `prestream_time` s of vehicle time if not yet streaming, requests
            OFFBOARD / GUIDED_NOGPS, then forwards the controller; false leaves it),
@@ -144,8 +146,11 @@ class MavlinkBridge(Node):
                                               common.RELIABLE_QOS)
         self.rejected_torque = 0
         self.create_subscription(Vector3Stamped, common.TOPIC_TORQUE, self._on_torque, qos)
-        from std_msgs.msg import Header
+        from std_msgs.msg import Bool, Header
         self.pub_reset = self.create_publisher(Header, common.TOPIC_RESET, common.RELIABLE_QOS)
+        # latched: a controller node started later still learns that it must stay frozen
+        self.pub_engaged = self.create_publisher(Bool, common.TOPIC_ENGAGED, common.STATE_QOS)
+        self._engaged_sent = None
         self.resets_sent = 0
         # one command at a time, apart from the data path
         srv = MutuallyExclusiveCallbackGroup()
@@ -204,6 +209,10 @@ class MavlinkBridge(Node):
 
     def _publish_state(self, state=None):
         state = state or self.core.state()
+        if state['engaged'] != self._engaged_sent:
+            from std_msgs.msg import Bool
+            self._engaged_sent = state['engaged']
+            self.pub_engaged.publish(Bool(data=bool(state['engaged'])))
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [self._status(state)]
