@@ -164,6 +164,42 @@ def test_robustness_quick_command_writes_the_table(tmp_path):
         rows = list(csv.DictReader(f))
     assert len(rows) == len(recs) and float(rows[0]['ratio']) == pytest.approx(recs[0]['ratio'], rel=1e-5)
     assert (tmp_path / 'robustness.png').read_bytes()[:4] == b'\x89PNG'
+    # the goals file answers from these records: recomputed here cell by cell
+    goals = json.loads((tmp_path / 'robustness_goals.json').read_text())
+    assert set(goals) == {'dsac'}
+    pid = {(r['model'], r['maneuver'], r['perturbation']): r for r in recs if r['variant'] == 'pid'}
+    dsac = [r for r in recs if r['variant'] == 'dsac']
+    worse = {r['perturbation'] for r in dsac if r['perturbation'] != 'nominal'
+             and pid[(r['model'], r['maneuver'], r['perturbation'])]['ratio'] > 2
+             and r['ratio'] >= pid[(r['model'], r['maneuver'], r['perturbation'])]['ratio']}
+    assert {c['perturbation'] for c in goals['dsac']['beats_baseline']} == worse
+    over = {r['perturbation'] for r in dsac if r['ratio'] > (3 if r['combined'] else 2)
+            or r['diverged'] or r['saturated'] > 0.05}
+    assert {c['perturbation'] for c in goals['dsac']['bounded']} == over
+
+
+def test_goals_name_the_cells_that_fail():
+    from fo_control_ros.robustness.goals import check_goals, goal_lines
+
+    def rec(v, pert, ratio, combined=False, sat=0.0, div=False):
+        return dict(variant=v, model='full', maneuver='hard', perturbation=pert, combined=combined,
+                    ratio=ratio, saturated=sat, diverged=div)
+    recs = [rec('pid', 'nominal', 1.0), rec('dsac', 'nominal', 1.0),
+            rec('pid', 'dead_zone', 2.6), rec('dsac', 'dead_zone', 7.7),       # fails both
+            rec('pid', 'input_delay_30ms', 1.3), rec('dsac', 'input_delay_30ms', 1.9, sat=0.3),
+            rec('pid', 'ref_freq_x3', 8.3), rec('dsac', 'ref_freq_x3', 2.4),   # beats pid, > 2x
+            rec('pid', 'push', 3.0), rec('dsac', 'push', 1.2),                 # both met
+            rec('pid', 'a&b', 4.0, True), rec('dsac', 'a&b', 2.9, True)]       # combined: 3x
+    g = check_goals(recs)['dsac']
+    assert [c['perturbation'] for c in g['bounded']] == ['dead_zone', 'input_delay_30ms',
+                                                         'ref_freq_x3']
+    assert [(c['perturbation'], c['baseline_ratio']) for c in g['beats_baseline']] == \
+        [('dead_zone', 2.6)]
+    recs[3]['ratio'], recs[5]['saturated'], recs[7]['ratio'] = 2.5, 0.0, 2.0
+    g = check_goals(recs)['dsac']
+    assert g['beats_baseline'] == [] and [c['perturbation'] for c in g['bounded']] == ['dead_zone']
+    (line,) = goal_lines(check_goals(recs))
+    assert '1 cell(s) fail, worst full/hard/dead_zone x2.5' in line and line.endswith('met')
 
 
 def test_robustness_command_runs_a_subset_and_refuses_unknown_names(tmp_path, capsys):

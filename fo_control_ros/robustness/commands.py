@@ -60,6 +60,10 @@ def _run(args):
     paths = write_outputs(records, args.output)
     for line in summary(records):
         print(line)
+    if any(r['variant'] == 'pid' for r in records):
+        from fo_control_ros.robustness.goals import check_goals, goal_lines
+        for line in goal_lines(check_goals(records)):
+            print(line)
     for k, v in paths.items():
         print(f'{k}: {os.path.abspath(v)}')
     return 0

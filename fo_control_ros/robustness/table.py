@@ -124,6 +124,11 @@ def write_outputs(records, outdir):
                         f'{r["max_abs_e"]:.6g}',
                         f'{r["saturated"]:.4f}', r['diverged'], f'{r["gain_slope"]:.4g}'])
     heatmap(records, paths['png'])
+    if any(r['variant'] == 'pid' for r in records):
+        from fo_control_ros.robustness.goals import check_goals
+        paths['goals'] = os.path.join(outdir, 'robustness_goals.json')
+        with open(paths['goals'], 'w') as f:
+            json.dump(check_goals(records), f, indent=1)
     return paths
 
 

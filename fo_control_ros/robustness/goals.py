@@ -1,0 +1,62 @@
+"""The robustness table's pass/fail questions, asked of its records (docs/robustness.md section 5).
+
+For each adaptive variant of a table:
+- bounded: within `single` x of its nominal RMS on every single perturbation, within `combined` x
+  on the combined ones, no cell diverged, none saturated more than `saturated` of the time;
+- beats the baseline: on every cell where the baseline (the PID) degrades more than `single` x,
+  the variant degrades less than the baseline.
+Each answer lists the cells that fail it, so a table says where a controller falls short.
+"""
+
+SINGLE_LIMIT, COMBINED_LIMIT, SATURATED_LIMIT = 2.0, 3.0, 0.05
+
+
+def _key(r):
+    return r['model'], r['maneuver'], r['perturbation']
+
+
+def _cell(r):
+    return {'model': r['model'], 'maneuver': r['maneuver'], 'perturbation': r['perturbation'],
+            'ratio': r['ratio'], 'saturated': r['saturated'], 'diverged': r['diverged']}
+
+
+def check_goals(records, baseline='pid', single=SINGLE_LIMIT, combined=COMBINED_LIMIT,
+                saturated=SATURATED_LIMIT):
+    """{variant: {'bounded': [failing cells], 'beats_baseline': [failing cells], 'cells': n}}
+    for every variant but the baseline; a failing cell of 'beats_baseline' also carries the
+    baseline's ratio. Nominal cells count for divergence and saturation only."""
+    base = {_key(r): r for r in records if r['variant'] == baseline}
+    out = {}
+    for v in sorted({r['variant'] for r in records} - {baseline}):
+        rs = [r for r in records if r['variant'] == v]
+        bounded, beats = [], []
+        for r in rs:
+            limit = combined if r['combined'] else single
+            nominal = r['perturbation'] == 'nominal'
+            if r['diverged'] or r['saturated'] > saturated or (not nominal and
+                                                                not r['ratio'] <= limit):
+                bounded.append(_cell(r))
+            b = base.get(_key(r))
+            if not nominal and b is not None and b['ratio'] > single \
+                    and not (r['ratio'] < b['ratio'] and not r['diverged']):
+                beats.append(dict(_cell(r), baseline_ratio=b['ratio']))
+        out[v] = {'bounded': bounded, 'beats_baseline': beats, 'cells': len(rs)}
+    return out
+
+
+def goal_lines(goals, baseline='pid'):
+    """One line per variant: how many cells fail each goal, and the worst of them."""
+    lines = []
+    for v, g in goals.items():
+        def worst(cells):
+            if not cells:
+                return 'met'
+            w = max(cells, key=lambda c: (c['diverged'], c['ratio']))
+            return (f'{len(cells)} cell(s) fail, worst {w["model"]}/{w["maneuver"]}/'
+                    f'{w["perturbation"]} x{w["ratio"]:.3g}' + (' diverged' if w['diverged']
+                                                                else ''))
+        lines.append(f'{v:14s} within {SINGLE_LIMIT:g}x/{COMBINED_LIMIT:g}x, no divergence, '
+                     f'saturated <= {SATURATED_LIMIT:.0%}: {worst(g["bounded"])}; '
+                     f'degrades less than {baseline} where it degrades > {SINGLE_LIMIT:g}x: '
+                     f'{worst(g["beats_baseline"])}')
+    return lines
