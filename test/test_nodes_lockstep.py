@@ -3,7 +3,7 @@ import numpy as np
 
 from fo_control_ros.control import make_controller
 from fo_control_ros.nodes.monitor import Monitor
-from fo_control_ros.nodes.suite import Suite, SuiteOptions
+from fo_control_ros.nodes.suite import MONITOR_AS_RECORDER, Suite, SuiteOptions
 from fo_control_ros.simulation.metrics import compute_metrics
 from fo_control_ros.simulation.runner import run
 from fo_control_ros.simulation.scenario import load_scenario
@@ -15,7 +15,7 @@ def test_lockstep_thesis_case_equals_offline_runner(ros_context, tmp_path):
     monitor = Monitor('lockstep', name='fo_test_monitor', context=ros_context)
     # The plant starts stepping once the monitor listens too (controller + reference + monitor).
     suite = Suite(SuiteOptions(mode='lockstep', duration=DURATION, algorithm='asc', scenario='thesis_tracking',
-                               overrides={'attitude_plant': {'wait_subscribers': 3}}),
+                               overrides=MONITOR_AS_RECORDER),
                   log_dir=str(tmp_path / 'logs'))
     try:
         suite.start()

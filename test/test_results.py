@@ -69,12 +69,12 @@ def test_body_rate_mode_refuses_a_torque_dead_zone_inverse():
 def test_lockstep_controller_node_applies_the_scenario_dead_zone_inverse(ros_context, tmp_path):
     """The controller node wraps the controller as the offline runner does (before: not at all)."""
     from fo_control_ros.nodes.monitor import Monitor
-    from fo_control_ros.nodes.suite import Suite, SuiteOptions
+    from fo_control_ros.nodes.suite import MONITOR_AS_RECORDER, Suite, SuiteOptions
     duration = 1.0
     monitor = Monitor('lockstep', name='fo_test_dz_monitor', context=ros_context)
     suite = Suite(SuiteOptions(mode='lockstep', duration=duration, algorithm='asc',
                                scenario='robustness_compensated',
-                               overrides={'attitude_plant': {'wait_subscribers': 3}}),
+                               overrides=MONITOR_AS_RECORDER),
                   log_dir=str(tmp_path / 'logs'))
     try:
         suite.start()

@@ -27,6 +27,12 @@ NODE_CONFIG = {
     'recorder': 'recorder.yaml',
 }
 SUITE_CONFIG = 'suite.yaml'
+# Lockstep with one more listener of every stream (a nodes.monitor.Monitor, counted like a
+# recorder): the plant, the reference model and the controller each wait for it to be matched
+# before step 0, so it receives the whole run however slow discovery is on a loaded machine.
+MONITOR_AS_RECORDER = {'attitude_plant': {'wait_subscribers': 3},
+                       'reference_model': {'wait_subscribers': 2},
+                       'controller': {'wait_subscribers': 2}}
 
 
 @dataclass
