@@ -68,7 +68,6 @@ def main():
     from fo_control_ros.campaign.engine import dask_client
 
     print(f'load average at start: {load()} ({os.cpu_count()} cores)')
-    eff_n = {}
     for duration in args.durations:
         cells, names = cells_for(duration, args.cells)
         for c in cells[:2]:                    # warm the imports of this process (not measured)

@@ -333,11 +333,8 @@ class ControllerNode(Node):
             # Frozen: what the vehicle does now is not this controller's doing, so learning from
             # it would only wind the gains up; the adaptive state waits as it is.
             self.held += 1
-            self.last_k_ns = ns
-            # fresh inputs: not an outage (no restart-gap reset when it engages)
-            self._last_step_mono = time.monotonic()
-            self._failsafe_over()
-            self._publish_u(ns, np.zeros(3))
+            # fresh inputs answered: not an outage (no restart-gap reset when it engages)
+            self._answer(ns, np.zeros(3))
             self._drop_upto(ns)
             if self.held % self.node_params.value('diagnostics_every') == 0:
                 self._publish_diag(ns)
@@ -385,19 +382,19 @@ class ControllerNode(Node):
             # The controllers guard themselves; this is the node's last line: never publish NaN.
             self.guard.reject('controller_output', 'non_finite')
             u = np.zeros(3)
-        self.last_k_ns = ns
         self.last_u = u
         self.steps += 1
-        self._last_step_mono = time.monotonic()
-        self._failsafe_over()
-        self._publish_u(ns, u)
+        self._answer(ns, u)
         self.last_diag = out.diagnostics
         track = x_m[:3] - y
         self._track = track
         if self.steps % self.node_params.value('diagnostics_every') == 0:
             self._publish_diag(ns)
 
-    def _failsafe_over(self):
+    def _answer(self, ns, u):
+        # the sample at ns is answered with u: inputs are live, so a failsafe is over
+        self.last_k_ns = ns
+        self._last_step_mono = time.monotonic()
         if self.failsafe:
             # Throttled: on a loaded machine inputs can flap around input_timeout many times a
             # second; failsafe.count in the diagnostics keeps the exact number.
@@ -406,6 +403,7 @@ class ControllerNode(Node):
                                    'so far)',
                                    throttle_duration_sec=LOG_THROTTLE_S)
             self.failsafe = False
+        self._publish_u(ns, u)
 
     def _publish_u(self, ns, u):
         self.pub_u.publish(cdr.vector3_stamped(ns, c.FRAME_BODY, float(u[0]), float(u[1]),

@@ -33,6 +33,7 @@ from rosgraph_msgs.msg import Clock
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import Imu
+from std_msgs.msg import Bool, Header
 from std_srvs.srv import SetBool, Trigger
 
 from fo_control_ros.control.base import ParamSpec
@@ -146,7 +147,6 @@ class MavlinkBridge(Node):
                                               common.RELIABLE_QOS)
         self.rejected_torque = 0
         self.create_subscription(Vector3Stamped, common.TOPIC_TORQUE, self._on_torque, qos)
-        from std_msgs.msg import Bool, Header
         self.pub_reset = self.create_publisher(Header, common.TOPIC_RESET, common.RELIABLE_QOS)
         # latched: a controller node started later still learns that it must stay frozen
         self.pub_engaged = self.create_publisher(Bool, common.TOPIC_ENGAGED, common.STATE_QOS)
@@ -210,7 +210,6 @@ class MavlinkBridge(Node):
     def _publish_state(self, state=None):
         state = state or self.core.state()
         if state['engaged'] != self._engaged_sent:
-            from std_msgs.msg import Bool
             self._engaged_sent = state['engaged']
             self.pub_engaged.publish(Bool(data=bool(state['engaged'])))
         arr = DiagnosticArray()
@@ -305,7 +304,6 @@ class MavlinkBridge(Node):
         # controller adapted before, on the ground or in another mode, is not this loop's, and the
         # reference would otherwise be seconds into its scenario already. (Lockstep restarts its
         # flight clock at the switch instead.)
-        from std_msgs.msg import Header
         msg = Header(frame_id=why)
         msg.stamp = self.get_clock().now().to_msg()
         self.pub_reset.publish(msg)

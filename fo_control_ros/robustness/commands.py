@@ -57,12 +57,14 @@ def _run(args):
     if args.workers < 1:
         raise ValueError(f'--workers = {args.workers} refused; accepted: an integer >= 1')
     records = run_table(plan, workers=args.workers, log=lambda m: print(m, flush=True))
-    paths = write_outputs(records, args.output)
+    from fo_control_ros.robustness.goals import check_goals, goal_lines
+    # the table's questions are asked against the PID, when it is in the table
+    goals = check_goals(records) if any(r['variant'] == 'pid' for r in records) else None
+    paths = write_outputs(records, args.output, goals)
     for line in summary(records):
         print(line)
-    if any(r['variant'] == 'pid' for r in records):
-        from fo_control_ros.robustness.goals import check_goals, goal_lines
-        for line in goal_lines(check_goals(records)):
+    if goals is not None:
+        for line in goal_lines(goals):
             print(line)
     for k, v in paths.items():
         print(f'{k}: {os.path.abspath(v)}')

@@ -104,7 +104,7 @@ def run_table(plan, workers=2, log=print):
     return records
 
 
-def write_outputs(records, outdir):
+def write_outputs(records, outdir, goals=None):
     os.makedirs(outdir, exist_ok=True)
     paths = {'json': os.path.join(outdir, 'robustness.json'),
              'csv': os.path.join(outdir, 'robustness.csv'),
@@ -124,11 +124,10 @@ def write_outputs(records, outdir):
                         f'{r["max_abs_e"]:.6g}',
                         f'{r["saturated"]:.4f}', r['diverged'], f'{r["gain_slope"]:.4g}'])
     heatmap(records, paths['png'])
-    if any(r['variant'] == 'pid' for r in records):
-        from fo_control_ros.robustness.goals import check_goals
+    if goals is not None:
         paths['goals'] = os.path.join(outdir, 'robustness_goals.json')
         with open(paths['goals'], 'w') as f:
-            json.dump(check_goals(records), f, indent=1)
+            json.dump(goals, f, indent=1)
     return paths
 
 
