@@ -20,6 +20,8 @@
 #                          thesis refs + motor lag 3.3e-4/2.5e-4/1.8e-5, steps 3.9e-4/8.4e-4/6.3e-3, but
 #                          tilt_recovery (yaw 0.8) and hand_push (0.6/0.26/0.2) are poor
 #   (config/body_rate.yaml, the MAVLink body-rate setup, builds on this file's T, Lambda and Gamma values)
+# SLOWER K_Ix ADAPTATION: gamma_i_x = 10 (200 in the set above; docs/robustness.md section 3c): at 200 the
+#   thesis cells with motor lag x2 or 10-30 ms delay diverged (full actuators, 20 s); at 10 they read 1.01-1.05x.
 # Theorem 2.2 PFC (pfc: inverse): the defaults k = 20, z = 2, p = 40 pass the minimum-phase check with
 #   the 25 ms lag; stiffer leads (k >= 200) stabilise the rigid body but not the lagged one and are refused.
 controller:
@@ -100,7 +102,7 @@ controller:
     # proportional adaptation weights Gamma_P for the model state x_m (interleaved y_m, y_m_dot) [0, 1e+09]
     gamma_p_x: [20.0, 20.0, 20.0, 20.0, 20.0, 20.0]
     # integral adaptation weights Gamma_I for the model state x_m (interleaved y_m, y_m_dot) [0, 1e+09]
-    gamma_i_x: [200.0, 200.0, 200.0, 200.0, 200.0, 200.0]
+    gamma_i_x: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
     # sigma-modification leak of K_I for the model state x_m (interleaved y_m, y_m_dot) (1/s) [0, 10000]
     sigma_x: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     # initial integral gain K_I(0) for the model state x_m (interleaved y_m, y_m_dot) [-1e+06, 1e+06] (construction only)

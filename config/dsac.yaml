@@ -4,7 +4,7 @@
 #
 # Active set = THESIS set, section 1.6: y = a + a_dot (C = [I I], eq. 1.67, no PFC),
 #   Gamma_Pe = Gamma_Px = I, Gamma_Pu = 1e-6 I, Gamma_Ie = Gamma_Ix = 100 I, Gamma_Iu = 1e-2 I,
-#   zero initial gains, no sigma leak. thesis_tracking: RMS angle error after 5 s ~ 6e-4 rad per axis.
+#   zero initial gains, no sigma leak; this file changes Gamma_Ix, the leak, bounds and start (below).
 # Tuned variant for noisy / disturbed flights (adds the eq. 1.57 leak so gains stay bounded without
 # persistent excitation):  sigma_e: [0.01, 0.01, 0.01]  sigma_x: [0.01]*6  sigma_u: [0.01, 0.01, 0.01]
 # y = a with a PFC (output: angle, pfc: first_order) is available but is NOT stable with these gains
@@ -18,8 +18,12 @@
 #   RMS 6.0e-3 / 8.9e-3 rad with no saturation, where the unprotected thesis set limit-cycles at the torque limit
 #   (RMS 3.7e-2 / 5.3e-2, 56 % / 79 % saturated; K_Ie ran to 158); nominal RMS 3.3e-4 (6.6e-4 unprotected).
 # GYRO BIAS: gyro_bias_estimate on (docs/robustness.md section 3b): the bias enters y = a + a_dot directly.
-# STRONGER LEAK (sigma 0.3 for every group) cuts the 60 s gain drift 9x but costs accuracy on the dead zone
-#   and fast references (measured, docs/robustness.md section 7); not the default.
+# SLOWER K_Ix ADAPTATION: gamma_i_x = 10 (thesis 100; docs/robustness.md section 3c): at 100 the model-state
+#   integral limit-cycles at a few mrad once motor lag or loop delay enter (full actuators, thesis
+#   references, 20 s: motor lag x2 220x, 30 ms delay 448x the nominal RMS); at 10 these read 1.0-1.1x, for a
+#   nominal thesis RMS of 5.4e-4 rad instead of 2.3e-4.
+# STRONGER LEAK (sigma 0.3 for every group) cuts the 60 s gain drift 5x but costs accuracy (DSAC nominal RMS
+#   2.9x; measured, docs/robustness.md section 7); not the default.
 controller:
   ros__parameters:
     algorithm: dsac
@@ -78,7 +82,7 @@ controller:
     # proportional adaptation weights Gamma_P for the model state x_m (interleaved y_m, y_m_dot) [0, 1e+09]
     gamma_p_x: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
     # integral adaptation weights Gamma_I for the model state x_m (interleaved y_m, y_m_dot) [0, 1e+09]
-    gamma_i_x: [100.0, 100.0, 100.0, 100.0, 100.0, 100.0]
+    gamma_i_x: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
     # sigma-modification leak of K_I for the model state x_m (interleaved y_m, y_m_dot) (1/s) [0, 10000]
     sigma_x: [0.05, 0.05, 0.05, 0.05, 0.05, 0.05]
     # initial integral gain K_I(0) for the model state x_m (interleaved y_m, y_m_dot) [-1e+06, 1e+06] (construction only)

@@ -10,8 +10,11 @@
 #   RMS 6.0e-3 / 8.9e-3 rad with no saturation, where the unprotected thesis set limit-cycles at the torque limit
 #   (RMS 3.7e-2 / 5.3e-2, 56 % / 79 % saturated; K_Ie ran to 158); nominal RMS 3.3e-4 (6.6e-4 unprotected).
 # GYRO BIAS: gyro_bias_estimate on (docs/robustness.md section 3b): the bias enters y = a + a_dot directly.
-# STRONGER LEAK (sigma 0.3 for every group) cuts the 60 s gain drift 9x but costs accuracy on the dead zone
-#   and fast references (measured, docs/robustness.md section 7); not the default.
+# SLOWER K_Ix ADAPTATION: gamma_i_x = 10 (thesis 100; docs/robustness.md section 3c): at 100 the model-state
+#   integral limit-cycles once motor lag or loop delay enter; at 10 the thesis nominal RMS also drops 27x
+#   (4.1e-3 -> 1.5e-4 rad, full actuators, 20 s).
+# STRONGER LEAK (sigma 0.3 for every group) cuts the 60 s gain drift 5x but costs accuracy (DSAC nominal RMS
+#   2.9x; measured, docs/robustness.md section 7); not the default.
 controller:
   ros__parameters:
     algorithm: sac
@@ -70,7 +73,7 @@ controller:
     # proportional adaptation weights Gamma_P for the model state x_m (interleaved y_m, y_m_dot) [0, 1e+09]
     gamma_p_x: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
     # integral adaptation weights Gamma_I for the model state x_m (interleaved y_m, y_m_dot) [0, 1e+09]
-    gamma_i_x: [100.0, 100.0, 100.0, 100.0, 100.0, 100.0]
+    gamma_i_x: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
     # sigma-modification leak of K_I for the model state x_m (interleaved y_m, y_m_dot) (1/s) [0, 10000]
     sigma_x: [0.05, 0.05, 0.05, 0.05, 0.05, 0.05]
     # initial integral gain K_I(0) for the model state x_m (interleaved y_m, y_m_dot) [-1e+06, 1e+06] (construction only)

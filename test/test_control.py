@@ -239,12 +239,18 @@ def test_config_files_hold_every_parameter_and_match_code_defaults():
             assert code.pop('gyro_bias_estimate') is False
             if name == 'asc':   # the ASC file bounds its proportional gains (docs/safety.md)
                 assert shipped.pop('gain_bound_p') == [20.0] * 3 and code.pop('gain_bound_p') == [1e9] * 3
+                # and adapts K_Ix slower than the thesis (docs/robustness.md, section 3c)
+                assert shipped.pop('gamma_i_x') == [10.0] * 6 and code.pop('gamma_i_x') == [200.0] * 6
             assert shipped == code
         else:       # the shipped DSAC-family files add drift protection to the thesis set (docs/robustness.md)
             p = load_params(name)
             assert p['leak_to'] == 'initial' and p['gain_bound_e'] == [0.3, 0.3, 0.6], name
             assert p['gyro_bias_estimate'] is True, name
-    thesis = load_params('dsac')
+            # K_Ix adapts 10x slower than the thesis set, the code default (section 3c)
+            assert p['gamma_i_x'] == [10.0] * 6, name
+            assert make_controller(name, defaults='code').params()['gamma_i_x'] == [100.0] * 6
+    thesis = make_controller('dsac', defaults='code').params()
+    assert load_params('dsac')['output'] == 'angle_plus_rate'
     assert thesis['output'] == 'angle_plus_rate' and thesis['pfc'] == 'none'
     assert thesis['gamma_p_e'] == [1.0] * 3 and thesis['gamma_p_x'] == [1.0] * 6
     assert thesis['gamma_p_u'] == [1e-6] * 3 and thesis['gamma_i_e'] == [100.0] * 3

@@ -33,22 +33,41 @@ def gain_histories(result):
     return {k: v for k, v in result.diagnostics.items() if k.startswith(GAIN_PREFIXES)}
 
 
-def test_thesis_dsac_tracks_within_2e3_rad_with_bounded_gains(dsac_run):
-    e = rms(dsac_run)
-    print('thesis DSAC RMS after 5 s (rad):', e)
-    assert np.all(e <= 2e-3), e
-    gains = gain_histories(dsac_run)
+def _bounded_and_settled(run_, proj_axes):
+    gains = gain_histories(run_)
     assert len(gains) == 24
     for k, v in gains.items():
         assert np.all(np.isfinite(v)), k
         assert np.max(np.abs(v)) < 5.0, (k, np.max(np.abs(v)))
-    # bounded without the projection ever acting, no faults, and settled: the integral gains move
-    # by less than 10 % of their size over the last 5 s
+    # settled: the integral gains move by less than 10 % of their size over the last 5 s
     for a in ('roll', 'pitch', 'yaw'):
-        assert np.all(dsac_run.diagnostics[f'proj.{a}'] == 0.0)
-        k = dsac_run.diagnostics[f'K_Ie.{a}']
+        if a not in proj_axes:
+            assert np.all(run_.diagnostics[f'proj.{a}'] == 0.0), a
+        k = run_.diagnostics[f'K_Ie.{a}']
         assert abs(k[-1] - k[-5000]) < 0.1 * np.max(np.abs(k))
-    assert np.all(dsac_run.diagnostics['faults'] == 0.0)
+    assert np.all(run_.diagnostics['faults'] == 0.0)
+
+
+def test_shipped_dsac_tracks_within_1e3_rad_with_bounded_gains(dsac_run):
+    """The shipped file (Gamma_Ix 10, docs/robustness.md section 3c): RMS 5.4e-4 / 3.6e-4 /
+    1.4e-4 rad. K_Ie.yaw meets its bound 0.6 during the first yaw step only (0.26-1.4 s)."""
+    e = rms(dsac_run)
+    print('shipped DSAC RMS after 5 s (rad):', e)
+    assert np.all(e <= 1e-3), e
+    _bounded_and_settled(dsac_run, proj_axes=('yaw',))
+    yaw = dsac_run.diagnostics['proj.yaw']
+    assert np.any(yaw != 0.0) and np.all(yaw[dsac_run.t >= 5.0] == 0.0)
+
+
+def test_thesis_adaptation_tracks_within_5e4_rad_without_the_projection_acting(thesis, dsac_run):
+    """The thesis' Gamma_Ix = 100 on the same file: more accurate on this nominal flight (2.3e-4 rad)
+    and the projection never acts, but it limit-cycles once lag or delay enter (section 7d)."""
+    r = run(thesis, make_controller('dsac', {'gamma_i_x': [100.0] * 6}))
+    e = rms(r)
+    print('DSAC with the thesis Gamma_Ix RMS after 5 s (rad):', e)
+    assert np.all(e <= 5e-4), e
+    assert np.all(e < rms(dsac_run)), (e, rms(dsac_run))     # the price of the slower adaptation
+    _bounded_and_settled(r, proj_axes=())
 
 
 def test_asc_with_pfc_on_the_angle_tracks_within_2e3_rad(thesis):
@@ -128,5 +147,7 @@ def test_deadzone_inverse_precompensator_recovers_tracking_on_the_robustness_cas
     comp = run(sc, make_controller('dsac', dz))
     e = rms(comp)
     print('robustness DSAC RMS without / with the dead-zone inverse (rad):', plain, e)
-    assert np.all(e <= 2e-3) and np.all(e < 0.2 * plain)
+    # measured 0.21 / 0.22 / 8.3e-3 without, 5.2e-3 / 5.5e-3 / 1.3e-3 with (2e-3 with the thesis'
+    # faster Gamma_Ix = 100, which the shipped file trades for the lag and delay margin)
+    assert np.all(e <= 8e-3) and np.all(e < 0.2 * plain) and np.max(e) < 0.05 * np.max(plain)
     assert np.max(np.abs(comp.diagnostics['dz_inv.roll'])) > 0.1 * limit[0]     # the inverse is acting
