@@ -213,3 +213,26 @@ def test_robustness_command_runs_a_subset_and_refuses_unknown_names(tmp_path, ca
     for flag, bad in (('--perturbations', 'dead_zone,wind'), ('--models', 'exact'), ('--maneuvers', 'loop')):
         assert main(['robustness', '--quick', flag, bad, '--output', str(tmp_path)]) != 0
         assert f'{flag} {bad!r} refused' in capsys.readouterr().err
+
+
+def test_a_variant_can_name_another_parameter_file_of_its_controller(tmp_path):
+    from fo_control_ros.control import load_params
+    from fo_control_ros.paths import share_path
+    from fo_control_ros.robustness.cells import parse_variant
+    v = parse_variant('asc@asc_actuators+dob')
+    assert v == {'controller': 'asc', 'params_file': 'asc_actuators', 'options': ['dob']}
+    s = _spec('asc', 'nominal', duration=1.0, t_from=0.5, params_file='asc_actuators')
+    rec = evaluate_cell(s)
+    assert rec['variant'] == 'asc@asc_actuators'
+    # the same flight as the file's parameters given as overrides
+    same = evaluate_cell(_spec('asc', 'nominal', duration=1.0, t_from=0.5,
+                               params=load_params('asc', share_path('config', 'asc_actuators.yaml'))))
+    assert rec['rms'] == same['rms'] and rec['rms'] != evaluate_cell(_spec('asc', 'nominal', duration=1.0,
+                                                                           t_from=0.5))['rms']
+    for bad, msg in (('dsacx', "controller 'dsacx' unknown"), ('asc+fast', "option 'fast' unknown"),
+                     ('asc@nofile', "parameter file 'nofile' not found"),
+                     (str(tmp_path / 'x.yaml'), "controller '.*x.yaml' unknown")):
+        with pytest.raises(ValueError, match=msg):
+            parse_variant(bad)
+    with pytest.raises(ValueError, match="parameter file '.*x.yaml' not found"):
+        parse_variant(f"asc@{tmp_path / 'x.yaml'}")

@@ -4,6 +4,8 @@ A spec is a plain dict (picklable, JSON-able) so any engine can map it (concurre
 a Dask campaign later):
 
     controller   asc | dsac | fodsac | sac | pid (parameters from config/<controller>.yaml)
+    params_file  another parameter file of that controller, optional: a name of config/ (e.g.
+                 'asc_actuators') or a path; variant 'asc@asc_actuators' (parse_variant)
     options      list of option names of VARIANT_OPTIONS (e.g. ['dob']); variant = '+'.join
     params       extra parameter overrides (normalised values), optional
     model        'ideal' | 'full' actuator model
@@ -138,6 +140,9 @@ def build_controller(spec, scenario):
     from fo_control_ros.control import make_controller
     from fo_control_ros.models.vehicle import load_vehicle
     params = {}
+    if spec.get('params_file'):
+        from fo_control_ros.control import load_params
+        params.update(load_params(spec['controller'], params_file_path(spec['params_file'])))
     for opt in spec.get('options') or ():
         params.update(option_params(spec['controller'], opt))
     params.update(spec.get('params') or {})
@@ -167,7 +172,37 @@ def option_params(controller, option):
 
 
 def variant_name(spec):
-    return '+'.join([spec['controller']] + list(spec.get('options') or ()))
+    head = spec['controller'] + (f"@{spec['params_file']}" if spec.get('params_file') else '')
+    return '+'.join([head] + list(spec.get('options') or ()))
+
+
+def params_file_path(name):
+    """A parameter file by config/ name ('asc_actuators') or path; ValueError if it is absent."""
+    import os
+
+    from fo_control_ros.paths import share_path
+    is_path = os.sep in name or name.endswith('.yaml')
+    path = name if is_path else share_path('config', f'{name}.yaml')
+    if not os.path.isfile(path):
+        raise ValueError(f'parameter file {name!r} not found ({path}); accepted: a name of '
+                         f"{share_path('config')} without .yaml, or a path to a YAML file")
+    return path
+
+
+def parse_variant(text):
+    """'controller[@file][+option...]' -> {'controller', 'params_file', 'options'}; ValueError
+    naming the unknown part."""
+    from fo_control_ros.control import CONTROLLERS
+    head, *options = text.split('+')
+    controller, _, pfile = head.partition('@')
+    if controller not in CONTROLLERS:
+        raise ValueError(f'variant {text!r}: controller {controller!r} unknown; accepted: '
+                         f'{", ".join(CONTROLLERS)}')
+    for opt in options:
+        option_params(controller, opt)
+    if pfile:
+        params_file_path(pfile)
+    return {'controller': controller, 'params_file': pfile or None, 'options': options}
 
 
 def gain_slope(t, diag, tail=0.25):

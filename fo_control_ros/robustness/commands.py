@@ -12,8 +12,8 @@ def register(sub):
     p.add_argument('--duration', type=float, default=None,
                    help='seconds per cell (default 20, quick 4)')
     p.add_argument('--variants', default=None,
-                   help='comma list of variants, e.g. dsac,pid,asc+dob (default: the five '
-                        'controllers)')
+                   help='comma list of variants, e.g. dsac,pid,asc+dob,asc@asc_actuators '
+                        '(controller[@parameter file][+option...]; default: the five controllers)')
     p.add_argument('--perturbations', default=None,
                    help='comma list of single perturbations (default: all), e.g. '
                         'dead_zone,gyro_noise_bias')
@@ -43,8 +43,8 @@ def _run(args):
         plan['duration'] = args.duration
         plan['t_from'] = min(plan['t_from'], args.duration / 3)
     if args.variants:
-        plan['variants'] = [{'controller': v.split('+')[0], 'options': v.split('+')[1:]}
-                            for v in args.variants.split(',') if v]
+        from fo_control_ros.robustness.cells import parse_variant
+        plan['variants'] = [parse_variant(v) for v in args.variants.split(',') if v]
     from fo_control_ros.robustness.cells import SINGLE
     if args.perturbations:
         plan['perturbations'] = _pick(args.perturbations, SINGLE, 'perturbations')

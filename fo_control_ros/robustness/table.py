@@ -35,6 +35,7 @@ def _mapper(workers):
 
 def _spec(v, model, maneuver, pert, plan, peak=None):
     s = {'controller': v['controller'], 'options': list(v.get('options') or ()),
+         'params_file': v.get('params_file'),
          'params': dict(v.get('params') or {}),
          'model': model, 'maneuver': maneuver, 'perturbation': pert, 'duration': plan['duration'],
          't_from': plan['t_from'], 'dt': plan.get('dt', 1e-3)}
