@@ -61,7 +61,7 @@ def test_shipped_dsac_tracks_within_1e3_rad_with_bounded_gains(dsac_run):
 
 def test_thesis_adaptation_tracks_within_5e4_rad_without_the_projection_acting(thesis, dsac_run):
     """The thesis' Gamma_Ix = 100 on the same file: more accurate on this nominal flight (2.3e-4 rad)
-    and the projection never acts, but it limit-cycles once lag or delay enter (section 7d)."""
+    and the projection never acts, but it limit-cycles once lag or delay enter (section 7e)."""
     r = run(thesis, make_controller('dsac', {'gamma_i_x': [100.0] * 6}))
     e = rms(r)
     print('DSAC with the thesis Gamma_Ix RMS after 5 s (rad):', e)
