@@ -46,3 +46,12 @@ def test_adaptive_deadzone_inverse_degrades_less_than_the_pid_on_the_hard_dead_z
     print(f'full/hard/dead_zone ratio: dsac+adzi {adzi:.2f}, pid {pid:.2f}')
     assert not rec['diverged'] and rec['saturated'] <= 0.05
     assert adzi < 2.5 and adzi < pid
+
+
+def test_shipped_gains_settle_below_the_drift_goal_in_a_240s_run():
+    """The 60 s slope of the shipped file (0.072 /s) is the gains still settling, not a drift:
+    measured 0.0085 /s at 120 s and 4.2e-4 /s at 240 s, with the RMS falling (3.3e-4 -> 2.3e-4)."""
+    r = cell('dsac', 'nominal', 'thesis', 240.0, 5.0)
+    print(f'dsac full/thesis/nominal 240 s: gain slope {r["gain_slope"]:.2e} /s, rms {max(r["rms"]):.2e}')
+    assert r['gain_slope'] < 1e-3
+    assert not r['diverged'] and max(r['rms']) < 3e-4
