@@ -230,6 +230,11 @@ class BridgeCore:
 
     @property
     def offboard(self) -> bool:
+        """In the attitude mode our setpoints fly: PX4 OFFBOARD, ArduCopter the configured
+        `ardupilot_offboard_mode` (GUIDED_NOGPS) only. ArduCopter GUIDED also takes attitude
+        targets, but there it is the take-off and holding mode: the controller is not engaged."""
+        if self.cfg.flavour == 'ardupilot':
+            return int(self.custom_mode) == int(self.cfg.ardupilot_offboard_mode)
         return link.is_offboard(self.cfg.flavour, self.custom_mode)
 
     @property
@@ -605,7 +610,8 @@ class BridgeCore:
     def set_offboard(self, enable=True) -> bool:
         flag = self.d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
         if self.cfg.flavour == 'ardupilot':
-            mode = self.cfg.ardupilot_offboard_mode if enable else link.APM_LOITER
+            # leave into GUIDED, which holds: LOITER would follow a zero RC throttle down
+            mode = self.cfg.ardupilot_offboard_mode if enable else link.APM_GUIDED
             params = (flag, mode)
         else:
             params = (flag, link.PX4_MAIN_OFFBOARD, 0) if enable else \

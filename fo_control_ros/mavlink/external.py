@@ -30,7 +30,8 @@ import numpy as np
 
 from . import link
 from .bridge import BridgeConfig, BridgeCore, CommandFailed
-from .flight import ControllerHost, finish, request_streams, set_mode_confirmed
+from .flight import ControllerHost, finish, request_streams, set_mode_confirmed, takeoff, \
+    wait_until
 
 
 class FlightLog:
@@ -50,15 +51,6 @@ class FlightLog:
 
     def phase_rows(self, phase):
         return [r for r in self.rows if r[1] == phase]
-
-
-def _wait(cond, timeout, what):
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        if cond():
-            return
-        time.sleep(0.05)
-    raise CommandFailed(f'{what}: not reached within {timeout:g} s')
 
 
 def _thrust(bridge, log):
@@ -82,24 +74,6 @@ def _thrust(bridge, log):
         return 0.5
     log(f'thrust {hover:.3f}: PX4 collective thrust at hover (MPC_THR_HOVER)')
     return float(hover)
-
-
-def _arm_when_ready(bridge, timeout, log):
-    """Arm, retrying while the autopilot refuses (its pre-arm checks, e.g. the EKF, may still be
-    settling after SYS_STATUS first says armable); the refusal reasons come from its
-    STATUSTEXTs."""
-    t_end = time.monotonic() + timeout
-    while True:
-        since = time.monotonic()
-        try:
-            return bridge.arm(True)
-        except CommandFailed as exc:
-            time.sleep(0.3)
-            why = '; '.join(sorted({t for ts, _, t in bridge.statustexts if ts >= since - 0.5}))
-            if time.monotonic() > t_end:
-                raise CommandFailed(f'{exc} ({why or "no reason sent"})') from None
-            log(f'arming refused, retrying: {why or exc}')
-            time.sleep(2.0)
 
 
 def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_alt=5.0,
@@ -138,7 +112,7 @@ def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_
             raise CommandFailed(f'no autopilot heartbeat on {connection} within 60 s')
         log(f'heartbeat: autopilot {bridge.autopilot}, mode {bridge.mode}')
         request_streams(bridge, log)
-        _wait(lambda: bridge.armable, health_timeout, 'pre-arm checks (SYS_STATUS)')
+        wait_until(lambda: bridge.armable, health_timeout, 'pre-arm checks (SYS_STATUS)')
         times['armable_s'] = time.monotonic() - t0
         log(f'armable after {times["armable_s"]:.1f} s')
         for name, value in (autopilot_params or {}).items():
@@ -148,35 +122,14 @@ def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_
 
         # Take-off under the autopilot's altitude control.
         flog.phase = 'takeoff'
-        d = bridge.d
-        if flavour == 'ardupilot':
-            set_mode_confirmed(bridge, link.APM_GUIDED)
-            _arm_when_ready(bridge, health_timeout, log)
-            bridge._expect('take-off',
-                           bridge.command(d.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, takeoff_alt)))
-        else:
-            mis = bridge.read_param('MIS_TAKEOFF_ALT')   # PX4 climbs to it (param7 would be AMSL)
-            takeoff_alt = float(mis) if mis is not None else takeoff_alt
-            _arm_when_ready(bridge, health_timeout, log)
-            bridge._expect('take-off', bridge.command(d.MAV_CMD_NAV_TAKEOFF,
-                                                      (math.nan, 0, 0, math.nan, math.nan,
-                                                       math.nan, math.nan)))
-        times['armed_s'] = time.monotonic() - t0
-        t_to = time.monotonic()
-        if bridge.relative_alt is None:
-            time.sleep(1.0)
-        if bridge.relative_alt is not None:
-            _wait(lambda: bridge.relative_alt >= 0.9 * takeoff_alt, 60,
-                  f'take-off to {takeoff_alt:g} m')
-        else:
-            log('no altitude reported (no GLOBAL_POSITION_INT): take-off not measured')
-        times['takeoff_s'] = time.monotonic() - t_to
-        log('airborne at '
-            f'{bridge.relative_alt if bridge.relative_alt is not None else float("nan"):.2f} m '
-            f'after {times["takeoff_s"]:.1f} s, mode {bridge.mode}, landed state '
-            f'{bridge.landed_state_name}')
+        t_arm = time.monotonic()
+        to = takeoff(bridge, takeoff_alt, arm_timeout=health_timeout, log=log)
+        takeoff_alt = to['altitude']
+        times['armed_s'] = t_arm - t0 + to['arm_s']
+        times['takeoff_s'] = to['climb_s']
         flog.phase = 'hover'
         time.sleep(hover_time)
+        times['hover_s'] = float(hover_time)
 
         # Attitude mode, body rates.
         flog.phase = 'switch'
@@ -209,6 +162,10 @@ def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_
     tilt = max((max(abs(r[2]), abs(r[3])) for r in flog.rows), default=math.nan)
     alts = np.array([r[5] for r in att], float)
     ground = sum(1 for a, b in zip(att, att[1:]) if b[6] == 1 and a[6] != 1)
+    # between take-off and LAND: hover, switch and attitude phases
+    air = [r for r in flog.rows if r[1] in ('hover', 'switch', 'attitude')]
+    on_ground_air = sum(1 for r in air if r[6] == 1)
+    air_alts = np.array([r[5] for r in air], float)
     sel = res.t >= scenario.t_from if len(res.t) else np.array([], bool)
     err = (res.x_m[sel, 0:3] - res.angles[sel]) if sel.any() else np.zeros((0, 3))
     per_axis = np.sqrt(np.mean(err ** 2, axis=0)) if len(err) else np.full(3, math.nan)
@@ -222,6 +179,14 @@ def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_
         'max_tilt_rad': float(tilt),
         'min_alt_attitude_m': float(np.nanmin(alts)) if np.isfinite(alts).any() else math.nan,
         'ground_contacts_attitude': int(ground), 'disarmed_on_ground': bool(ok_end),
+        'on_ground_samples_airborne': int(on_ground_air),
+        'min_alt_airborne_m': float(np.nanmin(air_alts)) if np.isfinite(air_alts).any()
+        else math.nan,
+        'max_abs_roll_pitch_rad': [
+            float(max((abs(r[k]) for r in flog.rows), default=math.nan)) for k in (2, 3)],
+        'end_state': {'armed': bridge.armed, 'mode': bridge.mode,
+                      'landed_state': bridge.landed_state_name,
+                      'relative_alt_m': bridge.relative_alt},
         'disengaged': host.disengaged, 'held_samples': host.held,
         'latency_p99_ms': float(np.percentile(res.latency, 99) * 1e3) if len(res.latency)
         else math.nan,
@@ -238,6 +203,7 @@ def format_summary(s) -> str:
             f'{s["attitude_rate_hz"]:.0f} Hz; RMS (t >= t_from) roll {r[0]:.4f} pitch {r[1]:.4f} '
             f'yaw {r[2]:.4f} rad (total {s["rms_total_rad"]:.4f}); max tilt '
             f'{s["max_tilt_rad"]:.3f} rad; min altitude {s["min_alt_attitude_m"]:.2f} m; ground '
-            f'contacts {s["ground_contacts_attitude"]}; disarmed on the ground '
+            f'contacts {s["ground_contacts_attitude"]} (on-ground samples between take-off and '
+            f'LAND {s.get("on_ground_samples_airborne", 0)}); disarmed on the ground '
             f'{s["disarmed_on_ground"]}; times {s["times_s"]}; latency p99 '
             f'{s["latency_p99_ms"]:.2f} ms; acceleration from {s["accel_source"]}')

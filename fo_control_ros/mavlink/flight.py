@@ -259,6 +259,71 @@ def land_mode(flavour) -> int:
         else link.px4_custom_mode(link.PX4_MAIN_AUTO, link.PX4_SUB_AUTO_LAND)
 
 
+def wait_until(cond, timeout, what):
+    """Poll `cond` until true; CommandFailed naming `what` after `timeout` s."""
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        if cond():
+            return
+        time.sleep(0.05)
+    raise CommandFailed(f'{what}: not reached within {timeout:g} s')
+
+
+def arm_when_ready(bridge, timeout, log=print):
+    """Arm, retrying while the autopilot refuses (its pre-arm checks, e.g. the EKF, may still be
+    settling after SYS_STATUS first says armable); the refusal reasons come from its
+    STATUSTEXTs."""
+    t_end = time.monotonic() + timeout
+    while True:
+        since = time.monotonic()
+        try:
+            return bridge.arm(True)
+        except CommandFailed as exc:
+            time.sleep(0.3)
+            why = '; '.join(sorted({t for ts, _, t in bridge.statustexts if ts >= since - 0.5}))
+            if time.monotonic() > t_end:
+                raise CommandFailed(f'{exc} ({why or "no reason sent"})') from None
+            log(f'arming refused, retrying: {why or exc}')
+            time.sleep(2.0)
+
+
+def takeoff(bridge, altitude=5.0, arm_timeout=180.0, climb_timeout=60.0, log=print) -> dict:
+    """Arm and take off under the autopilot's own altitude control, then wait until 90 % of the
+    altitude is reached: ArduCopter GUIDED + NAV_TAKEOFF to `altitude` (m above home), PX4
+    NAV_TAKEOFF (AUTO.TAKEOFF) to its MIS_TAKEOFF_ALT. The vehicle is left hovering in that mode.
+    Returns {'altitude': target m, 'reached': m or None, 'arm_s': s, 'climb_s': s}.
+    Raises CommandFailed."""
+    d = bridge.d
+    t0 = time.monotonic()
+    if bridge.cfg.flavour == 'ardupilot':
+        set_mode_confirmed(bridge, link.APM_GUIDED)
+        arm_when_ready(bridge, arm_timeout, log)
+        bridge._expect('take-off',
+                       bridge.command(d.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, float(altitude))))
+    else:
+        mis = bridge.read_param('MIS_TAKEOFF_ALT')   # PX4 climbs to it (param7 would be AMSL)
+        altitude = float(mis) if mis is not None else float(altitude)
+        arm_when_ready(bridge, arm_timeout, log)
+        bridge._expect('take-off', bridge.command(d.MAV_CMD_NAV_TAKEOFF,
+                                                  (math.nan, 0, 0, math.nan, math.nan,
+                                                   math.nan, math.nan)))
+    t_climb = time.monotonic()
+    if bridge.relative_alt is None:
+        time.sleep(1.0)
+    if bridge.relative_alt is not None:
+        wait_until(lambda: bridge.relative_alt >= 0.9 * altitude, climb_timeout,
+                   f'take-off to {altitude:g} m')
+    else:
+        log('no altitude reported (no GLOBAL_POSITION_INT): take-off not measured')
+    out = {'altitude': float(altitude), 'reached': bridge.relative_alt,
+           'arm_s': t_climb - t0, 'climb_s': time.monotonic() - t_climb}
+    log('airborne at '
+        f'{bridge.relative_alt if bridge.relative_alt is not None else float("nan"):.2f} m '
+        f'after {out["climb_s"]:.1f} s, mode {bridge.mode}, landed state '
+        f'{bridge.landed_state_name}')
+    return out
+
+
 def finish(bridge, log=print, hold_time=1.0, land_timeout=90.0):
     """Leave the attitude mode through a mode that holds, land, and disarm once on the ground
     (never in the air). Best effort: failures are logged; returns True if it ended disarmed."""
@@ -374,5 +439,5 @@ def fly_loopback(scenario, controller, mode='torque', control_rate=1000.0, locks
 
 
 __all__ = ['FlightResult', 'ControllerHost', 'RateLoopPlant', 'run_offline', 'prepare', 'finish',
-           'fly_loopback',
+           'fly_loopback', 'takeoff', 'arm_when_ready', 'wait_until',
            'request_streams', 'set_mode_confirmed', 'hold_mode', 'land_mode']

@@ -77,8 +77,34 @@ def _up(args) -> int:
         opts = connect_options(opts, args.connect, args.flavour or 'px4')
     elif args.flavour is not None:
         raise ValueError('up --flavour: only with --connect URL')
+    if args.fly:
+        if not args.connect:
+            raise ValueError('up --fly: only with --connect URL')
+        return _up_fly(args, opts)
     suite = Suite(opts, log_dir=args.log_dir)
     return supervise(suite, timeout=args.timeout)
+
+
+def _up_fly(args, opts) -> int:
+    import json
+    from fo_control_ros.nodes.fly import fly_connected, format_connected
+    from fo_control_ros.simulation.scenario import load_scenario
+    scenario = load_scenario(args.scenario)
+    duration = float(args.duration or scenario.duration)
+    opts.duration = 0.0       # the nodes run until stopped; the flight counts its own time
+    opts.overrides['mavlink_bridge']['takeoff_alt'] = float(args.takeoff_alt)
+    print(f'fo-control up --fly: {args.connect} ({args.flavour or "px4"}), take-off to '
+          f'{args.takeoff_alt:g} m, {scenario.name} {duration:g} s, {opts.algorithm} at '
+          f'{opts.rate:g} Hz, then land', flush=True)
+    s = fly_connected(opts, duration, t_from=scenario.t_from,
+                      log=lambda m: print(f'fo-control up: {m}', flush=True),
+                      log_dir=args.log_dir)
+    print(format_connected(s), flush=True)
+    if args.log_dir:
+        with open(os.path.join(args.log_dir, 'summary.json'), 'w') as f:
+            json.dump(s, f, indent=1)
+    good = s['disarmed_on_ground'] and not s['disengaged'] and s['flown_s'] >= duration - 0.1
+    return 0 if good else 1
 
 
 def _demo(args) -> int:
@@ -124,6 +150,12 @@ def register(sub):
     p.add_argument('--flavour', choices=('px4', 'ardupilot'), default=None,
                    help='autopilot flavour for --connect (default px4)')
     p.add_argument('--log-dir', metavar='DIR', help='write each node\'s output to DIR/<node>.log')
+    p.add_argument('--fly', action='store_true',
+                   help='with --connect: fly once over the bridge\'s services (take-off, '
+                        'attitude mode, the scenario\'s references for --duration s or the '
+                        'scenario\'s, land, disarm), print the measured flight, stop the suite')
+    p.add_argument('--takeoff-alt', type=float, default=5.0,
+                   help='--fly: take-off altitude above home (m, default 5)')
     p.add_argument('--timeout', type=float, default=None,
                    help='stop the suite after this many wall seconds')
     # --connect changes the defaults: wall clock at 250 Hz

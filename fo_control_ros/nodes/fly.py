@@ -121,3 +121,170 @@ def fly_ros(scenario, algorithm='asc', mode='torque', rate=1000.0, duration=None
     if bad:
         log(f'warning: node exit codes {bad}')
     return os.path.abspath(bag_dir), list(vehicle.events), vehicle.counters.snapshot()
+
+
+def fly_connected(opts, duration, t_from=0.0, hover_time=2.0, log=print, log_dir=None,
+                  startup_timeout=120.0, takeoff_timeout=300.0, land_timeout=180.0):
+    """`fo-control up --connect URL --fly`: start the suite of `opts` (connect_options: bridge,
+    reference model, controller, a process each, wall clock), then drive the flight over the
+    bridge's services as any ROS client would: ~/takeoff (arm, climb under the autopilot's
+    altitude control), hover, ~/offboard true (attitude mode; controller and reference restart
+    at /fo/reset), `duration` s of references (counted on the reference stamps from the reset),
+    ~/land (hold, LAND, disarm on the ground). Measured from the bridge's topics, i.e. the
+    autopilot's ATTITUDE stream: RMS per axis of reference minus attitude for t >= t_from (yaw
+    relative to the heading at the switch), max |roll| / |pitch| over the whole flight, landed
+    state and altitude from /fo/vehicle_state. Returns the summary dict."""
+    import threading
+
+    import numpy as np
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import Vector3Stamped
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Header
+    from std_srvs.srv import SetBool, Trigger
+
+    from fo_control_ros.nodes import common as c
+    from fo_control_ros.nodes.suite import Suite
+
+    suite = Suite(opts, log_dir=log_dir, quiet=log_dir is None)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node('fo_fly_connected', context=ctx)
+    executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    lock = threading.Lock()
+    att, ref, states, resets = [], [], [], []
+    phase = ['start']
+
+    def on_att(m):
+        with lock:
+            att.append((c.stamp_to_ns(m.header.stamp), phase[0], m.vector.x, m.vector.y,
+                        m.vector.z))
+
+    def on_ref(m):
+        with lock:
+            ref.append((c.stamp_to_ns(m.header.stamp), *list(m.position)[:3]))
+
+    def on_state(m):
+        with lock:
+            states.append((time.monotonic(), phase[0],
+                           {kv.key: kv.value for kv in m.status[0].values}))
+
+    node.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, on_att, c.stream_qos('wall'))
+    node.create_subscription(JointState, c.TOPIC_REFERENCE, on_ref, c.stream_qos('wall'))
+    node.create_subscription(DiagnosticArray, c.TOPIC_VEHICLE_STATE, on_state, c.STATE_QOS)
+    node.create_subscription(Header, c.TOPIC_RESET, resets.append, c.RELIABLE_QOS)
+    takeoff = node.create_client(Trigger, '/mavlink_bridge/takeoff')
+    offboard = node.create_client(SetBool, '/mavlink_bridge/offboard')
+    land = node.create_client(Trigger, '/mavlink_bridge/land')
+    times, messages = {}, {}
+
+    def spin_until(pred, timeout, what):
+        t_end = time.monotonic() + timeout
+        while not pred():
+            if time.monotonic() > t_end:
+                raise RuntimeError(f'{what}: not within {timeout:g} s')
+            executor.spin_once(timeout_sec=0.05)
+            ended = suite.poll()
+            if ended:
+                raise RuntimeError(f'node {ended[0]} exited with code {ended[1]} ({what})')
+
+    def last_state(key):
+        return states[-1][2].get(key) if states else None
+
+    def timed(name, client, value, timeout):
+        phase[0] = name
+        t = time.monotonic()
+        messages[name] = _call(node, executor, client, value, timeout)
+        times[f'{name}_s'] = round(time.monotonic() - t, 2)
+        log(f'{name}: {messages[name]}')
+
+    t0 = time.monotonic()
+    try:
+        suite.start()
+        log(f'started {", ".join(f"{n} (pid {p.pid})" for n, p in suite.procs.items())}')
+        spin_until(lambda: last_state('link_up') == '1', startup_timeout, 'autopilot link')
+        spin_until(lambda: node.count_publishers(c.TOPIC_TORQUE) >= 1
+                   and node.count_publishers(c.TOPIC_REFERENCE) >= 1
+                   and node.count_subscribers(c.TOPIC_RESET) >= 2, startup_timeout,
+                   'controller and reference model')
+        times['ready_s'] = round(time.monotonic() - t0, 2)
+        timed('takeoff', takeoff, None, takeoff_timeout)
+        phase[0] = 'hover'
+        t_h = time.monotonic() + hover_time
+        spin_until(lambda: time.monotonic() >= t_h, hover_time + 5, 'hover')
+        timed('offboard', offboard, True, 60)
+        spin_until(lambda: resets, 30, '/fo/reset at the switch')
+        reset_ns = c.stamp_to_ns(resets[0].stamp)
+        phase[0] = 'attitude'
+        t_att = time.monotonic()
+
+        def flown():
+            with lock:
+                return bool(ref) and (ref[-1][0] - reset_ns) * 1e-9 >= duration
+
+        def left():
+            return last_state('engaged') == '0' and time.monotonic() - t_att > 2.0
+
+        spin_until(lambda: flown() or left(), duration * 3 + 60, f'{duration:g} s of references')
+        times['attitude_s'] = round(time.monotonic() - t_att, 2)
+        disengaged = '' if flown() else (f'left the attitude loop: mode {last_state("mode")}, '
+                                         f'armed {last_state("armed")}, landed state '
+                                         f'{last_state("landed_state")}')
+        timed('land', land, None, land_timeout)
+        phase[0] = 'end'
+        # the latched state after the landing
+        spin_until(lambda: last_state('armed') == '0', 10, 'disarmed state published')
+        end = dict(states[-1][2])
+    finally:
+        codes = suite.stop()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    with lock:
+        a = np.array([r[0:1] + r[2:] for r in att], float).reshape(-1, 4)
+        phases = [r[1] for r in att]
+        rf = np.array(ref, float).reshape(-1, 4)
+    flight = (a[:, 0] >= reset_ns) & np.array([p == 'attitude' for p in phases], bool)
+    fa = a[flight]
+    rf = rf[rf[:, 0] >= reset_ns]
+    # each attitude sample against the newest reference at its stamp (what the controller used)
+    idx = np.searchsorted(rf[:, 0], fa[:, 0], side='right') - 1
+    ok = idx >= 0
+    t = (fa[ok, 0] - reset_ns) * 1e-9
+    err = rf[idx[ok], 1:4] - fa[ok, 1:4]
+    sel = (t >= t_from) & (t <= duration)
+    e = err[sel]
+    air = [s for _, p, s in states if p in ('hover', 'offboard', 'attitude')]
+    alts = [float(s['relative_alt']) for s in air if s.get('relative_alt') not in (None, 'None')]
+    summary = {
+        'times_s': times, 'attitude_samples': int(len(fa)),
+        'attitude_rate_hz': float(1e9 / np.median(np.diff(fa[:, 0]))) if len(fa) > 1
+        else float('nan'),
+        'flown_s': float(t[-1]) if len(t) else 0.0,
+        'rms_rad': [float(x) for x in np.sqrt(np.mean(e ** 2, axis=0))] if len(e)
+        else [float('nan')] * 3,
+        'rms_total_rad': float(np.sqrt(np.mean(e ** 2))) if len(e) else float('nan'),
+        'max_abs_roll_pitch_rad': [float(np.max(np.abs(a[:, k]))) if len(a) else float('nan')
+                                   for k in (1, 2)],
+        'on_ground_states_airborne': sum(1 for s in air if s.get('landed_state') == 'ON_GROUND'),
+        'min_alt_airborne_m': min(alts) if alts else float('nan'),
+        'disengaged': disengaged, 'land': messages.get('land', ''),
+        'end_state': {k: end.get(k) for k in ('armed', 'mode', 'landed_state', 'relative_alt',
+                                             'engaged')},
+        'disarmed_on_ground': end.get('armed') == '0'
+        and end.get('landed_state') in ('ON_GROUND', 'unknown'),
+        'node_exit_codes': codes,
+    }
+    return summary
+
+
+def format_connected(s) -> str:
+    r = s['rms_rad']
+    return (f'attitude phase {s["flown_s"]:.1f} s, {s["attitude_samples"]} samples at '
+            f'{s["attitude_rate_hz"]:.0f} Hz; RMS (t >= t_from) roll {r[0]:.4f} pitch {r[1]:.4f} '
+            f'yaw {r[2]:.4f} rad (total {s["rms_total_rad"]:.4f}); max |roll| |pitch| '
+            f'{s["max_abs_roll_pitch_rad"][0]:.3f} {s["max_abs_roll_pitch_rad"][1]:.3f} rad; '
+            f'on-ground states between take-off and LAND {s["on_ground_states_airborne"]}; min '
+            f'altitude {s["min_alt_airborne_m"]:.2f} m; end {s["end_state"]}; times '
+            f'{s["times_s"]}')

@@ -1,7 +1,9 @@
 """mavlink_bridge: thin rclpy node around fo_control_ros.mavlink.bridge.BridgeCore.
 
 Publishes  /fo/attitude (Vector3Stamped, Euler angles of each ATTITUDE), /fo/imu (Imu: quaternion
-           and body rates of the same ATTITUDE sample, acceleration of the newest HIGHRES_IMU),
+           and body rates of the same ATTITUDE sample, acceleration of the newest HIGHRES_IMU);
+           wall mode with `yaw_relative`: from the offboard switch on, the yaw (and quaternion)
+           relative to the heading at the switch, as the yaw reference is,
            /fo/vehicle_state (DiagnosticArray, reliable + transient local: armed, mode, link up and
            why, counters), /diagnostics (the same status at 1 Hz), /fo/reset (std_msgs/Header,
            wall mode): at the offboard switch, so the controller and the reference model restart
@@ -13,7 +15,9 @@ Subscribes /fo/torque_cmd (Vector3Stamped): the controller output, forwarded as 
 Services   ~/arm (std_srvs/SetBool: true arm, false disarm), ~/offboard (SetBool: true pre-streams
            neutral setpoints for `prestream_time` s of vehicle time if not yet streaming, requests
            OFFBOARD / GUIDED_NOGPS, then forwards the controller; false leaves it),
-           ~/request_streams (Trigger), ~/land (Trigger: hold, LAND, disarm once the vehicle
+           ~/request_streams (Trigger), ~/takeoff (Trigger: arm and climb to `takeoff_alt` under
+           the autopilot's altitude control: ArduCopter GUIDED + NAV_TAKEOFF, PX4 NAV_TAKEOFF;
+           answered at the altitude), ~/land (Trigger: hold, LAND, disarm once the vehicle
            reports itself on the ground). Each sends COMMAND_LONG with resend and timeout and
            reports the ACK; a mode is reported only once the autopilot's HEARTBEAT shows it. The
            services run in their own callback group on a multi-threaded executor: while one waits
@@ -24,6 +28,7 @@ is disarmed, on the ground or out of the attitude mode, outputs are replaced by 
 Non-finite torque commands are rejected and counted (never sent). The signing key is read from
 `signing_key_file` and never logged or published (only an 8-hex-digit id of it).
 """
+import math
 import time
 
 import numpy as np
@@ -39,6 +44,7 @@ from std_srvs.srv import SetBool, Trigger
 from fo_control_ros.control.base import ParamSpec
 from fo_control_ros.mavlink import link
 from fo_control_ros.mavlink.bridge import OUTPUT_MODES, BridgeConfig, BridgeCore, CommandFailed
+from fo_control_ros.models.kinematics import euler_to_quaternion
 from fo_control_ros.nodes import common
 from fo_control_ros.topics import value_text
 
@@ -76,6 +82,19 @@ PARAMS = (
     ParamSpec('stream_rate_highres_imu', 50.0, 'requested HIGHRES_IMU rate (Hz)', 0.0, 2000.0,
               runtime=False),
     ParamSpec('stream_rate_sys_status', 5.0, 'requested SYS_STATUS rate (Hz)', 0.0, 2000.0,
+              runtime=False),
+    ParamSpec('stream_rate_extended_sys_state', 5.0,
+              'requested EXTENDED_SYS_STATE rate (Hz; landed state: on the ground or in the air)',
+              0.0, 2000.0, runtime=False),
+    ParamSpec('stream_rate_global_position_int', 10.0,
+              'requested GLOBAL_POSITION_INT rate (Hz; altitude above home for ~/takeoff, ~/land)',
+              0.0, 2000.0, runtime=False),
+    ParamSpec('takeoff_alt', 5.0,
+              '~/takeoff: altitude above home (m; ArduCopter NAV_TAKEOFF, PX4 uses '
+              'MIS_TAKEOFF_ALT)', 0.5, 100.0, runtime=False),
+    ParamSpec('yaw_relative', True,
+              'wall: from the offboard switch on, /fo/attitude and /fo/imu carry the yaw '
+              'relative to the heading at the switch (the yaw reference is relative to it)',
               runtime=False),
     ParamSpec('request_streams_on_connect', True,
               'send MAV_CMD_SET_MESSAGE_INTERVAL once the autopilot is seen',
@@ -126,7 +145,9 @@ class MavlinkBridge(Node):
             stream_rates={'ATTITUDE': p['stream_rate_attitude'],
                           'ATTITUDE_QUATERNION': p['stream_rate_attitude_quaternion'],
                           'HIGHRES_IMU': p['stream_rate_highres_imu'],
-                          'SYS_STATUS': p['stream_rate_sys_status']},
+                          'SYS_STATUS': p['stream_rate_sys_status'],
+                          'EXTENDED_SYS_STATE': p['stream_rate_extended_sys_state'],
+                          'GLOBAL_POSITION_INT': p['stream_rate_global_position_int']},
             torque_limit=tuple(vehicle.torque_limit), max_body_rate=tuple(p['max_body_rate']),
             thrust=p['thrust'],
             heartbeat_timeout=p['heartbeat_timeout'], output_timeout=p['output_timeout'],
@@ -134,6 +155,9 @@ class MavlinkBridge(Node):
             signing_key=key,
             rt_priority=p['rt_priority'], keep_rate=p['mode'] == 'wall')
         self.prestream_time = p['prestream_time']
+        self.takeoff_alt = p['takeoff_alt']
+        self.yaw_relative = bool(p['yaw_relative']) and p['mode'] == 'wall'
+        self.yaw0 = None                # wall, yaw_relative: heading at the offboard switch
         self.mode = p['mode']
         self.t0_ms = None               # lockstep: vehicle time of flight step 0
         self._flight = False
@@ -158,6 +182,7 @@ class MavlinkBridge(Node):
         self.create_service(SetBool, '~/offboard', self._srv_offboard, callback_group=srv)
         self.create_service(Trigger, '~/request_streams', self._srv_streams, callback_group=srv)
         self.create_service(Trigger, '~/land', self._srv_land, callback_group=srv)
+        self.create_service(Trigger, '~/takeoff', self._srv_takeoff, callback_group=srv)
         self.core = BridgeCore(self.cfg, on_attitude=self._on_attitude,
                                on_state=self._publish_state)
         self._streams_requested = not p['request_streams_on_connect']
@@ -179,8 +204,13 @@ class MavlinkBridge(Node):
             self.pub_clock.publish(Clock(clock=common.ns_to_stamp(ns)))
         else:
             ns = self.get_clock().now().nanoseconds
-        self.pub_att.publish(common.vector3_msg(ns, s.angles))
-        self.pub_imu.publish(common.imu_msg(ns, s.quaternion, s.body_rates, s.accel))
+        angles, quat = s.angles, s.quaternion
+        if self.yaw0 is not None:
+            angles = angles.copy()
+            angles[2] = math.remainder(angles[2] - self.yaw0, 2 * math.pi)
+            quat = euler_to_quaternion(angles)
+        self.pub_att.publish(common.vector3_msg(ns, angles))
+        self.pub_imu.publish(common.imu_msg(ns, quat, s.body_rates, s.accel))
 
     def _status(self, state) -> DiagnosticStatus:
         st = DiagnosticStatus()
@@ -282,6 +312,8 @@ class MavlinkBridge(Node):
                     raise CommandFailed('offboard accepted but the heartbeat still shows '
                                         f'{core.mode}')
                 if self.mode == 'wall':
+                    if self.yaw_relative and core.latest is not None:
+                        self.yaw0 = float(core.latest.angles[2])
                     self._reset_loop('offboard')
                 core.start_streaming('controller')
                 self._flight = True
@@ -314,6 +346,23 @@ class MavlinkBridge(Node):
         msgs = []
         self._flight = False
         response.success = finish(self.core, log=msgs.append)
+        self.yaw0 = None
+        response.message = '; '.join(msgs)
+        return response
+
+    def _srv_takeoff(self, request, response):
+        # Arm and climb under the autopilot's own altitude control (ArduCopter GUIDED +
+        # NAV_TAKEOFF, PX4 NAV_TAKEOFF); answered once the altitude is reached. Then ~/offboard.
+        from fo_control_ros.mavlink.flight import takeoff
+        msgs = []
+        try:
+            out = takeoff(self.core, self.takeoff_alt, log=msgs.append)
+            response.success = True
+            msgs.append(f'take-off: {out["altitude"]:g} m, armed after {out["arm_s"]:.1f} s, '
+                        f'climbed in {out["climb_s"]:.1f} s')
+        except CommandFailed as exc:
+            response.success = False
+            msgs.append(str(exc))
         response.message = '; '.join(msgs)
         return response
 
