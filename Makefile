@@ -30,6 +30,7 @@ test: $(STAMP)
 	$(PY) -m pytest -q -p no:cacheprovider $(PYTEST_ARGS)
 
 # ArduCopter SITL from ARDUPILOT_SRC (see sim/ardupilot_sitl.sh), sending MAVLink to 127.0.0.1:$(SITL_PORT).
+# Build options go through the environment, e.g. SITL_OPT=-O1 NICE=19 (see the script's header).
 SITL_PORT ?= 14550
 sitl-ardupilot:
 	@test -n "$(ARDUPILOT_SRC)" || { echo "set ARDUPILOT_SRC=/path/to/ardupilot (tag Copter-4.5.7 tested)"; exit 2; }

@@ -1,8 +1,14 @@
-"""Flights through `fly_external` (the `fo-control fly --connect` sequence): against the built-in
+"""Flights from the ground and back (take-off, the thesis references in the attitude mode, hold,
+LAND, disarm on the ground): `fly_external` (the `fo-control fly --connect` sequence) and
+`fo-control up --connect --fly` (the ROS path: node processes, real DDS). Against the built-in
 vehicle (ardupilot flavour) always, and against real ArduCopter SITL when ARDUPILOT_SITL points to
-its binary (built with sim/ardupilot_sitl.sh). Real UDP on 127.0.0.1, free ports."""
+its binary (built with sim/ardupilot_sitl.sh, started through `sim/ardupilot_sitl.sh run`). Real
+UDP on 127.0.0.1, free ports. Waits are for events, with generous hang guards only."""
+import json
 import os
+import signal
 import subprocess
+import sys
 import tempfile
 
 os.environ['MAVLINK20'] = '1'
@@ -18,27 +24,84 @@ from fo_control_ros.paths import share_path  # noqa: E402
 from fo_control_ros.simulation.scenario import load_scenario  # noqa: E402
 
 RATE = 250.0
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SITL_BINARY = os.environ.get('ARDUPILOT_SITL', '')
+needs_sitl = pytest.mark.skipif(
+    not SITL_BINARY,
+    reason='ARDUPILOT_SITL not set: export ARDUPILOT_SITL=/path/to/arducopter (build: '
+           'ARDUPILOT_SRC=... SITL_OPT=-O1 sim/ardupilot_sitl.sh build, see its header)')
+FLIGHT_S = float(os.environ.get('ARDUPILOT_FLIGHT_S', '20'))
+HANG_GUARD_S = 1800.0     # a hung flight fails instead of blocking the suite; never a timing bound
 
 
 def _controller():
-    return make_controller('asc', load_params('asc', share_path('config', 'body_rate.yaml')), dt=1.0 / RATE)
+    return make_controller('asc', load_params('asc', share_path('config', 'body_rate.yaml')),
+                           dt=1.0 / RATE)
+
+
+def _env():
+    e = dict(os.environ)
+    e['PYTHONPATH'] = ROOT + (os.pathsep + e['PYTHONPATH'] if e.get('PYTHONPATH') else '')
+    e.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    return e
+
+
+def _stop(proc, sig=signal.SIGINT, group=False):
+    try:
+        os.killpg(proc.pid, sig) if group else proc.send_signal(sig)
+        proc.wait(timeout=30)
+    except (subprocess.TimeoutExpired, ProcessLookupError):
+        proc.kill()
+        proc.wait()
+
+
+@pytest.fixture
+def arducopter(tmp_path):
+    """ArduCopter SITL through sim/ardupilot_sitl.sh run PORT; yields the port it sends to."""
+    src = os.environ.get('ARDUPILOT_SRC') or os.path.abspath(
+        os.path.join(os.path.dirname(SITL_BINARY), '..', '..', '..'))
+    defaults = os.path.join(src, 'Tools', 'autotest', 'default_params', 'copter.parm')
+    assert os.path.isfile(defaults), f'copter.parm not found under {src}: set ARDUPILOT_SRC'
+    port = free_udp_port()
+    work = tempfile.mkdtemp(prefix='arducopter-', dir=tmp_path)
+    env = dict(os.environ, ARDUPILOT_SRC=src, ARDUPILOT_SITL=SITL_BINARY, SITL_DIR=work)
+    proc = subprocess.Popen([os.path.join(ROOT, 'sim', 'ardupilot_sitl.sh'), 'run', str(port)],
+                            env=env, stdout=open(tmp_path / 'arducopter.log', 'w'),
+                            stderr=subprocess.STDOUT)
+    try:
+        yield port
+    finally:
+        _stop(proc, signal.SIGTERM)
+
+
+def _assert_from_ground_and_back(s, duration, rms_rp, rms_yaw):
+    """The flight flew the whole attitude phase in the air and ended landed and disarmed."""
+    assert s['disarmed_on_ground'] and not s['disengaged'], s
+    assert s['end_state']['landed_state'] in ('ON_GROUND', 'unknown') \
+        and s['end_state']['armed'] in (False, '0'), s['end_state']
+    assert s['flown_s'] >= duration - 0.1, s['flown_s']
+    assert max(s['max_abs_roll_pitch_rad']) < 0.8, s['max_abs_roll_pitch_rad']    # no flip
+    assert max(s['rms_rad'][:2]) < rms_rp and s['rms_rad'][2] < rms_yaw, s['rms_rad']
 
 
 def test_external_sequence_against_builtin_vehicle_ardupilot_flavour():
     scenario = load_scenario('thesis_tracking').with_duration(8.0)
     port = free_udp_port()
     plant = scenario.build_plant()
-    v = SitlVehicle(plant, VehicleConfig(flavour='ardupilot', remotes=[('127.0.0.1', port)])).start()
+    v = SitlVehicle(plant,
+                    VehicleConfig(flavour='ardupilot', remotes=[('127.0.0.1', port)])).start()
     logs = []
     try:
-        res, s = fly_external(f'udpin:127.0.0.1:{port}', 'ardupilot', scenario, _controller(), rate=RATE,
-                              hover_time=0.5, log=logs.append)
+        res, s = fly_external(f'udpin:127.0.0.1:{port}', 'ardupilot', scenario, _controller(),
+                              rate=RATE, hover_time=0.5, log=logs.append)
     finally:
         v.stop()
     print(format_summary(s))
     events = [e for _, e in v.events]
-    # The sequence, in order: GUIDED, armed, take-off, GUIDED_NOGPS, GUIDED (hold), LAND, on the ground.
-    order = ['mode GUIDED', 'armed', 'takeoff', 'mode GUIDED_NOGPS', 'mode GUIDED', 'mode LAND', 'landed: disarmed']
+    # The sequence, in order: GUIDED, armed, take-off, GUIDED_NOGPS, GUIDED (hold), LAND, on the
+    # ground.
+    order = ['mode GUIDED', 'armed', 'takeoff', 'mode GUIDED_NOGPS', 'mode GUIDED', 'mode LAND',
+             'landed: disarmed']
     pos = 0
     for e in events:
         if pos < len(order) and e.startswith(order[pos]):
@@ -46,40 +109,74 @@ def test_external_sequence_against_builtin_vehicle_ardupilot_flavour():
     assert pos == len(order), events
     assert 'disarmed' not in [e for e in events[:events.index('mode LAND: landing')]], events
     assert s['disarmed_on_ground'] and not s['disengaged'] and s['ground_contacts_attitude'] == 0
+    assert s['on_ground_samples_airborne'] == 0
     assert s['samples'] >= 0.9 * 8.0 * RATE and abs(res.t[0]) < 1e-9
     assert s['rms_total_rad'] < 0.05 and s['max_tilt_rad'] < 0.6
     assert any('optional streams refused' in m and 'GLOBAL_POSITION_INT' in m for m in logs), logs
     assert np.all(np.isfinite(res.angles))
 
 
-@pytest.mark.skipif(not os.environ.get('ARDUPILOT_SITL'),
-                    reason='ARDUPILOT_SITL not set: export ARDUPILOT_SITL=/path/to/arducopter '
-                           '(build: ARDUPILOT_SRC=... sim/ardupilot_sitl.sh build)')
-def test_flight_against_arducopter_sitl_takeoff_references_land_disarm():
-    binary = os.environ['ARDUPILOT_SITL']
-    src = os.environ.get('ARDUPILOT_SRC') or os.path.abspath(os.path.join(os.path.dirname(binary), '..', '..', '..'))
-    defaults = os.path.join(src, 'Tools', 'autotest', 'default_params', 'copter.parm')
-    assert os.path.isfile(defaults), f'copter.parm not found under {src}: set ARDUPILOT_SRC'
-    scenario = load_scenario('thesis_tracking').with_duration(float(os.environ.get('ARDUPILOT_FLIGHT_S', '20')))
-    port = free_udp_port()
-    work = tempfile.mkdtemp(prefix='arducopter-')
-    proc = subprocess.Popen([binary, '--model', '+', '--speedup', '1', '--defaults', defaults, '-I0', '--wipe',
-                             '--serial0', f'udpclient:127.0.0.1:{port}'], cwd=work,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
-    logs = []
+def _up_fly(port, tmp_path, duration):
+    """`fo-control up --connect udpin:127.0.0.1:PORT --flavour ardupilot --fly`; its summary."""
+    logs = tmp_path / 'logs'
+    up = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.cli', 'up', '--connect',
+                           f'udpin:127.0.0.1:{port}', '--flavour', 'ardupilot', '--fly',
+                           '--duration', str(duration), '--log-dir', str(logs)], env=_env(),
+                          start_new_session=True, stdout=open(tmp_path / 'up.log', 'w'),
+                          stderr=subprocess.STDOUT)
     try:
-        res, s = fly_external(f'udpin:127.0.0.1:{port}', 'ardupilot', scenario, _controller(), rate=RATE,
-                              takeoff_alt=5.0, log=logs.append)
+        rc = up.wait(timeout=HANG_GUARD_S)
     finally:
-        proc.terminate()
-        proc.wait(10)
+        if up.poll() is None:
+            _stop(up, group=True)
+    out = (tmp_path / 'up.log').read_text()
+    print(out)
+    assert (logs / 'summary.json').is_file(), out
+    s = json.loads((logs / 'summary.json').read_text())
+    return rc, s, out
+
+
+def test_up_fly_against_builtin_vehicle_ardupilot_flavour(tmp_path):
+    """The ROS path from the ground and back: ~/takeoff, ~/offboard, references, ~/land."""
+    vport, bport = free_udp_port(), free_udp_port()
+    vehicle = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.cli', 'sitl', '--flavour',
+                                'ardupilot', '--port', str(vport), '--remote',
+                                f'127.0.0.1:{bport}', '--status', '0'], env=_env(),
+                               stdout=open(tmp_path / 'sitl.log', 'w'), stderr=subprocess.STDOUT)
+    try:
+        rc, s, out = _up_fly(bport, tmp_path, 8.0)
+    finally:
+        _stop(vehicle)
+    assert rc == 0, out
+    assert 'mode GUIDED' in s['takeoff'] and 'take-off: 5 m' in s['takeoff'], s['takeoff']
+    assert s['on_ground_states_airborne'] == 0
+    # wall clock over DDS on a loaded machine: looser than the in-process flight
+    _assert_from_ground_and_back(s, 8.0, 0.1, 0.1)
+    assert 'landing in LAND' in s['land'] and 'disarmed' in s['land'], s['land']
+
+
+@needs_sitl
+def test_flight_against_arducopter_sitl_takeoff_references_land_disarm(arducopter):
+    scenario = load_scenario('thesis_tracking').with_duration(FLIGHT_S)
+    logs = []
+    res, s = fly_external(f'udpin:127.0.0.1:{arducopter}', 'ardupilot', scenario, _controller(),
+                          rate=RATE, takeoff_alt=5.0, log=logs.append)
     print('\n'.join(logs))
     print('ArduCopter SITL:', format_summary(s))
+    print(json.dumps(s, indent=1))
     assert any("HIGHRES_IMU': 'DENIED'" in m for m in logs)      # optional: fell back
     assert s['accel_source'] in ('SCALED_IMU', 'RAW_IMU')
-    assert s['disarmed_on_ground'] and not s['disengaged']
-    assert s['ground_contacts_attitude'] == 0 and s['min_alt_attitude_m'] > 1.0    # no ground hit
-    assert s['max_tilt_rad'] < 1.0                                                  # no flip
-    assert s['flown_s'] >= scenario.duration - 0.1
-    # Measured 0.023 / 0.024 / 0.18 rad (yaw clip 0.5 rad/s, docs/mavlink.md); bounds with margin.
-    assert max(s['rms_rad'][:2]) < 0.1 and s['rms_rad'][2] < 0.5, s['rms_rad']
+    assert s['ground_contacts_attitude'] == 0 and s['on_ground_samples_airborne'] == 0
+    assert s['min_alt_airborne_m'] > 1.0                                # no ground hit
+    _assert_from_ground_and_back(s, FLIGHT_S, 0.1, 0.5)
+    assert s['end_state']['landed_state'] == 'ON_GROUND'
+
+
+@needs_sitl
+def test_up_fly_against_arducopter_sitl_takeoff_references_land_disarm(arducopter, tmp_path):
+    rc, s, out = _up_fly(arducopter, tmp_path, FLIGHT_S)
+    assert rc == 0, out
+    assert s['on_ground_states_airborne'] == 0
+    assert s['min_alt_airborne_m'] > 1.0                                # no ground hit
+    _assert_from_ground_and_back(s, FLIGHT_S, 0.1, 0.5)
+    assert s['end_state']['landed_state'] == 'ON_GROUND'

@@ -269,22 +269,27 @@ def wait_until(cond, timeout, what):
     raise CommandFailed(f'{what}: not reached within {timeout:g} s')
 
 
-def arm_when_ready(bridge, timeout, log=print):
-    """Arm, retrying while the autopilot refuses (its pre-arm checks, e.g. the EKF, may still be
-    settling after SYS_STATUS first says armable); the refusal reasons come from its
-    STATUSTEXTs."""
+def retry_refused(bridge, action, what, timeout, log=print):
+    """Call `action` until the autopilot accepts it, retrying while it refuses (its checks, e.g.
+    the EKF, may still be settling after SYS_STATUS first says armable); the refusal reasons come
+    from its STATUSTEXTs. Raises CommandFailed after `timeout` s."""
     t_end = time.monotonic() + timeout
     while True:
         since = time.monotonic()
         try:
-            return bridge.arm(True)
+            return action()
         except CommandFailed as exc:
             time.sleep(0.3)
             why = '; '.join(sorted({t for ts, _, t in bridge.statustexts if ts >= since - 0.5}))
             if time.monotonic() > t_end:
                 raise CommandFailed(f'{exc} ({why or "no reason sent"})') from None
-            log(f'arming refused, retrying: {why or exc}')
+            log(f'{what} refused, retrying: {why or exc}')
             time.sleep(2.0)
+
+
+def arm_when_ready(bridge, timeout, log=print):
+    """Arm, retrying while the autopilot refuses (see retry_refused)."""
+    return retry_refused(bridge, lambda: bridge.arm(True), 'arming', timeout, log)
 
 
 def takeoff(bridge, altitude=5.0, arm_timeout=180.0, climb_timeout=60.0, log=print) -> dict:
@@ -296,8 +301,10 @@ def takeoff(bridge, altitude=5.0, arm_timeout=180.0, climb_timeout=60.0, log=pri
     d = bridge.d
     t0 = time.monotonic()
     if bridge.cfg.flavour == 'ardupilot':
-        set_mode_confirmed(bridge, link.APM_GUIDED)
-        arm_when_ready(bridge, arm_timeout, log)
+        # GUIDED needs a position estimate: refused until the EKF has one
+        retry_refused(bridge, lambda: set_mode_confirmed(bridge, link.APM_GUIDED), 'mode GUIDED',
+                      arm_timeout, log)
+        arm_when_ready(bridge, max(1.0, arm_timeout - (time.monotonic() - t0)), log)
         bridge._expect('take-off',
                        bridge.command(d.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, float(altitude))))
     else:

@@ -159,8 +159,7 @@ def fly_connected(opts, duration, t_from=0.0, hover_time=2.0, log=print, log_dir
 
     def on_att(m):
         with lock:
-            att.append((c.stamp_to_ns(m.header.stamp), phase[0], m.vector.x, m.vector.y,
-                        m.vector.z))
+            att.append((c.stamp_to_ns(m.header.stamp), m.vector.x, m.vector.y, m.vector.z))
 
     def on_ref(m):
         with lock:
@@ -232,6 +231,7 @@ def fly_connected(opts, duration, t_from=0.0, hover_time=2.0, log=print, log_dir
         disengaged = '' if flown() else (f'left the attitude loop: mode {last_state("mode")}, '
                                          f'armed {last_state("armed")}, landed state '
                                          f'{last_state("landed_state")}')
+        land_ns = node.get_clock().now().nanoseconds   # the bridge stamps with this clock too
         timed('land', land, None, land_timeout)
         phase[0] = 'end'
         # the latched state after the landing
@@ -242,10 +242,10 @@ def fly_connected(opts, duration, t_from=0.0, hover_time=2.0, log=print, log_dir
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
     with lock:
-        a = np.array([r[0:1] + r[2:] for r in att], float).reshape(-1, 4)
-        phases = [r[1] for r in att]
+        a = np.array(att, float).reshape(-1, 4)
         rf = np.array(ref, float).reshape(-1, 4)
-    flight = (a[:, 0] >= reset_ns) & np.array([p == 'attitude' for p in phases], bool)
+    # by stamp, not by arrival: samples still queued when ~/land was called belong to the flight
+    flight = (a[:, 0] >= reset_ns) & (a[:, 0] < land_ns)
     fa = a[flight]
     rf = rf[rf[:, 0] >= reset_ns]
     # each attitude sample against the newest reference at its stamp (what the controller used)
@@ -269,7 +269,8 @@ def fly_connected(opts, duration, t_from=0.0, hover_time=2.0, log=print, log_dir
                                    for k in (1, 2)],
         'on_ground_states_airborne': sum(1 for s in air if s.get('landed_state') == 'ON_GROUND'),
         'min_alt_airborne_m': min(alts) if alts else float('nan'),
-        'disengaged': disengaged, 'land': messages.get('land', ''),
+        'disengaged': disengaged, 'takeoff': messages.get('takeoff', ''),
+        'land': messages.get('land', ''),
         'end_state': {k: end.get(k) for k in ('armed', 'mode', 'landed_state', 'relative_alt',
                                              'engaged')},
         'disarmed_on_ground': end.get('armed') == '0'
