@@ -274,6 +274,7 @@ def retry_refused(bridge, action, what, timeout, log=print):
     the EKF, may still be settling after SYS_STATUS first says armable); the refusal reasons come
     from its STATUSTEXTs. Raises CommandFailed after `timeout` s."""
     t_end = time.monotonic() + timeout
+    told = None
     while True:
         since = time.monotonic()
         try:
@@ -283,7 +284,9 @@ def retry_refused(bridge, action, what, timeout, log=print):
             why = '; '.join(sorted({t for ts, _, t in bridge.statustexts if ts >= since - 0.5}))
             if time.monotonic() > t_end:
                 raise CommandFailed(f'{exc} ({why or "no reason sent"})') from None
-            log(f'{what} refused, retrying: {why or exc}')
+            if why != told:      # once per reason, not once per try
+                log(f'{what} refused, retrying: {why or exc}')
+                told = why
             time.sleep(2.0)
 
 
