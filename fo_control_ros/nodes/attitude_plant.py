@@ -93,8 +93,9 @@ class AttitudePlantNode(Node):
             if self.mode == 'lockstep' else None
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_PLANT_DIAGNOSTICS,
                                               c.RELIABLE_QOS)
+        # best effort in lockstep (common.LOCKSTEP_READER_QOS): a lost command is re-asked for
         self.torque_sub = self.create_subscription(Vector3Stamped, c.TOPIC_TORQUE, self._on_torque,
-                                                   qos, raw=True)
+                                                   c.stream_reader_qos(self.mode), raw=True)
         self.guard = c.InputGuard()
         self.contract = c.time_contract(self.params, self.mode, self.dt)
         self.limits = c.guard_limits(self.params)

@@ -51,6 +51,15 @@ SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
+# Lockstep readers of the loop (plant, controller, reference model): best effort. They need no
+# reliability: a step that does not arrive is re-published by the plant after republish_period,
+# and answered again from the cache, so the run is the same; a reliable reader would answer every
+# sample with an ACKNACK (measured: half the CPU and two thirds of the round trip of a ping-pong
+# go to it). The writers stay reliable, so recorders and monitors (reliable readers) still get
+# every step.
+LOCKSTEP_READER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                                 reliability=ReliabilityPolicy.BEST_EFFORT,
+                                 durability=DurabilityPolicy.VOLATILE)
 # Diagnostics, state, parameters.
 RELIABLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                           reliability=ReliabilityPolicy.RELIABLE,
@@ -70,6 +79,12 @@ def stream_qos(mode: str) -> QoSProfile:
     if mode not in MODES:
         raise ValueError(f"parameter 'mode' must be one of {'|'.join(MODES)}, got {mode!r}")
     return LOCKSTEP_QOS if mode == 'lockstep' else SENSOR_QOS
+
+
+def stream_reader_qos(mode: str) -> QoSProfile:
+    """QoS of the loop nodes' own subscriptions to those streams (LOCKSTEP_READER_QOS)."""
+    stream_qos(mode)
+    return LOCKSTEP_READER_QOS if mode == 'lockstep' else SENSOR_QOS
 
 
 def qos_for(topic: 'topics.Topic', mode: str = 'wall') -> QoSProfile:

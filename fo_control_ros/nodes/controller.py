@@ -150,11 +150,13 @@ class ControllerNode(Node):
         qos = c.stream_qos(self.mode)
         self.pub_u = self.create_publisher(Vector3Stamped, c.TOPIC_TORQUE, qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, c.TOPIC_DIAGNOSTICS, c.RELIABLE_QOS)
-        # raw: CDR bytes decoded by nodes/cdr.py, no message objects per step
-        self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_attitude, qos,
+        # raw: CDR bytes decoded by nodes/cdr.py, no message objects per step; best effort in
+        # lockstep (common.LOCKSTEP_READER_QOS): the plant re-publishes a step left unanswered
+        rq = c.stream_reader_qos(self.mode)
+        self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_attitude, rq,
                                  raw=True)
-        self.create_subscription(c.Imu, c.TOPIC_IMU, self._on_imu, qos, raw=True)
-        self.create_subscription(c.JointState, c.TOPIC_REFERENCE, self._on_reference, qos,
+        self.create_subscription(c.Imu, c.TOPIC_IMU, self._on_imu, rq, raw=True)
+        self.create_subscription(c.JointState, c.TOPIC_REFERENCE, self._on_reference, rq,
                                  raw=True)
         if self.mode == 'wall':
             # u_m for a reference without effort; in lockstep the reference model's message

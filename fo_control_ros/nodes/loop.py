@@ -81,12 +81,12 @@ class WaitSetLoop:
     def spin_once(self, timeout: float) -> int:
         """Wait up to `timeout` s (bounded by max_wait and by own periodic calls) for work; handle
         all of it. Returns the number of messages taken."""
-        self._rebuild()
         now = time.monotonic()
         for entry in self._periodic:
             if now >= entry[0]:
                 entry[0] = max(entry[0] + entry[1], now)  # late: skip missed ticks, keep the phase
                 entry[2]()
+        self._rebuild()   # after them: they may create or destroy subscriptions
         if self._periodic:
             timeout = min(timeout, max(0.0, min(e[0] for e in self._periodic) - now))
         timeout = min(max(timeout, 0.0), self.max_wait, max(0.0, self._next_service - now))

@@ -63,6 +63,37 @@ PARAMS = (
 )
 
 
+class _Handover:
+    """Two subscriptions of one topic recording at once (old, new): each message is stored by
+    whichever takes it first. After close() (the old one drained and dropped) the new one skips
+    what the old one stored and it has yet to see, until it sees a later source stamp."""
+
+    def __init__(self):
+        self.seen = {}           # (source stamp, data) -> 'old' | 'new' (stored by that one)
+        self.closed = False
+
+    def _first(self, who, stamp, data) -> bool:
+        key = (stamp, bytes(data))
+        if key in self.seen and self.seen[key] != who:
+            del self.seen[key]
+            return False
+        if not self.closed:
+            self.seen[key] = who
+        elif self.seen and stamp > max(k[0] for k in self.seen):
+            self.seen.clear()
+        return True
+
+    def old(self, stamp, data) -> bool:
+        return self._first('old', stamp, data)
+
+    def new(self, stamp, data) -> bool:
+        return self._first('new', stamp, data)
+
+    def close(self):
+        self.closed = True
+        self.seen = {k: v for k, v in self.seen.items() if v == 'old'}
+
+
 def load_msg_class(type_name):
     """'pkg/msg/Type' -> the generated Python class (import of the module pkg.msg)."""
     pkg, kind, name = type_name.split('/')
@@ -128,6 +159,9 @@ class Recorder(Node):
                                 chunk_interval=v['chunk_interval'], flush_on_write=False)
         self.depth = v['queue_depth']
         self.subs = {}
+        # topics subscribed from their subscribers' QoS (no publisher known yet) -> the QoS asked
+        self._provisional = {}
+        self._handovers = {}          # topic -> (old subscription, class, _Handover, publishers)
         self.received = 0
         self._own = f'{self.get_namespace().rstrip("/")}/{self.get_name()}'
         # Steady-clock timers: with use_sim_time the node clock stands still until /clock runs, and
@@ -144,10 +178,14 @@ class Recorder(Node):
         return topic in self.topics if self.topics else bool(self.regex.search(topic))
 
     def discover(self):
+        self._finish_handovers()
         for topic, types in self.get_topic_names_and_types():
+            if topic in self._provisional and types:
+                self._settle(topic, types[0])
             if topic in self.subs or not self.wanted(topic) or not types:
                 continue
             offers = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
+            provisional = not offers
             if offers:
                 qos = request_qos(offers, self.depth)
             else:
@@ -170,8 +208,48 @@ class Recorder(Node):
                 continue
             self.subs[topic] = self.create_subscription(
                 cls, topic, self._callback(topic, type_name, cls), qos, raw=True)
+            if provisional:
+                self._provisional[topic] = qos
             self.get_logger().info(
                 f'recording {topic} [{type_name}] ({len(offers)} publisher(s) so far)')
+
+    def _settle(self, topic, type_name):
+        """A topic subscribed from its subscribers' QoS, once its publishers show: if their offers
+        allow more (e.g. reliable writers seen first through a best-effort reader of the loop),
+        subscribe again with that. Both subscriptions record until the new one is matched with
+        every publisher, then the first one is dropped (_Handover: a message both got is stored
+        once)."""
+        offers = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
+        if not offers:
+            return
+        asked = self._provisional.pop(topic)
+        qos = request_qos(offers, self.depth)
+        old = self.subs.get(topic)
+        if old is None or (qos.reliability, qos.durability) == (asked.reliability,
+                                                                asked.durability):
+            return
+        cls = load_msg_class(type_name)
+        handover = _Handover()
+        old.callback = self._callback(topic, type_name, cls, handover.old, own=old)
+        self.subs[topic] = self.create_subscription(
+            cls, topic, self._callback(topic, type_name, cls, handover.new), qos, raw=True)
+        self._handovers[topic] = (old, cls, handover, len(offers))
+        self.get_logger().info(f'recording {topic} [{type_name}] {qos.reliability.name.lower()} '
+                               f'now that {len(offers)} publisher(s) offer it')
+
+    def _finish_handovers(self):
+        for topic, (old, cls, handover, publishers) in list(self._handovers.items()):
+            if self.subs[topic].get_publisher_count() < publishers:
+                continue
+            with old.handle:
+                while True:
+                    got = old.handle.take_message(cls, True)
+                    if got is None:
+                        break
+                    old.callback(*got)
+            handover.close()
+            self.destroy_subscription(old)
+            del self._handovers[topic]
 
     def _register(self, topic, type_name):
         """Add the topic to the bag at its first message, with the offers of its publishers
@@ -179,11 +257,14 @@ class Recorder(Node):
         offers = [qos_to_dict(i.qos_profile) for i in self.get_publishers_info_by_topic(topic)]
         self.writer.add_topic(topic, type_name, offers)
 
-    def _callback(self, topic, type_name, cls):
+    def _callback(self, topic, type_name, cls, first=None, own=None):
+        """The subscription's callback; `own` (a subscription) when it is not self.subs[topic]."""
         write = self.writer.write
         topics = self.writer.topics
 
         def store(data, info):
+            if first is not None and not first(info['source_timestamp'], data):
+                return   # stored already through the other subscription of a handover
             if topic not in topics:
                 self._register(topic, type_name)
             recv = info['received_timestamp'] or time.time_ns()  # 0 if the rmw does not provide it
@@ -194,7 +275,7 @@ class Recorder(Node):
             n = 1
             # Drain what else is queued on this subscription in one go: the executor's per-callback
             # overhead would otherwise bound the recording rate.
-            handle = self.subs[topic].handle
+            handle = (own or self.subs[topic]).handle
             with handle:
                 while True:
                     got = handle.take_message(cls, True)

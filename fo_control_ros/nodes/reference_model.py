@@ -196,8 +196,8 @@ class ReferenceModelNode(Node):
             return
         self._follow_timer.cancel()
         if self.mode == 'lockstep':
-            self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_attitude, self.qos,
-                                     raw=True)
+            self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_attitude,
+                                     c.stream_reader_qos(self.mode), raw=True)
         elif self.waiting:
             self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE,
                                      self._on_first_attitude, self.qos)
