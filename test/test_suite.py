@@ -144,7 +144,8 @@ def test_every_launch_argument_reaches_its_node_and_wins_over_the_node_files(tmp
     d = options_from_launch({})
     assert node_parameters('controller', d)[1]['use_sim_time'] is True
     assert node_parameters('attitude_plant', d)[1]['use_sim_time'] is False
-    assert node_parameters('attitude_plant', d)[1]['wait_subscribers'] == 2
+    # lockstep: /fo/attitude has the controller (the reference model follows /clock)
+    assert node_parameters('attitude_plant', d)[1]['wait_subscribers'] == 1
     # lockstep: the loop's first step waits for the recorder on the controller's and the reference
     # model's streams too (a recorder that one node has not discovered yet is not in its graph)
     rec = options_from_launch({'record': str(tmp_path / 'bag')})

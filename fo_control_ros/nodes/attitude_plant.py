@@ -42,8 +42,8 @@ PARAMS = (
               0.001, 10.0),
     ParamSpec('wait_subscribers', 0,
               'start stepping only once /fo/attitude has this many subscribers (e.g. '
-              'controller, reference model, recorder) and /fo/torque_cmd a publisher: the run and '
-              'its recording start together at t = 0',
+              'controller, recorder; in wall-clock mode the reference model too) and '
+              '/fo/torque_cmd a publisher: the run and its recording start together at t = 0',
               0, 100, runtime=False),
     ParamSpec('clock_every', 10,
               'lockstep: publish /clock every N steps (sim-time granularity N dt; every step '

@@ -161,6 +161,15 @@ def _aligned(pos: int, align: int) -> int:
     return pos + _pad(pos - 4, align)
 
 
+def read_clock(data: bytes) -> Tuple[int, int]:
+    """(sec, nanosec) of a rosgraph_msgs/Clock."""
+    _check(data)
+    try:
+        return _I32U32.unpack_from(data, 4)
+    except struct.error as exc:
+        raise CdrError(f'bad Clock: {exc}') from None
+
+
 def read_vector3_stamped(data: bytes) -> Vector3StampedView:
     header, pos = _read_header(data)
     try:

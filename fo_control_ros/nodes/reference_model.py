@@ -11,13 +11,16 @@ t_k); `scenario` empty -> u_m = the latest /fo/setpoint received (held).
 mode=wall: a timer at `rate` publishes x_m, u_m then steps the model (catching up late ticks, so
   model time follows the wall clock); with wait_for_attitude it starts at the first /fo/attitude,
   so the reference and the plant begin together as in the offline run.
-mode=lockstep: driven by the plant's steps, seen as /fo/attitude stamps (the plant publishes /clock
-only every few steps). On an attitude stamped t_k it makes sure the references of steps
-k..k+lead have been published (a scenario reference is open loop, so it may run `lead` steps ahead;
-that takes it off the critical path of the plant -> controller -> plant handshake). A step that
-does not advance (same attitude stamp again) means the plant is re-publishing a step nobody
-answered: then the cached window k..k+lead is published again, so a controller that joined late
-still gets step k.
+mode=lockstep: driven by the plant's steps. With a scenario (an open-loop reference) it follows
+/clock, which the plant publishes every few steps (clock_every): once the controller listens it
+publishes steps 0..lead at once, then on each /clock t_k makes sure the references of steps
+k..k+lead have been published, lead at least twice the steps between two /clock messages seen.
+So it runs ahead of the plant, off the critical path of the plant -> controller -> plant
+handshake, and wakes once per /clock, not once per step. Without a scenario (u_m = the latest
+/fo/setpoint, not known ahead) it follows every /fo/attitude stamp with no lead. A step that does
+not advance (the same stamp again) means the plant is re-publishing a step nobody answered (it
+sends /clock with it): then the cached window k..k+lead is published again, so a controller that
+joined late still gets step k.
 """
 import collections
 import time
@@ -49,8 +52,10 @@ PARAMS = (
               'follow the plant only once /fo/reference has this many subscribers (the '
               'controller): the plant, which waits for this node on /fo/attitude, then starts '
               'with the whole loop connected', 0, 100, runtime=False),
-    ParamSpec('lead', 5,
-              'lockstep: steps the reference may run ahead of the plant (scenario mode)', 0, 100),
+    ParamSpec('lead', 20,
+              'lockstep: steps the reference may run ahead of the plant (scenario mode; at least '
+              'twice the steps between two /clock messages seen, the plant\'s clock_every)',
+              0, 1000),
     ParamSpec('realign', True,
               'wall: follow the plant\'s start time (start_ns in the plant\'s /diagnostics '
               'status): when the plant restarts, or this node joins a running plant, the model '
@@ -99,6 +104,7 @@ class ReferenceModelNode(Node):
         # lockstep: (k, ref msg, setpoint msg) published
         self.window = collections.deque()
         self.last_clock_k = -1
+        self.clock_spacing = 0                        # steps between the last two /clock seen
         self.qos = qos
         self.start = None
         self.waiting = self.mode == 'wall' and p['wait_for_attitude']
@@ -195,7 +201,13 @@ class ReferenceModelNode(Node):
         if self.pub_ref.get_subscription_count() < self.params.value('wait_subscribers'):
             return
         self._follow_timer.cancel()
-        if self.mode == 'lockstep':
+        if self.mode == 'lockstep' and self.scenario is not None:
+            from rosgraph_msgs.msg import Clock as ClockMsg
+            # the first window now (the plant's first /clock may be gone), not counted as one
+            self._advance_to(0, seen=False)
+            self.create_subscription(ClockMsg, c.TOPIC_CLOCK, self._on_clock, c.CLOCK_QOS,
+                                     raw=True)
+        elif self.mode == 'lockstep':
             self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_attitude,
                                      c.stream_reader_qos(self.mode), raw=True)
         elif self.waiting:
@@ -224,10 +236,29 @@ class ReferenceModelNode(Node):
 
     def _on_attitude(self, data):
         msg = c.view(data, cdr.read_vector3_stamped, Vector3Stamped)
-        k = int(round(c.stamp_to_ns(msg.header.stamp) / (self.dt * 1e9)))
-        lead = self.params.value('lead') if self.scenario is not None else 0
+        self._advance_to(int(round(c.stamp_to_ns(msg.header.stamp) / (self.dt * 1e9))))
+
+    def _on_clock(self, data):
+        try:
+            sec, nanosec = cdr.read_clock(data)
+        except cdr.CdrError:
+            from rclpy.serialization import deserialize_message
+            from rosgraph_msgs.msg import Clock as ClockMsg
+            clock = deserialize_message(data, ClockMsg).clock
+            sec, nanosec = clock.sec, clock.nanosec
+        k = int(round((sec * 1_000_000_000 + nanosec) / (self.dt * 1e9)))
+        if k > self.last_clock_k >= 0:
+            self.clock_spacing = k - self.last_clock_k
+        self._advance_to(k)
+
+    def _advance_to(self, k: int, seen: bool = True):
+        """The plant is at step k (seen: told by the plant): references of k..k+lead published
+        (again, if k repeats)."""
+        lead = (max(self.params.value('lead'), 2 * self.clock_spacing)
+                if self.scenario is not None else 0)
         repeat = k <= self.last_clock_k
-        self.last_clock_k = max(k, self.last_clock_k)
+        if seen:
+            self.last_clock_k = max(k, self.last_clock_k)
         while self.window and self.window[0][0] < k:
             self.window.popleft()
         if repeat:

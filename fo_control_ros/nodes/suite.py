@@ -30,7 +30,8 @@ SUITE_CONFIG = 'suite.yaml'
 # Lockstep with one more listener of every stream (a nodes.monitor.Monitor, counted like a
 # recorder): the plant, the reference model and the controller each wait for it to be matched
 # before step 0, so it receives the whole run however slow discovery is on a loaded machine.
-MONITOR_AS_RECORDER = {'attitude_plant': {'wait_subscribers': 3},
+# (/fo/attitude: the controller and the monitor; the reference model follows /clock.)
+MONITOR_AS_RECORDER = {'attitude_plant': {'wait_subscribers': 2},
                        'reference_model': {'wait_subscribers': 2},
                        'controller': {'wait_subscribers': 2}}
 
@@ -78,8 +79,10 @@ def node_parameters(node: str, opts: SuiteOptions) -> Tuple[List[str], Dict[str,
     params: Dict[str, object] = {'mode': opts.mode, 'rate': float(opts.rate)}
     if node == 'attitude_plant':
         params.update(scenario=opts.scenario, duration=float(opts.duration))
-        # step 0 waits for the controller and the reference model (and the recorder)
-        params['wait_subscribers'] = 2 + (1 if opts.record else 0)
+        # step 0 waits for the controller (and the recorder) on /fo/attitude, in wall-clock mode
+        # for the reference model too (in lockstep it follows /clock; see reference_model.py)
+        params['wait_subscribers'] = (1 if opts.mode == 'lockstep' else 2) + (
+            1 if opts.record else 0)
     elif node == 'reference_model':
         params.update(scenario=opts.scenario)
         if opts.mode == 'lockstep':
