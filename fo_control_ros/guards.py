@@ -272,6 +272,15 @@ class CommandTimeout:
 
 def plant_fault(angles, rates, limits=LIMITS) -> str | None:
     """Why the plant state is diverged (non-finite, or beyond the declared ranges), else None."""
+    if type(angles) in (list, tuple) and type(rates) in (list, tuple):
+        # plain floats every step: within the ranges means finite too (NaN compares false);
+        # anything else takes the checks below, which name the reason
+        la, lr = limits['angle'], limits['rate']
+        try:
+            if all(-la <= v <= la for v in angles) and all(-lr <= v <= lr for v in rates):
+                return None
+        except TypeError:
+            pass
     a = np.asarray(angles, dtype=float)
     w = np.asarray(rates, dtype=float)
     if not (np.all(np.isfinite(a)) and np.all(np.isfinite(w))):

@@ -69,14 +69,18 @@ class Measurement:
                 f'quaternion={self.quaternion!r}, accel={self.accel!r})')
 
 
-def _quaternion(a):
-    """euler_to_quaternion for one vector, in plain floats (called every step)."""
+def _quaternion_floats(a) -> tuple:
+    """euler_to_quaternion for one vector, in plain floats (called every step): (w, x, y, z)."""
     cr, sr = math.cos(a[0] / 2), math.sin(a[0] / 2)
     cp, sp = math.cos(a[1] / 2), math.sin(a[1] / 2)
     cy, sy = math.cos(a[2] / 2), math.sin(a[2] / 2)
     q = (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
          cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
-    return np.array([-v for v in q] if q[0] < 0 else q)
+    return (-q[0], -q[1], -q[2], -q[3]) if q[0] < 0 else q
+
+
+def _quaternion(a):
+    return np.array(_quaternion_floats(a))
 
 
 def fde_solver_class():
@@ -438,15 +442,25 @@ class AttitudePlant:
         """(angles, body_rates) of measure() as lists of floats (the offline runner's path)."""
         return self._raw[1], self._raw[2]
 
+    def _thrust_per_mass(self, rotors) -> float:
+        thrust = (
+                  self.thrust if rotors is None else self.vehicle.k_thrust * sum(
+                      w * w for w in rotors))
+        return thrust / self.vehicle.mass
+
     def measure(self) -> Measurement:
         if self._measurement is None:
             t, angles, rates, rotors = self._raw
-            thrust = (
-                      self.thrust if rotors is None else self.vehicle.k_thrust * sum(
-                          w * w for w in rotors))
             self._measurement = Measurement(t, np.array(angles), np.array(rates),
-                                            thrust / self.vehicle.mass)
+                                            self._thrust_per_mass(rotors))
         return self._measurement
+
+    def measure_floats(self) -> tuple:
+        """measure() in plain floats, the same values: (angles [3], body_rates [3], quaternion
+        (w, x, y, z), accel (3)) for a host that only sends them on (lists: read, never modify)."""
+        t, angles, rates, rotors = self._raw
+        return (angles, rates, _quaternion_floats(angles),
+                (0.0, 0.0, -self._thrust_per_mass(rotors)))
 
     def state(self) -> dict:
         return {'t': self.t, 'angles': self.angles, 'body_rates': self.body_rates,

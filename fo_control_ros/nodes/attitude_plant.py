@@ -97,6 +97,7 @@ class AttitudePlantNode(Node):
         self.torque_sub = self.create_subscription(Vector3Stamped, c.TOPIC_TORQUE, self._on_torque,
                                                    c.stream_reader_qos(self.mode), raw=True)
         self.guard = c.InputGuard()
+        self._now_clock = self.get_clock()
         self.contract = c.time_contract(self.params, self.mode, self.dt)
         self.limits = c.guard_limits(self.params)
         self.watch = guards.CommandTimeout(p['command_timeout'], p['command_timeout_action'])
@@ -122,8 +123,9 @@ class AttitudePlantNode(Node):
         return self.start_ns + self.k * self.dt_ns
 
     def _publish_measurement(self):
-        m = self.plant.measure()
-        fault = guards.plant_fault(m.angles, m.body_rates, self.limits)
+        # plain floats (the values of measure()): no arrays on the loop's path
+        angles, rates, quaternion, accel = self.plant.measure_floats()
+        fault = guards.plant_fault(angles, rates, self.limits)
         if fault is not None:
             # Stop rather than integrate on to NaN: nothing diverged is ever published.
             self.fault = f'plant diverged at t={self.k * self.dt:.3f} s: {fault}'
@@ -131,9 +133,8 @@ class AttitudePlantNode(Node):
             return False
         ns = self._stamp_ns()
         # serialised here (nodes/cdr.py): no message objects on the loop's path
-        self._msgs = (cdr.vector3_stamped(ns, c.FRAME_BODY, *(float(v) for v in m.angles[:3])),
-                      cdr.imu(ns, c.FRAME_BODY, m.quaternion, m.body_rates,
-                              getattr(m, 'accel', None)),
+        self._msgs = (cdr.vector3_stamped(ns, c.FRAME_BODY, angles[0], angles[1], angles[2]),
+                      cdr.imu(ns, c.FRAME_BODY, quaternion, rates, accel),
                       ns)
         if self.mode == 'wall':
             # for the step round trip to the command answering it (noted before sending: the answer
@@ -153,8 +154,7 @@ class AttitudePlantNode(Node):
 
     def _on_torque(self, data):
         msg = c.view(data, cdr.read_vector3_stamped, Vector3Stamped)
-        got = self.guard.torque(msg, self.contract, self.get_clock().now().nanoseconds,
-                                self.limits)
+        got = self.guard.torque(msg, self.contract, c.now_ns(self._now_clock), self.limits)
         if got is None:
             return  # rejected and counted; keep the last good command
         ns, u = got

@@ -91,22 +91,36 @@ def _align(out: bytearray, align: int) -> None:
     out += b'\x00' * _pad(len(out) - 4, align)
 
 
+_LAYOUTS = {}
+
+
+def _layout(frame_id: str, doubles: int) -> Tuple[struct.Struct, bytes]:
+    """One struct for encapsulation, stamp, frame_id (length, text, NUL, padding to 8) and the
+    doubles that follow, per frame_id: one pack call per message."""
+    key = (frame_id, doubles)
+    got = _LAYOUTS.get(key)
+    if got is None:
+        name = frame_id.encode() + b'\x00'
+        pad = _pad(12 + len(name), 8)
+        got = _LAYOUTS[key] = (struct.Struct(f'<4siII{len(name)}s{pad}x{doubles}d'), name)
+    return got
+
+
 def vector3_stamped(ns: int, frame_id: str, x: float, y: float, z: float) -> bytes:
-    out = _header(ns, frame_id)
-    _align(out, 8)
-    out += _D3.pack(x, y, z)
-    return bytes(out)
+    layout, name = _layout(frame_id, 3)
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    return layout.pack(ENCAPSULATION, sec, nanosec, len(name), name, x, y, z)
 
 
 def imu(ns: int, frame_id: str, quaternion_wxyz: Sequence[float], rates: Sequence[float],
         accel: Sequence[float] | None) -> bytes:
-    w, x, y, z = (float(v) for v in quaternion_wxyz[:4])
-    acc = (0.0, 0.0, 0.0) if accel is None else tuple(float(v) for v in accel[:3])
-    out = _header(ns, frame_id)
-    _align(out, 8)
-    out += _IMU_DOUBLES.pack(x, y, z, w, *_ZERO9, *(float(v) for v in rates[:3]), *_ZERO9,
-                             *acc, *(_NO_ACCEL_COV if accel is None else _ZERO9))
-    return bytes(out)
+    w, x, y, z = quaternion_wxyz[:4]
+    layout, name = _layout(frame_id, 37)
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    return layout.pack(ENCAPSULATION, sec, nanosec, len(name), name,
+                       x, y, z, w, *_ZERO9, *rates[:3], *_ZERO9,
+                       *((0.0, 0.0, 0.0) if accel is None else accel[:3]),
+                       *(_NO_ACCEL_COV if accel is None else _ZERO9))
 
 
 def _doubles(out: bytearray, values: Sequence[float]) -> None:

@@ -245,11 +245,21 @@ class ParameterSet:
             node.declare_parameter(spec.name, to_ros_value(spec, spec.default),
                                    descriptor_for(spec))
         self._declaring = False
+        self._cache = {}             # name -> value; emptied after every accepted set
 
     def value(self, name: str):
+        # read every step by the loops: get_parameter and the conversion only after a change
+        try:
+            v = self._cache[name]
+            return list(v) if type(v) is list else v
+        except (KeyError, AttributeError):
+            pass
         spec = self.specs[name]
         v = self.node.get_parameter(name).value
-        return to_ros_value(spec, _plain(v))
+        v = to_ros_value(spec, _plain(v))
+        if not self._declaring:
+            self._cache[name] = v
+        return v
 
     def values(self) -> Dict[str, Any]:
         return {name: self.value(name) for name in self.specs}
@@ -293,6 +303,7 @@ class ParameterSet:
         return SetParametersResult(successful=reason is None, reason=reason or '')
 
     def _post_set(self, params) -> None:
+        self._cache = {}
         if self._declaring or self.on_change is None:
             return
         for p in params:
@@ -418,6 +429,13 @@ def _three(values):
 
 def vector3_array(msg: Vector3Stamped) -> np.ndarray:
     return np.array([msg.vector.x, msg.vector.y, msg.vector.z], dtype=float)
+
+
+def now_ns(clock) -> int:
+    """clock.now().nanoseconds without the Time object (read for every message)."""
+    handle = clock.handle
+    with handle:
+        return handle.get_now().nanoseconds
 
 
 def view(data: bytes, reader, msg_type):

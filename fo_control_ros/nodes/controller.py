@@ -124,7 +124,7 @@ class ControllerNode(Node):
         self.dt_ns = int(round(self.dt * 1e9))
         from fo_control_ros import control
         from fo_control_ros.models import kinematics
-        self.euler_rates = kinematics.euler_rates
+        self.euler_rates = kinematics.euler_rates_floats
         specs = controller_specs(self.algorithm)
         # Declared without a change hook first; the controller is built from the declared values
         # (parameter file overrides included), then later sets go through controller.set_param.
@@ -143,6 +143,11 @@ class ControllerNode(Node):
             from fo_control_ros.simulation.scenario import load_scenario
             self.controller = load_scenario(scenario).host_controller(self.controller)
         self.controller.reset()
+        # the offline runner's list path (simulation/runner.py) for a controller whose step() is
+        # the base one: the same floats without the arrays and the dict of every step
+        from fo_control_ros.control.base import Controller
+        self._step_lists = (self.controller._step_lists if isinstance(self.controller, Controller)
+                            and type(self.controller).step is Controller.step else None)
         self.ctrl_params.on_check = self._check_gains
         self.ctrl_params.on_change = self._set_gain
         self.node_params.on_change = self._set_node_param
@@ -182,7 +187,9 @@ class ControllerNode(Node):
         self.recv = {'attitude': None, 'imu': None, 'reference': None}   # monotonic receive times
         self.u_m_hold = None
         self.last_k_ns = None        # stamp of the last step computed
-        self.last_u = np.zeros(3)
+        self.last_u = [0.0, 0.0, 0.0]
+        self._diagnostics_every = p['diagnostics_every']
+        self._now_clock = self.get_clock()
         self.t0_ns = None
         self.steps = 0
         self.republished = 0
@@ -213,11 +220,13 @@ class ControllerNode(Node):
                     f'{c.TOPIC_TORQUE}: {self.pub_u.get_subscription_count()} matched '
                     f'subscriber(s), wanted {want}: stepping anyway (a recording may miss the '
                     'first commands)')
-        WaitSetLoop(self, executor, drain=False).spin_until(lambda: False)
+        WaitSetLoop(self, executor, drain=False, sweep=True).spin_until(lambda: False)
         return 0
 
     # -- parameters
     def _set_node_param(self, name, value):
+        if name == 'diagnostics_every':
+            self._diagnostics_every = value
         if name == 'input_timeout' and self.mode == 'wall':
             # keep ticking at a quarter of it
             self.watchdog.timer_period_ns = int(value / 4.0 * 1e9)
@@ -233,7 +242,7 @@ class ControllerNode(Node):
 
     # -- inputs
     def _now_ns(self) -> int:
-        return self.get_clock().now().nanoseconds
+        return c.now_ns(self._now_clock)
 
     def _on_attitude(self, data):
         msg = c.view(data, cdr.read_vector3_stamped, Vector3Stamped)
@@ -375,22 +384,28 @@ class ControllerNode(Node):
             self.t0_ns = ns if self.mode == 'wall' else 0
         # t_k = k dt exactly as the offline runner computes it (k from the stamp)
         t = round((ns - self.t0_ns) / self.dt_ns) * self.dt
-        y_rate = self.euler_rates(y, w)
+        yl, wl = y.tolist(), w.tolist()
+        y_rate = self.euler_rates(yl[0], yl[1], wl[0], wl[1], wl[2])
         t_start = time.perf_counter()
-        out = self.controller.step(t, y, y_rate, x_m, u_m)
+        if self._step_lists is not None:
+            u, keys, vals = self._step_lists(t, yl, y_rate, x_m.tolist(), u_m.tolist())
+            self.last_diag = (keys, vals)
+        else:
+            out = self.controller.step(t, y, np.array(y_rate), x_m, u_m)
+            u = out.u.tolist() if isinstance(out.u, np.ndarray) else list(out.u)
+            self.last_diag = out.diagnostics
         self.step_us = (time.perf_counter() - t_start) * 1e6
-        u = np.asarray(out.u, dtype=float)
-        if u.shape != (3,) or not np.all(np.isfinite(u)):
-            # The controllers guard themselves; this is the node's last line: never publish NaN.
-            self.guard.reject('controller_output', 'non_finite')
-            u = np.zeros(3)
+        if len(u) != 3 or not all(isinstance(v, float) and math.isfinite(v) for v in u):
+            u = np.asarray(u, dtype=float).reshape(-1).tolist()
+            if len(u) != 3 or not all(map(math.isfinite, u)):
+                # The controllers guard themselves; this is the node's last line: never NaN.
+                self.guard.reject('controller_output', 'non_finite')
+                u = [0.0, 0.0, 0.0]
         self.last_u = u
         self.steps += 1
         self._answer(ns, u)
-        self.last_diag = out.diagnostics
-        track = x_m[:3] - y
-        self._track = track
-        if self.steps % self.node_params.value('diagnostics_every') == 0:
+        self._track = (x_m[0] - yl[0], x_m[1] - yl[1], x_m[2] - yl[2])
+        if self.steps % self._diagnostics_every == 0:
             self._publish_diag(ns)
 
     def _answer(self, ns, u):
@@ -442,7 +457,7 @@ class ControllerNode(Node):
                                       f'{timeout * 1e3:.1f} ms): publishing '
                                       f'{self.node_params.value("hold")} command',
                                       throttle_duration_sec=LOG_THROTTLE_S)
-        hold = self.last_u if self.node_params.value('hold') == 'last' else np.zeros(3)
+        hold = self.last_u if self.node_params.value('hold') == 'last' else [0.0, 0.0, 0.0]
         self._publish_u(self.get_clock().now().nanoseconds, hold)
         self._publish_diag(self.get_clock().now().nanoseconds)
 
@@ -461,7 +476,10 @@ class ControllerNode(Node):
             if hasattr(self, '_track'):
                 values[f'track_error.{ax}'] = float(self._track[i])
         values.update(self.guard.diagnostics())
-        values.update(c.flatten_diagnostics(self.last_diag))
+        diag = self.last_diag
+        if isinstance(diag, tuple):          # (keys, values) of the list path
+            diag = dict(zip(*diag))
+        values.update(c.flatten_diagnostics(diag))
         P = self.node_params.value
         health = guards.assess_controller(values, getattr(self, '_track', None),
                                           P('track_error_warn'),

@@ -39,7 +39,7 @@ def _take(handle, msg_type, raw, callback, with_info, drain: bool) -> int:
 
 class WaitSetLoop:
     def __init__(self, node, executor, service_period: float = 1.0, max_wait: float = 0.1,
-                 drain: bool = True):
+                 drain: bool = True, sweep: bool = False):
         self.node = node
         self.executor = executor
         self.context = node.context
@@ -49,6 +49,11 @@ class WaitSetLoop:
         # else one message per ready subscription per turn, so no take comes back empty (the
         # next wait returns at once while more are queued)
         self.drain = drain
+        # sweep (with drain=False): after those, one take from every subscription, round after
+        # round until a round takes nothing: what arrived while the callbacks ran (the imu just
+        # after the attitude) is handled in this turn, not after another wait (a wait costs
+        # some 20 us of CPU even when something is ready, an empty take about 1 us)
+        self.sweep = sweep
         self._next_service = time.monotonic() + service_period
         self._layout = None
         self._periodic = []          # [next_due, period, fn]
@@ -118,12 +123,20 @@ class WaitSetLoop:
         return n
 
     def take_ready(self) -> int:
-        """Take one message of each subscription the last wait found ready; run its callback."""
+        """Take one message of each subscription the last wait found ready; run its callback.
+        With sweep, then one of every subscription per round while a round takes any."""
         n = 0
         ws = self.ws
         for i, sub in enumerate(self.subs):
             if ws.is_ready('subscription', i):
                 n += _take(*sub, drain=False)
+        if self.sweep:
+            more = n
+            while more:
+                more = 0
+                for sub in self.subs:
+                    more += _take(*sub, drain=False)
+                n += more
         self.taken += n
         return n
 
