@@ -110,6 +110,8 @@ def status_source(name: str) -> str:
 def value_text(value: Any) -> str:
     """A diagnostic number as text: integers (and bools) without a fraction ('10890', not
     '10890.0'), reals as the shortest text that reads back to the same float."""
+    if type(value) is float:         # the common case first
+        return repr(value)
     if isinstance(value, (bool, np.bool_)):
         return '1' if value else '0'
     if isinstance(value, (int, np.integer)):
@@ -121,6 +123,9 @@ def flatten_values(values: Mapping[str, Any]) -> Dict[str, Any]:
     """Flat name -> number; arrays become name[i]; what is not a number is left out."""
     out: Dict[str, Any] = {}
     for key, value in values.items():
+        if type(value) is float or type(value) is bool:   # what np.asarray(value).item() gives
+            out[key] = value
+            continue
         arr = np.asarray(value)
         if arr.dtype.kind not in 'biuf':
             continue

@@ -70,6 +70,20 @@ def test_clock():
         msg = Clock()
         msg.clock = c.ns_to_stamp(ns)
         assert deserialize_message(cdr.clock(ns), Clock) == msg
+        assert cdr.read_clock(serialize_message(msg)) == divmod(ns, 10**9)
+
+
+@pytest.mark.parametrize('n', range(5))
+def test_diagnostic_array_as_rclpy_reads_it(n):
+    from diagnostic_msgs.msg import DiagnosticArray
+    values = {'k' * i: (0.1 * i if i % 2 else i) for i in range(n * 3)}
+    values['flag'] = True
+    for ns in STAMPS:
+        msg = c.diagnostics_msg(ns, 'controller: ' + 'x' * n, values, n % 3, 'm' * n, 'h' * n)
+        ours = c.diagnostics_cdr(ns, 'controller: ' + 'x' * n, values, n % 3, 'm' * n, 'h' * n)
+        # (rclpy leaves its padding bytes as they were: compare what reads back, and the length)
+        assert deserialize_message(ours, DiagnosticArray) == msg
+        assert len(ours) == len(serialize_message(msg))
 
 
 def test_bad_bytes_named():

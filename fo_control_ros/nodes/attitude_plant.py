@@ -204,7 +204,7 @@ class AttitudePlantNode(Node):
                 f'{new} commands rejected (last: {self.guard.last_reason})'
         else:
             level, message = c.LEVEL_OK, 'ok'
-        self.pub_diag.publish(c.diagnostics_msg(self.get_clock().now().nanoseconds,
+        self.pub_diag.publish(c.diagnostics_cdr(self.get_clock().now().nanoseconds,
                                                 'attitude_plant', values,
                                                 level, message))
 

@@ -1,6 +1,7 @@
 """CDR (little-endian XCDR1, what rmw_fastrtps puts on the wire) of the loop's messages, by struct.
 
-The loop nodes publish and take Vector3Stamped, Imu, JointState and Clock as serialised bytes
+The loop nodes publish and take Vector3Stamped, Imu, JointState and Clock (and publish their
+DiagnosticArray) as serialised bytes
 (`Publisher.publish(bytes)`, `create_subscription(..., raw=True)`): the generated message classes
 cost a Python object per nested field and, for Imu, three numpy arrays per message, both ways.
 Decoded messages are small read-only views with the attribute paths of the ROS messages
@@ -123,26 +124,74 @@ def imu(ns: int, frame_id: str, quaternion_wxyz: Sequence[float], rates: Sequenc
                        *(_NO_ACCEL_COV if accel is None else _ZERO9))
 
 
-def _doubles(out: bytearray, values: Sequence[float]) -> None:
-    _align(out, 4)
-    out += _U32.pack(len(values))
-    if values:
-        _align(out, 8)
-        out += struct.pack(f'<{len(values)}d', *values)
+_JOINT_LAYOUTS = {}
+
+
+def _joint_layout(frame_id: str, names: Tuple[str, ...], counts: Tuple[int, int, int]):
+    """(struct, the fixed fields between stamp and the first array count) of a JointState with
+    this frame_id, these names and array lengths: one pack call per message."""
+    fmt, mid = ['<4siI'], []
+    pos = 8                                     # body offset after the stamp
+
+    def field(code, size, align, *values):
+        nonlocal pos
+        pad = _pad(pos, align)
+        fmt.append('x' * pad + code)
+        pos += pad + size
+        mid.extend(values)
+
+    def string(text):
+        b = text.encode() + b'\x00'
+        field('I', 4, 4, len(b))
+        field(f'{len(b)}s', len(b), 1, b)
+    string(frame_id)
+    field('I', 4, 4, len(names))
+    for text in names:
+        string(text)
+    mid_fields = tuple(mid)
+    for count in counts:
+        field('I', 4, 4)
+        if count:
+            field(f'{count}d', 8 * count, 8)
+    return struct.Struct(''.join(fmt)), mid_fields
 
 
 def joint_state(ns: int, frame_id: str, names: Sequence[str], position: Sequence[float],
                 velocity: Sequence[float], effort: Sequence[float]) -> bytes:
-    out = _header(ns, frame_id)
+    key = (frame_id, tuple(names), len(position), len(velocity), len(effort))
+    got = _JOINT_LAYOUTS.get(key)
+    if got is None:
+        got = _JOINT_LAYOUTS[key] = _joint_layout(frame_id, key[1], key[2:])
+    layout, mid = got
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    return layout.pack(ENCAPSULATION, sec, nanosec, *mid, key[2], *position, key[3], *velocity,
+                       key[4], *effort)
+
+
+def _string(out: bytearray, text: str) -> None:
+    b = text.encode()
     _align(out, 4)
-    out += _U32.pack(len(names))
-    for n in names:
+    out += _U32.pack(len(b) + 1)
+    out += b
+    out += b'\x00'
+
+
+def diagnostic_array(ns: int, statuses) -> bytes:
+    """diagnostic_msgs/DiagnosticArray (empty frame_id) of statuses: (level, name, message,
+    hardware_id, [(key, value text), ...]) each."""
+    out = _header(ns, '')
+    _align(out, 4)
+    out += _U32.pack(len(statuses))
+    for level, name, message, hardware_id, values in statuses:
         _align(out, 4)
-        b = n.encode() + b'\x00'
-        out += _U32.pack(len(b))
-        out += b
-    for values in (position, velocity, effort):
-        _doubles(out, [float(v) for v in values])
+        out.append(int(level))
+        for text in (name, message, hardware_id):
+            _string(out, text)
+        _align(out, 4)
+        out += _U32.pack(len(values))
+        for key, value in values:
+            _string(out, key)
+            _string(out, value)
     return bytes(out)
 
 

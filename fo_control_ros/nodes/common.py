@@ -521,6 +521,14 @@ def diagnostics_msg(stamp_ns: int, name: str, values: Mapping[str, Any], level: 
     return arr
 
 
+def diagnostics_cdr(stamp_ns: int, name: str, values: Mapping[str, Any], level: int = 0,
+                    message: str = 'ok', hardware_id: str = 'fo_control_ros') -> bytes:
+    """diagnostics_msg as CDR bytes (nodes/cdr.py), for Publisher.publish: the same message on
+    the wire without some hundred message objects."""
+    return cdr.diagnostic_array(stamp_ns, [(level, name, message, hardware_id,
+                                            topics.key_values(values))])
+
+
 def diagnostics_dict(msg: DiagnosticArray, source: str | None = None) -> Dict[str, float]:
     """The KeyValues of the first status (from node `source`) back as floats; {} if none."""
     return diagnostics_values(msg, source)

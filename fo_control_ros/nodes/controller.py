@@ -505,9 +505,9 @@ class ControllerNode(Node):
             else:
                 self.get_logger().info(text, throttle_duration_sec=2.0)
         self.health = (level, message)
-        self.pub_diag.publish(c.diagnostics_msg(ns, status_name(CONTROLLER, self.algorithm),
-                                                values, level,
-                                                message))
+        # as CDR bytes (some 70 values every diagnostics_every steps)
+        self.pub_diag.publish(c.diagnostics_cdr(ns, status_name(CONTROLLER, self.algorithm),
+                                                values, level, message))
 
 
 def main(args=None):

@@ -175,20 +175,28 @@ class ReferenceModelNode(Node):
         if u is not None:
             self.u_hold = u
 
-    def _u_m(self, k: int) -> np.ndarray:
+    def _u_m(self, k: int) -> list:
+        """u_m(t_k) as 3 floats, as the offline runner forms it (simulation/runner.py)."""
         if self.scenario is not None:
-            return np.asarray(self.scenario.setpoint(k * self.dt), dtype=float)
-        return self.u_hold.copy()
+            from fo_control_ros.simulation.scenario import Scenario
+            t = k * self.dt
+            if type(self.scenario).setpoint is Scenario.setpoint \
+                    and 'setpoint' not in vars(self.scenario):
+                sp0, sp1, sp2 = self.scenario.setpoints
+                return [float(sp0(t)), float(sp1(t)), float(sp2(t))]
+            return np.asarray(self.scenario.setpoint(t), dtype=float).reshape(3).tolist()
+        return self.u_hold.tolist()
 
     def _make(self, stamp_ns: int):
-        """Messages for the current step j, then advance the model one step."""
+        """Messages for the current step j, then advance the model one step (the runner's list
+        path: the same floats as x_m and step() without arrays)."""
         u_m = self._u_m(self.j)
-        x = np.asarray(self.model.x_m, dtype=float).reshape(-1)
+        x = self.model._x
         # serialised here (nodes/cdr.py); the layout of c.reference_msg
-        ref = cdr.joint_state(stamp_ns, '', c.AXES, x[0:3], x[3:6], u_m[:3])
-        sp = (cdr.vector3_stamped(stamp_ns, c.FRAME_BODY, *(float(v) for v in u_m[:3]))
+        ref = cdr.joint_state(stamp_ns, '', c.AXES, x[0:3], x[3:6], u_m)
+        sp = (cdr.vector3_stamped(stamp_ns, c.FRAME_BODY, u_m[0], u_m[1], u_m[2])
               if self.pub_sp is not None else None)
-        self.model.step(u_m)
+        self.model._advance(u_m)
         self.j += 1
         return ref, sp
 
