@@ -18,6 +18,8 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
 
 WITH_INFO = Subscription.CallbackType.WithMessageInfo
+LAYOUT_PERIOD = 0.05     # s: how often a loop looks for entities added or dropped meanwhile
+SERVICE_PERIOD = 0.02    # s: how often a busy loop's wait includes the services
 
 
 def _take(handle, msg_type, raw, callback, with_info, drain: bool) -> int:
@@ -56,12 +58,22 @@ class WaitSetLoop:
         self.sweep = sweep
         self._next_service = time.monotonic() + service_period
         self._layout = None
+        self._check_layout = 0.0     # monotonic time of the next look for new or gone entities
+        self._dirty = True           # a callback that may add or drop entities ran
+        self._services_due = 0.0     # next turn whose wait includes the services
+        self._busy = False           # the last turn took messages
         self._periodic = []          # [next_due, period, fn]
         self.wakeups = 0
         self.taken = 0
 
     # -- entities
-    def _rebuild(self):
+    def _rebuild(self, now: float):
+        # Entities change from periodic calls and executor turns (timers, services), which mark
+        # the loop dirty, else rarely: looked for every LAYOUT_PERIOD otherwise.
+        if not self._dirty and now < self._check_layout:
+            return
+        self._dirty = False
+        self._check_layout = now + LAYOUT_PERIOD
         node = self.node
         subs, timers, services = list(node.subscriptions), list(node.timers), list(node.services)
         layout = (tuple(id(s) for s in subs), tuple(id(t) for t in timers), len(services))
@@ -91,7 +103,8 @@ class WaitSetLoop:
             if now >= entry[0]:
                 entry[0] = max(entry[0] + entry[1], now)  # late: skip missed ticks, keep the phase
                 entry[2]()
-        self._rebuild()   # after them: they may create or destroy subscriptions
+                self._dirty = True
+        self._rebuild(now)   # after them: they may create or destroy subscriptions
         if self._periodic:
             timeout = min(timeout, max(0.0, min(e[0] for e in self._periodic) - now))
         timeout = min(max(timeout, 0.0), self.max_wait, max(0.0, self._next_service - now))
@@ -101,15 +114,21 @@ class WaitSetLoop:
             ws.add_subscription(h)
         for h in self.timer_handles:
             ws.add_timer(h)
-        for h in self.service_handles:
-            ws.add_service(h)
+        # Services (parameters) in the wait only every SERVICE_PERIOD while messages keep coming
+        # (each entity costs every wait), always when idle: a request waits at most that long.
+        services = bool(self.service_handles) and (not self._busy or now >= self._services_due)
+        if services:
+            self._services_due = now + SERVICE_PERIOD
+            for h in self.service_handles:
+                ws.add_service(h)
         ws.wait(int(timeout * 1e9))
         if not self.context.ok():
             return 0
         self.wakeups += 1
         n = (self.take_all() if self.drain else self.take_ready()) if self.subs else 0
+        self._busy = n > 0
         others = ((self.timer_handles and ws.get_ready_entities('timer'))
-                  or (self.service_handles and ws.get_ready_entities('service')))
+                  or (services and ws.get_ready_entities('service')))
         if others or time.monotonic() >= self._next_service:
             self.service()
         return n
@@ -144,6 +163,7 @@ class WaitSetLoop:
         """Let the executor handle ready timers, services and waitables (never blocks). spin_once
         handles at most one callback and does not tell whether it did: a few turns, rarely."""
         self._next_service = time.monotonic() + self.service_period
+        self._dirty = True
         for _ in range(turns):
             self.executor.spin_once(timeout_sec=0.0)
 
