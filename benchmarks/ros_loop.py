@@ -1,8 +1,11 @@
 """ROS loop timings on this machine, in one run (numbers printed, never asserted).
 
 1. The floor: a raw rclpy ping-pong between two processes (Vector3Stamped, one in flight), driven
-   both ways: the classic executor (spin_once) and a plain wait set with take_message
-   (fo_control_ros.nodes.loop.WaitSetLoop, what the nodes use). p50 / p99 round trip.
+   three ways: the classic executor (spin_once) and a plain wait set with take_message
+   (fo_control_ros.nodes.loop.WaitSetLoop), both with reliable readers and message objects, and
+   the loop way (what the lockstep nodes do: one take per ready subscription, raw CDR bytes,
+   reliable writers, best-effort readers). p50 / p99 round trip. --transports SHM,UDPv4 repeats
+   the loop-way floor over other Fast DDS builtin transports (FASTDDS_BUILTIN_TRANSPORTS).
 2. Lockstep at --rate (1 kHz) with the recorder on: real-time factor, wall time per step against the
    raw round trip of this run, CPU time per step of each node process (/proc), and the bag checked
    complete (every step of every stream recorded).
@@ -17,6 +20,7 @@ Aims on a quiet 2-core machine: lockstep >= 2x real time with a step within 2x o
 trip; wall misses < 1 % at 250 Hz and < 5 % at 500 Hz.
 Usage: python benchmarks/ros_loop.py [--lockstep-seconds 10] [--wall-seconds 8] [--pings 2000]
                                      [--rates 250,500,1000] [--hogs 2] [--skip-wall]
+                                     [--transports SHM,UDPv4] [--floor-only]
 """
 import argparse
 import os
@@ -48,13 +52,15 @@ PONG = textwrap.dedent('''
     try:
         node = rclpy.create_node('fo_bench_pong')
         pub = node.create_publisher(Vector3Stamped, '/fo_bench/pong', c.LOCKSTEP_QOS)
-        node.create_subscription(Vector3Stamped, '/fo_bench/ping', pub.publish, c.LOCKSTEP_QOS)
+        reader = c.LOCKSTEP_READER_QOS if sys.argv[1] == 'loop' else c.LOCKSTEP_QOS
+        node.create_subscription(Vector3Stamped, '/fo_bench/ping', pub.publish, reader,
+                                 raw=sys.argv[1] == 'loop')
         ex = SingleThreadedExecutor()
         ex.add_node(node)
         if sys.argv[1] == 'executor':
             ex.spin()
         else:
-            WaitSetLoop(node, ex).spin_until(lambda: False)
+            WaitSetLoop(node, ex, drain=sys.argv[1] != 'loop').spin_until(lambda: False)
     except KeyboardInterrupt:
         pass
     finally:
@@ -76,11 +82,14 @@ def _load():
 
 
 def ping_pong(way, n=2000):
-    """Round trips (s) of n pings, one in flight at a time, both ends driven the `way` given."""
+    """Round trips (s) of n pings, one in flight at a time, both ends driven the `way` given:
+    executor or waitset (reliable readers, message objects), or loop: the way the lockstep nodes
+    run (wait set taking one message per ready subscription, raw CDR bytes, reliable writers and
+    best-effort readers, common.LOCKSTEP_READER_QOS)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from geometry_msgs.msg import Vector3Stamped
-    from fo_control_ros.nodes import common as c
+    from fo_control_ros.nodes import cdr, common as c
     from fo_control_ros.nodes.loop import WaitSetLoop
     pong = subprocess.Popen([sys.executable, '-c', PONG, way], env=_env())
     ctx = rclpy.Context()
@@ -89,18 +98,21 @@ def ping_pong(way, n=2000):
     try:
         node = rclpy.create_node('fo_bench_ping', context=ctx)
         pub = node.create_publisher(Vector3Stamped, '/fo_bench/ping', c.LOCKSTEP_QOS)
+        reader = c.LOCKSTEP_READER_QOS if way == 'loop' else c.LOCKSTEP_QOS
         node.create_subscription(Vector3Stamped, '/fo_bench/pong', lambda m: got.append(time.perf_counter()),
-                                 c.LOCKSTEP_QOS)
+                                 reader, raw=way == 'loop')
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
-        loop = WaitSetLoop(node, ex)
+        loop = WaitSetLoop(node, ex, drain=way != 'loop')
+        ping = (lambda i: cdr.vector3_stamped(i, c.FRAME_BODY, float(i), 0.0, 0.0)) if way == 'loop' \
+            else (lambda i: c.vector3_msg(i, [float(i), 0.0, 0.0]))
         spin = (lambda t: ex.spin_once(timeout_sec=t)) if way == 'executor' else loop.spin_once
         deadline = time.monotonic() + 60
         while (pub.get_subscription_count() == 0 or node.count_publishers('/fo_bench/pong') == 0) \
                 and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.05)
         while not got and time.monotonic() < deadline:  # warm up until pongs come back
-            pub.publish(c.vector3_msg(0, [0.0, 0.0, 0.0]))
+            pub.publish(ping(0))
             spin(0.05)
         if not got:
             raise RuntimeError('ping-pong: no pong within 60 s (pong process not discovered)')
@@ -109,7 +121,7 @@ def ping_pong(way, n=2000):
         for i in range(n):
             got.clear()
             t0 = time.perf_counter()
-            pub.publish(c.vector3_msg(i, [float(i), 0.0, 0.0]))
+            pub.publish(ping(i))
             while not got and time.perf_counter() - t0 < 1.0:
                 spin(0.1)
             if got:
@@ -227,18 +239,34 @@ def main(argv=None):
     ap.add_argument('--pings', type=int, default=2000)
     ap.add_argument('--hogs', type=int, default=0, help='busy-loop processes to run alongside')
     ap.add_argument('--skip-wall', action='store_true')
+    ap.add_argument('--transports', default='',
+                    help='also the loop-way floor over these Fast DDS builtin transports, comma separated '
+                         '(FASTDDS_BUILTIN_TRANSPORTS: SHM, UDPv4, DEFAULT, LARGE_DATA), each in a child process')
+    ap.add_argument('--floor-only', action='store_true', help='only the raw ping-pong floors')
     args = ap.parse_args(argv)
     hogs = start_hogs(args.hogs)
     tmp = tempfile.mkdtemp(prefix='fo_bench_loop_')
     try:
-        print(f'machine: {os.cpu_count()} cores, {_load()}; {args.hogs} CPU hog(s) running', flush=True)
+        transport = os.environ.get('FASTDDS_BUILTIN_TRANSPORTS', 'default (SHM + UDPv4)')
+        print(f'machine: {os.cpu_count()} cores, {_load()}; {args.hogs} CPU hog(s) running; '
+              f'transports {transport}', flush=True)
         floor = {}
-        for way in ('executor', 'waitset'):
+        for way in ('executor', 'waitset', 'loop'):
             rtt = ping_pong(way, args.pings)
             p50, p99 = np.percentile(rtt, [50, 99]) * 1e6
             floor[way] = p50
-            print(f'raw ping-pong round trip, {way:8s} ({len(rtt)} pings, reliable): p50 {p50:5.0f} us, '
+            qos = 'best-effort readers, raw' if way == 'loop' else 'reliable'
+            print(f'raw ping-pong round trip, {way:8s} ({len(rtt)} pings, {qos}): p50 {p50:5.0f} us, '
                   f'p99 {p99:6.0f} us   [{_load()}]', flush=True)
+        for t in (t for t in args.transports.split(',') if t):
+            env = dict(_env(), FASTDDS_BUILTIN_TRANSPORTS=t)
+            out = subprocess.run([sys.executable, os.path.abspath(__file__), '--floor-only',
+                                  '--pings', str(args.pings)], env=env, capture_output=True, text=True)
+            for line in out.stdout.splitlines():
+                if line.startswith('raw ping-pong round trip, loop'):
+                    print(f'  over {t}: {line}', flush=True)
+        if args.floor_only:
+            return 0
 
         bag = os.path.join(tmp, 'lockstep')
         d, sps, cpu = run_suite('lockstep', args.rate, args.lockstep_seconds, bag)
@@ -246,7 +274,8 @@ def main(argv=None):
         step_us = 1e6 / sps if sps == sps else float('nan')
         print(f'lockstep at {args.rate:g} Hz with the recorder: {sps / args.rate:.2f}x real time, '
               f'{step_us:.0f} us per step = {step_us / floor["waitset"]:.2f}x the wait-set round trip '
-              f'({step_us / floor["executor"]:.2f}x the executor one) (aims >= 2x real time, <= 2x)   [{_load()}]')
+              f'({step_us / floor["executor"]:.2f}x the executor one, {step_us / floor["loop"]:.2f}x the '
+              f'loop-way one) (aims >= 2x real time, <= 2x)   [{_load()}]')
         if cpu:
             print('  CPU per step (all threads / Python main thread): '
                   + ', '.join(f'{k} {v[0] * 1e6:.0f} / {v[1] * 1e6:.0f} us'
