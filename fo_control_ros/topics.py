@@ -139,7 +139,8 @@ def flatten_values(values: Mapping[str, Any]) -> Dict[str, Any]:
 
 def key_values(values: Mapping[str, Any]):
     """(key, text) pairs of a status's values, as the contract writes them."""
-    return [(k, value_text(v)) for k, v in flatten_values(values).items()]
+    return [(k, repr(v) if type(v) is float else value_text(v))
+            for k, v in flatten_values(values).items()]
 
 
 def status_values(status) -> Dict[str, float]:

@@ -168,31 +168,36 @@ def joint_state(ns: int, frame_id: str, names: Sequence[str], position: Sequence
                        key[4], *effort)
 
 
-def _string(out: bytearray, text: str) -> None:
-    b = text.encode()
-    _align(out, 4)
-    out += _U32.pack(len(b) + 1)
-    out += b
-    out += b'\x00'
-
-
 def diagnostic_array(ns: int, statuses) -> bytes:
     """diagnostic_msgs/DiagnosticArray (empty frame_id) of statuses: (level, name, message,
     hardware_id, [(key, value text), ...]) each."""
     out = _header(ns, '')
     _align(out, 4)
     out += _U32.pack(len(statuses))
+    parts = [bytes(out)]
+    pos = len(out) - 4                          # body offset
+    pack = _U32.pack
     for level, name, message, hardware_id, values in statuses:
-        _align(out, 4)
-        out.append(int(level))
-        for text in (name, message, hardware_id):
-            _string(out, text)
-        _align(out, 4)
-        out += _U32.pack(len(values))
+        pad = -pos % 4
+        parts.append(b'\x00' * pad + bytes((int(level),)))
+        pos += pad + 1
+        texts = [name, message, hardware_id]
         for key, value in values:
-            _string(out, key)
-            _string(out, value)
-    return bytes(out)
+            texts += (key, value)
+        for i, text in enumerate(texts):
+            if i == 3:                          # the values' count after hardware_id
+                pad = -pos % 4
+                parts.append(b'\x00' * pad + pack(len(values)))
+                pos += pad + 4
+            b = text.encode()
+            pad = -pos % 4
+            parts.append(b'\x00' * pad + pack(len(b) + 1) + b + b'\x00')
+            pos += pad + 5 + len(b)
+        if len(texts) == 3:
+            pad = -pos % 4
+            parts.append(b'\x00' * pad + pack(0))
+            pos += pad + 4
+    return b''.join(parts)
 
 
 def clock(ns: int) -> bytes:
