@@ -82,9 +82,10 @@ def fly_ros(scenario, algorithm='asc', mode='torque', rate=1000.0, duration=None
                 kv.key == 'link_up' and kv.value == '1' for kv in states[-1].status[0].values)
 
         def ready():
-            # controller + reference + recorder subscribe to the attitude; the controller publishes
-            # torque
-            return (link_up() and node.count_subscribers(topics.ATTITUDE.name) >= 3 and
+            # controller + recorder subscribe to the attitude and to the reference (the reference
+            # model follows /clock once both listen to it); the controller publishes torque
+            return (link_up() and node.count_subscribers(topics.ATTITUDE.name) >= 2 and
+                    node.count_subscribers(topics.REFERENCE.name) >= 2 and
                     node.count_publishers(topics.TORQUE.name) >= 1 and
                     node.count_publishers(topics.REFERENCE.name) >= 1)
 

@@ -50,8 +50,8 @@ PARAMS = (
               'plant or vehicle starts, instead of at node start', runtime=False),
     ParamSpec('wait_subscribers', 1,
               'follow the plant only once /fo/reference has this many subscribers (the '
-              'controller): the plant, which waits for this node on /fo/attitude, then starts '
-              'with the whole loop connected', 0, 100, runtime=False),
+              'controller, a recorder): the references from step 0 on reach them all', 0, 100,
+              runtime=False),
     ParamSpec('lead', 20,
               'lockstep: steps the reference may run ahead of the plant (scenario mode; at least '
               'twice the steps between two /clock messages seen, the plant\'s clock_every)',
@@ -83,6 +83,13 @@ class ReferenceModelNode(Node):
                                                                            'with_dt')
                                  else _replace_dt(self.scenario, self.dt))
         self.model = self._build_model()
+        # the scenario's setpoint(t) is np.array([axis(t) for each axis]): the axes directly
+        self._setpoints = None
+        if self.scenario is not None:
+            from fo_control_ros.simulation.scenario import Scenario
+            if type(self.scenario).setpoint is Scenario.setpoint \
+                    and 'setpoint' not in vars(self.scenario):
+                self._setpoints = tuple(self.scenario.setpoints)
         qos = c.stream_qos(self.mode)
         self.pub_ref = self.create_publisher(c.JointState, c.TOPIC_REFERENCE, qos)
         self.pub_sp = self.create_publisher(Vector3Stamped, c.TOPIC_SETPOINT, qos) \
@@ -178,11 +185,9 @@ class ReferenceModelNode(Node):
     def _u_m(self, k: int) -> list:
         """u_m(t_k) as 3 floats, as the offline runner forms it (simulation/runner.py)."""
         if self.scenario is not None:
-            from fo_control_ros.simulation.scenario import Scenario
             t = k * self.dt
-            if type(self.scenario).setpoint is Scenario.setpoint \
-                    and 'setpoint' not in vars(self.scenario):
-                sp0, sp1, sp2 = self.scenario.setpoints
+            if self._setpoints is not None:
+                sp0, sp1, sp2 = self._setpoints
                 return [float(sp0(t)), float(sp1(t)), float(sp2(t))]
             return np.asarray(self.scenario.setpoint(t), dtype=float).reshape(3).tolist()
         return self.u_hold.tolist()
