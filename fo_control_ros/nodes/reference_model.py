@@ -12,9 +12,9 @@ mode=wall: a timer at `rate` publishes x_m, u_m then steps the model (catching u
   model time follows the wall clock); with wait_for_attitude it starts at the first /fo/attitude,
   so the reference and the plant begin together as in the offline run.
 mode=lockstep: driven by the plant's steps. With a scenario (an open-loop reference) it follows
-/clock, which the plant publishes every few steps (clock_every): once the controller listens it
-publishes steps 0..lead at once, then on each /clock t_k makes sure the references of steps
-k..k+lead have been published, lead at least twice the steps between two /clock messages seen.
+/clock, which the plant publishes every few steps (clock_every): on each /clock t_k it makes
+sure the references of steps k..k+lead have been published, lead at least twice the steps
+between two /clock messages seen.
 So it runs ahead of the plant, off the critical path of the plant -> controller -> plant
 handshake, and wakes once per /clock, not once per step. Without a scenario (u_m = the latest
 /fo/setpoint, not known ahead) it follows every /fo/attitude stamp with no lead. A step that does
@@ -216,8 +216,10 @@ class ReferenceModelNode(Node):
         self._follow_timer.cancel()
         if self.mode == 'lockstep' and self.scenario is not None:
             from rosgraph_msgs.msg import Clock as ClockMsg
-            # the first window now (the plant's first /clock may be gone), not counted as one
-            self._advance_to(0, seen=False)
+            # The first window goes out at the plant's first /clock, not now: by then every
+            # reader of the run (a recorder's /fo/setpoint too) is matched, as the plant waits for
+            # them. Should that /clock come before this subscription is matched, the plant sends
+            # it again with the unanswered step.
             self.create_subscription(ClockMsg, c.TOPIC_CLOCK, self._on_clock, c.CLOCK_QOS,
                                      raw=True)
         elif self.mode == 'lockstep':
@@ -264,14 +266,12 @@ class ReferenceModelNode(Node):
             self.clock_spacing = k - self.last_clock_k
         self._advance_to(k)
 
-    def _advance_to(self, k: int, seen: bool = True):
-        """The plant is at step k (seen: told by the plant): references of k..k+lead published
-        (again, if k repeats)."""
+    def _advance_to(self, k: int):
+        """The plant is at step k: references of k..k+lead published (again, if k repeats)."""
         lead = (max(self.params.value('lead'), 2 * self.clock_spacing)
                 if self.scenario is not None else 0)
         repeat = k <= self.last_clock_k
-        if seen:
-            self.last_clock_k = max(k, self.last_clock_k)
+        self.last_clock_k = max(k, self.last_clock_k)
         while self.window and self.window[0][0] < k:
             self.window.popleft()
         if repeat:
