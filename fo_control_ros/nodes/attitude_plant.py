@@ -42,8 +42,8 @@ PARAMS = (
               0.001, 10.0),
     ParamSpec('wait_subscribers', 0,
               'start stepping only once /fo/attitude has this many subscribers (e.g. '
-              'controller, reference model, recorder) and /fo/torque_cmd a publisher: the run and '
-              'its recording start together at t = 0',
+              'controller, recorder; in wall-clock mode the reference model too) and '
+              '/fo/torque_cmd a publisher: the run and its recording start together at t = 0',
               0, 100, runtime=False),
     ParamSpec('clock_every', 10,
               'lockstep: publish /clock every N steps (sim-time granularity N dt; every step '
@@ -93,9 +93,11 @@ class AttitudePlantNode(Node):
             if self.mode == 'lockstep' else None
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_PLANT_DIAGNOSTICS,
                                               c.RELIABLE_QOS)
+        # best effort in lockstep (common.LOCKSTEP_READER_QOS): a lost command is re-asked for
         self.torque_sub = self.create_subscription(Vector3Stamped, c.TOPIC_TORQUE, self._on_torque,
-                                                   qos, raw=True)
+                                                   c.stream_reader_qos(self.mode), raw=True)
         self.guard = c.InputGuard()
+        self._now_clock = self.get_clock()
         self.contract = c.time_contract(self.params, self.mode, self.dt)
         self.limits = c.guard_limits(self.params)
         self.watch = guards.CommandTimeout(p['command_timeout'], p['command_timeout_action'])
@@ -121,8 +123,9 @@ class AttitudePlantNode(Node):
         return self.start_ns + self.k * self.dt_ns
 
     def _publish_measurement(self):
-        m = self.plant.measure()
-        fault = guards.plant_fault(m.angles, m.body_rates, self.limits)
+        # plain floats (the values of measure()): no arrays on the loop's path
+        angles, rates, quaternion, accel = self.plant.measure_floats()
+        fault = guards.plant_fault(angles, rates, self.limits)
         if fault is not None:
             # Stop rather than integrate on to NaN: nothing diverged is ever published.
             self.fault = f'plant diverged at t={self.k * self.dt:.3f} s: {fault}'
@@ -130,9 +133,8 @@ class AttitudePlantNode(Node):
             return False
         ns = self._stamp_ns()
         # serialised here (nodes/cdr.py): no message objects on the loop's path
-        self._msgs = (cdr.vector3_stamped(ns, c.FRAME_BODY, *(float(v) for v in m.angles[:3])),
-                      cdr.imu(ns, c.FRAME_BODY, m.quaternion, m.body_rates,
-                              getattr(m, 'accel', None)),
+        self._msgs = (cdr.vector3_stamped(ns, c.FRAME_BODY, angles[0], angles[1], angles[2]),
+                      cdr.imu(ns, c.FRAME_BODY, quaternion, rates, accel),
                       ns)
         if self.mode == 'wall':
             # for the step round trip to the command answering it (noted before sending: the answer
@@ -152,8 +154,7 @@ class AttitudePlantNode(Node):
 
     def _on_torque(self, data):
         msg = c.view(data, cdr.read_vector3_stamped, Vector3Stamped)
-        got = self.guard.torque(msg, self.contract, self.get_clock().now().nanoseconds,
-                                self.limits)
+        got = self.guard.torque(msg, self.contract, c.now_ns(self._now_clock), self.limits)
         if got is None:
             return  # rejected and counted; keep the last good command
         ns, u = got
@@ -203,7 +204,7 @@ class AttitudePlantNode(Node):
                 f'{new} commands rejected (last: {self.guard.last_reason})'
         else:
             level, message = c.LEVEL_OK, 'ok'
-        self.pub_diag.publish(c.diagnostics_msg(self.get_clock().now().nanoseconds,
+        self.pub_diag.publish(c.diagnostics_cdr(self.get_clock().now().nanoseconds,
                                                 'attitude_plant', values,
                                                 level, message))
 

@@ -1,6 +1,7 @@
 """CDR (little-endian XCDR1, what rmw_fastrtps puts on the wire) of the loop's messages, by struct.
 
-The loop nodes publish and take Vector3Stamped, Imu, JointState and Clock as serialised bytes
+The loop nodes publish and take Vector3Stamped, Imu, JointState and Clock (and publish their
+DiagnosticArray) as serialised bytes
 (`Publisher.publish(bytes)`, `create_subscription(..., raw=True)`): the generated message classes
 cost a Python object per nested field and, for Imu, three numpy arrays per message, both ways.
 Decoded messages are small read-only views with the attribute paths of the ROS messages
@@ -91,45 +92,112 @@ def _align(out: bytearray, align: int) -> None:
     out += b'\x00' * _pad(len(out) - 4, align)
 
 
+_LAYOUTS = {}
+
+
+def _layout(frame_id: str, doubles: int) -> Tuple[struct.Struct, bytes]:
+    """One struct for encapsulation, stamp, frame_id (length, text, NUL, padding to 8) and the
+    doubles that follow, per frame_id: one pack call per message."""
+    key = (frame_id, doubles)
+    got = _LAYOUTS.get(key)
+    if got is None:
+        name = frame_id.encode() + b'\x00'
+        pad = _pad(12 + len(name), 8)
+        got = _LAYOUTS[key] = (struct.Struct(f'<4siII{len(name)}s{pad}x{doubles}d'), name)
+    return got
+
+
 def vector3_stamped(ns: int, frame_id: str, x: float, y: float, z: float) -> bytes:
-    out = _header(ns, frame_id)
-    _align(out, 8)
-    out += _D3.pack(x, y, z)
-    return bytes(out)
+    layout, name = _layout(frame_id, 3)
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    return layout.pack(ENCAPSULATION, sec, nanosec, len(name), name, x, y, z)
 
 
 def imu(ns: int, frame_id: str, quaternion_wxyz: Sequence[float], rates: Sequence[float],
         accel: Sequence[float] | None) -> bytes:
-    w, x, y, z = (float(v) for v in quaternion_wxyz[:4])
-    acc = (0.0, 0.0, 0.0) if accel is None else tuple(float(v) for v in accel[:3])
-    out = _header(ns, frame_id)
-    _align(out, 8)
-    out += _IMU_DOUBLES.pack(x, y, z, w, *_ZERO9, *(float(v) for v in rates[:3]), *_ZERO9,
-                             *acc, *(_NO_ACCEL_COV if accel is None else _ZERO9))
-    return bytes(out)
+    w, x, y, z = quaternion_wxyz[:4]
+    layout, name = _layout(frame_id, 37)
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    return layout.pack(ENCAPSULATION, sec, nanosec, len(name), name,
+                       x, y, z, w, *_ZERO9, *rates[:3], *_ZERO9,
+                       *((0.0, 0.0, 0.0) if accel is None else accel[:3]),
+                       *(_NO_ACCEL_COV if accel is None else _ZERO9))
 
 
-def _doubles(out: bytearray, values: Sequence[float]) -> None:
-    _align(out, 4)
-    out += _U32.pack(len(values))
-    if values:
-        _align(out, 8)
-        out += struct.pack(f'<{len(values)}d', *values)
+_JOINT_LAYOUTS = {}
+
+
+def _joint_layout(frame_id: str, names: Tuple[str, ...], counts: Tuple[int, int, int]):
+    """(struct, the fixed fields between stamp and the first array count) of a JointState with
+    this frame_id, these names and array lengths: one pack call per message."""
+    fmt, mid = ['<4siI'], []
+    pos = 8                                     # body offset after the stamp
+
+    def field(code, size, align, *values):
+        nonlocal pos
+        pad = _pad(pos, align)
+        fmt.append('x' * pad + code)
+        pos += pad + size
+        mid.extend(values)
+
+    def string(text):
+        b = text.encode() + b'\x00'
+        field('I', 4, 4, len(b))
+        field(f'{len(b)}s', len(b), 1, b)
+    string(frame_id)
+    field('I', 4, 4, len(names))
+    for text in names:
+        string(text)
+    mid_fields = tuple(mid)
+    for count in counts:
+        field('I', 4, 4)
+        if count:
+            field(f'{count}d', 8 * count, 8)
+    return struct.Struct(''.join(fmt)), mid_fields
 
 
 def joint_state(ns: int, frame_id: str, names: Sequence[str], position: Sequence[float],
                 velocity: Sequence[float], effort: Sequence[float]) -> bytes:
-    out = _header(ns, frame_id)
+    key = (frame_id, tuple(names), len(position), len(velocity), len(effort))
+    got = _JOINT_LAYOUTS.get(key)
+    if got is None:
+        got = _JOINT_LAYOUTS[key] = _joint_layout(frame_id, key[1], key[2:])
+    layout, mid = got
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    return layout.pack(ENCAPSULATION, sec, nanosec, *mid, key[2], *position, key[3], *velocity,
+                       key[4], *effort)
+
+
+def diagnostic_array(ns: int, statuses) -> bytes:
+    """diagnostic_msgs/DiagnosticArray (empty frame_id) of statuses: (level, name, message,
+    hardware_id, [(key, value text), ...]) each."""
+    out = _header(ns, '')
     _align(out, 4)
-    out += _U32.pack(len(names))
-    for n in names:
-        _align(out, 4)
-        b = n.encode() + b'\x00'
-        out += _U32.pack(len(b))
-        out += b
-    for values in (position, velocity, effort):
-        _doubles(out, [float(v) for v in values])
-    return bytes(out)
+    out += _U32.pack(len(statuses))
+    parts = [bytes(out)]
+    pos = len(out) - 4                          # body offset
+    pack = _U32.pack
+    for level, name, message, hardware_id, values in statuses:
+        pad = -pos % 4
+        parts.append(b'\x00' * pad + bytes((int(level),)))
+        pos += pad + 1
+        texts = [name, message, hardware_id]
+        for key, value in values:
+            texts += (key, value)
+        for i, text in enumerate(texts):
+            if i == 3:                          # the values' count after hardware_id
+                pad = -pos % 4
+                parts.append(b'\x00' * pad + pack(len(values)))
+                pos += pad + 4
+            b = text.encode()
+            pad = -pos % 4
+            parts.append(b'\x00' * pad + pack(len(b) + 1) + b + b'\x00')
+            pos += pad + 5 + len(b)
+        if len(texts) == 3:
+            pad = -pos % 4
+            parts.append(b'\x00' * pad + pack(0))
+            pos += pad + 4
+    return b''.join(parts)
 
 
 def clock(ns: int) -> bytes:
@@ -159,6 +227,15 @@ def _read_header(data: bytes) -> Tuple[Header, int]:
 
 def _aligned(pos: int, align: int) -> int:
     return pos + _pad(pos - 4, align)
+
+
+def read_clock(data: bytes) -> Tuple[int, int]:
+    """(sec, nanosec) of a rosgraph_msgs/Clock."""
+    _check(data)
+    try:
+        return _I32U32.unpack_from(data, 4)
+    except struct.error as exc:
+        raise CdrError(f'bad Clock: {exc}') from None
 
 
 def read_vector3_stamped(data: bytes) -> Vector3StampedView:

@@ -51,6 +51,15 @@ SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
+# Lockstep readers of the loop (plant, controller, reference model): best effort. They need no
+# reliability: a step that does not arrive is re-published by the plant after republish_period,
+# and answered again from the cache, so the run is the same; a reliable reader would answer every
+# sample with an ACKNACK (measured: half the CPU and two thirds of the round trip of a ping-pong
+# go to it). The writers stay reliable, so recorders and monitors (reliable readers) still get
+# every step.
+LOCKSTEP_READER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                                 reliability=ReliabilityPolicy.BEST_EFFORT,
+                                 durability=DurabilityPolicy.VOLATILE)
 # Diagnostics, state, parameters.
 RELIABLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                           reliability=ReliabilityPolicy.RELIABLE,
@@ -70,6 +79,12 @@ def stream_qos(mode: str) -> QoSProfile:
     if mode not in MODES:
         raise ValueError(f"parameter 'mode' must be one of {'|'.join(MODES)}, got {mode!r}")
     return LOCKSTEP_QOS if mode == 'lockstep' else SENSOR_QOS
+
+
+def stream_reader_qos(mode: str) -> QoSProfile:
+    """QoS of the loop nodes' own subscriptions to those streams (LOCKSTEP_READER_QOS)."""
+    stream_qos(mode)
+    return LOCKSTEP_READER_QOS if mode == 'lockstep' else SENSOR_QOS
 
 
 def qos_for(topic: 'topics.Topic', mode: str = 'wall') -> QoSProfile:
@@ -230,11 +245,21 @@ class ParameterSet:
             node.declare_parameter(spec.name, to_ros_value(spec, spec.default),
                                    descriptor_for(spec))
         self._declaring = False
+        self._cache = {}             # name -> value; emptied after every accepted set
 
     def value(self, name: str):
+        # read every step by the loops: get_parameter and the conversion only after a change
+        try:
+            v = self._cache[name]
+            return list(v) if type(v) is list else v
+        except (KeyError, AttributeError):
+            pass
         spec = self.specs[name]
         v = self.node.get_parameter(name).value
-        return to_ros_value(spec, _plain(v))
+        v = to_ros_value(spec, _plain(v))
+        if not self._declaring:
+            self._cache[name] = v
+        return v
 
     def values(self) -> Dict[str, Any]:
         return {name: self.value(name) for name in self.specs}
@@ -278,6 +303,7 @@ class ParameterSet:
         return SetParametersResult(successful=reason is None, reason=reason or '')
 
     def _post_set(self, params) -> None:
+        self._cache = {}
         if self._declaring or self.on_change is None:
             return
         for p in params:
@@ -405,6 +431,13 @@ def vector3_array(msg: Vector3Stamped) -> np.ndarray:
     return np.array([msg.vector.x, msg.vector.y, msg.vector.z], dtype=float)
 
 
+def now_ns(clock) -> int:
+    """clock.now().nanoseconds without the Time object (read for every message)."""
+    handle = clock.handle
+    with handle:
+        return handle.get_now().nanoseconds
+
+
 def view(data: bytes, reader, msg_type):
     """A raw subscription's CDR bytes as a message with the ROS attribute paths: the struct
     decoder of nodes/cdr.py, or rclpy's for what it does not read (e.g. big-endian CDR)."""
@@ -486,6 +519,14 @@ def diagnostics_msg(stamp_ns: int, name: str, values: Mapping[str, Any], level: 
     st.values = [KeyValue(key=k, value=v) for k, v in topics.key_values(values)]
     arr.status = [st]
     return arr
+
+
+def diagnostics_cdr(stamp_ns: int, name: str, values: Mapping[str, Any], level: int = 0,
+                    message: str = 'ok', hardware_id: str = 'fo_control_ros') -> bytes:
+    """diagnostics_msg as CDR bytes (nodes/cdr.py), for Publisher.publish: the same message on
+    the wire without some hundred message objects."""
+    return cdr.diagnostic_array(stamp_ns, [(level, name, message, hardware_id,
+                                            topics.key_values(values))])
 
 
 def diagnostics_dict(msg: DiagnosticArray, source: str | None = None) -> Dict[str, float]:

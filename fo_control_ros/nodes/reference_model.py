@@ -11,13 +11,16 @@ t_k); `scenario` empty -> u_m = the latest /fo/setpoint received (held).
 mode=wall: a timer at `rate` publishes x_m, u_m then steps the model (catching up late ticks, so
   model time follows the wall clock); with wait_for_attitude it starts at the first /fo/attitude,
   so the reference and the plant begin together as in the offline run.
-mode=lockstep: driven by the plant's steps, seen as /fo/attitude stamps (the plant publishes /clock
-only every few steps). On an attitude stamped t_k it makes sure the references of steps
-k..k+lead have been published (a scenario reference is open loop, so it may run `lead` steps ahead;
-that takes it off the critical path of the plant -> controller -> plant handshake). A step that
-does not advance (same attitude stamp again) means the plant is re-publishing a step nobody
-answered: then the cached window k..k+lead is published again, so a controller that joined late
-still gets step k.
+mode=lockstep: driven by the plant's steps. With a scenario (an open-loop reference) it follows
+/clock, which the plant publishes every few steps (clock_every): on each /clock t_k it makes
+sure the references of steps k..k+lead have been published, lead at least twice the steps
+between two /clock messages seen.
+So it runs ahead of the plant, off the critical path of the plant -> controller -> plant
+handshake, and wakes once per /clock, not once per step. Without a scenario (u_m = the latest
+/fo/setpoint, not known ahead) it follows every /fo/attitude stamp with no lead. A step that does
+not advance (the same stamp again) means the plant is re-publishing a step nobody answered (it
+sends /clock with it): then the cached window k..k+lead is published again, so a controller that
+joined late still gets step k.
 """
 import collections
 import time
@@ -47,10 +50,12 @@ PARAMS = (
               'plant or vehicle starts, instead of at node start', runtime=False),
     ParamSpec('wait_subscribers', 1,
               'follow the plant only once /fo/reference has this many subscribers (the '
-              'controller): the plant, which waits for this node on /fo/attitude, then starts '
-              'with the whole loop connected', 0, 100, runtime=False),
-    ParamSpec('lead', 5,
-              'lockstep: steps the reference may run ahead of the plant (scenario mode)', 0, 100),
+              'controller, a recorder): the references from step 0 on reach them all', 0, 100,
+              runtime=False),
+    ParamSpec('lead', 20,
+              'lockstep: steps the reference may run ahead of the plant (scenario mode; at least '
+              'twice the steps between two /clock messages seen, the plant\'s clock_every)',
+              0, 1000),
     ParamSpec('realign', True,
               'wall: follow the plant\'s start time (start_ns in the plant\'s /diagnostics '
               'status): when the plant restarts, or this node joins a running plant, the model '
@@ -78,6 +83,13 @@ class ReferenceModelNode(Node):
                                                                            'with_dt')
                                  else _replace_dt(self.scenario, self.dt))
         self.model = self._build_model()
+        # the scenario's setpoint(t) is np.array([axis(t) for each axis]): the axes directly
+        self._setpoints = None
+        if self.scenario is not None:
+            from fo_control_ros.simulation.scenario import Scenario
+            if type(self.scenario).setpoint is Scenario.setpoint \
+                    and 'setpoint' not in vars(self.scenario):
+                self._setpoints = tuple(self.scenario.setpoints)
         qos = c.stream_qos(self.mode)
         self.pub_ref = self.create_publisher(c.JointState, c.TOPIC_REFERENCE, qos)
         self.pub_sp = self.create_publisher(Vector3Stamped, c.TOPIC_SETPOINT, qos) \
@@ -99,6 +111,7 @@ class ReferenceModelNode(Node):
         # lockstep: (k, ref msg, setpoint msg) published
         self.window = collections.deque()
         self.last_clock_k = -1
+        self.clock_spacing = 0                        # steps between the last two /clock seen
         self.qos = qos
         self.start = None
         self.waiting = self.mode == 'wall' and p['wait_for_attitude']
@@ -169,20 +182,26 @@ class ReferenceModelNode(Node):
         if u is not None:
             self.u_hold = u
 
-    def _u_m(self, k: int) -> np.ndarray:
+    def _u_m(self, k: int) -> list:
+        """u_m(t_k) as 3 floats, as the offline runner forms it (simulation/runner.py)."""
         if self.scenario is not None:
-            return np.asarray(self.scenario.setpoint(k * self.dt), dtype=float)
-        return self.u_hold.copy()
+            t = k * self.dt
+            if self._setpoints is not None:
+                sp0, sp1, sp2 = self._setpoints
+                return [float(sp0(t)), float(sp1(t)), float(sp2(t))]
+            return np.asarray(self.scenario.setpoint(t), dtype=float).reshape(3).tolist()
+        return self.u_hold.tolist()
 
     def _make(self, stamp_ns: int):
-        """Messages for the current step j, then advance the model one step."""
+        """Messages for the current step j, then advance the model one step (the runner's list
+        path: the same floats as x_m and step() without arrays)."""
         u_m = self._u_m(self.j)
-        x = np.asarray(self.model.x_m, dtype=float).reshape(-1)
+        x = self.model._x
         # serialised here (nodes/cdr.py); the layout of c.reference_msg
-        ref = cdr.joint_state(stamp_ns, '', c.AXES, x[0:3], x[3:6], u_m[:3])
-        sp = (cdr.vector3_stamped(stamp_ns, c.FRAME_BODY, *(float(v) for v in u_m[:3]))
+        ref = cdr.joint_state(stamp_ns, '', c.AXES, x[0:3], x[3:6], u_m)
+        sp = (cdr.vector3_stamped(stamp_ns, c.FRAME_BODY, u_m[0], u_m[1], u_m[2])
               if self.pub_sp is not None else None)
-        self.model.step(u_m)
+        self.model._advance(u_m)
         self.j += 1
         return ref, sp
 
@@ -195,9 +214,17 @@ class ReferenceModelNode(Node):
         if self.pub_ref.get_subscription_count() < self.params.value('wait_subscribers'):
             return
         self._follow_timer.cancel()
-        if self.mode == 'lockstep':
-            self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_attitude, self.qos,
+        if self.mode == 'lockstep' and self.scenario is not None:
+            from rosgraph_msgs.msg import Clock as ClockMsg
+            # The first window goes out at the plant's first /clock, not now: by then every
+            # reader of the run (a recorder's /fo/setpoint too) is matched, as the plant waits for
+            # them. Should that /clock come before this subscription is matched, the plant sends
+            # it again with the unanswered step.
+            self.create_subscription(ClockMsg, c.TOPIC_CLOCK, self._on_clock, c.CLOCK_QOS,
                                      raw=True)
+        elif self.mode == 'lockstep':
+            self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._on_attitude,
+                                     c.stream_reader_qos(self.mode), raw=True)
         elif self.waiting:
             self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE,
                                      self._on_first_attitude, self.qos)
@@ -224,8 +251,25 @@ class ReferenceModelNode(Node):
 
     def _on_attitude(self, data):
         msg = c.view(data, cdr.read_vector3_stamped, Vector3Stamped)
-        k = int(round(c.stamp_to_ns(msg.header.stamp) / (self.dt * 1e9)))
-        lead = self.params.value('lead') if self.scenario is not None else 0
+        self._advance_to(int(round(c.stamp_to_ns(msg.header.stamp) / (self.dt * 1e9))))
+
+    def _on_clock(self, data):
+        try:
+            sec, nanosec = cdr.read_clock(data)
+        except cdr.CdrError:
+            from rclpy.serialization import deserialize_message
+            from rosgraph_msgs.msg import Clock as ClockMsg
+            clock = deserialize_message(data, ClockMsg).clock
+            sec, nanosec = clock.sec, clock.nanosec
+        k = int(round((sec * 1_000_000_000 + nanosec) / (self.dt * 1e9)))
+        if k > self.last_clock_k >= 0:
+            self.clock_spacing = k - self.last_clock_k
+        self._advance_to(k)
+
+    def _advance_to(self, k: int):
+        """The plant is at step k: references of k..k+lead published (again, if k repeats)."""
+        lead = (max(self.params.value('lead'), 2 * self.clock_spacing)
+                if self.scenario is not None else 0)
         repeat = k <= self.last_clock_k
         self.last_clock_k = max(k, self.last_clock_k)
         while self.window and self.window[0][0] < k:
