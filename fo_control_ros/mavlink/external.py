@@ -197,11 +197,16 @@ def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_
     return res, summary
 
 
-def format_summary(s) -> str:
+def phase_line(s, samples) -> str:
+    """The attitude phase and its RMS, the opening of both flights' summary lines."""
     r = s['rms_rad']
-    return (f'attitude phase {s["flown_s"]:.1f} s, {s["samples"]} samples at '
+    return (f'attitude phase {s["flown_s"]:.1f} s, {samples} samples at '
             f'{s["attitude_rate_hz"]:.0f} Hz; RMS (t >= t_from) roll {r[0]:.4f} pitch {r[1]:.4f} '
-            f'yaw {r[2]:.4f} rad (total {s["rms_total_rad"]:.4f}); max tilt '
+            f'yaw {r[2]:.4f} rad (total {s["rms_total_rad"]:.4f})')
+
+
+def format_summary(s) -> str:
+    return (phase_line(s, s['samples']) + '; max tilt '
             f'{s["max_tilt_rad"]:.3f} rad; min altitude {s["min_alt_attitude_m"]:.2f} m; ground '
             f'contacts {s["ground_contacts_attitude"]} (on-ground samples between take-off and '
             f'LAND {s.get("on_ground_samples_airborne", 0)}); disarmed on the ground '

@@ -83,8 +83,8 @@ def stream_qos(mode: str) -> QoSProfile:
 
 def stream_reader_qos(mode: str) -> QoSProfile:
     """QoS of the loop nodes' own subscriptions to those streams (LOCKSTEP_READER_QOS)."""
-    stream_qos(mode)
-    return LOCKSTEP_READER_QOS if mode == 'lockstep' else SENSOR_QOS
+    qos = stream_qos(mode)
+    return LOCKSTEP_READER_QOS if qos is LOCKSTEP_QOS else qos
 
 
 def qos_for(topic: 'topics.Topic', mode: str = 'wall') -> QoSProfile:

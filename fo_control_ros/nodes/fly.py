@@ -282,10 +282,8 @@ def fly_connected(opts, duration, t_from=0.0, hover_time=2.0, log=print, log_dir
 
 
 def format_connected(s) -> str:
-    r = s['rms_rad']
-    return (f'attitude phase {s["flown_s"]:.1f} s, {s["attitude_samples"]} samples at '
-            f'{s["attitude_rate_hz"]:.0f} Hz; RMS (t >= t_from) roll {r[0]:.4f} pitch {r[1]:.4f} '
-            f'yaw {r[2]:.4f} rad (total {s["rms_total_rad"]:.4f}); max |roll| |pitch| '
+    from fo_control_ros.mavlink.external import phase_line
+    return (phase_line(s, s['attitude_samples']) + '; max |roll| |pitch| '
             f'{s["max_abs_roll_pitch_rad"][0]:.3f} {s["max_abs_roll_pitch_rad"][1]:.3f} rad; '
             f'on-ground states between take-off and LAND {s["on_ground_states_airborne"]}; min '
             f'altitude {s["min_alt_airborne_m"]:.2f} m; end {s["end_state"]}; times '
