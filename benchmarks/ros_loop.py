@@ -12,6 +12,9 @@
 3. Wall clock with the recorder on at 250, 500 and 1000 Hz: deadline-miss rate (a measurement out
    more than one period after its release) and the plant -> controller -> plant round trip.
 
+--without-recorder flies the lockstep part a second time without the recorder, so the recorder's
+share of a step is known.
+
 --hogs N starts N busy-loop processes for the whole run (killed at the end), to report under-load
 numbers. The machine load average is printed next to every part: on a shared machine compare the
 ratios inside one run, not absolute times across runs.
@@ -21,6 +24,7 @@ trip; wall misses < 1 % at 250 Hz and < 5 % at 500 Hz.
 Usage: python benchmarks/ros_loop.py [--lockstep-seconds 10] [--wall-seconds 8] [--pings 2000]
                                      [--rates 250,500,1000] [--hogs 2] [--skip-wall]
                                      [--transports SHM,UDPv4] [--floor-only]
+                                     [--without-recorder]
 """
 import argparse
 import os
@@ -243,6 +247,9 @@ def main(argv=None):
                     help='also the loop-way floor over these Fast DDS builtin transports, comma separated '
                          '(FASTDDS_BUILTIN_TRANSPORTS: SHM, UDPv4, DEFAULT, LARGE_DATA), each in a child process')
     ap.add_argument('--floor-only', action='store_true', help='only the raw ping-pong floors')
+    ap.add_argument('--without-recorder', action='store_true',
+                    help='also lockstep without the recorder, right after the run with it: '
+                         "the recorder's share of a step")
     args = ap.parse_args(argv)
     hogs = start_hogs(args.hogs)
     tmp = tempfile.mkdtemp(prefix='fo_bench_loop_')
@@ -282,6 +289,14 @@ def main(argv=None):
                               for k, v in cpu.items())
                   + f'; total {sum(v[0] for v in cpu.values()) * 1e6:.0f}'
                   f' / {sum(v[1] for v in cpu.values()) * 1e6:.0f} us')
+        if args.without_recorder:
+            _, sps0, cpu0 = run_suite('lockstep', args.rate, args.lockstep_seconds, None)
+            step0 = 1e6 / sps0 if sps0 == sps0 else float('nan')
+            print(f'lockstep at {args.rate:g} Hz without the recorder: {sps0 / args.rate:.2f}x real '
+                  f'time, {step0:.0f} us per step = {step0 / floor["waitset"]:.2f}x the wait-set round '
+                  f'trip; the recorder adds {step_us - step0:.0f} us a step ({step_us / step0:.2f}x), '
+                  f'CPU total {sum(v[0] for v in cpu0.values()) * 1e6:.0f} us a step without it   '
+                  f'[{_load()}]', flush=True)
         counts, steps = bag_counts(bag, 1.0 / args.rate)
         streams = ('/fo/attitude', '/fo/imu', '/fo/torque_cmd', '/fo/reference', '/fo/setpoint')
         short = {t: _ranges(set(range(n)) - steps.get(t, set())) for t in streams
