@@ -95,6 +95,16 @@ controller:
     k_i0_u: [0.0, 0.0, 0.0]
     # projection bound |K_I| <= bound for the model input u_m [1e-09, 1e+09]
     gain_bound_u: [0.25, 0.25, 0.25]
+    # proportional adaptation weights Gamma_P for the constant regressor entry 1 (an adaptive torque offset: integral action on w) [0, 1e+09]
+    gamma_p_b: [0.0, 0.0, 0.0]
+    # integral adaptation weights Gamma_I for the constant regressor entry 1 (an adaptive torque offset: integral action on w) [0, 1e+09]
+    gamma_i_b: [0.0, 0.0, 0.0]
+    # sigma-modification leak of K_I for the constant regressor entry 1 (an adaptive torque offset: integral action on w) (1/s) [0, 10000]
+    sigma_b: [0.0, 0.0, 0.0]
+    # initial integral gain K_I(0) for the constant regressor entry 1 (an adaptive torque offset: integral action on w) [-1e+06, 1e+06] (construction only)
+    k_i0_b: [0.0, 0.0, 0.0]
+    # projection bound |K_I| <= bound for the constant regressor entry 1 (an adaptive torque offset: integral action on w) [1e-09, 1e+09]
+    gain_bound_b: [1000.0, 1000.0, 1000.0]
     # Caputo order of the integral adaptive gains (eq. 2.44); 1 = DSAC [0.001, 1] (construction only)
     alpha: 0.8
     # history of I^alpha: 'soe' (sum of exponentials, O(1) per step) or 'exact' (full memory, O(n) per step, validation) one of soe, exact (construction only)
@@ -111,6 +121,8 @@ controller:
     emod_x: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     # e-modification leak of K_I for the model input u_m, times |w| (1/(rad s)) a list of 3 numbers in [0, 1e+06]
     emod_u: [0.0, 0.0, 0.0]
+    # e-modification leak of K_I for the constant regressor entry 1 (an adaptive torque offset: integral action on w), times |w| (1/(rad s)) a list of 3 numbers in [0, 1e+06]
+    emod_b: [0.0, 0.0, 0.0]
     # target of the sigma / e-modification leak: 'zero' (thesis eq. 1.57) or 'initial' (K_I is pulled back to K_I(0), the nominal stabilising gains) one of 'zero', 'initial'
     leak_to: initial
     # no adaptation of K_I while |w| (the adaptation signal) is below this per axis (rad) a list of 3 numbers in [0, 1000]

@@ -61,7 +61,8 @@ def test_dsac_matches_the_thesis_matrix_form():
     got = np.array([c.step(*s).u for s in seq])
     assert np.max(np.abs(got - ref)) <= 1e-12 * max(1.0, np.max(np.abs(ref)))
     # decentralised: the structure zeroes every cross-axis gain, so it differs from the full SAC law
-    sac = make_controller('sac', p)
+    # SAC has no constant regressor entry (the DSAC-only adaptive torque offset, off here)
+    sac = make_controller('sac', {k: v for k, v in p.items() if not k.endswith('_b')})
     got_sac = np.array([sac.step(*s).u for s in seq])
     assert np.max(np.abs(got_sac - ref)) > 1e-6
 

@@ -10,7 +10,10 @@ sees r_j = (e_j, y_m_j, y_m_dot_j, u_m_j) (ASC adds psi_j), and per component c
     u_j      = sum_c (K_P[j,c] + K_I[j,c]) r_j[c]
 
 where w_j is the adaptation signal: the (augmented) output error e_j for DSAC/FO-DSAC, the
-synergetic residual s_j for ASC.
+synergetic residual s_j for ASC. The constant entry 1 of DSAC's r_j makes K_I for it an adaptive
+torque offset, K_Ib' = Gamma_Ib w_j: integral action on w, the usual way a model-reference adaptive
+law cancels a constant disturbance (off with the thesis weights, Gamma_b = 0; docs/robustness.md
+section 3d).
 
 Discrete integrator, shared by DSAC and FO-DSAC so that FO-DSAC at alpha = 1 is DSAC to round-off:
 the integrand f_k is formed at sample k with the sigma term on the previous gain K_I,k-1 (explicit,
@@ -41,10 +44,11 @@ from fo_control_ros.control.base import AXES, COMMON_PARAMS, Controller, ParamSp
 from fo_control_ros.models.pfc import build_pfc
 
 # component name -> (length of its parameter lists, diagnostic name(s) per axis)
-_SIZES = {'e': 3, 'x': 6, 'u': 3, 's': 3}
+_SIZES = {'e': 3, 'x': 6, 'u': 3, 's': 3, 'b': 3}
 _LONG = {'e': 'output error e_a', 'x': 'model state x_m (interleaved y_m, y_m_dot)',
          'u': 'model input u_m',
-         's': 'macro-variable psi'}
+         's': 'macro-variable psi',
+         'b': 'constant regressor entry 1 (an adaptive torque offset: integral action on w)'}
 
 
 def gain_specs(groups, gp, gi, sigma=None, k0=None, bound=None):

@@ -3,7 +3,9 @@
 
 DSAC, per axis j (decentralised, S = col(I_m, ..., I_m); see control/adaptive.py):
     e_j = y_m,j - y_a,j                                   (eq. 1.13, or e_a with a PFC, eq. 2.31)
-    r_j = (e_j, y_m,j, y_m_dot,j, u_m,j)                 (r = [e; x_m; u_m], eq. 1.26)
+    r_j = (e_j, y_m,j, y_m_dot,j, u_m,j, 1)              (r = [e; x_m; u_m], eq. 1.26, plus a
+                                                          constant entry: an adaptive torque
+                                                          offset, off with the thesis weights)
     K_P = S^T diag(S e r^T) Gamma_P                       (eq. 1.27)
     K_I' = S^T [diag(S e r^T) Gamma_I - diag(sigma S K_I)] (eq. 1.57)
     u = (K_P + K_I) r                                     (eq. 1.26)
@@ -24,19 +26,22 @@ from fo_control_ros.control.adaptive import (COMMON_PARAMS, DecentralisedAdaptiv
 # Thesis section 1.6 (Gamma_Pe = Gamma_Px = I, Gamma_Pu = 1e-6 I, Gamma_Ie = Gamma_Ix = 100 I,
 # Gamma_Iu = 1e-2 I; the extracted text of Gamma_Pu lost its exponent's sign, 1e-6 is the value
 # docs/controllers.md gives).
-THESIS_GP = {'e': 1.0, 'x': 1.0, 'u': 1e-6}
-THESIS_GI = {'e': 100.0, 'x': 100.0, 'u': 1e-2}
+THESIS_GP = {'e': 1.0, 'x': 1.0, 'u': 1e-6, 'b': 0.0}
+THESIS_GI = {'e': 100.0, 'x': 100.0, 'u': 1e-2, 'b': 0.0}
+# the thesis law's groups (SAC keeps them); DSAC adds 'b', the constant regressor entry
+THESIS_GROUPS = ('e', 'x', 'u')
 
 
 class DSAC(DecentralisedAdaptive):
     NAME = 'dsac'
-    GROUPS = ('e', 'x', 'u')
+    GROUPS = THESIS_GROUPS + ('b',)
     PARAMS = COMMON_PARAMS + output_specs() + gain_specs(GROUPS, THESIS_GP, THESIS_GI)
 
     def _step(self, t, y, yr, xm, um):
         ym, yv, yf = self._errors(y, yr, xm)
         e0, e1, e2 = ym[0] - yv[0] - yf[0], ym[1] - yv[1] - yf[1], ym[2] - yv[2] - yf[2]
-        r = [e0, xm[0], xm[3], um[0], e1, xm[1], xm[4], um[1], e2, xm[2], xm[5], um[2]]
+        r = [e0, xm[0], xm[3], um[0], 1.0, e1, xm[1], xm[4], um[1], 1.0,
+             e2, xm[2], xm[5], um[2], 1.0]
         # SIGNAL_KEYS
         vals = [e0, e1, e2, yf[0], yf[1], yf[2], xm[0] - y[0], xm[1] - y[1], xm[2] - y[2]]
         u = self._adapt((e0, e1, e2), r, vals)

@@ -20,9 +20,10 @@ Frobenius norm 'K_norm'.
 """
 import numpy as np
 
-from fo_control_ros.control.adaptive import DecentralisedAdaptive
+from fo_control_ros.control.adaptive import (COMMON_PARAMS, DecentralisedAdaptive, gain_specs,
+                                             output_specs)
 from fo_control_ros.control.base import AXES
-from fo_control_ros.control.dsac import DSAC
+from fo_control_ros.control.dsac import THESIS_GI, THESIS_GP, THESIS_GROUPS
 
 _COLS = ['e'] * 3 + ['x'] * 6 + ['u'] * 3
 _IDX = list(range(3)) + list(range(6)) + list(range(3))
@@ -30,8 +31,8 @@ _IDX = list(range(3)) + list(range(6)) + list(range(3))
 
 class SAC(DecentralisedAdaptive):
     NAME = 'sac'
-    GROUPS = DSAC.GROUPS
-    PARAMS = DSAC.PARAMS
+    GROUPS = THESIS_GROUPS
+    PARAMS = COMMON_PARAMS + output_specs() + gain_specs(GROUPS, THESIS_GP, THESIS_GI)
 
     def _configure(self, changed=None):
         super()._configure(changed)     # output mode, PFC, per-axis tables (used for K_I(0) only)

@@ -159,7 +159,22 @@ VARIANT_OPTIONS = {
     'adzi': lambda c: {'deadzone_adaptive': True},      # adaptive smooth dead-zone inverse
     # prescribed-performance error transformation
     'ppf': lambda c: {'ppf': True},
+    # DSAC / FO-DSAC: adaptive torque offset (integral action) with a fast gyro-bias estimate
+    'offset': lambda c: offset_params(c),
 }
+
+# The 'offset' option (docs/robustness.md, section 3d), per unit Iris inertia: Gamma_Ib = 30 J,
+# |K_Ib| <= 20 % of the Iris torque limit, leak 0.05 1/s; the bias estimate at tau 0.03 s (with
+# the 0.25 s one the offset integrates the estimate's lag on yaw).
+OFFSET = {'gamma_i_b': [0.87, 0.87, 1.66], 'gain_bound_b': [0.57, 0.35, 0.155],
+          'sigma_b': [0.05, 0.05, 0.05], 'gyro_bias_estimate': True, 'gyro_bias_tau': 0.03}
+
+
+def offset_params(controller):
+    if controller not in ('dsac', 'fodsac'):
+        raise ValueError(f"option 'offset' is for dsac and fodsac (a constant regressor entry of "
+                         f'their law), not {controller!r}')
+    return dict(OFFSET)
 
 
 def option_params(controller, option):

@@ -16,7 +16,9 @@ import numpy as np
 from fo_control_ros.robustness.cells import PERTURBATIONS, SINGLE, evaluate_cell, variant_name
 
 CONTROLLERS = ('asc', 'dsac', 'fodsac', 'sac', 'pid')
-FULL = {'variants': [{'controller': c} for c in CONTROLLERS], 'models': ('ideal', 'full'),
+# the five controllers, plus the option that changes DSAC's result most (docs/robustness.md 3d)
+FULL = {'variants': [{'controller': c} for c in CONTROLLERS]
+        + [{'controller': 'dsac', 'options': ['offset']}], 'models': ('ideal', 'full'),
         'maneuvers': ('thesis', 'hard'), 'perturbations': SINGLE, 'duration': 20.0, 't_from': 5.0,
         'combined': True}
 QUICK = {'variants': [{'controller': 'dsac'}, {'controller': 'pid'}], 'models': ('full',),
