@@ -13,7 +13,8 @@ def register(sub):
                    help='seconds per cell (default 20, quick 4)')
     p.add_argument('--variants', default=None,
                    help='comma list of variants, e.g. dsac,pid,asc+dob,asc@asc_actuators '
-                        '(controller[@parameter file][+option...]; default: the five controllers)')
+                        '(controller[@parameter file][+option...]; default: the five '
+                        'controllers and dsac+offset)')
     p.add_argument('--perturbations', default=None,
                    help='comma list of single perturbations (default: all), e.g. '
                         'dead_zone,gyro_noise_bias')
