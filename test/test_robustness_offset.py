@@ -51,3 +51,20 @@ def test_offset_removes_the_gyro_noise_offset_and_degrades_less_than_the_pid():
     assert not cell['diverged'] and cell['saturated'] == 0.0
     assert max(nom['rms']) < 4e-4          # nominal 2.6e-4 rad (plain DSAC 5.6e-4)
     assert OFFSET['gyro_bias_tau'] == 0.03
+
+
+@pytest.mark.parametrize('maneuver, perturbation', [('thesis', 'ref_freq_x2'), ('hard', 'dead_zone')])
+def test_offset_with_the_adaptive_inverse_is_more_accurate_than_the_pid(maneuver, perturbation):
+    # measured (max-axis RMS after 5 s): reference x2 7.8e-4 against the PID's 9.6e-4 rad; hard
+    # dead zone 0.033 against 0.174 rad. By ratio the first cell reads 5.98x against 5.29x,
+    # because the variant's nominal (1.5e-4 rad) is below the PID's (2.1e-4).
+    rms = {}
+    for variant in ('dsac+offset+adzi', 'pid'):
+        v = parse_variant(variant)
+        spec = dict(controller=v['controller'], options=v['options'], model='full',
+                    maneuver=maneuver, duration=20.0, t_from=5.0)
+        nom = evaluate_cell(dict(spec, perturbation='nominal'))
+        cell = evaluate_cell(dict(spec, perturbation=perturbation, peak_u=nom['peak_u']))
+        assert not cell['diverged']
+        rms[variant] = max(cell['rms'])
+    assert rms['dsac+offset+adzi'] < 0.9 * rms['pid']
