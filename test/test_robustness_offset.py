@@ -32,12 +32,17 @@ def test_offset_option_is_refused_where_the_law_has_no_such_entry():
             parse_variant(f'{name}+offset')
 
 
-def _ratio(variant, perturbation):
+def _fly(variant, perturbation, maneuver='thesis'):
+    """(nominal record, perturbed record) of one 20 s cell on the full actuator chain."""
     v = parse_variant(variant)
     spec = dict(controller=v['controller'], options=v['options'], model='full',
-                maneuver='thesis', duration=20.0, t_from=5.0)
+                maneuver=maneuver, duration=20.0, t_from=5.0)
     nom = evaluate_cell(dict(spec, perturbation='nominal'))
-    cell = evaluate_cell(dict(spec, perturbation=perturbation, peak_u=nom['peak_u']))
+    return nom, evaluate_cell(dict(spec, perturbation=perturbation, peak_u=nom['peak_u']))
+
+
+def _ratio(variant, perturbation):
+    nom, cell = _fly(variant, perturbation)
     return max(a / b for a, b in zip(cell['rms'], nom['rms'])), nom, cell
 
 
@@ -60,11 +65,7 @@ def test_offset_with_the_adaptive_inverse_is_more_accurate_than_the_pid(maneuver
     # because the variant's nominal (1.5e-4 rad) is below the PID's (2.1e-4).
     rms = {}
     for variant in ('dsac+offset+adzi', 'pid'):
-        v = parse_variant(variant)
-        spec = dict(controller=v['controller'], options=v['options'], model='full',
-                    maneuver=maneuver, duration=20.0, t_from=5.0)
-        nom = evaluate_cell(dict(spec, perturbation='nominal'))
-        cell = evaluate_cell(dict(spec, perturbation=perturbation, peak_u=nom['peak_u']))
+        _, cell = _fly(variant, perturbation, maneuver)
         assert not cell['diverged']
         rms[variant] = max(cell['rms'])
     assert rms['dsac+offset+adzi'] < 0.9 * rms['pid']

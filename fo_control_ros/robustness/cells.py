@@ -151,18 +151,6 @@ def build_controller(spec, scenario):
     return make_controller(spec['controller'], params, dt=scenario.dt, vehicle=nominal_vehicle)
 
 
-# option name -> parameter overrides (control/options.py; components in fo_control_ros/robust/)
-VARIANT_OPTIONS = {
-    'dob': lambda c: {'dob': 'integer'},                # disturbance observer, integer order
-    'fodob': lambda c: {'dob': 'fractional'},           # fractional order 0.9
-    'vodob': lambda c: {'dob': 'variable'},             # variable order 1 -> 0.9
-    'adzi': lambda c: {'deadzone_adaptive': True},      # adaptive smooth dead-zone inverse
-    # prescribed-performance error transformation
-    'ppf': lambda c: {'ppf': True},
-    # DSAC / FO-DSAC: adaptive torque offset (integral action) with a fast gyro-bias estimate
-    'offset': lambda c: offset_params(c),
-}
-
 # The 'offset' option (docs/robustness.md, section 3d), per unit Iris inertia: Gamma_Ib = 30 J,
 # |K_Ib| <= 20 % of the Iris torque limit, leak 0.05 1/s; the bias estimate at tau 0.03 s (with
 # the 0.25 s one the offset integrates the estimate's lag on yaw).
@@ -175,6 +163,19 @@ def offset_params(controller):
         raise ValueError(f"option 'offset' is for dsac and fodsac (a constant regressor entry of "
                          f'their law), not {controller!r}')
     return dict(OFFSET)
+
+
+# option name -> parameter overrides (control/options.py; components in fo_control_ros/robust/)
+VARIANT_OPTIONS = {
+    'dob': lambda c: {'dob': 'integer'},                # disturbance observer, integer order
+    'fodob': lambda c: {'dob': 'fractional'},           # fractional order 0.9
+    'vodob': lambda c: {'dob': 'variable'},             # variable order 1 -> 0.9
+    'adzi': lambda c: {'deadzone_adaptive': True},      # adaptive smooth dead-zone inverse
+    # prescribed-performance error transformation
+    'ppf': lambda c: {'ppf': True},
+    # DSAC / FO-DSAC: adaptive torque offset (integral action) with a fast gyro-bias estimate
+    'offset': offset_params,
+}
 
 
 def option_params(controller, option):
