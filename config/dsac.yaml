@@ -109,6 +109,8 @@ controller:
     k_i0_b: [0.0, 0.0, 0.0]
     # projection bound |K_I| <= bound for the constant regressor entry 1 (an adaptive torque offset: integral action on w) [1e-09, 1e+09]
     gain_bound_b: [1000.0, 1000.0, 1000.0]
+    # bound |K_P| <= this per axis on every proportional gain Gamma_P w r (each clipped; 1e9: none, the thesis law) [1e-09, 1e+09]
+    gain_bound_p: [1.0e+9, 1.0e+9, 1.0e+9]
     # nominal sensing + actuation delay of the loop (s), used by the PFC design check (Pade approximant) a number in [0, 1]
     nominal_loop_delay: 0.0
     # e-modification leak of K_I for the output error e_a, times |w| (1/(rad s)) a list of 3 numbers in [0, 1e+06]
@@ -131,6 +133,8 @@ controller:
     deadzone_gain: [2.0, 2.0, 2.0]
     # error signal of the dead-zone update: e + this * e_dot (s) a number in [0, 10]
     deadzone_rate_weight: 0.2
+    # low-pass corner of the dead-zone update's error signal and regressor (rad/s; 0: the paper's update; robust/deadzone_inverse.py) a number in [0, 10000] (construction only)
+    deadzone_filter: 0.0
     # online gyro-bias estimate (complementary filter of the measured attitude against the integrated rate, robust/gyro_bias.py); the law gets the corrected rate (construction only)
     gyro_bias_estimate: true
     # time constant of the gyro-bias estimate (s) a number in [0.001, 10000] (construction only)

@@ -51,6 +51,8 @@ controller:
     deadzone_gain: [2.0, 2.0, 2.0]
     # error signal of the dead-zone update: e + this * e_dot (s) a number in [0, 10]
     deadzone_rate_weight: 0.2
+    # low-pass corner of the dead-zone update's error signal and regressor (rad/s; 0: the paper's update; robust/deadzone_inverse.py) a number in [0, 10000] (construction only)
+    deadzone_filter: 0.0
     # online gyro-bias estimate (complementary filter of the measured attitude against the integrated rate, robust/gyro_bias.py); the law gets the corrected rate (construction only)
     gyro_bias_estimate: true
     # time constant of the gyro-bias estimate (s) a number in [0.001, 10000] (construction only)

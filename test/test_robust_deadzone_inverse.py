@@ -99,6 +99,8 @@ def test_reset_restores_the_initial_estimates():
     (dict(theta0=[1.0, 0.0, 1.0, 0.3]), 'theta0[0].m_l*b_l'),
     (dict(lower=[0.0, 0.0, 0.1, -1.0]), 'lower[0].m_r'),
     (dict(theta0=[1.0, 0.0]), 'theta0'),
+    (dict(filter_corner=-1.0), 'filter_corner'),
+    (dict(filter_corner=float('nan')), 'filter_corner'),
 ])
 def test_bad_parameters_are_refused_with_their_name(kwargs, key):
     with pytest.raises(ConfigError) as exc:
@@ -117,3 +119,49 @@ def test_bad_signals_are_refused():
     with pytest.raises(ValueError, match='channel'):
         dzi.inverse([1.0, 2.0, 3.0])
     assert np.allclose(dzi.estimates, dzi.theta0)           # nothing changed by the refused calls
+
+
+def _drift(corner, freq, dt=1e-3, T=4.0):
+    """Break-point estimate m_r b_r after T s of a command and an error signal in phase at freq Hz
+    (a limit cycle as the update sees it: the error follows the command without the lag the
+    Lyapunov argument needs), or both constant (freq 0)."""
+    dzi = AdaptiveDeadZoneInverse(1, theta0=[1.0, 0.0, 1.0, 0.0], gain=1.0, eps=0.05,
+                                  filter_corner=corner)
+    for k in range(int(T / dt)):
+        x = np.sin(2 * np.pi * freq * k * dt) if freq else 1.0
+        dzi.inverse([0.5 * x])
+        dzi.update([-x], dt)                 # s < 0 while v > 0: the break point grows
+    return dzi.estimates[0, 1]
+
+
+def test_filtered_update_follows_a_slow_correlation_and_ignores_a_fast_one():
+    slow = (_drift(0.0, 0.0), _drift(4.5, 0.0))
+    fast = (_drift(0.0, 10.0), _drift(4.5, 10.0))
+    # constant signals: rate phi_r(0.5) * 1 = 1 per s; filtered, both rise as 1 - e^(-wc t), so
+    # the integral of their product lags by 1.5 / wc (the integral of 1 - (1 - e^-x)^2 over x)
+    assert slow[0] == pytest.approx(4.0, rel=1e-9)
+    assert slow[1] == pytest.approx(4.0 - 1.5 / 4.5, rel=2e-3)
+    # 10 Hz: the raw update drifts at the mean of phi_r(v) sin (~0.32 per s); the filtered one
+    # sees both signals attenuated by |H(j 62.8)| ~ 0.07 each
+    assert fast[0] > 1.0
+    assert 0.0 <= fast[1] < 0.02 * fast[0]
+
+
+def test_filtered_update_is_the_plain_update_on_the_low_passed_signals():
+    dt, wc = 1e-3, 4.5
+    a = dt * wc / (1 + dt * wc)
+    f = AdaptiveDeadZoneInverse(2, gain=[0.3, 0.1, 0.2, 0.4], eps=0.05, filter_corner=wc)
+    p = AdaptiveDeadZoneInverse(2, gain=[0.3, 0.1, 0.2, 0.4], eps=0.05)
+    s_f, w_f = np.zeros(2), np.zeros((2, 4))
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        u, s = rng.normal(0, 0.3, 2), rng.normal(0, 0.1, 2)
+        f.inverse(u)
+        w = f.regressor()
+        s_f, w_f = s_f + a * (s - s_f), w_f + a * (w - w_f)
+        p.estimates = f.estimates
+        want = p.estimates + dt * p.rate(s_f, w_f)
+        f.update(s, dt)
+        assert np.allclose(f.estimates, np.clip(want, f.lower, f.upper), rtol=0, atol=1e-15)
+    f.reset()
+    assert np.all(f.estimates == f.theta0) and f._s_f is None

@@ -29,7 +29,9 @@ leak_to 'initial' makes the sigma term -sigma (K_I - K_I(0)); emod_<g> adds the 
 
 Gain bounds (projection): if |K_I[j,c]| has reached gain_bound[c] and the integrand pushes it
 further out, the integrand is set to 0 for that sample, and K_I is clipped to the bound; any
-such event sets 'proj.<axis>' = 1.
+such event sets 'proj.<axis>' = 1. DSAC / FO-DSAC (CLIP_P) also clip every K_P[j,c] to
++-gain_bound_p[j] (off at 1e9; K_P grows with the square of a large error, docs/robustness.md
+section 3e).
 
 Output choice (parameter `output`): 'angle_plus_rate' is y = a + a_dot (C = [I I], thesis eq.
 1.67), and then the model output is y_m + y_m_dot (the same C applied to the model state), so e = 0
@@ -92,6 +94,13 @@ def gain_specs(groups, gp, gi, sigma=None, k0=None, bound=None):
     return tuple(out)
 
 
+# The bound on the proportional gains of DSAC, FO-DSAC and SAC (ASC has its own gain_bound_p,
+# which scales its adaptation signal instead).
+P_BOUND = ParamSpec('gain_bound_p', [1e9, 1e9, 1e9],
+                    'bound |K_P| <= this per axis on every proportional gain Gamma_P w r (each '
+                    'clipped; 1e9: none, the thesis law)', 1e-9, 1e9, unit='J')
+
+
 def output_specs(outputs=('angle_plus_rate', 'angle'), default_output='angle_plus_rate',
                  default_pfc='none',
                  D=0.02, s0=20.0):
@@ -138,6 +147,7 @@ class DecentralisedAdaptive(Controller):
     """Base of DSAC / FO-DSAC / ASC. Subclasses set GROUPS (component groups in r order per axis)
     and SIGNAL_KEYS (names of the values their _step puts before the gains)."""
     GROUPS = ('e', 'x', 'u')
+    CLIP_P = False              # True: the class has P_BOUND and _adapt clips K_P to it
     SIGNAL_KEYS = tuple(f'{k}.{a}' for k in ('e_a', 'y_f', 'e') for a in AXES)
 
     # ---- configuration -----------------------------------------------------------------------
@@ -159,6 +169,10 @@ class DecentralisedAdaptive(Controller):
         self._sig = [p['sigma_' + g][i] for g, i in comps]
         self._k0 = [p['k_i0_' + g][i] for g, i in comps]
         self._bnd = [p['gain_bound_' + g][i] for g, i in comps]
+        # clipped K_P (DSAC, FO-DSAC; P_BOUND): per axis, on every component of that axis
+        self._clip_p = self.CLIP_P and min(self.p['gain_bound_p']) < 1e9     # normalised value
+        if self._clip_p:
+            self._pb = [b for b in p['gain_bound_p'] for _ in range(len(comps) // 3)]
         # drift protection (control/adaptive.py docstring): leak target, e-modification, dead band
         self._em = [p['emod_' + g][i] for g, i in comps]
         self._db = list(p['dead_band'])
@@ -278,7 +292,11 @@ class DecentralisedAdaptive(Controller):
                     proj[i // nc] = 1.0
         # the next step's "near" test on these gains (a clipped gain sits at its bound >= bmin)
         self._near_pending = hi >= bmin or lo <= -bmin
-        k = [gp * a + ki for gp, a, ki in zip(self._gp, wr, kn)]             # K = K_P + K_I
+        if self._clip_p:                                         # bounded K_P (P_BOUND)
+            k = [(b if x > b else (-b if x < -b else x)) + ki
+                 for x, b, ki in zip([gp * a for gp, a in zip(self._gp, wr)], self._pb, kn)]
+        else:
+            k = [gp * a + ki for gp, a, ki in zip(self._gp, wr, kn)]         # K = K_P + K_I
         # u_j = sum_c K[j,c] r_j[c], added left to right from 0.0 (not sum(): Python >= 3.12
         # compensates)
         if nc == 4:
@@ -338,4 +356,5 @@ class DecentralisedAdaptive(Controller):
             n: [self._kI[j * nc + c] for j in range(3)] for c, n in enumerate(self._gain_names)}
 
 
-__all__ = ['DecentralisedAdaptive', 'gain_specs', 'output_specs', 'COMMON_PARAMS', 'ParamSpec']
+__all__ = ['DecentralisedAdaptive', 'P_BOUND', 'gain_specs', 'output_specs', 'COMMON_PARAMS',
+           'ParamSpec']

@@ -126,6 +126,9 @@ COMMON_PARAMS = (
               'point rate is this times the axis torque limit', 0.0, 1e6),
     ParamSpec('deadzone_rate_weight', 0.2,
               'error signal of the dead-zone update: e + this * e_dot (s)', 0.0, 10.0),
+    ParamSpec('deadzone_filter', 0.0,
+              'low-pass corner of the dead-zone update\'s error signal and regressor (rad/s; '
+              '0: the paper\'s update; robust/deadzone_inverse.py)', 0.0, 1e4, runtime=False),
     ParamSpec('gyro_bias_estimate', False,
               'online gyro-bias estimate (complementary filter of the measured '
               'attitude against the integrated rate, robust/gyro_bias.py); the law gets the '

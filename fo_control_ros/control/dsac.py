@@ -20,8 +20,8 @@ safeguard carried over (default 0, as in the thesis).
 """
 import numpy as np
 
-from fo_control_ros.control.adaptive import (COMMON_PARAMS, DecentralisedAdaptive, ParamSpec,
-                                             gain_specs, output_specs)
+from fo_control_ros.control.adaptive import (COMMON_PARAMS, P_BOUND, DecentralisedAdaptive,
+                                             ParamSpec, gain_specs, output_specs)
 
 # Thesis section 1.6 (Gamma_Pe = Gamma_Px = I, Gamma_Pu = 1e-6 I, Gamma_Ie = Gamma_Ix = 100 I,
 # Gamma_Iu = 1e-2 I; the extracted text of Gamma_Pu lost its exponent's sign, 1e-6 is the value
@@ -35,7 +35,8 @@ THESIS_GROUPS = ('e', 'x', 'u')
 class DSAC(DecentralisedAdaptive):
     NAME = 'dsac'
     GROUPS = THESIS_GROUPS + ('b',)
-    PARAMS = COMMON_PARAMS + output_specs() + gain_specs(GROUPS, THESIS_GP, THESIS_GI)
+    CLIP_P = True
+    PARAMS = COMMON_PARAMS + output_specs() + gain_specs(GROUPS, THESIS_GP, THESIS_GI) + (P_BOUND,)
 
     def _step(self, t, y, yr, xm, um):
         ym, yv, yf = self._errors(y, yr, xm)

@@ -16,7 +16,8 @@ Per sample, around the law (control/base.py, Controller._step_lists):
 3. adaptive dead-zone inverse (deadzone_adaptive: true; source 003 eqs 4-12 and 28,
    robust/deadzone_inverse.py): after the saturation, the command is v = DI(u) with estimated
    slopes and break points, updated with the error signal s = -(e + deadzone_rate_weight e_dot)
-   (a positive e asks for more torque, so the estimate of the break point grows).
+   (a positive e asks for more torque, so the estimate of the break point grows); with
+   deadzone_filter > 0 both the signal and the regressor are low-passed first.
 4. gyro-bias estimate (gyro_bias_estimate: true; robust/gyro_bias.py): before everything else,
    the measured rate is replaced by r - b_hat, b_hat from a complementary filter of the measured
    attitude against the integrated rate (time constant gyro_bias_tau).
@@ -83,7 +84,8 @@ class Options:
             upper = np.stack([2.0 * np.ones(3), L, 2.0 * np.ones(3), np.zeros(3)], axis=1)
             self.dzi = AdaptiveDeadZoneInverse(3, theta0=theta0, lower=lower,
                                                upper=upper, gain=gain,
-                                               eps=q['deadzone_smoothing'])
+                                               eps=q['deadzone_smoothing'],
+                                               filter_corner=q['deadzone_filter'])
             self.rw = q['deadzone_rate_weight']
             self.keys += tuple(f'dz_{k}.{a}' for k in ('v', 'br', 'bl') for a in AXES)
         self.reset()

@@ -20,8 +20,8 @@ Frobenius norm 'K_norm'.
 """
 import numpy as np
 
-from fo_control_ros.control.adaptive import (COMMON_PARAMS, DecentralisedAdaptive, gain_specs,
-                                             output_specs)
+from fo_control_ros.control.adaptive import (COMMON_PARAMS, P_BOUND, DecentralisedAdaptive,
+                                             gain_specs, output_specs)
 from fo_control_ros.control.base import AXES
 from fo_control_ros.control.dsac import THESIS_GI, THESIS_GP, THESIS_GROUPS
 
@@ -32,7 +32,7 @@ _IDX = list(range(3)) + list(range(6)) + list(range(3))
 class SAC(DecentralisedAdaptive):
     NAME = 'sac'
     GROUPS = THESIS_GROUPS
-    PARAMS = COMMON_PARAMS + output_specs() + gain_specs(GROUPS, THESIS_GP, THESIS_GI)
+    PARAMS = COMMON_PARAMS + output_specs() + gain_specs(GROUPS, THESIS_GP, THESIS_GI) + (P_BOUND,)
 
     def _configure(self, changed=None):
         super()._configure(changed)     # output mode, PFC, per-axis tables (used for K_I(0) only)
@@ -41,6 +41,7 @@ class SAC(DecentralisedAdaptive):
         self._GI = np.array([p['gamma_i_' + g][i] for g, i in zip(_COLS, _IDX)])
         self._SG = np.array([p['sigma_' + g][i] for g, i in zip(_COLS, _IDX)])
         self._BD = np.array([p['gain_bound_' + g][i] for g, i in zip(_COLS, _IDX)])
+        self._PB = np.array(p['gain_bound_p'])[:, None]       # |K_P| per row (axis), P_BOUND
         K0 = np.zeros((3, 12))
         for j in range(3):
             K0[j, j] = p['k_i0_e'][j]
@@ -83,7 +84,7 @@ class SAC(DecentralisedAdaptive):
         KI_new = self._K0 + acc
         clipped = np.abs(KI_new) > self._BD
         KI_new = np.clip(KI_new, -self._BD, self._BD)
-        K = er * self._GP + KI_new
+        K = np.clip(er * self._GP, -self._PB, self._PB) + KI_new
         u = K @ r
         self._pending_sac = (acc, f, KI_new)
         proj = (out_push | clipped).any(axis=1).tolist()

@@ -30,6 +30,13 @@ argument is unchanged, and it keeps m_r, m_l >= their lower bounds (Assumption 2
 never divides by ~0. An output-feedback host passes its filtered regressor (the paper's
 omega_hat_2) through `regressor=`; otherwise the regressor of the last commanded v is used.
 
+Delay-robust variant (`filter_corner` > 0, not in the paper): the update of eq 28 on the error
+signal and the regressor both passed through the same first-order low-pass (corner in rad/s,
+backward Euler). Eq 28 needs the error to respond in phase to omega_hat (the Lyapunov argument's
+positive-real condition); above the corner, loop delay and actuator lag turn that phase, and the
+raw gradient then grows the break points into a relay that limit-cycles at the torque limit.
+The low-pass keeps the slow correlation a dead zone leaves and drops the fast one.
+
 For plain identification (measured dead-zone output u available), s = u - u_model(v) gives
 theta_tilde' = -Gamma omega_hat omega_hat^T theta_tilde: convergence under persistent excitation.
 
@@ -39,6 +46,8 @@ Typical use, once per control step of length dt::
     v = dzi.inverse(u_d)            # command to the actuator
     dzi.update(sign_b * s, dt)      # s: the host's tracking/sliding error per channel
 """
+import math
+
 import numpy as np
 
 from fo_control_ros.models.config import ConfigError
@@ -103,10 +112,11 @@ class AdaptiveDeadZoneInverse:
              bounds, which must be > 0: they are the m_r0, m_l0 of the paper's Assumption 2)
     gain     adaptation gains Gamma (diagonal): scalar, 4 values or (n, 4), each >= 0
     eps      smoothing width of the indicators phi_r, phi_l (eq 5): scalar or (n,), each > 0
+    filter_corner  low-pass corner of the update's signals (rad/s); 0: the paper's update
     """
 
     def __init__(self, n: int = 1, theta0=(1.0, 0.0, 1.0, 0.0), lower=DEFAULT_LOWER,
-                 upper=DEFAULT_UPPER, gain=0.1, eps: float = 0.1):
+                 upper=DEFAULT_UPPER, gain=0.1, eps: float = 0.1, filter_corner: float = 0.0):
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ConfigError('n', f'number of channels must be an integer >= 1, got {n!r}')
         self.n = int(n)
@@ -139,6 +149,11 @@ class AdaptiveDeadZoneInverse:
                                      f'got shape {eps_arr.shape}') from None
         if not np.all(np.isfinite(self.eps) & (self.eps > 0)):
             raise ConfigError('eps', f'smoothing width must be finite and > 0, got {eps}')
+        fc = filter_corner
+        if isinstance(fc, bool) or not isinstance(fc, (int, float)) or not (
+                math.isfinite(fc) and fc >= 0):
+            raise ConfigError('filter_corner', f'must be a finite number >= 0 (rad/s), got {fc!r}')
+        self.filter_corner = float(fc)
         self.reset()
 
     # -- state -------------------------------------------------------------------------------
@@ -146,6 +161,8 @@ class AdaptiveDeadZoneInverse:
         """Estimates back to theta0; forget the last command."""
         self._theta = self.theta0.copy()
         self._v = np.zeros(self.n)
+        self._s_f = None                  # low-passed error signal and regressor (filter_corner)
+        self._w_f = None
 
     @property
     def estimates(self) -> np.ndarray:
@@ -220,6 +237,16 @@ class AdaptiveDeadZoneInverse:
         """Advance the estimates by one step dt (explicit Euler of `rate`, kept in the box)."""
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f'dt must be finite and > 0, got {dt}')
+        if self.filter_corner > 0.0:
+            s = self._vec(error_signal, 'error_signal')
+            w = self.regressor() if regressor is None else np.broadcast_to(
+                np.asarray(regressor, float), (self.n, 4))
+            if self._s_f is None:
+                self._s_f, self._w_f = np.zeros(self.n), np.zeros((self.n, 4))
+            a = dt * self.filter_corner / (1.0 + dt * self.filter_corner)
+            self._s_f = self._s_f + a * (s - self._s_f)
+            self._w_f = self._w_f + a * (w - self._w_f)
+            error_signal, regressor = self._s_f, self._w_f
         self._theta = np.clip(self._theta + dt * self.rate(error_signal, regressor), self.lower,
                               self.upper)
         return self.estimates

@@ -165,6 +165,21 @@ def offset_params(controller):
     return dict(OFFSET)
 
 
+# The 'delay' option (docs/robustness.md, section 3e): |K_P| <= 1 per unit Iris inertia on every
+# entry (the proportional term Gamma_P w r r grows with the cube of a large
+# error, and with 30 ms delay it drives an 8 Hz limit cycle), and the dead-zone update low-passed
+# at 4.5 rad/s with gain 1.5 (used only with 'adzi').
+DELAY = {'gain_bound_p': [1.0] * 3, 'deadzone_gain': [1.5] * 3,
+         'deadzone_filter': 4.5}
+
+
+def delay_params(controller):
+    if controller not in ('dsac', 'fodsac', 'sac'):
+        raise ValueError(f"option 'delay' is for dsac, fodsac and sac (bounds on their "
+                         f'proportional gains), not {controller!r}')
+    return {k: list(v) if isinstance(v, list) else v for k, v in DELAY.items()}
+
+
 # option name -> parameter overrides (control/options.py; components in fo_control_ros/robust/)
 VARIANT_OPTIONS = {
     'dob': lambda c: {'dob': 'integer'},                # disturbance observer, integer order
@@ -175,6 +190,8 @@ VARIANT_OPTIONS = {
     'ppf': lambda c: {'ppf': True},
     # DSAC / FO-DSAC: adaptive torque offset (integral action) with a fast gyro-bias estimate
     'offset': offset_params,
+    # DSAC / FO-DSAC / SAC: bounded proportional gains, low-passed dead-zone update
+    'delay': delay_params,
 }
 
 

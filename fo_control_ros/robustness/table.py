@@ -16,9 +16,12 @@ import numpy as np
 from fo_control_ros.robustness.cells import PERTURBATIONS, SINGLE, evaluate_cell, variant_name
 
 CONTROLLERS = ('asc', 'dsac', 'fodsac', 'sac', 'pid')
-# the five controllers, plus DSAC with the options that serve it best (docs/robustness.md 3d)
+# the five controllers, plus DSAC with the options that serve it best (docs/robustness.md 3d,
+# 3e): the most accurate one, and the one that keeps the hard maneuver out of limit cycles
 FULL = {'variants': [{'controller': c} for c in CONTROLLERS]
-        + [{'controller': 'dsac', 'options': ['offset', 'adzi']}], 'models': ('ideal', 'full'),
+        + [{'controller': 'dsac', 'options': ['offset', 'adzi']},
+           {'controller': 'dsac', 'options': ['offset', 'adzi', 'delay']}],
+        'models': ('ideal', 'full'),
         'maneuvers': ('thesis', 'hard'), 'perturbations': SINGLE, 'duration': 20.0, 't_from': 5.0,
         'combined': True}
 QUICK = {'variants': [{'controller': 'dsac'}, {'controller': 'pid'}], 'models': ('full',),

@@ -1,0 +1,61 @@
+"""Bounded proportional gains (gain_bound_p of DSAC, FO-DSAC, SAC) and the robustness option
+'delay' (docs/robustness.md, section 3e)."""
+import numpy as np
+import pytest
+
+from fo_control_ros.control import make_controller
+from fo_control_ros.robustness.cells import DELAY, evaluate_cell, parse_variant
+
+AXES = ('roll', 'pitch', 'yaw')
+
+
+@pytest.mark.parametrize('name', ['dsac', 'fodsac', 'sac'])
+def test_every_proportional_gain_is_clipped_to_its_axis_bound(name):
+    bound = [0.2, 0.5, 0.1]
+    free = make_controller(name, {'scaling': 'none', 'gyro_bias_estimate': False})
+    held = make_controller(name, {'scaling': 'none', 'gyro_bias_estimate': False,
+                                  'gain_bound_p': bound})
+    y, rate = np.array([-0.8, 0.6, -1.0]), np.array([-2.0, 1.5, 2.5])   # a large output error
+    xm, um = np.array([0.1, -0.1, 0.2, 0.5, -0.5, 0.3]), np.array([0.3, -0.2, 0.1])
+    a, b = free.step(0.0, y, rate, xm, um), held.step(0.0, y, rate, xm, um)
+    for j, ax in enumerate(AXES):
+        for g in ('e', 'x', 'xd'):
+            kp_free = a.diagnostics[f'K_{g}.{ax}'] - a.diagnostics[f'K_I{g}.{ax}']
+            kp_held = b.diagnostics[f'K_{g}.{ax}'] - b.diagnostics[f'K_I{g}.{ax}']
+            assert b.diagnostics[f'K_I{g}.{ax}'] == a.diagnostics[f'K_I{g}.{ax}']
+            assert kp_held == pytest.approx(np.clip(kp_free, -bound[j], bound[j]), abs=1e-12)
+        # the error entry's free K_P = Gamma_Pe e_a^2 exceeds every bound here
+        assert a.diagnostics[f'K_e.{ax}'] - a.diagnostics[f'K_Ie.{ax}'] > bound[j]
+    assert not np.allclose(a.u, b.u)
+
+
+def test_delay_option_is_refused_where_the_law_has_no_such_bound():
+    assert parse_variant('sac+delay')['options'] == ['delay']
+    for name in ('pid', 'asc'):
+        with pytest.raises(ValueError, match="option 'delay' is for dsac, fodsac and sac"):
+            parse_variant(f'{name}+delay')
+    assert DELAY['gain_bound_p'] == [1.0] * 3 and DELAY['deadzone_filter'] == 4.5
+
+
+def _cells(variant, perturbations):
+    v = parse_variant(variant)
+    spec = dict(controller=v['controller'], options=v['options'], model='full', maneuver='hard',
+                duration=20.0, t_from=5.0)
+    nom = evaluate_cell(dict(spec, perturbation='nominal'))
+    return nom, {p: evaluate_cell(dict(spec, perturbation=p, peak_u=nom['peak_u']))
+                 for p in perturbations}
+
+
+def test_delay_option_keeps_the_hard_maneuver_out_of_limit_cycles():
+    # measured (full actuators, 20 s, RMS after 5 s): without the option 30 ms reads 4.54x with the
+    # torque saturated 67 % of the time (the break-point estimates run to their box, a relay at
+    # the torque limit); with it 1.41x, unsaturated; the dead zone 1.88x (PID 4.57x)
+    cells = ('input_delay_30ms', 'dead_zone')
+    nom, got = _cells('dsac+offset+adzi+delay', cells)
+    _, old = _cells('dsac+offset+adzi', cells[:1])
+    assert old['input_delay_30ms']['saturated'] > 0.3
+    for p in cells:
+        ratio = max(a / b for a, b in zip(got[p]['rms'], nom['rms']))
+        assert ratio < 2.0, p
+        assert got[p]['saturated'] < 0.05 and not got[p]['diverged'], p
+    assert max(nom['rms']) < 0.03          # 0.025 rad (PID 0.039)
