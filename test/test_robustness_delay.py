@@ -59,3 +59,23 @@ def test_delay_option_keeps_the_hard_maneuver_out_of_limit_cycles():
         assert ratio < 2.0, p
         assert got[p]['saturated'] < 0.05 and not got[p]['diverged'], p
     assert max(nom['rms']) < 0.03          # 0.025 rad (PID 0.039)
+
+
+def test_feedforward_option_sets_the_model_matching_gains_and_halves_the_nominal_error():
+    from fo_control_ros.robustness.cells import option_params
+    J = (0.029125, 0.029125, 0.055225)                  # the Iris inertia
+    p = option_params('dsac', 'ff')
+    assert p['k_i0_x'] == pytest.approx([-2 * j for j in J] + [-3 * j for j in J], rel=1e-12)
+    assert p['k_i0_u'] == pytest.approx([2 * j for j in J], rel=1e-12)
+    with pytest.raises(ValueError, match="option 'ff' is for dsac, fodsac and sac"):
+        parse_variant('asc+ff')
+    # measured (full actuators, thesis references): nominal 8.6e-5 rad against 1.85e-4 without
+    # it; reference x2 2.3e-4 rad against the PID's 9.6e-4
+    spec = dict(controller='dsac', model='full', maneuver='thesis', duration=20.0, t_from=5.0)
+    rms = {}
+    for opts in (['offset', 'adzi', 'delay'], ['offset', 'adzi', 'delay', 'ff']):
+        for pert in ('nominal', 'ref_freq_x2'):
+            rms[len(opts), pert] = max(evaluate_cell(dict(spec, options=opts,
+                                                          perturbation=pert))['rms'])
+    assert rms[4, 'nominal'] < 0.6 * rms[3, 'nominal']
+    assert rms[4, 'ref_freq_x2'] < 0.4 * rms[3, 'ref_freq_x2']

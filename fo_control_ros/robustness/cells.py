@@ -180,6 +180,21 @@ def delay_params(controller):
     return {k: list(v) if isinstance(v, list) else v for k, v in DELAY.items()}
 
 
+def feedforward_params(controller):
+    """The 'ff' option (docs/robustness.md, section 3f): K_Ix(0), K_Iu(0) at the model-matching
+    gains of the nominal vehicle, J (A_m row 2) and J B_m[2]: u = J y_m'' makes a = y_m for the
+    double integrator J a'' = u (exact for the integer-order reference model). With leak_to
+    'initial' the leak pulls the gains back toward them."""
+    if controller not in ('dsac', 'fodsac', 'sac'):
+        raise ValueError(f"option 'ff' is for dsac, fodsac and sac (model-state and model-input "
+                         f'gains of the thesis law), not {controller!r}')
+    from fo_control_ros.control.base import VehicleScale
+    from fo_control_ros.models.reference import A_AXIS, B_AXIS
+    J = VehicleScale.of(None).inertia          # per unit Iris inertia: the reference vehicle's
+    return {'k_i0_x': [float(A_AXIS[1, 0] * j) for j in J] + [float(A_AXIS[1, 1] * j) for j in J],
+            'k_i0_u': [float(B_AXIS[1] * j) for j in J]}
+
+
 # option name -> parameter overrides (control/options.py; components in fo_control_ros/robust/)
 VARIANT_OPTIONS = {
     'dob': lambda c: {'dob': 'integer'},                # disturbance observer, integer order
@@ -192,6 +207,8 @@ VARIANT_OPTIONS = {
     'offset': offset_params,
     # DSAC / FO-DSAC / SAC: bounded proportional gains, low-passed dead-zone update
     'delay': delay_params,
+    # DSAC / FO-DSAC / SAC: model-matching feedforward gains as the initial (and leak) gains
+    'ff': feedforward_params,
 }
 
 
