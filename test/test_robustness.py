@@ -173,6 +173,10 @@ def test_robustness_quick_command_writes_the_table(tmp_path):
              and pid[(r['model'], r['maneuver'], r['perturbation'])]['ratio'] > 2
              and r['ratio'] >= pid[(r['model'], r['maneuver'], r['perturbation'])]['ratio']}
     assert {c['perturbation'] for c in goals['dsac']['beats_baseline']} == worse
+    larger = {r['perturbation'] for r in dsac if r['perturbation'] != 'nominal'
+              and pid[(r['model'], r['maneuver'], r['perturbation'])]['ratio'] > 2
+              and max(r['rms']) >= max(pid[(r['model'], r['maneuver'], r['perturbation'])]['rms'])}
+    assert {c['perturbation'] for c in goals['dsac']['more_accurate']} == larger
     over = {r['perturbation'] for r in dsac if r['ratio'] > (3 if r['combined'] else 2)
             or r['diverged'] or r['saturated'] > 0.05}
     assert {c['perturbation'] for c in goals['dsac']['bounded']} == over
@@ -181,16 +185,19 @@ def test_robustness_quick_command_writes_the_table(tmp_path):
 def test_goals_name_the_cells_that_fail():
     from fo_control_ros.robustness.goals import check_goals, goal_lines
 
-    def rec(v, pert, ratio, combined=False, sat=0.0, div=False):
+    def rec(v, pert, ratio, combined=False, sat=0.0, div=False, rms=1.0):
         return dict(variant=v, model='full', maneuver='hard', perturbation=pert, combined=combined,
-                    ratio=ratio, saturated=sat, diverged=div)
+                    ratio=ratio, saturated=sat, diverged=div, rms=[0.5 * rms, rms, 0.1 * rms])
     recs = [rec('pid', 'nominal', 1.0), rec('dsac', 'nominal', 1.0),
             rec('pid', 'dead_zone', 2.6), rec('dsac', 'dead_zone', 7.7),       # fails both
             rec('pid', 'input_delay_30ms', 1.3), rec('dsac', 'input_delay_30ms', 1.9, sat=0.3),
             rec('pid', 'ref_freq_x3', 8.3), rec('dsac', 'ref_freq_x3', 2.4),   # beats pid, > 2x
-            rec('pid', 'push', 3.0), rec('dsac', 'push', 1.2),                 # both met
-            rec('pid', 'a&b', 4.0, True), rec('dsac', 'a&b', 2.9, True)]       # combined: 3x
+            rec('pid', 'push', 3.0, rms=2.0), rec('dsac', 'push', 1.2, rms=3.0),   # ratio met,
+            rec('pid', 'a&b', 4.0, True), rec('dsac', 'a&b', 2.9, True)]       # RMS not; combined
     g = check_goals(recs)['dsac']
+    # the absolute comparison: equal RMS is not smaller, and the push's 3.0 is above the PID's 2.0
+    assert [(c['perturbation'], c['rms'], c['baseline_rms']) for c in g['more_accurate']] == \
+        [('dead_zone', 1.0, 1.0), ('ref_freq_x3', 1.0, 1.0), ('push', 3.0, 2.0), ('a&b', 1.0, 1.0)]
     assert [c['perturbation'] for c in g['bounded']] == ['dead_zone', 'input_delay_30ms',
                                                          'ref_freq_x3']
     assert [(c['perturbation'], c['baseline_ratio']) for c in g['beats_baseline']] == \
@@ -198,8 +205,11 @@ def test_goals_name_the_cells_that_fail():
     recs[3]['ratio'], recs[5]['saturated'], recs[7]['ratio'] = 2.5, 0.0, 2.0
     g = check_goals(recs)['dsac']
     assert g['beats_baseline'] == [] and [c['perturbation'] for c in g['bounded']] == ['dead_zone']
+    for r, x in zip(recs[3::2], (0.9, 0.5, 0.5, 1.5, 0.7)):
+        r['rms'] = [0.1, x, 0.2]                       # the variant's max-axis RMS below the PID's
     (line,) = goal_lines(check_goals(recs))
     assert '1 cell(s) fail, worst full/hard/dead_zone x2.5' in line and line.endswith('met')
+    assert line.count('met') == 2
 
 
 def test_robustness_command_runs_a_subset_and_refuses_unknown_names(tmp_path, capsys):

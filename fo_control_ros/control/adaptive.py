@@ -147,7 +147,8 @@ class DecentralisedAdaptive(Controller):
     """Base of DSAC / FO-DSAC / ASC. Subclasses set GROUPS (component groups in r order per axis)
     and SIGNAL_KEYS (names of the values their _step puts before the gains)."""
     GROUPS = ('e', 'x', 'u')
-    CLIP_P = False              # True: the class has P_BOUND and _adapt clips K_P to it
+    CLIP_P = False              # True: the class has P_BOUND and _adapt clips K_P to it (SAC
+                                # has P_BOUND too and clips in its own law)
     SIGNAL_KEYS = tuple(f'{k}.{a}' for k in ('e_a', 'y_f', 'e') for a in AXES)
 
     # ---- configuration -----------------------------------------------------------------------

@@ -166,11 +166,10 @@ def offset_params(controller):
 
 
 # The 'delay' option (docs/robustness.md, section 3e): |K_P| <= 1 per unit Iris inertia on every
-# entry (the proportional term Gamma_P w r r grows with the cube of a large
-# error, and with 30 ms delay it drives an 8 Hz limit cycle), and the dead-zone update low-passed
-# at 4.5 rad/s with gain 1.5 (used only with 'adzi').
-DELAY = {'gain_bound_p': [1.0] * 3, 'deadzone_gain': [1.5] * 3,
-         'deadzone_filter': 4.5}
+# entry (the torque of K_P = Gamma_P w r grows with the cube of a large error, and with 30 ms
+# delay it drives an 8 Hz limit cycle), and the dead-zone update low-passed at 4.5 rad/s with
+# gain 1.5 (used only with 'adzi').
+DELAY = {'gain_bound_p': [1.0] * 3, 'deadzone_gain': [1.5] * 3, 'deadzone_filter': 4.5}
 
 
 def delay_params(controller):

@@ -4,7 +4,9 @@ For each adaptive variant of a table:
 - bounded: within `single` x of its nominal RMS on every single perturbation, within `combined` x
   on the combined ones, no cell diverged, none saturated more than `saturated` of the time;
 - beats the baseline: on every cell where the baseline (the PID) degrades more than `single` x,
-  the variant degrades less than the baseline.
+  the variant degrades less than the baseline;
+- more accurate than the baseline, on the same cells: the variant's max-axis RMS is below the
+  baseline's (an absolute comparison: a ratio reads a better nominal as more degradation).
 Each answer lists the cells that fail it, so a table says where a controller falls short.
 """
 
@@ -22,14 +24,15 @@ def _cell(r):
 
 def check_goals(records, baseline='pid', single=SINGLE_LIMIT, combined=COMBINED_LIMIT,
                 saturated=SATURATED_LIMIT):
-    """{variant: {'bounded': [failing cells], 'beats_baseline': [failing cells], 'cells': n}}
-    for every variant but the baseline; a failing cell of 'beats_baseline' also carries the
-    baseline's ratio. Nominal cells count for divergence and saturation only."""
+    """{variant: {'bounded': [...], 'beats_baseline': [...], 'more_accurate': [...], 'cells': n}}
+    (the failing cells) for every variant but the baseline; a failing cell of 'beats_baseline'
+    also carries the baseline's ratio, one of 'more_accurate' both max-axis RMS. Nominal cells
+    count for divergence and saturation only."""
     base = {_key(r): r for r in records if r['variant'] == baseline}
     out = {}
     for v in sorted({r['variant'] for r in records} - {baseline}):
         rs = [r for r in records if r['variant'] == v]
-        bounded, beats = [], []
+        bounded, beats, accurate = [], [], []
         for r in rs:
             limit = combined if r['combined'] else single
             nominal = r['perturbation'] == 'nominal'
@@ -37,10 +40,14 @@ def check_goals(records, baseline='pid', single=SINGLE_LIMIT, combined=COMBINED_
                                                                 not r['ratio'] <= limit):
                 bounded.append(_cell(r))
             b = base.get(_key(r))
-            if not nominal and b is not None and b['ratio'] > single \
-                    and not (r['ratio'] < b['ratio'] and not r['diverged']):
+            if nominal or b is None or not b['ratio'] > single:
+                continue
+            if not (r['ratio'] < b['ratio'] and not r['diverged']):
                 beats.append(dict(_cell(r), baseline_ratio=b['ratio']))
-        out[v] = {'bounded': bounded, 'beats_baseline': beats, 'cells': len(rs)}
+            if not (max(r['rms']) < max(b['rms']) and not r['diverged']):
+                accurate.append(dict(_cell(r), rms=max(r['rms']), baseline_rms=max(b['rms'])))
+        out[v] = {'bounded': bounded, 'beats_baseline': beats, 'more_accurate': accurate,
+                  'cells': len(rs)}
     return out
 
 
@@ -58,5 +65,6 @@ def goal_lines(goals, baseline='pid'):
         lines.append(f'{v:14s} within {SINGLE_LIMIT:g}x/{COMBINED_LIMIT:g}x, no divergence, '
                      f'saturated <= {SATURATED_LIMIT:.0%}: {worst(g["bounded"])}; '
                      f'degrades less than {baseline} where it degrades > {SINGLE_LIMIT:g}x: '
-                     f'{worst(g["beats_baseline"])}')
+                     f'{worst(g["beats_baseline"])}; smaller RMS than {baseline} there: '
+                     f'{worst(g["more_accurate"])}')
     return lines
