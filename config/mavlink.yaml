@@ -27,6 +27,7 @@ mavlink_bridge:
     output_timeout: 0.1
     command_timeout: 0.5
     command_retries: 3
+    rejected_retry_time: 5.0       # s of re-asking an arm / mode command answered TEMPORARILY_REJECTED
     prestream_time: 1.2
     signing_key_file: ''           # 32 raw bytes, 64 hex digits, or a passphrase (SHA-256)
     rt_priority: 0                 # SCHED_FIFO priority of the reader thread (benchmarks: p99 0.24 ms at 10 vs 3 ms at 0 on a loaded 2-core box)

@@ -211,6 +211,8 @@ def test_bridge_config_rejects_bad_values_with_reasons():
         BridgeConfig(stream_rates={'ATTITUDE': float('nan')})
     with pytest.raises(ValueError, match='flavour'):
         BridgeConfig(flavour='inav')
+    with pytest.raises(ValueError, match=r'rejected_retry_time: expected a number in \[0.0, 60.0\]'):
+        BridgeConfig(rejected_retry_time=-1.0)
 
 
 def test_fly_in_process_command_writes_bag_plots_metrics(tmp_path):
@@ -337,6 +339,35 @@ def test_keep_rate_answers_every_attitude_sample_when_outputs_come_unevenly():
         assert sent >= n_att - 1 and b.counters['output_resent'] >= n_att - 11
         assert _wait(lambda: v.counters['setpoints_rate'] - sp0 >= n_att - 1)
         assert v.setpoint[1][0] == pytest.approx(0.1)
+    finally:
+        b.close()
+        v.stop()
+
+
+def test_offboard_asked_before_the_prestream_is_retried_until_the_vehicle_accepts():
+    # the vehicle answers TEMPORARILY_REJECTED until setpoints have streamed offboard_prestream s
+    # (PX4's rule); the bridge asks again instead of failing, and says how often
+    b, v = pair(vehicle_kw={'offboard_prestream': 0.6})
+    try:
+        b.wait_heartbeat(10)
+        b.arm(True)
+        b.start_streaming('neutral')
+        assert b.set_offboard(True)
+        assert b.wait_mode(lambda x: x.offboard, 3.0)
+        assert b.counters['command_rejected_retries'] >= 1
+        assert v.counters['offboard_refused'] >= b.counters['command_rejected_retries']
+    finally:
+        b.close()
+        v.stop()
+    # with no time to retry, the refusal is the answer, named
+    b, v = pair(bridge_kw={'rejected_retry_time': 0.0}, vehicle_kw={'offboard_prestream': 30.0})
+    try:
+        b.wait_heartbeat(10)
+        b.start_streaming('neutral')
+        with pytest.raises(CommandFailed, match='enter offboard refused by the autopilot: '
+                                                'MAV_RESULT_TEMPORARILY_REJECTED'):
+            b.set_offboard(True)
+        assert b.counters['command_rejected_retries'] == 0
     finally:
         b.close()
         v.stop()

@@ -29,11 +29,10 @@ def test_every_proportional_gain_is_clipped_to_its_axis_bound(name):
     assert not np.allclose(a.u, b.u)
 
 
-def test_delay_option_is_refused_where_the_law_has_no_such_bound():
+def test_delay_option_is_refused_for_the_pid():
     assert parse_variant('sac+delay')['options'] == ['delay']
-    for name in ('pid', 'asc'):
-        with pytest.raises(ValueError, match="option 'delay' is for dsac, fodsac and sac"):
-            parse_variant(f'{name}+delay')
+    with pytest.raises(ValueError, match="option 'delay' is for the adaptive controllers"):
+        parse_variant('pid+delay')
     assert DELAY['gain_bound_p'] == [1.0] * 3 and DELAY['deadzone_filter'] == 4.5
 
 
@@ -79,3 +78,19 @@ def test_feedforward_option_sets_the_model_matching_gains_and_halves_the_nominal
                                                           perturbation=pert))['rms'])
     assert rms[4, 'nominal'] < 0.6 * rms[3, 'nominal']
     assert rms[4, 'ref_freq_x2'] < 0.4 * rms[3, 'ref_freq_x2']
+
+
+def test_delay_option_gives_asc_a_pfc_that_survives_30ms():
+    # measured (full actuators, hard maneuver, 20 s): asc@asc_actuators diverges at 20 and 30 ms
+    # (its PFC puts the crossover near 100 rad/s); with the option's PFC (D 0.3, s0 5, checked
+    # against 30 ms) 1.20x / 1.44x, unsaturated
+    v = parse_variant('asc@asc_actuators+delay')
+    spec = dict(controller='asc', params_file=v['params_file'], model='full', maneuver='hard',
+                duration=20.0, t_from=5.0)
+    nom = evaluate_cell(dict(spec, options=['delay'], perturbation='nominal'))
+    cell = evaluate_cell(dict(spec, options=['delay'], perturbation='input_delay_30ms'))
+    old = evaluate_cell(dict(spec, options=[], perturbation='input_delay_30ms'))
+    assert old['diverged']
+    assert not cell['diverged'] and cell['saturated'] < 0.05
+    assert max(a / b for a, b in zip(cell['rms'], nom['rms'])) < 2.0
+    assert max(nom['rms']) < 0.039                  # 0.034 rad; the PID 0.039

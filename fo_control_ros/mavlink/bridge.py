@@ -38,7 +38,8 @@ BRIDGE_COUNTERS = link.INTAKE_COUNTERS + (
     'heartbeats_rx', 'heartbeats_tx', 'attitude_rx', 'imu_rx', 'setpoints_tx', 'neutral_tx',
     'commands_tx', 'command_resends', 'command_timeouts', 'commands_failed', 'output_nonfinite',
     'output_dropped', 'output_stale_events', 'link_down_events', 'stream_request_failures',
-    'handler_errors', 'stale_neutral_tx', 'output_held', 'output_resent')
+    'handler_errors', 'stale_neutral_tx', 'output_held', 'output_resent',
+    'command_rejected_retries')
 
 
 @dataclass
@@ -60,6 +61,9 @@ class BridgeConfig:
     output_timeout: float = 0.1            # s without controller output -> stop streaming
     command_timeout: float = 0.5           # s per try
     command_retries: int = 3               # resends after the first try
+    # s to keep asking again when the autopilot answers arm / mode TEMPORARILY_REJECTED (the
+    # result means "retry later": PX4 refuses OFFBOARD until setpoints have streamed long enough)
+    rejected_retry_time: float = 5.0
     ardupilot_offboard_mode: int = link.APM_GUIDED_NOGPS
     # answer every ATTITUDE: re-send the newest output when none came since the last sample
     # (wall-clock hosts, uneven outputs)
@@ -84,7 +88,7 @@ class BridgeConfig:
                 raise ValueError(f'{k}: expected an integer in [0, 255], got {v!r}')
         for k, lo, hi in (('setpoint_rate', 1.0, 2000.0), ('heartbeat_timeout', 0.1, 60.0),
                           ('output_timeout', 0.001, 60.0), ('command_timeout', 0.01, 10.0),
-                          ('thrust', 0.0, 1.0)):
+                          ('thrust', 0.0, 1.0), ('rejected_retry_time', 0.0, 60.0)):
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
                 raise ValueError(f'{k}: expected a number in [{lo}, {hi}], got {v!r}')
@@ -603,8 +607,19 @@ class BridgeCore:
             raise CommandFailed(f'{what} refused by the autopilot: {name}')
         return True
 
+    def _command_retrying(self, cmd, params):
+        """command(), asked again every 0.2 s while the answer is TEMPORARILY_REJECTED, for up to
+        rejected_retry_time s; returns the last MAV_RESULT."""
+        t_end = time.monotonic() + self.cfg.rejected_retry_time
+        while True:
+            r = self.command(cmd, params)
+            if r != self.d.MAV_RESULT_TEMPORARILY_REJECTED or time.monotonic() + 0.2 > t_end:
+                return r
+            self.counters.inc('command_rejected_retries')
+            time.sleep(0.2)
+
     def arm(self, arm=True) -> bool:
-        r = self.command(self.d.MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0,))
+        r = self._command_retrying(self.d.MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0,))
         return self._expect('arm' if arm else 'disarm', r)
 
     def set_offboard(self, enable=True) -> bool:
@@ -616,7 +631,7 @@ class BridgeCore:
         else:
             params = (flag, link.PX4_MAIN_OFFBOARD, 0) if enable else \
                 (flag, link.PX4_MAIN_AUTO, link.PX4_SUB_AUTO_LOITER)
-        r = self.command(self.d.MAV_CMD_DO_SET_MODE, params)
+        r = self._command_retrying(self.d.MAV_CMD_DO_SET_MODE, params)
         return self._expect('enter offboard' if enable else 'leave offboard', r)
 
     def request_streams(self) -> dict:

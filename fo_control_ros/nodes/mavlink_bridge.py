@@ -112,6 +112,9 @@ PARAMS = (
               60.0, runtime=False),
     ParamSpec('command_timeout', 0.5, 'COMMAND_ACK wait per try (s)', 0.01, 10.0, runtime=False),
     ParamSpec('command_retries', 3, 'resends of an unacknowledged command', 0, 20, runtime=False),
+    ParamSpec('rejected_retry_time', 5.0,
+              's to keep asking again when arm / mode is answered TEMPORARILY_REJECTED', 0.0, 60.0,
+              runtime=False),
     ParamSpec('prestream_time', 1.2,
               'neutral setpoints before OFFBOARD is requested (s of vehicle time)', 0.0, 10.0,
               runtime=False),
@@ -152,6 +155,7 @@ class MavlinkBridge(Node):
             thrust=p['thrust'],
             heartbeat_timeout=p['heartbeat_timeout'], output_timeout=p['output_timeout'],
             command_timeout=p['command_timeout'], command_retries=p['command_retries'],
+            rejected_retry_time=p['rejected_retry_time'],
             signing_key=key,
             rt_priority=p['rt_priority'], keep_rate=p['mode'] == 'wall')
         self.prestream_time = p['prestream_time']

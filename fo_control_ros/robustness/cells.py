@@ -170,13 +170,21 @@ def offset_params(controller):
 # delay it drives an 8 Hz limit cycle), and the dead-zone update low-passed at 4.5 rad/s with
 # gain 1.5 (used only with 'adzi').
 DELAY = {'gain_bound_p': [1.0] * 3, 'deadzone_gain': [1.5] * 3, 'deadzone_filter': 4.5}
+# ASC (section 3g): its PFC redesigned for a 30 ms loop delay (D 0.3 rad/(N m), s0 5 rad/s per unit
+# Iris inertia, checked by build_pfc against that delay), with the same dead-zone update on the
+# angle error alone (the rate term fed gyro noise into ASC's estimates: gyro cell 6.5x, 1.16x
+# without it).
+ASC_DELAY = {'pfc': 'first_order', 'pfc_D': [0.3] * 3, 'pfc_s0': [5.0] * 3,
+             'nominal_loop_delay': 0.03, 'deadzone_gain': [1.5] * 3, 'deadzone_filter': 4.5,
+             'deadzone_rate_weight': 0.0}
 
 
 def delay_params(controller):
-    if controller not in ('dsac', 'fodsac', 'sac'):
-        raise ValueError(f"option 'delay' is for dsac, fodsac and sac (bounds on their "
-                         f'proportional gains), not {controller!r}')
-    return {k: list(v) if isinstance(v, list) else v for k, v in DELAY.items()}
+    if controller not in ('dsac', 'fodsac', 'sac', 'asc'):
+        raise ValueError(f"option 'delay' is for the adaptive controllers (dsac, fodsac, sac, "
+                         f'asc), not {controller!r}')
+    chosen = ASC_DELAY if controller == 'asc' else DELAY
+    return {k: list(v) if isinstance(v, list) else v for k, v in chosen.items()}
 
 
 def feedforward_params(controller):
@@ -204,7 +212,7 @@ VARIANT_OPTIONS = {
     'ppf': lambda c: {'ppf': True},
     # DSAC / FO-DSAC: adaptive torque offset (integral action) with a fast gyro-bias estimate
     'offset': offset_params,
-    # DSAC / FO-DSAC / SAC: bounded proportional gains, low-passed dead-zone update
+    # bounded proportional gains (ASC: a PFC for 30 ms delay), low-passed dead-zone update
     'delay': delay_params,
     # DSAC / FO-DSAC / SAC: model-matching feedforward gains as the initial (and leak) gains
     'ff': feedforward_params,
