@@ -94,3 +94,14 @@ def test_delay_option_gives_asc_a_pfc_that_survives_30ms():
     assert not cell['diverged'] and cell['saturated'] < 0.05
     assert max(a / b for a, b in zip(cell['rms'], nom['rms'])) < 2.0
     assert max(nom['rms']) < 0.039                  # 0.034 rad; the PID 0.039
+
+
+def test_asc_robust_file_is_asc_actuators_with_the_adzi_and_delay_options():
+    from fo_control_ros.control import load_params
+    from fo_control_ros.paths import share_path
+    from fo_control_ros.robustness.cells import option_params
+    shipped = load_params('asc', path=share_path('config', 'asc_robust.yaml'))
+    built = load_params('asc', path=share_path('config', 'asc_actuators.yaml'))
+    for opt in ('adzi', 'delay'):
+        built.update(option_params('asc', opt))
+    assert shipped == built

@@ -14,7 +14,8 @@ def register(sub):
     p.add_argument('--variants', default=None,
                    help='comma list of variants, e.g. dsac,pid,asc+dob,asc@asc_actuators '
                         '(controller[@parameter file][+option...]; default: the five '
-                        'controllers, dsac+offset+adzi and dsac+offset+adzi+delay)')
+                        'controllers, dsac+offset+adzi, dsac+offset+adzi+delay and '
+                        'asc@asc_robust)')
     p.add_argument('--perturbations', default=None,
                    help='comma list of single perturbations (default: all), e.g. '
                         'dead_zone,gyro_noise_bias')

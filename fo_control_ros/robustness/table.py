@@ -17,10 +17,12 @@ from fo_control_ros.robustness.cells import PERTURBATIONS, SINGLE, evaluate_cell
 
 CONTROLLERS = ('asc', 'dsac', 'fodsac', 'sac', 'pid')
 # the five controllers, plus DSAC with the options that serve it best (docs/robustness.md 3d,
-# 3e): the most accurate one, and the one that keeps the hard maneuver out of limit cycles
+# 3e: the most accurate one, and the one that keeps the hard maneuver out of limit cycles) and
+# ASC's file for delayed loops (3g: the most robust set)
 FULL = {'variants': [{'controller': c} for c in CONTROLLERS]
         + [{'controller': 'dsac', 'options': ['offset', 'adzi']},
-           {'controller': 'dsac', 'options': ['offset', 'adzi', 'delay']}],
+           {'controller': 'dsac', 'options': ['offset', 'adzi', 'delay']},
+           {'controller': 'asc', 'params_file': 'asc_robust'}],
         'models': ('ideal', 'full'),
         'maneuvers': ('thesis', 'hard'), 'perturbations': SINGLE, 'duration': 20.0, 't_from': 5.0,
         'combined': True}
