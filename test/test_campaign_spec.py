@@ -115,6 +115,7 @@ def test_shipped_campaigns_load():
     rob = load_campaign('robustness')
     assert {c['algorithm'] for c in rob.controllers.values()} == {'asc', 'dsac', 'fodsac', 'sac', 'pid'}
     assert rob.controllers['asc_actuators']['params'] != rob.controllers['asc']['params']
+    assert rob.controllers['asc_robust']['params']['nominal_loop_delay'] == 0.03
     groups = {p[1] for p in rob.perturbations}
     for g in ('nominal', 'inertia', 'motor_lag_x2', 'input_delay', 'dead_zone', 'gyro_noise', 'gyro_bias',
               'frequency', 'hand_push', 'crazyflie'):

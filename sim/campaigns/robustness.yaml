@@ -1,5 +1,6 @@
 # The robustness table of the adaptive controllers against the PID: every controller with its shipped
-# parameter file (ASC twice: asc.yaml, tuned on the thesis model, and asc_actuators.yaml), on the
+# parameter file (ASC three times: asc.yaml, tuned on the thesis model, asc_actuators.yaml, and
+# asc_robust.yaml for delayed loops, docs/robustness.md section 3g), on the
 # thesis references (ideal actuators, the thesis model) and on the attitude steps (full actuator
 # chain: mixer, rotor limits, motor lag), under each perturbation alone and the combined pairs. 10 Monte Carlo seeds (the noise generator; the other perturbations are
 # deterministic). The report divides each cell's RMS by the same controller's nominal RMS.
@@ -12,10 +13,11 @@
 # |u| per axis on the thesis references (2.26e-3, 1.33e-2, 5.34e-2 N m), slopes 1.05 (source 003
 # example 1); the schema takes fixed break points, so it is the same dead zone for every controller.
 name: robustness
-description: 5 controllers (6 parameter sets) x 2 maneuvers x 16-18 perturbations x 10 seeds, ratio to each controller's nominal RMS
+description: 5 controllers (7 parameter sets) x 2 maneuvers x 16-18 perturbations x 10 seeds, ratio to each controller's nominal RMS
 controllers:
   asc: {}
   asc_actuators: {algorithm: asc, params_file: config/asc_actuators.yaml}   # ASC for the motor lag
+  asc_robust: {algorithm: asc, params_file: config/asc_robust.yaml}         # ASC for 30 ms delay
   dsac: {}
   fodsac: {}
   sac: {}
