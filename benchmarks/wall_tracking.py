@@ -6,6 +6,7 @@ Wall-clock Python nodes on a shared 2-core machine: the tracking quality depends
 measured here and printed, never asserted in the tests. --hogs starts that many busy-loop
 processes beside the suite.
 Usage: python benchmarks/wall_tracking.py [--flights 2] [--rate 500] [--hogs 0]
+       [--algorithm asc] [--params-file config/asc_robust.yaml]
 """
 import argparse
 import os
@@ -22,7 +23,7 @@ os.environ.setdefault('ROS_DOMAIN_ID', '44')
 
 import rclpy  # noqa: E402
 
-from fo_control_ros.control import make_controller  # noqa: E402
+from fo_control_ros.control import load_params, make_controller  # noqa: E402
 from fo_control_ros.nodes.monitor import Monitor  # noqa: E402
 from fo_control_ros.nodes.suite import Suite, SuiteOptions  # noqa: E402
 from fo_control_ros.simulation.metrics import compute_metrics  # noqa: E402
@@ -48,7 +49,7 @@ def _tracking_wall(monitor, t_first):
     return (st[keep] - t_first) * 1e-9, y[keep], y_m
 
 
-def _fly_wall(ctx, tmp_path, attempt, rate):
+def _fly_wall(ctx, tmp_path, attempt, rate, algorithm='asc', params_file=None):
     """One wall-clock flight at `rate` Hz of the suite; (RMS ROS, RMS offline) as totals and per axis."""
     # only what the RMS needs: every callback in this process takes CPU from the nodes on 2 cores
     monitor = Monitor('wall', name=f'fo_test_wall_monitor{attempt}', context=ctx, imu=False, torque=False)
@@ -57,7 +58,8 @@ def _fly_wall(ctx, tmp_path, attempt, rate):
     # checked in the next test with the default 20 ms.
     # The plant starts once controller, reference model and this monitor listen to it, and the
     # reference model once controller and monitor listen to it: the run is seen from its first step.
-    opts = SuiteOptions(mode='wall', rate=rate, algorithm='asc', scenario='thesis_tracking',
+    opts = SuiteOptions(mode='wall', rate=rate, algorithm=algorithm, scenario='thesis_tracking',
+                        params_files=[params_file] if params_file else [],
                         overrides={'controller': {'input_timeout': 0.1},
                                    'attitude_plant': {'wait_subscribers': 3},
                                    'reference_model': {'wait_subscribers': 2}})
@@ -75,9 +77,12 @@ def _fly_wall(ctx, tmp_path, attempt, rate):
         sel = (t >= 5.0) & (t <= FLY)
         rms_ros = np.sqrt(np.mean((y_m[sel] - y[sel]) ** 2, axis=0))
         scenario = load_scenario('thesis_tracking').with_duration(FLY)
-        rms_off = compute_metrics(run(scenario, make_controller('asc', None, scenario.dt)), t_from=5.0)['rms']
+        params = load_params(algorithm, path=params_file)
+        rms_off = compute_metrics(run(scenario, make_controller(algorithm, params, scenario.dt)),
+                                  t_from=5.0)['rms']
         same = scenario.with_dt(1.0 / rate)
-        rms_lock = compute_metrics(run(same, make_controller('asc', None, same.dt)), t_from=5.0)['rms']
+        rms_lock = compute_metrics(run(same, make_controller(algorithm, params, same.dt)),
+                                   t_from=5.0)['rms']
         # The tracking error as one number: RMS of |y_m - y| (Euclidean over the three axes).
         total_ros, total_off = float(np.sqrt(np.sum(rms_ros ** 2))), float(np.sqrt(np.sum(rms_off ** 2)))
         total_lock = float(np.sqrt(np.sum(rms_lock ** 2)))
@@ -99,7 +104,12 @@ def main():
     ap.add_argument('--flights', type=int, default=2)
     ap.add_argument('--rate', type=float, default=500.0)
     ap.add_argument('--hogs', type=int, default=0, help='busy-loop processes started beside the suite')
+    ap.add_argument('--algorithm', default='asc', help='controller (default asc)')
+    ap.add_argument('--params-file', default=None,
+                    help="the controller's parameter file (default: its shipped one)")
     args = ap.parse_args()
+    if args.params_file:
+        args.params_file = os.path.abspath(args.params_file)
     hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(args.hogs)]
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
@@ -108,7 +118,8 @@ def main():
         with tempfile.TemporaryDirectory() as tmp:
             for attempt in range(args.flights):
                 total_ros, total_off, total_lock = _fly_wall(ctx, __import__('pathlib').Path(tmp), attempt,
-                                                             args.rate)
+                                                             args.rate, args.algorithm,
+                                                             args.params_file)
                 ratios.append(total_ros / total_off)
                 lock.append(total_ros / total_lock)
     finally:
