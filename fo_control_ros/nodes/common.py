@@ -46,9 +46,10 @@ SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 # Lockstep streams: every step's message must arrive (a lost one would stall the handshake until
 # the re-publish), so reliable. The handshake bounds what is in flight to a few steps, but a
 # reliable KEEP_LAST writer drops what a slower subscriber (recorder, monitor) has not acknowledged
-# once its history is full: 1000 samples (1 s at 1 kHz) let it lag that far behind without a loss
-# (100 lost steps under two CPU hogs).
-LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+# once its history is full: 10000 samples (10 s at 1 kHz) let it lag that far behind without a
+# loss (at 1000, a test monitor starved under two CPU hogs lost 547 steps of a 10 s flight). The
+# history grows on demand, so the depth costs nothing while readers keep up.
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
 # Lockstep readers of the loop (plant, controller, reference model): best effort. They need no
