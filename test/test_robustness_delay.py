@@ -105,3 +105,21 @@ def test_asc_robust_file_is_asc_actuators_with_the_adzi_and_delay_options():
     for opt in ('adzi', 'delay'):
         built.update(option_params('asc', opt))
     assert shipped == built
+
+
+@pytest.mark.parametrize('maneuver, perturbation', [('thesis', 'gyro_noise_bias'),
+                                                    ('thesis', 'ref_freq_x3'),
+                                                    ('hard', 'dead_zone')])
+def test_asc_robust_degrades_less_than_the_pid(maneuver, perturbation):
+    # measured (full actuators, 20 s): gyro 1.16x against the PID's 2.14x; reference x3 3.6x
+    # against 10.6x; hard dead zone 1.73x against 4.57x
+    ratio = {}
+    for name, pfile in (('asc', 'asc_robust'), ('pid', None)):
+        spec = dict(controller=name, params_file=pfile, model='full', maneuver=maneuver,
+                    duration=20.0, t_from=5.0)
+        nom = evaluate_cell(dict(spec, perturbation='nominal'))
+        cell = evaluate_cell(dict(spec, perturbation=perturbation, peak_u=nom['peak_u']))
+        assert not cell['diverged'] and cell['saturated'] < 0.05
+        ratio[name] = max(a / b for a, b in zip(cell['rms'], nom['rms']))
+    assert ratio['pid'] > 2.0
+    assert ratio['asc'] < 0.8 * ratio['pid']
