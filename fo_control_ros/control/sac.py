@@ -41,7 +41,9 @@ class SAC(DecentralisedAdaptive):
         self._GI = np.array([p['gamma_i_' + g][i] for g, i in zip(_COLS, _IDX)])
         self._SG = np.array([p['sigma_' + g][i] for g, i in zip(_COLS, _IDX)])
         self._BD = np.array([p['gain_bound_' + g][i] for g, i in zip(_COLS, _IDX)])
-        self._PB = np.array(p['gain_bound_p'])[:, None]       # |K_P| per row (axis), P_BOUND
+        # |K_P| per row (axis), P_BOUND; None: no bound (1e9, the thesis law), no clip per step
+        self._PB = np.array(p['gain_bound_p'])[:, None] if min(self.p['gain_bound_p']) < 1e9 \
+            else None
         K0 = np.zeros((3, 12))
         for j in range(3):
             K0[j, j] = p['k_i0_e'][j]
@@ -84,7 +86,8 @@ class SAC(DecentralisedAdaptive):
         KI_new = self._K0 + acc
         clipped = np.abs(KI_new) > self._BD
         KI_new = np.clip(KI_new, -self._BD, self._BD)
-        K = np.clip(er * self._GP, -self._PB, self._PB) + KI_new
+        KP = er * self._GP
+        K = (KP if self._PB is None else np.clip(KP, -self._PB, self._PB)) + KI_new
         u = K @ r
         self._pending_sac = (acc, f, KI_new)
         proj = (out_push | clipped).any(axis=1).tolist()

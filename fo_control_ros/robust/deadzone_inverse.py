@@ -220,14 +220,19 @@ class AdaptiveDeadZoneInverse:
         return -np.einsum('ij,ij->i', self._theta, self.regressor(v))
 
     # -- adaptation --------------------------------------------------------------------------
-    def rate(self, error_signal, regressor=None, theta=None) -> np.ndarray:
-        """theta_hat' = Proj(-Gamma omega_hat s) (eq 28), shape (n, 4), at theta (default:
-        current)."""
-        s = self._vec(error_signal, 'error_signal')
+    def _update_regressor(self, regressor):
+        """The (n, 4) regressor of an update: the given one, or that of the last command."""
         w = self.regressor() if regressor is None else np.broadcast_to(
             np.asarray(regressor, float), (self.n, 4))
         if not np.all(np.isfinite(w)):
             raise ValueError(f'regressor must be finite, got {w}')
+        return w
+
+    def rate(self, error_signal, regressor=None, theta=None) -> np.ndarray:
+        """theta_hat' = Proj(-Gamma omega_hat s) (eq 28), shape (n, 4), at theta (default:
+        current)."""
+        s = self._vec(error_signal, 'error_signal')
+        w = self._update_regressor(regressor)
         th = self._theta if theta is None else np.asarray(theta, float)
         raw = -self.gain * w * s[:, None]
         frozen = ((th <= self.lower) & (raw < 0)) | ((th >= self.upper) & (raw > 0))
@@ -237,10 +242,9 @@ class AdaptiveDeadZoneInverse:
         """Advance the estimates by one step dt (explicit Euler of `rate`, kept in the box)."""
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f'dt must be finite and > 0, got {dt}')
-        if self.filter_corner > 0.0:
+        if self.filter_corner > 0.0:          # both checked before the filter state moves
             s = self._vec(error_signal, 'error_signal')
-            w = self.regressor() if regressor is None else np.broadcast_to(
-                np.asarray(regressor, float), (self.n, 4))
+            w = self._update_regressor(regressor)
             if self._s_f is None:
                 self._s_f, self._w_f = np.zeros(self.n), np.zeros((self.n, 4))
             a = dt * self.filter_corner / (1.0 + dt * self.filter_corner)

@@ -158,11 +158,16 @@ OFFSET = {'gamma_i_b': [0.87, 0.87, 1.66], 'gain_bound_b': [0.57, 0.35, 0.155],
           'sigma_b': [0.05, 0.05, 0.05], 'gyro_bias_estimate': True, 'gyro_bias_tau': 0.03}
 
 
+def _fresh(params):
+    """A copy of an option's parameter table whose lists the caller may change."""
+    return {k: list(v) if isinstance(v, list) else v for k, v in params.items()}
+
+
 def offset_params(controller):
     if controller not in ('dsac', 'fodsac'):
         raise ValueError(f"option 'offset' is for dsac and fodsac (a constant regressor entry of "
                          f'their law), not {controller!r}')
-    return dict(OFFSET)
+    return _fresh(OFFSET)
 
 
 # The 'delay' option (docs/robustness.md, section 3e): |K_P| <= 1 per unit Iris inertia on every
@@ -183,8 +188,7 @@ def delay_params(controller):
     if controller not in ('dsac', 'fodsac', 'sac', 'asc'):
         raise ValueError(f"option 'delay' is for the adaptive controllers (dsac, fodsac, sac, "
                          f'asc), not {controller!r}')
-    chosen = ASC_DELAY if controller == 'asc' else DELAY
-    return {k: list(v) if isinstance(v, list) else v for k, v in chosen.items()}
+    return _fresh(ASC_DELAY if controller == 'asc' else DELAY)
 
 
 def feedforward_params(controller):
