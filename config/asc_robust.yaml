@@ -1,8 +1,8 @@
 # ASC for a loop with up to 30 ms of sensing + actuation delay, on the full actuator chain: the most
 # robust adaptive set of the robustness table (docs/robustness.md, section 3g). It is
-# config/asc_actuators.yaml with the robustness options `adzi` and `delay` applied
+# config/asc_actuators.yaml with the robustness options `adzi`, `delay` and `settle` applied
 # (`fo-control robustness --variants asc@asc_robust` flies the same cells as
-# `asc@asc_actuators+adzi+delay`; test/test_robustness_delay.py keeps the two equal):
+# `asc@asc_actuators+adzi+delay+settle`; test/test_robustness_delay.py keeps the two equal):
 #  - PFC D = 0.3 rad/(N m), s0 = 5 rad/s, checked as minimum-phase with a 30 ms loop delay
 #    (nominal_loop_delay). asc_actuators.yaml's D = 0.1, s0 = 10 puts the crossover near
 #    100 rad/s and diverges at 20 ms; the price of the larger D is its DC gain as angle error:
@@ -11,6 +11,10 @@
 #  - the adaptive dead-zone inverse (source 003) with its update low-passed at 4.5 rad/s, gain
 #    1.5, on the angle error alone (deadzone_rate_weight 0: the rate term fed gyro noise into the
 #    estimates).
+#  - only the error gains K_e, K_psi adapt, leaked toward their initial values at 0.1 1/s
+#    (section 3h): the model-state and model-input gains stayed within 1e-2 of zero, moved the
+#    nominal RMS by under 1 %, raised the gyro cell from 1.00x to 1.16x, and were still moving
+#    after 60 s.
 # Measured (robustness table, 128 cells of 20 s, both actuator models): no cell diverged, none
 # saturated more than 5 %; on every cell where the PID degrades more than 2x this set degrades
 # less; every cell of the hard maneuver within 2x (single) / 3x (combined) of its nominal.
@@ -72,7 +76,7 @@ controller:
     # integral adaptation weights Gamma_I for the output error e_a [0, 1e+09]
     gamma_i_e: [2000.0, 2000.0, 2000.0]
     # sigma-modification leak of K_I for the output error e_a (1/s) [0, 10000]
-    sigma_e: [0.0, 0.0, 0.0]
+    sigma_e: [0.1, 0.1, 0.1]
     # initial integral gain K_I(0) for the output error e_a [-1e+06, 1e+06] (construction only)
     k_i0_e: [50.0, 50.0, 50.0]
     # projection bound |K_I| <= bound for the output error e_a [1e-09, 1e+09]
@@ -82,15 +86,15 @@ controller:
     # integral adaptation weights Gamma_I for the macro-variable psi [0, 1e+09]
     gamma_i_s: [2000.0, 2000.0, 2000.0]
     # sigma-modification leak of K_I for the macro-variable psi (1/s) [0, 10000]
-    sigma_s: [0.0, 0.0, 0.0]
+    sigma_s: [0.1, 0.1, 0.1]
     # initial integral gain K_I(0) for the macro-variable psi [-1e+06, 1e+06] (construction only)
     k_i0_s: [50.0, 50.0, 50.0]
     # projection bound |K_I| <= bound for the macro-variable psi [1e-09, 1e+09]
     gain_bound_s: [250.0, 250.0, 250.0]
     # proportional adaptation weights Gamma_P for the model state x_m (interleaved y_m, y_m_dot) [0, 1e+09]
-    gamma_p_x: [2.0, 2.0, 2.0, 2.0, 2.0, 2.0]
+    gamma_p_x: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     # integral adaptation weights Gamma_I for the model state x_m (interleaved y_m, y_m_dot) [0, 1e+09]
-    gamma_i_x: [200.0, 200.0, 200.0, 200.0, 200.0, 200.0]
+    gamma_i_x: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     # sigma-modification leak of K_I for the model state x_m (interleaved y_m, y_m_dot) (1/s) [0, 10000]
     sigma_x: [0.01, 0.01, 0.01, 0.01, 0.01, 0.01]
     # initial integral gain K_I(0) for the model state x_m (interleaved y_m, y_m_dot) [-1e+06, 1e+06] (construction only)
@@ -98,9 +102,9 @@ controller:
     # projection bound |K_I| <= bound for the model state x_m (interleaved y_m, y_m_dot) [1e-09, 1e+09]
     gain_bound_x: [100.0, 100.0, 100.0, 100.0, 100.0, 100.0]
     # proportional adaptation weights Gamma_P for the model input u_m [0, 1e+09]
-    gamma_p_u: [0.001, 0.001, 0.001]
+    gamma_p_u: [0.0, 0.0, 0.0]
     # integral adaptation weights Gamma_I for the model input u_m [0, 1e+09]
-    gamma_i_u: [1.0, 1.0, 1.0]
+    gamma_i_u: [0.0, 0.0, 0.0]
     # sigma-modification leak of K_I for the model input u_m (1/s) [0, 10000]
     sigma_u: [0.01, 0.01, 0.01]
     # initial integral gain K_I(0) for the model input u_m [-1e+06, 1e+06] (construction only)
@@ -118,7 +122,7 @@ controller:
     # e-modification leak of K_I for the model input u_m, times |w| (1/(rad s)) a list of 3 numbers in [0, 1e+06]
     emod_u: [0.0, 0.0, 0.0]
     # target of the sigma / e-modification leak: 'zero' (thesis eq. 1.57) or 'initial' (K_I is pulled back to K_I(0), the nominal stabilising gains) one of 'zero', 'initial'
-    leak_to: zero
+    leak_to: initial
     # no adaptation of K_I while |w| (the adaptation signal) is below this per axis (rad) a list of 3 numbers in [0, 1000]
     dead_band: [0.0, 0.0, 0.0]
     # adaptive smooth dead-zone inverse (source 003 eqs 4-12, update eq. 28): slopes and break points estimated online from deadzone_m_*/b_* as initial guesses true or false (construction only)

@@ -14,7 +14,26 @@ from fo_control_ros.robustness.cells import build_scenario, evaluate_cell
 from fo_control_ros.simulation.runner import run
 
 KEYS = {'controller', 'variant', 'model', 'maneuver', 'perturbation', 'combined', 'rms', 'ratio', 'max_abs_e',
-        'saturated', 'diverged', 'gain_slope'}
+        'saturated', 'diverged', 'gain_slope', 'estimate_slope'}
+
+
+def test_gain_slope_reads_the_drift_of_the_window_means():
+    from fo_control_ros.robustness.cells import ESTIMATES, gain_slope
+    t = np.arange(0.0, 60.0, 1e-3)
+    # a ramp of 0.01 per second ending at 2: the window means 15 s apart differ by 0.15
+    ramp = 2.0 - 0.01 * (60.0 - t)
+    last = float(np.mean(ramp[-15000:]))
+    assert gain_slope(t, {'K_Ie.roll': ramp}) == pytest.approx(0.15 / 15.0 / last, rel=1e-3)
+    # a periodic gain does not drift; a gain near zero is scaled by 5 % of its peak
+    wave = 1.0 + 0.3 * np.sin(2 * np.pi * t)
+    assert gain_slope(t, {'K_Ie.roll': wave}) < 1e-4
+    tiny = 1e-9 * t + np.where(t < 1.0, 0.1, 0.0)
+    assert gain_slope(t, {'K_Iu.yaw': tiny}) == pytest.approx(15e-9 / 15.0 / 0.005, rel=1e-2)
+    # other diagnostics only with their prefix: the dead-zone estimates apart from the gains
+    diag = {'K_Ie.roll': wave, 'dz_br.roll': ramp, 'u.roll': ramp}
+    assert gain_slope(t, diag) == gain_slope(t, {'K_Ie.roll': wave})
+    assert gain_slope(t, diag, prefix=ESTIMATES) == gain_slope(t, {'K_Ie.roll': ramp})
+    assert gain_slope(t, {'K_Ie.roll': np.where(t > 50, np.nan, 1.0)}) == float('inf')
 
 
 def _spec(controller, pert, model='full', maneuver='thesis', duration=4.0, t_from=1.5, **kw):
@@ -180,6 +199,8 @@ def test_robustness_quick_command_writes_the_table(tmp_path):
     over = {r['perturbation'] for r in dsac if r['ratio'] > (3 if r['combined'] else 2)
             or r['diverged'] or r['saturated'] > 0.05}
     assert {c['perturbation'] for c in goals['dsac']['bounded']} == over
+    moving = {r['perturbation'] for r in dsac if r['gain_slope'] >= 1e-3}
+    assert {c['perturbation'] for c in goals['dsac']['settled']} == moving
 
 
 def test_goals_name_the_cells_that_fail():
@@ -187,7 +208,8 @@ def test_goals_name_the_cells_that_fail():
 
     def rec(v, pert, ratio, combined=False, sat=0.0, div=False, rms=1.0):
         return dict(variant=v, model='full', maneuver='hard', perturbation=pert, combined=combined,
-                    ratio=ratio, saturated=sat, diverged=div, rms=[0.5 * rms, rms, 0.1 * rms])
+                    ratio=ratio, saturated=sat, diverged=div, rms=[0.5 * rms, rms, 0.1 * rms],
+                    gain_slope=0.0)
     recs = [rec('pid', 'nominal', 1.0), rec('dsac', 'nominal', 1.0),
             rec('pid', 'dead_zone', 2.6), rec('dsac', 'dead_zone', 7.7),       # fails both
             rec('pid', 'input_delay_30ms', 1.3), rec('dsac', 'input_delay_30ms', 1.9, sat=0.3),
@@ -209,7 +231,33 @@ def test_goals_name_the_cells_that_fail():
         r['rms'] = [0.1, x, 0.2]                       # the variant's max-axis RMS below the PID's
     (line,) = goal_lines(check_goals(recs))
     assert '1 cell(s) fail, worst full/hard/dead_zone x2.5' in line and line.endswith('met')
-    assert line.count('met') == 2
+    assert line.count('met') == 3
+
+
+def test_goals_settled_names_the_cells_whose_gains_still_move():
+    from fo_control_ros.robustness.goals import check_goals, goal_lines
+
+    def rec(v, pert, slope, duration=60.0):
+        return dict(variant=v, model='ideal', maneuver='thesis', perturbation=pert,
+                    combined=False, ratio=1.0, saturated=0.0, diverged=False, rms=[1.0] * 3,
+                    gain_slope=slope, duration=duration)
+    # the limit is strict (1e-3 itself fails) and counts the nominal cell too
+    recs = [rec('asc', 'nominal', 1e-3), rec('asc', 'push', 9.9e-4), rec('asc', 'gyro', 0.2),
+            rec('dsac', 'nominal', 0.0), rec('dsac', 'push', 5e-4)]
+    g = check_goals(recs)
+    assert [(c['perturbation'], c['gain_slope']) for c in g['asc']['settled']] == \
+        [('nominal', 1e-3), ('gyro', 0.2)]
+    assert g['dsac']['settled'] == []
+    # without the PID the comparisons with it are not asked, and the lines say so
+    assert g['asc']['beats_baseline'] is None and g['asc']['more_accurate'] is None
+    asc, dsac = goal_lines(g)
+    assert 'gains settled (slope < 0.001/s): 2 cell(s) fail, worst ideal/thesis/gyro 0.2/s' in asc
+    assert dsac.endswith('gains settled (slope < 0.001/s): met')
+    assert asc.count('no pid in the table') == 2
+    # a shorter table says its runs are shorter than the goal asks
+    (line,) = goal_lines(check_goals([rec('asc', 'nominal', 0.01, duration=20.0)]))
+    assert line.endswith('1 cell(s) fail, worst ideal/thesis/nominal 0.01/s '
+                         '(runs of 20 s; the goal is for 60 s)')
 
 
 def test_robustness_command_runs_a_subset_and_refuses_unknown_names(tmp_path, capsys):

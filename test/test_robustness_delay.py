@@ -96,13 +96,13 @@ def test_delay_option_gives_asc_a_pfc_that_survives_30ms():
     assert max(nom['rms']) < 0.039                  # 0.034 rad; the PID 0.039
 
 
-def test_asc_robust_file_is_asc_actuators_with_the_adzi_and_delay_options():
+def test_asc_robust_file_is_asc_actuators_with_the_adzi_delay_and_settle_options():
     from fo_control_ros.control import load_params
     from fo_control_ros.paths import share_path
     from fo_control_ros.robustness.cells import option_params
     shipped = load_params('asc', path=share_path('config', 'asc_robust.yaml'))
     built = load_params('asc', path=share_path('config', 'asc_actuators.yaml'))
-    for opt in ('adzi', 'delay'):
+    for opt in ('adzi', 'delay', 'settle'):
         built.update(option_params('asc', opt))
     assert shipped == built
 
@@ -111,8 +111,8 @@ def test_asc_robust_file_is_asc_actuators_with_the_adzi_and_delay_options():
                                                     ('thesis', 'ref_freq_x3'),
                                                     ('hard', 'dead_zone')])
 def test_asc_robust_degrades_less_than_the_pid(maneuver, perturbation):
-    # measured (full actuators, 20 s): gyro 1.16x against the PID's 2.14x; reference x3 3.6x
-    # against 10.6x; hard dead zone 1.73x against 4.57x
+    # measured (full actuators, 20 s): gyro 1.00x against the PID's 2.14x; reference x3 3.6x
+    # against 10.6x; hard dead zone 1.74x against 4.57x
     ratio = {}
     for name, pfile in (('asc', 'asc_robust'), ('pid', None)):
         spec = dict(controller=name, params_file=pfile, model='full', maneuver=maneuver,
@@ -123,3 +123,23 @@ def test_asc_robust_degrades_less_than_the_pid(maneuver, perturbation):
         ratio[name] = max(a / b for a, b in zip(cell['rms'], nom['rms']))
     assert ratio['pid'] > 2.0
     assert ratio['asc'] < 0.8 * ratio['pid']
+
+
+def test_settle_option_is_for_asc_only():
+    assert parse_variant('asc@asc_actuators+settle')['options'] == ['settle']
+    with pytest.raises(ValueError, match="option 'settle' is for asc"):
+        parse_variant('dsac+settle')
+
+
+def test_asc_robust_gains_settle_within_a_minute():
+    # measured (full actuators, thesis references, 60 s, RMS after 5 s): without `settle` the
+    # model-input gain K_Iu.yaw sits at 7e-5 and still moves 1.1 % of itself per second; with it
+    # the error gains alone adapt and the steepest moves 1e-5 of itself per second, the RMS
+    # within 1 % of the run without it
+    spec = dict(controller='asc', model='full', maneuver='thesis', duration=60.0, t_from=5.0,
+                perturbation='nominal')
+    moving = evaluate_cell(dict(spec, params_file='asc_actuators', options=['adzi', 'delay']))
+    settled = evaluate_cell(dict(spec, params_file='asc_robust'))
+    assert moving['gain_slope'] > 5e-3
+    assert settled['gain_slope'] < 1e-3
+    assert max(settled['rms']) == pytest.approx(max(moving['rms']), rel=0.02)

@@ -17,7 +17,8 @@ a Dask campaign later):
 
 The record: controller, variant, model, maneuver, perturbation, combined, rms [3], ratio (None
 here; the table fills it from the nominal record), max_abs_e, saturated (fraction of samples
-with some axis at the vehicle's torque limit), diverged, gain_slope, peak_u [3], wall (s).
+with some axis at the vehicle's torque limit), diverged, gain_slope, estimate_slope (the same
+measure of the dead-zone inverse's break-point estimates; 0 without them), peak_u [3], wall (s).
 """
 import math
 import time
@@ -191,6 +192,23 @@ def delay_params(controller):
     return _fresh(ASC_DELAY if controller == 'asc' else DELAY)
 
 
+# ASC (section 3h): the adaptation kept to the error gains K_e, K_psi, leaked toward their
+# initial values at 0.1 1/s. The model-state and model-input gains of asc_actuators.yaml stay
+# within 1e-2 of zero and leave the nominal RMS unchanged to three digits, but still move by more
+# than 1e-3 of themselves per second after 60 s; without the leak K_e creeps up under a
+# persistent error (30 ms delay with a dead zone).
+ASC_SETTLE = {'gamma_p_x': [0.0] * 6, 'gamma_i_x': [0.0] * 6, 'gamma_p_u': [0.0] * 3,
+              'gamma_i_u': [0.0] * 3, 'leak_to': 'initial', 'sigma_e': [0.1] * 3,
+              'sigma_s': [0.1] * 3}
+
+
+def settle_params(controller):
+    if controller != 'asc':
+        raise ValueError(f"option 'settle' is for asc (its error gains K_e, K_psi adapt alone), "
+                         f'not {controller!r}')
+    return _fresh(ASC_SETTLE)
+
+
 def feedforward_params(controller):
     """The 'ff' option (docs/robustness.md, section 3f): K_Ix(0), K_Iu(0) at the model-matching
     gains of the nominal vehicle, J (A_m row 2) and J B_m[2]: u = J y_m'' makes a = y_m for the
@@ -220,6 +238,8 @@ VARIANT_OPTIONS = {
     'delay': delay_params,
     # DSAC / FO-DSAC / SAC: model-matching feedforward gains as the initial (and leak) gains
     'ff': feedforward_params,
+    # ASC: adaptation of the error gains only, leaked toward their initial values
+    'settle': settle_params,
 }
 
 
@@ -266,13 +286,19 @@ def parse_variant(text):
     return {'controller': controller, 'params_file': pfile or None, 'options': options}
 
 
-def gain_slope(t, diag, tail=0.25):
-    """Max over the integral gains K_I* of the relative drift rate at the end of the run (1/s):
+# the adaptive dead-zone inverse's break-point estimates (source 003 eq. 28): adapted online
+# like the gains, reported apart from them (`estimate_slope`)
+ESTIMATES = ('dz_bl', 'dz_br')
+
+
+def gain_slope(t, diag, tail=0.25, prefix='K_I'):
+    """Max over the integral gains K_I* (the diagnostics named `prefix`*) of the relative drift
+    rate at the end of the run (1/s):
     |mean over the last `tail` of the run - mean over the `tail` before| / (tail duration) / scale,
     scale = max(|mean over the last tail|, 0.05 max |gain| over the run, 1e-12). Means over windows
     (not a line fit) so a gain that oscillates with a periodic reference but does not drift reads
     ~0; the floor keeps gains that sit near zero from dividing by ~0."""
-    keys = [k for k in diag if k.startswith('K_I')]
+    keys = [k for k in diag if k.startswith(prefix)]
     if not keys:
         return 0.0
     n = len(t)
@@ -314,6 +340,7 @@ def evaluate_cell(spec: dict) -> dict:
         rec.update(rms=[float(x) for x in rms], ratio=None, max_abs_e=max_e, saturated=sat,
                    diverged=bool(not finite or max_e > DIVERGED_ERROR),
                    gain_slope=gain_slope(r.t, r.diagnostics),
+                   estimate_slope=gain_slope(r.t, r.diagnostics, prefix=ESTIMATES),
                    peak_u=[float(x) for x in np.max(np.abs(r.u), axis=0)],
                    physical={k: v for k, v in ctrl.physical().items()
                              if k in ('torque_limit', 'gamma_i_e', 'k_i0_e', 'pfc_D', 'rate_p')},
@@ -322,6 +349,7 @@ def evaluate_cell(spec: dict) -> dict:
         rec[k] = [x if math.isfinite(x) else 1e9 for x in rec[k]]
     if not math.isfinite(rec['max_abs_e']):
         rec['max_abs_e'] = 1e9
-    if not math.isfinite(rec['gain_slope']):
-        rec['gain_slope'] = 1e9
+    for k in ('gain_slope', 'estimate_slope'):
+        if not math.isfinite(rec[k]):
+            rec[k] = 1e9
     return rec

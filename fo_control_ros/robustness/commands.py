@@ -60,8 +60,8 @@ def _run(args):
         raise ValueError(f'--workers = {args.workers} refused; accepted: an integer >= 1')
     records = run_table(plan, workers=args.workers, log=lambda m: print(m, flush=True))
     from fo_control_ros.robustness.goals import check_goals, goal_lines
-    # the table's questions are asked against the PID, when it is in the table
-    goals = check_goals(records) if any(r['variant'] == 'pid' for r in records) else None
+    # the comparisons are asked against the PID, when it is in the table; the others always
+    goals = check_goals(records) or None
     paths = write_outputs(records, args.output, goals)
     for line in summary(records):
         print(line)

@@ -6,11 +6,15 @@ For each adaptive variant of a table:
 - beats the baseline: on every cell where the baseline (the PID) degrades more than `single` x,
   the variant degrades less than the baseline;
 - more accurate than the baseline, on the same cells: the variant's max-axis RMS is below the
-  baseline's (an absolute comparison: a ratio reads a better nominal as more degradation).
+  baseline's (an absolute comparison: a ratio reads a better nominal as more degradation);
+- settled: on every cell, nominal included, the adaptive gains' final relative slope
+  (`gain_slope`) is below `slope` per second. The goal asks it of 60 s runs (`--duration 60`); a
+  shorter table asks it of gains that had less time to settle.
 Each answer lists the cells that fail it, so a table says where a controller falls short.
 """
 
-SINGLE_LIMIT, COMBINED_LIMIT, SATURATED_LIMIT = 2.0, 3.0, 0.05
+SINGLE_LIMIT, COMBINED_LIMIT, SATURATED_LIMIT, SLOPE_LIMIT = 2.0, 3.0, 0.05, 1e-3
+SETTLED_DURATION = 60.0   # s: the run length the settled question is asked of
 
 
 def _key(r):
@@ -22,17 +26,24 @@ def _cell(r):
             'ratio': r['ratio'], 'saturated': r['saturated'], 'diverged': r['diverged']}
 
 
+def _unsettled(r):
+    return dict(_cell(r), gain_slope=r['gain_slope'], duration=r.get('duration'))
+
+
 def check_goals(records, baseline='pid', single=SINGLE_LIMIT, combined=COMBINED_LIMIT,
-                saturated=SATURATED_LIMIT):
-    """{variant: {'bounded': [...], 'beats_baseline': [...], 'more_accurate': [...], 'cells': n}}
-    (the failing cells) for every variant but the baseline; a failing cell of 'beats_baseline'
-    also carries the baseline's ratio, one of 'more_accurate' both max-axis RMS. Nominal cells
-    count for divergence and saturation only."""
+                saturated=SATURATED_LIMIT, slope=SLOPE_LIMIT):
+    """{variant: {'bounded': [...], 'beats_baseline': [...], 'more_accurate': [...],
+    'settled': [...], 'cells': n}} (the failing cells) for every variant but the baseline; a
+    failing cell of 'beats_baseline' also carries the baseline's ratio, one of 'more_accurate'
+    both max-axis RMS, one of 'settled' its gain slope and duration. Nominal cells count for
+    divergence, saturation and settling only. Without the baseline in the records the two
+    comparisons with it are None."""
     base = {_key(r): r for r in records if r['variant'] == baseline}
     out = {}
     for v in sorted({r['variant'] for r in records} - {baseline}):
         rs = [r for r in records if r['variant'] == v]
         bounded, beats, accurate = [], [], []
+        settled = [_unsettled(r) for r in rs if not r['gain_slope'] < slope]
         for r in rs:
             limit = combined if r['combined'] else single
             nominal = r['perturbation'] == 'nominal'
@@ -40,31 +51,45 @@ def check_goals(records, baseline='pid', single=SINGLE_LIMIT, combined=COMBINED_
                                                                 not r['ratio'] <= limit):
                 bounded.append(_cell(r))
             b = base.get(_key(r))
-            if nominal or b is None or not b['ratio'] > single:
+            if nominal or not base or b is None or not b['ratio'] > single:
                 continue
             if not (r['ratio'] < b['ratio'] and not r['diverged']):
                 beats.append(dict(_cell(r), baseline_ratio=b['ratio']))
             if not (max(r['rms']) < max(b['rms']) and not r['diverged']):
                 accurate.append(dict(_cell(r), rms=max(r['rms']), baseline_rms=max(b['rms'])))
-        out[v] = {'bounded': bounded, 'beats_baseline': beats, 'more_accurate': accurate,
+        out[v] = {'bounded': bounded, 'beats_baseline': beats if base else None,
+                  'more_accurate': accurate if base else None, 'settled': settled,
                   'cells': len(rs)}
     return out
 
 
 def goal_lines(goals, baseline='pid'):
     """One line per variant: how many cells fail each goal, and the worst of them."""
+    def worst(cells):
+        if cells is None:
+            return f'no {baseline} in the table'
+        if not cells:
+            return 'met'
+        w = max(cells, key=lambda c: (c['diverged'], c['ratio']))
+        return (f'{len(cells)} cell(s) fail, worst {w["model"]}/{w["maneuver"]}/'
+                f'{w["perturbation"]} x{w["ratio"]:.3g}' + (' diverged' if w['diverged'] else ''))
+
+    def steepest(cells):
+        if not cells:
+            return 'met'
+        w = max(cells, key=lambda c: c['gain_slope'])
+        return (f'{len(cells)} cell(s) fail, worst {w["model"]}/{w["maneuver"]}/'
+                f'{w["perturbation"]} {w["gain_slope"]:.3g}/s')
+
     lines = []
     for v, g in goals.items():
-        def worst(cells):
-            if not cells:
-                return 'met'
-            w = max(cells, key=lambda c: (c['diverged'], c['ratio']))
-            return (f'{len(cells)} cell(s) fail, worst {w["model"]}/{w["maneuver"]}/'
-                    f'{w["perturbation"]} x{w["ratio"]:.3g}' + (' diverged' if w['diverged']
-                                                                else ''))
+        durations = {c['duration'] for c in g['settled'] if c.get('duration') is not None}
+        short = (f' (runs of {min(durations):g} s; the goal is for {SETTLED_DURATION:g} s)'
+                 if durations and min(durations) < SETTLED_DURATION else '')
         lines.append(f'{v:14s} within {SINGLE_LIMIT:g}x/{COMBINED_LIMIT:g}x, no divergence, '
                      f'saturated <= {SATURATED_LIMIT:.0%}: {worst(g["bounded"])}; '
                      f'degrades less than {baseline} where it degrades > {SINGLE_LIMIT:g}x: '
                      f'{worst(g["beats_baseline"])}; smaller RMS than {baseline} there: '
-                     f'{worst(g["more_accurate"])}')
+                     f'{worst(g["more_accurate"])}; gains settled (slope < {SLOPE_LIMIT:g}/s): '
+                     f'{steepest(g["settled"])}{short}')
     return lines

@@ -121,7 +121,8 @@ def write_outputs(records, outdir, goals=None):
         json.dump(records, f, indent=1)
     cols = ('controller', 'variant', 'model', 'maneuver', 'perturbation', 'combined', 'rms_roll',
             'rms_pitch',
-            'rms_yaw', 'ratio', 'max_abs_e', 'saturated', 'diverged', 'gain_slope')
+            'rms_yaw', 'ratio', 'max_abs_e', 'saturated', 'diverged', 'gain_slope',
+            'estimate_slope')
     with open(paths['csv'], 'w', newline='') as f:
         w = csv.writer(f)
         w.writerow(cols)
@@ -130,7 +131,8 @@ def write_outputs(records, outdir, goals=None):
                         r['perturbation'], r['combined'],
                         *[f'{x:.6g}' for x in r['rms']], f'{r["ratio"]:.6g}',
                         f'{r["max_abs_e"]:.6g}',
-                        f'{r["saturated"]:.4f}', r['diverged'], f'{r["gain_slope"]:.4g}'])
+                        f'{r["saturated"]:.4f}', r['diverged'], f'{r["gain_slope"]:.4g}',
+                        f'{r.get("estimate_slope", 0.0):.4g}'])
     heatmap(records, paths['png'])
     if goals is not None:
         paths['goals'] = os.path.join(outdir, 'robustness_goals.json')
@@ -185,5 +187,7 @@ def summary(records):
                       if wc else '')
                    + f', diverged {sum(r["diverged"] for r in rs)}, max saturated '
                      f'{max(r["saturated"] for r in rs):.3f}'
-                   + f', max gain slope {max(r["gain_slope"] for r in rs):.3g}/s')
+                   + f', max gain slope {max(r["gain_slope"] for r in rs):.3g}/s'
+                   + (f', dead-zone estimates {est:.3g}/s'
+                      if (est := max(r.get('estimate_slope', 0.0) for r in rs)) else ''))
     return out
