@@ -194,9 +194,9 @@ def delay_params(controller):
 
 # ASC (section 3h): the adaptation kept to the error gains K_e, K_psi, leaked toward their
 # initial values at 0.1 1/s. The model-state and model-input gains of asc_actuators.yaml stay
-# within 1e-2 of zero and leave the nominal RMS unchanged to three digits, but still move by more
-# than 1e-3 of themselves per second after 60 s; without the leak K_e creeps up under a
-# persistent error (30 ms delay with a dead zone).
+# within 1e-2 of zero and move the nominal RMS by under 1 %, but still move by more than 1e-3 of
+# themselves per second after 60 s; without the leak K_e creeps up under a persistent error
+# (30 ms delay with a dead zone).
 ASC_SETTLE = {'gamma_p_x': [0.0] * 6, 'gamma_i_x': [0.0] * 6, 'gamma_p_u': [0.0] * 3,
               'gamma_i_u': [0.0] * 3, 'leak_to': 'initial', 'sigma_e': [0.1] * 3,
               'sigma_s': [0.1] * 3}
