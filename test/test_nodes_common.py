@@ -182,6 +182,36 @@ def test_node_main_exits_cleanly_on_signals(sig):
     assert 'Traceback' not in out, out
 
 
+# A stop signal that arrives after the main wrapper took the signals but before rclpy.init (a
+# slow start on a loaded machine): the wrapper's try_shutdown finds no context then.
+EARLY_SIGNAL = """
+import os, signal, sys
+from fo_control_ros.nodes import common as c
+from fo_control_ros.nodes.controller import ControllerNode
+check = c.paramfile.check_files
+def check_then_signal(files):
+    os.kill(os.getpid(), signal.{sig})
+    return check(files)
+c.paramfile.check_files = check_then_signal
+sys.exit(c.run_node(ControllerNode, [sys.argv[0], '--ros-args', '-p', 'mode:=wall']))
+"""
+
+
+@pytest.mark.parametrize('sig', ['SIGINT', 'SIGTERM'])
+def test_a_stop_signal_before_rclpy_init_still_stops_the_node(sig):
+    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get('PYTHONPATH', ''))
+    p = subprocess.Popen([sys.executable, '-c', EARLY_SIGNAL.format(sig=sig)], env=env,
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        out, _ = p.communicate(timeout=120)     # before the fix it ran until killed
+    finally:
+        p.kill()
+    assert p.returncode == 0, out
+    assert 'Traceback' not in out, out
+    # it stopped before building the node: no parameter summary was logged
+    assert 'algorithm=' not in out, out
+
+
 def test_bad_value_in_a_parameter_file_stops_the_node_with_the_reason(tmp_path):
     f = tmp_path / 'bad.yaml'
     f.write_text('controller:\n  ros__parameters:\n    input_timeout: 50.0\n')

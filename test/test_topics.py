@@ -43,13 +43,14 @@ def test_value_text_counts_without_fraction_and_reals_exact():
     assert topics.status_source('/uav1/attitude_plant') == 'attitude_plant'
 
 
-def test_namespace_moves_every_topic_of_a_node(ros_context):
+def test_namespace_moves_every_topic_of_a_node(ros_context, tmp_path):
     """`__ns:=/uav1` puts the controller's streams under /uav1/fo/; diagnostics stay on /diagnostics."""
     import rclpy
     env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get('PYTHONPATH', ''))
+    log = open(tmp_path / 'controller.log', 'w+')
     proc = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.nodes.controller', '--ros-args',
                              '-r', '__ns:=/uav1', '-p', 'mode:=wall'], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+                            stdout=log, stderr=subprocess.STDOUT)
     node = rclpy.create_node('fo_test_ns_probe', context=ros_context)
     try:
         pubs, subs = set(), set()
@@ -65,7 +66,16 @@ def test_namespace_moves_every_topic_of_a_node(ros_context):
     finally:
         node.destroy_node()
         proc.terminate()
-        proc.wait(timeout=30)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+            log.seek(0)
+            raise AssertionError(f'the controller did not stop within 30 s of SIGTERM (topics '
+                                 f'seen: {sorted(pubs | subs)}); its output:\n{log.read()}')
+        finally:
+            log.close()
     assert {'/uav1/fo/torque_cmd', '/diagnostics'} <= pubs, pubs
     assert {'/uav1/fo/attitude', '/uav1/fo/imu', '/uav1/fo/reference'} <= subs, subs
     assert not any(n.startswith('/fo/') for n in pubs | subs), (pubs, subs)

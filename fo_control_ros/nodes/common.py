@@ -560,7 +560,8 @@ def run_node(node_class, args: Sequence[str] | None = None) -> int:
     """Jazzy-safe main: rclpy.init() returns None on Jazzy, so no `with`; try/finally
     try_shutdown().
 
-    SIGINT and SIGTERM end the node cleanly with exit 0. The node may define `run(executor)` for
+    SIGINT and SIGTERM end the node cleanly with exit 0, also when they arrive before rclpy.init
+    or while the node is being built (it then stops before its loop). The node may define `run(executor)` for
     its own loop (default executor.spin()) and `close()` for clean-up; it is expected to log its
     one-line parameter summary from its constructor.
     """
@@ -578,6 +579,10 @@ def run_node(node_class, args: Sequence[str] | None = None) -> int:
             print(f'{node_class.__name__}: error: {exc}', file=sys.stderr, flush=True)
             return 2
         rclpy.init(args=list(args))
+        if _stopping:
+            # asked to stop before init: that try_shutdown found no context, so nothing else
+            # would end the run (a loaded machine can take seconds to get here)
+            return 0
         try:
             node = node_class()
             unknown = [m for f in files for m in paramfile.unknown_keys(
@@ -588,6 +593,8 @@ def run_node(node_class, args: Sequence[str] | None = None) -> int:
                 rclpy.exceptions.InvalidParameterTypeException) as exc:
             print(f'{node_class.__name__}: error: {exc}', file=sys.stderr, flush=True)
             return 2
+        if _stopping:
+            return 0
         executor = make_executor()
         executor.add_node(node)
         run = getattr(node, 'run', None)
