@@ -561,9 +561,9 @@ def run_node(node_class, args: Sequence[str] | None = None) -> int:
     try_shutdown().
 
     SIGINT and SIGTERM end the node cleanly with exit 0, also when they arrive before rclpy.init
-    or while the node is being built (it then stops before its loop). The node may define `run(executor)` for
-    its own loop (default executor.spin()) and `close()` for clean-up; it is expected to log its
-    one-line parameter summary from its constructor.
+    or while the node is being built (it then stops before its loop). The node may define
+    `run(executor)` for its own loop (default executor.spin()) and `close()` for clean-up; it is
+    expected to log its one-line parameter summary from its constructor.
     """
     if args is None:
         args = sys.argv
