@@ -212,6 +212,34 @@ def test_a_stop_signal_before_rclpy_init_still_stops_the_node(sig):
     assert 'algorithm=' not in out, out
 
 
+# The wrapper's handler runs in the main thread between two bytecodes: here inside
+# Context.ok(), which holds the context's lock (what a node's loop calls every turn).
+SIGNAL_IN_OK = """
+import signal, time
+import rclpy
+from fo_control_ros.nodes import common as c
+rclpy.init()
+ctx = rclpy.get_default_context()
+with ctx._lock:            # as inside Context.ok()
+    c._on_stop_signal(signal.SIGTERM, None)
+deadline = time.monotonic() + 60
+while rclpy.ok() and time.monotonic() < deadline:
+    time.sleep(0.01)
+print('shut down' if not rclpy.ok() else 'still up')
+"""
+
+
+def test_the_stop_handler_does_not_deadlock_inside_an_rclpy_lock():
+    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get('PYTHONPATH', ''))
+    p = subprocess.Popen([sys.executable, '-c', SIGNAL_IN_OK], env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True)
+    try:
+        out, _ = p.communicate(timeout=120)     # it used to wait for the lock forever
+    finally:
+        p.kill()
+    assert p.returncode == 0 and out.strip().endswith('shut down'), out
+
+
 def test_bad_value_in_a_parameter_file_stops_the_node_with_the_reason(tmp_path):
     f = tmp_path / 'bad.yaml'
     f.write_text('controller:\n  ros__parameters:\n    input_timeout: 50.0\n')

@@ -5,6 +5,7 @@ conversions and the Jazzy-safe main wrapper.
 import math
 import signal
 import sys
+import threading
 from typing import Any, Callable, Dict, Iterable, Mapping, Sequence
 
 import numpy as np
@@ -552,8 +553,12 @@ def _on_stop_signal(signum, frame):
     # Never raise here: an exception thrown into the middle of an rclpy call (e.g. take_message)
     # surfaces as a RuntimeError instead of a clean stop. rclpy's own handler (installed by init,
     # chaining to this one) has already shut the context down; the spin or loop then ends.
+    # Never take rclpy's locks here either: this runs in the main thread between two bytecodes,
+    # possibly inside Context.ok(), which holds the context's lock, and try_shutdown() would wait
+    # for it forever (seen: a controller hung in its loop after SIGTERM). The extra shutdown, for
+    # a context rclpy's handler did not reach, goes to a thread that waits for the lock.
     _stopping.append(signum)
-    rclpy.try_shutdown()
+    threading.Thread(target=rclpy.try_shutdown, name='stop-signal', daemon=True).start()
 
 
 def run_node(node_class, args: Sequence[str] | None = None) -> int:
