@@ -42,7 +42,7 @@ class SAC(DecentralisedAdaptive):
         self._SG = np.array([p['sigma_' + g][i] for g, i in zip(_COLS, _IDX)])
         self._BD = np.array([p['gain_bound_' + g][i] for g, i in zip(_COLS, _IDX)])
         # |K_P| per row (axis), P_BOUND; None: no bound (1e9, the thesis law), no clip per step
-        self._PB = np.array(p['gain_bound_p'])[:, None] if min(self.p['gain_bound_p']) < 1e9 \
+        self._PB = np.array(p['gain_bound_p'])[:, None] if min(p['gain_bound_p']) < 1e9 \
             else None
         K0 = np.zeros((3, 12))
         for j in range(3):

@@ -51,7 +51,7 @@ def check_goals(records, baseline='pid', single=SINGLE_LIMIT, combined=COMBINED_
                                                                 not r['ratio'] <= limit):
                 bounded.append(_cell(r))
             b = base.get(_key(r))
-            if nominal or not base or b is None or not b['ratio'] > single:
+            if nominal or b is None or not b['ratio'] > single:
                 continue
             if not (r['ratio'] < b['ratio'] and not r['diverged']):
                 beats.append(dict(_cell(r), baseline_ratio=b['ratio']))
