@@ -44,6 +44,10 @@ sys.path.insert(0, ROOT)
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('ROS_DOMAIN_ID', '43')
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+# the ping-pongs run with the Fast DDS profile the nodes load (run_node), so the floor and the
+# loop see the same middleware settings
+from fo_control_ros.nodes.common import use_dds_profile  # noqa: E402
+DDS_PROFILE = use_dds_profile()
 
 PONG = textwrap.dedent('''
     import sys
@@ -256,7 +260,7 @@ def main(argv=None):
     try:
         transport = os.environ.get('FASTDDS_BUILTIN_TRANSPORTS', 'default (SHM + UDPv4)')
         print(f'machine: {os.cpu_count()} cores, {_load()}; {args.hogs} CPU hog(s) running; '
-              f'transports {transport}', flush=True)
+              f'transports {transport}; Fast DDS profile {DDS_PROFILE or "none"}', flush=True)
         floor = {}
         for way in ('executor', 'waitset', 'loop'):
             rtt = ping_pong(way, args.pings)

@@ -247,3 +247,40 @@ def test_bad_value_in_a_parameter_file_stops_the_node_with_the_reason(tmp_path):
     out, _ = p.communicate(timeout=60)
     assert p.returncode == 2, out
     assert 'input_timeout' in out and '10' in out, out
+
+
+DDS_PROBE = '''
+import rclpy
+from fo_control_ros.nodes import common as c
+path = c.use_dds_profile()
+rclpy.init()
+node = rclpy.create_node('fo_test_dds_profile')
+pub = node.create_publisher(c.Vector3Stamped, '/fo_test/dds_profile', c.LOCKSTEP_QOS)
+pub.publish(c.Vector3Stamped())
+node.destroy_node()
+rclpy.try_shutdown()
+print('profile', path)
+'''
+
+
+def test_nodes_load_the_shipped_fast_dds_profile_unless_one_is_named(tmp_path):
+    import xml.etree.ElementTree as ET
+    from fo_control_ros.paths import share_path
+    shipped = share_path('config', 'fastdds_profile.xml')
+    ns = {'p': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
+    writer = ET.parse(shipped).getroot().find('p:data_writer', ns)
+    assert writer.get('is_default_profile') == 'true'
+    sup = writer.find('p:times/p:nackSupressionDuration', ns)
+    assert (int(sup.find('p:sec', ns).text), int(sup.find('p:nanosec', ns).text)) == (0, 20_000_000)
+    env = {k: v for k, v in os.environ.items() if k != c.DDS_PROFILE_VAR}
+    own = tmp_path / 'own.xml'
+    own.write_text('<?xml version="1.0" encoding="UTF-8" ?>\n<profiles '
+                   'xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"/>\n')
+    for preset, expected in ((None, shipped), (str(own), str(own))):
+        run_env = dict(env, **({c.DDS_PROFILE_VAR: preset} if preset else {}))
+        out = subprocess.run([sys.executable, '-c', DDS_PROBE], env=run_env, cwd=str(tmp_path),
+                             capture_output=True, text=True, timeout=60)
+        assert out.returncode == 0, out.stderr
+        assert f'profile {expected}' in out.stdout
+        # Fast DDS names a profile it cannot parse on stderr (XMLPARSER Error) and goes on
+        assert 'XMLPARSER' not in out.stderr and 'Error' not in out.stderr, out.stderr

@@ -3,6 +3,7 @@ of names, types and layouts), parameters from ParamSpec, input hygiene, numpy <-
 conversions and the Jazzy-safe main wrapper.
 """
 import math
+import os
 import signal
 import sys
 import threading
@@ -540,6 +541,21 @@ LEVEL_OK, LEVEL_WARN, LEVEL_ERROR, LEVEL_STALE = 0, 1, 2, 3
 
 
 # ---------------------------------------------------------------- main wrapper
+DDS_PROFILE_VAR = 'FASTRTPS_DEFAULT_PROFILES_FILE'   # Fast DDS 2.x (Jazzy)
+
+
+def use_dds_profile() -> str:
+    """Have Fast DDS load config/fastdds_profile.xml (reliable writers that do not wake their event
+    thread on every sample, docs/ros_loop.md) unless the environment already names a profile file,
+    which is then left alone. Call before rclpy.init; returns the file in use."""
+    if DDS_PROFILE_VAR not in os.environ:
+        from fo_control_ros.paths import share_path
+        path = share_path('config', 'fastdds_profile.xml')
+        if os.path.isfile(path):
+            os.environ[DDS_PROFILE_VAR] = path
+    return os.environ.get(DDS_PROFILE_VAR, '')
+
+
 def make_executor(context=None):
     # rclpy.experimental's EventsExecutor stalled the spin_once loops of the plant in trials here;
     # the classic executor is used throughout.
@@ -583,6 +599,7 @@ def run_node(node_class, args: Sequence[str] | None = None) -> int:
         except paramfile.ParamFileError as exc:
             print(f'{node_class.__name__}: error: {exc}', file=sys.stderr, flush=True)
             return 2
+        use_dds_profile()
         rclpy.init(args=list(args))
         if _stopping:
             # asked to stop before init: that try_shutdown found no context, so nothing else
