@@ -7,4 +7,4 @@ controller:
     input_timeout: 0.02           # wall mode: inputs older than this (s) -> failsafe
     hold: zero                    # failsafe command: zero torque, or the last command
     trigger: pair                 # wall mode: step on attitude+imu pairs (pair) or on each attitude
-    diagnostics_every: 10         # publish the controller's status on /diagnostics every N steps
+    diagnostics_every: 50         # status on /diagnostics every N steps (20 Hz at 1 kHz)

@@ -65,7 +65,7 @@ NODE_PARAMS = (
               'vehicle the controller flies (sim/vehicles/ name or YAML path): a normalised '
               'parameter file (scaling: vehicle) is turned into physical gains for it',
               runtime=False),
-    ParamSpec('diagnostics_every', 10, 'publish diagnostics every N control steps', 1, 100000),
+    ParamSpec('diagnostics_every', 50, 'publish diagnostics every N control steps', 1, 100000),
     ParamSpec('scenario', '', "scenario whose host settings apply (dead-zone inverse); '' = none",
               runtime=False),
     ParamSpec('track_error_warn', 0.5,
