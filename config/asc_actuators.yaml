@@ -122,6 +122,7 @@ controller:
     pfc_oustaloup_wh: 1000.0
     # inverse FO-PFC: Oustaloup order N (2N+1 poles) [1, 20]
     pfc_oustaloup_N: 5
+    pfc_reference: false          # true: y_f offset by the PFC of the ideal torque (robustness.md 3i)
     # nominal axis inertias for the PFC minimum-phase check only (kg m^2) [1e-12, 1e+06]
     nominal_inertia: [0.029125, 0.029125, 0.055225]
     # nominal actuator time constant for the PFC check (s) [0, 10]

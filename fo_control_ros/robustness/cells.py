@@ -224,6 +224,15 @@ def feedforward_params(controller):
             'k_i0_u': [float(B_AXIS[1] * j) for j in J]}
 
 
+def pfc_reference_params(controller):
+    """The 'pfcref' option (docs/robustness.md, section 3i): the PFC response to the nominal
+    rigid body's ideal torque on the model trajectory offsets the PFC output."""
+    if controller != 'asc':
+        raise ValueError(f"option 'pfcref' is for asc (pfc_reference of its law), not "
+                         f'{controller!r}')
+    return {'pfc_reference': True}
+
+
 # option name -> parameter overrides (control/options.py; components in fo_control_ros/robust/)
 VARIANT_OPTIONS = {
     'dob': lambda c: {'dob': 'integer'},                # disturbance observer, integer order
@@ -240,6 +249,8 @@ VARIANT_OPTIONS = {
     'ff': feedforward_params,
     # ASC: adaptation of the error gains only, leaked toward their initial values
     'settle': settle_params,
+    # ASC: the PFC output offset by the PFC response to the ideal torque of the model trajectory
+    'pfcref': pfc_reference_params,
 }
 
 
