@@ -249,6 +249,34 @@ def test_bad_value_in_a_parameter_file_stops_the_node_with_the_reason(tmp_path):
     assert 'input_timeout' in out and '10' in out, out
 
 
+
+# rclpy's own signal handler shuts the context down from its thread while the main thread may be
+# in the middle of a publish: the publish then fails before the wrapper's Python handler ran.
+SHUTDOWN_MID_PUBLISH = """
+import sys
+import rclpy
+from rclpy.node import Node
+from fo_control_ros.nodes import common as c
+class Burst(Node):
+    def __init__(self):
+        super().__init__('fo_test_burst')
+        self.pub = self.create_publisher(c.Vector3Stamped, '/fo_test/burst', 10)
+    def run(self, executor):
+        self.pub.publish(c.Vector3Stamped())
+        rclpy.shutdown()                     # as rclpy's handler does on SIGINT / SIGTERM
+        self.pub.publish(c.Vector3Stamped())  # RCLError: the publisher's context is invalid
+        return 5
+sys.exit(c.run_node(Burst, [sys.argv[0]]))
+"""
+
+
+def test_an_rclpy_call_failing_on_a_context_shut_down_meanwhile_is_a_clean_stop():
+    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get('PYTHONPATH', ''))
+    out = subprocess.run([sys.executable, '-c', SHUTDOWN_MID_PUBLISH], env=env, timeout=120,
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    assert out.returncode == 0, out.stdout
+    assert 'Traceback' not in out.stdout, out.stdout
+
 DDS_PROBE = '''
 import rclpy
 from fo_control_ros.nodes import common as c

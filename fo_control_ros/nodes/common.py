@@ -627,7 +627,10 @@ def run_node(node_class, args: Sequence[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     except Exception:
-        if not _stopping:
+        # An rclpy call that failed because the context is down is a stop, not a crash: rclpy's
+        # own signal handler shuts the context down from its thread at once, so a publish in the
+        # middle of a burst can fail before this process's Python handler has even run.
+        if not _stopping and rclpy.ok():
             raise
         code = 0  # an rclpy call interrupted by the shutdown we were asked for
     finally:
