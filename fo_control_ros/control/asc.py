@@ -28,11 +28,10 @@ pfc_reference: e_a -> 0 leaves the angle error at y_f, the PFC output of the app
 option offsets y_f (and y_f_dot) by y_f*, the same PFC driven by u*, the nominal rigid body's
 torque on the model trajectory (_ideal_torque); 'y_f' in the diagnostics is then y_f - y_f*.
 """
-import math
-
 from fo_control_ros.control.adaptive import (COMMON_PARAMS, DecentralisedAdaptive, ParamSpec,
                                              gain_specs, output_specs)
 from fo_control_ros.control.base import AXES
+from fo_control_ros.models.kinematics import body_rates_floats
 from fo_control_ros.models.pfc import build_pfc
 
 # docs/controllers.md quick-check set (y = angle, PFC D = 0.02, s0 = 20 rad/s, T = 0.2 s, Lambda =
@@ -54,9 +53,9 @@ class ASC(DecentralisedAdaptive):
         ParamSpec('e_integral_limit', [10.0, 10.0, 10.0],
                   'anti-windup clip of integral(e_a) (rad s)', 1e-9, 1e9),
         ParamSpec('pfc_reference', False,
-                  'add to the model output the PFC response to the torque the nominal vehicle '
-                  'needs to follow the model, u* = J y_m\'\' (e_a = y_m + y_f* - y - y_f): '
-                  'without it the angle error is the PFC output y_f itself'),
+                  'add to the model output the PFC response to the torque the nominal rigid '
+                  'body needs to follow the model, u* = J w\' + w x J w (e_a = y_m + y_f* - y - '
+                  'y_f): without it the angle error is the PFC output y_f itself'),
         ParamSpec('gain_bound_p', [1e9, 1e9, 1e9],
                   'bound |K_P| <= this per axis on every proportional gain '
                   'Gamma_P s r: s is scaled down for the adaptation where the largest would '
@@ -83,19 +82,21 @@ class ASC(DecentralisedAdaptive):
             q = self.q
             self._pfc_star = ([build_pfc(q['pfc'], j, q, self.dt, output=q['output'])
                                for j in range(3)] if ref else None)
-            self._us_prev = [0.0, 0.0, 0.0]
-            self._ydm_prev = None
+            self._reset_reference_pfc()
         self._jn = list(self.q['nominal_inertia'])
+
+    def _reset_reference_pfc(self):
+        for pf in (self._pfc_star or ()):
+            pf.reset()
+        self._us_prev = [0.0, 0.0, 0.0]   # u* of the previous step (drives y_f*)
+        self._w_prev = None               # the model's body rates of the previous step
 
     def _reset(self):
         super()._reset()
         self._ie = [0.0, 0.0, 0.0]
         self._e_prev = [0.0, 0.0, 0.0]
         self._ie_pending = self._ie
-        for pf in (getattr(self, '_pfc_star', None) or ()):
-            pf.reset()
-        self._us_prev = [0.0, 0.0, 0.0]
-        self._ydm_prev = None
+        self._reset_reference_pfc()
 
     def _step(self, t, y, yr, xm, um):
         # per axis, written out (a loop over the axes costs more than the arithmetic); the output
@@ -111,9 +112,8 @@ class ASC(DecentralisedAdaptive):
         else:
             f0 = f1 = f2 = fd0 = fd1 = fd2 = 0.0
         if self._pfc_star is not None:
-            # y_f* of u*: the PFC output the nominal vehicle's ideal torque would make, taken off
-            # y_f (so e_a = 0 leaves y = y_m, not y = y_m - y_f); u* = J y_m'' by a backward
-            # difference of the model's rate (exact data, whatever the model)
+            # y_f* of u*: the PFC output the nominal rigid body's torque on the model trajectory
+            # would make, taken off y_f (so e_a = 0 leaves y = y_m, not y = y_m - y_f)
             g0, g1, g2 = self._pfc_star
             us = self._us_prev
             f0 -= g0.y(us[0])
@@ -122,7 +122,7 @@ class ASC(DecentralisedAdaptive):
             fd0 -= g0.ydot(us[0])
             fd1 -= g1.ydot(us[1])
             fd2 -= g2.ydot(us[2])
-            self._us_pending, self._ydm_pending = self._ideal_torque(xm)
+            self._us_pending, self._w_pending = self._ideal_torque(xm)
         e0, e1, e2 = xm[0] - y[0] - f0, xm[1] - y[1] - f1, xm[2] - y[2] - f2                # e_a
         # integral(e_a)
         i0, i1, i2 = ie0 + h2 * (e0 + ep0), ie1 + h2 * (e1 + ep1), ie2 + h2 * (e2 + ep2)
@@ -149,10 +149,8 @@ class ASC(DecentralisedAdaptive):
         """u* of the nominal rigid body on the model trajectory, J w' + w x (J w) with
         w = N(y_m) y_m' (ZYX, models/kinematics.py) and w' by a backward difference of w (exact
         data); zero on the first step. Returns (u*, w)."""
-        phi, theta = xm[0], xm[1]
-        sp, cp, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
-        w = [xm[3] - st * xm[5], cp * xm[4] + sp * ct * xm[5], -sp * xm[4] + cp * ct * xm[5]]
-        wp = self._ydm_prev
+        w = body_rates_floats(xm[0], xm[1], xm[3], xm[4], xm[5])
+        wp = self._w_prev
         if wp is None:
             return [0.0, 0.0, 0.0], w
         (j0, j1, j2), dt = self._jn, self.dt
@@ -188,7 +186,7 @@ class ASC(DecentralisedAdaptive):
             us = self._us_pending
             for pf, x in zip(self._pfc_star, us):
                 pf.advance(x)
-            self._us_prev, self._ydm_prev = us, self._ydm_pending
+            self._us_prev, self._w_prev = us, self._w_pending
 
     def _reset_integrator(self):
         super()._reset_integrator()

@@ -72,6 +72,13 @@ def euler_rates_floats(phi: float, theta: float, p: float, q: float, r: float) -
     return [p + a * math.sin(theta) / ct, cp * q - sp * r, a / ct]
 
 
+def body_rates_floats(phi: float, theta: float, dphi: float, dtheta: float,
+                      dpsi: float) -> list:
+    """body_rates_from_euler_rates for one sample in plain floats: [p, q, r]."""
+    sp, cp, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+    return [dphi - st * dpsi, cp * dtheta + sp * ct * dpsi, -sp * dtheta + cp * ct * dpsi]
+
+
 def body_rates_from_euler_rates(angles, angle_rates) -> np.ndarray:
     """omega = N(a) a_dot, the inverse of euler_rates."""
     _, phi, theta, _ = _split3(angles)

@@ -27,6 +27,7 @@ from fo_control_ros.topics import AXES, FRAME_BODY, diagnostics_values
 from fo_control_ros import guards, paramfile, validation
 from fo_control_ros.control.base import ParamSpec
 from fo_control_ros.nodes import cdr
+from fo_control_ros.paths import share_path
 
 # ------------------------------------------------------- topics (relative: __ns moves them)
 TOPIC_ATTITUDE = topics.ATTITUDE.name
@@ -549,7 +550,6 @@ def use_dds_profile() -> str:
     thread on every sample, docs/ros_loop.md) unless the environment already names a profile file,
     which is then left alone. Call before rclpy.init; returns the file in use."""
     if DDS_PROFILE_VAR not in os.environ:
-        from fo_control_ros.paths import share_path
         path = share_path('config', 'fastdds_profile.xml')
         if os.path.isfile(path):
             os.environ[DDS_PROFILE_VAR] = path
