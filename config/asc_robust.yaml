@@ -3,11 +3,12 @@
 # config/asc_actuators.yaml with the robustness options `adzi`, `delay` and `settle` applied
 # (`fo-control robustness --variants asc@asc_robust` flies the same cells as
 # `asc@asc_actuators+adzi+delay+settle`; test/test_robustness_delay.py keeps the two equal):
-#  - PFC D = 0.3 rad/(N m), s0 = 5 rad/s, checked as minimum-phase with a 30 ms loop delay
+#  - PFC D = 0.4 rad/(N m), s0 = 5 rad/s, checked as minimum-phase with a 30 ms loop delay
 #    (nominal_loop_delay). asc_actuators.yaml's D = 0.1, s0 = 10 puts the crossover near
-#    100 rad/s and diverges at 20 ms; the price of the larger D is its DC gain as angle error:
-#    nominal RMS thesis 3.2e-4 rad (asc_actuators 1.4e-4, PID 2.1e-4), hard maneuver 0.033 rad
-#    (0.015, PID 0.039).
+#    100 rad/s and diverges at 20 ms; D = 0.3 passes the check too, but 30 ms with twice the
+#    motor lag then limit-cycles (thesis 19x, hard maneuver 4.1x, 7.7 % saturated; section 3k).
+#    The price of the larger D is its DC gain as angle error: nominal RMS thesis 3.9e-4 rad
+#    (asc_actuators 1.4e-4, PID 2.1e-4), hard maneuver 0.044 rad (0.015, PID 0.039).
 #  - the adaptive dead-zone inverse (source 003) with its update low-passed at 4.5 rad/s, gain
 #    1.5, on the angle error alone (deadzone_rate_weight 0: the rate term fed gyro noise into the
 #    estimates).
@@ -15,9 +16,11 @@
 #    (section 3h): the model-state and model-input gains stayed within 1e-2 of zero, moved the
 #    nominal RMS by under 1 %, raised the gyro cell from 1.00x to 1.16x, and were still moving
 #    after 60 s.
-# Measured (robustness table, 128 cells of 20 s, both actuator models): no cell diverged, none
-# saturated more than 5 %; on every cell where the PID degrades more than 2x this set degrades
-# less; every cell of the hard maneuver within 2x (single) / 3x (combined) of its nominal.
+# Measured (the default robustness table, 20 s cells, both actuator models; docs/robustness.md
+# section 7g): no cell diverged, none saturated more than 5 %; on every cell where the PID
+# degrades more than 2x this set degrades less; every cell of the hard maneuver within 2x
+# (single) / 3x (combined) of its nominal; 30 ms of delay with twice the motor lag 1.06x (thesis)
+# and 1.76x (hard maneuver); in 60 s cells every gain settled (under 1e-4 of itself per second).
 # ROS parameter file of the `controller` node, like the others:
 #   ros2 run fo_control_ros controller --ros-args --params-file config/asc_robust.yaml
 controller:
@@ -44,7 +47,7 @@ controller:
     # parallel feedforward compensator: 'none', 'first_order' D/(1+s/s0), 'inverse' (Theorem 2.2: inverse of a lead controller k(s+z)/(s+p), fractional if pfc_alpha < 1) one of none, first_order, inverse (construction only)
     pfc: first_order
     # first-order PFC gain D per axis (rad/(N m)) [-1000, 1000]
-    pfc_D: [0.3, 0.3, 0.3]
+    pfc_D: [0.4, 0.4, 0.4]
     # first-order PFC corner frequency s0 per axis (rad/s) [1e-06, 1e+06]
     pfc_s0: [5.0, 5.0, 5.0]
     # inverse PFC: gain k of the stabilising lead controller (N m/rad) [1e-09, 1e+09]

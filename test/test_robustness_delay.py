@@ -82,8 +82,8 @@ def test_feedforward_option_sets_the_model_matching_gains_and_halves_the_nominal
 
 def test_delay_option_gives_asc_a_pfc_that_survives_30ms():
     # measured (full actuators, hard maneuver, 20 s): asc@asc_actuators diverges at 20 and 30 ms
-    # (its PFC puts the crossover near 100 rad/s); with the option's PFC (D 0.3, s0 5, checked
-    # against 30 ms) 1.20x / 1.44x, unsaturated
+    # (its PFC puts the crossover near 100 rad/s); with the option's PFC (D 0.4, s0 5, checked
+    # against 30 ms) 30 ms reads 1.37x, unsaturated
     v = parse_variant('asc@asc_actuators+delay')
     spec = dict(controller='asc', params_file=v['params_file'], model='full', maneuver='hard',
                 duration=20.0, t_from=5.0)
@@ -93,7 +93,29 @@ def test_delay_option_gives_asc_a_pfc_that_survives_30ms():
     assert old['diverged']
     assert not cell['diverged'] and cell['saturated'] < 0.05
     assert max(a / b for a, b in zip(cell['rms'], nom['rms'])) < 2.0
-    assert max(nom['rms']) < 0.039                  # 0.034 rad; the PID 0.039
+    assert max(nom['rms']) < 0.05                   # 0.044 rad; the PID 0.039
+
+
+def test_asc_robust_holds_the_corner_of_the_delay_and_lag_envelope():
+    # 30 ms of input delay with twice the motor lag (full actuators, 20 s, RMS after 5 s).
+    # Measured: D 0.4 (the file) thesis 1.06x, hard maneuver 1.76x, 0.4 % saturated; D 0.3
+    # passes the PFC check as well (section 3k) but limit-cycles: thesis 19x, hard 4.1x, 7.7 %
+    corner = 'input_delay_30ms&motor_lag_x2'
+    spec = dict(controller='asc', params_file='asc_robust', model='full', duration=20.0,
+                t_from=5.0)
+
+    def ratio(maneuver, params):
+        s = dict(spec, maneuver=maneuver, params=params)
+        nom = evaluate_cell(dict(s, perturbation='nominal'))
+        cell = evaluate_cell(dict(s, perturbation=corner))
+        return max(a / b for a, b in zip(cell['rms'], nom['rms'])), cell
+
+    r, cell = ratio('thesis', {})
+    assert r < 1.5 and not cell['diverged'] and cell['saturated'] < 0.05
+    r, cell = ratio('hard', {})
+    assert r < 3.0 and not cell['diverged'] and cell['saturated'] < 0.05
+    r_old, _ = ratio('thesis', {'pfc_D': [0.3] * 3})
+    assert r_old > 5.0
 
 
 def test_asc_robust_file_is_asc_actuators_with_the_adzi_delay_and_settle_options():
@@ -111,8 +133,8 @@ def test_asc_robust_file_is_asc_actuators_with_the_adzi_delay_and_settle_options
                                                     ('thesis', 'ref_freq_x3'),
                                                     ('hard', 'dead_zone')])
 def test_asc_robust_degrades_less_than_the_pid(maneuver, perturbation):
-    # measured (full actuators, 20 s): gyro 1.00x against the PID's 2.14x; reference x3 3.6x
-    # against 10.6x; hard dead zone 1.74x against 4.57x
+    # measured (full actuators, 20 s): gyro 1.00x against the PID's 2.14x; reference x3 3.85x
+    # against 10.6x; hard dead zone 1.46x against 4.57x
     ratio = {}
     for name, pfile in (('asc', 'asc_robust'), ('pid', None)):
         spec = dict(controller=name, params_file=pfile, model='full', maneuver=maneuver,

@@ -176,11 +176,12 @@ def offset_params(controller):
 # delay it drives an 8 Hz limit cycle), and the dead-zone update low-passed at 4.5 rad/s with
 # gain 1.5 (used only with 'adzi').
 DELAY = {'gain_bound_p': [1.0] * 3, 'deadzone_gain': [1.5] * 3, 'deadzone_filter': 4.5}
-# ASC (section 3g): its PFC redesigned for a 30 ms loop delay (D 0.3 rad/(N m), s0 5 rad/s per unit
-# Iris inertia, checked by build_pfc against that delay), with the same dead-zone update on the
-# angle error alone (the rate term fed gyro noise into ASC's estimates: gyro cell 6.5x, 1.16x
-# without it).
-ASC_DELAY = {'pfc': 'first_order', 'pfc_D': [0.3] * 3, 'pfc_s0': [5.0] * 3,
+# ASC (sections 3g, 3k): its PFC redesigned for a 30 ms loop delay (D 0.4 rad/(N m), s0 5 rad/s per
+# unit Iris inertia, checked by build_pfc against that delay; D 0.3 passes the check too but
+# limit-cycles with 30 ms and twice the motor lag), with the same dead-zone update on the angle
+# error alone (the rate term fed gyro noise into ASC's estimates: gyro cell 6.5x, 1.16x without
+# it).
+ASC_DELAY = {'pfc': 'first_order', 'pfc_D': [0.4] * 3, 'pfc_s0': [5.0] * 3,
              'nominal_loop_delay': 0.03, 'deadzone_gain': [1.5] * 3, 'deadzone_filter': 4.5,
              'deadzone_rate_weight': 0.0}
 
