@@ -294,3 +294,21 @@ def test_a_variant_can_name_another_parameter_file_of_its_controller(tmp_path):
             parse_variant(bad)
     with pytest.raises(ValueError, match="parameter file '.*x.yaml' not found"):
         parse_variant(f"asc@{tmp_path / 'x.yaml'}")
+
+
+def test_the_table_flies_the_delay_and_lag_corner_on_the_full_model():
+    # three singles: the worst pairs are (worst, 2nd) and (worst, 3rd); whichever is worst, the
+    # corner (30 ms with twice the motor lag) is flown on the full model, once; on the ideal model
+    # (no motor lag) only if it is a worst pair
+    from fo_control_ros.robustness.cells import ENVELOPE_CORNER
+    from fo_control_ros.robustness.table import run_table
+    plan = {'variants': [{'controller': 'pid'}], 'models': ('full', 'ideal'),
+            'maneuvers': ('hard',),
+            'perturbations': ('input_delay_30ms', 'motor_lag_x2', 'inertia_x2'),
+            'duration': 3.0, 't_from': 1.0, 'combined': True}
+    recs = run_table(plan, workers=1, log=lambda m: None)
+    corner = set(ENVELOPE_CORNER.split('&'))
+    hits = [r for r in recs if set(r['perturbation'].split('&')) == corner and r['model'] == 'full']
+    assert len(hits) == 1 and hits[0]['combined']
+    assert hits[0]['ratio'] is not None and math.isfinite(hits[0]['ratio'])
+    assert sum(r['combined'] for r in recs if r['model'] == 'full') in (2, 3)

@@ -46,6 +46,9 @@ PERTURBATIONS = {
     'crazyflie': ('Crazyflie vehicle, same references (ratio to the Iris nominal)', 'vehicle'),
 }
 SINGLE = tuple(k for k in PERTURBATIONS if k != 'nominal')
+# the corner of the delay and lag envelope the adaptive controllers are designed for (30 ms, twice
+# the motor lag): the table flies it on the full actuator model whatever the worst pairs are
+ENVELOPE_CORNER = 'input_delay_30ms&motor_lag_x2'
 # rad: a max |e| above this (or a non-finite state) counts as diverged
 DIVERGED_ERROR = 1.0
 

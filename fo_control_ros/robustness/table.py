@@ -3,7 +3,8 @@
 Pass 1 flies every variant's nominal cells (their peak |u| sets the dead-zone break points),
 pass 2 every single perturbation, pass 3 the two worst pairs combined (per model and maneuver:
 the three single perturbations of different families with the largest mean ratio over the
-variants give the pairs (1st, 2nd) and (1st, 3rd)). Cells are independent, so each pass maps
+variants give the pairs (1st, 2nd) and (1st, 3rd)), plus, on the full actuator model, the corner
+of the delay and lag envelope (cells.ENVELOPE_CORNER). Cells are independent, so each pass maps
 evaluate_cell over its specs (concurrent.futures here; any map works).
 """
 import csv
@@ -13,7 +14,8 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from fo_control_ros.robustness.cells import PERTURBATIONS, SINGLE, evaluate_cell, variant_name
+from fo_control_ros.robustness.cells import (ENVELOPE_CORNER, PERTURBATIONS, SINGLE, evaluate_cell,
+                                             variant_name)
 
 CONTROLLERS = ('asc', 'dsac', 'fodsac', 'sac', 'pid')
 # the five controllers, plus DSAC with the options that serve it best (docs/robustness.md 3d,
@@ -69,6 +71,16 @@ def worst_pairs(records, model, maneuver, n=2):
     return [f'{picked[0]}&{q}' for q in picked[1:]] if len(picked) > 1 else []
 
 
+def _corner(plan, model, pairs):
+    """[ENVELOPE_CORNER] on the full actuator model (the motor lag acts there only) when both its
+    parts are in the plan and the worst pairs do not already have it."""
+    parts = set(ENVELOPE_CORNER.split('&'))
+    if model != 'full' or not parts <= set(plan['perturbations']) or any(
+            set(p.split('&')) == parts for p in pairs):
+        return []
+    return [ENVELOPE_CORNER]
+
+
 def fill_ratios(records):
     """ratio = max over axes of rms / the same variant's nominal rms (same model and maneuver)."""
     nom = {
@@ -99,7 +111,8 @@ def run_table(plan, workers=2, log=print):
             combos = []
             for m in plan['models']:
                 for mn in plan['maneuvers']:
-                    for pair in worst_pairs(records, m, mn):
+                    pairs = worst_pairs(records, m, mn)
+                    for pair in pairs + _corner(plan, m, pairs):
                         combos += [
                             _spec(v, m, mn, pair, plan, peak[(variant_name(v), m, mn)])
                             for v in plan['variants']]
