@@ -249,7 +249,6 @@ def test_bad_value_in_a_parameter_file_stops_the_node_with_the_reason(tmp_path):
     assert 'input_timeout' in out and '10' in out, out
 
 
-
 # rclpy's own signal handler shuts the context down from its thread while the main thread may be
 # in the middle of a publish: the publish then fails before the wrapper's Python handler ran.
 SHUTDOWN_MID_PUBLISH = """
@@ -276,6 +275,7 @@ def test_an_rclpy_call_failing_on_a_context_shut_down_meanwhile_is_a_clean_stop(
                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     assert out.returncode == 0, out.stdout
     assert 'Traceback' not in out.stdout, out.stdout
+
 
 DDS_PROBE = '''
 import rclpy

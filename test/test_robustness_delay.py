@@ -100,7 +100,7 @@ def test_asc_robust_holds_the_corner_of_the_delay_and_lag_envelope():
     # 30 ms of input delay with twice the motor lag (full actuators, 20 s, RMS after 5 s).
     # Measured: D 0.4 (the file) thesis 1.06x, hard maneuver 1.76x, 0.4 % saturated; D 0.3
     # passes the PFC check as well (section 3k) but limit-cycles: thesis 19x, hard 4.1x, 7.7 %
-    corner = 'input_delay_30ms&motor_lag_x2'
+    from fo_control_ros.robustness.cells import ENVELOPE_CORNER as corner
     spec = dict(controller='asc', params_file='asc_robust', model='full', duration=20.0,
                 t_from=5.0)
 
