@@ -144,6 +144,8 @@ controller:
     deadzone_rate_weight: 0.2
     # low-pass corner of the dead-zone update's error signal and regressor (rad/s; 0: the paper's update; robust/deadzone_inverse.py) a number in [0, 10000] (construction only)
     deadzone_filter: 0.0
+    # square dither on the adaptive inverse's command: amplitude this times the larger estimated break point per axis, sign pattern of period 4 samples (0: off; control/options.py) a number in [0, 10] (construction only)
+    deadzone_dither: 0.0
     # online gyro-bias estimate (complementary filter of the measured attitude against the integrated rate, robust/gyro_bias.py); the law gets the corrected rate (construction only)
     gyro_bias_estimate: false
     # time constant of the gyro-bias estimate (s) a number in [0.001, 10000] (construction only)

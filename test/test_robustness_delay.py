@@ -118,13 +118,13 @@ def test_asc_robust_holds_the_corner_of_the_delay_and_lag_envelope():
     assert r_old > 5.0
 
 
-def test_asc_robust_file_is_asc_actuators_with_the_adzi_delay_and_settle_options():
+def test_asc_robust_file_is_asc_actuators_with_the_adzi_delay_settle_and_dither_options():
     from fo_control_ros.control import load_params
     from fo_control_ros.paths import share_path
     from fo_control_ros.robustness.cells import option_params
     shipped = load_params('asc', path=share_path('config', 'asc_robust.yaml'))
     built = load_params('asc', path=share_path('config', 'asc_actuators.yaml'))
-    for opt in ('adzi', 'delay', 'settle'):
+    for opt in ('adzi', 'delay', 'settle', 'dither'):
         built.update(option_params('asc', opt))
     assert shipped == built
 

@@ -129,6 +129,10 @@ COMMON_PARAMS = (
     ParamSpec('deadzone_filter', 0.0,
               'low-pass corner of the dead-zone update\'s error signal and regressor (rad/s; '
               '0: the paper\'s update; robust/deadzone_inverse.py)', 0.0, 1e4, runtime=False),
+    ParamSpec('deadzone_dither', 0.0,
+              'square dither on the adaptive inverse\'s command: amplitude this times the larger '
+              'estimated break point per axis, sign pattern of period 4 samples (0: off; '
+              'control/options.py)', 0.0, 10.0, runtime=False),
     ParamSpec('gyro_bias_estimate', False,
               'online gyro-bias estimate (complementary filter of the measured '
               'attitude against the integrated rate, robust/gyro_bias.py); the law gets the '

@@ -18,18 +18,28 @@ Per sample, around the law (control/base.py, Controller._step_lists):
    slopes and break points, updated with the error signal s = -(e + deadzone_rate_weight e_dot)
    (a positive e asks for more torque, so the estimate of the break point grows); with
    deadzone_filter > 0 both the signal and the regressor are low-passed first.
+   With deadzone_dither k > 0 a square dither of amplitude k max(b_r_hat, -b_l_hat) per axis is
+   added to v (dither linearisation: Zames and Shneydor, IEEE TAC 21(5), 1976). Averaged over the
+   pattern, a dead zone whose break points the dither spans acts as its two slopes plus a constant
+   offset: no relay step where the estimates are off, so no hunting around zero torque. The axes
+   use the Walsh rows (+-+-, ++--, +--+): each pairwise product averages to zero as well, so the
+   rotor mixing (rotor speed as the square root of thrust) rectifies no dither into torque. The
+   PFC and the estimates' update see the command without the dither.
 4. gyro-bias estimate (gyro_bias_estimate: true; robust/gyro_bias.py): before everything else,
    the measured rate is replaced by r - b_hat, b_hat from a complementary filter of the measured
    attitude against the integrated rate (time constant gyro_bias_tau).
 Diagnostics: 'gyro_bias.<axis>' (b_hat, rad/s), 'dob.<axis>' (J d_hat, N m), 'dz_v.<axis>' (command
 after the adaptive inverse), 'dz_br.<axis>', 'dz_bl.<axis>' (estimated break points),
-'ppf_e.<axis>' (error the law sees).
+'dz_dither.<axis>' (dither amplitude, N m), 'ppf_e.<axis>' (error the law sees).
 """
 import math
 
 import numpy as np
 
 AXES = ('roll', 'pitch', 'yaw')
+# dither signs per sample (roll, pitch, yaw): Walsh rows of period 4, zero mean, and every product
+# of two axes zero mean too
+DITHER_SIGNS = ((1.0, 1.0, 1.0), (-1.0, 1.0, -1.0), (1.0, -1.0, -1.0), (-1.0, -1.0, 1.0))
 
 
 class Options:
@@ -88,12 +98,16 @@ class Options:
                                                filter_corner=q['deadzone_filter'])
             self.rw = q['deadzone_rate_weight']
             self.keys += tuple(f'dz_{k}.{a}' for k in ('v', 'br', 'bl') for a in AXES)
+            self.dither = float(q['deadzone_dither'])
+            if self.dither > 0:
+                self.keys += tuple('dz_dither.' + a for a in AXES)
         self.reset()
 
     def reset(self):
         self._t0 = None
         self._dhat = [0.0, 0.0, 0.0]
         self._ppf_e = [0.0, 0.0, 0.0]
+        self._dither_k = 0
         if self.dob is not None:
             self.dob.reset()
         if self.dzi is not None:
@@ -148,6 +162,12 @@ class Options:
             vals += v.tolist()
             vals += (th[:, 1] / th[:, 0]).tolist()
             vals += (th[:, 3] / th[:, 2]).tolist()
+            if self.dither > 0:
+                amp = self.dither * np.maximum(th[:, 1] / th[:, 0], -th[:, 3] / th[:, 2])
+                signs = DITHER_SIGNS[self._dither_k % 4]
+                self._dither_k += 1
+                v = np.clip(v + amp * signs, -self.lim, self.lim)
+                vals += amp.tolist()
             u = v.tolist()
         return u
 
@@ -155,6 +175,9 @@ class Options:
 def configure_options(ctrl):
     """Set ctrl._opts (None when no option is on) and ctrl._opt_keys."""
     q = ctrl.q
+    if q['deadzone_dither'] > 0 and not q['deadzone_adaptive']:
+        raise ValueError(f"deadzone_dither = {q['deadzone_dither']} needs deadzone_adaptive = "
+                         'true: the amplitude follows the estimated break points')
     if not (q['ppf'] or q['dob'] != 'none' or q['deadzone_adaptive'] or q['gyro_bias_estimate']):
         ctrl._opts, ctrl._opt_keys = None, ()
         return

@@ -213,6 +213,12 @@ def settle_params(controller):
     return _fresh(ASC_SETTLE)
 
 
+def dither_params(controller):
+    """The 'dither' option (docs/robustness.md, section 3l): a square dither of the size of the
+    estimated break points on the adaptive dead-zone inverse's command (with 'adzi')."""
+    return {'deadzone_adaptive': True, 'deadzone_dither': 1.0}
+
+
 def feedforward_params(controller):
     """The 'ff' option (docs/robustness.md, section 3f): K_Ix(0), K_Iu(0) at the model-matching
     gains of the nominal vehicle, J (A_m row 2) and J B_m[2]: u = J y_m'' makes a = y_m for the
@@ -243,6 +249,8 @@ VARIANT_OPTIONS = {
     'fodob': lambda c: {'dob': 'fractional'},           # fractional order 0.9
     'vodob': lambda c: {'dob': 'variable'},             # variable order 1 -> 0.9
     'adzi': lambda c: {'deadzone_adaptive': True},      # adaptive smooth dead-zone inverse
+    # the same with a square dither spanning the estimated break points
+    'dither': dither_params,
     # prescribed-performance error transformation
     'ppf': lambda c: {'ppf': True},
     # DSAC / FO-DSAC: adaptive torque offset (integral action) with a fast gyro-bias estimate
