@@ -1,8 +1,9 @@
 # ASC for a loop with up to 30 ms of sensing + actuation delay, on the full actuator chain: the most
 # robust adaptive set of the robustness table (docs/robustness.md, section 3g). It is
-# config/asc_actuators.yaml with the robustness options `adzi`, `delay` and `settle` applied
-# (`fo-control robustness --variants asc@asc_robust` flies the same cells as
-# `asc@asc_actuators+adzi+delay+settle`; test/test_robustness_delay.py keeps the two equal):
+# config/asc_actuators.yaml with the robustness options `adzi`, `delay`, `settle` and `dither`
+# applied (`fo-control robustness --variants asc@asc_robust` flies the same cells as
+# `asc@asc_actuators+adzi+delay+settle+dither`; test/test_robustness_delay.py keeps the two
+# equal):
 #  - PFC D = 0.4 rad/(N m), s0 = 5 rad/s, checked as minimum-phase with a 30 ms loop delay
 #    (nominal_loop_delay). asc_actuators.yaml's D = 0.1, s0 = 10 puts the crossover near
 #    100 rad/s and diverges at 20 ms; D = 0.3 passes the check too, but 30 ms with twice the
@@ -12,6 +13,11 @@
 #  - the adaptive dead-zone inverse (source 003) with its update low-passed at 4.5 rad/s, gain
 #    1.5, on the angle error alone (deadzone_rate_weight 0: the rate term fed gyro noise into the
 #    estimates).
+#  - a square dither on the inverse's command, as large as the larger estimated break point per
+#    axis (deadzone_dither 1; section 3l): without it the yaw torque hunts across the dead zone of
+#    the thesis references (11.4x the nominal RMS), with it 1.03x; nominal unchanged. It is torque
+#    ripple at 250-500 Hz: 0.1-0.6 % of the torque limit on the thesis references, 4-6 % on the
+#    hard maneuver.
 #  - only the error gains K_e, K_psi adapt, leaked toward their initial values at 0.1 1/s
 #    (section 3h): the model-state and model-input gains stayed within 1e-2 of zero, moved the
 #    nominal RMS by under 1 %, raised the gyro cell from 1.00x to 1.16x, and were still moving
@@ -19,8 +25,9 @@
 # Measured (the default robustness table, 20 s cells, both actuator models; docs/robustness.md
 # section 7g): no cell diverged, none saturated more than 5 %; on every cell where the PID
 # degrades more than 2x this set degrades less; every cell of the hard maneuver within 2x
-# (single) / 3x (combined) of its nominal; 30 ms of delay with twice the motor lag 1.06x (thesis)
-# and 1.76x (hard maneuver); in 60 s cells every gain settled (under 1e-4 of itself per second).
+# (single) / 3x (combined) of its nominal, and every thesis cell but reference frequency x2 / x3
+# and the hand push (section 3j); 30 ms of delay with twice the motor lag 1.06x (thesis) and
+# 1.75x (hard maneuver); in 60 s cells every gain settled (under 1e-4 of itself per second).
 # ROS parameter file of the `controller` node, like the others:
 #   ros2 run fo_control_ros controller --ros-args --params-file config/asc_robust.yaml
 controller:

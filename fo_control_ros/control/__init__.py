@@ -19,6 +19,8 @@ Diagnostics (flat dict str -> float, <axis> in roll, pitch, yaw), every controll
     faults          non-finite inputs (or a non-finite law) rejected since reset()
     fault           1.0 on a held sample, else 0.0
     dz_inv.<axis>   command after the dead-zone inverse (only with deadzone_inverse: true)
+    options (control/options.py): gyro_bias.<axis>, dob.<axis>, ppf_e.<axis>, and with the
+    adaptive dead-zone inverse dz_v.<axis>, dz_br.<axis>, dz_bl.<axis>, dz_dither.<axis>
 DSAC, FO-DSAC, ASC, SAC (decentralised entries):
     K_e.<axis> K_x.<axis> K_xd.<axis> K_u.<axis>       total gains K = K_P + K_I on e_a, y_m,
                                                        y_m_dot, u_m
