@@ -20,11 +20,12 @@ Per sample, around the law (control/base.py, Controller._step_lists):
    deadzone_filter > 0 both the signal and the regressor are low-passed first.
    With deadzone_dither k > 0 a square dither of amplitude k max(b_r_hat, -b_l_hat) per axis is
    added to v (dither linearisation: Zames and Shneydor, IEEE TAC 21(5), 1976). Averaged over the
-   pattern, a dead zone whose break points the dither spans acts as its two slopes plus a constant
-   offset: no relay step where the estimates are off, so no hunting around zero torque. The axes
-   use the Walsh rows (+-+-, ++--, +--+): each pairwise product averages to zero as well, so the
-   rotor mixing (rotor speed as the square root of thrust) rectifies no dither into torque. The
-   PFC and the estimates' update see the command without the dither.
+   pattern, a dead zone whose break points the dither spans acts as a line (the mean of its two
+   slopes) plus a constant offset: no relay step where the estimates are off, so no hunting
+   around zero torque. The axes use the Walsh rows (+-+-, ++--, +--+): each pairwise product
+   averages to zero as well, so the rotor mixing (rotor speed as the square root of thrust)
+   rectifies no dither into torque. The PFC and the estimates' update see the command without
+   the dither.
 4. gyro-bias estimate (gyro_bias_estimate: true; robust/gyro_bias.py): before everything else,
    the measured rate is replaced by r - b_hat, b_hat from a complementary filter of the measured
    attitude against the integrated rate (time constant gyro_bias_tau).
