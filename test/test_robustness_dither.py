@@ -33,10 +33,9 @@ def test_a_dither_spanning_the_break_points_makes_the_mean_dead_zone_linear():
     assert without == [0.0, 0.0, 0.0]
 
 
-def _asc(dither, **extra):
+def _asc(dither):
     p = {'deadzone_adaptive': True, 'deadzone_dither': dither, 'deadzone_b_r': [0.01, 0.02, 0.03],
          'deadzone_b_l': [0.02, 0.01, 0.05], 'gyro_bias_estimate': False}
-    p.update(extra)
     return make_controller('asc', p, dt=1e-3)
 
 
@@ -76,8 +75,9 @@ def test_the_dither_needs_the_adaptive_inverse():
 def test_the_dither_stops_the_hunting_in_the_thesis_dead_zone_cell():
     # Measured (asc_robust, full actuators, thesis references, 20 s, RMS after 5 s): with the
     # dither 0.95x of the nominal (1.03x on the dead zone of its own nominal's peak |u|); without
-    # it the yaw torque hunts across the dead zone (period ~6 s) and reads 11.4x. The nominal is the same with and without it (2.81e-4 /
-    # 3.87e-4 / 2.00e-4 rad): the Walsh pattern leaves no torque offset through the rotor mixing.
+    # it the yaw torque hunts across the dead zone (period ~6 s) and reads 11.4x. The nominal is
+    # the same with and without it (2.81e-4 / 3.87e-4 / 2.00e-4 rad): the Walsh pattern leaves no
+    # torque offset through the rotor mixing.
     spec = dict(controller='asc', params_file='asc_robust', model='full', maneuver='thesis',
                 duration=20.0, t_from=5.0)
     ratio, nominal, peak = {}, {}, None

@@ -160,11 +160,12 @@ class Options:
             self.dzi.update(-e, self.dt)
             v = np.clip(self.dzi.inverse(np.array(u)), -self.lim, self.lim)
             th = self.dzi.estimates
+            br, bl = th[:, 1] / th[:, 0], th[:, 3] / th[:, 2]
             vals += v.tolist()
-            vals += (th[:, 1] / th[:, 0]).tolist()
-            vals += (th[:, 3] / th[:, 2]).tolist()
+            vals += br.tolist()
+            vals += bl.tolist()
             if self.dither > 0:
-                amp = self.dither * np.maximum(th[:, 1] / th[:, 0], -th[:, 3] / th[:, 2])
+                amp = self.dither * np.maximum(br, -bl)
                 signs = DITHER_SIGNS[self._dither_k % 4]
                 self._dither_k += 1
                 v = np.clip(v + amp * signs, -self.lim, self.lim)
