@@ -24,10 +24,18 @@ import numpy as np
 
 from . import link
 from .link import Counters, Intake
+from .params import REAL32, decode_value, encode_value
+from .vertical import HOLD_MODES, VerticalHold
 
 OUTPUT_MODES = ('torque', 'body_rate')
 STREAMS = ('ATTITUDE', 'ATTITUDE_QUATERNION', 'HIGHRES_IMU', 'SYS_STATUS', 'EXTENDED_SYS_STATE',
-           'GLOBAL_POSITION_INT', 'SCALED_IMU', 'RAW_IMU')
+           'GLOBAL_POSITION_INT', 'SCALED_IMU', 'RAW_IMU', 'LOCAL_POSITION_NED')
+# Messages whose numbers the bridge acts on: NaN in them is rejected and counted. In any other
+# message NaN passes uncounted as bad (PX4 sends NaN on purpose, e.g. VFR_HUD.airspeed without an
+# airspeed sensor, POSITION_TARGET_LOCAL_NED fields it does not control).
+CONSUMED = ('HEARTBEAT', 'COMMAND_ACK', 'ATTITUDE', 'ATTITUDE_QUATERNION', 'HIGHRES_IMU',
+            'SCALED_IMU', 'RAW_IMU', 'SYS_STATUS', 'EXTENDED_SYS_STATE', 'GLOBAL_POSITION_INT',
+            'LOCAL_POSITION_NED', 'STATUSTEXT')
 REQUIRED_STREAMS = ('ATTITUDE',)      # the control loop needs it; every other stream is optional
 # Acceleration sources in order of preference: a denied HIGHRES_IMU (ArduPilot has none) falls
 # back to SCALED_IMU, then RAW_IMU (ArduPilot sends both in mG), then gravity from ATTITUDE.
@@ -39,7 +47,7 @@ BRIDGE_COUNTERS = link.INTAKE_COUNTERS + (
     'commands_tx', 'command_resends', 'command_timeouts', 'commands_failed', 'output_nonfinite',
     'output_dropped', 'output_stale_events', 'link_down_events', 'stream_request_failures',
     'handler_errors', 'stale_neutral_tx', 'output_held', 'output_resent',
-    'command_rejected_retries')
+    'command_rejected_retries', 'nan_unused', 'acks_superseded')
 
 
 @dataclass
@@ -72,6 +80,13 @@ class BridgeConfig:
     # companion-computer stacks run their links
     rt_priority: int = 0
     signing_key: bytes | None = field(default=None, repr=False)   # never printed
+    # s to wait after an ACK for a second one for the same command (PX4 main answers DO_SET_MODE
+    # ACCEPTED, then with its real result): the last one within the window counts
+    ack_window: float = 0.15
+    # thrust of body-rate setpoints while streaming: 'off' (the constant `thrust`), 'thrust'
+    # (altitude hold, collective thrust around `thrust` as hover) or 'climb_rate' (ArduCopter's
+    # default reading); see vertical.py. Needs LOCAL_POSITION_NED, else the constant.
+    altitude_hold: str = 'off'
 
     def __post_init__(self):
         link.dialect(self.flavour)
@@ -88,10 +103,14 @@ class BridgeConfig:
                 raise ValueError(f'{k}: expected an integer in [0, 255], got {v!r}')
         for k, lo, hi in (('setpoint_rate', 1.0, 2000.0), ('heartbeat_timeout', 0.1, 60.0),
                           ('output_timeout', 0.001, 60.0), ('command_timeout', 0.01, 10.0),
-                          ('thrust', 0.0, 1.0), ('rejected_retry_time', 0.0, 60.0)):
+                          ('thrust', 0.0, 1.0), ('rejected_retry_time', 0.0, 60.0),
+                          ('ack_window', 0.0, 5.0)):
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
                 raise ValueError(f'{k}: expected a number in [{lo}, {hi}], got {v!r}')
+        if self.altitude_hold not in HOLD_MODES:
+            raise ValueError(f'altitude_hold: expected one of {HOLD_MODES}, got '
+                             f'{self.altitude_hold!r}')
         if not (isinstance(self.rt_priority, int) and 0 <= self.rt_priority <= 99):
             raise ValueError('rt_priority: expected an integer in [0, 99] (0: normal '
                              f'scheduling), got {self.rt_priority!r}')
@@ -139,14 +158,16 @@ class BridgeCore:
                                                source_system=config.source_system,
                                                source_component=config.source_component,
                                                dialect='ardupilotmega'
-                                               if config.flavour == 'ardupilot' else 'common')
+                                               if config.flavour == 'ardupilot'
+                                               else 'development')
         self._udp = isinstance(self.conn, mavutil.mavudp)
         if self._udp:
             self.conn.port.setsockopt(__import__('socket').SOL_SOCKET,
                                       __import__('socket').SO_RCVBUF, 8 << 20)
         self.mav = self.d.MAVLink(self, config.source_system, config.source_component)
         link.setup_signing(self.mav, config.signing_key)
-        self.intake = Intake(self.mav, self.counters, accept_systems={config.target_system})
+        self.intake = Intake(self.mav, self.counters, accept_systems={config.target_system},
+                             nan_checked=CONSUMED)
         self.signing = config.signing_key is not None
         self.key_id = link.key_fingerprint(config.signing_key) if self.signing else ''
         self.torque_limit = np.asarray(config.torque_limit, float)
@@ -184,7 +205,12 @@ class BridgeCore:
         self.stale_reason = ''
         self.sensors = None             # (present, health) bits of the newest SYS_STATUS
         self.statustexts = []           # (monotonic t, severity, text), newest 50
-        self._params = {}
+        self._texts = link.TextAssembler()
+        self._params = {}               # name -> (raw float, MAV_PARAM_TYPE)
+        self.param_types = {}           # name -> MAV_PARAM_TYPE, as the autopilot answered
+        self.vertical = VerticalHold(max(0.05, min(0.95, config.thrust)),
+                                     'off' if config.altitude_hold == 'off'
+                                     else config.altitude_hold)
         self._last_u = None             # newest controller output (for keep_rate)
         self._sent_since_att = False
         self._quat = None
@@ -254,13 +280,27 @@ class BridgeCore:
 
     @property
     def armable(self):
-        """Pre-arm checks passed (SYS_STATUS MAV_SYS_STATUS_PREARM_CHECK), None if not reported."""
-        if self.sensors is None or not self.sensors[0] & self.d.MAV_SYS_STATUS_PREARM_CHECK:
+        """Pre-arm checks passed (MAV_SYS_STATUS_PREARM_CHECK in SYS_STATUS's health word, as
+        MAVSDK reads it), None before the first SYS_STATUS. PX4 sets the bit in the health word
+        only (never in present/enabled); ArduPilot in all three, so an ArduPilot without it in
+        the present word does not report it (None)."""
+        if self.sensors is None:
             return None
-        return bool(self.sensors[1] & self.d.MAV_SYS_STATUS_PREARM_CHECK)
+        bit = self.d.MAV_SYS_STATUS_PREARM_CHECK
+        if self.cfg.flavour == 'ardupilot' and not self.sensors[0] & bit:
+            return None
+        return bool(self.sensors[1] & bit)
+
+    def _bytewise(self) -> bool:
+        return self.cfg.flavour == 'px4'     # MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
 
     def read_param(self, name, timeout=3.0):
-        """PARAM_REQUEST_READ by name; the float value, or None without an answer."""
+        """PARAM_REQUEST_READ by name; the value decoded by the answer's param_type (float for
+        REAL32, int for the integer types), or None without an answer."""
+        raw = self._read_param_raw(name, timeout)
+        return None if raw is None else decode_value(raw[0], raw[1], self._bytewise())
+
+    def _read_param_raw(self, name, timeout):
         self._params.pop(name, None)
         t_end = time.monotonic() + timeout
         while time.monotonic() < t_end:
@@ -274,21 +314,36 @@ class BridgeCore:
                     return self._params[name]
         return None
 
-    def set_param(self, name, value, timeout=3.0) -> float:
-        """PARAM_SET (REAL32) until the PARAM_VALUE answer shows the value; returns it.
-        Raises CommandFailed if the autopilot does not confirm."""
+    def set_param(self, name, value, timeout=3.0, ptype=None):
+        """PARAM_SET until the PARAM_VALUE answer shows the value; returns it (decoded). The type
+        is the one the autopilot gave for the parameter (read first unless `ptype` is given), and
+        integers travel encoded as the flavour does (PX4 byte-wise, ArduPilot cast). Raises
+        CommandFailed if the autopilot does not know the parameter or does not confirm."""
+        if ptype is None:
+            ptype = self.param_types.get(name)
+        if ptype is None:
+            if self._read_param_raw(name, min(timeout, 3.0)) is None:
+                raise CommandFailed(f'parameter {name}: no PARAM_VALUE answer (unknown to the '
+                                    'autopilot?)')
+            ptype = self.param_types[name]
+        try:
+            raw = encode_value(value, ptype, self._bytewise())
+        except ValueError as exc:
+            raise CommandFailed(f'parameter {name}: {exc}') from None
+        want = decode_value(raw, ptype, self._bytewise())
         t_end = time.monotonic() + timeout
         while time.monotonic() < t_end:
             self._params.pop(name, None)
             self._send(self.mav.param_set_send, self.cfg.target_system, self.cfg.target_component,
-                       name.encode(),
-                       float(value), self.d.MAV_PARAM_TYPE_REAL32)
+                       name.encode(), raw, int(ptype))
             with self._ack_cond:
                 self._ack_cond.wait_for(lambda: name in self._params,
                                         min(0.5, max(0.0, t_end - time.monotonic())))
                 got = self._params.get(name)
-            if got is not None and abs(got - float(value)) <= 1e-6 * max(1.0, abs(float(value))):
-                return got
+            if got is not None:
+                val = decode_value(got[0], got[1], self._bytewise())
+                if abs(val - want) <= 1e-6 * max(1.0, abs(want)):
+                    return val
         raise CommandFailed(f'PARAM_SET {name}={value:g} not confirmed by the autopilot')
 
     @property
@@ -429,6 +484,8 @@ class BridgeCore:
                 self._notify()
         elif t == 'COMMAND_ACK':
             with self._ack_cond:
+                if m.command in self._acks and self._acks[m.command][0] != m.result:
+                    self.counters.inc('acks_superseded')
                 self._acks[m.command] = (m.result, time.monotonic())
                 self._ack_cond.notify_all()
         elif t == 'ATTITUDE':
@@ -449,12 +506,24 @@ class BridgeCore:
         elif t == 'SYS_STATUS':
             self.sensors = (m.onboard_control_sensors_present, m.onboard_control_sensors_health)
         elif t == 'STATUSTEXT':
-            self.statustexts.append((time.monotonic(), m.severity, _text(m.text)))
+            raw = m.text if isinstance(m.text, bytes) else str(m.text).encode('utf-8')
+            for sev, text in self._texts.feed(m.get_srcComponent(), m.severity,
+                                              getattr(m, 'id', 0), getattr(m, 'chunk_seq', 0),
+                                              raw):
+                self.statustexts.append((time.monotonic(), sev, text))
             del self.statustexts[:-50]
         elif t == 'PARAM_VALUE':
+            name = _text(m.param_id)
+            ptype = int(m.param_type)
+            if ptype == REAL32 and not math.isfinite(m.param_value):
+                self.counters.inc('nan_rejected')
+                return
             with self._ack_cond:
-                self._params[_text(m.param_id)] = m.param_value
+                self._params[name] = (m.param_value, ptype)
+                self.param_types[name] = ptype
                 self._ack_cond.notify_all()
+        elif t == 'LOCAL_POSITION_NED':
+            self.vertical.on_position(m.time_boot_ms, m.z, m.vz, self._rx_time)
         elif t == 'EXTENDED_SYS_STATE':
             if self.landed_state != m.landed_state:
                 self.landed_state = m.landed_state
@@ -505,6 +574,9 @@ class BridgeCore:
             raise ValueError(f"source must be 'neutral' or 'controller', got {source!r}")
         if source == 'controller':
             self.last_output = time.monotonic()
+        if not self.streaming or not self.vertical.active:
+            # altitude held from the first setpoint of a stream on (neutral pre-stream included)
+            self.vertical.engage()
         self._last_u = None
         self.source = source
         self.streaming = True
@@ -512,6 +584,7 @@ class BridgeCore:
         self._notify()
 
     def stop_streaming(self):
+        self.vertical.release()
         self.streaming = False
         self.output_state = 'stopped'
         self._notify()
@@ -556,10 +629,15 @@ class BridgeCore:
                        c.target_system, c.target_component, controls)
         else:
             r = [max(-L, min(L, float(x))) for x, L in zip(u, self._max_rate_f)]
+            thrust = c.thrust
+            if self.vertical.active and self.latest is not None:
+                a = self.latest.angles
+                thrust = self.vertical.thrust(float(a[0]), float(a[1]), time.monotonic(),
+                                              c.thrust)
             self._send(self.mav.set_attitude_target_send, int(stamp_ms) & 0xFFFFFFFF,
                        c.target_system,
                        c.target_component, self.d.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE,
-                       [1.0, 0.0, 0.0, 0.0], r[0], r[1], r[2], c.thrust)
+                       [1.0, 0.0, 0.0, 0.0], r[0], r[1], r[2], thrust)
         self._last_sp_tx = time.monotonic()
         self.counters.inc('neutral_tx' if neutral else 'setpoints_tx')
 
@@ -588,7 +666,15 @@ class BridgeCore:
                     if ack is not None and ack[1] >= t0:
                         result = ack[0]
                         if result != self.d.MAV_RESULT_IN_PROGRESS:
-                            del self._acks[int(cmd)]
+                            # a second ACK may follow at once: the last in the window counts
+                            t_last = ack[1]
+                            while True:
+                                left = t_last + self.cfg.ack_window - time.monotonic()
+                                if left <= 0:
+                                    break
+                                self._ack_cond.wait(left)
+                                t_last = self._acks[int(cmd)][1]
+                            result = self._acks.pop(int(cmd))[0]
                             return result
                         deadline = time.monotonic() + timeout   # in progress: keep waiting
                     left = deadline - time.monotonic()

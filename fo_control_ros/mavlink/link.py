@@ -17,7 +17,7 @@ import types
 
 import fo_control_ros.mavlink  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
 from pymavlink.dialects.v20 import ardupilotmega as _apm
-from pymavlink.dialects.v20 import common as _common
+from pymavlink.dialects.v20 import development as _px4
 
 FLAVOURS = ('px4', 'ardupilot')
 
@@ -45,11 +45,136 @@ APM_GUIDED_NOGPS = 20
 _SIGNING_EPOCH = 1420070400
 
 
+# Messages of MAVLink's common.xml that PX4 streams and pymavlink's dialects do not define yet
+# (PX4 builds MAVLink's 'development' dialect from a newer MAVLink): (id, name, fields in the
+# order of the XML). Without them a clean PX4 link would count these frames as unknown.
+_PX4_EXTRA = (
+    (8, 'LINK_NODE_STATUS', (
+        ('timestamp', 'uint64_t'), ('tx_buf', 'uint8_t'), ('rx_buf', 'uint8_t'),
+        ('tx_rate', 'uint32_t'), ('rx_rate', 'uint32_t'), ('rx_parse_err', 'uint16_t'),
+        ('tx_overflows', 'uint16_t'), ('rx_overflows', 'uint16_t'), ('messages_sent', 'uint32_t'),
+        ('messages_received', 'uint32_t'), ('messages_lost', 'uint32_t'))),
+    (380, 'TIME_ESTIMATE_TO_TARGET', (
+        ('safe_return', 'int32_t'), ('land', 'int32_t'), ('mission_next_item', 'int32_t'),
+        ('mission_end', 'int32_t'), ('commanded_action', 'int32_t'))),
+    (411, 'CURRENT_EVENT_SEQUENCE', (('sequence', 'uint16_t'), ('flags', 'uint8_t'))),
+)
+_FMT = {'uint64_t': 'Q', 'int64_t': 'q', 'uint32_t': 'I', 'int32_t': 'i', 'float': 'f',
+        'uint16_t': 'H', 'int16_t': 'h', 'uint8_t': 'B', 'int8_t': 'b', 'double': 'd'}
+
+
+def crc_extra(name, fields) -> int:
+    """MAVLink's CRC_EXTRA of a message without arrays or extensions: X.25 over the name and the
+    fields in wire order (largest type first, stable), as mavgen computes it."""
+    from pymavlink.generator.mavcrc import x25crc
+    wire = sorted(fields, key=lambda f: -struct.calcsize(_FMT[f[1]]))
+    crc = x25crc()
+    crc.accumulate_str(name + ' ')
+    for fname, ftype in wire:
+        crc.accumulate_str(f'{ftype} {fname} ')
+    return (crc.crc & 0xFF) ^ (crc.crc >> 8)
+
+
+def _message_class(mod, msgid, name, fields):
+    names = [f for f, _ in fields]
+    wire = sorted(fields, key=lambda f: -struct.calcsize(_FMT[f[1]]))
+    fmt = '<' + ''.join(_FMT[t] for _, t in wire)
+    wire_names = [f for f, _ in wire]
+
+    def __init__(self, *values):
+        mod.MAVLink_message.__init__(self, msgid, name)
+        self._fieldnames = names
+        self._instance_field, self._instance_offset = None, -1
+        for k, v in zip(names, values):
+            setattr(self, k, v)
+
+    def pack(self, mav, force_mavlink1=False):
+        return self._pack(mav, self.crc_extra,
+                          self.unpacker.pack(*(getattr(self, k) for k in wire_names)),
+                          force_mavlink1=force_mavlink1)
+
+    return type(f'MAVLink_{name.lower()}_message', (mod.MAVLink_message,), dict(
+        id=msgid, msgname=name, fieldnames=names, ordered_fieldnames=wire_names,
+        fieldtypes=[t for _, t in fields], fielddisplays_by_name={}, fieldenums_by_name={},
+        fieldunits_by_name={}, native_format=bytearray(fmt.encode()),
+        orders=[names.index(f) for f in wire_names], lengths=[1] * len(names),
+        array_lengths=[0] * len(names), crc_extra=crc_extra(name, fields),
+        unpacker=struct.Struct(fmt), instance_field=None, instance_offset=-1,
+        __init__=__init__, pack=pack))
+
+
+for _id, _name, _fields in _PX4_EXTRA:
+    if _id not in _px4.mavlink_map:
+        _px4.mavlink_map[_id] = _message_class(_px4, _id, _name, _fields)
+
+
 def dialect(flavour: str = 'px4'):
-    """The pymavlink v2 dialect module for a flavour (ArduPilot needs ardupilotmega)."""
+    """The pymavlink v2 dialect module for a flavour: ArduPilot's ardupilotmega; for PX4 MAVLink's
+    'development' (common plus the messages PX4 builds in), completed by _PX4_EXTRA."""
     if flavour not in FLAVOURS:
         raise ValueError(f'flavour must be one of {FLAVOURS}, got {flavour!r}')
-    return _apm if flavour == 'ardupilot' else _common
+    return _apm if flavour == 'ardupilot' else _px4
+
+
+STATUSTEXT_LEN = 50
+
+
+def statustext_chunks(text: str, text_id: int):
+    """STATUSTEXT payloads of `text` as MAVLink 2 sends long texts: [(chunk_seq, 50 bytes)].
+    A text that fits one message goes alone (chunk_seq None: id 0); a longer one is cut into
+    50-byte chunks sharing `id` (1..65535) with chunk_seq 0, 1, ...; the last chunk is shorter
+    than 50 bytes or, when the text fills it exactly, followed by an empty one (the NUL end)."""
+    raw = text.encode('utf-8')
+    if len(raw) <= STATUSTEXT_LEN:
+        return [(None, raw)]
+    if not 1 <= int(text_id) <= 0xFFFF:
+        raise ValueError(f'STATUSTEXT id: expected 1..65535, got {text_id!r}')
+    out = [(i // STATUSTEXT_LEN, raw[i:i + STATUSTEXT_LEN])
+           for i in range(0, len(raw), STATUSTEXT_LEN)]
+    if len(out[-1][1]) == STATUSTEXT_LEN:
+        out.append((len(out), b''))
+    if len(out) > 256:
+        raise ValueError(f'STATUSTEXT of {len(raw)} bytes: more than 256 chunks')
+    return out
+
+
+class TextAssembler:
+    """Joins chunked STATUSTEXTs (same source and id, chunk_seq 0, 1, ...) into one text; a text
+    is complete at its first chunk shorter than 50 bytes. Incomplete texts older than `timeout`
+    s are given out as they are, marked '[incomplete]'."""
+
+    def __init__(self, timeout=2.0):
+        self.timeout = timeout
+        self._parts = {}     # (src, id) -> (first monotonic t, severity, {seq: bytes})
+
+    def feed(self, src, severity, text_id, chunk_seq, payload: bytes, now=None):
+        """Returns [(severity, text)] completed by this message (usually 0 or 1 texts)."""
+        now = time.monotonic() if now is None else now
+        payload = bytes(payload).split(b'\0', 1)[0] if b'\0' in bytes(payload) else \
+            bytes(payload)
+        out = self._expire(now)
+        if not text_id:
+            return out + [(severity, payload.decode('utf-8', 'replace'))]
+        key = (src, int(text_id))
+        t0, sev, parts = self._parts.get(key, (now, severity, {}))
+        parts[int(chunk_seq)] = payload
+        if len(payload) < STATUSTEXT_LEN:
+            n = int(chunk_seq) + 1
+            self._parts.pop(key, None)
+            joined = b''.join(parts.get(i, b'') for i in range(n))
+            mark = '' if all(i in parts for i in range(n)) else ' [incomplete]'
+            return out + [(sev, joined.decode('utf-8', 'replace') + mark)]
+        self._parts[key] = (t0, sev, parts)
+        return out
+
+    def _expire(self, now):
+        out = []
+        for key, (t0, sev, parts) in list(self._parts.items()):
+            if now - t0 > self.timeout:
+                del self._parts[key]
+                joined = b''.join(parts[i] for i in sorted(parts))
+                out.append((sev, joined.decode('utf-8', 'replace') + ' [incomplete]'))
+        return out
 
 
 def px4_custom_mode(main: int, sub: int = 0) -> int:
@@ -182,7 +307,7 @@ class Counters:
 INTAKE_COUNTERS = ('frames_ok', 'datagrams', 'bad_datagrams', 'bad_prefix', 'bad_crc',
                    'bad_length',
                    'truncated', 'malformed', 'unknown_msg', 'unsigned_rejected', 'bad_signature',
-                   'replay', 'foreign_system', 'nan_rejected')
+                   'replay', 'foreign_system', 'nan_rejected', 'nan_unused')
 
 
 def message_finite(msg) -> bool:
@@ -207,12 +332,15 @@ class Intake:
     clean. Streams (TCP, serial) keep the parser state across reads.
     """
 
-    def __init__(self, mav, counters: Counters, accept_systems=None):
+    def __init__(self, mav, counters: Counters, accept_systems=None, nan_checked=None):
         self.mav = mav
         self.mav.robust_parsing = True
         self.counters = counters
         # Systems whose frames are acted on (None: any). Others are dropped and counted.
         self.accept_systems = None if accept_systems is None else set(accept_systems)
+        # Message types whose NaN/Inf fields drop the frame (None: all). Others pass, counted as
+        # 'nan_unused': their numbers are not acted on.
+        self.nan_checked = None if nan_checked is None else frozenset(nan_checked)
 
     def feed(self, data: bytes, per_datagram: bool = True) -> list:
         c = self.counters
@@ -276,5 +404,8 @@ class Intake:
         if self.accept_systems is not None and m.get_srcSystem() not in self.accept_systems:
             return 'foreign_system'
         if not message_finite(m):
+            if self.nan_checked is not None and t not in self.nan_checked:
+                self.counters.inc('nan_unused')
+                return None
             return 'nan_rejected'
         return None

@@ -20,6 +20,45 @@ import numpy as np
 REAL32 = 9    # MAV_PARAM_TYPE_REAL32
 INT32 = 6     # MAV_PARAM_TYPE_INT32
 INT16 = 4     # MAV_PARAM_TYPE_INT16
+# MAV_PARAM_TYPE -> struct code of the integer types (UINT8 .. INT32)
+_INT_CODES = {1: 'B', 2: 'b', 3: 'H', 4: 'h', 5: 'I', 6: 'i'}
+
+
+def encode_value(value, ptype: int, bytewise: bool) -> float:
+    """The float that carries `value` of MAV_PARAM_TYPE `ptype` in param_value: REAL32 as is;
+    integers byte-wise (PX4: the integer's bytes, zero-padded, read as a float) or cast
+    (ArduPilot). Raises ValueError for a value the type cannot hold."""
+    ptype = int(ptype)
+    if ptype == REAL32:
+        return float(value)
+    code = _INT_CODES.get(ptype)
+    if code is None:
+        raise ValueError(f'parameter type {ptype} not supported (REAL32 or UINT8..INT32)')
+    if not math.isfinite(float(value)) or float(value) != int(value):
+        raise ValueError(f'integer parameter (type {ptype}): {value!r} is not an integer')
+    try:
+        raw = struct.pack('<' + code, int(value))
+    except struct.error:
+        raise ValueError(f'{value!r} does not fit parameter type {ptype}') from None
+    if not bytewise:
+        return float(int(value))
+    return struct.unpack('<f', raw.ljust(4, b'\0'))[0]
+
+
+def decode_value(raw: float, ptype: int, bytewise: bool):
+    """Inverse of encode_value: float for REAL32, int for the integer types."""
+    ptype = int(ptype)
+    if ptype == REAL32:
+        return float(raw)
+    code = _INT_CODES.get(ptype)
+    if code is None:
+        raise ValueError(f'parameter type {ptype} not supported (REAL32 or UINT8..INT32)')
+    if bytewise:
+        b = struct.pack('<f', raw)[:struct.calcsize(code)]
+        return struct.unpack('<' + code, b)[0]
+    if not math.isfinite(raw) or raw != int(raw):
+        raise ValueError(f'integer parameter (type {ptype}): got {raw!r}')
+    return int(raw)
 
 _AXES_PX4 = (('ROLLRATE', 'RR'), ('PITCHRATE', 'PR'), ('YAWRATE', 'YR'))
 _AXES_APM = ('RLL', 'PIT', 'YAW')
@@ -105,6 +144,8 @@ class ParamTable:
             rows.append(('COM_OF_LOSS_T', REAL32, cfg('setpoint_timeout', 0.01, 60.0,
                                                       'offboard setpoint loss timeout (s)')))
             rows.append(('MAV_SYS_ID', INT32, sysid_entry()))
+            rows.append(('MIS_TAKEOFF_ALT', REAL32, cfg('takeoff_alt', 0.5, 100.0,
+                                                        'take-off altitude above home (m)')))
         else:
             for ax, n in enumerate(_AXES_APM):
                 rows += [(f'ATC_RAT_{n}_P', REAL32,
@@ -131,21 +172,13 @@ class ParamTable:
     # ------------------------------------------------------------ encoding
     def encode(self, p: Param) -> float:
         """The float carried in PARAM_VALUE.param_value for p's current value."""
-        val = p.get()
-        if p.ptype == REAL32:
-            return float(val)
-        if self.flavour == 'px4':
-            return struct.unpack('<f', struct.pack('<i', int(val)))[0]
-        return float(int(val))
+        return encode_value(p.get(), p.ptype, self.flavour == 'px4')
 
     def decode(self, p: Param, raw: float):
-        if p.ptype == REAL32:
-            return float(raw)
-        if self.flavour == 'px4':
-            return struct.unpack('<i', struct.pack('<f', raw))[0]
-        if not math.isfinite(raw) or raw != int(raw):
-            raise ValueError(f'{p.name}: integer parameter, got {raw!r}')
-        return int(raw)
+        try:
+            return decode_value(raw, p.ptype, self.flavour == 'px4')
+        except ValueError as exc:
+            raise ValueError(f'{p.name}: {exc}') from None
 
     # ------------------------------------------------------------ access
     def lookup(self, name: str = '', index: int = -1):

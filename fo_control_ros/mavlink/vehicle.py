@@ -39,15 +39,16 @@ from .ratecontrol import RateController, RateGains
 # are PX4's onboard-link defaults.
 DEFAULT_RATES = {'ATTITUDE': 250.0, 'ATTITUDE_QUATERNION': 50.0, 'HIGHRES_IMU': 50.0,
                  'SYS_STATUS': 5.0,
-                 'EXTENDED_SYS_STATE': 5.0, 'HOME_POSITION': 0.5}
+                 'EXTENDED_SYS_STATE': 5.0, 'HOME_POSITION': 0.5, 'GLOBAL_POSITION_INT': 5.0}
 
 # Float fields in which the MAVLink spec lets NaN mean "unused / default" (MAVSDK fills unused
 # command params with NaN). PARAM_SET may carry NaN: it is refused with a PARAM_VALUE answer.
 NAN_ALLOWED = {
     'COMMAND_LONG': ('param1', 'param2', 'param3', 'param4', 'param5', 'param6', 'param7'),
     'COMMAND_INT': ('param1', 'param2', 'param3', 'param4', 'z'),
-    'MISSION_ITEM_INT': ('param1', 'param2', 'param3', 'param4'),
-    'MISSION_ITEM': ('param1', 'param2', 'param3', 'param4'),
+    # MAVSDK sends z = NaN for items that keep the altitude (a speed change, for one)
+    'MISSION_ITEM_INT': ('param1', 'param2', 'param3', 'param4', 'z'),
+    'MISSION_ITEM': ('param1', 'param2', 'param3', 'param4', 'x', 'y', 'z'),
     'PARAM_SET': ('param_value',),
 }
 HOME = (47.397742, 8.545594, 488.0)   # deg, deg, m AMSL: PX4 SITL's default home
@@ -73,11 +74,15 @@ class VehicleConfig:
     rates: dict = field(default_factory=dict)     # stream name -> Hz (overrides DEFAULT_RATES)
     lockstep: bool = False
     lockstep_timeout: float = 0.2          # wall s to wait for a setpoint before free-running
-    offboard_prestream: float = 1.0        # s of setpoints needed before OFFBOARD is accepted
+    # s of setpoints needed before OFFBOARD is accepted; 0: a stream present (PX4's rule: a
+    # setpoint within the loss timeout, as MAVSDK's offboard.start() expects)
+    offboard_prestream: float = 0.0
+    prearm_ok: bool = True                 # the pre-arm bit of SYS_STATUS
     setpoint_timeout: float = 0.5          # s without setpoints -> leave OFFBOARD, level out
     signing_key: bytes | None = field(default=None, repr=False)
     rate_gains: dict | None = None
     land_time: float = 1.0                 # s from LAND to touchdown (then on ground, disarmed)
+    takeoff_alt: float = 2.5               # m: MIS_TAKEOFF_ALT, the altitude reported once airborne
 
     def __post_init__(self):
         link.dialect(self.flavour)
@@ -88,7 +93,10 @@ class VehicleConfig:
             if not (isinstance(hz, (int, float)) and math.isfinite(hz) and hz >= 0):
                 raise ValueError(
                     f'rates.{name}: expected a rate in Hz >= 0 (0 disables), got {hz!r}')
-        for k in ('lockstep_timeout', 'offboard_prestream', 'setpoint_timeout', 'land_time'):
+        if not (math.isfinite(self.offboard_prestream) and self.offboard_prestream >= 0):
+            raise ValueError('offboard_prestream: expected a number of seconds >= 0, got '
+                             f'{self.offboard_prestream!r}')
+        for k in ('lockstep_timeout', 'setpoint_timeout', 'land_time', 'takeoff_alt'):
             v = getattr(self, k)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f'{k}: expected a positive number of seconds, got {v!r}')
@@ -378,11 +386,23 @@ class SitlVehicle:
                 self.mav.highres_imu_send(t_us, acc[0], acc[1], acc[2], w[0], w[1], w[2],
                                           0.2, 0.0, 0.4, 1013.25, 0.0, 0.0, 25.0, 0x3F)
             elif name == 'SYS_STATUS':
-                # 3D gyro, accel, mag, abs/diff pressure, GPS, and the pre-arm check bit, all
-                # present, enabled and healthy: MAVSDK reads the last one as "armable".
-                sensors = 0x3F | self.d.MAV_SYS_STATUS_PREARM_CHECK
-                self.mav.sys_status_send(sensors, sensors, sensors, 250, 12600, 500, 90,
-                                         0, 0, 0, 0, 0, 0)
+                # 3D gyro, accel, mag, abs/diff pressure, GPS present, enabled and healthy; the
+                # pre-arm check bit (MAVSDK's "armable"): PX4 sets it in the health word only,
+                # ArduPilot in all three.
+                sensors = 0x3F
+                prearm = self.d.MAV_SYS_STATUS_PREARM_CHECK if self.cfg.prearm_ok else 0
+                words = (sensors, sensors, sensors | prearm) if self.flavour == 'px4' else \
+                    (sensors | prearm, sensors | prearm, sensors | prearm)
+                self.mav.sys_status_send(*words, 250, 12600, 500, 90, 0, 0, 0, 0, 0, 0)
+            elif name == 'GLOBAL_POSITION_INT':
+                # Attitude-only plant: at home on the ground, at the take-off altitude in the air
+                lat, lon, alt = HOME
+                rel = 0.0 if self.landed_state == self.d.MAV_LANDED_STATE_ON_GROUND \
+                    else self.cfg.takeoff_alt
+                psi = float(m.angles[2]) % (2 * math.pi)
+                self.mav.global_position_int_send(ms, int(lat * 1e7), int(lon * 1e7),
+                                                  int((alt + rel) * 1000), int(rel * 1000),
+                                                  0, 0, 0, int(math.degrees(psi) * 100) % 36000)
             elif name == 'EXTENDED_SYS_STATE':
                 self.mav.extended_sys_state_send(self.d.MAV_VTOL_STATE_UNDEFINED,
                                                  self.landed_state)
@@ -639,6 +659,9 @@ class SitlVehicle:
             if not math.isfinite(p[0]):
                 return d.MAV_RESULT_DENIED
             arm = p[0] >= 0.5
+            if arm and not self.armed and not self.cfg.prearm_ok:
+                self._event('Arming denied: pre-arm checks failing')
+                return d.MAV_RESULT_DENIED
             if arm and not self.armed:
                 self.rate_ctl.reset()
                 self.yaw_hold = float(self.plant.angles[2])
@@ -752,7 +775,8 @@ class SitlVehicle:
             if not streaming:
                 self.counters.inc('offboard_refused')
                 self._event('OFFBOARD refused: setpoints have not streamed for '
-                            f'{self.cfg.offboard_prestream:g} s')
+                            f'{self.cfg.offboard_prestream:g} s' if self.cfg.offboard_prestream
+                            else 'OFFBOARD refused: no setpoint stream')
                 return d.MAV_RESULT_TEMPORARILY_REJECTED
             sub = 0
         if main == link.PX4_MAIN_AUTO and sub == 0:
@@ -774,8 +798,11 @@ class SitlVehicle:
 
     def _event(self, text):
         self.events.append((self.t, text))
+        self._text_id = (getattr(self, '_text_id', 0) % 0xFFFF) + 1
         try:
-            self.mav.statustext_send(self.d.MAV_SEVERITY_INFO, text[:50].encode())
+            for chunk_seq, chunk in link.statustext_chunks(text, self._text_id):
+                self.mav.statustext_send(self.d.MAV_SEVERITY_INFO, chunk, self._text_id
+                                         if chunk_seq is not None else 0, chunk_seq or 0)
         except Exception:  # noqa: BLE001 - a status text must never take the vehicle down
             pass
 
