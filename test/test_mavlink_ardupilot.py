@@ -112,7 +112,8 @@ def test_external_sequence_against_builtin_vehicle_ardupilot_flavour():
     assert s['on_ground_samples_airborne'] == 0
     assert s['samples'] >= 0.9 * 8.0 * RATE and abs(res.t[0]) < 1e-9
     assert s['rms_total_rad'] < 0.05 and s['max_tilt_rad'] < 0.6
-    assert any('optional streams refused' in m and 'GLOBAL_POSITION_INT' in m for m in logs), logs
+    # the built-in vehicle has no position model: LOCAL_POSITION_NED refused, no altitude hold
+    assert any('optional streams refused' in m and 'LOCAL_POSITION_NED' in m for m in logs), logs
     assert np.all(np.isfinite(res.angles))
 
 

@@ -214,7 +214,10 @@ def test_home_version_timesync_sys_status_extended_state():
         assert ts.tc1 > 0
         st = recv(c, 'SYS_STATUS')
         pre = D.MAV_SYS_STATUS_PREARM_CHECK
-        assert st.onboard_control_sensors_present & pre and st.onboard_control_sensors_health & pre
+        # PX4: the pre-arm bit in the health word only, never present / enabled
+        assert st.onboard_control_sensors_health & pre
+        assert not st.onboard_control_sensors_present & pre
+        assert not st.onboard_control_sensors_enabled & pre
         assert recv(c, 'EXTENDED_SYS_STATE').landed_state == D.MAV_LANDED_STATE_ON_GROUND
         assert ack(c, D.MAV_CMD_COMPONENT_ARM_DISARM, [1]) == D.MAV_RESULT_ACCEPTED
         recv(c, 'EXTENDED_SYS_STATE', cond=lambda m: m.landed_state == D.MAV_LANDED_STATE_IN_AIR)
@@ -311,8 +314,9 @@ def test_mavsdk_full_flight_health_version_params_arm_offboard_rates_disarm():
         action, off = Action(system), Offboard(system)
         action.arm()
         assert v.state()['armed']
+        # MAVSDK's standard flow: one setpoint, then start (MAVSDK streams it from then on);
+        # PX4 accepts OFFBOARD once the stream is there
         off.set_attitude_rate(AttitudeRate(0.0, 0.0, 0.0, 0.5))
-        time.sleep(1.5)        # the vehicle wants 1 s of setpoints before OFFBOARD
         off.start()
         assert v.state()['offboard']
         off.set_attitude_rate(AttitudeRate(5.0, 0.0, 0.0, 0.5))     # deg/s

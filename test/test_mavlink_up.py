@@ -131,6 +131,10 @@ def test_up_connect_refuses_what_it_cannot_fly():
         return r.returncode, r.stderr
     assert run('--flavour', 'px4') == (1, 'fo-control up: error: up --flavour: only with --connect URL\n')
     rc, err = run('--connect', 'udpin:127.0.0.1:9', '--algorithm', 'pid')
-    assert rc == 1 and 'pid has no body-rate parameter set' in err and '--params-file' in err
+    assert rc == 1 and 'pid with body-rate output needs a body-rate parameter file for pid' \
+        in err and '--params-file' in err
+    rc, err = run('--connect', 'udpin:127.0.0.1:9', '--algorithm', 'pid', '--params-file',
+                  os.path.join(ROOT, 'config', 'pid.yaml'))
+    assert rc == 1 and 'its outputs are torques' in err and 'scaling: none' in err, err
     rc, err = run('--connect', 'udpin:127.0.0.1:9', '--mode', 'lockstep')
     assert rc == 1 and 'use --mode wall' in err

@@ -62,7 +62,6 @@ def cmd_fly(args) -> int:
         raise ValueError('fly: give --sitl (loopback with the built-in SITL vehicle) or --connect '
                          'URL (an external autopilot, e.g. udpin:127.0.0.1:14550)')
     from fo_control_ros.control import load_params, make_controller
-    from fo_control_ros.paths import share_path
     from fo_control_ros.simulation.metrics import compute_metrics, format_table
     from fo_control_ros.simulation.scenario import load_scenario
     from .flight import fly_loopback, run_offline
@@ -72,8 +71,7 @@ def cmd_fly(args) -> int:
     rate = args.rate or (1000.0 if args.mode == 'torque' else 250.0)
     params = None
     if args.mode == 'body_rate':
-        path = args.params or share_path('config', 'body_rate.yaml')
-        params = load_params(args.controller, path)
+        params = body_rate_params(args.controller, args.params)
     elif args.params:
         params = load_params(args.controller, args.params)
     outdir = args.output or os.path.join('sim_output', f'fly-{scenario.name}-{args.mode}')
@@ -114,8 +112,7 @@ def cmd_fly(args) -> int:
 
 def _fly_external(args) -> int:
     import json
-    from fo_control_ros.control import load_params, make_controller
-    from fo_control_ros.paths import share_path
+    from fo_control_ros.control import make_controller
     from fo_control_ros.simulation.scenario import load_scenario
     from .external import fly_external, format_summary
     if args.mode != 'body_rate':
@@ -126,11 +123,15 @@ def _fly_external(args) -> int:
     if args.duration is not None:
         scenario = scenario.with_duration(args.duration)
     rate = args.rate or 250.0
-    params = load_params(args.controller, args.params or share_path('config', 'body_rate.yaml'))
+    params = body_rate_params(args.controller, args.params)
     print(f'external flight: {args.connect} ({args.flavour}), {scenario.name} '
           f'{scenario.duration:g} s, {args.controller}, body_rate {rate:g} Hz, take-off to '
           f'{args.takeoff_alt:g} m', flush=True)
     from .bridge import CommandFailed
+    from .external import verdict
+    import signal
+    # SIGTERM as Ctrl-C: the flight then hands the vehicle to the autopilot's hold and lands
+    old = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         res, summary = fly_external(args.connect, args.flavour, scenario,
                                     make_controller(args.controller, params, dt=1.0 / rate,
@@ -138,10 +139,14 @@ def _fly_external(args) -> int:
                                     takeoff_alt=args.takeoff_alt,
                                     log=lambda m: print(m, flush=True),
                                     autopilot_params=_name_values(args.set_param),
-                                    max_body_rate=tuple(args.max_body_rate))
+                                    max_body_rate=tuple(args.max_body_rate),
+                                    target_system=args.target_system,
+                                    airborne=args.airborne)
     except CommandFailed as exc:
         print(f'fly --connect: {exc}', flush=True)
         return 1
+    finally:
+        signal.signal(signal.SIGTERM, old)
     outdir = args.output or os.path.join('sim_output', f'fly-{args.flavour}-{scenario.name}')
     os.makedirs(outdir, exist_ok=True)
     line = format_summary(summary)
@@ -151,8 +156,41 @@ def _fly_external(args) -> int:
     if len(res.t):
         res.to_run_result(scenario.name).save_npz(os.path.join(outdir, 'flight.npz'))
     print(f'output: {os.path.abspath(outdir)}')
-    good = summary['disarmed_on_ground'] and not summary['disengaged'] and summary['samples'] > 0
-    return 0 if good else 1
+    why = verdict(summary)
+    print('flight: as planned' if not why else f'flight NOT as planned: {why}', flush=True)
+    if summary.get('interrupted', '').startswith('interrupted'):
+        return 130
+    return 0 if not why else 1
+
+
+def _raise_interrupt(*_):
+    raise KeyboardInterrupt
+
+
+TORQUE_SCALING = 'vehicle'   # the shipped torque files: gains normalised to the vehicle (N m)
+
+
+def body_rate_params(algorithm, path=None) -> dict:
+    """Controller parameters for body-rate output (the controller's u is a rate setpoint in
+    rad/s). config/body_rate.yaml serves the ASC; any other algorithm needs its own file. A file
+    whose outputs are torques (scaling: vehicle, torque_limit in N m: config/pid.yaml, asc.yaml,
+    ...) is refused: flown as body rates its gains would be wrong by the vehicle's inertia."""
+    from fo_control_ros.control import load_params
+    from fo_control_ros.paths import share_path
+    if path is None:
+        if algorithm != 'asc':
+            raise ValueError(f'--algorithm {algorithm} with body-rate output needs a body-rate '
+                             f'parameter file for {algorithm}: give --params-file YAML (its '
+                             'u a rate setpoint in rad/s, scaling: none; config/body_rate.yaml '
+                             'is the ASC\'s)')
+        path = share_path('config', 'body_rate.yaml')
+    params = load_params(algorithm, path)
+    if params.get('scaling', TORQUE_SCALING) == TORQUE_SCALING:
+        raise ValueError(f'{path}: its outputs are torques (scaling: '
+                         f'{params.get("scaling", TORQUE_SCALING)}, torque_limit in N m), not '
+                         'body rates: body-rate output needs a body-rate file (scaling: none, '
+                         'torque_limit = rate limit in rad/s, e.g. config/body_rate.yaml for asc)')
+    return params
 
 
 def _name_values(items):
@@ -265,8 +303,14 @@ def register(sub):
                         'yaw clip bounds a limit cycle against a lagging autopilot yaw loop, see '
                         'docs/mavlink.md)')
     p.add_argument('--set-param', action='append', default=[], metavar='NAME=VALUE',
-                   help='--connect: set an autopilot parameter (REAL32) before take-off; '
-                        'repeatable')
+                   help='--connect: set an autopilot parameter before take-off, of the type the '
+                        'autopilot gives it (REAL32 or an integer type); repeatable')
+    p.add_argument('--target-system', type=int, default=1, metavar='SYSID',
+                   help='--connect: the autopilot\'s MAVLink system id (PX4 MAV_SYS_ID, ArduPilot '
+                        'SYSID_THISMAV; default 1)')
+    p.add_argument('--airborne', choices=('land', 'resume'), default='land',
+                   help='--connect, vehicle found armed in the air: land (default; hold, then '
+                        'land) or resume (take over from the air, no take-off)')
     p.add_argument('--mode', choices=('torque', 'body_rate'), default=None,
                    help='bridge output mode (default: torque with --sitl, body_rate with '
                         '--connect)')

@@ -60,7 +60,7 @@ class ControllerHost:
     """Runs controller + reference model on each attitude sample; records the flight."""
 
     def __init__(self, bridge, controller, reference, setpoint, duration, dt, yaw_relative=False,
-                 tilt_limit=None):
+                 tilt_limit=None, error_limit=None):
         self.bridge, self.controller, self.reference = bridge, controller, reference
         self.setpoint, self.duration, self.dt = setpoint, float(duration), float(dt)
         # yaw_relative: the yaw reference is relative to the heading at the switch (a real vehicle
@@ -69,6 +69,8 @@ class ControllerHost:
         # tilt_limit (rad): |roll| or |pitch| beyond it ends the attitude phase at once (neutral
         # setpoints; the caller's finish() hands the vehicle to a mode that holds).
         self.tilt_limit = tilt_limit
+        # error_limit (rad): |reference - angle| beyond it on any axis ends the phase the same way
+        self.error_limit = error_limit
         self.yaw0 = 0.0
         self.held = 0                 # samples answered with neutral (not engaged)
         self.disengaged = ''          # why the flight ended early, if it did
@@ -134,6 +136,13 @@ class ControllerHost:
             self.done.set()
             return
         self.rows.append((t, angles, s.euler_rates, x_m, u_m, np.asarray(out.u, float)))
+        if self.error_limit is not None:
+            e = max(abs(float(x_m[i]) - float(angles[i])) for i in range(3))
+            if e > self.error_limit:
+                b.start_streaming('neutral')
+                self.disengaged = (f'attitude error {e:.2f} rad beyond {self.error_limit:g} rad '
+                                   f'at t={t:.2f} s: controller stopped, neutral setpoints')
+                self.done.set()
         self.extra.append(b.relative_alt if b.relative_alt is not None else math.nan)
         for k, v in out.diagnostics.items():
             self.diag.setdefault(k, []).append(v)
@@ -239,8 +248,9 @@ def set_mode_confirmed(bridge, custom_mode, timeout=5.0):
         params = (flag, custom_mode)
     else:
         params = (flag, link.px4_main_mode(custom_mode), (int(custom_mode) >> 24) & 0xFF)
+    # TEMPORARILY_REJECTED asked again (PX4 refuses OFFBOARD until its setpoint check passed)
     bridge._expect(f'mode {link.mode_name(bridge.cfg.flavour, custom_mode)}',
-                   bridge.command(bridge.d.MAV_CMD_DO_SET_MODE, params))
+                   bridge._command_retrying(bridge.d.MAV_CMD_DO_SET_MODE, params))
     if not bridge.wait_mode(lambda b: b.custom_mode == custom_mode, timeout):
         raise CommandFailed(f'mode {link.mode_name(bridge.cfg.flavour, custom_mode)} not '
                             f'confirmed by the heartbeat within {timeout:g} s (shows '

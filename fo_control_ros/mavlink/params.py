@@ -146,6 +146,9 @@ class ParamTable:
             rows.append(('MAV_SYS_ID', INT32, sysid_entry()))
             rows.append(('MIS_TAKEOFF_ALT', REAL32, cfg('takeoff_alt', 0.5, 100.0,
                                                         'take-off altitude above home (m)')))
+            rows.append(('MPC_THR_HOVER', REAL32, cfg('hover_thrust', 0.1, 0.8,
+                                                      'hover thrust (the attitude-only plant '
+                                                      'does not use it)')))
         else:
             for ax, n in enumerate(_AXES_APM):
                 rows += [(f'ATC_RAT_{n}_P', REAL32,
@@ -166,6 +169,13 @@ class ParamTable:
             rows.append(('GUID_TIMEOUT', REAL32, cfg('setpoint_timeout', 0.01, 60.0,
                                                      'guided attitude target timeout (s)')))
             rows.append(('SYSID_THISMAV', INT16, sysid_entry()))
+            rows.append(('MOT_THST_HOVER', REAL32, cfg('hover_thrust', 0.125, 0.6875,
+                                                       'hover throttle (not used by the plant)')))
+            rows.append(('GUID_OPTIONS', INT32, (0.0, 255.0, lambda: int(v.cfg.guid_options),
+                                                 lambda val: setattr(v.cfg, 'guid_options',
+                                                                     int(val)),
+                                                 'guided options bit mask (bit 3: thrust as '
+                                                 'throttle)')))
         return [Param(name, ptype, lo, hi, get, put, doc)
                 for name, ptype, (lo, hi, get, put, doc) in rows]
 

@@ -82,7 +82,9 @@ class VehicleConfig:
     signing_key: bytes | None = field(default=None, repr=False)
     rate_gains: dict | None = None
     land_time: float = 1.0                 # s from LAND to touchdown (then on ground, disarmed)
-    takeoff_alt: float = 2.5               # m: MIS_TAKEOFF_ALT, the altitude reported once airborne
+    takeoff_alt: float = 2.5               # m: MIS_TAKEOFF_ALT, altitude reported once airborne
+    hover_thrust: float = 0.5              # MPC_THR_HOVER / MOT_THST_HOVER (reported only)
+    guid_options: int = 0                  # ArduPilot GUID_OPTIONS (reported only)
 
     def __post_init__(self):
         link.dialect(self.flavour)

@@ -41,7 +41,7 @@ def _options(args, record=None):
                         duration=args.duration, record=record, params_files=list(args.params_file))
 
 
-def connect_options(opts, url: str, flavour: str):
+def connect_options(opts, url: str, flavour: str, target_system: int = 1):
     """The suite flying an external autopilot over MAVLink: mavlink_bridge (body rates, wall clock)
     in place of the plant, with reference model and controller (config/body_rate.yaml for the ASC:
     its output is a body-rate setpoint). Arm and switch with the bridge's ~/arm and ~/offboard; at
@@ -50,17 +50,31 @@ def connect_options(opts, url: str, flavour: str):
     if opts.mode != 'wall':
         raise ValueError(
             'up --connect: an external autopilot runs on its own clock; use --mode wall')
+    from fo_control_ros.mavlink.commands import body_rate_params
     files = [share_path('config', 'mavlink_body_rate.yaml')]
+    # refused here, in one line, rather than by the controller node after start-up
+    import yaml
+    own = [f for f in opts.params_files
+           if 'controller' in (yaml.safe_load(open(f)) or {})]
+    if own:
+        for f in own:
+            body_rate_params(opts.algorithm, f)
+    else:
+        body_rate_params(opts.algorithm)
     if opts.algorithm == 'asc':
         files.append(share_path('config', 'body_rate.yaml'))
-    elif not opts.params_files:
-        raise ValueError(f'up --connect: {opts.algorithm} has no body-rate parameter set; give '
-                         'its gains for a rate-setpoint output with --params-file '
-                         '(config/body_rate.yaml is the ASC\'s)')
     bridge = {'connection': url, 'flavour': flavour, 'output_mode': 'body_rate', 'mode': 'wall',
-              'stream_rate_attitude': float(opts.rate), 'setpoint_rate': float(opts.rate)}
+              'stream_rate_attitude': float(opts.rate), 'setpoint_rate': float(opts.rate),
+              'target_system': int(target_system)}
+    # The controller's input watchdog at the bridge's output timeout: an attitude sample 20-30 ms
+    # late over DDS on a loaded machine is not a lost input (the autopilot keeps flying the last
+    # rates meanwhile), and a 20 ms watchdog answered it with zero rates and, after a gap,
+    # an adaptive-state reset in mid-air. The bridge's own guard takes over a controller that is
+    # really gone (controller_lost_time).
+    ctl = {'input_timeout': 0.1}
     opts.params_files = files + list(opts.params_files)
-    opts.overrides = {**opts.overrides, 'mavlink_bridge': bridge}
+    opts.overrides = {**opts.overrides, 'mavlink_bridge': bridge,
+                      'controller': {**opts.overrides.get('controller', {}), **ctl}}
     opts.nodes = ('mavlink_bridge', 'reference_model', 'controller')
     return opts
 
@@ -74,7 +88,7 @@ def _up(args) -> int:
         args.mode = 'wall' if args.connect else 'lockstep'
     opts = _options(args, record)
     if args.connect:
-        opts = connect_options(opts, args.connect, args.flavour or 'px4')
+        opts = connect_options(opts, args.connect, args.flavour or 'px4', args.target_system)
     elif args.flavour is not None:
         raise ValueError('up --flavour: only with --connect URL')
     if args.fly:
@@ -96,15 +110,31 @@ def _up_fly(args, opts) -> int:
     print(f'fo-control up --fly: {args.connect} ({args.flavour or "px4"}), take-off to '
           f'{args.takeoff_alt:g} m, {scenario.name} {duration:g} s, {opts.algorithm} at '
           f'{opts.rate:g} Hz, then land', flush=True)
-    s = fly_connected(opts, duration, t_from=scenario.t_from,
-                      log=lambda m: print(f'fo-control up: {m}', flush=True),
-                      log_dir=args.log_dir)
+    import signal
+
+    def on_term(*_):
+        raise KeyboardInterrupt      # SIGTERM as Ctrl-C: the bridge holds and lands
+    old = signal.signal(signal.SIGTERM, on_term)
+    try:
+        s = fly_connected(opts, duration, t_from=scenario.t_from,
+                          log=lambda m: print(f'fo-control up: {m}', flush=True),
+                          log_dir=args.log_dir)
+    except RuntimeError as exc:
+        print(f'fo-control up --fly: {exc}', flush=True)
+        return 1
+    finally:
+        signal.signal(signal.SIGTERM, old)
     print(format_connected(s), flush=True)
     if args.log_dir:
         with open(os.path.join(args.log_dir, 'summary.json'), 'w') as f:
             json.dump(s, f, indent=1)
-    good = s['disarmed_on_ground'] and not s['disengaged'] and s['flown_s'] >= duration - 0.1
-    return 0 if good else 1
+    from fo_control_ros.mavlink.external import verdict
+    why = verdict(s)
+    if s['flown_s'] < duration - 0.1 and not why:
+        why = f'flown {s["flown_s"]:.1f} s of {duration:g} s'
+    print('fo-control up: flight as planned' if not why else
+          f'fo-control up: flight NOT as planned: {why}', flush=True)
+    return 0 if not why else 1
 
 
 def _demo(args) -> int:
@@ -149,6 +179,8 @@ def register(sub):
                         '/mavlink_bridge/offboard')
     p.add_argument('--flavour', choices=('px4', 'ardupilot'), default=None,
                    help='autopilot flavour for --connect (default px4)')
+    p.add_argument('--target-system', type=int, default=1, metavar='SYSID',
+                   help='with --connect: the autopilot\'s MAVLink system id (default 1)')
     p.add_argument('--log-dir', metavar='DIR', help='write each node\'s output to DIR/<node>.log')
     p.add_argument('--fly', action='store_true',
                    help='with --connect: fly once over the bridge\'s services (take-off, '

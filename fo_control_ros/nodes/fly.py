@@ -150,7 +150,10 @@ def fly_connected(opts, duration, t_from=0.0, hover_time=2.0, log=print, log_dir
 
     suite = Suite(opts, log_dir=log_dir, quiet=log_dir is None)
     ctx = rclpy.Context()
-    rclpy.init(context=ctx)
+    # no rclpy signal handlers: Ctrl-C must reach us (and land the vehicle through the bridge),
+    # not shut the context down under the running flight
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('fo_fly_connected', context=ctx)
     executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
     executor.add_node(node)
@@ -179,6 +182,7 @@ def fly_connected(opts, duration, t_from=0.0, hover_time=2.0, log=print, log_dir
     offboard = node.create_client(SetBool, '/mavlink_bridge/offboard')
     land = node.create_client(Trigger, '/mavlink_bridge/land')
     times, messages = {}, {}
+    tolerate = []         # set once a node died mid-flight: the bridge lands regardless
 
     def spin_until(pred, timeout, what):
         t_end = time.monotonic() + timeout
@@ -187,7 +191,7 @@ def fly_connected(opts, duration, t_from=0.0, hover_time=2.0, log=print, log_dir
                 raise RuntimeError(f'{what}: not within {timeout:g} s')
             executor.spin_once(timeout_sec=0.05)
             ended = suite.poll()
-            if ended:
+            if ended and not tolerate:
                 raise RuntimeError(f'node {ended[0]} exited with code {ended[1]} ({what})')
 
     def last_state(key):
@@ -210,28 +214,43 @@ def fly_connected(opts, duration, t_from=0.0, hover_time=2.0, log=print, log_dir
                    and node.count_subscribers(c.TOPIC_RESET) >= 2, startup_timeout,
                    'controller and reference model')
         times['ready_s'] = round(time.monotonic() - t0, 2)
-        timed('takeoff', takeoff, None, takeoff_timeout)
-        phase[0] = 'hover'
-        t_h = time.monotonic() + hover_time
-        spin_until(lambda: time.monotonic() >= t_h, hover_time + 5, 'hover')
-        timed('offboard', offboard, True, 60)
-        spin_until(lambda: resets, 30, '/fo/reset at the switch')
-        reset_ns = c.stamp_to_ns(resets[0].stamp)
-        phase[0] = 'attitude'
-        t_att = time.monotonic()
+        disengaged, interrupted = '', ''
+        reset_ns = float('inf')   # no attitude phase until the switch
+        try:
+            timed('takeoff', takeoff, None, takeoff_timeout)
+            phase[0] = 'hover'
+            t_h = time.monotonic() + hover_time
+            spin_until(lambda: time.monotonic() >= t_h, hover_time + 5, 'hover')
+            timed('offboard', offboard, True, 60)
+            spin_until(lambda: resets, 30, '/fo/reset at the switch')
+            reset_ns = c.stamp_to_ns(resets[0].stamp)
+            phase[0] = 'attitude'
+            t_att = time.monotonic()
 
-        def flown():
-            with lock:
-                return bool(ref) and (ref[-1][0] - reset_ns) * 1e-9 >= duration
+            def flown():
+                with lock:
+                    return bool(ref) and (ref[-1][0] - reset_ns) * 1e-9 >= duration
 
-        def left():
-            return last_state('engaged') == '0' and time.monotonic() - t_att > 2.0
+            def left():
+                return last_state('engaged') == '0' and time.monotonic() - t_att > 2.0
 
-        spin_until(lambda: flown() or left(), duration * 3 + 60, f'{duration:g} s of references')
-        times['attitude_s'] = round(time.monotonic() - t_att, 2)
-        disengaged = '' if flown() else (f'left the attitude loop: mode {last_state("mode")}, '
-                                         f'armed {last_state("armed")}, landed state '
-                                         f'{last_state("landed_state")}')
+            spin_until(lambda: flown() or left(), duration * 3 + 60,
+                       f'{duration:g} s of references')
+            times['attitude_s'] = round(time.monotonic() - t_att, 2)
+            disengaged = '' if flown() else (
+                f'left the attitude loop: mode {last_state("mode")}, armed '
+                f'{last_state("armed")}, landed state {last_state("landed_state")}')
+            if disengaged and last_state('guard'):
+                disengaged += f' ({last_state("guard")})'
+        except (RuntimeError, KeyboardInterrupt) as exc:
+            # a node that died or a stop request mid-flight: the bridge (still up) lands
+            bridge = suite.procs.get('mavlink_bridge')
+            if bridge is None or bridge.poll() is not None or last_state('armed') != '1':
+                raise
+            tolerate.append(1)
+            interrupted = 'interrupted' if isinstance(exc, KeyboardInterrupt) else str(exc)
+            disengaged = f'{interrupted}: the bridge holds and lands the vehicle'
+            log(disengaged)
         land_ns = node.get_clock().now().nanoseconds   # the bridge stamps with this clock too
         timed('land', land, None, land_timeout)
         phase[0] = 'end'
@@ -270,7 +289,10 @@ def fly_connected(opts, duration, t_from=0.0, hover_time=2.0, log=print, log_dir
                                    for k in (1, 2)],
         'on_ground_states_airborne': sum(1 for s in air if s.get('landed_state') == 'ON_GROUND'),
         'min_alt_airborne_m': min(alts) if alts else float('nan'),
-        'disengaged': disengaged, 'takeoff': messages.get('takeoff', ''),
+        'disengaged': disengaged, 'interrupted': interrupted,
+        'takeoff': messages.get('takeoff', ''),
+        'max_tilt_attitude_rad': float(np.max(np.abs(fa[:, 1:3]))) if len(fa) else 0.0,
+        'max_error_rad': float(np.max(np.abs(e))) if len(e) else float('nan'),
         'land': messages.get('land', ''),
         'end_state': {k: end.get(k) for k in ('armed', 'mode', 'landed_state', 'relative_alt',
                                              'engaged')},

@@ -29,6 +29,7 @@ Non-finite torque commands are rejected and counted (never sent). The signing ke
 `signing_key_file` and never logged or published (only an 8-hex-digit id of it).
 """
 import math
+import threading
 import time
 
 import numpy as np
@@ -125,6 +126,21 @@ PARAMS = (
               "k dt (vehicle clock, 0 at the offboard switch) and published from then on, "
               "reliable QoS, for the lockstep controller/reference nodes and a lockstep SITL "
               "vehicle", choices=common.MODES, runtime=False),
+    ParamSpec('tilt_limit', 0.8,
+              'wall, attitude loop: |roll| or |pitch| beyond this (rad) ends it into the '
+              "autopilot's hold (0: off)", 0.0, 3.2, runtime=False),
+    ParamSpec('controller_lost_time', 0.25,
+              'wall, attitude loop: controller output stale this long (s, after output_timeout) '
+              "-> the autopilot's hold mode", 0.0, 60.0, runtime=False),
+    ParamSpec('hold_land_timeout', 30.0,
+              "s in the autopilot's hold after a guard, a lost controller or a stop before the "
+              'bridge lands the vehicle itself (~/land lands at once)', 0.0, 3600.0,
+              runtime=False),
+    ParamSpec('altitude_hold', 'auto',
+              'body_rate thrust in the attitude loop: auto (PX4 and ArduCopter raw throttle: '
+              'altitude hold around MPC_THR_HOVER / MOT_THST_HOVER; ArduCopter climb-rate '
+              'thrust: climb_rate), off (the constant `thrust`), thrust, climb_rate',
+              choices=('auto', 'off', 'thrust', 'climb_rate'), runtime=False),
     ParamSpec('rt_priority', 0,
               'SCHED_FIFO priority of the MAVLink reader thread (0: normal; needs CAP_SYS_NICE)',
               0, 99, runtime=False),
@@ -158,6 +174,17 @@ class MavlinkBridge(Node):
             rejected_retry_time=p['rejected_retry_time'],
             signing_key=key,
             rt_priority=p['rt_priority'], keep_rate=p['mode'] == 'wall')
+        if p['output_mode'] == 'body_rate':
+            self.cfg.stream_rates['LOCAL_POSITION_NED'] = 50.0
+        self.tilt_limit = p['tilt_limit']
+        self.controller_lost_time = p['controller_lost_time']
+        self.hold_land_timeout = p['hold_land_timeout']
+        self.altitude_hold = p['altitude_hold']
+        self.guard = ''                 # why the attitude loop was ended into the hold, if it was
+        self._guard_lock = threading.Lock()
+        self._held_since = None         # monotonic s the vehicle went to the hold by a guard
+        self._stale_since = None
+        self.torque_sources = []        # nodes publishing /fo/torque_cmd (more than one: ERROR)
         self.prestream_time = p['prestream_time']
         self.takeoff_alt = p['takeoff_alt']
         self.yaw_relative = bool(p['yaw_relative']) and p['mode'] == 'wall'
@@ -191,6 +218,8 @@ class MavlinkBridge(Node):
                                on_state=self._publish_state)
         self._streams_requested = not p['request_streams_on_connect']
         self.create_timer(1.0, self._tick)
+        if self.mode == 'wall':
+            self.create_timer(0.05, self._watch, callback_group=MutuallyExclusiveCallbackGroup())
         self.core.start()
         shown = {k: v for k, v in p.items() if k != 'signing_key_file'}
         shown['signing'] = f'on (key id {self.core.key_id})' if key else 'off'
@@ -198,6 +227,10 @@ class MavlinkBridge(Node):
 
     # ------------------------------------------------------------ MAVLink -> ROS
     def _on_attitude(self, s):
+        if self._flight and self.mode == 'wall' and self.tilt_limit > 0 and not self.guard:
+            tilt = max(abs(float(s.angles[0])), abs(float(s.angles[1])))
+            if tilt > self.tilt_limit:
+                self._trip(f'tilt {tilt:.2f} rad beyond tilt_limit {self.tilt_limit:g} rad')
         if self.mode == 'lockstep':
             if not self._flight:
                 return
@@ -223,6 +256,13 @@ class MavlinkBridge(Node):
         if not state['link_up']:
             st.level, st.message = bytes([common.LEVEL_ERROR]), \
                 f'link down: {state["link_reason"]}'
+        elif self.guard:
+            st.level = bytes([common.LEVEL_ERROR])
+            st.message = f'attitude loop ended into the autopilot\'s hold: {self.guard}'
+        elif len(self.torque_sources) > 1:
+            st.level = bytes([common.LEVEL_ERROR])
+            st.message = (f'{len(self.torque_sources)} publishers of {common.TOPIC_TORQUE}: '
+                          f'{", ".join(self.torque_sources)} (one source per command stream)')
         elif state['output_state'] == 'stale':
             st.level = bytes([common.LEVEL_WARN])
             st.message = f'controller output stale: {self.core.stale_reason}'
@@ -238,6 +278,8 @@ class MavlinkBridge(Node):
         vals = dict(state)
         vals['rejected_torque_cmd'] = self.rejected_torque
         vals['resets_sent'] = getattr(self, 'resets_sent', 0)
+        vals['guard'] = getattr(self, 'guard', '')
+        vals['torque_sources'] = ','.join(getattr(self, 'torque_sources', []))
         st.values = [KeyValue(key=k, value=_text(v)) for k, v in vals.items()]
         return st
 
@@ -253,6 +295,12 @@ class MavlinkBridge(Node):
         return arr
 
     def _tick(self):
+        infos = self.get_publishers_info_by_topic(common.TOPIC_TORQUE)
+        names = sorted({(i.node_namespace.rstrip('/') + '/' + i.node_name) for i in infos})
+        if len(names) > 1 and names != self.torque_sources:
+            self.get_logger().error(f'{len(names)} publishers of {common.TOPIC_TORQUE}: '
+                                    f'{", ".join(names)}')
+        self.torque_sources = names
         if not self._streams_requested and self.core.link_up:
             self._streams_requested = True
             self._request_streams()
@@ -272,6 +320,50 @@ class MavlinkBridge(Node):
                                   self.t0_ms + common.stamp_to_ns(msg.header.stamp) // 1_000_000)
         else:
             self.core.send_output(u)
+
+    # ------------------------------------------------------------ guards (wall clock)
+    def _watch(self):
+        core = self.core
+        now = time.monotonic()
+        if self._flight and not self.guard and core.output_state == 'stale':
+            if self._stale_since is None:
+                self._stale_since = now
+            elif now - self._stale_since >= self.controller_lost_time:
+                self._trip(f'controller output lost for {core.cfg.output_timeout:g} + '
+                           f'{self.controller_lost_time:g} s')
+        else:
+            self._stale_since = None
+        if self._held_since is not None and self.hold_land_timeout > 0 \
+                and now - self._held_since > self.hold_land_timeout and core.armed:
+            self._held_since = None
+            self.get_logger().warning(f'held {self.hold_land_timeout:g} s without a ~/land: '
+                                      'landing')
+            threading.Thread(target=self._land_now, daemon=True).start()
+
+    def _trip(self, why):
+        """End the attitude loop into the autopilot's hold (from any thread, once)."""
+        with self._guard_lock:
+            if self.guard:
+                return
+            self.guard = why
+        self._flight = False
+        self.core.start_streaming('neutral')     # zero rates at once, then the mode change
+        self.get_logger().error(f'{why}: switching to the autopilot\'s hold')
+        threading.Thread(target=self._hold_now, daemon=True).start()
+
+    def _hold_now(self):
+        from fo_control_ros.mavlink.flight import hold_mode, set_mode_confirmed
+        try:
+            set_mode_confirmed(self.core, hold_mode(self.cfg.flavour))
+            self.get_logger().warning(f'holding in {self.core.mode}')
+        except CommandFailed as exc:
+            self.get_logger().error(f'hold mode not confirmed: {exc}')
+        self._held_since = time.monotonic()
+        self._publish_state()
+
+    def _land_now(self):
+        from fo_control_ros.mavlink.flight import finish
+        finish(self.core, log=self.get_logger().warning)
 
     def _request_streams(self):
         res = self.core.request_streams()
@@ -301,6 +393,10 @@ class MavlinkBridge(Node):
         core = self.core
         try:
             if request.data:
+                with self._guard_lock:
+                    self.guard = ''
+                self._held_since = None
+                self._set_thrust()
                 if not core.streaming:
                     core.start_streaming('neutral')
                     start = core.latest.time_boot_ms if core.latest else None
@@ -345,9 +441,23 @@ class MavlinkBridge(Node):
         self.pub_reset.publish(msg)
         self.resets_sent += 1
 
+    def _set_thrust(self):
+        # body rates on the wall clock (a real autopilot): thrust around the hover estimate
+        # with the altitude hold, as fly --connect (mavlink/external.py)
+        if self.cfg.output_mode != 'body_rate' or self.mode != 'wall' \
+                or self.altitude_hold == 'off':
+            return
+        from fo_control_ros.mavlink.external import _thrust
+        hover, hold = _thrust(self.core, self.get_logger().info)
+        if self.altitude_hold != 'auto':
+            hold = self.altitude_hold
+        self.core.cfg.thrust = hover
+        self.core.vertical.__init__(hover, hold)
+
     def _srv_land(self, request, response):
         from fo_control_ros.mavlink.flight import finish
         msgs = []
+        self._held_since = None
         self._flight = False
         response.success = finish(self.core, log=msgs.append)
         self.yaw0 = None
@@ -361,9 +471,12 @@ class MavlinkBridge(Node):
         msgs = []
         try:
             out = takeoff(self.core, self.takeoff_alt, log=msgs.append)
-            response.success = True
+            # success only when the climb was measured: no altitude reported is no answer
+            response.success = out['reached'] is not None
             msgs.append(f'take-off: {out["altitude"]:g} m, armed after {out["arm_s"]:.1f} s, '
-                        f'climbed in {out["climb_s"]:.1f} s')
+                        + (f'climbed in {out["climb_s"]:.1f} s' if response.success else
+                           'altitude not reported by the autopilot (no GLOBAL_POSITION_INT): '
+                           'take-off not confirmed'))
         except CommandFailed as exc:
             response.success = False
             msgs.append(str(exc))
@@ -388,7 +501,16 @@ class MavlinkBridge(Node):
         return 0
 
     def close(self):
-        self.core.close()
+        # Stopped (SIGINT/SIGTERM) with the vehicle in the air in the attitude loop: hand it to
+        # the autopilot's hold before the link goes, never leave it on our last setpoint.
+        core = self.core
+        if core.link_up and core.armed and not core.on_ground and \
+                (self._flight or core.offboard):
+            self._flight = False
+            self.guard = self.guard or 'bridge stopped'
+            core.start_streaming('neutral')
+            self._hold_now()
+        core.close()
 
 
 def main(args=None):

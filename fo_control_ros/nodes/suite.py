@@ -268,10 +268,24 @@ class Suite:
             time.sleep(0.05)
 
     def stop(self, grace=10.0) -> Dict[str, int]:
-        """Stop every child still running; returns name -> exit code."""
-        for p in self.procs.values():
-            if p.poll() is None:
+        """Stop every child still running; returns name -> exit code. The mavlink_bridge goes
+        last: stopped, it hands an airborne vehicle to the autopilot's hold and exits once the
+        hold is confirmed, so it must outlive the nodes that command it."""
+        last = [n for n in self.procs if n == 'mavlink_bridge']
+        for name, p in self.procs.items():
+            if p.poll() is None and name not in last:
                 p.send_signal(signal.SIGINT)
+        if last:
+            t_end = time.monotonic() + grace
+            for name, p in self.procs.items():
+                if name not in last:
+                    try:
+                        p.wait(timeout=max(0.0, t_end - time.monotonic()))
+                    except subprocess.TimeoutExpired:
+                        pass
+            for name in last:
+                if self.procs[name].poll() is None:
+                    self.procs[name].send_signal(signal.SIGINT)
         deadline = time.monotonic() + grace
         for sig in (signal.SIGTERM, signal.SIGKILL):
             for p in self.procs.values():
