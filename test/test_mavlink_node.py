@@ -17,7 +17,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 from std_srvs.srv import SetBool  # noqa: E402
 
-from fo_control_ros.mavlink import fuzz  # noqa: E402
+from fo_control_ros.mavlink import fuzz, link  # noqa: E402
 from fo_control_ros.mavlink.netutil import free_udp_port  # noqa: E402
 from fo_control_ros.mavlink.vehicle import SitlVehicle, VehicleConfig  # noqa: E402
 from fo_control_ros.models.plant import AttitudePlant  # noqa: E402
@@ -147,6 +147,48 @@ def test_ros_loopback_flight_nodes_over_dds_tracks_like_offline(tmp_path):
     assert [e for _, e in events][:2] == ['armed', 'mode OFFBOARD'], info
 
 
+HOLD = link.px4_custom_mode(link.PX4_MAIN_AUTO, link.PX4_SUB_AUTO_LOITER)
+
+
+def test_bridge_node_names_a_second_publisher_of_setpoints():
+    port = free_udp_port()
+    v = SitlVehicle(AttitudePlant('iris', 1e-3), VehicleConfig(remotes=[('127.0.0.1', port)])).start()
+    proc = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.nodes.mavlink_bridge', '--ros-args',
+                             '-p', f'connection:=udpin:127.0.0.1:{port}', '-p', 'output_mode:=body_rate'],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node('test_bridge_sources', context=ctx)
+    other = rclpy.create_node('intruder', context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    diags = []
+    node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, common.RELIABLE_QOS)
+    node.create_publisher(Vector3Stamped, common.TOPIC_TORQUE, common.SENSOR_QOS)
+    try:
+        def level():
+            return diags[-1].status[0].level if diags else None
+        assert _spin_until(ex, lambda: diags and _state(diags[-1]).get('link_up') == '1', 40)
+        assert _spin_until(ex, lambda: _state(diags[-1]).get('torque_sources') == '/test_bridge_sources', 20)
+        assert level() != bytes([common.LEVEL_ERROR])
+        other.create_publisher(Vector3Stamped, common.TOPIC_TORQUE, common.SENSOR_QOS)
+        assert _spin_until(ex, lambda: level() == bytes([common.LEVEL_ERROR]), 20)
+        msg = diags[-1].status[0].message
+        assert msg == f'2 publishers of {common.TOPIC_TORQUE}: /intruder, /test_bridge_sources (one source per command stream)', msg
+        other.destroy_node()          # the swap done: one source again, the error clears
+        assert _spin_until(ex, lambda: level() != bytes([common.LEVEL_ERROR]), 20)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        proc.terminate()
+        try:
+            proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        v.stop()
+    assert proc.returncode == 0
+
+
 def test_bridge_node_services_do_not_block_stale_controller_neutral_on_diagnostics():
     """Wall mode, body_rate: while ~/offboard pre-streams and waits for its ACK, /fo/attitude keeps
     flowing; the mode is confirmed before the answer; a controller that stops gets a neutral
@@ -156,7 +198,7 @@ def test_bridge_node_services_do_not_block_stale_controller_neutral_on_diagnosti
     v = SitlVehicle(plant, VehicleConfig(remotes=[('127.0.0.1', port)])).start()
     proc = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.nodes.mavlink_bridge', '--ros-args',
                              '-p', f'connection:=udpin:127.0.0.1:{port}', '-p', 'output_mode:=body_rate',
-                             '-p', 'output_timeout:=0.1'],
+                             '-p', 'output_timeout:=0.1', '-p', 'controller_lost_time:=1.0'],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
@@ -192,10 +234,13 @@ def test_bridge_node_services_do_not_block_stale_controller_neutral_on_diagnosti
             _spin_until(ex, lambda: False, 0.01)
         assert v.setpoint[1][0] == pytest.approx(0.4)
         assert _spin_until(ex, lambda: v.setpoint[1][0] == 0.0, 5)        # neutral after the silence
-        assert _spin_until(ex, lambda: diags and diags[-1].status[0].level == bytes([common.LEVEL_WARN]), 5)
+        # then, the controller still silent after controller_lost_time: the autopilot's hold
+        assert _spin_until(ex, lambda: v.custom_mode == HOLD, 10), v.events
+        assert _spin_until(ex, lambda: diags and diags[-1].status[0].level == bytes([common.LEVEL_ERROR]), 5)
         msg = diags[-1].status[0].message
-        assert 'controller output stale' in msg and 'zero body rates' in msg, msg
+        assert "ended into the autopilot's hold: controller output lost" in msg, msg
         assert int(_state(diags[-1])['stale_neutral_tx']) >= 1
+        assert v.armed and 'mode AUTO.LOITER' in [e for _, e in v.events]
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)

@@ -11,6 +11,7 @@ import sys
 import threading
 import time
 
+import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
@@ -138,3 +139,53 @@ def test_up_connect_refuses_what_it_cannot_fly():
     assert rc == 1 and 'its outputs are torques' in err and 'scaling: none' in err, err
     rc, err = run('--connect', 'udpin:127.0.0.1:9', '--mode', 'lockstep')
     assert rc == 1 and 'use --mode wall' in err
+
+
+@pytest.mark.parametrize('how', ['controller_killed', 'sigint'])
+def test_up_fly_holds_and_lands_when_the_controller_dies_or_on_ctrl_c(tmp_path, how):
+    """A controller node killed mid-phase (the bridge loses its controller), or Ctrl-C to
+    `up --fly`: the vehicle goes to AUTO.LOITER, then lands and disarms; the exit status is 1 and
+    the summary says why. The built-in vehicle in this process, `up` a real process tree."""
+    import json
+    import re
+    from fo_control_ros.mavlink import link
+    from fo_control_ros.mavlink.vehicle import SitlVehicle, VehicleConfig
+    from fo_control_ros.simulation.scenario import load_scenario
+    port = free_udp_port()
+    v = SitlVehicle(load_scenario('thesis_tracking').build_plant(),
+                    VehicleConfig(remotes=[('127.0.0.1', port)])).start()
+    logs = tmp_path / 'logs'
+    out = tmp_path / 'up.log'
+    up = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.cli', 'up', '--connect',
+                           f'udpin:127.0.0.1:{port}', '--fly', '--duration', '120', '--log-dir',
+                           str(logs)], env=_env(), start_new_session=True, stdout=open(out, 'w'),
+                          stderr=subprocess.STDOUT)
+    try:
+        end = time.monotonic() + 600          # hang guard
+        while not (link.is_offboard('px4', v.custom_mode) and v.armed
+                   and v.counters['setpoints_rate'] > 300):
+            assert time.monotonic() < end and up.poll() is None, out.read_text()
+            time.sleep(0.05)
+        n = len(v.events)
+        if how == 'sigint':
+            up.send_signal(signal.SIGINT)
+        else:
+            pid = int(re.search(r'controller \(pid (\d+)\)', out.read_text()).group(1))
+            os.kill(pid, signal.SIGKILL)
+        rc = up.wait(600)
+    finally:
+        if up.poll() is None:
+            os.killpg(up.pid, signal.SIGKILL)
+        v.stop()
+    text = out.read_text()
+    print(text)
+    after = [e for _, e in v.events[n:]]
+    modes = [e for e in after if e.startswith('mode ')]
+    assert modes[:2] == ['mode AUTO.LOITER', 'mode AUTO.LAND: landing'], after
+    assert 'landed: disarmed' in after and not v.armed, after
+    assert rc == 1, text
+    s = json.loads((logs / 'summary.json').read_text())
+    why = 'interrupted' if how == 'sigint' else 'node controller exited'
+    assert why in s['disengaged'] and 'the bridge holds and lands' in s['disengaged'], s
+    assert s['disarmed_on_ground'] and 'flight NOT as planned' in text
+    assert 'Traceback' not in text

@@ -177,6 +177,9 @@ class BridgeCore:
 
         self._send_lock = threading.Lock()
         self._ack_cond = threading.Condition()
+        # one command in flight at a time: two threads waiting for ACKs of the same command id
+        # (a guard's hold while ~/land runs) would take each other's answer
+        self._cmd_lock = threading.RLock()
         self._acks = {}                 # command id -> (result, monotonic time)
         self._target_addr = None
         self._stop = threading.Event()
@@ -645,6 +648,10 @@ class BridgeCore:
     def command(self, cmd, params=(0, 0, 0, 0, 0, 0, 0), timeout=None, retries=None) -> int:
         """COMMAND_LONG with resend until a COMMAND_ACK arrives; returns MAV_RESULT.
         Raises CommandFailed (with the reason) on timeout or when the link is down."""
+        with self._cmd_lock:
+            return self._command(cmd, params, timeout, retries)
+
+    def _command(self, cmd, params, timeout, retries) -> int:
         if not self.link_up:
             raise CommandFailed(f'command {cmd} not sent: link down ({self.link_reason})')
         timeout = self.cfg.command_timeout if timeout is None else timeout

@@ -145,6 +145,9 @@ def _fly_external(args) -> int:
     except CommandFailed as exc:
         print(f'fly --connect: {exc}', flush=True)
         return 1
+    except (OSError, RuntimeError) as exc:     # one line, never a traceback, for a user
+        print(f'fly --connect: {type(exc).__name__}: {exc}', flush=True)
+        return 1
     finally:
         signal.signal(signal.SIGTERM, old)
     outdir = args.output or os.path.join('sim_output', f'fly-{args.flavour}-{scenario.name}')

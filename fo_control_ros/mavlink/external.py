@@ -151,7 +151,7 @@ def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_
         for name, value in (autopilot_params or {}).items():
             log(f'autopilot parameter {name} = {bridge.set_param(name, value):g}')
         bridge.cfg.thrust, hold = _thrust(bridge, log)
-        bridge.vertical.__init__(bridge.cfg.thrust, hold)
+        bridge.vertical.configure(bridge.cfg.thrust, hold)
         times['armed_s'] = None
 
         flog.phase = 'takeoff'
@@ -241,7 +241,7 @@ def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_
     per_axis = np.sqrt(np.mean(err ** 2, axis=0)) if len(err) else np.full(3, math.nan)
     dt = np.diff(res.t)
     summary = {
-        'times_s': {k: round(v, 2) for k, v in times.items()},
+        'times_s': {k: round(v, 2) for k, v in times.items() if v is not None},
         'samples': int(len(res.t)), 'flown_s': float(res.t[-1]) if len(res.t) else 0.0,
         'attitude_rate_hz': float(1.0 / np.median(dt)) if len(dt) else math.nan,
         'rms_rad': [float(x) for x in per_axis],

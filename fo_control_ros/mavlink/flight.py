@@ -243,6 +243,8 @@ def prepare(bridge, prestream=1.2, timeout=20.0, log=print):
 
 def set_mode_confirmed(bridge, custom_mode, timeout=5.0):
     """DO_SET_MODE, then wait until the HEARTBEAT shows the mode. Raises CommandFailed."""
+    if bridge.custom_mode == custom_mode and bridge.link_up:
+        return          # there already (e.g. a guard switched to the hold before ~/land)
     flag = bridge.d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     if bridge.cfg.flavour == 'ardupilot':
         params = (flag, custom_mode)
@@ -371,6 +373,10 @@ def finish(bridge, log=print, hold_time=1.0, land_timeout=90.0):
             log(f'vehicle still armed in {bridge.mode}: not confirmed on the ground, '
                 'no disarm sent')
             return False
+        if fl == 'px4' and bridge.wait_mode(lambda b: b.offboard, 1.5):
+            # PX4 goes back to OFFBOARD once disarmed after a landing that left it, and refuses
+            # to arm there: leave it in a mode the next flight can arm from
+            set_mode_confirmed(bridge, hold_mode(fl))
         log(f'vehicle on the ground and disarmed, mode {bridge.mode}')
         return True
     except CommandFailed as exc:

@@ -24,7 +24,7 @@ HOLD_MODES = ('off', 'thrust', 'climb_rate')
 
 
 class VerticalHold:
-    def __init__(self, hover=0.5, mode='thrust', kp=1.44, kd=2.4, ki=0.25, t_min=0.08, t_max=0.92,
+    def __init__(self, hover=0.5, mode='thrust', kp=3.0, kd=3.5, ki=0.8, t_min=0.08, t_max=0.92,
                  cos_min=0.5, v_max=2.5, kp_rate=1.0, max_age=0.5):
         if mode not in HOLD_MODES:
             raise ValueError(f'altitude_hold: expected one of {HOLD_MODES}, got {mode!r}')
@@ -41,6 +41,15 @@ class VerticalHold:
         self.integral = 0.0
         self._clipped = False
         self.h_min = self.h_max = None   # altitude range since engage()
+
+    def configure(self, hover, mode):
+        """New hover thrust and mode (the autopilot's answer), keeping the newest position."""
+        if mode not in HOLD_MODES:
+            raise ValueError(f'altitude_hold: expected one of {HOLD_MODES}, got {mode!r}')
+        if not (math.isfinite(hover) and 0.05 <= hover <= 0.95):
+            raise ValueError(f'hover thrust: expected a number in [0.05, 0.95], got {hover!r}')
+        self.hover, self.mode = float(hover), mode
+        self.h_ref = None
 
     def on_position(self, time_boot_ms, z_down, vz_down, received):
         """A LOCAL_POSITION_NED sample (NED: z and vz point down)."""

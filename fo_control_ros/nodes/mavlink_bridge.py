@@ -452,7 +452,7 @@ class MavlinkBridge(Node):
         if self.altitude_hold != 'auto':
             hold = self.altitude_hold
         self.core.cfg.thrust = hover
-        self.core.vertical.__init__(hover, hold)
+        self.core.vertical.configure(hover, hold)
 
     def _srv_land(self, request, response):
         from fo_control_ros.mavlink.flight import finish

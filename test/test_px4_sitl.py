@@ -1,0 +1,127 @@
+"""Flights against real PX4 SITL (SIH quadrotor) when PX4_SITL points to its `bin/px4` (build:
+docs/mavlink.md, section PX4): a whole flight twice on one PX4 process (take-off, the thesis
+references in OFFBOARD with the altitude held, hold, land, disarmed, armable again), and no
+arming while PX4's pre-arm bit is clear. Real UDP on 127.0.0.1; waits are for events, with hang
+guards only."""
+import os
+import shutil
+import signal
+import subprocess
+import tempfile
+import time
+
+os.environ['MAVLINK20'] = '1'
+
+import pytest  # noqa: E402
+
+from fo_control_ros.control import load_params, make_controller  # noqa: E402
+from fo_control_ros.mavlink import link  # noqa: E402
+from fo_control_ros.mavlink.bridge import BridgeConfig, BridgeCore, CommandFailed  # noqa: E402
+from fo_control_ros.mavlink.external import fly_external, format_summary  # noqa: E402
+from fo_control_ros.mavlink.flight import set_mode_confirmed  # noqa: E402
+from fo_control_ros.paths import share_path  # noqa: E402
+from fo_control_ros.simulation.scenario import load_scenario  # noqa: E402
+
+PX4 = os.environ.get('PX4_SITL', '')
+needs_px4 = pytest.mark.skipif(
+    not PX4, reason='PX4_SITL not set: export PX4_SITL=/path/to/build/px4_sitl_sih/bin/px4 '
+                    '(PX4 SITL with the SIH quadrotor, see docs/mavlink.md, section PX4)')
+INSTANCE = int(os.environ.get('PX4_INSTANCE', '7'))
+FLIGHT_S = float(os.environ.get('PX4_FLIGHT_S', '20'))
+RATE = 250.0
+ALT_GOAL_M = 0.5
+
+
+def _controller():
+    return make_controller('asc', load_params('asc', share_path('config', 'body_rate.yaml')),
+                           dt=1.0 / RATE)
+
+
+@pytest.fixture(scope='module')
+def px4():
+    """PX4 SITL, SIH quadrotor, instance INSTANCE, MAV_SYS_ID 1; yields the offboard URL."""
+    build = os.path.dirname(os.path.dirname(os.path.abspath(PX4)))
+    work = tempfile.mkdtemp(prefix='px4-sitl-')
+    env = dict(os.environ, PX4_SIM_MODEL='sihsim_quadx', PX4_SIMULATOR='sihsim',
+               PX4_PARAM_MAV_SYS_ID='1', PX4_GCS_REMOTE_PORT=str(14650 + INSTANCE))
+    sock = f'/tmp/px4-sock-{INSTANCE}'
+    if os.path.exists(sock):
+        os.unlink(sock)
+    log = open(os.path.join(work, 'px4.log'), 'w')
+    proc = subprocess.Popen([PX4, '-i', str(INSTANCE), '-d', os.path.join(build, 'etc')],
+                            cwd=work, env=env, stdin=subprocess.DEVNULL, stdout=log,
+                            stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        yield f'udpin:127.0.0.1:{14540 + INSTANCE}'
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(20)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        log.close()
+        if os.path.exists(sock):
+            os.unlink(sock)
+        shutil.rmtree(work, ignore_errors=True)
+
+
+@needs_px4
+def test_px4_sitl_flight_twice_on_one_process_altitude_held(px4):
+    scenario = load_scenario('thesis_tracking').with_duration(FLIGHT_S)
+    for k in range(2):
+        logs = []
+        res, s = fly_external(px4, 'px4', scenario, _controller(), rate=RATE,
+                              log=lambda m: (logs.append(m), print(m, flush=True)))
+        print(f'flight {k + 1}: {format_summary(s)}')
+        assert s['disarmed_on_ground'] and not s['disengaged'] and not s['interrupted'], s
+        assert s['flown_s'] >= FLIGHT_S - 0.1 and s['on_ground_samples_airborne'] == 0
+        assert s['max_tilt_attitude_rad'] < 0.8 and max(s['rms_rad']) < 0.1, s['rms_rad']
+        assert s['altitude_hold'] == 'thrust'
+        lo, hi = s['alt_range_attitude_m']
+        assert -ALT_GOAL_M <= lo <= hi <= ALT_GOAL_M, (lo, hi)
+        # a clean PX4 link: its own messages and intended NaN are not bad datagrams
+        assert s['bad_datagrams'] == 0, s['bad_datagrams']
+        # ends where the next flight can arm: not OFFBOARD
+        assert not s['end_state']['mode'].startswith('OFFBOARD'), s['end_state']
+        assert any('landing in AUTO.LAND' in m for m in logs), logs
+
+
+@needs_px4
+def test_px4_sitl_no_arming_while_the_prearm_bit_is_clear(px4):
+    """PX4 computes its pre-arm bit for the current mode: OFFBOARD without a setpoint stream
+    clears it. The flight must then wait, never arm, and give up with the reason."""
+    b = BridgeCore(BridgeConfig(connection=px4, flavour='px4', output_mode='body_rate',
+                                stream_rates={'ATTITUDE': 50.0, 'SYS_STATUS': 5.0})).start()
+    try:
+        assert b.wait_heartbeat(120)
+        b.request_streams()
+        t_end = time.monotonic() + 120
+        while not b.armable and time.monotonic() < t_end:
+            time.sleep(0.1)
+        assert b.armable, 'PX4 never armable'
+        b.start_streaming('neutral')
+        set_mode_confirmed(b, link.px4_custom_mode(link.PX4_MAIN_OFFBOARD))
+        b.stop_streaming()
+        t_end = time.monotonic() + 30
+        while b.armable and time.monotonic() < t_end:
+            time.sleep(0.05)
+        assert b.armable is False and not b.armed
+        sysid = b.cfg.target_system
+    finally:
+        b.close()
+    scenario = load_scenario('thesis_tracking').with_duration(2.0)
+    with pytest.raises(CommandFailed, match=r'pre-arm checks \(SYS_STATUS\): not reached'):
+        fly_external(px4, 'px4', scenario, _controller(), health_timeout=5.0,
+                     target_system=sysid)
+    b = BridgeCore(BridgeConfig(connection=px4, flavour='px4', output_mode='body_rate',
+                                stream_rates={'ATTITUDE': 50.0, 'SYS_STATUS': 5.0})).start()
+    try:
+        assert b.wait_heartbeat(30) and not b.armed
+        set_mode_confirmed(b, link.px4_custom_mode(link.PX4_MAIN_AUTO, link.PX4_SUB_AUTO_LOITER))
+        t_end = time.monotonic() + 30
+        while not b.armable and time.monotonic() < t_end:
+            time.sleep(0.05)
+        assert b.armable is True       # the bit follows the mode: armable again, never armed
+    finally:
+        b.close()
