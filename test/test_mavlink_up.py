@@ -181,7 +181,9 @@ def test_up_fly_holds_and_lands_when_the_controller_dies_or_on_ctrl_c(tmp_path, 
     print(text)
     after = [e for _, e in v.events[n:]]
     modes = [e for e in after if e.startswith('mode ')]
-    assert modes[:2] == ['mode AUTO.LOITER', 'mode AUTO.LAND: landing'], after
+    # a guard and ~/land may both ask (resends under load repeat a mode): the distinct sequence
+    seq = [m for i, m in enumerate(modes) if i == 0 or m != modes[i - 1]]
+    assert seq[:2] == ['mode AUTO.LOITER', 'mode AUTO.LAND: landing'], after
     assert 'landed: disarmed' in after and not v.armed, after
     assert rc == 1, text
     s = json.loads((logs / 'summary.json').read_text())
