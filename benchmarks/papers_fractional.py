@@ -1,7 +1,7 @@
 """Run time of the fractional papers' examples and the fractional engine's share of it.
 
 Run: python benchmarks/papers_fractional.py [--quick]
-For source 001 example 1 (one closed-loop run, SOE memory) and source 000 section 4 (the six VO
+For source 001 example 1 (one closed-loop run, SOE memory) and source 000 section 4 (the nine VO
 runs behind its figures, exact memory) it prints the CPU time (process time) of the run, and
 the engine's share: the profiler's self time of fo_control_ros/fractional/* plus the time of the
 library functions (numpy, scipy) they call directly, over the profiled total. The plant and
@@ -45,7 +45,7 @@ def main():
          'one run, 10 s at h = 1 ms, SOE memory (alpha = 0.6)'),
         ('000-sec4', lambda: p000_sec4._CACHE.clear() or p000_sec4.runs(
             t_end=4.0 if quick else 10.0, h=5e-3),
-         'six runs, 10 s at h = 5 ms, exact memory (variable order)'),
+         'nine runs, 10 s at h = 5 ms, exact memory (variable order)'),
     ]
     print(f"{'example':10s} {'cpu [s]':>9s} {'engine share':>13s}  what")
     for name, fn, what in cases:

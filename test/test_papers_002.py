@@ -1,4 +1,6 @@
 """Source 002 example 1 reproduced: observer-based robust adaptive fuzzy regulation (Figs 3-8)."""
+import json
+
 import numpy as np
 import pytest
 
@@ -53,12 +55,45 @@ def test_bad_parameters_are_refused_with_their_name():
         ex.Example({'m_min': 2.0})
 
 
-def test_eq50_as_printed_diverges_which_is_why_the_common_mode_law_is_used():
-    # from |x(0)| <= 3 the printed law does not regulate: |x| keeps growing (the division by
-    # |x_hat^T P B E|^2 makes the path sensitive to rounding, so judge the trend, not one instant)
-    o = ex.Example(controller='eq50').simulate(10.0)
-    x = np.abs(o['x']).max(axis=1)
-    early, late = x[o['t'] <= 4.0].max(), x[o['t'] >= 8.0].max()
-    assert late > 10.0 and late > 1.5 * early, (early, late)
+def _alt(result, start, choice):
+    return next(a for a in result.alternatives if a.what.startswith(start) and choice in a.choice)
+
+
+def test_eq50_as_printed_diverges_reported_as_an_alternative(result):
+    """The literal eq 50 (division by |x_hat^T P B E|^2, regularised): |x| passes 10 after
+    about 6.7 s and the run leaves every bounded set (|x| > 1e6) at about 14.2 s; |u| reaches
+    thousands. The claims are the project's own common-mode law (named in `unstated`)."""
+    assert "project's" in result.unstated['controller']['value']
+    t10 = _alt(result, 'first time max |x| >= 10', 'eq 50 as printed')
+    t_div = _alt(result, f'first time max |x| >= {ex.DIVERGED:g}', 'paper x(0)')
+    assert not t10.met and 4.0 < t10.measured < 10.0
+    assert not t_div.met and 10.0 < t_div.measured < 20.0 and t_div.measured > t10.measured
+    assert _alt(result, 'max |u| before the divergence', 'eq 50').measured > 1e3
+    # from the distinct starts the printed law diverges too
+    assert not _alt(result, f'first time max |x| >= {ex.DIVERGED:g}', 'x(0) = (3.0').met
+
+
+def test_distinct_starts_exercise_the_uncontrollable_mode(result):
+    """With x_2(0) != x_1(0) the one input regulates the common mode and the observer still
+    converges, but x_11 - x_21 obeys its own unforced dynamics and drifts away."""
+    choice = 'distinct channel starts'
+    drift = _alt(result, '|x_11 - x_21| at the end', choice)
+    assert not drift.met and drift.measured > 10.0
+    assert not _alt(result, 'max |x| over the last 5 s', choice).met
+    est = _alt(result, 'max |x - x_hat| over the last 5 s', choice)
+    assert est.met and est.measured < 0.05
+
+
+def test_json_has_unstated_and_alternatives(result):
+    doc = result.as_dict()
+    assert set(doc) == {'name', 'claims', 'unstated', 'alternatives'}
+    assert all(set(v) == {'value', 'why'} for v in doc['unstated'].values())
+    assert all(set(a) == {'what', 'choice', 'measured', 'met'} for a in doc['alternatives'])
+    json.dumps(doc)           # a diverged run is null, not NaN
+
+
+def test_bad_controller_and_initial_state_refused():
     with pytest.raises(ValueError, match='controller'):
         ex.Example(controller='pid')
+    with pytest.raises(ValueError, match='x0'):
+        ex.Example(x0=(1.0, 2.0))

@@ -1,4 +1,7 @@
-"""Source 003 example 1 reproduced: adaptive backstepping through an unknown dead zone (Figs 2-3)."""
+"""Source 003 example 1 reproduced: adaptive backstepping through an unknown dead zone (Figs 2-3).
+
+The five 40 s loops run once per module at dt = 4 ms (the 2 ms of `fo-control paper` gives the
+same peaks to 3 digits: 0.01022 vs 0.01021)."""
 import json
 import subprocess
 import sys
@@ -8,51 +11,61 @@ import pytest
 
 from fo_control_ros.papers import p003_ex1 as ex
 
+AFTER = 't in [20, 40] s'
+
 
 @pytest.fixture(scope='module')
 def result(tmp_path_factory):
-    return ex.run(output_dir=str(tmp_path_factory.mktemp('p003')))
+    return ex.run(output_dir=str(tmp_path_factory.mktemp('p003')), dt=4e-3)
 
 
 def _claim(result, start):
     return next(c for c in result.claims if c.what.startswith(start))
 
 
-def test_tracking_error_after_the_transient_is_in_the_theorem_band_and_below_no_compensation(result):
-    after = 't in [20, 40] s'
-    exact = _claim(result, f'max |y - y_r|, {after}, adaptive inverse, theta_hat(0) = true')
-    paper = _claim(result, f'max |y - y_r|, {after}, adaptive inverse, paper theta_hat(0)')
-    plain = _claim(result, f'max |y - y_r|, {after}, without compensation')
-    assert exact.measured <= 1.1 * ex.DESIGN['delta1']          # |z| -> delta_1 (eq 47)
-    assert exact.measured < 0.5 * plain.measured
-    # from the paper's initial estimates: peak and RMS error well below those without compensation
-    # (the band itself is not reached within 40 s: see the module docstring)
-    assert paper.measured < 0.6 * plain.measured
-    assert paper.met == (paper.measured <= 1.1 * ex.DESIGN['delta1'])
-    assert _claim(result, f'RMS |y - y_r| ratio, {after}: adaptive inverse (paper theta_hat(0)) /').measured < 0.7
-    assert _claim(result, f'RMS |y - y_r| ratio, {after}: adaptive inverse (theta_hat(0) = true theta)').measured < 0.7
-    # the same numbers read in the order of eq 6 (b_r_hat = 1, m_l_hat = 0.2) are far worse
-    eq6 = _claim(result, f'max |y - y_r|, {after}, adaptive inverse, paper theta_hat(0) read in eq 6')
-    assert eq6.measured > 1.5 * paper.measured
-    assert _claim(result, f'RMS |y - y_r| ratio, {after}: adaptive inverse (paper theta_hat(0) read').measured < 1.0
+def _alt(result, start):
+    return next(a for a in result.alternatives if a.what.startswith(start))
 
 
-@pytest.mark.xfail(strict=True, reason='from the paper theta_hat(0), D_hat(0) = 0.4 the peak after '
-                                       '20 s is 0.0376 = 1.9 delta_1: D_hat (0.50) stays below the '
-                                       'lumped mismatch max |L| = 0.85 within 40 s')
-def test_band_reached_from_the_paper_initial_estimates(result):
-    assert _claim(result, 'max |y - y_r|, t in [20, 40] s, adaptive inverse, paper theta_hat(0)').met
+def test_band_met_with_d_hat_gain_2_from_every_start(result):
+    """eq 47: |z| -> delta_1; with the D_hat gain 2 the window [20, 40] s is in the band."""
+    assert ex.DESIGN['gamma_d'] == 2.0
+    d1 = ex.DESIGN['delta1']
+    paper = _claim(result, f'max |y - y_r|, {AFTER}, adaptive inverse, paper theta_hat(0)')
+    assert paper.met and paper.measured == pytest.approx(0.0102, abs=5e-4)
+    for label in ('paper theta_hat(0) read in eq 6', 'theta_hat(0) = true'):
+        c = _claim(result, f'max |y - y_r|, {AFTER}, adaptive inverse, {label}')
+        assert c.met and c.measured <= 1.1 * d1
+    # the robust term now covers the lumped mismatch
+    assert _claim(result, f'max |L|, {AFTER}, paper theta_hat(0)').met
 
 
-def test_why_the_band_is_missed_robust_term_below_the_lumped_mismatch(result):
-    lumped = _claim(result, 'max |L|, t in [20, 40] s, paper theta_hat(0)')
+def test_d_hat_gain_0_2_alternative_misses_the_band(result):
+    alt = _alt(result, f'max |y - y_r|, {AFTER}, adaptive inverse, paper theta_hat(0)')
+    assert 'gamma_2 = 0.2' in alt.choice
+    assert not alt.met and alt.measured == pytest.approx(0.0376, abs=1e-3)     # 1.9 delta_1
+    lumped = _alt(result, f'max |L|, {AFTER}, paper theta_hat(0)')
     assert not lumped.met and 0.7 < lumped.measured < 1.0
-    comp = result.series['compensated']
-    assert comp['D_hat'][comp['t'] >= 20].max() < 0.6 * lumped.measured
-    # the paper's loop started with D_hat(0) = 0.9 (>= max |L|) enters the band
-    o = ex.Example(initial={'D_hat': 0.9}).simulate(t_end=24.0)
-    tail = np.abs(o['z'][o['t'] >= 20.0])
-    assert tail.max() <= ex.DESIGN['delta1']
+    slow = result.series['gamma_2_d_hat_gain']
+    assert slow['D_hat'][slow['t'] >= 20].max() < 0.6 * lumped.measured
+    # started with D_hat(0) = 0.9 (>= max |L|) the gain-0.2 loop enters the band
+    o = ex.Example(initial={'D_hat': 0.9}, design={'gamma_d': ex.GAMMA_2}).simulate(
+        t_end=24.0, dt=4e-3)
+    assert np.abs(o['z'][o['t'] >= 20.0]).max() <= ex.DESIGN['delta1']
+
+
+@pytest.mark.xfail(strict=True, reason='with the D_hat gain 2 the loop without the inverse is '
+                                       'better: peak 0.0053 against 0.0102 after 20 s (with '
+                                       '0.2 the inverse halves the error but misses the band)')
+def test_adaptive_inverse_improves_on_no_compensation_with_the_same_gain(result):
+    assert _claim(result, f'max |y - y_r| ratio, {AFTER}: adaptive inverse (paper').met
+
+
+def test_no_compensation_with_gain_2_beats_the_inverse(result):
+    plain = _claim(result, f'max |y - y_r|, {AFTER}, without compensation')
+    paper = _claim(result, f'max |y - y_r|, {AFTER}, adaptive inverse, paper theta_hat(0)')
+    assert plain.measured == pytest.approx(0.0053, abs=5e-4)
+    assert plain.measured < 0.6 * paper.measured
 
 
 def test_signals_bounded_projection_holds_and_observer_identity(result):
@@ -64,8 +77,13 @@ def test_signals_bounded_projection_holds_and_observer_identity(result):
     # the control follows the reference's shape: v ~ y_r'/(b m) = 8.5*2.5/1.05 ~ 20 in amplitude
     tail = comp['t'] >= 20
     assert 15 < np.abs(comp['v'][tail]).max() < 30
-    # the implementable K-filter estimate tracks x after the transient
     assert np.abs(comp['x'][tail] - comp['x_hat'][tail]).max() < 0.5
+
+
+def test_unstated_parameters_reported(result):
+    assert result.unstated['gamma_d']['value'] == 2.0
+    assert '0.2' in result.unstated['gamma_d']['why']
+    assert {'k1', 'x0', 'theta_hat0_order', 'window'} <= set(result.unstated)
 
 
 def test_figures_are_written(result):
@@ -89,6 +107,11 @@ def test_cli_json_last_line(tmp_path):
             'from fo_control_ros import cli; sys.argv = ["fo-control", "paper", "003-ex1", "--json", '
             f'"--output", {str(tmp_path)!r}]; sys.exit(cli.main())')
     r = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=300)
-    last = json.loads(r.stdout.strip().splitlines()[-1])
+    lines = r.stdout.strip().splitlines()
+    last = json.loads(lines[-1])
     assert last['name'] == '003-ex1' and len(last['claims']) == 14
     assert all(set(c) == {'what', 'bound', 'measured', 'met'} for c in last['claims'])
+    assert last['unstated']['gamma_d']['value'] == 2.0 and 'why' in last['unstated']['gamma_d']
+    assert len(last['alternatives']) == 2
+    assert all(set(a) == {'what', 'choice', 'measured', 'met'} for a in last['alternatives'])
+    assert any(line.strip().startswith('gamma_d = 2.0:') for line in lines)      # text output

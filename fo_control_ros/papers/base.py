@@ -1,4 +1,6 @@
-"""What a paper example returns: its stated claims next to the measured values."""
+"""What a paper example returns: its stated claims next to the measured values, the parameters
+the paper does not give (with the value chosen and why) and the runs under other choices."""
+import math
 import os
 from dataclasses import dataclass, field
 
@@ -12,25 +14,52 @@ class Claim:
     met: bool
 
     def as_dict(self) -> dict:
-        return {'what': self.what, 'bound': self.bound, 'measured': float(self.measured),
+        return {'what': self.what, 'bound': self.bound, 'measured': _num(self.measured),
                 'met': bool(self.met)}
 
 
 @dataclass
+class Alternative:
+    """A run under another choice or reading than the one the claims use: what is measured, the
+    choice made for this run, the value, and whether the paper's statement is met under it."""
+    what: str
+    choice: str
+    measured: float
+    met: bool
+
+    def as_dict(self) -> dict:
+        return {'what': self.what, 'choice': self.choice, 'measured': _num(self.measured),
+                'met': bool(self.met)}
+
+
+def _num(v):
+    # JSON has no NaN / inf: a diverged run is reported as null
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+@dataclass
 class PaperResult:
-    """An example's outcome: claims, the figures written (paths), the time series behind them."""
+    """An example's outcome: claims, the figures written (paths), the time series behind them;
+    `unstated`: {name: {'value': ..., 'why': str}} for the parameters the paper does not give;
+    `alternatives`: Alternative runs (another reading of the text or another choice)."""
     name: str
     title: str
     claims: list = field(default_factory=list)
     figures: list = field(default_factory=list)
     series: dict = field(default_factory=dict)
+    unstated: dict = field(default_factory=dict)
+    alternatives: list = field(default_factory=list)
 
     @property
     def met(self) -> bool:
         return all(c.met for c in self.claims)
 
     def as_dict(self) -> dict:
-        return {'name': self.name, 'claims': [c.as_dict() for c in self.claims]}
+        return {'name': self.name, 'claims': [c.as_dict() for c in self.claims],
+                'unstated': {k: {'value': v['value'], 'why': v['why']}
+                             for k, v in self.unstated.items()},
+                'alternatives': [a.as_dict() for a in self.alternatives]}
 
 
 def figure_saver(output_dir: str, files: list):

@@ -12,7 +12,9 @@ def register(sub):
     p.add_argument('name', help="an example name, or 'list'")
     p.add_argument('--output', default=None,
                    help='folder for the figures (default paper_output/NAME)')
-    p.add_argument('--json', action='store_true', help='print the claims as JSON on the last line')
+    p.add_argument('--json', action='store_true',
+                   help='print the claims, unstated parameters and alternative runs as JSON '
+                        'on the last line')
     p.set_defaults(func=run)
 
 
@@ -29,6 +31,15 @@ def run(args) -> int:
     for c in result.claims:
         print(f"  {'met ' if c.met else 'MISS'}  {c.what}: paper {c.bound}, measured "
               f"{c.measured:.6g}")
+    if result.unstated:
+        print('  not given in the paper (value used, why):')
+        for k, v in result.unstated.items():
+            print(f"    {k} = {v['value']}: {v['why']}")
+    if result.alternatives:
+        print('  other choices or readings (not the claims):')
+        for a in result.alternatives:
+            print(f"    {'met ' if a.met else 'MISS'}  {a.what} [{a.choice}]: measured "
+                  f"{a.measured:.6g}")
     for f in result.figures:
         print(f'  figure: {f}')
     if args.json:

@@ -20,14 +20,15 @@ the approximation error and the bounded part of the dead zone); virtual and actu
   a  = (1/m) (100/7 z2 - th3' phi - sigma_hat + D^q x3c - l3 s3 - s2)
 with s1 = z1, s2 = z2 - x2c, s3 = z3 - x3c, v_i = s_i - c_i (compensated errors).
 
-Findings (measured, docs/papers/README_fractional.md): with the paper's w = 4 the command filters
-are too slow for this drive and the loop does not synchronise (errors 1.5x the uncontrolled
-ones): Lemma 4 asks w >= 2 delta_i (C_i + 1) / mu_i, i.e. w large enough for x_c to follow
-alpha, and at w = 4 (zeta = 0.32, q = 0.95) the filter's error gain |1 - G(j omega)| at the
-drive's oscillation (omega = sqrt(100/7) = 3.78 rad/s) is 1.35: x_c lags alpha by ~70 degrees
-and rms(x_c - alpha) is 0.9-1.1 rms(alpha) in the run, so the condition of the lemma fails. The
-figures and most claims use w = 40 (W_FAST, error gain 0.06), printed as such. z3 cannot vanish:
-channel 2's uncertainty H2 + d2 is unmatched, so z1 = z2 = 0 needs z3 = -(H2 + d2).
+Findings (measured, docs/papers/README_fractional.md). The claims use the printed w = 4; the
+filters' gains w_1, w_2 are never assigned by the example and are set to w (stated in
+`unstated`); w = 40 (W_FAST) is run as an alternative and drawn in the figures. With w = 4 the
+loop does not synchronise (errors 1.5x the uncontrolled ones): the drive oscillates about its
+equilibria with eigenvalues 0.253 +- 3.048j (`drive_eigenvalues`), and there the filter's error
+gain |1 - G(j omega)| is 0.96, so x_c is no approximation of alpha. Lemma 4 states no numeric
+condition on w that this violates (its proof asks w large enough, with unknown constants).
+Independently of w, z3 cannot tend to 0: channel 2 has no input, so z1 = z2 = 0 forces
+z3 = -(H2 + d2) (`unmatched_channel_2`), of order 1 along the runs.
 
 Numerics: every VO fractional block (drive, response, filters, compensators, laws, observers) is
 integrated by the project's engine with the variable order evaluated at the current time: the
@@ -62,7 +63,7 @@ from fo_control_ros.robust.command_filter import CommandFilter
 from fo_control_ros.robust.dob import DisturbanceObserver
 from fo_control_ros.robust.szasz import szasz_basis
 
-from .base import Claim, PaperResult, figure_saver
+from .base import Alternative, Claim, PaperResult, figure_saver
 
 TITLE = ('Source 000 sec. 4: VO fractional Chua-Hartley synchronisation with Szász-Mirakyan '
          'approximation, VO command filter, VO disturbance observer and dead zone')
@@ -189,6 +190,25 @@ def filter_error_gain(w, omega, zeta=ZETA_CF, q=0.95):
     return float(abs(1.0 - w * w / (s * s + 2.0 * zeta * w * s + w * w)))
 
 
+def drive_eigenvalues():
+    """Eigenvalues of the drive (70) linearised at its equilibria x = (+-1, 0, -+10) (integer
+    order): a stable real one and the oscillating pair 0.253 +- 3.048j of the double scroll."""
+    jac = np.array([[10.0 / 7.0 * (1.0 - 3.0), 1.0, 0.0], [10.0, -1.0, 1.0],
+                    [0.0, -100.0 / 7.0, 0.0]])
+    return np.linalg.eigvals(jac)
+
+
+def drive_frequency():
+    """The drive's oscillation frequency [rad/s]: the imaginary part of the complex pair."""
+    return float(np.max(np.imag(drive_eigenvalues())))
+
+
+def unmatched_channel_2(t, y):
+    """H_2(y) + d_2(t) along a run: channel 2 has no control, so with z_1 = z_2 = 0
+    (D^q z_2 = z_3 + 10 z_1 - z_2 + H_2 + d_2) the response needs z_3 = -(H_2 + d_2)."""
+    return 0.5 * y[:, 0] * y[:, 1] + np.sin(y[:, 2]) + 1.0 - 0.4 * np.sin(t)
+
+
 def _filter_lag(s, t_from):
     """rms(x_c - alpha) / rms(alpha) per command filter, t >= t_from (Lemma 4: small)."""
     sel = s['t'] >= t_from
@@ -201,49 +221,78 @@ def _rms(s, t_from):
     return np.sqrt(np.mean(s['z'][sel] ** 2, axis=0))
 
 
-def _claims(runs):
-    main = runs['main']
-    t_from = 0.5 * main['t'][-1]
-    claims = []
-    paper = runs['paper']
-    r_p, r_u = _rms(paper, t_from), _rms(runs['uncontrolled'], t_from)
-    ratio = float(np.sum(r_p) / np.sum(r_u))
-    claims.append(Claim(f'paper parameters (w = {W_CF:g}): sum rms z_j, t >= {t_from:g} s, '
-                        'controlled / uncontrolled', '< 1 (synchronised, Fig. 3)', ratio,
-                        ratio < 1))
-    for label, run, wv in (('paper parameters', paper, W_CF), (f'w = {W_FAST:g}', main, W_FAST)):
-        lag = _filter_lag(run, t_from)
-        for j in range(2):
-            claims.append(Claim(
-                f'{label}: command filter {j + 1} error rms(x_{j + 2}c - alpha_{j + 1}) / '
-                f'rms(alpha_{j + 1}), t >= {t_from:g} s (w = {wv:g})',
-                '"|x_c - alpha| <= mu" small (Lemma 4): < 0.2 taken', float(lag[j]),
-                bool(lag[j] < 0.2)))
+def _statements(runs, suffix, t_from):
+    """(what, bound, measured, met) of the paper's statements for the runs of one filter
+    frequency (suffix '_paper' for the paper's w, '_fast' for W_FAST)."""
+    main, un = runs['main' + suffix], runs['uncontrolled']
+    out = []
+    r_m, r_u = _rms(main, t_from), _rms(un, t_from)
+    ratio = float(np.sum(r_m) / np.sum(r_u))
+    out.append((f'sum rms z_j, t >= {t_from:g} s, controlled / uncontrolled',
+                '< 1 (synchronised, Fig. 3)', ratio, ratio < 1))
+    lag = _filter_lag(main, t_from)
+    for j in range(2):
+        out.append((f'command filter {j + 1} error rms(x_{j + 2}c - alpha_{j + 1}) / '
+                    f'rms(alpha_{j + 1}), t >= {t_from:g} s',
+                    '"|x_c - alpha| <= mu" small (Lemma 4): < 0.2 taken', float(lag[j]),
+                    bool(lag[j] < 0.2)))
     tail = np.max(np.abs(main['z'][main['t'] >= t_from]), axis=0)
     for j in range(3):
-        claims.append(Claim(f'w = {W_FAST:g}: max |z_{j + 1}| for t >= {t_from:g} s (Fig. 3)',
-                            '"tend to 0" (small neighbourhood: < 0.05 taken)',
-                            float(tail[j]), bool(tail[j] < 0.05)))
-    r_main, r_un = _rms(main, t_from), _rms(runs['uncontrolled'], t_from)
+        out.append((f'max |z_{j + 1}| for t >= {t_from:g} s (Fig. 3)',
+                    '"tend to 0" (small neighbourhood: < 0.05 taken)', float(tail[j]),
+                    bool(tail[j] < 0.05)))
     for j in range(3):
-        ratio = float(r_main[j] / r_un[j])
-        claims.append(Claim(f'w = {W_FAST:g}: rms z_{j + 1}, t >= {t_from:g} s: controlled / '
-                            'uncontrolled (Figs 2 vs 1)', '< 1 (synchronisation improved)', ratio,
-                            ratio < 1))
-    a, b = np.sum(r_main), np.sum(_rms(runs['no_observer'], t_from))
-    claims.append(Claim(f'w = {W_FAST:g}: sum rms z_j, t >= {t_from:g} s: with VO DOB / without '
-                        '(Figs 2 vs 8)',
-                        '"better with the observer" (< 1)', float(a / b), bool(a < b)))
-    a = np.sum(_rms(runs['cmp_proposed'], t_from))
-    b = np.sum(_rms(runs['cmp_no_observer'], t_from))
-    claims.append(Claim(f'w = {W_FAST:g}: sum rms z_j, t >= {t_from:g} s, comparison system: '
-                        'proposed / without observer (Figs 9 vs 10)', '"better performance" (< 1)',
-                        float(a / b),
-                        bool(a < b)))
+        ratio = float(r_m[j] / r_u[j])
+        out.append((f'rms z_{j + 1}, t >= {t_from:g} s: controlled / uncontrolled (Figs 2 vs 1)',
+                    '< 1 (synchronisation improved)', ratio, ratio < 1))
+    sel = main['t'] >= t_from
+    forced = float(np.sqrt(np.mean(unmatched_channel_2(main['t'][sel], main['y'][sel]) ** 2)))
+    out.append((f'rms(H_2 + d_2), t >= {t_from:g} s: the -z_3 that z_1 = z_2 = 0 forces '
+                '(channel 2 has no input: D^q z_2 = z_3 + 10 z_1 - z_2 + H_2 + d_2)',
+                '"errors tend to 0" needs z_3 -> 0, i.e. this -> 0 (< 0.05 taken)', forced,
+                forced < 0.05))
+    a, b = np.sum(r_m), np.sum(_rms(runs['no_observer' + suffix], t_from))
+    out.append((f'sum rms z_j, t >= {t_from:g} s: with VO DOB / without (Figs 2 vs 8)',
+                '"better with the observer" (< 1)', float(a / b), bool(a < b)))
+    a = np.sum(_rms(runs['cmp_proposed' + suffix], t_from))
+    b = np.sum(_rms(runs['cmp_no_observer' + suffix], t_from))
+    out.append((f'sum rms z_j, t >= {t_from:g} s, comparison system: proposed / without '
+                'observer (Figs 9 vs 10)', '"better performance" (< 1)', float(a / b),
+                bool(a < b)))
     umax = float(np.max(np.abs(main['alpha'])))
-    claims.append(Claim(f'w = {W_FAST:g}: max |alpha(t)| (Fig. 7)', 'bounded', umax,
-                        bool(np.isfinite(umax))))
-    return claims
+    out.append(('max |alpha(t)| (Fig. 7)', 'bounded', umax, bool(np.isfinite(umax))))
+    return out
+
+
+def _claims(runs):
+    t_from = 0.5 * runs['uncontrolled']['t'][-1]
+    return [Claim(f'paper parameters (w = {W_CF:g}): {what}', bound, m, bool(ok))
+            for what, bound, m, ok in _statements(runs, '_paper', t_from)]
+
+
+def _alternatives(runs):
+    t_from = 0.5 * runs['uncontrolled']['t'][-1]
+    choice = (f'command filters w = w_1 = w_2 = {W_FAST:g} (project; the paper prints w = '
+              f'{W_CF:g})')
+    return [Alternative(f'{what} ({bound})', choice, m, bool(ok))
+            for what, bound, m, ok in _statements(runs, '_fast', t_from)]
+
+
+UNSTATED = {
+    'w_1, w_2': {'value': W_CF, 'why': (
+        'the filters (74) carry gains w_1, w_2 that the example never assigns; both are set to '
+        f'the printed w = {W_CF:g} (zeta = {ZETA_CF:g}); w = {W_FAST:g} is run as an alternative '
+        'and used for the figures')},
+    'T': {'value': T_ORDER, 'why': 'T of q(t) = 0.95 + 0.002 t / T is not given: the run length'},
+    'run length': {'value': '10 s, statements over the second half', 'why': (
+        'the figures\' time axis is not in the text')},
+    'eta_11, rho_1': {'value': [ETA[0], RHO[0]], 'why': 'not printed: as for channels 2 and 3'},
+    'channel-1 observer': {'value': 'none (H_1 = d_1 = 0)', 'why': (
+        'only the observers of channels 2 and 3 are listed')},
+    'comparison controller (Figs 9-10)': {'value': 'the same backstepping without observers',
+                                          'why': "the reference's fuzzy controller is not in "
+                                                 'the text'},
+}
 
 
 def plot(runs, output_dir):
@@ -294,16 +343,28 @@ def plot(runs, output_dir):
     ax[1].set_xlabel('t [s]')
     save(fig, 'p000_fig7_control.png')
     states(runs['no_observer'], 'p000_fig8_no_observer.png')
-    fig, ax = plt.subplots(3, 2, figsize=(8, 5), sharex=True)
-    for c, (key, title) in enumerate((('cmp_proposed', 'Fig. 9: proposed (with VO DOB)'),
-                                      ('cmp_no_observer', 'Fig. 10: without observer'))):
-        s = runs[key]
+    fig, ax = plt.subplots(4, 2, figsize=(8, 6.4), sharex=True)
+    pro, nob = runs['cmp_proposed'], runs['cmp_no_observer']
+    for c, (s, title) in enumerate(((pro, 'Fig. 9: proposed (with VO DOB)'),
+                                    (nob, 'Fig. 10: without observer'))):
         for j in range(3):
             ax[j, c].plot(s['t'], s['x'][:, j], 'b', lw=1)
             ax[j, c].plot(s['t'], s['y'][:, j], 'r--', lw=1)
             ax[j, c].set_ylabel(f'$x_{j + 1}, y_{j + 1}$')
         ax[0, c].set_title(title, fontsize=9)
-        ax[2, c].set_xlabel('t [s]')
+    # the states of the two runs differ by less than a line width: their errors, overlaid
+    half = pro['t'] >= 0.5 * pro['t'][-1]
+    for c, j in ((0, 0), (1, 2)):
+        ax[3, c].plot(pro['t'], pro['z'][:, j], 'b', lw=0.9, label='proposed')
+        ax[3, c].plot(nob['t'], nob['z'][:, j], 'r:', lw=1.1, label='without observer')
+        lim = 1.3 * max(np.abs(pro['z'][half, j]).max(), np.abs(nob['z'][half, j]).max())
+        ax[3, c].set_ylim(-lim, lim)
+        ax[3, c].set_ylabel(f'$z_{j + 1}$ (both runs)')
+        ax[3, c].set_xlabel('t [s]')
+        ax[3, c].legend(fontsize=6, loc='upper right')
+    ratio = np.sum(_rms(pro, 0.5 * pro['t'][-1])) / np.sum(_rms(nob, 0.5 * nob['t'][-1]))
+    ax[3, 0].set_title(f'errors overlaid, range of the second half (sum rms ratio {ratio:.2f})',
+                       fontsize=8)
     save(fig, 'p000_fig9_10_comparison.png')
     return files
 
@@ -314,21 +375,24 @@ _CACHE = {}
 def runs(t_end=10.0, h=5e-3):
     key = (t_end, h)
     if key not in _CACHE:
-        w = W_FAST
-        _CACHE[key] = {
-            'uncontrolled': simulate(t_end, h, controlled=False),
-            'paper': simulate(t_end, h),
-            'main': simulate(t_end, h, w=w),
-            'no_observer': simulate(t_end, h, observer=False, w=w),
-            'cmp_proposed': simulate(t_end, h, full=False, w=w),
-            'cmp_no_observer': simulate(t_end, h, observer=False, full=False, w=w),
-        }
+        r = {'uncontrolled': simulate(t_end, h, controlled=False)}
+        for suffix, w in (('_paper', W_CF), ('_fast', W_FAST)):
+            r['main' + suffix] = simulate(t_end, h, w=w)
+            r['no_observer' + suffix] = simulate(t_end, h, observer=False, w=w)
+            r['cmp_proposed' + suffix] = simulate(t_end, h, full=False, w=w)
+            r['cmp_no_observer' + suffix] = simulate(t_end, h, observer=False, full=False, w=w)
+        # the figures' names: 'paper' (w = W_CF) and 'main' etc. (w = W_FAST)
+        r['paper'] = r['main_paper']
+        for k in ('main', 'no_observer', 'cmp_proposed', 'cmp_no_observer'):
+            r[k] = r[k + '_fast']
+        _CACHE[key] = r
     return _CACHE[key]
 
 
 def run(output_dir=None, t_end=10.0, h=5e-3):
     r = runs(t_end, h)
-    res = PaperResult(NAME, TITLE, _claims(r), series=r)
+    res = PaperResult(NAME, TITLE, _claims(r), series=r, unstated=UNSTATED,
+                      alternatives=_alternatives(r))
     if output_dir:
         os.makedirs(output_dir, exist_ok=True)
         res.figures = plot(r, output_dir)

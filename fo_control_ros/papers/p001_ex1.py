@@ -38,8 +38,9 @@ Reconstructed (lost in the text extraction; see docs/papers/README_fractional.md
   terms (-0.01 sin 2t, -0.01 sin 0.6t) and -0.02 x12 sin(x11 x22). |.| bars are dropped too (the
   paper's |z_11| < 0.015 reads "z 1 z 1,1 < 0.015"): f11's denominator is read 1 + |x11| (well
   defined for all x11). 'cos x21 4 x22' is read cos(x21) x22 / 4 (the extraction's fraction
-  layout: numerator 'cos x21', denominator '4'). '0.5 cos x21 x22 sin 0.5 x12 x22 3' is read as a
-  product, 0.5 cos(x21 x22) sin(0.5 x12 x22^3): with the minus reading,
+  layout: numerator 'cos x21', denominator '4'); the readings 4 cos(x21) x22 and
+  cos(x21) - 4 x22 are run as alternatives (READINGS). '0.5 cos x21 x22 sin 0.5 x12 x22 3' is
+  read as a product, 0.5 cos(x21 x22) sin(0.5 x12 x22^3): with the minus reading,
   0.5 cos(x21 x22) - sin(...), the unknown term has a mean of about +0.45 that the slow NN
   (r = 0.01) cannot learn; the observer's xh22 then misses x22 (rms error 1.12 rms x22) and
   |z21| reaches 0.039 after 2 s, contradicting Figs 3-4, while the product reading reproduces
@@ -56,10 +57,11 @@ Reconstructed (lost in the text extraction; see docs/papers/README_fractional.md
   figures' time axis is not in the text).
 - b_22 is printed '5 , 5'; read 5 like b_12.
 
-Feasibility (measured here, stated in the docs): tracking y1d with |z11| < 0.015 needs
-x12 ~ (D^a y1d - f11 - d11)/0.8, which reaches -1.42 and +1.41 (outside -1.3 < x12 < 1.35);
-likewise x22 reaches about -2 (below -0.5). The x12 and x22 constraints of the text cannot hold
-together with the stated tracking for this plant as extracted; the run reports both numbers.
+Feasibility: exact tracking of y1d needs x12 = (D^a y1d - f11 - d11)/0.8, by quadrature of the
+Caputo derivative (caputo_quadrature, independent of the engine) in [-1.415, 1.412] (steady state
++-1.404), outside -1.3 < x12 < 1.35; strictly so only for smooth tracking (an error within
+|z11| < 0.015 oscillating fast enough has a D^a large enough to close the gap). Under the
+fraction reading x22 needs about -2.08 (below -0.5); the two other readings need x22 inside.
 """
 import math
 import os
@@ -72,7 +74,7 @@ from fo_control_ros.robust.barrier import blf_gain, blf_rate_gain
 from fo_control_ros.robust.ppf import PerformanceFunction
 from fo_control_ros.robust.rbf import RBFNetwork
 
-from .base import Claim, PaperResult, figure_saver
+from .base import Alternative, Claim, PaperResult, figure_saver
 
 TITLE = ('Source 001 ex. 1: observer-based prescribed-performance NN tracking, '
          'fractional MIMO plant (alpha = 0.6) with asymmetric full-state constraints')
@@ -89,6 +91,7 @@ T_SET, K_A, M_EXP = 2.0, 0.45, 3.2
 FILTER_S = 0.02
 Z2_WIDTH = 3.0          # BLF widths F_k21 = F_k22 of z_k2 (not given: reconstructed)
 BOUND_Z = (0.015, 0.02)
+DIVERGED = 1e3         # |x| beyond which a run is stopped as diverged
 
 
 def _inside(z, lo, hi):
@@ -103,14 +106,33 @@ def reference(t):
                      0.5 * np.sin(8 * t) * np.cos(3 * t) + 0.05), axis=-1)
 
 
-def plant_rhs(t, x, u):
+# the garbled term 'cos x21 4 x22' of D^a x21: each plausible reading, as a function of (x21, x22)
+READINGS = {
+    'fraction': 'cos(x21) x22 / 4',
+    'product': '4 cos(x21) x22',
+    'minus': 'cos(x21) - 4 x22',
+}
+READING = 'fraction'
+
+
+def garbled_term(x21, x22, reading=READING):
+    if reading == 'fraction':
+        return 0.25 * math.cos(x21) * x22
+    if reading == 'product':
+        return 4.0 * math.cos(x21) * x22
+    if reading == 'minus':
+        return math.cos(x21) - 4.0 * x22
+    raise ValueError(f"reading must be one of {', '.join(READINGS)}, got {reading!r}")
+
+
+def plant_rhs(t, x, u, reading=READING):
     """D^0.6 of (x11, x12, x21, x22) (eqs 59-60, as reconstructed above)."""
     x11, x12, x21, x22 = x
     return np.array([
         0.8 * x12 + x11 ** 3 * math.cos(x11) / (1.0 + abs(x11)) - 0.01 * math.sin(2 * t),
         1.5 * u[0] - 0.02 * x12 * math.sin(x11 * x22) + 0.3 * math.sin(x11) * math.cos(x12)
         + 0.02 * math.cos(t),
-        0.6 * x22 + 0.25 * math.cos(x21) * x22 + 0.05 * math.cos(0.1 * t),
+        0.6 * x22 + garbled_term(x21, x22, reading) + 0.05 * math.cos(0.1 * t),
         2.6 * u[1] + 0.5 * math.cos(x21 * x22) * math.sin(0.5 * x12 * x22 ** 3)
         - 0.01 * math.sin(0.6 * t)])
 
@@ -118,7 +140,9 @@ def plant_rhs(t, x, u):
 class ClosedLoop:
     """Fast part A = [x (4), xh (4), tf (2)] and slow part B = [th_11, th_12, th_21, th_22]."""
 
-    def __init__(self, h, t_end, memory='soe', filter_s=FILTER_S):
+    def __init__(self, h, t_end, memory='soe', filter_s=FILTER_S, reading=READING):
+        garbled_term(0.0, 0.0, reading)         # refuses an unknown reading
+        self.reading = reading
         if not (0.0 < filter_s < 1.0):
             raise ValueError(f'filter_s must be in (0, 1) (1/s > 1 + a), got {filter_s!r}')
         self.h, self.filter_s = h, filter_s
@@ -179,7 +203,7 @@ class ClosedLoop:
         s = self.signals(t, A, th)
         x, xh = A[0:4], A[4:8]
         F = np.empty(10)
-        F[0:4] = plant_rhs(t, x, s['u'])
+        F[0:4] = plant_rhs(t, x, s['u'], self.reading)
         for k in (0, 1):
             innov = x[2 * k] - xh[2 * k]
             F[4 + 2 * k] = (H_GAIN[k, 0] * xh[2 * k + 1] + th[self.th_sl[k, 0]] @ s['S'][k, 0]
@@ -203,7 +227,7 @@ class ClosedLoop:
         return A
 
 
-def simulate(t_end=10.0, h=1e-3, memory='soe', filter_s=FILTER_S):
+def simulate(t_end=10.0, h=1e-3, memory='soe', filter_s=FILTER_S, reading=READING):
     """Run the closed loop; returns the time series (dict of arrays) and timings.
 
     Two FDE solvers on the engine: the fast states (plant, observer, filters) implicitly with the
@@ -215,7 +239,7 @@ def simulate(t_end=10.0, h=1e-3, memory='soe', filter_s=FILTER_S):
     if not (0.0 < t_end <= 100.0):
         raise ValueError(f't_end must be in (0, 100] s, got {t_end!r}')
     t0 = time.perf_counter()
-    cl = ClosedLoop(h, t_end, memory, filter_s)
+    cl = ClosedLoop(h, t_end, memory, filter_s, reading)
     A = cl.initial_state()
     th = np.zeros(cl.n_th)
     horizon = max(2 * t_end, 4 * h)
@@ -226,7 +250,7 @@ def simulate(t_end=10.0, h=1e-3, memory='soe', filter_s=FILTER_S):
     n = cl.n_steps
     rec = {k: np.empty((n + 1, d)) for k, d in
            (('x', 4), ('xh', 4), ('z1', 2), ('z2', 2), ('u', 2), ('thn', 4), ('tf', 2))}
-    engine = 0.0
+    diverged = None
     for i in range(n + 1):
         s = cl.signals(i * h, A, th)
         rec['x'][i], rec['xh'][i], rec['tf'][i] = A[0:4], A[4:8], A[8:10]
@@ -235,11 +259,89 @@ def simulate(t_end=10.0, h=1e-3, memory='soe', filter_s=FILTER_S):
         if i == n:
             break
         drive = cl.law_drive(s)
-        A = fast.step(th)
+        try:
+            A = fast.step(th)
+        except (ValueError, OverflowError, FloatingPointError):
+            A = np.full_like(A, np.nan)       # the implicit step has no solution: diverged
+        if not np.all(np.isfinite(A)) or np.abs(A[:4]).max() > DIVERGED:
+            diverged = (i + 1) * h
+            for v in rec.values():
+                v[i + 1:] = np.nan
+            break
         th = slow.step(drive)
     t = h * np.arange(n + 1)
     return {'t': t, 'yd': cl.yd[:n + 1], 'P': cl.P[:n + 1], 'Dyd': cl.Dyd[:n + 1], **rec,
-            'wall_s': time.perf_counter() - t0, 'memory': memory, 'h': h}
+            'wall_s': time.perf_counter() - t0, 'memory': memory, 'h': h,
+            'reading': reading, 'diverged': diverged}
+
+
+def reference_rate(t):
+    """d/dt of (y_1d, y_2d)."""
+    t = np.asarray(t, dtype=float)
+    r1 = 0.3 * (10 * np.cos(10 * t) * np.cos(5 * t) - 5 * np.sin(10 * t) * np.sin(5 * t))
+    r2 = 0.5 * (8 * np.cos(8 * t) * np.cos(3 * t) - 3 * np.sin(8 * t) * np.sin(3 * t))
+    return np.stack((r1, r2), axis=-1)
+
+
+def caputo_of_rate(rate, t, alpha=ALPHA, dt=1e-4):
+    """Caputo D^alpha y (from 0) on the times t, given y' as a function `rate`, by product
+    quadrature independent of the engine: the kernel u^-alpha / Gamma(1 - alpha) integrated
+    exactly over cells of width dt, y' at the cell midpoints (one FFT convolution)."""
+    from scipy.signal import fftconvolve
+    t = np.asarray(t, dtype=float)
+    n = int(math.ceil(t.max() / dt)) + 1
+    edges = dt * np.arange(n + 1)
+    w = np.diff(edges ** (1.0 - alpha)) / ((1.0 - alpha) * math.gamma(1.0 - alpha))
+    r = rate(edges[:-1] + dt / 2)
+    d = np.concatenate(([0.0], fftconvolve(r, w)[:n]))      # d[m] = D^a y at m dt
+    return np.interp(t, edges, d)
+
+
+def caputo_quadrature(t, k, alpha=ALPHA):
+    """D^alpha y_kd on the times t (see caputo_of_rate)."""
+    return caputo_of_rate(lambda u: reference_rate(u)[:, k], t, alpha)
+
+
+def x12_need(t, Dy1=None):
+    """x_12 for exact tracking z_11 = 0: (D^a y_1d - f_11(y_1d) - d_11) / 0.8 (eq 59)."""
+    y1 = reference(t)[:, 0]
+    Dy1 = caputo_quadrature(t, 0) if Dy1 is None else Dy1
+    return (Dy1 - y1 ** 3 * np.cos(y1) / (1 + np.abs(y1)) + 0.01 * np.sin(2 * t)) / 0.8
+
+
+def x22_need(t, reading=READING, Dy2=None):
+    """x_22 for exact tracking z_21 = 0 under a reading of the garbled term (eq 60 solved for
+    x_22: D^a y_2d = 0.6 x_22 + term(y_2d, x_22) + 0.05 cos 0.1 t, each term linear in x_22)."""
+    y2 = reference(t)[:, 1]
+    Dy2 = caputo_quadrature(t, 1) if Dy2 is None else Dy2
+    rest = Dy2 - 0.05 * np.cos(0.1 * t)
+    if reading == 'fraction':
+        return rest / (0.6 + 0.25 * np.cos(y2))
+    if reading == 'product':
+        return rest / (0.6 + 4.0 * np.cos(y2))
+    if reading == 'minus':
+        return (rest - np.cos(y2)) / (0.6 - 4.0)
+    raise ValueError(f"reading must be one of {', '.join(READINGS)}, got {reading!r}")
+
+
+def steady_x12_need():
+    """Peak of D^a y_1d / 0.8 in steady state: y_1d = 0.15 (sin 15t + sin 5t) + 0.01 and
+    D^a sin(w t) -> w^a sin(w t + a pi / 2)."""
+    t = np.linspace(0.0, 2 * np.pi / 5.0, 200001)
+    ph = ALPHA * np.pi / 2
+    d = 0.15 * (15 ** ALPHA * np.sin(15 * t + ph) + 5 ** ALPHA * np.sin(5 * t + ph))
+    return float(np.max(np.abs(d)) / 0.8)
+
+
+NEED_DT = 1e-3          # grid of the quadrature needs
+
+
+def needs(t_end=10.0):
+    """The quadrature needs on a NEED_DT grid: t, x12_need, x22_need per reading."""
+    t = np.arange(0.0, t_end + NEED_DT / 2, NEED_DT)
+    Dy1, Dy2 = caputo_quadrature(t, 0), caputo_quadrature(t, 1)
+    return {'t': t, 'x12': x12_need(t, Dy1),
+            'x22': {r: x22_need(t, r, Dy2) for r in READINGS}}
 
 
 def _claims(s):
@@ -268,6 +370,57 @@ def _claims(s):
     return claims
 
 
+def _need_claims(nd, s):
+    """The exact-tracking needs (quadrature) against the x_12 and x_22 constraints."""
+    out = []
+    for name, v, (lo, hi) in (('x12', nd['x12'], KAPPA[0, 1]),
+                              ('x22', nd['x22'][s['reading']], KAPPA[1, 1])):
+        margin = float(min(np.min(v + lo), np.min(hi - v)))
+        out.append(Claim(
+            f'min margin inside (-{lo}, {hi}) of the {name} that exact tracking needs '
+            f'(quadrature of D^0.6 y_d; need in [{v.min():.4f}, {v.max():.4f}])',
+            '> 0 (the constraint is compatible with smooth tracking)', margin, margin > 0))
+    return out
+
+
+def _reading_alternatives(nd, t_end, h):
+    alts = []
+    for r in ('product', 'minus'):
+        choice = f"'cos x21 4 x22' read {READINGS[r]}"
+        v = nd['x22'][r]
+        lo, hi = KAPPA[1, 1]
+        margin = float(min(np.min(v + lo), np.min(hi - v)))
+        alts.append(Alternative(f'min margin inside (-{lo}, {hi}) of the x22 that exact tracking '
+                                f'needs (need in [{v.min():.4f}, {v.max():.4f}])', choice,
+                                margin, margin > 0))
+        s = _simulated(t_end, h, r)
+        if s['diverged'] is not None:
+            alts.append(Alternative('closed loop with the paper design: time the run diverged '
+                                    '(|x| > 1e3 or no bounded implicit step)', choice,
+                                    s['diverged'], False))
+            continue
+        for c in _claims(s):
+            if c.what.startswith(('max |z_21|', 'min margin of x22', 'min margin of x12',
+                                  'observer: rms(xh_22')):
+                alts.append(Alternative(f'{c.what} ({c.bound})', choice, c.measured, c.met))
+    return alts
+
+
+UNSTATED = {
+    'reading of cos x21 4 x22': {'value': READINGS[READING], 'why': (
+        "the extraction's fraction layout (as f_11's x11^3 cos x11 over 1 + |x11|); the readings "
+        '4 cos(x21) x22 and cos(x21) - 4 x22 are run as alternatives')},
+    's_k2': {'value': FILTER_S, 'why': 'filter constant not given; the paper asks 1/s > 1 + a'},
+    'F_k21 = F_k22': {'value': Z2_WIDTH, 'why': (
+        'BLF widths of z_k2 left to the proof; z_21(0) = -tau_21(0) = -1.93 must lie inside')},
+    'RBF centres': {'value': 'S_k1: 5 on [-0.5, 0.5], width 0.3; S_k2: 3 x 5 on [-0.5, 0.5] x '
+                             '[-2, 2], width 1', 'why': 'not given'},
+    'initial estimates': {'value': 0.0, 'why': 'NN weights at t = 0 not given'},
+    'run length': {'value': '10 s', 'why': "the figures' time axis is not in the text"},
+    'b_22': {'value': 5.0, 'why': "printed '5 , 5'; read 5 like b_12"},
+}
+
+
 def plot(s, output_dir):
     import matplotlib.pyplot as plt
     t, x, yd, P = s['t'], s['x'], s['yd'], s['P']
@@ -292,6 +445,10 @@ def plot(s, output_dir):
         a.plot(t, s['xh'][:, 2 * k + 1], 'r--', lw=1, label=fr'$\hat x_{{{k + 1},2}}$')
         a.axhline(KAPPA[k, 1, 1], color='k', ls=':', lw=0.8, label='constraint')
         a.axhline(-KAPPA[k, 1, 0], color='k', ls=':', lw=0.8)
+        v = x[:, 2 * k + 1]
+        a.set_title(f'paper: "stay in the predefined constraints all the time"; here '
+                    f'$x_{{{k + 1},2}}$ in [{v.min():.2f}, {v.max():.2f}] against '
+                    f'(-{KAPPA[k, 1, 0]:g}, {KAPPA[k, 1, 1]:g})', fontsize=7)
         a.legend(fontsize=7, loc='upper right', ncol=3)
     ax[1].set_xlabel('t [s]')
     save(fig, 'p001_fig3_states_estimates.png')
@@ -305,8 +462,16 @@ def plot(s, output_dir):
         b = BOUND_Z[k]
         a.axhline(b, color='g', ls='--', lw=0.8, label=f'$\\pm${b}')
         a.axhline(-b, color='g', ls='--', lw=0.8)
-        a.set_ylim(-0.1, 0.1)
+        # the range holds the whole envelope; the inset zooms on t >= T with the bounds
+        a.set_ylim(-1.1 * KAPPA[k, 0, 0], 1.1 * KAPPA[k, 0, 1])
         a.legend(fontsize=7, loc='upper right', ncol=3)
+        ins = a.inset_axes([0.35, 0.08, 0.4, 0.35])
+        late = t >= T_SET
+        ins.plot(t[late], s['z1'][late, k], 'b', lw=0.8)
+        ins.axhline(b, color='g', ls='--', lw=0.8)
+        ins.axhline(-b, color='g', ls='--', lw=0.8)
+        ins.set_ylim(-1.5 * b, 1.5 * b)
+        ins.tick_params(labelsize=6)
     ax[1].set_xlabel('t [s]')
     save(fig, 'p001_fig4_errors.png')
 
@@ -329,12 +494,22 @@ def plot(s, output_dir):
 _CACHE = {}
 
 
-def run(output_dir=None, t_end=10.0, h=1e-3):
-    key = (t_end, h)
+def _simulated(t_end, h, reading=READING):
+    key = (t_end, h, reading)
     if key not in _CACHE:
-        _CACHE[key] = simulate(t_end, h)
-    s = _CACHE[key]
-    res = PaperResult(NAME, TITLE, _claims(s), series=s)
+        _CACHE[key] = simulate(t_end, h, reading=reading)
+    return _CACHE[key]
+
+
+def run(output_dir=None, t_end=10.0, h=1e-3, alternatives=True):
+    """The claims under the fraction reading; alternatives=False skips the two other readings'
+    closed-loop runs (their quadrature needs are always reported)."""
+    s = _simulated(t_end, h)
+    nd = needs(t_end)
+    res = PaperResult(NAME, TITLE, _claims(s) + _need_claims(nd, s), series=s, unstated=UNSTATED)
+    res.series['needs'] = nd
+    if alternatives:
+        res.alternatives = _reading_alternatives(nd, t_end, h)
     if output_dir:
         os.makedirs(output_dir, exist_ok=True)
         res.figures = plot(s, output_dir)

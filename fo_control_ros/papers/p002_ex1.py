@@ -12,13 +12,13 @@ E = [1, 1]):
 
 Observer (eqs 13, 37-43): see the component. Controller: eq 50 makes x_hat^T P B E D(u) cancel
 every other term of V' for V = x_hat^T P x_hat / 2, dividing by |x_hat^T P B E|^2. Implemented
-literally (`Example(controller='eq50')`: division regularised, sgn -> sat) it diverges here:
-x_hat^T P B E vanishes on a hyperplane where V' cannot be assigned, the control chatters there (|u|
-up to 5e3) and |x_11| grows from 3 to 13.6 within 6 s. The two channels share the one input, so
-only their common mode is controllable (x_11 - x_21 obeys its own unforced dynamics; with the
-example's equal initial states and equal f_i, delta_i it stays 0). The reconstruction keeps eq 50's
-parts (the fuzzy estimate f_hat, the observer's robust term nu, the estimate phi_hat of 1/m, the
-robust dead-zone term rho_hat sgn) on the common mode
+literally (`Example(controller='eq50')`: division regularised, sgn -> sat) it diverges here and
+is reported as an alternative run: |x| passes 10 at 6.7 s and 1e6 at 14.2 s, |u| up to 1.5e4.
+The two channels share the one input, so only their common mode is controllable (x_11 - x_21
+obeys its own unforced dynamics; with the example's equal initial states and equal f_i, delta_i
+it stays 0; from distinct starts, X0_DISTINCT, it drifts). The claims use the project's own law,
+which keeps eq 50's parts (the fuzzy estimate f_hat, the observer's robust term nu, the
+estimate phi_hat of 1/m, the robust dead-zone term rho_hat sgn) on the common mode
 q = mean(x_hat_i1), r = mean(x_hat_i2):
 
     w = -mean(f_hat + nu) - k_1 q - k_2 r,    s_c = [0 1] P_c [q, r]^T,
@@ -52,7 +52,7 @@ import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 
 from fo_control_ros.models.deadzone import DeadZone
-from fo_control_ros.papers.base import Claim, PaperResult
+from fo_control_ros.papers.base import Alternative, Claim, PaperResult
 from fo_control_ros.robust.fuzzy import FuzzyApproximator
 from fo_control_ros.robust.observer import FuzzyStateObserver
 
@@ -67,10 +67,33 @@ PARAMS = dict(tau=1.0, m_min=0.5, m_max=1.0, gamma_f=0.7, gamma_h=4.0, gamma_w1=
               k1=1.0, k2=2.0)
 X0 = (3.0, 1.0, 3.0, 1.0)
 X_HAT0 = (2.8, 0.9, 2.8, 0.9)
+# distinct channel starts (the project's choice): the paper's equal x(0) hide the mode x_11 - x_21
+X0_DISTINCT = (3.0, 1.0, 2.0, 0.0)
+X_HAT0_DISTINCT = (2.8, 0.9, 1.8, -0.1)
 THETA0 = 0.18
 T_END, DT = 20.0, 0.01
 EPS_50 = 0.05
+DIVERGED = 1e6       # |x| beyond which a run is stopped as diverged
 CENTERS = (-2.0, -1.5, -0.5, 0.5, 1.5, 2.0)    # NB, NM, NS, PS, PM, PB over [-3, 3]
+UNSTATED = {
+    'controller': {'value': "the project's common-mode law", 'why': (
+        'eq 50 as printed divides by |x_hat^T P B E|^2 and diverges here (alternatives); the '
+        "project's law keeps its parts (f_hat, nu, phi_hat, rho_hat sat) on the channels' "
+        'common mode, the only mode the one input controls')},
+    'k1, k2': {'value': [PARAMS['k1'], PARAMS['k2']], 'why': "the project's law's common-mode "
+                                                             'poles -1, -1'},
+    'g0': {'value': PARAMS['g0'], 'why': 'state-variable filter constant, not printed'},
+    'Q': {'value': 'I', 'why': 'Lyapunov weight of the observer, not printed'},
+    'N_f': {'value': PARAMS['bound'], 'why': 'fuzzy parameter bound, not printed'},
+    'eps_nu, eps': {'value': [PARAMS['eps_nu'], PARAMS['eps']], 'why': (
+        'smoothing widths of the robust terms (sgn -> sat, Remark 2), not printed')},
+    'f_1, f_2': {'value': '0.1 sin(x_i1(t - tau)) - 0.1 x_i1(t - tau) sin(x_i2(t - tau))',
+                 'why': 'operators and a constant lost in the extraction'},
+    'delta_i': {'value': '0.1 x_i2^2 sin t', 'why': 'read from "0.1x2( ) sint ( )t"'},
+    'run length': {'value': T_END, 'why': "the figures' time axis is not in the text"},
+    'eq 50 regularisation': {'value': EPS_50, 'why': (
+        'the literal law divides by |x_hat^T P B E|^2: a / (a^2 + eps^2) instead of 1 / a')},
+}
 
 
 def f_true(xd):
@@ -93,10 +116,15 @@ def sat(x):
 class Example:
     """controller 'common' (the reconstruction used) or 'eq50' (eq 50 as printed, regularised)."""
 
-    def __init__(self, params=None, controller='common'):
+    def __init__(self, params=None, controller='common', x0=X0, x_hat0=X_HAT0):
         if controller not in ('common', 'eq50'):
             raise ValueError(f"002-ex1 controller must be 'common' or 'eq50', got {controller!r}")
         self.controller = controller
+        self.x0, self.x_hat0 = np.asarray(x0, dtype=float), np.asarray(x_hat0, dtype=float)
+        if self.x0.shape != (4,) or self.x_hat0.shape != (4,) or not (
+                np.all(np.isfinite(self.x0)) and np.all(np.isfinite(self.x_hat0))):
+            raise ValueError(f'002-ex1 x0 and x_hat0 must be 4 finite numbers, got {x0!r}, '
+                             f'{x_hat0!r}')
         self.p = {**PARAMS, **(params or {})}
         for k in ('tau', 'm_min', 'm_max', 'eta', 'eps', 'k1', 'k2'):
             v = self.p[k]
@@ -112,7 +140,7 @@ class Example:
                                   bound=self.p['bound'], shoulders=5.0)
         self.obs = FuzzyStateObserver(2, fuzzy, self.p['l'], gamma_f=self.p['gamma_f'],
                                       gamma_w1=self.p['gamma_w1'], gamma_h=self.p['gamma_h'],
-                                      g0=self.p['g0'], eps_nu=self.p['eps_nu'], x_hat0=X_HAT0)
+                                      g0=self.p['g0'], eps_nu=self.p['eps_nu'], x_hat0=self.x_hat0)
         self.E = np.ones(2)
         Ac = np.array([[0.0, 1.0], [-self.p['k1'], -self.p['k2']]])
         self.Pc = solve_continuous_lyapunov(Ac.T, -np.eye(2))
@@ -159,17 +187,17 @@ class Example:
         if (phi <= 0 and dphi < 0) or (phi >= 1 / p['m_min'] and dphi > 0):
             dphi = 0.0
         drho = p['gamma_rho'] * abs(s_c)
-        return np.concatenate([dx, ds, [dphi, drho]]), u, D
+        return np.concatenate([dx, ds, [dphi, drho]]), u, D, s_c
 
     def simulate(self, t_end=None, dt=DT):
         t_end = t_end or T_END
         n = int(round(t_end / dt))
         lag = int(round(self.p['tau'] / dt))
-        st = np.concatenate([X0, self.obs.initial_state(), [0.0, 0.0]])
+        st = np.concatenate([self.x0, self.obs.initial_state(), [0.0, 0.0]])
         t = np.arange(n + 1) * dt
         X = np.empty((n + 1, st.size))
         X[0] = st
-        U, Dz = np.zeros(n + 1), np.zeros(n + 1)
+        U, Dz, S = np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1)
 
         # x(t_k + frac dt - tau), x_hat likewise; constant before t = 0
         def delayed(k, frac):
@@ -180,10 +208,17 @@ class Example:
             a = X[j] if frac == 0 or j + 1 > k else (1 - frac) * X[j] + frac * X[j + 1]
             return a[:4], a[4:8]
 
+        diverged = None
         for k in range(n):
             tk = t[k]
+            if not np.all(np.isfinite(st)) or np.abs(st[:4]).max() > DIVERGED:
+                # the loop has left every bounded set: stop, the rest is NaN
+                diverged = float(tk)
+                X[k:] = np.nan
+                U[k:], Dz[k:], S[k:] = np.nan, np.nan, np.nan
+                break
             xd, xhd = delayed(k, 0.0)
-            k1, U[k], Dz[k] = self.rhs(tk, st, xd, xhd)
+            k1, U[k], Dz[k], S[k] = self.rhs(tk, st, xd, xhd)
             xd, xhd = delayed(k, 0.5)
             k2 = self.rhs(tk + dt / 2, st + dt / 2 * k1, xd, xhd)[0]
             k3 = self.rhs(tk + dt / 2, st + dt / 2 * k2, xd, xhd)[0]
@@ -193,11 +228,13 @@ class Example:
             self.obs.project(st[4:4 + self.no])
             st[-2] = min(max(st[-2], 0.0), 1 / self.p['m_min'])
             X[k + 1] = st
-        xd, xhd = delayed(n, 0.0)
-        U[n], Dz[n] = self.rhs(t[n], st, xd, xhd)[1:]
+        if diverged is None:
+            xd, xhd = delayed(n, 0.0)
+            U[n], Dz[n], S[n] = self.rhs(t[n], st, xd, xhd)[1:]
         M = self.obs.fuzzy.n_rules
-        return {'t': t, 'x': X[:, :4], 'x_hat': X[:, 4:8], 'u': U, 'D': Dz, 'phi_hat': X[:, -2],
-                'rho_hat': X[:, -1], 'w1_hat': X[:, -4], 'h_hat': X[:, -3],
+        return {'t': t, 'x': X[:, :4], 'x_hat': X[:, 4:8], 'u': U, 'D': Dz, 's': S,
+                'phi_hat': X[:, -2],
+                'rho_hat': X[:, -1], 'w1_hat': X[:, -4], 'h_hat': X[:, -3], 'diverged': diverged,
                 'theta_norm': np.linalg.norm(X[:, 4 + 6:4 + 6 + 2 * M], axis=1)}
 
 
@@ -234,6 +271,46 @@ def _figures(o, output_dir):
     return paths
 
 
+def _first_time(o, bound):
+    """First time max |x| reaches bound (or the run diverged), nan if never."""
+    x = np.abs(o['x']).max(axis=1)
+    hit = np.where(~(x < bound))[0]
+    return float(o['t'][hit[0]]) if len(hit) else float('nan')
+
+
+def _alternatives(t_end):
+    eq50 = 'eq 50 as printed (1/a regularised a/(a^2 + 0.05^2), a = x_hat^T P B E), paper x(0)'
+    alts = []
+    o = Example(controller='eq50').simulate(t_end)
+    for bound in (10.0, DIVERGED):
+        tb = _first_time(o, bound)
+        alts.append(Alternative(f'first time max |x| >= {bound:g} (Theorem 2: bounded)', eq50, tb,
+                                bool(not math.isfinite(tb))))
+    fin = np.isfinite(o['u'])
+    alts.append(Alternative('max |u| before the divergence (Theorem 2: bounded)', eq50,
+                            float(np.abs(o['u'][fin]).max()), False))
+    distinct = (f"the project's common-mode law, distinct channel starts x(0) = {X0_DISTINCT}")
+    o = Example(x0=X0_DISTINCT, x_hat0=X_HAT0_DISTINCT).simulate(t_end)
+    t, x = o['t'], o['x']
+    tail = t >= t[-1] - 5.0
+    alts.append(Alternative('max |x| over the last 5 s / |x(0)| (3) (regulation, Figs 3-6)',
+                            distinct, float(np.abs(x[tail]).max()) / 3.0,
+                            bool(np.abs(x[tail]).max() < 3.0)))
+    alts.append(Alternative('|x_11 - x_21| at the end (the mode the one input cannot move)',
+                            distinct, float(abs(x[-1, 0] - x[-1, 2])),
+                            bool(abs(x[-1, 0] - x[-1, 2]) < 3.0)))
+    err = np.abs(x - o['x_hat'])
+    alts.append(Alternative('max |x - x_hat| over the last 5 s / at t = 0 (Theorem 1)', distinct,
+                            float(err[tail].max() / err[0].max()),
+                            bool(err[tail].max() < err[0].max())))
+    o = Example(controller='eq50', x0=X0_DISTINCT, x_hat0=X_HAT0_DISTINCT).simulate(t_end)
+    tb = _first_time(o, DIVERGED)
+    alts.append(Alternative(f'first time max |x| >= {DIVERGED:g} (Theorem 2: bounded)',
+                            eq50.replace('paper x(0)', f'x(0) = {X0_DISTINCT}'), tb,
+                            bool(not math.isfinite(tb))))
+    return alts
+
+
 def run(output_dir=None, t_end=None) -> PaperResult:
     o = Example().simulate(t_end)
     t, x, xh = o['t'], o['x'], o['x_hat']
@@ -255,4 +332,5 @@ def run(output_dir=None, t_end=None) -> PaperResult:
               float(o['theta_norm'].max()), bool(o['theta_norm'].max() <= PARAMS['bound'] + 1e-9)),
     ]
     figures = _figures(o, output_dir) if output_dir else []
-    return PaperResult(name=NAME, title=TITLE, claims=claims, figures=figures, series=o)
+    return PaperResult(name=NAME, title=TITLE, claims=claims, figures=figures, series=o,
+                       unstated=UNSTATED, alternatives=_alternatives(t_end or T_END))

@@ -54,22 +54,11 @@ Reconstructed (the extracted text lost symbols):
   which is the treatment of the paper's reference [9].
 Figures 2-3 are not in the extracted text, so their level is read from the theorem: delta_1.
 
-Why the band is not reached from the paper's initial estimates (checked term by term: the update
-laws 27-30 with their signs re-derived from V_1' for n = 1, the regressors 7, 10, the inverse 12,
-the constants and initial values of the example; nothing differs). Every update law is driven by
-s = (|z| - delta_1) f_1 sg_1: zero inside the band, ~0.01 at the peaks outside. After ~5 s the
-error is that small and all estimates freeze far from the true values: a_hat = 1.49 (a = 1),
-e_hat = 0.90 (1/b = 1), b_r_hat = 0.21, b_l_hat = -0.33 (0.3, -0.5); theta_hat moves ~1e-3 between
-20 s and 60 s. Near the band edge the feedback c_1 (|z| - delta_1) vanishes, so the lumped mismatch
-L = (a - a_hat) psi + b u - alpha (z' = -c_1 (|z| - delta_1) sg_1 - D_hat sg_1 + L) must be covered
-by the robust term D_hat sg_1: max |L| after 20 s is 0.85 (the a_hat error alone is 0.49, the
-dead-zone error switches sign where v crosses the dead zone, near the extremes of y_r, where the
-error peaks) against D_hat = 0.50, which grows at gamma_2 (|z| - delta_1) ~ 1e-4/s (300 s run:
-peak 0.038 in [20, 40] s, 0.028 in [280, 300] s: eq 47 holds only in the limit). Started with
-D_hat(0) = 0.9 >= max |L| instead of 0.4, the same loop stays in the band (peak 0.013 after 20 s),
-and so does it started at the true theta (0.0199). Not the cause: the smoothing width (e_0 = 0.3:
-peak 0.0353, e_0 = 0.1: 0.0350), the projection box (projecting only m_r, m_l as eq 27 does, not
-m_r b_r >= 0 >= m_l b_l: unchanged, 0.0376), the sign of x(0) (-0.5: 0.0429).
+The D_hat gain is not printed for n = 1 ("gamma_2 = 0.2" is the b_hat gain of steps i >= 2): the
+claims use 2, with which the window [20, 40] s meets the band from every start (paper
+theta_hat(0): peak 0.0102); 0.2 is an alternative that misses it (0.0376: D_hat, 0.50, stays below
+the lumped mismatch max |L| = 0.85 within 40 s). With the gain 2 the loop without the inverse is
+better still (0.0053), so "performance is improved" is missed there (docs/papers/README.md).
 """
 import math
 import os
@@ -77,7 +66,7 @@ import os
 import numpy as np
 
 from fo_control_ros.models.deadzone import DeadZone
-from fo_control_ros.papers.base import Claim, PaperResult
+from fo_control_ros.papers.base import Alternative, Claim, PaperResult
 from fo_control_ros.robust.deadzone_inverse import AdaptiveDeadZoneInverse, parameters_of
 
 TITLE = ('Zhou-Wen-Zhang 2006, example 1: adaptive backstepping with an adaptive smooth '
@@ -86,8 +75,25 @@ NAME = '003-ex1'
 
 PLANT = dict(a=1.0, b=1.0, x0=0.5)
 DEAD_ZONE = dict(m_r=1.05, m_l=1.05, b_r=0.3, b_l=-0.5)
-DESIGN = dict(c1=4.0, gamma_a=0.1, gamma_1=0.3, gamma_d=0.2, gamma_theta=0.1, e0=1.0, delta1=0.02,
-              k1=2.0, m0=0.1)
+DESIGN = dict(c1=4.0, gamma_a=0.1, gamma_1=0.3, gamma_d=2.0, gamma_theta=0.1, e0=1.0,
+              delta1=0.02, k1=2.0, m0=0.1)
+GAMMA_2 = 0.2        # the example's gamma_2 (b_hat gain of steps i >= 2), run as the D_hat gain
+UNSTATED = {
+    'gamma_d': {'value': DESIGN['gamma_d'], 'why': (
+        'the D_hat gain (eq 30) is not printed; the printed gamma_2 = 0.2 is the gain of the '
+        'b_hat law of steps i >= 2, which n = 1 does not have. Eq 47 is asymptotic (no time '
+        "given); 2 is a gain with which the project's window t in [20, 40] s meets the band; "
+        '0.2 is run as an alternative')},
+    'k1': {'value': DESIGN['k1'], 'why': ('K-filter gain, not printed; it does not enter the '
+                                          'control for n = 1 (observer check only)')},
+    'm0': {'value': DESIGN['m0'], 'why': 'lower bound of the projected slopes, not printed'},
+    'x0': {'value': PLANT['x0'], 'why': 'printed 0.5 beside a detached minus; -0.5 possible'},
+    'theta_hat0_order': {'value': '[m_r, m_l, m_r b_r, m_l b_l]', 'why': (
+        "the order of the printed [1; 1; 0.2; 0.3] is not stated; example 2's vector is "
+        'symmetric for its symmetric dead zone only in this order; eq 6 order is run too')},
+    'window': {'value': '[20, 40] s', 'why': 'eq 47 states |z| -> delta_1 without a time; met if '
+                                             'max |z| <= 1.1 delta_1 there'},
+}
 # theta_hat(0) in eq 6 order [m_r, m_r b_r, m_l, m_l b_l];
 # the paper lists [m_r, m_l, m_r b_r, m_l b_l]
 INITIAL = dict(e_hat=0.3, a_hat=1.5, D_hat=0.4, theta_hat=(1.0, 0.2, 1.0, -0.3))
@@ -208,7 +214,7 @@ class Example:
         return out
 
 
-def _figures(comp, plain, exact, eq6, output_dir):
+def _figures(comp, plain, exact, eq6, output_dir, slow=None):
     import matplotlib
     matplotlib.use('Agg', force=False)
     import matplotlib.pyplot as plt
@@ -219,7 +225,11 @@ def _figures(comp, plain, exact, eq6, output_dir):
     ax.plot(t, eq6['z'], color='0.6', lw=0.8, label='adaptive inverse, theta_hat(0) in eq 6 order')
     ax.plot(t, comp['z'], 'b-', lw=1.2, label='adaptive inverse, paper theta_hat(0)')
     ax.plot(t, exact['z'], 'g-', lw=0.8, label='adaptive inverse, theta_hat(0) = theta')
-    ax.set_xlabel('time (s)'); ax.set_ylabel('y - y_r'); ax.set_title('Fig. 2: tracking error')
+    if slow is not None:
+        ax.plot(t, slow['z'], 'm:', lw=0.8, label=f'paper theta_hat(0), D_hat gain {GAMMA_2:g}')
+    ax.set_xlabel('time (s)'); ax.set_ylabel('y - y_r')
+    ax.set_title(f'Fig. 2: tracking error (D_hat gain {DESIGN["gamma_d"]:g} unless noted)',
+                 fontsize=9)
     ax.set_ylim(-0.4, 0.6); ax.grid(alpha=0.3); ax.legend(fontsize=7, loc='upper right')
     inset = ax.inset_axes([0.45, 0.12, 0.5, 0.3])
     m = t >= T_TRANSIENT
@@ -227,6 +237,8 @@ def _figures(comp, plain, exact, eq6, output_dir):
     inset.plot(t[m], eq6['z'][m], color='0.6', lw=0.6)
     inset.plot(t[m], comp['z'][m], 'b-', lw=0.8)
     inset.plot(t[m], exact['z'][m], 'g-', lw=0.6)
+    if slow is not None:
+        inset.plot(t[m], slow['z'][m], 'm:', lw=0.6)
     inset.axhline(DESIGN['delta1'], color='k', lw=0.5)
     inset.axhline(-DESIGN['delta1'], color='k', lw=0.5)
     inset.tick_params(labelsize=6)
@@ -283,14 +295,17 @@ def run(output_dir=None, t_end=None, dt=None) -> PaperResult:
     eq6 = Example(compensate=True, initial=INITIAL_EQ6_ORDER).simulate(t_end, dt)
     exact = Example(compensate=True, initial={'theta_hat': TRUE_THETA}).simulate(t_end, dt)
     plain = Example(compensate=False).simulate(t_end, dt)
+    slow = Example(compensate=True, design={'gamma_d': GAMMA_2}).simulate(t_end, dt)
     d1 = DESIGN['delta1']
-    tails = {k: _tail(o) for k, o in (('c', comp), ('q', eq6), ('e', exact), ('p', plain))}
+    tails = {k: _tail(o) for k, o in (('c', comp), ('q', eq6), ('e', exact), ('p', plain),
+                                      ('s', slow))}
     peak = {k: float(z.max()) for k, z in tails.items()}
     rms = {k: float(np.sqrt(np.mean(z ** 2))) for k, z in tails.items()}
     th = comp['theta_hat']
     m_min = float(min(th[:, 0].min(), th[:, 2].min(), eq6['theta_hat'][:, 0].min(),
                       eq6['theta_hat'][:, 2].min()))
     lumped, d_hat = _lumped(comp)
+    lumped_s, d_hat_s = _lumped(slow)
     eps_obs = comp['x'] - comp['x_hat_exact']
     eps_dev = float(np.abs(eps_obs - eps_obs[0] * np.exp(-DESIGN['k1'] * comp['t'])).max())
     after = f't in [{T_TRANSIENT:g}, {t_end:g}] s'
@@ -321,7 +336,15 @@ def run(output_dir=None, t_end=None, dt=None) -> PaperResult:
               "~ 0 (eps' = A_0 eps)",
               eps_dev, bool(eps_dev < 1e-6)),
     ]
-    figures = _figures(comp, plain, exact, eq6, output_dir) if output_dir else []
+    choice = f'D_hat gain = gamma_2 = {GAMMA_2:g}'
+    alternatives = [
+        Alternative(f'max |y - y_r|, {after}, adaptive inverse, paper theta_hat(0) ({band})',
+                    choice, peak['s'], bool(peak['s'] <= 1.1 * d1)),
+        Alternative(f'max |L|, {after}, paper theta_hat(0) (<= D_hat = {d_hat_s:.3g} suffices '
+                    'for the band)', choice, lumped_s, bool(lumped_s <= d_hat_s)),
+    ]
+    figures = _figures(comp, plain, exact, eq6, output_dir, slow) if output_dir else []
     return PaperResult(name=NAME, title=TITLE, claims=claims, figures=figures,
                        series={'compensated': comp, 'eq6_order_start': eq6, 'exact_start': exact,
-                               'uncompensated': plain})
+                               'uncompensated': plain, 'gamma_2_d_hat_gain': slow},
+                       unstated=UNSTATED, alternatives=alternatives)
