@@ -251,3 +251,44 @@ def test_bridge_node_services_do_not_block_stale_controller_neutral_on_diagnosti
             proc.kill()
         v.stop()
     assert proc.returncode == 0
+
+
+def test_bridge_takeoff_service_does_not_claim_success_without_an_altitude():
+    """An autopilot that reports no altitude (GLOBAL_POSITION_INT switched off): ~/takeoff arms
+    and commands the take-off, but answers failure, saying the climb was not confirmed, never
+    "airborne at nan m" as a success."""
+    from std_srvs.srv import Trigger
+    port = free_udp_port()
+    v = SitlVehicle(AttitudePlant('iris', 1e-3), VehicleConfig(remotes=[('127.0.0.1', port)],
+                                                               rates={'GLOBAL_POSITION_INT': 0.0})).start()
+    proc = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.nodes.mavlink_bridge', '--ros-args',
+                             '-p', f'connection:=udpin:127.0.0.1:{port}', '-p', 'output_mode:=body_rate',
+                             '-p', 'stream_rate_global_position_int:=0.0'],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node('test_bridge_takeoff', context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    states = []
+    node.create_subscription(DiagnosticArray, TOPIC_VEHICLE_STATE, states.append, STATE_QOS)
+    takeoff = node.create_client(Trigger, '/mavlink_bridge/takeoff')
+    try:
+        assert _spin_until(ex, lambda: states and _state(states[-1]).get('link_up') == '1', 40)
+        assert v.intervals_us['GLOBAL_POSITION_INT'] == 0
+        assert takeoff.wait_for_service(timeout_sec=20)
+        fut = takeoff.call_async(Trigger.Request())
+        assert _spin_until(ex, fut.done, 120)
+        res = fut.result()
+        assert not res.success, res.message
+        assert 'take-off not confirmed' in res.message and 'nan' not in res.message, res.message
+        assert v.armed and any(e.startswith('takeoff') for _, e in v.events)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        proc.terminate()
+        try:
+            proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        v.stop()

@@ -339,9 +339,9 @@ def takeoff(bridge, altitude=5.0, arm_timeout=180.0, climb_timeout=60.0, log=pri
         log('no altitude reported (no GLOBAL_POSITION_INT): take-off not measured')
     out = {'altitude': float(altitude), 'reached': bridge.relative_alt,
            'arm_s': t_climb - t0, 'climb_s': time.monotonic() - t_climb}
-    log('airborne at '
-        f'{bridge.relative_alt if bridge.relative_alt is not None else float("nan"):.2f} m '
-        f'after {out["climb_s"]:.1f} s, mode {bridge.mode}, landed state '
+    log((f'airborne at {bridge.relative_alt:.2f} m' if bridge.relative_alt is not None
+         else 'take-off commanded, altitude unknown')
+        + f' after {out["climb_s"]:.1f} s, mode {bridge.mode}, landed state '
         f'{bridge.landed_state_name}')
     return out
 
