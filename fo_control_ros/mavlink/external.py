@@ -261,7 +261,8 @@ def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_
         'max_tilt_attitude_rad': float(tilt_att),
         # local altitude (LOCAL_POSITION_NED, m up) over the attitude phase, relative to its start
         'alt_range_attitude_m': alt_range,
-        'altitude_hold': bridge.vertical.mode,
+        'altitude_hold': bridge.vertical.mode if bridge.vertical.h is not None
+        else 'off (no LOCAL_POSITION_NED)',
         'max_error_rad': float(np.max(np.abs(err))) if len(err) else math.nan,
         'latency_p99_ms': float(np.percentile(res.latency, 99) * 1e3) if len(res.latency)
         else math.nan,
