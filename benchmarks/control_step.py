@@ -4,7 +4,7 @@
 
 Part 1: microseconds per step of each controller alone on a recorded-like input sequence: through
 the public `controller.step()` (arrays in, ControlOutput with the diagnostics dict out: what the
-controller node and the MAVLink bridge pay) and through `_step_lists` (lists in, diagnostic values
+controller node and the MAVLink bridge pay) and through `step_floats` (lists in, diagnostic values
 out: what the offline runner calls).
 Part 2: the thesis_tracking scenario stretched to 60 s, flown by the offline runner
 (simulation.runner.run: plant RK4 + reference model + controller + recording of every signal and
@@ -59,7 +59,7 @@ def per_step_us(name, params, seq, repeat=3):
     lseq = [(t, y.tolist(), yr.tolist(), xm.tolist(), um.tolist()) for t, y, yr, xm, um in seq]
     out = {}
     n = len(seq)
-    for kind, fn, data in (('step', c.step, seq), ('lists', c._step_lists, lseq)):
+    for kind, fn, data in (('step', c.step, seq), ('lists', c.step_floats, lseq)):
         for s in data[:200]:
             fn(*s)
         best = (math.inf, math.inf)
@@ -105,7 +105,7 @@ def main(argv=None):
     cases = [c for c in CASES if not a.only or c[0] in a.only.split(',')]
     seq = inputs(a.steps)
     print(f'controller step cost ({a.steps} samples, best of 3), microseconds per step:')
-    print(f'  {"":7s} {"step() wall":>12s} {"step() CPU":>11s} {"_step_lists CPU":>16s}')
+    print(f'  {"":7s} {"step() wall":>12s} {"step() CPU":>11s} {"step_floats CPU":>16s}')
     for name, p in cases:
         c = per_step_us(name, p, seq)
         print(f'  {name:7s} {c["step"][0]:12.1f} {c["step"][1]:11.1f} {c["lists"][1]:16.1f}')

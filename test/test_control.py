@@ -228,27 +228,32 @@ def test_set_param_takes_effect_next_step_and_refuses_bad_values():
     assert p.params()['att_p'] == [1.0, 2.0, 3.0]
 
 
-def test_config_files_hold_every_parameter_and_match_code_defaults():
+def test_config_files_hold_known_parameters_and_match_code_defaults():
     for name, cls in CONTROLLERS.items():
         p = load_params(name)
-        assert set(p) == {s.name for s in cls.PARAMS}, name
+        assert set(p) <= cls.accepted_names(), name
+        ctrl = make_controller(name)
+        # the controller declares its law's, the vehicle-level and its stages' parameters
+        assert [s.name for s in ctrl.PARAMS] == [s.name for s in cls.param_specs(ctrl.stages)]
         if name in ('asc', 'pid'):
-            shipped = make_controller(name).params()
+            shipped = ctrl.params()
             # the PID file adds the gyro-bias estimate (docs/robustness.md, section 3b)
-            assert shipped.pop('gyro_bias_estimate') == (name == 'pid')
+            assert shipped.pop('stages') == (['gyro_bias'] if name == 'pid' else []), name
+            if name == 'pid':
+                assert shipped.pop('gyro_bias_tau') == 0.25
             code = make_controller(name, defaults='code').params()
-            assert code.pop('gyro_bias_estimate') is False
+            assert code.pop('stages') == []
             if name == 'asc':   # the ASC file bounds its proportional gains (docs/safety.md)
                 assert shipped.pop('gain_bound_p') == [20.0] * 3 and code.pop('gain_bound_p') == [1e9] * 3
                 # and adapts K_Ix slower than the thesis (docs/robustness.md, section 3c)
                 assert shipped.pop('gamma_i_x') == [10.0] * 6 and code.pop('gamma_i_x') == [200.0] * 6
             assert shipped == code
         else:       # the shipped DSAC-family files add drift protection to the thesis set (docs/robustness.md)
-            p = load_params(name)
-            assert p['leak_to'] == 'initial' and p['gain_bound_e'] == [0.3, 0.3, 0.6], name
-            assert p['gyro_bias_estimate'] is True, name
+            q = ctrl.params()
+            assert q['leak_to'] == 'initial' and q['gain_bound_e'] == [0.3, 0.3, 0.6], name
+            assert q['stages'] == ['gyro_bias'], name
             # K_Ix adapts 10x slower than the thesis set, the code default (section 3c)
-            assert p['gamma_i_x'] == [10.0] * 6, name
+            assert q['gamma_i_x'] == [10.0] * 6, name
             assert make_controller(name, defaults='code').params()['gamma_i_x'] == [100.0] * 6
     thesis = make_controller('dsac', defaults='code').params()
     assert load_params('dsac')['output'] == 'angle_plus_rate'

@@ -14,8 +14,7 @@ PKG = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 
 # package -> packages it must never import
 FORBIDDEN = {
     'fractional': {'models', 'control', 'simulation', 'bag', 'mavlink', 'nodes'},
-    # models.deadzone's host wrapper returns a control.ControlOutput (control uses models too)
-    'models': {'simulation', 'bag', 'mavlink', 'nodes'},
+    'models': {'control', 'simulation', 'bag', 'mavlink', 'nodes'},
     'control': {'simulation', 'bag', 'mavlink', 'nodes'},
     'simulation': {'bag', 'mavlink', 'nodes'},
     'bag': {'simulation', 'mavlink', 'nodes'},

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from fo_control_ros.control import make_controller
-from fo_control_ros.control.options import DITHER_SIGNS
+from fo_control_ros.control.stages import DITHER_SIGNS
 from fo_control_ros.models.deadzone import DeadZone
 from fo_control_ros.robustness.cells import evaluate_cell
 

@@ -179,7 +179,7 @@ def controller_entry(entry, label: str, key: str) -> dict:
     except (ValueError, FileNotFoundError, OSError) as exc:
         raise ConfigError(join(key, 'params_file'), str(exc)) from None
     extra = entry.get('params') or {}
-    check_keys(extra, [s.name for s in controller_class(algo).PARAMS], join(key, 'params'))
+    check_keys(extra, sorted(controller_class(algo).accepted_names()), join(key, 'params'))
     params.update(extra)
     try:
         make_controller(algo, params, defaults='code')

@@ -106,7 +106,7 @@ def _space(data, ctrl, key) -> dict:
     if not isinstance(data, dict) or not data:
         raise ConfigError(
             key, 'missing: give at least one parameter {scale: [lo, hi]} or {range: [lo, hi]}')
-    names = {s.name for s in controller_class(ctrl['algorithm']).PARAMS}
+    names = controller_class(ctrl['algorithm']).accepted_names()
     out = {}
     for pname, d in data.items():
         k = join(key, pname)

@@ -18,9 +18,9 @@ Diagnostics (flat dict str -> float, <axis> in roll, pitch, yaw), every controll
     y_f.<axis>      PFC output (0 without a PFC)
     faults          non-finite inputs (or a non-finite law) rejected since reset()
     fault           1.0 on a held sample, else 0.0
-    dz_inv.<axis>   command after the dead-zone inverse (only with deadzone_inverse: true)
-    options (control/options.py): gyro_bias.<axis>, dob.<axis>, ppf_e.<axis>, and with the
-    adaptive dead-zone inverse dz_v.<axis>, dz_br.<axis>, dz_bl.<axis>, dz_dither.<axis>
+    stages (control/stages.py): gyro_bias.<axis>, ppf_e.<axis>, dob.<axis>, dz_inv.<axis> (the
+    fixed dead-zone inverse), dz_v.<axis>, dz_br.<axis>, dz_bl.<axis> (the adaptive one),
+    dz_dither.<axis>
 DSAC, FO-DSAC, ASC, SAC (decentralised entries):
     K_e.<axis> K_x.<axis> K_xd.<axis> K_u.<axis>       total gains K = K_P + K_I on e_a, y_m,
                                                        y_m_dot, u_m
@@ -69,8 +69,7 @@ def load_params(name: str, path: str | None = None) -> dict:
     algo = params.pop('algorithm', name)
     if algo != name:
         raise ValueError(f'{path}: algorithm = {algo!r} but the file is loaded for {name!r}')
-    known = {s.name for s in cls.PARAMS}
-    extra = sorted(set(params) - known)
+    extra = sorted(set(params) - cls.accepted_names())
     if extra:
         raise ValueError(f'{path}: unknown parameter(s) {", ".join(extra)} for {name}')
     return params

@@ -16,9 +16,9 @@ its accepted range), `ctrl.step(...)` once per sample, `ctrl.set_param(name, val
 Safeguards done here for every controller:
 - NaN/Inf guard: a non-finite input is rejected before it touches any state; the controller holds
   its last finite output, counts a fault (`faults`) and flags `fault` = 1 for that sample.
-- per-axis torque saturation at `torque_limit` (flag `sat.<axis>`),
-- optional smooth dead-zone inverse (source 003 eqs 4-5) in front of the plant: the controller's
-  saturated torque v is mapped to the command that the dead zone turns back into about v.
+- per-axis torque saturation at `torque_limit` (flag `sat.<axis>`).
+Around the law run the stages the configuration lists (`stages`, control/stages.py), in the fixed
+order gyro_bias -> ppf -> law -> dob -> saturation -> deadzone_inverse -> dither.
 Subclasses implement `_configure()` (derive internal constants from self.p and set `_law_keys`,
 the names of the law's diagnostics), `_reset()` and
 `_step(t, y, yr, xm, um) -> (u list of 3 floats, list of diagnostic values in _law_keys order)`
@@ -30,8 +30,8 @@ commit their new state once the saturated output v is accepted. The dead-zone in
 command.
 
 Diagnostics travel as a fixed key tuple (one per configuration) and a list of values;
-`step()` zips them into the ControlOutput dict, the offline runner records the value lists
-directly (`_step_lists`), so the names and values are the same on both paths.
+`step()` zips them into the ControlOutput dict, `step_floats()` returns them as they are (the
+closed-loop core's path), so the names and values are the same on both paths.
 """
 import math
 from dataclasses import dataclass, field
@@ -43,7 +43,6 @@ from fo_control_ros import validation
 
 AXES = ('roll', 'pitch', 'yaw')
 _SAT_U = tuple(k for a in AXES for k in ('sat.' + a, 'u.' + a))    # the base's keys, in dict order
-_DZ = tuple('dz_inv.' + a for a in AXES)
 _FAULTS = ('faults', 'fault')
 
 
@@ -87,7 +86,8 @@ def validate_value(owner: str, spec: ParamSpec, value: Any) -> Any:
     return validation.validate(spec, value, owner)
 
 
-# Parameters every controller has (torque limits of the PX4 SITL Iris-like default vehicle).
+# The vehicle-level parameters every controller has (torque limits of the PX4 SITL Iris-like
+# default vehicle); the stages' own are in control/stages.py.
 COMMON_PARAMS = (
     ParamSpec('scaling', 'vehicle',
               "'vehicle': values are normalised to the reference vehicle (the Iris: "
@@ -102,66 +102,6 @@ COMMON_PARAMS = (
     ParamSpec('nominal_loop_delay', 0.0,
               'nominal sensing + actuation delay of the loop (s), used by the PFC '
               'design check (Pade approximant)', 0.0, 1.0),
-    ParamSpec('deadzone_inverse', False,
-              'smooth dead-zone inverse (source 003 eqs 4-5) in front of the output'),
-    ParamSpec('deadzone_m_r', [1.0, 1.0, 1.0],
-              'dead-zone right slope m_r per axis (compensator model)', 1e-6, 1e6),
-    ParamSpec('deadzone_m_l', [1.0, 1.0, 1.0],
-              'dead-zone left slope m_l per axis (compensator model)', 1e-6, 1e6),
-    ParamSpec('deadzone_b_r', [0.0, 0.0, 0.0],
-              'dead-zone right break-point b_r >= 0 per axis (N m)', 0.0, 1e4,
-              unit='L'),
-    ParamSpec('deadzone_b_l', [0.0, 0.0, 0.0],
-              'dead-zone left break-point magnitude |b_l| per axis (N m)', 0.0, 1e4,
-              unit='L'),
-    ParamSpec('deadzone_smoothing', 0.01, 'smoothing width of the inverse (N m), 0 < eps', 1e-9,
-              1e3, unit='L'),
-    # --- options from the source papers (fo_control_ros/robust/), see control/options.py ---
-    ParamSpec('deadzone_adaptive', False,
-              'adaptive smooth dead-zone inverse (source 003 eqs 4-12, update eq. 28): '
-              'slopes and break points estimated online from deadzone_m_*/b_* as initial guesses',
-              runtime=False),
-    ParamSpec('deadzone_gain', [2.0, 2.0, 2.0],
-              'adaptation gain of the dead-zone estimates (1/(rad s)); the break '
-              'point rate is this times the axis torque limit', 0.0, 1e6),
-    ParamSpec('deadzone_rate_weight', 0.2,
-              'error signal of the dead-zone update: e + this * e_dot (s)', 0.0, 10.0),
-    ParamSpec('deadzone_filter', 0.0,
-              'low-pass corner of the dead-zone update\'s error signal and regressor (rad/s; '
-              '0: the paper\'s update; robust/deadzone_inverse.py)', 0.0, 1e4, runtime=False),
-    ParamSpec('deadzone_dither', 0.0,
-              'square dither on the adaptive inverse\'s command: amplitude this times the larger '
-              'estimated break point per axis, sign pattern of period 4 samples (0: off; '
-              'control/options.py)', 0.0, 10.0, runtime=False),
-    ParamSpec('gyro_bias_estimate', False,
-              'online gyro-bias estimate (complementary filter of the measured '
-              'attitude against the integrated rate, robust/gyro_bias.py); the law gets the '
-              'corrected rate', runtime=False),
-    ParamSpec('gyro_bias_tau', 0.25, 'time constant of the gyro-bias estimate (s)', 1e-3, 1e4,
-              runtime=False),
-    ParamSpec('dob', 'none',
-              "disturbance observer on the Euler-rate channel (source 000 eqs 26-27, 55): 'none', "
-              "'integer', 'fractional' (order dob_order) or 'variable' (order dob_order + (1 - "
-              "dob_order) e^(-t/1 s))",
-              choices=('none', 'integer', 'fractional', 'variable'), runtime=False),
-    ParamSpec('dob_bandwidth', [10.0, 10.0, 10.0],
-              'DOB gain c per axis (rad/s): bandwidth of the estimate', 1e-3, 1e4,
-              runtime=False),
-    ParamSpec('dob_order', 0.9, 'DOB fractional order q in (0, 1]', 1e-3, 1.0, runtime=False),
-    ParamSpec('dob_share', 1.0,
-              'fraction of the estimated disturbance torque J d_hat compensated', 0.0, 1.0),
-    ParamSpec('ppf', False,
-              'prescribed-performance error transformation (source 001 eqs 8-9): the law sees '
-              'kappa P(t) eps(e / ...) instead of e = y_m - y, which grows without bound at the '
-              'envelope', runtime=False),
-    ParamSpec('ppf_T', 2.0, 'settling time T of the performance function (s)', 1e-3, 1e4,
-              runtime=False),
-    ParamSpec('ppf_k_a', 0.2, 'final envelope fraction k_a in (0, 1)', 1e-4, 0.9999,
-              runtime=False),
-    ParamSpec('ppf_m', 3.2, 'settling-regulator exponent m (> 0.5)', 0.51, 100.0, runtime=False),
-    ParamSpec('ppf_width', [0.5, 0.5, 0.5], 'envelope half-width kappa at t = 0 per axis (rad)',
-              1e-4, 10.0,
-              runtime=False),
 )
 
 
@@ -240,12 +180,18 @@ class Controller:
                 or not (0.0 < float(dt) <= 0.1) or not math.isfinite(float(dt)):
             raise ValueError(f'{self.NAME}: dt = {dt!r} refused; accepted: a number in (0, 0.1] s')
         self.dt = float(dt)
-        self._specs = {s.name: s for s in self.PARAMS}
         given = dict(params or {})
         algo = given.pop('algorithm', self.NAME)
         if algo != self.NAME:
             raise ValueError(f'{self.NAME}: parameter \'algorithm\' = {algo!r} does not match '
                              f'this controller (expected {self.NAME!r})')
+        from fo_control_ros.control import stages
+        given = stages.translate(given, self.NAME)
+        self.stages = given.pop('stages')
+        # this controller's parameters: its law's, the vehicle-level ones, its stages'
+        self.PARAMS = self.param_specs(self.stages)
+        self._specs = {s.name: s for s in self.PARAMS}
+        self._stages = {}
         unknown = sorted(set(given) - set(self._specs))
         if unknown:
             raise ValueError(f'{self.NAME}: unknown parameter(s) {", ".join(map(repr, unknown))}; '
@@ -260,9 +206,27 @@ class Controller:
         self.reset()
 
     # -- parameters -----------------------------------------------------------------------------
+    @classmethod
+    def param_specs(cls, stages=()) -> tuple:
+        """The ParamSpecs of this controller with the given stages (control/stages.py): the law's
+        and the vehicle-level ones (cls.PARAMS), then the stages', in step order."""
+        from fo_control_ros.control.stages import specs
+        return tuple(cls.PARAMS) + specs(stages)
+
+    @classmethod
+    def accepted_names(cls) -> set:
+        """Every name a parameter file or dict may give: the controller's, 'stages', every stage's
+        and the earlier files' stage flags (control/stages.py, translate)."""
+        from fo_control_ros.control import stages
+        return ({s.name for s in cls.param_specs(tuple(stages.STAGES))} | {'stages'}
+                | set(stages.LEGACY_FLAGS) | {'deadzone_adaptive'})
+
     def params(self) -> dict:
-        """A copy of the current parameter values (what a YAML file would hold)."""
-        return {k: (list(v) if isinstance(v, list) else v) for k, v in self.p.items()}
+        """A copy of the current parameter values (what a YAML file would hold): 'stages', then
+        every parameter of the law and of those stages."""
+        out = {'stages': list(self.stages)}
+        out.update({k: (list(v) if isinstance(v, list) else v) for k, v in self.p.items()})
+        return out
 
     def set_param(self, name: str, value: Any) -> None:
         """Change one parameter at run time (effective on the next step); ValueError naming the
@@ -270,6 +234,14 @@ class Controller:
         kept."""
         spec = self._specs.get(name)
         if spec is None:
+            from fo_control_ros.control.stages import STAGE_OF
+            if name == 'stages':
+                raise ValueError(f'{self.NAME}: parameter \'stages\' changes the controller '
+                                 'structure and cannot be set at run time (build a new '
+                                 'controller)')
+            if name in STAGE_OF:
+                raise ValueError(f'{self.NAME}: parameter {name!r} belongs to stage '
+                                 f'{STAGE_OF[name]!r}, which is not in stages {self.stages}')
             raise ValueError(f'{self.NAME}: unknown parameter {name!r}; known: '
                              f'{", ".join(sorted(self._specs))}')
         v = validate_value(self.NAME, spec, value)
@@ -300,24 +272,29 @@ class Controller:
 
     def _configure_all(self, changed: str | None = None):
         self.q = self._physical()       # physical values: what _configure reads
-        self._configure_common()
+        self._lim = list(self.q['torque_limit'])
+        self._configure_stages()
         self._configure(changed=changed)
-        # every normal sample's diagnostics: the law's, the saturation, [dead-zone inverse], faults
-        self._keys = (tuple(self._law_keys) + _SAT_U + (_DZ if self._dz is not None else ())
-                      + self._opt_keys + _FAULTS)
+        # every normal sample's diagnostics: the law's, the saturation, the stages', faults
+        st = self._stages
+        self._keys = (tuple(self._law_keys) + _SAT_U
+                      + (st['deadzone_inverse'].keys if self._dzf is not None else ())
+                      + sum((st[n].keys for n in ('gyro_bias', 'ppf', 'dob') if n in st), ())
+                      + (self._dza.keys if self._dza is not None else ())
+                      + (self._dith.keys if self._dith is not None else ())
+                      + _FAULTS)
 
-    def _configure_common(self):
-        q = self.q
-        self._lim = list(q['torque_limit'])
-        self._dz = None
-        if q['deadzone_inverse']:
-            from fo_control_ros.models.deadzone import DeadZone
-            self._dz = DeadZone(m_r=np.array(q['deadzone_m_r']), m_l=np.array(q['deadzone_m_l']),
-                                b_r=np.array(q['deadzone_b_r']), b_l=-np.array(q['deadzone_b_l']))
-            self._dz_eps = q['deadzone_smoothing']
-            self._lim_arr = np.array(self._lim)
-        from fo_control_ros.control.options import configure_options
-        configure_options(self)
+    def _configure_stages(self):
+        from fo_control_ros.control import stages
+        vs = self.vehicle if self.vehicle is not None else VehicleScale.of(None)
+        st = self._stages = stages.build(self.q, self.stages, self.dt, vs.inertia, self._lim,
+                                         old=self._stages)
+        self._gb, self._ppf, self._dob = (st.get(n) for n in ('gyro_bias', 'ppf', 'dob'))
+        dz = st.get('deadzone_inverse')
+        self._dzf = dz if dz is not None and not dz.adaptive else None      # fixed inverse
+        self._dza = dz if dz is not None and dz.adaptive else None          # adaptive inverse
+        self._dith = st.get('dither')
+        self._any_stage = bool(st)
 
     _law_keys: tuple = ()
 
@@ -331,8 +308,8 @@ class Controller:
         self.faults = 0
         self._last_u = [0.0, 0.0, 0.0]
         self._last_diag = ((), [])          # (keys, values) of the last accepted sample
-        if self._opts is not None:
-            self._opts.reset()
+        for st in self._stages.values():
+            st.reset()
         self._reset()
 
     def _reset(self):
@@ -355,21 +332,23 @@ class Controller:
             tf = float(t)
         except (TypeError, ValueError):
             raise ValueError(f'{self.NAME}: t = {t!r} is not a number') from None
-        u, keys, vals = self._step_lists(tf, yl, rl, xl, ul)
+        u, keys, vals = self.step_floats(tf, yl, rl, xl, ul)
         return ControlOutput(np.array(u), dict(zip(keys, vals)))
 
-    def _step_lists(self, t: float, yl: list, rl: list, xl: list, ul: list):
-        """step() on lists of floats (read, never modified): (u list, diagnostic keys, values).
-        The offline runner calls it directly; step() is this plus the array/dict packaging."""
+    def step_floats(self, t: float, yl: list, rl: list, xl: list, ul: list):
+        """step() on a float t and lists of floats (read, never modified): (u list of 3 floats,
+        diagnostic keys tuple, values list). The closed-loop core (control/loop.py) calls it;
+        step() is this plus the array/dict packaging."""
         # A sum is non-finite iff some element is NaN/Inf (or the finite values overflow, equally
         # bad).
         res = None
-        opts = self._opts
         if math.isfinite(t + sum(yl) + sum(rl) + sum(xl) + sum(ul)):
             y_true = yl
-            if opts is not None:
-                rl = opts.correct_rates(yl, rl)             # gyro-bias estimate
-                yl = opts.error_transform(t, yl, xl)        # prescribed performance: the law's y
+            if self._any_stage:
+                if self._gb is not None:
+                    rl = self._gb.rates(yl, rl)              # gyro-bias estimate
+                if self._ppf is not None:
+                    yl = self._ppf.transform(t, yl, xl)      # prescribed performance: the law's y
             # None: the law itself produced a non-finite value
             res = self._step(t, yl, rl, xl, ul)
         if res is None or not math.isfinite(sum(res[0])):
@@ -381,8 +360,8 @@ class Controller:
                 keys, vals = _FAULTS, [float(self.faults), 1.0]
             return list(self._last_u), keys, vals
         v, vals = res
-        if opts is not None:
-            v = opts.add_compensation(t, v, rl)             # disturbance observer torque
+        if self._dob is not None:
+            v = self._dob.compensate(v)                      # disturbance observer torque
         l0, l1, l2 = self._lim
         v0, v1, v2 = v
         s0 = s1 = s2 = 0.0                # saturation flags
@@ -402,19 +381,32 @@ class Controller:
         # the torque the controller asked for (PFC input, anti-windup)
         self._after_output(u)
         vals += (s0, v0, s1, v1, s2, v2)  # sat.roll, u.roll, sat.pitch, u.pitch, sat.yaw, u.yaw
-        # pre-compensate the dead zone, then the actuator limit again
-        if self._dz is not None:
-            u = np.clip(self._dz.inverse(np.array(u), self._dz_eps), -self._lim_arr,
-                        self._lim_arr).tolist()
-            vals += u
-        if opts is not None:
-            # adaptive dead-zone inverse, DOB input
-            u = opts.after_output(t, u, y_true, rl, xl, vals)
+        if self._any_stage:
+            u = self._after_stages(t, u, y_true, rl, xl, vals)
         vals += (float(self.faults), 0.0)
         keys = self._keys
         self._last_u = u
         self._last_diag = (keys, vals)
         return u, keys, vals
+
+    def _after_stages(self, t, u, yl, rl, xl, vals):
+        """The stages after the saturation (u: the saturated command): the fixed dead-zone
+        inverse, the estimates' commits and diagnostics, the DOB update on the command, the
+        adaptive inverse and its dither. Returns the command sent."""
+        if self._dzf is not None:
+            u = self._dzf.fixed(u, vals)
+        if self._gb is not None:
+            self._gb.after(vals)
+        if self._ppf is not None:
+            self._ppf.after(vals)
+        if self._dob is not None:
+            self._dob.after(u, rl, vals)
+        if self._dza is not None:
+            v, br, bl = self._dza.adapt(u, yl, rl, xl, vals)
+            if self._dith is not None:
+                v = self._dith.apply(v, br, bl, vals)
+            u = v.tolist()
+        return u
 
     def _step(self, t, y, yr, xm, um):
         raise TypeError('Controller is abstract')

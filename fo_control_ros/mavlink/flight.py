@@ -63,6 +63,9 @@ class ControllerHost:
                  tilt_limit=None):
         self.bridge, self.controller, self.reference = bridge, controller, reference
         self.setpoint, self.duration, self.dt = setpoint, float(duration), float(dt)
+        # the closed-loop core's step order (control/loop.py): this host's plant is the vehicle
+        from fo_control_ros.control.loop import ClosedLoop, setpoint_floats
+        self.loop = ClosedLoop(controller, reference, setpoint_floats(setpoint))
         # yaw_relative: the yaw reference is relative to the heading at the switch (a real vehicle
         # points anywhere); recorded angles are then relative too (yaw0 says to what).
         self.yaw_relative = bool(yaw_relative)
@@ -118,24 +121,25 @@ class ControllerHost:
             self.done.set()
             return
         try:
-            u_m = np.asarray(self.setpoint(t), float)
-            x_m = np.array(self.reference.x_m, float)
-            out = self.controller.step(t, angles, s.euler_rates, x_m, u_m)
-            sent = self.bridge.send_output(out.u, s.time_boot_ms)
+            loop = self.loop
+            u_m, x_m = loop.inputs(t)
+            u, keys, vals = loop.control(t, np.asarray(angles, float).tolist(),
+                                         np.asarray(s.euler_rates, float).tolist(), x_m, u_m)
+            sent = self.bridge.send_output(u, s.time_boot_ms)
             if not sent and not self.rows:
                 # Raced the switch to controller streaming: start over at the next sample.
                 self.controller.reset()
                 self.t0_ms = None
                 return
             self.latency.append(time.monotonic() - s.received)
-            self.reference.step(u_m)
+            loop.advance_reference(u_m)
         except Exception as exc:  # noqa: BLE001 - reported, the flight stops cleanly
             self.errors.append(repr(exc))
             self.done.set()
             return
-        self.rows.append((t, angles, s.euler_rates, x_m, u_m, np.asarray(out.u, float)))
+        self.rows.append((t, angles, s.euler_rates, x_m, u_m, u))
         self.extra.append(b.relative_alt if b.relative_alt is not None else math.nan)
-        for k, v in out.diagnostics.items():
+        for k, v in zip(keys, vals):
             self.diag.setdefault(k, []).append(v)
 
     def result(self, **extra) -> FlightResult:

@@ -10,15 +10,13 @@
 
 DZ(DI(u)) = u up to an error that decays like e^{-2|u|/eps} (source 003 eq. 13), so the inverse is
 exact outside a smoothing region of a few eps around u = 0 (see `inverse_error_bound`). Parameters
-are scalars or per-axis arrays (broadcast against the signal).
+are scalars or per-axis arrays (broadcast against the signal). This is the physical actuator
+nonlinearity of the plant; the compensator a controller or a host applies is the one of
+robust/deadzone_inverse.py (control/stages.py).
 """
 from dataclasses import dataclass
 
 import numpy as np
-
-from fo_control_ros.control.base import ControlOutput
-
-AXES = ('roll', 'pitch', 'yaw')
 
 
 def _phi_r(u, eps):
@@ -78,36 +76,3 @@ class DeadZone:
 def smooth_inverse(u, m_r, m_l, b_r, b_l, eps):
     """Functional form of DeadZone(m_r, m_l, b_r, b_l).inverse(u, eps)."""
     return DeadZone(m_r, m_l, b_r, b_l).inverse(u, eps)
-
-
-class DeadZoneCompensated:
-    """Wraps any controller: its torque output u goes through the smooth inverse DI before the
-    plant.
-
-    The host (offline runner, controller node) builds it when a scenario asks for compensation of a
-    known (or estimated) dead zone. Diagnostics gain 'dz_inv.<axis>' (the compensated command).
-    """
-
-    def __init__(self, controller, dead_zone: DeadZone, eps: float, limit=None):
-        if not eps > 0:
-            raise ValueError(f'dead-zone inverse eps must be > 0, got {eps}')
-        self.controller, self.dead_zone, self.eps = controller, dead_zone, float(eps)
-        self.limit = None if limit is None else np.asarray(limit, float)
-        self.NAME = getattr(controller, 'NAME', 'controller')
-        self.PARAMS = getattr(controller, 'PARAMS', ())
-
-    def reset(self):
-        self.controller.reset()
-
-    def set_param(self, name, value):
-        self.controller.set_param(name, value)
-
-    def step(self, t, y, y_rate, x_m, u_m) -> ControlOutput:
-        out = self.controller.step(t, y, y_rate, x_m, u_m)
-        v = self.dead_zone.inverse(out.u, self.eps)
-        if self.limit is not None:
-            v = np.clip(v, -self.limit, self.limit)
-        diag = dict(out.diagnostics)
-        for i, a in enumerate(AXES):
-            diag[f'dz_inv.{a}'] = float(v[i])
-        return ControlOutput(u=v, diagnostics=diag)

@@ -338,11 +338,11 @@ class AttitudePlant:
         return tau
 
     def step(self, torque_cmd) -> None:
-        self._advance(_as_floats(torque_cmd))
+        self.advance(_as_floats(torque_cmd))
 
-    def _advance(self, c: list) -> None:
-        """step() for a fresh list of floats (the offline runner's path; the plant keeps the list).
-        """
+    def advance(self, c: list) -> None:
+        """step() for a fresh list of 3 floats (the closed-loop core's path, control/loop.py; the
+        plant keeps the list)."""
         while self._events and self._events[0].time <= self.t + 0.5 * self.dt:
             self._set_inertia(self._events.popleft().inertia_scale)
         tau = self._command(c)
@@ -438,9 +438,19 @@ class AttitudePlant:
         self._raw = (self.t, angles, rates, rotors)
         self._measurement = None
 
-    def _measured(self):
-        """(angles, body_rates) of measure() as lists of floats (the offline runner's path)."""
+    def measured(self):
+        """(angles, body_rates) of measure() as lists of floats (the closed-loop core's path;
+        read, never modify)."""
         return self._raw[1], self._raw[2]
+
+    def state_floats(self) -> list:
+        """The true state as a list of floats (read, never modify): body rates p, q, r, angles
+        phi, theta, psi, then the rotor speeds on the full actuator model."""
+        return self._x
+
+    def applied_floats(self) -> list:
+        """applied_torque as a list of 3 floats (read, never modify)."""
+        return self._applied
 
     def _thrust_per_mass(self, rotors) -> float:
         thrust = (

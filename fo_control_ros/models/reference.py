@@ -107,12 +107,16 @@ class ReferenceModel:
         """Advance one dt with u_m held; returns the new x_m. Non-finite u_m is rejected and
         counted (the last finite u_m is held)."""
         u = np.array(u_m, dtype=float).reshape(-1)   # a copy: the caller may reuse its array
-        self._advance(u.tolist() if u.shape == (3,) else None)
+        self.advance(u.tolist() if u.shape == (3,) else None)
         return self.x_m
 
-    def _advance(self, u) -> list:
+    def state(self) -> list:
+        """x_m as a list of 6 floats (read, never modify: the closed-loop core's path)."""
+        return self._x
+
+    def advance(self, u) -> list:
         """step() for a list of 3 floats (None: malformed input); returns the new state as a list
-        (the offline runner's path, no arrays)."""
+        (the closed-loop core's path, no arrays)."""
         if u is None or not math.isfinite(u[0] + u[1] + u[2]):
             self.rejected_inputs += 1
             u = self._u_last

@@ -607,8 +607,9 @@ def run_node(node_class, args: Sequence[str] | None = None) -> int:
             return 0
         try:
             node = node_class()
+            known = declared_names(node) + list(getattr(node, 'consumed_parameters', ()))
             unknown = [m for f in files for m in paramfile.unknown_keys(
-                f, node.get_name(), declared_names(node), node.get_namespace())]
+                f, node.get_name(), known, node.get_namespace())]
             if unknown:
                 raise ValueError('; '.join(unknown))
         except (ValueError, rclpy.exceptions.InvalidParameterValueException,

@@ -89,18 +89,32 @@ NODE_PARAMS = (
 ) + c.guard_specs()
 
 
-def controller_specs(algorithm: str):
-    """The controller class's PARAMS with defaults from config/<algorithm>.yaml where it has
-    them."""
+def controller_specs(algorithm: str, given=None):
+    """The ParamSpecs the node declares for the controller, with defaults from
+    config/<algorithm>.yaml where it has them: those of the stages that the file and `given` (the
+    start-up values of 'stages' and the earlier stage flags, control/stages.py) choose. With
+    given None: every parameter the controller accepts, every stage's and the flags too (what a
+    parameter file may name)."""
     import dataclasses
     from fo_control_ros import control
-    specs = tuple(control.controller_class(algorithm).PARAMS)
-    try:
-        defaults = dict(control.load_params(algorithm))
-    except FileNotFoundError:
-        defaults = {}
+    from fo_control_ros.control import stages as cst
+    cls = control.controller_class(algorithm)
+    defaults = _file_params(algorithm)
+    if given is None:
+        specs = cls.param_specs(tuple(cst.STAGES)) + cst.NAME_SPECS[1:]
+    else:
+        defaults = cst.translate({**defaults, **given}, algorithm)
+        specs = cls.param_specs(defaults.pop('stages'))
     return tuple(dataclasses.replace(s, default=_as_default(s.default, defaults[s.name]))
                  if s.name in defaults else s for s in specs)
+
+
+def _file_params(algorithm):
+    from fo_control_ros import control
+    try:
+        return dict(control.load_params(algorithm))
+    except FileNotFoundError:
+        return {}
 
 
 def _as_default(template, value):
@@ -125,11 +139,26 @@ class ControllerNode(Node):
         from fo_control_ros import control
         from fo_control_ros.models import kinematics
         self.euler_rates = kinematics.euler_rates_floats
-        specs = controller_specs(self.algorithm)
+        # the stages are chosen at start-up ('stages' or the earlier flags, from the files and -p);
+        # the parameters of those stages are declared, nothing else
+        from fo_control_ros.control import stages as cst
+        overrides = getattr(self, '_parameter_overrides', {})
+        chosen = {k: c._plain(overrides[k].value) for k in set(cst.CHOOSING) | set(cst.STAGE_OF)
+                  if k in overrides}
+        specs = controller_specs(self.algorithm, chosen)
+        self.stages = cst.translate({**_file_params(self.algorithm), **chosen},
+                                    self.algorithm)['stages']
+        # an earlier file's flags, and its parameters of stages those flags leave off, were read
+        # here (translated or dropped): not unknown parameters
+        self.consumed_parameters = sorted(set(chosen) - {s.name for s in specs})
+        if self.stages:
+            from rcl_interfaces.msg import ParameterDescriptor
+            self.declare_parameter('stages', list(self.stages), ParameterDescriptor(
+                description='the stages around the law (construction time)', read_only=True))
         # Declared without a change hook first; the controller is built from the declared values
         # (parameter file overrides included), then later sets go through controller.set_param.
         self.ctrl_params = c.ParameterSet(self, specs, on_change=None)
-        cp = self.ctrl_params.values()
+        cp = dict(self.ctrl_params.values(), stages=list(self.stages))
         self.controller = self.law = control.make_controller(self.algorithm, cp, self.dt,
                                                              vehicle=p['vehicle'])
         if self.controller.vehicle is not None:     # the physical values the normalised file gave
@@ -143,11 +172,10 @@ class ControllerNode(Node):
             from fo_control_ros.simulation.scenario import load_scenario
             self.controller = load_scenario(scenario).host_controller(self.controller)
         self.controller.reset()
-        # the offline runner's list path (simulation/runner.py) for a controller whose step() is
-        # the base one: the same floats without the arrays and the dict of every step
-        from fo_control_ros.control.base import Controller
-        self._step_lists = (self.controller._step_lists if isinstance(self.controller, Controller)
-                            and type(self.controller).step is Controller.step else None)
+        # the closed-loop core's controller step (control/loop.py), as the offline runner calls
+        # it: this node's measurement and reference come over topics, its output goes to one
+        from fo_control_ros.control.loop import controller_step
+        self._control = controller_step(self.controller)
         self.ctrl_params.on_check = self._check_gains
         self.ctrl_params.on_change = self._set_gain
         self.node_params.on_change = self._set_node_param
@@ -387,13 +415,8 @@ class ControllerNode(Node):
         yl, wl = y.tolist(), w.tolist()
         y_rate = self.euler_rates(yl[0], yl[1], wl[0], wl[1], wl[2])
         t_start = time.perf_counter()
-        if self._step_lists is not None:
-            u, keys, vals = self._step_lists(t, yl, y_rate, x_m.tolist(), u_m.tolist())
-            self.last_diag = (keys, vals)
-        else:
-            out = self.controller.step(t, y, np.array(y_rate), x_m, u_m)
-            u = out.u.tolist() if isinstance(out.u, np.ndarray) else list(out.u)
-            self.last_diag = out.diagnostics
+        u, keys, vals = self._control(t, yl, y_rate, x_m.tolist(), u_m.tolist())
+        self.last_diag = (keys, vals)
         self.step_us = (time.perf_counter() - t_start) * 1e6
         if len(u) != 3 or not all(isinstance(v, float) and math.isfinite(v) for v in u):
             u = np.asarray(u, dtype=float).reshape(-1).tolist()

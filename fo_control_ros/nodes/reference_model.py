@@ -201,7 +201,7 @@ class ReferenceModelNode(Node):
         ref = cdr.joint_state(stamp_ns, '', c.AXES, x[0:3], x[3:6], u_m)
         sp = (cdr.vector3_stamped(stamp_ns, c.FRAME_BODY, u_m[0], u_m[1], u_m[2])
               if self.pub_sp is not None else None)
-        self.model._advance(u_m)
+        self.model.advance(u_m)
         self.j += 1
         return ref, sp
 

@@ -150,6 +150,9 @@ def build_controller(spec, scenario):
     for opt in spec.get('options') or ():
         params.update(option_params(spec['controller'], opt))
     params.update(spec.get('params') or {})
+    # an option may tune a stage another option switches on ('delay' with or without 'adzi')
+    from fo_control_ros.control.stages import translate
+    params = translate(params, spec['controller'], drop_unlisted=True)
     # motor_lag_x2 is a plant perturbation
     nominal_vehicle = load_vehicle(scenario.vehicle.name)
     return make_controller(spec['controller'], params, dt=scenario.dt, vehicle=nominal_vehicle)

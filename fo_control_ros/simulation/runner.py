@@ -1,22 +1,15 @@
 """Offline closed loop: plant + reference model + controller at a fixed step (1 kHz default), no
 ROS.
 
-The step order (the ROS lockstep loop reproduces it exactly, so a lockstep ROS run equals this run
-to 1e-6 rad). At step k = 0 .. N-1, t_k = k dt:
-
-    m      = plant.measure()                                   # measurement of the state at t_k
-    y      = m.angles
-    y_rate = kinematics.euler_rates(m.angles, m.body_rates)
-    u_m    = scenario.setpoint(t_k)
-    x_m    = reference.x_m                                     # reference state at t_k
-    out    = controller.step(t_k, y, y_rate, x_m, u_m)
-    plant.step(out.u)                                          # t_k -> t_{k+1}, RK4, actuators
-    reference.step(u_m)                                        # t_k -> t_{k+1}, ZOH exact
-    record t_k, y, y_rate, x_m, u_m, out.u, out.diagnostics, and the true state at t_k
+The step order is the closed-loop core's (control/loop.py; the ROS lockstep loop and the MAVLink
+host run the same core, so a lockstep ROS run equals this run to 1e-6 rad). At step k = 0 .. N-1,
+t_k = k dt: reference (u_m = scenario.setpoint(t_k), x_m) -> measurement (angles, Euler-angle
+rates) -> controller -> plant (t_k -> t_{k+1}, RK4, actuators) and reference (ZOH exact); recorded:
+t_k, y, y_rate, x_m, u_m, u, the diagnostics and the true state at t_k, the applied torque.
 
 N = round(duration / dt). The controller is reset() first; the plant starts at the scenario's
-initial state, the reference at zero. If the scenario asks for the dead-zone inverse, the
-controller is wrapped in models.deadzone.DeadZoneCompensated (the host applies it).
+initial state, the reference at zero. If the scenario asks for the dead-zone inverse, the host
+applies it (Scenario.host_controller).
 
 A host with a slower control rate (the MAVLink loop, control_rate < 1/dt) runs the same order at
 the control step dtc = n_sub dt: the command is held over n_sub plant steps (or handed to `drive`,
@@ -24,9 +17,8 @@ e.g. the autopilot's rate loop in body_rate mode), the reference model steps wit
 """
 import numpy as np
 
-from fo_control_ros.control.base import Controller
+from fo_control_ros.control.loop import ClosedLoop, setpoint_floats
 from fo_control_ros.result import RunResult  # noqa: F401  (the runner's result type)
-from fo_control_ros.models.kinematics import euler_rates_floats
 from fo_control_ros.simulation.scenario import Scenario
 
 AXES = ('roll', 'pitch', 'yaw')
@@ -90,31 +82,21 @@ def run(scenario, controller, progress=False, name: str | None = None,
     RunResult
         One row per control step.
 
-    The loop runs on plain floats: the plant's measured angles and rates, euler_rates_floats, the
-    scenario's per-axis setpoints, the reference state and the controller's _step_lists are the
-    same floats that measure() / euler_rates / setpoint() / x_m / step() carry in arrays, so the
-    result is the one of the array-based step order. A controller that is not a
-    control.base.Controller (e.g. the dead-zone wrapper) is called through its public step()."""
+    The loop runs on plain floats (control/loop.py): the same floats that measure() /
+    euler_rates / setpoint() / x_m / step() carry in arrays, so the result is the one of the
+    array-based step order."""
     if drive is not None or (control_rate is not None
                              and abs(control_rate * scenario.dt - 1.0) > 1e-9):
         return _run_held(scenario, controller, control_rate or 1.0 / scenario.dt, drive, name)
     plant = scenario.build_plant()
     reference = scenario.build_reference()
-    ctrl = scenario.host_controller(controller, plant)
-    ctrl.reset()
+    loop = ClosedLoop(scenario.host_controller(controller, plant), reference,
+                      _setpoint(scenario), plant)
+    loop.reset()
     n, dt = scenario.n_steps, scenario.dt
     t = np.arange(n) * dt            # t_k = k dt (the same float as k * dt below)
-    # list-based controller path: a Controller whose step() is the base one
-    lists = isinstance(ctrl, Controller) and type(ctrl).step is Controller.step
-    step_lists = ctrl._step_lists if lists else None
-    # the scenario's setpoint(t) is np.array([axis(t) for each axis]); call the axes directly
-    if type(scenario).setpoint is Scenario.setpoint and 'setpoint' not in vars(scenario):
-        sp0, sp1, sp2 = scenario.setpoints
-        setpoint = None
-    else:
-        setpoint = scenario.setpoint
-    measured, advance_plant, advance_ref = plant._measured, plant._advance, reference._advance
-    nx = len(plant._x)               # body rates, angles (, rotor speeds)
+    state, applied, step = plant.state_floats, plant.applied_floats, loop.step
+    nx = len(state())                # body rates, angles (, rotor speeds)
     width = nx + 21                  # one recorded row: x, y, y_rate, x_m, u_m, u, applied torque
     blocks, diag = [], {}
     bar = None
@@ -128,30 +110,14 @@ def run(scenario, controller, progress=False, name: str | None = None,
         F = []
         segments, seg_keys, D = [], None, None
         for k in range(c0, min(n, c0 + CHUNK)):
-            tk = k * dt
-            yl, wl = measured()
-            yr = euler_rates_floats(yl[0], yl[1], wl[0], wl[1], wl[2])
-            if setpoint is None:
-                um = [float(sp0(tk)), float(sp1(tk)), float(sp2(tk))]
-            else:
-                um = np.asarray(setpoint(tk), dtype=float).reshape(3).tolist()
-            xm = reference._x
-            F += plant._x                            # true state at t_k
-            if lists:
-                u, keys, vals = step_lists(tk, yl, yr, xm, um)
-            else:
-                out = ctrl.step(tk, np.array(yl), np.array(yr), np.array(xm), np.array(um))
-                u = np.array(out.u, dtype=float).reshape(-1).tolist()
-                d = out.diagnostics
-                keys, vals = tuple(d), list(d.values())
-            advance_plant(list(u))
-            advance_ref(um)
+            F += state()                             # true state at t_k
+            yl, yr, xm, um, u, keys, vals = step(k * dt)
             F += yl
             F += yr
             F += xm
             F += um
             F += u
-            F += plant._applied
+            F += applied()
             # diagnostics: values per run of steps with the same keys
             if keys is not seg_keys and keys != seg_keys:
                 D = []
@@ -178,9 +144,16 @@ def run(scenario, controller, progress=False, name: str | None = None,
                            'vehicle': scenario.vehicle.name})
 
 
+def _setpoint(scenario):
+    """The scenario's setpoint as floats: its per-axis functions directly, unless a subclass or
+    the instance replaces setpoint()."""
+    if type(scenario).setpoint is Scenario.setpoint and 'setpoint' not in vars(scenario):
+        return setpoint_floats(None, scenario.setpoints)
+    return setpoint_floats(scenario.setpoint)
+
+
 def _run_held(scenario, controller, control_rate, drive, name) -> RunResult:
     """run() at a control step of n_sub plant steps (the step order of the module docstring)."""
-    from fo_control_ros.models.kinematics import euler_rates
     plant = scenario.build_plant()
     n_sub = int(round(1.0 / (control_rate * plant.dt)))
     if n_sub < 1 or abs(n_sub * plant.dt * control_rate - 1.0) > 1e-9:
@@ -188,31 +161,16 @@ def _run_held(scenario, controller, control_rate, drive, name) -> RunResult:
             f'control_rate {control_rate:g} Hz must divide the plant rate {1 / plant.dt:g} Hz')
     dtc = n_sub * plant.dt
     reference = scenario.build_reference(dtc)
-    ctrl = scenario.host_controller(controller, plant)
-    ctrl.reset()
-    if drive is None:
-        def advance(u, n):
-            for _ in range(n):
-                plant.step(u)
-    else:
-        advance = drive(plant)
+    loop = ClosedLoop(scenario.host_controller(controller, plant), reference,
+                      _setpoint(scenario), plant, n_sub=n_sub, drive=drive)
+    loop.reset()
     n = int(round(scenario.duration / dtc))
     rows, diag = [], []
     for k in range(n):
-        tk = k * dtc
-        m = plant.measure()
-        y_rate = euler_rates(m.angles, m.body_rates)
-        u_m = np.asarray(scenario.setpoint(tk), float).reshape(3)
-        x_m = np.array(reference.x_m, float)
-        true = list(plant._x[0:6])
-        out = ctrl.step(tk, m.angles, y_rate, x_m, u_m)
-        u = np.asarray(out.u, float).reshape(-1)
-        advance(u, n_sub)
-        reference.step(u_m)
-        rows.append(true + list(
-            m.angles) + list(y_rate) + list(x_m) + list(u_m) + list(u) + list(plant._applied))
-        d = out.diagnostics
-        diag.append((tuple(d), k, list(d.values())))
+        true = plant.state_floats()[0:6]
+        yl, yr, xm, um, u, keys, vals = loop.step(k * dtc)
+        rows.append(true + yl + yr + xm + um + list(u) + list(plant.applied_floats()))
+        diag.append((keys, k, vals))
     R = np.array(rows, dtype=float).reshape(-1, 27)
     hist = _fill_histories({}, diag, n)
     return RunResult(t=np.arange(n) * dtc, angles=R[:, 6:9], y_rate=R[:, 9:12], x_m=R[:, 12:18],

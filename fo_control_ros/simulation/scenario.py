@@ -29,7 +29,6 @@ import numpy as np
 
 from fo_control_ros.models.config import (ConfigError, check_keys, choice, join, load_yaml, number,
                                           resolve, vector)
-from fo_control_ros.models.deadzone import DeadZoneCompensated
 from fo_control_ros.models.options import PlantOptions
 from fo_control_ros.models.plant import AttitudePlant
 from fo_control_ros.models.reference import ReferenceModel
@@ -150,7 +149,8 @@ class Scenario:
         plant = plant or self.build_plant()
         if plant.dead_zone is None:
             raise ValueError(f'{self.name}: host.dead_zone_inverse needs plant.dead_zone')
-        return DeadZoneCompensated(controller, plant.dead_zone, self.dead_zone_inverse['eps'],
+        from fo_control_ros.control.stages import HostDeadZoneInverse
+        return HostDeadZoneInverse(controller, plant.dead_zone, self.dead_zone_inverse['eps'],
                                    plant.torque_limit)
 
     def with_dt(self, dt: float) -> 'Scenario':

@@ -1,0 +1,154 @@
+"""Control stages (control/stages.py): a controller declares its law's, the vehicle-level and its
+listed stages' parameters; the earlier files' flags translate into stages and fly the same numbers;
+the closed-loop core (control/loop.py) is the array-based step order on floats."""
+import numpy as np
+import pytest
+
+from fo_control_ros.control import CONTROLLERS, make_controller
+from fo_control_ros.control import stages as st
+from fo_control_ros.control.base import COMMON_PARAMS
+from fo_control_ros.control.loop import ClosedLoop, setpoint_floats
+from fo_control_ros.models.deadzone import DeadZone
+from fo_control_ros.models.kinematics import euler_rates
+from fo_control_ros.simulation.runner import run
+from fo_control_ros.simulation.scenario import load_scenario
+
+AXES = ('roll', 'pitch', 'yaw')
+
+
+def test_a_pid_without_stages_declares_its_law_and_the_vehicle_parameters_only():
+    pid = make_controller('pid', defaults='code')
+    names = [s.name for s in pid.PARAMS]
+    law = [s.name for s in type(pid).PARAMS if s not in COMMON_PARAMS]
+    assert pid.stages == [] and names == [s.name for s in COMMON_PARAMS] + law
+    assert not set(names) & set(st.STAGE_OF)
+    with_dob = make_controller('pid', {'stages': ['dob']}, defaults='code')
+    assert [s.name for s in with_dob.PARAMS] == names + ['dob_kind', 'dob_bandwidth', 'dob_order',
+                                                         'dob_share']
+    assert with_dob.params()['stages'] == ['dob']
+
+
+def test_each_earlier_flag_becomes_its_stage():
+    cases = [({'gyro_bias_estimate': True}, ['gyro_bias'], {}),
+             ({'ppf': True}, ['ppf'], {}),
+             ({'dob': 'fractional'}, ['dob'], {'dob_kind': 'fractional'}),
+             ({'deadzone_inverse': True}, ['deadzone_inverse'], {'deadzone_adaptive': False}),
+             ({'deadzone_adaptive': True}, ['deadzone_inverse'], {'deadzone_adaptive': True}),
+             ({'deadzone_adaptive': True, 'deadzone_dither': 2.0}, ['deadzone_inverse', 'dither'],
+              {'deadzone_adaptive': True, 'deadzone_dither': 2.0}),
+             ({'gyro_bias_estimate': False, 'ppf': False, 'dob': 'none',
+               'deadzone_inverse': False, 'deadzone_adaptive': False, 'deadzone_dither': 0.0,
+               'ppf_T': 5.0, 'dob_share': 0.1}, [], {})]
+    for given, stages, extra in cases:
+        p = st.translate(given)
+        assert p.pop('stages') == stages, given
+        assert p == extra, given
+    # the step order, not the list order
+    assert st.translate({'stages': ['dither', 'dob', 'gyro_bias']})['stages'] == \
+        ['gyro_bias', 'dob', 'dither']
+
+
+def test_refusals_name_the_parameter_and_its_stage():
+    with pytest.raises(ValueError, match="'ppf_T' belongs to stage 'ppf'"):
+        make_controller('pid', {'stages': ['dob'], 'ppf_T': 1.0}, defaults='code')
+    with pytest.raises(ValueError, match="unknown stage.*'gyro'"):
+        make_controller('pid', {'stages': ['gyro']}, defaults='code')
+    with pytest.raises(ValueError, match='deadzone_dither .* needs deadzone_adaptive'):
+        make_controller('dsac', {'stages': ['deadzone_inverse', 'dither']}, defaults='code')
+    with pytest.raises(ValueError, match='one dead-zone inverse'):
+        make_controller('pid', {'deadzone_inverse': True, 'deadzone_adaptive': True},
+                        defaults='code')
+    with pytest.raises(ValueError, match="'dob_kind'"):
+        make_controller('pid', {'stages': ['dob'], 'dob_kind': 'none'}, defaults='code')
+    c = make_controller('pid', defaults='code')
+    with pytest.raises(ValueError, match="'dob_share' belongs to stage 'dob'"):
+        c.set_param('dob_share', 0.5)
+    with pytest.raises(ValueError, match="'stages'.*run time"):
+        c.set_param('stages', ['dob'])
+
+
+def _fly(algo, params, seconds=0.8, scenario='robustness'):
+    sc = load_scenario(scenario).with_duration(seconds)
+    r = run(sc, make_controller(algo, params, sc.dt, defaults='code', vehicle=sc.vehicle))
+    return r
+
+
+@pytest.mark.parametrize('algo', sorted(CONTROLLERS))
+def test_the_flags_and_the_stages_fly_the_same_numbers(algo):
+    legacy = {'gyro_bias_estimate': True, 'ppf': True, 'dob': 'integer',
+              'deadzone_adaptive': True, 'deadzone_dither': 1.0, 'dob_share': 0.5}
+    staged = {'stages': ['dither', 'deadzone_inverse', 'dob', 'ppf', 'gyro_bias'],
+              'dob_kind': 'integer', 'deadzone_adaptive': True, 'deadzone_dither': 1.0,
+              'dob_share': 0.5}
+    a, b = _fly(algo, legacy), _fly(algo, staged)
+    np.testing.assert_array_equal(a.u, b.u)
+    np.testing.assert_array_equal(a.true_angles, b.true_angles)
+    assert list(a.diagnostics) == list(b.diagnostics)
+    for k in ('gyro_bias.roll', 'ppf_e.pitch', 'dob.yaw', 'dz_v.roll', 'dz_br.yaw',
+              'dz_dither.pitch'):
+        np.testing.assert_array_equal(a.diagnostics[k], b.diagnostics[k])
+    # the stages act: the observer estimates a torque, the break points move, the dither is on
+    assert np.max(np.abs(a.diagnostics['dob.roll'])) > 1e-3
+    assert np.max(np.abs(a.diagnostics['dz_dither.roll'])) > 0.0
+
+
+def test_the_fixed_inverse_is_the_dead_zone_model_inverted():
+    b = np.array([0.1, 0.05, 0.02])
+    p = {'stages': ['deadzone_inverse'], 'deadzone_b_r': b.tolist(), 'deadzone_b_l': b.tolist(),
+         'deadzone_m_r': [1.2, 1.0, 0.8], 'deadzone_smoothing': 1e-3}
+    c = make_controller('pid', p, defaults='code')
+    dz = DeadZone(np.array([1.2, 1.0, 0.8]), 1.0, b, -b)
+    for k in range(60):
+        y = np.array([0.2 * np.sin(0.3 * k), -0.1, 0.05 * k / 60])
+        out = c.step(k * 1e-3, y, np.zeros(3), np.zeros(6), np.zeros(3))
+        v = np.array([out.diagnostics[f'u.{a}'] for a in AXES])
+        lim = np.array(c.physical()['torque_limit'])
+        np.testing.assert_allclose(out.u, np.clip(dz.inverse(v, 1e-3), -lim, lim), rtol=0,
+                                   atol=1e-15)
+        np.testing.assert_array_equal(out.u, [out.diagnostics[f'dz_inv.{a}'] for a in AXES])
+        big = np.abs(v) > 0.05
+        np.testing.assert_allclose(dz(out.u)[big], v[big], atol=1e-9)   # undone by the dead zone
+
+
+def test_the_host_dead_zone_inverse_is_the_same_inverse():
+    dz = DeadZone(1.1, 0.9, 0.08, -0.05)
+    ctrl = make_controller('pid', defaults='code')
+    host = st.HostDeadZoneInverse(ctrl, dz, 0.005, limit=[1.0, 1.0, 1.0])
+    out = host.step(0.0, np.array([-0.3, 0.2, 0.1]), np.zeros(3), np.zeros(6), np.zeros(3))
+    v = np.array([out.diagnostics[f'u.{a}'] for a in AXES])
+    np.testing.assert_array_equal(out.u, np.clip(dz.inverse(v, 0.005), -1.0, 1.0))
+
+
+def test_a_runtime_stage_parameter_keeps_the_stage_state():
+    c = make_controller('dsac', {'stages': ['dob']}, defaults='code')
+    y, yr, xm, um = np.array([0.1, 0, 0]), np.array([0.5, 0, 0]), np.zeros(6), np.zeros(3)
+    for k in range(20):
+        c.step(k * 1e-3, y, yr, xm, um)
+    dhat = c.step(0.02, y, yr, xm, um).diagnostics['dob.roll']
+    observer = c._stages['dob']
+    c.set_param('dob_share', 0.25)
+    assert c._stages['dob'] is observer and observer.share == 0.25
+    assert c.step(0.021, y, yr, xm, um).diagnostics['dob.roll'] != 0.0 and dhat != 0.0
+
+
+def test_the_core_is_the_array_step_order_on_floats():
+    """ClosedLoop.step against the public array methods, written out: the same floats."""
+    sc = load_scenario('robustness').with_duration(0.3)
+    ca = make_controller('asc', {'stages': ['dob']}, sc.dt, vehicle=sc.vehicle)
+    cb = make_controller('asc', {'stages': ['dob']}, sc.dt, vehicle=sc.vehicle)
+    pa, pb = sc.build_plant(), sc.build_plant()
+    ra, rb = sc.build_reference(), sc.build_reference()
+    loop = ClosedLoop(cb, rb, setpoint_floats(sc.setpoint), pb)
+    loop.reset()
+    ca.reset()
+    for k in range(sc.n_steps):
+        t = k * sc.dt
+        m = pa.measure()
+        u_m = sc.setpoint(t)
+        out = ca.step(t, m.angles, euler_rates(m.angles, m.body_rates), ra.x_m, u_m)
+        pa.step(out.u)
+        ra.step(u_m)
+        yl, yr, xm, um, u, keys, vals = loop.step(t)
+        assert u == out.u.tolist() and dict(zip(keys, vals)) == out.diagnostics
+        assert pb.state_floats() == pa.state_floats()
+    assert rb.state() == ra.x_m.tolist()
