@@ -152,3 +152,22 @@ def test_the_core_is_the_array_step_order_on_floats():
         assert u == out.u.tolist() and dict(zip(keys, vals)) == out.diagnostics
         assert pb.state_floats() == pa.state_floats()
     assert rb.state() == ra.x_m.tolist()
+
+
+def test_an_override_switches_stages_of_the_file_on_and_off():
+    """make_controller: the file, then the overrides, each read on its own (stages.overlay)."""
+    assert make_controller('pid').stages == ['gyro_bias']                  # the PID file's
+    assert make_controller('pid', {'gyro_bias_estimate': False}).stages == []
+    assert make_controller('pid', {'stages': ['dob']}).stages == ['dob']
+    on = make_controller('asc', {'deadzone_adaptive': True, 'deadzone_dither': 1.0})
+    assert on.stages == ['deadzone_inverse', 'dither'] and on.params()['deadzone_adaptive']
+    base = {'stages': ['deadzone_inverse', 'dither'], 'deadzone_adaptive': True,
+            'deadzone_dither': 1.0}
+    assert st.overlay(base, {'deadzone_dither': 0.0})['stages'] == ['deadzone_inverse']
+    assert st.overlay(base, {'deadzone_adaptive': False, 'deadzone_dither': 0.0})['stages'] == []
+    fixed = st.overlay(base, {'deadzone_inverse': True, 'deadzone_dither': 0.0})
+    assert fixed['stages'] == ['deadzone_inverse'] and fixed['deadzone_adaptive'] is False
+    with pytest.raises(ValueError, match="'ppf_T' belongs to stage 'ppf'"):
+        st.overlay({'stages': []}, {'ppf_T': 1.0})
+    # an earlier file: a parameter of a stage it leaves off had no effect, and is dropped
+    assert 'ppf_T' not in make_controller('asc', {'stages': ['dob']}).params()

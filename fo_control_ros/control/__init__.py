@@ -91,8 +91,8 @@ def make_controller(name: str, params: dict | None = None, dt: float = 1e-3,
             base = load_params(name)
     elif defaults != 'code':
         raise ValueError(f"defaults = {defaults!r} refused; accepted: 'file', 'code'")
-    base.update(dict(params or {}))
-    return cls(base, dt=dt, vehicle=vehicle)
+    from fo_control_ros.control.stages import overlay
+    return cls(overlay(base, dict(params or {}), name), dt=dt, vehicle=vehicle)
 
 
 __all__ = ['ASC', 'AXES', 'CONTROLLERS', 'ControlOutput', 'Controller', 'DSAC', 'FODSAC', 'PID',

@@ -380,12 +380,13 @@ def check_names(stages, owner='controller'):
     return [s for s in STAGES if s in stages]
 
 
-def translate(params, owner='controller', drop_unlisted=False) -> dict:
+def translate(params, owner='controller', unlisted='refuse') -> dict:
     """The parameters with the earlier files' flags turned into `stages` (+ dob_kind,
     deadzone_adaptive, deadzone_dither), ValueError naming a stage parameter given for a stage not
     listed. Input with flags (an earlier file, or an earlier file plus overrides) keeps working
-    whole: the parameters of stages its flags leave off had no effect and are dropped; so are
-    they with drop_unlisted (an overlay that tunes a stage it does not switch on)."""
+    whole: the parameters of stages its flags leave off had no effect and are dropped.
+    unlisted: what happens to the parameters of stages not listed otherwise: 'refuse', 'drop', or
+    'keep' (a layer that tunes a stage a later layer switches on)."""
     p = dict(params)
     stages = set(check_names(p.pop('stages', []) or [], owner))
     legacy = any(k in p for k in _LEGACY_NAMES)
@@ -431,13 +432,72 @@ def translate(params, owner='controller', drop_unlisted=False) -> dict:
             del p[name]             # the flag's off value
         elif name == 'deadzone_dither' and p[name] == 0:
             del p[name]             # 0: no dither
-        elif drop_unlisted or legacy:
+        elif unlisted == 'keep':
+            continue
+        elif unlisted == 'drop' or legacy:
             del p[name]             # an earlier file: inert without its flag
         else:
             raise ValueError(f'{owner}: parameter {name!r} belongs to stage {stage!r}, which is '
                              f'not in stages {ordered}')
     p['stages'] = ordered
     return p
+
+
+def overlay(base, over, owner='controller', unlisted='refuse') -> dict:
+    """`base` with `over` on top, each read on its own (translate): 'stages' in `over` replaces
+    the list; an earlier flag in `over` switches its stage on or off in the list (so
+    `gyro_bias_estimate: false` on a file that lists gyro_bias turns it off, as it did when it
+    was a flag). Input with flags (either layer) drops the parameters of stages left off;
+    `unlisted` as in translate otherwise."""
+    from fo_control_ros import validation
+    o = dict(over)
+    legacy = any(k in base for k in _LEGACY_NAMES) or any(k in o for k in _LEGACY_NAMES)
+    p = translate(base, owner, unlisted='keep' if unlisted == 'keep' else 'drop')
+    stages = set(p.pop('stages'))
+    adaptive = 'deadzone_inverse' in stages and p.get('deadzone_adaptive') is True
+    fixed = 'deadzone_inverse' in stages and not adaptive
+    listed = 'stages' in o
+    if listed:                      # the list decides; deadzone_adaptive which inverse
+        stages = set(check_names(o.pop('stages') or [], owner))
+        adaptive = 'deadzone_inverse' in stages and \
+            o.get('deadzone_adaptive', p.get('deadzone_adaptive')) is True
+        fixed = 'deadzone_inverse' in stages and not adaptive
+    for flag, stage in (('gyro_bias_estimate', 'gyro_bias'), ('ppf', 'ppf')):
+        if flag in o:
+            on = validation.validate(ParamSpec(flag, False, 'earlier flag'), o.pop(flag), owner)
+            (stages.add if on else stages.discard)(stage)
+    if 'dob' in o:
+        kind = validation.validate(ParamSpec('dob', 'none', 'earlier flag', choices=(
+            'none', 'integer', 'fractional', 'variable')), o.pop('dob'), owner)
+        if kind == 'none':
+            stages.discard('dob')
+        else:
+            stages.add('dob')
+            o['dob_kind'] = kind
+    dz_flags = listed or 'deadzone_inverse' in o or 'deadzone_adaptive' in o
+    if 'deadzone_inverse' in o:
+        fixed = validation.validate(ParamSpec('deadzone_inverse', False, 'earlier flag'),
+                                    o.pop('deadzone_inverse'), owner)
+        if fixed and 'deadzone_adaptive' not in o:
+            adaptive = False
+    if 'deadzone_adaptive' in o:
+        adaptive = o['deadzone_adaptive'] is True
+    if fixed and adaptive:
+        raise ValueError(f'{owner}: deadzone_inverse = true and deadzone_adaptive = true: one '
+                         'dead-zone inverse, fixed or adaptive (stage deadzone_inverse, '
+                         'deadzone_adaptive true or false)')
+    if dz_flags:
+        if fixed or adaptive:
+            stages.add('deadzone_inverse')
+            o['deadzone_adaptive'] = adaptive
+        else:
+            stages.discard('deadzone_inverse')
+    if 'deadzone_dither' in o:
+        o['deadzone_dither'] = validation.validate(Dither.PARAMS[0], o['deadzone_dither'], owner)
+        (stages.add if o['deadzone_dither'] > 0 else stages.discard)('dither')
+    p.update(o)
+    p['stages'] = [s for s in STAGES if s in stages]
+    return translate(p, owner, unlisted='drop' if legacy and unlisted == 'refuse' else unlisted)
 
 
 def build(q, stages, dt, inertia, limit, old=None) -> dict:

@@ -103,7 +103,7 @@ def controller_specs(algorithm: str, given=None):
     if given is None:
         specs = cls.param_specs(tuple(cst.STAGES)) + cst.NAME_SPECS[1:]
     else:
-        defaults = cst.translate({**defaults, **given}, algorithm)
+        defaults = cst.overlay(defaults, given, algorithm)
         specs = cls.param_specs(defaults.pop('stages'))
     return tuple(dataclasses.replace(s, default=_as_default(s.default, defaults[s.name]))
                  if s.name in defaults else s for s in specs)
@@ -146,8 +146,7 @@ class ControllerNode(Node):
         chosen = {k: c._plain(overrides[k].value) for k in set(cst.CHOOSING) | set(cst.STAGE_OF)
                   if k in overrides}
         specs = controller_specs(self.algorithm, chosen)
-        self.stages = cst.translate({**_file_params(self.algorithm), **chosen},
-                                    self.algorithm)['stages']
+        self.stages = cst.overlay(_file_params(self.algorithm), chosen, self.algorithm)['stages']
         # an earlier file's flags, and its parameters of stages those flags leave off, were read
         # here (translated or dropped): not unknown parameters
         self.consumed_parameters = sorted(set(chosen) - {s.name for s in specs})

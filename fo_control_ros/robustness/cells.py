@@ -141,21 +141,24 @@ def build_scenario(spec):
 def build_controller(spec, scenario):
     """The controller of a cell: its parameter file, the variant's options, the spec's overrides,
     built for the vehicle the scenario flies (the nominal vehicle, not the perturbed plant)."""
-    from fo_control_ros.control import make_controller
+    from fo_control_ros.control import load_params, make_controller
+    from fo_control_ros.control.stages import overlay, translate
     from fo_control_ros.models.vehicle import load_vehicle
-    params = {}
-    if spec.get('params_file'):
-        from fo_control_ros.control import load_params
-        params.update(load_params(spec['controller'], params_file_path(spec['params_file'])))
-    for opt in spec.get('options') or ():
-        params.update(option_params(spec['controller'], opt))
-    params.update(spec.get('params') or {})
-    # an option may tune a stage another option switches on ('delay' with or without 'adzi')
-    from fo_control_ros.control.stages import translate
-    params = translate(params, spec['controller'], drop_unlisted=True)
+    # layer by layer: the controller's file, the variant's file, the options, the overrides; an
+    # option may tune a stage that another switches on ('delay' with or without 'adzi')
+    name = spec['controller']
+    params = load_params(name)
+    layers = [load_params(name, params_file_path(spec['params_file']))] \
+        if spec.get('params_file') else []
+    layers += [option_params(name, opt) for opt in spec.get('options') or ()]
+    layers.append(spec.get('params') or {})
+    for layer in layers:
+        params = overlay(params, layer, name, unlisted='keep')
+    params = translate(params, name, unlisted='drop')
     # motor_lag_x2 is a plant perturbation
     nominal_vehicle = load_vehicle(scenario.vehicle.name)
-    return make_controller(spec['controller'], params, dt=scenario.dt, vehicle=nominal_vehicle)
+    return make_controller(spec['controller'], params, dt=scenario.dt, vehicle=nominal_vehicle,
+                           defaults='code')
 
 
 # The 'offset' option (docs/robustness.md, section 3d), per unit Iris inertia: Gamma_Ib = 30 J,
