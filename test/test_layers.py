@@ -1,7 +1,12 @@
-"""Imports flow one way: ROS-free numerics -> simulation / bag -> mavlink -> nodes -> commands.
+"""Imports flow one way: leaf modules -> fractional -> models -> robust -> control -> simulation /
+bag / papers -> experiments (campaign, robustness) -> mavlink -> nodes -> the command line.
 
-Checked on the source (every import statement, also those inside functions). The command-line
-modules (cli.py, */commands.py) sit on top and may import any layer, except where noted."""
+Checked on the source, every import statement, also those inside functions: a function-level
+import changes when a module loads, not what it depends on, so it counts like a module-level one
+(for the layers and for the circles). The command-line modules (cli.py, */commands.py) sit on top:
+they may import any layer, and no other module imports them. A unit is a subpackage or a
+top-level module of fo_control_ros; every unit needs a rule here, so a new one is placed on
+purpose."""
 import ast
 import os
 import re
@@ -11,35 +16,43 @@ import pytest
 
 PKG = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'fo_control_ros')
 
-# package -> packages it must never import
-FORBIDDEN = {
-    'fractional': {'models', 'control', 'simulation', 'bag', 'mavlink', 'nodes'},
-    # models.deadzone's host wrapper returns a control.ControlOutput (control uses models too)
-    'models': {'simulation', 'bag', 'mavlink', 'nodes'},
-    'control': {'simulation', 'bag', 'mavlink', 'nodes'},
-    'simulation': {'bag', 'mavlink', 'nodes'},
-    'bag': {'simulation', 'mavlink', 'nodes'},
-    'mavlink': {'nodes'},
-    'topics.py': {'simulation', 'bag', 'mavlink', 'nodes', 'control', 'models'},
-    'result.py': {'simulation', 'bag', 'mavlink', 'nodes', 'control', 'models'},
+# Top-level modules with no fo_control_ros import of their own (paramfile: validation only): every
+# layer may use them.
+LEAF = {'__init__.py', 'paths.py', 'topics.py', 'result.py', 'validation.py', 'guards.py',
+        'paramfile.py'}
+NUMERICS = {'fractional', 'models', 'robust', 'control'}
+# unit -> the units it may import (besides itself)
+ALLOWED = {
+    '__init__.py': set(), 'paths.py': set(), 'topics.py': set(), 'result.py': set(),
+    'validation.py': set(), 'guards.py': set(), 'paramfile.py': {'validation.py'},
+    'fractional': LEAF,
+    'models': LEAF | {'fractional'},
+    'robust': LEAF | {'fractional', 'models'},
+    'control': LEAF | {'fractional', 'models', 'robust'},
+    'simulation': LEAF | NUMERICS,
+    'bag': LEAF | NUMERICS,
+    'papers': LEAF | NUMERICS,
+    # the experiment engine may be split across both; the circle test keeps them one way
+    'campaign': LEAF | NUMERICS | {'simulation', 'robustness'},
+    'robustness': LEAF | NUMERICS | {'simulation', 'campaign'},
+    'mavlink': LEAF | NUMERICS | {'simulation', 'bag'},
+    'nodes': LEAF | NUMERICS | {'simulation', 'bag', 'mavlink'},
+    'cli.py': None,   # the command line: any unit
+}
+# (importing unit, imported unit) -> why it is tolerated for now
+KNOWN_EDGES = {
+    ('models', 'control'): 'models/deadzone.py, the scenario dead-zone host wrapper, returns a '
+                           'control.ControlOutput; it leaves models/ with the control stages',
+}
+# (importing file, imported file) inside one unit -> why its circle is tolerated for now
+KNOWN_FILE_EDGES = {
+    (os.path.join('control', 'base.py'), os.path.join('control', 'options.py')):
+        "the controller's option flags, dispatched from base.py; the control stages replace them",
 }
 # command modules held to their package's rule as well (they must not reach above it)
 STRICT_COMMANDS = {os.path.join('bag', 'commands.py'): {'nodes', 'mavlink'}}
-
-
-def _imports(path):
-    tree = ast.parse(open(path).read(), path)
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            for a in node.names:
-                yield a.name
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            yield node.module
-
-
-def _sub(module):
-    parts = module.split('.')
-    return parts[1] if parts[0] == 'fo_control_ros' and len(parts) > 1 else None
+# ROS Python packages: only nodes/ imports them (numerics, models and controllers are ROS-free)
+ROS_ONLY = re.compile(r'(rclpy|launch|launch_ros|rosidl_\w+|\w+_msgs|\w+_interfaces)(\.|$)')
 
 
 def _files():
@@ -49,17 +62,133 @@ def _files():
                 yield os.path.relpath(os.path.join(root, f), PKG)
 
 
+def _is_cli(rel):
+    return rel == 'cli.py' or os.path.basename(rel) == 'commands.py'
+
+
+def _unit(rel):
+    return rel.split(os.sep)[0]
+
+
+def _modules(rel):
+    """Every module an import statement of file `rel` names (relative imports resolved)."""
+    path = os.path.join(PKG, rel)
+    here = ['fo_control_ros'] + rel[:-3].split(os.sep)
+    if here[-1] == '__init__':
+        here.append('')            # a package's __init__ is level 1 inside the package itself
+    for node in ast.walk(ast.parse(open(path).read(), path)):
+        if isinstance(node, ast.Import):
+            yield from (a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = here[:-node.level] if node.level else []
+            module = '.'.join(base + ([node.module] if node.module else []))
+            yield module
+            yield from (f'{module}.{a.name}' for a in node.names)   # `from pkg import module`
+
+
+def _target(module):
+    """The fo_control_ros file a dotted module name resolves to (None outside the package)."""
+    parts = module.split('.')
+    if parts[0] != 'fo_control_ros':
+        return None
+    rel = os.path.join(*parts[1:]) if len(parts) > 1 else ''
+    for cand in (rel + '.py', os.path.join(rel, '__init__.py')):
+        if os.path.isfile(os.path.join(PKG, cand)):
+            return cand
+    return None
+
+
+def _deps(rel):
+    """The package files file `rel` imports (a name that is not a module maps to none)."""
+    return {t for t in map(_target, _modules(rel)) if t and t != rel}
+
+
+def test_every_unit_has_a_rule():
+    units = {_unit(rel) for rel in _files()}
+    assert not units - set(ALLOWED), f'no layer rule for {sorted(units - set(ALLOWED))}'
+    assert not set(ALLOWED) - units, f'rules for missing units {sorted(set(ALLOWED) - units)}'
+
+
 @pytest.mark.parametrize('rel', sorted(_files()))
 def test_imports_flow_one_way(rel):
-    top = rel.split(os.sep)[0]
+    unit = _unit(rel)
+    deps = {_unit(t) for t in _deps(rel)} - {unit}
     if rel in STRICT_COMMANDS:
-        banned = STRICT_COMMANDS[rel]
-    elif os.path.basename(rel) == 'commands.py' or rel == 'cli.py':
+        bad = deps & STRICT_COMMANDS[rel]
+    elif _is_cli(rel):
         return
     else:
-        banned = FORBIDDEN.get(top, set())
-    bad = sorted({m for m in _imports(os.path.join(PKG, rel)) if _sub(m) in banned})
-    assert not bad, f'{rel} imports {bad}'
+        bad = {d for d in deps - ALLOWED[unit] if (unit, d) not in KNOWN_EDGES}
+    assert not bad, f'{rel} imports {sorted(bad)}'
+
+
+@pytest.mark.parametrize('rel', sorted(r for r in _files() if not _is_cli(r)))
+def test_no_module_imports_the_command_line(rel):
+    bad = sorted(t for t in _deps(rel) if _is_cli(t))
+    assert not bad, f'{rel} imports the command-line modules {bad}'
+
+
+@pytest.mark.parametrize('rel', sorted(_files()))
+def test_ros_packages_only_in_nodes(rel):
+    if _unit(rel) == 'nodes':
+        return
+    bad = sorted({m for m in _modules(rel) if ROS_ONLY.match(m)})
+    assert not bad, f'{rel} imports {bad}: ROS stays in fo_control_ros/nodes/'
+
+
+def _circles(edges):
+    """The strongly connected components with more than one node (Tarjan)."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+    nodes = sorted({a for a, _ in edges} | {b for _, b in edges})
+    succ = {n: sorted(b for a, b in edges if a == n) for n in nodes}
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in succ[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for n in nodes:
+        if n not in index:
+            visit(n)
+    return out
+
+
+def test_circle_finder():
+    assert _circles({('a', 'b'), ('b', 'c'), ('c', 'a'), ('c', 'd')}) == [['a', 'b', 'c']]
+    assert _circles({('a', 'b'), ('b', 'c')}) == []
+
+
+def _file_edges():
+    return {(rel, t) for rel in _files() if not _is_cli(rel) for t in _deps(rel)}
+
+
+def test_no_import_circle_between_units():
+    # The command-line modules are left out: they are the top layer, imported by cli.py only.
+    edges = {(_unit(a), _unit(b)) for a, b in _file_edges()} - set(KNOWN_EDGES)
+    edges = {(a, b) for a, b in edges if a != b}
+    assert _circles(edges) == []
+
+
+def test_no_import_circle_between_modules():
+    edges = {(a, b) for a, b in _file_edges()
+             if (_unit(a), _unit(b)) not in KNOWN_EDGES and (a, b) not in KNOWN_FILE_EDGES}
+    assert _circles(edges) == []
 
 
 def _private(module, name=None):

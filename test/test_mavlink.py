@@ -322,24 +322,38 @@ def test_outputs_held_neutral_and_host_frozen_when_disarmed_or_out_of_mode():
 
 
 def test_keep_rate_answers_every_attitude_sample_when_outputs_come_unevenly():
-    b, v = pair(bridge_kw={'output_mode': 'body_rate', 'keep_rate': True, 'output_timeout': 1.0})
+    # Outputs are sent from the attitude callback itself, on the bridge's receive thread, in an
+    # uneven pattern: every count below is then read in program order, not raced against it.
+    b, v = pair(bridge_kw={'output_mode': 'body_rate', 'keep_rate': True, 'output_timeout': 30.0})
+    rows = []                                     # per sample: tx, resent, link, state, outputs
+
+    def on_attitude(sample):
+        c = b.counters
+        row = [c['setpoints_tx'], c['output_resent'], b.link_up, b.output_state, 0]
+        if len(rows) % 13 in (0, 1, 5):           # bursts and gaps, far from the 250 Hz of ATTITUDE
+            row[4] = int(b.send_output([0.1, 0.0, 0.0]))
+        rows.append(row)
+
     try:
         prepare(b, log=lambda *_: None)
         assert _wait(lambda: b.engaged), b.state()
         b.start_streaming('controller')
         assert b.send_output([0.1, 0.0, 0.0])
-        att0, sp0 = b.counters['attitude_rx'], v.counters['setpoints_rate']
-        for _ in range(10):                       # outputs now and then, far below 250 Hz
-            time.sleep(0.05)
-            b.send_output([0.1, 0.0, 0.0])
-        n_att = b.counters['attitude_rx'] - att0
-        sent = b.counters['setpoints_tx'] - 1
-        assert n_att > 50
-        # One setpoint per ATTITUDE sample (resends + the 10 outputs), none missing.
-        assert sent >= n_att - 1 and b.counters['output_resent'] >= n_att - 11
-        assert _wait(lambda: v.counters['setpoints_rate'] - sp0 >= n_att - 1)
-        assert v.setpoint[1][0] == pytest.approx(0.1)
+        b.on_attitude = on_attitude
+        assert _wait(lambda: len(rows) >= 120, timeout=60.0), len(rows)
+        b.on_attitude = None
+        pairs = [(a, z) for a, z in zip(rows, rows[1:])
+                 if a[2] and z[2] and a[3] == z[3] == 'streaming controller']
+        assert len(pairs) > 100
+        for a, z in pairs:
+            # Exactly one setpoint per ATTITUDE: the output sent after the previous sample, or
+            # else the newest output again (a resend).
+            assert z[0] - a[0] == 1, (a, z)
+            assert z[1] - a[1] == (0 if a[4] else 1), (a, z)
+        assert sum(r[4] for r in rows) >= 120 * 3 // 13
+        assert _wait(lambda: v.setpoint[1][0] == pytest.approx(0.1))
     finally:
+        b.on_attitude = None
         b.close()
         v.stop()
 

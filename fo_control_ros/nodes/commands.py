@@ -108,8 +108,9 @@ def _up_fly(args, opts) -> int:
 
 
 def _demo(args) -> int:
-    from fo_control_ros.nodes.demo import run_demo
-    return run_demo(args)
+    from fo_control_ros.nodes.demo import demo_bag, run_demo
+    # every input checked before anything is started, created or removed
+    return run_demo(args, _options(args, record=demo_bag(args.output)))
 
 
 def cmd_replay(args):

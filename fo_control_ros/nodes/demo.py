@@ -44,16 +44,19 @@ def _jsonable(metrics):
     return out
 
 
-def run_demo(args) -> int:
+def demo_bag(output: str) -> str:
+    """Where the demo records: OUTPUT/bag."""
+    return os.path.join(os.path.abspath(output), 'bag')
+
+
+def run_demo(args, opts) -> int:
+    """The demo of `args` with the suite options `opts` (checked, recording to demo_bag)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from fo_control_ros.nodes.commands import _options
     from fo_control_ros.nodes.suite import Suite
 
     out = os.path.abspath(args.output)
-    bag = os.path.join(out, 'bag')
-    # every input checked before anything is started, created or removed
-    opts = _options(args, record=bag)
+    bag = opts.record
     if args.duration <= 0:
         raise ValueError('--duration must be > 0 s for the demo')
     os.makedirs(out, exist_ok=True)
