@@ -1,4 +1,5 @@
-# The two commands of the README: `make demo` and `make test`. Both create .venv on first use.
+# The two commands of the README: `make demo` and `make test` (the fast tier); `make test-all` runs
+# every test (what CI runs). All create .venv on first use.
 VENV    ?= .venv
 PY      := $(VENV)/bin/python
 STAMP   := $(VENV)/.fo_control_ros-installed
@@ -9,7 +10,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: demo fly test bench venv clean sitl-ardupilot
+.PHONY: demo fly test test-all bench venv clean sitl-ardupilot
 
 $(STAMP): setup.py setup.cfg package.xml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -26,7 +27,11 @@ demo: $(STAMP)
 fly: $(STAMP)
 	$(VENV)/bin/fo-control fly --sitl --output $(OUT)/fly
 
+# The fast tier: every test not marked slow (test/conftest.py says which are).
 test: $(STAMP)
+	$(PY) -m pytest -q -p no:cacheprovider -m 'not slow' $(PYTEST_ARGS)
+
+test-all: $(STAMP)
 	$(PY) -m pytest -q -p no:cacheprovider $(PYTEST_ARGS)
 
 # ArduCopter SITL from ARDUPILOT_SRC (see sim/ardupilot_sitl.sh), sending MAVLink to 127.0.0.1:$(SITL_PORT).

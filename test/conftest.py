@@ -55,3 +55,83 @@ def ros_context():
     rclpy.init(context=ctx)
     yield ctx
     rclpy.try_shutdown(context=ctx)
+
+
+# ---------------------------------------------------------------- test tiers
+# Markers (registered in setup.cfg, --strict-markers) are given here, by file and by test name,
+# not in the test files. `make test` runs `-m 'not slow'`: the fast tier, a few minutes on a busy
+# 2-core machine, with real DDS and real UDP tests in it; `make test-all` runs everything.
+# Slow means long on a busy machine (closed-loop cells of tens of simulated seconds, node suites,
+# flights); a slow property keeps a short copy in the fast tier where that keeps its coverage.
+
+# file -> markers of every test in it
+FILE_MARKS = {
+    'test_bag_recorder.py': ('ros', 'slow'),
+    'test_hostile_inputs.py': ('ros', 'slow'),
+    'test_nodes_common.py': ('ros', 'slow'),
+    'test_nodes_failsafe_log.py': ('ros', 'slow'),
+    'test_nodes_lockstep.py': ('ros', 'slow'),
+    'test_nodes_wall.py': ('ros', 'slow'),
+    'test_replay.py': ('ros', 'slow'),
+    'test_restart.py': ('ros', 'slow'),
+    'test_ros_install.py': ('ros',),
+    'test_suite.py': ('ros', 'slow'),
+    'test_mavlink.py': ('mavlink', 'slow'),
+    'test_mavlink_ardupilot.py': ('mavlink', 'ros', 'slow'),
+    'test_mavlink_gcs.py': ('mavlink', 'slow'),
+    'test_mavlink_node.py': ('mavlink', 'ros', 'slow'),
+    'test_mavlink_up.py': ('mavlink', 'ros', 'slow'),
+    'test_signing_poison.py': ('mavlink', 'slow'),
+    'test_sitl.py': ('mavlink', 'slow'),
+    'test_campaign_engine.py': ('dask', 'slow'),
+}
+# 'file::test' -> markers added to that test
+TEST_MARKS = {
+    'test_topics.py::test_namespace_moves_every_topic_of_a_node': ('ros',),
+    'test_results.py::test_lockstep_controller_node_applies_the_scenario_dead_zone_inverse':
+        ('ros', 'slow'),
+    'test_cdr.py::test_diagnostic_array_as_rclpy_reads_it': ('ros',),
+    'test_cdr.py::test_bad_bytes_named': ('ros',),
+    'test_config_errors.py::test_up_checks_every_file_once_before_any_node_starts': ('ros', 'slow'),
+    'test_control_asc_actuators.py::test_asc_actuator_set_flies_the_sitl_vehicle_over_mavlink':
+        ('mavlink', 'slow'),
+    'test_campaign_tune.py::test_tune_pid_and_asc_same_budget_resumed_after_interrupt':
+        ('dask', 'slow'),
+    'test_campaign_report.py::test_report_opens_in_headless_chromium': ('browser', 'slow'),
+    'test_campaign_report.py::test_console_probe_sees_errors': ('browser', 'slow'),
+    'test_packaging.py::test_regular_install_ships_share_data_and_ament_index': ('slow',),
+}
+# tests of a slow file kept in the fast tier (the real-DDS and real-UDP representatives)
+FAST = {
+    'test_mavlink.py::test_keep_rate_answers_every_attitude_sample_when_outputs_come_unevenly',
+    'test_mavlink.py::test_bridge_config_rejects_bad_values_with_reasons',
+    'test_nodes_common.py::test_core_and_nodes_share_one_validator',
+    'test_nodes_common.py::test_input_guard_rejects_and_counts',
+    'test_nodes_common.py::test_message_conversions_round_trip',
+    'test_suite.py::test_session_domain_id_honours_an_exported_ros_domain_id',
+    'test_suite.py::test_launch_file_builds_its_nodes_with_the_shared_builder',
+}
+SLOW_TESTS = set()   # filled below: 'file::test' measured long on a busy machine
+
+
+def _key(item):
+    return f'{item.path.name}::{getattr(item, "originalname", None) or item.name}'
+
+
+def pytest_collection_modifyitems(config, items):
+    seen_files = {item.path.name for item in items}
+    seen = {_key(item) for item in items}
+    stale = sorted(k for k in set(TEST_MARKS) | FAST | SLOW_TESTS
+                   if k.split('::')[0] in seen_files and k not in seen)
+    whole_files = not any('::' in a for a in config.args) and not config.getoption('keyword')
+    if stale and whole_files:
+        raise pytest.UsageError(f'test/conftest.py names tests that do not exist: {stale}')
+    for item in items:
+        key = _key(item)
+        marks = set(FILE_MARKS.get(item.path.name, ())) | set(TEST_MARKS.get(key, ()))
+        if key in SLOW_TESTS:
+            marks.add('slow')
+        if key in FAST:
+            marks.discard('slow')
+        for name in sorted(marks):
+            item.add_marker(getattr(pytest.mark, name))
