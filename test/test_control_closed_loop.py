@@ -151,3 +151,21 @@ def test_deadzone_inverse_precompensator_recovers_tracking_on_the_robustness_cas
     # faster Gamma_Ix = 100, which the shipped file trades for the lag and delay margin)
     assert np.all(e <= 8e-3) and np.all(e < 0.2 * plain) and np.max(e) < 0.05 * np.max(plain)
     assert np.max(np.abs(comp.diagnostics['dz_inv.roll'])) > 0.1 * limit[0]     # the inverse is acting
+
+
+# Offline, 3 s of the thesis case, RMS after 1 s (rad): asc 0.015 / 0.0079 / 0.0060, dsac 0.0079 /
+# 0.0025 / 0.0014, fodsac 0.0076 / 0.0022 / 0.0013, sac 5.8e-4 / 7.1e-4 / 1.2e-3, pid 3.4e-4 /
+# 7.2e-4 / 2.6e-3; untracked, the 0.3 rad references leave some 0.2.
+SHORT_BOUND = {'asc': 0.03, 'dsac': 0.016, 'fodsac': 0.016, 'sac': 3e-3, 'pid': 6e-3}
+
+
+@pytest.mark.parametrize('name', sorted(SHORT_BOUND))
+def test_every_shipped_controller_tracks_a_short_thesis_run(thesis, name):
+    # the fast tier's short copy of the 20 s tracking tests above
+    sc = thesis.with_duration(3.0)
+    c = make_controller(name, None, sc.dt)
+    r = run(sc, c)
+    e = compute_metrics(r, t_from=1.0)['rms']
+    print(f'{name} RMS after 1 s of 3 s (rad):', e)
+    assert np.all(e <= SHORT_BOUND[name]), e
+    assert np.all(np.isfinite(r.u)) and np.all(np.abs(r.u) <= np.asarray(sc.build_plant().torque_limit) + 1e-12)
