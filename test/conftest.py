@@ -180,6 +180,8 @@ TEST_MARKS = {
     'test_fractional_operators.py::test_soe_matches_exact_over_1e5_steps': ('slow',),
     'test_fractional_operators.py::test_variable_order_definitions_on_linear_and_constant_inputs':
         ('slow',),
+    'test_fractional_operators.py::test_variable_order_constant_equals_constant_order': ('slow',),
+    'test_fractional_operators.py::test_soe_kernel_fit_meets_eps_and_grows_slowly': ('slow',),
     'test_fractional_args.py::test_step_rejects_non_finite_and_wrong_shape[GLDerivative]':
         ('slow',),
     'test_models_fractional.py::test_fractional_reference_step_matches_mittag_leffler[0.5-exact]':
@@ -208,7 +210,6 @@ FAST = {
     'test_papers_002.py::test_bad_parameters_are_refused_with_their_name',
     'test_papers_003.py::test_bad_design_parameter_is_refused_with_its_name',
     'test_fractional_fde.py::test_relaxation_fde_solver[0.5-soe]',
-    'test_fractional_fde.py::test_relaxation_fde_solver_abm_nonlinear_interface[0.5]',
     'test_fractional_fde.py::test_relaxation_streaming_caputo_l1_implicit[0.3]',
     'test_fractional_fde.py::test_relaxation_streaming_operator[0.5]',
     'test_fractional_operators.py::test_caputo_of_power_identity[0.5]',

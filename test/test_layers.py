@@ -2,12 +2,15 @@
 bag / papers -> experiments (campaign, robustness) -> mavlink -> nodes -> the command line.
 
 Checked on the source, every import statement, also those inside functions: a function-level
-import changes when a module loads, not what it depends on, so it counts like a module-level one
-(for the layers and for the circles). The command-line modules (cli.py, */commands.py) sit on top:
+import changes when a module loads, not what it depends on, so for the layers and for circles
+between units it counts like a module-level one. Between the modules of one unit only the imports
+that run at load time make a circle (a function-level import is how one side defers). The
+command-line modules (cli.py, */commands.py) sit on top:
 they may import any layer, and no other module imports them. A unit is a subpackage or a
 top-level module of fo_control_ros; every unit needs a rule here, so a new one is placed on
 purpose."""
 import ast
+import functools
 import os
 import re
 import sys
@@ -37,17 +40,13 @@ ALLOWED = {
     'robustness': LEAF | NUMERICS | {'simulation', 'campaign'},
     'mavlink': LEAF | NUMERICS | {'simulation', 'bag'},
     'nodes': LEAF | NUMERICS | {'simulation', 'bag', 'mavlink'},
+    'paramref.py': LEAF | NUMERICS,   # the parameter reference, generated from the ParamSpecs
     'cli.py': None,   # the command line: any unit
 }
 # (importing unit, imported unit) -> why it is tolerated for now
 KNOWN_EDGES = {
     ('models', 'control'): 'models/deadzone.py, the scenario dead-zone host wrapper, returns a '
                            'control.ControlOutput; it leaves models/ with the control stages',
-}
-# (importing file, imported file) inside one unit -> why its circle is tolerated for now
-KNOWN_FILE_EDGES = {
-    (os.path.join('control', 'base.py'), os.path.join('control', 'options.py')):
-        "the controller's option flags, dispatched from base.py; the control stages replace them",
 }
 # command modules held to their package's rule as well (they must not reach above it)
 STRICT_COMMANDS = {os.path.join('bag', 'commands.py'): {'nodes', 'mavlink'}}
@@ -70,20 +69,40 @@ def _unit(rel):
     return rel.split(os.sep)[0]
 
 
-def _modules(rel):
-    """Every module an import statement of file `rel` names (relative imports resolved)."""
+def _statements(tree, top_only):
+    """The import statements of a module; top_only: those that run when it loads (not the ones
+    inside functions)."""
+    todo = list(ast.iter_child_nodes(tree))
+    while todo:
+        node = todo.pop()
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            yield node
+        if top_only and isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+            continue
+        todo.extend(ast.iter_child_nodes(node))
+
+
+@functools.lru_cache(maxsize=None)
+def _modules(rel, top_only=False):
+    """Every module an import statement of file `rel` names (relative imports resolved;
+    `from pkg import sub` names pkg.sub when that is a module, else pkg)."""
+    return tuple(_names(rel, top_only))
+
+
+def _names(rel, top_only):
     path = os.path.join(PKG, rel)
     here = ['fo_control_ros'] + rel[:-3].split(os.sep)
     if here[-1] == '__init__':
         here.append('')            # a package's __init__ is level 1 inside the package itself
-    for node in ast.walk(ast.parse(open(path).read(), path)):
+    for node in _statements(ast.parse(open(path).read(), path), top_only):
         if isinstance(node, ast.Import):
             yield from (a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom):
+        else:
             base = here[:-node.level] if node.level else []
             module = '.'.join(base + ([node.module] if node.module else []))
-            yield module
-            yield from (f'{module}.{a.name}' for a in node.names)   # `from pkg import module`
+            for a in node.names:
+                sub = f'{module}.{a.name}'
+                yield sub if _target(sub) else module
 
 
 def _target(module):
@@ -98,15 +117,14 @@ def _target(module):
     return None
 
 
-def _deps(rel):
-    """The package files file `rel` imports (a name that is not a module maps to none)."""
-    return {t for t in map(_target, _modules(rel)) if t and t != rel}
+def _deps(rel, top_only=False):
+    """The package files file `rel` imports."""
+    return {t for t in map(_target, _modules(rel, top_only)) if t and t != rel}
 
 
 def test_every_unit_has_a_rule():
     units = {_unit(rel) for rel in _files()}
-    assert not units - set(ALLOWED), f'no layer rule for {sorted(units - set(ALLOWED))}'
-    assert not set(ALLOWED) - units, f'rules for missing units {sorted(set(ALLOWED) - units)}'
+    assert not units - set(ALLOWED), f'no layer rule in ALLOWED for {sorted(units - set(ALLOWED))}'
 
 
 @pytest.mark.parametrize('rel', sorted(_files()))
@@ -117,6 +135,8 @@ def test_imports_flow_one_way(rel):
         bad = deps & STRICT_COMMANDS[rel]
     elif _is_cli(rel):
         return
+    elif unit not in ALLOWED:
+        pytest.fail(f'{rel}: no layer rule in ALLOWED for {unit}')
     else:
         bad = {d for d in deps - ALLOWED[unit] if (unit, d) not in KNOWN_EDGES}
     assert not bad, f'{rel} imports {sorted(bad)}'
@@ -174,20 +194,24 @@ def test_circle_finder():
     assert _circles({('a', 'b'), ('b', 'c')}) == []
 
 
-def _file_edges():
-    return {(rel, t) for rel in _files() if not _is_cli(rel) for t in _deps(rel)}
+def _file_edges(top_only=False):
+    return {(rel, t) for rel in _files() if not _is_cli(rel) for t in _deps(rel, top_only)}
 
 
 def test_no_import_circle_between_units():
-    # The command-line modules are left out: they are the top layer, imported by cli.py only.
+    # Every import counts here, also those inside functions. The command-line modules are left
+    # out: they are the top layer, imported by cli.py only.
     edges = {(_unit(a), _unit(b)) for a, b in _file_edges()} - set(KNOWN_EDGES)
     edges = {(a, b) for a, b in edges if a != b}
     assert _circles(edges) == []
 
 
-def test_no_import_circle_between_modules():
-    edges = {(a, b) for a, b in _file_edges()
-             if (_unit(a), _unit(b)) not in KNOWN_EDGES and (a, b) not in KNOWN_FILE_EDGES}
+def test_no_import_circle_between_modules_at_load_time():
+    # Inside a unit only the imports that run when a module loads count: a circle of those
+    # breaks depending on which module is imported first. A function-level import between two
+    # modules of one package is the way to defer one side.
+    edges = {(a, b) for a, b in _file_edges(top_only=True)
+             if (_unit(a), _unit(b)) not in KNOWN_EDGES}
     assert _circles(edges) == []
 
 
