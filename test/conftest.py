@@ -214,8 +214,6 @@ FAST = {
     'test_fractional_fde.py::test_relaxation_streaming_operator[0.5]',
     'test_fractional_operators.py::test_caputo_of_power_identity[0.5]',
     'test_fractional_operators.py::test_rl_integral_of_power_identity[0.5]',
-    'test_fractional_operators.py'
-    '::test_soe_matches_exact_over_1e5_steps[CaputoDerivative-<lambda>]',
 }
 
 
