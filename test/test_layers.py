@@ -43,11 +43,8 @@ ALLOWED = {
     'paramref.py': LEAF | NUMERICS,   # the parameter reference, generated from the ParamSpecs
     'cli.py': None,   # the command line: any unit
 }
-# (importing unit, imported unit) -> why it is tolerated for now
-KNOWN_EDGES = {
-    ('models', 'control'): 'models/deadzone.py, the scenario dead-zone host wrapper, returns a '
-                           'control.ControlOutput; it leaves models/ with the control stages',
-}
+# (importing unit, imported unit) -> why it is tolerated for now (one line each)
+KNOWN_EDGES = {}
 # command modules held to their package's rule as well (they must not reach above it)
 STRICT_COMMANDS = {os.path.join('bag', 'commands.py'): {'nodes', 'mavlink'}}
 # ROS Python packages: only nodes/ imports them (numerics, models and controllers are ROS-free)
