@@ -31,7 +31,10 @@ from fo_control_ros.models.kinematics import euler_rates_floats
 
 def controller_step(controller):
     """f(t, y, y_rate, x_m, u_m) -> (u list, keys, values) for any controller: its step_floats
-    when its step() is the base one, else its public step() with the arrays and the dict."""
+    when its step() is the base one, else its public step() with the arrays and the dict; None
+    for a host built without a controller (its result is the empty run)."""
+    if controller is None:
+        return None
     if isinstance(controller, Controller) and type(controller).step is Controller.step:
         return controller.step_floats
     step = controller.step
