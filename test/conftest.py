@@ -77,6 +77,7 @@ FILE_MARKS = {
     'test_replay.py': ('ros', 'slow'),
     'test_restart.py': ('ros', 'slow'),
     'test_ros_install.py': ('ros',),
+    'test_nodes_controller_stages.py': ('ros', 'slow'),
     'test_suite.py': ('ros', 'slow'),
     # real UDP MAVLink
     'test_mavlink.py': ('mavlink', 'slow'),
@@ -86,6 +87,10 @@ FILE_MARKS = {
     'test_mavlink_up.py': ('mavlink', 'ros', 'slow'),
     'test_signing_poison.py': ('mavlink', 'slow'),
     'test_sitl.py': ('mavlink', 'slow'),
+    'test_px4_protocol.py': ('mavlink',),
+    'test_px4_safety.py': ('mavlink', 'slow'),
+    'test_px4_mavsdk.py': ('mavlink', 'slow'),
+    'test_px4_sitl.py': ('mavlink', 'slow'),
     # Dask clusters, campaigns
     'test_campaign_engine.py': ('dask', 'slow'),
     'test_campaign_report.py': ('slow',),
