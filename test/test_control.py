@@ -54,7 +54,7 @@ def test_dsac_matches_the_thesis_matrix_form():
     p = load_params('dsac')
     # the thesis law itself: leak toward 0 (eq. 1.57), zero initial gains, no active projection
     p.update(leak_to='zero', k_i0_e=[0.0] * 3, gain_bound_e=[1e3] * 3, gain_bound_x=[1e3] * 6, gain_bound_u=[1e3] * 3, sigma_e=[0.3, 0.2, 0.1], sigma_x=[0.05] * 6, sigma_u=[0.5, 0.5, 0.5], torque_limit=[1e3] * 3,
-             gyro_bias_estimate=False)
+             gyro_bias_estimate=False, k_i0_x=[0.0] * 6, k_i0_u=[0.0] * 3, gamma_i_b=[0.0] * 3)
     seq = samples(400)
     ref = thesis_dsac_reference(p, 1e-3, seq)
     c = make_controller('dsac', p)
@@ -94,7 +94,7 @@ def test_asc_reduces_to_dsac_when_T_and_Lambda_vanish():
     common = dict(output='angle', pfc='first_order', torque_limit=[1e3] * 3)
     asc = make_controller('asc', dict(common, T=0.0, Lambda=0.0, gamma_p_e=1.0, gamma_p_s=1.0, gamma_p_x=1.0,
                                       gamma_p_u=1e-6, gamma_i_e=100.0, gamma_i_s=100.0, gamma_i_x=100.0,
-                                      gamma_i_u=1e-2))
+                                      gamma_i_u=1e-2), defaults='code')
     dsac = make_controller('dsac', dict(common, gamma_p_e=2.0, gamma_p_x=1.0, gamma_p_u=1e-6,
                                         gamma_i_e=200.0, gamma_i_x=100.0, gamma_i_u=1e-2),
                            defaults='code')     # the thesis law without the file's drift protection, as ASC here
@@ -228,28 +228,34 @@ def test_set_param_takes_effect_next_step_and_refuses_bad_values():
     assert p.params()['att_p'] == [1.0, 2.0, 3.0]
 
 
-def test_config_files_hold_every_parameter_and_match_code_defaults():
+def test_config_files_are_overlays_of_the_code_defaults():
+    import yaml
+
+    from fo_control_ros.paths import share_path
     for name, cls in CONTROLLERS.items():
+        with open(share_path('config', f'{name}.yaml')) as f:
+            data = yaml.safe_load(f)
+        (key, node), = data.items()
+        assert key in ('controller', '/**/controller'), name
+        raw = dict(node['ros__parameters'])
+        assert raw.pop('algorithm') == name
+        code = make_controller(name, defaults='code').params()
+        assert set(raw) <= set(code), name
+        if key == '/**/controller':     # an overlay lists only what differs from the code
+            assert all(raw[k] != code[k] for k in raw), name
+        assert load_params(name) == dict(code, **raw), name
+    # what the shipped files choose (docs/controllers.md, "The shipped files")
+    asc = load_params('asc')
+    assert asc['pfc_reference'] is True and min(asc['gamma_i_b']) > 0
+    assert asc['deadzone_adaptive'] is False and asc['deadzone_dither'] == 0.0
+    for name in ('dsac', 'fodsac'):
         p = load_params(name)
-        assert set(p) == {s.name for s in cls.PARAMS}, name
-        if name in ('asc', 'pid'):
-            shipped = make_controller(name).params()
-            # the PID file adds the gyro-bias estimate (docs/robustness.md, section 3b)
-            assert shipped.pop('gyro_bias_estimate') == (name == 'pid')
-            code = make_controller(name, defaults='code').params()
-            assert code.pop('gyro_bias_estimate') is False
-            if name == 'asc':   # the ASC file bounds its proportional gains (docs/safety.md)
-                assert shipped.pop('gain_bound_p') == [20.0] * 3 and code.pop('gain_bound_p') == [1e9] * 3
-                # and adapts K_Ix slower than the thesis (docs/robustness.md, section 3c)
-                assert shipped.pop('gamma_i_x') == [10.0] * 6 and code.pop('gamma_i_x') == [200.0] * 6
-            assert shipped == code
-        else:       # the shipped DSAC-family files add drift protection to the thesis set (docs/robustness.md)
-            p = load_params(name)
-            assert p['leak_to'] == 'initial' and p['gain_bound_e'] == [0.3, 0.3, 0.6], name
-            assert p['gyro_bias_estimate'] is True, name
-            # K_Ix adapts 10x slower than the thesis set, the code default (section 3c)
-            assert p['gamma_i_x'] == [10.0] * 6, name
-            assert make_controller(name, defaults='code').params()['gamma_i_x'] == [100.0] * 6
+        assert p['leak_to'] == 'initial' and p['gyro_bias_estimate'] is True, name
+        assert min(p['gamma_i_b']) > 0 and p['sigma_b'] == [0.0] * 3, name
+    assert load_params('pid')['gyro_bias_estimate'] is True
+
+
+def test_thesis_defaults():
     thesis = make_controller('dsac', defaults='code').params()
     assert load_params('dsac')['output'] == 'angle_plus_rate'
     assert thesis['output'] == 'angle_plus_rate' and thesis['pfc'] == 'none'

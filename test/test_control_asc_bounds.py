@@ -7,9 +7,10 @@ from fo_control_ros import control
 
 
 def _asc(**over):
-    p = dict(control.load_params('asc'))
+    # the quick-check set of docs/controllers.md with its proportional-gain bound
+    p = dict(gain_bound_p=[20.0] * 3, gamma_i_x=[10.0] * 6)
     p.update(over)
-    return control.make_controller('asc', p, 0.004)
+    return control.make_controller('asc', p, 0.004, defaults='code')
 
 
 def _kp(out):

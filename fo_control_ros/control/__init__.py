@@ -53,8 +53,9 @@ def controller_class(name: str):
 
 
 def load_params(name: str, path: str | None = None) -> dict:
-    """The parameters of config/NAME.yaml (ROS parameter file: controller: ros__parameters: ...),
-    without the node-level key 'algorithm'. ValueError naming the file and key if malformed."""
+    """The parameters of config/NAME.yaml (ROS parameter file: controller: ros__parameters: ...,
+    or an overlay under a wildcard key such as /**/controller) over the code defaults, without the
+    node-level key 'algorithm'. ValueError naming the file and key if malformed."""
     cls = controller_class(name)
     if path is None:
         from fo_control_ros.paths import share_path
@@ -62,8 +63,10 @@ def load_params(name: str, path: str | None = None) -> dict:
     with open(path) as f:
         data = yaml.safe_load(f)
     try:
-        params = dict(data['controller']['ros__parameters'])
-    except (TypeError, KeyError):
+        # 'controller' or a wildcard overlay key such as '/**/controller'
+        key = next(k for k in data if str(k).rsplit('/', 1)[-1] == 'controller')
+        params = dict(data[key]['ros__parameters'])
+    except (TypeError, KeyError, StopIteration):
         raise ValueError(f'{path}: expected the ROS parameter layout '
                          'controller: ros__parameters: ...') from None
     algo = params.pop('algorithm', name)
@@ -73,7 +76,11 @@ def load_params(name: str, path: str | None = None) -> dict:
     extra = sorted(set(params) - known)
     if extra:
         raise ValueError(f'{path}: unknown parameter(s) {", ".join(extra)} for {name}')
-    return params
+    # an overlay file lists only what differs from the code defaults: the full set is both
+    full = {s.name: (list(s.default) if isinstance(s.default, list) else s.default)
+            for s in cls.PARAMS}
+    full.update(params)
+    return full
 
 
 def make_controller(name: str, params: dict | None = None, dt: float = 1e-3,

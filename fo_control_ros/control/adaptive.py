@@ -47,6 +47,12 @@ from fo_control_ros.models.pfc import build_pfc
 
 # component name -> (length of its parameter lists, diagnostic name(s) per axis)
 _SIZES = {'e': 3, 'x': 6, 'u': 3, 's': 3, 'b': 3}
+# the ablation switch every adaptive law declares: adapt = false flies the same file with the gains
+# frozen at K_I(0) (no K_P, no K_I update)
+ADAPT = ParamSpec('adapt', True,
+                  'adapt the gains (false: the gains stay at their initial values K_I(0), no '
+                  'proportional part: the same law as a fixed linear controller, for ablation)',
+                  runtime=False)
 _LONG = {'e': 'output error e_a', 'x': 'model state x_m (interleaved y_m, y_m_dot)',
          'u': 'model input u_m',
          's': 'macro-variable psi',
@@ -90,6 +96,7 @@ def gain_specs(groups, gp, gi, sigma=None, k0=None, bound=None):
         ParamSpec('dead_band_freeze', False,
                   'inside the dead band also stop the sigma / e-modification leak, '
                   'so K_I is held (the dead-zone modification of Ioannou and Sun, sec. 8.5.4)'),
+        ADAPT,
     ]
     return tuple(out)
 
@@ -150,6 +157,9 @@ class DecentralisedAdaptive(Controller):
     CLIP_P = False              # True: the class has P_BOUND and _adapt clips K_P to it (SAC
                                 # has P_BOUND too and clips in its own law)
     SIGNAL_KEYS = tuple(f'{k}.{a}' for k in ('e_a', 'y_f', 'e') for a in AXES)
+    # the groups whose torque the PFC does not see (a PFC of DC gain D turns the torque that
+    # cancels a constant disturbance d into a standing angle error D d: e_a = 0 at y = y_m - y_f)
+    FF_GROUPS = ('b',)
 
     # ---- configuration -----------------------------------------------------------------------
     # Internal layout: flat lists of 3 * nc floats, axis-major (axis j owns entries j*nc ..
@@ -180,6 +190,17 @@ class DecentralisedAdaptive(Controller):
         self._freeze = 0.0 if p['dead_band_freeze'] else 1.0    # leak factor inside the band
         self._kt = list(self._k0) if p['leak_to'] == 'initial' else [0.0] * len(comps)
         self._robust = any(self._em) or any(self._db) or any(self._kt)
+        self._adapt_on = bool(p['adapt'])
+        # the feedforward components (FF_GROUPS: the torque offset K_b)
+        # by their index in axis 0's components; those that can never move from zero are left out
+        at, ff = 0, []
+        for g in self.GROUPS:
+            n = 2 if g == 'x' else 1
+            live = any(p['gamma_i_' + g]) or any(p['gamma_p_' + g]) or any(p['k_i0_' + g])
+            if g in self.FF_GROUPS and live:
+                ff += range(at, at + n)
+            at += n
+        self._ff = tuple(ff) or None
         self._bmin = min(self._bnd)
         # "some K_I possibly at its bound": recompute on the next step
         self._near = None
@@ -251,12 +272,14 @@ class DecentralisedAdaptive(Controller):
             yf = [0.0, 0.0, 0.0]
         return ym, yv, yf
 
-    def _adapt(self, w, r, vals):
+    def _adapt(self, w, r, vals, wb=None):
         """The decentralised law for adaptation signals w (3,) and the flat regressor r (3 nc,).
         Returns u (3,) or None (non-finite law) and appends the total gains, the integral gains and
         the projection flags to vals; the new K_I is committed in _after_output. (Comprehensions,
         with the rare projection cases in separate loops: the fastest form in CPython.)"""
         nc = self._nc
+        if not self._adapt_on:
+            return self._frozen(r, vals)
         w0, w1, w2 = w
         kI, bnd, bmin = self._kI, self._bnd, self._bmin
         if nc == 4:                                              # w_j r_j[c]
@@ -267,8 +290,17 @@ class DecentralisedAdaptive(Controller):
             wr = [w0 * r[0], w0 * r[1], w0 * r[2], w0 * r[3], w0 * r[4], w1 * r[5],
                   w1 * r[6], w1 * r[7],
                   w1 * r[8], w1 * r[9], w2 * r[10], w2 * r[11], w2 * r[12], w2 * r[13], w2 * r[14]]
+        elif nc == 6:
+            wr = [w0 * r[0], w0 * r[1], w0 * r[2], w0 * r[3], w0 * r[4], w0 * r[5],
+                  w1 * r[6], w1 * r[7], w1 * r[8], w1 * r[9], w1 * r[10], w1 * r[11],
+                  w2 * r[12], w2 * r[13], w2 * r[14], w2 * r[15], w2 * r[16], w2 * r[17]]
         else:
             wr = [a * x for a, x in zip([w0] * nc + [w1] * nc + [w2] * nc, r)]
+        if wb is not None and self._ff is not None:
+            # the feedforward gains adapt with wb instead of w (ASC: the angle error, see asc.py)
+            for i in self._ff:
+                for j in range(3):
+                    wr[i + j * nc] = wb[j] * r[i + j * nc]
         if self._robust:
             f = self._robust_integrand(w, wr, kI)
         else:
@@ -310,13 +342,32 @@ class DecentralisedAdaptive(Controller):
                  0.0 + k[10] * r[10] + k[11] * r[11] + k[12] * r[12] + k[13] * r[13]
                  + k[14] * r[14]]
         else:
-            u = [0.0, 0.0, 0.0]
-            for i, (kt, x) in enumerate(zip(k, r)):
-                u[i // nc] += kt * x
+            u = self._product(k, r)
         vals += k
         vals += kn
         vals += proj
         self._kI_pending = kn
+        self._kr_pending = (k, r)
+        return u
+
+    def _product(self, k, r):
+        """u_j = sum_c K[j,c] r_j[c] for any number of components per axis."""
+        nc = self._nc
+        u = [0.0, 0.0, 0.0]
+        for i, (kt, x) in enumerate(zip(k, r)):
+            u[i // nc] += kt * x
+        return u
+
+    def _frozen(self, r, vals):
+        """adapt = false: u = K_I(0) r, the gains never move (the ablation of the adaptation)."""
+        k = self._k0
+        u = self._product(k, r)
+        vals += k
+        vals += k
+        vals += [0.0, 0.0, 0.0]
+        self._kI_pending = k
+        self._kr_pending = (k, r)
+        self._near_pending = None
         return u
 
     def _robust_integrand(self, w, wr, kI):
@@ -341,8 +392,14 @@ class DecentralisedAdaptive(Controller):
     def _after_output(self, v):
         self._kI = self._kI_pending
         self._near = self._near_pending
-        self._commit_integrator()
+        if self._adapt_on:
+            self._commit_integrator()
         if self._has_pfc:
+            if self._ff is not None:
+                # the PFC is driven by the torque without the feedforward part (FF_GROUPS)
+                (k, r), nc = self._kr_pending, self._nc
+                v = [v[j] - sum(k[i + j * nc] * r[i + j * nc] for i in self._ff)
+                     for j in range(3)]
             pfc = self._pfc
             pfc[0].advance(v[0])
             pfc[1].advance(v[1])
@@ -357,5 +414,5 @@ class DecentralisedAdaptive(Controller):
             n: [self._kI[j * nc + c] for j in range(3)] for c, n in enumerate(self._gain_names)}
 
 
-__all__ = ['DecentralisedAdaptive', 'P_BOUND', 'gain_specs', 'output_specs', 'COMMON_PARAMS',
-           'ParamSpec']
+__all__ = ['ADAPT', 'DecentralisedAdaptive', 'P_BOUND', 'gain_specs', 'output_specs',
+           'COMMON_PARAMS', 'ParamSpec']

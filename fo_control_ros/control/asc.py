@@ -8,8 +8,8 @@ from the available text. This module implements the formulation of docs/controll
     psi   = e_a + Lambda * integral(e_a)       macro-variable (Lambda >= 0)
     s     = T psi_dot + psi                    synergetic residual; s = 0 is the manifold
                                                dynamics T psi_dot + psi = 0
-    u     = K_e e_a + K_s psi + K_x x_m + K_u u_m
-    r     = [e_a; psi; x_m; u_m]
+    u     = K_e e_a + K_s psi + K_x x_m + K_u u_m + K_b
+    r     = [e_a; psi; x_m; u_m; 1]
     K_P   = S^T diag(S s r^T) Gamma_P
     K_I'  = S^T [diag(S s r^T) Gamma_I - diag(sigma S K_I)]
 
@@ -24,6 +24,10 @@ integration: a fresh controller far from its reference, e.g. after a restart, ot
 up at the limit and ends in a limit cycle, docs/safety.md).
 Diagnostics add 'psi.<axis>', 's.<axis>' and the gains 'K_s.<axis>', 'K_Is.<axis>'.
 
+K_b, the constant entry of r, is an adaptive torque offset: it integrates the angle error
+y_m - y (not s) and the PFC is driven by the torque without it (control/adaptive.py,
+FF_GROUPS), so a constant disturbance leaves no standing angle error D d through the PFC.
+
 pfc_reference: e_a -> 0 leaves the angle error at y_f, the PFC output of the applied torque. The
 option offsets y_f (and y_f_dot) by y_f*, the same PFC driven by u*, the nominal rigid body's
 torque on the model trajectory (_ideal_torque); 'y_f' in the diagnostics is then y_f - y_f*.
@@ -36,13 +40,13 @@ from fo_control_ros.models.pfc import build_pfc
 
 # docs/controllers.md quick-check set (y = angle, PFC D = 0.02, s0 = 20 rad/s, T = 0.2 s, Lambda =
 # 0.5).
-QUICK_GP = {'e': 20.0, 's': 20.0, 'x': 20.0, 'u': 1e-3}
-QUICK_GI = {'e': 200.0, 's': 200.0, 'x': 200.0, 'u': 1.0}
+QUICK_GP = {'e': 20.0, 's': 20.0, 'x': 20.0, 'u': 1e-3, 'b': 0.0}
+QUICK_GI = {'e': 200.0, 's': 200.0, 'x': 200.0, 'u': 1.0, 'b': 0.0}
 
 
 class ASC(DecentralisedAdaptive):
     NAME = 'asc'
-    GROUPS = ('e', 's', 'x', 'u')          # r_j = (e_a, psi, y_m, y_m_dot, u_m)
+    GROUPS = ('e', 's', 'x', 'u', 'b')     # r_j = (e_a, psi, y_m, y_m_dot, u_m, 1)
     SIGNAL_KEYS = tuple(f'{k}.{a}' for a in AXES for k in ('e_a', 'y_f', 'e', 'psi', 's'))
     PARAMS = COMMON_PARAMS + output_specs(outputs=('angle',), default_output='angle',
                                           default_pfc='first_order') + (
@@ -135,11 +139,14 @@ class ASC(DecentralisedAdaptive):
         s0 = T0 * (xm[3] - yr[0] - fd0 + a0 * e0) + p0
         s1 = T1 * (xm[4] - yr[1] - fd1 + a1 * e1) + p1
         s2 = T2 * (xm[5] - yr[2] - fd2 + a2 * e2) + p2
-        r = [e0, p0, xm[0], xm[3], um[0], e1, p1, xm[1], xm[4], um[1], e2, p2, xm[2], xm[5], um[2]]
+        r = [e0, p0, xm[0], xm[3], um[0], 1.0, e1, p1, xm[1], xm[4], um[1], 1.0,
+             e2, p2, xm[2], xm[5], um[2], 1.0]
         vals = [e0, f0, xm[0] - y[0], p0, s0, e1, f1, xm[1] - y[1], p1, s1,      # SIGNAL_KEYS
                 e2, f2, xm[2] - y[2], p2, s2]
         w = self._bounded((s0, s1, s2), r) if self._pbnd_on else (s0, s1, s2)
-        u = self._adapt(w, r, vals)
+        # the offset K_b integrates the angle error e = y_m - y, not s: the PFC does not see K_b
+        # (adaptive.py), so e_a = 0 holds for any K_b and only e itself says where K_b belongs
+        u = self._adapt(w, r, vals, (vals[2], vals[7], vals[12]))
         if u is None:
             return None
         self._pending_e = ([i0, i1, i2], [e0, e1, e2])

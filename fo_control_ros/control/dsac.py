@@ -45,7 +45,9 @@ class DSAC(DecentralisedAdaptive):
              e2, xm[2], xm[5], um[2], 1.0]
         # SIGNAL_KEYS
         vals = [e0, e1, e2, yf[0], yf[1], yf[2], xm[0] - y[0], xm[1] - y[1], xm[2] - y[2]]
-        u = self._adapt((e0, e1, e2), r, vals)
+        # the torque offset K_b integrates the angle error y_m - y alone (a plain integral action;
+        # with the output y = a + a_dot it would also feed a_dot back through its gain)
+        u = self._adapt((e0, e1, e2), r, vals, (vals[6], vals[7], vals[8]))
         return None if u is None else (u, vals)
 
 

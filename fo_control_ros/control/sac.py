@@ -75,6 +75,8 @@ class SAC(DecentralisedAdaptive):
         r = np.concatenate([e, xm, um])
         er = np.outer(e, r)
         f = er * self._GI - self._KI * self._SG
+        if not self._adapt_on:            # adapt = false: the gains stay at K_I(0)
+            f[:] = 0.0
         KI = self._KI
         out_push = ((KI >= self._BD) & (f > 0)) | ((KI <= -self._BD) & (f < 0))
         f[out_push] = 0.0
@@ -86,7 +88,7 @@ class SAC(DecentralisedAdaptive):
         KI_new = self._K0 + acc
         clipped = np.abs(KI_new) > self._BD
         KI_new = np.clip(KI_new, -self._BD, self._BD)
-        KP = er * self._GP
+        KP = er * self._GP if self._adapt_on else 0.0 * er
         K = (KP if self._PB is None else np.clip(KP, -self._PB, self._PB)) + KI_new
         u = K @ r
         self._pending_sac = (acc, f, KI_new)

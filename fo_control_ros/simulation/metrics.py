@@ -132,3 +132,20 @@ def format_table(rows, gains: bool = True) -> str:
                 text.append(f'{name}: final max|gain| ' + (', '.join(parts) or '-') +
                             (f'; faults {int(faults)}' if faults else ''))
     return '\n'.join(text)
+
+
+def window_rms(result, t0: float, width: float = 2.0):
+    """RMS tracking error per window of `width` s from t0 to the end of the run, the largest over
+    the axes: (window start times, RMS per window). The learning curve after a plant change at
+    t0: an adaptive law's windows fall as it learns, a fixed law's stay where the change left
+    them."""
+    t = np.asarray(result.t, float)
+    e = np.asarray(result.error, float)
+    starts, out = [], []
+    a = float(t0)
+    while a + width <= t[-1] + 0.5 * (t[1] - t[0]) + 1e-9:
+        m = (t >= a - 1e-9) & (t < a + width - 1e-9)
+        starts.append(a)
+        out.append(float(np.max(np.sqrt(np.mean(e[m] ** 2, axis=0)))))
+        a += width
+    return np.array(starts), np.array(out)

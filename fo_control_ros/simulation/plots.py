@@ -160,3 +160,23 @@ def plot_runs(results: dict, outdir: str, prefix: str = '', title: str | None = 
                        ncol=min(len(with_gains), 5), fontsize=8)
         paths.append(_save(fig, os.path.join(outdir, f'{prefix}gains.png'), plt))
     return paths
+
+
+def plot_learning_curve(results: dict, t0: float, path: str, width: float = 2.0,
+                        title: str | None = None) -> str:
+    """One PNG: the RMS tracking error per `width`-s window after t0 (metrics.window_rms, log
+    scale), one line per run of `results` (name -> RunResult), e.g. an adaptive law, the same law
+    frozen at its initial gains, and the PID after a payload pick-up at t0. Returns path."""
+    from .metrics import window_rms
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for (name, r), c in zip(results.items(), _colours(len(results))):
+        s, v = window_rms(r, t0, width)
+        ax.semilogy(s - t0 + 0.5 * width, v, 'o-', color=c, label=name)
+    ax.set_xlabel(f'time after the change (s), centre of each {width:g} s window')
+    ax.set_ylabel('RMS error, max over axes (rad)')
+    ax.grid(True, which='both', alpha=0.3)
+    ax.legend()
+    ax.set_title(title or 'learning curve')
+    _save(fig, path, plt)
+    return path

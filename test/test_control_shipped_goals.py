@@ -1,0 +1,105 @@
+"""The shipped parameter files (config/asc.yaml, dsac.yaml, fodsac.yaml, pid.yaml) on short cells of
+the full actuator model: accuracy against the shipped PID on the same cell, no standing offset under
+a constant disturbance torque, and the ablation (the same file with `adapt: false`)."""
+import numpy as np
+import pytest
+
+from fo_control_ros.control import make_controller
+from fo_control_ros.models.vehicle import load_vehicle
+from fo_control_ros.robustness.cells import _thesis_setpoint
+from fo_control_ros.simulation.runner import run
+from fo_control_ros.simulation.scenario import scenario_from_dict
+
+T_FROM = 4.0
+
+
+def _scenario(duration, vehicle='iris', disturbance=0.0, t_step=4.0, inertia=None, payload=None):
+    v = load_vehicle(vehicle)
+    plant = {'actuator': 'full', 'disturbances': []}
+    if disturbance:
+        plant['disturbances'].append({'type': 'pulse', 't0': t_step, 'duration': duration,
+                                      'torque': [disturbance * x for x in v.torque_limit]})
+    if inertia is not None:
+        plant['inertia_scale'] = inertia
+    if payload is not None:
+        plant['events'] = [{'time': t_step, 'inertia_scale': payload}]
+    return scenario_from_dict({'name': 'goal', 'duration': duration, 'vehicle': v.path,
+                               'setpoint': _thesis_setpoint(1.0), 'plant': plant})
+
+
+def _fly(name, sc, **params):
+    c = make_controller(name, params, vehicle=load_vehicle(sc.vehicle.name))
+    return run(sc, c)
+
+
+def _rms(r, t_from=T_FROM):
+    m = r.t >= t_from
+    return float(np.max(np.sqrt(np.mean(r.error[m] ** 2, axis=0))))
+
+
+def _offset(r, last=3.0):
+    m = r.t >= r.t[-1] - last
+    return float(np.max(np.abs(np.mean(r.error[m], axis=0))))
+
+
+@pytest.fixture(scope='module')
+def nominal():
+    sc = _scenario(8.0)
+    return {n: _rms(_fly(n, sc)) for n in ('pid', 'asc', 'dsac')}
+
+
+def test_asc_and_dsac_beat_the_pid_on_the_nominal(nominal):
+    # the more accurate of them (ASC with the PFC reference offset) by more than 2x
+    assert nominal['asc'] <= 0.5 * nominal['pid']
+    assert nominal['dsac'] <= 1.0 * nominal['pid']
+    assert nominal['asc'] < 1e-4
+
+
+@pytest.mark.parametrize('name', ['asc', 'pid'])
+def test_no_standing_offset_under_a_constant_disturbance(name):
+    # 10 % of the torque limit from t = 4 s; the last 3 s of a 12 s flight
+    base = _rms(_fly(name, _scenario(8.0)))
+    r = _fly(name, _scenario(12.0, disturbance=0.1))
+    assert np.all(np.isfinite(r.error))
+    assert _offset(r) <= max(2.0 * base, 2e-5), (name, _offset(r), base)
+
+
+@pytest.mark.parametrize('name', ['dsac', 'fodsac'])
+def test_dsac_integral_action_removes_most_of_the_offset(name):
+    # the torque offset K_b (on by default) takes the 0.4 rad standing error of the thesis law
+    # under this disturbance below 1e-3 rad within 8 s (its integral gain is kept low for the
+    # 25-30 ms delay margin, so not yet to 2x the nominal error: docs/controllers.md)
+    r = _fly(name, _scenario(12.0, disturbance=0.1))
+    assert np.all(np.isfinite(r.error))
+    assert _offset(r) <= 1e-3
+
+
+@pytest.mark.parametrize('name', ['asc', 'dsac'])
+def test_adaptation_does_the_work_on_the_disturbance(name):
+    sc = _scenario(12.0, disturbance=0.1)
+    on, off = _fly(name, sc), _fly(name, sc, adapt=False)
+    pid = _fly('pid', sc)
+    assert _rms(off) >= 1.5 * _rms(on)
+    if name == 'asc':
+        # where the PID degrades (here 30x its nominal), at least 2x better than the PID
+        assert _rms(on) <= 0.5 * _rms(pid)
+    else:
+        assert _rms(on) <= 2.0 * _rms(pid)
+
+
+def test_frozen_gains_stay_at_their_initial_values():
+    r = _fly('dsac', _scenario(2.0, disturbance=0.1, t_step=0.5), adapt=False)
+    c = make_controller('dsac')
+    assert np.all(r.diagnostics['K_Ie.roll'] == c.p['k_i0_e'][0])
+    assert np.all(r.diagnostics['K_Ib.pitch'] == 0.0)
+    assert np.all(r.diagnostics['K_e.yaw'] == c.p['k_i0_e'][2])
+
+
+@pytest.mark.parametrize('name', ['asc', 'dsac', 'fodsac'])
+def test_crazyflie_with_a_constant_torque_of_its_own_limit(name):
+    r = _fly(name, _scenario(10.0, vehicle='crazyflie', disturbance=0.1))
+    lim = np.asarray(r.torque_limit)
+    sat = float(np.mean(np.any(np.abs(r.u) >= lim * (1 - 1e-9), axis=1)))
+    assert np.all(np.isfinite(r.error)) and np.max(np.abs(r.error)) < 0.2
+    assert sat <= 0.05
+    assert _offset(r) < 1e-3
