@@ -23,5 +23,5 @@
     gamma_p_u: [0.0, 0.0, 0.0]
     gamma_i_u: [0.0, 0.0, 0.0]
     gamma_i_b: [20.0, 20.0, 20.0]
-    gain_bound_b: [3.0, 2.0, 0.8]
+    gain_bound_b: [3.0, 3.0, 3.0]
     leak_to: initial

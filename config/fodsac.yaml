@@ -14,7 +14,7 @@
     k_i0_u: [0.05825, 0.05825, 0.11045]
     gain_bound_u: [0.25, 0.25, 0.25]
     gamma_i_b: [8.0, 8.0, 8.0]
-    gain_bound_b: [3.0, 2.0, 0.8]
+    gain_bound_b: [3.0, 3.0, 3.0]
     leak_to: initial
     gyro_bias_estimate: true
     gyro_bias_tau: 0.03

@@ -169,14 +169,14 @@ def plot_learning_curve(results: dict, t0: float, path: str, width: float = 2.0,
     frozen at its initial gains, and the PID after a payload pick-up at t0. Returns path."""
     from .metrics import window_rms
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, ax = plt.subplots(figsize=(10, 4.5))
     for (name, r), c in zip(results.items(), _colours(len(results))):
         s, v = window_rms(r, t0, width)
         ax.semilogy(s - t0 + 0.5 * width, v, 'o-', color=c, label=name)
     ax.set_xlabel(f'time after the change (s), centre of each {width:g} s window')
     ax.set_ylabel('RMS error, max over axes (rad)')
     ax.grid(True, which='both', alpha=0.3)
-    ax.legend()
+    ax.legend(loc='upper left', bbox_to_anchor=(1.01, 1.0), fontsize='small')
     ax.set_title(title or 'learning curve')
     _save(fig, path, plt)
     return path
