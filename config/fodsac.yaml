@@ -16,5 +16,5 @@
     gamma_i_b: [8.0, 8.0, 8.0]
     gain_bound_b: [3.0, 3.0, 3.0]
     leak_to: initial
-    gyro_bias_estimate: true
+    stages: [gyro_bias]
     gyro_bias_tau: 0.03

@@ -2,4 +2,4 @@
 /**/controller:
   ros__parameters:
     algorithm: pid
-    gyro_bias_estimate: true
+    stages: [gyro_bias]

@@ -51,7 +51,7 @@ def thesis_dsac_reference(params, dt, seq):
 
 
 def test_dsac_matches_the_thesis_matrix_form():
-    p = load_params('dsac')
+    p = make_controller('dsac', defaults='code').params()
     # the thesis law itself: leak toward 0 (eq. 1.57), zero initial gains, no active projection
     p.update(leak_to='zero', k_i0_e=[0.0] * 3, gain_bound_e=[1e3] * 3, gain_bound_x=[1e3] * 6, gain_bound_u=[1e3] * 3, sigma_e=[0.3, 0.2, 0.1], sigma_x=[0.05] * 6, sigma_u=[0.5, 0.5, 0.5], torque_limit=[1e3] * 3,
              gyro_bias_estimate=False, k_i0_x=[0.0] * 6, k_i0_u=[0.0] * 3, gamma_i_b=[0.0] * 3)
@@ -240,24 +240,24 @@ def test_config_files_are_overlays_of_the_code_defaults():
         raw = dict(node['ros__parameters'])
         assert raw.pop('algorithm') == name
         code = make_controller(name, defaults='code').params()
-        assert set(raw) <= set(code), name
+        assert set(raw) <= cls.accepted_names(), name
         if key == '/**/controller':     # an overlay lists only what differs from the code
-            assert all(raw[k] != code[k] for k in raw), name
-        assert load_params(name) == dict(code, **raw), name
+            assert all(raw[k] != code[k] for k in raw if k in code), name
+        assert load_params(name) == raw, name
     # what the shipped files choose (docs/controllers.md, "The shipped files")
-    asc = load_params('asc')
+    asc = make_controller('asc').params()
     assert asc['pfc_reference'] is True and min(asc['gamma_i_b']) > 0
-    assert asc['deadzone_adaptive'] is False and asc['deadzone_dither'] == 0.0
+    assert asc['stages'] == []      # no dead-zone inverse, no dither
     for name in ('dsac', 'fodsac'):
-        p = load_params(name)
-        assert p['leak_to'] == 'initial' and p['gyro_bias_estimate'] is True, name
+        p = make_controller(name).params()
+        assert p['leak_to'] == 'initial' and p['stages'] == ['gyro_bias'], name
         assert min(p['gamma_i_b']) > 0 and p['sigma_b'] == [0.0] * 3, name
-    assert load_params('pid')['gyro_bias_estimate'] is True
+    assert make_controller('pid').params()['stages'] == ['gyro_bias']
 
 
 def test_thesis_defaults():
     thesis = make_controller('dsac', defaults='code').params()
-    assert load_params('dsac')['output'] == 'angle_plus_rate'
+    assert make_controller('dsac').params()['output'] == 'angle_plus_rate'
     assert thesis['output'] == 'angle_plus_rate' and thesis['pfc'] == 'none'
     assert thesis['gamma_p_e'] == [1.0] * 3 and thesis['gamma_p_x'] == [1.0] * 6
     assert thesis['gamma_p_u'] == [1e-6] * 3 and thesis['gamma_i_e'] == [100.0] * 3
