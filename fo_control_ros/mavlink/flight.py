@@ -60,7 +60,7 @@ class ControllerHost:
     """Runs controller + reference model on each attitude sample; records the flight."""
 
     def __init__(self, bridge, controller, reference, setpoint, duration, dt, yaw_relative=False,
-                 tilt_limit=None):
+                 tilt_limit=None, error_limit=None):
         self.bridge, self.controller, self.reference = bridge, controller, reference
         self.setpoint, self.duration, self.dt = setpoint, float(duration), float(dt)
         # the closed-loop core's step order (control/loop.py): this host's plant is the vehicle
@@ -72,6 +72,8 @@ class ControllerHost:
         # tilt_limit (rad): |roll| or |pitch| beyond it ends the attitude phase at once (neutral
         # setpoints; the caller's finish() hands the vehicle to a mode that holds).
         self.tilt_limit = tilt_limit
+        # error_limit (rad): |reference - angle| beyond it on any axis ends the phase the same way
+        self.error_limit = error_limit
         self.yaw0 = 0.0
         self.held = 0                 # samples answered with neutral (not engaged)
         self.disengaged = ''          # why the flight ended early, if it did
@@ -138,6 +140,13 @@ class ControllerHost:
             self.done.set()
             return
         self.rows.append((t, angles, s.euler_rates, x_m, u_m, u))
+        if self.error_limit is not None:
+            e = max(abs(float(x_m[i]) - float(angles[i])) for i in range(3))
+            if e > self.error_limit:
+                b.start_streaming('neutral')
+                self.disengaged = (f'attitude error {e:.2f} rad beyond {self.error_limit:g} rad '
+                                   f'at t={t:.2f} s: controller stopped, neutral setpoints')
+                self.done.set()
         self.extra.append(b.relative_alt if b.relative_alt is not None else math.nan)
         for k, v in zip(keys, vals):
             self.diag.setdefault(k, []).append(v)
@@ -238,13 +247,16 @@ def prepare(bridge, prestream=1.2, timeout=20.0, log=print):
 
 def set_mode_confirmed(bridge, custom_mode, timeout=5.0):
     """DO_SET_MODE, then wait until the HEARTBEAT shows the mode. Raises CommandFailed."""
+    if bridge.custom_mode == custom_mode and bridge.link_up:
+        return          # there already (e.g. a guard switched to the hold before ~/land)
     flag = bridge.d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     if bridge.cfg.flavour == 'ardupilot':
         params = (flag, custom_mode)
     else:
         params = (flag, link.px4_main_mode(custom_mode), (int(custom_mode) >> 24) & 0xFF)
+    # TEMPORARILY_REJECTED asked again (PX4 refuses OFFBOARD until its setpoint check passed)
     bridge._expect(f'mode {link.mode_name(bridge.cfg.flavour, custom_mode)}',
-                   bridge.command(bridge.d.MAV_CMD_DO_SET_MODE, params))
+                   bridge._command_retrying(bridge.d.MAV_CMD_DO_SET_MODE, params))
     if not bridge.wait_mode(lambda b: b.custom_mode == custom_mode, timeout):
         raise CommandFailed(f'mode {link.mode_name(bridge.cfg.flavour, custom_mode)} not '
                             f'confirmed by the heartbeat within {timeout:g} s (shows '
@@ -331,9 +343,9 @@ def takeoff(bridge, altitude=5.0, arm_timeout=180.0, climb_timeout=60.0, log=pri
         log('no altitude reported (no GLOBAL_POSITION_INT): take-off not measured')
     out = {'altitude': float(altitude), 'reached': bridge.relative_alt,
            'arm_s': t_climb - t0, 'climb_s': time.monotonic() - t_climb}
-    log('airborne at '
-        f'{bridge.relative_alt if bridge.relative_alt is not None else float("nan"):.2f} m '
-        f'after {out["climb_s"]:.1f} s, mode {bridge.mode}, landed state '
+    log((f'airborne at {bridge.relative_alt:.2f} m' if bridge.relative_alt is not None
+         else 'take-off commanded, altitude unknown')
+        + f' after {out["climb_s"]:.1f} s, mode {bridge.mode}, landed state '
         f'{bridge.landed_state_name}')
     return out
 
@@ -365,6 +377,10 @@ def finish(bridge, log=print, hold_time=1.0, land_timeout=90.0):
             log(f'vehicle still armed in {bridge.mode}: not confirmed on the ground, '
                 'no disarm sent')
             return False
+        if fl == 'px4' and bridge.wait_mode(lambda b: b.offboard, 1.5):
+            # PX4 goes back to OFFBOARD once disarmed after a landing that left it, and refuses
+            # to arm there: leave it in a mode the next flight can arm from
+            set_mode_confirmed(bridge, hold_mode(fl))
         log(f'vehicle on the ground and disarmed, mode {bridge.mode}')
         return True
     except CommandFailed as exc:
