@@ -19,6 +19,7 @@ COMMAND_MODULES = [
     'fo_control_ros.papers.commands',
     'fo_control_ros.robustness.commands',
     'fo_control_ros.campaign.commands',
+    'fo_control_ros.paramref',
 ]
 
 

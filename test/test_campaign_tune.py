@@ -88,7 +88,7 @@ def test_tune_pid_and_asc_same_budget_resumed_after_interrupt(tmp_path):
         assert text.startswith(f'# {label}: tuned by `fo-control tune`')
         assert f'budget {BUDGET} trials' in text and 'best trial #' in text
         data = yaml.safe_load(text)
-        assert data['controller']['ros__parameters']['algorithm'] == label
+        assert data['/**/controller']['ros__parameters']['algorithm'] == label
         best = after[f'small-{label}'].best_trial
         assert f'cost {best.value:.6g}' in text
         sim = fo_control('sim', '--scenario', 'thesis_tracking', '--controller', label, '--params-file', path,

@@ -4,13 +4,10 @@ A cell spec (campaign/spec.py) is a JSON-able dict: controller algorithm and par
 scenario dict after the perturbation's overrides, the metric window. `run_cell(spec)` never raises:
 a failing cell comes back as a row with `error` set, so it never stops a campaign.
 """
-import math
 import os
 import socket
 import time
 import traceback
-from dataclasses import replace
-
 import numpy as np
 
 from fo_control_ros import __version__
@@ -24,7 +21,8 @@ BASE_COLUMNS = (('cell_id', 'string'), ('campaign', 'string'), ('controller', 's
                 ('repeat', 'int64'), ('seed', 'int64'), ('t_from', 'float64'),
                 ('rms_max', 'float64'),
                 ('sat_frac', 'float64'), ('saturated', 'bool'), ('diverged', 'bool'),
-                ('finite', 'bool'),
+                ('finite', 'bool'), ('hf_fraction', 'float64'), ('offset', 'float64'),
+                ('gain_travel', 'float64'),
                 ('error', 'string'), ('wall_s', 'float64'), ('worker', 'string'),
                 ('finished_at', 'float64'),
                 ('version', 'string'), ('spec', 'string'))
@@ -41,40 +39,37 @@ def metric_columns(names) -> list:
 
 
 def build_scenario(data: dict):
-    """The Scenario of a cell's scenario dict, with the campaign's scale.* keys applied."""
-    from fo_control_ros.models.config import ConfigError, number
-    from fo_control_ros.simulation.scenario import scenario_from_dict
-    data = dict(data)
-    scale = data.pop('_scale', None) or {}
-    if 'frequency' in scale:
-        k = number(scale['frequency'], 'scale.frequency', lo=0, lo_open=True)
-        sp = {}
-        for axis, v in (data.get('setpoint') or {}).items():
-            if isinstance(v, dict) and v.get('type') == 'sine' and 'omega' in v:
-                v = dict(v, omega=v['omega'] * k)
-            elif (isinstance(v, dict) and v.get('type') == 'steps'
-                  and isinstance(v.get('times'), list)):
-                v = dict(v, times=[t / k for t in v['times']])
-            sp[axis] = v
-        data['setpoint'] = sp
-    s = scenario_from_dict(data, name=str(data.get('name', 'scenario')))
-    if 'motor_lag' in scale:
-        k = number(scale['motor_lag'], 'scale.motor_lag', lo=0, lo_open=True)
-        if s.plant_options.actuator != 'full':
-            raise ConfigError('scale.motor_lag',
-                              'needs plant.actuator: full (the ideal actuator has no motor lag)')
-        s = replace(s, vehicle=replace(s.vehicle, tau_up=s.vehicle.tau_up * k,
-                                       tau_down=s.vehicle.tau_down * k))
-    return s
+    """The Scenario of a cell's scenario dict, with the campaign's scale.* keys applied
+    (simulation.perturbations.apply_scale)."""
+    from fo_control_ros.simulation.perturbations import apply_scale
+    return apply_scale(data)
+
+
+def _resolved(spec):
+    """The cell's scenario dict with its named perturbations (`apply`) resolved; those relative to
+    the nominal peak torque fly the nominal cell first (same controller, same scenario)."""
+    data = spec['scenario_data']
+    names = spec.get('apply')
+    if not names:
+        return data
+    from fo_control_ros.simulation.perturbations import NEEDS_PEAK, apply_perturbations
+    peak = None
+    if any(n in NEEDS_PEAK for n in names.split('&')):
+        from fo_control_ros.simulation.runner import run
+        nominal = dict(spec, apply=None)
+        scenario, controller, _ = build_cell(nominal)
+        peak = run(scenario, controller).summary(scenario.t_from)['peak_u']
+    return apply_perturbations(data, names, peak)
 
 
 def build_cell(spec: dict):
     """(scenario, controller, t_from) of a cell, as the runner takes them."""
     from fo_control_ros.control import make_controller
-    scenario = build_scenario(spec['scenario_data'])
+    data = _resolved(spec)
+    scenario = build_scenario(data)
     # built for the airframe it flies, as filed: a motor-lag scale perturbs the plant, not what the
     # controller is told about it
-    nominal = {k: v for k, v in spec['scenario_data'].items() if k != '_scale'}
+    nominal = {k: v for k, v in data.items() if k != '_scale'}
     controller = make_controller(spec['algorithm'], spec['params'], dt=scenario.dt,
                                  defaults='code',
                                  vehicle=build_scenario(nominal).vehicle)
@@ -92,8 +87,10 @@ def run_spec(spec: dict):
 
 
 def reduce_result(result, t_from, spec) -> dict:
-    """Metric columns of a run, the saturation fraction and the divergence flag."""
-    from fo_control_ros.simulation.metrics import compute_metrics
+    """Metric columns of a run: the requested per-axis metrics, then the one reduction of every
+    table (simulation.metrics.reduce_run): rms_max, saturation, divergence, hf_fraction, offset,
+    gain_travel."""
+    from fo_control_ros.simulation.metrics import compute_metrics, reduce_run
     m = compute_metrics(result, t_from)
     row = {}
     for n in spec['metric_names']:
@@ -103,20 +100,14 @@ def reduce_result(result, t_from, spec) -> dict:
         if n != 'rms':
             key = f'{n}_sum' if n == 'effort' else f'{n}_max'
             row[key] = float(np.sum(v) if n == 'effort' else np.max(v))
-    rms = np.asarray(m['rms'], float)
-    row['rms_max'] = float(np.max(rms)) if np.all(np.isfinite(rms)) else math.inf
-    t = np.asarray(result.t)
-    w = t >= t_from - 1e-9
-    u = np.asarray(result.u)[w]
-    lim = np.asarray(result.torque_limit if result.torque_limit is not None else spec[
-        'params']['torque_limit'], float)
-    # saturation against the flown vehicle's limit (the controller's own limit may be another one)
-    row['sat_frac'] = float(np.mean(np.any(np.abs(u) >= lim * (1 - 1e-6),
-                                           axis=1))) if len(u) else 0.0
+    red = reduce_run(result, t_from, diverge_above=spec['diverge_above'])
+    row['rms_max'] = red['rms_max']
+    row['sat_frac'] = red['saturated']
     row['saturated'] = row['sat_frac'] > spec['saturated_above']
     row['finite'] = bool(m['finite'])
-    max_e = float(np.max(np.abs(result.error[w]))) if m['finite'] else math.inf
-    row['diverged'] = (not m['finite']) or max_e > spec['diverge_above']
+    row['diverged'] = red['diverged'] or not m['finite']
+    for k in ('hf_fraction', 'offset', 'gain_travel'):
+        row[k] = red[k]
     return row
 
 

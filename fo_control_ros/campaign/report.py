@@ -159,6 +159,28 @@ def _decimate(t, y, n=1500):
     return t[::step], y[::step]
 
 
+def heatmap_png(path, z, rows, cols, text, title, label, vmin=0.0, vmax=3.0, fontsize=8):
+    """The one heatmap of the experiments (campaign reports, the robustness table): z (rows x
+    cols, NaN blank) on a red-yellow-green scale, a text label per cell."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(max(6, 0.6 * len(cols) + 2.5), 0.32 * len(rows) + 2.2))
+    im = ax.imshow(np.ma.masked_invalid(z), cmap='RdYlGn_r', vmin=vmin, vmax=vmax, aspect='auto')
+    ax.set_xticks(range(len(cols)), cols, rotation=60, ha='right', fontsize=fontsize)
+    ax.set_yticks(range(len(rows)), rows, fontsize=fontsize)
+    for i in range(len(rows)):
+        for j in range(len(cols)):
+            if text[i][j]:
+                ax.text(j, i, text[i][j], ha='center', va='center', fontsize=fontsize - 2)
+    fig.colorbar(im, ax=ax, label=label)
+    ax.set_title(title, fontsize=fontsize + 1)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def write_pngs(outdir, summary, worst_runs) -> list:
     import matplotlib
     matplotlib.use('Agg')
@@ -167,19 +189,9 @@ def write_pngs(outdir, summary, worst_runs) -> list:
     for sname, s in summary.items():
         z, text = _matrix(s)
         C, P = s['controllers'], s['perturbations']
-        fig, ax = plt.subplots(figsize=(max(6, 0.75 * len(P) + 2), 0.6 * len(C) + 2.2))
-        im = ax.imshow(np.ma.masked_invalid(z), cmap='RdYlGn_r', vmin=0, vmax=3, aspect='auto')
-        ax.set_xticks(range(len(P)), P, rotation=45, ha='right', fontsize=8)
-        ax.set_yticks(range(len(C)), C)
-        for i in range(len(C)):
-            for j in range(len(P)):
-                ax.text(j, i, text[i][j], ha='center', va='center', fontsize=7)
-        fig.colorbar(im, ax=ax, label='log10 RMS ratio to baseline')
-        ax.set_title(f'{sname}: degradation ratio (median over seeds)')
-        fig.tight_layout()
-        paths.append(os.path.join(outdir, f'heatmap_{sname}.png'))
-        fig.savefig(paths[-1], dpi=110)
-        plt.close(fig)
+        paths.append(heatmap_png(os.path.join(outdir, f'heatmap_{sname}.png'), z, C, P, text,
+                                 f'{sname}: degradation ratio (median over seeds)',
+                                 'log10 RMS ratio to baseline', vmin=0, vmax=3))
 
         fig, ax = plt.subplots(figsize=(max(6, 0.75 * len(P) + 2), 4))
         width = 0.8 / max(1, len(C))

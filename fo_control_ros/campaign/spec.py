@@ -7,6 +7,8 @@ perturbations.
       pid: {}                       `algorithm:` says otherwise
       asc_act: {algorithm: asc, params_file: config/asc_actuators.yaml,
                 params: {T: [0.3, 0.3, 0.3]}}
+      dsac_frozen: {algorithm: dsac, overlays: [frozen]}   named overlays of the robustness
+                                    variants (campaign/variants.py), before `params`
     scenarios: [thesis_tracking, steps]       names in sim/scenarios/ or paths
     overrides: {duration: 4.0}      scenario-dict overrides applied to every base scenario
     perturbations:                  each entry gives one or more perturbations (overrides of the
@@ -19,6 +21,10 @@ perturbations.
       - name: lag_and_delay
         set: {scale.motor_lag: 2.0, plant.input_delay: 0.02}
         scenarios: [steps]          only on these base scenarios (default: all)
+      - apply: disturbance_10       named perturbations of simulation/perturbations.py ('a&b'
+                                    for several; the name defaults to it), resolved per cell:
+                                    e.g. dead_zone's break points are fractions of the nominal
+                                    run's peak torque, flown first by the cell
     repeats: 3                      Monte Carlo seeds per cell (plant.seed: the noise generator)
     seed: 1                         campaign seed: random draws and the repeats' plant seeds
     baseline: nominal               the perturbation the report divides by (default: nominal)
@@ -50,8 +56,8 @@ from fo_control_ros.simulation.scenario import KEYS as SCENARIO_KEYS
 KEYS = ('name', 'description', 'controllers', 'scenarios', 'overrides', 'perturbations', 'repeats',
         'seed',
         'baseline', 'metrics')
-CONTROLLER_KEYS = ('algorithm', 'params_file', 'params')
-PERTURBATION_KEYS = ('name', 'set', 'grid', 'random', 'samples', 'scenarios')
+CONTROLLER_KEYS = ('algorithm', 'params_file', 'overlays', 'params')
+PERTURBATION_KEYS = ('name', 'apply', 'set', 'grid', 'random', 'samples', 'scenarios')
 METRIC_KEYS = ('t_from', 'names', 'diverge_above', 'saturated_above')
 SCALE_KEYS = ('scale.motor_lag', 'scale.frequency')
 DISTRIBUTIONS = {'uniform': ('low', 'high'), 'loguniform': ('low', 'high'),
@@ -64,7 +70,8 @@ class Campaign:
     name: str
     controllers: dict            # label -> {'algorithm', 'params_file', 'params' (the full set)}
     scenarios: list              # [(name, scenario dict after the common overrides)]
-    perturbations: list          # [(label, group, overrides dict, scenario names or None = all)]
+    # [(label, group, overrides dict, scenario names or None = all, named perturbations or None)]
+    perturbations: list
     repeats: int = 1
     seed: int = 0
     baseline: str = 'nominal'
@@ -162,8 +169,8 @@ def _parse(data, name) -> Campaign:
 
 
 def controller_entry(entry, label: str, key: str) -> dict:
-    """{'algorithm', 'params_file', 'params'}: the parameter file's values, then `params` on top,
-    validated by building the controller once."""
+    """{'algorithm', 'params_file', 'params'}: the parameter file's values, then each named
+    overlay, then `params` on top, validated by building the controller once."""
     from fo_control_ros.control import controller_class, load_params, make_controller
     entry = entry or {}
     check_keys(entry, CONTROLLER_KEYS, key)
@@ -178,6 +185,16 @@ def controller_entry(entry, label: str, key: str) -> dict:
                   else (load_params(algo) if _has_default(algo) else {}))
     except (ValueError, FileNotFoundError, OSError) as exc:
         raise ConfigError(join(key, 'params_file'), str(exc)) from None
+    overlays = entry.get('overlays') or []
+    if not isinstance(overlays, list):
+        raise ConfigError(join(key, 'overlays'), f'must be a list of overlay names, got '
+                                                 f'{overlays!r}')
+    from fo_control_ros.campaign.variants import option_params
+    for i, name in enumerate(overlays):
+        try:
+            params.update(option_params(algo, name))
+        except ValueError as exc:
+            raise ConfigError(f'{join(key, "overlays")}[{i}]', str(exc)) from None
     extra = entry.get('params') or {}
     check_keys(extra, [s.name for s in controller_class(algo).PARAMS], join(key, 'params'))
     params.update(extra)
@@ -248,6 +265,16 @@ def _perturbations(entries, seed, scenario_names) -> list:
     for i, p in enumerate(entries):
         key = f'perturbations[{i}]'
         check_keys(p, PERTURBATION_KEYS, key)
+        named = p.get('apply')
+        if named is not None:
+            if isinstance(named, list):
+                named = '&'.join(str(x) for x in named)
+            from fo_control_ros.simulation.perturbations import parse
+            try:
+                parse(named)
+            except ValueError as exc:
+                raise ConfigError(join(key, 'apply'), str(exc)) from None
+            p = dict(p, name=p.get('name', named))
         if not isinstance(p.get('name'), str) or not p['name']:
             raise ConfigError(join(key, 'name'),
                               f'must be a non-empty string, got {p.get("name")!r}')
@@ -298,7 +325,7 @@ def _perturbations(entries, seed, scenario_names) -> list:
             if label in seen:
                 raise ConfigError(join(key, 'name'), f'perturbation {label!r} defined twice')
             seen.add(label)
-            out.append((label, group, _plain(ov), only))
+            out.append((label, group, _plain(ov), only, named))
     return out
 
 
@@ -368,7 +395,7 @@ def _cells(c: Campaign) -> list:
     from fo_control_ros.campaign.cell import build_scenario
     cells = []
     for sname, sdata in c.scenarios:
-        for label, group, ov, only in c.perturbations:
+        for label, group, ov, only, named in c.perturbations:
             if only is not None and sname not in only:
                 continue
             base = apply_overrides(sdata, ov)
@@ -377,7 +404,12 @@ def _cells(c: Campaign) -> list:
                 data = apply_overrides(base, {'plant.seed': seed})
                 if r == 0:
                     try:
-                        build_scenario(data)
+                        if named:       # checked with a stand-in peak torque
+                            from fo_control_ros.simulation.perturbations import \
+                                apply_perturbations
+                            build_scenario(apply_perturbations(data, named, [1e-3] * 3))
+                        else:
+                            build_scenario(data)
                     except ConfigError as exc:
                         raise ConfigError(
                             f'perturbations {label!r} on scenario {sname!r}: {exc.key}',
@@ -391,6 +423,8 @@ def _cells(c: Campaign) -> list:
                             'seed': seed,
                             't_from': c.t_from, 'metric_names': list(c.metric_names),
                             'diverge_above': c.diverge_above, 'saturated_above': c.saturated_above}
+                    if named:
+                        spec['apply'] = named
                     spec['cell_id'] = cell_hash(spec)
                     cells.append(spec)
     ids = [s['cell_id'] for s in cells]

@@ -6,8 +6,11 @@ Tuning file (YAML; scenarios, overrides and metrics as in a campaign file):
     scenarios: [thesis_tracking, steps]      the nominal set every trial flies
     overrides: {duration: 6.0}
     metrics: {t_from: 1.0, diverge_above: 1.0}
+    perturbations: [{name: nominal}, {apply: disturbance_10}]   optional, as in a campaign
+                                   file: every trial flies each scenario under each of them
     trials: 40                     budget per controller (evaluated trials; the same for all)
-    seed: 1                        TPE sampler seed
+    seed: 1                        sampler seed
+    sampler: tpe                   tpe (default) | random (seeded random search)
     cost: {effort: 0.01, saturation: 0.1}
     controllers:
       pid:
@@ -34,7 +37,6 @@ its header comment.
 import json
 import math
 import os
-import re
 import sys
 import time
 from dataclasses import dataclass
@@ -43,8 +45,9 @@ from fo_control_ros import __version__
 from fo_control_ros.campaign.interrupt import graceful_sigint
 from fo_control_ros.models.config import ConfigError, check_keys, join, load_yaml, number
 
-KEYS = ('name', 'description', 'scenarios', 'overrides', 'metrics', 'trials', 'seed', 'cost',
-        'controllers')
+KEYS = ('name', 'description', 'scenarios', 'overrides', 'perturbations', 'metrics', 'trials',
+        'seed', 'sampler', 'cost', 'controllers')
+SAMPLERS = ('tpe', 'random')
 
 
 @dataclass
@@ -56,6 +59,7 @@ class Tuning:
     saturation_weight: float
     controllers: dict          # label -> {'algorithm', 'params', 'params_file', 'space', 'cells'}
     path: str | None = None
+    sampler: str = 'tpe'
     description: str = ''
 
 
@@ -77,6 +81,9 @@ def tuning_from_dict(data: dict, path: str | None = None) -> Tuning:
         name = str(data.get('name', os.path.splitext(os.path.basename(path or 'tune'))[0]))
         trials = number(data.get('trials', 20), 'trials', lo=1, hi=100000, integer=True)
         seed = number(data.get('seed', 0), 'seed', lo=0, integer=True)
+        sampler = data.get('sampler', 'tpe')
+        if sampler not in SAMPLERS:
+            raise ConfigError('sampler', f'must be one of {", ".join(SAMPLERS)}, got {sampler!r}')
         cost = data.get('cost') or {}
         check_keys(cost, ('effort', 'saturation'), 'cost')
         ew = number(cost.get('effort', 0.01), 'cost.effort', lo=0)
@@ -90,12 +97,14 @@ def tuning_from_dict(data: dict, path: str | None = None) -> Tuning:
             camp = {'name': name, 'controllers': {label: entry},
                     'scenarios': data.get('scenarios'),
                     'overrides': data.get('overrides') or {}, 'metrics': data.get('metrics') or {}}
+            if data.get('perturbations'):
+                camp['perturbations'] = data['perturbations']
             c = campaign_from_dict(camp)
             ctrl = c.controllers[label]
             space = _space(space_data, ctrl, join(key, 'space'))
             out[label] = dict(ctrl, space=space, cells=c.cells)
         return Tuning(name=name, trials=trials, seed=seed, effort_weight=ew, saturation_weight=sw,
-                      controllers=out,
+                      controllers=out, sampler=sampler,
                       path=path, description=str(data.get('description', '')))
     except ConfigError as exc:
         raise (exc.in_file(path) if path else exc) from None
@@ -161,7 +170,8 @@ def evaluate_trial(cells: list, params: dict, effort_weight: float,
     costs = []
     for spec in cells:
         row = run_cell(dict(spec, params=params))
-        name = spec['scenario']
+        name = spec['scenario'] + ('' if spec['perturbation'] == 'nominal'
+                                   else f'/{spec["perturbation"]}')
         if row['error']:
             out['error'] = f'{name}: {row["error"]}'
             break
@@ -236,9 +246,10 @@ def open_studies(tuning: Tuning, storage: str, log=print) -> dict:
         study = optuna.create_study(
             storage=storage, study_name=f'{tuning.name}-{label}', direction='minimize',
             load_if_exists=True,
-            sampler=optuna.samplers.TPESampler(
-                seed=tuning.seed + i, constant_liar=True,
-                n_startup_trials=max(2, min(10, tuning.trials // 3))))
+            sampler=(optuna.samplers.RandomSampler(seed=tuning.seed + i)
+                     if tuning.sampler == 'random' else optuna.samplers.TPESampler(
+                         seed=tuning.seed + i, constant_liar=True,
+                         n_startup_trials=max(2, min(10, tuning.trials // 3)))))
         dists = _distributions(ctrl['space'])
         stale = [t for t in study.get_trials(deepcopy=False) if t.state in (TrialState.RUNNING,
                                                                             TrialState.WAITING)]
@@ -379,7 +390,8 @@ def write_best(tuning, label, study, outdir, storage) -> dict:
                    tuned=tuned,
                    best_scenarios=best.user_attrs.get('scenarios', {}))
     header = [
-        f'# {ctrl["algorithm"]}: tuned by `fo-control tune` (Optuna TPE), study '
+        f'# {ctrl["algorithm"]}: tuned by `fo-control tune` (Optuna '
+        f'{"random search" if tuning.sampler == "random" else "TPE"}), study '
         f'{study.study_name!r}',
         f'# storage {storage}',
         f'# budget {tuning.trials} trials: {summary["complete"]} complete, {summary["diverged"]} '
@@ -419,21 +431,17 @@ def _flow(v) -> str:
 
 
 def _param_file_text(ctrl, params, header) -> str:
-    """The base parameter file with its header replaced and every parameter line set to `params`.
-    """
-    from fo_control_ros.paths import share_path
-    src = ctrl['params_file'] or share_path('config', f'{ctrl["algorithm"]}.yaml')
-    with open(src) as f:
-        lines = f.read().splitlines()
-    body = lines[next(i for i, ln in enumerate(lines) if ln.startswith('controller:')):]
-    seen = set()
-    out = []
-    for ln in body:
-        m = re.match(r'^(\s{4})([A-Za-z_][A-Za-z0-9_]*):\s*(.*)$', ln)
-        if m and m.group(2) in params:
-            seen.add(m.group(2))
-            ln = f'{m.group(1)}{m.group(2)}: {_flow(params[m.group(2)])}'
-        out.append(ln)
-    missing = [k for k in params if k not in seen]
-    out += [f'    {k}: {_flow(params[k])}' for k in missing]
+    """An overlay parameter file (the layout of config/*.yaml): the header, then the values of
+    `params` that differ from the ParamSpec defaults (`scaling` always: the values' meaning
+    depends on it)."""
+    from fo_control_ros.control import controller_class
+    from fo_control_ros.control.base import validate_value
+    algo = ctrl['algorithm']
+    out = ['/**/controller:', '  ros__parameters:', f'    algorithm: {algo}']
+    for spec in controller_class(algo).PARAMS:
+        if spec.name not in params:
+            continue
+        v = validate_value(algo, spec, params[spec.name])
+        if spec.name == 'scaling' or v != validate_value(algo, spec, spec.default):
+            out.append(f'    {spec.name}: {_flow(v)}')
     return '\n'.join(header + out) + '\n'

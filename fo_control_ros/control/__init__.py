@@ -52,8 +52,14 @@ def controller_class(name: str):
             f'controller {name!r} unknown; accepted: {", ".join(CONTROLLERS)}') from None
 
 
+# the node-name keys a controller parameter file may use (rcl's wildcard form applies in any
+# namespace)
+NODE_KEYS = ('/**/controller', 'controller', '/controller')
+
+
 def load_params(name: str, path: str | None = None) -> dict:
-    """The parameters of config/NAME.yaml (ROS parameter file: controller: ros__parameters: ...),
+    """The effective parameters of config/NAME.yaml or `path`: the ParamSpec defaults, then the
+    file's values (a ROS parameter file: /**/controller: ros__parameters: ..., or controller:),
     without the node-level key 'algorithm'. ValueError naming the file and key if malformed."""
     cls = controller_class(name)
     if path is None:
@@ -61,11 +67,15 @@ def load_params(name: str, path: str | None = None) -> dict:
         path = share_path('config', f'{name}.yaml')
     with open(path) as f:
         data = yaml.safe_load(f)
-    try:
-        params = dict(data['controller']['ros__parameters'])
-    except (TypeError, KeyError):
+    sections = [data[k]['ros__parameters'] for k in NODE_KEYS
+                if isinstance(data, dict) and isinstance(data.get(k), dict)
+                and isinstance(data[k].get('ros__parameters'), dict)]
+    if not sections:
         raise ValueError(f'{path}: expected the ROS parameter layout '
-                         'controller: ros__parameters: ...') from None
+                         '/**/controller: ros__parameters: ... (or controller:)')
+    params = {}
+    for section in sections:
+        params.update(section)
     algo = params.pop('algorithm', name)
     if algo != name:
         raise ValueError(f'{path}: algorithm = {algo!r} but the file is loaded for {name!r}')
@@ -73,7 +83,10 @@ def load_params(name: str, path: str | None = None) -> dict:
     extra = sorted(set(params) - known)
     if extra:
         raise ValueError(f'{path}: unknown parameter(s) {", ".join(extra)} for {name}')
-    return params
+    out = {s.name: (list(s.default) if isinstance(s.default, list) else s.default)
+           for s in cls.PARAMS}
+    out.update(params)
+    return out
 
 
 def make_controller(name: str, params: dict | None = None, dt: float = 1e-3,

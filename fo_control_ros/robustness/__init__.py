@@ -1,6 +1,8 @@
 """The robustness table: every controller variant x actuator model x maneuver x perturbation.
 
-cells.py holds the pure cell evaluation (spec dict -> record dict) and the scenario builder,
-table.py the table driver (process pool, JSON / CSV / heatmap), commands.py `fo-control
-robustness`. docs/robustness.md describes the cells, the metrics and the fair-tuning protocol.
+cells.py flies one cell (spec dict -> record dict) with the engine's parts (campaign.variants,
+simulation.perturbations, result.reduce_run), table.py drives the passes (nominal, single,
+combined) on a campaign.executor and writes JSON / CSV / heatmap / the Markdown table, goals.py
+asks the pass/fail questions, commands.py is `fo-control robustness`. docs/robustness.md
+describes the cells and the metrics.
 """

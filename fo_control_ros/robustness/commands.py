@@ -1,4 +1,7 @@
-"""`fo-control robustness [--quick] --output DIR`: the robustness table (docs/robustness.md)."""
+"""`fo-control robustness [--quick] --output DIR`: the robustness table (docs/robustness.md).
+
+`--from-json DIR/robustness.json` re-renders a table already flown; `--doc FILE` rewrites the
+generated section of FILE (docs/robustness.md) with it."""
 import os
 
 
@@ -24,6 +27,13 @@ def register(sub):
     p.add_argument('--maneuvers', default=None,
                    help='comma list of maneuvers: thesis, hard (default both)')
     p.add_argument('--no-combined', action='store_true', help='skip the combined worst pairs')
+    p.add_argument('--executor', default='process', choices=('inline', 'process', 'dask'),
+                   help='where the cells run (default: a process pool of --workers)')
+    p.add_argument('--from-json', default=None,
+                   help='do not fly: re-render the outputs of this robustness.json')
+    p.add_argument('--doc', default=None,
+                   help='rewrite the generated table section of this Markdown file '
+                        '(docs/robustness.md)')
     p.set_defaults(func=_run)
 
 
@@ -45,9 +55,9 @@ def _run(args):
         plan['duration'] = args.duration
         plan['t_from'] = min(plan['t_from'], args.duration / 3)
     if args.variants:
-        from fo_control_ros.robustness.cells import parse_variant
+        from fo_control_ros.campaign.variants import parse_variant
         plan['variants'] = [parse_variant(v) for v in args.variants.split(',') if v]
-    from fo_control_ros.robustness.cells import SINGLE
+    from fo_control_ros.simulation.perturbations import SINGLE
     if args.perturbations:
         plan['perturbations'] = _pick(args.perturbations, SINGLE, 'perturbations')
     if args.models:
@@ -58,16 +68,32 @@ def _run(args):
         plan['combined'] = False
     if args.workers < 1:
         raise ValueError(f'--workers = {args.workers} refused; accepted: an integer >= 1')
-    records = run_table(plan, workers=args.workers, log=lambda m: print(m, flush=True))
-    from fo_control_ros.robustness.goals import check_goals, goal_lines
+    if args.from_json:
+        import json
+        with open(args.from_json) as f:
+            records = json.load(f)
+    else:
+        records = run_table(plan, workers=args.workers, log=lambda m: print(m, flush=True),
+                            kind=args.executor)
+    from fo_control_ros.robustness.goals import (accuracy_goals, accuracy_lines, check_goals,
+                                                 goal_lines)
     # the comparisons are asked against the PID, when it is in the table; the others always
     goals = check_goals(records) or None
+    accuracy = accuracy_goals(records)
+    if goals is not None:
+        for v, g in accuracy.items():
+            goals.setdefault(v, {})['accuracy'] = g
     paths = write_outputs(records, args.output, goals)
     for line in summary(records):
         print(line)
     if goals is not None:
-        for line in goal_lines(goals):
+        for line in goal_lines({v: g for v, g in goals.items() if 'bounded' in g}):
             print(line)
+    for line in accuracy_lines(accuracy):
+        print(line)
+    if args.doc:
+        from fo_control_ros.robustness.table import update_doc
+        paths['doc'] = update_doc(args.doc, records)
     for k, v in paths.items():
         print(f'{k}: {os.path.abspath(v)}')
     return 0

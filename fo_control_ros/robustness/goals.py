@@ -93,3 +93,56 @@ def goal_lines(goals, baseline='pid'):
                      f'{worst(g["more_accurate"])}; gains settled (slope < {SLOPE_LIMIT:g}/s): '
                      f'{steepest(g["settled"])}{short}')
     return lines
+
+
+# accuracy against the PID (the table's headline)
+PID_LIMIT, PID_DEGRADED_LIMIT, FODSAC_PID_LIMIT = 1.0, 0.5, 1.2
+OFFSET_LIMIT, HF_LIMIT, ABLATION_LIMIT = 2.0, 0.1, 1.5
+ADAPTATION_CELLS = ('payload', 'inertia', 'disturbance')
+
+
+def accuracy_goals(records, baseline='pid'):
+    """{variant: {question: [failing cells]}} for the accuracy questions against the PID:
+    pid      pid_ratio <= 1 on every cell (FO-DSAC: 1.2), <= 0.5 where the PID degrades more than
+             2x its own nominal;
+    offset   on the disturbance_* cells, offset <= 2x the variant's nominal max-axis RMS;
+    hf       hf_fraction <= 0.1 on every cell without a dead zone;
+    frozen   (variants with a '+frozen' twin in the table) the twin's RMS >= 1.5x this one's on
+             the payload, inertia and disturbance cells.
+    A failing cell carries the value that fails."""
+    by = {(r['variant'], r['model'], r['maneuver'], r['perturbation']): r for r in records}
+    out = {}
+    for v in sorted({r['variant'] for r in records} - {baseline}):
+        rs = [r for r in records if r['variant'] == v]
+        limit = FODSAC_PID_LIMIT if rs[0]['controller'] == 'fodsac' else PID_LIMIT
+        g = {'pid': [], 'offset': [], 'hf': [], 'frozen': []}
+        for r in rs:
+            cell = {'model': r['model'], 'maneuver': r['maneuver'],
+                    'perturbation': r['perturbation']}
+            q = r.get('pid_ratio')
+            b = by.get((baseline, r['model'], r['maneuver'], r['perturbation']))
+            lim = limit
+            if b is not None and b.get('ratio') is not None and b['ratio'] > 2.0:
+                lim = min(limit, PID_DEGRADED_LIMIT)
+            if q is not None and (r['diverged'] or q > lim):
+                g['pid'].append(dict(cell, pid_ratio=q, limit=lim))
+            nom = by.get((v, r['model'], r['maneuver'], 'nominal'))
+            if r['perturbation'].startswith('disturbance_') and nom is not None \
+                    and not r['offset'] <= OFFSET_LIMIT * max(nom['rms']):
+                g['offset'].append(dict(cell, offset=r['offset'], nominal_rms=max(nom['rms'])))
+            if 'dead_zone' not in r['perturbation'] and not r['hf_fraction'] <= HF_LIMIT:
+                g['hf'].append(dict(cell, hf_fraction=r['hf_fraction']))
+            twin = by.get((v + '+frozen', r['model'], r['maneuver'], r['perturbation']))
+            if twin is not None and any(k in r['perturbation'] for k in ADAPTATION_CELLS) \
+                    and not max(twin['rms']) >= ABLATION_LIMIT * max(r['rms']):
+                g['frozen'].append(dict(cell, frozen_over_adaptive=max(twin['rms'])
+                                        / max(max(r['rms']), 1e-12)))
+        out[v] = g
+    return out
+
+
+def accuracy_lines(goals):
+    """One line per variant: the number of failing cells per accuracy question."""
+    return [f'{v:14s} accuracy: ' + ', '.join(
+        f'{k} {"met" if not cells else str(len(cells)) + " fail"}' for k, cells in g.items())
+        for v, g in goals.items()]

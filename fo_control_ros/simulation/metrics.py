@@ -13,12 +13,18 @@ With e = y_m - a (RunResult.error) and u the commanded torque, per axis:
     max_abs_u  max |u|                              (N m)
 Integrals use the trapezoidal rule over the recorded times (uneven steps from a bag are fine).
 final_gains: last finite value of every diagnostics key starting with 'K'.
+
+reduce_run (fo_control_ros/result.py, RunResult.summary) is the one reduction of a run to a
+metrics row; compute_metrics adds its saturated, diverged, hf_fraction, offset and gain_travel.
 """
 import math
 
 import numpy as np
 
-from fo_control_ros.result import tracking_rms, window  # noqa: F401  (the one RMS)
+# the one RMS and the one reduction of a run are defined on RunResult (fo_control_ros/result.py)
+from fo_control_ros.result import (  # noqa: F401
+    DIVERGED_ERROR, ESTIMATES, HF_CUTOFF, OFFSET_WINDOW, SATURATION_TOL, gain_slope, gain_travel,
+    hf_fraction, reduce_run, tail_offset, tracking_rms, window)
 
 AXES = ('roll', 'pitch', 'yaw')
 PER_AXIS = ('rms', 'iae', 'itae', 'max_abs_e', 'settling', 'effort', 'max_abs_u')
@@ -83,6 +89,9 @@ def compute_metrics(result, t_from: float = 5.0, settle_frac: float = 0.02,
     out['t_from'] = float(t_from)
     out['samples'] = int(mask.sum())
     out['finite'] = bool(np.all(np.isfinite(e)) and np.all(np.isfinite(u)))
+    row = reduce_run(result, t_from)
+    for k in ('saturated', 'diverged', 'hf_fraction', 'offset', 'gain_travel'):
+        out[k] = row[k]
     return out
 
 

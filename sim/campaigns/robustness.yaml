@@ -9,9 +9,10 @@
 # noise and bias, the dead zone, torque pulses (the hand push), the vehicle. Motor lag and the
 # reference frequency have no scenario key: the campaign's scale.motor_lag (vehicle tau_up/tau_down)
 # and scale.frequency (sine omega, step times) act on them; motor lag exists on the full chain only.
-# The asymmetric dead zone has break points at 20 % (b_r) and 50 % (b_l) of the PID's nominal peak
-# |u| per axis on the thesis references (2.26e-3, 1.33e-2, 5.34e-2 N m), slopes 1.05 (source 003
-# example 1); the schema takes fixed break points, so it is the same dead zone for every controller.
+# The dead zone and the constant disturbances are the named perturbations of
+# fo_control_ros/simulation/perturbations.py (`apply:`), defined once for this file and the
+# `fo-control robustness` table: the dead zone's break points are 20 % (b_r) and 50 % (b_l) of each
+# controller's own nominal peak |u| per axis, slopes 1.05 (source 003 example 1).
 name: robustness
 description: 5 controllers (7 parameter sets) x 2 maneuvers x 16-18 perturbations x 10 seeds, ratio to each controller's nominal RMS
 controllers:
@@ -32,9 +33,9 @@ perturbations:
     scenarios: [steps]
   - name: input_delay
     grid: {plant.input_delay: [0.01, 0.02, 0.03]}
-  - name: dead_zone
-    set:
-      plant.dead_zone: {m_r: 1.05, m_l: 1.05, b_r: [4.5e-4, 2.66e-3, 1.07e-2], b_l: [-1.13e-3, -6.66e-3, -2.67e-2]}
+  - apply: dead_zone
+  - apply: disturbance_10
+  - apply: payload_x1.5
   - name: gyro_noise
     set: {plant.gyro_noise: 0.005}
   - name: gyro_bias
@@ -51,10 +52,7 @@ perturbations:
     set: {vehicle: crazyflie}
   - name: inertia_x2+delay_20ms
     set: {plant.inertia_scale: 2.0, plant.input_delay: 0.02}
-  - name: dead_zone+delay_20ms
-    set:
-      plant.input_delay: 0.02
-      plant.dead_zone: {m_r: 1.05, m_l: 1.05, b_r: [4.5e-4, 2.66e-3, 1.07e-2], b_l: [-1.13e-3, -6.66e-3, -2.67e-2]}
+  - apply: dead_zone&input_delay_20ms
   - name: motor_lag_x2+delay_20ms
     set: {scale.motor_lag: 2.0, plant.input_delay: 0.02}
     scenarios: [steps]
