@@ -167,3 +167,29 @@ def test_rclpy_applies_the_wildcard_node_key_in_any_namespace(namespace):
         given = yaml.safe_load(f)['/**/controller']['ros__parameters']
     for k, v in given.items():
         assert got[k] == v, k
+
+
+def test_campaign_names_the_table_perturbations_and_resolves_them_per_cell():
+    from fo_control_ros.campaign.cell import _resolved, run_cell
+    from fo_control_ros.campaign.spec import campaign_from_dict
+    from fo_control_ros.models.config import ConfigError
+    base = {'name': 't', 'controllers': {'pid': {}, 'dsac_frozen': {'algorithm': 'dsac',
+                                                                     'overlays': ['frozen']}},
+            'scenarios': ['thesis_tracking'], 'overrides': {'duration': 1.5},
+            'metrics': {'t_from': 0.5}}
+    c = campaign_from_dict(dict(base, perturbations=[{'name': 'nominal'},
+                                                     {'apply': ['dead_zone', 'crazyflie']}]))
+    cells = {(s['controller'], s['perturbation']): s for s in c.cells}
+    spec = cells[('pid', 'dead_zone&crazyflie')]
+    data = _resolved(spec)
+    assert data['vehicle'] == 'crazyflie'
+    # the break points are fractions of the unperturbed cell's peak torque (as in the table)
+    from fo_control_ros.campaign.cell import run_spec
+    peak = run_spec(cells[('pid', 'nominal')])[0].summary(0.5)['peak_u']
+    assert np.allclose(data['plant']['dead_zone']['b_r'], 0.2 * np.asarray(peak))
+    row = run_cell(cells[('dsac_frozen', 'nominal')])
+    assert not row['error'] and row['gain_travel'] == 0.0
+    with pytest.raises(ConfigError, match=r"perturbations\[0\].apply.*'nope' unknown"):
+        campaign_from_dict(dict(base, perturbations=[{'apply': 'nope'}]))
+    with pytest.raises(ConfigError, match=r"overlays\[0\].*'frozen' is for the adaptive"):
+        campaign_from_dict(dict(base, controllers={'pid': {'overlays': ['frozen']}}))
