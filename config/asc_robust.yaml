@@ -2,13 +2,9 @@
 /**/controller:
   ros__parameters:
     algorithm: asc
+    stages: [deadzone_inverse, dither]
     scaling: vehicle
     nominal_loop_delay: 0.03
-    deadzone_adaptive: true
-    deadzone_gain: [1.5, 1.5, 1.5]
-    deadzone_rate_weight: 0.0
-    deadzone_filter: 4.5
-    deadzone_dither: 1.0
     pfc_D: [0.4, 0.4, 0.4]
     pfc_s0: [5.0, 5.0, 5.0]
     Lambda: [2.0, 2.0, 2.0]
@@ -33,3 +29,7 @@
     sigma_u: [0.01, 0.01, 0.01]
     gain_bound_u: [100.0, 100.0, 100.0]
     leak_to: initial
+    deadzone_adaptive: true
+    deadzone_gain: [1.5, 1.5, 1.5]
+    deadzone_rate_weight: 0.0
+    deadzone_filter: 4.5

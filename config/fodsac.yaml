@@ -2,8 +2,8 @@
 /**/controller:
   ros__parameters:
     algorithm: fodsac
+    stages: [gyro_bias]
     scaling: vehicle
-    gyro_bias_estimate: true
     sigma_e: [0.05, 0.05, 0.05]
     k_i0_e: [0.1, 0.1, 0.5]
     gain_bound_e: [0.3, 0.3, 0.6]

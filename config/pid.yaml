@@ -2,5 +2,5 @@
 /**/controller:
   ros__parameters:
     algorithm: pid
+    stages: [gyro_bias]
     scaling: vehicle
-    gyro_bias_estimate: true

@@ -41,13 +41,13 @@ def effective(controller, path=None, vehicle=None):
     """[(name, file value, physical value, unit, changed from the default)] of a controller."""
     from fo_control_ros.control import controller_class, load_params, make_controller
     from fo_control_ros.control.base import validate_value
-    cls = controller_class(controller)
+    controller_class(controller)
     params = load_params(controller, path) if path else None
     ctrl = (make_controller(controller, params, defaults='code', vehicle=vehicle) if path
             else make_controller(controller, vehicle=vehicle))
     given, phys = ctrl.params(), ctrl.physical()
-    rows = []
-    for s in cls.PARAMS:
+    rows = [('stages', given['stages'], given['stages'], '', bool(given['stages']))]
+    for s in ctrl.PARAMS:
         default = validate_value(controller, s, s.default)
         rows.append((s.name, given[s.name], phys.get(s.name, given[s.name]), unit_of(s),
                      given[s.name] != default))
@@ -73,6 +73,7 @@ def reference_markdown() -> str:
     """docs/params.md: every controller's ParamSpecs (name, default, unit, vehicle scaling, runtime
     or construction-time, range, description)."""
     from fo_control_ros.control import CONTROLLERS
+    from fo_control_ros.control.stages import STAGES
     from fo_control_ros.validation import range_text
     out = ['# Controller parameters', '',
            'Generated from the ParamSpecs by '
@@ -81,12 +82,15 @@ def reference_markdown() -> str:
            'that differ from these defaults; `fo-control params CONTROLLER [--file F]` prints the '
            'effective values. With `scaling: vehicle` a value marked J, 1/J, L or tau is '
            'normalised to the Iris and scaled for the vehicle flown; "construction" parameters '
-           'cannot change at run time.', '']
-    for name, cls in CONTROLLERS.items():
-        out += [f'## {name}', '',
+           'cannot change at run time. A controller lists its stages in `stages` (any of '
+           + ', '.join(f'`{n}`' for n in STAGES) + '); each stage adds its parameters.', '']
+    groups = [(f'controller {name}', cls.PARAMS) for name, cls in CONTROLLERS.items()]
+    groups += [(f'stage {name}', st.PARAMS) for name, st in STAGES.items()]
+    for title, params in groups:
+        out += [f'## {title}', '',
                 '| parameter | default | unit | scaling | set | range | meaning |',
                 '|---|---|---|---|---|---|---|']
-        for s in cls.PARAMS:
+        for s in params:
             desc = s.description.replace('|', '/').replace('\n', ' ')
             out.append(f'| `{s.name}` | `{_fmt(s.default)}` | {unit_of(s)} | {s.unit or ""} | '
                        f'{"runtime" if s.runtime else "construction"} | '

@@ -38,9 +38,18 @@ def test_each_overlay_file_loads_to_the_same_full_parameters_as_before(name):
     given = data['/**/controller']['ros__parameters']
     assert 'scaling' in given
     from fo_control_ros.control.base import validate_value
-    specs = {s.name: s for s in CONTROLLERS[before['algorithm']].PARAMS}
+    specs = {s.name: s for s in CONTROLLERS[before['algorithm']].param_specs(
+        tuple(given.get('stages', ())))}
+    if name in ('asc_actuators', 'asc_robust', 'body_rate'):
+        # stacked on the shipped asc.yaml (the robustness variants, the body-rate flights): the same
+        from fo_control_ros.control.stages import overlay, translate
+        p = overlay(load_params('asc'), params, 'asc', unlisted='keep')
+        p = translate(p, 'asc', unlisted='drop')
+        assert make_controller('asc', p, defaults='code').params() == before['params']
+        assert make_controller('asc', params).params() == before['params']
+        return
     for k, v in given.items():
-        if k not in ('algorithm', 'scaling'):
+        if k not in ('algorithm', 'scaling', 'stages'):
             assert validate_value(name, specs[k], v) != validate_value(name, specs[k],
                                                                        specs[k].default), k
 

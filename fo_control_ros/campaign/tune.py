@@ -37,6 +37,7 @@ its header comment.
 import json
 import math
 import os
+import re
 import sys
 import time
 from dataclasses import dataclass
@@ -115,7 +116,7 @@ def _space(data, ctrl, key) -> dict:
     if not isinstance(data, dict) or not data:
         raise ConfigError(
             key, 'missing: give at least one parameter {scale: [lo, hi]} or {range: [lo, hi]}')
-    names = {s.name for s in controller_class(ctrl['algorithm']).PARAMS}
+    names = controller_class(ctrl['algorithm']).accepted_names()
     out = {}
     for pname, d in data.items():
         k = join(key, pname)
@@ -419,15 +420,25 @@ def write_best(tuning, label, study, outdir, storage) -> dict:
 
 
 def _num(x) -> str:
-    # YAML 1.1 (PyYAML) reads '1e-06' as a string: the mantissa needs a dot
+    # YAML 1.1 (PyYAML) reads '1e-06' as a string: the mantissa needs a dot; a whole float keeps
+    # '.0' so ROS reads a double, not an integer
     s = f'{float(x):.9g}'
-    return s.replace('e', '.0e') if 'e' in s and '.' not in s else s
+    if 'e' in s:
+        return s.replace('e', '.0e') if '.' not in s.split('e')[0] else s
+    return s if '.' in s or 'n' in s else s + '.0'
 
 
 def _flow(v) -> str:
     if isinstance(v, list):
-        return '[' + ', '.join(_num(x) for x in v) + ']'
-    return _num(v) if isinstance(v, float) else json.dumps(v)
+        return '[' + ', '.join(_flow(x) for x in v) + ']'
+    if isinstance(v, bool):
+        return 'true' if v else 'false'
+    if isinstance(v, float):
+        return _num(v)
+    if isinstance(v, str) and re.fullmatch(r'[A-Za-z_][A-Za-z0-9_]*', v) and v not in (
+            'true', 'false', 'null', 'yes', 'no', 'on', 'off'):
+        return v
+    return json.dumps(v)
 
 
 def _param_file_text(ctrl, params, header) -> str:
