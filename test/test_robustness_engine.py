@@ -70,7 +70,7 @@ def test_params_command_prints_physical_values_with_units(capsys):
     line = next(x for x in out.splitlines() if x[2:].startswith('torque_limit'))
     from fo_control_ros.models.vehicle import load_vehicle
     assert 'N m' in line and f'{load_vehicle("crazyflie").torque_limit[0]:.6g}' in line
-    assert any(x.startswith('* gyro_bias_estimate') for x in out.splitlines())
+    assert any(x.startswith('* stages') and 'gyro_bias' in x for x in out.splitlines())
 
 
 def test_parameter_reference_is_up_to_date():

@@ -58,10 +58,11 @@ NODE_KEYS = ('/**/controller', 'controller', '/controller')
 
 
 def load_params(name: str, path: str | None = None) -> dict:
-    """The parameters of config/NAME.yaml or `path` (ROS parameter file: /**/controller:
-    ros__parameters: ..., or controller:), without the node-level key 'algorithm': the values the
-    file sets (the shipped files set only those that differ from the defaults). ValueError naming
-    the file and key if malformed."""
+    """The effective parameters of config/NAME.yaml or `path` (ROS parameter file:
+    /**/controller: ros__parameters: ..., or controller:), without the node-level key
+    'algorithm': the defaults of the controller with the file's stages, then the file's values
+    (the shipped files set only those that differ from the defaults), earlier stage flags
+    translated (control/stages.py). ValueError naming the file and key if malformed."""
     cls = controller_class(name)
     if path is None:
         from fo_control_ros.paths import share_path
@@ -83,7 +84,13 @@ def load_params(name: str, path: str | None = None) -> dict:
     extra = sorted(set(params) - cls.accepted_names())
     if extra:
         raise ValueError(f'{path}: unknown parameter(s) {", ".join(extra)} for {name}')
-    return params
+    from fo_control_ros.control.stages import translate
+    params = translate(params, name, unlisted='keep')
+    out = {s.name: (list(s.default) if isinstance(s.default, list) else s.default)
+           for s in cls.param_specs(tuple(params.get('stages') or ()))}
+    out['stages'] = []
+    out.update(params)
+    return out
 
 
 def make_controller(name: str, params: dict | None = None, dt: float = 1e-3,
