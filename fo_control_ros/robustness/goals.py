@@ -137,6 +137,8 @@ def accuracy_goals(records, baseline='pid'):
                     and not max(twin['rms']) >= ABLATION_LIMIT * max(r['rms']):
                 g['frozen'].append(dict(cell, frozen_over_adaptive=max(twin['rms'])
                                         / max(max(r['rms']), 1e-12)))
+        if not any(k[0] == v + '+frozen' for k in by):
+            g['frozen'] = None          # no ablation twin in the table
         out[v] = g
     return out
 
@@ -144,5 +146,6 @@ def accuracy_goals(records, baseline='pid'):
 def accuracy_lines(goals):
     """One line per variant: the number of failing cells per accuracy question."""
     return [f'{v:14s} accuracy: ' + ', '.join(
-        f'{k} {"met" if not cells else str(len(cells)) + " fail"}' for k, cells in g.items())
+        f'{k} ' + ('not asked (no +frozen twin)' if cells is None else
+                  'met' if not cells else f'{len(cells)} fail') for k, cells in g.items())
         for v, g in goals.items()]
