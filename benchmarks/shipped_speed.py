@@ -20,7 +20,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__)))) 
 
 from fo_control_ros.control import make_controller  # noqa: E402
 from fo_control_ros.control.base import COMMON_PARAMS, Controller  # noqa: E402
-from fo_control_ros.robustness.cells import _thesis_setpoint  # noqa: E402
+from fo_control_ros.simulation.perturbations import thesis_setpoint  # noqa: E402
 from fo_control_ros.simulation.runner import run  # noqa: E402
 from fo_control_ros.simulation.scenario import scenario_from_dict  # noqa: E402
 
@@ -53,7 +53,7 @@ def main(argv=None):
     ap.add_argument('--repeat', type=int, default=2)
     a = ap.parse_args(argv)
     sc = scenario_from_dict({'name': 'thesis_full', 'duration': a.seconds,
-                             'setpoint': _thesis_setpoint(1.0), 'plant': {'actuator': 'full'}})
+                             'setpoint': thesis_setpoint(1.0), 'plant': {'actuator': 'full'}})
     plant = cpu_of(sc, _Zero, a.repeat)
     print(f'{"loop":8s} {"CPU s":>8s} {"x real time":>12s} {"/ plant-only":>13s}')
     print(f'{"plant":8s} {plant:8.2f} {a.seconds / plant:12.1f} {1.0:13.2f}')

@@ -2,6 +2,7 @@
 /**/controller:
   ros__parameters:
     algorithm: asc
+    scaling: vehicle
     pfc_D: [0.2, 0.2, 0.2]
     pfc_s0: [7.0, 7.0, 7.0]
     nominal_loop_delay: 0.03

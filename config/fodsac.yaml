@@ -2,6 +2,7 @@
 /**/controller:
   ros__parameters:
     algorithm: fodsac
+    scaling: vehicle
     gamma_i_e: [10.0, 10.0, 10.0]
     sigma_e: [0.05, 0.05, 0.05]
     k_i0_e: [0.8, 0.8, 0.8]

@@ -2,4 +2,5 @@
 /**/controller:
   ros__parameters:
     algorithm: pid
+    scaling: vehicle
     stages: [gyro_bias]
