@@ -495,6 +495,10 @@ def overlay(base, over, owner='controller', unlisted='refuse') -> dict:
     if 'deadzone_dither' in o:
         o['deadzone_dither'] = validation.validate(Dither.PARAMS[0], o['deadzone_dither'], owner)
         (stages.add if o['deadzone_dither'] > 0 else stages.discard)('dither')
+    # the base's values of stages the overrides leave off go with them (a file's effective
+    # values carry its stages' defaults); an override's own values of such a stage are refused
+    for name in [k for k in p if STAGE_OF.get(k) is not None and STAGE_OF[k] not in stages]:
+        del p[name]
     p.update(o)
     p['stages'] = [s for s in STAGES if s in stages]
     return translate(p, owner, unlisted='drop' if legacy and unlisted == 'refuse' else unlisted)
