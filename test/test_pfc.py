@@ -101,9 +101,10 @@ def test_controllers_refuse_a_non_minimum_phase_pfc_with_the_reason():
     with pytest.raises(PFCRejected, match='inverse PFC on the roll axis'):
         make_controller('asc', {'pfc': 'inverse', 'pfc_zero': 40.0, 'pfc_pole': 2.0})
     c = make_controller('asc')
+    before = c.params()['pfc_s0']
     with pytest.raises(PFCRejected):
         c.set_param('pfc_s0', [20.0, 20.0, 80.0])
-    assert c.params()['pfc_s0'] == [20.0, 20.0, 20.0], 'a refused PFC keeps the previous one'
+    assert c.params()['pfc_s0'] == before, 'a refused PFC keeps the previous one'
     with pytest.raises(ValueError, match='D = 0.0 refused'):
         FirstOrderPFC(0.0, 20.0, 1e-3)
     with pytest.raises(ValueError, match='s0 = -1.0 refused'):

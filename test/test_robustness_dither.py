@@ -36,7 +36,8 @@ def test_a_dither_spanning_the_break_points_makes_the_mean_dead_zone_linear():
 def _asc(dither):
     p = {'deadzone_adaptive': True, 'deadzone_dither': dither, 'deadzone_b_r': [0.01, 0.02, 0.03],
          'deadzone_b_l': [0.02, 0.01, 0.05], 'gyro_bias_estimate': False}
-    return make_controller('asc', p, dt=1e-3)
+    # the code defaults: small torques, so no saturation clips the dither
+    return make_controller('asc', p, dt=1e-3, defaults='code')
 
 
 def test_the_dither_follows_the_estimates_and_stays_out_of_the_law():
