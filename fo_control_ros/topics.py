@@ -103,8 +103,19 @@ def status_name(node: str, what: str = '') -> str:
 
 
 def status_source(name: str) -> str:
-    """The node part of a status name ('controller: asc' -> 'controller')."""
+    """The node part of a status name ('/uav1/controller: asc' -> 'controller')."""
     return name.split(':', 1)[0].strip().rsplit('/', 1)[-1]
+
+
+def status_namespace(name: str) -> str:
+    """The namespace of a status name ('/uav1/controller: asc' -> '/uav1'; '/' for a name
+    without one, as in bags of earlier versions)."""
+    node = name.split(':', 1)[0].strip()
+    return '/' + node.rsplit('/', 1)[0].strip('/') if '/' in node else '/'
+
+
+def _same_namespace(a: str, b: str) -> bool:
+    return '/' + a.strip('/') == '/' + b.strip('/')
 
 
 def value_text(value: Any) -> str:
@@ -155,17 +166,21 @@ def status_values(status) -> Dict[str, float]:
     return out
 
 
-def find_status(msg, source: Optional[str] = None):
-    """The first status of a DiagnosticArray from node `source` (any status if None), else None."""
+def find_status(msg, source: Optional[str] = None, namespace: Optional[str] = None):
+    """The first status of a DiagnosticArray from node `source` (any status if None) in
+    `namespace` (any if None), else None. Statuses are named by the node's full name
+    ('/uav1/controller: asc'), so vehicles sharing /diagnostics are told apart."""
     for st in msg.status:
-        if source is None or status_source(st.name) == source:
+        if (source is None or status_source(st.name) == source) and (
+                namespace is None or _same_namespace(status_namespace(st.name), namespace)):
             return st
     return None
 
 
-def diagnostics_values(msg, source: Optional[str] = None) -> Dict[str, float]:
-    """The values of the first status (of `source`) as floats; {} if there is none."""
-    st = find_status(msg, source)
+def diagnostics_values(msg, source: Optional[str] = None,
+                       namespace: Optional[str] = None) -> Dict[str, float]:
+    """The values of the first status (of `source`, in `namespace`) as floats; {} if none."""
+    st = find_status(msg, source, namespace)
     return {} if st is None else status_values(st)
 
 

@@ -62,3 +62,34 @@ def test_analyze_warns_about_damage_in_one_line_without_source(tmp_path):
     assert warn and warn[0].startswith('fo-control analyze: warning: damaged bag'), out.stderr
     assert all(line.startswith('  ') and 'truncated' in line for line in warn[1:]), out.stderr   # the damage
     assert 'warnings.warn' not in out.stderr and '.py:' not in out.stderr
+
+
+def test_a_step_re_sent_at_start_up_counts_once(tmp_path):
+    """A lockstep plant re-sends an unanswered step (and the controller its answer): a bag that
+    holds such copies (recorded by an earlier recorder) still has one step per stamp, 1000 for a
+    1000-step run."""
+    from fo_control_ros.bag import BagReader, BagWriter
+    scenario = dataclasses.replace(load_scenario('thesis_tracking'), duration=1.0)
+    offline = run(scenario, make_controller('pid', dt=scenario.dt), name='pid')
+    src = write_run_bag(offline, str(tmp_path / 'clean'))
+    reader = BagReader(src)
+    infos = reader.topics()
+    copies = {'/fo/attitude': 0, '/fo/imu': 0, '/fo/torque_cmd': 0, '/fo/reference': 0}
+    with BagWriter(str(tmp_path / 'resent')) as out:
+        for name, info in infos.items():
+            out.add_topic(name, info.type, info.offered_qos_profiles)
+        for m in BagReader(src):
+            out.write(m.topic, m.data, m.log_time, m.publish_time)
+            if m.topic in copies and copies[m.topic] < 3:     # step 0..2 sent twice
+                copies[m.topic] += 1
+                out.write(m.topic, m.data, m.log_time + 250_000_000, m.publish_time)
+    bag = str(tmp_path / 'resent')
+    assert BagReader(bag).topics()['/fo/attitude'].message_count == 1003
+    back = run_from_bag(bag)
+    assert len(back.t) == 1000
+    np.testing.assert_array_equal(back.angles, offline.angles)
+    np.testing.assert_array_equal(back.u, offline.u)
+    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get('PYTHONPATH', ''), MPLBACKEND='Agg')
+    out = subprocess.run([sys.executable, '-m', 'fo_control_ros.cli', 'analyze', bag, '--no-plots'],
+                         env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and out.stdout.startswith('1000 steps'), out.stdout + out.stderr

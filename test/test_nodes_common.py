@@ -312,3 +312,35 @@ def test_nodes_load_the_shipped_fast_dds_profile_unless_one_is_named(tmp_path):
         assert f'profile {expected}' in out.stdout
         # Fast DDS names a profile it cannot parse on stderr (XMLPARSER Error) and goes on
         assert 'XMLPARSER' not in out.stderr and 'Error' not in out.stderr, out.stderr
+
+
+def test_an_integer_for_a_real_is_accepted_at_run_time_by_a_node_with_two_parameter_sets(ros_context):
+    """`ros2 param set /uav1/controller input_timeout 1`: over the real set_parameters service of a
+    controller process (node parameters and the controller's gains are two sets), an integer for
+    a real of either set is taken and stored as a real; a wrong type is still refused."""
+    from rcl_interfaces.srv import GetParameters, SetParameters
+    p = _start_controller('-r', '__ns:=/uav1', '-p', 'mode:=wall', '-p', 'algorithm:=pid')
+    node = rclpy.create_node('fo_test_param_client', context=ros_context)
+    try:
+        client = node.create_client(SetParameters, '/uav1/controller/set_parameters')
+        get = node.create_client(GetParameters, '/uav1/controller/get_parameters')
+        assert client.wait_for_service(timeout_sec=60.0), 'no controller'
+
+        def set_(name, value):
+            req = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+            return _call(node, client, req).results[0]
+        r = set_('input_timeout', 1)
+        assert r.successful, r.reason
+        r = set_('att_p', [6, 6, 4])          # the PID's gains: the second set
+        assert r.successful, r.reason
+        r = set_('att_p', 5)                  # one number for a per-axis list
+        assert r.successful, r.reason
+        values = _call(node, get, GetParameters.Request(names=['input_timeout', 'att_p'])).values
+        assert values[0].type == Parameter.Type.DOUBLE.value and values[0].double_value == 1.0
+        assert values[1].type == Parameter.Type.DOUBLE_ARRAY.value and list(values[1].double_array_value) == [5.0] * 3
+        r = set_('input_timeout', 'fast')
+        assert not r.successful and "parameter 'input_timeout' = 'fast' refused" in r.reason, r.reason
+    finally:
+        node.destroy_node()
+        p.send_signal(signal.SIGINT)
+        p.communicate(timeout=30)

@@ -20,7 +20,7 @@ def test_package_xml_is_format3_ament_python_with_runtime_deps():
         assert dep in deps, dep
 
 
-# import name -> rosdep key in package.xml (pip-only libraries are listed in setup.py instead)
+# import name -> rosdep key in package.xml (pip packages by rosdep's pip keys)
 ROSDEP = {'rclpy': 'rclpy', 'rcl_interfaces': 'rcl_interfaces', 'builtin_interfaces': 'builtin_interfaces',
           'std_msgs': 'std_msgs', 'geometry_msgs': 'geometry_msgs', 'sensor_msgs': 'sensor_msgs',
           'diagnostic_msgs': 'diagnostic_msgs', 'rosgraph_msgs': 'rosgraph_msgs', 'std_srvs': 'std_srvs',
@@ -28,14 +28,18 @@ ROSDEP = {'rclpy': 'rclpy', 'rcl_interfaces': 'rcl_interfaces', 'builtin_interfa
           'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
           'matplotlib': 'python3-matplotlib', 'tqdm': 'python3-tqdm', 'zstandard': 'python3-zstandard',
           'lz4': 'python3-lz4', 'dask': 'python3-dask', 'distributed': 'python3-distributed',
-          'pyarrow': 'python3-pyarrow', 'plotly': 'python3-plotly', 'optuna': 'python3-optuna'}
-PIP_ONLY = {'pymavlink', 'mcap', 'mcap_ros2', 'rosbags', 'mittagleffler', 'pymittagleffler'}
+          'pyarrow': 'python3-pyarrow', 'plotly': 'python3-plotly', 'optuna': 'python3-optuna',
+          'pymavlink': 'python3-pymavlink-pip', 'mcap': 'python3-mcap-pip', 'rosbags': 'python3-rosbags-pip',
+          'pymittagleffler': 'python3-pymittagleffler-pip'}
+# pip names of the pip keys (setup.py install_requires must list them too)
+PIP_NAME = {'python3-pymavlink-pip': 'pymavlink', 'python3-mcap-pip': 'mcap', 'python3-rosbags-pip': 'rosbags',
+            'python3-pymittagleffler-pip': 'pymittagleffler'}
 
 
-def test_package_xml_lists_every_third_party_import():
+def _runtime_imports():
+    """Top-level modules imported by the runtime code (fo_control_ros/, launch/), outside the
+    standard library and the package itself."""
     import ast
-    import sys
-    deps = {e.text for e in ET.parse(os.path.join(ROOT, 'package.xml')).getroot().findall('exec_depend')}
     found = set()
     for base in ('fo_control_ros', 'launch'):
         for root, _, files in os.walk(os.path.join(ROOT, base)):
@@ -47,14 +51,24 @@ def test_package_xml_lists_every_third_party_import():
                             found |= {a.name.split('.')[0] for a in n.names}
                         elif isinstance(n, ast.ImportFrom) and n.module and n.level == 0:
                             found.add(n.module.split('.')[0])
-    third = {m for m in found if m not in sys.stdlib_module_names and m != 'fo_control_ros'}
-    unknown = third - set(ROSDEP) - PIP_ONLY
-    assert not unknown, f'imports with no rosdep key or pip-only entry here: {sorted(unknown)}'
-    missing = {ROSDEP[m] for m in third if m in ROSDEP} - deps
+    return {m for m in found if m not in sys.stdlib_module_names and m != 'fo_control_ros'}
+
+
+def test_package_xml_lists_every_runtime_import():
+    """rosdep installs what package.xml names: every module the runtime imports has an
+    <exec_depend> (the pip-only ones by their pip keys), so a colcon workspace can run the
+    recorder, replay, MAVLink and fractional code."""
+    deps = {e.text for e in ET.parse(os.path.join(ROOT, 'package.xml')).getroot().findall('exec_depend')}
+    third = _runtime_imports()
+    unknown = third - set(ROSDEP)
+    assert not unknown, f'imports with no rosdep key here: {sorted(unknown)}'
+    missing = {ROSDEP[m] for m in third} - deps
     assert not missing, f'package.xml lacks {sorted(missing)}'
+    assert {'pymavlink', 'mcap', 'rosbags', 'pymittagleffler'} <= third
     setup = open(os.path.join(ROOT, 'setup.py')).read()
     runtime = setup.split('install_requires=')[1].split('extras_require')[0]
-    assert "'rosbags" in runtime   # the runtime reads bags with it
+    for key in deps & set(PIP_NAME):
+        assert f"'{PIP_NAME[key]}" in runtime, key   # pip installs the same
 
 
 def test_setup_cfg_uses_underscore_script_dirs():

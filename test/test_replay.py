@@ -7,6 +7,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_typestore
@@ -295,3 +297,40 @@ def test_replay_waits_for_subscribers_by_default_and_delivers_every_message(tmp_
     got = json.loads(line[0][4:])
     for t in ('/a', '/b'):
         assert got[t] == [f'{t} {i}' for i in range(n)], (t, len(got[t]))
+
+
+def test_two_part_type_names_replay(tmp_path):
+    """rosbag2 writes and reads two-part type names (`std_msgs/String`, e.g. its own test bags):
+    replay publishes them as pkg/msg/Type, every message to a subscriber over DDS."""
+    import sqlite3
+    from fo_control_ros.nodes.recorder import load_msg_class
+    from std_msgs.msg import String
+    assert load_msg_class('std_msgs/String') is String
+    with pytest.raises(ValueError, match="type name 'String'"):
+        load_msg_class('String')
+    bag = tmp_path / 'two_part'
+    write_rosbags_bag(bag)
+    db = next(bag.glob('*.db3'))
+    con = sqlite3.connect(db)
+    con.execute("UPDATE topics SET type = replace(type, '/msg/', '/')")
+    con.commit()
+    assert sorted(r[0] for r in con.execute('SELECT type FROM topics')) == [
+        'geometry_msgs/PoseStamped', 'std_msgs/String', 'std_msgs/String']
+    con.close()
+    meta = bag / 'metadata.yaml'
+    meta.write_text(meta.read_text().replace('/msg/', '/'))
+    sink = subprocess.Popen([sys.executable, '-c', LOOP_SINK, str(N)], env=env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        assert sink.stdout.readline().strip() == 'READY'
+        play = subprocess.run([sys.executable, '-m', 'fo_control_ros.cli', 'replay', str(bag), '--rate', '5',
+                               '--topics', '/chatter'], env=env(), capture_output=True, text=True, timeout=180)
+        out, err = sink.communicate(timeout=120)
+    finally:
+        if sink.poll() is None:
+            sink.kill()
+    assert play.returncode == 0, play.stderr
+    assert 'not importable' not in play.stderr, play.stderr
+    assert f'published {N} messages' in play.stderr + play.stdout, play.stderr
+    got = [ln for ln in out.splitlines() if ln.startswith('GOT ')][0][4:].split('|')
+    assert got == [f'hello {i}' for i in range(N)]

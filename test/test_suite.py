@@ -78,23 +78,64 @@ def test_up_stops_the_others_and_reports_when_one_node_dies(tmp_path):
 
 
 def test_launch_file_builds_its_nodes_with_the_shared_builder():
-    """The launch file (launch_ros is not available as a wheel: checked as source) declares the
-    builder's arguments and takes every node's parameters from node_parameters."""
-    path = share_path('launch', 'sim.launch.py')
-    src = open(path).read()
-    tree = ast.parse(src, path)
-    compile(tree, path, 'exec')
-    funcs = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
-    assert 'generate_launch_description' in funcs
-    imported = {a.name for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)
-                and n.module == 'fo_control_ros.nodes.suite' for a in n.names}
-    assert {'LAUNCH_ARGUMENTS', 'node_parameters', 'options_from_launch', 'write_node_file'} <= imported
+    """The launch files (launch_ros is not available as a wheel: checked as source) declare the
+    builder's arguments and build every node through nodes/launching.py, which takes each node's
+    parameters from node_parameters."""
+    for name in ('sim.launch.py', 'fleet.launch.py'):
+        path = share_path('launch', name)
+        src = open(path).read()
+        tree = ast.parse(src, path)
+        compile(tree, path, 'exec')
+        funcs = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
+        assert 'generate_launch_description' in funcs
+        imported = {a.name for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)
+                    and n.module and n.module.startswith('fo_control_ros.nodes.') for a in n.names}
+        assert {'LAUNCH_ARGUMENTS', 'suite_actions'} <= imported, (name, imported)
+    path = os.path.join(ROOT, 'fo_control_ros', 'nodes', 'launching.py')
+    tree = ast.parse(open(path).read(), path)
     calls = {getattr(n.func, 'id', '') for n in ast.walk(tree) if isinstance(n, ast.Call)}
-    assert {'node_parameters', 'write_node_file', 'options_from_launch', 'Node'} <= calls
+    assert {'node_parameters', 'write_node_file', 'plan_from_launch', 'Node', 'ros_arguments'} <= calls
     # each executable is a node module with the main() its console script points at
     import importlib
     for exe in ('attitude_plant', 'reference_model', 'controller', 'recorder'):
         assert callable(importlib.import_module(f'fo_control_ros.nodes.{exe}').main)
+
+
+def test_launch_arguments_a_node_would_refuse_fail_the_launch_before_any_node():
+    """`ros2 launch ... rate:=5000.0` or `duration:=-1`: the nodes would refuse them one by one
+    (exit 2 each) after the others started; the launch refuses them first, naming the range."""
+    import pytest
+    from fo_control_ros.nodes.launching import plan_nodes
+    with pytest.raises(ValueError, match=r'rate 5000 out of range: allowed \[100, 2000\] Hz'):
+        plan_nodes({'rate': '5000.0'})
+    with pytest.raises(ValueError, match=r'duration -1 out of range: allowed >= 0 s'):
+        plan_nodes({'duration': '-1'})
+    with pytest.raises(ValueError, match='algorithm'):
+        plan_nodes({'algorithm': 'asc,nosuch', 'vehicles': '2'})
+    with pytest.raises(ValueError, match='namespace'):
+        plan_nodes({'namespace': '1uav'})
+    # namespace:=uav1: every node in /uav1, its lockstep clock /uav1/clock
+    plan = plan_nodes({'namespace': 'uav1', 'record': '/tmp/x'})
+    assert [(n, o.namespace) for n, o in plan] == [(n, 'uav1') for n in
+                                                   ('attitude_plant', 'reference_model', 'controller', 'recorder')]
+    from fo_control_ros.nodes.suite import ros_arguments
+    assert ros_arguments(plan[0][1]) == ['-r', '__ns:=/uav1', '-r', '/clock:=/uav1/clock']
+    # vehicles:=2: uav1 and uav2 with their controllers, and one recorder (root) for both
+    plan = plan_nodes({'vehicles': '2', 'algorithm': 'asc,pid', 'record': '/tmp/x'})
+    assert [(n, o.namespace, o.algorithm) for n, o in plan] == [
+        ('recorder', '', 'asc'), ('attitude_plant', 'uav1', 'asc'), ('reference_model', 'uav1', 'asc'),
+        ('controller', 'uav1', 'asc'), ('attitude_plant', 'uav2', 'pid'), ('reference_model', 'uav2', 'pid'),
+        ('controller', 'uav2', 'pid')]
+    assert plan[0][1].overrides['recorder']['regex'] == '^/uav1/fo/|^/diagnostics$|^/uav2/fo/|^/diagnostics$'
+
+
+def test_up_refuses_what_its_nodes_would_refuse(tmp_path):
+    for args, text in ((['--rate', '5000'], '--rate 5000 out of range'),
+                       (['--duration', '-1'], '--duration -1 out of range'),
+                       (['--vehicles', '2', '--algorithm', 'asc,pid,dsac'], '3 controllers for 2 vehicle(s)')):
+        proc = _up(tmp_path, *args)
+        out, _ = proc.communicate(timeout=120)
+        assert proc.returncode != 0 and text in out and 'started' not in out, out
 
 
 def _effective(node, files, ctx):
@@ -117,7 +158,8 @@ def test_every_launch_argument_reaches_its_node_and_wins_over_the_node_files(tmp
     # node-specific, as a `/**` entry would lose to config/controller_node.yaml (rcl precedence)
     extra.write_text('controller:\n  ros__parameters:\n    input_timeout: 0.05\n')
     given = {'mode': 'wall', 'rate': '500.0', 'algorithm': 'pid', 'scenario': 'steps', 'duration': '5.0',
-             'record': str(tmp_path / 'bag'), 'use_sim_time': 'true', 'params_file': str(extra)}
+             'record': str(tmp_path / 'bag'), 'use_sim_time': 'true', 'params_file': str(extra),
+             'namespace': '', 'vehicles': '1'}
     assert set(given) == {a[0] for a in LAUNCH_ARGUMENTS}   # every argument is exercised here
     opts = options_from_launch(given)
     assert opts.nodes == ('attitude_plant', 'reference_model', 'controller', 'recorder')

@@ -36,16 +36,25 @@ def load_streams(path, on_error='warn', namespace='/'):
     reader = BagReader(path, on_error=on_error, topics=tuple(wanted))
     dec = Decoder()
     raw = {t: ([], [], []) for t in TOPICS}
+    seen = set()
     for m in reader:
         key = wanted[m.topic]
         dec.register(m.type, reader.topic(m.topic).definition)
         msg = dec.decode(m.data, m.type)
         if key == DIAGNOSTICS:
-            status = topics.find_status(msg, topics.CONTROLLER)  # not the plant's or the bridge's
+            # this vehicle's controller: not the plant's, the bridge's or another vehicle's
+            status = topics.find_status(msg, topics.CONTROLLER, namespace)
             if status is None:
                 continue
         stamps, vals, logs = raw[key]
-        stamps.append(_stamp(msg))
+        stamp = _stamp(msg)
+        if key != DIAGNOSTICS:
+            # a step re-sent while unanswered (lockstep start-up) is one step: first copy only
+            seen_key = (key, stamp)
+            if seen_key in seen:
+                continue
+            seen.add(seen_key)
+        stamps.append(stamp)
         logs.append(m.log_time)
         if key in (ATTITUDE, SETPOINT, TORQUE):
             vals.append(_v3(msg))
@@ -62,6 +71,15 @@ def load_streams(path, on_error='warn', namespace='/'):
     use_log = bool(raw[ATTITUDE][0]) and not any(raw[ATTITUDE][0])
     return {t: (np.asarray(lg if use_log else st, dtype=np.int64), v)
             for t, (st, v, lg) in raw.items()}
+
+
+def vehicles(path, on_error='warn'):
+    """The namespaces of the vehicles a bag holds ('/' for the root namespace, '/uav1', ...): every
+    namespace with a fo/attitude topic, sorted."""
+    suffix = '/' + topics.ATTITUDE.name
+    found = [t[:-len(suffix)] or '/' for t in BagReader(path, on_error=on_error).topics()
+             if t.endswith(suffix)]
+    return sorted(set(found))
 
 
 def _align(target, stamps):

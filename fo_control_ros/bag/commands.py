@@ -4,7 +4,9 @@
     fo-control bag info BAG              topics, types, counts, duration (and any damage found)
     fo-control bag recover IN OUT        rewrite every intact message of a damaged/killed bag
                                          into OUT
-    fo-control analyze BAG [--output D]  metrics table and thesis-style plots from a bag, no ROS
+    fo-control analyze BAG [--namespace NS] [--output D]
+                                         metrics table and thesis-style plots from a bag, every
+                                         vehicle (namespace) in it, no ROS
 """
 import argparse
 import os
@@ -35,23 +37,37 @@ def cmd_analyze(args):
     from fo_control_ros.simulation.metrics import compute_metrics, format_table
     from fo_control_ros.simulation.plots import plot_runs
 
-    from .analysis import run_from_bag
+    from .analysis import run_from_bag, vehicles
     import warnings
     name = args.name or os.path.basename(os.path.abspath(args.bag).rstrip(os.sep))
-    with warnings.catch_warnings(record=True) as caught:   # one line each, no source lines
-        warnings.simplefilter('always')
-        result = run_from_bag(args.bag, name=name, scenario=args.title or name)
-    for w in caught:
-        print(f'fo-control analyze: warning: {w.message}', file=sys.stderr)
-    t_from = args.t_from if args.t_from is not None else min(5.0, float(result.t[-1]) / 2)
-    metrics = compute_metrics(result, t_from=t_from)
-    print(f'{len(result.t)} steps, {result.t[-1]:.3f} s; metrics from t >= {t_from:g} s')
-    print(format_table({name: metrics}))
+    # every vehicle of the bag (one per namespace with a fo/attitude topic), or the one named
+    spaces = ['/' + args.namespace.strip('/')] if args.namespace else (vehicles(args.bag)
+                                                                       or ['/'])
+    single = spaces == ['/']
+    results = {}
+    for ns in spaces:
+        run = name if single else f'{name}:{ns}'
+        with warnings.catch_warnings(record=True) as caught:   # one line each, no source lines
+            warnings.simplefilter('always')
+            results[run] = (ns, run_from_bag(args.bag, name=run, scenario=args.title or run,
+                                             namespace=ns))
+        for w in caught:
+            print(f'fo-control analyze: warning: {w.message}', file=sys.stderr)
+    metrics = {}
+    for run, (ns, result) in results.items():
+        t_from = args.t_from if args.t_from is not None else min(5.0, float(result.t[-1]) / 2)
+        metrics[run] = compute_metrics(result, t_from=t_from)
+        print(('' if single else f'{run}: namespace {ns}: ')
+              + f'{len(result.t)} steps, {result.t[-1]:.3f} s; metrics from t >= {t_from:g} s')
+    print(format_table(metrics))
     if not args.no_plots:
-        outdir = args.output or os.path.join(os.path.dirname(os.path.abspath(args.bag)),
-                                             name + '_plots')
-        for p in plot_runs({name: result}, outdir):
-            print(f'plot: {p}')
+        for run, (ns, result) in results.items():
+            outdir = args.output or os.path.join(os.path.dirname(os.path.abspath(args.bag)),
+                                                 name + '_plots')
+            if not single:
+                outdir = os.path.join(outdir, ns.strip('/'))
+            for p in plot_runs({run: result}, outdir):
+                print(f'plot: {p}')
     return 0
 
 
@@ -80,4 +96,6 @@ def register(sub):
     p.add_argument('--name', default='', help='run name in table and legends (default bag name)')
     p.add_argument('--title', default='', help='plot title (default run name)')
     p.add_argument('--no-plots', action='store_true', help='only print the metrics')
+    p.add_argument('--namespace', default='', metavar='NS',
+                   help='the vehicle to analyse (e.g. uav1; default: every vehicle in the bag)')
     p.set_defaults(func=cmd_analyze)

@@ -62,7 +62,11 @@ def load_params(name: str, path: str | None = None) -> dict:
     with open(path) as f:
         data = yaml.safe_load(f)
     try:
-        params = dict(data['controller']['ros__parameters'])
+        # the section naming the controller: `controller:` or `/**/controller:` (any namespace)
+        sections = [k for k in data if str(k) in ('controller', '/controller', '/**/controller')]
+        params = {}
+        for k in sections or ['controller']:
+            params.update(data[k]['ros__parameters'])
     except (TypeError, KeyError):
         raise ValueError(f'{path}: expected the ROS parameter layout '
                          'controller: ros__parameters: ...') from None

@@ -113,7 +113,39 @@ class AttitudePlantNode(Node):
         self.cmd_count = 0
         self._sent = {}              # wall: stamp -> perf_counter when the measurement went out
         self.round_trips = []        # wall: measurement out -> its command back (s), recent window
+        self.conflict = ''           # 'a, b': more than one publisher of the torque topic
+        self.conflicts = 0           # times that began
+        self.refused_steps = 0       # lockstep: commands not applied while there were several
         self.get_logger().info(c.summary_line(self.get_name(), p) + f' dt={self.dt:g}s')
+
+    # -- one source per command stream
+    def _check_sources(self) -> bool:
+        """True while the torque topic has one publisher (or none). A second one (any node of the
+        graph may publish there) makes the commands a mix of two controllers: ERROR naming both,
+        logged once per episode. The matched count is cheap; names only when it is not 1. A
+        publisher is matched before any of its messages can arrive, so no command of a second
+        source is taken without this seeing it."""
+        if self.torque_sub.get_publisher_count() <= 1:
+            if self.conflict:
+                self.get_logger().info(f'one publisher of {self.torque_sub.topic_name} again '
+                                       f'(was: {self.conflict}): commands applied again')
+                self.conflict = ''
+            return True
+        # a node's name reaches the graph a little after its endpoints ('_NODE_NAME_UNKNOWN_')
+        names = sorted({'(not named yet)' if 'UNKNOWN' in i.node_name else
+                        f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in
+                        self.get_publishers_info_by_topic(self.torque_sub.topic_name)}) or ['?']
+        conflict = ', '.join(names)
+        if conflict != self.conflict:
+            self.conflicts += 0 if self.conflict else 1     # one episode, its names completed
+            self.conflict = conflict
+            self.get_logger().error(
+                f'{self.torque_sub.get_publisher_count()} publishers of '
+                f'{self.torque_sub.topic_name}: {conflict}; '
+                + ('steps refused until one is left' if self.mode == 'lockstep' else
+                   'their commands are mixed'))
+            self._diagnostics()
+        return False
 
     # -- messages
     def _stamp_ns(self) -> int:
@@ -193,8 +225,16 @@ class AttitudePlantNode(Node):
         values.update(self.guard.diagnostics())
         new = self.guard.total_rejected - getattr(self, '_rejected_seen', 0)
         self._rejected_seen = self.guard.total_rejected
+        values['torque_sources'] = self.torque_sub.get_publisher_count()
+        values['torque_sources.conflicts'] = self.conflicts
+        values['torque_sources.refused_steps'] = self.refused_steps
         if self.fault is not None:
             level, message = c.LEVEL_ERROR, self.fault
+        elif self.conflict:
+            level, message = c.LEVEL_ERROR, (
+                f'{values["torque_sources"]} publishers of {self.torque_sub.topic_name}: '
+                f'{self.conflict}' + ('; step refused' if self.mode == 'lockstep' else
+                                      '; commands mixed'))
         elif self.watch.timed_out:
             level, message = c.LEVEL_ERROR, (
                 f'no torque command for > {self.watch.timeout:g} s: applying '
@@ -204,8 +244,9 @@ class AttitudePlantNode(Node):
                 f'{new} commands rejected (last: {self.guard.last_reason})'
         else:
             level, message = c.LEVEL_OK, 'ok'
-        self.pub_diag.publish(c.diagnostics_cdr(self.get_clock().now().nanoseconds,
-                                                'attitude_plant', values,
+        # in lockstep on the loop's clock (sim time, as the controller's), else wall time
+        stamp = self._stamp_ns() if self.mode == 'lockstep' else self.get_clock().now().nanoseconds
+        self.pub_diag.publish(c.diagnostics_cdr(stamp, self.get_fully_qualified_name(), values,
                                                 level, message))
 
     def _done(self) -> bool:
@@ -252,6 +293,10 @@ class AttitudePlantNode(Node):
         sent = time.monotonic()
         while not self._done() and c.ok():
             loop.spin_once(max(0.0, sent + period - time.monotonic()))
+            if self.u_for_k is not None and not self._check_sources():
+                # two controllers answer: apply neither (re-asked once a single one is left)
+                self.u_for_k = None
+                self.refused_steps += 1
             if self.u_for_k is not None:
                 period = self.params.value('republish_period')
                 self.plant.step(self.u_for_k)
@@ -265,6 +310,9 @@ class AttitudePlantNode(Node):
                     self._diagnostics()
                     next_diag = sent + diag_period
             elif time.monotonic() - sent >= period:
+                if time.monotonic() > next_diag:      # waiting (e.g. refused steps): report too
+                    self._diagnostics()
+                    next_diag = time.monotonic() + diag_period
                 # nobody answered step k yet: discovery still going, a message lost, or a restarted
                 # controller that has no /clock yet (it would reject t_k as future): the clock too
                 self._send(clock_too=True)
@@ -316,6 +364,8 @@ class AttitudePlantNode(Node):
                     self.get_logger().info('torque commands again: applying them')
                 self.plant.step(u)
                 self.k += 1
+                if self.k % 50 == 0:
+                    self._check_sources()
                 if time.monotonic() > next_diag:
                     self._diagnostics()
                     next_diag += diag_period

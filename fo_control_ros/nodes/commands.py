@@ -9,8 +9,9 @@ def _suite_args(p, duration_default):
     p.add_argument('--mode', choices=MODES, default='lockstep',
                    help='lockstep: plant publishes /clock, deterministic and faster than real '
                         'time (default); wall: fixed-rate loops on the wall clock')
-    p.add_argument('--algorithm', choices=ALGORITHMS, default='asc',
-                   help='controller (default asc)')
+    p.add_argument('--algorithm', type=_algorithms, default=['asc'], metavar='|'.join(ALGORITHMS),
+                   help='controller (default asc); with --vehicles N one for all or a comma '
+                        'list, one per vehicle (asc,pid)')
     p.add_argument('--scenario', default='thesis_tracking',
                    help='scenario name or YAML path (default thesis_tracking)')
     p.add_argument('--rate', type=float, default=1000.0,
@@ -23,12 +24,28 @@ def _suite_args(p, duration_default):
                    help='extra ROS parameter file for every node (repeatable)')
 
 
+def _algorithms(text: str) -> list:
+    """--algorithm: one name, or a comma list (one per vehicle of --vehicles)."""
+    names = [a.strip() for a in text.split(',') if a.strip()]
+    bad = [a for a in names if a not in ALGORITHMS]
+    if not names or bad:
+        import argparse
+        raise argparse.ArgumentTypeError(f"{text!r}: one of {', '.join(ALGORITHMS)}, or a comma "
+                                         'list of them (one per vehicle)')
+    return names
+
+
 def _options(args, record=None):
-    from fo_control_ros.nodes.suite import SuiteOptions
+    from fo_control_ros.nodes.suite import SuiteOptions, check_options
     if not 100.0 <= args.rate <= 2000.0:
         raise ValueError(f'--rate {args.rate:g} out of range: allowed [100, 2000] Hz')
     if args.duration < 0:
         raise ValueError(f'--duration {args.duration:g} out of range: allowed >= 0 s')
+    algorithms = args.algorithm if isinstance(args.algorithm, list) else [args.algorithm]
+    if len(algorithms) > 1 and getattr(args, 'vehicles', 1) != len(algorithms):
+        raise ValueError(f'--algorithm {",".join(algorithms)}: {len(algorithms)} controllers '
+                         f'for {getattr(args, "vehicles", 1)} vehicle(s); give one, or one per '
+                         'vehicle (--vehicles)')
     for f in args.params_file:
         if not os.path.isfile(f):
             raise FileNotFoundError(f'--params-file {f}: no such file')
@@ -36,9 +53,10 @@ def _options(args, record=None):
     # a traceback each
     from fo_control_ros.simulation.scenario import load_scenario
     load_scenario(args.scenario)
-    return SuiteOptions(mode=args.mode, rate=args.rate, scenario=args.scenario,
-                        algorithm=args.algorithm,
-                        duration=args.duration, record=record, params_files=list(args.params_file))
+    return check_options(SuiteOptions(mode=args.mode, rate=args.rate, scenario=args.scenario,
+                                      algorithm=algorithms[0], duration=args.duration,
+                                      record=record, params_files=list(args.params_file),
+                                      namespace=getattr(args, 'namespace', '') or ''))
 
 
 def connect_options(opts, url: str, flavour: str):
@@ -81,7 +99,14 @@ def _up(args) -> int:
         if not args.connect:
             raise ValueError('up --fly: only with --connect URL')
         return _up_fly(args, opts)
-    suite = Suite(opts, log_dir=args.log_dir)
+    fleet = None
+    if args.vehicles != 1:
+        from fo_control_ros.nodes.suite import fleet_options
+        if args.connect or args.namespace:
+            raise ValueError('up --vehicles: the simulated vehicles uav1..uavN (not with '
+                             '--connect or --namespace)')
+        fleet = fleet_options(opts, args.vehicles, args.algorithm)
+    suite = Suite(opts, log_dir=args.log_dir, fleet=fleet)
     return supervise(suite, timeout=args.timeout)
 
 
@@ -158,6 +183,13 @@ def register(sub):
                    help='--fly: take-off altitude above home (m, default 5)')
     p.add_argument('--timeout', type=float, default=None,
                    help='stop the suite after this many wall seconds')
+    p.add_argument('--namespace', default='', metavar='NS',
+                   help="the vehicle's ROS namespace (e.g. uav1): its topics are /NS/fo/..., its "
+                        'nodes /NS/controller ..., its lockstep clock /NS/clock')
+    p.add_argument('--vehicles', type=int, default=1, metavar='N',
+                   help='fly N simulated vehicles in this ROS domain, namespaces uav1..uavN, each '
+                        'with its own nodes (--algorithm a,b,... one per vehicle; per-vehicle '
+                        'parameters under /uavK/<node>: in a --params-file), one --record bag')
     # --connect changes the defaults: wall clock at 250 Hz
     p.set_defaults(func=_up, mode=None, rate=None)
 

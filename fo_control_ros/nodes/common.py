@@ -233,8 +233,11 @@ class ParameterSet:
         if sets is None:
             sets = node._fo_parameter_sets = []
             _guard_parameter_services(node)
+            # One pre-set callback per node for all its sets: rclpy concatenates what each
+            # callback returns, so a callback per set would hand the other sets' parameters on
+            # unconverted too (an int for a real then refused: "expected DOUBLE got INTEGER").
+            node.add_pre_set_parameters_callback(lambda params, _n=node: _pre_set_all(_n, params))
         sets.append(self)
-        node.add_pre_set_parameters_callback(self._pre_set)
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._post_set)
         overrides = getattr(node, '_parameter_overrides', {})   # from --params-file and -p
@@ -331,6 +334,14 @@ def _guard_parameter_services(node) -> None:
             srv.callback = lambda req, resp, _n=node: _set_parameters(_n, req, resp, atomic=True)
 
 
+def _pre_set_all(node, params):
+    """Every parameter of a set request as its declared type where a set of the node declares
+    it (an int where a real is meant), the others unchanged."""
+    for ps in getattr(node, '_fo_parameter_sets', []):
+        params = ps._pre_set(params)
+    return params
+
+
 def declared_names(node) -> list:
     """Every parameter the node declares (ours and rclpy's own)."""
     return sorted(node.get_parameters_by_prefix('').keys()) or list(ROS_OWN_PARAMS)
@@ -350,6 +361,7 @@ def _batch_refusal(node, params) -> str | None:
 
 def _set_parameters(node, request, response, atomic: bool):
     params = [Parameter.from_parameter_msg(m) for m in request.parameters]
+    params = _pre_set_all(node, params)   # as the declared types, for the checks below
     reason = _batch_refusal(node, params)
     if reason is None and params:
         try:
@@ -533,9 +545,11 @@ def diagnostics_cdr(stamp_ns: int, name: str, values: Mapping[str, Any], level: 
                                             topics.key_values(values))])
 
 
-def diagnostics_dict(msg: DiagnosticArray, source: str | None = None) -> Dict[str, float]:
-    """The KeyValues of the first status (from node `source`) back as floats; {} if none."""
-    return diagnostics_values(msg, source)
+def diagnostics_dict(msg: DiagnosticArray, source: str | None = None,
+                     namespace: str | None = None) -> Dict[str, float]:
+    """The KeyValues of the first status (from node `source` in `namespace`) back as floats; {} if
+    none."""
+    return diagnostics_values(msg, source, namespace)
 
 
 LEVEL_OK, LEVEL_WARN, LEVEL_ERROR, LEVEL_STALE = 0, 1, 2, 3
@@ -607,10 +621,17 @@ def run_node(node_class, args: Sequence[str] | None = None) -> int:
             return 0
         try:
             node = node_class()
+            name, ns = node.get_name(), node.get_namespace()
+            specs = [s for ps in getattr(node, '_fo_parameter_sets', [])
+                     for s in ps.specs.values()]
             unknown = [m for f in files for m in paramfile.unknown_keys(
-                f, node.get_name(), declared_names(node), node.get_namespace())]
+                f, name, declared_names(node), ns) + paramfile.wrong_values(f, name, specs, ns)
+                + paramfile.misspelt_nodes(f)]
             if unknown:
-                raise ValueError('; '.join(unknown))
+                raise ValueError('\n'.join(dict.fromkeys(unknown)))
+            for f in files:
+                for note in paramfile.other_namespace(f, name, ns):
+                    node.get_logger().warning(note)
         except (ValueError, rclpy.exceptions.InvalidParameterValueException,
                 rclpy.exceptions.InvalidParameterTypeException) as exc:
             print(f'{node_class.__name__}: error: {exc}', file=sys.stderr, flush=True)

@@ -41,7 +41,7 @@ from fo_control_ros import guards
 from fo_control_ros.control.base import ParamSpec
 from fo_control_ros.nodes import cdr, common as c
 from fo_control_ros.nodes.loop import WaitSetLoop, wait_matched
-from fo_control_ros.topics import CONTROLLER, status_name
+from fo_control_ros.topics import status_name
 
 ALGORITHMS = ('asc', 'dsac', 'fodsac', 'sac', 'pid')
 NODE_PARAMS = (
@@ -170,6 +170,8 @@ class ControllerNode(Node):
             from std_msgs.msg import Bool, Header
             self.create_subscription(Header, c.TOPIC_RESET, self._on_reset, c.RELIABLE_QOS)
             self.create_subscription(Bool, c.TOPIC_ENGAGED, self._on_engaged, c.STATE_QOS)
+            # 'recover': this controller starts afresh on a loop that may have drifted
+            self.pub_reset = self.create_publisher(Header, c.TOPIC_RESET, c.RELIABLE_QOS)
 
         self.guard = c.InputGuard()
         self.contract = c.time_contract(self.node_params, self.mode, self.dt)
@@ -179,6 +181,7 @@ class ControllerNode(Node):
         # wall: False while the MAVLink bridge says the output does not reach the vehicle
         # (/fo/engaged); without a bridge nothing says so and the node always steps
         self.engaged = True
+        self.bridged = False         # a MAVLink bridge said fo/engaged: it resets the loop itself
         self.held = 0
         self._last_step_mono = None
         self._rejected_seen = 0
@@ -276,16 +279,33 @@ class ControllerNode(Node):
     def _on_reset(self, msg):
         # The loop restarts (the MAVLink bridge at the offboard switch): what was adapted before
         # (on the ground, in another mode) is not this loop's; references of before are dropped,
-        # the reference model restarts at the same stamp.
+        # the reference model restarts at the same stamp. 'recovered': the reference model
+        # restarted from the live attitude on this controller's 'recover' (its own request,
+        # ignored here): start afresh on it, no reference of the old model kept.
+        if msg.frame_id == 'recover':
+            return
         ns = c.stamp_to_ns(msg.stamp)
         self.controller.reset()
         self.t0_ns = None
-        self.ref = {k: v for k, v in self.ref.items() if k >= ns}
+        self.ref = {} if msg.frame_id == 'recovered' else {
+            k: v for k, v in self.ref.items() if k >= ns}
         self.resets += 1
         self.get_logger().info(f'reset ({msg.frame_id or "requested"}): adaptive state reset, '
                                'controller time restarts at the next sample')
 
+    def _ask_recover(self, ns):
+        """Starting afresh (a new process, or after an outage) on a loop that may have drifted:
+        ask the reference model to restart from the live attitude (fo/reset 'recover'; it
+        ignores it within recover_after of the loop's start, and answers 'recovered')."""
+        if self.mode != 'wall' or self.bridged:
+            return
+        from std_msgs.msg import Header
+        msg = Header(frame_id='recover')
+        msg.stamp = c.ns_to_stamp(ns)
+        self.pub_reset.publish(msg)
+
     def _on_engaged(self, msg):
+        self.bridged = True
         if bool(msg.data) != self.engaged:
             self.engaged = bool(msg.data)
             self.get_logger().info('engaged: stepping the controller' if self.engaged else
@@ -380,6 +400,9 @@ class ControllerNode(Node):
             self.get_logger().warning('inputs back after '
                                       f'{time.monotonic() - self._last_step_mono:.2f} s: adaptive '
                                       'state reset, controller time restarted at this sample')
+            self._ask_recover(ns)
+        elif self.steps == 0:
+            self._ask_recover(ns)
         if self.t0_ns is None:
             self.t0_ns = ns if self.mode == 'wall' else 0
         # t_k = k dt exactly as the offline runner computes it (k from the stamp)
@@ -506,7 +529,8 @@ class ControllerNode(Node):
                 self.get_logger().info(text, throttle_duration_sec=2.0)
         self.health = (level, message)
         # as CDR bytes (some 70 values every diagnostics_every steps)
-        self.pub_diag.publish(c.diagnostics_cdr(ns, status_name(CONTROLLER, self.algorithm),
+        self.pub_diag.publish(c.diagnostics_cdr(ns, status_name(self.get_fully_qualified_name(),
+                                                            self.algorithm),
                                                 values, level, message))
 
 

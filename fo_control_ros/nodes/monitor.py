@@ -102,7 +102,8 @@ class Monitor:
             self.torque_by_stamp[ns] = u
 
     def _on_diag(self, msg):
-        st = find_status(msg, CONTROLLER)   # /diagnostics also carries the plant's and others'
+        # not the plant's, not another vehicle's
+        st = find_status(msg, CONTROLLER, self.node.get_namespace())
         if st is None:
             return
         with self.lock:

@@ -37,6 +37,7 @@ from fo_control_ros.bag.writer import COMPRESSION, DEFAULT_CHUNK_SIZE
 from fo_control_ros.control.base import ParamSpec
 from fo_control_ros.nodes.common import ParameterSet, run_node, summary_line
 from fo_control_ros.nodes.loop import WaitSetLoop
+from fo_control_ros import topics
 from fo_control_ros.topics import record_regex
 
 PARAMS = (
@@ -61,6 +62,26 @@ PARAMS = (
               'subscription history depth (messages buffered while the recorder is busy)',
               lo=1, hi=1_000_000, runtime=False),
 )
+
+
+STAMPED = {t.type for t in (topics.ATTITUDE, topics.IMU, topics.SETPOINT, topics.REFERENCE,
+                            topics.TORQUE, topics.DIAGNOSTICS, topics.RESET)}
+RECENT = 256   # a re-sent message is one of the last this many of its topic (the plant re-sends
+# its current step; the reference model its lead window of some 20 steps)
+
+
+def _resent(recent, data: bytes) -> bool:
+    """Whether `data` is byte for byte one of the last RECENT messages of its topic (recent: the
+    topic's (counts, order)); else it becomes one of them. A message carries its stamp, so an
+    identical one is the same sample sent again, never a new one."""
+    counts, order = recent
+    if data in counts:
+        return True
+    counts[data] = 1
+    order.append(data)
+    if len(order) > RECENT:
+        counts.pop(order.pop(0), None)
+    return False
 
 
 class _Handover:
@@ -95,8 +116,14 @@ class _Handover:
 
 
 def load_msg_class(type_name):
-    """'pkg/msg/Type' -> the generated Python class (import of the module pkg.msg)."""
-    pkg, kind, name = type_name.split('/')
+    """'pkg/msg/Type' (or the two-part 'pkg/Type' that rosbag2 also writes and reads) -> the
+    generated Python class (import of the module pkg.msg). ValueError for any other form."""
+    parts = type_name.split('/')
+    if len(parts) == 2:
+        parts = [parts[0], 'msg', parts[1]]
+    if len(parts) != 3 or not all(parts):
+        raise ValueError(f'type name {type_name!r}: expected pkg/msg/Type or pkg/Type')
+    pkg, kind, name = parts
     module = importlib.import_module(f'{pkg}.{kind}')
     return getattr(module, name)
 
@@ -163,6 +190,8 @@ class Recorder(Node):
         self._provisional = {}
         self._handovers = {}          # topic -> (old subscription, class, _Handover, publishers)
         self.received = 0
+        self.duplicates = 0          # byte-identical re-sent messages not written again
+        self._recent = {}            # topic -> the last RECENT messages (see _resent)
         self._own = f'{self.get_namespace().rstrip("/")}/{self.get_name()}'
         # Steady-clock timers: with use_sim_time the node clock stands still until /clock runs, and
         # the lockstep plant only starts once the recorder has subscribed.
@@ -262,9 +291,15 @@ class Recorder(Node):
         write = self.writer.write
         topics = self.writer.topics
 
+        # only stamped types: an unstamped message (std_msgs/Bool) may legitimately repeat
+        recent = self._recent.setdefault(topic, ({}, [])) if type_name in STAMPED else None
+
         def store(data, info):
             if first is not None and not first(info['source_timestamp'], data):
                 return   # stored already through the other subscription of a handover
+            if recent is not None and _resent(recent, bytes(data)):
+                self.duplicates += 1
+                return   # a message re-sent unchanged (a lockstep step nobody answered yet)
             if topic not in topics:
                 self._register(topic, type_name)
             recv = info['received_timestamp'] or time.time_ns()  # 0 if the rmw does not provide it
@@ -315,7 +350,7 @@ class Recorder(Node):
         self.writer.close()
         counts = ', '.join(f'{n}: {t["count"]}' for n, t in self.writer.topics.items())
         print(f'recorder: wrote {self.writer.message_count} messages to {self.writer.dir} '
-              f'({counts})',
+              f'({counts}); {self.duplicates} re-sent duplicates not written',
               file=sys.stderr, flush=True)
 
 

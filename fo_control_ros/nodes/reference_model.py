@@ -60,10 +60,17 @@ PARAMS = (
               'wall: follow the plant\'s start time (start_ns in the plant\'s /diagnostics '
               'status): when the plant restarts, or this node joins a running plant, the model '
               'restarts at the plant\'s t = 0', runtime=False),
+    ParamSpec('recover_after', 1.0,
+              'wall: a reference model joining a plant that has run longer than this (s), or '
+              'told by a controller that reset after an outage (fo/reset, frame_id recover), '
+              'restarts its state from the live attitude (at rest) on the plant\'s time, not '
+              'from the scenario\'s t = 0 state: the loop resumes without a jump in the error',
+              0.0, 3600.0, runtime=False),
     ParamSpec('limit_angle', 50.0,
               'declared range |setpoint| (rad); beyond it rejected as out_of_range', 0.1, 1e4),
 )
 TOPIC_PLANT_DIAGNOSTICS = c.TOPIC_DIAGNOSTICS   # the plant's status: 'attitude_plant'
+WAIT_PLANT_S = 2.0   # wall: how long a starting model waits for the plant's start time
 
 
 class ReferenceModelNode(Node):
@@ -104,9 +111,15 @@ class ReferenceModelNode(Node):
                                      self._on_plant_diagnostics,
                                      c.RELIABLE_QOS)
         self.u_hold = np.zeros(3)
+        self._attitude = None          # wall: the newest fo/attitude (CDR bytes), for recoveries
+        self.recovered = 0
         if self.mode == 'wall':
             from std_msgs.msg import Header
             self.create_subscription(Header, c.TOPIC_RESET, self._on_reset, c.RELIABLE_QOS)
+            self.pub_reset = self.create_publisher(Header, c.TOPIC_RESET, c.RELIABLE_QOS)
+            # kept as bytes (no decoding per message): read only when the model restarts from it
+            self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._keep_attitude,
+                                     c.SENSOR_QOS, raw=True)
         self.j = 0                                    # step of self.model.x_m
         # lockstep: (k, ref msg, setpoint msg) published
         self.window = collections.deque()
@@ -141,10 +154,13 @@ class ReferenceModelNode(Node):
         return model
 
     def _on_plant_diagnostics(self, msg):
-        start = c.diagnostics_dict(msg, 'attitude_plant').get('start_ns')
-        if start is None or self.start is None:
+        start = c.diagnostics_dict(msg, 'attitude_plant', self.get_namespace()).get('start_ns')
+        if start is None:
             return
         start = int(start)
+        if self.start is None:
+            self.plant_start_ns = start      # the model starts on it (_on_timer)
+            return
         known = self.plant_start_ns
         self.plant_start_ns = start
         if known is None:
@@ -152,8 +168,14 @@ class ReferenceModelNode(Node):
                 return               # started with the plant: aligned already
         elif abs(start - known) < 1_000_000:
             return
-        # The plant (re)started at `start`: restart the model at its t = 0, caught up to now.
         now_ns = self.get_clock().now().nanoseconds
+        if known is None and (now_ns - start) * 1e-9 > self.params.value('recover_after'):
+            # Joined a plant that has been flying (this node restarted): its reference of now
+            # would be the scenario's, however far the vehicle drifted meanwhile.
+            self.plant_start_ns = start
+            self._restart_from_state(start, f'plant running since {(now_ns - start) * 1e-9:.2f} s')
+            return
+        # The plant (re)started at `start`: restart the model at its t = 0, caught up to now.
         self.model = self._build_model()
         self.j = 0
         self.start_ns = start
@@ -163,7 +185,49 @@ class ReferenceModelNode(Node):
                                   f'{(now_ns - start) * 1e-9:.2f} s: reference restarted at its t '
                                   '= 0')
 
+    def _keep_attitude(self, data):
+        self._attitude = data
+
+    def _restart_from_state(self, start_ns: int, why: str) -> bool:
+        """The model from the live attitude at rest, at the current step of the time base
+        start_ns (the plant's t, so the scenario's setpoints go on where they are); then the
+        reference of now goes out at once and fo/reset 'recovered' says so. False without an
+        attitude yet."""
+        if self._attitude is None:
+            self.get_logger().warning(f'{why}: no attitude yet, reference restarted at its t = 0')
+            return False
+        msg = c.view(self._attitude, cdr.read_vector3_stamped, Vector3Stamped)
+        y = c.vector3_array(msg).tolist()
+        now_ns = self.get_clock().now().nanoseconds
+        self.model = self._build_model()
+        self.model.reset(x0=y + [0.0, 0.0, 0.0])
+        self.start_ns = start_ns
+        self.start = time.monotonic() - (now_ns - start_ns) * 1e-9
+        self.j = max(0, int((now_ns - start_ns) / (self.dt * 1e9)))
+        self.waiting = False
+        self.recovered += 1
+        ref, sp = self._make(self.start_ns + c.step_time_ns(self.j, self.dt))
+        self._publish(ref, sp)
+        from std_msgs.msg import Header
+        ack = Header(frame_id='recovered')
+        ack.stamp = c.ns_to_stamp(now_ns)
+        self.pub_reset.publish(ack)
+        self.get_logger().warning(
+            f'{why}: reference restarted from the live attitude ({", ".join(f"{v:.3f}" for v in y)}'
+            f' rad, at rest) at t = {self.j * self.dt:.3f} s')
+        return True
+
     def _on_reset(self, msg):
+        if msg.frame_id == 'recovered':
+            return   # our own answer
+        if msg.frame_id == 'recover':
+            # A controller reset after an outage: the vehicle drifted meanwhile. Not at the start
+            # of the loop (within recover_after of it): that is the scenario's initial state.
+            at = c.stamp_to_ns(msg.stamp)
+            if self.start is not None and \
+                    (at - self.start_ns) * 1e-9 > self.params.value('recover_after'):
+                self._restart_from_state(self.start_ns, 'controller reset after an outage')
+            return
         # The loop restarts at the stamp (the MAVLink bridge at the offboard switch): the model
         # starts again from its initial state at t = 0 there, caught up to now.
         start = c.stamp_to_ns(msg.stamp)
@@ -238,9 +302,8 @@ class ReferenceModelNode(Node):
         # Keep model time = elapsed time: a late or skipped timer tick (loaded machine) is caught
         # up with extra steps instead of slowing the reference down against the plant.
         now = time.monotonic()
-        if self.start is None:
-            self.start = now
-            self.start_ns = self.get_clock().now().nanoseconds
+        if self.start is None and not self._start_on_plant(now):
+            return
         due = int((now - self.start) / self.dt) + 1   # steps that should have been made by now
         ref = sp = None
         while self.j < due:
@@ -248,6 +311,31 @@ class ReferenceModelNode(Node):
             ref, sp = self._make(self.start_ns + c.step_time_ns(self.j, self.dt))
         if ref is not None:
             self._publish(ref, sp)
+
+    def _start_on_plant(self, now: float) -> bool:
+        """Start the model (wall); False to wait a little longer. With realign, on the plant's
+        time: a plant that started just now gives t = 0 (the scenario's initial state), one that
+        has been flying longer than recover_after the live attitude (this node restarted). Without
+        a plant status within WAIT_PLANT_S (e.g. a MAVLink vehicle), on this node's own time."""
+        now_ns = self.get_clock().now().nanoseconds
+        if self.mode == 'wall' and self.params.value('realign'):
+            if self.plant_start_ns is None:
+                self._ready_at = getattr(self, '_ready_at', None) or now
+                if now - self._ready_at < WAIT_PLANT_S:
+                    return False
+            else:
+                start = self.plant_start_ns
+                if (now_ns - start) * 1e-9 > self.params.value('recover_after') and \
+                        self._restart_from_state(start, f'plant running since '
+                                                        f'{(now_ns - start) * 1e-9:.2f} s'):
+                    return True
+                if now_ns >= start:
+                    self.start_ns = start
+                    self.start = now - (now_ns - start) * 1e-9
+                    return True
+        self.start = now
+        self.start_ns = now_ns
+        return True
 
     def _on_attitude(self, data):
         msg = c.view(data, cdr.read_vector3_stamped, Vector3Stamped)

@@ -14,7 +14,9 @@ import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import dataclasses
 
 import yaml
 
@@ -48,6 +50,7 @@ class SuiteOptions:
     overrides: Dict[str, Dict[str, str]] = field(default_factory=dict)  # node -> {param: value}
     nodes: tuple = ('attitude_plant', 'reference_model', 'controller')
     use_sim_time: Optional[bool] = None   # None: the loop nodes follow /clock in lockstep only
+    namespace: str = ''                   # the vehicle's ROS namespace ('' = root), e.g. 'uav1'
 
 
 def _value(v) -> str:
@@ -63,7 +66,35 @@ def _scenario_vehicle(scenario: str) -> str:
     return v.path or v.name
 
 
-def node_parameters(node: str, opts: SuiteOptions) -> Tuple[List[str], Dict[str, object]]:
+def _shipped_in_namespace(paths: List[str], node: str, namespace: str,
+                          directory: Optional[str]) -> List[str]:
+    """The package's own config files for a node in a namespace: a file whose section names the
+    node bare (`controller:`, which rcl applies in the root namespace only) is given as a copy
+    under `/**/controller` so it applies there too. Other files (the user's) are passed as they
+    are: their keys mean what ROS says (the node warns about a section that misses it)."""
+    if not namespace.strip('/') or directory is None:
+        return paths
+    from fo_control_ros import paramfile
+    shipped = os.path.realpath(share_path('config'))
+    out = []
+    for path in paths:
+        if os.path.dirname(os.path.realpath(path)) != shipped:
+            out.append(path)
+            continue
+        data = paramfile.load(path)
+        if node not in data:
+            out.append(path)
+            continue
+        data = {(f'/**/{node}' if k == node else k): v for k, v in data.items()}
+        copy = os.path.join(directory, f'shipped_{node}_{os.path.basename(path)}')
+        with open(copy, 'w') as f:
+            yaml.safe_dump(data, f)
+        out.append(copy)
+    return out
+
+
+def node_parameters(node: str, opts: SuiteOptions,
+                    directory: Optional[str] = None) -> Tuple[List[str], Dict[str, object]]:
     """The parameters of one node of the suite: (parameter files in order, this run's choices).
 
     The one builder of `fo-control up` (node_command) and launch/sim.launch.py. The choices must go
@@ -75,7 +106,8 @@ def node_parameters(node: str, opts: SuiteOptions) -> Tuple[List[str], Dict[str,
         # the controller's gains (controller: ros__parameters:)
         files.insert(1, f'{opts.algorithm}.yaml')
     paths = [share_path('config', name) for name in files if name]
-    paths = [p for p in paths if os.path.isfile(p)] + list(opts.params_files)
+    paths = _shipped_in_namespace([p for p in paths if os.path.isfile(p)], node, opts.namespace,
+                                  directory) + list(opts.params_files)
     params: Dict[str, object] = {'mode': opts.mode, 'rate': float(opts.rate)}
     if node == 'attitude_plant':
         params.update(scenario=opts.scenario, duration=float(opts.duration))
@@ -117,22 +149,65 @@ def node_parameters(node: str, opts: SuiteOptions) -> Tuple[List[str], Dict[str,
     return paths, params
 
 
-def write_node_file(node: str, params: Dict[str, object], directory: str) -> str:
-    """params as the node-specific parameter file <directory>/<node>.yaml; returns its path."""
-    path = os.path.join(directory, f'{node}.yaml')
+def write_node_file(node: str, params: Dict[str, object], directory: str,
+                    namespace: str = '') -> str:
+    """params as the node-specific parameter file <directory>/<node>.yaml (its section named by
+    the node's full name, so it applies in the node's namespace); returns its path."""
+    from fo_control_ros.paramfile import fully_qualified
+    prefix = namespace.strip('/').replace('/', '_')
+    path = os.path.join(directory, f'{prefix + "_" if prefix else ""}{node}.yaml')
     with open(path, 'w') as f:
-        yaml.safe_dump({node: {'ros__parameters': params}}, f)
+        yaml.safe_dump({fully_qualified(node, namespace or '/'): {'ros__parameters': params}}, f)
     return path
+
+
+def ros_arguments(opts: SuiteOptions) -> List[str]:
+    """The remappings of a vehicle's nodes: its namespace, and in a namespace its own /clock
+    (<ns>/clock: each lockstep plant is the clock of its own vehicle only)."""
+    ns = opts.namespace.strip('/')
+    if not ns:
+        return []
+    return ['-r', f'__ns:=/{ns}', '-r', f'/clock:=/{ns}/clock']
 
 
 def node_command(node: str, opts: SuiteOptions, override_dir: str) -> List[str]:
     """argv for one node process: python -m fo_control_ros.nodes.start <node> --ros-args ...
     (the files of node_parameters, then this run's choices as the last, node-specific file)."""
     cmd = [sys.executable, '-m', 'fo_control_ros.nodes.start', node, '--ros-args']
-    files, params = node_parameters(node, opts)
-    for path in files + [write_node_file(node, params, override_dir)]:
+    cmd += ros_arguments(opts)
+    files, params = node_parameters(node, opts, override_dir)
+    for path in files + [write_node_file(node, params, override_dir, opts.namespace)]:
         cmd += ['--params-file', path]
     return cmd
+
+
+def vehicle_name(i: int) -> str:
+    """The namespace of vehicle i (1-based) of a fleet: uav1, uav2, ..."""
+    return f'uav{i}'
+
+
+def fleet_options(opts: SuiteOptions, vehicles: int,
+                  algorithms: Sequence[str] = ()) -> List[SuiteOptions]:
+    """One SuiteOptions per vehicle (namespaces uav1..uavN), each with its own controller
+    (algorithms: one for all, or one per vehicle); the recording (one bag for all) is the
+    fleet's, started once (Suite.commands)."""
+    if vehicles < 1:
+        raise ValueError(f'vehicles {vehicles} out of range: allowed >= 1')
+    algorithms = list(algorithms) or [opts.algorithm]
+    if len(algorithms) == 1:
+        algorithms = algorithms * vehicles
+    if len(algorithms) != vehicles:
+        raise ValueError(f'{len(algorithms)} algorithms for {vehicles} vehicles: give one, or one '
+                         'per vehicle')
+    return [dataclasses.replace(opts, namespace=vehicle_name(i + 1), algorithm=a,
+                                nodes=tuple(n for n in opts.nodes if n != 'recorder'))
+            for i, a in enumerate(algorithms)]
+
+
+def fleet_record_regex(fleet: Sequence[SuiteOptions]) -> str:
+    """What the fleet's one recorder takes: every vehicle's streams and /diagnostics."""
+    from fo_control_ros import topics
+    return '|'.join(topics.record_regex(o.namespace or '/') for o in fleet)
 
 
 # The arguments of launch/sim.launch.py: name, default, description, choices (None: free).
@@ -140,19 +215,49 @@ LAUNCH_ARGUMENTS = (
     ('mode', 'lockstep', 'wall clock loops, or lockstep sim time driven by the plant',
      ('wall', 'lockstep')),
     ('rate', '1000.0', 'step rate, Hz (100-2000)', None),
-    ('algorithm', 'asc', 'controller hosted by the controller node',
-     ('asc', 'dsac', 'fodsac', 'sac', 'pid')),
+    ('algorithm', 'asc', 'controller hosted by the controller node (asc, dsac, fodsac, sac, pid); '
+     'with vehicles > 1 one for all or a comma list, one per vehicle', None),
     ('scenario', 'thesis_tracking', 'sim/scenarios name or path', None),
     ('duration', '0.0', 'simulated seconds (0 = until Ctrl-C)', None),
     ('record', '', 'bag directory to record to (empty: none)', None),
     ('use_sim_time', 'auto', 'loop nodes on /clock: auto (in lockstep), true or false',
      ('auto', 'true', 'false')),
     ('params_file', '', 'extra ROS parameter file for every node, before the choices above', None),
+    ('namespace', '', "the vehicle's ROS namespace (e.g. uav1; empty: the root namespace)", None),
+    ('vehicles', '1', 'number of vehicles, each in its namespace uav1..uavN (1: one vehicle in '
+     '`namespace`)', None),
 )
+ALGORITHM_CHOICES = ('asc', 'dsac', 'fodsac', 'sac', 'pid')
+RATE_RANGE = (100.0, 2000.0)
+
+
+def check_options(opts: SuiteOptions) -> SuiteOptions:
+    """ValueError naming the setting and its range unless every node of the suite accepts it
+    (the nodes would refuse it one by one after the others started)."""
+    lo, hi = RATE_RANGE
+    if not lo <= opts.rate <= hi:
+        raise ValueError(f'rate {opts.rate:g} out of range: allowed [{lo:g}, {hi:g}] Hz')
+    if not opts.duration >= 0:
+        raise ValueError(f'duration {opts.duration:g} out of range: allowed >= 0 s')
+    if opts.algorithm not in ALGORITHM_CHOICES:
+        raise ValueError(f"algorithm {opts.algorithm!r}: one of {'|'.join(ALGORITHM_CHOICES)}")
+    ns = opts.namespace.strip('/')
+    if ns and not all(part and (part[0].isalpha() or part[0] == '_') and
+                      all(ch.isalnum() or ch == '_' for ch in part) for part in ns.split('/')):
+        raise ValueError(f'namespace {opts.namespace!r}: ROS name tokens (letters, digits, _; '
+                         'not starting with a digit) separated by /')
+    return opts
 
 
 def options_from_launch(values: Dict[str, str]) -> SuiteOptions:
-    """SuiteOptions from launch argument strings (missing ones take LAUNCH_ARGUMENTS' defaults)."""
+    """SuiteOptions from launch argument strings (missing ones take LAUNCH_ARGUMENTS' defaults);
+    ValueError naming the argument and its range for what a node would refuse."""
+    return plan_from_launch(values)[0]
+
+
+def plan_from_launch(values: Dict[str, str]) -> Tuple[SuiteOptions, Optional[List[SuiteOptions]]]:
+    """(options, fleet or None) from launch argument strings: the fleet (fleet_options) when
+    vehicles > 1."""
     v = {name: str(values.get(name, default)) for name, default, _, _ in LAUNCH_ARGUMENTS}
     for name, _, _, choices in LAUNCH_ARGUMENTS:
         if choices and v[name] not in choices:
@@ -161,15 +266,36 @@ def options_from_launch(values: Dict[str, str]) -> SuiteOptions:
         rate, duration = float(v['rate']), float(v['duration'])
     except ValueError:
         raise ValueError(f"launch arguments rate:={v['rate']!r} and duration:={v['duration']!r} "
-                         "must be "
-                         'numbers') from None
+                         'must be numbers') from None
+    try:
+        vehicles = int(v['vehicles'])
+    except ValueError:
+        raise ValueError(f"launch argument vehicles:={v['vehicles']!r}: an integer >= 1") from None
+    if vehicles < 1:
+        raise ValueError(f"launch argument vehicles:={v['vehicles']!r}: an integer >= 1")
+    algorithms = [a.strip() for a in v['algorithm'].split(',') if a.strip()]
     sim_time = {'auto': None, 'true': True, 'false': False}[v['use_sim_time']]
     nodes = ('attitude_plant', 'reference_model', 'controller') \
         + (('recorder',) if v['record'] else ())
-    return SuiteOptions(mode=v['mode'], rate=rate, scenario=v['scenario'],
-                        algorithm=v['algorithm'],
+    opts = SuiteOptions(mode=v['mode'], rate=rate, scenario=v['scenario'],
+                        algorithm=algorithms[0] if algorithms else '',
                         duration=duration, record=v['record'] or None, use_sim_time=sim_time,
-                        params_files=[v['params_file']] if v['params_file'] else [], nodes=nodes)
+                        params_files=[v['params_file']] if v['params_file'] else [], nodes=nodes,
+                        namespace=v['namespace'].strip('/'))
+    for a in algorithms or ['']:
+        try:
+            check_options(dataclasses.replace(opts, algorithm=a))
+        except ValueError as exc:
+            raise ValueError(f'launch argument {exc}') from None
+    if vehicles == 1:
+        if len(algorithms) != 1:
+            raise ValueError(f"launch argument algorithm:={v['algorithm']!r}: one algorithm for "
+                             'one vehicle')
+        return opts, None
+    if opts.namespace:
+        raise ValueError('launch arguments namespace and vehicles: the vehicles of a fleet are '
+                         'uav1..uavN; give one of them')
+    return opts, fleet_options(opts, vehicles, algorithms)
 
 
 def spawn(cmd, **kw) -> subprocess.Popen:
@@ -196,16 +322,28 @@ def known_parameters(node: str, algorithm: str) -> list:
     return [s.name for s in specs] + list(ROS_OWN_PARAMS)
 
 
+def known_specs(node: str, algorithm: str) -> list:
+    """The ParamSpecs of a node of the suite (the controller's with its algorithm's gains)."""
+    import importlib
+    mod = importlib.import_module(f'fo_control_ros.nodes.{node}')
+    if node == 'controller':
+        return list(mod.NODE_PARAMS) + list(mod.controller_specs(algorithm))
+    return list(mod.PARAMS)
+
+
 def check_config(cmds: Dict[str, List[str]], opts: SuiteOptions) -> None:
     """ParamFileError (a ValueError: one line per problem, naming file, line and key) if any
-    parameter file of any node is unreadable, empty, not valid YAML or gives a node a key it does
-    not declare."""
+    parameter file of any node is unreadable, empty, not valid YAML, names a misspelt node, gives
+    a node a key it does not declare or a value of the wrong type (in the node's namespace)."""
     from fo_control_ros import paramfile
     problems = []
+    ns = '/' + opts.namespace.strip('/')
     for node, cmd in cmds.items():
         try:
             paramfile.check_files(paramfile.files_from_args(cmd),
-                                  {node: known_parameters(node, opts.algorithm)})
+                                  {node: known_parameters(node, opts.algorithm)},
+                                  {node: known_specs(node, opts.algorithm)},
+                                  namespace=ns)
         except paramfile.ParamFileError as exc:
             problems += [line for line in str(exc).splitlines() if line not in problems]
     if problems:
@@ -213,10 +351,13 @@ def check_config(cmds: Dict[str, List[str]], opts: SuiteOptions) -> None:
 
 
 class Suite:
-    """A set of node processes started together and stopped together."""
+    """A set of node processes started together and stopped together: one vehicle's nodes, or
+    with `fleet` (fleet_options) every vehicle's, each in its namespace, and one recorder."""
 
-    def __init__(self, opts: SuiteOptions, env=None, log_dir=None, quiet=False):
+    def __init__(self, opts: SuiteOptions, env=None, log_dir=None, quiet=False,
+                 fleet: Optional[Sequence[SuiteOptions]] = None):
         self.opts = opts
+        self.fleet = list(fleet) if fleet else None
         self.env = dict(os.environ if env is None else env)
         self.env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
         self.env.setdefault('PYTHONUNBUFFERED', '1')
@@ -230,18 +371,40 @@ class Suite:
         self.procs: Dict[str, subprocess.Popen] = {}
         self._logs = []
 
+    def commands(self, directory: str) -> Dict[str, List[str]]:
+        """label -> argv of every node process: the node's name (a fleet: <ns>/<node>, and one
+        recorder for all)."""
+        if self.fleet is None:
+            nodes = list(self.opts.nodes)
+            if self.opts.record and 'recorder' not in nodes:
+                nodes.insert(0, 'recorder')  # record from the first step
+            return {node: node_command(node, self.opts, directory) for node in nodes}
+        cmds = {}
+        if self.opts.record:
+            rec = dataclasses.replace(self.opts, namespace='', overrides={
+                'recorder': {'regex': fleet_record_regex(self.fleet)}})
+            cmds['recorder'] = node_command('recorder', rec, directory)
+        for v in self.fleet:
+            for node in v.nodes:
+                cmds[f'{v.namespace}/{node}'] = node_command(node, v, directory)
+        return cmds
+
     def start(self):
-        nodes = list(self.opts.nodes)
-        if self.opts.record and 'recorder' not in nodes:
-            nodes.insert(0, 'recorder')  # record from the first step
         self._tmp = tempfile.TemporaryDirectory(prefix='fo_suite_')
-        cmds = {node: node_command(node, self.opts, self._tmp.name) for node in nodes}
-        check_config(cmds, self.opts)   # every file once, before any node starts
+        cmds = self.commands(self._tmp.name)
+        # every file once, before any node starts (each vehicle's in its namespace)
+        if self.fleet is None:
+            check_config(cmds, self.opts)
+        else:
+            for v in self.fleet:
+                check_config({label.rsplit('/', 1)[-1]: cmd for label, cmd in cmds.items()
+                              if label.startswith(v.namespace + '/')}, v)
+            check_config({k: v for k, v in cmds.items() if k == 'recorder'}, self.opts)
         for node, cmd in cmds.items():
             out = None
             if self.log_dir:
                 os.makedirs(self.log_dir, exist_ok=True)
-                out = open(os.path.join(self.log_dir, f'{node}.log'), 'w')
+                out = open(os.path.join(self.log_dir, f'{node.replace("/", "_")}.log'), 'w')
                 self._logs.append(out)
             elif self.quiet:
                 out = subprocess.DEVNULL
@@ -250,11 +413,16 @@ class Suite:
         return self
 
     def poll(self):
-        """(name, returncode) of the first child that ended, else None."""
+        """(name, returncode) of the first child that ended, else None. A plant that finished
+        its duration (exit 0) ends the run only once every vehicle's plant has."""
+        plants = [n for n in self.procs if n.rsplit('/', 1)[-1] in ('attitude_plant',)]
         for name, p in self.procs.items():
             rc = p.poll()
-            if rc is not None:
-                return name, rc
+            if rc is None:
+                continue
+            if rc == 0 and name in plants and any(self.procs[q].poll() is None for q in plants):
+                continue
+            return name, rc
         return None
 
     def wait_any(self, timeout=None):
