@@ -203,3 +203,60 @@ def test_asc_restarted_far_from_its_reference_recovers():
     assert e[(res.t > 13.0) & (res.t < 14.0)].max() > 1.0      # the restart really is far off
     assert np.asarray(res.diagnostics['sat.yaw'])[res.t > 14.0].max() == 1.0   # at the limit
     assert e[res.t > 18.0].max() < 0.03, e[res.t > 18.0].max(axis=0)
+
+
+def test_reference_model_restart_resumes_from_the_live_state(ros_context, tmp_path):
+    """Wall clock, over DDS: the reference model SIGKILLed and restarted while the vehicle flies. The
+    controller holds zero torque meanwhile (reference stale) and the vehicle drifts; the restarted
+    model starts from the live attitude and rates on the plant's time, not from the scenario's
+    reference of now, so the controller resumes without the drift as its error: tracking within
+    the bound over the first second after the reference is back."""
+    monitor = Monitor('wall', name='fo_test_restart_ref_monitor', context=ros_context, imu=False, torque=False)
+    opts = SuiteOptions(mode='wall', rate=RATE, algorithm='pid', scenario='thesis_tracking',
+                        overrides={'controller': {'input_timeout': 0.1},
+                                   'attitude_plant': {'diagnostics_period': 0.2, 'command_timeout': 0.1}})
+    suite = Suite(opts, log_dir=str(tmp_path / 'logs'))
+    ref = None
+    try:
+        suite.start()
+        assert monitor.wait_for(lambda m: any(d[3].get('steps', 0) > 6 * RATE for d in m.diagnostics), WAIT)
+        assert _tracking_again(monitor, 0.0) is not None, 'pid does not track before any fault'
+        suite.procs['reference_model'].send_signal(signal.SIGKILL)
+        suite.procs['reference_model'].wait()
+        killed = time.monotonic()
+        # the controller fails safe: zero torque while the reference is stale
+        assert monitor.wait_for(lambda m: any(tr > killed and d.get('failsafe.active') == 1.0
+                                              for tr, lvl, msg, d, _ in m.diagnostics), WAIT)
+        time.sleep(1.0)
+        ref = subprocess.Popen(node_command('reference_model', opts, str(tmp_path)), env=suite.env,
+                               stdout=open(tmp_path / 'reference2.log', 'w'), stderr=subprocess.STDOUT)
+        back = time.monotonic()
+
+        def resumed():
+            return [tr for tr, lvl, msg, d, _ in monitor.diagnostics
+                    if tr > back and d.get('failsafe.active') == 0.0 and 'track_error.roll' in d]
+        assert monitor.wait_for(lambda m: resumed(), WAIT), 'control never resumed'
+        first = resumed()[0]
+        # the first second of control after the reference came back (RATE steps by the step counter)
+        end = time.monotonic() + WAIT
+        while time.monotonic() < end:
+            with monitor.lock:
+                rows = [d for tr, lvl, msg, d, _ in monitor.diagnostics if tr >= first and 'track_error.roll' in d]
+            if rows and rows[-1]['steps'] - rows[0]['steps'] >= RATE:
+                break
+            time.sleep(0.2)
+        worst = max(max(abs(d[f'track_error.{a}']) for a in c.AXES) for d in rows
+                    if d['steps'] <= rows[0]['steps'] + RATE)
+    finally:
+        if ref is not None and ref.poll() is None:
+            ref.send_signal(signal.SIGINT)
+            try:
+                ref.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                ref.kill()
+        suite.stop()
+        monitor.close()
+    log = (tmp_path / 'reference2.log').read_text()
+    assert 'reference restarted from the live attitude' in log, log
+    print(f'pid: max |track error| over the first second after a reference model restart {worst:.3g} rad')
+    assert worst < BOUND, f'{worst:.3g} rad: the controller resumed on the drift'

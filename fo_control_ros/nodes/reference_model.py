@@ -31,6 +31,7 @@ from rclpy.node import Node
 from geometry_msgs.msg import Vector3Stamped
 from diagnostic_msgs.msg import DiagnosticArray
 
+from fo_control_ros import guards
 from fo_control_ros.control.base import ParamSpec
 from fo_control_ros.nodes import cdr, common as c
 from fo_control_ros.nodes.loop import WaitSetLoop
@@ -63,7 +64,7 @@ PARAMS = (
     ParamSpec('recover_after', 1.0,
               'wall: a reference model joining a plant that has run longer than this (s), or '
               'told by a controller that reset after an outage (fo/reset, frame_id recover), '
-              'restarts its state from the live attitude (at rest) on the plant\'s time, not '
+              'restarts its state from the live attitude and rates on the plant\'s time, not '
               'from the scenario\'s t = 0 state: the loop resumes without a jump in the error',
               0.0, 3600.0, runtime=False),
     ParamSpec('limit_angle', 50.0,
@@ -120,6 +121,8 @@ class ReferenceModelNode(Node):
             # kept as bytes (no decoding per message): read only when the model restarts from it
             self.create_subscription(Vector3Stamped, c.TOPIC_ATTITUDE, self._keep_attitude,
                                      c.SENSOR_QOS, raw=True)
+            self._imu = None
+            self.create_subscription(c.Imu, c.TOPIC_IMU, self._keep_imu, c.SENSOR_QOS, raw=True)
         self.j = 0                                    # step of self.model.x_m
         # lockstep: (k, ref msg, setpoint msg) published
         self.window = collections.deque()
@@ -188,8 +191,21 @@ class ReferenceModelNode(Node):
     def _keep_attitude(self, data):
         self._attitude = data
 
+    def _keep_imu(self, data):
+        self._imu = data
+
+    def _live_rates(self, y) -> list:
+        """The vehicle's Euler-angle rates from the newest imu (zeros without one)."""
+        if self._imu is None:
+            return [0.0, 0.0, 0.0]
+        from fo_control_ros.models import kinematics
+        w = c.imu_arrays(c.view(self._imu, cdr.read_imu, c.Imu))[1].tolist()
+        rates = list(kinematics.euler_rates_floats(y[0], y[1], w[0], w[1], w[2]))
+        return rates if all(np.isfinite(rates)) and max(map(abs, rates)) < \
+            guards.LIMITS['rate'] else [0.0, 0.0, 0.0]
+
     def _restart_from_state(self, start_ns: int, why: str) -> bool:
-        """The model from the live attitude at rest, at the current step of the time base
+        """The model from the live attitude and its rates, at the current step of the time base
         start_ns (the plant's t, so the scenario's setpoints go on where they are); then the
         reference of now goes out at once and fo/reset 'recovered' says so. False without an
         attitude yet."""
@@ -198,9 +214,12 @@ class ReferenceModelNode(Node):
             return False
         msg = c.view(self._attitude, cdr.read_vector3_stamped, Vector3Stamped)
         y = c.vector3_array(msg).tolist()
+        if not all(np.isfinite(y)):
+            return False
+        rates = self._live_rates(y)
         now_ns = self.get_clock().now().nanoseconds
         self.model = self._build_model()
-        self.model.reset(x0=y + [0.0, 0.0, 0.0])
+        self.model.reset(x0=y + rates)
         self.start_ns = start_ns
         self.start = time.monotonic() - (now_ns - start_ns) * 1e-9
         self.j = max(0, int((now_ns - start_ns) / (self.dt * 1e9)))
@@ -212,9 +231,9 @@ class ReferenceModelNode(Node):
         ack = Header(frame_id='recovered')
         ack.stamp = c.ns_to_stamp(now_ns)
         self.pub_reset.publish(ack)
-        self.get_logger().warning(
-            f'{why}: reference restarted from the live attitude ({", ".join(f"{v:.3f}" for v in y)}'
-            f' rad, at rest) at t = {self.j * self.dt:.3f} s')
+        angles = ', '.join(f'{v:.3f}' for v in y)
+        self.get_logger().warning(f'{why}: reference restarted from the live attitude ({angles} '
+                                  f'rad) and its rates at t = {self.j * self.dt:.3f} s')
         return True
 
     def _on_reset(self, msg):
