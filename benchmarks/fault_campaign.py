@@ -50,10 +50,9 @@ class Watch:
         n.create_subscription(c.Vector3Stamped, c.TOPIC_TORQUE, self._on_u, q)
         n.create_subscription(c.Vector3Stamped, c.TOPIC_ATTITUDE, self._on_att, q)
         n.create_subscription(DiagnosticArray, c.TOPIC_DIAGNOSTICS, self._on_ctrl, c.RELIABLE_QOS)
-        self.pub = {'attitude': n.create_publisher(c.Vector3Stamped, c.TOPIC_ATTITUDE, q),
-                    'imu': n.create_publisher(c.Imu, c.TOPIC_IMU, q),
-                    'reference': n.create_publisher(c.JointState, c.TOPIC_REFERENCE, q),
-                    'torque_cmd': n.create_publisher(c.Vector3Stamped, c.TOPIC_TORQUE, q)}
+        # the flood's publishers exist during the flood only: afterwards each stream has its one
+        # source again (the plant reports a second torque publisher as an ERROR)
+        self.pub = {}
         self.ex = SingleThreadedExecutor(context=ctx)
         self.ex.add_node(n)
         self.stop = False
@@ -169,6 +168,20 @@ def flood_cases():
 
 
 def flood(watch, seconds, rate=500.0):
+    n, q = watch.node, c.SENSOR_QOS
+    watch.pub = {'attitude': n.create_publisher(c.Vector3Stamped, c.TOPIC_ATTITUDE, q),
+                 'imu': n.create_publisher(c.Imu, c.TOPIC_IMU, q),
+                 'reference': n.create_publisher(c.JointState, c.TOPIC_REFERENCE, q),
+                 'torque_cmd': n.create_publisher(c.Vector3Stamped, c.TOPIC_TORQUE, q)}
+    try:
+        return _flood(watch, seconds, rate)
+    finally:
+        for pub in watch.pub.values():
+            n.destroy_publisher(pub)
+        watch.pub = {}
+
+
+def _flood(watch, seconds, rate):
     cases = flood_cases()
     sent = {}
     period = 1.0 / rate

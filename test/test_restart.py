@@ -257,6 +257,6 @@ def test_reference_model_restart_resumes_from_the_live_state(ros_context, tmp_pa
         suite.stop()
         monitor.close()
     log = (tmp_path / 'reference2.log').read_text()
-    assert 'reference restarted from the live attitude' in log, log
     print(f'pid: max |track error| over the first second after a reference model restart {worst:.3g} rad')
     assert worst < BOUND, f'{worst:.3g} rad: the controller resumed on the drift'
+    assert 'reference restarted from the live attitude' in log, log
