@@ -64,7 +64,8 @@ PUBLISHER = textwrap.dedent('''
     for i in range(n):
         for topic, (p, s) in pubs.items():
             if i < s['count']:
-                p.publish(make(s['kind'], i))
+                for _ in range(s.get('repeat', 1)):
+                    p.publish(make(s['kind'], i))
         delay = t0 + (i + 1) * period - time.monotonic()
         if delay > 0:
             time.sleep(delay)
@@ -334,3 +335,24 @@ def test_sigkill_mid_stream_keeps_every_message_up_to_the_last_closed_chunk(tmp_
           f'({", ".join(f"{t} {len(s)}" for t, s in seqs.items())})')
     # only the newest publication round may be split by the chunk boundary
     assert count >= published - (len(topics) - 1), seqs
+
+
+def test_a_re_sent_stamped_message_is_recorded_once(tmp_path):
+    """A lockstep plant re-sends an unanswered step, byte for byte: the bag holds it once (a
+    1000-step run, 1000 steps). An unstamped message that repeats is a new one and kept."""
+    out = tmp_path / 'resent'
+    rec = start_recorder(out, "regex:=^/fo/|^/other$")
+    try:
+        wait_started(rec)
+        res = publish({'topics': {'/fo/attitude': {'kind': 'v3', 'count': 30, 'reliability': 'reliable',
+                                                   'repeat': 2},
+                                  '/other': {'kind': 'str', 'count': 30, 'reliability': 'reliable', 'repeat': 2}},
+                       'rate': 100.0})
+        assert 'SENT' in res.stdout, res.stderr
+    finally:
+        code, log = stop(rec)
+    assert code == 0, log
+    from fo_control_ros.bag import BagReader
+    counts = {t: i.message_count for t, i in BagReader(str(out)).topics().items()}
+    assert counts == {'/fo/attitude': 30, '/other': 60}, (counts, log)
+    assert '30 re-sent duplicates not written' in log, log
