@@ -132,9 +132,10 @@ class AttitudePlantNode(Node):
                 self.conflict = ''
             return True
         # a node's name reaches the graph a little after its endpoints ('_NODE_NAME_UNKNOWN_')
-        names = sorted({'(not named yet)' if 'UNKNOWN' in i.node_name else
-                        f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in
-                        self.get_publishers_info_by_topic(self.torque_sub.topic_name)}) or ['?']
+        # (a list: a restarted node's dead writer has the same name as the live one)
+        names = sorted('(not named yet)' if 'UNKNOWN' in i.node_name else
+                       f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in
+                       self.get_publishers_info_by_topic(self.torque_sub.topic_name)) or ['?']
         conflict = ', '.join(names)
         if conflict != self.conflict:
             self.conflicts += 0 if self.conflict else 1     # one episode, its names completed

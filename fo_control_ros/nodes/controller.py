@@ -110,6 +110,7 @@ def _as_default(template, value):
         return value.tolist()
     return value
 
+RECOVER_ASK_S = 2.0    # wall: how long a 'recover' request is repeated while unanswered
 LOG_THROTTLE_S = 5.0   # at most one failsafe warning (and one resume line) per 5 s
 
 
@@ -182,6 +183,7 @@ class ControllerNode(Node):
         # (/fo/engaged); without a bridge nothing says so and the node always steps
         self.engaged = True
         self.bridged = False         # a MAVLink bridge said fo/engaged: it resets the loop itself
+        self._recover_ask = None     # [fo/reset 'recover', until, next send] while unanswered
         self.held = 0
         self._last_step_mono = None
         self._rejected_seen = 0
@@ -284,6 +286,8 @@ class ControllerNode(Node):
         # ignored here): start afresh on it, no reference of the old model kept.
         if msg.frame_id == 'recover':
             return
+        if msg.frame_id == 'recovered':
+            self._recover_ask = None
         ns = c.stamp_to_ns(msg.stamp)
         self.controller.reset()
         self.t0_ns = None
@@ -302,7 +306,21 @@ class ControllerNode(Node):
         from std_msgs.msg import Header
         msg = Header(frame_id='recover')
         msg.stamp = c.ns_to_stamp(ns)
-        self.pub_reset.publish(msg)
+        # A new process's writer may not be matched yet: sent again until answered or for
+        # RECOVER_ASK_S (ignored at the loop's start, so unanswered then).
+        self._recover_ask = [msg, time.monotonic() + RECOVER_ASK_S, 0.0]
+        self._ask_again()
+
+    def _ask_again(self):
+        ask = self._recover_ask
+        if ask is None:
+            return
+        now = time.monotonic()
+        if now > ask[1]:
+            self._recover_ask = None
+        elif now >= ask[2]:
+            self.pub_reset.publish(ask[0])
+            ask[2] = now + 0.1
 
     def _on_engaged(self, msg):
         self.bridged = True
@@ -403,6 +421,8 @@ class ControllerNode(Node):
             self._ask_recover(ns)
         elif self.steps == 0:
             self._ask_recover(ns)
+        elif self._recover_ask is not None:
+            self._ask_again()
         if self.t0_ns is None:
             self.t0_ns = ns if self.mode == 'wall' else 0
         # t_k = k dt exactly as the offline runner computes it (k from the stamp)
