@@ -40,19 +40,19 @@ def cmd_analyze(args):
     from .analysis import run_from_bag, vehicles
     import warnings
     name = args.name or os.path.basename(os.path.abspath(args.bag).rstrip(os.sep))
-    # every vehicle of the bag (one per namespace with a fo/attitude topic), or the one named
-    spaces = ['/' + args.namespace.strip('/')] if args.namespace else (vehicles(args.bag)
-                                                                       or ['/'])
-    single = spaces == ['/']
     results = {}
-    for ns in spaces:
-        run = name if single else f'{name}:{ns}'
-        with warnings.catch_warnings(record=True) as caught:   # one line each, no source lines
-            warnings.simplefilter('always')
+    with warnings.catch_warnings(record=True) as caught:   # one line each, no source lines
+        warnings.simplefilter('always')
+        # every vehicle of the bag (one per namespace with a fo/attitude topic), or the one named
+        spaces = ['/' + args.namespace.strip('/')] if args.namespace else (vehicles(args.bag)
+                                                                           or ['/'])
+        single = spaces == ['/']
+        for ns in spaces:
+            run = name if single else f'{name}:{ns}'
             results[run] = (ns, run_from_bag(args.bag, name=run, scenario=args.title or run,
                                              namespace=ns))
-        for w in caught:
-            print(f'fo-control analyze: warning: {w.message}', file=sys.stderr)
+    for text in dict.fromkeys(str(w.message) for w in caught):   # each damage once
+        print(f'fo-control analyze: warning: {text}', file=sys.stderr)
     metrics = {}
     for run, (ns, result) in results.items():
         t_from = args.t_from if args.t_from is not None else min(5.0, float(result.t[-1]) / 2)
