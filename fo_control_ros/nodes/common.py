@@ -624,8 +624,9 @@ def run_node(node_class, args: Sequence[str] | None = None) -> int:
             name, ns = node.get_name(), node.get_namespace()
             specs = [s for ps in getattr(node, '_fo_parameter_sets', [])
                      for s in ps.specs.values()]
+            known = declared_names(node) + list(getattr(node, 'consumed_parameters', ()))
             unknown = [m for f in files for m in paramfile.unknown_keys(
-                f, name, declared_names(node), ns) + paramfile.wrong_values(f, name, specs, ns)
+                f, name, known, ns) + paramfile.wrong_values(f, name, specs, ns)
                 + paramfile.misspelt_nodes(f)]
             if unknown:
                 raise ValueError('\n'.join(dict.fromkeys(unknown)))
