@@ -78,6 +78,7 @@ FILE_MARKS = {
     'test_restart.py': ('ros', 'slow'),
     'test_ros_install.py': ('ros',),
     'test_nodes_controller_stages.py': ('ros', 'slow'),
+    'test_nodes_fleet.py': ('ros', 'slow'),
     'test_suite.py': ('ros', 'slow'),
     # real UDP MAVLink
     'test_mavlink.py': ('mavlink', 'slow'),
