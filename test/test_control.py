@@ -51,10 +51,10 @@ def thesis_dsac_reference(params, dt, seq):
 
 
 def test_dsac_matches_the_thesis_matrix_form():
-    p = load_params('dsac')
+    p = make_controller('dsac', defaults='code').params()
     # the thesis law itself: leak toward 0 (eq. 1.57), zero initial gains, no active projection
     p.update(leak_to='zero', k_i0_e=[0.0] * 3, gain_bound_e=[1e3] * 3, gain_bound_x=[1e3] * 6, gain_bound_u=[1e3] * 3, sigma_e=[0.3, 0.2, 0.1], sigma_x=[0.05] * 6, sigma_u=[0.5, 0.5, 0.5], torque_limit=[1e3] * 3,
-             gyro_bias_estimate=False)
+             gyro_bias_estimate=False, k_i0_x=[0.0] * 6, k_i0_u=[0.0] * 3, gamma_i_b=[0.0] * 3)
     seq = samples(400)
     ref = thesis_dsac_reference(p, 1e-3, seq)
     c = make_controller('dsac', p)
@@ -94,7 +94,7 @@ def test_asc_reduces_to_dsac_when_T_and_Lambda_vanish():
     common = dict(output='angle', pfc='first_order', torque_limit=[1e3] * 3)
     asc = make_controller('asc', dict(common, T=0.0, Lambda=0.0, gamma_p_e=1.0, gamma_p_s=1.0, gamma_p_x=1.0,
                                       gamma_p_u=1e-6, gamma_i_e=100.0, gamma_i_s=100.0, gamma_i_x=100.0,
-                                      gamma_i_u=1e-2))
+                                      gamma_i_u=1e-2), defaults='code')
     dsac = make_controller('dsac', dict(common, gamma_p_e=2.0, gamma_p_x=1.0, gamma_p_u=1e-6,
                                         gamma_i_e=200.0, gamma_i_x=100.0, gamma_i_u=1e-2),
                            defaults='code')     # the thesis law without the file's drift protection, as ASC here
@@ -228,35 +228,36 @@ def test_set_param_takes_effect_next_step_and_refuses_bad_values():
     assert p.params()['att_p'] == [1.0, 2.0, 3.0]
 
 
-def test_config_files_hold_known_parameters_and_match_code_defaults():
+def test_config_files_are_overlays_of_the_code_defaults():
+    import yaml
+
+    from fo_control_ros.paths import share_path
     for name, cls in CONTROLLERS.items():
-        p = load_params(name)
-        assert set(p) <= cls.accepted_names(), name
-        ctrl = make_controller(name)
-        # the controller declares its law's, the vehicle-level and its stages' parameters
-        assert [s.name for s in ctrl.PARAMS] == [s.name for s in cls.param_specs(ctrl.stages)]
-        if name in ('asc', 'pid'):
-            shipped = ctrl.params()
-            # the PID file adds the gyro-bias estimate (docs/robustness.md, section 3b)
-            assert shipped.pop('stages') == (['gyro_bias'] if name == 'pid' else []), name
-            if name == 'pid':
-                assert shipped.pop('gyro_bias_tau') == 0.25
-            code = make_controller(name, defaults='code').params()
-            assert code.pop('stages') == []
-            if name == 'asc':   # the ASC file bounds its proportional gains (docs/safety.md)
-                assert shipped.pop('gain_bound_p') == [20.0] * 3 and code.pop('gain_bound_p') == [1e9] * 3
-                # and adapts K_Ix slower than the thesis (docs/robustness.md, section 3c)
-                assert shipped.pop('gamma_i_x') == [10.0] * 6 and code.pop('gamma_i_x') == [200.0] * 6
-            assert shipped == code
-        else:       # the shipped DSAC-family files add drift protection to the thesis set (docs/robustness.md)
-            q = ctrl.params()
-            assert q['leak_to'] == 'initial' and q['gain_bound_e'] == [0.3, 0.3, 0.6], name
-            assert q['stages'] == ['gyro_bias'], name
-            # K_Ix adapts 10x slower than the thesis set, the code default (section 3c)
-            assert q['gamma_i_x'] == [10.0] * 6, name
-            assert make_controller(name, defaults='code').params()['gamma_i_x'] == [100.0] * 6
+        with open(share_path('config', f'{name}.yaml')) as f:
+            data = yaml.safe_load(f)
+        (key, node), = data.items()
+        assert key in ('controller', '/**/controller'), name
+        raw = dict(node['ros__parameters'])
+        assert raw.pop('algorithm') == name
+        code = make_controller(name, defaults='code').params()
+        assert set(raw) <= cls.accepted_names(), name
+        if key == '/**/controller':     # an overlay lists only what differs from the code
+            assert all(raw[k] != code[k] for k in raw if k in code), name
+        assert load_params(name) == raw, name
+    # what the shipped files choose (docs/controllers.md, "The shipped files")
+    asc = make_controller('asc').params()
+    assert asc['pfc_reference'] is True and min(asc['gamma_i_b']) > 0
+    assert asc['stages'] == []      # no dead-zone inverse, no dither
+    for name in ('dsac', 'fodsac'):
+        p = make_controller(name).params()
+        assert p['leak_to'] == 'initial' and p['stages'] == ['gyro_bias'], name
+        assert min(p['gamma_i_b']) > 0 and p['sigma_b'] == [0.0] * 3, name
+    assert make_controller('pid').params()['stages'] == ['gyro_bias']
+
+
+def test_thesis_defaults():
     thesis = make_controller('dsac', defaults='code').params()
-    assert load_params('dsac')['output'] == 'angle_plus_rate'
+    assert make_controller('dsac').params()['output'] == 'angle_plus_rate'
     assert thesis['output'] == 'angle_plus_rate' and thesis['pfc'] == 'none'
     assert thesis['gamma_p_e'] == [1.0] * 3 and thesis['gamma_p_x'] == [1.0] * 6
     assert thesis['gamma_p_u'] == [1e-6] * 3 and thesis['gamma_i_e'] == [100.0] * 3

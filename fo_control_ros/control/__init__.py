@@ -53,8 +53,10 @@ def controller_class(name: str):
 
 
 def load_params(name: str, path: str | None = None) -> dict:
-    """The parameters of config/NAME.yaml (ROS parameter file: controller: ros__parameters: ...),
-    without the node-level key 'algorithm'. ValueError naming the file and key if malformed."""
+    """The parameters of config/NAME.yaml (ROS parameter file: controller: ros__parameters: ...,
+    or an overlay under a wildcard key such as /**/controller: only the values that differ from
+    the code defaults), without the node-level key 'algorithm'. ValueError naming the file and
+    key if malformed."""
     cls = controller_class(name)
     if path is None:
         from fo_control_ros.paths import share_path
@@ -62,12 +64,10 @@ def load_params(name: str, path: str | None = None) -> dict:
     with open(path) as f:
         data = yaml.safe_load(f)
     try:
-        # the section naming the controller: `controller:` or `/**/controller:` (any namespace)
-        sections = [k for k in data if str(k) in ('controller', '/controller', '/**/controller')]
-        params = {}
-        for k in sections or ['controller']:
-            params.update(data[k]['ros__parameters'])
-    except (TypeError, KeyError):
+        # 'controller' or a wildcard overlay key such as '/**/controller'
+        key = next(k for k in data if str(k).rsplit('/', 1)[-1] == 'controller')
+        params = dict(data[key]['ros__parameters'])
+    except (TypeError, KeyError, StopIteration):
         raise ValueError(f'{path}: expected the ROS parameter layout '
                          'controller: ros__parameters: ...') from None
     algo = params.pop('algorithm', name)
