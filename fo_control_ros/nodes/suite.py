@@ -315,11 +315,16 @@ def known_parameters(node: str, algorithm: str) -> list:
     import importlib
     from fo_control_ros.nodes.common import ROS_OWN_PARAMS
     mod = importlib.import_module(f'fo_control_ros.nodes.{node}')
+    extra = []
     if node == 'controller':
         specs = tuple(mod.NODE_PARAMS) + tuple(mod.controller_specs(algorithm))
+        # the stage choice ('stages', the earlier flags) and the stages' parameters: read by
+        # the node at start-up (declared or consumed), not unknown
+        from fo_control_ros.control import stages as cst
+        extra = ['stages'] + sorted(set(cst.CHOOSING) | set(cst.STAGE_OF))
     else:
         specs = tuple(mod.PARAMS)
-    return [s.name for s in specs] + list(ROS_OWN_PARAMS)
+    return [s.name for s in specs] + extra + list(ROS_OWN_PARAMS)
 
 
 def known_specs(node: str, algorithm: str) -> list:
