@@ -180,8 +180,8 @@ def test_every_launch_argument_reaches_its_node_and_wins_over_the_node_files(tmp
         got = _effective(node, files + [path], rclpy.Context())
         for key, value in expected.items():
             assert got.get(key) == value, (node, key, got.get(key), value)
-        if node == 'controller':   # the PID gains of config/pid.yaml reach it
-            assert got['att_p'] == [6.5, 6.5, 4.0], got.get('att_p')
+        if node == 'controller':   # what config/pid.yaml sets (an overlay, /**/controller) reaches it
+            assert got['gyro_bias_estimate'] is True, got.get('gyro_bias_estimate')
     # defaults: lockstep on /clock for the loop nodes, never for the plant (the clock source)
     d = options_from_launch({})
     assert node_parameters('controller', d)[1]['use_sim_time'] is True
