@@ -242,8 +242,10 @@ def test_config_files_are_overlays_of_the_code_defaults():
         code = make_controller(name, defaults='code').params()
         assert set(raw) <= cls.accepted_names(), name
         if key == '/**/controller':     # an overlay lists only what differs from the code
-            assert all(raw[k] != code[k] for k in raw if k in code), name
-        assert load_params(name) == raw, name
+            # (scaling is always written: a value's meaning depends on it)
+            assert all(raw[k] != code[k] for k in raw if k in code and k != 'scaling'), name
+        eff = load_params(name)         # the effective values: the defaults, the file on top
+        assert {k: eff[k] for k in raw} == raw, name
     # what the shipped files choose (docs/controllers.md, "The shipped files")
     asc = make_controller('asc').params()
     assert asc['pfc_reference'] is True and min(asc['gamma_i_b']) > 0

@@ -6,7 +6,8 @@ import pytest
 
 from fo_control_ros.control import make_controller
 from fo_control_ros.models.vehicle import load_vehicle
-from fo_control_ros.robustness.cells import DIVERGED_ERROR, _thesis_setpoint
+from fo_control_ros.result import DIVERGED_ERROR
+from fo_control_ros.simulation.perturbations import thesis_setpoint
 from fo_control_ros.simulation.runner import run
 from fo_control_ros.simulation.scenario import scenario_from_dict
 
@@ -24,7 +25,7 @@ def _scenario(duration, vehicle='iris', disturbance=0.0, t_step=4.0, inertia=Non
     if payload is not None:
         plant['events'] = [{'time': t_step, 'inertia_scale': payload}]
     return scenario_from_dict({'name': 'goal', 'duration': duration, 'vehicle': v.path,
-                               'setpoint': _thesis_setpoint(1.0), 'plant': plant})
+                               'setpoint': thesis_setpoint(1.0), 'plant': plant})
 
 
 def _fly(name, sc, **params):

@@ -52,31 +52,45 @@ def controller_class(name: str):
             f'controller {name!r} unknown; accepted: {", ".join(CONTROLLERS)}') from None
 
 
+# the node-name keys a controller parameter file may use (rcl's wildcard form applies in any
+# namespace)
+NODE_KEYS = ('/**/controller', 'controller', '/controller')
+
+
 def load_params(name: str, path: str | None = None) -> dict:
-    """The parameters of config/NAME.yaml (ROS parameter file: controller: ros__parameters: ...,
-    or an overlay under a wildcard key such as /**/controller: only the values that differ from
-    the code defaults), without the node-level key 'algorithm'. ValueError naming the file and
-    key if malformed."""
+    """The effective parameters of config/NAME.yaml or `path` (ROS parameter file:
+    /**/controller: ros__parameters: ..., or controller:), without the node-level key
+    'algorithm': the defaults of the controller with the file's stages, then the file's values
+    (the shipped files set only those that differ from the defaults), earlier stage flags
+    translated (control/stages.py). ValueError naming the file and key if malformed."""
     cls = controller_class(name)
     if path is None:
         from fo_control_ros.paths import share_path
         path = share_path('config', f'{name}.yaml')
     with open(path) as f:
         data = yaml.safe_load(f)
-    try:
-        # 'controller' or a wildcard overlay key such as '/**/controller'
-        key = next(k for k in data if str(k).rsplit('/', 1)[-1] == 'controller')
-        params = dict(data[key]['ros__parameters'])
-    except (TypeError, KeyError, StopIteration):
+    sections = [data[k]['ros__parameters'] for k in NODE_KEYS
+                if isinstance(data, dict) and isinstance(data.get(k), dict)
+                and isinstance(data[k].get('ros__parameters'), dict)]
+    if not sections:
         raise ValueError(f'{path}: expected the ROS parameter layout '
-                         'controller: ros__parameters: ...') from None
+                         '/**/controller: ros__parameters: ... (or controller:)')
+    params = {}
+    for section in sections:
+        params.update(section)
     algo = params.pop('algorithm', name)
     if algo != name:
         raise ValueError(f'{path}: algorithm = {algo!r} but the file is loaded for {name!r}')
     extra = sorted(set(params) - cls.accepted_names())
     if extra:
         raise ValueError(f'{path}: unknown parameter(s) {", ".join(extra)} for {name}')
-    return params
+    from fo_control_ros.control.stages import translate
+    params = translate(params, name, unlisted='keep')
+    out = {s.name: (list(s.default) if isinstance(s.default, list) else s.default)
+           for s in cls.param_specs(tuple(params.get('stages') or ()))}
+    out['stages'] = []
+    out.update(params)
+    return out
 
 
 def make_controller(name: str, params: dict | None = None, dt: float = 1e-3,
