@@ -129,7 +129,7 @@ def test_campaign_package_imports_without_rclpy():
     code = ("import sys; sys.modules['rclpy'] = None\n"
             "import fo_control_ros.campaign.spec, fo_control_ros.campaign.cell, fo_control_ros.campaign.store\n"
             "import fo_control_ros.campaign.engine, fo_control_ros.campaign.tune, fo_control_ros.campaign.report\n"
-            "import fo_control_ros.campaign.commands\n"
+            "import fo_control_ros.cli.campaign\n"
             "from fo_control_ros.campaign.cell import run_cell\n"
             "from fo_control_ros.campaign.spec import load_campaign\n"
             "print(run_cell(load_campaign('smoke').cells[0])['error'] == '')\n")

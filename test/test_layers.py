@@ -5,7 +5,7 @@ Checked on the source, every import statement, also those inside functions: a fu
 import changes when a module loads, not what it depends on, so for the layers and for circles
 between units it counts like a module-level one. Between the modules of one unit only the imports
 that run at load time make a circle (a function-level import is how one side defers). The
-command-line modules (cli.py, */commands.py) sit on top:
+command line (the cli package: cli/__init__.py and a module per area) sits on top:
 they may import any layer, and no other module imports them. A unit is a subpackage or a
 top-level module of fo_control_ros; every unit needs a rule here, so a new one is placed on
 purpose."""
@@ -41,12 +41,12 @@ ALLOWED = {
     'mavlink': LEAF | NUMERICS | {'simulation', 'bag'},
     'nodes': LEAF | NUMERICS | {'simulation', 'bag', 'mavlink'},
     'paramref.py': LEAF | NUMERICS,   # the parameter reference, generated from the ParamSpecs
-    'cli.py': None,   # the command line: any unit
+    'cli': None,   # the command line: any unit
 }
 # (importing unit, imported unit) -> why it is tolerated for now (one line each)
 KNOWN_EDGES = {}
-# command modules held to their package's rule as well (they must not reach above it)
-STRICT_COMMANDS = {os.path.join('bag', 'commands.py'): {'nodes', 'mavlink'}}
+# command modules held to their area's rule as well (they must not reach above it)
+STRICT_COMMANDS = {os.path.join('cli', 'bag.py'): {'nodes', 'mavlink'}}
 # ROS Python packages: only nodes/ imports them (numerics, models and controllers are ROS-free)
 ROS_ONLY = re.compile(r'(rclpy|launch|launch_ros|rosidl_\w+|\w+_msgs|\w+_interfaces)(\.|$)')
 
@@ -59,7 +59,7 @@ def _files():
 
 
 def _is_cli(rel):
-    return rel == 'cli.py' or os.path.basename(rel) == 'commands.py'
+    return _unit(rel) == 'cli'
 
 
 def _unit(rel):
@@ -197,7 +197,7 @@ def _file_edges(top_only=False):
 
 def test_no_import_circle_between_units():
     # Every import counts here, also those inside functions. The command-line modules are left
-    # out: they are the top layer, imported by cli.py only.
+    # out: they are the top layer, imported by cli/__init__.py only.
     edges = {(_unit(a), _unit(b)) for a, b in _file_edges()} - set(KNOWN_EDGES)
     edges = {(a, b) for a, b in edges if a != b}
     assert _circles(edges) == []

@@ -9,7 +9,7 @@ reference/recorder as node processes, is nodes/fly.py; the bridge node nodes/mav
                     setpoint output in torque or body_rate mode, failsafes)
     flight.py       loopback flight with the controller hosted on the bridge core; offline twin
     fuzz.py         hostile input for tests and benchmarks
-    commands.py     `fo-control sitl`, `fo-control fly --sitl`
+    (cli/mavlink.py: `fo-control sitl`, `fo-control fly --sitl`)
 
 MAVLink 2 is selected here, before anything imports pymavlink: mavutil reads MAVLINK20 when it
 picks a dialect module. The parsers use the v20 dialect modules directly anyway, so a pymavlink

@@ -68,7 +68,7 @@ def connect_options(opts, url: str, flavour: str, target_system: int = 1):
     if opts.mode != 'wall':
         raise ValueError(
             'up --connect: an external autopilot runs on its own clock; use --mode wall')
-    from fo_control_ros.mavlink.commands import body_rate_params
+    from fo_control_ros.cli.mavlink import body_rate_params
     files = [share_path('config', 'mavlink_body_rate.yaml')]
     # refused here, in one line, rather than by the controller node after start-up
     import yaml

@@ -1,5 +1,5 @@
 """`fo-control` subcommands of the bag subpackage: bag info / bag recover, analyze (no ROS;
-`replay` is a node: nodes/commands.py).
+`replay` is a node: cli/nodes.py).
 
     fo-control bag info BAG              topics, types, counts, duration (and any damage found)
     fo-control bag recover IN OUT        rewrite every intact message of a damaged/killed bag
@@ -14,7 +14,7 @@ import sys
 
 
 def cmd_info(args):
-    from .tools import format_info, info
+    from fo_control_ros.bag.tools import format_info, info
     d = info(args.bag)
     print(format_info(d))
     if d['errors']:
@@ -25,7 +25,7 @@ def cmd_info(args):
 
 
 def cmd_recover(args):
-    from .tools import recover
+    from fo_control_ros.bag.tools import recover
     count, errors = recover(args.input, args.output)
     for f, off, reason in errors:
         print(f'damage: {f}: offset {off}: {reason}', file=sys.stderr)
@@ -37,7 +37,7 @@ def cmd_analyze(args):
     from fo_control_ros.simulation.metrics import compute_metrics, format_table
     from fo_control_ros.simulation.plots import plot_runs
 
-    from .analysis import run_from_bag, vehicles
+    from fo_control_ros.bag.analysis import run_from_bag, vehicles
     import warnings
     name = args.name or os.path.basename(os.path.abspath(args.bag).rstrip(os.sep))
     results = {}

@@ -13,8 +13,8 @@ def _hostport(text):
 
 def cmd_sitl(args) -> int:
     from fo_control_ros.simulation.scenario import load_scenario
-    from .link import load_signing_key
-    from .vehicle import SitlVehicle, VehicleConfig
+    from fo_control_ros.mavlink.link import load_signing_key
+    from fo_control_ros.mavlink.vehicle import SitlVehicle, VehicleConfig
     scenario = load_scenario(args.scenario)
     plant = scenario.build_plant()
     rates = {}
@@ -64,7 +64,7 @@ def cmd_fly(args) -> int:
     from fo_control_ros.control import load_params, make_controller
     from fo_control_ros.simulation.metrics import compute_metrics, format_table
     from fo_control_ros.simulation.scenario import load_scenario
-    from .flight import fly_loopback, run_offline
+    from fo_control_ros.mavlink.flight import fly_loopback, run_offline
     scenario = load_scenario(args.scenario)
     if args.duration is not None:
         scenario = scenario.with_duration(args.duration)
@@ -114,7 +114,7 @@ def _fly_external(args) -> int:
     import json
     from fo_control_ros.control import make_controller
     from fo_control_ros.simulation.scenario import load_scenario
-    from .external import fly_external, format_summary
+    from fo_control_ros.mavlink.external import fly_external, format_summary
     if args.mode != 'body_rate':
         raise ValueError('fly --connect: only --mode body_rate (SET_ATTITUDE_TARGET body rates). '
                          'Torque mode (SET_ACTUATOR_CONTROL_TARGET) is not accepted over MAVLink '
@@ -127,8 +127,8 @@ def _fly_external(args) -> int:
     print(f'external flight: {args.connect} ({args.flavour}), {scenario.name} '
           f'{scenario.duration:g} s, {args.controller}, body_rate {rate:g} Hz, take-off to '
           f'{args.takeoff_alt:g} m', flush=True)
-    from .bridge import CommandFailed
-    from .external import verdict
+    from fo_control_ros.mavlink.bridge import CommandFailed
+    from fo_control_ros.mavlink.external import verdict
     import signal
     # SIGTERM as Ctrl-C: the flight then hands the vehicle to the autopilot's hold and lands
     old = signal.signal(signal.SIGTERM, _raise_interrupt)
@@ -229,7 +229,7 @@ def _fly_ros(args, scenario, rate, params, outdir) -> int:
     from fo_control_ros.control import make_controller
     from fo_control_ros.paths import share_path
     from fo_control_ros.simulation.metrics import compute_metrics, format_table
-    from .flight import run_offline
+    from fo_control_ros.mavlink.flight import run_offline
     from fo_control_ros.nodes.fly import fly_ros  # the ROS flight: node processes
     if args.realtime:
         raise ValueError('the ROS flight runs in lockstep (the nodes follow the vehicle clock); '

@@ -42,7 +42,7 @@ def parse_params(items, prefix_ok=False) -> dict:
 
 
 def _load(args):
-    from .scenario import load_scenario
+    from fo_control_ros.simulation.scenario import load_scenario
     s = load_scenario(args.scenario)
     if args.duration is not None:
         s = s.with_duration(args.duration)
@@ -55,14 +55,14 @@ def _progress(args):
 
 def _run_one(scenario, name, params, progress):
     from fo_control_ros.control import make_controller
-    from .runner import run
+    from fo_control_ros.simulation.runner import run
     ctrl = make_controller(name, params or None, dt=scenario.dt, vehicle=scenario.vehicle)
     return run(scenario, ctrl, progress=progress, name=name)
 
 
 def _finish(results, scenario, outdir, t_from, plots=True, bag=False):
-    from .metrics import compute_metrics, format_table
-    from .plots import plot_runs
+    from fo_control_ros.simulation.metrics import compute_metrics, format_table
+    from fo_control_ros.simulation.plots import plot_runs
     os.makedirs(outdir, exist_ok=True)
     metrics = {n: compute_metrics(r, t_from) for n, r in results.items()}
     table = format_table(metrics)
@@ -147,7 +147,7 @@ def _effects(s) -> str:
 
 def cmd_scenarios(args) -> int:
     from fo_control_ros.models.config import available
-    from .scenario import load_scenario
+    from fo_control_ros.simulation.scenario import load_scenario
     for name in available('scenarios'):
         s = load_scenario(name)
         print(f'{name:24s} {s.duration:6g} s  {s.vehicle.name:10s} {s.description}')

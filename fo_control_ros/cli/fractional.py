@@ -17,7 +17,7 @@ def _parse_alphas(text):
 
 
 def run_relaxation(args):
-    from . import mittag_leffler, solve_fde
+    from fo_control_ros.fractional import mittag_leffler, solve_fde
     alphas = _parse_alphas(args.alphas)
     for name, v, lo in (('--h', args.h, 0.0), ('--t-end', args.t_end, 0.0),
                         ('--lam', args.lam, 0.0)):
@@ -44,7 +44,7 @@ def run_relaxation(args):
 
 
 def _n_exp(a, args):
-    from . import RLIntegral
+    from fo_control_ros.fractional import RLIntegral
     return RLIntegral(a, args.h, method='soe').n_exp
 
 

@@ -1,4 +1,5 @@
-"""The `fo-control` command: one entry point, subcommands registered by each subpackage."""
+"""The `fo-control` command: one entry point; the subcommands of each area live beside it in this
+package (cli/NAME.py, each with register(subparsers)), on top of every layer."""
 import argparse
 import importlib
 import os
@@ -11,14 +12,14 @@ os.environ.setdefault('OMP_NUM_THREADS', '1')
 
 # Each module defines register(subparsers); a subcommand sets args.func(args) -> int exit code.
 COMMAND_MODULES = [
-    'fo_control_ros.fractional.commands',
-    'fo_control_ros.simulation.commands',
-    'fo_control_ros.nodes.commands',
-    'fo_control_ros.bag.commands',
-    'fo_control_ros.mavlink.commands',
-    'fo_control_ros.papers.commands',
-    'fo_control_ros.robustness.commands',
-    'fo_control_ros.campaign.commands',
+    'fo_control_ros.cli.fractional',
+    'fo_control_ros.cli.simulation',
+    'fo_control_ros.cli.nodes',
+    'fo_control_ros.cli.bag',
+    'fo_control_ros.cli.mavlink',
+    'fo_control_ros.cli.papers',
+    'fo_control_ros.cli.robustness',
+    'fo_control_ros.cli.campaign',
     'fo_control_ros.paramref',
 ]
 
@@ -48,6 +49,3 @@ def main(argv=None) -> int:
         print(f'fo-control {args.command}: error: {exc}', file=sys.stderr)
         return 1
 
-
-if __name__ == '__main__':
-    sys.exit(main())
