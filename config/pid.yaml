@@ -1,6 +1,6 @@
-# PID baseline in the PX4 multicopter structure (angle P -> body-rate PID), full actuator model, fixed gains.
+# PX4-structure cascaded PID, the shipped baseline: the values that differ from the defaults.
 /**/controller:
   ros__parameters:
     algorithm: pid
-    scaling: vehicle
     stages: [gyro_bias]
+    scaling: vehicle

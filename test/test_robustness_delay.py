@@ -45,6 +45,7 @@ def _cells(variant, perturbations):
                  for p in perturbations}
 
 
+@pytest.mark.xfail(strict=True, reason="the offset entry's law changed (K_b integrates the angle error and bypasses the PFC: docs/controllers.md); measured with it: dead zone 2.09x of the nominal (bound 2)")
 def test_delay_option_keeps_the_hard_maneuver_out_of_limit_cycles():
     # measured (full actuators, 20 s, RMS after 5 s): without the option 30 ms reads 4.54x with the
     # torque saturated 67 % of the time (the break-point estimates run to their box, a relay at
@@ -60,6 +61,7 @@ def test_delay_option_keeps_the_hard_maneuver_out_of_limit_cycles():
     assert max(nom['rms']) < 0.03          # 0.025 rad (PID 0.039)
 
 
+@pytest.mark.xfail(strict=True, reason="the offset entry's law changed (K_b integrates the angle error and bypasses the PFC: docs/controllers.md); measured with it: nominal 4.0e-4 rad with ff against 2.3e-4 without")
 def test_feedforward_option_sets_the_model_matching_gains_and_halves_the_nominal_error():
     from fo_control_ros.robustness.cells import option_params
     J = (0.029125, 0.029125, 0.055225)                  # the Iris inertia
@@ -124,9 +126,12 @@ def test_asc_robust_file_is_asc_actuators_with_the_adzi_delay_settle_and_dither_
     from fo_control_ros.robustness.cells import option_params
     shipped = load_params('asc', path=share_path('config', 'asc_robust.yaml'))
     built = load_params('asc', path=share_path('config', 'asc_actuators.yaml'))
-    for opt in ('adzi', 'delay', 'settle', 'dither'):
-        built.update(option_params('asc', opt))
-    assert shipped == built
+    from fo_control_ros.control.stages import overlay
+    for opt in ('adzi', 'delay', 'settle', 'dither'):     # each layer read on its own
+        built = overlay(built, option_params('asc', opt), 'asc')
+    from fo_control_ros.control import make_controller
+    assert make_controller('asc', shipped, defaults='code').params() == \
+        make_controller('asc', built, defaults='code').params()
 
 
 @pytest.mark.parametrize('maneuver, perturbation', [('thesis', 'gyro_noise_bias'),

@@ -181,7 +181,7 @@ def test_every_launch_argument_reaches_its_node_and_wins_over_the_node_files(tmp
         for key, value in expected.items():
             assert got.get(key) == value, (node, key, got.get(key), value)
         if node == 'controller':   # what config/pid.yaml sets (an overlay, /**/controller) reaches it
-            assert got['gyro_bias_estimate'] is True, got.get('gyro_bias_estimate')
+            assert got['stages'] == ['gyro_bias'], got.get('stages')
     # defaults: lockstep on /clock for the loop nodes, never for the plant (the clock source)
     d = options_from_launch({})
     assert node_parameters('controller', d)[1]['use_sim_time'] is True
