@@ -72,7 +72,7 @@ def connect_options(opts, url: str, flavour: str, target_system: int = 1):
     files = [share_path('config', 'mavlink_body_rate.yaml')]
     # refused here, in one line, rather than by the controller node after start-up
     import yaml
-    own = [f for f in opts.params_files      # a controller section: controller, /**/controller, ...
+    own = [f for f in opts.params_files      # a controller section: controller, /**/controller
            if any(str(k).rsplit('/', 1)[-1] == 'controller'
                   for k in (yaml.safe_load(open(f)) or {}))]
     if own:
