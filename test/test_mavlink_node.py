@@ -38,6 +38,21 @@ def _state(msg):
     return {kv.key: kv.value for kv in msg.status[0].values}
 
 
+def _stop_all(node, ctx, proc, v):
+    """Tear down a bridge test: the test node and its context, the bridge process (killed if it
+    does not stop within 10 s), the vehicle. Returns the bridge's output."""
+    node.destroy_node()
+    rclpy.try_shutdown(context=ctx)
+    proc.terminate()
+    try:
+        out = proc.communicate(timeout=10)[0]
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out = proc.communicate()[0]
+    v.stop()
+    return out
+
+
 def test_bridge_node_publishes_attitude_imu_state_and_arms(tmp_path):
     port = free_udp_port()
     plant = AttitudePlant('iris', 1e-3)
@@ -107,15 +122,7 @@ def test_bridge_node_publishes_attitude_imu_state_and_arms(tmp_path):
         text = ' '.join(f'{kv.key}={kv.value}' for m in states for kv in m.status[0].values)
         assert key.hex() not in text and 'passphrase' not in text
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
-        proc.terminate()
-        try:
-            out = proc.communicate(timeout=10)[0]
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            out = proc.communicate()[0]
-        v.stop()
+        out = _stop_all(node, ctx, proc, v)
     assert 'node test passphrase' not in out and key.hex() not in out
     assert proc.returncode == 0, out
 
@@ -181,14 +188,7 @@ def test_bridge_node_names_a_second_publisher_of_setpoints():
         other.destroy_node()          # the swap done: one source again, the error clears
         assert _spin_until(ex, lambda: level() != bytes([common.LEVEL_ERROR]), 20)
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
-        proc.terminate()
-        try:
-            proc.communicate(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-        v.stop()
+        _stop_all(node, ctx, proc, v)
     assert proc.returncode == 0
 
 
@@ -245,14 +245,7 @@ def test_bridge_node_services_do_not_block_stale_controller_neutral_on_diagnosti
         assert int(_state(diags[-1])['stale_neutral_tx']) >= 1
         assert v.armed and 'mode AUTO.LOITER' in [e for _, e in v.events]
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
-        proc.terminate()
-        try:
-            proc.communicate(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-        v.stop()
+        _stop_all(node, ctx, proc, v)
     assert proc.returncode == 0
 
 
@@ -287,11 +280,4 @@ def test_bridge_takeoff_service_does_not_claim_success_without_an_altitude():
         assert 'take-off not confirmed' in res.message and 'nan' not in res.message, res.message
         assert v.armed and any(e.startswith('takeoff') for _, e in v.events)
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
-        proc.terminate()
-        try:
-            proc.communicate(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-        v.stop()
+        _stop_all(node, ctx, proc, v)
