@@ -164,7 +164,9 @@ def test_px4_messages_and_intended_nan_are_clean_traffic_bad_frames_still_counte
         ap.mav.vfr_hud_send(math.nan, 0.0, 90, 50, 5.0, 0.0)
         ap.mav.position_target_local_ned_send(1, 1, 0, math.nan, math.nan, -5.0, 0, 0, 0, 0, 0,
                                               0, 0, 0)
-        wait(lambda: b.counters['frames_ok'] >= base + 6, what='six frames')
+        # the fake's heartbeats count as frames too: wait for the two NaN messages themselves
+        wait(lambda: b.counters['frames_ok'] >= base + 6 and b.counters['nan_unused'] >= 2,
+             what='six frames, two of them with intended NaN')
         assert b.counters['bad_datagrams'] == 0 and b.counters['unknown_msg'] == 0
         assert b.counters['nan_unused'] == 2
         # genuinely bad: a corrupted CRC, NaN in the attitude the loop would fly on
