@@ -114,13 +114,18 @@ def test_shipped_campaigns_load():
     assert 30 <= len(smoke.cells) <= 100
     rob = load_campaign('robustness')
     assert {c['algorithm'] for c in rob.controllers.values()} == {'asc', 'dsac', 'fodsac', 'sac', 'pid'}
-    assert rob.controllers['asc_actuators']['params'] != rob.controllers['asc']['params']
-    assert rob.controllers['asc_robust']['params']['nominal_loop_delay'] == 0.03
-    groups = {p[1] for p in rob.perturbations}
-    for g in ('nominal', 'inertia', 'motor_lag_x2', 'input_delay', 'dead_zone', 'gyro_noise', 'gyro_bias',
-              'frequency', 'hand_push', 'crazyflie'):
-        assert g in groups
-    assert sum('+' in g for g in groups) >= 2
+    assert rob.controllers['asc@asc_robust']['params'] != rob.controllers['asc']['params']
+    assert rob.controllers['asc@asc_robust']['params']['nominal_loop_delay'] == 0.03
+    assert rob.controllers['dsac+frozen']['params']['adapt'] is False
+    # the robustness table: every named perturbation alone on the two maneuvers x two models,
+    # then the combined stage
+    from fo_control_ros.simulation.perturbations import SINGLE
+    assert [p[4] for p in rob.perturbations] == [None, *SINGLE]
+    assert [n for n, _ in rob.scenarios] == ['thesis/ideal', 'hard/ideal', 'thesis/full',
+                                             'hard/full']
+    assert len(rob.cells) == 11 * 4 * (1 + len(SINGLE))
+    assert rob.combined == {'pairs': 2, 'scored_by': list(rob.controllers),
+                            'corner': 'input_delay_30ms&motor_lag_x2'}
 
 
 def test_campaign_package_imports_without_rclpy():

@@ -22,7 +22,10 @@ BASE_COLUMNS = (('cell_id', 'string'), ('campaign', 'string'), ('controller', 's
                 ('rms_max', 'float64'),
                 ('sat_frac', 'float64'), ('saturated', 'bool'), ('diverged', 'bool'),
                 ('finite', 'bool'), ('hf_fraction', 'float64'), ('offset', 'float64'),
-                ('gain_travel', 'float64'),
+                ('gain_travel', 'float64'), ('gain_slope', 'float64'),
+                ('estimate_slope', 'float64'), ('max_abs_e', 'float64'),
+                ('peak_u_roll', 'float64'),
+                ('peak_u_pitch', 'float64'), ('peak_u_yaw', 'float64'), ('physical', 'string'),
                 ('error', 'string'), ('wall_s', 'float64'), ('worker', 'string'),
                 ('finished_at', 'float64'),
                 ('version', 'string'), ('spec', 'string'))
@@ -47,14 +50,15 @@ def build_scenario(data: dict):
 
 def _resolved(spec):
     """The cell's scenario dict with its named perturbations (`apply`) resolved; those relative to
-    the nominal peak torque fly the nominal cell first (same controller, same scenario)."""
+    the nominal peak torque take it from the spec's `peak_u` (the engine fills it from the nominal
+    cell's row) or else fly the nominal cell first (same controller, same scenario)."""
     data = spec['scenario_data']
     names = spec.get('apply')
     if not names:
         return data
     from fo_control_ros.simulation.perturbations import NEEDS_PEAK, apply_perturbations
-    peak = None
-    if any(n in NEEDS_PEAK for n in names.split('&')):
+    peak = spec.get('peak_u')
+    if peak is None and any(n in NEEDS_PEAK for n in names.split('&')):
         from fo_control_ros.simulation.runner import run
         nominal = dict(spec, apply=None)
         scenario, controller, _ = build_cell(nominal)
@@ -86,6 +90,10 @@ def run_spec(spec: dict):
     return run(scenario, controller, name=spec['controller']), t_from
 
 
+# the controller's physical values a row keeps (the robustness table's `physical`)
+PHYSICAL = ('torque_limit', 'gamma_i_e', 'k_i0_e', 'pfc_D', 'rate_p')
+
+
 def reduce_result(result, t_from, spec) -> dict:
     """Metric columns of a run: the requested per-axis metrics, then the one reduction of every
     table (simulation.metrics.reduce_run): rms_max, saturation, divergence, hf_fraction, offset,
@@ -106,9 +114,16 @@ def reduce_result(result, t_from, spec) -> dict:
     row['saturated'] = row['sat_frac'] > spec['saturated_above']
     row['finite'] = bool(m['finite'])
     row['diverged'] = red['diverged'] or not m['finite']
-    for k in ('hf_fraction', 'offset', 'gain_travel'):
+    for k in ('hf_fraction', 'offset', 'gain_travel', 'gain_slope', 'estimate_slope',
+              'max_abs_e'):
         row[k] = red[k]
+    for a, x in zip(AXES, red['peak_u']):
+        row[f'peak_u_{a}'] = x
     return row
+
+
+def _plain(x):
+    return x.tolist() if hasattr(x, 'tolist') else str(x)
 
 
 def run_cell(spec: dict) -> dict:
@@ -123,9 +138,13 @@ def run_cell(spec: dict) -> dict:
     row['version'] = __version__
     row['error'] = ''
     try:
-        result, t_from = run_spec(spec)
+        from fo_control_ros.simulation.runner import run
+        scenario, controller, t_from = build_cell(spec)
+        result = run(scenario, controller, name=spec['controller'])
         row['t_from'] = float(t_from)
         row.update(reduce_result(result, t_from, spec))
+        row['physical'] = json.dumps({k: v for k, v in controller.physical().items()
+                                      if k in PHYSICAL}, default=_plain)
     except Exception as exc:  # a failing cell is a result too
         tb = traceback.extract_tb(exc.__traceback__)
         where = f' ({os.path.basename(tb[-1].filename)}:{tb[-1].lineno})' if tb else ''

@@ -135,10 +135,38 @@ def run_cell_failed(spec, exc) -> dict:
     return row
 
 
+@contextmanager
+def cell_runner(kind='dask', scheduler=None, workers=None, progress=True, log=print):
+    """fn(cells, store, desc, initial, total) -> counts, on the executor `kind`
+    (campaign.executor): Dask writes the rows as they finish (run_cells), the others per batch."""
+    if kind == 'dask':
+        with dask_client(scheduler, workers, log=log) as client:
+            yield lambda cells, store, **kw: run_cells(client, cells, store, progress=progress,
+                                                       **kw)
+        return
+    from fo_control_ros.campaign.executor import executor
+
+    def run(cells, store, **kw):
+        rows = mapper(run_cell, cells)
+        store.append(rows)
+        return {'run': len(rows), 'errors': sum(bool(r['error']) for r in rows),
+                'diverged': sum(bool(r.get('diverged')) for r in rows), 'engine_errors': 0}
+    with executor(kind, workers or cores(), scheduler, log=log) as mapper:
+        yield run
+
+
 def run_campaign(campaign, outdir: str, scheduler: str | None = None, workers: int | None = None,
-                 progress: bool = True, retry_errors: bool = False, log=print) -> dict:
-    """Run the cells of `campaign` not already in outdir; merge the rows into results.parquet."""
+                 progress: bool = True, retry_errors: bool = False, log=print,
+                 executor: str = 'dask') -> dict:
+    """Run the cells of `campaign` not already in outdir; merge the rows into results.parquet.
+
+    In stages (campaign.combine): when cells need the nominal peak torque, the nominal cells
+    first (their rows give it); then the others; then, with `combined:`, the combined pairs the
+    rows so far choose (added to campaign.cells)."""
     import shutil
+
+    from fo_control_ros.campaign import combine
+    from fo_control_ros.campaign.spec import cells_for
     os.makedirs(outdir, exist_ok=True)
     copy = os.path.join(outdir, 'campaign.yaml')
     if campaign.path and not (os.path.exists(copy) and os.path.samefile(campaign.path, copy)):
@@ -151,18 +179,44 @@ def run_campaign(campaign, outdir: str, scheduler: str | None = None, workers: i
     log(f'campaign {campaign.name}: {len(campaign.cells)} cells ({len(campaign.controllers)} '
         f'controllers x {len(campaign.scenarios)} scenarios x {len(campaign.perturbations)} '
         f'perturbations x '
-        f'{campaign.repeats} seeds); {skipped} done already, {len(todo)} to run')
+        f'{campaign.repeats} seeds); {skipped} done already, {len(todo)} to run'
+        + ('; then the combined pairs' if campaign.combined else ''))
     t0 = time.perf_counter()
     counts = {'run': 0, 'errors': 0, 'diverged': 0, 'engine_errors': 0}
+
+    def rows():
+        store.merge()
+        return store.read().to_pylist()
+
     try:
-        if todo:
-            with dask_client(scheduler, workers, log=log) as client:
-                counts = run_cells(client, todo, store, progress=progress, desc=campaign.name,
-                                   initial=skipped,
-                                   total=len(campaign.cells))
+        peaks = any(combine.needs_peak(c) for c in todo)
+        first = [c for c in todo if combine._plain_nominal(c)] if peaks else []
+        stages = [first, [c for c in todo if not (peaks and combine._plain_nominal(c))]]
+        with cell_runner(executor, scheduler, workers, progress, log) as runner:
+            total, initial = len(campaign.cells), skipped
+            for i, cells in enumerate(stages):
+                if i and peaks:
+                    combine.fill_peaks(cells, rows())
+                if cells:
+                    got = runner(cells, store, desc=campaign.name, initial=initial, total=total)
+                    initial += len(cells)
+                    for k in counts:
+                        counts[k] += got[k]
+            if campaign.combined:
+                extra = cells_for(campaign, combine.combined_perturbations(campaign, rows()))
+                campaign.cells += extra
+                done = store.done(retry_errors)
+                more = [c for c in extra if c['cell_id'] not in done]
+                combine.fill_peaks(more, rows())
+                log(f'combined: {len(extra)} cells, {len(more)} to run')
+                if more:
+                    got = runner(more, store, desc=f'{campaign.name} combined', initial=0,
+                                 total=len(more))
+                    for k in counts:
+                        counts[k] += got[k]
     finally:
-        rows = store.merge()
-        log(f'results: {store.results_path} ({rows} rows)')
+        n = store.merge()
+        log(f'results: {store.results_path} ({n} rows)')
     counts.update(total=len(campaign.cells), skipped=skipped, wall_s=time.perf_counter() - t0,
                   results=store.results_path)
     log(f'{counts["run"]} cells run in {counts["wall_s"]:.1f} s: {counts["errors"]} with an '

@@ -54,8 +54,9 @@ from fo_control_ros.simulation.metrics import PER_AXIS
 from fo_control_ros.simulation.scenario import KEYS as SCENARIO_KEYS
 
 KEYS = ('name', 'description', 'controllers', 'scenarios', 'overrides', 'perturbations', 'repeats',
-        'seed',
-        'baseline', 'metrics')
+        'seed', 'baseline', 'metrics', 'combined')
+MANEUVER_KEYS = ('maneuver', 'model')
+COMBINED_KEYS = ('pairs', 'scored_by', 'corner')
 CONTROLLER_KEYS = ('algorithm', 'params_file', 'overlays', 'params')
 PERTURBATION_KEYS = ('name', 'apply', 'set', 'grid', 'random', 'samples', 'scenarios')
 METRIC_KEYS = ('t_from', 'names', 'diverge_above', 'saturated_above')
@@ -80,6 +81,8 @@ class Campaign:
     diverge_above: float = 1.0
     saturated_above: float = 0.05
     description: str = ''
+    # the combined stage (campaign.combine): {'pairs', 'scored_by', 'corner'} or None
+    combined: dict | None = None
     path: str | None = None
     cells: list = field(default_factory=list)
 
@@ -116,11 +119,10 @@ def _parse(data, name) -> Campaign:
     for label, entry in ctrls.items():
         controllers[str(label)] = controller_entry(entry, str(label), join('controllers', label))
     scen_list = data['scenarios']
-    if not isinstance(scen_list, list) or not all(isinstance(s, str) for s in scen_list):
+    if not isinstance(scen_list, list) or not all(isinstance(s, (str, dict)) for s in scen_list):
         raise ConfigError('scenarios',
-                          f'must be a list of scenario names or paths, got {scen_list!r}')
-    if len(set(scen_list)) != len(scen_list):
-        raise ConfigError('scenarios', f'duplicate names in {scen_list!r}')
+                          f'must be a list of scenario names or paths, or {{maneuver, model}} '
+                          f'mappings, got {scen_list!r}')
     common = data.get('overrides') or {}
     check_overrides(common, 'overrides')
     met = data.get('metrics') or {}
@@ -130,13 +132,19 @@ def _parse(data, name) -> Campaign:
         common = dict(common, **{'metrics.t_from': t_from})
     scenarios = []
     for i, s in enumerate(scen_list):
-        try:
-            spath = resolve(s, 'scenarios', 'scenario')
-        except FileNotFoundError as exc:
-            raise ConfigError(f'scenarios[{i}]', str(exc)) from None
-        sdata = load_yaml(spath)
-        sdata.setdefault('name', s)
+        if isinstance(s, dict):
+            sdata = _maneuver_scenario(s, f'scenarios[{i}]')
+        else:
+            try:
+                spath = resolve(s, 'scenarios', 'scenario')
+            except FileNotFoundError as exc:
+                raise ConfigError(f'scenarios[{i}]', str(exc)) from None
+            sdata = load_yaml(spath)
+            sdata.setdefault('name', s)
         scenarios.append((str(sdata['name']), apply_overrides(sdata, common)))
+    names = [n for n, _ in scenarios]
+    if len(set(names)) != len(names):
+        raise ConfigError('scenarios', f'duplicate names in {names!r}')
     repeats = number(data.get('repeats', 1), 'repeats', lo=1, hi=100000, integer=True)
     seed = number(data.get('seed', 0), 'seed', lo=0, hi=2 ** 31, integer=True)
     names = met.get('names', ['rms', 'max_abs_e', 'effort', 'max_abs_u'])
@@ -162,16 +170,61 @@ def _parse(data, name) -> Campaign:
         controllers=controllers, scenarios=scenarios, perturbations=perturbations, repeats=repeats,
         seed=seed,
         baseline=baseline, t_from=t_from, metric_names=tuple(dict.fromkeys(names)),
+        combined=_combined(data.get('combined'), controllers, perturbations),
         diverge_above=number(met.get('diverge_above', 1.0), 'metrics.diverge_above', lo=0,
                              lo_open=True),
         saturated_above=number(met.get('saturated_above', 0.05), 'metrics.saturated_above', lo=0,
                                hi=1))
 
 
+def _maneuver_scenario(entry, key):
+    """The scenario dict of a {maneuver, model} entry: a maneuver of the robustness table
+    (simulation.perturbations.MANEUVERS) on an actuator model, named 'maneuver/model'."""
+    from fo_control_ros.simulation.perturbations import MANEUVERS, maneuver_dict
+    check_keys(entry, MANEUVER_KEYS, key)
+    if entry.get('maneuver') not in MANEUVERS:
+        raise ConfigError(join(key, 'maneuver'), f'must be one of {", ".join(MANEUVERS)}, got '
+                                                 f'{entry.get("maneuver")!r}')
+    model = entry.get('model', 'full')
+    if model not in ('ideal', 'full'):
+        raise ConfigError(join(key, 'model'), f'must be ideal or full, got {model!r}')
+    return maneuver_dict(entry['maneuver'], model=model)
+
+
+def _combined(entry, controllers, perturbations):
+    """The combined stage: after the other cells, the `pairs` worst pairs of named single
+    perturbations (mean ratio to the nominal over the `scored_by` controllers, default all) per
+    scenario, plus the `corner` ('a&b', default the delay and lag envelope) on the full actuator
+    model; `combined: true` takes the defaults."""
+    if entry is None or entry is False:
+        return None
+    from fo_control_ros.simulation.perturbations import ENVELOPE_CORNER, parse
+    entry = {} if entry is True else entry
+    if not isinstance(entry, dict):
+        raise ConfigError('combined', f'must be true or a mapping {{pairs, scored_by, corner}}, '
+                                      f'got {entry!r}')
+    check_keys(entry, COMBINED_KEYS, 'combined')
+    pairs = number(entry.get('pairs', 2), 'combined.pairs', lo=1, hi=10, integer=True)
+    scored = entry.get('scored_by') or list(controllers)
+    for i, c in enumerate(scored):
+        if c not in controllers:
+            raise ConfigError(f'combined.scored_by[{i}]', f'must name a controller '
+                                                          f'({", ".join(controllers)}), got {c!r}')
+    corner = entry.get('corner', ENVELOPE_CORNER)
+    if corner:
+        try:
+            parse(corner)
+        except ValueError as exc:
+            raise ConfigError('combined.corner', str(exc)) from None
+    if not any(p[4] for p in perturbations):
+        raise ConfigError('combined', 'needs named single perturbations (apply:) to pair')
+    return {'pairs': pairs, 'scored_by': list(scored), 'corner': corner or None}
+
+
 def controller_entry(entry, label: str, key: str) -> dict:
     """{'algorithm', 'params_file', 'params'}: the parameter file's values, then each named
     overlay, then `params` on top, validated by building the controller once."""
-    from fo_control_ros.control import controller_class, load_params, make_controller
+    from fo_control_ros.control import controller_class, make_controller
     entry = entry or {}
     check_keys(entry, CONTROLLER_KEYS, key)
     algo = entry.get('algorithm', label)
@@ -180,37 +233,41 @@ def controller_entry(entry, label: str, key: str) -> dict:
     except ValueError as exc:
         raise ConfigError(join(key, 'algorithm'), str(exc)) from None
     pfile = _params_path(entry.get('params_file'))
-    try:
-        params = (load_params(algo, pfile) if pfile
-                  else (load_params(algo) if _has_default(algo) else {}))
-    except (ValueError, FileNotFoundError, OSError) as exc:
-        raise ConfigError(join(key, 'params_file'), str(exc)) from None
     overlays = entry.get('overlays') or []
     if not isinstance(overlays, list):
         raise ConfigError(join(key, 'overlays'), f'must be a list of overlay names, got '
                                                  f'{overlays!r}')
-    from fo_control_ros.campaign.variants import option_params
+    from fo_control_ros.campaign.variants import option_params, variant_params
     for i, name in enumerate(overlays):
         try:
-            params.update(option_params(algo, name))
+            option_params(algo, name)
         except ValueError as exc:
             raise ConfigError(f'{join(key, "overlays")}[{i}]', str(exc)) from None
     extra = entry.get('params') or {}
     check_keys(extra, sorted(controller_class(algo).accepted_names()), join(key, 'params'))
-    params.update(extra)
+    # the variants' layering (campaign.variants.variant_params): the controller's shipped file,
+    # the entry's file on it, the overlays, then `params`
+    try:
+        params = (variant_params(algo, pfile, overlays, extra) if _has_default(algo)
+                  else dict(extra))
+    except (ValueError, FileNotFoundError, OSError) as exc:
+        raise ConfigError(join(key, 'params_file' if pfile else 'params'), str(exc)) from None
     try:
         make_controller(algo, params, defaults='code')
     except ValueError as exc:
         raise ConfigError(join(key, 'params'), str(exc)) from None
-    return {'algorithm': algo, 'params_file': pfile, 'params': _plain(params)}
+    return {'algorithm': algo, 'params_file': pfile, 'overlays': list(overlays),
+            'params': _plain(params)}
 
 
 def _params_path(pfile):
     """A parameter file as given, or else inside the installed share/ (config/x.yaml of a shipped
-    campaign)."""
+    campaign, or a bare name of config/ as in the variants: asc_robust)."""
     import os
     if not pfile or os.path.isabs(str(pfile)) or os.path.isfile(str(pfile)):
         return pfile
+    if os.sep not in str(pfile) and not str(pfile).endswith('.yaml'):
+        pfile = f'config/{pfile}.yaml'
     from fo_control_ros.paths import share_path
     try:
         shared = share_path(*str(pfile).split('/'))
@@ -432,3 +489,9 @@ def _cells(c: Campaign) -> list:
         raise ConfigError('perturbations',
                           'two cells have the same specification (duplicate perturbations)')
     return cells
+
+
+def cells_for(c: Campaign, perturbations: list) -> list:
+    """The cells of campaign `c` for other perturbation entries (the combined stage)."""
+    from dataclasses import replace
+    return _cells(replace(c, perturbations=perturbations, cells=[]))

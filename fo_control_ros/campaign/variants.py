@@ -7,23 +7,28 @@ controller giving one, where the values or their validity depend on it).
 """
 
 
-def build_controller(spec, scenario):
-    """The controller of a cell: its parameter file, the variant's options, the spec's overrides,
-    built for the vehicle the scenario flies (the nominal vehicle, not the perturbed plant)."""
-    from fo_control_ros.control import load_params, make_controller
+def variant_params(controller, params_file=None, options=(), params=None):
+    """The parameters of a variant, layer by layer: the controller's file, the variant's file
+    (stacked on it), the options, the overrides; an option may tune a stage that another switches
+    on ('delay' with or without 'adzi'). Campaign controller entries are built the same way."""
+    from fo_control_ros.control import load_params
     from fo_control_ros.control.stages import overlay, translate
-    from fo_control_ros.models.vehicle import load_vehicle
-    # layer by layer: the controller's file, the variant's file, the options, the overrides; an
-    # option may tune a stage that another switches on ('delay' with or without 'adzi')
-    name = spec['controller']
-    params = load_params(name)
-    layers = [load_params(name, params_file_path(spec['params_file']))] \
-        if spec.get('params_file') else []
-    layers += [option_params(name, opt) for opt in spec.get('options') or ()]
-    layers.append(spec.get('params') or {})
+    out = load_params(controller)
+    layers = [load_params(controller, params_file_path(params_file))] if params_file else []
+    layers += [option_params(controller, opt) for opt in options or ()]
+    layers.append(params or {})
     for layer in layers:
-        params = overlay(params, layer, name, unlisted='keep')
-    params = translate(params, name, unlisted='drop')
+        out = overlay(out, layer, controller, unlisted='keep')
+    return translate(out, controller, unlisted='drop')
+
+
+def build_controller(spec, scenario):
+    """The controller of a cell: variant_params, built for the vehicle the scenario flies (the
+    nominal vehicle, not the perturbed plant)."""
+    from fo_control_ros.control import make_controller
+    from fo_control_ros.models.vehicle import load_vehicle
+    params = variant_params(spec['controller'], spec.get('params_file'), spec.get('options'),
+                            spec.get('params'))
     # motor_lag_x2 is a plant perturbation
     nominal_vehicle = load_vehicle(scenario.vehicle.name)
     return make_controller(spec['controller'], params, dt=scenario.dt, vehicle=nominal_vehicle,

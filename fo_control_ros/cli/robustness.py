@@ -1,7 +1,9 @@
 """`fo-control robustness [--quick] --output DIR`: the robustness table (docs/robustness.md).
 
-`--from-json DIR/robustness.json` re-renders a table already flown; `--doc FILE` rewrites the
-generated section of FILE (docs/robustness.md) with it."""
+The table is the campaign sim/campaigns/robustness.yaml, narrowed by the options and run by the
+campaign engine in DIR/campaign/ (results.parquet; a second run flies only the cells not yet
+there). `--from-json DIR/robustness.json` re-renders a table already flown; `--doc FILE`
+rewrites the generated section of FILE (docs/robustness.md) with it."""
 import os
 
 
@@ -16,9 +18,8 @@ def register(sub):
                    help='seconds per cell (default 20, quick 4)')
     p.add_argument('--variants', default=None,
                    help='comma list of variants, e.g. dsac,pid,asc+dob,asc@asc_actuators '
-                        '(controller[@parameter file][+option...]; default: the five '
-                        'controllers, dsac+offset+adzi, dsac+offset+adzi+delay and '
-                        'asc@asc_robust)')
+                        '(controller[@parameter file][+option...]; default: the controllers '
+                        'of sim/campaigns/robustness.yaml)')
     p.add_argument('--perturbations', default=None,
                    help='comma list of single perturbations (default: all), e.g. '
                         'dead_zone,gyro_noise_bias')
@@ -37,6 +38,18 @@ def register(sub):
     p.set_defaults(func=_run)
 
 
+def _command(args):
+    """The command line that flies this table (without --output and --doc)."""
+    parts = ['fo-control robustness'] + (['--quick'] if args.quick else [])
+    for flag in ('variants', 'perturbations', 'models', 'maneuvers', 'duration'):
+        if getattr(args, flag) is not None:
+            parts.append(f'--{flag} {getattr(args, flag):g}' if flag == 'duration'
+                         else f'--{flag} {getattr(args, flag)}')
+    if args.no_combined:
+        parts.append('--no-combined')
+    return ' '.join(parts)
+
+
 def _pick(text, accepted, what):
     out = [x for x in text.split(',') if x]
     bad = [x for x in out if x not in accepted]
@@ -47,34 +60,39 @@ def _pick(text, accepted, what):
 
 
 def _run(args):
-    from fo_control_ros.robustness.table import FULL, QUICK, run_table, summary, write_outputs
-    plan = dict(QUICK if args.quick else FULL)
-    if args.duration is not None:
-        if not args.duration > 0:
-            raise ValueError(f'--duration = {args.duration} refused; accepted: a number > 0 (s)')
-        plan['duration'] = args.duration
-        plan['t_from'] = min(plan['t_from'], args.duration / 3)
+    from fo_control_ros.robustness.table import (QUICK, campaign_dict, load_table_campaign,
+                                                 run_campaign_table, summary, table_campaign,
+                                                 write_outputs)
+    if args.duration is not None and not args.duration > 0:
+        raise ValueError(f'--duration = {args.duration} refused; accepted: a number > 0 (s)')
+    variants = None
     if args.variants:
         from fo_control_ros.campaign.variants import parse_variant
-        plan['variants'] = [parse_variant(v) for v in args.variants.split(',') if v]
+        variants = [parse_variant(v) for v in args.variants.split(',') if v]
     from fo_control_ros.simulation.perturbations import SINGLE
-    if args.perturbations:
-        plan['perturbations'] = _pick(args.perturbations, SINGLE, 'perturbations')
-    if args.models:
-        plan['models'] = _pick(args.models, ('ideal', 'full'), 'models')
-    if args.maneuvers:
-        plan['maneuvers'] = _pick(args.maneuvers, ('thesis', 'hard'), 'maneuvers')
-    if args.no_combined:
-        plan['combined'] = False
+    narrow = dict(
+        variants=variants,
+        perturbations=_pick(args.perturbations, SINGLE, 'perturbations')
+        if args.perturbations else None,
+        models=_pick(args.models, ('ideal', 'full'), 'models') if args.models else None,
+        maneuvers=_pick(args.maneuvers, ('thesis', 'hard'), 'maneuvers')
+        if args.maneuvers else None,
+        duration=args.duration, combined=False if args.no_combined else None)
     if args.workers < 1:
         raise ValueError(f'--workers = {args.workers} refused; accepted: an integer >= 1')
+    command = None if args.from_json else _command(args)
     if args.from_json:
         import json
         with open(args.from_json) as f:
             records = json.load(f)
+        if isinstance(records, dict):                 # a doc's records (docs/robustness.json)
+            command, records = records.get('command'), records['records']
     else:
-        records = run_table(plan, workers=args.workers, log=lambda m: print(m, flush=True),
-                            kind=args.executor)
+        data = table_campaign(campaign_dict(QUICK) if args.quick else load_table_campaign(),
+                              **narrow)
+        records = run_campaign_table(data, workers=args.workers,
+                                     log=lambda m: print(m, flush=True), kind=args.executor,
+                                     outdir=os.path.join(args.output, 'campaign'))
     from fo_control_ros.robustness.goals import (accuracy_goals, accuracy_lines, check_goals,
                                                  goal_lines)
     # the comparisons are asked against the PID, when it is in the table; the others always
@@ -93,7 +111,7 @@ def _run(args):
         print(line)
     if args.doc:
         from fo_control_ros.robustness.table import update_doc
-        paths['doc'] = update_doc(args.doc, records)
+        paths['doc'] = update_doc(args.doc, records, command)
     for k, v in paths.items():
         print(f'{k}: {os.path.abspath(v)}')
     return 0

@@ -1,6 +1,7 @@
-"""One cell of the robustness table as a pure function: evaluate_cell(spec) -> record.
+"""One cell of the robustness table: evaluate_cell(spec) -> record, a one-cell campaign of the
+engine (campaign.cell.run_cell, the row turned into the table's record by table.record).
 
-A spec is a plain dict (picklable, JSON-able) so any executor can map it (campaign.executor):
+A spec is a plain dict (picklable, JSON-able):
 
     controller   asc | dsac | fodsac | sac | pid (parameters from config/<controller>.yaml)
     params_file  another parameter file of that controller, optional: a name of config/ (e.g.
@@ -12,17 +13,15 @@ A spec is a plain dict (picklable, JSON-able) so any executor can map it (campai
     perturbation name (simulation.perturbations.PERTURBATIONS, or 'a&b' for a combination)
     duration     s; t_from (s, metrics window start)
     dt           s (default 1e-3)
-    peak_u       [3] peak |u| of the nominal run (needed by the dead-zone perturbations)
+    peak_u       [3] peak |u| of the nominal run (the dead-zone perturbations; without it the
+                 cell flies its nominal run first)
 
 The record: controller, variant, model, maneuver, perturbation, combined, duration, the metrics
-row of simulation.metrics.reduce_run (rms [3], max_abs_e, saturated, diverged, hf_fraction,
-offset, gain_travel, gain_slope, estimate_slope, peak_u [3]; non-finite values as 1e9), ratio and
+row of result.reduce_run (rms [3], max_abs_e, saturated, diverged, hf_fraction, offset,
+gain_travel, gain_slope, estimate_slope, peak_u [3]; non-finite values as 1e9), ratio and
 pid_ratio (None here; the table fills them), physical (a few of the controller's physical
 values), wall (s).
 """
-import math
-import time
-
 from fo_control_ros.campaign.variants import (  # noqa: F401  (the table's names)
     DELAY, OFFSET, OVERLAYS, VARIANT_OPTIONS, build_controller, option_params, params_file_path,
     parse_variant, variant_name)
@@ -30,9 +29,6 @@ from fo_control_ros.simulation.metrics import (  # noqa: F401
     DIVERGED_ERROR, ESTIMATES, gain_slope, reduce_run)
 from fo_control_ros.simulation.perturbations import (  # noqa: F401
     ENVELOPE_CORNER, NEEDS_PEAK, PERTURBATIONS, SINGLE, cell_scenario)
-
-# columns reported as 1e9 when not finite (JSON has no inf)
-_FINITE = ('max_abs_e', 'gain_slope', 'estimate_slope', 'offset', 'gain_travel', 'hf_fraction')
 
 
 def build_scenario(spec):
@@ -42,24 +38,31 @@ def build_scenario(spec):
                          spec.get('peak_u'))
 
 
+def campaign_cell(spec: dict) -> dict:
+    """The campaign cell (campaign.spec) of a table cell spec."""
+    from fo_control_ros.campaign.spec import campaign_from_dict
+    from fo_control_ros.robustness.table import BASELINE, campaign_dict
+    pert = spec['perturbation']
+    duration = float(spec['duration'])
+    t_from = spec.get('t_from')
+    plan = {'variants': [spec], 'models': (spec['model'],), 'maneuvers': (spec['maneuver'],),
+            'perturbations': () if pert == 'nominal' else (pert,), 'duration': duration,
+            't_from': min(5.0, duration / 2) if t_from is None else t_from,
+            'dt': spec.get('dt', 1e-3), 'combined': False}
+    data = campaign_dict(plan)
+    if variant_name(spec) != BASELINE:           # the table's baseline is not this cell's
+        data['controllers'].pop(BASELINE)
+    cells = [c for c in campaign_from_dict(data, name='robustness').cells
+             if c['perturbation'] == pert]
+    cell = cells[0]
+    if spec.get('peak_u') is not None:
+        cell['peak_u'] = [float(x) for x in spec['peak_u']]
+    return cell
+
+
 def evaluate_cell(spec: dict) -> dict:
     """Fly one cell and return its record (module docstring). Pure: no files, no globals."""
-    from fo_control_ros.simulation.runner import run
-    t0 = time.perf_counter()
-    sc = build_scenario(spec)
-    ctrl = build_controller(spec, sc)
-    rec = {'controller': spec['controller'], 'variant': variant_name(spec), 'model': spec['model'],
-           'maneuver': spec['maneuver'], 'perturbation': spec['perturbation'],
-           'combined': '&' in spec['perturbation'], 'duration': sc.duration}
-    row = reduce_run(run(sc, ctrl), sc.t_from)
-    row.pop('rms_max')
-    row.pop('finite')
-    rec.update(row, ratio=None, pid_ratio=None,
-               physical={k: v for k, v in ctrl.physical().items()
-                         if k in ('torque_limit', 'gamma_i_e', 'k_i0_e', 'pfc_D', 'rate_p')},
-               wall=time.perf_counter() - t0)
-    rec['rms'] = [x if math.isfinite(x) else 1e9 for x in rec['rms']]
-    for k in _FINITE:
-        if not math.isfinite(rec[k]):
-            rec[k] = 1e9
-    return rec
+    from fo_control_ros.campaign.cell import run_cell
+    from fo_control_ros.robustness.table import record
+    cell = campaign_cell(spec)
+    return record(run_cell(cell), cell)

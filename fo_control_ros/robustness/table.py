@@ -1,11 +1,12 @@
-"""The robustness table driver: specs -> records (process pool) -> ratios -> JSON, CSV, heatmap.
+"""The robustness table: a campaign of the one engine (campaign/), rows -> records -> ratios ->
+JSON, CSV, heatmap, the Markdown table.
 
-Pass 1 flies every variant's nominal cells (their peak |u| sets the dead-zone break points),
-pass 2 every single perturbation, pass 3 the two worst pairs combined (per model and maneuver:
-the three single perturbations of different families with the largest mean ratio over the
-variants give the pairs (1st, 2nd) and (1st, 3rd)), plus, on the full actuator model, the corner
-of the delay and lag envelope (ENVELOPE_CORNER). Cells are independent, so each pass maps
-evaluate_cell over its specs on an executor (campaign.executor: inline, process pool, Dask).
+The table is the campaign sim/campaigns/robustness.yaml: controller variants x {maneuver, model}
+scenarios x the named perturbations, with the combined stage (campaign.combine: per model and
+maneuver the two worst pairs of different families, plus the delay and lag corner on the full
+model). `fo-control robustness` loads it, narrows it to the asked variants, models, maneuvers and
+perturbations (table_campaign), and runs it with campaign.engine.run_campaign, as `fo-control
+campaign robustness` does; the rows (results.parquet) become the table's records here.
 
 Two ratios per record: `pid_ratio`, the headline, is the record's max-axis RMS over the PID's
 (config/pid.yaml, variant 'pid') on the same model, maneuver and perturbation (the PID is flown
@@ -13,76 +14,140 @@ whenever the plan lacks it); `ratio` is max over axes of its RMS over its own va
 """
 import csv
 import json
+import math
 import os
+import tempfile
 
 import numpy as np
+import yaml
 
-from fo_control_ros.campaign.executor import executor
-from fo_control_ros.robustness.cells import evaluate_cell, variant_name
-from fo_control_ros.simulation.perturbations import ENVELOPE_CORNER, PERTURBATIONS, SINGLE
+from fo_control_ros.campaign.variants import variant_name
+from fo_control_ros.simulation.perturbations import PERTURBATIONS, SINGLE
 
 BASELINE = 'pid'      # the variant pid_ratio divides by: the shipped config/pid.yaml
+CAMPAIGN = 'robustness'   # sim/campaigns/robustness.yaml: the table
 
-CONTROLLERS = ('asc', 'dsac', 'fodsac', 'sac', 'pid')
-# the five controllers, plus DSAC with the options that serve it best (docs/robustness.md 3d,
-# 3e: the most accurate one, and the one that keeps the hard maneuver out of limit cycles) and
-# ASC's file for delayed loops (3g: the most robust set)
-FULL = {'variants': [{'controller': c} for c in CONTROLLERS]
-        + [{'controller': 'dsac', 'options': ['offset', 'adzi']},
-           {'controller': 'dsac', 'options': ['offset', 'adzi', 'delay']},
-           {'controller': 'asc', 'params_file': 'asc_robust'}]
-        # the ablation: each adaptive file with its adaptation frozen at the initial gains
-        + [{'controller': c, 'options': ['frozen']} for c in ('asc', 'dsac', 'fodsac')],
-        'models': ('ideal', 'full'),
-        'maneuvers': ('thesis', 'hard'), 'perturbations': SINGLE, 'duration': 20.0, 't_from': 5.0,
-        'combined': True}
 QUICK = {'variants': [{'controller': 'dsac'}, {'controller': 'pid'}], 'models': ('full',),
          'maneuvers': ('hard',),
          'perturbations': ('inertia_x2', 'input_delay_20ms', 'dead_zone', 'crazyflie'),
          'duration': 4.0,
          't_from': 1.5, 'combined': True}
+# columns reported as 1e9 when not finite (JSON has no inf)
+_FINITE = ('max_abs_e', 'gain_slope', 'estimate_slope', 'offset', 'gain_travel', 'hf_fraction')
+AXES = ('roll', 'pitch', 'yaw')
 
 
-def _spec(v, model, maneuver, pert, plan, peak=None):
-    s = {'controller': v['controller'], 'options': list(v.get('options') or ()),
-         'params_file': v.get('params_file'),
-         'params': dict(v.get('params') or {}),
-         'model': model, 'maneuver': maneuver, 'perturbation': pert, 'duration': plan['duration'],
-         't_from': plan['t_from'], 'dt': plan.get('dt', 1e-3)}
-    if peak is not None:
-        s['peak_u'] = peak
-    return s
+def controller_entry(v):
+    """A campaign controller entry of a variant {'controller', 'params_file', 'options',
+    'params'}."""
+    e = {'algorithm': v['controller']}
+    if v.get('params_file'):
+        e['params_file'] = v['params_file']
+    if v.get('options'):
+        e['overlays'] = list(v['options'])
+    if v.get('params'):
+        e['params'] = dict(v['params'])
+    return e
 
 
-def worst_pairs(records, model, maneuver, n=2, variants=None):
-    """The n worst pairs of single perturbations of different families (mean ratio over
-    `variants`, default all)."""
-    score = {}
-    for r in records:
-        if variants is not None and r['variant'] not in variants:
-            continue
-        if r['model'] == model and r['maneuver'] == maneuver and not r['combined'] \
-                and r['perturbation'] != 'nominal':
-            score.setdefault(r['perturbation'], []).append(min(r['ratio'], 1e6))
-    ranked = sorted(score, key=lambda p: -float(np.mean(score[p])))
-    picked = []
-    for p in ranked:
-        families = {PERTURBATIONS[q].family for q in picked}
-        if PERTURBATIONS[p].family not in families and p != 'crazyflie':
-            picked.append(p)
-        if len(picked) == n + 1:
-            break
-    return [f'{picked[0]}&{q}' for q in picked[1:]] if len(picked) > 1 else []
+def campaign_dict(plan):
+    """The campaign (a dict, as in a campaign file) of a plan {variants, models, maneuvers,
+    perturbations, duration, t_from, dt, combined}."""
+    return table_campaign(
+        {'name': CAMPAIGN, 'controllers': {variant_name(v): controller_entry(v)
+                                           for v in plan['variants']},
+         'scenarios': [{'maneuver': mn, 'model': m} for m in plan['models']
+                       for mn in plan['maneuvers']],
+         'overrides': {'duration': float(plan['duration']), 'dt': float(plan.get('dt', 1e-3))},
+         'perturbations': [{'name': 'nominal'}] + [{'apply': p} for p in plan['perturbations']],
+         'metrics': {'t_from': float(plan['t_from']), 'names': ['rms', 'max_abs_e']},
+         'combined': bool(plan.get('combined'))})
 
 
-def _corner(plan, model, pairs):
-    """[ENVELOPE_CORNER] on the full actuator model (the motor lag acts there only) when both its
-    parts are in the plan and the worst pairs do not already have it."""
-    parts = set(ENVELOPE_CORNER.split('&'))
-    if model != 'full' or not parts <= set(plan['perturbations']) or any(
-            set(p.split('&')) == parts for p in pairs):
-        return []
-    return [ENVELOPE_CORNER]
+def table_campaign(data, variants=None, models=None, maneuvers=None, perturbations=None,
+                   duration=None, combined=None):
+    """The table's campaign dict narrowed: variants (parsed variant dicts) replace the
+    controllers, models / maneuvers / single perturbations replace the table's, duration the run
+    length (the metrics window then starts at most a third into it); the PID baseline is added
+    when absent (and the combined pairs are then chosen by the asked variants only)."""
+    import copy
+    data = copy.deepcopy(data)
+    if variants is not None:
+        data['controllers'] = {variant_name(v): controller_entry(v) for v in variants}
+    if models is not None or maneuvers is not None:
+        have = data['scenarios']
+        models = models or list(dict.fromkeys(x.get('model', 'full') for x in have))
+        maneuvers = maneuvers or list(dict.fromkeys(x['maneuver'] for x in have))
+        data['scenarios'] = [{'maneuver': mn, 'model': m} for m in models for mn in maneuvers]
+    if perturbations is not None:
+        data['perturbations'] = [{'name': 'nominal'}] + [{'apply': p} for p in perturbations]
+    if duration is not None:
+        data['overrides'] = dict(data.get('overrides') or {}, duration=float(duration))
+        met = data.setdefault('metrics', {})
+        met['t_from'] = min(float(met.get('t_from', 5.0)), duration / 3)
+    if combined is not None:
+        data['combined'] = combined
+    asked = list(data['controllers'])
+    if BASELINE not in asked:
+        data['controllers'][BASELINE] = {'algorithm': BASELINE}
+        if data.get('combined'):
+            c = {} if data['combined'] is True else dict(data['combined'])
+            data['combined'] = dict(c, scored_by=asked)
+    return data
+
+
+def load_table_campaign():
+    """The table's campaign dict: sim/campaigns/robustness.yaml."""
+    from fo_control_ros.models.config import load_yaml, resolve
+    return load_yaml(resolve(CAMPAIGN, 'campaigns', 'campaign'))
+
+
+def record(row, cell):
+    """The table's record of a campaign row (robustness.cells describes the keys)."""
+    if row['error']:
+        raise ValueError(f'cell {cell["controller"]} / {cell["scenario"]} / '
+                         f'{cell["perturbation"]}: {row["error"]}')
+    data = cell['scenario_data']
+    rec = {'controller': cell['algorithm'], 'variant': cell['controller'],
+           'model': (data.get('plant') or {}).get('actuator', 'ideal'),
+           'maneuver': data.get('_maneuver', cell['scenario']),
+           'perturbation': cell['perturbation'], 'combined': '&' in cell['perturbation'],
+           'duration': float(data['duration']),
+           'rms': [row[f'rms_{a}'] for a in AXES], 'max_abs_e': row['max_abs_e'],
+           'saturated': row['sat_frac'], 'diverged': bool(row['diverged']),
+           'hf_fraction': row['hf_fraction'], 'offset': row['offset'],
+           'gain_travel': row['gain_travel'], 'gain_slope': row['gain_slope'],
+           'estimate_slope': row['estimate_slope'],
+           'peak_u': [row[f'peak_u_{a}'] for a in AXES], 'ratio': None, 'pid_ratio': None,
+           'physical': json.loads(row['physical'] or '{}'), 'wall': row['wall_s']}
+    rec['rms'] = [x if math.isfinite(x) else 1e9 for x in rec['rms']]
+    for k in _FINITE:
+        if not math.isfinite(rec[k]):
+            rec[k] = 1e9
+    return rec
+
+
+def run_campaign_table(data, workers=2, log=print, kind='process', outdir=None):
+    """Every record of the table's campaign dict `data`, run by the campaign engine in `outdir`
+    (results.parquet there; finished cells are not flown again) or a temporary directory."""
+    from fo_control_ros.campaign.engine import run_campaign
+    from fo_control_ros.campaign.spec import campaign_from_dict
+    from fo_control_ros.campaign.store import ResultStore
+    campaign = campaign_from_dict(data, name=CAMPAIGN)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = outdir or tmp
+        os.makedirs(out, exist_ok=True)
+        with open(os.path.join(out, 'campaign.yaml'), 'w') as f:    # what `report` reads
+            yaml.safe_dump(data, f, sort_keys=False)
+        run_campaign(campaign, out, workers=workers, progress=False, log=log, executor=kind)
+        rows = {r['cell_id']: r for r in ResultStore(out, campaign.metric_names).read()
+                .to_pylist()}
+    return fill_ratios([record(rows[c['cell_id']], c) for c in campaign.cells])
+
+
+def run_table(plan, workers=2, log=print, kind='process', outdir=None):
+    """Every record of the plan (campaign_dict); `kind` is the executor."""
+    return run_campaign_table(campaign_dict(plan), workers, log, kind, outdir)
 
 
 def fill_ratios(records):
@@ -99,39 +164,6 @@ def fill_ratios(records):
     for r in records:
         base = pid.get((r['model'], r['maneuver'], r['perturbation']))
         r['pid_ratio'] = None if base is None else float(max(r['rms']) / max(base, 1e-12))
-    return records
-
-
-def run_table(plan, workers=2, log=print, kind='process'):
-    """Every record of the plan (module docstring); `kind` is the executor."""
-    asked = [variant_name(v) for v in plan['variants']]
-    variants = list(plan['variants'])
-    if BASELINE not in asked:
-        variants.append({'controller': BASELINE})
-    with executor(kind, workers, log=log) as mapper:
-        nominal = [_spec(v, m, mn, 'nominal', plan) for v in variants
-                   for m in plan['models'] for mn in plan['maneuvers']]
-        records = list(mapper(evaluate_cell, nominal))
-        log(f'nominal: {len(records)} cells')
-        peak = {(r['variant'], r['model'], r['maneuver']): r['peak_u'] for r in records}
-        singles = [_spec(v, m, mn, p, plan, peak[(variant_name(v), m, mn)])
-                   for v in variants for m in plan['models'] for mn in plan['maneuvers']
-                   for p in plan['perturbations']]
-        records += list(mapper(evaluate_cell, singles))
-        log(f'single perturbations: {len(singles)} cells')
-        fill_ratios(records)
-        if plan.get('combined'):
-            combos = []
-            for m in plan['models']:
-                for mn in plan['maneuvers']:
-                    pairs = worst_pairs(records, m, mn, variants=asked)
-                    for pair in pairs + _corner(plan, m, pairs):
-                        combos += [
-                            _spec(v, m, mn, pair, plan, peak[(variant_name(v), m, mn)])
-                            for v in variants]
-            records += list(mapper(evaluate_cell, combos))
-            log(f'combined: {len(combos)} cells')
-            fill_ratios(records)
     return records
 
 
@@ -226,19 +258,22 @@ def summary(records):
 BEGIN, END = '<!-- generated: fo-control robustness --doc -->', '<!-- end of generated table -->'
 
 
-def markdown(records):
+def markdown(records, command=None):
     """The table as Markdown: one row per (model, maneuver, perturbation), one column per
     variant, each cell `pid_ratio` (ratio to the own nominal; D: diverged), then the perturbations'
-    definitions (simulation/perturbations.py)."""
+    definitions (simulation/perturbations.py); `command`: the command that flew it, shown first.
+    """
     variants = sorted({r['variant'] for r in records}, key=lambda v: (v != BASELINE, v))
     by = {(r['model'], r['maneuver'], r['perturbation'], r['variant']): r for r in records}
     order = ['nominal', *SINGLE]
     cells = sorted({(r['model'], r['maneuver'], r['perturbation']) for r in records},
                    key=lambda c: (c[0], c[1], order.index(c[2]) if c[2] in order else 1e3, c[2]))
     dur = sorted({r.get('duration') for r in records if r.get('duration')})
-    lines = [f'Cells of {", ".join(f"{d:g}" for d in dur)} s. Each entry: RMS / the PID\'s RMS on '
-             f'the same cell (the headline), in brackets the ratio to the variant\'s own nominal; '
-             f'pid: its RMS in rad. D: diverged.', '',
+    lines = ([f'Generated by `{command} --doc docs/robustness.md` (the records: '
+              f'docs/robustness.json).', ''] if command else [])
+    lines += [f'Cells of {", ".join(f"{d:g}" for d in dur)} s. Each entry: RMS / the PID\'s RMS '
+              f'on the same cell (the headline), in brackets the ratio to the variant\'s own '
+              f'nominal; pid: its RMS in rad. D: diverged.', '',
              '| model | maneuver | perturbation | ' + ' | '.join(variants) + ' |',
              '|---|---|---|' + '---|' * len(variants)]
     for m, mn, p in cells:
@@ -260,14 +295,37 @@ def markdown(records):
     return '\n'.join(lines)
 
 
-def update_doc(path, records):
-    """Replace the generated section of a Markdown file (between BEGIN and END) by markdown()."""
+def records_path(doc):
+    """The records file of a generated doc: docs/robustness.md -> docs/robustness.json."""
+    return os.path.splitext(doc)[0] + '.json'
+
+
+def doc_records(records):
+    """The records as the doc keeps them: sorted, without the wall time (not a result)."""
+    keep = [{k: v for k, v in r.items() if k != 'wall'} for r in records]
+    return sorted(keep, key=lambda r: (r['variant'], r['model'], r['maneuver'], r['perturbation']))
+
+
+def update_doc(path, records, command=None):
+    """Replace the generated section of a Markdown file (between BEGIN and END) by markdown(),
+    and write the records beside it (records_path: what the section is made of)."""
     with open(path) as f:
         text = f.read()
     if BEGIN not in text or END not in text:
         raise ValueError(f'{path}: no generated section ({BEGIN} ... {END})')
     head, rest = text.split(BEGIN, 1)
     tail = rest.split(END, 1)[1]
+    records = doc_records(records)
+    with open(records_path(path), 'w') as f:
+        json.dump({'command': command, 'records': records}, f, indent=1)
+        f.write('\n')
     with open(path, 'w') as f:
-        f.write(f'{head}{BEGIN}\n{markdown(records)}\n{END}{tail}')
+        f.write(f'{head}{BEGIN}\n{markdown(records, command)}\n{END}{tail}')
     return path
+
+
+def doc_section(path):
+    """The generated section of a Markdown file (between BEGIN and END)."""
+    with open(path) as f:
+        text = f.read()
+    return text.split(BEGIN, 1)[1].split(END, 1)[0].strip('\n')

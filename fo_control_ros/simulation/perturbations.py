@@ -183,10 +183,44 @@ def parse(name):
     return out
 
 
+def maneuver_dict(maneuver, duration=20.0, dt=1e-3, model='full', t_from=None, name=None):
+    """The nominal scenario dict of a table maneuver on an actuator model, not yet built: its
+    setpoint and pushes are made by apply_perturbations (or apply_scale), with the perturbations'
+    frequency factor and vehicle and the dict's duration at that time (campaign overrides
+    included)."""
+    if maneuver not in MANEUVERS:
+        raise ValueError(f'maneuver {maneuver!r} unknown; accepted: {", ".join(MANEUVERS)}')
+    duration = float(duration)
+    return {'name': name or f'{maneuver}/{model}', 'duration': duration, 'dt': float(dt),
+            'vehicle': 'iris', '_maneuver': maneuver, 'plant': {'actuator': model},
+            'metrics': {'t_from': float(min(5.0, duration / 2) if t_from is None else t_from)}}
+
+
+def _build_maneuver(data, perts):
+    """Setpoint and pushes of a maneuver dict (maneuver_dict), built with the perturbations'
+    frequency factor (every reference frequency times k, the step count with it) for the vehicle
+    the cell flies; its motor lag then acts on either actuator model (apply_scale)."""
+    from fo_control_ros.models.vehicle import load_vehicle
+    maneuver = data.pop('_maneuver')
+    if maneuver not in MANEUVERS:
+        raise ConfigError('_maneuver', f'maneuver {maneuver!r} unknown; accepted: '
+                                       f'{", ".join(MANEUVERS)}')
+    k = float(np.prod([p.frequency for p in perts]))
+    duration = float(data['duration'])
+    build, pushes = MANEUVERS[maneuver]
+    data['setpoint'] = build(k, duration)
+    plant = data.setdefault('plant', {})
+    vehicle = load_vehicle(data.get('vehicle', 'iris'))
+    plant['disturbances'] = [resolve_torque(x, vehicle, duration) for x in pushes] + list(
+        plant.get('disturbances') or [])
+    data['_lag_any_model'] = True
+
+
 def apply_perturbations(data, perturbation, peak_u=None, frequency=True):
     """A copy of the scenario dict `data` with the named perturbations ('a&b') applied, in order.
-    A frequency factor goes to '_scale.frequency' (apply_scale) unless frequency is False (the
-    table's maneuvers are built with it); a motor-lag factor to '_scale.motor_lag'."""
+    A frequency factor goes to '_scale.frequency' (apply_scale) unless frequency is False or the
+    dict is a table maneuver (maneuver_dict: built here with it); a motor-lag factor to
+    '_scale.motor_lag'."""
     from fo_control_ros.models.vehicle import load_vehicle
     perts = parse(perturbation)
     names = str(perturbation).split('&')
@@ -195,6 +229,9 @@ def apply_perturbations(data, perturbation, peak_u=None, frequency=True):
     for p in perts:
         if 'vehicle' in p.set:
             data['vehicle'] = p.set['vehicle']
+    if '_maneuver' in data:
+        _build_maneuver(data, perts)
+        frequency = False
     vehicle = load_vehicle(data.get('vehicle', 'iris'))
     plant = data.setdefault('plant', {})
     for name, p in zip(names, perts):
@@ -233,25 +270,11 @@ def apply_perturbations(data, perturbation, peak_u=None, frequency=True):
 
 def cell_scenario_dict(maneuver, perturbation='nominal', duration=20.0, dt=1e-3, model='full',
                        t_from=None, peak_u=None):
-    """The scenario dict of a table cell: the maneuver built with the perturbations' frequency
-    factor, then apply_perturbations."""
-    perts = parse(perturbation)
-    if maneuver not in MANEUVERS:
-        raise ValueError(f'maneuver {maneuver!r} unknown; accepted: {", ".join(MANEUVERS)}')
-    duration, dt = float(duration), float(dt)
-    vehicle = 'iris'
-    k = 1.0
-    for p in perts:
-        vehicle = p.set.get('vehicle', vehicle)
-        k *= p.frequency
-    build, pushes = MANEUVERS[maneuver]
-    from fo_control_ros.models.vehicle import load_vehicle
-    data = {'name': f'{maneuver}/{perturbation}', 'duration': duration, 'dt': dt,
-            'vehicle': vehicle, 'setpoint': build(k, duration),
-            'plant': {'actuator': model, 'disturbances': [
-                resolve_torque(x, load_vehicle(vehicle), duration) for x in pushes]},
-            'metrics': {'t_from': float(min(5.0, duration / 2) if t_from is None else t_from)}}
-    return apply_perturbations(data, perturbation, peak_u, frequency=False)
+    """The scenario dict of a table cell: its maneuver (maneuver_dict), apply_perturbations."""
+    parse(perturbation)
+    return apply_perturbations(
+        maneuver_dict(maneuver, duration, dt, model, t_from, name=f'{maneuver}/{perturbation}'),
+        perturbation, peak_u)
 
 
 def apply_scale(data, strict=True):
@@ -261,7 +284,11 @@ def apply_scale(data, strict=True):
 too, where it does not act). ConfigError names the key."""
     from fo_control_ros.models.config import number
     from fo_control_ros.simulation.scenario import scenario_from_dict
+    if '_maneuver' in data:
+        data = apply_perturbations(data, 'nominal')
     data = dict(data)
+    # a table maneuver flies motor_lag_x2 on the ideal model too, where it does not act
+    strict = strict and not data.pop('_lag_any_model', False)
     scale = data.pop('_scale', None) or {}
     if 'frequency' in scale:
         k = number(scale['frequency'], 'scale.frequency', lo=0, lo_open=True)
@@ -289,4 +316,4 @@ def cell_scenario(maneuver, perturbation='nominal', duration=20.0, dt=1e-3, mode
                   t_from=None, peak_u=None):
     """The Scenario of a table cell (cell_scenario_dict, then apply_scale)."""
     return apply_scale(cell_scenario_dict(maneuver, perturbation, duration, dt, model, t_from,
-                                          peak_u), strict=False)
+                                          peak_u))

@@ -1,64 +1,59 @@
-# The robustness table of the adaptive controllers against the PID: every controller with its shipped
-# parameter file (ASC three times: asc.yaml, tuned on the thesis model, asc_actuators.yaml, and
-# asc_robust.yaml for delayed loops, docs/robustness.md section 3g), on the
-# thesis references (ideal actuators, the thesis model) and on the attitude steps (full actuator
-# chain: mixer, rotor limits, motor lag), under each perturbation alone and the combined pairs. 10 Monte Carlo seeds (the noise generator; the other perturbations are
-# deterministic). The report divides each cell's RMS by the same controller's nominal RMS.
+# The robustness table (docs/robustness.md): `fo-control robustness` runs this campaign, narrowed
+# by its options, and `fo-control campaign robustness` runs the same cells.
 #
-# What the scenario schema expresses directly: inertia (plant.inertia_scale), input delay, gyro
-# noise and bias, the dead zone, torque pulses (the hand push), the vehicle. Motor lag and the
-# reference frequency have no scenario key: the campaign's scale.motor_lag (vehicle tau_up/tau_down)
-# and scale.frequency (sine omega, step times) act on them; motor lag exists on the full chain only.
-# The dead zone and the constant disturbances are the named perturbations of
-# fo_control_ros/simulation/perturbations.py (`apply:`), defined once for this file and the
-# `fo-control robustness` table: the dead zone's break points are 20 % (b_r) and 50 % (b_l) of each
-# controller's own nominal peak |u| per axis, slopes 1.05 (source 003 example 1).
+# Every controller with its shipped file, DSAC with the options that serve it best (offset + adzi:
+# the most accurate; + delay: out of the hard maneuver's limit cycles), ASC's file for delayed
+# loops, and the ablation (each adaptive file with its adaptation frozen at the initial gains), on
+# the table's two maneuvers (thesis: the thesis references; hard: steps, faster sines and two
+# pushes) with ideal actuators and with the full actuator chain (mixer, rotor limits, motor lag).
+# Each named perturbation of fo_control_ros/simulation/perturbations.py alone (those relative to
+# the nominal peak torque, the dead zones, take it from the nominal cell's row), then the combined
+# stage: per model and maneuver the two worst pairs of different families (mean ratio to the
+# nominal over the variants), and the 30 ms delay with twice the motor lag on the full model.
 name: robustness
-description: 5 controllers (7 parameter sets) x 2 maneuvers x 16-18 perturbations x 10 seeds, ratio to each controller's nominal RMS
+description: 11 variants x 2 maneuvers x 2 actuator models x 22 perturbations, alone and the worst pairs
 controllers:
   asc: {}
-  asc_actuators: {algorithm: asc, params_file: config/asc_actuators.yaml}   # ASC for the motor lag
-  asc_robust: {algorithm: asc, params_file: config/asc_robust.yaml}         # ASC for 30 ms delay
   dsac: {}
   fodsac: {}
   sac: {}
   pid: {}
-scenarios: [thesis_tracking, steps]
+  dsac+offset+adzi: {algorithm: dsac, overlays: [offset, adzi]}
+  dsac+offset+adzi+delay: {algorithm: dsac, overlays: [offset, adzi, delay]}
+  asc@asc_robust: {algorithm: asc, params_file: asc_robust}
+  asc+frozen: {algorithm: asc, overlays: [frozen]}
+  dsac+frozen: {algorithm: dsac, overlays: [frozen]}
+  fodsac+frozen: {algorithm: fodsac, overlays: [frozen]}
+scenarios:
+  - {maneuver: thesis, model: ideal}
+  - {maneuver: hard, model: ideal}
+  - {maneuver: thesis, model: full}
+  - {maneuver: hard, model: full}
+overrides: {duration: 20.0, dt: 0.001}
 perturbations:
   - name: nominal
-  - name: inertia
-    grid: {plant.inertia_scale: [0.5, 2.0]}
-  - name: motor_lag_x2
-    set: {scale.motor_lag: 2.0}
-    scenarios: [steps]
-  - name: input_delay
-    grid: {plant.input_delay: [0.01, 0.02, 0.03]}
-  - apply: dead_zone
-  - apply: disturbance_10
+  - apply: inertia_x0.5
+  - apply: inertia_x2
+  - apply: inertia_asym
   - apply: payload_x1.5
-  - name: gyro_noise
-    set: {plant.gyro_noise: 0.005}
-  - name: gyro_bias
-    set: {plant.gyro_bias: [0.002, -0.001, 0.0015]}
-  - name: frequency                # the sine references only (faster steps just end earlier)
-    grid: {scale.frequency: [2.0, 3.0]}
-    scenarios: [thesis_tracking]
-  - name: hand_push
-    set:
-      plant.disturbances:
-        - {type: pulse, torque: [0.8, 0.0, 0.0], t0: 6.0, duration: 0.3}
-        - {type: pulse, torque: [0.0, 0.6, 0.2], t0: 11.0, duration: 0.3}
-  - name: crazyflie
-    set: {vehicle: crazyflie}
-  - name: inertia_x2+delay_20ms
-    set: {plant.inertia_scale: 2.0, plant.input_delay: 0.02}
-  - apply: dead_zone&input_delay_20ms
-  - name: motor_lag_x2+delay_20ms
-    set: {scale.motor_lag: 2.0, plant.input_delay: 0.02}
-    scenarios: [steps]
-  - name: inertia_x2+gyro_noise
-    set: {plant.inertia_scale: 2.0, plant.gyro_noise: 0.005}
-repeats: 10
-seed: 1
+  - apply: motor_lag_x2
+  - apply: input_delay_10ms
+  - apply: input_delay_20ms
+  - apply: input_delay_30ms
+  - apply: dead_zone
+  - apply: dead_zone_sym
+  - apply: gyro_noise_bias
+  - apply: ref_freq_x1.5
+  - apply: ref_freq_x2
+  - apply: ref_freq_x2.5
+  - apply: ref_freq_x3
+  - apply: step_0.8
+  - apply: hand_push
+  - apply: disturbance_5
+  - apply: disturbance_10
+  - apply: disturbance_15
+  - apply: disturbance_ramp
+  - apply: crazyflie
+combined: {pairs: 2, corner: input_delay_30ms&motor_lag_x2}
 baseline: nominal
-metrics: {t_from: 5.0, names: [rms, max_abs_e, effort, max_abs_u], diverge_above: 1.0}
+metrics: {t_from: 5.0, names: [rms, max_abs_e], diverge_above: 1.0}
