@@ -99,7 +99,8 @@ def main():
     rob = load_campaign('robustness')
     classes = {}
     for c in rob.cells:
-        classes.setdefault((c['algorithm'], c['scenario'], bool(c['overrides'].get('vehicle'))), []).append(c)
+        crazyflie = c['overrides'].get('vehicle') or 'crazyflie' in (c.get('apply') or '')
+        classes.setdefault((c['algorithm'], c['scenario'], bool(crazyflie)), []).append(c)
     cpu = 0.0
     for key, group in sorted(classes.items()):
         t = run_cell(group[0])['wall_s']
