@@ -1,7 +1,7 @@
 # controller node (fo_control_ros/nodes/controller.py). The controller's own gains default to
-# Node-specific entries: they win over `-p name:=value` (see config/suite.yaml for how to override).
 # config/<algorithm>.yaml; set them here (same names) or at run time with `ros2 param set`.
-controller:
+# `/**/controller`: applies in any namespace (config/suite.yaml: which entries win over `-p`).
+/**/controller:
   ros__parameters:
     algorithm: asc                # asc | dsac | fodsac | sac | pid
     input_timeout: 0.02           # wall mode: inputs older than this (s) -> failsafe

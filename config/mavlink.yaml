@@ -1,7 +1,7 @@
 # mavlink_bridge node (fo_control_ros/nodes/mavlink_bridge.py). Defaults suit PX4 SITL / the built-in
 # SITL vehicle (`fo-control sitl --remote 127.0.0.1:14540`): the autopilot sends to our udpin port.
 # For a Pixhawk on a companion UART use e.g. connection: /dev/ttyAMA0,921600 (mavutil syntax).
-mavlink_bridge:
+/**/mavlink_bridge:
   ros__parameters:
     connection: udpin:127.0.0.1:14540
     target_system: 1

@@ -1,6 +1,6 @@
 # attitude_plant node (fo_control_ros/nodes/attitude_plant.py)
-# Node-specific entries: they win over `-p name:=value` (see config/suite.yaml for how to override).
-attitude_plant:
+# `/**/attitude_plant`: applies in any namespace (config/suite.yaml: which entries win over `-p`).
+/**/attitude_plant:
   ros__parameters:
     scenario: thesis_tracking     # sim/scenarios/<name>.yaml: vehicle, initial state, plant options
     duration: 0.0                 # simulated seconds until the plant stops (0 = run until shut down)

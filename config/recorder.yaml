@@ -1,6 +1,6 @@
 # recorder node (fo_control_ros/nodes/recorder.py): rosbag2-compatible MCAP bags.
 # Defaults shown; `fo-control up --record DIR` and launch/sim.launch.py set `output`.
-recorder:
+/**/recorder:
   ros__parameters:
     output: ""                 # bag directory to create (NAME/NAME_0.mcap + metadata.yaml); "" = ./fo_bag_<UTC time>
     regex: ""                  # record every topic matching this; "" = the vehicle's: ^<ns>/fo/ and /diagnostics

@@ -1,6 +1,6 @@
 # reference_model node (fo_control_ros/nodes/reference_model.py)
-# Node-specific entries: they win over `-p name:=value` (see config/suite.yaml for how to override).
-reference_model:
+# `/**/reference_model`: applies in any namespace (config/suite.yaml: which entries win over `-p`).
+/**/reference_model:
   ros__parameters:
     scenario: thesis_tracking     # its setpoint(t) drives G_m; '' = follow /fo/setpoint instead
     alpha: 1.0                    # model order when following /fo/setpoint (1 = integer G_m)

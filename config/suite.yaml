@@ -3,12 +3,18 @@
 # then the choices of the run (mode, rate, algorithm, scenario, duration, ...) as a last,
 # node-specific file (fo_control_ros.nodes.suite.node_parameters).
 #
-# How `-p name:=value` interacts with these files (rcl's rules): `-p` counts as a `/**` entry, and
-# a node-specific entry (e.g. `controller:` in controller_node.yaml) wins over any `/**` entry,
-# whatever the order. So `ros2 run fo_control_ros controller --ros-args --params-file
-# config/controller_node.yaml -p input_timeout:=0.05` keeps the file's 0.02. To override a key
-# that a node file sets, pass a later file with a `<node>:` section (entries of the same kind:
-# the last file wins), or use `fo-control up --params-file` / the launch arguments.
+# How `-p name:=value` interacts with these files (rcl's rules, measured with rclpy on Jazzy): rcl
+# keeps one set of values per section key (`/**`, `/**/controller`, `/uav1/controller`, ...), in
+# the order the keys first appear on the command line, a later value under a key already seen
+# replacing the earlier one; a node applies the sets whose key matches it in that order, so the
+# later key wins. `-p` counts as a `/**` entry. With this file first, `/**` is the first key: every
+# node section after it (the shipped `/**/<node>` files) wins over `-p`, whatever the order. So
+# `ros2 run fo_control_ros controller --ros-args --params-file config/suite.yaml --params-file
+# config/controller_node.yaml -p input_timeout:=0.05` keeps the file's 0.02 (without suite.yaml
+# first, the `-p` after the file wins). To override a key that a node file sets, pass a later file
+# with a section under a key not seen before (`/uav1/controller`, or `controller` in the root
+# namespace), or use `fo-control up --params-file` / the launch arguments: the run's choices go
+# last under the node's full name.
 /**:
   ros__parameters:
     # wall: fixed-rate loops on the wall clock; lockstep: the plant publishes /clock and advances

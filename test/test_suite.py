@@ -233,3 +233,56 @@ def test_bad_scenario_is_refused_before_any_node_starts(tmp_path):
         assert len(lines) == 1 and "scenario 'nosuch' not found" in lines[0] and 'thesis_tracking' in lines[0], lines
         assert 'started' not in res.stdout
     assert not (tmp_path / 'demo').exists() and not (tmp_path / 'logs').exists()   # no empty bag or logs
+
+
+_NODE_FILES = {'controller_node.yaml': 'controller', 'plant.yaml': 'attitude_plant',
+               'reference.yaml': 'reference_model', 'recorder.yaml': 'recorder',
+               'mavlink.yaml': 'mavlink_bridge', 'mavlink_body_rate.yaml': 'mavlink_bridge'}
+
+
+def _ros_parameters(node, namespace, args, ctx):
+    """The parameter overrides rcl gives node `node` in `namespace` for these --ros-args."""
+    rclpy.init(args=['x', '--ros-args', *args], context=ctx)
+    try:
+        n = rclpy.create_node(node, namespace=namespace, context=ctx,
+                              automatically_declare_parameters_from_overrides=True)
+        values = {p.name: p.value for p in n._parameters.values()}
+        n.destroy_node()
+        return values
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_every_shipped_node_file_applies_in_any_namespace():
+    import yaml
+    for name, node in _NODE_FILES.items():
+        path = share_path('config', name)
+        with open(path) as f:
+            data = yaml.safe_load(f)
+        assert list(data) == [f'/**/{node}'], name
+        given = data[f'/**/{node}']['ros__parameters']
+        for ns in ('/', '/uav1', '/fleet/uav2'):
+            got = _ros_parameters(node, ns, ['--params-file', path], rclpy.Context())
+            for key, value in given.items():
+                assert got[key] == (list(value) if isinstance(value, list) else value), \
+                    (name, ns, key)
+
+
+def test_rcl_applies_the_sections_in_the_order_their_keys_first_appear(tmp_path):
+    # what config/suite.yaml documents: `-p` is a `/**` entry; after suite.yaml's `/**` section a
+    # node file's `/**/controller` wins over it whatever the order; without suite.yaml first the
+    # later `-p` wins; a later file under a key not seen before (the node's full name) wins
+    suite, node_file = share_path('config', 'suite.yaml'), share_path('config',
+                                                                      'controller_node.yaml')
+    full = tmp_path / 'full.yaml'
+    full.write_text('/uav1/controller:\n  ros__parameters:\n    input_timeout: 0.07\n')
+    for ns in ('/', '/uav1'):
+        def timeout(*args):
+            return _ros_parameters('controller', ns, list(args), rclpy.Context())['input_timeout']
+        assert timeout('--params-file', suite, '--params-file', node_file,
+                       '-p', 'input_timeout:=0.05') == 0.02
+        assert timeout('--params-file', node_file, '-p', 'input_timeout:=0.05') == 0.05
+        assert timeout('-p', 'input_timeout:=0.05', '--params-file', node_file) == 0.02
+    assert _ros_parameters('controller', '/uav1', [
+        '--params-file', suite, '--params-file', node_file, '-p', 'input_timeout:=0.05',
+        '--params-file', str(full)], rclpy.Context())['input_timeout'] == 0.07

@@ -66,48 +66,22 @@ def _scenario_vehicle(scenario: str) -> str:
     return v.path or v.name
 
 
-def _shipped_in_namespace(paths: List[str], node: str, namespace: str,
-                          directory: Optional[str]) -> List[str]:
-    """The package's own config files for a node in a namespace: a file whose section names the
-    node bare (`controller:`, which rcl applies in the root namespace only) is given as a copy
-    under `/**/controller` so it applies there too. Other files (the user's) are passed as they
-    are: their keys mean what ROS says (the node warns about a section that misses it)."""
-    if not namespace.strip('/') or directory is None:
-        return paths
-    from fo_control_ros import paramfile
-    shipped = os.path.realpath(share_path('config'))
-    out = []
-    for path in paths:
-        if os.path.dirname(os.path.realpath(path)) != shipped:
-            out.append(path)
-            continue
-        data = paramfile.load(path)
-        if node not in data:
-            out.append(path)
-            continue
-        data = {(f'/**/{node}' if k == node else k): v for k, v in data.items()}
-        copy = os.path.join(directory, f'shipped_{node}_{os.path.basename(path)}')
-        with open(copy, 'w') as f:
-            yaml.safe_dump(data, f)
-        out.append(copy)
-    return out
-
-
 def node_parameters(node: str, opts: SuiteOptions,
                     directory: Optional[str] = None) -> Tuple[List[str], Dict[str, object]]:
     """The parameters of one node of the suite: (parameter files in order, this run's choices).
 
     The one builder of `fo-control up` (node_command) and launch/sim.launch.py. The choices must go
-    into a LAST, node-specific parameter file (write_node_file): rcl lets a node-specific entry of
-    any parameter file win over a `/**` entry, which is what `-p name:=value` and launch_ros's
-    parameter dicts become, so those could not override config/<node>.yaml."""
+    into a LAST parameter file, under the node's full name (write_node_file): rcl applies the
+    sections in the order their keys first appear, and config/suite.yaml's `/**` comes first, so
+    a `-p name:=value` or a launch_ros parameter dict (more `/**` entries) could not override
+    config/<node>.yaml's `/**/<node>` section (config/suite.yaml)."""
     files = [SUITE_CONFIG, NODE_CONFIG.get(node)]
     if node == 'controller':
-        # the controller's gains (controller: ros__parameters:)
+        # the controller's gains (/**/controller: ros__parameters:)
         files.insert(1, f'{opts.algorithm}.yaml')
     paths = [share_path('config', name) for name in files if name]
-    paths = _shipped_in_namespace([p for p in paths if os.path.isfile(p)], node, opts.namespace,
-                                  directory) + list(opts.params_files)
+    # the shipped files name their node `/**/<node>`: they apply in any namespace
+    paths = [p for p in paths if os.path.isfile(p)] + list(opts.params_files)
     params: Dict[str, object] = {'mode': opts.mode, 'rate': float(opts.rate)}
     if node == 'attitude_plant':
         params.update(scenario=opts.scenario, duration=float(opts.duration))
