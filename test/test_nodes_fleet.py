@@ -186,3 +186,51 @@ def test_a_second_torque_publisher_is_named_and_never_mixed_in(ros_context, tmp_
     last = [s for s in _statuses(bag) if s[2] == '/uav1/attitude_plant'][-1]
     assert last[4]['torque_sources.refused_steps'] >= 1 and last[4]['torque_sources.conflicts'] == 1, last
     assert 'publishers of /uav1/fo/torque_cmd: /intruder, /uav1/controller' in logs['attitude_plant.log']
+
+
+def test_two_vehicles_on_the_wall_clock_each_track_their_own_reference(tmp_path):
+    """Two vehicles (uav1 ASC, uav2 PID) in wall-clock mode over real DDS, one bag: each one's
+    controller flies its own plant, and each tracks its reference within a bound taken from the
+    reference itself, not from timing: a third of the thesis references' amplitude for the largest
+    error, a tenth of it for the RMS (a vehicle that did not follow would err by the amplitude, a
+    lost one by more). Measured on a loaded 2-core machine (load 11): max |e| 3e-3 rad (ASC) and
+    3e-2 rad (PID), RMS at most 1e-2 rad. The controllers' input watchdog at 0.1 s, as for a
+    loop on a busy machine (a late sample is not a lost input)."""
+    scenario = load_scenario('thesis_tracking')
+    amplitude = max(abs(getattr(s, 'amplitude', 0.0)) for s in scenario.setpoints)
+    assert amplitude == 0.3
+    bag = str(tmp_path / 'fleet')
+    duration = 8.0
+    opts = SuiteOptions(mode='wall', rate=250.0, duration=duration, scenario='thesis_tracking',
+                        record=bag, overrides={'controller': {'input_timeout': 0.1}})
+    fleet = fleet_options(opts, 2, ['asc', 'pid'])
+    suite = Suite(opts, fleet=fleet, log_dir=str(tmp_path / 'logs'))
+    try:
+        suite.start()
+        ended = suite.wait_any(timeout=300)
+    finally:
+        codes = suite.stop()
+    logs = {p.name: p.read_text()[-3000:] for p in (tmp_path / 'logs').iterdir()}
+    assert ended is not None and ended[1] == 0 and ended[0].endswith('attitude_plant'), (ended, codes, logs)
+    assert all(c in (0, -2) for c in codes.values()), (codes, logs)
+    assert vehicles(bag) == ['/uav1', '/uav2']
+    st = _statuses(bag)
+    names = {s[2] for s in st}
+    assert {'/uav1/controller: asc', '/uav2/controller: pid'} <= names, names
+    limit = np.asarray(scenario.vehicle.torque_limit)
+    runs = {}
+    for ns in ('/uav1', '/uav2'):
+        r = run_from_bag(bag, namespace=ns)
+        runs[ns] = r
+        assert r.t[-1] > duration / 2, (ns, r.t[-1])      # it flew (how many steps: the load's)
+        window = r.t >= 2.0                                 # after the reference's first swing
+        e = r.error[window]
+        assert np.all(np.isfinite(e)) and np.all(np.isfinite(r.u)), ns
+        assert np.all(np.abs(r.u) <= limit * (1 + 1e-9)), ns
+        assert np.max(np.abs(e)) < amplitude / 3, (ns, np.max(np.abs(e), axis=0))
+        assert np.max(np.sqrt(np.mean(e ** 2, axis=0))) < amplitude / 10, ns
+        # the vehicle moved with its reference (not a plant left at rest: its error would be it)
+        assert np.max(np.ptp(r.angles[window], axis=0)) > amplitude, ns
+    # two controllers, two command streams: the ASC's and the PID's torques differ
+    n = min(len(runs['/uav1'].u), len(runs['/uav2'].u))
+    assert np.max(np.abs(runs['/uav1'].u[:n] - runs['/uav2'].u[:n])) > 1e-4
