@@ -260,3 +260,81 @@ def test_reference_model_restart_resumes_from_the_live_state(ros_context, tmp_pa
     print(f'pid: max |track error| over the first second after a reference model restart {worst:.3g} rad')
     assert worst < BOUND, f'{worst:.3g} rad: the controller resumed on the drift'
     assert 'reference restarted from the live attitude' in log, log
+
+
+def test_recover_requests_are_answered_once_each_with_their_stamp(ros_context, tmp_path):
+    """Wall clock, over DDS: the reference model answers every fo/reset 'recover' request with the
+    request's stamp, its id: 'recover_skipped' within recover_after of its start (the scenario's
+    initial state is right then), 'recovered' after it (restarted from the live attitude). A
+    request sent again before its answer arrived (the requester repeats until answered) gets the
+    same answer and restarts nothing again: one restart per request, however often it comes."""
+    import rclpy
+    from geometry_msgs.msg import Vector3Stamped
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Header
+    opts = SuiteOptions(mode='wall', rate=RATE, scenario='thesis_tracking',
+                        overrides={'reference_model': {'realign': False, 'wait_for_attitude': False,
+                                                       'recover_after': 1.0}})
+    node = rclpy.create_node('fo_test_recover', context=ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    answers = []
+    node.create_subscription(Header, c.TOPIC_RESET, lambda m: answers.append(
+        (m.frame_id, c.stamp_to_ns(m.stamp))) if m.frame_id != 'recover' else None, c.RELIABLE_QOS)
+    ask = node.create_publisher(Header, c.TOPIC_RESET, c.RELIABLE_QOS)
+    att = node.create_publisher(Vector3Stamped, c.TOPIC_ATTITUDE, c.SENSOR_QOS)
+    log = tmp_path / 'reference.log'
+    proc = subprocess.Popen(node_command('reference_model', opts, str(tmp_path)),
+                            stdout=open(log, 'w'), stderr=subprocess.STDOUT)
+
+    def request(stamp_ns, times=1):
+        msg = Header(frame_id='recover')
+        msg.stamp = c.ns_to_stamp(stamp_ns)
+        for _ in range(times):
+            ask.publish(msg)
+
+    def answered(stamp_ns, timeout=WAIT, repeat=True):
+        """The answers with this stamp, asking again every 0.2 s until one came."""
+        end = time.monotonic() + timeout
+        next_ask = 0.0
+        while time.monotonic() < end:
+            got = [a for a in answers if a[1] == stamp_ns]
+            if got:
+                return got
+            if repeat and time.monotonic() >= next_ask:
+                request(stamp_ns)
+                next_ask = time.monotonic() + 0.2
+            out = Vector3Stamped()
+            out.header.stamp = node.get_clock().now().to_msg()
+            out.header.frame_id = c.FRAME_BODY
+            out.vector.x, out.vector.y, out.vector.z = 0.1, -0.05, 0.2
+            att.publish(out)
+            ex.spin_once(timeout_sec=0.02)
+        return []
+    try:
+        # no answer before the model runs: the request is asked again until one comes
+        early = node.get_clock().now().nanoseconds
+        first = answered(early)
+        assert first and first[0][0] == 'recover_skipped', (first, log.read_text())
+        time.sleep(1.5)                                   # past recover_after
+        late = node.get_clock().now().nanoseconds
+        got = answered(late)
+        assert got and got[0][0] == 'recovered', (got, log.read_text())
+        request(late, times=5)                            # the same request again, five times
+        request(early, times=2)
+        end = time.monotonic() + 5.0
+        while time.monotonic() < end and len([a for a in answers if a[1] == late]) < 6:
+            ex.spin_once(timeout_sec=0.05)
+        again = [a for a in answers if a[1] == late]
+        assert len(again) >= 2 and {a[0] for a in again} == {'recovered'}, again
+        assert {a[0] for a in answers if a[1] == early} == {'recover_skipped'}
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        ex.shutdown()
+        node.destroy_node()
+    text = log.read_text()
+    assert text.count('reference restarted from the live attitude') == 1, text

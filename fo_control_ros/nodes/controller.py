@@ -124,7 +124,9 @@ def _as_default(template, value):
         return value.tolist()
     return value
 
-RECOVER_ASK_S = 2.0    # wall: how long a 'recover' request is repeated while unanswered
+# wall: a 'recover' request is sent again while unanswered, first after 0.1 s, the wait doubling
+# up to 2 s
+RECOVER_ASK_FIRST_S, RECOVER_ASK_MAX_S = 0.1, 2.0
 LOG_THROTTLE_S = 5.0   # at most one failsafe warning (and one resume line) per 5 s
 
 
@@ -210,7 +212,8 @@ class ControllerNode(Node):
         # (/fo/engaged); without a bridge nothing says so and the node always steps
         self.engaged = True
         self.bridged = False         # a MAVLink bridge said fo/engaged: it resets the loop itself
-        self._recover_ask = None     # [fo/reset 'recover', until, next send] while unanswered
+        self._recover_ask = None     # [fo/reset 'recover', next send, wait] while unanswered
+        self._answered_ns = None     # the stamp of the last request answered (its id)
         self.held = 0
         self._last_step_mono = None
         self._rejected_seen = 0
@@ -309,13 +312,21 @@ class ControllerNode(Node):
         # The loop restarts (the MAVLink bridge at the offboard switch): what was adapted before
         # (on the ground, in another mode) is not this loop's; references of before are dropped,
         # the reference model restarts at the same stamp. 'recovered': the reference model
-        # restarted from the live attitude on this controller's 'recover' (its own request,
-        # ignored here): start afresh on it, no reference of the old model kept.
+        # restarted from the live attitude: start afresh on it, no reference of the old model
+        # kept. Answers to this controller's 'recover' carry the request's stamp: a repeated
+        # answer to a request answered already changes nothing, and 'recover_skipped' (not
+        # needed: the loop had just started) only ends the request.
         if msg.frame_id == 'recover':
-            return
-        if msg.frame_id == 'recovered':
-            self._recover_ask = None
+            return           # a request (ours)
         ns = c.stamp_to_ns(msg.stamp)
+        if msg.frame_id in ('recovered', 'recover_skipped'):
+            if self._answered_ns == ns:
+                return       # the answer again, to a request sent again before the first came
+            if self._recover_ask is not None and c.stamp_to_ns(self._recover_ask[0].stamp) == ns:
+                self._recover_ask = None
+                self._answered_ns = ns
+            if msg.frame_id == 'recover_skipped':
+                return
         self.controller.reset()
         self.t0_ns = None
         self.ref = {} if msg.frame_id == 'recovered' else {
@@ -326,16 +337,18 @@ class ControllerNode(Node):
 
     def _ask_recover(self, ns):
         """Starting afresh (a new process, or after an outage) on a loop that may have drifted:
-        ask the reference model to restart from the live attitude (fo/reset 'recover'; it
-        ignores it within recover_after of the loop's start, and answers 'recovered')."""
+        ask the reference model to restart from the live attitude (fo/reset 'recover', stamped
+        with this sample: the request's id). It answers every request, with the request's stamp:
+        'recovered' (restarted), or 'recover_skipped' within recover_after of the loop's start."""
         if self.mode != 'wall' or self.bridged:
             return
         from std_msgs.msg import Header
         msg = Header(frame_id='recover')
         msg.stamp = c.ns_to_stamp(ns)
-        # A new process's writer may not be matched yet: sent again until answered or for
-        # RECOVER_ASK_S (ignored at the loop's start, so unanswered then).
-        self._recover_ask = [msg, time.monotonic() + RECOVER_ASK_S, 0.0]
+        # Sent again until answered: a request published before the reference model's reader
+        # has matched this writer (a new process; discovery takes seconds under load) is lost,
+        # and a reliable, volatile writer does not send it to a reader that matches later.
+        self._recover_ask = [msg, 0.0, RECOVER_ASK_FIRST_S]
         self._ask_again()
 
     def _ask_again(self):
@@ -343,11 +356,10 @@ class ControllerNode(Node):
         if ask is None:
             return
         now = time.monotonic()
-        if now > ask[1]:
-            self._recover_ask = None
-        elif now >= ask[2]:
+        if now >= ask[1]:
             self.pub_reset.publish(ask[0])
-            ask[2] = now + 0.1
+            ask[1] = now + ask[2]
+            ask[2] = min(2.0 * ask[2], RECOVER_ASK_MAX_S)
 
     def _on_engaged(self, msg):
         self.bridged = True

@@ -114,6 +114,7 @@ class ReferenceModelNode(Node):
         self.u_hold = np.zeros(3)
         self._attitude = None          # wall: the newest fo/attitude (CDR bytes), for recoveries
         self.recovered = 0
+        self._answer = None            # wall: the last answer to a 'recover' request
         if self.mode == 'wall':
             from std_msgs.msg import Header
             self.create_subscription(Header, c.TOPIC_RESET, self._on_reset, c.RELIABLE_QOS)
@@ -204,11 +205,11 @@ class ReferenceModelNode(Node):
         return rates if all(np.isfinite(rates)) and max(map(abs, rates)) < \
             guards.LIMITS['rate'] else [0.0, 0.0, 0.0]
 
-    def _restart_from_state(self, start_ns: int, why: str) -> bool:
+    def _restart_from_state(self, start_ns: int, why: str, answer_ns=None) -> bool:
         """The model from the live attitude and its rates, at the current step of the time base
         start_ns (the plant's t, so the scenario's setpoints go on where they are); then the
-        reference of now goes out at once and fo/reset 'recovered' says so. False without an
-        attitude yet."""
+        reference of now goes out at once and fo/reset 'recovered' says so (stamped answer_ns, the
+        request's stamp, or now). False without an attitude yet."""
         if self._attitude is None:
             self.get_logger().warning(f'{why}: no attitude yet, reference restarted at its t = 0')
             return False
@@ -229,24 +230,36 @@ class ReferenceModelNode(Node):
         self._publish(ref, sp)
         from std_msgs.msg import Header
         ack = Header(frame_id='recovered')
-        ack.stamp = c.ns_to_stamp(now_ns)
+        ack.stamp = c.ns_to_stamp(now_ns if answer_ns is None else answer_ns)
         self.pub_reset.publish(ack)
+        self._answer = ack
         angles = ', '.join(f'{v:.3f}' for v in y)
         self.get_logger().warning(f'{why}: reference restarted from the live attitude ({angles} '
                                   f'rad) and its rates at t = {self.j * self.dt:.3f} s')
         return True
 
     def _on_reset(self, msg):
-        if msg.frame_id == 'recovered':
+        if msg.frame_id in ('recovered', 'recover_skipped'):
             return   # our own answer
         if msg.frame_id == 'recover':
             # A controller reset after an outage: the vehicle drifted meanwhile. Not at the start
             # of the loop (within recover_after of it): that is the scenario's initial state.
+            # Every request is answered with its stamp (its id); the same request again (sent
+            # before our answer reached the controller) gets the same answer, no second restart.
             at = c.stamp_to_ns(msg.stamp)
+            if self._answer is not None and c.stamp_to_ns(self._answer.stamp) == at:
+                self.pub_reset.publish(self._answer)
+                return
             if self.start is not None and \
                     (at - self.start_ns) * 1e-9 > self.params.value('recover_after'):
-                self._restart_from_state(self.start_ns, 'controller reset after an outage')
-            return
+                self._restart_from_state(self.start_ns, 'controller reset after an outage', at)
+            elif self.start is not None:
+                from std_msgs.msg import Header
+                skip = Header(frame_id='recover_skipped')
+                skip.stamp = msg.stamp
+                self.pub_reset.publish(skip)
+                self._answer = skip
+            return   # no answer before the model runs: the controller asks again
         # The loop restarts at the stamp (the MAVLink bridge at the offboard switch): the model
         # starts again from its initial state at t = 0 there, caught up to now.
         start = c.stamp_to_ns(msg.stamp)
