@@ -171,6 +171,7 @@ TEST_MARKS = {
     'test_robustness.py::test_a_variant_can_name_another_parameter_file_of_its_controller':
         ('slow',),
     'test_robustness.py::test_gain_slope_reads_the_drift_of_the_window_means': ('slow',),
+    'test_robustness.py::test_the_command_and_the_campaign_file_are_one_engine': ('slow',),
     # fractional engine: the long parametrisations; one of each stays in the fast tier (FAST)
     'test_fractional_fde.py::test_relaxation_fde_solver': ('slow',),
     'test_fractional_fde.py::test_relaxation_fde_solver_abm_nonlinear_interface': ('slow',),

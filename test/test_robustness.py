@@ -162,8 +162,12 @@ def test_cell_is_a_pure_function_with_the_table_keys():
     a.pop('wall'), b.pop('wall')
     assert a == b
     json.dumps(a)
-    with pytest.raises(ValueError, match='dead_zone needs peak_u'):
-        evaluate_cell(_spec('pid', 'dead_zone'))
+    # without the nominal peak torque the dead-zone cell flies its nominal run first
+    nom = evaluate_cell(_spec('pid', 'nominal', duration=1.0, t_from=0.5))
+    dz = evaluate_cell(_spec('pid', 'dead_zone', duration=1.0, t_from=0.5))
+    given = evaluate_cell(_spec('pid', 'dead_zone', duration=1.0, t_from=0.5,
+                                peak_u=nom['peak_u']))
+    assert dz['rms'] == given['rms'] and dz['rms'] != nom['rms']
     with pytest.raises(ValueError, match="perturbation 'nope' unknown"):
         evaluate_cell(_spec('pid', 'nope'))
 
@@ -312,3 +316,75 @@ def test_the_table_flies_the_delay_and_lag_corner_on_the_full_model():
     assert len(hits) == 1 and hits[0]['combined']
     assert hits[0]['ratio'] is not None and math.isfinite(hits[0]['ratio'])
     assert sum(r['combined'] for r in recs if r['model'] == 'full') in (2, 3)
+
+
+def test_the_command_and_the_campaign_file_are_one_engine(tmp_path):
+    # fo-control robustness runs sim/campaigns/robustness.yaml (narrowed) through the campaign
+    # engine: the same campaign written to a file and run as a campaign gives the same cells and
+    # the same numbers, the dead zone resolved against the nominal row, the combined stage chosen
+    # from the rows
+    import yaml
+
+    from fo_control_ros.campaign.engine import run_campaign
+    from fo_control_ros.campaign.spec import load_campaign
+    from fo_control_ros.campaign.store import ResultStore
+    from fo_control_ros.cli import main
+    from fo_control_ros.robustness.table import load_table_campaign, table_campaign
+    narrow = dict(variants=[{'controller': 'pid'}], models=('full',), maneuvers=('hard',),
+                  perturbations=('inertia_x2', 'dead_zone', 'input_delay_30ms', 'motor_lag_x2'),
+                  duration=2.0)
+    data = table_campaign(load_table_campaign(), **narrow)
+    path = tmp_path / 'table.yaml'
+    path.write_text(yaml.safe_dump(data))
+    campaign = load_campaign(str(path))
+    counts = run_campaign(campaign, str(tmp_path / 'c'), progress=False, log=lambda m: None,
+                          executor='inline')
+    assert counts['errors'] == 0
+    rows = {(r['perturbation']): r for r in ResultStore(str(tmp_path / 'c'),
+                                                        campaign.metric_names).read().to_pylist()}
+    combos = [p for p in rows if '&' in p]
+    assert len(rows) == 5 + len(combos) and 2 <= len(combos) <= 3
+    assert 'input_delay_30ms&motor_lag_x2' in combos          # the corner on the full model
+    dz = json.loads(rows['dead_zone']['spec'])
+    assert dz['peak_u'] == [rows['nominal'][f'peak_u_{a}'] for a in ('roll', 'pitch', 'yaw')]
+    out = tmp_path / 'table'
+    assert main(['robustness', '--variants', 'pid', '--models', 'full', '--maneuvers', 'hard',
+                 '--perturbations', 'inertia_x2,dead_zone,input_delay_30ms,motor_lag_x2',
+                 '--duration', '2', '--executor', 'inline', '--output', str(out)]) == 0
+    recs = json.loads((out / 'robustness.json').read_text())
+    assert {r['perturbation'] for r in recs} == set(rows)
+    for r in recs:
+        row = rows[r['perturbation']]
+        assert r['rms'] == [row[f'rms_{a}'] for a in ('roll', 'pitch', 'yaw')]
+        assert r['saturated'] == row['sat_frac'] and r['gain_slope'] == row['gain_slope']
+    # the command's own campaign directory: a second run flies nothing again
+    again = run_campaign(load_campaign(str(path)), str(out / 'campaign'), progress=False,
+                         log=lambda m: None, executor='inline')
+    assert again['run'] == 0 and again['skipped'] == 5
+
+
+def test_the_doc_section_is_generated_by_the_command_with_its_records(tmp_path):
+    # --doc rewrites the generated section with the records flown and the command that flew them,
+    # and writes the records beside the doc; the section is exactly markdown() of those records,
+    # and re-rendering from the records file alone writes the same section
+    from fo_control_ros.cli import main
+    from fo_control_ros.robustness.table import BEGIN, END, doc_section, markdown
+    doc = tmp_path / 'table.md'
+    doc.write_text(f'# Table\n\n{BEGIN}\nold\n{END}\n\nafter\n')
+    args = ['robustness', '--variants', 'pid', '--models', 'ideal', '--maneuvers', 'hard',
+            '--perturbations', 'inertia_x2', '--duration', '1', '--no-combined',
+            '--executor', 'inline', '--output', str(tmp_path / 'out'), '--doc', str(doc)]
+    assert main(args) == 0
+    data = json.loads((tmp_path / 'table.json').read_text())
+    assert data['command'] == ('fo-control robustness --variants pid --perturbations inertia_x2 '
+                               '--models ideal --maneuvers hard --duration 1 --no-combined')
+    assert [r['perturbation'] for r in data['records']] == ['inertia_x2', 'nominal']
+    assert all('wall' not in r for r in data['records'])
+    section = doc_section(str(doc))
+    assert section == markdown(data['records'], data['command'])
+    assert section.startswith(f'Generated by `{data["command"]} --doc docs/robustness.md`')
+    assert doc.read_text().startswith('# Table\n') and doc.read_text().endswith('after\n')
+    doc.write_text(f'{BEGIN}\n{END}\n')
+    assert main(['robustness', '--from-json', str(tmp_path / 'table.json'), '--output',
+                 str(tmp_path / 'out2'), '--doc', str(doc)]) == 0
+    assert doc_section(str(doc)) == section
