@@ -35,7 +35,7 @@ def plan_nodes(values):
 
 def node_action(node, opts, directory):
     from launch_ros.actions import Node
-    files, params = node_parameters(node, opts, directory)
+    files, params = node_parameters(node, opts)
     args = ros_arguments(opts)
     remaps = [tuple(a.split(':=', 1)) for a in args[1::2] if not a.startswith('__ns')]
     return Node(package=PACKAGE, executable=node, name=node, output='screen',

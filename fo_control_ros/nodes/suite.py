@@ -66,8 +66,7 @@ def _scenario_vehicle(scenario: str) -> str:
     return v.path or v.name
 
 
-def node_parameters(node: str, opts: SuiteOptions,
-                    directory: Optional[str] = None) -> Tuple[List[str], Dict[str, object]]:
+def node_parameters(node: str, opts: SuiteOptions) -> Tuple[List[str], Dict[str, object]]:
     """The parameters of one node of the suite: (parameter files in order, this run's choices).
 
     The one builder of `fo-control up` (node_command) and launch/sim.launch.py. The choices must go
@@ -149,7 +148,7 @@ def node_command(node: str, opts: SuiteOptions, override_dir: str) -> List[str]:
     (the files of node_parameters, then this run's choices as the last, node-specific file)."""
     cmd = [sys.executable, '-m', 'fo_control_ros.nodes.start', node, '--ros-args']
     cmd += ros_arguments(opts)
-    files, params = node_parameters(node, opts, override_dir)
+    files, params = node_parameters(node, opts)
     for path in files + [write_node_file(node, params, override_dir, opts.namespace)]:
         cmd += ['--params-file', path]
     return cmd
