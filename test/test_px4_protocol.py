@@ -155,9 +155,10 @@ def test_px4_messages_and_intended_nan_are_clean_traffic_bad_frames_still_counte
     b, ap = _bridge_and_fake()
     try:
         base = b.counters['frames_ok']
-        # messages outside pymavlink's common that PX4 streams (ids 8, 380, 411, 436)
+        # messages outside pymavlink's common that PX4 streams (ids 8, 380, 410, 411, 436)
         ap.mav.send(D.mavlink_map[8](1000, 90, 95, 1200, 800, 0, 0, 0, 10, 9, 1))
         ap.mav.send(D.mavlink_map[380](-1, -1, -1, -1, -1))
+        ap.mav.send(D.mavlink_map[410](0, 0, 1234567, 5000, 3, 0x66, list(range(40))))
         ap.mav.send(D.mavlink_map[411](17, 0))
         ap.mav.current_mode_send(0, link.px4_custom_mode(3), link.px4_custom_mode(3))
         # NaN that PX4 sends on purpose, in messages the bridge does not act on
@@ -165,8 +166,8 @@ def test_px4_messages_and_intended_nan_are_clean_traffic_bad_frames_still_counte
         ap.mav.position_target_local_ned_send(1, 1, 0, math.nan, math.nan, -5.0, 0, 0, 0, 0, 0,
                                               0, 0, 0)
         # the fake's heartbeats count as frames too: wait for the two NaN messages themselves
-        wait(lambda: b.counters['frames_ok'] >= base + 6 and b.counters['nan_unused'] >= 2,
-             what='six frames, two of them with intended NaN')
+        wait(lambda: b.counters['frames_ok'] >= base + 7 and b.counters['nan_unused'] >= 2,
+             what='seven frames, two of them with intended NaN')
         assert b.counters['bad_datagrams'] == 0 and b.counters['unknown_msg'] == 0
         assert b.counters['nan_unused'] == 2
         # genuinely bad: a corrupted CRC, NaN in the attitude the loop would fly on
@@ -180,6 +181,21 @@ def test_px4_messages_and_intended_nan_are_clean_traffic_bad_frames_still_counte
     finally:
         b.close()
         ap.close()
+
+
+def test_px4_extra_messages_have_mavlinks_checksums_and_decode_field_by_field():
+    # CRC_EXTRA as MAVLink's generator gives them for common.xml (the C headers PX4 builds)
+    assert {i: D.mavlink_map[i].crc_extra for i in (8, 380, 410, 411, 413)} == \
+        {8: 117, 380: 232, 410: 160, 411: 106, 413: 77}
+    mav = D.MAVLink(None, 1, 1)
+    ev = D.mavlink_map[410](190, 1, 0xDEADBEEF, 123456, 7, 0x66, list(range(100, 140)))
+    node = D.mavlink_map[8](10 ** 12, 90, 95, 1200, 800, 3, 4, 5, 10, 9, 1)
+    for msg in (ev, node):
+        back = mav.decode(bytearray(msg.pack(mav)))
+        assert back.get_type() == msg.get_type()
+        assert [getattr(back, f) for f in msg._fieldnames] == \
+            [getattr(msg, f) for f in msg._fieldnames]
+    assert len(ev.pack(mav)) == 12 + 53      # MAVLink 2 header + checksum, EVENT's 53 bytes
 
 
 # ------------------------------------------------------------------ STATUSTEXT

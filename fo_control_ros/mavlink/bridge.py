@@ -205,6 +205,7 @@ class BridgeCore:
         # MAV_LANDED_STATE from EXTENDED_SYS_STATE (None: not reported)
         self.landed_state = None
         self.relative_alt = None        # m above home from GLOBAL_POSITION_INT
+        self.home_amsl = None           # m AMSL of home (GLOBAL_POSITION_INT alt - relative_alt)
         self.stale_reason = ''
         self.sensors = None             # (present, health) bits of the newest SYS_STATUS
         self.statustexts = []           # (monotonic t, severity, text), newest 50
@@ -533,6 +534,7 @@ class BridgeCore:
                 self._notify()
         elif t == 'GLOBAL_POSITION_INT':
             self.relative_alt = m.relative_alt / 1000.0
+            self.home_amsl = (m.alt - m.relative_alt) / 1000.0
 
     def _on_attitude(self, m):
         self.counters.inc('attitude_rx')

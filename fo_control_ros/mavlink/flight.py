@@ -314,11 +314,13 @@ def arm_when_ready(bridge, timeout, log=print):
 def takeoff(bridge, altitude=5.0, arm_timeout=180.0, climb_timeout=60.0, log=print) -> dict:
     """Arm and take off under the autopilot's own altitude control, then wait until 90 % of the
     altitude is reached: ArduCopter GUIDED + NAV_TAKEOFF to `altitude` (m above home), PX4
-    NAV_TAKEOFF (AUTO.TAKEOFF) to its MIS_TAKEOFF_ALT. The vehicle is left hovering in that mode.
+    NAV_TAKEOFF (AUTO.TAKEOFF) to home's AMSL + `altitude` (its MIS_TAKEOFF_ALT when no global
+    position is reported). The vehicle is left hovering in that mode.
     Returns {'altitude': target m, 'reached': m or None, 'arm_s': s, 'climb_s': s}.
     Raises CommandFailed."""
     d = bridge.d
     t0 = time.monotonic()
+    h0 = bridge.vertical.h      # local altitude on the ground (m up), None without the stream
     if bridge.cfg.flavour == 'ardupilot':
         # GUIDED needs a position estimate: refused until the EKF has one
         retry_refused(bridge, lambda: set_mode_confirmed(bridge, link.APM_GUIDED), 'mode GUIDED',
@@ -327,23 +329,37 @@ def takeoff(bridge, altitude=5.0, arm_timeout=180.0, climb_timeout=60.0, log=pri
         bridge._expect('take-off',
                        bridge.command(d.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, float(altitude))))
     else:
-        mis = bridge.read_param('MIS_TAKEOFF_ALT')   # PX4 climbs to it (param7 would be AMSL)
-        altitude = float(mis) if mis is not None else float(altitude)
+        # PX4: param7 is the altitude AMSL (home's AMSL + altitude); without a global position
+        # PX4 climbs to its MIS_TAKEOFF_ALT
+        amsl = math.nan
+        if altitude is not None and bridge.home_amsl is not None:
+            amsl = bridge.home_amsl + float(altitude)
+        else:
+            mis = bridge.read_param('MIS_TAKEOFF_ALT')
+            altitude = float(mis) if mis is not None else float(altitude or 2.5)
         arm_when_ready(bridge, arm_timeout, log)
         bridge._expect('take-off', bridge.command(d.MAV_CMD_NAV_TAKEOFF,
                                                   (math.nan, 0, 0, math.nan, math.nan,
-                                                   math.nan, math.nan)))
+                                                   math.nan, amsl)))
     t_climb = time.monotonic()
-    if bridge.relative_alt is None:
-        time.sleep(1.0)
-    if bridge.relative_alt is not None:
-        wait_until(lambda: bridge.relative_alt >= 0.9 * altitude, climb_timeout,
+    v = bridge.vertical
+    if v.h is not None and h0 is not None:
+        # the local position (LOCAL_POSITION_NED) is smoother than GLOBAL_POSITION_INT's
+        # relative altitude (PX4 SIH: +-1 m steps)
+        wait_until(lambda: v.h - h0 >= 0.9 * altitude, climb_timeout,
                    f'take-off to {altitude:g} m')
     else:
-        log('no altitude reported (no GLOBAL_POSITION_INT): take-off not measured')
-    out = {'altitude': float(altitude), 'reached': bridge.relative_alt,
+        if bridge.relative_alt is None:
+            time.sleep(1.0)
+        if bridge.relative_alt is not None:
+            wait_until(lambda: bridge.relative_alt >= 0.9 * altitude, climb_timeout,
+                       f'take-off to {altitude:g} m')
+        else:
+            log('no altitude reported (no GLOBAL_POSITION_INT): take-off not measured')
+    climbed = v.h - h0 if v.h is not None and h0 is not None else bridge.relative_alt
+    out = {'altitude': float(altitude), 'reached': climbed,
            'arm_s': t_climb - t0, 'climb_s': time.monotonic() - t_climb}
-    log((f'airborne at {bridge.relative_alt:.2f} m' if bridge.relative_alt is not None
+    log((f'airborne at {climbed:.2f} m' if climbed is not None
          else 'take-off commanded, altitude unknown')
         + f' after {out["climb_s"]:.1f} s, mode {bridge.mode}, landed state '
         f'{bridge.landed_state_name}')

@@ -47,7 +47,8 @@ _SIGNING_EPOCH = 1420070400
 
 # Messages of MAVLink's common.xml that PX4 streams and pymavlink's dialects do not define yet
 # (PX4 builds MAVLink's 'development' dialect from a newer MAVLink): (id, name, fields in the
-# order of the XML). Without them a clean PX4 link would count these frames as unknown.
+# order of the XML; arrays as 'type[n]'). Without them a clean PX4 link would count these frames
+# as unknown. EVENT comes with every arming, mode change and pre-flight report (libevents).
 _PX4_EXTRA = (
     (8, 'LINK_NODE_STATUS', (
         ('timestamp', 'uint64_t'), ('tx_buf', 'uint8_t'), ('rx_buf', 'uint8_t'),
@@ -57,29 +58,53 @@ _PX4_EXTRA = (
     (380, 'TIME_ESTIMATE_TO_TARGET', (
         ('safe_return', 'int32_t'), ('land', 'int32_t'), ('mission_next_item', 'int32_t'),
         ('mission_end', 'int32_t'), ('commanded_action', 'int32_t'))),
+    (410, 'EVENT', (
+        ('destination_component', 'uint8_t'), ('destination_system', 'uint8_t'),
+        ('id', 'uint32_t'), ('event_time_boot_ms', 'uint32_t'), ('sequence', 'uint16_t'),
+        ('log_levels', 'uint8_t'), ('arguments', 'uint8_t[40]'))),
     (411, 'CURRENT_EVENT_SEQUENCE', (('sequence', 'uint16_t'), ('flags', 'uint8_t'))),
+    (413, 'RESPONSE_EVENT_ERROR', (
+        ('target_system', 'uint8_t'), ('target_component', 'uint8_t'), ('sequence', 'uint16_t'),
+        ('sequence_oldest_available', 'uint16_t'), ('reason', 'uint8_t'))),
 )
 _FMT = {'uint64_t': 'Q', 'int64_t': 'q', 'uint32_t': 'I', 'int32_t': 'i', 'float': 'f',
         'uint16_t': 'H', 'int16_t': 'h', 'uint8_t': 'B', 'int8_t': 'b', 'double': 'd'}
 
 
+def _field_type(ftype):
+    """'uint8_t[40]' -> ('uint8_t', 40); 'float' -> ('float', 0)."""
+    if ftype.endswith(']'):
+        base, n = ftype[:-1].split('[')
+        return base, int(n)
+    return ftype, 0
+
+
+def _wire_order(fields):
+    """Fields in wire order: largest base type first, stable (arrays by their element type)."""
+    return sorted(fields, key=lambda f: -struct.calcsize(_FMT[_field_type(f[1])[0]]))
+
+
 def crc_extra(name, fields) -> int:
-    """MAVLink's CRC_EXTRA of a message without arrays or extensions: X.25 over the name and the
-    fields in wire order (largest type first, stable), as mavgen computes it."""
+    """MAVLink's CRC_EXTRA of a message without extensions: X.25 over the name and the fields in
+    wire order (type, name, and an array's length as one byte), as mavgen computes it."""
     from pymavlink.generator.mavcrc import x25crc
-    wire = sorted(fields, key=lambda f: -struct.calcsize(_FMT[f[1]]))
     crc = x25crc()
     crc.accumulate_str(name + ' ')
-    for fname, ftype in wire:
-        crc.accumulate_str(f'{ftype} {fname} ')
+    for fname, ftype in _wire_order(fields):
+        base, n = _field_type(ftype)
+        crc.accumulate_str(f'{base} {fname} ')
+        if n:
+            crc.accumulate([n])
     return (crc.crc & 0xFF) ^ (crc.crc >> 8)
 
 
 def _message_class(mod, msgid, name, fields):
     names = [f for f, _ in fields]
-    wire = sorted(fields, key=lambda f: -struct.calcsize(_FMT[f[1]]))
-    fmt = '<' + ''.join(_FMT[t] for _, t in wire)
+    wire = _wire_order(fields)
+    types_ = [_field_type(t) for _, t in wire]
+    fmt = '<' + ''.join(f'{n}{_FMT[b]}' if n else _FMT[b] for b, n in types_)
     wire_names = [f for f, _ in wire]
+    arrays = {f for f, t in fields if _field_type(t)[1]}
 
     def __init__(self, *values):
         mod.MAVLink_message.__init__(self, msgid, name)
@@ -89,16 +114,21 @@ def _message_class(mod, msgid, name, fields):
             setattr(self, k, v)
 
     def pack(self, mav, force_mavlink1=False):
-        return self._pack(mav, self.crc_extra,
-                          self.unpacker.pack(*(getattr(self, k) for k in wire_names)),
+        flat = []
+        for k in wire_names:
+            v = getattr(self, k)
+            flat.extend(v if k in arrays else (v,))
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(*flat),
                           force_mavlink1=force_mavlink1)
 
+    # pymavlink's decoder: orders[i] = wire position of field i, lengths[wire position] = number
+    # of struct items (an array's length)
     return type(f'MAVLink_{name.lower()}_message', (mod.MAVLink_message,), dict(
         id=msgid, msgname=name, fieldnames=names, ordered_fieldnames=wire_names,
-        fieldtypes=[t for _, t in fields], fielddisplays_by_name={}, fieldenums_by_name={},
-        fieldunits_by_name={}, native_format=bytearray(fmt.encode()),
-        orders=[names.index(f) for f in wire_names], lengths=[1] * len(names),
-        array_lengths=[0] * len(names), crc_extra=crc_extra(name, fields),
+        fieldtypes=[_field_type(t)[0] for _, t in fields], fielddisplays_by_name={},
+        fieldenums_by_name={}, fieldunits_by_name={}, native_format=bytearray(fmt.encode()),
+        orders=[wire_names.index(f) for f in names], lengths=[max(1, n) for _, n in types_],
+        array_lengths=[n for _, n in types_], crc_extra=crc_extra(name, fields),
         unpacker=struct.Struct(fmt), instance_field=None, instance_offset=-1,
         __init__=__init__, pack=pack))
 

@@ -689,6 +689,9 @@ class SitlVehicle:
                 return d.MAV_RESULT_TEMPORARILY_REJECTED
             if self.flavour == 'ardupilot' and math.isfinite(p[6]) and 0.5 <= p[6] <= 100.0:
                 self.cfg.takeoff_alt = float(p[6])   # ArduCopter: param7 = m above home
+            elif self.flavour == 'px4' and math.isfinite(p[6]) \
+                    and 0.5 <= p[6] - HOME[2] <= 100.0:
+                self.cfg.takeoff_alt = float(p[6]) - HOME[2]   # PX4: param7 = m AMSL
             self._event('takeoff (attitude-only plant: in the air)')
             return d.MAV_RESULT_ACCEPTED
         if cmd == d.MAV_CMD_SET_MESSAGE_INTERVAL:
