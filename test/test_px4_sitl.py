@@ -1,12 +1,14 @@
 """Flights against real PX4 SITL (SIH quadrotor) when PX4_SITL points to its `bin/px4` (build:
 docs/mavlink.md, section PX4): a whole flight twice on one PX4 process (take-off, the thesis
-references in OFFBOARD with the altitude held, hold, land, disarmed, armable again), and no
-arming while PX4's pre-arm bit is clear. Real UDP on 127.0.0.1; waits are for events, with hang
-guards only."""
+references in OFFBOARD with the altitude held, hold, land, disarmed, armable again), no
+arming while PX4's pre-arm bit is clear, and `fo-control fly --connect` stopped by Ctrl-C or
+SIGTERM in the attitude phase handing the vehicle to AUTO.LOITER, then landing it. Real UDP on
+127.0.0.1; waits are for events, with hang guards only."""
 import os
 import shutil
 import signal
 import subprocess
+import sys
 import tempfile
 import time
 
@@ -26,6 +28,7 @@ PX4 = os.environ.get('PX4_SITL', '')
 needs_px4 = pytest.mark.skipif(
     not PX4, reason='PX4_SITL not set: export PX4_SITL=/path/to/build/px4_sitl_sih/bin/px4 '
                     '(PX4 SITL with the SIH quadrotor, see docs/mavlink.md, section PX4)')
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 INSTANCE = int(os.environ.get('PX4_INSTANCE', '7'))
 FLIGHT_S = float(os.environ.get('PX4_FLIGHT_S', '20'))
 RATE = 250.0
@@ -125,3 +128,58 @@ def test_px4_sitl_no_arming_while_the_prearm_bit_is_clear(px4):
         assert b.armable is True       # the bit follows the mode: armable again, never armed
     finally:
         b.close()
+
+
+def _vehicle_state(url, sysid=1):
+    """(armed, mode, landed state) from a fresh link once the companion has gone."""
+    b = BridgeCore(BridgeConfig(connection=url, flavour='px4', output_mode='body_rate',
+                                target_system=sysid,
+                                stream_rates={'EXTENDED_SYS_STATE': 5.0})).start()
+    try:
+        assert b.wait_heartbeat(30), 'no PX4 heartbeat after the companion exited'
+        b.request_streams()
+        t_end = time.monotonic() + 10
+        while b.landed_state is None and time.monotonic() < t_end:
+            time.sleep(0.05)
+        return b.armed, b.mode, b.landed_state_name
+    finally:
+        b.close()
+
+
+@needs_px4
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_px4_sitl_signal_mid_phase_holds_in_auto_loiter_then_lands(px4, tmp_path, sig):
+    env = dict(os.environ, PYTHONUNBUFFERED='1')
+    env['PYTHONPATH'] = ROOT + (os.pathsep + env['PYTHONPATH'] if env.get('PYTHONPATH') else '')
+    log = tmp_path / 'fly.log'
+    with open(log, 'w') as out:
+        fly = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.cli', 'fly', '--connect',
+                                px4, '--flavour', 'px4', '--duration', '60', '--output',
+                                str(tmp_path / 'out')], env=env, stdout=out,
+                               stderr=subprocess.STDOUT)
+        try:
+            t_end = time.monotonic() + 300
+            while 'controller on' not in log.read_text():
+                assert fly.poll() is None, log.read_text()
+                assert time.monotonic() < t_end, 'attitude phase: hang guard'
+                time.sleep(0.1)
+            time.sleep(2.0)          # well inside the 60 s phase
+            fly.send_signal(sig)
+            rc = fly.wait(300)
+        finally:
+            if fly.poll() is None:
+                fly.kill()
+                fly.wait()
+    text = log.read_text()
+    print(text)
+    after = text[text.index('controller on'):]
+    assert 'interrupted in phase attitude' in after, text
+    # the hold first (mode confirmed from PX4's heartbeat), then the landing, disarmed on the
+    # ground
+    i_hold, i_land = after.find('holding in AUTO.LOITER'), after.find('landing in AUTO.LAND')
+    assert 0 <= i_hold < i_land, text
+    assert 'vehicle on the ground and disarmed' in after and 'Traceback' not in text
+    assert rc == 130 and 'flight NOT as planned' in text
+    armed, mode, landed = _vehicle_state(px4)
+    assert not armed and landed == 'ON_GROUND' and not mode.startswith('OFFBOARD'), \
+        (armed, mode, landed)
