@@ -17,7 +17,8 @@ mavlink_bridge:
     stream_rate_sys_status: 5.0
     stream_rate_extended_sys_state: 5.0   # landed state (on the ground / in the air)
     stream_rate_global_position_int: 10.0 # altitude above home (~/takeoff, ~/land)
-    takeoff_alt: 5.0               # ~/takeoff: m above home (ArduCopter; PX4 climbs to MIS_TAKEOFF_ALT)
+    stream_rate_local_position_ned: 50.0  # altitude hold of body-rate flights, ~/takeoff's climb
+    takeoff_alt: 5.0               # ~/takeoff: m above home (ArduCopter; PX4: home's AMSL + it)
     yaw_relative: true             # wall: yaw relative to the heading at the offboard switch
     request_streams_on_connect: true
     vehicle: iris                  # torque limit used to normalise torque-mode controls

@@ -345,9 +345,20 @@ def takeoff(bridge, altitude=5.0, arm_timeout=180.0, climb_timeout=60.0, log=pri
     v = bridge.vertical
     if v.h is not None and h0 is not None:
         # the local position (LOCAL_POSITION_NED) is smoother than GLOBAL_POSITION_INT's
-        # relative altitude (PX4 SIH: +-1 m steps)
-        wait_until(lambda: v.h - h0 >= 0.9 * altitude, climb_timeout,
-                   f'take-off to {altitude:g} m')
+        # relative altitude (PX4 SIH: +-1 m steps); PX4 ends its take-off in AUTO.LOITER, which
+        # also counts (its AMSL target and the local estimate can disagree by a metre or more)
+        seen = [False]
+        px4_takeoff = link.px4_custom_mode(link.PX4_MAIN_AUTO, link.PX4_SUB_AUTO_TAKEOFF)
+        px4_loiter = link.px4_custom_mode(link.PX4_MAIN_AUTO, link.PX4_SUB_AUTO_LOITER)
+
+        def climbed_enough():
+            if bridge.cfg.flavour == 'px4':
+                if bridge.custom_mode == px4_takeoff:
+                    seen[0] = True
+                elif seen[0] and bridge.custom_mode == px4_loiter and v.h - h0 >= 0.5 * altitude:
+                    return True
+            return v.h - h0 >= 0.9 * altitude
+        wait_until(climbed_enough, climb_timeout, f'take-off to {altitude:g} m')
     else:
         if bridge.relative_alt is None:
             time.sleep(1.0)

@@ -90,9 +90,12 @@ PARAMS = (
     ParamSpec('stream_rate_global_position_int', 10.0,
               'requested GLOBAL_POSITION_INT rate (Hz; altitude above home for ~/takeoff, ~/land)',
               0.0, 2000.0, runtime=False),
+    ParamSpec('stream_rate_local_position_ned', 50.0,
+              'requested LOCAL_POSITION_NED rate (Hz; the altitude hold of body-rate flights and '
+              'the climb of ~/takeoff)', 0.0, 2000.0, runtime=False),
     ParamSpec('takeoff_alt', 5.0,
-              '~/takeoff: altitude above home (m; ArduCopter NAV_TAKEOFF, PX4 uses '
-              'MIS_TAKEOFF_ALT)', 0.5, 100.0, runtime=False),
+              '~/takeoff: altitude above home (m; ArduCopter NAV_TAKEOFF, PX4 NAV_TAKEOFF to '
+              "home's AMSL + it)", 0.5, 100.0, runtime=False),
     ParamSpec('yaw_relative', True,
               'wall: from the offboard switch on, /fo/attitude and /fo/imu carry the yaw '
               'relative to the heading at the switch (the yaw reference is relative to it)',
@@ -166,7 +169,8 @@ class MavlinkBridge(Node):
                           'HIGHRES_IMU': p['stream_rate_highres_imu'],
                           'SYS_STATUS': p['stream_rate_sys_status'],
                           'EXTENDED_SYS_STATE': p['stream_rate_extended_sys_state'],
-                          'GLOBAL_POSITION_INT': p['stream_rate_global_position_int']},
+                          'GLOBAL_POSITION_INT': p['stream_rate_global_position_int'],
+                          'LOCAL_POSITION_NED': p['stream_rate_local_position_ned']},
             torque_limit=tuple(vehicle.torque_limit), max_body_rate=tuple(p['max_body_rate']),
             thrust=p['thrust'],
             heartbeat_timeout=p['heartbeat_timeout'], output_timeout=p['output_timeout'],
