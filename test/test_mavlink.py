@@ -385,3 +385,47 @@ def test_offboard_asked_before_the_prestream_is_retried_until_the_vehicle_accept
     finally:
         b.close()
         v.stop()
+
+
+@pytest.mark.parametrize('conflate', [True, False])
+def test_attitude_backlog_conflated_to_the_newest_sample_only_when_asked(conflate):
+    """A reader that fell behind (here: its callback held until 40 more samples wait in the
+    socket) hands on only the newest of the waiting ATTITUDE samples with conflate_attitude, and
+    counts the others; without it, every sample in order. Deterministic: loopback datagrams are
+    in the receiving socket when sendto returns."""
+    from pymavlink.dialects.v20 import common as mav
+    import threading
+    port = free_udp_port()
+    seen, release = [], threading.Event()
+
+    def on_attitude(s):
+        seen.append(s.time_boot_ms)
+        if len(seen) == 1:
+            release.wait(20)
+
+    b = BridgeCore(BridgeConfig(connection=f'udpin:127.0.0.1:{port}', conflate_attitude=conflate),
+                   on_attitude=on_attitude).start()
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        enc = mav.MAVLink(None, srcSystem=1, srcComponent=1)
+
+        def send(ms):
+            s.sendto(enc.attitude_encode(ms, 0.01, 0.02, 0.03, 0.0, 0.0, 0.0).pack(enc),
+                     ('127.0.0.1', port))
+        send(1)
+        assert _wait(lambda: len(seen) == 1, 60)
+        for ms in range(2, 42):
+            send(ms)
+        release.set()
+        assert _wait(lambda: seen[-1] == 41, 60)
+        if conflate:
+            assert seen == [1, 41]
+            assert b.counters['attitude_conflated'] == 39
+        else:
+            assert seen == list(range(1, 42))
+            assert b.counters['attitude_conflated'] == 0
+        assert b.counters['attitude_rx'] == len(seen)
+    finally:
+        release.set()
+        s.close()
+        b.close()

@@ -175,17 +175,20 @@ TORQUE_SCALING = 'vehicle'   # the shipped torque files: gains normalised to the
 
 def body_rate_params(algorithm, path=None) -> dict:
     """Controller parameters for body-rate output (the controller's u is a rate setpoint in
-    rad/s). config/body_rate.yaml serves the ASC; any other algorithm needs its own file. A file
+    rad/s). config/body_rate.yaml serves the ASC; any other algorithm needs its own file
+    (config/body_rate_dsac.yaml, config/body_rate_pid.yaml are shipped). A file
     whose outputs are torques (scaling: vehicle, torque_limit in N m: config/pid.yaml, asc.yaml,
     ...) is refused: flown as body rates its gains would be wrong by the vehicle's inertia."""
     from fo_control_ros.control import load_params
     from fo_control_ros.paths import share_path
     if path is None:
         if algorithm != 'asc':
+            shipped = {'dsac': 'body_rate_dsac.yaml', 'pid': 'body_rate_pid.yaml'}.get(algorithm)
+            hint = (f'config/{shipped} is the shipped one for {algorithm}' if shipped
+                    else "config/body_rate.yaml is the ASC's")
             raise ValueError(f'--algorithm {algorithm} with body-rate output needs a body-rate '
                              f'parameter file for {algorithm}: give --params-file YAML (its '
-                             'u a rate setpoint in rad/s, scaling: none; config/body_rate.yaml '
-                             'is the ASC\'s)')
+                             f'u a rate setpoint in rad/s, scaling: none; {hint})')
         path = share_path('config', 'body_rate.yaml')
     params = load_params(algorithm, path)
     if params.get('scaling', TORQUE_SCALING) == TORQUE_SCALING:

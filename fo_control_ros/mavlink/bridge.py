@@ -47,7 +47,7 @@ BRIDGE_COUNTERS = link.INTAKE_COUNTERS + (
     'commands_tx', 'command_resends', 'command_timeouts', 'commands_failed', 'output_nonfinite',
     'output_dropped', 'output_stale_events', 'link_down_events', 'stream_request_failures',
     'handler_errors', 'stale_neutral_tx', 'output_held', 'output_resent',
-    'command_rejected_retries', 'nan_unused', 'acks_superseded')
+    'command_rejected_retries', 'nan_unused', 'acks_superseded', 'attitude_conflated')
 
 
 @dataclass
@@ -87,6 +87,10 @@ class BridgeConfig:
     # (altitude hold, collective thrust around `thrust` as hover) or 'climb_rate' (ArduCopter's
     # default reading); see vertical.py. Needs LOCAL_POSITION_NED, else the constant.
     altitude_hold: str = 'off'
+    # of several ATTITUDE samples waiting in the socket, act on the newest only (wall-clock hosts
+    # that step on the newest measurement, e.g. the ROS node). Off: every sample is handed on, as
+    # hosts that step a fixed dt per sample need (fly --connect, lockstep).
+    conflate_attitude: bool = False
 
     def __post_init__(self):
         link.dialect(self.flavour)
@@ -402,6 +406,12 @@ class BridgeCore:
                 raise
             if not ready:
                 continue
+            # Drain what the socket holds, then act on it: every message in order; with
+            # conflate_attitude, of several ATTITUDE samples only the newest reaches the loop. A
+            # companion that fell behind (a starved CPU) would otherwise publish samples that are
+            # already old, its delay growing with the backlog, and COMMAND_ACKs would wait behind
+            # them.
+            batch = []
             for _ in range(1024):
                 try:
                     if self._udp:
@@ -414,18 +424,30 @@ class BridgeCore:
                     break
                 if not data:
                     break
-                self._rx_time = time.monotonic()   # latency is measured from the socket read
-                self._rx_cpu = time.thread_time()
-                msgs = self.intake.feed(data, per_datagram=self._udp)
+                # latency is measured from the socket read
+                rx = (time.monotonic(), time.thread_time())
+                batch.append((self.intake.feed(data, per_datagram=self._udp), addr, rx))
+                if not self._udp:
+                    break
+            last_att = None
+            if self.cfg.conflate_attitude:
+                for msgs, _, _ in batch:
+                    for m in msgs:
+                        if m.get_type() == 'ATTITUDE':
+                            last_att = m
+            for msgs, addr, rx in batch:
+                self._rx_time, self._rx_cpu = rx
                 for m in msgs:
                     if self._udp and m.get_srcSystem() == self.cfg.target_system:
                         self._target_addr = addr
+                    if last_att is not None and m is not last_att \
+                            and m.get_type() == 'ATTITUDE':
+                        self.counters.inc('attitude_conflated')
+                        continue
                     try:
                         self._handle(m)
                     except Exception:  # noqa: BLE001 - e.g. a callback error: count, keep the link
                         self.counters.inc('handler_errors')
-                if not self._udp:
-                    break
 
     def _send_heartbeat(self, now):
         self._last_tx_hb = now

@@ -268,6 +268,8 @@ def fly_external(connection, flavour, scenario, controller, rate=250.0, takeoff_
         else math.nan,
         'setpoints_tx': bridge.counters['setpoints_tx'],
         'bad_datagrams': bridge.counters['bad_datagrams'],
+        # ATTITUDE samples left out because a newer one was already waiting (a starved companion)
+        'attitude_conflated': bridge.counters['attitude_conflated'],
         'accel_source': bridge.accel_source,
     }
     return res, summary

@@ -177,9 +177,10 @@ class MavlinkBridge(Node):
             command_timeout=p['command_timeout'], command_retries=p['command_retries'],
             rejected_retry_time=p['rejected_retry_time'],
             signing_key=key,
-            rt_priority=p['rt_priority'], keep_rate=p['mode'] == 'wall')
-        if p['output_mode'] == 'body_rate':
-            self.cfg.stream_rates['LOCAL_POSITION_NED'] = 50.0
+            rt_priority=p['rt_priority'], keep_rate=p['mode'] == 'wall',
+            # wall: the controller steps on the newest measurement; under a starved CPU a backlog
+            # of ATTITUDE samples would only be published late and delay the COMMAND_ACKs
+            conflate_attitude=p['mode'] == 'wall')
         self.tilt_limit = p['tilt_limit']
         self.controller_lost_time = p['controller_lost_time']
         self.hold_land_timeout = p['hold_land_timeout']
