@@ -156,10 +156,13 @@ def test_up_fly_holds_and_lands_when_the_controller_dies_or_on_ctrl_c(tmp_path, 
                     VehicleConfig(remotes=[('127.0.0.1', port)])).start()
     logs = tmp_path / 'logs'
     out = tmp_path / 'up.log'
+    # started with SIGINT ignored, as a background job of a script is (and as this test may be):
+    # `up --fly` sets its own handler, so kill -INT still lands the vehicle
     up = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.cli', 'up', '--connect',
                            f'udpin:127.0.0.1:{port}', '--fly', '--duration', '120', '--log-dir',
                            str(logs)], env=_env(), start_new_session=True, stdout=open(out, 'w'),
-                          stderr=subprocess.STDOUT)
+                          stderr=subprocess.STDOUT,
+                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     try:
         end = time.monotonic() + 600          # hang guard
         while not (link.is_offboard('px4', v.custom_mode) and v.armed

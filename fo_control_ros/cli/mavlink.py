@@ -130,8 +130,9 @@ def _fly_external(args) -> int:
     from fo_control_ros.mavlink.bridge import CommandFailed
     from fo_control_ros.mavlink.external import verdict
     import signal
-    # SIGTERM as Ctrl-C: the flight then hands the vehicle to the autopilot's hold and lands
-    old = signal.signal(signal.SIGTERM, _raise_interrupt)
+    # SIGTERM as Ctrl-C: the flight then hands the vehicle to the autopilot's hold and lands;
+    # SIGINT set too, for a process started with it ignored (a background job of a script)
+    old = {sig: signal.signal(sig, _raise_interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
         res, summary = fly_external(args.connect, args.flavour, scenario,
                                     make_controller(args.controller, params, dt=1.0 / rate,
@@ -149,7 +150,8 @@ def _fly_external(args) -> int:
         print(f'fly --connect: {type(exc).__name__}: {exc}', flush=True)
         return 1
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
     outdir = args.output or os.path.join('sim_output', f'fly-{args.flavour}-{scenario.name}')
     os.makedirs(outdir, exist_ok=True)
     line = format_summary(summary)

@@ -140,7 +140,9 @@ def _up_fly(args, opts) -> int:
 
     def on_term(*_):
         raise KeyboardInterrupt      # SIGTERM as Ctrl-C: the bridge holds and lands
-    old = signal.signal(signal.SIGTERM, on_term)
+    # SIGINT set here too: a process started with SIGINT ignored (a background job of a
+    # script) must still land on Ctrl-C / kill -INT rather than fly on
+    old = {sig: signal.signal(sig, on_term) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
         s = fly_connected(opts, duration, t_from=scenario.t_from,
                           log=lambda m: print(f'fo-control up: {m}', flush=True),
@@ -149,7 +151,8 @@ def _up_fly(args, opts) -> int:
         print(f'fo-control up --fly: {exc}', flush=True)
         return 1
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
     print(format_connected(s), flush=True)
     if args.log_dir:
         with open(os.path.join(args.log_dir, 'summary.json'), 'w') as f:
