@@ -127,13 +127,12 @@ def test_bridge_node_publishes_attitude_imu_state_and_arms(tmp_path):
     assert proc.returncode == 0, out
 
 
-@pytest.mark.xfail(strict=False, reason='since the restart recovery of the reference model, the '
-                   'ROS loopback flight reads 0.014 rad against the offline 7.1e-4 (20x; 1.0x '
-                   'before): the reference no longer starts where the offline run does')
 def test_ros_loopback_flight_nodes_over_dds_tracks_like_offline(tmp_path):
     """`fo-control fly --sitl --ros` machinery: SITL vehicle (lockstep) + mavlink_bridge +
-    reference_model + controller + recorder processes. Bound: RMS (t >= 5 s) within 3x the offline
-    run of the same controller at the same rate (measured ~1.0x: the loop is lockstep)."""
+    reference_model + controller + recorder processes. The loop is lockstep, so the bag is the
+    offline run computed over UDP and DDS: the same references, the attitude step by step within
+    MAVLink's float32 rounding, and the bag ends with the controller's flight (the samples of the
+    autopilot's hold after ~/offboard false are not stamped as flight)."""
     from fo_control_ros.bag.analysis import run_from_bag
     from fo_control_ros.control import make_controller
     from fo_control_ros.mavlink.flight import run_offline
@@ -145,13 +144,25 @@ def test_ros_loopback_flight_nodes_over_dds_tracks_like_offline(tmp_path):
     bag, events, counters = fly_ros(sc, 'asc', 'torque', rate, bag_dir=str(tmp_path / 'bag'), log=lambda *_: None,
                                     log_dir=str(tmp_path / 'logs'))
     run = run_from_bag(bag)
-    off = run_offline(sc, make_controller('asc', dt=1 / rate), 'torque', rate)
+    off = run_offline(sc, make_controller('asc', dt=1 / rate, vehicle=sc.vehicle), 'torque', rate)
+    n = len(off.t)
+    info = f'samples {len(run.t)}, events {events}, counters {counters}'
+    assert run.t[-1] >= 5.9 and len(run.t) >= n, info
+    assert np.allclose(run.t[:n], off.t)
+    # the steps after the scenario's end are the controller's too, not the autopilot's hold
+    # (which levels the vehicle: errors up to 0.05 rad when they were recorded)
+    e_off = np.abs(off.x_m[:, :3] - off.angles)[off.t >= 5.0].max()
+    e_end = np.abs(run.x_m[n:, :3] - run.angles[n:]).max(initial=0.0)
+    assert e_end < 2.0 * e_off, f'error after the end {e_end:.3g} rad vs {e_off:.3g}; ' + info
+    dev = float(np.abs(run.angles[:n] - off.angles).max())
+    assert np.abs(run.x_m[:n] - off.x_m).max() < 1e-9, info      # the reference model's steps
     r_ros = float(np.sqrt(np.mean(compute_metrics(run, 5.0)['rms'] ** 2)))
     r_off = float(np.sqrt(np.mean(compute_metrics(off, 5.0)['rms'] ** 2)))
-    print(f'ROS loopback RMS {r_ros:.3e} rad, offline {r_off:.3e} rad, ratio {r_ros / r_off:.3f}')
-    info = f'rms {r_ros:.3e} vs {r_off:.3e}, samples {len(run.t)}, events {events}, counters {counters}'
-    assert run.t[-1] >= 5.9 and len(run.t) >= 0.95 * 6.0 * rate, info
-    assert r_ros <= 3.0 * r_off and r_ros < 0.02, info
+    print(f'ROS loopback RMS {r_ros:.3e} rad, offline {r_off:.3e} rad, ratio {r_ros / r_off:.3f}; '
+          f'max |attitude - offline| {dev:.2e} rad')
+    info = f'rms {r_ros:.3e} vs {r_off:.3e}, max deviation {dev:.2e}, ' + info
+    assert dev < 1e-5, info                       # measured 3e-8 (float32 attitude on MAVLink)
+    assert r_ros <= 1.5 * r_off, info             # measured 0.98 (the bag's window ends later)
     assert np.all(np.isfinite(run.angles)) and np.all(np.isfinite(run.u)), info
     assert counters['setpoints_torque'] > 6.0 * rate and counters['bad_datagrams'] == 0, info
     assert [e for _, e in events][:2] == ['armed', 'mode OFFBOARD'], info

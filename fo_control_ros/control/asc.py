@@ -100,6 +100,7 @@ class ASC(DecentralisedAdaptive):
         self._ie = [0.0, 0.0, 0.0]
         self._e_prev = [0.0, 0.0, 0.0]
         self._ie_pending = self._ie
+        self._at_limit = [0.0, 0.0, 0.0]   # +1 / -1: the last torque of the axis at its limit
         self._reset_reference_pfc()
 
     def _step(self, t, y, yr, xm, um):
@@ -145,8 +146,16 @@ class ASC(DecentralisedAdaptive):
                 e2, f2, xm[2] - y[2], p2, s2]
         w = self._bounded((s0, s1, s2), r) if self._pbnd_on else (s0, s1, s2)
         # the offset K_b integrates the angle error e = y_m - y, not s: the PFC does not see K_b
-        # (adaptive.py), so e_a = 0 holds for any K_b and only e itself says where K_b belongs
-        u = self._adapt(w, r, vals, (vals[2], vals[7], vals[12]))
+        # (adaptive.py), so e_a = 0 holds for any K_b and only e itself says where K_b belongs.
+        # Held while the axis torque is at its limit in the direction of e (conditional
+        # integration, as integral(e_a)): far from the reference K_b would otherwise run to its
+        # bound, and that offset, which no PFC lead damps, tumbles the vehicle.
+        wb = [vals[2], vals[7], vals[12]]
+        al = self._at_limit
+        for j in range(3):
+            if al[j] * wb[j] > 0.0:
+                wb[j] = 0.0
+        u = self._adapt(w, r, vals, wb)
         if u is None:
             return None
         self._pending_e = ([i0, i1, i2], [e0, e1, e2])
@@ -182,6 +191,8 @@ class ASC(DecentralisedAdaptive):
         DecentralisedAdaptive._after_output(self, v)
         ie, e = self._pending_e
         lim = self._lim
+        self._at_limit = [1.0 if v[j] >= lim[j] else (-1.0 if v[j] <= -lim[j] else 0.0)
+                          for j in range(3)]
         for j in range(3):
             # conditional integration: a torque at its limit cannot remove the error, so its
             # integral would only wind up (and overshoot once the torque comes off the limit)

@@ -419,9 +419,12 @@ class MavlinkBridge(Node):
                 self._flight = True
                 response.message = f'offboard ({core.mode}); forwarding {common.TOPIC_TORQUE}'
             else:
-                core.set_offboard(False)
+                # The flight ends before the mode change is sent: from the switch on the
+                # autopilot's hold flies, and its samples (a free-running vehicle while the
+                # ACK travels) are not the loop's (in lockstep they would be stamped as flight).
                 self._flight = False
                 core.start_streaming('neutral')
+                core.set_offboard(False)
                 if not core.wait_mode(lambda b: not b.offboard, 3.0):
                     raise CommandFailed('leave offboard accepted but the heartbeat still shows '
                                         f'{core.mode}')
