@@ -1,7 +1,28 @@
-# ASC (adaptive synergetic control), the shipped set: the values that differ from the defaults (docs/params.md).
+# ASC with the PFC reference offset and an adaptive torque offset, full actuator model (docs/controllers.md).
 /**/controller:
   ros__parameters:
     algorithm: asc
     scaling: vehicle
-    gain_bound_p: [20.0, 20.0, 20.0]
-    gamma_i_x: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
+    pfc_D: [0.2, 0.2, 0.2]
+    pfc_s0: [7.0, 7.0, 7.0]
+    nominal_loop_delay: 0.03
+    pfc_reference: true
+    Lambda: [2.0, 2.0, 2.0]
+    e_integral_limit: [0.02, 0.02, 0.02]
+    gamma_p_e: [2.0, 2.0, 2.0]
+    gamma_i_e: [2000.0, 2000.0, 2000.0]
+    sigma_e: [0.1, 0.1, 0.1]
+    k_i0_e: [50.0, 50.0, 50.0]
+    gain_bound_e: [250.0, 250.0, 250.0]
+    gamma_p_s: [2.0, 2.0, 2.0]
+    gamma_i_s: [2000.0, 2000.0, 2000.0]
+    sigma_s: [0.1, 0.1, 0.1]
+    k_i0_s: [50.0, 50.0, 50.0]
+    gain_bound_s: [250.0, 250.0, 250.0]
+    gamma_p_x: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    gamma_i_x: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    gamma_p_u: [0.0, 0.0, 0.0]
+    gamma_i_u: [0.0, 0.0, 0.0]
+    gamma_i_b: [20.0, 20.0, 20.0]
+    gain_bound_b: [3.0, 3.0, 3.0]
+    leak_to: initial

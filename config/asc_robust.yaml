@@ -9,6 +9,7 @@
     pfc_s0: [5.0, 5.0, 5.0]
     Lambda: [2.0, 2.0, 2.0]
     e_integral_limit: [0.02, 0.02, 0.02]
+    pfc_reference: false
     gain_bound_p: [20.0, 20.0, 20.0]
     gamma_p_e: [2.0, 2.0, 2.0]
     gamma_i_e: [2000.0, 2000.0, 2000.0]
@@ -28,6 +29,8 @@
     gamma_i_u: [0.0, 0.0, 0.0]
     sigma_u: [0.01, 0.01, 0.01]
     gain_bound_u: [100.0, 100.0, 100.0]
+    gamma_i_b: [0.0, 0.0, 0.0]
+    gain_bound_b: [1000.0, 1000.0, 1000.0]
     leak_to: initial
     deadzone_adaptive: true
     deadzone_gain: [1.5, 1.5, 1.5]

@@ -246,16 +246,12 @@ def test_config_files_are_overlays_of_the_code_defaults():
             assert all(raw[k] != code[k] for k in raw if k in code and k != 'scaling'), name
         eff = load_params(name)         # the effective values: the defaults, the file on top
         assert {k: eff[k] for k in raw} == raw, name
-    # what the tracking files choose (docs/controllers.md)
-    from fo_control_ros.paths import share_path
-
-    def tracking(name):
-        return make_controller(name, load_params(name, share_path('config', f'{name}_tracking.yaml')))
-    asc = tracking('asc').params()
+    # what the shipped files choose (docs/controllers.md, "The shipped files")
+    asc = make_controller('asc').params()
     assert asc['pfc_reference'] is True and min(asc['gamma_i_b']) > 0
     assert asc['stages'] == []      # no dead-zone inverse, no dither
     for name in ('dsac', 'fodsac'):
-        p = tracking(name).params()
+        p = make_controller(name).params()
         assert p['leak_to'] == 'initial' and p['stages'] == ['gyro_bias'], name
         assert min(p['gamma_i_b']) > 0 and p['sigma_b'] == [0.0] * 3, name
     assert make_controller('pid').params()['stages'] == ['gyro_bias']

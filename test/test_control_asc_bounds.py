@@ -21,7 +21,7 @@ def _kp(out):
 def test_proportional_gains_bounded_at_a_large_error():
     y, yr, xm, um = np.array([1.5, -1.2, 2.0]), np.zeros(3), np.array([0.0, 0.0, 0.6, 0, 0, 0]), np.zeros(3)
     free = _asc(gain_bound_p=[1e9] * 3).step(0.0, y, yr, xm, um)
-    bounded = _asc().step(0.0, y, yr, xm, um)             # config/asc.yaml: 20
+    bounded = _asc().step(0.0, y, yr, xm, um)             # the quick-check bound: 20
     assert _kp(free) > 40.0                               # Gamma_P s r at 1.5-2 rad errors
     assert _kp(bounded) == pytest.approx(20.0)
     assert np.sign(bounded.u).tolist() == np.sign(free.u).tolist()   # same direction, scaled

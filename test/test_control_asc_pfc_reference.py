@@ -9,8 +9,7 @@ from fo_control_ros.simulation.runner import run
 
 
 def _fly(params, model='full', duration=6.0):
-    # asc_robust over the shipped asc.yaml, without asc.yaml's torque offset (the file as it was)
-    params = dict({'gamma_i_b': [0.0] * 3}, **params)
+    # config/asc_robust.yaml: pfc_reference off and no torque offset unless `params` set them
     spec = {'controller': 'asc', 'options': [], 'params_file': 'asc_robust', 'params': params,
             'model': model, 'maneuver': 'thesis', 'perturbation': 'nominal',
             'duration': duration, 't_from': 3.0, 'dt': 1e-3}

@@ -48,38 +48,45 @@ def _bounded_and_settled(run_, proj_axes):
     assert np.all(run_.diagnostics['faults'] == 0.0)
 
 
-def test_shipped_dsac_tracks_within_1e3_rad_with_bounded_gains(dsac_run):
-    """The shipped file (Gamma_Ix 10, docs/robustness.md section 3c): RMS 5.4e-4 / 3.6e-4 /
-    1.4e-4 rad. K_Ie.yaw meets its bound 0.6 during the first yaw step only (0.26-1.4 s)."""
+def test_shipped_dsac_tracks_within_1e4_rad_with_bounded_gains(dsac_run):
+    """The shipped file (model-matching start of K_Ix, K_Iu, the torque offset K_b;
+    docs/controllers.md): RMS 5.9e-6 / 3.9e-6 / 5.8e-5 rad. Started at the model-matching gains,
+    K_Ie (from 0.8) never meets its bound 1.0: the projection never acts."""
     e = rms(dsac_run)
     print('shipped DSAC RMS after 5 s (rad):', e)
-    assert np.all(e <= 1e-3), e
-    _bounded_and_settled(dsac_run, proj_axes=('yaw',))
-    yaw = dsac_run.diagnostics['proj.yaw']
-    assert np.any(yaw != 0.0) and np.all(yaw[dsac_run.t >= 5.0] == 0.0)
+    assert np.all(e <= 1e-4), e
+    _bounded_and_settled(dsac_run, proj_axes=())
 
 
-def test_thesis_adaptation_tracks_within_5e4_rad_without_the_projection_acting(thesis, dsac_run):
-    """The thesis' Gamma_Ix = 100 on the same file: more accurate on this nominal flight (2.3e-4 rad)
-    and the projection never acts, but it limit-cycles once lag or delay enter (section 7e)."""
+def test_thesis_adaptation_tracks_within_5e5_rad_without_the_projection_acting(thesis, dsac_run):
+    """The thesis' Gamma_Ix = 100 on the same file: 1.2e-5 / 3.6e-6 / 1.2e-5 rad, more accurate on
+    its worst axis (yaw, 5.8e-5 with the file's 10) and the projection never acts, but it
+    limit-cycles once lag or delay enter (docs/robustness.md section 7e)."""
     r = run(thesis, make_controller('dsac', {'gamma_i_x': [100.0] * 6}))
     e = rms(r)
     print('DSAC with the thesis Gamma_Ix RMS after 5 s (rad):', e)
-    assert np.all(e <= 5e-4), e
-    assert np.all(e < rms(dsac_run)), (e, rms(dsac_run))     # the price of the slower adaptation
+    assert np.all(e <= 5e-5), e
+    assert max(e) < max(rms(dsac_run)), (e, rms(dsac_run))   # the price of the slower adaptation
     _bounded_and_settled(r, proj_axes=())
 
 
-def test_asc_with_pfc_on_the_angle_tracks_within_2e3_rad(thesis):
+def test_asc_with_pfc_on_the_angle_tracks_within_1e5_rad(thesis):
+    """The shipped file (y = angle, first-order PFC with the PFC reference offset): RMS 8.9e-7 /
+    7.1e-7 / 1.2e-6 rad; the error gains stay at their start 50 (they adapt under large errors
+    only, docs/controllers.md), K_x and K_u are off."""
     c = make_controller('asc')
-    assert c.params()['output'] == 'angle' and c.params()['pfc'] == 'first_order'
+    p = c.params()
+    assert p['output'] == 'angle' and p['pfc'] == 'first_order' and p['pfc_reference'] is True
     r = run(thesis, c)
     e = rms(r)
     print('ASC (y = angle + first-order PFC) RMS after 5 s (rad):', e)
-    assert np.all(e <= 2e-3), e
-    assert np.max(np.abs(r.diagnostics['y_f.yaw'])) > 1e-4, 'the PFC must be in the loop'
+    assert np.all(e <= 1e-5), e
+    # y_f less the reference PFC's y_f*: what the applied torque differs from the nominal one by
+    assert np.max(np.abs(r.diagnostics['y_f.yaw'])) > 1e-7, 'the PFC must be in the loop'
     for k, v in gain_histories(r).items():
-        assert np.all(np.isfinite(v)) and np.max(np.abs(v)) < 50.0, k
+        assert np.all(np.isfinite(v)), k
+        start = 50.0 if k.startswith(('K_e.', 'K_s.', 'K_Ie.', 'K_Is.')) else 0.0
+        assert np.max(np.abs(v - start)) < 1e-3, (k, np.max(np.abs(v - start)))
 
 
 @pytest.mark.parametrize('method,duration', [('soe', 20.0), ('exact', 5.0)])
@@ -94,11 +101,12 @@ def test_fodsac_alpha_1_equals_dsac(thesis, dsac_run, method, duration):
         assert np.max(np.abs(fo.diagnostics[k] - v[:n])) <= 1e-9, k
 
 
-def test_fodsac_alpha_0_8_tracks_within_5e3_rad(thesis):
+def test_fodsac_alpha_0_8_tracks_within_1e4_rad(thesis):
+    """The shipped file (order 0.8): RMS 5.2e-6 / 2.9e-6 / 5.7e-5 rad."""
     r = run(thesis, make_controller('fodsac', {'alpha': 0.8}))
     e = rms(r)
     print('FO-DSAC alpha = 0.8 (SOE) RMS after 5 s (rad):', e)
-    assert np.all(e <= 5e-3), e
+    assert np.all(e <= 1e-4), e
     for k, v in gain_histories(r).items():
         assert np.all(np.isfinite(v)) and np.max(np.abs(v)) < 5.0, k
 
@@ -109,9 +117,9 @@ def test_fodsac_soe_history_agrees_with_the_exact_memory(thesis):
     exact = run(sc, make_controller('fodsac', {'alpha': 0.8, 'fo_method': 'exact'}))
     assert np.max(np.abs(soe.true_angles - exact.true_angles)) < 1e-8
     assert np.max(np.abs(soe.diagnostics['K_Ie.yaw'] - exact.diagnostics['K_Ie.yaw'])) < 1e-8
-    # and the fractional order really changes the law
+    # and the fractional order really changes the law: 1.6e-4 rad apart from DSAC's flight in 3 s
     dsac = run(sc, make_controller('dsac'))
-    assert np.max(np.abs(soe.diagnostics['K_Ie.yaw'] - dsac.diagnostics['K_Ie.yaw'])) > 1e-3
+    assert np.max(np.abs(soe.true_angles - dsac.true_angles)) > 1e-5
 
 
 def test_pid_tracks_the_nominal_case(thesis):
@@ -133,9 +141,10 @@ def test_adaptive_beats_fixed_pid_with_doubled_inertia_and_dead_zone():
     assert total[best] < total['pid']
     assert np.all(metrics[best]['rms'] < metrics['pid']['rms']), 'on every axis'
     for n, m in metrics.items():
-        # the shipped DSAC / FO-DSAC files bound |K_Ie| for the loop-delay margin (config/dsac.yaml): against
-        # a dead zone of 10 % of the torque limit without a compensator that costs them ~0.21 rad RMS
-        assert m['finite'] and np.all(m['rms'] < (0.25 if n in ('dsac', 'fodsac') else 0.2)), n
+        # the shipped DSAC file bounds |K_Ie| at 1.0 for the loop-delay margin (config/dsac.yaml):
+        # against a dead zone of 10 % of the torque limit without a compensator that costs it 0.17
+        # rad RMS on roll (FO-DSAC 0.089, ASC 0.070, SAC 0.033, PID 0.062)
+        assert m['finite'] and np.all(m['rms'] < 0.2), n
 
 
 def test_deadzone_inverse_precompensator_recovers_tracking_on_the_robustness_case():
@@ -147,16 +156,15 @@ def test_deadzone_inverse_precompensator_recovers_tracking_on_the_robustness_cas
     comp = run(sc, make_controller('dsac', dz))
     e = rms(comp)
     print('robustness DSAC RMS without / with the dead-zone inverse (rad):', plain, e)
-    # measured 0.21 / 0.22 / 8.3e-3 without, 5.2e-3 / 5.5e-3 / 1.3e-3 with (2e-3 with the thesis'
-    # faster Gamma_Ix = 100, which the shipped file trades for the lag and delay margin)
-    assert np.all(e <= 8e-3) and np.all(e < 0.2 * plain) and np.max(e) < 0.05 * np.max(plain)
+    # measured 0.17 / 0.12 / 1.7e-2 without, 1.5e-3 / 1.6e-3 / 7.1e-4 with
+    assert np.all(e <= 3e-3) and np.all(e < 0.2 * plain) and np.max(e) < 0.05 * np.max(plain)
     assert np.max(np.abs(comp.diagnostics['dz_inv.roll'])) > 0.1 * limit[0]     # the inverse is acting
 
 
-# Offline, 3 s of the thesis case, RMS after 1 s (rad): asc 0.015 / 0.0079 / 0.0060, dsac 0.0079 /
-# 0.0025 / 0.0014, fodsac 0.0076 / 0.0022 / 0.0013, sac 5.8e-4 / 7.1e-4 / 1.2e-3, pid 3.4e-4 /
+# Offline, 3 s of the thesis case, RMS after 1 s (rad): asc 3.5e-6 / 3.5e-6 / 3.3e-5, dsac 2.0e-4 /
+# 6.3e-5 / 9.8e-5, fodsac 1.2e-4 / 4.2e-5 / 7.8e-5, sac 5.8e-4 / 7.1e-4 / 1.2e-3, pid 3.4e-4 /
 # 7.2e-4 / 2.6e-3; untracked, the 0.3 rad references leave some 0.2.
-SHORT_BOUND = {'asc': 0.03, 'dsac': 0.016, 'fodsac': 0.016, 'sac': 3e-3, 'pid': 6e-3}
+SHORT_BOUND = {'asc': 1e-4, 'dsac': 5e-4, 'fodsac': 5e-4, 'sac': 3e-3, 'pid': 6e-3}
 
 
 @pytest.mark.parametrize('name', sorted(SHORT_BOUND))

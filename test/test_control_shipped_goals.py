@@ -1,12 +1,11 @@
-"""The tracking parameter files (config/asc_tracking.yaml, dsac_tracking.yaml, fodsac_tracking.yaml)
-and the shipped PID (config/pid.yaml) on short cells of the full actuator model: accuracy against the shipped PID on the same cell, no standing offset under
+"""The shipped parameter files (config/asc.yaml, dsac.yaml, fodsac.yaml, pid.yaml) on short cells of
+the full actuator model: accuracy against the shipped PID on the same cell, no standing offset under
 a constant disturbance torque, and the ablation (the same file with `adapt: false`)."""
 import numpy as np
 import pytest
 
-from fo_control_ros.control import load_params, make_controller
+from fo_control_ros.control import make_controller
 from fo_control_ros.models.vehicle import load_vehicle
-from fo_control_ros.paths import share_path
 from fo_control_ros.result import DIVERGED_ERROR
 from fo_control_ros.simulation.perturbations import thesis_setpoint
 from fo_control_ros.simulation.runner import run
@@ -29,15 +28,8 @@ def _scenario(duration, vehicle='iris', disturbance=0.0, t_step=4.0, inertia=Non
                                'setpoint': thesis_setpoint(1.0), 'plant': plant})
 
 
-def _tracking(name):
-    """config/NAME_tracking.yaml for the adaptive laws; the PID flies its shipped file."""
-    if name == 'pid':
-        return {}
-    return load_params(name, share_path('config', f'{name}_tracking.yaml'))
-
-
 def _fly(name, sc, **params):
-    c = make_controller(name, {**_tracking(name), **params}, vehicle=load_vehicle(sc.vehicle.name))
+    c = make_controller(name, params, vehicle=load_vehicle(sc.vehicle.name))
     return run(sc, c)
 
 
@@ -99,7 +91,7 @@ def test_adaptation_does_the_work_on_the_disturbance(name):
 
 def test_frozen_gains_stay_at_their_initial_values():
     r = _fly('dsac', _scenario(2.0, disturbance=0.1, t_step=0.5), adapt=False)
-    c = make_controller('dsac', _tracking('dsac'))
+    c = make_controller('dsac')
     assert np.all(r.diagnostics['K_Ie.roll'] == c.p['k_i0_e'][0])
     assert np.all(r.diagnostics['K_Ib.pitch'] == 0.0)
     assert np.all(r.diagnostics['K_e.yaw'] == c.p['k_i0_e'][2])

@@ -58,9 +58,8 @@ def _tracking_again(monitor, since, timeout=WAIT):
 
 def test_controller_and_plant_restarts_recover(ros_context, tmp_path, algorithm='pid'):
     # Wall clock: PID. How far the plant drifts before a restarted controller is up, and the loop's
-    # delay on a starved machine, are the machine's: the default ASC set diverges once sensing plus
-    # actuation delay reach about 20 ms (docs/safety.md), so its wall-clock recovery is measured
-    # (benchmarks/fault_campaign.py), and asserted below in lockstep and offline.
+    # delay on a starved machine, are the machine's (docs/safety.md), so the ASC's wall-clock
+    # recovery is measured (benchmarks/fault_campaign.py), and asserted below in lockstep and offline.
     monitor = Monitor('wall', name='fo_test_restart_monitor', context=ros_context, imu=False, torque=False)
     plant_diag = []
     lock = threading.Lock()
@@ -192,9 +191,12 @@ class _Restarted:
 
 
 def test_asc_restarted_far_from_its_reference_recovers():
-    """8 s of zero torque leave yaw 1.2 rad off its reference; the fresh ASC drives the yaw torque
-    into its limit. Without conditional integration its error integral wound up there and yaw sat
-    in a limit cycle 1.33 rad off (gains 80-430); now it comes back (PID: 4e-4 rad)."""
+    """8 s of zero torque leave the vehicle 0.8, 1.2, 0.6 rad off its reference (roll, pitch, yaw);
+    the fresh ASC (config/asc.yaml) drives the torques into their limits. Without conditional
+    integration its error integral wound up there and yaw sat in a limit cycle 1.33 rad off (gains
+    80-430); with the torque offset K_b integrating at the limit too, K_b reached its bound within
+    0.1 s and the vehicle tumbled (yaw 270 rad off at 20 s). Now it comes back: 8e-4 rad after
+    18 s (PID: 4e-4 rad)."""
     from fo_control_ros.simulation import runner
     from fo_control_ros.simulation.scenario import load_scenario
     sc = load_scenario('thesis_tracking')

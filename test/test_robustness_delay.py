@@ -12,9 +12,11 @@ AXES = ('roll', 'pitch', 'yaw')
 @pytest.mark.parametrize('name', ['dsac', 'fodsac', 'sac'])
 def test_every_proportional_gain_is_clipped_to_its_axis_bound(name):
     bound = [0.2, 0.5, 0.1]
-    free = make_controller(name, {'scaling': 'none', 'gyro_bias_estimate': False})
-    held = make_controller(name, {'scaling': 'none', 'gyro_bias_estimate': False,
-                                  'gain_bound_p': bound})
+    # a torque limit that the large error below does not reach: the clip, not the saturation,
+    # must set the output
+    base = {'scaling': 'none', 'gyro_bias_estimate': False, 'torque_limit': [1e3] * 3}
+    free = make_controller(name, base)
+    held = make_controller(name, dict(base, gain_bound_p=bound))
     y, rate = np.array([-0.8, 0.6, -1.0]), np.array([-2.0, 1.5, 2.5])   # a large output error
     xm, um = np.array([0.1, -0.1, 0.2, 0.5, -0.5, 0.3]), np.array([0.3, -0.2, 0.1])
     a, b = free.step(0.0, y, rate, xm, um), held.step(0.0, y, rate, xm, um)
@@ -45,11 +47,11 @@ def _cells(variant, perturbations):
                  for p in perturbations}
 
 
-@pytest.mark.xfail(strict=True, reason="the offset entry's law changed (K_b integrates the angle error and bypasses the PFC: docs/controllers.md); measured with it: dead zone 2.09x of the nominal (bound 2)")
+@pytest.mark.xfail(strict=True, reason="measured on config/dsac.yaml with the offset entry's law (K_b integrates the angle error and bypasses the PFC: docs/controllers.md): 30 ms 3.2x of the nominal, saturated 49 % of the time (4.1x, 75 % without the option), the dead zone 2.05x (bound 2)")
 def test_delay_option_keeps_the_hard_maneuver_out_of_limit_cycles():
-    # measured (full actuators, 20 s, RMS after 5 s): without the option 30 ms reads 4.54x with the
-    # torque saturated 67 % of the time (the break-point estimates run to their box, a relay at
-    # the torque limit); with it 1.41x, unsaturated; the dead zone 1.88x (PID 4.57x)
+    # the goal (full actuators, 20 s, RMS after 5 s): without the option 30 ms saturates the torque
+    # (the break-point estimates run to their box, a relay at the torque limit); with it the delay
+    # and the dead zone stay within 2x of the nominal, unsaturated
     cells = ('input_delay_30ms', 'dead_zone')
     nom, got = _cells('dsac+offset+adzi+delay', cells)
     _, old = _cells('dsac+offset+adzi', cells[:1])
@@ -61,8 +63,8 @@ def test_delay_option_keeps_the_hard_maneuver_out_of_limit_cycles():
     assert max(nom['rms']) < 0.03          # 0.025 rad (PID 0.039)
 
 
-@pytest.mark.xfail(strict=True, reason="the offset entry's law changed (K_b integrates the angle error and bypasses the PFC: docs/controllers.md); measured with it: nominal 4.0e-4 rad with ff against 2.3e-4 without")
 def test_feedforward_option_sets_the_model_matching_gains_and_halves_the_nominal_error():
+    from fo_control_ros.control import load_params
     from fo_control_ros.robustness.cells import option_params
     J = (0.029125, 0.029125, 0.055225)                  # the Iris inertia
     p = option_params('dsac', 'ff')
@@ -70,13 +72,18 @@ def test_feedforward_option_sets_the_model_matching_gains_and_halves_the_nominal
     assert p['k_i0_u'] == pytest.approx([2 * j for j in J], rel=1e-12)
     with pytest.raises(ValueError, match="option 'ff' is for dsac, fodsac and sac"):
         parse_variant('asc+ff')
-    # measured (full actuators, thesis references): nominal 8.6e-5 rad against 1.85e-4 without
-    # it; reference x2 2.3e-4 rad against the PID's 9.6e-4
+    shipped = load_params('dsac')           # the shipped file starts at these gains
+    assert shipped['k_i0_x'] == pytest.approx(p['k_i0_x'], rel=1e-12)
+    assert shipped['k_i0_u'] == pytest.approx(p['k_i0_u'], rel=1e-12)
+    # measured (full actuators, thesis references): nominal 1.0e-4 rad against 1.85e-4 with
+    # K_Ix(0), K_Iu(0) at zero; reference x2 3.0e-4 rad against 1.08e-3 (the PID's 9.6e-4)
     spec = dict(controller='dsac', model='full', maneuver='thesis', duration=20.0, t_from=5.0)
+    zero = {'k_i0_x': [0.0] * 6, 'k_i0_u': [0.0] * 3}      # the overrides come after the options
     rms = {}
-    for opts in (['offset', 'adzi', 'delay'], ['offset', 'adzi', 'delay', 'ff']):
+    for opts, params in ((['offset', 'adzi', 'delay'], zero),
+                         (['offset', 'adzi', 'delay', 'ff'], {})):
         for pert in ('nominal', 'ref_freq_x2'):
-            rms[len(opts), pert] = max(evaluate_cell(dict(spec, options=opts,
+            rms[len(opts), pert] = max(evaluate_cell(dict(spec, options=opts, params=params,
                                                           perturbation=pert))['rms'])
     assert rms[4, 'nominal'] < 0.6 * rms[3, 'nominal']
     assert rms[4, 'ref_freq_x2'] < 0.4 * rms[3, 'ref_freq_x2']

@@ -46,26 +46,24 @@ def _ratio(variant, perturbation):
     return max(a / b for a, b in zip(cell['rms'], nom['rms'])), nom, cell
 
 
-@pytest.mark.xfail(strict=True, reason="the offset entry's law changed (K_b integrates the angle error and bypasses the PFC: docs/controllers.md); measured with it: nominal 5.7e-4 rad (bound 4e-4)")
+@pytest.mark.xfail(strict=True, reason="measured on config/dsac.yaml with the offset entry's law (K_b integrates the angle error and bypasses the PFC: docs/controllers.md): dsac+offset 6.1x of its nominal 1.1e-4 rad, the PID 2.14x, the file alone 37x (2.2e-4 rad)")
 def test_offset_removes_the_gyro_noise_offset_and_degrades_less_than_the_pid():
-    # measured: dsac+offset 1.75x, pid 2.14x, plain dsac 3.85x (its pitch error takes a mean offset
-    # from the noise on the full actuator chain that the law has no integral to remove)
+    # the goal: the offset removes the mean error the gyro noise and bias leave on the full
+    # actuator chain, so the variant degrades less than the PID
     r_off, nom, cell = _ratio('dsac+offset', 'gyro_noise_bias')
     r_pid, _, _ = _ratio('pid', 'gyro_noise_bias')
     assert r_off < r_pid
     assert r_off < 2.0
     assert not cell['diverged'] and cell['saturated'] == 0.0
-    assert max(nom['rms']) < 4e-4          # nominal 2.6e-4 rad (plain DSAC 5.6e-4)
+    assert max(nom['rms']) < 4e-4
     assert OFFSET['gyro_bias_tau'] == 0.03
 
 
-@pytest.mark.parametrize('maneuver, perturbation', [
-    pytest.param('thesis', 'ref_freq_x2', marks=pytest.mark.xfail(strict=True, reason="the offset entry's law changed (K_b integrates the angle error and bypasses the PFC: docs/controllers.md); measured with it: 1.27e-3 rad against the PID's 9.6e-4")),
-    ('hard', 'dead_zone')])
+@pytest.mark.parametrize('maneuver, perturbation', [('thesis', 'ref_freq_x2'), ('hard', 'dead_zone')])
 def test_offset_with_the_adaptive_inverse_is_more_accurate_than_the_pid(maneuver, perturbation):
-    # measured (max-axis RMS after 5 s): reference x2 7.8e-4 against the PID's 9.6e-4 rad; hard
-    # dead zone 0.033 against 0.174 rad. By ratio the first cell reads 5.98x against 5.29x,
-    # because the variant's nominal (1.5e-4 rad) is below the PID's (2.1e-4).
+    # measured (max-axis RMS after 5 s, on config/dsac.yaml): reference x2 2.8e-4 against the
+    # PID's 9.6e-4 rad; hard dead zone 0.033 against 0.174 rad. By ratio to each one's nominal
+    # (the table's) the first cell reads 3.99x against 5.29x (nominals 9.7e-5 and 2.1e-4 rad).
     rms = {}
     for variant in ('dsac+offset+adzi', 'pid'):
         _, cell = _fly(variant, perturbation, maneuver)

@@ -14,12 +14,15 @@ def _initial_error_gain(outdir, *extra):
 
 
 def test_params_file_sets_the_controller_parameters(tmp_path):
-    # asc_actuators.yaml starts the error gains at k_i0_e = 50; the default set starts at 0.
-    assert _initial_error_gain(tmp_path / 'default') == pytest.approx(0.0, abs=1e-3)
-    with_file = _initial_error_gain(tmp_path / 'file', '--params-file', share_path('config', 'asc_actuators.yaml'))
-    assert with_file == pytest.approx(50.0, abs=1e-2)
-    overridden = _initial_error_gain(tmp_path / 'override', '--params-file',
-                                     share_path('config', 'asc_actuators.yaml'), '--param', 'k_i0_e=[10, 10, 10]')
+    # the shipped asc.yaml starts the error gains at k_i0_e = 50; a file of one's own sets 5
+    assert _initial_error_gain(tmp_path / 'default') == pytest.approx(50.0, abs=1e-2)
+    own = tmp_path / 'own.yaml'
+    own.write_text('/**/controller:\n  ros__parameters:\n    algorithm: asc\n'
+                   '    k_i0_e: [5.0, 5.0, 5.0]\n')
+    with_file = _initial_error_gain(tmp_path / 'file', '--params-file', str(own))
+    assert with_file == pytest.approx(5.0, abs=1e-2)
+    overridden = _initial_error_gain(tmp_path / 'override', '--params-file', str(own),
+                                     '--param', 'k_i0_e=[10, 10, 10]')
     assert overridden == pytest.approx(10.0, abs=1e-2)
 
 

@@ -1,5 +1,5 @@
 # The robustness table of the adaptive controllers against the PID: every controller with its shipped
-# parameter file (ASC three times: asc.yaml, tuned on the thesis model, asc_actuators.yaml, and
+# parameter file (ASC three times: asc.yaml, tuned against the PID, asc_actuators.yaml, and
 # asc_robust.yaml for delayed loops, docs/robustness.md section 3g), on the
 # thesis references (ideal actuators, the thesis model) and on the attitude steps (full actuator
 # chain: mixer, rotor limits, motor lag), under each perturbation alone and the combined pairs. 10 Monte Carlo seeds (the noise generator; the other perturbations are
@@ -17,7 +17,7 @@ name: robustness
 description: 5 controllers (7 parameter sets) x 2 maneuvers x 16-18 perturbations x 10 seeds, ratio to each controller's nominal RMS
 controllers:
   asc: {}
-  asc_actuators: {algorithm: asc, params_file: config/asc_actuators.yaml}   # ASC for the motor lag
+  asc_actuators: {algorithm: asc, params_file: config/asc_actuators.yaml}   # ASC, adaptive K_x, K_u
   asc_robust: {algorithm: asc, params_file: config/asc_robust.yaml}         # ASC for 30 ms delay
   dsac: {}
   fodsac: {}
