@@ -42,6 +42,7 @@ setup(
         'matplotlib>=3.8',
         'tqdm>=4.66',
         'pymittagleffler>=0.3',
+        'numba>=0.68,<0.69',      # simulation/compiled.py: the compiled closed-loop core
         'rosbags>=0.10',          # bag/: sqlite3 bags, CDR encoding and decoding (bag/cdr.py)
         # campaigns and tuning (fo_control_ros/campaign): distributed runs, studies, Parquet,
         # HTML plots

@@ -56,9 +56,12 @@ def _fill_histories(diag: dict, segments, n: int) -> dict:
 CHUNK = 1000
 
 
+CORES = ('python', 'compiled', 'auto')
+
+
 def run(scenario, controller, progress=False, name: str | None = None,
         control_rate: float | None = None,
-        drive=None) -> RunResult:
+        drive=None, core: str = 'python') -> RunResult:
     """Fly `controller` through `scenario` (see the module docstring for the exact step order).
 
     Parameters
@@ -76,6 +79,11 @@ def run(scenario, controller, progress=False, name: str | None = None,
     drive : callable, optional
         drive(plant) -> step(command, n_sub): what turns a command into n_sub plant steps
         (default: the command is the torque, held).
+    core : str
+        'python' (default): this module's loop, the reference. 'compiled': the numba core of
+        simulation/compiled.py, the same trajectory; a configuration it does not cover is flown
+        here after a CompiledFallback warning naming why. 'auto': compiled where covered, else
+        here without a warning. result.meta['core'] says which one flew.
 
     Returns
     -------
@@ -85,6 +93,18 @@ def run(scenario, controller, progress=False, name: str | None = None,
     The loop runs on plain floats (control/loop.py): the same floats that measure() /
     euler_rates / setpoint() / x_m / step() carry in arrays, so the result is the one of the
     array-based step order."""
+    if core not in CORES:
+        raise ValueError(f'core = {core!r} refused; accepted: {", ".join(CORES)}')
+    if core != 'python':
+        from fo_control_ros.simulation import compiled
+        why = compiled.uncovered(scenario, controller, control_rate, drive)
+        if why is None:
+            return compiled.run(scenario, controller, name)
+        if core == 'compiled':
+            import warnings
+            warnings.warn(f'compiled core: {why} is not covered; the Python path flies '
+                          f'{scenario.name}/{getattr(controller, "NAME", "controller")}',
+                          compiled.CompiledFallback, stacklevel=2)
     if drive is not None or (control_rate is not None
                              and abs(control_rate * scenario.dt - 1.0) > 1e-9):
         return _run_held(scenario, controller, control_rate or 1.0 / scenario.dt, drive, name)
@@ -141,7 +161,7 @@ def run(scenario, controller, progress=False, name: str | None = None,
                      true_angles=X[:, 3:6].copy(), body_rates=X[:, 0:3].copy(), applied_torque=TQ,
                      torque_limit=plant.torque_limit.copy(),
                      meta={'dt': dt, 'rejected_commands': plant.rejected_commands,
-                           'vehicle': scenario.vehicle.name})
+                           'vehicle': scenario.vehicle.name, 'core': 'python'})
 
 
 def _setpoint(scenario):
