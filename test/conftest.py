@@ -68,6 +68,9 @@ def ros_context():
 FILE_MARKS = {
     # real DDS: node processes, the suite, rclpy in the test process
     'test_bag_recorder.py': ('ros', 'slow'),
+    # both closed-loop cores on every shipped file, scenario and perturbation (and the first
+    # compilation of the compiled one, about a minute of CPU once per installation)
+    'test_compiled.py': ('slow',),
     'test_config_errors.py': ('ros', 'slow'),
     'test_hostile_inputs.py': ('ros', 'slow'),
     'test_nodes_common.py': ('ros', 'slow'),
@@ -220,6 +223,8 @@ FAST = {
     'test_fractional_fde.py::test_relaxation_streaming_operator[0.5]',
     'test_fractional_operators.py::test_caputo_of_power_identity[0.5]',
     'test_fractional_operators.py::test_rl_integral_of_power_identity[0.5]',
+    'test_compiled.py::test_uncovered_configuration_falls_back_with_its_reason',
+    'test_compiled.py::test_core_option_is_checked',
 }
 
 

@@ -58,7 +58,7 @@ def _body(J, Ji, p, q, r, phi, theta, tx, ty, tz):
             p + a * (math.sin(theta) / ct), cp * q - sp * r, a / ct)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _disturbance(P, t, t_mid, out):
     """Sum of the disturbances at t (pulses at t_mid) into out[0:3]."""
     out[0] = 0.0
@@ -95,7 +95,7 @@ def _full(J, Ji, R, m, up, down, p, q, r, phi, theta, w0, w1, w2, w3, d):
             (m[2] - w2) / (up if m[2] > w2 else down), (m[3] - w3) / (up if m[3] > w3 else down))
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _rk4(P, S, t, tau):
     x, W = S.x, S.work
     h = P.dt
@@ -153,7 +153,7 @@ def _rk4(P, S, t, tau):
     x[9] = x9 + h6 * (a[9] + 2 * b[9] + 2 * c[9] + d[9])
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _push_measurement(P, S):
     """Step 8 of the plant: the (delayed, noisy) measurement of the current state into S.meas."""
     x, pc = S.x, S.i[2]
@@ -189,7 +189,7 @@ def _push_measurement(P, S):
     S.i[2] = pc + 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def plant_advance(P, S, c0, c1, c2):
     """AttitudePlant.advance for the command (c0, c1, c2)."""
     dt = P.dt
@@ -244,7 +244,7 @@ def plant_advance(P, S, c0, c1, c2):
 
 
 # ---- stages ------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _gyro_bias_rates(G, a, r, out):
     """GyroBiasEstimator.step: corrected rates into out; the new estimate pending in G."""
     if G.f[0] == 0.0:                           # first sample: a_hat = a, b_hat = 0
@@ -265,7 +265,7 @@ def _gyro_bias_rates(G, a, r, out):
         out[i] = r[i] - G.b_new[i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _gyro_bias_commit(G):
     for i in range(3):
         G.a_hat[i] = G.a_new[i]
@@ -275,7 +275,7 @@ def _gyro_bias_commit(G):
 
 
 # ---- PID (control/pid.py) ----------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def pid_law(C, S, y, yr, xm, u, d):
     """PID._step: u[0:3], diagnostics into d[0:18]."""
     phi, theta = y[0], y[1]
@@ -318,7 +318,7 @@ def pid_law(C, S, y, yr, xm, u, d):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def pid_after(C, S, u, v):
     for j in range(3):
         S.i[j] = S.i_new[j]
@@ -328,7 +328,7 @@ def pid_after(C, S, u, v):
 
 
 # ---- the decentralised adaptive laws (control/adaptive.py, dsac.py, asc.py) --------------------
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _integrate(C, S, f, out):
     """I_k[f] into out (pure: committed in _commit_integrator)."""
     m = f.shape[0]
@@ -367,7 +367,7 @@ def _integrate(C, S, f, out):
         out[i] = lead * f[i] + (hist + s)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _commit_integrator(C, S, f, out):
     m = f.shape[0]
     if C.integrator == TRAPEZOID:
@@ -387,18 +387,18 @@ def _commit_integrator(C, S, f, out):
     S.f[0] = 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _pfc_y(C, S, j, u):
     """y_f of axis j (first-order PFC: its state)."""
     return S.pfc[j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _pfc_ydot(C, S, j, u):
     return C.pfc_s0[j] * (C.pfc_D[j] * u - S.pfc[j])
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def adapt(C, S, w, wb, r, d, o, u):
     """DecentralisedAdaptive._adapt: u[0:3]; the gains K (3 nc), K_I (3 nc) and the projection
     flags into d from offset o. False: a non-finite law."""
@@ -488,7 +488,7 @@ def adapt(C, S, w, wb, r, d, o, u):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def adaptive_after(C, S, r, v):
     """DecentralisedAdaptive._after_output (and ASC's) for the saturated torque v."""
     m = 3 * C.nc
@@ -525,7 +525,7 @@ def adaptive_after(C, S, r, v):
             S.f[4] = 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def dsac_law(C, S, y, yr, xm, um, u, d):
     """DSAC._step (and FO-DSAC's: only the integrator differs)."""
     if C.out_sum:
@@ -555,7 +555,7 @@ def dsac_law(C, S, y, yr, xm, um, u, d):
     return adapt(C, S, S.w3, S.wb3, r, d, 9, u)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def asc_law(C, S, y, yr, xm, um, u, d):
     """ASC._step."""
     up = S.u_prev
@@ -630,7 +630,7 @@ def asc_law(C, S, y, yr, xm, um, u, d):
 
 
 # ---- one controller sample (control/base.py Controller.step_floats) ---------------------------
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def control_step(B, G, CP, SP, CA, SA, t, y, yr, xm, um, u, d, nlaw):
     """u[0:3] and the diagnostics row d for one sample; B: the base's settings and state (limit,
     held output, last row, fault counter)."""
@@ -695,7 +695,7 @@ def control_step(B, G, CP, SP, CA, SA, t, y, yr, xm, um, u, d, nlaw):
 
 
 # ---- the closed loop (control/loop.py ClosedLoop.step, simulation/runner.py run) --------------
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def fly(n, dt, SPK, SPF, SPT, SPV, SPN, RC, P, S, B, G, CP, SP, CA, SA, nlaw, rows, diag):
     """n control steps: rows[k] = true state (6), y, y_rate, x_m, u_m, u, applied torque; diag[k]
     the controller's diagnostics. Returns the plant's rejected commands."""
