@@ -3,8 +3,8 @@
 Both paths fly every shipped controller file (config/*.yaml with a controller section, read at run
 time: a new or retuned file is covered without a change here), the shipped scenarios and the
 robustness table's perturbations; the result must be the same to the bit where the operations
-are the same (every covered law but FO-DSAC), and within 1e-9 rad for FO-DSAC, whose SOE memory
-sums its exponentials in another order than numpy's matrix product. An uncovered configuration is
+are the same (every covered law but FO-DSAC and SAC), and within 1e-9 rad for FO-DSAC and SAC,
+whose SOE memory / gain matrix product numpy sums in another order. An uncovered configuration is
 flown by the Python path after a CompiledFallback warning that names it.
 """
 import glob
@@ -53,8 +53,9 @@ def spec(algo, path):
 
 
 def assert_same(a, b, controller):
-    """Bit equality, or 1e-9 (rad, rad/s, N m; gains relative) for FO-DSAC's SOE sums."""
-    exact = controller.NAME != 'fodsac'
+    """Bit equality, or 1e-9 (rad, rad/s, N m; gains relative) for FO-DSAC's SOE sums and
+    SAC's matrix product."""
+    exact = controller.NAME not in ('fodsac', 'sac')
     for f in FIELDS:
         x, y = getattr(a, f), getattr(b, f)
         assert x.shape == y.shape, f
@@ -116,7 +117,7 @@ SCENARIOS = sorted(os.path.basename(p)[:-5]
 
 @pytest.mark.parametrize('name', SCENARIOS)
 def test_every_shipped_scenario(name):
-    """Every shipped scenario with the four covered laws' shipped files (12 s at most: the
+    """Every shipped scenario with the covered laws' shipped files (12 s at most: the
     scenarios' events, pushes and steps lie before)."""
     sc = load_scenario(name)
     sc = sc.with_duration(min(sc.duration, 12.0))
@@ -139,29 +140,31 @@ def test_every_perturbation(perturbation):
     sc = cell_scenario('hard', perturbation, duration=duration, model='full',
                        peak_u=[0.6, 0.4, 0.15])
     for algo in compiled.COVERED:
-        name = f'{algo}_tracking' if algo != 'pid' else 'pid'
-        ctrl, why = covered(sc, algo, share_path('config', f'{name}.yaml'))
+        path = share_path('config', f'{algo}_tracking.yaml')
+        if not os.path.isfile(path):
+            path = share_path('config', f'{algo}.yaml')
+        ctrl, why = covered(sc, algo, path)
         assert why is None, why
         assert_same(*both(sc, ctrl), ctrl)
 
 
 def test_uncovered_configuration_falls_back_with_its_reason():
     sc = load_scenario('thesis_tracking').with_duration(0.2)
-    sac = build_controller({'controller': 'sac'}, sc)
-    with pytest.warns(compiled.CompiledFallback, match="controller 'sac'"):
-        r = run(sc, sac, core='compiled')
-    ref = run(sc, sac)
+    robust = build_controller({'controller': 'asc', 'params_file': 'asc_robust'}, sc)
+    with pytest.warns(compiled.CompiledFallback, match='stage.s. deadzone_inverse, dither'):
+        r = run(sc, robust, core='compiled')
+    ref = run(sc, robust)
     assert r.meta['core'] == 'python'
     np.testing.assert_array_equal(r.angles, ref.angles)
     with warnings.catch_warnings():
         warnings.simplefilter('error')
-        assert run(sc, sac, core='auto').meta['core'] == 'python'     # auto: no warning
+        assert run(sc, robust, core='auto').meta['core'] == 'python'     # auto: no warning
     frac = load_scenario('fractional_plant').with_duration(0.05)
     pid = build_controller({'controller': 'pid'}, frac)
     assert 'fractional-order plant' in compiled.uncovered(frac, pid)
     assert 'control rate' in compiled.uncovered(sc, pid, control_rate=250.0)
-    robust = build_controller({'controller': 'asc', 'params_file': 'asc_robust'}, sc)
-    assert 'deadzone_inverse' in compiled.uncovered(sc, robust)
+    host = load_scenario('robustness_compensated')
+    assert 'dead-zone inverse' in compiled.uncovered(host, pid)
 
 
 def test_core_option_is_checked():
@@ -179,3 +182,4 @@ def test_a_retuned_parameter_is_flown_by_both():
     a, b = both(sc, ctrl)
     assert_same(a, b, ctrl)
     assert not np.array_equal(a0.angles, b.angles)
+

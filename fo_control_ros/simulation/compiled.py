@@ -4,15 +4,16 @@
 The Python path (control/loop.py, simulation/runner.py) is the readable reference and the default;
 this one is chosen with `core='compiled'` (or `core='auto'`) on runner.run. It covers:
 
-- controllers: pid, dsac, fodsac (SOE memory), asc; the stage gyro_bias; PFC none or first_order
-  (asc pfc_reference included); adapt on or off, every drift protection of control/adaptive.py;
+- controllers: pid, dsac, fodsac (SOE memory), asc, sac; the stage gyro_bias; PFC none or
+  first_order (asc pfc_reference included); adapt on or off, every drift protection of
+  control/adaptive.py;
 - plant: ideal or full actuator chain (mixer, rotor limits, motor lag), inertia scale and inertia
   events, dead zone, input and measurement delay, angle and gyro noise, gyro bias, constant /
   sine / pulse disturbances; integer-order rigid body;
 - reference model of integer order; setpoints of the scenario files (constant, sine, steps);
 - the runner at the scenario's step (no slower control rate, no `drive`).
 
-Anything else (sac, the stages ppf / dob / deadzone_inverse / dither, the inverse PFC, the host's
+Anything else (the stages ppf / dob / deadzone_inverse / dither, the inverse PFC, the host's
 dead-zone inverse, a fractional plant or reference model, a held control rate, a controller or
 scenario subclass) is flown by the Python path: `uncovered(...)` says why, and `core='compiled'`
 warns with that reason (CompiledFallback) before falling back.
@@ -30,7 +31,7 @@ import numpy as np
 
 from fo_control_ros.result import RunResult
 
-COVERED = ('pid', 'dsac', 'fodsac', 'asc')
+COVERED = ('pid', 'dsac', 'fodsac', 'asc', 'sac')
 STAGES = ('gyro_bias',)
 
 
@@ -52,10 +53,10 @@ PidS = namedtuple('PidS', 'i wf wf_new i_new sat_dir wsp w f'.split())
 AdaptC = namedtuple('AdaptC', (
     'variant nc dt integrator gp gi sig k0 bnd em kt pb dead_band freeze robust adapt_on clip_p '
     'out_sum ff any_ff has_pfc pfc_a pfc_b pfc_s0 pfc_D pfc_ref T lam ilim pbnd pbnd_on jn limit '
-    'soe_rho soe_coef soe_w soe_lead').split())
+    'soe_rho soe_coef soe_w soe_lead sgp sgi ssg sbd spb sk0 clip_sac').split())
 AdaptS = namedtuple('AdaptS', (
     'kI acc f_prev wr fv kn k integ r H pend u_prev pfc ie ie_new e_prev e_new us_prev us_new '
-    'w_prev w_new pfc_star w3 wb3 f').split())
+    'w_prev w_new pfc_star w3 wb3 f sKI sacc sacc_new sfp sf sKI_new sK').split())
 
 _F = np.float64
 
@@ -71,7 +72,7 @@ def _a(v, n=None):
 def uncovered(scenario, controller, control_rate=None, drive=None):
     """None if the compiled core flies this run exactly as the Python path does, else the
     reason (one sentence naming what is not covered)."""
-    from fo_control_ros.control import ASC, DSAC, FODSAC, PID
+    from fo_control_ros.control import ASC, DSAC, FODSAC, PID, SAC
     from fo_control_ros.simulation.scenario import AxisSetpoint, Scenario
     if drive is not None:
         return 'a drive (autopilot rate loop) between the command and the plant'
@@ -89,7 +90,7 @@ def uncovered(scenario, controller, control_rate=None, drive=None):
     o = scenario.plant_options
     if o.fractional is not None:
         return 'a fractional-order plant (plant.fractional)'
-    if type(controller) not in (PID, DSAC, FODSAC, ASC):
+    if type(controller) not in (PID, DSAC, FODSAC, ASC, SAC):
         name = getattr(controller, 'NAME', type(controller).__name__)
         return f'controller {name!r} (covered: {", ".join(COVERED)})'
     extra = [s for s in controller.stages if s not in STAGES]
@@ -178,9 +179,17 @@ def _pid(ctrl):
 
 
 def _adaptive(ctrl):
-    from fo_control_ros.control import ASC, FODSAC
+    from fo_control_ros.control import ASC, FODSAC, SAC
     nc, m = ctrl._nc, 3 * ctrl._nc
     asc = type(ctrl) is ASC
+    sac = type(ctrl) is SAC
+    z12, z312 = np.zeros(12), np.zeros((3, 12))
+    if sac:
+        sgp, sgi, ssg, sbd = (_a(x, 12) for x in (ctrl._GP, ctrl._GI, ctrl._SG, ctrl._BD))
+        spb = _a(ctrl._PB[:, 0], 3) if ctrl._PB is not None else np.zeros(3)
+        sk0 = np.array(ctrl._K0, dtype=_F)
+    else:
+        sgp, sgi, ssg, sbd, spb, sk0 = z12, z12, z12, z12, np.zeros(3), z312
     ff = np.zeros(nc, dtype=np.bool_)
     for i in (ctrl._ff or ()):
         ff[i] = True
@@ -194,7 +203,7 @@ def _adaptive(ctrl):
         w, lead, integ = _a(mem.w_local[0], 2), float(ctrl._rl._lead_plain(1)), 1
     ref = asc and ctrl._pfc_star is not None
     c = AdaptC(
-        variant=1 if asc else 0, nc=int(nc), dt=float(ctrl.dt), integrator=integ,
+        variant=2 if sac else (1 if asc else 0), nc=int(nc), dt=float(ctrl.dt), integrator=integ,
         gp=_a(ctrl._gp, m), gi=_a(ctrl._gi, m), sig=_a(ctrl._sig, m), k0=_a(ctrl._k0, m),
         bnd=_a(ctrl._bnd, m), em=_a(ctrl._em, m), kt=_a(ctrl._kt, m),
         pb=_a(ctrl._pb, m) if ctrl._clip_p else np.zeros(m),
@@ -206,7 +215,8 @@ def _adaptive(ctrl):
         ilim=_a(ctrl._ilim, 3) if asc else np.zeros(3),
         pbnd=_a(ctrl._pbnd, 3) if asc else np.zeros(3), pbnd_on=bool(asc and ctrl._pbnd_on),
         jn=_a(ctrl._jn, 3) if asc else np.zeros(3), limit=_a(ctrl._lim, 3),
-        soe_rho=rho, soe_coef=coef, soe_w=w, soe_lead=lead)
+        soe_rho=rho, soe_coef=coef, soe_w=w, soe_lead=lead, sgp=sgp, sgi=sgi, ssg=ssg,
+        sbd=sbd, spb=spb, sk0=sk0, clip_sac=bool(sac and ctrl._PB is not None))
     z3 = np.zeros(3)
     s = AdaptS(
         kI=_a(ctrl._kI, m), acc=np.zeros(m), f_prev=np.zeros(m), wr=np.zeros(m),
@@ -214,7 +224,10 @@ def _adaptive(ctrl):
         H=np.zeros((len(rho), m)), pend=np.zeros((2, m)), u_prev=_a(ctrl._u_prev, 3),
         pfc=np.zeros(3), ie=z3.copy(), ie_new=z3.copy(), e_prev=z3.copy(), e_new=z3.copy(),
         us_prev=z3.copy(), us_new=z3.copy(), w_prev=z3.copy(), w_new=z3.copy(),
-        pfc_star=z3.copy(), w3=z3.copy(), wb3=z3.copy(), f=np.zeros(5))
+        pfc_star=z3.copy(), w3=z3.copy(), wb3=z3.copy(), f=np.zeros(5),
+        sKI=np.array(ctrl._KI, dtype=_F) if sac else z312.copy(), sacc=z312.copy(),
+        sacc_new=z312.copy(), sfp=z312.copy(), sf=z312.copy(), sKI_new=z312.copy(),
+        sK=z312.copy())
     return c, s
 
 
@@ -306,9 +319,10 @@ def run(scenario, controller, name=None) -> RunResult:
                            nlaw, rows, diag)
     hist = {}
     accepted = B.faults[1] != 0
+    D = np.ascontiguousarray(diag.T)          # one pass; each history is then a row of it
     for j, key in enumerate(keys):
         if accepted or key in ('faults', 'fault'):
-            hist[key] = diag[:, j].copy()
+            hist[key] = D[j]
     R = rows
     return RunResult(t=np.arange(n) * dt, angles=R[:, 6:9].copy(), y_rate=R[:, 9:12].copy(),
                      x_m=R[:, 12:18].copy(), u_m=R[:, 18:21].copy(), u=R[:, 21:24].copy(),

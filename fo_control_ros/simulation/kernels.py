@@ -3,10 +3,11 @@ the controller laws with their stages, in the step order of control/loop.py.
 
 Every function here is the float arithmetic of its Python reference, operation for operation and
 in the same order (models/plant.py, models/reference.py, control/pid.py, control/adaptive.py,
-control/dsac.py, control/asc.py, robust/gyro_bias.py, fractional/_memory.py), so the two paths
-fly the same trajectory (test/test_compiled.py). The numbers come in as packed namedtuples of
-arrays built from the Python objects themselves (simulation/compiled.py); a parameter new to a
-law is one more field there and one more read here.
+control/dsac.py, control/asc.py, control/sac.py, robust/gyro_bias.py, fractional/_memory.py), so
+the two paths fly the same trajectory (test/test_compiled.py; FO-DSAC's SOE sums and SAC's gain
+products within 1e-9). The numbers come in as packed namedtuples of arrays built from the Python
+objects themselves (simulation/compiled.py); a parameter new to a law is one more field there and
+one more read here.
 
 Diagnostics are written per step into one row, in the order of the controller's keys: the law's,
 saturation and command, the gyro-bias estimate, the fault counter and flag.
@@ -21,13 +22,13 @@ TWO_PI = 2.0 * math.pi
 # law codes
 PID, ADAPTIVE = 0, 1
 # adaptive variants
-DSAC, ASC = 0, 1
+DSAC, ASC, SAC = 0, 1, 2
 # integrators of K_I
 TRAPEZOID, SOE = 0, 1
 
 
 # ---- setpoint (simulation/scenario.py AxisSetpoint) ------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def setpoint_axis(kind, f, times, values, nt, t):
     if kind == 0:
         return f[0]
@@ -43,7 +44,7 @@ def setpoint_axis(kind, f, times, values, nt, t):
 
 
 # ---- plant (models/plant.py) -------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def _body(J, Ji, p, q, r, phi, theta, tx, ty, tz):
     h0 = J[0] * p + J[1] * q + J[2] * r
     h1 = J[3] * p + J[4] * q + J[5] * r
@@ -58,7 +59,7 @@ def _body(J, Ji, p, q, r, phi, theta, tx, ty, tz):
             p + a * (math.sin(theta) / ct), cp * q - sp * r, a / ct)
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, error_model='numpy', inline='always')
 def _disturbance(P, t, t_mid, out):
     """Sum of the disturbances at t (pulses at t_mid) into out[0:3]."""
     out[0] = 0.0
@@ -82,7 +83,7 @@ def _disturbance(P, t, t_mid, out):
         out[2] += c
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def _full(J, Ji, R, m, up, down, p, q, r, phi, theta, w0, w1, w2, w3, d):
     """The body with the torque of the rotor speeds, plus the motor lag of each rotor."""
     s0, s1, s2, s3 = w0 * w0, w1 * w1, w2 * w2, w3 * w3
@@ -95,7 +96,7 @@ def _full(J, Ji, R, m, up, down, p, q, r, phi, theta, w0, w1, w2, w3, d):
             (m[2] - w2) / (up if m[2] > w2 else down), (m[3] - w3) / (up if m[3] > w3 else down))
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, error_model='numpy', inline='always')
 def _rk4(P, S, t, tau):
     x, W = S.x, S.work
     h = P.dt
@@ -153,7 +154,7 @@ def _rk4(P, S, t, tau):
     x[9] = x9 + h6 * (a[9] + 2 * b[9] + 2 * c[9] + d[9])
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, error_model='numpy', inline='always')
 def _push_measurement(P, S):
     """Step 8 of the plant: the (delayed, noisy) measurement of the current state into S.meas."""
     x, pc = S.x, S.i[2]
@@ -189,7 +190,7 @@ def _push_measurement(P, S):
     S.i[2] = pc + 1
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, error_model='numpy', inline='always')
 def plant_advance(P, S, c0, c1, c2):
     """AttitudePlant.advance for the command (c0, c1, c2)."""
     dt = P.dt
@@ -244,7 +245,7 @@ def plant_advance(P, S, c0, c1, c2):
 
 
 # ---- stages ------------------------------------------------------------------------------------
-@njit(cache=True, inline='always')
+@njit(cache=True, error_model='numpy', inline='always')
 def _gyro_bias_rates(G, a, r, out):
     """GyroBiasEstimator.step: corrected rates into out; the new estimate pending in G."""
     if G.f[0] == 0.0:                           # first sample: a_hat = a, b_hat = 0
@@ -265,7 +266,7 @@ def _gyro_bias_rates(G, a, r, out):
         out[i] = r[i] - G.b_new[i]
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, error_model='numpy', inline='always')
 def _gyro_bias_commit(G):
     for i in range(3):
         G.a_hat[i] = G.a_new[i]
@@ -275,7 +276,7 @@ def _gyro_bias_commit(G):
 
 
 # ---- PID (control/pid.py) ----------------------------------------------------------------------
-@njit(cache=True, inline='always')
+@njit(cache=True, error_model='numpy', inline='always')
 def pid_law(C, S, y, yr, xm, u, d):
     """PID._step: u[0:3], diagnostics into d[0:18]."""
     phi, theta = y[0], y[1]
@@ -318,7 +319,7 @@ def pid_law(C, S, y, yr, xm, u, d):
     return True
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, error_model='numpy', inline='always')
 def pid_after(C, S, u, v):
     for j in range(3):
         S.i[j] = S.i_new[j]
@@ -328,7 +329,7 @@ def pid_after(C, S, u, v):
 
 
 # ---- the decentralised adaptive laws (control/adaptive.py, dsac.py, asc.py) --------------------
-@njit(cache=True, inline='always')
+@njit(cache=True, error_model='numpy', inline='always')
 def _integrate(C, S, f, out):
     """I_k[f] into out (pure: committed in _commit_integrator)."""
     m = f.shape[0]
@@ -367,7 +368,7 @@ def _integrate(C, S, f, out):
         out[i] = lead * f[i] + (hist + s)
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, error_model='numpy', inline='always')
 def _commit_integrator(C, S, f, out):
     m = f.shape[0]
     if C.integrator == TRAPEZOID:
@@ -387,18 +388,18 @@ def _commit_integrator(C, S, f, out):
     S.f[0] = 1.0
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, error_model='numpy', inline='always')
 def _pfc_y(C, S, j, u):
     """y_f of axis j (first-order PFC: its state)."""
     return S.pfc[j]
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, error_model='numpy', inline='always')
 def _pfc_ydot(C, S, j, u):
     return C.pfc_s0[j] * (C.pfc_D[j] * u - S.pfc[j])
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, error_model='numpy', inline='always')
 def adapt(C, S, w, wb, r, d, o, u):
     """DecentralisedAdaptive._adapt: u[0:3]; the gains K (3 nc), K_I (3 nc) and the projection
     flags into d from offset o. False: a non-finite law."""
@@ -488,7 +489,7 @@ def adapt(C, S, w, wb, r, d, o, u):
     return True
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, error_model='numpy', inline='always')
 def adaptive_after(C, S, r, v):
     """DecentralisedAdaptive._after_output (and ASC's) for the saturated torque v."""
     m = 3 * C.nc
@@ -525,7 +526,7 @@ def adaptive_after(C, S, r, v):
             S.f[4] = 1.0
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, error_model='numpy', inline='always')
 def dsac_law(C, S, y, yr, xm, um, u, d):
     """DSAC._step (and FO-DSAC's: only the integrator differs)."""
     if C.out_sum:
@@ -555,7 +556,7 @@ def dsac_law(C, S, y, yr, xm, um, u, d):
     return adapt(C, S, S.w3, S.wb3, r, d, 9, u)
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, error_model='numpy', inline='always')
 def asc_law(C, S, y, yr, xm, um, u, d):
     """ASC._step."""
     up = S.u_prev
@@ -629,8 +630,96 @@ def asc_law(C, S, y, yr, xm, um, u, d):
     return ok
 
 
+@njit(cache=True, error_model='numpy', inline='always')
+def sac_law(C, S, y, yr, xm, um, u, d):
+    """SAC._step: full 3 x 12 gain matrices on r = [e_a; x_m; u_m]."""
+    if C.out_sum:
+        ym0, ym1, ym2 = xm[0] + xm[3], xm[1] + xm[4], xm[2] + xm[5]
+        yv0, yv1, yv2 = y[0] + yr[0], y[1] + yr[1], y[2] + yr[2]
+    else:
+        ym0, ym1, ym2 = xm[0], xm[1], xm[2]
+        yv0, yv1, yv2 = y[0], y[1], y[2]
+    if C.has_pfc:
+        f0, f1, f2 = (_pfc_y(C, S, 0, S.u_prev[0]), _pfc_y(C, S, 1, S.u_prev[1]),
+                      _pfc_y(C, S, 2, S.u_prev[2]))
+    else:
+        f0 = f1 = f2 = 0.0
+    e = S.w3
+    e[0], e[1], e[2] = ym0 - yv0 - f0, ym1 - yv1 - f1, ym2 - yv2 - f2
+    r = S.r
+    for i in range(3):
+        r[i] = e[i]
+        r[9 + i] = um[i]
+    for i in range(6):
+        r[3 + i] = xm[i]
+    KI, f, KN, K = S.sKI, S.sf, S.sKI_new, S.sK
+    proj = S.wb3
+    for i in range(3):
+        proj[i] = 0.0
+        for c in range(12):
+            er = e[i] * r[c]
+            v = er * C.sgi[c] - KI[i, c] * C.ssg[c] if C.adapt_on else 0.0
+            b = C.sbd[c]
+            if (KI[i, c] >= b and v > 0) or (KI[i, c] <= -b and v < 0):
+                v = 0.0
+                proj[i] = 1.0
+            f[i, c] = v
+    tot = 0.0
+    for i in range(3):
+        for c in range(12):
+            tot += f[i, c]
+    if not math.isfinite(tot):
+        return False
+    h2 = 0.5 * C.dt
+    for i in range(3):
+        acc = 0.0
+        for c in range(12):
+            a = S.sacc[i, c] if S.f[0] == 0.0 else S.sacc[i, c] + h2 * (S.sfp[i, c] + f[i, c])
+            S.sacc_new[i, c] = a
+            x = C.sk0[i, c] + a
+            b = C.sbd[c]
+            if abs(x) > b:
+                proj[i] = 1.0
+            x = -b if x < -b else (b if x > b else x)
+            KN[i, c] = x
+            kp = e[i] * r[c] * C.sgp[c] if C.adapt_on else 0.0 * (e[i] * r[c])
+            if C.clip_sac:
+                pb = C.spb[i]
+                kp = -pb if kp < -pb else (pb if kp > pb else kp)
+            K[i, c] = kp + x
+            acc += K[i, c] * r[c]
+        u[i] = acc
+    for j in range(3):
+        o = 12 * j
+        d[o], d[o + 1], d[o + 2], d[o + 3] = e[j], (f0, f1, f2)[j], xm[j] - y[j], proj[j]
+        d[o + 4], d[o + 5], d[o + 6], d[o + 7] = K[j, j], KN[j, j], K[j, 3 + j], KN[j, 3 + j]
+        d[o + 8], d[o + 9], d[o + 10], d[o + 11] = (K[j, 6 + j], KN[j, 6 + j], K[j, 9 + j],
+                                                    KN[j, 9 + j])
+    sq = 0.0
+    for i in range(3):
+        for c in range(12):
+            d[36 + 12 * i + c] = K[i, c]
+            sq += K[i, c] * K[i, c]
+    d[72] = math.sqrt(sq)
+    return True
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def sac_after(C, S, v):
+    for i in range(3):
+        for c in range(12):
+            S.sacc[i, c] = S.sacc_new[i, c]
+            S.sfp[i, c] = S.sf[i, c]
+            S.sKI[i, c] = S.sKI_new[i, c]
+    S.f[0] = 1.0
+    for j in range(3):
+        if C.has_pfc:
+            S.pfc[j] = C.pfc_a[j] * S.pfc[j] + C.pfc_b[j] * v[j]
+        S.u_prev[j] = v[j]
+
+
 # ---- one controller sample (control/base.py Controller.step_floats) ---------------------------
-@njit(cache=True, inline='always')
+@njit(cache=True, error_model='numpy', inline='always')
 def control_step(B, G, CP, SP, CA, SA, t, y, yr, xm, um, u, d, nlaw):
     """u[0:3] and the diagnostics row d for one sample; B: the base's settings and state (limit,
     held output, last row, fault counter)."""
@@ -646,6 +735,8 @@ def control_step(B, G, CP, SP, CA, SA, t, y, yr, xm, um, u, d, nlaw):
             ok = pid_law(CP, SP, y, rl, xm, u, d)
         elif CA.variant == ASC:
             ok = asc_law(CA, SA, y, rl, xm, um, u, d)
+        elif CA.variant == SAC:
+            ok = sac_law(CA, SA, y, rl, xm, um, u, d)
         else:
             ok = dsac_law(CA, SA, y, rl, xm, um, u, d)
         if ok:
@@ -675,6 +766,8 @@ def control_step(B, G, CP, SP, CA, SA, t, y, yr, xm, um, u, d, nlaw):
         v[j] = x
     if B.law == PID:
         pid_after(CP, SP, u, v)
+    elif CA.variant == SAC:
+        sac_after(CA, SA, v)
     else:
         adaptive_after(CA, SA, SA.r, v)
     o = nlaw
@@ -695,7 +788,7 @@ def control_step(B, G, CP, SP, CA, SA, t, y, yr, xm, um, u, d, nlaw):
 
 
 # ---- the closed loop (control/loop.py ClosedLoop.step, simulation/runner.py run) --------------
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model='numpy')
 def fly(n, dt, SPK, SPF, SPT, SPV, SPN, RC, P, S, B, G, CP, SP, CA, SA, nlaw, rows, diag):
     """n control steps: rows[k] = true state (6), y, y_rate, x_m, u_m, u, applied torque; diag[k]
     the controller's diagnostics. Returns the plant's rejected commands."""
