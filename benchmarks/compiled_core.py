@@ -1,8 +1,8 @@
 """The compiled closed-loop core against the Python path: microseconds per step, real-time factor,
-and compile time.
+compile time, and the wall time of the table in docs/robustness.md.
 
     python benchmarks/compiled_core.py [--seconds 20] [--model full] [--only asc,dsac]
-                                       [--no-compile]
+                                       [--no-compile] [--table] [--table-python]
 
 Part 1, start-up: the first call of the compiled core in a fresh process, once with an empty
 numba cache (the compilation, paid once per installation) and once with the cache on disk (what
@@ -13,6 +13,10 @@ flown by simulation.runner.run with core='python' and core='compiled', process C
 per 1 kHz step (best of --repeat; CPU time is the fairer figure on a shared machine) and the
 real-time factor 1 ms / step; files the compiled core does not cover say why and show the Python
 figure only. Goals: >= 300x real time compiled, >= 100x for FO-DSAC.
+Part 3 (--table): the table of docs/robustness.md (variants asc, dsac, fodsac, pid, full model,
+thesis manoeuvre, every single perturbation, no combined pairs: 92 cells of 20 s) run by the
+campaign engine on a process pool of two workers with the core 'auto', its wall time;
+--table-python adds the Python core's (hours on a shared 2-core machine).
 Printed ratios, never asserted.
 """
 import argparse
@@ -81,6 +85,8 @@ def main():
     ap.add_argument('--model', default='full', choices=('full', 'ideal'))
     ap.add_argument('--only', default='', help='comma list of file names (asc, dsac_tracking..)')
     ap.add_argument('--repeat', type=int, default=2)
+    ap.add_argument('--table', action='store_true')
+    ap.add_argument('--table-python', action='store_true')
     ap.add_argument('--no-compile', action='store_true', help='skip the cold compilation')
     a = ap.parse_args()
 
@@ -120,6 +126,21 @@ def main():
         rt = 1e3 / cu
         print(f'   {name:18s} {py:9.1f} {1e3 / py:6.1f} {cu:9.2f} {rt:7.0f} {py / cu:8.1f}  '
               f'>= {goal:g}x {"met" if rt >= goal else "NOT met"}')
+
+    if a.table or a.table_python:
+        from fo_control_ros.robustness.table import run_table
+        from fo_control_ros.simulation.perturbations import SINGLE
+        plan = {'variants': [{'controller': c} for c in ('asc', 'dsac', 'fodsac', 'pid')],
+                'models': ('full',), 'maneuvers': ('thesis',), 'perturbations': SINGLE,
+                'duration': 20.0, 't_from': 5.0, 'combined': False}
+        cores = (['auto'] if a.table else []) + (['python'] if a.table_python else [])
+        for core in cores:
+            t0 = time.perf_counter()
+            recs = run_table(dict(plan, core=core), workers=2, log=lambda m: None)
+            flew = sorted({r['core'] for r in recs})
+            print(f'== robustness table ({len(recs)} cells of {plan["duration"]:g} s, 2 workers, '
+                  f'core {core}, flown by {"/".join(flew)}): '
+                  f'{time.perf_counter() - t0:.1f} s wall')
 
 
 if __name__ == '__main__':

@@ -128,6 +128,7 @@ TEST_MARKS = {
     'test_packaging.py::test_regular_install_ships_share_data_and_ament_index': ('slow',),
     'test_campaign_spec.py::test_campaign_package_imports_without_rclpy': ('slow',),
     'test_campaign_spec.py::test_shipped_campaigns_load': ('slow',),
+    'test_campaign_spec.py::test_the_core_is_in_the_cell_not_in_its_id': ('slow',),
     'test_campaign_spec.py::test_cell_is_the_runner_run_and_scales_apply': ('slow',),
     'test_bag_format.py::test_bag_info_cli_and_bad_input': ('slow',),
     'test_bag_format.py::test_bag_info_exits_non_zero_on_a_damaged_bag_and_prints_exact_start':

@@ -34,6 +34,7 @@ def base(**kw):
     (base(metrics={'names': ['rms', 'speed']}), 'metrics.names[1]', 'must be one of'),
     (base(baseline='none'), 'baseline', 'must name one of'),
     (base(repeats=0), 'repeats', '>= 1'),
+    (base(core='fast'), 'core', 'must be one of python, compiled, auto'),
 ])
 def test_bad_campaign_refused_with_key_and_reason(data, key, reason):
     with pytest.raises(ConfigError) as e:
@@ -68,6 +69,16 @@ def test_cells_grid_random_repeats_and_hash():
     # repeats are plant seeds
     assert sorted({s['scenario_data']['plant']['seed'] for s in c.cells}) == [5000, 5001, 5002]
 
+
+def test_the_core_is_in_the_cell_not_in_its_id():
+    # auto by default: the compiled core flies a covered cell, the same row as the Python loop's
+    auto, py = (campaign_from_dict(base(**kw)).cells[0] for kw in ({}, {'core': 'python'}))
+    assert (auto['core'], py['core']) == ('auto', 'python')
+    assert auto['cell_id'] == py['cell_id']
+    a, b = run_cell(auto), run_cell(py)
+    assert (a['core'], b['core']) == ('compiled', 'python')
+    assert a['error'] == b['error'] == ''
+    assert a['rms_max'] == b['rms_max'] and a['effort_sum'] == b['effort_sum']
 
 def test_cell_is_the_runner_run_and_scales_apply():
     from fo_control_ros.control import make_controller

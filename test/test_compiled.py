@@ -31,6 +31,8 @@ def controller_files():
     sections; config/controller_node.yaml holds the node's own settings)."""
     out = []
     for path in sorted(glob.glob(share_path('config', '*.yaml'))):
+        if os.path.basename(path) == 'controller_node.yaml':
+            continue
         with open(path) as f:
             data = yaml.safe_load(f)
         for key in ('/**/controller',):
@@ -183,3 +185,55 @@ def test_a_retuned_parameter_is_flown_by_both():
     assert_same(a, b, ctrl)
     assert not np.array_equal(a0.angles, b.angles)
 
+
+
+def same_record(a, b, exact):
+    """Two robustness records alike but for the wall time and the core that flew them."""
+    a = {k: v for k, v in a.items() if k not in ('wall', 'core')}
+    b = {k: v for k, v in b.items() if k not in ('wall', 'core')}
+    assert a.keys() == b.keys()
+    for k, x in a.items():
+        if exact or not isinstance(x, (float, list)) or isinstance(x, bool):
+            assert b[k] == x, k
+        else:
+            assert b[k] == pytest.approx(x, rel=1e-9, abs=1e-12), k
+
+
+@pytest.mark.parametrize('controller,perturbation', [
+    ('pid', 'dead_zone'), ('asc', 'input_delay_20ms'), ('dsac', 'inertia_x2'),
+    ('fodsac', 'motor_lag_x2'), ('sac', 'nominal')])
+def test_a_robustness_cell_is_the_same_record_on_both_cores(controller, perturbation):
+    """evaluate_cell (a one-cell campaign) on either core: the same record, bit for bit (FO-DSAC
+    and SAC within 1e-9); the compiled one flew it (no fallback warning)."""
+    from fo_control_ros.robustness.cells import evaluate_cell
+    s = {'controller': controller, 'model': 'full', 'maneuver': 'hard',
+         'perturbation': perturbation, 'duration': 2.0, 't_from': 0.5}
+    py = evaluate_cell(dict(s, core='python'))
+    with warnings.catch_warnings():
+        warnings.simplefilter('error', compiled.CompiledFallback)
+        co = evaluate_cell(dict(s, core='compiled'))
+    assert (py['core'], co['core']) == ('python', 'compiled')
+    assert evaluate_cell(s)['core'] == 'compiled'              # auto, the default
+    same_record(py, co, exact=controller not in ('fodsac', 'sac'))
+
+
+def test_the_table_on_the_auto_core_is_the_python_table():
+    """run_table through the campaign engine with core 'auto' (compiled where covered, the
+    variant with a disturbance observer on the Python loop) gives the records of core 'python',
+    the combined stage included (chosen from the same ratios)."""
+    from fo_control_ros.robustness.table import run_table
+    plan = {'variants': [{'controller': 'fodsac'}, {'controller': 'dsac', 'options': ['dob']},
+                         {'controller': 'pid'}],
+            'models': ('full',), 'maneuvers': ('hard',),
+            'perturbations': ('inertia_x2', 'dead_zone', 'input_delay_30ms'), 'duration': 1.5,
+            't_from': 0.5, 'combined': True}
+    py = run_table(dict(plan, core='python'), workers=1, kind='inline', log=lambda m: None)
+    co = run_table(dict(plan, core='auto'), workers=1, kind='inline', log=lambda m: None)
+    assert len(py) == len(co) > 12
+    key = lambda r: (r['variant'], r['perturbation'])              # noqa: E731
+    co = {key(r): r for r in co}
+    for a in py:
+        b = co[key(a)]
+        assert a['core'] == 'python'
+        assert b['core'] == ('python' if a['variant'] == 'dsac+dob' else 'compiled')
+        same_record(a, b, exact=a['controller'] != 'fodsac')

@@ -272,6 +272,11 @@ def test_robustness_command_runs_a_subset_and_refuses_unknown_names(tmp_path, ca
     recs = json.loads((tmp_path / 'robustness.json').read_text())
     assert {(r['model'], r['maneuver'], r['perturbation']) for r in recs} == {('ideal', 'hard', 'nominal'),
                                                                                ('ideal', 'hard', 'dead_zone')}
+    # --core python: every cell on the Python loop, the same records (the default flew them compiled)
+    assert main(args[:-1] + [str(tmp_path / 'py'), '--core', 'python']) == 0
+    py = json.loads((tmp_path / 'py' / 'robustness.json').read_text())
+    assert [r['core'] for r in recs] == ['compiled'] * 2 and [r['core'] for r in py] == ['python'] * 2
+    assert [r['rms'] for r in py] == [r['rms'] for r in recs]
     for flag, bad in (('--perturbations', 'dead_zone,wind'), ('--models', 'exact'), ('--maneuvers', 'loop')):
         assert main(['robustness', '--quick', flag, bad, '--output', str(tmp_path)]) != 0
         assert f'{flag} {bad!r} refused' in capsys.readouterr().err

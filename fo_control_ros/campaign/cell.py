@@ -1,8 +1,9 @@
 """One campaign cell: one offline run with the project's runner, reduced to one result row.
 
 A cell spec (campaign/spec.py) is a JSON-able dict: controller algorithm and parameters, the
-scenario dict after the perturbation's overrides, the metric window. `run_cell(spec)` never raises:
-a failing cell comes back as a row with `error` set, so it never stops a campaign.
+scenario dict after the perturbation's overrides, the metric window, the closed-loop core
+(`core`: auto, the default, compiled or python; simulation.runner.run). `run_cell(spec)` never
+raises: a failing cell comes back as a row with `error` set, so it never stops a campaign.
 """
 import os
 import socket
@@ -27,6 +28,7 @@ BASE_COLUMNS = (('cell_id', 'string'), ('campaign', 'string'), ('controller', 's
                 ('peak_u_roll', 'float64'),
                 ('peak_u_pitch', 'float64'), ('peak_u_yaw', 'float64'), ('physical', 'string'),
                 ('error', 'string'), ('wall_s', 'float64'), ('worker', 'string'),
+                ('core', 'string'),
                 ('finished_at', 'float64'),
                 ('version', 'string'), ('spec', 'string'))
 
@@ -62,8 +64,13 @@ def _resolved(spec):
         from fo_control_ros.simulation.runner import run
         nominal = dict(spec, apply=None)
         scenario, controller, _ = build_cell(nominal)
-        peak = run(scenario, controller).summary(scenario.t_from)['peak_u']
+        peak = run(scenario, controller, core=cell_core(spec)).summary(scenario.t_from)['peak_u']
     return apply_perturbations(data, names, peak)
+
+
+def cell_core(spec: dict) -> str:
+    """The closed-loop core a cell is flown with (runner.run's `core`)."""
+    return spec.get('core', 'auto')
 
 
 def build_cell(spec: dict):
@@ -87,7 +94,7 @@ def run_spec(spec: dict):
     """Fly one cell: the RunResult and its metrics window start."""
     from fo_control_ros.simulation.runner import run
     scenario, controller, t_from = build_cell(spec)
-    return run(scenario, controller, name=spec['controller']), t_from
+    return run(scenario, controller, name=spec['controller'], core=cell_core(spec)), t_from
 
 
 # the controller's physical values a row keeps (the robustness table's `physical`)
@@ -140,7 +147,8 @@ def run_cell(spec: dict) -> dict:
     try:
         from fo_control_ros.simulation.runner import run
         scenario, controller, t_from = build_cell(spec)
-        result = run(scenario, controller, name=spec['controller'])
+        result = run(scenario, controller, name=spec['controller'], core=cell_core(spec))
+        row['core'] = result.meta['core']             # the one that flew it
         row['t_from'] = float(t_from)
         row.update(reduce_result(result, t_from, spec))
         row['physical'] = json.dumps({k: v for k, v in controller.physical().items()

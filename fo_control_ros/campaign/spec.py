@@ -30,6 +30,10 @@ perturbations.
     baseline: nominal               the perturbation the report divides by (default: nominal)
     metrics: {t_from: 2.0, names: [rms, max_abs_e, effort], diverge_above: 1.0,
               saturated_above: 0.05}
+    core: auto                      the closed-loop core of the cells (simulation.runner.run):
+                                    auto (default) the compiled one where it covers the cell,
+                                    compiled (a warning where it does not), python; the same
+                                    trajectories, so not part of a cell's identity
 
 Override keys are dotted paths into the scenario dict (plant.inertia_scale, plant.dead_zone,
 plant.gyro_noise, vehicle, setpoint.roll.omega, ...) and are validated by the scenario loader, so
@@ -54,7 +58,7 @@ from fo_control_ros.simulation.metrics import PER_AXIS
 from fo_control_ros.simulation.scenario import KEYS as SCENARIO_KEYS
 
 KEYS = ('name', 'description', 'controllers', 'scenarios', 'overrides', 'perturbations', 'repeats',
-        'seed', 'baseline', 'metrics', 'combined')
+        'seed', 'baseline', 'metrics', 'combined', 'core')
 MANEUVER_KEYS = ('maneuver', 'model')
 COMBINED_KEYS = ('pairs', 'scored_by', 'corner')
 CONTROLLER_KEYS = ('algorithm', 'params_file', 'overlays', 'params')
@@ -83,6 +87,7 @@ class Campaign:
     description: str = ''
     # the combined stage (campaign.combine): {'pairs', 'scored_by', 'corner'} or None
     combined: dict | None = None
+    core: str = 'auto'           # simulation.runner.run(..., core=)
     path: str | None = None
     cells: list = field(default_factory=list)
 
@@ -165,8 +170,12 @@ def _parse(data, name) -> Campaign:
         raise ConfigError('baseline',
                           f'must name one of the perturbations ({", ".join(labels)}), got '
                           f'{baseline!r}')
+    from fo_control_ros.simulation.runner import CORES
+    core = data.get('core', 'auto')
+    if core not in CORES:
+        raise ConfigError('core', f'must be one of {", ".join(CORES)}, got {core!r}')
     return Campaign(
-        name=str(data.get('name', name)), description=str(data.get('description', '')),
+        name=str(data.get('name', name)), core=core, description=str(data.get('description', '')),
         controllers=controllers, scenarios=scenarios, perturbations=perturbations, repeats=repeats,
         seed=seed,
         baseline=baseline, t_from=t_from, metric_names=tuple(dict.fromkeys(names)),
@@ -440,8 +449,10 @@ def _plain(obj):
 
 
 def cell_hash(spec: dict) -> str:
-    """Key of a cell: hash of everything that decides its result, plus the package version."""
-    text = json.dumps({k: v for k, v in spec.items() if k != 'cell_id'}, sort_keys=True,
+    """Key of a cell: hash of everything that decides its result, plus the package version (not
+    the core that flies it: the same trajectory either way)."""
+    text = json.dumps({k: v for k, v in spec.items() if k not in ('cell_id', 'core')},
+                      sort_keys=True,
                       separators=(',', ':'))
     return hashlib.sha256(f'{__version__}\n{text}'.encode()).hexdigest()[:20]
 
@@ -482,6 +493,7 @@ def _cells(c: Campaign) -> list:
                             'diverge_above': c.diverge_above, 'saturated_above': c.saturated_above}
                     if named:
                         spec['apply'] = named
+                    spec['core'] = c.core
                     spec['cell_id'] = cell_hash(spec)
                     cells.append(spec)
     ids = [s['cell_id'] for s in cells]

@@ -30,6 +30,10 @@ def register(sub):
     p.add_argument('--no-combined', action='store_true', help='skip the combined worst pairs')
     p.add_argument('--executor', default='process', choices=('inline', 'process', 'dask'),
                    help='where the cells run (default: a process pool of --workers)')
+    p.add_argument('--core', default='auto', choices=('auto', 'compiled', 'python'),
+                   help='closed-loop core of the cells: auto (default) the compiled one where it '
+                        'covers the cell, else the Python loop; python the Python loop for all '
+                        '(the same trajectories)')
     p.add_argument('--from-json', default=None,
                    help='do not fly: re-render the outputs of this robustness.json')
     p.add_argument('--doc', default=None,
@@ -47,6 +51,8 @@ def _command(args):
                          else f'--{flag} {getattr(args, flag)}')
     if args.no_combined:
         parts.append('--no-combined')
+    if args.core != 'auto':
+        parts.append(f'--core {args.core}')
     return ' '.join(parts)
 
 
@@ -77,7 +83,7 @@ def _run(args):
         models=_pick(args.models, ('ideal', 'full'), 'models') if args.models else None,
         maneuvers=_pick(args.maneuvers, ('thesis', 'hard'), 'maneuvers')
         if args.maneuvers else None,
-        duration=args.duration, combined=False if args.no_combined else None)
+        duration=args.duration, combined=False if args.no_combined else None, core=args.core)
     if args.workers < 1:
         raise ValueError(f'--workers = {args.workers} refused; accepted: an integer >= 1')
     command = None if args.from_json else _command(args)

@@ -15,12 +15,14 @@ A spec is a plain dict (picklable, JSON-able):
     dt           s (default 1e-3)
     peak_u       [3] peak |u| of the nominal run (the dead-zone perturbations; without it the
                  cell flies its nominal run first)
+    core         'auto' (default) | 'compiled' | 'python': the closed-loop core that flies it
+                 (simulation.runner.run; the same trajectory either way)
 
 The record: controller, variant, model, maneuver, perturbation, combined, duration, the metrics
 row of result.reduce_run (rms [3], max_abs_e, saturated, diverged, hf_fraction, offset,
 gain_travel, gain_slope, estimate_slope, peak_u [3]; non-finite values as 1e9), ratio and
 pid_ratio (None here; the table fills them), physical (a few of the controller's physical
-values), wall (s).
+values), wall (s), core (the closed-loop core that flew it: 'compiled' or 'python').
 """
 from fo_control_ros.campaign.variants import (  # noqa: F401  (the table's names)
     DELAY, OFFSET, OVERLAYS, VARIANT_OPTIONS, build_controller, option_params, params_file_path,
@@ -48,7 +50,7 @@ def campaign_cell(spec: dict) -> dict:
     plan = {'variants': [spec], 'models': (spec['model'],), 'maneuvers': (spec['maneuver'],),
             'perturbations': () if pert == 'nominal' else (pert,), 'duration': duration,
             't_from': min(5.0, duration / 2) if t_from is None else t_from,
-            'dt': spec.get('dt', 1e-3), 'combined': False}
+            'dt': spec.get('dt', 1e-3), 'combined': False, 'core': spec.get('core', 'auto')}
     data = campaign_dict(plan)
     if variant_name(spec) != BASELINE:           # the table's baseline is not this cell's
         data['controllers'].pop(BASELINE)

@@ -52,7 +52,7 @@ def controller_entry(v):
 
 def campaign_dict(plan):
     """The campaign (a dict, as in a campaign file) of a plan {variants, models, maneuvers,
-    perturbations, duration, t_from, dt, combined}."""
+    perturbations, duration, t_from, dt, combined, core (default auto)}."""
     return table_campaign(
         {'name': CAMPAIGN, 'controllers': {variant_name(v): controller_entry(v)
                                            for v in plan['variants']},
@@ -61,15 +61,16 @@ def campaign_dict(plan):
          'overrides': {'duration': float(plan['duration']), 'dt': float(plan.get('dt', 1e-3))},
          'perturbations': [{'name': 'nominal'}] + [{'apply': p} for p in plan['perturbations']],
          'metrics': {'t_from': float(plan['t_from']), 'names': ['rms', 'max_abs_e']},
-         'combined': bool(plan.get('combined'))})
+         'combined': bool(plan.get('combined')), 'core': plan.get('core', 'auto')})
 
 
 def table_campaign(data, variants=None, models=None, maneuvers=None, perturbations=None,
-                   duration=None, combined=None):
+                   duration=None, combined=None, core=None):
     """The table's campaign dict narrowed: variants (parsed variant dicts) replace the
     controllers, models / maneuvers / single perturbations replace the table's, duration the run
-    length (the metrics window then starts at most a third into it); the PID baseline is added
-    when absent (and the combined pairs are then chosen by the asked variants only)."""
+    length (the metrics window then starts at most a third into it), core the closed-loop core of
+    the cells; the PID baseline is added when absent (and the combined pairs are then chosen by
+    the asked variants only)."""
     import copy
     data = copy.deepcopy(data)
     if variants is not None:
@@ -87,6 +88,8 @@ def table_campaign(data, variants=None, models=None, maneuvers=None, perturbatio
         met['t_from'] = min(float(met.get('t_from', 5.0)), duration / 3)
     if combined is not None:
         data['combined'] = combined
+    if core is not None:
+        data['core'] = core
     asked = list(data['controllers'])
     if BASELINE not in asked:
         data['controllers'][BASELINE] = {'algorithm': BASELINE}
@@ -119,7 +122,8 @@ def record(row, cell):
            'gain_travel': row['gain_travel'], 'gain_slope': row['gain_slope'],
            'estimate_slope': row['estimate_slope'],
            'peak_u': [row[f'peak_u_{a}'] for a in AXES], 'ratio': None, 'pid_ratio': None,
-           'physical': json.loads(row['physical'] or '{}'), 'wall': row['wall_s']}
+           'physical': json.loads(row['physical'] or '{}'), 'wall': row['wall_s'],
+           'core': row.get('core')}
     rec['rms'] = [x if math.isfinite(x) else 1e9 for x in rec['rms']]
     for k in _FINITE:
         if not math.isfinite(rec[k]):
@@ -301,8 +305,9 @@ def records_path(doc):
 
 
 def doc_records(records):
-    """The records as the doc keeps them: sorted, without the wall time (not a result)."""
-    keep = [{k: v for k, v in r.items() if k != 'wall'} for r in records]
+    """The records as the doc keeps them: sorted, without the wall time and the core that flew
+    them (not results)."""
+    keep = [{k: v for k, v in r.items() if k not in ('wall', 'core')} for r in records]
     return sorted(keep, key=lambda r: (r['variant'], r['model'], r['maneuver'], r['perturbation']))
 
 

@@ -57,3 +57,5 @@ perturbations:
 combined: {pairs: 2, corner: input_delay_30ms&motor_lag_x2}
 baseline: nominal
 metrics: {t_from: 5.0, names: [rms, max_abs_e], diverge_above: 1.0}
+# the compiled closed-loop core where it covers the cell, else the Python loop (same trajectories)
+core: auto
