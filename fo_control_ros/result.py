@@ -14,8 +14,10 @@ used by the robustness table, the campaigns, the flight summaries and compute_me
     hf_fraction        share of the commanded-torque power (all axes, window, mean included) at
                        frequencies above hf_cutoff (50 Hz)
     offset             max over axes of |mean e| over the last offset_window (3 s) of the run
-    gain_travel        max over the adaptive gains K_I* of max_t |K(t) - K(0)| / |K(0)| (a gain
-                       that starts at 0 is measured against its own largest |K|); 0 without gains
+    gain_travel        max over the adaptive gains K_I* that start nonzero of
+                       max_t |K(t) - K(0)| / |K(0)|; a gain that starts at 0 (the torque offset
+                       K_Ib, a gain switched off) has no scale of its own and is not counted
+                       (the offset's work shows in `offset`); 0 without such gains
     gain_slope         relative drift rate of the K_I* gains at the end of the run (1/s)
     estimate_slope     the same of the dead-zone inverse's break-point estimates dz_br, dz_bl
     peak_u [3]         max |u| over the run per axis
@@ -160,20 +162,17 @@ def gain_slope(t, diag, tail=0.25, prefix='K_I'):
 
 
 def gain_travel(diag, prefix='K_I') -> float:
-    """Largest relative change of an adaptive gain from its initial value (see the module
-    docstring); 0 for a controller without K_I* diagnostics (the PID)."""
+    """Largest relative change of an adaptive gain from its nonzero initial value (see the
+    module docstring); 0 for a controller without such K_I* diagnostics (the PID)."""
     worst = 0.0
     for k, g in diag.items():
         if not k.startswith(prefix):
             continue
         g = np.asarray(g, float)
         g = g[np.isfinite(g)]          # a bag has NaN where a sample lacks the gain
-        if not len(g):
+        if not len(g) or g[0] == 0.0:
             continue
-        move = float(np.max(np.abs(g - g[0])))
-        scale = abs(float(g[0])) or float(np.max(np.abs(g)))
-        if scale > 0:
-            worst = max(worst, move / scale)
+        worst = max(worst, float(np.max(np.abs(g - g[0]))) / abs(float(g[0])))
     return worst
 
 

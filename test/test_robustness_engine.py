@@ -89,8 +89,11 @@ def test_reduction_reads_high_frequency_share_offset_and_gain_travel():
     e[:, 1] = np.where(t > 0.5, -2e-3, 0.0)
     assert tail_offset(t, e) == pytest.approx(2e-3)
     g = {'K_Ie.roll': 50.0 + 5.0 * (t > 2), 'K_Ix.roll': 0.3 * (t > 2), 'K_e.roll': 1e3 * t}
-    assert gain_travel(g) == 1.0        # K_Ix born at 0 reads 1; K_e (not K_I) is not counted
-    assert gain_travel({'K_Ie.roll': 50.0 + 5.0 * (t > 2)}) == pytest.approx(0.1)
+    # K_Ix born at 0 has no scale of its own and is not counted; K_e (not K_I) is not counted
+    assert gain_travel(g) == pytest.approx(0.1)
+    assert gain_travel({'K_Ix.roll': 0.3 * (t > 2)}) == 0.0
+    assert gain_travel({'K_Ie.roll': 50.0 - 20.0 * (t > 2), 'K_Ib.roll': 0.1 * t}) == \
+        pytest.approx(0.4)
     assert gain_travel({}) == 0.0
     xm = np.zeros((len(t), 6))
     xm[:, 1] = -e[:, 1]
