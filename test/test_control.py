@@ -310,3 +310,52 @@ def test_fodsac_rejected_step_leaves_the_fractional_history_unchanged():
     rejected, n_rejected = fly(True)
     assert n_rejected == n_clean == 6
     np.testing.assert_array_equal(rejected, clean)
+
+
+def _offset_run(name, n=1000, **params):
+    """K_Ib.roll over n samples of a constant angle error 0.01 rad (the offset's integrand
+    gamma_i_b * 0.01), code defaults otherwise."""
+    c = make_controller(name, dict({'gamma_i_b': [2.0] * 3}, **params), defaults='code')
+    y, z3, z6 = np.array([-0.01, 0.0, 0.0]), np.zeros(3), np.zeros(6)
+    return np.array([c.step(k * 1e-3, y, z3, z6, z3).diagnostics['K_Ib.roll']
+                     for k in range(n)])
+
+
+def test_fodsac_offset_of_integer_order_is_dsacs_integral():
+    # offset_order 'integer': K_Ib is DSAC's trapezoidal integral of its integrand, whatever
+    # alpha the other gains use (a constant integrand: K_Ib = 0.02 t); 'alpha': I^0.8 of it,
+    # 0.02 t^0.8 / Gamma(1.8), which falls behind the integer order's after 1.4 s
+    t = np.arange(1000) * 1e-3
+    dsac = _offset_run('dsac')
+    integer = _offset_run('fodsac', alpha=0.8)
+    fractional = _offset_run('fodsac', alpha=0.8, offset_order='alpha')
+    np.testing.assert_array_equal(integer, dsac)
+    np.testing.assert_allclose(integer, 0.02 * t, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(fractional[100:], 0.02 * t[100:] ** 0.8 / math.gamma(1.8),
+                               rtol=1e-3)
+
+
+@pytest.mark.parametrize('order', ['integer', 'alpha'])
+def test_fodsac_offset_state_follows_rejected_steps_and_reset(order):
+    # the offset's own accumulator (offset_order 'integer') must skip a rejected sample and
+    # start again from zero on reset, as the I^alpha history does
+    p = {'alpha': 0.8, 'offset_order': order, 'gamma_i_b': [5.0] * 3, 'gamma_p_b': [1.0] * 3}
+    seq = samples(60, seed=5)
+
+    def fly(c, bad):
+        out = []
+        for k, s in enumerate(seq):
+            if bad and k in (10, 30):
+                t, y, yr, xm, um = s
+                o = c.step(t, np.array([1e150, 0.0, 0.0]), yr, xm, um)   # finite, overflows u
+                assert o.diagnostics['fault'] == 1.0
+            out.append(c.step(*s).diagnostics['K_Ib.pitch'])
+        return np.array(out)
+
+    c = make_controller('fodsac', p, defaults='code')
+    clean = fly(c, False)
+    assert abs(clean[-1]) > 1e-6                     # the offset moves in this run
+    c.reset()
+    np.testing.assert_array_equal(fly(c, False), clean)
+    np.testing.assert_array_equal(fly(make_controller('fodsac', p, defaults='code'), True),
+                                  clean)

@@ -14,6 +14,9 @@ output is y_m + y_m_dot (the same C on the model state); with 'angle' it is y_m.
 
 FO-DSAC: the same with the integral gains of Caputo order alpha in (0, 1] (eq. 2.44),
     C D^alpha K_I = S^T diag(S e_a r^T) Gamma_I - sigma K_I   =>   K_I = K_I(0) + I^alpha[ ... ]
+except the torque offset K_Ib (not in eq. 2.44), integrated at order 1 by DSAC's trapezoidal rule
+(offset_order 'integer', the default): the error a fractional integral leaves under a constant
+disturbance decays only as t^-alpha, not to zero;
 using the streaming Riemann-Liouville integral of fo_control_ros.fractional (RLIntegral, 'soe' by
 default, 'exact' full memory for validation). The sigma term is not in eq. 2.44; it is the eq. 1.57
 safeguard carried over (default 0, as in the thesis).
@@ -64,6 +67,11 @@ class FODSAC(DSAC):
         ParamSpec('fo_horizon', 3600.0,
                   'SOE horizon: flight length the kernel approximation covers (s)', 1.0, 1e7,
                   runtime=False),
+        ParamSpec('offset_order', 'integer',
+                  "order of the torque offset K_Ib's integral: 'integer' (order 1, the "
+                  "trapezoidal rule of DSAC: a constant disturbance is cancelled with no residual) "
+                  "or 'alpha' (I^alpha like the other gains: the error left decays only as "
+                  "t^-alpha)", choices=('integer', 'alpha'), runtime=False),
     )
 
     def _reset_integrator(self):
@@ -73,6 +81,15 @@ class FODSAC(DSAC):
         if p['fo_method'] == 'soe':
             kw.update(eps=p['fo_eps'], horizon=p['fo_horizon'])
         self._rl = RLIntegral(p['alpha'], self.dt, shape=(3 * self._nc,), **kw)
+        # the offset components integrated at order 1 (offset_order 'integer'): their flat
+        # indices (axis-major layout of _configure: 'x' has two entries per axis), trapezoidal
+        # accumulators and previous integrands, as DSAC's _integrate
+        nc, at = self._nc, 0
+        for g in self.GROUPS[:self.GROUPS.index('b')]:
+            at += 2 if g == 'x' else 1
+        self._int_idx = [at + j * nc for j in range(3)] if p['offset_order'] == 'integer' else []
+        self._acc_b = [0.0] * len(self._int_idx)
+        self._fb_prev = None
 
     def _integrate(self, f):
         # Pure, as the base contract asks: the operator's value at this sample, lead * f + history
@@ -80,9 +97,24 @@ class FODSAC(DSAC):
         # once the output is accepted, so a rejected step leaves I^alpha unchanged.
         x = np.array(f)
         lead, hist = self._rl.peek()
+        out = (lead * x + hist).tolist()
+        idx = self._int_idx
+        if idx:
+            # K_Ib at order 1: I_k = I_{k-1} + h/2 (f_{k-1} + f_k), I_0 = 0 (DSAC's rule)
+            fb = [f[i] for i in idx]
+            if self._fb_prev is None:
+                acc = [0.0] * len(idx)
+            else:
+                h2 = 0.5 * self.dt
+                acc = [a + h2 * (q + v) for a, v, q in zip(self._acc_b, fb, self._fb_prev)]
+            for i, a in zip(idx, acc):
+                out[i] = a
+            self._pending_b = (acc, fb)
         self._pending = x
-        return (lead * x + hist).tolist()
+        return out
 
     def _commit_integrator(self):
         # f is finite (checked by _adapt), so the operator's own input checks are skipped
         self._rl._step_finite(self._pending)
+        if self._int_idx:
+            self._acc_b, self._fb_prev = self._pending_b
