@@ -69,9 +69,9 @@ class FODSAC(DSAC):
                   runtime=False),
         ParamSpec('offset_order', 'integer',
                   "order of the torque offset K_Ib's integral: 'integer' (order 1, the "
-                  "trapezoidal rule of DSAC: a constant disturbance is cancelled with no residual) "
-                  "or 'alpha' (I^alpha like the other gains: the error left decays only as "
-                  "t^-alpha)", choices=('integer', 'alpha'), runtime=False),
+                  "trapezoidal rule of DSAC: a constant disturbance is cancelled with no "
+                  "residual) or 'alpha' (I^alpha like the other gains: the error left decays "
+                  "only as t^-alpha)", choices=('integer', 'alpha'), runtime=False),
     )
 
     def _reset_integrator(self):
