@@ -64,24 +64,36 @@ def test_asc_and_dsac_beat_the_pid_on_the_nominal(nominal):
     assert nominal['asc'] < 1e-4
 
 
-@pytest.mark.parametrize('name', ['asc', 'pid'])
+@pytest.mark.parametrize('name', ['asc', 'pid', 'dsac', 'fodsac'])
 def test_no_standing_offset_under_a_constant_disturbance(name):
-    # 10 % of the torque limit from t = 4 s; the last 3 s of a 12 s flight
+    # 10 % of the torque limit from t = 4 s; the last 3 s of a 12 s flight (measured: DSAC
+    # 2.8e-5 rad against its nominal 3.9e-5, FO-DSAC 2.2e-5 against 4.1e-5)
     base = _rms(_fly(name, _scenario(8.0)))
     r = _fly(name, _scenario(12.0, disturbance=0.1))
     assert np.all(np.isfinite(r.error))
     assert _offset(r) <= max(2.0 * base, 2e-5), (name, _offset(r), base)
 
 
-@pytest.mark.parametrize('name,bound', [('dsac', 1e-3), ('fodsac', 3e-3)])
-def test_dsac_integral_action_removes_most_of_the_offset(name, bound):
-    # the torque offset K_b (on by default) takes the 0.4 rad standing error of the thesis law
-    # under this disturbance below 1e-3 rad within 8 s (its integral gain is kept low for the
-    # 25-30 ms delay margin, so not yet to 2x the nominal error: docs/controllers.md)
-    # (FO-DSAC's offset is a fractional integral of order 0.8: slower to settle)
-    r = _fly(name, _scenario(12.0, disturbance=0.1))
-    assert np.all(np.isfinite(r.error))
-    assert _offset(r) <= bound
+def test_fodsac_offset_of_fractional_order_leaves_a_slow_residual():
+    # the torque offset integrated at order alpha = 0.8 (offset_order 'alpha') instead of 1: the
+    # error a fractional integral leaves decays as t^-alpha, over 10x the integer order's
+    sc = _scenario(12.0, disturbance=0.1)
+    integer = _offset(_fly('fodsac', sc))
+    fractional = _offset(_fly('fodsac', sc, offset_order='alpha'))
+    assert fractional >= 10.0 * integer, (fractional, integer)
+
+
+def test_dsac_disturbance_rejection_keeps_the_delay_margin():
+    # 30 ms input delay and 10 % of the torque limit from t = 8 s: the error gain K_e, pushed
+    # to its bound by the step transient, stays where the delayed loop is stable (at the
+    # earlier bound 1.0 the loop limit-cycled, 41 % of the samples saturated, RMS 4.6x the PID's)
+    from fo_control_ros.robustness.cells import evaluate_cell
+    cell = dict(model='full', maneuver='thesis', perturbation='input_delay_30ms&disturbance_10',
+                duration=14.0, t_from=5.0)
+    dsac = evaluate_cell(dict(cell, controller='dsac', params_file='dsac_tracking'))
+    pid = evaluate_cell(dict(cell, controller='pid'))
+    assert dsac['saturated'] <= 0.01 and not dsac['diverged']
+    assert max(dsac['rms']) <= 0.8 * max(pid['rms']), (dsac['rms'], pid['rms'])
 
 
 @pytest.mark.parametrize('name', ['asc', 'dsac'])
@@ -94,7 +106,8 @@ def test_adaptation_does_the_work_on_the_disturbance(name):
         # where the PID degrades (here 30x its nominal), at least 2x better than the PID
         assert _rms(on) <= 0.5 * _rms(pid)
     else:
-        assert _rms(on) <= 2.0 * _rms(pid)
+        # the offset's proportional and integral parts: measured 0.50x the PID
+        assert _rms(on) <= 0.6 * _rms(pid)
 
 
 def test_frozen_gains_stay_at_their_initial_values():
@@ -105,7 +118,7 @@ def test_frozen_gains_stay_at_their_initial_values():
     assert np.all(r.diagnostics['K_e.yaw'] == c.p['k_i0_e'][2])
 
 
-@pytest.mark.parametrize('name,bound', [('asc', 1e-3), ('dsac', 0.03), ('fodsac', 0.03)])
+@pytest.mark.parametrize('name,bound', [('asc', 1e-3), ('dsac', 2e-3), ('fodsac', 1e-3)])
 def test_crazyflie_with_a_constant_torque_of_its_own_limit(name, bound):
     r = _fly(name, _scenario(10.0, vehicle='crazyflie', disturbance=0.1))
     lim = np.asarray(r.torque_limit)
@@ -114,5 +127,6 @@ def test_crazyflie_with_a_constant_torque_of_its_own_limit(name, bound):
     # transient is large, but the loop neither diverges (DIVERGED_ERROR) nor saturates
     assert np.all(np.isfinite(r.error)) and np.max(np.abs(r.error)) < DIVERGED_ERROR
     assert sat <= 0.05
-    # DSAC's slower offset integral is still settling 6 s after the step (0.5 rad without it)
+    # 6 s after the step (0.5 rad without the offset; measured DSAC 1.2e-3, FO-DSAC 3.0e-4 rad,
+    # still above 2x the nominal error)
     assert _offset(r) < bound

@@ -110,6 +110,60 @@ def test_the_fixed_inverse_is_the_dead_zone_model_inverted():
         np.testing.assert_allclose(dz(out.u)[big], v[big], atol=1e-9)   # undone by the dead zone
 
 
+def test_the_adaptive_inverse_compensates_only_significant_break_points():
+    # initial estimates b_r = 0.05, b_l = -0.02 N m, no adaptation (gain 0): with
+    # deadzone_min_break 0.03 the inverse uses b_r 0.02 and b_l 0 (shrunk, stopped at zero), so
+    # a small torque passes unchanged on the left and a dither would span only 0.02 N m
+    base = {'stages': ['deadzone_inverse', 'dither'], 'deadzone_adaptive': True,
+            'deadzone_b_r': [0.05] * 3, 'deadzone_b_l': [0.02] * 3, 'deadzone_gain': [0.0] * 3,
+            'deadzone_smoothing': 1e-4, 'scaling': 'none'}
+    y = np.array([-0.01, 0.0, 0.0])              # roll asks for a positive torque
+    outs = {}
+    for bmin in (0.0, 0.03, 0.1):
+        c = make_controller('pid', dict(base, deadzone_min_break=bmin), defaults='code')
+        c.step(0.0, y, np.zeros(3), np.zeros(6), np.zeros(3))
+        outs[bmin] = c.step(1e-3, y, np.zeros(3), np.zeros(6), np.zeros(3)).diagnostics
+    for bmin, shift, amp in ((0.0, 0.05, 0.05), (0.03, 0.02, 0.02), (0.1, 0.0, 0.0)):
+        d = outs[bmin]
+        assert d['u.roll'] > 0.01
+        assert d['dz_v.roll'] == pytest.approx(d['u.roll'] + shift, abs=1e-9)
+        assert d['dz_dither.roll'] == pytest.approx(amp, abs=1e-12)
+        assert d['dz_br.roll'] == pytest.approx(0.05)           # the estimates are reported
+
+
+def _inverse_of_the_estimates(self, u, yl, rl, xl, vals):
+    """The adaptive stage as it was before deadzone_min_break: the inverse of the estimates."""
+    rw = self.rw
+    e = np.array([xl[j] - yl[j] + rw * (xl[3 + j] - rl[j]) for j in range(3)])
+    self.dzi.update(-e, self.dt)
+    v = np.clip(self.dzi.inverse(np.array(u)), -self.lim, self.lim)
+    th = self.dzi.estimates
+    br, bl = th[:, 1] / th[:, 0], th[:, 3] / th[:, 2]
+    vals += v.tolist() + br.tolist() + bl.tolist()
+    return v, br, bl
+
+
+def test_min_break_zero_is_the_inverse_of_the_estimates_bit_for_bit(monkeypatch):
+    # adapting estimates (gain 50), dither on: deadzone_min_break 0 flies the same floats as the
+    # stage without the option; 0.002 N m does not
+    q = {'stages': ['deadzone_inverse', 'dither'], 'deadzone_adaptive': True,
+         'deadzone_b_r': [0.01] * 3, 'deadzone_b_l': [0.005] * 3, 'deadzone_gain': [50.0] * 3,
+         'scaling': 'none'}
+    rng = np.random.default_rng(7)
+    seq = [(k * 1e-3, 0.02 * rng.standard_normal(3), 0.1 * rng.standard_normal(3),
+            0.02 * rng.standard_normal(6), np.zeros(3)) for k in range(300)]
+
+    def fly(bmin):
+        c = make_controller('pid', dict(q, deadzone_min_break=bmin), defaults='code')
+        return np.array([c.step(*s).u for s in seq])
+
+    new, shrunk = fly(0.0), fly(0.002)
+    monkeypatch.setattr(st.DeadZoneInverse, 'adapt', _inverse_of_the_estimates)
+    old = fly(0.0)
+    np.testing.assert_array_equal(new, old)
+    assert np.max(np.abs(shrunk - old)) > 1e-4
+
+
 def test_the_host_dead_zone_inverse_is_the_same_inverse():
     dz = DeadZone(1.1, 0.9, 0.08, -0.05)
     ctrl = make_controller('pid', defaults='code')

@@ -30,11 +30,16 @@ step order is fixed (control/base.py, Controller.step_floats), not the list orde
    s = -(e + deadzone_rate_weight e_dot) (a positive e asks for more torque, so the estimated
    break point grows); with deadzone_filter > 0 the signal and the regressor are low-passed first
    (diagnostics 'dz_v.<axis>' command, 'dz_br.<axis>', 'dz_bl.<axis>' estimated break points).
+   With deadzone_min_break > 0 the inverse (and the dither) use the estimates shrunk by it,
+   b_r_hat - deadzone_min_break and b_l_hat + deadzone_min_break, each stopped at zero: the stage
+   acts only while the estimated dead zone is significant (on a plant without one the estimates
+   wander by a few 1e-3 N m and the jump of the inverse at zero then only adds ripple).
    The law (PFC, anti-windup) sees the torque it asked for, not the pre-compensated command.
 5. dither (needs deadzone_inverse with deadzone_adaptive: true): a square dither of amplitude
-   deadzone_dither max(b_r_hat, -b_l_hat) per axis added to the command (dither linearisation:
-   Zames and Shneydor, IEEE TAC 21(5), 1976). Averaged over the pattern, a dead zone whose break
-   points the dither spans acts as a line (the mean of its two slopes) plus a constant offset: no
+   deadzone_dither max(b_r_hat, -b_l_hat) per axis (of the shrunk estimates with
+   deadzone_min_break) added to the command (dither linearisation: Zames and Shneydor, IEEE TAC
+   21(5), 1976). Averaged over the pattern, a dead zone whose break points the dither spans acts
+   as a line (the mean of its two slopes) plus a constant offset: no
    relay step where the estimates are off, so no hunting around zero torque. The axes use the
    Walsh rows (+-+-, ++--, +--+): each pairwise product averages to zero as well, so the rotor
    mixing (rotor speed as the square root of thrust) rectifies no dither into torque. The PFC and
@@ -243,6 +248,10 @@ class DeadZoneInverse(Stage):
                   'low-pass corner of the dead-zone update\'s error signal and regressor (rad/s; '
                   '0: the paper\'s update; robust/deadzone_inverse.py)', 0.0, 1e4,
                   runtime=False),
+        ParamSpec('deadzone_min_break', 0.0,
+                  'adaptive inverse: break-point estimates are compensated (and dithered) only '
+                  'beyond this size, by |b_hat| - this (N m; 0: every estimate; the estimates '
+                  'themselves adapt as before)', 0.0, 1e4, unit='L'),
     )
 
     def __init__(self, q, dt, inertia, limit):
@@ -254,6 +263,7 @@ class DeadZoneInverse(Stage):
         theta0 = np.stack([mr, mr * br, ml, ml * bl], axis=1)
         self.adaptive = q['deadzone_adaptive']
         self.rw = q['deadzone_rate_weight']
+        self.bmin = q['deadzone_min_break']
         if self.adaptive:
             g = np.array(q['deadzone_gain'])
             gain = np.stack([g / L, g * L, g / L, g * L], axis=1)
@@ -279,6 +289,7 @@ class DeadZoneInverse(Stage):
 
     def retune(self, q):
         self.rw = q['deadzone_rate_weight']
+        self.bmin = q['deadzone_min_break']
 
     def reset(self):
         self.dzi.reset()
@@ -294,13 +305,21 @@ class DeadZoneInverse(Stage):
         rw = self.rw
         e = np.array([xl[j] - yl[j] + rw * (xl[3 + j] - rl[j]) for j in range(3)])
         self.dzi.update(-e, self.dt)
-        v = np.clip(self.dzi.inverse(np.array(u)), -self.lim, self.lim)
         th = self.dzi.estimates
         br, bl = th[:, 1] / th[:, 0], th[:, 3] / th[:, 2]
+        if self.bmin > 0.0:
+            # only a significant estimate is compensated: break points shrunk by bmin (soft
+            # threshold, continuous in the estimate), so the inverse's jump at zero and the
+            # dither vanish where the estimates only wander (a plant without a dead zone)
+            gr, gl = np.maximum(br - self.bmin, 0.0), np.minimum(bl + self.bmin, 0.0)
+            th[:, 1], th[:, 3] = th[:, 0] * gr, th[:, 2] * gl
+        else:
+            gr, gl = br, bl
+        v = np.clip(self.dzi.inverse(np.array(u), th), -self.lim, self.lim)
         vals += v.tolist()
         vals += br.tolist()
         vals += bl.tolist()
-        return v, br, bl
+        return v, gr, gl
 
 
 class Dither(Stage):
