@@ -53,7 +53,7 @@ PidS = namedtuple('PidS', 'i wf wf_new i_new sat_dir wsp w f'.split())
 AdaptC = namedtuple('AdaptC', (
     'variant nc dt integrator gp gi sig k0 bnd em kt pb dead_band freeze robust adapt_on clip_p '
     'out_sum ff any_ff has_pfc pfc_a pfc_b pfc_s0 pfc_D pfc_ref T lam ilim pbnd pbnd_on jn limit '
-    'soe_rho soe_coef soe_w soe_lead sgp sgi ssg sbd spb sk0 clip_sac').split())
+    'soe_rho soe_coef soe_w soe_lead int_b sgp sgi ssg sbd spb sk0 clip_sac').split())
 AdaptS = namedtuple('AdaptS', (
     'kI acc f_prev wr fv kn k integ r H pend u_prev pfc ie ie_new e_prev e_new us_prev us_new '
     'w_prev w_new pfc_star w3 wb3 f sKI sacc sacc_new sfp sf sKI_new sK').split())
@@ -197,10 +197,13 @@ def _adaptive(ctrl):
     pfc = [(p._a, p._b, p.s0, p.gain) for p in pf] if pf is not None else [(0.0,) * 4] * 3
     pfc = np.array(pfc, dtype=_F).T
     rho, coef, w, lead, integ = np.zeros(0), np.zeros((0, 2)), np.zeros(2), 0.0, 0
+    int_b = np.zeros(m, dtype=np.bool_)      # FO-DSAC's entries integrated at order 1 (K_Ib)
     if type(ctrl) is FODSAC:
         mem = ctrl._rl.memory
         rho, coef = _a(mem.rho[:, 0]), np.array(mem.coef, dtype=_F).reshape(-1, 2)
         w, lead, integ = _a(mem.w_local[0], 2), float(ctrl._rl._lead_plain(1)), 1
+        for i in ctrl._int_idx:
+            int_b[i] = True
     ref = asc and ctrl._pfc_star is not None
     c = AdaptC(
         variant=2 if sac else (1 if asc else 0), nc=int(nc), dt=float(ctrl.dt), integrator=integ,
@@ -215,7 +218,7 @@ def _adaptive(ctrl):
         ilim=_a(ctrl._ilim, 3) if asc else np.zeros(3),
         pbnd=_a(ctrl._pbnd, 3) if asc else np.zeros(3), pbnd_on=bool(asc and ctrl._pbnd_on),
         jn=_a(ctrl._jn, 3) if asc else np.zeros(3), limit=_a(ctrl._lim, 3),
-        soe_rho=rho, soe_coef=coef, soe_w=w, soe_lead=lead, sgp=sgp, sgi=sgi, ssg=ssg,
+        soe_rho=rho, soe_coef=coef, soe_w=w, soe_lead=lead, int_b=int_b, sgp=sgp, sgi=sgi, ssg=ssg,
         sbd=sbd, spb=spb, sk0=sk0, clip_sac=bool(sac and ctrl._PB is not None))
     z3 = np.zeros(3)
     s = AdaptS(

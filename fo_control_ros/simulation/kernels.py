@@ -360,7 +360,11 @@ def _integrate(C, S, f, out):
                         H[q, i] = 0.0
         S.f[2] = 0.0
     w0, w1, lead = C.soe_w[0], C.soe_w[1], C.soe_lead
+    h2 = 0.5 * C.dt
     for i in range(m):
+        if C.int_b[i]:                           # FO-DSAC's K_Ib at order 1 (offset_order)
+            out[i] = S.acc[i] + h2 * (S.f_prev[i] + f[i])
+            continue
         hist = w0 * S.f_prev[i] + w1 * 0.0
         s = 0.0
         for q in range(H.shape[0]):
@@ -385,6 +389,8 @@ def _commit_integrator(C, S, f, out):
         S.f[3] += 1.0
     for i in range(m):
         S.f_prev[i] = f[i]
+        if C.int_b[i]:
+            S.acc[i] = out[i]
     S.f[0] = 1.0
 
 
