@@ -68,6 +68,9 @@ def ros_context():
 FILE_MARKS = {
     # real DDS: node processes, the suite, rclpy in the test process
     'test_bag_recorder.py': ('ros', 'slow'),
+    # both closed-loop cores on every shipped file, scenario and perturbation (and the first
+    # compilation of the compiled one, about a minute of CPU once per installation)
+    'test_compiled.py': ('slow',),
     'test_config_errors.py': ('ros', 'slow'),
     'test_hostile_inputs.py': ('ros', 'slow'),
     'test_nodes_common.py': ('ros', 'slow'),
@@ -125,6 +128,7 @@ TEST_MARKS = {
     'test_packaging.py::test_regular_install_ships_share_data_and_ament_index': ('slow',),
     'test_campaign_spec.py::test_campaign_package_imports_without_rclpy': ('slow',),
     'test_campaign_spec.py::test_shipped_campaigns_load': ('slow',),
+    'test_campaign_spec.py::test_the_core_is_in_the_cell_not_in_its_id': ('slow',),
     'test_campaign_spec.py::test_cell_is_the_runner_run_and_scales_apply': ('slow',),
     'test_bag_format.py::test_bag_info_cli_and_bad_input': ('slow',),
     'test_bag_format.py::test_bag_info_exits_non_zero_on_a_damaged_bag_and_prints_exact_start':
@@ -221,6 +225,8 @@ FAST = {
     'test_fractional_fde.py::test_relaxation_streaming_operator[0.5]',
     'test_fractional_operators.py::test_caputo_of_power_identity[0.5]',
     'test_fractional_operators.py::test_rl_integral_of_power_identity[0.5]',
+    'test_compiled.py::test_uncovered_configuration_falls_back_with_its_reason',
+    'test_compiled.py::test_core_option_is_checked',
 }
 
 

@@ -48,26 +48,36 @@ def _bounded_and_settled(run_, proj_axes):
     assert np.all(run_.diagnostics['faults'] == 0.0)
 
 
+def _error_gain_held_at_its_bound(run_, bound=0.6):
+    # dsac.yaml starts K_Ie at its bound: the error gain of y = a + a_dot is the rate loop's gain,
+    # held where a 30 ms delay stays stable (docs/controllers.md); K_Ix, K_Iu, K_b adapt
+    for a in ('roll', 'pitch', 'yaw'):
+        k = run_.diagnostics[f'K_Ie.{a}']
+        assert np.max(np.abs(k - bound)) < 1e-9, a
+
+
 def test_shipped_dsac_tracks_within_1e4_rad_with_bounded_gains(dsac_run):
-    """The shipped file (model-matching start of K_Ix, K_Iu, the torque offset K_b;
-    docs/controllers.md): RMS 5.9e-6 / 3.9e-6 / 5.8e-5 rad. Started at the model-matching gains,
-    K_Ie (from 0.8) never meets its bound 1.0: the projection never acts."""
+    """The shipped file (model-matching start of K_Ix, K_Iu, the torque offset K_b with its
+    proportional part; docs/controllers.md): RMS 2.8e-6 / 1.5e-6 / 3.9e-5 rad, the error gain K_Ie
+    held at its bound 0.6 (its start) by the projection, the other gains settled."""
     e = rms(dsac_run)
     print('shipped DSAC RMS after 5 s (rad):', e)
     assert np.all(e <= 1e-4), e
-    _bounded_and_settled(dsac_run, proj_axes=())
+    _bounded_and_settled(dsac_run, proj_axes=('roll', 'pitch', 'yaw'))
+    _error_gain_held_at_its_bound(dsac_run)
 
 
-def test_thesis_adaptation_tracks_within_5e5_rad_without_the_projection_acting(thesis, dsac_run):
-    """The thesis' Gamma_Ix = 100 on the same file: 1.2e-5 / 3.6e-6 / 1.2e-5 rad, more accurate on
-    its worst axis (yaw, 5.8e-5 with the file's 10) and the projection never acts, but it
-    limit-cycles once lag or delay enter (docs/robustness.md section 7e)."""
+def test_thesis_adaptation_tracks_within_5e5_rad(thesis, dsac_run):
+    """The thesis' Gamma_Ix = 100 on the same file: 2.8e-6 / 1.4e-6 / 1.2e-5 rad, more accurate
+    on its worst axis (yaw, 3.9e-5 with the file's 10), but it limit-cycles once lag or delay
+    enter (docs/robustness.md section 7e)."""
     r = run(thesis, make_controller('dsac', {'gamma_i_x': [100.0] * 6}))
     e = rms(r)
     print('DSAC with the thesis Gamma_Ix RMS after 5 s (rad):', e)
     assert np.all(e <= 5e-5), e
     assert max(e) < max(rms(dsac_run)), (e, rms(dsac_run))   # the price of the slower adaptation
-    _bounded_and_settled(r, proj_axes=())
+    _bounded_and_settled(r, proj_axes=('roll', 'pitch', 'yaw'))
+    _error_gain_held_at_its_bound(r)
 
 
 def test_asc_with_pfc_on_the_angle_tracks_within_1e5_rad(thesis):
@@ -117,9 +127,11 @@ def test_fodsac_soe_history_agrees_with_the_exact_memory(thesis):
     exact = run(sc, make_controller('fodsac', {'alpha': 0.8, 'fo_method': 'exact'}))
     assert np.max(np.abs(soe.true_angles - exact.true_angles)) < 1e-8
     assert np.max(np.abs(soe.diagnostics['K_Ie.yaw'] - exact.diagnostics['K_Ie.yaw'])) < 1e-8
-    # and the fractional order really changes the law: 1.6e-4 rad apart from DSAC's flight in 3 s
+    # and the fractional order really changes the law: 5.8e-6 rad apart from DSAC's flight in 3 s
+    # (K_Ix, K_Iu at order 0.8; K_Ie held at its bound and K_b at order 1 in both), 500x the
+    # agreement of the two memories
     dsac = run(sc, make_controller('dsac'))
-    assert np.max(np.abs(soe.true_angles - dsac.true_angles)) > 1e-5
+    assert np.max(np.abs(soe.true_angles - dsac.true_angles)) > 2e-6
 
 
 def test_pid_tracks_the_nominal_case(thesis):

@@ -3,6 +3,7 @@ section 7): numbers measured with the shipped files, asserted with margin."""
 from fo_control_ros.robustness.cells import evaluate_cell
 
 STRONG = {'sigma_e': [0.3] * 3, 'sigma_x': [0.3] * 6, 'sigma_u': [0.3] * 3}
+WEAK = {'sigma_e': [0.05] * 3, 'sigma_x': [0.05] * 6, 'sigma_u': [0.05] * 3}
 FREEZE = dict(STRONG, dead_band=[1.5e-3] * 3, dead_band_freeze=True)
 
 
@@ -11,18 +12,16 @@ def cell(controller, pert, maneuver, duration, t_from, **kw):
                               duration=duration, t_from=t_from, **kw))
 
 
-def test_stronger_leak_cuts_the_nominal_gain_drift_of_a_60s_run():
-    """sigma 0.05 1/s (shipped) leaves the gains settling at 60 s (relative slope 0.033 /s);
-    sigma 0.3 1/s: 0.016 /s (still above the 1e-3 /s goal), at 1.07x the nominal RMS (5.8e-5 ->
-    6.2e-5 rad): the leak pulls the gains toward their model-matching start (leak_to initial),
-    which already tracks."""
+def test_the_shipped_leak_cuts_the_nominal_gain_drift_of_a_60s_run():
+    """dsac.yaml leaks K_Ix, K_Iu at 0.5 1/s toward their model-matching start (leak_to initial):
+    the 60 s relative gain slope 0.022 /s against 0.027 /s with the leaks at 0.05 1/s, RMS
+    3.9e-5 / 3.5e-5 rad (the gains are still settling: below 1e-3 /s at 240 s, next test)."""
     shipped = cell('dsac', 'nominal', 'thesis', 60.0, 5.0)
-    strong = cell('dsac', 'nominal', 'thesis', 60.0, 5.0, params=STRONG)
-    print(f'dsac full/thesis/nominal 60 s gain slope: sigma 0.05 {shipped["gain_slope"]:.2e} /s, '
-          f'sigma 0.3 {strong["gain_slope"]:.2e} /s; rms {max(shipped["rms"]):.2e} / {max(strong["rms"]):.2e}')
-    assert shipped['gain_slope'] > 0.03
-    assert strong['gain_slope'] < 0.6 * shipped['gain_slope']
-    assert max(shipped['rms']) < 1e-4 and max(strong['rms']) < 1.5e-4
+    weak = cell('dsac', 'nominal', 'thesis', 60.0, 5.0, params=WEAK)
+    print(f'dsac full/thesis/nominal 60 s gain slope: shipped {shipped["gain_slope"]:.2e} /s, '
+          f'sigma 0.05 {weak["gain_slope"]:.2e} /s; rms {max(shipped["rms"]):.2e} / {max(weak["rms"]):.2e}')
+    assert shipped['gain_slope'] < 0.9 * weak['gain_slope']
+    assert max(shipped['rms']) < 1e-4 and max(weak['rms']) < 1e-4
 
 
 def test_dead_band_freeze_holds_every_gain_in_a_60s_nominal_run():
@@ -41,18 +40,23 @@ def _dead_zone_ratio(controller, options=()):
     return max(a / b for a, b in zip(dz['rms'], nom['rms'])), dz
 
 
-def test_adaptive_deadzone_inverse_degrades_less_than_the_pid_on_the_hard_dead_zone():
-    """Measured (6 s, RMS after 2 s, ratio to each one's nominal): dsac+adzi 2.52x, PID 2.61x."""
+def test_adaptive_deadzone_inverse_halves_the_pid_error_on_the_hard_dead_zone():
+    """Measured (6 s, RMS after 2 s, max axis): dead zone dsac+adzi 0.100 rad, dsac 0.181, PID
+    0.200; to each one's nominal 2.78x, 4.56x, 2.61x (DSAC's nominal is half the PID's)."""
     adzi, rec = _dead_zone_ratio('dsac', ['adzi'])
-    pid, _ = _dead_zone_ratio('pid')
-    print(f'full/hard/dead_zone ratio: dsac+adzi {adzi:.2f}, pid {pid:.2f}')
+    plain, bare = _dead_zone_ratio('dsac')
+    pid, prec = _dead_zone_ratio('pid')
+    print(f'full/hard/dead_zone RMS: dsac+adzi {max(rec["rms"]):.3f}, dsac {max(bare["rms"]):.3f}, '
+          f'pid {max(prec["rms"]):.3f}; ratio to nominal {adzi:.2f} / {plain:.2f} / {pid:.2f}')
     assert not rec['diverged'] and rec['saturated'] <= 0.05
-    assert adzi < 3.0 and adzi < pid
+    assert max(rec['rms']) <= 0.6 * max(prec['rms'])
+    assert max(rec['rms']) <= max(bare['rms']) / 1.5          # the inverse does the work
+    assert adzi < 3.0
 
 
 def test_shipped_gains_settle_below_the_drift_goal_in_a_240s_run():
-    """The 60 s slope of the shipped file (0.033 /s) is the gains still settling, not a drift:
-    measured 8.2e-4 /s at 240 s, with the RMS at 5.8e-5 rad (5.8e-5 over the 60 s run)."""
+    """The 60 s slope of the shipped file (0.022 /s) is the gains still settling, not a drift:
+    measured 9.2e-4 /s at 240 s, with the RMS at 3.8e-5 rad (3.9e-5 over the 60 s run)."""
     r = cell('dsac', 'nominal', 'thesis', 240.0, 5.0)
     print(f'dsac full/thesis/nominal 240 s: gain slope {r["gain_slope"]:.2e} /s, rms {max(r["rms"]):.2e}')
     assert r['gain_slope'] < 1e-3
