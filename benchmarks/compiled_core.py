@@ -20,7 +20,6 @@ campaign engine on a process pool of two workers with the core 'auto', its wall 
 Printed ratios, never asserted.
 """
 import argparse
-import glob
 import os
 import subprocess
 import sys
@@ -34,10 +33,9 @@ os.environ.setdefault('OMP_NUM_THREADS', '1')
 # run from a checkout
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import yaml  # noqa: E402
 
 from fo_control_ros.campaign.variants import build_controller  # noqa: E402
-from fo_control_ros.paths import share_path  # noqa: E402
+from fo_control_ros.control import shipped_files  # noqa: E402
 from fo_control_ros.simulation import compiled  # noqa: E402
 from fo_control_ros.simulation.perturbations import cell_scenario  # noqa: E402
 from fo_control_ros.simulation.runner import run  # noqa: E402
@@ -57,17 +55,6 @@ def start_up(cache_dir=None):
                          check=True, cwd=os.path.dirname(os.path.abspath(__file__)))
     a, b = out.stdout.split()
     return float(a), float(b)
-
-
-def controller_files():
-    out = []
-    for path in sorted(glob.glob(share_path('config', '*.yaml'))):
-        with open(path) as f:
-            data = yaml.safe_load(f)
-        sec = data.get('/**/controller') if isinstance(data, dict) else None
-        if isinstance(sec, dict) and 'algorithm' in (sec.get('ros__parameters') or {}):
-            out.append((sec['ros__parameters']['algorithm'], path))
-    return out
 
 
 def cpu_us(sc, ctrl, core, repeat):
@@ -105,7 +92,7 @@ def main():
           f'{"speed-up":>8s}  goal')
     sc = cell_scenario('thesis', 'nominal', duration=a.seconds, model=a.model)
     only = set(x for x in a.only.split(',') if x)
-    for algo, path in controller_files():
+    for algo, path in shipped_files():
         name = os.path.basename(path)[:-5]
         if only and name not in only:
             continue

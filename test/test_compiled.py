@@ -13,9 +13,9 @@ import warnings
 
 import numpy as np
 import pytest
-import yaml
 
 from fo_control_ros.campaign.variants import build_controller
+from fo_control_ros.control import shipped_files
 from fo_control_ros.paths import share_path
 from fo_control_ros.simulation import compiled
 from fo_control_ros.simulation.perturbations import (ENVELOPE_CORNER, PERTURBATIONS,
@@ -26,24 +26,7 @@ from fo_control_ros.simulation.scenario import load_scenario
 FIELDS = ('angles', 'true_angles', 'body_rates', 'y_rate', 'x_m', 'u_m', 'u', 'applied_torque')
 
 
-def controller_files():
-    """(algorithm, path) of every shipped controller parameter file (the /**/controller
-    sections; config/controller_node.yaml holds the node's own settings)."""
-    out = []
-    for path in sorted(glob.glob(share_path('config', '*.yaml'))):
-        if os.path.basename(path) == 'controller_node.yaml':
-            continue
-        with open(path) as f:
-            data = yaml.safe_load(f)
-        for key in ('/**/controller',):
-            sec = data.get(key) if isinstance(data, dict) else None
-            if isinstance(sec, dict) and 'algorithm' in (sec.get('ros__parameters') or {}):
-                out.append((sec['ros__parameters']['algorithm'], path))
-                break
-    return out
-
-
-FILES = controller_files()
+FILES = shipped_files()
 FILE_IDS = [os.path.basename(p)[:-5] for _, p in FILES]
 
 
@@ -136,16 +119,13 @@ def test_every_shipped_scenario(name):
 @pytest.mark.parametrize('perturbation', list(PERTURBATIONS) + [ENVELOPE_CORNER])
 def test_every_perturbation(perturbation):
     """Every perturbation of the robustness table on the full model, with a shipped file per
-    law (the *_tracking ones where there are), over the time of the perturbation's effect."""
+    law (config/ALGORITHM.yaml), over the time of the perturbation's effect."""
     duration = 12.0 if PERTURBATIONS.get(perturbation) is not None \
         and PERTURBATIONS[perturbation].events else 3.0
     sc = cell_scenario('hard', perturbation, duration=duration, model='full',
                        peak_u=[0.6, 0.4, 0.15])
     for algo in compiled.COVERED:
-        path = share_path('config', f'{algo}_tracking.yaml')
-        if not os.path.isfile(path):
-            path = share_path('config', f'{algo}.yaml')
-        ctrl, why = covered(sc, algo, path)
+        ctrl, why = covered(sc, algo, share_path('config', f'{algo}.yaml'))
         assert why is None, why
         assert_same(*both(sc, ctrl), ctrl)
 

@@ -116,3 +116,24 @@ def make_controller(name: str, params: dict | None = None, dt: float = 1e-3,
 __all__ = ['ASC', 'AXES', 'CONTROLLERS', 'ControlOutput', 'Controller', 'DSAC', 'FODSAC', 'PID',
            'ParamSpec', 'SAC',
            'controller_class', 'load_params', 'make_controller']
+
+
+# the controller node's own settings (input timeout, hold, trigger): not a controller's parameters
+NODE_FILE = 'controller_node.yaml'
+
+
+def shipped_files() -> list:
+    """(algorithm, path) of every shipped controller parameter file: config/*.yaml with a
+    /**/controller section that names an algorithm, config/controller_node.yaml excepted."""
+    import glob
+    from fo_control_ros.paths import share_path
+    out = []
+    for path in sorted(glob.glob(share_path('config', '*.yaml'))):
+        if os.path.basename(path) == NODE_FILE:
+            continue
+        with open(path) as f:
+            data = yaml.safe_load(f)
+        sec = data.get('/**/controller') if isinstance(data, dict) else None
+        if isinstance(sec, dict) and 'algorithm' in (sec.get('ros__parameters') or {}):
+            out.append((sec['ros__parameters']['algorithm'], path))
+    return out
