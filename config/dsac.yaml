@@ -17,6 +17,7 @@
     gamma_p_b: [2.0, 2.0, 2.0]
     gamma_i_b: [15.0, 15.0, 15.0]
     gain_bound_b: [3.0, 3.0, 3.0]
+    gain_bound_p: [0.45, 0.45, 0.45]
     leak_to: initial
     stages: [gyro_bias]
     gyro_bias_tau: 0.03

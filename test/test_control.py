@@ -291,7 +291,8 @@ def test_fodsac_rejected_step_leaves_the_fractional_history_unchanged():
     from fo_control_ros.control import make_controller
 
     def fly(bad):
-        c = make_controller('fodsac', {'alpha': 0.8})
+        # K_P unbounded (the thesis law): with fodsac.yaml's bound the torque would not overflow
+        c = make_controller('fodsac', {'alpha': 0.8, 'gain_bound_p': [1e9] * 3})
         c.reset()
         out = []
         for k in range(6):

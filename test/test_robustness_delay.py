@@ -15,7 +15,7 @@ def test_every_proportional_gain_is_clipped_to_its_axis_bound(name):
     # a torque limit that the large error below does not reach: the clip, not the saturation,
     # must set the output
     base = {'scaling': 'none', 'gyro_bias_estimate': False, 'torque_limit': [1e3] * 3}
-    free = make_controller(name, base)
+    free = make_controller(name, dict(base, gain_bound_p=[1e9] * 3))    # the thesis law
     held = make_controller(name, dict(base, gain_bound_p=bound))
     y, rate = np.array([-0.8, 0.6, -1.0]), np.array([-2.0, 1.5, 2.5])   # a large output error
     xm, um = np.array([0.1, -0.1, 0.2, 0.5, -0.5, 0.3]), np.array([0.3, -0.2, 0.1])
