@@ -27,11 +27,13 @@
   <exec_depend>python3-zstandard</exec_depend>
   <exec_depend>python3-lz4</exec_depend>
   <!-- pip packages (rosdep's pip keys; `pip install -e .` installs them from setup.py too):
-       the MAVLink bridge, the bag writer and reader, the Mittag-Leffler function -->
+       the MAVLink bridge, the bag writer and reader, the Mittag-Leffler function, the compiled
+       closed-loop core (numba 0.68, newer than the distributions' python3-numba) -->
   <exec_depend>python3-pymavlink-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-pymittagleffler-pip</exec_depend>
+  <exec_depend>python3-numba-pip</exec_depend>
   <!-- campaigns and tuning (fo_control_ros/campaign); pip installs them from setup.py -->
   <exec_depend>python3-dask</exec_depend>
   <exec_depend>python3-distributed</exec_depend>

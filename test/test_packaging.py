@@ -30,10 +30,10 @@ ROSDEP = {'rclpy': 'rclpy', 'rcl_interfaces': 'rcl_interfaces', 'builtin_interfa
           'lz4': 'python3-lz4', 'dask': 'python3-dask', 'distributed': 'python3-distributed',
           'pyarrow': 'python3-pyarrow', 'plotly': 'python3-plotly', 'optuna': 'python3-optuna',
           'pymavlink': 'python3-pymavlink-pip', 'mcap': 'python3-mcap-pip', 'rosbags': 'python3-rosbags-pip',
-          'pymittagleffler': 'python3-pymittagleffler-pip'}
+          'pymittagleffler': 'python3-pymittagleffler-pip', 'numba': 'python3-numba-pip'}
 # pip names of the pip keys (setup.py install_requires must list them too)
 PIP_NAME = {'python3-pymavlink-pip': 'pymavlink', 'python3-mcap-pip': 'mcap', 'python3-rosbags-pip': 'rosbags',
-            'python3-pymittagleffler-pip': 'pymittagleffler'}
+            'python3-pymittagleffler-pip': 'pymittagleffler', 'python3-numba-pip': 'numba'}
 
 
 def _runtime_imports():
