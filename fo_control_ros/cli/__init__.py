@@ -1,6 +1,7 @@
 """The `fo-control` command: one entry point; the subcommands of each area live beside it in this
 package (cli/NAME.py, each with register(subparsers)), on top of every layer."""
 import argparse
+import contextlib
 import importlib
 import os
 import sys
@@ -22,6 +23,24 @@ COMMAND_MODULES = [
     'fo_control_ros.cli.campaign',
     'fo_control_ros.paramref',
 ]
+
+
+@contextlib.contextmanager
+def stop_signals_interrupt():
+    """SIGTERM and SIGINT raise KeyboardInterrupt while the block runs (a flight then hands the
+    vehicle to the autopilot's hold and lands). SIGINT is set too: a process started with it
+    ignored (a background job of a non-interactive shell) must still stop. The previous handlers
+    are restored after."""
+    import signal
+
+    def interrupt(*_):
+        raise KeyboardInterrupt
+    old = {sig: signal.signal(sig, interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -129,29 +129,24 @@ def _fly_external(args) -> int:
           f'{args.takeoff_alt:g} m', flush=True)
     from fo_control_ros.mavlink.bridge import CommandFailed
     from fo_control_ros.mavlink.external import verdict
-    import signal
-    # SIGTERM as Ctrl-C: the flight then hands the vehicle to the autopilot's hold and lands;
-    # SIGINT set too, for a process started with it ignored (a background job of a script)
-    old = {sig: signal.signal(sig, _raise_interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
+    from fo_control_ros.cli import stop_signals_interrupt
     try:
-        res, summary = fly_external(args.connect, args.flavour, scenario,
-                                    make_controller(args.controller, params, dt=1.0 / rate,
-                                                    vehicle=scenario.vehicle), rate=rate,
-                                    takeoff_alt=args.takeoff_alt,
-                                    log=lambda m: print(m, flush=True),
-                                    autopilot_params=_name_values(args.set_param),
-                                    max_body_rate=tuple(args.max_body_rate),
-                                    target_system=args.target_system,
-                                    airborne=args.airborne)
+        with stop_signals_interrupt():     # Ctrl-C, SIGTERM: the autopilot's hold, then land
+            res, summary = fly_external(args.connect, args.flavour, scenario,
+                                        make_controller(args.controller, params, dt=1.0 / rate,
+                                                        vehicle=scenario.vehicle), rate=rate,
+                                        takeoff_alt=args.takeoff_alt,
+                                        log=lambda m: print(m, flush=True),
+                                        autopilot_params=_name_values(args.set_param),
+                                        max_body_rate=tuple(args.max_body_rate),
+                                        target_system=args.target_system,
+                                        airborne=args.airborne)
     except CommandFailed as exc:
         print(f'fly --connect: {exc}', flush=True)
         return 1
     except (OSError, RuntimeError) as exc:     # one line, never a traceback, for a user
         print(f'fly --connect: {type(exc).__name__}: {exc}', flush=True)
         return 1
-    finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
     outdir = args.output or os.path.join('sim_output', f'fly-{args.flavour}-{scenario.name}')
     os.makedirs(outdir, exist_ok=True)
     line = format_summary(summary)
@@ -166,10 +161,6 @@ def _fly_external(args) -> int:
     if summary.get('interrupted', '').startswith('interrupted'):
         return 130
     return 0 if not why else 1
-
-
-def _raise_interrupt(*_):
-    raise KeyboardInterrupt
 
 
 TORQUE_SCALING = 'vehicle'   # the shipped torque files: gains normalised to the vehicle (N m)

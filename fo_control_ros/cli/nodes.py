@@ -136,23 +136,15 @@ def _up_fly(args, opts) -> int:
     print(f'fo-control up --fly: {args.connect} ({args.flavour or "px4"}), take-off to '
           f'{args.takeoff_alt:g} m, {scenario.name} {duration:g} s, {opts.algorithm} at '
           f'{opts.rate:g} Hz, then land', flush=True)
-    import signal
-
-    def on_term(*_):
-        raise KeyboardInterrupt      # SIGTERM as Ctrl-C: the bridge holds and lands
-    # SIGINT set here too: a process started with SIGINT ignored (a background job of a
-    # script) must still land on Ctrl-C / kill -INT rather than fly on
-    old = {sig: signal.signal(sig, on_term) for sig in (signal.SIGTERM, signal.SIGINT)}
+    from fo_control_ros.cli import stop_signals_interrupt
     try:
-        s = fly_connected(opts, duration, t_from=scenario.t_from,
-                          log=lambda m: print(f'fo-control up: {m}', flush=True),
-                          log_dir=args.log_dir)
+        with stop_signals_interrupt():
+            s = fly_connected(opts, duration, t_from=scenario.t_from,
+                              log=lambda m: print(f'fo-control up: {m}', flush=True),
+                              log_dir=args.log_dir)
     except RuntimeError as exc:
         print(f'fo-control up --fly: {exc}', flush=True)
         return 1
-    finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
     print(format_connected(s), flush=True)
     if args.log_dir:
         with open(os.path.join(args.log_dir, 'summary.json'), 'w') as f:
