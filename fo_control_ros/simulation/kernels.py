@@ -534,8 +534,8 @@ def adaptive_after(C, S, r, v):
 
 
 @njit(cache=True, error_model='numpy', inline='always')
-def dsac_law(C, S, y, yr, xm, um, u, d):
-    """DSAC._step (and FO-DSAC's: only the integrator differs)."""
+def _output_error(C, S, y, yr, xm):
+    """(e_a per axis, y_f per axis): the output error y_m - y - y_f of DSAC and SAC."""
     if C.out_sum:
         ym0, ym1, ym2 = xm[0] + xm[3], xm[1] + xm[4], xm[2] + xm[5]
         yv0, yv1, yv2 = y[0] + yr[0], y[1] + yr[1], y[2] + yr[2]
@@ -547,7 +547,13 @@ def dsac_law(C, S, y, yr, xm, um, u, d):
                       _pfc_y(C, S, 2, S.u_prev[2]))
     else:
         f0 = f1 = f2 = 0.0
-    e0, e1, e2 = ym0 - yv0 - f0, ym1 - yv1 - f1, ym2 - yv2 - f2
+    return ym0 - yv0 - f0, ym1 - yv1 - f1, ym2 - yv2 - f2, f0, f1, f2
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def dsac_law(C, S, y, yr, xm, um, u, d):
+    """DSAC._step (and FO-DSAC's: only the integrator differs)."""
+    e0, e1, e2, f0, f1, f2 = _output_error(C, S, y, yr, xm)
     r = S.r
     nc = C.nc
     ea = (e0, e1, e2)
@@ -643,19 +649,8 @@ def asc_law(C, S, y, yr, xm, um, u, d):
 @njit(cache=True, error_model='numpy', inline='always')
 def sac_law(C, S, y, yr, xm, um, u, d):
     """SAC._step: full 3 x 12 gain matrices on r = [e_a; x_m; u_m]."""
-    if C.out_sum:
-        ym0, ym1, ym2 = xm[0] + xm[3], xm[1] + xm[4], xm[2] + xm[5]
-        yv0, yv1, yv2 = y[0] + yr[0], y[1] + yr[1], y[2] + yr[2]
-    else:
-        ym0, ym1, ym2 = xm[0], xm[1], xm[2]
-        yv0, yv1, yv2 = y[0], y[1], y[2]
-    if C.has_pfc:
-        f0, f1, f2 = (_pfc_y(C, S, 0, S.u_prev[0]), _pfc_y(C, S, 1, S.u_prev[1]),
-                      _pfc_y(C, S, 2, S.u_prev[2]))
-    else:
-        f0 = f1 = f2 = 0.0
     e = S.w3
-    e[0], e[1], e[2] = ym0 - yv0 - f0, ym1 - yv1 - f1, ym2 - yv2 - f2
+    e[0], e[1], e[2], f0, f1, f2 = _output_error(C, S, y, yr, xm)
     r = S.r
     for i in range(3):
         r[i] = e[i]
