@@ -3,6 +3,7 @@
 Every error is a ConfigError (a ValueError) whose message names the file (when known), the key
 path and the reason, e.g. `sim/scenarios/x.yaml: plant.dead_zone.m_r: must be > 0, got -1`.
 """
+import copy
 import math
 import os
 
@@ -24,7 +25,22 @@ def join(prefix: str, key) -> str:
     return f'{prefix}.{key}' if prefix else str(key)
 
 
+# parsed files by (path, inode, size, mtime): a campaign builds the same vehicle and scenario
+# files for every cell, and parsing them cost more than flying a compiled cell's setup
+_PARSED: dict = {}
+_PARSED_MAX = 256
+
+
 def load_yaml(path: str) -> dict:
+    """The mapping of a YAML file (a fresh copy; parsed once per process while the file is
+    unchanged)."""
+    try:
+        st = os.stat(path)
+        key = (os.path.abspath(path), st.st_ino, st.st_size, st.st_mtime_ns)
+    except OSError:
+        key = None
+    if key in _PARSED:
+        return copy.deepcopy(_PARSED[key])
     try:
         with open(path) as f:
             data = yaml.safe_load(f)
@@ -32,6 +48,10 @@ def load_yaml(path: str) -> dict:
         raise ConfigError('', f'not valid YAML ({exc})', path) from None
     if not isinstance(data, dict):
         raise ConfigError('', f'top level must be a mapping, got {type(data).__name__}', path)
+    if key is not None:
+        if len(_PARSED) >= _PARSED_MAX:
+            _PARSED.clear()
+        _PARSED[key] = copy.deepcopy(data)
     return data
 
 

@@ -51,10 +51,11 @@ def settling_time(t, e, band) -> float:
 
 
 def compute_metrics(result, t_from: float = 5.0, settle_frac: float = 0.02,
-                    settle_abs: float = 1e-3) -> dict:
+                    settle_abs: float = 1e-3, reduced: dict | None = None) -> dict:
     """Metrics of a RunResult: dict with per-axis arrays (3,) under PER_AXIS names, 'final_gains'
     (name -> float), 'faults' (last value of a 'faults' diagnostic, 0 if none), 't_from',
-    'samples'."""
+    'samples'. `reduced`: reduce_run(result, t_from, ...) if the caller has it already (its
+    'diverged' is then the one of its threshold)."""
     t = np.asarray(result.t, float)
     e = result.error
     u = np.asarray(result.u, float)
@@ -89,7 +90,7 @@ def compute_metrics(result, t_from: float = 5.0, settle_frac: float = 0.02,
     out['t_from'] = float(t_from)
     out['samples'] = int(mask.sum())
     out['finite'] = bool(np.all(np.isfinite(e)) and np.all(np.isfinite(u)))
-    row = reduce_run(result, t_from)
+    row = reduce_run(result, t_from) if reduced is None else reduced
     for k in ('saturated', 'diverged', 'hf_fraction', 'offset', 'gain_travel'):
         out[k] = row[k]
     return out
