@@ -1,9 +1,10 @@
 """Dask worker preload for the campaign tests: cells and trials wait at a gate the test controls.
 
-With FO_TEST_CELL_GATE=DIR in a worker's environment, campaign.cell.run_cell and
-campaign.tune.evaluate_trial first wait until DIR/open exists or they can claim one DIR/token-*
-file (an atomic rename). So a test decides how many cells finish before it interrupts a campaign,
-whatever the machine's speed: "two rows, then Ctrl-C" holds on a fast idle machine as on a busy one.
+With FO_TEST_CELL_GATE=DIR in a worker's environment, each task (campaign.cell.run_cell,
+campaign.cell.run_cell_batch, campaign.tune.evaluate_trial) first waits until DIR/open exists or it
+can claim one DIR/token-* file (an atomic rename). So a test decides how many tasks finish before
+it interrupts a campaign, whatever the machine's speed: "two rows, then Ctrl-C" (with one cell per
+task) holds on a fast idle machine as on a busy one.
 """
 import functools
 import glob
@@ -52,4 +53,5 @@ def dask_setup(worker):
     import fo_control_ros.campaign.cell as cell
     import fo_control_ros.campaign.tune as tune
     cell.run_cell = gated(cell.run_cell, gate)
+    cell.run_cell_batch = gated(cell.run_cell_batch, gate)
     tune.evaluate_trial = gated(tune.evaluate_trial, gate)

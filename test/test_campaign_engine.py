@@ -64,7 +64,8 @@ def test_sigint_then_resume_skips_finished_cells(cluster, tmp_path):
     out = tmp_path / 'out'
     cluster.hold(2)                               # two cells finish, the others wait at the gate
     # the two rows reach the disk although no further cell finishes (flushed when idle)
-    code, log = interrupt_when(cluster, ('campaign', f, '--output', out), lambda: part_rows(out) >= 2,
+    code, log = interrupt_when(cluster, ('campaign', f, '--output', out, '--batch', '1'),
+                               lambda: part_rows(out) >= 2,
                                'no rows written')
     assert code == 130, log
     assert 'interrupted: finishing the writes' in log
@@ -82,13 +83,15 @@ def test_sigint_then_resume_skips_finished_cells(cluster, tmp_path):
     assert '24 done already, 0 to run' in third.stdout
 
 
-def test_worker_killed_mid_campaign_no_cell_lost_or_duplicated(tmp_path):
+@pytest.mark.parametrize('batch', [1, 3])
+def test_worker_killed_mid_campaign_no_cell_lost_or_duplicated(tmp_path, batch):
     c = Cluster(2, log_dir=str(tmp_path))
     try:
         f = write_campaign(tmp_path / 'c.yaml', controllers=('pid', 'asc'), duration=5.0, repeats=3)  # 24 cells
         out = tmp_path / 'out'
-        c.hold(1)                                 # one cell finishes before the kill, 23 after it
-        p = subprocess.Popen([FO, 'campaign', f, '--output', out, '--scheduler', c.address, '--no-progress'],
+        c.hold(1)                                 # one task (batch cells) finishes before the kill
+        p = subprocess.Popen([FO, 'campaign', f, '--output', out, '--scheduler', c.address, '--no-progress',
+                              '--batch', str(batch)],
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         try:
             assert wait_for(lambda: part_rows(out) >= 1, timeout=300), 'no rows written'
@@ -103,7 +106,7 @@ def test_worker_killed_mid_campaign_no_cell_lost_or_duplicated(tmp_path):
             if p.poll() is None:
                 p.kill()
         assert p.returncode == 0, log
-        assert done_at_kill == 1
+        assert done_at_kill == batch
         got = rows(out)
         ids = [r['cell_id'] for r in got]
         assert len(ids) == 24 and len(set(ids)) == 24
@@ -111,6 +114,6 @@ def test_worker_killed_mid_campaign_no_cell_lost_or_duplicated(tmp_path):
         # nothing came from the dead worker after the kill; the survivor finished the campaign
         dead = f':{c.workers[0].pid}'
         assert all(r['finished_at'] <= t_kill for r in got if r['worker'].endswith(dead))
-        assert sum(r['finished_at'] > t_kill and not r['worker'].endswith(dead) for r in got) == 23
+        assert sum(r['finished_at'] > t_kill and not r['worker'].endswith(dead) for r in got) == 24 - batch
     finally:
         c.close()

@@ -106,7 +106,8 @@ def reduce_result(result, t_from, spec) -> dict:
     table (simulation.metrics.reduce_run): rms_max, saturation, divergence, hf_fraction, offset,
     gain_travel."""
     from fo_control_ros.simulation.metrics import compute_metrics, reduce_run
-    m = compute_metrics(result, t_from)
+    red = reduce_run(result, t_from, diverge_above=spec['diverge_above'])
+    m = compute_metrics(result, t_from, reduced=red)
     row = {}
     for n in spec['metric_names']:
         v = np.asarray(m[n], float)
@@ -115,7 +116,6 @@ def reduce_result(result, t_from, spec) -> dict:
         if n != 'rms':
             key = f'{n}_sum' if n == 'effort' else f'{n}_max'
             row[key] = float(np.sum(v) if n == 'effort' else np.max(v))
-    red = reduce_run(result, t_from, diverge_above=spec['diverge_above'])
     row['rms_max'] = red['rms_max']
     row['sat_frac'] = red['saturated']
     row['saturated'] = row['sat_frac'] > spec['saturated_above']
@@ -133,10 +133,8 @@ def _plain(x):
     return x.tolist() if hasattr(x, 'tolist') else str(x)
 
 
-def run_cell(spec: dict) -> dict:
-    """The result row of one cell (never raises; `error` holds the failure)."""
+def _head(spec: dict) -> dict:
     import json
-    t0 = time.perf_counter()
     row = {k: spec.get(k) for k in ('cell_id', 'campaign', 'controller', 'algorithm', 'scenario',
                                     'perturbation',
                                     'group', 'repeat', 'seed')}
@@ -144,21 +142,82 @@ def run_cell(spec: dict) -> dict:
     row['spec'] = json.dumps(spec, sort_keys=True)
     row['version'] = __version__
     row['error'] = ''
+    return row
+
+
+def _failed(row, exc):
+    tb = traceback.extract_tb(exc.__traceback__)
+    where = f' ({os.path.basename(tb[-1].filename)}:{tb[-1].lineno})' if tb else ''
+    row['error'] = f'{type(exc).__name__}: {exc}{where}'
+    row['diverged'] = False
+
+
+def _finish(row, spec, result, controller, t_from):
+    import json
+    row['core'] = result.meta['core']             # the one that flew it
+    row['t_from'] = float(t_from)
+    row.update(reduce_result(result, t_from, spec))
+    row['physical'] = json.dumps({k: v for k, v in controller.physical().items()
+                                  if k in PHYSICAL}, default=_plain)
+
+
+def _stamp(row, wall):
+    row['wall_s'] = wall
+    row['worker'] = f'{socket.gethostname()}:{os.getpid()}'
+    row['finished_at'] = time.time()
+    return row
+
+
+def run_cell(spec: dict) -> dict:
+    """The result row of one cell (never raises; `error` holds the failure)."""
+    t0 = time.perf_counter()
+    row = _head(spec)
     try:
         from fo_control_ros.simulation.runner import run
         scenario, controller, t_from = build_cell(spec)
         result = run(scenario, controller, name=spec['controller'], core=cell_core(spec))
-        row['core'] = result.meta['core']             # the one that flew it
-        row['t_from'] = float(t_from)
-        row.update(reduce_result(result, t_from, spec))
-        row['physical'] = json.dumps({k: v for k, v in controller.physical().items()
-                                      if k in PHYSICAL}, default=_plain)
+        _finish(row, spec, result, controller, t_from)
     except Exception as exc:  # a failing cell is a result too
-        tb = traceback.extract_tb(exc.__traceback__)
-        where = f' ({os.path.basename(tb[-1].filename)}:{tb[-1].lineno})' if tb else ''
-        row['error'] = f'{type(exc).__name__}: {exc}{where}'
-        row['diverged'] = False
-    row['wall_s'] = time.perf_counter() - t0
-    row['worker'] = f'{socket.gethostname()}:{os.getpid()}'
-    row['finished_at'] = time.time()
-    return row
+        _failed(row, exc)
+    return _stamp(row, time.perf_counter() - t0)
+
+
+def run_cell_batch(specs: list, threads: int | None = None) -> list:
+    """The rows of several cells in one call, in order, each the row run_cell gives it (never
+    raises); a batch is the unit the engines send to a worker. The cells fly `threads` at a time
+    (default: the CPUs this process may use) through simulation.runner.run_batch: those on the
+    compiled core at once in this process (the kernel releases the GIL), and each group is reduced
+    to rows before the next flies, so memory holds `threads` runs, not the batch. Each row's
+    `wall_s` is the batch's wall time shared equally among its cells."""
+    from fo_control_ros.simulation.runner import run_batch
+    t0 = time.perf_counter()
+    if threads is None:
+        threads = len(os.sched_getaffinity(0))
+    threads = max(1, int(threads))
+    rows = [_head(s) for s in specs]
+    todo = list(zip(rows, specs))
+    for i in range(0, len(todo), threads):
+        built, runs = [], []
+        for row, spec in todo[i:i + threads]:
+            try:
+                scenario, controller, t_from = build_cell(spec)
+            except Exception as exc:
+                _failed(row, exc)
+                continue
+            built.append((row, spec, controller, t_from))
+            runs.append((scenario, controller, spec['controller'], cell_core(spec)))
+        results = [None] * len(runs)
+        for core in dict.fromkeys(r[3] for r in runs):
+            idx = [j for j, r in enumerate(runs) if r[3] == core]
+            for j, r in zip(idx, run_batch([runs[j][:3] for j in idx], core=core,
+                                           threads=threads)):
+                results[j] = r
+        for (row, spec, controller, t_from), result in zip(built, results):
+            try:
+                if isinstance(result, Exception):
+                    raise result
+                _finish(row, spec, result, controller, t_from)
+            except Exception as exc:
+                _failed(row, exc)
+    wall = (time.perf_counter() - t0) / max(len(rows), 1)
+    return [_stamp(row, wall) for row in rows]

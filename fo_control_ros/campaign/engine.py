@@ -3,15 +3,16 @@
 By default an embedded LocalCluster: one single-threaded worker process per core (the runner is
 pure Python, so processes, not threads, give parallelism). With `scheduler='tcp://HOST:8786'` the
 cells go to an existing cluster (`dask scheduler` + `dask worker ...`) whose workers have this
-package installed. Each cell is one Dask task calling campaign.cell.run_cell; a worker that dies
-has its tasks rescheduled by the scheduler on the others, and the client writes each cell once.
+package installed. Short cells travel in batches (campaign.cell.run_cell_batch: one task, one
+round trip, several cells; `batch_size`); a worker that dies has its tasks rescheduled by the
+scheduler on the others, and the client writes each cell once.
 """
 import os
 import sys
 import time
 from contextlib import contextmanager
 
-from fo_control_ros.campaign.cell import run_cell
+from fo_control_ros.campaign.cell import run_cell_batch
 from fo_control_ros.campaign.interrupt import graceful_sigint
 from fo_control_ros.campaign.store import ResultStore
 
@@ -21,6 +22,41 @@ def cores() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:
         return os.cpu_count() or 1
+
+
+# cells per task at most: a batch's rows reach the store together, so it stays short
+MAX_BATCH = 16
+# Dask pays about a millisecond of scheduling and a round trip per task, so its guidance is tasks
+# of 100 ms and more; a compiled cell is often shorter. Estimated cost of a compiled cell: its
+# setup and reduction plus its steps (measured on this project's cells, per core).
+TASK_S = 0.2
+CELL_SETUP_S = 0.015
+COMPILED_STEP_S = 5e-6
+
+
+def cell_cost(spec: dict) -> float:
+    """Estimated seconds of one cell on one core (the Python path counts as one task's worth)."""
+    if spec.get('core', 'auto') == 'python':
+        return TASK_S
+    data = spec.get('scenario_data') or {}
+    try:
+        steps = float(data.get('duration', 20.0)) / float(data.get('dt', 1e-3))
+    except (TypeError, ValueError, ZeroDivisionError):
+        return TASK_S
+    return CELL_SETUP_S + steps * COMPILED_STEP_S
+
+
+def batch_size(n_cells: int, workers: int, cost: float = TASK_S) -> int:
+    """Cells per task: enough for about TASK_S of work per task (cells of `cost` s each), while
+    every worker still gets about eight tasks (the last ones even out the load); at most
+    MAX_BATCH."""
+    want = max(1, int(TASK_S / max(cost, 1e-6)))
+    spread = max(1, n_cells // max(1, 8 * workers))
+    return max(1, min(MAX_BATCH, want, spread))
+
+
+def batches(cells: list, size: int) -> list:
+    return [cells[i:i + size] for i in range(0, len(cells), max(1, size))]
 
 
 @contextmanager
@@ -59,21 +95,29 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, log=pr
 
 def run_cells(client, cells, store: ResultStore, progress=True, flush_s: float = 2.0,
               flush_rows: int = 200,
-              desc='cells', initial=0, total=None, on_row=None) -> dict:
-    """Submit every cell, write rows as they come back; returns counts. A task lost beyond the
-    scheduler's allowed failures (KilledWorker) is written as an `engine:` error and retried by
-    the next run. On Ctrl-C the finished rows are written, then KeyboardInterrupt is raised."""
+              desc='cells', initial=0, total=None, on_row=None, batch: int | None = None) -> dict:
+    """Submit every cell, in batches of `batch` cells per task (default: batch_size for the
+    cluster's workers; 1 sends single cells), write rows as they come back; returns counts. A task
+    lost beyond the scheduler's allowed failures (KilledWorker) has its cells written as `engine:`
+    errors, retried by the next run. On Ctrl-C the finished rows are written, then
+    KeyboardInterrupt is raised."""
     from distributed import as_completed
     from tqdm import tqdm
     total = len(cells) + initial if total is None else total
     bar = tqdm(total=total, initial=initial, desc=desc, unit='cell', disable=not progress,
                smoothing=0.1,
                file=sys.stderr, dynamic_ncols=True)
+    if batch is None:
+        cost = max((cell_cost(c) for c in cells), default=TASK_S)
+        batch = batch_size(len(cells), len(client.scheduler_info().get('workers', {})) or 1,
+                           cost)
     by_key = {}
     futures = []
-    for spec in cells:
-        f = client.submit(run_cell, spec, key=f'cell-{spec["cell_id"]}', pure=False)
-        by_key[f.key] = spec
+    for part in batches(list(cells), batch):
+        ids = part[0]['cell_id'] if len(part) == 1 else f'{part[0]["cell_id"]}+{len(part) - 1}'
+        # one thread per batch: each worker process is one of the cluster's cores
+        f = client.submit(run_cell_batch, part, 1, key=f'cell-{ids}', pure=False)
+        by_key[f.key] = part
         futures.append(f)
     counts = {'run': 0, 'errors': 0, 'diverged': 0, 'engine_errors': 0}
     buf, last = [], time.monotonic()
@@ -90,24 +134,25 @@ def run_cells(client, cells, store: ResultStore, progress=True, flush_s: float =
                     time.sleep(0.05)
                     continue
                 for fut in ready.next_batch(block=False):
-                    spec = by_key[fut.key]
-                    if spec['cell_id'] in seen:       # defensive: a cell is written once per run
-                        continue
-                    seen.add(spec['cell_id'])
+                    part = by_key[fut.key]
                     try:
-                        row = fut.result()
+                        rows = fut.result()
                     # the task never returned (worker lost too often)
                     except Exception as exc:
-                        row = run_cell_failed(spec, exc)
-                        counts['engine_errors'] += 1
+                        rows = [run_cell_failed(spec, exc) for spec in part]
+                        counts['engine_errors'] += len(part)
                     fut.release()
-                    buf.append(row)
-                    counts['run'] += 1
-                    counts['errors'] += bool(row['error'])
-                    counts['diverged'] += bool(row.get('diverged'))
-                    if on_row:
-                        on_row(row)
-                    bar.update(1)
+                    for row in rows:
+                        if row['cell_id'] in seen:    # defensive: a cell is written once per run
+                            continue
+                        seen.add(row['cell_id'])
+                        buf.append(row)
+                        counts['run'] += 1
+                        counts['errors'] += bool(row['error'])
+                        counts['diverged'] += bool(row.get('diverged'))
+                        if on_row:
+                            on_row(row)
+                        bar.update(1)
                 if len(buf) >= flush_rows or time.monotonic() - last > flush_s:
                     store.append(buf)
                     buf, last = [], time.monotonic()
@@ -123,6 +168,10 @@ def run_cells(client, cells, store: ResultStore, progress=True, flush_s: float =
     return counts
 
 
+def _batch_one_thread(part):
+    return run_cell_batch(part, 1)
+
+
 def run_cell_failed(spec, exc) -> dict:
     import json
     row = {k: spec.get(k) for k in ('cell_id', 'campaign', 'controller', 'algorithm', 'scenario',
@@ -136,18 +185,21 @@ def run_cell_failed(spec, exc) -> dict:
 
 
 @contextmanager
-def cell_runner(kind='dask', scheduler=None, workers=None, progress=True, log=print):
+def cell_runner(kind='dask', scheduler=None, workers=None, progress=True, log=print, batch=None):
     """fn(cells, store, desc, initial, total) -> counts, on the executor `kind`
     (campaign.executor): Dask writes the rows as they finish (run_cells), the others per batch."""
     if kind == 'dask':
         with dask_client(scheduler, workers, log=log) as client:
             yield lambda cells, store, **kw: run_cells(client, cells, store, progress=progress,
-                                                       **kw)
+                                                       batch=batch, **kw)
         return
     from fo_control_ros.campaign.executor import executor
 
     def run(cells, store, **kw):
-        rows = mapper(run_cell, cells)
+        n = workers or cores()
+        cost = max((cell_cost(c) for c in cells), default=TASK_S)
+        parts = batches(list(cells), batch or batch_size(len(cells), n, cost))
+        rows = [r for part in mapper(_batch_one_thread, parts) for r in part]
         store.append(rows)
         return {'run': len(rows), 'errors': sum(bool(r['error']) for r in rows),
                 'diverged': sum(bool(r.get('diverged')) for r in rows), 'engine_errors': 0}
@@ -157,8 +209,9 @@ def cell_runner(kind='dask', scheduler=None, workers=None, progress=True, log=pr
 
 def run_campaign(campaign, outdir: str, scheduler: str | None = None, workers: int | None = None,
                  progress: bool = True, retry_errors: bool = False, log=print,
-                 executor: str = 'dask') -> dict:
+                 executor: str = 'dask', batch: int | None = None) -> dict:
     """Run the cells of `campaign` not already in outdir; merge the rows into results.parquet.
+    `batch`: cells per task (run_cells; default batch_size).
 
     In stages (campaign.combine): when cells need the nominal peak torque, the nominal cells
     first (their rows give it); then the others; then, with `combined:`, the combined pairs the
@@ -192,7 +245,7 @@ def run_campaign(campaign, outdir: str, scheduler: str | None = None, workers: i
         peaks = any(combine.needs_peak(c) for c in todo)
         first = [c for c in todo if combine._plain_nominal(c)] if peaks else []
         stages = [first, [c for c in todo if not (peaks and combine._plain_nominal(c))]]
-        with cell_runner(executor, scheduler, workers, progress, log) as runner:
+        with cell_runner(executor, scheduler, workers, progress, log, batch) as runner:
             total, initial = len(campaign.cells), skipped
             for i, cells in enumerate(stages):
                 if i and peaks:

@@ -1,7 +1,7 @@
 """`fo-control campaign`, `fo-control tune` and `fo-control report`.
 
     fo-control campaign FILE --output DIR [--scheduler tcp://HOST:8786] [--workers N]
-                        [--retry-errors]
+                        [--retry-errors] [--batch N]
     fo-control tune FILE --output DIR [--scheduler ...] [--workers N] [--storage URL]
     fo-control report DIR [--worst N]
 """
@@ -16,7 +16,8 @@ def cmd_campaign(args) -> int:
     from fo_control_ros.campaign.spec import load_campaign
     campaign = load_campaign(args.file)
     counts = run_campaign(campaign, args.output, scheduler=args.scheduler, workers=args.workers,
-                          progress=_progress(args), retry_errors=args.retry_errors)
+                          progress=_progress(args), retry_errors=args.retry_errors,
+                          batch=args.batch)
     return 1 if counts['engine_errors'] else 0
 
 
@@ -35,6 +36,17 @@ def cmd_report(args) -> int:
     for p in paths:
         print(f'report: {p}')
     return 0
+
+
+def _cells_per_task(text: str) -> int:
+    import argparse
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f'--batch must be an integer >= 1, got {text!r}')
+    return n
 
 
 def _engine_args(p):
@@ -57,6 +69,9 @@ def register(sub):
     _engine_args(p)
     p.add_argument('--retry-errors', action='store_true',
                    help='run again the cells that failed with an error')
+    p.add_argument('--batch', type=_cells_per_task, default=None, metavar='N',
+                   help='cells per Dask task (default: about four tasks per worker, at most '
+                        '16; 1 sends single cells)')
     p.set_defaults(func=cmd_campaign)
 
     p = sub.add_parser('tune',

@@ -304,26 +304,34 @@ def warm_up() -> float:
     return time.perf_counter() - t0
 
 
-def run(scenario, controller, name=None) -> RunResult:
-    """runner.run(scenario, controller, name=name) in compiled code (the caller checked
-    `uncovered`)."""
-    from fo_control_ros.simulation import kernels
+def _prepare(scenario, controller):
+    """The kernel's arguments for one run (the controller is reset) and what unpacking needs."""
     plant = scenario.build_plant()
     reference = scenario.build_reference()
     controller.reset()
     n, dt = scenario.n_steps, scenario.dt
     P, S = pack_plant(plant, n)
     B, G, CP, SP, CA, SA, nlaw = pack_controller(controller)
-    keys = controller._keys
     rows = np.empty((n, 27))
-    diag = np.empty((n, len(keys)))
+    diag = np.empty((n, len(controller._keys)))
     RC = np.array(reference._coef, dtype=_F)
-    rejected = kernels.fly(n, float(dt), *_setpoints(scenario), RC, P, S, B, G, CP, SP, CA, SA,
-                           nlaw, rows, diag)
+    args = (n, float(dt), *_setpoints(scenario), RC, P, S, B, G, CP, SP, CA, SA, nlaw, rows, diag)
+    return args, plant
+
+
+def _fly(args):
+    from fo_control_ros.simulation import kernels
+    return kernels.fly(*args)
+
+
+def _result(scenario, controller, name, args, plant, rejected) -> RunResult:
+    n, dt = scenario.n_steps, scenario.dt
+    B, rows, diag = args[10], args[-2], args[-1]
+    assert type(B) is BaseS
     hist = {}
     accepted = B.faults[1] != 0
     D = np.ascontiguousarray(diag.T)          # one pass; each history is then a row of it
-    for j, key in enumerate(keys):
+    for j, key in enumerate(controller._keys):
         if accepted or key in ('faults', 'fault'):
             hist[key] = D[j]
     R = rows
@@ -337,4 +345,35 @@ def run(scenario, controller, name=None) -> RunResult:
                            'vehicle': scenario.vehicle.name, 'core': 'compiled'})
 
 
-__all__ = ['COVERED', 'CompiledFallback', 'run', 'uncovered', 'warm_up']
+def run(scenario, controller, name=None) -> RunResult:
+    """runner.run(scenario, controller, name=name) in compiled code (the caller checked
+    `uncovered`)."""
+    args, plant = _prepare(scenario, controller)
+    return _result(scenario, controller, name, args, plant, _fly(args))
+
+
+def run_many(runs, threads=None) -> list:
+    """run() of every (scenario, controller, name) in `runs`, in that order, each the same
+    RunResult as alone (the caller checked `uncovered` for each). The kernel releases the GIL, so
+    `threads` of them fly at once in this process (default: the CPUs this process may use); the
+    packing and unpacking around them stay on the calling thread. The controllers must be
+    distinct objects."""
+    import os
+    from concurrent.futures import ThreadPoolExecutor
+    runs = list(runs)
+    if len({id(c) for _, c, _ in runs}) != len(runs):
+        raise ValueError('compiled.run_many: one controller object per run')
+    if threads is None:
+        threads = len(os.sched_getaffinity(0))
+    threads = max(1, min(int(threads), len(runs)))
+    prepared = [_prepare(s, c) for s, c, _ in runs]
+    if threads == 1:
+        rejected = [_fly(a) for a, _ in prepared]
+    else:
+        with ThreadPoolExecutor(threads) as ex:
+            rejected = list(ex.map(_fly, [a for a, _ in prepared]))
+    return [_result(s, c, nm, a, p, rj)
+            for (s, c, nm), (a, p), rj in zip(runs, prepared, rejected)]
+
+
+__all__ = ['COVERED', 'CompiledFallback', 'run', 'run_many', 'uncovered', 'warm_up']

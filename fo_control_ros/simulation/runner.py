@@ -164,6 +164,41 @@ def run(scenario, controller, progress=False, name: str | None = None,
                            'vehicle': scenario.vehicle.name, 'core': 'python'})
 
 
+def run_batch(runs, core: str = 'auto', threads: int | None = None) -> list:
+    """run(scenario, controller, name=name, core=core) of every (scenario, controller, name) in
+    `runs`, in order, each the same RunResult as alone. The runs the compiled core covers fly
+    together (compiled.run_many: `threads` at once in this process); the others one after the
+    other here, after them. A run that raises is returned as its exception, in its place, so one
+    bad run does not cost the batch."""
+    if core not in CORES:
+        raise ValueError(f'core = {core!r} refused; accepted: {", ".join(CORES)}')
+    runs = list(runs)
+    out = [None] * len(runs)
+    fast = []
+    if core != 'python':
+        from fo_control_ros.simulation import compiled
+        for i, (scenario, controller, _) in enumerate(runs):
+            if compiled.uncovered(scenario, controller) is None:
+                fast.append(i)
+        if fast:
+            try:
+                done = compiled.run_many([runs[i] for i in fast], threads)
+            except Exception:           # find which: alone, each run raises its own error
+                done = None
+            if done is None:
+                fast = []
+            else:
+                for i, r in zip(fast, done):
+                    out[i] = r
+    for i, (scenario, controller, name) in enumerate(runs):
+        if out[i] is None:
+            try:
+                out[i] = run(scenario, controller, name=name, core=core)
+            except Exception as exc:  # returned in its place: the caller reports it per run
+                out[i] = exc
+    return out
+
+
 def _setpoint(scenario):
     """The scenario's setpoint as floats: its per-axis functions directly, unless a subclass or
     the instance replaces setpoint()."""
