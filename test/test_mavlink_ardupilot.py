@@ -6,10 +6,12 @@ its binary (built with sim/ardupilot_sitl.sh, started through `sim/ardupilot_sit
 UDP on 127.0.0.1, free ports. Waits are for events, with generous hang guards only."""
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
 import tempfile
+import time
 
 os.environ['MAVLINK20'] = '1'
 
@@ -117,15 +119,30 @@ def test_external_sequence_against_builtin_vehicle_ardupilot_flavour():
     assert np.all(np.isfinite(res.angles))
 
 
-def _up_fly(port, tmp_path, duration):
-    """`fo-control up --connect udpin:127.0.0.1:PORT --flavour ardupilot --fly`; its summary."""
+def _wait_text(path, text, proc):
+    end = time.monotonic() + 600                     # hang guard
+    while text not in path.read_text():
+        assert proc.poll() is None, path.read_text()
+        assert time.monotonic() < end, f'{text!r}: hang guard'
+        time.sleep(0.1)
+
+
+def _up_fly(port, tmp_path, duration, kill_controller=False):
+    """`fo-control up --connect udpin:127.0.0.1:PORT --flavour ardupilot --fly`; its summary.
+    With kill_controller, the controller node is killed (SIGKILL) 2 s into the attitude phase."""
     logs = tmp_path / 'logs'
+    out = tmp_path / 'up.log'
     up = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.cli', 'up', '--connect',
                            f'udpin:127.0.0.1:{port}', '--flavour', 'ardupilot', '--fly',
                            '--duration', str(duration), '--log-dir', str(logs)], env=_env(),
-                          start_new_session=True, stdout=open(tmp_path / 'up.log', 'w'),
+                          start_new_session=True, stdout=open(out, 'w'),
                           stderr=subprocess.STDOUT)
     try:
+        if kill_controller:
+            _wait_text(out, 'offboard: ', up)
+            time.sleep(2.0)
+            pid = int(re.search(r'controller \(pid (\d+)\)', out.read_text()).group(1))
+            os.kill(pid, signal.SIGKILL)
         rc = up.wait(timeout=HANG_GUARD_S)
     finally:
         if up.poll() is None:
@@ -181,3 +198,40 @@ def test_up_fly_against_arducopter_sitl_takeoff_references_land_disarm(arducopte
     assert s['min_alt_airborne_m'] > 1.0                                # no ground hit
     _assert_from_ground_and_back(s, FLIGHT_S, 0.1, 0.5)
     assert s['end_state']['landed_state'] == 'ON_GROUND'
+
+
+@needs_sitl
+def test_up_fly_against_arducopter_sitl_controller_killed_holds_then_lands(arducopter, tmp_path):
+    rc, s, out = _up_fly(arducopter, tmp_path, 60.0, kill_controller=True)
+    assert rc == 1 and 'flight NOT as planned' in out and 'Traceback' not in out, out
+    assert 'node controller exited' in s['disengaged'], s['disengaged']
+    assert 'the bridge holds and lands' in s['disengaged'], s['disengaged']
+    assert s['disarmed_on_ground'] and max(s['max_abs_roll_pitch_rad']) < 0.8, s
+    assert s['end_state']['landed_state'] == 'ON_GROUND'
+
+
+@needs_sitl
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_fly_connect_against_arducopter_sitl_signal_holds_then_lands(arducopter, tmp_path, sig):
+    out = tmp_path / 'fly.log'
+    fly = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.cli', 'fly', '--connect',
+                            f'udpin:127.0.0.1:{arducopter}', '--flavour', 'ardupilot',
+                            '--duration', '60', '--output', str(tmp_path / 'out')], env=_env(),
+                           stdout=open(out, 'w'), stderr=subprocess.STDOUT)
+    try:
+        _wait_text(out, 'controller on', fly)
+        time.sleep(2.0)
+        fly.send_signal(sig)
+        rc = fly.wait(HANG_GUARD_S)
+    finally:
+        if fly.poll() is None:
+            fly.kill()
+            fly.wait()
+    text = out.read_text()
+    print(text)
+    after = text[text.index('controller on'):]
+    assert 'interrupted in phase attitude' in after, text
+    i_hold, i_land = after.find('holding in GUIDED'), after.find('landing in LAND')
+    assert 0 <= i_hold < i_land, text
+    assert 'vehicle on the ground and disarmed' in after and 'Traceback' not in text
+    assert rc == 130 and 'flight NOT as planned' in text

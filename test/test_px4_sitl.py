@@ -183,3 +183,67 @@ def test_px4_sitl_signal_mid_phase_holds_in_auto_loiter_then_lands(px4, tmp_path
     armed, mode, landed = _vehicle_state(px4)
     assert not armed and landed == 'ON_GROUND' and not mode.startswith('OFFBOARD'), \
         (armed, mode, landed)
+
+
+def _up_fly(url, tmp_path, duration, kill_controller=False):
+    """`fo-control up --connect URL --flavour px4 --fly --record BAG`; (rc, summary, output). With
+    kill_controller, the controller node is killed (SIGKILL) 2 s into the attitude phase."""
+    import json
+    import re
+    env = dict(os.environ, PYTHONUNBUFFERED='1')
+    env['PYTHONPATH'] = ROOT + (os.pathsep + env['PYTHONPATH'] if env.get('PYTHONPATH') else '')
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    logs, out = tmp_path / 'logs', tmp_path / 'up.log'
+    up = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.cli', 'up', '--connect', url,
+                           '--flavour', 'px4', '--fly', '--duration', str(duration),
+                           '--log-dir', str(logs), '--record', str(tmp_path / 'bag')],
+                          env=env, start_new_session=True, stdout=open(out, 'w'),
+                          stderr=subprocess.STDOUT)
+    try:
+        if kill_controller:
+            t_end = time.monotonic() + 600            # hang guard
+            while 'offboard: ' not in out.read_text():
+                assert up.poll() is None, out.read_text()
+                assert time.monotonic() < t_end, 'attitude phase: hang guard'
+                time.sleep(0.1)
+            time.sleep(2.0)
+            pid = int(re.search(r'controller \(pid (\d+)\)', out.read_text()).group(1))
+            os.kill(pid, signal.SIGKILL)
+        rc = up.wait(timeout=1800)
+    finally:
+        if up.poll() is None:
+            os.killpg(up.pid, signal.SIGKILL)
+            up.wait()
+    text = out.read_text()
+    print(text)
+    assert (logs / 'summary.json').is_file(), text
+    return rc, json.loads((logs / 'summary.json').read_text()), text
+
+
+@needs_px4
+def test_px4_sitl_up_fly_ros_path_from_ground_and_back_bag_analyzed(px4, tmp_path):
+    rc, s, text = _up_fly(px4, tmp_path, FLIGHT_S)
+    assert rc == 0 and 'Traceback' not in text, text
+    assert s['disarmed_on_ground'] and not s['disengaged'] and not s['interrupted'], s
+    assert s['flown_s'] >= FLIGHT_S - 0.5 and s['on_ground_states_airborne'] == 0
+    assert s['max_tilt_attitude_rad'] < 0.8 and max(s['rms_rad']) < 0.1, s['rms_rad']
+    lo, hi = s['alt_range_attitude_m']
+    assert -ALT_GOAL_M <= lo <= hi <= ALT_GOAL_M, (lo, hi)
+    assert not str(s['end_state']['mode']).startswith('OFFBOARD'), s['end_state']
+    a = subprocess.run([sys.executable, '-m', 'fo_control_ros.cli', 'analyze',
+                        str(tmp_path / 'bag'), '--output', str(tmp_path / 'analysis')],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert a.returncode == 0, a.stdout + a.stderr
+    assert os.listdir(tmp_path / 'analysis'), a.stdout
+
+
+@needs_px4
+def test_px4_sitl_up_fly_controller_killed_holds_then_lands(px4, tmp_path):
+    rc, s, text = _up_fly(px4, tmp_path, 60.0, kill_controller=True)
+    assert rc == 1 and 'flight NOT as planned' in text and 'Traceback' not in text, text
+    assert 'node controller exited' in s['disengaged'], s['disengaged']
+    assert 'the bridge holds and lands' in s['disengaged'], s['disengaged']
+    assert s['disarmed_on_ground'], s
+    armed, mode, landed = _vehicle_state(px4)
+    assert not armed and landed == 'ON_GROUND' and not mode.startswith('OFFBOARD'), \
+        (armed, mode, landed)

@@ -370,6 +370,7 @@ class BridgeCore:
              'streaming': self.streaming,
              'source': self.source, 'output_state': self.output_state, 'engaged': self.engaged,
              'landed_state': self.landed_state_name, 'relative_alt': self.relative_alt,
+             'local_alt': self.vertical.h,
              'accel_source': self.accel_source,
              'output_mode': self.cfg.output_mode, 'flavour': self.cfg.flavour,
              'signing': self.signing, 'signing_key_id': self.key_id,

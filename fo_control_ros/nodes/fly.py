@@ -277,6 +277,11 @@ def fly_connected(opts, duration, t_from=0.0, hover_time=2.0, log=print, log_dir
     e = err[sel]
     air = [s for _, p, s in states if p in ('hover', 'offboard', 'attitude')]
     alts = [float(s['relative_alt']) for s in air if s.get('relative_alt') not in (None, 'None')]
+    # the local altitude (LOCAL_POSITION_NED, m up) over the attitude phase, against the phase's
+    # first state: what the altitude hold keeps (GLOBAL_POSITION_INT's relative altitude moves in
+    # steps of up to 1 m on PX4 SIH)
+    phase_alts = [float(s['local_alt']) for _, p, s in states
+                  if p == 'attitude' and s.get('local_alt') not in (None, 'None')]
     summary = {
         'times_s': times, 'attitude_samples': int(len(fa)),
         'attitude_rate_hz': float(1e9 / np.median(np.diff(fa[:, 0]))) if len(fa) > 1
@@ -289,6 +294,8 @@ def fly_connected(opts, duration, t_from=0.0, hover_time=2.0, log=print, log_dir
                                    for k in (1, 2)],
         'on_ground_states_airborne': sum(1 for s in air if s.get('landed_state') == 'ON_GROUND'),
         'min_alt_airborne_m': min(alts) if alts else float('nan'),
+        'alt_range_attitude_m': [min(phase_alts) - phase_alts[0], max(phase_alts) - phase_alts[0]]
+        if phase_alts else [float('nan')] * 2,
         'disengaged': disengaged, 'interrupted': interrupted,
         'takeoff': messages.get('takeoff', ''),
         'max_tilt_attitude_rad': float(np.max(np.abs(fa[:, 1:3]))) if len(fa) else 0.0,
@@ -308,5 +315,7 @@ def format_connected(s) -> str:
     return (phase_line(s, s['attitude_samples']) + '; max |roll| |pitch| '
             f'{s["max_abs_roll_pitch_rad"][0]:.3f} {s["max_abs_roll_pitch_rad"][1]:.3f} rad; '
             f'on-ground states between take-off and LAND {s["on_ground_states_airborne"]}; min '
-            f'altitude {s["min_alt_airborne_m"]:.2f} m; end {s["end_state"]}; times '
+            f'altitude {s["min_alt_airborne_m"]:.2f} m; altitude over the phase '
+            f'{s["alt_range_attitude_m"][0]:+.2f} .. {s["alt_range_attitude_m"][1]:+.2f} m; end '
+            f'{s["end_state"]}; times '
             f'{s["times_s"]}')
