@@ -3,9 +3,12 @@
 Both paths fly every shipped controller file (config/*.yaml with a controller section, read at run
 time: a new or retuned file is covered without a change here), the shipped scenarios and the
 robustness table's perturbations; the result must be the same to the bit where the operations
-are the same (every covered law but FO-DSAC and SAC), and within 1e-9 rad for FO-DSAC and SAC,
-whose SOE memory / gain matrix product numpy sums in another order. An uncovered configuration is
-flown by the Python path after a CompiledFallback warning that names it.
+are the same (every covered law but FO-DSAC and SAC, the stages gyro_bias, ppf and the integer
+DOB), and within 1e-9 rad where numpy computes otherwise: FO-DSAC's SOE memory, SAC's gain matrix
+product and the fractional / variable DOB's memory summed in another order, the dead-zone
+inverse's np.tanh (numpy's vectorised tanh). Every stage is flown on scenarios with and without a
+dead zone and a disturbance (test_stage). An uncovered configuration is flown by the Python path
+after a CompiledFallback warning that names it.
 """
 import glob
 import os
@@ -37,10 +40,18 @@ def spec(algo, path):
     return s
 
 
+def bit_equal(controller):
+    """Whether both cores do the same operations in the same order on this controller (else
+    within 1e-9, see the module docstring)."""
+    if controller.NAME in ('fodsac', 'sac') or 'deadzone_inverse' in controller.stages:
+        return False
+    return 'dob' not in controller.stages or controller.q['dob_kind'] == 'integer'
+
+
 def assert_same(a, b, controller):
-    """Bit equality, or 1e-9 (rad, rad/s, N m; gains relative) for FO-DSAC's SOE sums and
-    SAC's matrix product."""
-    exact = controller.NAME not in ('fodsac', 'sac')
+    """Bit equality, or 1e-9 (rad, rad/s, N m; gains relative) where numpy sums in another
+    order or has its own tanh (bit_equal)."""
+    exact = bit_equal(controller)
     for f in FIELDS:
         x, y = getattr(a, f), getattr(b, f)
         assert x.shape == y.shape, f
@@ -88,11 +99,7 @@ def test_every_shipped_controller_file(algo, path, model):
     """Every controller file on the hard manoeuvre (steps, fast sines, pushes at 40 %)."""
     sc = cell_scenario('hard', 'nominal', duration=3.0, model=model)
     ctrl, why = covered(sc, algo, path)
-    if why is not None:
-        with pytest.warns(compiled.CompiledFallback, match='not covered'):
-            r = run(sc, ctrl, core='compiled')
-        assert r.meta['core'] == 'python'
-        pytest.skip(f'not covered by the compiled core: {why}')
+    assert why is None, why                     # every shipped file takes the compiled core
     assert_same(*both(sc, ctrl), ctrl)
 
 
@@ -130,20 +137,82 @@ def test_every_perturbation(perturbation):
         assert_same(*both(sc, ctrl), ctrl)
 
 
+ROBUST = share_path('config', 'asc_robust.yaml')
+ADAPTIVE = {'stages': ['deadzone_inverse'], 'deadzone_adaptive': True}
+STAGE_CASES = {
+    'asc_robust': {'controller': 'asc', 'params_file': ROBUST},
+    'asc_robust_min_break': {'controller': 'asc', 'params_file': ROBUST,
+                             'params': {'deadzone_min_break': 0.02}},
+    'dob_integer': {'controller': 'dsac', 'params': {'stages': ['dob']}},
+    'dob_fractional': {'controller': 'pid', 'params': {'stages': ['dob'],
+                                                       'dob_kind': 'fractional'}},
+    'dob_variable': {'controller': 'asc', 'params': {'stages': ['dob'], 'dob_kind': 'variable',
+                                                     'dob_share': 0.7}},
+    'ppf': {'controller': 'pid', 'params': {'stages': ['gyro_bias', 'ppf'], 'ppf_T': 1.0,
+                                            'ppf_width': [0.3, 0.3, 0.2]}},
+    'deadzone_fixed': {'controller': 'dsac', 'params': {
+        'stages': ['deadzone_inverse'], 'deadzone_b_r': [0.04, 0.03, 0.01],
+        'deadzone_b_l': [0.03, 0.03, 0.01], 'deadzone_smoothing': 0.005}},
+    'deadzone_adaptive': {'controller': 'dsac', 'params': ADAPTIVE},
+    'deadzone_adaptive_min_break': {'controller': 'pid', 'params': dict(
+        ADAPTIVE, deadzone_min_break=0.01, deadzone_rate_weight=0.1)},
+    'dither': {'controller': 'dsac', 'params': dict(ADAPTIVE, stages=['deadzone_inverse',
+                                                                      'dither'])},
+    'dither_min_break': {'controller': 'asc', 'params': dict(
+        ADAPTIVE, stages=['deadzone_inverse', 'dither'], deadzone_min_break=0.01,
+        deadzone_filter=4.5, deadzone_dither=0.8)},
+    'every_stage': {'controller': 'fodsac', 'params': dict(
+        ADAPTIVE, stages=['gyro_bias', 'ppf', 'dob', 'deadzone_inverse', 'dither'],
+        dob_kind='fractional', deadzone_min_break=0.005)},
+    'sac_stages': {'controller': 'sac', 'params': {'stages': ['ppf', 'dob',
+                                                              'deadzone_inverse']}},
+}
+
+
+@pytest.mark.parametrize('perturbation', ['nominal', 'dead_zone', 'disturbance_5'])
+@pytest.mark.parametrize('case', list(STAGE_CASES))
+def test_stage(case, perturbation):
+    """Each stage (and asc_robust, the shipped file with stages beyond gyro_bias) on the full
+    model with and without a dead zone / a disturbance: the same trajectories and diagnostics,
+    the stages' own included."""
+    sc = cell_scenario('hard', perturbation, duration=3.0, model='full',
+                       peak_u=[0.6, 0.4, 0.15])
+    ctrl = build_controller(STAGE_CASES[case], sc)
+    assert compiled.uncovered(sc, ctrl) is None
+    a, b = both(sc, ctrl)
+    assert_same(a, b, ctrl)
+    own = [k for k in a.diagnostics if k.split('.')[0] in (
+        'ppf_e', 'dob', 'dz_inv', 'dz_v', 'dz_br', 'dz_bl', 'dz_dither')]
+    assert len(own) >= 3 * (len(ctrl.stages) - ('gyro_bias' in ctrl.stages))
+
+
+def test_a_retuned_stage_value_is_flown_by_both():
+    """The stages' runtime values (dob_share, deadzone_min_break, deadzone_rate_weight) reach the
+    compiled core after set_param."""
+    sc = cell_scenario('hard', 'dead_zone', duration=1.5, model='full', peak_u=[0.6, 0.4, 0.15])
+    ctrl = build_controller({'controller': 'dsac', 'params': dict(
+        ADAPTIVE, stages=['dob', 'deadzone_inverse', 'dither'])}, sc)
+    a0 = run(sc, ctrl, core='compiled')
+    for name, value in (('dob_share', 0.5), ('deadzone_min_break', 0.01),
+                        ('deadzone_rate_weight', 0.05)):
+        ctrl.set_param(name, value)
+    a, b = both(sc, ctrl)
+    assert_same(a, b, ctrl)
+    assert not np.array_equal(a0.angles, b.angles)
+
+
 def test_uncovered_configuration_falls_back_with_its_reason():
     sc = load_scenario('thesis_tracking').with_duration(0.2)
-    robust = build_controller({'controller': 'asc', 'params_file': 'asc_robust'}, sc)
-    with pytest.warns(compiled.CompiledFallback, match='stage.s. deadzone_inverse, dither'):
-        r = run(sc, robust, core='compiled')
-    ref = run(sc, robust)
+    frac = load_scenario('fractional_plant').with_duration(0.05)
+    pid = build_controller({'controller': 'pid'}, frac)
+    with pytest.warns(compiled.CompiledFallback, match='fractional-order plant'):
+        r = run(frac, pid, core='compiled')
+    ref = run(frac, pid)
     assert r.meta['core'] == 'python'
     np.testing.assert_array_equal(r.angles, ref.angles)
     with warnings.catch_warnings():
         warnings.simplefilter('error')
-        assert run(sc, robust, core='auto').meta['core'] == 'python'     # auto: no warning
-    frac = load_scenario('fractional_plant').with_duration(0.05)
-    pid = build_controller({'controller': 'pid'}, frac)
-    assert 'fractional-order plant' in compiled.uncovered(frac, pid)
+        assert run(frac, pid, core='auto').meta['core'] == 'python'     # auto: no warning
     assert 'control rate' in compiled.uncovered(sc, pid, control_rate=250.0)
     host = load_scenario('robustness_compensated')
     assert 'dead-zone inverse' in compiled.uncovered(host, pid)
@@ -198,9 +267,9 @@ def test_a_robustness_cell_is_the_same_record_on_both_cores(controller, perturba
 
 
 def test_the_table_on_the_auto_core_is_the_python_table():
-    """run_table through the campaign engine with core 'auto' (compiled where covered, the
-    variant with a disturbance observer on the Python loop) gives the records of core 'python',
-    the combined stage included (chosen from the same ratios)."""
+    """run_table through the campaign engine with core 'auto' (compiled, the variant with a
+    disturbance observer included) gives the records of core 'python', the combined stage
+    included (chosen from the same ratios)."""
     from fo_control_ros.robustness.table import run_table
     plan = {'variants': [{'controller': 'fodsac'}, {'controller': 'dsac', 'options': ['dob']},
                          {'controller': 'pid'}],
@@ -215,5 +284,5 @@ def test_the_table_on_the_auto_core_is_the_python_table():
     for a in py:
         b = co[key(a)]
         assert a['core'] == 'python'
-        assert b['core'] == ('python' if a['variant'] == 'dsac+dob' else 'compiled')
+        assert b['core'] == 'compiled'
         same_record(a, b, exact=a['controller'] != 'fodsac')

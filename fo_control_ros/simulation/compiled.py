@@ -4,19 +4,20 @@
 The Python path (control/loop.py, simulation/runner.py) is the readable reference and the default;
 this one is chosen with `core='compiled'` (or `core='auto'`) on runner.run. It covers:
 
-- controllers: pid, dsac, fodsac (SOE memory), asc, sac; the stage gyro_bias; PFC none or
-  first_order (asc pfc_reference included); adapt on or off, every drift protection of
-  control/adaptive.py;
+- controllers: pid, dsac, fodsac (SOE memory), asc, sac; every stage of control/stages.py
+  (gyro_bias, ppf, dob of each dob_kind, deadzone_inverse fixed or adaptive with its filter and
+  deadzone_min_break, dither); PFC none or first_order (asc pfc_reference included); adapt on or
+  off, every drift protection of control/adaptive.py;
 - plant: ideal or full actuator chain (mixer, rotor limits, motor lag), inertia scale and inertia
   events, dead zone, input and measurement delay, angle and gyro noise, gyro bias, constant /
   sine / pulse disturbances; integer-order rigid body;
 - reference model of integer order; setpoints of the scenario files (constant, sine, steps);
 - the runner at the scenario's step (no slower control rate, no `drive`).
 
-Anything else (the stages ppf / dob / deadzone_inverse / dither, the inverse PFC, the host's
-dead-zone inverse, a fractional plant or reference model, a held control rate, a controller or
-scenario subclass) is flown by the Python path: `uncovered(...)` says why, and `core='compiled'`
-warns with that reason (CompiledFallback) before falling back.
+Anything else (the inverse PFC, the host's dead-zone inverse, a fractional plant or reference
+model, a held control rate, a controller or scenario subclass) is flown by the Python path:
+`uncovered(...)` says why, and `core='compiled'` warns with that reason (CompiledFallback) before
+falling back.
 
 The numbers are read from the Python objects themselves (the controller's configured values, the
 built plant and reference model), so both paths fly the same configuration; the controller
@@ -32,7 +33,7 @@ import numpy as np
 from fo_control_ros.result import RunResult
 
 COVERED = ('pid', 'dsac', 'fodsac', 'asc', 'sac')
-STAGES = ('gyro_bias',)
+STAGES = ('gyro_bias', 'ppf', 'dob', 'deadzone_inverse', 'dither')
 
 
 class CompiledFallback(UserWarning):
@@ -45,8 +46,15 @@ PlantP = namedtuple('PlantP', (
     'angle_noise_on gyro_noise_on gyro_bias_on angle_noise gyro_noise gyro_bias').split())
 PlantS = namedtuple('PlantS', 'x wcmd last_cmd in_fifo meas_hist meas applied tau J Ji work f i'
                     .split())
-BaseS = namedtuple('BaseS', 'law gyro_bias limit rl v s last_u last_d faults'.split())
+BaseS = namedtuple('BaseS', ('law gyro_bias ppf dob dz dither limit rl ly v s cmd last_u last_d '
+                             'faults F D Z W').split())
 GyroS = namedtuple('GyroS', 'dt l1 l2 a_hat b_hat r_prev a_new b_new r_new f'.split())
+# the stages ppf, dob, deadzone_inverse, dither (control/stages.py), held by BaseS (F D Z W)
+PpfS = namedtuple('PpfS', 'T k_a m kappa f seen'.split())
+DobS = namedtuple('DobS', ('kind c J share lead rho coef H pend q0 h keep buf tab dhat prev i f')
+                  .split())
+DzS = namedtuple('DzS', 'th lower upper gain eps fc dt rw bmin lim v s w s_f w_f gr gl'.split())
+DitherS = namedtuple('DitherS', 'k signs amp i'.split())
 PidC = namedtuple('PidC', ('att_p att_ff rate_max rate_p rate_i rate_d rate_ff rate_i_limit lp '
                            'dt').split())
 PidS = namedtuple('PidS', 'i wf wf_new i_new sat_dir wsp w f'.split())
@@ -246,19 +254,89 @@ def _dummies():
     return _DUMMY
 
 
+# dead-zone inverse modes (BaseS.dz)
+DZ_NONE, DZ_FIXED, DZ_ADAPTIVE = 0, 1, 2
+
+
+def _ppf(st):
+    """PpfS of stage ppf (reset), or a placeholder for None."""
+    if st is None:
+        return PpfS(T=1.0, k_a=0.5, m=1.0, kappa=np.ones(3), f=np.zeros(2), seen=np.zeros(3))
+    pf = st.pf
+    return PpfS(T=float(pf.T), k_a=float(pf.k_a), m=float(pf.m), kappa=_a(st.kappa, 3),
+                f=np.zeros(2), seen=np.zeros(3))
+
+
+def _dob(st):
+    """DobS of stage dob (reset): kind 0 the SOE memory of a constant order (integer: none),
+    kind 1 the short memory of the variable order."""
+    z3 = np.zeros(3)
+    if st is None:
+        return DobS(kind=0, c=z3.copy(), J=np.ones(3), share=0.0, lead=0.0, rho=np.zeros(0),
+                    coef=np.zeros(0), H=np.zeros((0, 3)), pend=z3.copy(), q0=1.0, h=1.0, keep=1,
+                    buf=np.zeros((1, 3)), tab=np.zeros(2), dhat=z3.copy(), prev=z3.copy(),
+                    i=np.zeros(3, dtype=np.int64), f=np.zeros(1))
+    op = st.dob._op
+    mem = op.memory
+    short = op.method == 'short'
+    if short:
+        q0 = float(st.q['dob_order'])
+        rho, coef, lead, keep = np.zeros(0), np.zeros(0), 0.0, int(mem.keep)
+    else:
+        q0, keep = 1.0, 1
+        rho, coef, lead = _a(mem.rho[:, 0]), _a(mem.coef[:, 0]), float(op._lead_plain(1))
+    return DobS(kind=int(short), c=_a(st.dob.gain, 3), J=_a(st.J, 3), share=float(st.share),
+                lead=lead, rho=rho, coef=coef, H=np.zeros((len(rho), 3)), pend=z3.copy(), q0=q0,
+                h=float(op.h), keep=keep, buf=np.zeros((keep, 3)), tab=np.zeros(keep + 1),
+                dhat=z3.copy(), prev=z3.copy(), i=np.zeros(3, dtype=np.int64),
+                f=np.array([np.nan]))
+
+
+def _dz(st):
+    """DzS of stage deadzone_inverse (reset); the fixed inverse is the adaptive one with its
+    estimates held."""
+    z3, z34 = np.zeros(3), np.zeros((3, 4))
+    if st is None:
+        return DzS(th=np.ones((3, 4)), lower=z34.copy(), upper=z34.copy(), gain=z34.copy(),
+                   eps=np.ones(3), fc=0.0, dt=1.0, rw=0.0, bmin=0.0, lim=z3.copy(), v=z3.copy(),
+                   s=z3.copy(), w=z34.copy(), s_f=z3.copy(), w_f=z34.copy(), gr=z3.copy(),
+                   gl=z3.copy())
+    z = st.dzi
+    return DzS(th=np.array(z._theta, dtype=_F), lower=np.array(z.lower, dtype=_F),
+               upper=np.array(z.upper, dtype=_F), gain=np.array(z.gain, dtype=_F),
+               eps=_a(z.eps, 3), fc=float(z.filter_corner), dt=float(st.dt), rw=float(st.rw),
+               bmin=float(st.bmin), lim=_a(st.lim, 3), v=_a(z._v, 3), s=z3.copy(),
+               w=z34.copy(), s_f=z3.copy(), w_f=z34.copy(), gr=z3.copy(), gl=z3.copy())
+
+
+def _dither(st):
+    from fo_control_ros.control.stages import DITHER_SIGNS
+    return DitherS(k=0.0 if st is None else float(st.k), signs=np.array(DITHER_SIGNS, dtype=_F),
+                   amp=np.zeros(3), i=np.zeros(1, dtype=np.int64))
+
+
 def pack_controller(ctrl):
     """(BaseS, GyroS, PidC, PidS, AdaptC, AdaptS, n_law) of a reset controller."""
     from fo_control_ros.control import PID
     d = _dummies()
     nk = len(ctrl._keys)
     nlaw = len(ctrl._law_keys)
-    gb = 'gyro_bias' in ctrl.stages
-    if nk != nlaw + 6 + 3 * gb + 2:
+    st = ctrl.stages
+    gb = 'gyro_bias' in st
+    dz = DZ_NONE if ctrl._dzf is None and ctrl._dza is None else (
+        DZ_FIXED if ctrl._dzf is not None else DZ_ADAPTIVE)
+    n_stage = 3 * (gb + ('ppf' in st) + ('dob' in st) + ('dither' in st)) + \
+        (3 if dz == DZ_FIXED else 9 if dz == DZ_ADAPTIVE else 0)
+    if nk != nlaw + 6 + n_stage + 2:
         raise ValueError(f'compiled core: {ctrl.NAME} diagnostics layout not covered')
     pid = type(ctrl) is PID
-    B = BaseS(law=0 if pid else 1, gyro_bias=gb, limit=_a(ctrl._lim, 3), rl=np.zeros(3),
-              v=np.zeros(3), s=np.zeros(3), last_u=_a(ctrl._last_u, 3), last_d=np.zeros(nk),
-              faults=np.array([ctrl.faults, 0], dtype=np.int64))
+    B = BaseS(law=0 if pid else 1, gyro_bias=gb, ppf=ctrl._ppf is not None,
+              dob=ctrl._dob is not None, dz=dz, dither=ctrl._dith is not None,
+              limit=_a(ctrl._lim, 3), rl=np.zeros(3), ly=np.zeros(3), v=np.zeros(3),
+              s=np.zeros(3), cmd=np.zeros(3), last_u=_a(ctrl._last_u, 3), last_d=np.zeros(nk),
+              faults=np.array([ctrl.faults, 0], dtype=np.int64), F=_ppf(ctrl._ppf),
+              D=_dob(ctrl._dob), Z=_dz(ctrl._dzf if ctrl._dzf is not None else ctrl._dza),
+              W=_dither(ctrl._dith))
     if gb:
         e = ctrl._gb.gbe
         G = GyroS(dt=float(e.dt), l1=_a(e._l1, 3), l2=_a(e._l2, 3), a_hat=np.zeros(3),

@@ -1,16 +1,20 @@
 """The compiled closed loop (numba): plant with its actuator chain, reference model, setpoint and
 the controller laws with their stages, in the step order of control/loop.py.
 
-Every function here is the float arithmetic of its Python reference, operation for operation and
-in the same order (models/plant.py, models/reference.py, control/pid.py, control/adaptive.py,
-control/dsac.py, control/asc.py, control/sac.py, robust/gyro_bias.py, fractional/_memory.py), so
-the two paths fly the same trajectory (test/test_compiled.py; FO-DSAC's SOE sums and SAC's gain
-products within 1e-9). The numbers come in as packed namedtuples of arrays built from the Python
-objects themselves (simulation/compiled.py); a parameter new to a law is one more field there and
-one more read here.
+Every function here is the float arithmetic of its Python reference, operation for operation and in
+the same order (models/plant.py, models/reference.py, control/pid.py, control/adaptive.py,
+control/dsac.py, control/asc.py, control/sac.py, control/stages.py, robust/gyro_bias.py,
+robust/ppf.py, robust/dob.py, robust/deadzone_inverse.py, fractional/_memory.py), so the two paths
+fly the same trajectory (test/test_compiled.py). Within 1e-9 where numpy computes otherwise: the
+SOE and short-memory sums (FO-DSAC, the fractional and variable DOB) and SAC's gain products in
+another order, np.tanh of the dead-zone inverse (numpy's vectorised tanh, not libm's) and scipy's
+rgamma of the variable-order DOB (1 / math.gamma here). The numbers come in as packed namedtuples
+of arrays built from the Python objects themselves (simulation/compiled.py); a parameter new to a
+law is one more field there and one more read here.
 
 Diagnostics are written per step into one row, in the order of the controller's keys: the law's,
-saturation and command, the gyro-bias estimate, the fault counter and flag.
+saturation and command, the stages' (control/base.py, Controller._keys), the fault counter and
+flag.
 """
 import math
 
@@ -25,6 +29,8 @@ PID, ADAPTIVE = 0, 1
 DSAC, ASC, SAC = 0, 1, 2
 # integrators of K_I
 TRAPEZOID, SOE = 0, 1
+# dead-zone inverse modes (compiled.py DZ_*)
+DZ_FIXED, DZ_ADAPTIVE = 1, 2
 
 
 # ---- setpoint (simulation/scenario.py AxisSetpoint) ------------------------------------------
@@ -273,6 +279,195 @@ def _gyro_bias_commit(G):
         G.b_hat[i] = G.b_new[i]
         G.r_prev[i] = G.r_new[i]
     G.f[0] = 1.0
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def _clip(x, lim):
+    return lim if x > lim else (-lim if x < -lim else x)
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def _ppf_angles(F, t, y, xm, out):
+    """PPF.transform (robust/ppf.py, saturate=True): the angles the law is given into out."""
+    if F.f[0] == 0.0:                           # the envelope starts at the first sample
+        F.f[0], F.f[1] = 1.0, t
+    tt = max(0.0, t - F.f[1])
+    s = (F.T - tt) / F.T
+    s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+    P = (1.0 - F.k_a) * s ** (2.0 * F.m) + F.k_a
+    for j in range(3):
+        w = F.kappa[j] * P                      # F_l = F_u: one width per axis
+        z = xm[j] - y[j]
+        lo, hi = -w * (1.0 - 1e-9), w * (1.0 - 1e-9)
+        z = lo if z < lo else (hi if z > hi else z)
+        eps = 0.5 * (math.log1p(z / w) - math.log1p(-z / w))
+        F.seen[j] = F.kappa[j] * P * eps
+        out[j] = xm[j] - F.seen[j]
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def _dob_torque(D, j, x):
+    """DOB.compensate on axis j: the law's torque less the share of J d_hat."""
+    return x - D.share * D.J[j] * D.dhat[j]
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def _dob_hist(D, j):
+    """The history part of the Caputo operator at the next sample (CaputoDerivative.peek):
+    SOE memory (constant order) or the short memory's weights of this sample (variable)."""
+    item = 0.0 - D.prev[j]
+    if D.kind == 0:
+        out = D.lead * item
+        if D.rho.shape[0]:
+            s = 0.0
+            for q in range(D.rho.shape[0]):
+                s += D.H[q, j]
+            out = out + s
+        return out
+    keep = D.keep
+    out = D.tab[0] * item
+    s = 0.0
+    q0 = D.i[1] % keep
+    for c in range(keep):                       # oldest (lag keep) to newest (lag 1)
+        s += D.buf[(q0 + c) % keep, j] * D.tab[keep - c]
+    return out + s
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def _dob_advance(D):
+    """The memory at the next sample (SOEMemory.advance; ShortMemory's table of q(t_n))."""
+    if D.kind == 0:
+        if D.i[2]:
+            H = D.H
+            for q in range(H.shape[0]):
+                for j in range(3):
+                    H[q, j] = H[q, j] * D.rho[q] + D.coef[q] * D.pend[j]
+            if D.i[1] % 512 == 0:               # decayed modes: no denormals
+                for q in range(H.shape[0]):
+                    for j in range(3):
+                        if abs(H[q, j]) < 1e-250:
+                            H[q, j] = 0.0
+            D.i[2] = 0
+        return D.lead
+    q0 = D.q0
+    a = q0 + (1.0 - q0) * math.exp(-(D.i[0] * D.h))
+    c0 = D.h ** (-a) * (1.0 / math.gamma(2.0 - a))     # scaled_l1 (scipy's rgamma there)
+    if a != D.f[0]:                             # the L1 weights of this order
+        D.f[0] = a
+        p = 1.0 - a
+        D.tab[0] = c0 * 1.0
+        for lag in range(1, D.keep + 1):
+            k = lag + 1.0
+            D.tab[lag] = c0 * (-(k ** p) * math.expm1(p * math.log1p(-1.0 / k)))
+    return c0
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def _dob_update(D, r, u):
+    """DisturbanceObserver.step (robust/dob.py) with x = the rates r and known = u / J (the torque
+    sent): d_hat for the next sample. chi solved implicitly, d0 = 0."""
+    c = D.c
+    if D.i[0] == 0:
+        for j in range(3):
+            chi = 0.0 - c[j] * r[j]
+            D.prev[j] = chi
+            D.dhat[j] = chi + c[j] * r[j]
+        D.i[0] = 1
+        return
+    lead = _dob_advance(D)
+    for j in range(3):
+        hist = _dob_hist(D, j)
+        drive = c[j] * (c[j] * r[j] + u[j] / D.J[j])
+        chi = -(drive + hist) / (lead + c[j])
+        item = chi - D.prev[j]
+        if D.kind == 0:
+            D.pend[j] = item
+        else:
+            D.buf[D.i[1] % D.keep, j] = item
+        D.prev[j] = chi
+        D.dhat[j] = chi + c[j] * r[j]
+    D.i[0] += 1
+    D.i[1] += 1
+    D.i[2] = 1
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def _dz_inverse(Z, j, u, m_r, mb_r, m_l, mb_l):
+    """DI(u) of eq 12 on axis j (AdaptiveDeadZoneInverse.inverse) with the given estimates."""
+    pr = 0.5 * (1.0 + math.tanh(u / Z.eps[j]))
+    return (u + mb_r) / m_r * pr + (u + mb_l) / m_l * (1.0 - pr)
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def _dz_fixed(Z, u, out):
+    """DeadZoneInverse.fixed: the held inverse of the saturated command, clipped."""
+    th = Z.th
+    for j in range(3):
+        out[j] = _clip(_dz_inverse(Z, j, u[j], th[j, 0], th[j, 1], th[j, 2], th[j, 3]),
+                       Z.lim[j])
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def _dz_update(Z, y, r, xm):
+    """AdaptiveDeadZoneInverse.update (eq 28, projection, optional low-pass) with the error signal
+    -(e + rate_weight e_dot) and the regressor of the last command."""
+    s, w = Z.s, Z.w
+    for j in range(3):
+        s[j] = -(xm[j] - y[j] + Z.rw * (xm[3 + j] - r[j]))
+        v = Z.v[j]
+        pr = 0.5 * (1.0 + math.tanh(v / Z.eps[j]))
+        pl = 1.0 - pr
+        w[j, 0], w[j, 1], w[j, 2], w[j, 3] = -pr * v, pr, -pl * v, pl
+    if Z.fc > 0.0:
+        s, w = Z.s_f, Z.w_f                     # zeros before the first update
+        a = Z.dt * Z.fc / (1.0 + Z.dt * Z.fc)
+        for j in range(3):
+            s[j] = s[j] + a * (Z.s[j] - s[j])
+            for c in range(4):
+                w[j, c] = w[j, c] + a * (Z.w[j, c] - w[j, c])
+    th, lo, hi = Z.th, Z.lower, Z.upper
+    for j in range(3):
+        for c in range(4):
+            raw = -Z.gain[j, c] * w[j, c] * s[j]
+            x = th[j, c]
+            if (x <= lo[j, c] and raw < 0) or (x >= hi[j, c] and raw > 0):
+                raw = 0.0
+            x = x + Z.dt * raw
+            th[j, c] = lo[j, c] if x < lo[j, c] else (hi[j, c] if x > hi[j, c] else x)
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def _dz_adapt(Z, y, r, xm, u, out, d, o):
+    """DeadZoneInverse.adapt: one update, then the inverse of the saturated command u with the
+    estimated break points (shrunk by deadzone_min_break) into out; d[o:o+9] the command and the
+    break points b_r, b_l; Z.gr, Z.gl the break points the dither uses."""
+    _dz_update(Z, y, r, xm)
+    th = Z.th
+    for j in range(3):
+        br, bl = th[j, 1] / th[j, 0], th[j, 3] / th[j, 2]
+        mb_r, mb_l = th[j, 1], th[j, 3]
+        gr, gl = br, bl
+        if Z.bmin > 0.0:                        # only a significant estimate is compensated
+            gr = max(br - Z.bmin, 0.0)
+            gl = min(bl + Z.bmin, 0.0)
+            mb_r, mb_l = th[j, 0] * gr, th[j, 2] * gl
+        v = _dz_inverse(Z, j, u[j], th[j, 0], mb_r, th[j, 2], mb_l)
+        Z.v[j] = v                              # the next update's regressor: before the clip
+        out[j] = _clip(v, Z.lim[j])
+        Z.gr[j], Z.gl[j] = gr, gl
+        d[o + j], d[o + 3 + j], d[o + 6 + j] = out[j], br, bl
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def _dither(W, Z, v, d, o):
+    """Dither.apply: the square dither of the larger break point added to v, clipped."""
+    sg = W.signs[W.i[0] % 4]
+    W.i[0] += 1
+    for j in range(3):
+        a, b = Z.gr[j], -Z.gl[j]
+        amp = W.k * (a if a >= b else b)        # np.maximum
+        v[j] = _clip(v[j] + amp * sg[j], Z.lim[j])
+        d[o + j] = amp
 
 
 # ---- PID (control/pid.py) ----------------------------------------------------------------------
@@ -727,23 +922,26 @@ def sac_after(C, S, v):
 @njit(cache=True, error_model='numpy', inline='always')
 def control_step(B, G, CP, SP, CA, SA, t, y, yr, xm, um, u, d, nlaw):
     """u[0:3] and the diagnostics row d for one sample; B: the base's settings and state (limit,
-    held output, last row, fault counter)."""
+    held output, last row, fault counter) and the stages after the law (F, D, Z, W)."""
     ok = math.isfinite(t + y[0] + y[1] + y[2] + yr[0] + yr[1] + yr[2] + xm[0] + xm[1] + xm[2]
                        + xm[3] + xm[4] + xm[5] + um[0] + um[1] + um[2])
-    rl = B.rl
+    rl, ly = B.rl, B.ly
     for i in range(3):
         rl[i] = yr[i]
+        ly[i] = y[i]
     if ok:
         if B.gyro_bias:
             _gyro_bias_rates(G, y, yr, rl)
+        if B.ppf:
+            _ppf_angles(B.F, t, y, xm, ly)
         if B.law == PID:
-            ok = pid_law(CP, SP, y, rl, xm, u, d)
+            ok = pid_law(CP, SP, ly, rl, xm, u, d)
         elif CA.variant == ASC:
-            ok = asc_law(CA, SA, y, rl, xm, um, u, d)
+            ok = asc_law(CA, SA, ly, rl, xm, um, u, d)
         elif CA.variant == SAC:
-            ok = sac_law(CA, SA, y, rl, xm, um, u, d)
+            ok = sac_law(CA, SA, ly, rl, xm, um, u, d)
         else:
-            ok = dsac_law(CA, SA, y, rl, xm, um, u, d)
+            ok = dsac_law(CA, SA, ly, rl, xm, um, u, d)
         if ok:
             ok = math.isfinite(u[0] + u[1] + u[2])
     nk = d.shape[0]
@@ -762,7 +960,7 @@ def control_step(B, G, CP, SP, CA, SA, t, y, yr, xm, um, u, d, nlaw):
     v = B.v
     s = B.s
     for j in range(3):
-        x = u[j]
+        x = _dob_torque(B.D, j, u[j]) if B.dob else u[j]
         s[j] = 0.0
         if x > lim[j]:
             x, s[j] = lim[j], 1.0
@@ -779,14 +977,36 @@ def control_step(B, G, CP, SP, CA, SA, t, y, yr, xm, um, u, d, nlaw):
     for j in range(3):
         d[o + 2 * j], d[o + 2 * j + 1] = s[j], v[j]
     o += 6
+    # the stages after the saturation (Controller._after_stages), diagnostics in key order
+    cmd = B.cmd
+    for j in range(3):
+        cmd[j] = v[j]
+    if B.dz == DZ_FIXED:
+        _dz_fixed(B.Z, v, cmd)
+        d[o], d[o + 1], d[o + 2] = cmd[0], cmd[1], cmd[2]
+        o += 3
     if B.gyro_bias:
         _gyro_bias_commit(G)
         d[o], d[o + 1], d[o + 2] = G.b_hat[0], G.b_hat[1], G.b_hat[2]
         o += 3
+    if B.ppf:
+        d[o], d[o + 1], d[o + 2] = B.F.seen[0], B.F.seen[1], B.F.seen[2]
+        o += 3
+    if B.dob:
+        D = B.D
+        d[o], d[o + 1], d[o + 2] = D.J[0] * D.dhat[0], D.J[1] * D.dhat[1], D.J[2] * D.dhat[2]
+        o += 3
+        _dob_update(D, rl, cmd)                 # fed the command after a fixed inverse
+    if B.dz == DZ_ADAPTIVE:
+        _dz_adapt(B.Z, y, rl, xm, v, cmd, d, o)
+        o += 9
+        if B.dither:
+            _dither(B.W, B.Z, cmd, d, o)
+            o += 3
     d[o], d[o + 1] = float(B.faults[0]), 0.0
     for j in range(3):
-        u[j] = v[j]
-        B.last_u[j] = v[j]
+        u[j] = cmd[j]
+        B.last_u[j] = cmd[j]
     for i in range(nk):
         B.last_d[i] = d[i]
     B.faults[1] = 1
