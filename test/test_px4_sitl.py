@@ -5,6 +5,7 @@ arming while PX4's pre-arm bit is clear, and `fo-control fly --connect` stopped 
 SIGTERM in the attitude phase handing the vehicle to AUTO.LOITER, then landing it. Real UDP on
 127.0.0.1; waits are for events, with hang guards only."""
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -244,6 +245,57 @@ def test_px4_sitl_up_fly_controller_killed_holds_then_lands(px4, tmp_path):
     assert 'node controller exited' in s['disengaged'], s['disengaged']
     assert 'the bridge holds and lands' in s['disengaged'], s['disengaged']
     assert s['disarmed_on_ground'], s
+    armed, mode, landed = _vehicle_state(px4)
+    assert not armed and landed == 'ON_GROUND' and not mode.startswith('OFFBOARD'), \
+        (armed, mode, landed)
+
+
+def _put_in_the_air(url):
+    """Arm PX4 and take off (NAV_TAKEOFF to MIS_TAKEOFF_ALT), as a companion that died would have
+    left it; returns once PX4 reports IN_AIR above 2 m."""
+    from pymavlink.dialects.v20 import common as D
+    b = BridgeCore(BridgeConfig(connection=url, flavour='px4', output_mode='body_rate',
+                                stream_rates={'SYS_STATUS': 5.0, 'EXTENDED_SYS_STATE': 5.0,
+                                              'LOCAL_POSITION_NED': 10.0})).start()
+    try:
+        assert b.wait_heartbeat(120)
+        b.request_streams()
+        t_end = time.monotonic() + 120
+        while not b.armable and time.monotonic() < t_end:
+            time.sleep(0.1)
+        assert b.armable, 'PX4 never armable'
+        b.arm(True)
+        nan = float('nan')
+        assert b.command(D.MAV_CMD_NAV_TAKEOFF, (nan,) * 7) == D.MAV_RESULT_ACCEPTED
+        t_end = time.monotonic() + 120                # hang guard
+        while not (b.landed_state_name == 'IN_AIR' and (b.vertical.h or 0.0) > 2.0):
+            assert time.monotonic() < t_end, 'PX4 did not climb'
+            time.sleep(0.1)
+    finally:
+        b.close()
+
+
+@needs_px4
+@pytest.mark.parametrize('choice', ['land', 'resume'])
+def test_px4_sitl_started_while_airborne_lands_or_takes_over(px4, tmp_path, choice):
+    _put_in_the_air(px4)
+    env = dict(os.environ, PYTHONUNBUFFERED='1')
+    env['PYTHONPATH'] = ROOT + (os.pathsep + env['PYTHONPATH'] if env.get('PYTHONPATH') else '')
+    r = subprocess.run([sys.executable, '-m', 'fo_control_ros.cli', 'fly', '--connect', px4,
+                        '--flavour', 'px4', '--airborne', choice, '--duration', '8', '--output',
+                        str(tmp_path / 'out')], env=env, capture_output=True, text=True,
+                       timeout=900)
+    out = r.stdout + r.stderr
+    print(out)
+    assert 'vehicle armed in the air at start' in out and 'Traceback' not in out, out
+    assert not re.search(r'airborne at [0-9.]+ m', out), out      # no take-off
+    assert 'vehicle on the ground and disarmed' in out, out
+    if choice == 'land':
+        assert r.returncode == 1 and 'landed without flying (--airborne land)' in out, out
+        assert 'controller on' not in out, out
+    else:
+        assert r.returncode == 0 and 'flight: as planned' in out, out
+        assert 'controller on' in out, out
     armed, mode, landed = _vehicle_state(px4)
     assert not armed and landed == 'ON_GROUND' and not mode.startswith('OFFBOARD'), \
         (armed, mode, landed)
