@@ -82,6 +82,7 @@ FILE_MARKS = {
     'test_ros_install.py': ('ros',),
     'test_nodes_controller_stages.py': ('ros', 'slow'),
     'test_nodes_fleet.py': ('ros', 'slow'),
+    'test_nodes_fast_path.py': ('ros',),
     'test_suite.py': ('ros', 'slow'),
     # real UDP MAVLink
     'test_mavlink.py': ('mavlink', 'slow'),

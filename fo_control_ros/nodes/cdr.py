@@ -204,6 +204,66 @@ def clock(ns: int) -> bytes:
     return ENCAPSULATION + _I32U32.pack(*divmod(int(ns), 1_000_000_000))
 
 
+# -- fixed-layout readers: one unpack for the loop's own layouts, None for anything else
+def vector3_stamped_reader(frame_id: str):
+    """f(data) -> (stamp ns, x, y, z) of a Vector3Stamped with exactly this frame_id and layout
+    (what vector3_stamped builds), else None: anything else (another frame, endianness, length)
+    is for read_vector3_stamped, which reads every valid message."""
+    layout, name = _layout(frame_id, 3)
+    size, unpack, n = layout.size, layout.unpack, len(name)
+    le = ENCAPSULATION[:2]
+
+    def read(data):
+        if len(data) != size:
+            return None
+        e, sec, nanosec, count, text, x, y, z = unpack(data)
+        if count != n or text != name or e[:2] != le:
+            return None
+        return sec * 1_000_000_000 + nanosec, x, y, z
+    return read
+
+
+def imu_reader(frame_id: str):
+    """f(data) -> (stamp ns, the 37 doubles of read_imu's order) of an Imu with exactly this
+    frame_id and layout, else None (read_imu for the rest)."""
+    layout, name = _layout(frame_id, 37)
+    size, unpack, n = layout.size, layout.unpack, len(name)
+    le = ENCAPSULATION[:2]
+
+    def read(data):
+        if len(data) != size:
+            return None
+        v = unpack(data)
+        if v[3] != n or v[4] != name or v[0][:2] != le:
+            return None
+        return v[1] * 1_000_000_000 + v[2], v[5:]
+    return read
+
+
+def joint_state_reader(frame_id: str, names: Sequence[str], counts: Tuple[int, int, int]):
+    """f(data) -> (stamp ns, position, velocity, effort) of a JointState with exactly this
+    frame_id, these names and array lengths (what joint_state builds), else None
+    (read_joint_state for the rest)."""
+    layout, mid = _joint_layout(frame_id, tuple(names), tuple(counts))
+    size, unpack, m = layout.size, layout.unpack, len(mid)
+    le = ENCAPSULATION[:2]
+    np_, nv, ne = counts
+    i_p = 3 + m + 1
+    i_v = i_p + np_ + 1
+    i_e = i_v + nv + 1
+    fixed = mid + (np_,)
+
+    def read(data):
+        if len(data) != size:
+            return None
+        v = unpack(data)
+        if v[3:i_p] != fixed or v[i_v - 1] != nv or v[i_e - 1] != ne or v[0][:2] != le:
+            return None
+        return (v[1] * 1_000_000_000 + v[2], v[i_p:i_v - 1], v[i_v:i_e - 1],
+                v[i_e:i_e + ne])
+    return read
+
+
 # -- decoding
 def _check(data: bytes) -> None:
     if len(data) < 4 or data[:2] != ENCAPSULATION[:2]:

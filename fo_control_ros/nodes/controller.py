@@ -206,6 +206,14 @@ class ControllerNode(Node):
         self.guard = c.InputGuard()
         self.contract = c.time_contract(self.node_params, self.mode, self.dt)
         self.limits = c.guard_limits(self.node_params)
+        # lockstep: the loop's own layouts (what the plant and the reference model send) read with
+        # one unpack each and accepted on plain floats; anything else, and every input the fast
+        # checks do not accept at once, goes the general way (view, guard), which names and
+        # counts a rejection: the same inputs are accepted and rejected either way
+        self._fast = self.mode == 'lockstep'
+        self._fast_att = cdr.vector3_stamped_reader(c.FRAME_BODY)
+        self._fast_imu = cdr.imu_reader(c.FRAME_BODY)
+        self._fast_ref = cdr.joint_state_reader('', c.AXES, (3, 3, 3))
         self.health = (c.LEVEL_OK, 'ok')
         self.resets = 0
         # wall: False while the MAVLink bridge says the output does not reach the vehicle
@@ -279,7 +287,27 @@ class ControllerNode(Node):
     def _now_ns(self) -> int:
         return c.now_ns(self._now_clock)
 
+    def _fast_accept(self, name, ns) -> bool:
+        # the stamp part of the guard for a fast-read input whose values are in range
+        contract = self.contract
+        if contract.check(name, ns, self._now_ns()) is not None:
+            return False
+        self.guard.accept(name)
+        contract.accepted(name, ns)
+        return True
+
     def _on_attitude(self, data):
+        if self._fast:
+            got = self._fast_att(data)
+            if got is not None:
+                ns, x, y, z = got
+                lim = self.limits['angle']
+                # a comparison with NaN is False; the limit is finite (its ParamSpec's range)
+                if -lim <= x <= lim and -lim <= y <= lim and -lim <= z <= lim and lim < math.inf \
+                        and self._fast_accept('attitude', ns):
+                    self._store(self.att, ns, [x, y, z], 'attitude')
+                    self._try_step_lockstep(ns)
+                    return
         msg = c.view(data, cdr.read_vector3_stamped, Vector3Stamped)
         got = self.guard.attitude(msg, self.contract, self._now_ns(), self.limits)
         if got is not None:
@@ -287,6 +315,21 @@ class ControllerNode(Node):
             self._try_step(got[0], source='attitude')
 
     def _on_imu(self, data):
+        if self._fast:
+            got = self._fast_imu(data)
+            if got is not None:
+                ns, d = got
+                qx, qy, qz, qw = d[0], d[1], d[2], d[3]
+                wx, wy, wz = d[13], d[14], d[15]
+                lim = self.limits['rate']
+                if math.isfinite(qx + qy + qz + qw) and (
+                        d[4] == -1.0 or abs(math.hypot(qw, qx, qy, qz) - 1.0)
+                        <= guards.QUATERNION_NORM_TOL) \
+                        and -lim <= wx <= lim and -lim <= wy <= lim and -lim <= wz <= lim \
+                        and lim < math.inf and self._fast_accept('imu', ns):
+                    self._store(self.imu, ns, [wx, wy, wz], 'imu')
+                    self._try_step_lockstep(ns)
+                    return
         msg = c.view(data, cdr.read_imu, c.Imu)
         got = self.guard.imu(msg, self.contract, self._now_ns(), self.limits)
         if got is not None:
@@ -294,6 +337,25 @@ class ControllerNode(Node):
             self._try_step(got[0], source='imu')
 
     def _on_reference(self, data):
+        if self._fast:
+            got = self._fast_ref(data)
+            if got is not None:
+                ns, (p0, p1, p2), (v0, v1, v2), (e0, e1, e2) = got
+                la, lr = self.limits['angle'], self.limits['rate']
+                if -la <= p0 <= la and -la <= p1 <= la and -la <= p2 <= la \
+                        and -lr <= v0 <= lr and -lr <= v1 <= lr and -lr <= v2 <= lr \
+                        and -la <= e0 <= la and -la <= e1 <= la and -la <= e2 <= la \
+                        and la < math.inf and lr < math.inf \
+                        and self.contract.check('reference', ns, self._now_ns()) is None:
+                    accept = self.guard.accept     # position, velocity, effort: as the guard does
+                    accept('reference')
+                    accept('reference')
+                    accept('reference')
+                    self.contract.accepted('reference', ns)
+                    self._store(self.ref, ns, ([p0, p1, p2, v0, v1, v2], [e0, e1, e2]),
+                                'reference')
+                    self._try_step_lockstep(ns)
+                    return
         msg = c.view(data, cdr.read_joint_state, c.JointState)
         got = self.guard.reference(msg, self.contract, self._now_ns(), self.limits)
         if got is None:
@@ -466,13 +528,19 @@ class ControllerNode(Node):
             self.t0_ns = ns if self.mode == 'wall' else 0
         # t_k = k dt exactly as the offline runner computes it (k from the stamp)
         t = round((ns - self.t0_ns) / self.dt_ns) * self.dt
-        yl, wl = y.tolist(), w.tolist()
+        # lists from the fast path (lockstep), arrays from the guard
+        yl = y if type(y) is list else y.tolist()
+        wl = w if type(w) is list else w.tolist()
+        xl = x_m if type(x_m) is list else x_m.tolist()
+        ul = u_m if type(u_m) is list else u_m.tolist()
         y_rate = self.euler_rates(yl[0], yl[1], wl[0], wl[1], wl[2])
         t_start = time.perf_counter()
-        u, keys, vals = self._control(t, yl, y_rate, x_m.tolist(), u_m.tolist())
+        u, keys, vals = self._control(t, yl, y_rate, xl, ul)
         self.last_diag = (keys, vals)
         self.step_us = (time.perf_counter() - t_start) * 1e6
-        if len(u) != 3 or not all(isinstance(v, float) and math.isfinite(v) for v in u):
+        # (a sum of finite floats that overflows takes the long check, which accepts it)
+        if len(u) != 3 or not (isinstance(u[0], float) and isinstance(u[1], float)
+                               and isinstance(u[2], float) and math.isfinite(u[0] + u[1] + u[2])):
             u = np.asarray(u, dtype=float).reshape(-1).tolist()
             if len(u) != 3 or not all(map(math.isfinite, u)):
                 # The controllers guard themselves; this is the node's last line: never NaN.
