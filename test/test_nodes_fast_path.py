@@ -1,5 +1,5 @@
-"""The lockstep fast path of the controller (fixed-layout CDR readers, checks on plain floats)
-accepts and rejects exactly what the general path (message view, input guard) does:
+"""The lockstep fast paths of the controller and the plant (fixed-layout CDR readers, checks on
+plain floats) accept and reject exactly what the general path (message view, input guard) does:
 the same commands, the same accept and rejection counts with their reasons, NaN and out-of-range
 inputs never used."""
 import math
@@ -104,3 +104,41 @@ def test_lockstep_fast_path_accepts_and_rejects_as_the_guard(algorithm):
     finally:
         rclpy.try_shutdown()
 
+
+def test_plant_lockstep_fast_torque_path_accepts_and_rejects_as_the_guard():
+    import numpy as np
+    import rclpy
+    from fo_control_ros.nodes.attitude_plant import AttitudePlantNode
+    rclpy.init(args=['attitude_plant', '--ros-args', '-r', '__ns:=/fo_test_fast', '-p',
+                     'mode:=lockstep'])
+    try:
+        fast, slow = AttitudePlantNode(), AttitudePlantNode()
+        slow._fast_torque = None
+        torques = [cdr.vector3_stamped(0, c.FRAME_BODY, 0.1, -0.2, 0.3),
+                   cdr.vector3_stamped(0, c.FRAME_BODY, NAN, 0.0, 0.0),
+                   cdr.vector3_stamped(0, c.FRAME_BODY, 0.0, 1e9, 0.0),
+                   cdr.vector3_stamped(0, '', 0.0, 0.0, 0.0),
+                   cdr.vector3_stamped(0, 'other', 0.2, 0.0, 0.0),
+                   cdr.vector3_stamped(DT, c.FRAME_BODY, 0.0, 0.0, 0.0),
+                   cdr.vector3_stamped(DT // 3, c.FRAME_BODY, 0.0, 0.0, 0.0)]
+        seen = []
+        for node in (fast, slow):
+            got = []
+            for data in torques:
+                node.u_for_k = None
+                node._on_torque(data)
+                got.append(None if node.u_for_k is None else node.u_for_k.tolist())
+            seen.append((got, dict(node.guard.counts), dict(node.guard.accepted),
+                         node.cmd_count, node.stale_commands))
+        assert seen[0] == seen[1]
+        got, counts, _, cmds, stale = seen[0]
+        assert got[0] == [0.1, -0.2, 0.3] and got[4] == [0.2, 0.0, 0.0]
+        assert got[1] is None and got[2] is None and got[3] is None
+        assert counts == {('torque_cmd', 'non_finite'): 1, ('torque_cmd', 'out_of_range'): 1,
+                          ('torque_cmd', 'no_frame_id'): 1, ('torque_cmd', 'off_grid'): 1}
+        assert cmds == 3 and stale == 1
+        assert isinstance(fast.u_for_k, (type(None), np.ndarray))
+        fast.destroy_node()
+        slow.destroy_node()
+    finally:
+        rclpy.try_shutdown()

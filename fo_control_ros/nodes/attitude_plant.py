@@ -12,6 +12,7 @@ mode=lockstep: step k publishes attitude and imu stamped t_k = k dt (and /clock 
   advances. While waiting it re-publishes the step (same messages) every republish_period, so
   start-up discovery and lost messages never deadlock the loop.
 """
+import math
 import time
 
 import numpy as np
@@ -100,6 +101,11 @@ class AttitudePlantNode(Node):
         self._now_clock = self.get_clock()
         self.contract = c.time_contract(self.params, self.mode, self.dt)
         self.limits = c.guard_limits(self.params)
+        # lockstep: the controller's commands (this layout) read with one unpack and accepted on
+        # plain floats; anything else, and whatever these checks do not accept at once, goes the
+        # general way (view, guard), which names and counts a rejection
+        self._fast_torque = cdr.vector3_stamped_reader(c.FRAME_BODY) \
+            if self.mode == 'lockstep' else None
         self.watch = guards.CommandTimeout(p['command_timeout'], p['command_timeout_action'])
         self.fault = None            # why the plant stopped (diverged), else None
         self.start_ns = self.get_clock().now().nanoseconds
@@ -186,6 +192,21 @@ class AttitudePlantNode(Node):
         self.pub_imu.publish(self._msgs[1])
 
     def _on_torque(self, data):
+        got = self._fast_torque(data) if self._fast_torque is not None else None
+        if got is not None:
+            ns, x, y, z = got
+            lim = self.limits['torque']
+            # a comparison with NaN is False; the limit is finite (its ParamSpec's range)
+            if -lim <= x <= lim and -lim <= y <= lim and -lim <= z <= lim and lim < math.inf \
+                    and self.contract.check('torque_cmd', ns, c.now_ns(self._now_clock)) is None:
+                self.guard.accept('torque_cmd')
+                self.contract.accepted('torque_cmd', ns)
+                self.cmd_count += 1
+                if ns == self.k * self.dt_ns:      # common.step_time_ns(self.k, self.dt)
+                    self.u_for_k = np.array((x, y, z))
+                else:
+                    self.stale_commands += 1
+                return
         msg = c.view(data, cdr.read_vector3_stamped, Vector3Stamped)
         got = self.guard.torque(msg, self.contract, c.now_ns(self._now_clock), self.limits)
         if got is None:
