@@ -174,30 +174,33 @@ def diagnostic_array(ns: int, statuses) -> bytes:
     out = _header(ns, '')
     _align(out, 4)
     out += _U32.pack(len(statuses))
-    parts = [bytes(out)]
-    pos = len(out) - 4                          # body offset
     pack = _U32.pack
+    zeros = (b'', b'\x00\x00\x00', b'\x00\x00', b'\x00')   # padding to 4 after n % 4 bytes
     for level, name, message, hardware_id, values in statuses:
-        pad = -pos % 4
-        parts.append(b'\x00' * pad + bytes((int(level),)))
-        pos += pad + 1
-        texts = [name, message, hardware_id]
-        for key, value in values:
-            texts += (key, value)
-        for i, text in enumerate(texts):
-            if i == 3:                          # the values' count after hardware_id
-                pad = -pos % 4
-                parts.append(b'\x00' * pad + pack(len(values)))
-                pos += pad + 4
+        # body offsets count from the end of the encapsulation (4 bytes): len(out) % 4 is the
+        # body offset's
+        out += zeros[len(out) % 4]
+        out.append(int(level))
+        for i, text in enumerate((name, message, hardware_id)):
             b = text.encode()
-            pad = -pos % 4
-            parts.append(b'\x00' * pad + pack(len(b) + 1) + b + b'\x00')
-            pos += pad + 5 + len(b)
-        if len(texts) == 3:
-            pad = -pos % 4
-            parts.append(b'\x00' * pad + pack(0))
-            pos += pad + 4
-    return b''.join(parts)
+            out += zeros[len(out) % 4]
+            out += pack(len(b) + 1)
+            out += b
+            out.append(0)
+        out += zeros[len(out) % 4]
+        out += pack(len(values))
+        for key, value in values:
+            b = key.encode()
+            out += zeros[len(out) % 4]
+            out += pack(len(b) + 1)
+            out += b
+            out.append(0)
+            b = value.encode()
+            out += zeros[len(out) % 4]
+            out += pack(len(b) + 1)
+            out += b
+            out.append(0)
+    return bytes(out)
 
 
 def clock(ns: int) -> bytes:
