@@ -174,34 +174,97 @@ def diagnostic_array(ns: int, statuses) -> bytes:
     out = _header(ns, '')
     _align(out, 4)
     out += _U32.pack(len(statuses))
-    parts = [bytes(out)]
-    pos = len(out) - 4                          # body offset
     pack = _U32.pack
+    zeros = (b'', b'\x00\x00\x00', b'\x00\x00', b'\x00')   # padding to 4 after n % 4 bytes
     for level, name, message, hardware_id, values in statuses:
-        pad = -pos % 4
-        parts.append(b'\x00' * pad + bytes((int(level),)))
-        pos += pad + 1
-        texts = [name, message, hardware_id]
-        for key, value in values:
-            texts += (key, value)
-        for i, text in enumerate(texts):
-            if i == 3:                          # the values' count after hardware_id
-                pad = -pos % 4
-                parts.append(b'\x00' * pad + pack(len(values)))
-                pos += pad + 4
+        # body offsets count from the end of the encapsulation (4 bytes): len(out) % 4 is the
+        # body offset's
+        out += zeros[len(out) % 4]
+        out.append(int(level))
+        for i, text in enumerate((name, message, hardware_id)):
             b = text.encode()
-            pad = -pos % 4
-            parts.append(b'\x00' * pad + pack(len(b) + 1) + b + b'\x00')
-            pos += pad + 5 + len(b)
-        if len(texts) == 3:
-            pad = -pos % 4
-            parts.append(b'\x00' * pad + pack(0))
-            pos += pad + 4
-    return b''.join(parts)
+            out += zeros[len(out) % 4]
+            out += pack(len(b) + 1)
+            out += b
+            out.append(0)
+        out += zeros[len(out) % 4]
+        out += pack(len(values))
+        for key, value in values:
+            b = key.encode()
+            out += zeros[len(out) % 4]
+            out += pack(len(b) + 1)
+            out += b
+            out.append(0)
+            b = value.encode()
+            out += zeros[len(out) % 4]
+            out += pack(len(b) + 1)
+            out += b
+            out.append(0)
+    return bytes(out)
 
 
 def clock(ns: int) -> bytes:
     return ENCAPSULATION + _I32U32.pack(*divmod(int(ns), 1_000_000_000))
+
+
+# -- fixed-layout readers: one unpack for the loop's own layouts, None for anything else
+def vector3_stamped_reader(frame_id: str):
+    """f(data) -> (stamp ns, x, y, z) of a Vector3Stamped with exactly this frame_id and layout
+    (what vector3_stamped builds), else None: anything else (another frame, endianness, length)
+    is for read_vector3_stamped, which reads every valid message."""
+    layout, name = _layout(frame_id, 3)
+    size, unpack, n = layout.size, layout.unpack, len(name)
+    le = ENCAPSULATION[:2]
+
+    def read(data):
+        if len(data) != size:
+            return None
+        e, sec, nanosec, count, text, x, y, z = unpack(data)
+        if count != n or text != name or e[:2] != le:
+            return None
+        return sec * 1_000_000_000 + nanosec, x, y, z
+    return read
+
+
+def imu_reader(frame_id: str):
+    """f(data) -> (stamp ns, the 37 doubles of read_imu's order) of an Imu with exactly this
+    frame_id and layout, else None (read_imu for the rest)."""
+    layout, name = _layout(frame_id, 37)
+    size, unpack, n = layout.size, layout.unpack, len(name)
+    le = ENCAPSULATION[:2]
+
+    def read(data):
+        if len(data) != size:
+            return None
+        v = unpack(data)
+        if v[3] != n or v[4] != name or v[0][:2] != le:
+            return None
+        return v[1] * 1_000_000_000 + v[2], v[5:]
+    return read
+
+
+def joint_state_reader(frame_id: str, names: Sequence[str], counts: Tuple[int, int, int]):
+    """f(data) -> (stamp ns, position, velocity, effort) of a JointState with exactly this
+    frame_id, these names and array lengths (what joint_state builds), else None
+    (read_joint_state for the rest)."""
+    layout, mid = _joint_layout(frame_id, tuple(names), tuple(counts))
+    size, unpack, m = layout.size, layout.unpack, len(mid)
+    le = ENCAPSULATION[:2]
+    np_, nv, ne = counts
+    i_p = 3 + m + 1
+    i_v = i_p + np_ + 1
+    i_e = i_v + nv + 1
+    fixed = mid + (np_,)
+
+    def read(data):
+        if len(data) != size:
+            return None
+        v = unpack(data)
+        if v[3:i_p] != fixed or v[i_v - 1] != nv or v[i_e - 1] != ne or v[0][:2] != le:
+            return None
+        return (v[1] * 1_000_000_000 + v[2], v[i_p:i_v - 1], v[i_v:i_e - 1],
+                v[i_e:i_e + ne])
+    return read
 
 
 # -- decoding
