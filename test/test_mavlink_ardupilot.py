@@ -127,9 +127,10 @@ def _wait_text(path, text, proc):
         time.sleep(0.1)
 
 
-def _up_fly(port, tmp_path, duration, kill_controller=False):
+def _up_fly(port, tmp_path, duration, kill_controller=False, sigint=False):
     """`fo-control up --connect udpin:127.0.0.1:PORT --flavour ardupilot --fly`; its summary.
-    With kill_controller, the controller node is killed (SIGKILL) 2 s into the attitude phase."""
+    With kill_controller, the controller node is killed (SIGKILL) 2 s into the attitude phase;
+    with sigint, `up` gets SIGINT there."""
     logs = tmp_path / 'logs'
     out = tmp_path / 'up.log'
     up = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.cli', 'up', '--connect',
@@ -138,11 +139,14 @@ def _up_fly(port, tmp_path, duration, kill_controller=False):
                           start_new_session=True, stdout=open(out, 'w'),
                           stderr=subprocess.STDOUT)
     try:
-        if kill_controller:
+        if kill_controller or sigint:
             _wait_text(out, 'offboard: ', up)
             time.sleep(2.0)
-            pid = int(re.search(r'controller \(pid (\d+)\)', out.read_text()).group(1))
-            os.kill(pid, signal.SIGKILL)
+            if sigint:
+                up.send_signal(signal.SIGINT)
+            else:
+                pid = int(re.search(r'controller \(pid (\d+)\)', out.read_text()).group(1))
+                os.kill(pid, signal.SIGKILL)
         rc = up.wait(timeout=HANG_GUARD_S)
     finally:
         if up.poll() is None:
@@ -201,10 +205,14 @@ def test_up_fly_against_arducopter_sitl_takeoff_references_land_disarm(arducopte
 
 
 @needs_sitl
-def test_up_fly_against_arducopter_sitl_controller_killed_holds_then_lands(arducopter, tmp_path):
-    rc, s, out = _up_fly(arducopter, tmp_path, 60.0, kill_controller=True)
+@pytest.mark.parametrize('how', ['controller_killed', 'sigint'])
+def test_up_fly_against_arducopter_sitl_controller_killed_or_ctrl_c_holds_then_lands(
+        arducopter, tmp_path, how):
+    rc, s, out = _up_fly(arducopter, tmp_path, 60.0, kill_controller=how == 'controller_killed',
+                         sigint=how == 'sigint')
     assert rc == 1 and 'flight NOT as planned' in out and 'Traceback' not in out, out
-    assert 'node controller exited' in s['disengaged'], s['disengaged']
+    why = 'interrupted' if how == 'sigint' else 'node controller exited'
+    assert why in s['disengaged'], s['disengaged']
     assert 'the bridge holds and lands' in s['disengaged'], s['disengaged']
     assert s['disarmed_on_ground'] and max(s['max_abs_roll_pitch_rad']) < 0.8, s
     assert s['end_state']['landed_state'] == 'ON_GROUND'
@@ -235,3 +243,59 @@ def test_fly_connect_against_arducopter_sitl_signal_holds_then_lands(arducopter,
     assert 0 <= i_hold < i_land, text
     assert 'vehicle on the ground and disarmed' in after and 'Traceback' not in text
     assert rc == 130 and 'flight NOT as planned' in text
+
+
+def _put_in_the_air(port):
+    """GUIDED, arm and NAV_TAKEOFF to 5 m, as a companion that died would have left ArduCopter;
+    returns once it reports IN_AIR above 3 m."""
+    from pymavlink.dialects.v20 import common as D
+
+    from fo_control_ros.mavlink.bridge import BridgeConfig, BridgeCore, CommandFailed
+    from fo_control_ros.mavlink.flight import hold_mode, set_mode_confirmed
+    b = BridgeCore(BridgeConfig(connection=f'udpin:127.0.0.1:{port}', flavour='ardupilot',
+                                output_mode='body_rate',
+                                stream_rates={'SYS_STATUS': 5.0, 'EXTENDED_SYS_STATE': 5.0,
+                                              'LOCAL_POSITION_NED': 10.0})).start()
+    try:
+        assert b.wait_heartbeat(120)
+        b.request_streams()
+        end = time.monotonic() + 300                   # hang guard
+        while not b.armable:
+            assert time.monotonic() < end, 'ArduCopter never armable'
+            time.sleep(0.2)
+        set_mode_confirmed(b, hold_mode('ardupilot'))
+        while True:            # ArduCopter refuses arming for a while after the pre-arm bit
+            try:
+                if b.arm(True):
+                    break
+            except CommandFailed:
+                pass
+            assert time.monotonic() < end, 'ArduCopter refused to arm'
+            time.sleep(1.0)
+        assert b.command(D.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, 5.0)) == D.MAV_RESULT_ACCEPTED
+        while not (b.landed_state_name == 'IN_AIR' and (b.vertical.h or 0.0) > 3.0):
+            assert time.monotonic() < end, 'ArduCopter did not climb'
+            time.sleep(0.1)
+    finally:
+        b.close()
+
+
+@needs_sitl
+@pytest.mark.parametrize('choice', ['land', 'resume'])
+def test_fly_connect_against_arducopter_sitl_started_while_airborne(arducopter, tmp_path, choice):
+    _put_in_the_air(arducopter)
+    r = subprocess.run([sys.executable, '-m', 'fo_control_ros.cli', 'fly', '--connect',
+                        f'udpin:127.0.0.1:{arducopter}', '--flavour', 'ardupilot', '--airborne',
+                        choice, '--duration', '8', '--output', str(tmp_path / 'out')],
+                       env=_env(), capture_output=True, text=True, timeout=HANG_GUARD_S)
+    out = r.stdout + r.stderr
+    print(out)
+    assert 'vehicle armed in the air at start' in out and 'Traceback' not in out, out
+    assert not re.search(r'airborne at [0-9.]+ m', out), out      # no take-off
+    assert 'vehicle on the ground and disarmed' in out, out
+    if choice == 'land':
+        assert r.returncode == 1 and 'landed without flying (--airborne land)' in out, out
+        assert 'controller on' not in out, out
+    else:
+        assert r.returncode == 0 and 'flight: as planned' in out, out
+        assert 'controller on' in out, out
