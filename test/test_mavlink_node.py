@@ -209,10 +209,14 @@ def test_bridge_node_services_do_not_block_stale_controller_neutral_on_diagnosti
     setpoint at once and /diagnostics goes WARN naming why."""
     port = free_udp_port()
     plant = AttitudePlant('iris', 1e-3)
-    v = SitlVehicle(plant, VehicleConfig(remotes=[('127.0.0.1', port)])).start()
+    # the vehicle's own setpoint timeout (it runs in this process, beside the spinning test) is not
+    # what this test checks: long enough that a stall of this process does not drop OFFBOARD
+    v = SitlVehicle(plant, VehicleConfig(remotes=[('127.0.0.1', port)], setpoint_timeout=2.0)).start()
     proc = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.nodes.mavlink_bridge', '--ros-args',
                              '-p', f'connection:=udpin:127.0.0.1:{port}', '-p', 'output_mode:=body_rate',
-                             '-p', 'output_timeout:=0.1', '-p', 'controller_lost_time:=1.0'],
+                             # controller_lost_time well above the gap between the mode confirmation
+                             # and this test's first command, which a loaded machine can stretch
+                             '-p', 'output_timeout:=0.1', '-p', 'controller_lost_time:=3.0'],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
@@ -241,12 +245,14 @@ def test_bridge_node_services_do_not_block_stale_controller_neutral_on_diagnosti
         # The service took >= the 1.2 s pre-stream; attitude kept arriving meanwhile.
         assert len(att) - n0 > 100, len(att) - n0
         cmd = Vector3Stamped()
-        cmd.vector.x = 0.4
+        # a gentle roll rate: a second of it (longer if this process stalls) stays far from the
+        # bridge's 0.8 rad tilt guard, whose hold would end the stream this test watches
+        cmd.vector.x = 0.1
         t_end = time.monotonic() + 1.0
         while time.monotonic() < t_end:
             torque.publish(cmd)
             _spin_until(ex, lambda: False, 0.01)
-        assert v.setpoint[1][0] == pytest.approx(0.4)
+        assert v.setpoint[1][0] == pytest.approx(0.1)
         assert _spin_until(ex, lambda: v.setpoint[1][0] == 0.0, 5)        # neutral after the silence
         # then, the controller still silent after controller_lost_time: the autopilot's hold
         assert _spin_until(ex, lambda: v.custom_mode == HOLD, 10), v.events
