@@ -26,18 +26,24 @@ COMMAND_MODULES = [
 
 
 @contextlib.contextmanager
-def stop_signals_interrupt():
+def stop_signals_interrupt(defer=False):
     """SIGTERM and SIGINT raise KeyboardInterrupt while the block runs (a flight then hands the
     vehicle to the autopilot's hold and lands). SIGINT is set too: a process started with it
-    ignored (a background job of a non-interactive shell) must still stop. The previous handlers
-    are restored after."""
+    ignored (a background job of a non-interactive shell) must still stop. With defer the handler
+    only records the signal in the yielded list, for a loop that checks it at a safe point: an
+    exception raised inside rclpy's C++ (a message being converted) comes out as a pybind11
+    RuntimeError and can leave the executor unable to take a service's answer. The previous
+    handlers are restored after."""
     import signal
+    requested = []
 
-    def interrupt(*_):
-        raise KeyboardInterrupt
+    def interrupt(signum, _frame):
+        requested.append(signum)
+        if not defer:
+            raise KeyboardInterrupt
     old = {sig: signal.signal(sig, interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
-        yield
+        yield requested
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)

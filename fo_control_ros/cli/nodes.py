@@ -138,10 +138,10 @@ def _up_fly(args, opts) -> int:
           f'{opts.rate:g} Hz, then land', flush=True)
     from fo_control_ros.cli import stop_signals_interrupt
     try:
-        with stop_signals_interrupt():
+        with stop_signals_interrupt(defer=True) as stop:
             s = fly_connected(opts, duration, t_from=scenario.t_from,
                               log=lambda m: print(f'fo-control up: {m}', flush=True),
-                              log_dir=args.log_dir)
+                              log_dir=args.log_dir, stop_requested=stop)
     except RuntimeError as exc:
         print(f'fo-control up --fly: {exc}', flush=True)
         return 1

@@ -14,7 +14,9 @@ from fo_control_ros import topics
 from fo_control_ros.mavlink.vehicle import SitlVehicle, VehicleConfig
 
 
-def _call(node, executor, client, value, timeout):
+def _call(node, executor, client, value, timeout, check=None):
+    """Call a Trigger (value None) or SetBool service and wait for its answer; check() runs
+    between spins (it may raise to abandon the wait)."""
     from std_srvs.srv import SetBool, Trigger
     if not client.wait_for_service(timeout_sec=timeout):
         raise RuntimeError(f'service {client.srv_name} not available after {timeout:g} s')
@@ -22,6 +24,8 @@ def _call(node, executor, client, value, timeout):
     t_end = time.monotonic() + timeout
     while not fut.done() and time.monotonic() < t_end:
         executor.spin_once(timeout_sec=0.05)
+        if check is not None:
+            check()
     if not fut.done():
         raise RuntimeError(f'{client.srv_name}: no response in {timeout:g} s')
     res = fut.result()
@@ -125,7 +129,8 @@ def fly_ros(scenario, algorithm='asc', mode='torque', rate=1000.0, duration=None
 
 
 def fly_connected(opts, duration, t_from=0.0, hover_time=2.0, log=print, log_dir=None,
-                  startup_timeout=120.0, takeoff_timeout=300.0, land_timeout=180.0):
+                  startup_timeout=120.0, takeoff_timeout=300.0, land_timeout=180.0,
+                  stop_requested=None):
     """`fo-control up --connect URL --fly`: start the suite of `opts` (connect_options: bridge,
     reference model, controller, a process each, wall clock), then drive the flight over the
     bridge's services as any ROS client would: ~/takeoff (arm, climb under the autopilot's
@@ -134,7 +139,9 @@ def fly_connected(opts, duration, t_from=0.0, hover_time=2.0, log=print, log_dir
     ~/land (hold, LAND, disarm on the ground). Measured from the bridge's topics, i.e. the
     autopilot's ATTITUDE stream: RMS per axis of reference minus attitude for t >= t_from (yaw
     relative to the heading at the switch), max |roll| / |pitch| over the whole flight, landed
-    state and altitude from /fo/vehicle_state. Returns the summary dict."""
+    state and altitude from /fo/vehicle_state. A non-empty stop_requested (the list a deferred
+    signal handler fills) ends the flight as Ctrl-C does: checked between spins, never raised
+    inside rclpy. Returns the summary dict."""
     import threading
 
     import numpy as np
@@ -183,6 +190,12 @@ def fly_connected(opts, duration, t_from=0.0, hover_time=2.0, log=print, log_dir
     land = node.create_client(Trigger, '/mavlink_bridge/land')
     times, messages = {}, {}
     tolerate = []         # set once a node died mid-flight: the bridge lands regardless
+    stop_requested = [] if stop_requested is None else stop_requested
+
+    def check_stop():
+        # until the landing: that is what a stop asks for, and it is not interrupted again
+        if stop_requested and not tolerate and phase[0] not in ('land', 'end'):
+            raise KeyboardInterrupt
 
     def spin_until(pred, timeout, what):
         t_end = time.monotonic() + timeout
@@ -190,6 +203,7 @@ def fly_connected(opts, duration, t_from=0.0, hover_time=2.0, log=print, log_dir
             if time.monotonic() > t_end:
                 raise RuntimeError(f'{what}: not within {timeout:g} s')
             executor.spin_once(timeout_sec=0.05)
+            check_stop()
             ended = suite.poll()
             if ended and not tolerate:
                 raise RuntimeError(f'node {ended[0]} exited with code {ended[1]} ({what})')
@@ -200,7 +214,7 @@ def fly_connected(opts, duration, t_from=0.0, hover_time=2.0, log=print, log_dir
     def timed(name, client, value, timeout):
         phase[0] = name
         t = time.monotonic()
-        messages[name] = _call(node, executor, client, value, timeout)
+        messages[name] = _call(node, executor, client, value, timeout, check=check_stop)
         times[f'{name}_s'] = round(time.monotonic() - t, 2)
         log(f'{name}: {messages[name]}')
 
@@ -248,7 +262,8 @@ def fly_connected(opts, duration, t_from=0.0, hover_time=2.0, log=print, log_dir
             if bridge is None or bridge.poll() is not None or last_state('armed') != '1':
                 raise
             tolerate.append(1)
-            interrupted = 'interrupted' if isinstance(exc, KeyboardInterrupt) else str(exc)
+            interrupted = ('interrupted' if isinstance(exc, KeyboardInterrupt) or stop_requested
+                           else str(exc))
             disengaged = f'{interrupted}: the bridge holds and lands the vehicle'
             log(disengaged)
         land_ns = node.get_clock().now().nanoseconds   # the bridge stamps with this clock too
