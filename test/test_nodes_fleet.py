@@ -115,7 +115,11 @@ def test_two_vehicles_with_their_own_controllers_in_lockstep_each_equal_their_of
 def test_a_second_torque_publisher_is_named_and_never_mixed_in(ros_context, tmp_path):
     """A node that answers every measurement of uav1 with 0.3 N m: the plant reports ERROR naming
     both publishers and refuses the steps; once it is gone, the run goes on and equals the
-    offline run (not one command of the intruder applied)."""
+    offline run (not one command of the intruder applied). The intruder's publisher is there
+    before the suite starts and it answers once the plant reports the conflict: the lockstep
+    plant holds its step from then until the intruder leaves, so the run cannot end before the
+    refusal, and no command reaches the plant before the plant sees both publishers, however
+    slowly this process takes its messages."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import Vector3Stamped
@@ -130,12 +134,12 @@ def test_a_second_torque_publisher_is_named_and_never_mixed_in(ros_context, tmp_
     ex.add_node(node)
     diag = []
     node.create_subscription(DiagnosticArray, '/diagnostics', diag.append, c.RELIABLE_QOS)
-    pub = None
+    pub = node.create_publisher(Vector3Stamped, '/uav1/fo/torque_cmd', c.LOCKSTEP_QOS)
     answered = []
-    live = [True]
+    live = [False]
 
     def answer(msg):
-        if pub is not None and live[0]:
+        if live[0]:
             out = Vector3Stamped()
             out.header = msg.header
             out.vector.x = out.vector.y = out.vector.z = 0.3
@@ -147,22 +151,17 @@ def test_a_second_torque_publisher_is_named_and_never_mixed_in(ros_context, tmp_
     try:
         suite.start()
         end = time.monotonic() + 240
-        # join once the plant is stepping (its status reports steps)
-        while time.monotonic() < end and suite.poll() is None:
-            ex.spin_once(timeout_sec=0.05)
-            plant = [topics.diagnostics_values(m, 'attitude_plant', '/uav1') for m in diag]
-            if any(p.get('steps', 0) > 100 for p in plant):
-                break
-        pub = node.create_publisher(Vector3Stamped, '/uav1/fo/torque_cmd', c.LOCKSTEP_QOS)
         while time.monotonic() < end and suite.poll() is None and error is None:
             ex.spin_once(timeout_sec=0.05)
             for m in diag:
                 st = topics.find_status(m, 'attitude_plant', '/uav1')
                 if st is not None and st.level == bytes([2]) and '/intruder' in st.message:
                     error = st
-        # answer on for a while (those answers must all be refused), then stop and leave
+        # answer for a while (those answers must all be refused: the plant re-asks its held step
+        # every 0.25-2 s), then stop and leave
+        live[0] = error is not None
         stop_at = time.monotonic() + 1.0
-        while time.monotonic() < stop_at:
+        while time.monotonic() < end and (time.monotonic() < stop_at or (live[0] and not answered)):
             ex.spin_once(timeout_sec=0.05)
         live[0] = False
         settle = time.monotonic() + 1.0
