@@ -87,8 +87,11 @@ def reference_markdown() -> str:
     groups = [(f'controller {name}', cls.PARAMS) for name, cls in CONTROLLERS.items()]
     groups += [(f'stage {name}', st.PARAMS) for name, st in STAGES.items()]
     for title, params in groups:
-        out += [f'## {title}', '',
-                '| parameter | default | unit | scaling | set | range | meaning |',
+        out += [f'## {title}', '']
+        if not params:
+            out += ['No parameters of its own.', '']
+            continue
+        out += ['| parameter | default | unit | scaling | set | range | meaning |',
                 '|---|---|---|---|---|---|---|']
         for s in params:
             desc = s.description.replace('|', '/').replace('\n', ' ')

@@ -225,3 +225,58 @@ def test_an_override_switches_stages_of_the_file_on_and_off():
         st.overlay({'stages': []}, {'ppf_T': 1.0})
     # an earlier file: a parameter of a stage it leaves off had no effect, and is dropped
     assert 'ppf_T' not in make_controller('asc', {'stages': ['dob']}).params()
+
+
+def test_body_rates_sends_the_body_rates_of_the_laws_euler_rate_command():
+    """Stage body_rates: the command sent is omega = N(a) u at the measured attitude (u the
+    saturated Euler-rate command the law asked for, kept in u.<axis>), the map PX4's attitude loop
+    and the PID use; at a level attitude it changes nothing."""
+    from fo_control_ros.models.kinematics import body_rates_from_euler_rates
+    params = {'scaling': 'none', 'torque_limit': [3.8, 3.8, 3.5], 'output': 'angle',
+              'k_i0_e': [5.0, 5.0, 3.0], 'k_i0_x': [0.0, 0.0, 0.0, 1.0, 1.0, 1.0]}
+    plain = make_controller('dsac', params, dt=4e-3, defaults='code')
+    mapped = make_controller('dsac', dict(params, stages=['body_rates']), dt=4e-3, defaults='code')
+    xm = np.array([0.1, -0.05, 0.3, 0.2, 0.1, 0.8])
+    for y in (np.zeros(3), np.array([0.6, -0.3, 1.0])):
+        a = plain.step(0.0, y, np.zeros(3), xm, np.zeros(3))
+        b = mapped.step(0.0, y, np.zeros(3), xm, np.zeros(3))
+        u_euler = np.array([a.diagnostics[f'u.{ax}'] for ax in AXES])
+        assert np.allclose(a.u, u_euler, atol=1e-15)
+        assert np.allclose([b.diagnostics[f'u.{ax}'] for ax in AXES], u_euler, atol=1e-15)
+        want = body_rates_from_euler_rates(y, u_euler)
+        assert np.allclose(b.u, want, atol=1e-12)
+        assert np.allclose([b.diagnostics[f'omega_sp.{ax}'] for ax in AXES], want, atol=1e-12)
+        if not y.any():
+            assert np.allclose(b.u, a.u, atol=1e-15)
+        else:
+            assert np.max(np.abs(b.u - a.u)) > 0.1
+        plain.reset(), mapped.reset()
+
+
+def test_body_rates_is_refused_with_torque_stages_and_torque_scaling():
+    base = {'scaling': 'none', 'torque_limit': [3.8, 3.8, 3.5]}
+    with pytest.raises(ValueError, match="body_rates.*dob"):
+        make_controller('dsac', dict(base, stages=['dob', 'body_rates']), defaults='code')
+    with pytest.raises(ValueError, match="body_rates.*scaling = none"):
+        make_controller('dsac', {'stages': ['body_rates']}, defaults='code')
+
+
+def test_body_rates_lets_a_body_rate_dsac_track_yaw_at_a_tilt():
+    """Through the autopilot's rate loop (RateLoopPlant, the SITL vehicle's PX4-structure rate
+    PID): on the thesis references (roll and pitch up to 0.28 rad with a yaw sine), the shipped
+    body-rate DSAC gains without the map fly the yaw rate about the tilted body axis and err by
+    4e-3 rad in yaw; with it the yaw error is that of the PID's structure, 1e-4."""
+    from fo_control_ros.control import load_params
+    from fo_control_ros.mavlink.flight import run_offline
+    from fo_control_ros.paths import share_path
+    params = load_params('dsac', share_path('config', 'body_rate_dsac.yaml'))
+    sc = load_scenario('thesis_tracking').with_duration(12.0)
+    rms = {}
+    for name, stages in (('plain', []), ('mapped', ['body_rates'])):
+        ctl = make_controller('dsac', dict(params, stages=stages), dt=1 / 250, vehicle=sc.vehicle)
+        r = run_offline(sc, ctl, mode='body_rate', control_rate=250)
+        sel = r.t >= 5.0
+        rms[name] = np.sqrt(np.mean(r.error[sel] ** 2, axis=0))
+    assert rms['plain'][2] > 2e-3, rms
+    assert rms['mapped'][2] < 5e-4 and rms['mapped'][2] < 0.2 * rms['plain'][2], rms
+    assert np.all(rms['mapped'] <= rms['plain'] * 1.05), rms

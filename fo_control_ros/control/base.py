@@ -282,6 +282,7 @@ class Controller:
                       + sum((st[n].keys for n in ('gyro_bias', 'ppf', 'dob') if n in st), ())
                       + (self._dza.keys if self._dza is not None else ())
                       + (self._dith.keys if self._dith is not None else ())
+                      + (self._br.keys if self._br is not None else ())
                       + _FAULTS)
 
     def _configure_stages(self):
@@ -294,6 +295,7 @@ class Controller:
         self._dzf = dz if dz is not None and not dz.adaptive else None      # fixed inverse
         self._dza = dz if dz is not None and dz.adaptive else None          # adaptive inverse
         self._dith = st.get('dither')
+        self._br = st.get('body_rates')
         self._any_stage = bool(st)
 
     _law_keys: tuple = ()
@@ -406,6 +408,8 @@ class Controller:
             if self._dith is not None:
                 v = self._dith.apply(v, br, bl, vals)
             u = v.tolist()
+        if self._br is not None:
+            u = self._br.map(u, yl, vals)
         return u
 
     def _step(self, t, y, yr, xm, um):

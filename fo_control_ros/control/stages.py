@@ -7,7 +7,7 @@ ParamSpecs (named with the stage's prefix), its diagnostics keys and a compatibi
 step order is fixed (control/base.py, Controller.step_floats), not the list order:
 
     gyro_bias (rate correction) -> ppf (error transformation) -> law -> dob (compensation) ->
-    saturation -> deadzone_inverse (fixed or adaptive) -> dither
+    saturation -> deadzone_inverse (fixed or adaptive) -> dither -> body_rates
 
 1. gyro_bias (robust/gyro_bias.py): the measured rate is replaced by r - b_hat, b_hat from a
    complementary filter of the measured attitude against the integrated rate (time constant
@@ -49,6 +49,16 @@ step order is fixed (control/base.py, Controller.step_floats), not the list orde
 The flags of earlier parameter files (gyro_bias_estimate, ppf, dob, deadzone_inverse,
 deadzone_adaptive, deadzone_dither > 0) are translated into stages when the parameters are read
 (`translate`).
+
+6. body_rates (for a body-rate output, an autopilot's rate loop behind the controller): the law
+   controls Euler angles, and seen through a rate loop the vehicle is close to a_dot = u, so its
+   command is an Euler-rate setpoint; the stage sends the body rates of it at the measured
+   attitude, omega_sp = N(a) u = (u_r - sin(theta) u_y, cos(phi) u_p + sin(phi) cos(theta) u_y,
+   -sin(phi) u_p + cos(phi) cos(theta) u_y), as PX4's attitude loop (and control/pid.py) map
+   theirs. Without it a yaw-rate command at a tilt is flown about the tilted body z axis and
+   couples into roll and pitch. The saturation and the law (PFC, anti-windup) act on the
+   Euler-rate command. Needs scaling none; refused with the torque stages (dob,
+   deadzone_inverse, dither). Diagnostics 'omega_sp.<axis>' (rad/s, the command sent).
 
 `HostDeadZoneInverse` is the same fixed inverse applied by a host around any controller (a
 scenario's `host.dead_zone_inverse`, Scenario.host_controller).
@@ -357,8 +367,33 @@ class Dither(Stage):
         return v
 
 
+class BodyRates(Stage):
+    NAME = 'body_rates'
+    TORQUE_STAGES = ('dob', 'deadzone_inverse', 'dither')
+
+    @classmethod
+    def check(cls, q, stages):
+        torque = [s for s in cls.TORQUE_STAGES if s in stages]
+        if torque:
+            raise ValueError(f"stage 'body_rates' (a body-rate setpoint out) refused with "
+                             f"stage(s) {', '.join(torque)}: they act on torque commands")
+        if q.get('scaling', 'none') != 'none':
+            raise ValueError(f"stage 'body_rates' needs scaling = none (u in rad/s), got scaling "
+                             f"= {q['scaling']!r}")
+
+    def __init__(self, q, dt, inertia, limit):
+        super().__init__(q, dt, inertia, limit)
+        self.keys = _axes('omega_sp.')
+
+    def map(self, u, yl, vals):
+        from fo_control_ros.models.kinematics import body_rates_floats
+        w = body_rates_floats(yl[0], yl[1], u[0], u[1], u[2])
+        vals += w
+        return w
+
+
 # in step order
-STAGES = {s.NAME: s for s in (GyroBias, PPF, DOB, DeadZoneInverse, Dither)}
+STAGES = {s.NAME: s for s in (GyroBias, PPF, DOB, DeadZoneInverse, Dither, BodyRates)}
 STAGE_OF = {p.name: s.NAME for s in STAGES.values() for p in s.PARAMS}
 # the flags of earlier parameter files, with the values that switch nothing on
 LEGACY_FLAGS = {'gyro_bias_estimate': False, 'ppf': False, 'dob': 'none',
