@@ -166,6 +166,15 @@ STAGE_CASES = {
         dob_kind='fractional', deadzone_min_break=0.005)},
     'sac_stages': {'controller': 'sac', 'params': {'stages': ['ppf', 'dob',
                                                               'deadzone_inverse']}},
+    # the shipped ASC's law (pfc_reference, the offset K_b sent unmapped) through the map
+    'body_torques': {'controller': 'asc', 'params_file': share_path('config', 'asc.yaml'),
+                     'params': {'stages': ['body_torques']}},
+    'body_torques_stages': {'controller': 'dsac', 'params': dict(
+        ADAPTIVE, stages=['gyro_bias', 'dob', 'body_torques', 'deadzone_inverse', 'dither'],
+        gamma_i_b=[5.0, 5.0, 5.0])},
+    'body_rates': {'controller': 'dsac', 'params_file': share_path('config',
+                                                                   'body_rate_dsac.yaml'),
+                   'params': {'stages': ['body_rates']}},
 }
 
 
@@ -182,7 +191,7 @@ def test_stage(case, perturbation):
     a, b = both(sc, ctrl)
     assert_same(a, b, ctrl)
     own = [k for k in a.diagnostics if k.split('.')[0] in (
-        'ppf_e', 'dob', 'dz_inv', 'dz_v', 'dz_br', 'dz_bl', 'dz_dither')]
+        'ppf_e', 'dob', 'dz_inv', 'dz_v', 'dz_br', 'dz_bl', 'dz_dither', 'tau_body', 'omega_sp')]
     assert len(own) >= 3 * (len(ctrl.stages) - ('gyro_bias' in ctrl.stages))
 
 

@@ -406,6 +406,14 @@ class DecentralisedAdaptive(Controller):
             pfc[2].advance(v[2])
         self._u_prev = v
 
+    def _body_frame_part(self):
+        """The feedforward part of the last command (FF_GROUPS: the torque offset K_b, an
+        estimate of a constant body-frame torque): stage body_torques sends it unmapped."""
+        if self._ff is None:
+            return None
+        (k, r), nc = self._kr_pending, self._nc
+        return [sum(k[i + j * nc] * r[i + j * nc] for i in self._ff) for j in range(3)]
+
     # ---- diagnostics helpers -----------------------------------------------------------------
     def gains(self):
         """Current integral gains K_I per axis as {component name: [roll, pitch, yaw]}."""

@@ -35,7 +35,7 @@ torque on the model trajectory (_ideal_torque); 'y_f' in the diagnostics is then
 from fo_control_ros.control.adaptive import (COMMON_PARAMS, DecentralisedAdaptive, ParamSpec,
                                              gain_specs, output_specs)
 from fo_control_ros.control.base import AXES
-from fo_control_ros.models.kinematics import body_rates_floats
+from fo_control_ros.models.kinematics import body_rates_floats, euler_rates_floats
 from fo_control_ros.models.pfc import build_pfc
 
 # docs/controllers.md quick-check set (y = angle, PFC D = 0.02, s0 = 20 rad/s, T = 0.2 s, Lambda =
@@ -88,6 +88,9 @@ class ASC(DecentralisedAdaptive):
                                for j in range(3)] if ref else None)
             self._reset_reference_pfc()
         self._jn = list(self.q['nominal_inertia'])
+        # stage body_torques: the command is an Euler-axis torque, sent as J N(a) J^-1 u; u* then
+        # in the same coordinates
+        self._euler_out = 'body_torques' in self.stages
 
     def _reset_reference_pfc(self):
         for pf in (self._pfc_star or ()):
@@ -170,9 +173,13 @@ class ASC(DecentralisedAdaptive):
         if wp is None:
             return [0.0, 0.0, 0.0], w
         (j0, j1, j2), dt = self._jn, self.dt
-        return [j0 * (w[0] - wp[0]) / dt + (j2 - j1) * w[1] * w[2],
-                j1 * (w[1] - wp[1]) / dt + (j0 - j2) * w[2] * w[0],
-                j2 * (w[2] - wp[2]) / dt + (j1 - j0) * w[0] * w[1]], w
+        tau = [j0 * (w[0] - wp[0]) / dt + (j2 - j1) * w[1] * w[2],
+               j1 * (w[1] - wp[1]) / dt + (j0 - j2) * w[2] * w[0],
+               j2 * (w[2] - wp[2]) / dt + (j1 - j0) * w[0] * w[1]]
+        if self._euler_out:       # u* = J W(y_m) J^-1 tau*: the body torque seen per Euler axis
+            a = euler_rates_floats(xm[0], xm[1], tau[0] / j0, tau[1] / j1, tau[2] / j2)
+            tau = [j0 * a[0], j1 * a[1], j2 * a[2]]
+        return tau, w
 
     def _bounded(self, s, r):
         """The adaptation signal with every |K_P| = |Gamma_P s r| <= gain_bound_p: K_P grows with s

@@ -278,6 +278,7 @@ class Controller:
         # every normal sample's diagnostics: the law's, the saturation, the stages', faults
         st = self._stages
         self._keys = (tuple(self._law_keys) + _SAT_U
+                      + (self._bt.keys if self._bt is not None else ())
                       + (st['deadzone_inverse'].keys if self._dzf is not None else ())
                       + sum((st[n].keys for n in ('gyro_bias', 'ppf', 'dob') if n in st), ())
                       + (self._dza.keys if self._dza is not None else ())
@@ -296,6 +297,7 @@ class Controller:
         self._dza = dz if dz is not None and dz.adaptive else None          # adaptive inverse
         self._dith = st.get('dither')
         self._br = st.get('body_rates')
+        self._bt = st.get('body_torques')
         self._any_stage = bool(st)
 
     _law_keys: tuple = ()
@@ -395,6 +397,8 @@ class Controller:
         """The stages after the saturation (u: the saturated command): the fixed dead-zone
         inverse, the estimates' commits and diagnostics, the DOB update on the command, the
         adaptive inverse and its dither. Returns the command sent."""
+        if self._bt is not None:
+            u = self._bt.map(u, yl, vals, self._body_frame_part())
         if self._dzf is not None:
             u = self._dzf.fixed(u, vals)
         if self._gb is not None:
@@ -418,6 +422,11 @@ class Controller:
     def _after_output(self, v):
         """Hook: the saturated torque the controller actually asked for (PFC input,
         anti-windup)."""
+
+    def _body_frame_part(self):
+        """Hook: the part of the last command that is a body-frame torque already (None: none);
+        stage body_torques maps only the rest."""
+        return None
 
 
 def _as_list(v, n, name):

@@ -48,6 +48,10 @@ class PID(Controller):
                                                          'rate_err', 'i'))
 
     def _configure(self, changed=None):
+        mapped = [s for s in ('body_torques', 'body_rates') if s in self.stages]
+        if mapped:
+            raise ValueError(f"pid: stage {mapped[0]!r} refused: the PID's attitude loop maps its "
+                             'Euler-rate setpoint to body rates itself (omega_sp = N(a) a_dot_sp)')
         p = self.q
         self._ap, self._aff, self._rmax = p['att_p'], p['att_ff'], p['rate_max']
         self._kp, self._ki, self._kd, self._kff = (p['rate_p'], p['rate_i'], p['rate_d'],

@@ -113,6 +113,9 @@ class SAC(DecentralisedAdaptive):
                 pfc[j].advance(v[j])
         self._u_prev = v
 
+    def _body_frame_part(self):
+        return None        # the centralised law has no per-axis torque offset
+
     def gains(self):
         """Current integral gain matrices {'K_e': 3x3, 'K_x': 3x6, 'K_u': 3x3} (lists)."""
         KI = self._KI

@@ -7,7 +7,7 @@ ParamSpecs (named with the stage's prefix), its diagnostics keys and a compatibi
 step order is fixed (control/base.py, Controller.step_floats), not the list order:
 
     gyro_bias (rate correction) -> ppf (error transformation) -> law -> dob (compensation) ->
-    saturation -> deadzone_inverse (fixed or adaptive) -> dither -> body_rates
+    saturation -> body_torques -> deadzone_inverse (fixed or adaptive) -> dither -> body_rates
 
 1. gyro_bias (robust/gyro_bias.py): the measured rate is replaced by r - b_hat, b_hat from a
    complementary filter of the measured attitude against the integrated rate (time constant
@@ -50,7 +50,15 @@ The flags of earlier parameter files (gyro_bias_estimate, ppf, dob, deadzone_inv
 deadzone_adaptive, deadzone_dither > 0) are translated into stages when the parameters are read
 (`translate`).
 
-6. body_rates (for a body-rate output, an autopilot's rate loop behind the controller): the law
+6. body_torques (for a torque output): the laws are decentralised in the Euler angles (each
+   axis's torque as if J_j a_j'' = u_j); the body torque that makes the Euler-angle
+   accelerations J^-1 u is tau = J N(a) J^-1 u at the measured attitude (J the nominal inertia,
+   N(a) as in body_rates below), sent clipped to the torque limit. The law's feedforward part
+   (Controller._body_frame_part: the adaptive offset K_b, an estimate of a constant body-frame
+   torque) is sent unmapped, and ASC's PFC reference torque is taken into the law's coordinates
+   (control/asc.py). The later stages (dead-zone inverse, dither) act on the body torque.
+   Diagnostics 'tau_body.<axis>' (N m).
+7. body_rates (for a body-rate output, an autopilot's rate loop behind the controller): the law
    controls Euler angles, and seen through a rate loop the vehicle is close to a_dot = u, so its
    command is an Euler-rate setpoint; the stage sends the body rates of it at the measured
    attitude, omega_sp = N(a) u = (u_r - sin(theta) u_y, cos(phi) u_p + sin(phi) cos(theta) u_y,
@@ -367,6 +375,33 @@ class Dither(Stage):
         return v
 
 
+class BodyTorques(Stage):
+    NAME = 'body_torques'
+
+    @classmethod
+    def check(cls, q, stages):
+        if 'body_rates' in stages:
+            raise ValueError("stage 'body_torques' refused with stage 'body_rates': one output "
+                             'map, torques or body rates')
+
+    def __init__(self, q, dt, inertia, limit):
+        super().__init__(q, dt, inertia, limit)
+        self.keys = _axes('tau_body.')
+
+    def map(self, u, yl, vals, body=None):
+        from fo_control_ros.models.kinematics import body_rates_floats
+        J = self.J
+        b = body or (0.0, 0.0, 0.0)
+        w = body_rates_floats(yl[0], yl[1], (u[0] - b[0]) / J[0], (u[1] - b[1]) / J[1],
+                              (u[2] - b[2]) / J[2])
+        out = []
+        for j in range(3):
+            v, lim = b[j] + J[j] * w[j], self.lim[j]
+            out.append(lim if v > lim else (-lim if v < -lim else v))
+        vals += out
+        return out
+
+
 class BodyRates(Stage):
     NAME = 'body_rates'
     TORQUE_STAGES = ('dob', 'deadzone_inverse', 'dither')
@@ -393,7 +428,8 @@ class BodyRates(Stage):
 
 
 # in step order
-STAGES = {s.NAME: s for s in (GyroBias, PPF, DOB, DeadZoneInverse, Dither, BodyRates)}
+STAGES = {s.NAME: s for s in (GyroBias, PPF, DOB, BodyTorques, DeadZoneInverse, Dither,
+                              BodyRates)}
 STAGE_OF = {p.name: s.NAME for s in STAGES.values() for p in s.PARAMS}
 # the flags of earlier parameter files, with the values that switch nothing on
 LEGACY_FLAGS = {'gyro_bias_estimate': False, 'ppf': False, 'dob': 'none',

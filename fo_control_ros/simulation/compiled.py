@@ -5,9 +5,9 @@ The Python path (control/loop.py, simulation/runner.py) is the readable referenc
 this one is chosen with `core='compiled'` (or `core='auto'`) on runner.run. It covers:
 
 - controllers: pid, dsac, fodsac (SOE memory), asc, sac; every stage of control/stages.py
-  (gyro_bias, ppf, dob of each dob_kind, deadzone_inverse fixed or adaptive with its filter and
-  deadzone_min_break, dither); PFC none or first_order (asc pfc_reference included); adapt on or
-  off, every drift protection of control/adaptive.py;
+  (gyro_bias, ppf, dob of each dob_kind, body_torques, deadzone_inverse fixed or adaptive with
+  its filter and deadzone_min_break, dither, body_rates); PFC none or first_order (asc
+  pfc_reference included); adapt on or off, every drift protection of control/adaptive.py;
 - plant: ideal or full actuator chain (mixer, rotor limits, motor lag), inertia scale and inertia
   events, dead zone, input and measurement delay, angle and gyro noise, gyro bias, constant /
   sine / pulse disturbances; integer-order rigid body;
@@ -33,7 +33,7 @@ import numpy as np
 from fo_control_ros.result import RunResult
 
 COVERED = ('pid', 'dsac', 'fodsac', 'asc', 'sac')
-STAGES = ('gyro_bias', 'ppf', 'dob', 'deadzone_inverse', 'dither')
+STAGES = ('gyro_bias', 'ppf', 'dob', 'body_torques', 'deadzone_inverse', 'dither', 'body_rates')
 
 
 class CompiledFallback(UserWarning):
@@ -46,10 +46,11 @@ PlantP = namedtuple('PlantP', (
     'angle_noise_on gyro_noise_on gyro_bias_on angle_noise gyro_noise gyro_bias').split())
 PlantS = namedtuple('PlantS', 'x wcmd last_cmd in_fifo meas_hist meas applied tau J Ji work f i'
                     .split())
-BaseS = namedtuple('BaseS', ('law gyro_bias ppf dob dz dither limit rl ly v s cmd last_u last_d '
-                             'faults F D Z W').split())
+BaseS = namedtuple('BaseS', ('law gyro_bias ppf dob dz dither bt bJ br limit rl ly v s cmd '
+                             'last_u last_d faults F D Z W').split())
 GyroS = namedtuple('GyroS', 'dt l1 l2 a_hat b_hat r_prev a_new b_new r_new f'.split())
-# the stages ppf, dob, deadzone_inverse, dither (control/stages.py), held by BaseS (F D Z W)
+# the stages ppf, dob, deadzone_inverse, dither (control/stages.py), held by BaseS (F D Z W);
+# body_torques (bt, bJ) and body_rates (br) keep no state
 PpfS = namedtuple('PpfS', 'T k_a m kappa f seen'.split())
 DobS = namedtuple('DobS', ('kind c J share lead rho coef H pend q0 h keep buf tab dhat prev i f')
                   .split())
@@ -61,7 +62,7 @@ PidS = namedtuple('PidS', 'i wf wf_new i_new sat_dir wsp w f'.split())
 AdaptC = namedtuple('AdaptC', (
     'variant nc dt integrator gp gi sig k0 bnd em kt pb dead_band freeze robust adapt_on clip_p '
     'out_sum ff any_ff has_pfc pfc_a pfc_b pfc_s0 pfc_D pfc_ref T lam ilim pbnd pbnd_on jn limit '
-    'soe_rho soe_coef soe_w soe_lead int_b sgp sgi ssg sbd spb sk0 clip_sac').split())
+    'soe_rho soe_coef soe_w soe_lead int_b sgp sgi ssg sbd spb sk0 clip_sac euler_out').split())
 AdaptS = namedtuple('AdaptS', (
     'kI acc f_prev wr fv kn k integ r H pend u_prev pfc ie ie_new e_prev e_new us_prev us_new '
     'w_prev w_new pfc_star w3 wb3 at_lim f sKI sacc sacc_new sfp sf sKI_new sK').split())
@@ -227,7 +228,8 @@ def _adaptive(ctrl):
         pbnd=_a(ctrl._pbnd, 3) if asc else np.zeros(3), pbnd_on=bool(asc and ctrl._pbnd_on),
         jn=_a(ctrl._jn, 3) if asc else np.zeros(3), limit=_a(ctrl._lim, 3),
         soe_rho=rho, soe_coef=coef, soe_w=w, soe_lead=lead, int_b=int_b, sgp=sgp, sgi=sgi, ssg=ssg,
-        sbd=sbd, spb=spb, sk0=sk0, clip_sac=bool(sac and ctrl._PB is not None))
+        sbd=sbd, spb=spb, sk0=sk0, clip_sac=bool(sac and ctrl._PB is not None),
+        euler_out=bool(asc and ctrl._euler_out))
     z3 = np.zeros(3)
     s = AdaptS(
         kI=_a(ctrl._kI, m), acc=np.zeros(m), f_prev=np.zeros(m), wr=np.zeros(m),
@@ -325,14 +327,18 @@ def pack_controller(ctrl):
     gb = 'gyro_bias' in st
     dz = DZ_NONE if ctrl._dzf is None and ctrl._dza is None else (
         DZ_FIXED if ctrl._dzf is not None else DZ_ADAPTIVE)
-    n_stage = 3 * (gb + ('ppf' in st) + ('dob' in st) + ('dither' in st)) + \
+    n_stage = 3 * (gb + ('ppf' in st) + ('dob' in st) + ('dither' in st)
+                   + ('body_torques' in st) + ('body_rates' in st)) + \
         (3 if dz == DZ_FIXED else 9 if dz == DZ_ADAPTIVE else 0)
     if nk != nlaw + 6 + n_stage + 2:
         raise ValueError(f'compiled core: {ctrl.NAME} diagnostics layout not covered')
     pid = type(ctrl) is PID
     B = BaseS(law=0 if pid else 1, gyro_bias=gb, ppf=ctrl._ppf is not None,
               dob=ctrl._dob is not None, dz=dz, dither=ctrl._dith is not None,
-              limit=_a(ctrl._lim, 3), rl=np.zeros(3), ly=np.zeros(3), v=np.zeros(3),
+              bt=ctrl._bt is not None,
+              bJ=_a(ctrl._bt.J, 3) if ctrl._bt is not None else np.ones(3),
+              br=ctrl._br is not None, limit=_a(ctrl._lim, 3), rl=np.zeros(3), ly=np.zeros(3),
+              v=np.zeros(3),
               s=np.zeros(3), cmd=np.zeros(3), last_u=_a(ctrl._last_u, 3), last_d=np.zeros(nk),
               faults=np.array([ctrl.faults, 0], dtype=np.int64), F=_ppf(ctrl._ppf),
               D=_dob(ctrl._dob), Z=_dz(ctrl._dzf if ctrl._dzf is not None else ctrl._dza),

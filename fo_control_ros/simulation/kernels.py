@@ -797,6 +797,12 @@ def asc_law(C, S, y, yr, xm, um, u, d):
             S.us_new[0] = jn[0] * (wn[0] - wp[0]) / dt + (jn[2] - jn[1]) * wn[1] * wn[2]
             S.us_new[1] = jn[1] * (wn[1] - wp[1]) / dt + (jn[0] - jn[2]) * wn[2] * wn[0]
             S.us_new[2] = jn[2] * (wn[2] - wp[2]) / dt + (jn[1] - jn[0]) * wn[0] * wn[1]
+            if C.euler_out:        # stage body_torques: u* = J W(y_m) J^-1 tau*
+                p_, q_, r_ = S.us_new[0] / jn[0], S.us_new[1] / jn[1], S.us_new[2] / jn[2]
+                a_ = sp * q_ + cp * r_
+                S.us_new[0] = jn[0] * (p_ + a_ * st / ct)
+                S.us_new[1] = jn[1] * (cp * q_ - sp * r_)
+                S.us_new[2] = jn[2] * (a_ / ct)
     e0, e1, e2 = xm[0] - y[0] - f0, xm[1] - y[1] - f1, xm[2] - y[2] - f2
     ie, ep = S.ie, S.e_prev
     i0, i1, i2 = ie[0] + h2 * (e0 + ep[0]), ie[1] + h2 * (e1 + ep[1]), ie[2] + h2 * (e2 + ep[2])
@@ -918,6 +924,37 @@ def sac_after(C, S, v):
         S.u_prev[j] = v[j]
 
 
+@njit(cache=True, error_model='numpy', inline='always')
+def _body_torques(B, CA, SA, y, v, out):
+    """BodyTorques.map: tau = b + J N(a) J^-1 (v - b), b the law's feedforward (body-frame)
+    part (Controller._body_frame_part), clipped to the limit."""
+    J, lim = B.bJ, B.limit
+    b0 = b1 = b2 = 0.0
+    if B.law != PID and CA.variant != SAC and CA.any_ff:
+        nc = CA.nc
+        acc = np.zeros(3)
+        for j in range(3):
+            for c in range(nc):
+                if CA.ff[c]:
+                    i = j * nc + c
+                    acc[j] += SA.k[i] * SA.r[i]
+        b0, b1, b2 = acc[0], acc[1], acc[2]
+    d0, d1, d2 = (v[0] - b0) / J[0], (v[1] - b1) / J[1], (v[2] - b2) / J[2]
+    sp, cp = math.sin(y[0]), math.cos(y[0])
+    st, ct = math.sin(y[1]), math.cos(y[1])
+    w0 = d0 - st * d2
+    w1 = cp * d1 + sp * ct * d2
+    w2 = -sp * d1 + cp * ct * d2
+    out[0] = b0 + J[0] * w0
+    out[1] = b1 + J[1] * w1
+    out[2] = b2 + J[2] * w2
+    for j in range(3):
+        if out[j] > lim[j]:
+            out[j] = lim[j]
+        elif out[j] < -lim[j]:
+            out[j] = -lim[j]
+
+
 # ---- one controller sample (control/base.py Controller.step_floats) ---------------------------
 @njit(cache=True, error_model='numpy', inline='always')
 def control_step(B, G, CP, SP, CA, SA, t, y, yr, xm, um, u, d, nlaw):
@@ -981,6 +1018,12 @@ def control_step(B, G, CP, SP, CA, SA, t, y, yr, xm, um, u, d, nlaw):
     cmd = B.cmd
     for j in range(3):
         cmd[j] = v[j]
+    if B.bt:
+        _body_torques(B, CA, SA, y, v, cmd)
+        d[o], d[o + 1], d[o + 2] = cmd[0], cmd[1], cmd[2]
+        o += 3
+        for j in range(3):
+            v[j] = cmd[j]                       # the later stages take the body torque
     if B.dz == DZ_FIXED:
         _dz_fixed(B.Z, v, cmd)
         d[o], d[o + 1], d[o + 2] = cmd[0], cmd[1], cmd[2]
@@ -1003,6 +1046,15 @@ def control_step(B, G, CP, SP, CA, SA, t, y, yr, xm, um, u, d, nlaw):
         if B.dither:
             _dither(B.W, B.Z, cmd, d, o)
             o += 3
+    if B.br:                                    # stage body_rates: omega_sp = N(a) u
+        sp, cp = math.sin(y[0]), math.cos(y[0])
+        st, ct = math.sin(y[1]), math.cos(y[1])
+        c0, c1, c2 = cmd[0], cmd[1], cmd[2]
+        cmd[0] = c0 - st * c2
+        cmd[1] = cp * c1 + sp * ct * c2
+        cmd[2] = -sp * c1 + cp * ct * c2
+        d[o], d[o + 1], d[o + 2] = cmd[0], cmd[1], cmd[2]
+        o += 3
     d[o], d[o + 1] = float(B.faults[0]), 0.0
     for j in range(3):
         u[j] = cmd[j]
