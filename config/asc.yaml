@@ -1,7 +1,8 @@
-# ASC with the PFC reference offset and an adaptive torque offset, full actuator model (docs/controllers.md).
+# ASC with the PFC reference offset, an adaptive torque offset and its command sent as body torques (stage body_torques), full actuator model (docs/controllers.md).
 /**/controller:
   ros__parameters:
     algorithm: asc
+    stages: [body_torques]
     scaling: vehicle
     pfc_D: [0.2, 0.2, 0.2]
     pfc_s0: [7.0, 7.0, 7.0]

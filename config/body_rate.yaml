@@ -1,11 +1,13 @@
-# ASC for output_mode body_rate: u is a body-rate setpoint (rad/s), physical values (scaling: none).
+# ASC for output_mode body_rate: u is a body-rate setpoint (rad/s), physical values (scaling: none); through the rate loop a_dot ~ u, so its command is an Euler-rate setpoint sent as body rates (stage body_rates), starting from PX4's attitude P gains and the reference rate as feed-forward (docs/controllers.md).
 /**/controller:
   ros__parameters:
     algorithm: asc
     scaling: none
+    stages: [body_rates]
+    k_i0_x: [0.0, 0.0, 0.0, 1.0, 1.0, 1.0]
     torque_limit: [3.8, 3.8, 3.5]
     nominal_loop_delay: 0.0
-    pfc_D: [0.02, 0.02, 0.02]
+    pfc_D: [0.005, 0.005, 0.005]
     pfc_s0: [5.0, 5.0, 5.0]
     nominal_inertia: [0.05, 0.05, 0.083]
     nominal_actuator_lag: 0.05
@@ -15,18 +17,18 @@
     gain_bound_p: [20.0, 20.0, 20.0]
     gamma_p_e: [20.0, 20.0, 20.0]
     gamma_i_e: [200.0, 200.0, 200.0]
-    sigma_e: [0.0, 0.0, 0.0]
-    k_i0_e: [0.0, 0.0, 0.0]
-    gain_bound_e: [1000.0, 1000.0, 1000.0]
+    sigma_e: [0.05, 0.05, 0.05]
+    k_i0_e: [6.5, 6.5, 4.0]
+    gain_bound_e: [13.0, 13.0, 8.0]
     gamma_p_s: [20.0, 20.0, 20.0]
     gamma_i_s: [200.0, 200.0, 200.0]
-    sigma_s: [0.0, 0.0, 0.0]
+    sigma_s: [0.05, 0.05, 0.05]
     k_i0_s: [0.0, 0.0, 0.0]
-    gain_bound_s: [1000.0, 1000.0, 1000.0]
-    gamma_p_x: [20.0, 20.0, 20.0, 20.0, 20.0, 20.0]
-    gamma_i_x: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
+    gain_bound_s: [2.0, 2.0, 2.0]
+    gamma_p_x: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    gamma_i_x: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     gamma_p_u: [0.001, 0.001, 0.001]
     gamma_i_u: [1.0, 1.0, 1.0]
     gamma_i_b: [0.0, 0.0, 0.0]
     gain_bound_b: [1000.0, 1000.0, 1000.0]
-    leak_to: zero
+    leak_to: initial

@@ -170,7 +170,12 @@ def test_torque_saturation_flags(name):
     big = np.array([1.0, -1.0, 1.0])
     for k in range(50):
         out = c.step(k * 1e-3, -big, -big, np.concatenate([big, big]), big)
-    assert np.allclose(np.abs(out.u), [0.01, 0.02, 0.03])
+    # the law's command at the limits; the command sent (through stage body_torques, the
+    # shipped asc's, a body torque) within them
+    assert np.allclose([abs(out.diagnostics[f'u.{a}']) for a in AXES], [0.01, 0.02, 0.03])
+    assert np.all(np.abs(out.u) <= np.array([0.01, 0.02, 0.03]) + 1e-15)
+    if 'body_torques' not in c.stages:
+        assert np.allclose(np.abs(out.u), [0.01, 0.02, 0.03])
     assert all(out.diagnostics[f'sat.{a}'] == 1.0 for a in AXES)
     out = make_controller(name).step(0.0, z3, z3, np.zeros(6), z3)
     assert all(out.diagnostics[f'sat.{a}'] == 0.0 for a in AXES)
@@ -249,7 +254,7 @@ def test_config_files_are_overlays_of_the_code_defaults():
     # what the shipped files choose (docs/controllers.md, "The shipped files")
     asc = make_controller('asc').params()
     assert asc['pfc_reference'] is True and min(asc['gamma_i_b']) > 0
-    assert asc['stages'] == []      # no dead-zone inverse, no dither
+    assert asc['stages'] == ['body_torques']      # no dead-zone inverse, no dither
     for name in ('dsac', 'fodsac'):
         p = make_controller(name).params()
         assert p['leak_to'] == 'initial' and p['stages'] == ['gyro_bias'], name

@@ -214,7 +214,9 @@ def test_an_override_switches_stages_of_the_file_on_and_off():
     assert make_controller('pid', {'gyro_bias_estimate': False}).stages == []
     assert make_controller('pid', {'stages': ['dob']}).stages == ['dob']
     on = make_controller('asc', {'deadzone_adaptive': True, 'deadzone_dither': 1.0})
-    assert on.stages == ['deadzone_inverse', 'dither'] and on.params()['deadzone_adaptive']
+    # the file's body_torques, and the two stages the flags switch on
+    assert on.stages == ['body_torques', 'deadzone_inverse', 'dither']
+    assert on.params()['deadzone_adaptive']
     base = {'stages': ['deadzone_inverse', 'dither'], 'deadzone_adaptive': True,
             'deadzone_dither': 1.0}
     assert st.overlay(base, {'deadzone_dither': 0.0})['stages'] == ['deadzone_inverse']
@@ -280,3 +282,32 @@ def test_body_rates_lets_a_body_rate_dsac_track_yaw_at_a_tilt():
     assert rms['plain'][2] > 2e-3, rms
     assert rms['mapped'][2] < 5e-4 and rms['mapped'][2] < 0.2 * rms['plain'][2], rms
     assert np.all(rms['mapped'] <= rms['plain'] * 1.05), rms
+
+
+def test_body_torques_sends_the_body_torque_of_the_laws_euler_axis_command():
+    """Stage body_torques: the law's per-axis torque u (nominal inertia times the Euler-angle
+    acceleration it asks for) is sent as tau = J N(a) J^-1 u at the measured attitude, clipped
+    to the torque limit; the law keeps u (u.<axis>); at a level attitude nothing changes."""
+    from fo_control_ros.control.base import VehicleScale
+    from fo_control_ros.models.kinematics import body_rates_from_euler_rates
+    plain = make_controller('asc', defaults='code')
+    mapped = make_controller('asc', {'stages': ['body_torques']}, defaults='code')
+    J = np.array(VehicleScale.of(None).inertia)
+    lim = np.array(plain.q['torque_limit'])
+    xm = np.array([0.1, -0.05, 0.3, 0.2, 0.1, 0.8])
+    for y in (np.zeros(3), np.array([0.6, -0.3, 1.0])):
+        a = plain.step(0.0, y, np.zeros(3), xm, np.zeros(3))
+        b = mapped.step(0.0, y, np.zeros(3), xm, np.zeros(3))
+        u = np.array([a.diagnostics[f'u.{ax}'] for ax in AXES])
+        assert np.allclose([b.diagnostics[f'u.{ax}'] for ax in AXES], u, atol=1e-15)
+        want = np.clip(J * body_rates_from_euler_rates(y, u / J), -lim, lim)
+        assert np.allclose(b.u, want, rtol=1e-12, atol=1e-15)
+        assert np.allclose([b.diagnostics[f'tau_body.{ax}'] for ax in AXES], want, atol=1e-15)
+        if not y.any():
+            assert np.allclose(b.u, a.u, atol=1e-15)
+        else:
+            assert np.max(np.abs(b.u - a.u)) > 1e-3 * np.max(np.abs(a.u))
+        plain.reset(), mapped.reset()
+    with pytest.raises(ValueError, match="body_torques.*body_rates"):
+        make_controller('dsac', {'scaling': 'none', 'stages': ['body_torques', 'body_rates']},
+                        defaults='code')
