@@ -195,8 +195,11 @@ def test_asc_restarted_far_from_its_reference_recovers():
     the fresh ASC (config/asc.yaml) drives the torques into their limits. Without conditional
     integration its error integral wound up there and yaw sat in a limit cycle 1.33 rad off (gains
     80-430); with the torque offset K_b integrating at the limit too, K_b reached its bound within
-    0.1 s and the vehicle tumbled (yaw 270 rad off at 20 s). Now it comes back: 8e-4 rad after
-    18 s (PID: 4e-4 rad)."""
+    0.1 s and the vehicle tumbled (yaw 270 rad off at 20 s). Now it comes back: within 0.02 rad
+    after 19 s, 3e-3 rad after 19.5 s (PID: 4e-4 rad after 18 s). The file's kinematic map (stage
+    body_torques) spends the small yaw torque on the pitch recovery's coupling first
+    (-sin(roll) Jz/Jy u_pitch at 0.8 rad roll), so yaw comes back about a second after roll and
+    pitch (without the map: 1e-3 rad after 17 s)."""
     from fo_control_ros.simulation import runner
     from fo_control_ros.simulation.scenario import load_scenario
     sc = load_scenario('thesis_tracking')
@@ -204,7 +207,8 @@ def test_asc_restarted_far_from_its_reference_recovers():
     e = np.abs(res.x_m[:, :3] - res.true_angles)
     assert e[(res.t > 13.0) & (res.t < 14.0)].max() > 1.0      # the restart really is far off
     assert np.asarray(res.diagnostics['sat.yaw'])[res.t > 14.0].max() == 1.0   # at the limit
-    assert e[res.t > 18.0].max() < 0.03, e[res.t > 18.0].max(axis=0)
+    assert e[res.t > 19.0].max() < 0.03, e[res.t > 19.0].max(axis=0)
+    assert e[res.t > 19.5].max() < 0.01, e[res.t > 19.5].max(axis=0)
 
 
 def test_reference_model_restart_resumes_from_the_live_state(ros_context, tmp_path):
