@@ -107,7 +107,10 @@ def main():
         print(f'  dask, {args.workers} workers: one cell per task {single:.2f} cells/s, '
               f'batches of {size} {batched:.2f} cells/s: x{batched / single:.2f}  '
               f'(load {load()})')
-        run_cell_batch(cells, 1)                      # untimed, as on the cluster
+        rows = run_cell_batch(cells, 1)               # untimed, as on the cluster
+        shared = {r['wall_s'] for r in rows}
+        print(f'  a batch of {len(rows)} cells: wall_s per row {sorted(shared)} (one value: the '
+              "batch's wall time shared equally)")
         one = local_rate(lambda cs: [run_cell(c) for c in cs], cells, args.repeat)
         b1 = local_rate(lambda cs: run_cell_batch(cs, 1), cells, args.repeat)
         bn = local_rate(lambda cs: run_cell_batch(cs, args.workers), cells, args.repeat)

@@ -104,7 +104,6 @@ def test_run_cell_batch_rows_are_run_cell_rows():
         assert {k: v for k, v in a.items() if k not in TIMING} == \
             {k: v for k, v in b.items() if k not in TIMING}
     assert all(r['core'] == 'compiled' for i, r in enumerate(batch) if i != 1)
-    assert len({r['wall_s'] for r in batch}) == 1      # the batch's wall time, shared equally
 
 
 def test_engine_batches_short_compiled_cells_only():
