@@ -397,9 +397,8 @@ class DecentralisedAdaptive(Controller):
         if self._has_pfc:
             if self._ff is not None:
                 # the PFC is driven by the torque without the feedforward part (FF_GROUPS)
-                (k, r), nc = self._kr_pending, self._nc
-                v = [v[j] - sum(k[i + j * nc] * r[i + j * nc] for i in self._ff)
-                     for j in range(3)]
+                ff = self._body_frame_part()
+                v = [v[j] - ff[j] for j in range(3)]
             pfc = self._pfc
             pfc[0].advance(v[0])
             pfc[1].advance(v[1])

@@ -76,6 +76,7 @@ import math
 import numpy as np
 
 from fo_control_ros.control.base import AXES, ControlOutput, ParamSpec
+from fo_control_ros.models.kinematics import body_rates_floats
 
 # dither signs per sample (roll, pitch, yaw): Walsh rows of period 4, zero mean, and every product
 # of two axes zero mean too
@@ -389,7 +390,6 @@ class BodyTorques(Stage):
         self.keys = _axes('tau_body.')
 
     def map(self, u, yl, vals, body=None):
-        from fo_control_ros.models.kinematics import body_rates_floats
         J = self.J
         b = body or (0.0, 0.0, 0.0)
         w = body_rates_floats(yl[0], yl[1], (u[0] - b[0]) / J[0], (u[1] - b[1]) / J[1],
@@ -421,7 +421,6 @@ class BodyRates(Stage):
         self.keys = _axes('omega_sp.')
 
     def map(self, u, yl, vals):
-        from fo_control_ros.models.kinematics import body_rates_floats
         w = body_rates_floats(yl[0], yl[1], u[0], u[1], u[2])
         vals += w
         return w

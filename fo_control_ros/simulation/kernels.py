@@ -691,6 +691,25 @@ def adapt(C, S, w, wb, r, d, o, u):
 
 
 @njit(cache=True, error_model='numpy', inline='always')
+def _ff_part(C, S, r, j):
+    """The feedforward (FF_GROUPS) part of axis j's command: sum of K r over the ff components."""
+    acc = 0.0
+    for c in range(C.nc):
+        if C.ff[c]:
+            i = j * C.nc + c
+            acc += S.k[i] * r[i]
+    return acc
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def _body_rates_of(phi, theta, a0, a1, a2):
+    """kinematics.body_rates_floats: omega = N(a) a_dot."""
+    sp, cp = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    return a0 - st * a2, cp * a1 + sp * ct * a2, -sp * a1 + cp * ct * a2
+
+
+@njit(cache=True, error_model='numpy', inline='always')
 def adaptive_after(C, S, r, v):
     """DecentralisedAdaptive._after_output (and ASC's) for the saturated torque v."""
     m = 3 * C.nc
@@ -698,17 +717,11 @@ def adaptive_after(C, S, r, v):
         S.kI[i] = S.kn[i]
     if C.adapt_on:
         _commit_integrator(C, S, S.fv, S.integ)
-    nc = C.nc
     for j in range(3):
         x = v[j]
         if C.has_pfc:
             if C.any_ff:
-                acc = 0.0
-                for c in range(nc):
-                    if C.ff[c]:
-                        i = j * nc + c
-                        acc += S.k[i] * r[i]
-                x = v[j] - acc
+                x = v[j] - _ff_part(C, S, r, j)
             S.pfc[j] = C.pfc_a[j] * S.pfc[j] + C.pfc_b[j] * x
         S.u_prev[j] = x
     if C.variant == ASC:
@@ -931,20 +944,10 @@ def _body_torques(B, CA, SA, y, v, out):
     J, lim = B.bJ, B.limit
     b0 = b1 = b2 = 0.0
     if B.law != PID and CA.variant != SAC and CA.any_ff:
-        nc = CA.nc
-        acc = np.zeros(3)
-        for j in range(3):
-            for c in range(nc):
-                if CA.ff[c]:
-                    i = j * nc + c
-                    acc[j] += SA.k[i] * SA.r[i]
-        b0, b1, b2 = acc[0], acc[1], acc[2]
-    d0, d1, d2 = (v[0] - b0) / J[0], (v[1] - b1) / J[1], (v[2] - b2) / J[2]
-    sp, cp = math.sin(y[0]), math.cos(y[0])
-    st, ct = math.sin(y[1]), math.cos(y[1])
-    w0 = d0 - st * d2
-    w1 = cp * d1 + sp * ct * d2
-    w2 = -sp * d1 + cp * ct * d2
+        b0, b1, b2 = (_ff_part(CA, SA, SA.r, 0), _ff_part(CA, SA, SA.r, 1),
+                      _ff_part(CA, SA, SA.r, 2))
+    w0, w1, w2 = _body_rates_of(y[0], y[1], (v[0] - b0) / J[0], (v[1] - b1) / J[1],
+                                (v[2] - b2) / J[2])
     out[0] = b0 + J[0] * w0
     out[1] = b1 + J[1] * w1
     out[2] = b2 + J[2] * w2
@@ -1047,12 +1050,7 @@ def control_step(B, G, CP, SP, CA, SA, t, y, yr, xm, um, u, d, nlaw):
             _dither(B.W, B.Z, cmd, d, o)
             o += 3
     if B.br:                                    # stage body_rates: omega_sp = N(a) u
-        sp, cp = math.sin(y[0]), math.cos(y[0])
-        st, ct = math.sin(y[1]), math.cos(y[1])
-        c0, c1, c2 = cmd[0], cmd[1], cmd[2]
-        cmd[0] = c0 - st * c2
-        cmd[1] = cp * c1 + sp * ct * c2
-        cmd[2] = -sp * c1 + cp * ct * c2
+        cmd[0], cmd[1], cmd[2] = _body_rates_of(y[0], y[1], cmd[0], cmd[1], cmd[2])
         d[o], d[o + 1], d[o + 2] = cmd[0], cmd[1], cmd[2]
         o += 3
     d[o], d[o + 1] = float(B.faults[0]), 0.0
