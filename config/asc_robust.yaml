@@ -36,3 +36,5 @@
     deadzone_gain: [1.5, 1.5, 1.5]
     deadzone_rate_weight: 0.0
     deadzone_filter: 4.5
+    deadzone_error_limit: 0.0
+    deadzone_error_deadband: 0.0

@@ -156,6 +156,9 @@ STAGE_CASES = {
     'deadzone_adaptive': {'controller': 'dsac', 'params': ADAPTIVE},
     'deadzone_adaptive_min_break': {'controller': 'pid', 'params': dict(
         ADAPTIVE, deadzone_min_break=0.01, deadzone_rate_weight=0.1)},
+    'deadzone_error_band': {'controller': 'asc', 'params': dict(
+        ADAPTIVE, deadzone_gain=[10.0] * 3, deadzone_error_limit=0.004,
+        deadzone_error_deadband=0.002, deadzone_filter=4.5)},
     'dither': {'controller': 'dsac', 'params': dict(ADAPTIVE, stages=['deadzone_inverse',
                                                                       'dither'])},
     'dither_min_break': {'controller': 'asc', 'params': dict(
@@ -196,14 +199,15 @@ def test_stage(case, perturbation):
 
 
 def test_a_retuned_stage_value_is_flown_by_both():
-    """The stages' runtime values (dob_share, deadzone_min_break, deadzone_rate_weight) reach the
-    compiled core after set_param."""
+    """The stages' runtime values (dob_share, deadzone_min_break, deadzone_rate_weight and the
+    update error's limit and deadband) reach the compiled core after set_param."""
     sc = cell_scenario('hard', 'dead_zone', duration=1.5, model='full', peak_u=[0.6, 0.4, 0.15])
     ctrl = build_controller({'controller': 'dsac', 'params': dict(
         ADAPTIVE, stages=['dob', 'deadzone_inverse', 'dither'])}, sc)
     a0 = run(sc, ctrl, core='compiled')
     for name, value in (('dob_share', 0.5), ('deadzone_min_break', 0.01),
-                        ('deadzone_rate_weight', 0.05)):
+                        ('deadzone_rate_weight', 0.05), ('deadzone_error_limit', 0.01),
+                        ('deadzone_error_deadband', 0.001)):
         ctrl.set_param(name, value)
     a, b = both(sc, ctrl)
     assert_same(a, b, ctrl)

@@ -311,3 +311,41 @@ def test_body_torques_sends_the_body_torque_of_the_laws_euler_axis_command():
     with pytest.raises(ValueError, match="body_torques.*body_rates"):
         make_controller('dsac', {'scaling': 'none', 'stages': ['body_torques', 'body_rates']},
                         defaults='code')
+
+
+def _adaptive_dz_stage(**over):
+    q = {p.name: p.default for p in st.DeadZoneInverse.PARAMS}
+    q.update(deadzone_adaptive=True, deadzone_b_r=[0.1] * 3, deadzone_smoothing=1e-4,
+             deadzone_rate_weight=0.0, deadzone_gain=[2.0] * 3)
+    q.update(over)
+    return st.DeadZoneInverse(q, 1e-3, [0.03] * 3, [1.0] * 3)
+
+
+@pytest.mark.parametrize('sign', [1.0, -1.0])
+def test_the_dead_zone_update_error_is_reduced_by_the_deadband_then_clipped(sign):
+    # a positive command (right regressor 1), errors below, inside and beyond the band and the
+    # limit: the break-point rate is gain * L * (sign(e) max(|e| - band, 0) clipped to the limit)
+    e = sign * np.array([0.001, 0.003, 0.05])
+    used = sign * np.array([0.0, 0.001, 0.004])
+    for over, expect in (({}, e), ({'deadzone_error_deadband': 0.002,
+                                    'deadzone_error_limit': 0.004}, used)):
+        s = _adaptive_dz_stage(**over)
+        u, y, r, xm = [0.5] * 3, [0.0] * 3, [0.0] * 3, list(e) + [0.0] * 3
+        s.adapt(u, y, r, xm, [])                 # the first command sets the regressor
+        before = s.dzi.estimates
+        s.adapt(u, y, r, xm, [])
+        step = s.dzi.estimates - before
+        np.testing.assert_allclose(step[:, 1], 1e-3 * 2.0 * expect, rtol=1e-12, atol=1e-18)
+        np.testing.assert_array_equal(step[:, 3], 0.0)     # the left break point is not engaged
+
+
+def test_the_dead_zone_update_error_values_are_checked_and_retuned():
+    c = make_controller('dsac', {'stages': ['deadzone_inverse'], 'deadzone_adaptive': True},
+                        defaults='code')
+    for name in ('deadzone_error_limit', 'deadzone_error_deadband'):
+        with pytest.raises(ValueError, match=name):
+            c.set_param(name, -0.1)
+        c.set_param(name, 0.003)
+        assert c.params()[name] == 0.003
+    s = c._dza
+    assert (s.elim, s.eband) == (0.003, 0.003)

@@ -34,6 +34,11 @@ step order is fixed (control/base.py, Controller.step_floats), not the list orde
    b_r_hat - deadzone_min_break and b_l_hat + deadzone_min_break, each stopped at zero: the stage
    acts only while the estimated dead zone is significant (on a plant without one the estimates
    wander by a few 1e-3 N m and the jump of the inverse at zero then only adds ripple).
+   The update's error signal can be made robust (the dead-zone and saturation modifications
+   of robust adaptive control): reduced towards zero by deadzone_error_deadband (errors no dead
+   zone explains move no estimate), then clipped to +-deadzone_error_limit (a large transient
+   error, e.g. a step through a loop delay, grows the break points no faster than a small
+   lasting one, instead of into a relay that limit-cycles).
    The law (PFC, anti-windup) sees the torque it asked for, not the pre-compensated command.
 5. dither (needs deadzone_inverse with deadzone_adaptive: true): a square dither of amplitude
    deadzone_dither max(b_r_hat, -b_l_hat) per axis (of the shrunk estimates with
@@ -271,6 +276,14 @@ class DeadZoneInverse(Stage):
                   'adaptive inverse: break-point estimates are compensated (and dithered) only '
                   'beyond this size, by |b_hat| - this (N m; 0: every estimate; the estimates '
                   'themselves adapt as before)', 0.0, 1e4, unit='L'),
+        ParamSpec('deadzone_error_limit', 0.0,
+                  'adaptive inverse: the update\'s error signal is clipped to +- this (rad; 0: '
+                  'not clipped), so a large transient error moves the estimates no faster '
+                  'than a small lasting one', 0.0, 10.0),
+        ParamSpec('deadzone_error_deadband', 0.0,
+                  'adaptive inverse: the update\'s error signal is reduced by this towards zero '
+                  '(rad; 0: none; the dead-zone modification of robust adaptive control): '
+                  'errors below it, which no dead zone explains, move no estimate', 0.0, 10.0),
     )
 
     def __init__(self, q, dt, inertia, limit):
@@ -283,6 +296,8 @@ class DeadZoneInverse(Stage):
         self.adaptive = q['deadzone_adaptive']
         self.rw = q['deadzone_rate_weight']
         self.bmin = q['deadzone_min_break']
+        self.elim = q['deadzone_error_limit']
+        self.eband = q['deadzone_error_deadband']
         if self.adaptive:
             g = np.array(q['deadzone_gain'])
             gain = np.stack([g / L, g * L, g / L, g * L], axis=1)
@@ -309,6 +324,8 @@ class DeadZoneInverse(Stage):
     def retune(self, q):
         self.rw = q['deadzone_rate_weight']
         self.bmin = q['deadzone_min_break']
+        self.elim = q['deadzone_error_limit']
+        self.eband = q['deadzone_error_deadband']
 
     def reset(self):
         self.dzi.reset()
@@ -323,6 +340,10 @@ class DeadZoneInverse(Stage):
         """The adaptive inverse of u after one update; (command array, break points b_r, b_l)."""
         rw = self.rw
         e = np.array([xl[j] - yl[j] + rw * (xl[3 + j] - rl[j]) for j in range(3)])
+        if self.eband > 0.0:
+            e = np.sign(e) * np.maximum(np.abs(e) - self.eband, 0.0)
+        if self.elim > 0.0:
+            e = np.clip(e, -self.elim, self.elim)
         self.dzi.update(-e, self.dt)
         th = self.dzi.estimates
         br, bl = th[:, 1] / th[:, 0], th[:, 3] / th[:, 2]

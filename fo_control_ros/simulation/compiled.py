@@ -54,7 +54,8 @@ GyroS = namedtuple('GyroS', 'dt l1 l2 a_hat b_hat r_prev a_new b_new r_new f'.sp
 PpfS = namedtuple('PpfS', 'T k_a m kappa f seen'.split())
 DobS = namedtuple('DobS', ('kind c J share lead rho coef H pend q0 h keep buf tab dhat prev i f')
                   .split())
-DzS = namedtuple('DzS', 'th lower upper gain eps fc dt rw bmin lim v s w s_f w_f gr gl'.split())
+DzS = namedtuple('DzS', ('th lower upper gain eps fc dt rw bmin elim eband lim v s w s_f w_f gr '
+                         'gl').split())
 DitherS = namedtuple('DitherS', 'k signs amp i'.split())
 PidC = namedtuple('PidC', ('att_p att_ff rate_max rate_p rate_i rate_d rate_ff rate_i_limit lp '
                            'dt').split())
@@ -300,15 +301,16 @@ def _dz(st):
     z3, z34 = np.zeros(3), np.zeros((3, 4))
     if st is None:
         return DzS(th=np.ones((3, 4)), lower=z34.copy(), upper=z34.copy(), gain=z34.copy(),
-                   eps=np.ones(3), fc=0.0, dt=1.0, rw=0.0, bmin=0.0, lim=z3.copy(), v=z3.copy(),
-                   s=z3.copy(), w=z34.copy(), s_f=z3.copy(), w_f=z34.copy(), gr=z3.copy(),
-                   gl=z3.copy())
+                   eps=np.ones(3), fc=0.0, dt=1.0, rw=0.0, bmin=0.0, elim=0.0, eband=0.0,
+                   lim=z3.copy(), v=z3.copy(), s=z3.copy(), w=z34.copy(), s_f=z3.copy(),
+                   w_f=z34.copy(), gr=z3.copy(), gl=z3.copy())
     z = st.dzi
     return DzS(th=np.array(z._theta, dtype=_F), lower=np.array(z.lower, dtype=_F),
                upper=np.array(z.upper, dtype=_F), gain=np.array(z.gain, dtype=_F),
                eps=_a(z.eps, 3), fc=float(z.filter_corner), dt=float(st.dt), rw=float(st.rw),
-               bmin=float(st.bmin), lim=_a(st.lim, 3), v=_a(z._v, 3), s=z3.copy(),
-               w=z34.copy(), s_f=z3.copy(), w_f=z34.copy(), gr=z3.copy(), gl=z3.copy())
+               bmin=float(st.bmin), elim=float(st.elim), eband=float(st.eband),
+               lim=_a(st.lim, 3), v=_a(z._v, 3), s=z3.copy(), w=z34.copy(), s_f=z3.copy(),
+               w_f=z34.copy(), gr=z3.copy(), gl=z3.copy())
 
 
 def _dither(st):

@@ -410,10 +410,16 @@ def _dz_fixed(Z, u, out):
 @njit(cache=True, error_model='numpy', inline='always')
 def _dz_update(Z, y, r, xm):
     """AdaptiveDeadZoneInverse.update (eq 28, projection, optional low-pass) with the error signal
-    -(e + rate_weight e_dot) and the regressor of the last command."""
+    -(e + rate_weight e_dot) (e reduced by the deadband towards zero, then clipped to +-the limit,
+    where they are > 0) and the regressor of the last command."""
     s, w = Z.s, Z.w
     for j in range(3):
-        s[j] = -(xm[j] - y[j] + Z.rw * (xm[3 + j] - r[j]))
+        e = xm[j] - y[j] + Z.rw * (xm[3 + j] - r[j])
+        if Z.eband > 0.0:
+            e = e - Z.eband if e > Z.eband else (e + Z.eband if e < -Z.eband else 0.0)
+        if Z.elim > 0.0:
+            e = -Z.elim if e < -Z.elim else (Z.elim if e > Z.elim else e)
+        s[j] = -e
         v = Z.v[j]
         pr = 0.5 * (1.0 + math.tanh(v / Z.eps[j]))
         pl = 1.0 - pr
