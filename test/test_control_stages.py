@@ -143,9 +143,11 @@ def _inverse_of_the_estimates(self, u, yl, rl, xl, vals):
     return v, br, bl
 
 
-def test_min_break_zero_is_the_inverse_of_the_estimates_bit_for_bit(monkeypatch):
-    # adapting estimates (gain 50), dither on: deadzone_min_break 0 flies the same floats as the
-    # stage without the option; 0.002 N m does not
+def test_min_break_zero_is_the_inverse_of_the_estimates(monkeypatch):
+    # adapting estimates (gain 50), dither on: the stage's step on floats with deadzone_min_break
+    # 0 flies the numpy reference (robust/deadzone_inverse.py, as the stage was before the option)
+    # to the last bit of a tanh (numpy's vectorised tanh and math.tanh may differ by one ulp);
+    # 0.002 N m does not
     q = {'stages': ['deadzone_inverse', 'dither'], 'deadzone_adaptive': True,
          'deadzone_b_r': [0.01] * 3, 'deadzone_b_l': [0.005] * 3, 'deadzone_gain': [50.0] * 3,
          'scaling': 'none'}
@@ -160,7 +162,7 @@ def test_min_break_zero_is_the_inverse_of_the_estimates_bit_for_bit(monkeypatch)
     new, shrunk = fly(0.0), fly(0.002)
     monkeypatch.setattr(st.DeadZoneInverse, 'adapt', _inverse_of_the_estimates)
     old = fly(0.0)
-    np.testing.assert_array_equal(new, old)
+    np.testing.assert_allclose(new, old, rtol=0, atol=1e-15)
     assert np.max(np.abs(shrunk - old)) > 1e-4
 
 
@@ -332,9 +334,9 @@ def test_the_dead_zone_update_error_is_reduced_by_the_deadband_then_clipped(sign
         s = _adaptive_dz_stage(**over)
         u, y, r, xm = [0.5] * 3, [0.0] * 3, [0.0] * 3, list(e) + [0.0] * 3
         s.adapt(u, y, r, xm, [])                 # the first command sets the regressor
-        before = s.dzi.estimates
+        before = s.estimates
         s.adapt(u, y, r, xm, [])
-        step = s.dzi.estimates - before
+        step = s.estimates - before
         np.testing.assert_allclose(step[:, 1], 1e-3 * 2.0 * expect, rtol=1e-12, atol=1e-18)
         np.testing.assert_array_equal(step[:, 3], 0.0)     # the left break point is not engaged
 

@@ -408,10 +408,9 @@ class Controller:
         if self._dob is not None:
             self._dob.after(u, rl, vals)
         if self._dza is not None:
-            v, br, bl = self._dza.adapt(u, yl, rl, xl, vals)
+            u, br, bl = self._dza.adapt(u, yl, rl, xl, vals)
             if self._dith is not None:
-                v = self._dith.apply(v, br, bl, vals)
-            u = v.tolist()
+                u = self._dith.apply(u, br, bl, vals)
         if self._br is not None:
             u = self._br.map(u, yl, vals)
         return u

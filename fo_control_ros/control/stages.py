@@ -311,6 +311,12 @@ class DeadZoneInverse(Stage):
         self.dzi = AdaptiveDeadZoneInverse(3, theta0=theta0, lower=lower, upper=upper, gain=gain,
                                            eps=q['deadzone_smoothing'],
                                            filter_corner=q['deadzone_filter'])
+        # the adaptive step on floats (the operations of AdaptiveDeadZoneInverse.update and
+        # .inverse, in their order): numpy per element costs about 50x more on 3 axes
+        z = self.dzi
+        self._lo, self._hi, self._g = z.lower.tolist(), z.upper.tolist(), z.gain.tolist()
+        self._eps, self._fc, self._L = z.eps.tolist(), z.filter_corner, self.lim.tolist()
+        self.reset()
 
     def structure(self, q):
         s = super().structure(q)
@@ -329,6 +335,15 @@ class DeadZoneInverse(Stage):
 
     def reset(self):
         self.dzi.reset()
+        self._th = self.dzi.theta0.tolist()     # theta_hat per axis: m_r, m_r b_r, m_l, m_l b_l
+        self._v = [0.0] * 3                     # the last command (unclipped): the regressor's
+        self._s_f = [0.0] * 3                   # low-passed error signal and regressor
+        self._w_f = [[0.0] * 4 for _ in range(3)]
+
+    @property
+    def estimates(self) -> np.ndarray:
+        """theta_hat of the adaptive inverse, shape (3, 4): m_r, m_r b_r, m_l, m_l b_l (a copy)."""
+        return np.array(self._th)
 
     def fixed(self, u, vals):
         """The fixed inverse of the saturated command u (list); appends 'dz_inv.<axis>'."""
@@ -337,29 +352,65 @@ class DeadZoneInverse(Stage):
         return u
 
     def adapt(self, u, yl, rl, xl, vals):
-        """The adaptive inverse of u after one update; (command array, break points b_r, b_l)."""
-        rw = self.rw
-        e = np.array([xl[j] - yl[j] + rw * (xl[3 + j] - rl[j]) for j in range(3)])
-        if self.eband > 0.0:
-            e = np.sign(e) * np.maximum(np.abs(e) - self.eband, 0.0)
-        if self.elim > 0.0:
-            e = np.clip(e, -self.elim, self.elim)
-        self.dzi.update(-e, self.dt)
-        th = self.dzi.estimates
-        br, bl = th[:, 1] / th[:, 0], th[:, 3] / th[:, 2]
-        if self.bmin > 0.0:
-            # only a significant estimate is compensated: break points shrunk by bmin (soft
-            # threshold, continuous in the estimate), so the inverse's jump at zero and the
-            # dither vanish where the estimates only wander (a plant without a dead zone)
-            gr, gl = np.maximum(br - self.bmin, 0.0), np.minimum(bl + self.bmin, 0.0)
-            th[:, 1], th[:, 3] = th[:, 0] * gr, th[:, 2] * gl
-        else:
+        """The adaptive inverse of u (list) after one update; (command, break points b_r, b_l
+        the dither uses), lists. The update (source 003 eq 28) on s = -e, e = e_angle +
+        rate_weight e_rate reduced by the deadband and clipped to the limit, with the regressor
+        of the last command, low-passed when deadzone_filter > 0, projected on the box."""
+        rw, band, elim, dt, fc = self.rw, self.eband, self.elim, self.dt, self._fc
+        th, lo, hi, g, eps = self._th, self._lo, self._hi, self._g, self._eps
+        a = dt * fc / (1.0 + dt * fc) if fc > 0.0 else 0.0
+        for j in range(3):
+            e = xl[j] - yl[j] + rw * (xl[3 + j] - rl[j])
+            if not math.isfinite(e):
+                raise ValueError(f'dead-zone update error must be finite, got {e}')
+            if band > 0.0:
+                e = e - band if e > band else (e + band if e < -band else 0.0)
+            if elim > 0.0:
+                e = -elim if e < -elim else (elim if e > elim else e)
+            sj = -e
+            vj = self._v[j]
+            pr = 0.5 * (1.0 + math.tanh(vj / eps[j]))
+            pl = 1.0 - pr
+            w = [-pr * vj, pr, -pl * vj, pl]
+            if fc > 0.0:
+                sj = self._s_f[j] = self._s_f[j] + a * (sj - self._s_f[j])
+                wf = self._w_f[j]
+                for c in range(4):
+                    wf[c] = wf[c] + a * (w[c] - wf[c])
+                w = wf
+            tj, lj, hj, gj = th[j], lo[j], hi[j], g[j]
+            for c in range(4):
+                raw = -gj[c] * w[c] * sj
+                x = tj[c]
+                if (x <= lj[c] and raw < 0.0) or (x >= hj[c] and raw > 0.0):
+                    raw = 0.0                       # projection: frozen on the box, outwards
+                x = x + dt * raw
+                tj[c] = lj[c] if x < lj[c] else (hj[c] if x > hj[c] else x)
+        bmin, L = self.bmin, self._L
+        out, brs, bls, grs, gls = [], [], [], [], []
+        for j in range(3):
+            m_r, mb_r, m_l, mb_l = th[j]
+            br, bl = mb_r / m_r, mb_l / m_l
             gr, gl = br, bl
-        v = np.clip(self.dzi.inverse(np.array(u), th), -self.lim, self.lim)
-        vals += v.tolist()
-        vals += br.tolist()
-        vals += bl.tolist()
-        return v, gr, gl
+            if bmin > 0.0:
+                # only a significant estimate is compensated: break points shrunk by bmin (soft
+                # threshold, continuous in the estimate), so the inverse's jump at zero and the
+                # dither vanish where the estimates only wander (a plant without a dead zone)
+                gr, gl = max(br - bmin, 0.0), min(bl + bmin, 0.0)
+                mb_r, mb_l = m_r * gr, m_l * gl
+            uj = u[j]
+            pr = 0.5 * (1.0 + math.tanh(uj / eps[j]))
+            v = (uj + mb_r) / m_r * pr + (uj + mb_l) / m_l * (1.0 - pr)
+            self._v[j] = v                          # the next update's regressor: before the clip
+            out.append(-L[j] if v < -L[j] else (L[j] if v > L[j] else v))
+            brs.append(br)
+            bls.append(bl)
+            grs.append(gr)
+            gls.append(gl)
+        vals += out
+        vals += brs
+        vals += bls
+        return out, grs, gls
 
 
 class Dither(Stage):
@@ -382,6 +433,7 @@ class Dither(Stage):
     def __init__(self, q, dt, inertia, limit):
         super().__init__(q, dt, inertia, limit)
         self.k = float(q['deadzone_dither'])
+        self._L = self.lim.tolist()
         self.keys = _axes('dz_dither.')
         self.reset()
 
@@ -389,12 +441,16 @@ class Dither(Stage):
         self._n = 0
 
     def apply(self, v, br, bl, vals):
-        amp = self.k * np.maximum(br, -bl)
+        k, L = self.k, self._L
         signs = DITHER_SIGNS[self._n % 4]
         self._n += 1
-        v = np.clip(v + amp * signs, -self.lim, self.lim)
-        vals += amp.tolist()
-        return v
+        amp = [k * (br[j] if br[j] >= -bl[j] else -bl[j]) for j in range(3)]
+        out = []
+        for j in range(3):
+            x = v[j] + amp[j] * signs[j]
+            out.append(-L[j] if x < -L[j] else (L[j] if x > L[j] else x))
+        vals += amp
+        return out
 
 
 class BodyTorques(Stage):
