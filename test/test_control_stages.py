@@ -351,3 +351,19 @@ def test_the_dead_zone_update_error_values_are_checked_and_retuned():
         assert c.params()[name] == 0.003
     s = c._dza
     assert (s.elim, s.eband) == (0.003, 0.003)
+
+
+def test_with_a_stages_list_deadzone_adaptive_only_chooses_the_inverse():
+    # a file listing its stages with the adaptive inverse's values, and on top a layer listing
+    # stages without it (config/body_rate.yaml on config/asc.yaml, merged by a node's overrides):
+    # the list decides, the inverse's values go with it; without a list the earlier flag still
+    # switches the adaptive inverse on
+    base = {'stages': ['body_torques', 'deadzone_inverse'], 'deadzone_adaptive': True,
+            'deadzone_gain': [4.0] * 3}
+    merged = dict(base, stages=['body_rates'])
+    assert st.translate(merged, 'asc')['stages'] == ['body_rates']
+    assert st.overlay(base, merged, 'asc')['stages'] == ['body_rates']
+    assert 'deadzone_gain' not in st.overlay(base, merged, 'asc')
+    assert st.translate({'deadzone_adaptive': True}, 'asc')['stages'] == ['deadzone_inverse']
+    assert st.overlay({'stages': ['gyro_bias']}, {'deadzone_adaptive': True},
+                      'dsac')['stages'] == ['gyro_bias', 'deadzone_inverse']

@@ -33,18 +33,20 @@ def test_dead_band_freeze_holds_every_gain_in_a_60s_nominal_run():
     assert not r['diverged'] and max(r['rms']) < 1.5e-3
 
 
-def _dead_zone_ratio(controller, options=()):
-    s = dict(controller=controller, model='full', maneuver='hard', duration=6.0, t_from=2.0, options=list(options))
+def _dead_zone_ratio(controller, options=(), params=None):
+    s = dict(controller=controller, model='full', maneuver='hard', duration=6.0, t_from=2.0,
+             options=list(options), params=dict(params or {}))
     nom = evaluate_cell(dict(s, perturbation='nominal'))
     dz = evaluate_cell(dict(s, perturbation='dead_zone', peak_u=nom['peak_u']))
     return max(a / b for a, b in zip(dz['rms'], nom['rms'])), dz
 
 
 def test_adaptive_deadzone_inverse_halves_the_pid_error_on_the_hard_dead_zone():
-    """Measured (6 s, RMS after 2 s, max axis): dead zone dsac+adzi 0.100 rad, dsac 0.181, PID
-    0.200; to each one's nominal 2.78x, 4.56x, 2.61x (DSAC's nominal is half the PID's)."""
+    """Measured (6 s, RMS after 2 s, max axis): dead zone dsac+adzi (source 003's update) 0.100
+    rad, dsac without an inverse 0.181, PID 0.200; to each one's nominal 2.78x, 4.56x, 2.61x
+    (DSAC's nominal is half the PID's)."""
     adzi, rec = _dead_zone_ratio('dsac', ['adzi'])
-    plain, bare = _dead_zone_ratio('dsac')
+    plain, bare = _dead_zone_ratio('dsac', params={'stages': ['gyro_bias']})
     pid, prec = _dead_zone_ratio('pid')
     print(f'full/hard/dead_zone RMS: dsac+adzi {max(rec["rms"]):.3f}, dsac {max(bare["rms"]):.3f}, '
           f'pid {max(prec["rms"]):.3f}; ratio to nominal {adzi:.2f} / {plain:.2f} / {pid:.2f}')

@@ -69,6 +69,13 @@ ASC_DELAY = {'pfc': 'first_order', 'pfc_D': [0.4] * 3, 'pfc_s0': [5.0] * 3,
              'deadzone_rate_weight': 0.0}
 
 
+def _paper_inverse():
+    from fo_control_ros.control.stages import DeadZoneInverse
+    p = {s.name: s.default for s in DeadZoneInverse.PARAMS}
+    p['deadzone_adaptive'] = True
+    return _fresh(p)
+
+
 def delay_params(controller):
     if controller not in ('dsac', 'fodsac', 'sac', 'asc'):
         raise ValueError(f"option 'delay' is for the adaptive controllers (dsac, fodsac, sac, "
@@ -144,7 +151,8 @@ OVERLAYS = {
     'dob': lambda c: {'dob': 'integer'},                # disturbance observer, integer order
     'fodob': lambda c: {'dob': 'fractional'},           # fractional order 0.9
     'vodob': lambda c: {'dob': 'variable'},             # variable order 1 -> 0.9
-    'adzi': lambda c: {'deadzone_adaptive': True},      # adaptive smooth dead-zone inverse
+    # adaptive smooth dead-zone inverse with source 003's update (the stage's defaults)
+    'adzi': lambda c: _paper_inverse(),
     # the same with a square dither spanning the estimated break points
     'dither': dither_params,
     # prescribed-performance error transformation

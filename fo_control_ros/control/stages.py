@@ -554,6 +554,7 @@ def translate(params, owner='controller', unlisted='refuse') -> dict:
     unlisted: what happens to the parameters of stages not listed otherwise: 'refuse', 'drop', or
     'keep' (a layer that tunes a stage a later layer switches on)."""
     p = dict(params)
+    listed = 'stages' in p          # a list decides; deadzone_adaptive then only chooses
     stages = set(check_names(p.pop('stages', []) or [], owner))
     legacy = any(k in p for k in _LEGACY_NAMES)
 
@@ -582,7 +583,7 @@ def translate(params, owner='controller', unlisted='refuse') -> dict:
     if fixed:
         stages.add('deadzone_inverse')
         p['deadzone_adaptive'] = False
-    if adaptive:
+    if adaptive and not listed:
         stages.add('deadzone_inverse')
     if 'deadzone_dither' in p:
         from fo_control_ros import validation
@@ -646,7 +647,7 @@ def overlay(base, over, owner='controller', unlisted='refuse') -> dict:
                                     o.pop('deadzone_inverse'), owner)
         if fixed and 'deadzone_adaptive' not in o:
             adaptive = False
-    if 'deadzone_adaptive' in o:
+    if 'deadzone_adaptive' in o and not listed:     # with a list it only chooses the inverse
         adaptive = o['deadzone_adaptive'] is True
     if fixed and adaptive:
         raise ValueError(f'{owner}: deadzone_inverse = true and deadzone_adaptive = true: one '
