@@ -1,8 +1,8 @@
-# ASC with the PFC reference offset, an adaptive torque offset and its command sent as body torques (stage body_torques), full actuator model (docs/controllers.md).
+# ASC with the PFC reference offset, an adaptive torque offset, its command sent as body torques (stage body_torques) through an adaptive dead-zone inverse, full actuator model (docs/controllers.md).
 /**/controller:
   ros__parameters:
     algorithm: asc
-    stages: [body_torques]
+    stages: [body_torques, deadzone_inverse]
     scaling: vehicle
     pfc_D: [0.2, 0.2, 0.2]
     pfc_s0: [7.0, 7.0, 7.0]
@@ -27,3 +27,9 @@
     gamma_i_b: [20.0, 20.0, 20.0]
     gain_bound_b: [3.0, 3.0, 3.0]
     leak_to: initial
+    deadzone_adaptive: true
+    deadzone_gain: [10.0, 10.0, 10.0]
+    deadzone_filter: 2.0
+    deadzone_rate_weight: 0.0
+    deadzone_error_limit: 0.004
+    deadzone_error_deadband: 0.002

@@ -1,4 +1,4 @@
-# DSAC with model-matching feedforward gains and an adaptive torque offset with a proportional part (PI action on the angle error), full actuator model (docs/controllers.md).
+# DSAC with model-matching feedforward gains and an adaptive torque offset with a proportional part (PI action on the angle error) and an adaptive dead-zone inverse, full actuator model (docs/controllers.md).
 /**/controller:
   ros__parameters:
     algorithm: dsac
@@ -19,5 +19,11 @@
     gain_bound_b: [3.0, 3.0, 3.0]
     gain_bound_p: [0.45, 0.45, 0.45]
     leak_to: initial
-    stages: [gyro_bias]
+    stages: [gyro_bias, deadzone_inverse]
     gyro_bias_tau: 0.03
+    deadzone_adaptive: true
+    deadzone_gain: [5.0, 5.0, 5.0]
+    deadzone_filter: 4.5
+    deadzone_rate_weight: 0.0
+    deadzone_error_limit: 0.004
+    deadzone_error_deadband: 0.002

@@ -254,11 +254,17 @@ def test_config_files_are_overlays_of_the_code_defaults():
     # what the shipped files choose (docs/controllers.md, "The shipped files")
     asc = make_controller('asc').params()
     assert asc['pfc_reference'] is True and min(asc['gamma_i_b']) > 0
-    assert asc['stages'] == ['body_torques']      # no dead-zone inverse, no dither
+    # an adaptive dead-zone inverse on a deadbanded, limited error, no dither
+    assert asc['stages'] == ['body_torques', 'deadzone_inverse']
     for name in ('dsac', 'fodsac'):
         p = make_controller(name).params()
-        assert p['leak_to'] == 'initial' and p['stages'] == ['gyro_bias'], name
+        assert p['leak_to'] == 'initial', name
+        assert p['stages'] == ['gyro_bias', 'deadzone_inverse'], name
         assert min(p['gamma_i_b']) > 0 and p['sigma_b'] == [0.0] * 3, name
+    for name in ('asc', 'dsac', 'fodsac'):
+        p = make_controller(name).params()
+        assert p['deadzone_adaptive'] is True and p['deadzone_error_deadband'] > 0, name
+        assert p['deadzone_error_limit'] > 0, name
     assert make_controller('pid').params()['stages'] == ['gyro_bias']
 
 

@@ -68,7 +68,7 @@ def test_the_dither_follows_the_estimates_and_stays_out_of_the_law():
 
 def test_the_dither_needs_the_adaptive_inverse():
     with pytest.raises(ValueError, match='deadzone_dither .* needs deadzone_adaptive'):
-        make_controller('asc', {'deadzone_dither': 1.0})
+        make_controller('asc', {'deadzone_dither': 1.0, 'deadzone_adaptive': False})
     with pytest.raises(ValueError, match='deadzone_dither'):
         make_controller('asc', {'deadzone_adaptive': True, 'deadzone_dither': -1.0})
 

@@ -13,7 +13,7 @@ def test_constant_entry_integrates_the_output_error_by_the_trapezoid_rule():
     p = {'gamma_i_b': [g, 2 * g, 3 * g], 'gamma_i_e': [0.0] * 3, 'gamma_i_x': [0.0] * 6,
          'gamma_i_u': [0.0] * 3, 'gamma_p_e': [0.0] * 3, 'gamma_p_x': [0.0] * 6,
          'gamma_p_u': [0.0] * 3, 'gamma_p_b': [0.0] * 3, 'k_i0_e': [0.0] * 3, 'sigma_b': [0.0] * 3,
-         'gyro_bias_estimate': False, 'scaling': 'none'}
+         'stages': [], 'scaling': 'none'}
     c = make_controller('dsac', p, dt=dt)
     y = np.array([0.01, -0.02, 0.005])          # constant angle error, model at rest
     zero3, zero6 = np.zeros(3), np.zeros(6)
