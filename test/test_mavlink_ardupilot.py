@@ -195,6 +195,25 @@ def test_flight_against_arducopter_sitl_takeoff_references_land_disarm(arducopte
 
 
 @needs_sitl
+@pytest.mark.parametrize('algorithm,name', [('pid', 'ardupilot_body_rate_pid'),
+                                            ('asc', 'ardupilot_body_rate'),
+                                            ('dsac', 'ardupilot_body_rate_dsac')])
+def test_the_arducopter_files_track_without_the_yaw_limit_cycle(arducopter, algorithm, name):
+    """The files for ArduCopter's rate loop (yaw gain 1.5): on the thesis references no yaw limit
+    cycle (the PX4-gain files measured 0.12-0.16 rad of yaw RMS and 0.017-0.032 rad of roll and
+    pitch here; these 5e-4 .. 1e-3 rad of yaw, about 1e-4 rad of roll and pitch)."""
+    from fo_control_ros.cli.mavlink import body_rate_params
+    params = body_rate_params(algorithm, share_path('config', f'{name}.yaml'))
+    ctrl = make_controller(algorithm, params, dt=1.0 / RATE)
+    scenario = load_scenario('thesis_tracking').with_duration(FLIGHT_S)
+    res, s = fly_external(f'udpin:127.0.0.1:{arducopter}', 'ardupilot', scenario, ctrl,
+                          rate=RATE, takeoff_alt=5.0)
+    print(name, 'ArduCopter SITL:', format_summary(s))
+    _assert_from_ground_and_back(s, FLIGHT_S, 0.01, 0.02)
+    assert s['min_alt_airborne_m'] > 1.0
+
+
+@needs_sitl
 def test_up_fly_against_arducopter_sitl_takeoff_references_land_disarm(arducopter, tmp_path):
     rc, s, out = _up_fly(arducopter, tmp_path, FLIGHT_S)
     assert rc == 0, out

@@ -169,7 +169,8 @@ TORQUE_SCALING = 'vehicle'   # the shipped torque files: gains normalised to the
 def body_rate_params(algorithm, path=None) -> dict:
     """Controller parameters for body-rate output (the controller's u is a rate setpoint in
     rad/s). config/body_rate.yaml serves the ASC; any other algorithm needs its own file
-    (config/body_rate_dsac.yaml, config/body_rate_pid.yaml are shipped). A file
+    (config/body_rate_dsac.yaml, config/body_rate_pid.yaml are shipped, and for ArduCopter's rate
+    loop config/ardupilot_body_rate*.yaml). A file
     whose outputs are torques (scaling: vehicle, torque_limit in N m: config/pid.yaml, asc.yaml,
     ...) is refused: flown as body rates its gains would be wrong by the vehicle's inertia."""
     from fo_control_ros.control import load_params
