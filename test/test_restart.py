@@ -199,7 +199,9 @@ def test_asc_restarted_far_from_its_reference_recovers():
     after 19 s, 3e-3 rad after 19.5 s (PID: 4e-4 rad after 18 s). The file's kinematic map (stage
     body_torques) spends the small yaw torque on the pitch recovery's coupling first
     (-sin(roll) Jz/Jy u_pitch at 0.8 rad roll), so yaw comes back about a second after roll and
-    pitch (without the map: 1e-3 rad after 17 s)."""
+    pitch (without the map: 1e-3 rad after 17 s). The dead-zone inverse keeps its estimates while
+    the axis is at its limit: updated there, they grew into a relay that held yaw 0.037 rad off
+    after 19 s (now 2.8e-3 after 19 s, 4.8e-4 after 19.5 s)."""
     from fo_control_ros.simulation import runner
     from fo_control_ros.simulation.scenario import load_scenario
     sc = load_scenario('thesis_tracking')

@@ -39,6 +39,8 @@ step order is fixed (control/base.py, Controller.step_floats), not the list orde
    zone explains move no estimate), then clipped to +-deadzone_error_limit (a large transient
    error, e.g. a step through a loop delay, grows the break points no faster than a small
    lasting one, instead of into a relay that limit-cycles).
+   An axis whose command is at the torque limit keeps its estimates (conditional integration:
+   a larger break point delivers no more torque there).
    The law (PFC, anti-windup) sees the torque it asked for, not the pre-compensated command.
 5. dither (needs deadzone_inverse with deadzone_adaptive: true): a square dither of amplitude
    deadzone_dither max(b_r_hat, -b_l_hat) per axis (of the shrunk estimates with
@@ -355,9 +357,11 @@ class DeadZoneInverse(Stage):
         """The adaptive inverse of u (list) after one update; (command, break points b_r, b_l
         the dither uses), lists. The update (source 003 eq 28) on s = -e, e = e_angle +
         rate_weight e_rate reduced by the deadband and clipped to the limit, with the regressor
-        of the last command, low-passed when deadzone_filter > 0, projected on the box."""
+        of the last command, low-passed when deadzone_filter > 0, projected on the box; an axis
+        whose command u is at the torque limit keeps its estimates (a larger break point would
+        deliver no more torque there: a restart far off, a large step)."""
         rw, band, elim, dt, fc = self.rw, self.eband, self.elim, self.dt, self._fc
-        th, lo, hi, g, eps = self._th, self._lo, self._hi, self._g, self._eps
+        th, lo, hi, g, eps, L = self._th, self._lo, self._hi, self._g, self._eps, self._L
         a = dt * fc / (1.0 + dt * fc) if fc > 0.0 else 0.0
         for j in range(3):
             e = xl[j] - yl[j] + rw * (xl[3 + j] - rl[j])
@@ -378,6 +382,8 @@ class DeadZoneInverse(Stage):
                 for c in range(4):
                     wf[c] = wf[c] + a * (w[c] - wf[c])
                 w = wf
+            if u[j] >= L[j] or u[j] <= -L[j]:
+                continue                            # at the limit: no dead zone explains e
             tj, lj, hj, gj = th[j], lo[j], hi[j], g[j]
             for c in range(4):
                 raw = -gj[c] * w[c] * sj
@@ -386,7 +392,7 @@ class DeadZoneInverse(Stage):
                     raw = 0.0                       # projection: frozen on the box, outwards
                 x = x + dt * raw
                 tj[c] = lj[c] if x < lj[c] else (hj[c] if x > hj[c] else x)
-        bmin, L = self.bmin, self._L
+        bmin = self.bmin
         out, brs, bls, grs, gls = [], [], [], [], []
         for j in range(3):
             m_r, mb_r, m_l, mb_l = th[j]

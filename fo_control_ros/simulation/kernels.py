@@ -408,10 +408,11 @@ def _dz_fixed(Z, u, out):
 
 
 @njit(cache=True, error_model='numpy', inline='always')
-def _dz_update(Z, y, r, xm):
+def _dz_update(Z, y, r, xm, u):
     """AdaptiveDeadZoneInverse.update (eq 28, projection, optional low-pass) with the error signal
     -(e + rate_weight e_dot) (e reduced by the deadband towards zero, then clipped to +-the limit,
-    where they are > 0) and the regressor of the last command."""
+    where they are > 0) and the regressor of the last command; an axis whose command u is at the
+    torque limit keeps its estimates."""
     s, w = Z.s, Z.w
     for j in range(3):
         e = xm[j] - y[j] + Z.rw * (xm[3 + j] - r[j])
@@ -433,6 +434,8 @@ def _dz_update(Z, y, r, xm):
                 w[j, c] = w[j, c] + a * (Z.w[j, c] - w[j, c])
     th, lo, hi = Z.th, Z.lower, Z.upper
     for j in range(3):
+        if u[j] >= Z.lim[j] or u[j] <= -Z.lim[j]:
+            continue                            # at the limit: no dead zone explains e
         for c in range(4):
             raw = -Z.gain[j, c] * w[j, c] * s[j]
             x = th[j, c]
@@ -447,7 +450,7 @@ def _dz_adapt(Z, y, r, xm, u, out, d, o):
     """DeadZoneInverse.adapt: one update, then the inverse of the saturated command u with the
     estimated break points (shrunk by deadzone_min_break) into out; d[o:o+9] the command and the
     break points b_r, b_l; Z.gr, Z.gl the break points the dither uses."""
-    _dz_update(Z, y, r, xm)
+    _dz_update(Z, y, r, xm, u)
     th = Z.th
     for j in range(3):
         br, bl = th[j, 1] / th[j, 0], th[j, 3] / th[j, 2]
