@@ -318,6 +318,7 @@ class DeadZoneInverse(Stage):
         z = self.dzi
         self._lo, self._hi, self._g = z.lower.tolist(), z.upper.tolist(), z.gain.tolist()
         self._eps, self._fc, self._L = z.eps.tolist(), z.filter_corner, self.lim.tolist()
+        self._a = dt * self._fc / (1.0 + dt * self._fc)     # the update low-pass, backward Euler
         self.reset()
 
     def structure(self, q):
@@ -360,9 +361,8 @@ class DeadZoneInverse(Stage):
         of the last command, low-passed when deadzone_filter > 0, projected on the box; an axis
         whose command u is at the torque limit keeps its estimates (a larger break point would
         deliver no more torque there: a restart far off, a large step)."""
-        rw, band, elim, dt, fc = self.rw, self.eband, self.elim, self.dt, self._fc
+        rw, band, elim, dt, fc, a = self.rw, self.eband, self.elim, self.dt, self._fc, self._a
         th, lo, hi, g, eps, L = self._th, self._lo, self._hi, self._g, self._eps, self._L
-        a = dt * fc / (1.0 + dt * fc) if fc > 0.0 else 0.0
         for j in range(3):
             e = xl[j] - yl[j] + rw * (xl[3 + j] - rl[j])
             if not math.isfinite(e):

@@ -305,12 +305,11 @@ def _dz(st):
                    lim=z3.copy(), v=z3.copy(), s=z3.copy(), w=z34.copy(), s_f=z3.copy(),
                    w_f=z34.copy(), gr=z3.copy(), gl=z3.copy())
     z = st.dzi
-    th = st.estimates if st.adaptive else z._theta      # the adaptive step's own state
-    return DzS(th=np.array(th, dtype=_F), lower=np.array(z.lower, dtype=_F),
+    return DzS(th=np.array(st.estimates, dtype=_F), lower=np.array(z.lower, dtype=_F),
                upper=np.array(z.upper, dtype=_F), gain=np.array(z.gain, dtype=_F),
                eps=_a(z.eps, 3), fc=float(z.filter_corner), dt=float(st.dt), rw=float(st.rw),
                bmin=float(st.bmin), elim=float(st.elim), eband=float(st.eband),
-               lim=_a(st.lim, 3), v=_a(st._v if st.adaptive else z._v, 3), s=z3.copy(),
+               lim=_a(st.lim, 3), v=_a(st._v, 3), s=z3.copy(),
                w=z34.copy(), s_f=z3.copy(), w_f=z34.copy(), gr=z3.copy(), gl=z3.copy())
 
 
