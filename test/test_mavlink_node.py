@@ -168,6 +168,60 @@ def test_ros_loopback_flight_nodes_over_dds_tracks_like_offline(tmp_path):
     assert [e for _, e in events][:2] == ['armed', 'mode OFFBOARD'], info
 
 
+def test_lockstep_bridge_sends_an_unanswered_step_again():
+    """Lockstep: a flight step whose sample the controller never got (a best-effort reader drops
+    it under load) is published again after republish_period, the vehicle stays in lockstep (no
+    wall-clock timeout, no free-running) and the flight goes on step by step."""
+    port = free_udp_port()
+    v = SitlVehicle(AttitudePlant('iris', 1e-3),
+                    VehicleConfig(remotes=[('127.0.0.1', port)], lockstep=True,
+                                  lockstep_timeout=60.0)).start()
+    proc = subprocess.Popen([sys.executable, '-m', 'fo_control_ros.nodes.mavlink_bridge', '--ros-args',
+                             '-p', f'connection:=udpin:127.0.0.1:{port}', '-p', 'mode:=lockstep',
+                             '-p', 'use_sim_time:=false', '-p', 'stream_rate_attitude:=250.0',
+                             '-p', 'setpoint_rate:=250.0', '-p', 'output_timeout:=60.0',
+                             '-p', 'republish_period:=0.1'],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node('test_lockstep_loss', context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    lost_ns = 200_000_000                    # the first copy of the step at 0.2 s is "lost"
+    stamps, diags = [], []
+    torque = node.create_publisher(Vector3Stamped, common.TOPIC_TORQUE, common.stream_qos('lockstep'))
+
+    def on_att(m):
+        ns = common.stamp_to_ns(m.header.stamp)
+        stamps.append(ns)
+        if ns == lost_ns and stamps.count(ns) == 1:
+            return
+        cmd = Vector3Stamped()
+        cmd.header.stamp = m.header.stamp
+        torque.publish(cmd)
+
+    node.create_subscription(Vector3Stamped, common.TOPIC_ATTITUDE, on_att, common.stream_qos('lockstep'))
+    node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, common.RELIABLE_QOS)
+    arm = node.create_client(SetBool, '/mavlink_bridge/arm')
+    offboard = node.create_client(SetBool, '/mavlink_bridge/offboard')
+    try:
+        assert _spin_until(ex, lambda: diags and _state(diags[-1]).get('link_up') == '1', 40)
+        assert _spin_until(ex, lambda: torque.get_subscription_count() >= 1, 20)
+        for client in (arm, offboard):
+            assert client.wait_for_service(timeout_sec=10)
+            fut = client.call_async(SetBool.Request(data=True))
+            assert _spin_until(ex, fut.done, 60) and fut.result().success, fut.result()
+        assert _spin_until(ex, lambda: stamps and max(stamps) >= 400_000_000, 120), (stamps[-5:], v.counters.snapshot())
+        assert _spin_until(ex, lambda: int(_state(diags[-1]).get('republished', 0)) >= 1, 10)
+    finally:
+        _stop_all(node, ctx, proc, v)
+    steps = sorted(set(stamps))
+    assert stamps.count(lost_ns) >= 2                              # sent again
+    assert np.all(np.diff(steps) == 4_000_000), np.diff(steps)     # every step, in lockstep
+    assert v.counters['lockstep_timeouts'] == 0 and v.counters['offboard_lost'] == 0
+    assert proc.returncode == 0
+
+
 HOLD = link.px4_custom_mode(link.PX4_MAIN_AUTO, link.PX4_SUB_AUTO_LOITER)
 
 

@@ -244,6 +244,8 @@ class SitlVehicle:
                     self._step()
                     next_tick = time.monotonic()
                     continue
+                if self._stop.is_set():
+                    break
                 self.counters.inc('lockstep_timeouts')
                 self._leave_lockstep()
                 next_tick = time.monotonic()

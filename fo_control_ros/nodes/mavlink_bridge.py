@@ -144,6 +144,11 @@ PARAMS = (
               'altitude hold around MPC_THR_HOVER / MOT_THST_HOVER; ArduCopter climb-rate '
               'thrust: climb_rate), off (the constant `thrust`), thrust, climb_rate',
               choices=('auto', 'off', 'thrust', 'climb_rate'), runtime=False),
+    ParamSpec('republish_period', 0.25,
+              'lockstep: a flight step the controller has not answered after this long (wall s) '
+              'is published again (attitude, imu, /clock; the period doubles up to 8x), as the '
+              'attitude_plant node does: a lost sample costs a re-send, not the vehicle\'s '
+              'lockstep wait', 0.01, 10.0, runtime=False),
     ParamSpec('rt_priority', 0,
               'SCHED_FIFO priority of the MAVLink reader thread (0: normal; needs CAP_SYS_NICE)',
               0, 99, runtime=False),
@@ -197,6 +202,12 @@ class MavlinkBridge(Node):
         self.mode = p['mode']
         self.t0_ms = None               # lockstep: vehicle time of flight step 0
         self._flight = False
+        self.republish_period = p['republish_period']
+        self._step_lock = threading.Lock()
+        self._last_step = None          # lockstep: (ns, attitude msg, imu msg) last published
+        self._answered_ns = -1          # lockstep: newest step stamp a torque answered
+        self._resend = (0.0, 0.0)       # lockstep: (monotonic s of the last send, period)
+        self.republished = 0
         qos = common.stream_qos(self.mode)
         self.pub_clock = self.create_publisher(Clock, common.TOPIC_CLOCK, common.CLOCK_QOS) \
             if self.mode == 'lockstep' else None
@@ -225,6 +236,9 @@ class MavlinkBridge(Node):
         self.create_timer(1.0, self._tick)
         if self.mode == 'wall':
             self.create_timer(0.05, self._watch, callback_group=MutuallyExclusiveCallbackGroup())
+        else:
+            self.create_timer(min(0.05, self.republish_period / 2), self._republish,
+                              callback_group=MutuallyExclusiveCallbackGroup())
         self.core.start()
         shown = {k: v for k, v in p.items() if k != 'signing_key_file'}
         shown['signing'] = f'on (key id {self.core.key_id})' if key else 'off'
@@ -242,8 +256,6 @@ class MavlinkBridge(Node):
             if self.t0_ms is None:
                 self.t0_ms = s.time_boot_ms
             ns = (s.time_boot_ms - self.t0_ms) * 1_000_000
-            # The lockstep nodes run on sim time: the vehicle's flight clock is it.
-            self.pub_clock.publish(Clock(clock=common.ns_to_stamp(ns)))
         else:
             ns = self.get_clock().now().nanoseconds
         angles, quat = s.angles, s.quaternion
@@ -251,8 +263,38 @@ class MavlinkBridge(Node):
             angles = angles.copy()
             angles[2] = math.remainder(angles[2] - self.yaw0, 2 * math.pi)
             quat = euler_to_quaternion(angles)
-        self.pub_att.publish(common.vector3_msg(ns, angles))
-        self.pub_imu.publish(common.imu_msg(ns, quat, s.body_rates, s.accel))
+        att = common.vector3_msg(ns, angles)
+        imu = common.imu_msg(ns, quat, s.body_rates, s.accel)
+        if self.mode == 'lockstep':
+            with self._step_lock:
+                self._last_step = (ns, att, imu)
+                self._resend = (time.monotonic(), self.republish_period)
+                self._send_step(ns, att, imu)
+        else:
+            self.pub_att.publish(att)
+            self.pub_imu.publish(imu)
+
+    def _send_step(self, ns, att, imu):
+        # The lockstep nodes run on sim time: the vehicle's flight clock is it.
+        self.pub_clock.publish(Clock(clock=common.ns_to_stamp(ns)))
+        self.pub_att.publish(att)
+        self.pub_imu.publish(imu)
+
+    def _republish(self):
+        """Lockstep: the step nobody answered yet (a sample lost on a best-effort reader, a
+        controller that restarted) is sent again, the same messages; the controller answers a
+        step it already computed from its cache, and the recorded bag keeps the first copy."""
+        with self._step_lock:
+            if not self._flight or self._last_step is None:
+                return
+            ns, att, imu = self._last_step
+            sent, period = self._resend
+            now = time.monotonic()
+            if ns <= self._answered_ns or now - sent < period:
+                return
+            self._resend = (now, min(2.0 * period, 8.0 * self.republish_period))
+            self.republished += 1
+            self._send_step(ns, att, imu)
 
     def _status(self, state) -> DiagnosticStatus:
         st = DiagnosticStatus()
@@ -282,6 +324,7 @@ class MavlinkBridge(Node):
                           f'{state["output_state"]}')
         vals = dict(state)
         vals['rejected_torque_cmd'] = self.rejected_torque
+        vals['republished'] = getattr(self, 'republished', 0)
         vals['resets_sent'] = getattr(self, 'resets_sent', 0)
         vals['guard'] = getattr(self, 'guard', '')
         vals['torque_sources'] = ','.join(getattr(self, 'torque_sources', []))
@@ -321,8 +364,9 @@ class MavlinkBridge(Node):
             if self.t0_ms is None:
                 return
             # Answer the sample the command was computed for (its stamp), as the vehicle expects.
-            self.core.send_output(u,
-                                  self.t0_ms + common.stamp_to_ns(msg.header.stamp) // 1_000_000)
+            ns = common.stamp_to_ns(msg.header.stamp)
+            self._answered_ns = max(self._answered_ns, ns)
+            self.core.send_output(u, self.t0_ms + ns // 1_000_000)
         else:
             self.core.send_output(u)
 
