@@ -121,3 +121,45 @@ def test_tuned_file_numbers_read_back_as_numbers():
     v = [1e-06, 2.5e-12, 0.3, 100.0, 1e20]
     assert yaml.safe_load(_flow(v)) == v
     assert yaml.safe_load(_flow(1e-06)) == 1e-06
+
+
+def test_geometric_cost_is_the_mean_of_the_cells_logarithms():
+    """aggregate: geometric weighs each cell by its relative change: the trial's cost is
+    exp(mean log cost) of the cells it flew, read back from their own costs; a bad aggregate is
+    refused naming the key."""
+    import math
+    from fo_control_ros.campaign.tune import evaluate_trial, trial_params, tuning_from_dict
+    from fo_control_ros.models.config import ConfigError
+    data = {'scenarios': ['thesis_tracking', 'hard_maneuver'], 'overrides': {'duration': 2.0},
+            'metrics': {'t_from': 0.5}, 'cost': {'effort': 0.0, 'saturation': 0.0, 'aggregate': 'geometric'},
+            'controllers': {'pid': {'space': {'att_p': {'scale': [0.5, 2.0]}}}}}
+    t = tuning_from_dict(data)
+    assert t.aggregate == 'geometric'
+    c = t.controllers['pid']
+    params = trial_params(c, {'att_p': 1.0})
+    geo = evaluate_trial(c['cells'], params, 0.0, 0.0, 'geometric')
+    mean = evaluate_trial(c['cells'], params, 0.0, 0.0, 'mean')
+    cells = [v['cost'] for v in geo['scenarios'].values()]
+    assert len(cells) == 2 and max(cells) > 1.2 * min(cells)
+    assert geo['cost'] == pytest.approx(math.sqrt(cells[0] * cells[1]), rel=1e-12)
+    assert mean['cost'] == pytest.approx(0.5 * (cells[0] + cells[1]), rel=1e-12)
+    assert geo['cost'] < mean['cost']
+    with pytest.raises(ConfigError, match='cost.aggregate'):
+        tuning_from_dict(dict(data, cost={'aggregate': 'median'}))
+
+
+def test_shipped_tuning_files_load():
+    import glob
+    import os
+    from fo_control_ros.campaign.tune import load_tuning
+    files = sorted(glob.glob(os.path.join(os.path.dirname(__file__), '..', 'sim', 'tuning', '*.yaml')))
+    assert len(files) >= 4
+    for f in files:
+        t = load_tuning(f)
+        assert t.trials >= 1 and t.controllers, f
+    fair = load_tuning('fair')
+    assert sorted(fair.controllers) == ['asc', 'dsac', 'fodsac', 'pid'] and fair.aggregate == 'geometric'
+    # the same budget and the same number of tuned gains for each controller, on the same cells
+    assert {len(c['space']) for c in fair.controllers.values()} == {4}
+    cells = [[(s['scenario'], s['perturbation']) for s in c['cells']] for c in fair.controllers.values()]
+    assert all(x == cells[0] for x in cells) and len(cells[0]) == 12

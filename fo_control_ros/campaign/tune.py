@@ -11,7 +11,8 @@ Tuning file (YAML; scenarios, overrides and metrics as in a campaign file):
     trials: 40                     budget per controller (evaluated trials; the same for all)
     seed: 1                        sampler seed
     sampler: tpe                   tpe (default) | random (seeded random search)
-    cost: {effort: 0.01, saturation: 0.1}
+    cost: {effort: 0.01, saturation: 0.1, aggregate: mean}   aggregate: mean (default) or
+                                   geometric (below)
     controllers:
       pid:
         params_file: config/pid.yaml           optional, default config/<algorithm>.yaml
@@ -22,6 +23,9 @@ Tuning file (YAML; scenarios, overrides and metrics as in a campaign file):
 Cost of a trial, averaged over the scenarios (window t >= t_from):
     mean over axes of RMS e (rad) + effort * (int |u|^2 dt) / window (N^2 m^2)
     + saturation * fraction of samples with an axis at the vehicle's torque limit.
+`aggregate: geometric` averages the scenarios' logarithms instead (the geometric mean): each
+scenario then weighs by its relative change, so cells whose errors are 100x apart (the thesis
+references and the hard maneuver) count alike; `mean` lets the largest errors decide.
 A trial whose run diverges (non-finite, or |e| > diverge_above) stops at that scenario and is
 pruned (Optuna keeps it as worse than every complete trial; it counts in the budget as a failed
 trial); a trial whose controller raises is failed.
@@ -49,6 +53,7 @@ from fo_control_ros.models.config import ConfigError, check_keys, join, load_yam
 KEYS = ('name', 'description', 'scenarios', 'overrides', 'perturbations', 'metrics', 'trials',
         'seed', 'sampler', 'cost', 'controllers')
 SAMPLERS = ('tpe', 'random')
+AGGREGATES = ('mean', 'geometric')
 
 
 @dataclass
@@ -62,6 +67,7 @@ class Tuning:
     path: str | None = None
     sampler: str = 'tpe'
     description: str = ''
+    aggregate: str = 'mean'
 
 
 def load_tuning(name_or_path: str) -> Tuning:
@@ -86,9 +92,13 @@ def tuning_from_dict(data: dict, path: str | None = None) -> Tuning:
         if sampler not in SAMPLERS:
             raise ConfigError('sampler', f'must be one of {", ".join(SAMPLERS)}, got {sampler!r}')
         cost = data.get('cost') or {}
-        check_keys(cost, ('effort', 'saturation'), 'cost')
+        check_keys(cost, ('effort', 'saturation', 'aggregate'), 'cost')
         ew = number(cost.get('effort', 0.01), 'cost.effort', lo=0)
         sw = number(cost.get('saturation', 0.1), 'cost.saturation', lo=0)
+        agg = cost.get('aggregate', 'mean')
+        if agg not in AGGREGATES:
+            raise ConfigError('cost.aggregate',
+                              f'must be one of {", ".join(AGGREGATES)}, got {agg!r}')
         out = {}
         for label, entry in ctrls.items():
             key = join('controllers', label)
@@ -105,7 +115,7 @@ def tuning_from_dict(data: dict, path: str | None = None) -> Tuning:
             space = _space(space_data, ctrl, join(key, 'space'))
             out[label] = dict(ctrl, space=space, cells=c.cells)
         return Tuning(name=name, trials=trials, seed=seed, effort_weight=ew, saturation_weight=sw,
-                      controllers=out, sampler=sampler,
+                      controllers=out, sampler=sampler, aggregate=agg,
                       path=path, description=str(data.get('description', '')))
     except ConfigError as exc:
         raise (exc.in_file(path) if path else exc) from None
@@ -162,7 +172,7 @@ def trial_params(ctrl: dict, values: dict) -> dict:
 
 
 def evaluate_trial(cells: list, params: dict, effort_weight: float,
-                   saturation_weight: float) -> dict:
+                   saturation_weight: float, aggregate: str = 'mean') -> dict:
     """Fly every nominal scenario with `params` (stops at the first divergence); the trial's cost.
     """
     from fo_control_ros.campaign.cell import run_cell
@@ -188,7 +198,11 @@ def evaluate_trial(cells: list, params: dict, effort_weight: float,
             break
         costs.append(c)
     if not out['error'] and not out['diverged']:
-        out['cost'] = sum(costs) / len(costs)
+        if aggregate == 'geometric':
+            out['cost'] = (math.exp(sum(math.log(c) for c in costs) / len(costs))
+                           if all(c > 0 for c in costs) else 0.0)
+        else:
+            out['cost'] = sum(costs) / len(costs)
     out['wall_s'] = time.perf_counter() - t0
     return out
 
@@ -350,7 +364,7 @@ def _fill(tuning, studies, done, pending, client, slots):
         ctrl = tuning.controllers[label]
         params = trial_params(ctrl, trial.params)
         fut = client.submit(evaluate_trial, ctrl['cells'], params, tuning.effort_weight,
-                            tuning.saturation_weight, pure=False)
+                            tuning.saturation_weight, tuning.aggregate, pure=False)
         pending[fut] = (label, trial)
 
 
@@ -400,7 +414,8 @@ def write_best(tuning, label, study, outdir, storage) -> dict:
         f'(pruned), {summary["failed"]} failed; best trial #{best.number}, cost {best.value:.6g}'
         + (f' (the parameter file it started from: {summary["baseline_cost"]:.6g})'
            if summary['baseline_cost'] is not None else ''),
-        f'# cost = mean over scenarios of [mean RMS e + {tuning.effort_weight:g} effort/window + '
+        f'# cost = {"geometric " if tuning.aggregate == "geometric" else ""}mean over scenarios '
+        f'of [mean RMS e + {tuning.effort_weight:g} effort/window + '
         f'{tuning.saturation_weight:g} saturated fraction]',
         '# nominal scenarios (window t >= t_from): ' + ', '.join(
             f'{n} RMS max {v["rms_max"]:.4g} rad, saturated {100 * v["sat_frac"]:.1f} %'
