@@ -163,3 +163,25 @@ def test_shipped_tuning_files_load():
     assert {len(c['space']) for c in fair.controllers.values()} == {4}
     cells = [[(s['scenario'], s['perturbation']) for s in c['cells']] for c in fair.controllers.values()]
     assert all(x == cells[0] for x in cells) and len(cells[0]) == 12
+
+
+@pytest.mark.parametrize('algo', ['pid', 'asc', 'dsac', 'fodsac'])
+def test_tuned_file_keeps_the_stages_of_its_base_file(tmp_path, algo):
+    """The file written for the best trial is the controller the trials flew: the base file's
+    stages and stage parameters (the shipped files' dead-zone inverse, gyro-bias estimate) are in
+    it, and it loads to the same parameters."""
+    from fo_control_ros.campaign.tune import _param_file_text, tuning_from_dict
+    from fo_control_ros.control import load_params, make_controller
+    t = tuning_from_dict({'scenarios': ['thesis_tracking'], 'controllers': {
+        algo: {'space': {_first_gain(algo): {'scale': [0.5, 2.0]}}}}})
+    ctrl = t.controllers[algo]
+    path = tmp_path / f'{algo}.yaml'
+    path.write_text(_param_file_text(ctrl, ctrl['params'], ['# test']))
+    flown = make_controller(algo, ctrl['params'], defaults='code').params()
+    written = make_controller(algo, load_params(algo, str(path)), defaults='code').params()
+    assert written['stages'] == flown['stages'] and flown['stages']
+    assert written == flown
+
+
+def _first_gain(algo):
+    return {'pid': 'att_p', 'asc': 'k_i0_e', 'dsac': 'k_i0_e', 'fodsac': 'k_i0_e'}[algo]

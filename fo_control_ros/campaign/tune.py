@@ -457,14 +457,19 @@ def _flow(v) -> str:
 
 
 def _param_file_text(ctrl, params, header) -> str:
-    """An overlay parameter file (the layout of config/*.yaml): the header, then the values of
-    `params` that differ from the ParamSpec defaults (`scaling` always: the values' meaning
-    depends on it)."""
+    """An overlay parameter file (the layout of config/*.yaml): the header, then `stages` and the
+    values of `params` (the law's and those stages') that differ from the ParamSpec defaults
+    (`scaling` always: the values' meaning depends on it)."""
     from fo_control_ros.control import controller_class
     from fo_control_ros.control.base import validate_value
     algo = ctrl['algorithm']
     out = ['/**/controller:', '  ros__parameters:', f'    algorithm: {algo}']
-    for spec in controller_class(algo).PARAMS:
+    stages = list(params.get('stages') or [])
+    if stages:
+        # the base file's stages and their parameters go with the tuned law: without them the
+        # file would fly another controller than the trials did
+        out.append(f'    stages: {_flow(stages)}')
+    for spec in controller_class(algo).param_specs(stages):
         if spec.name not in params:
             continue
         v = validate_value(algo, spec, params[spec.name])
