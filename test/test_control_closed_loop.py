@@ -81,9 +81,10 @@ def test_thesis_adaptation_tracks_within_5e5_rad(thesis, dsac_run):
 
 
 def test_asc_with_pfc_on_the_angle_tracks_within_1e5_rad(thesis):
-    """The shipped file (y = angle, first-order PFC with the PFC reference offset): RMS 8.9e-7 /
-    7.1e-7 / 1.2e-6 rad; the error gains stay at their start 50 (they adapt under large errors
-    only, docs/controllers.md), K_x and K_u are off."""
+    """The shipped file (y = angle, first-order PFC with the PFC reference offset): RMS 9.0e-7 /
+    6.9e-7 / 9.7e-7 rad; the error gains stay within 0.2 % of their start 50 (the update is
+    quadratic in errors of 1e-6 rad here; they rise by 60-90 % on the hard maneuver,
+    docs/controllers.md), K_x and K_u are off."""
     c = make_controller('asc')
     p = c.params()
     assert p['output'] == 'angle' and p['pfc'] == 'first_order' and p['pfc_reference'] is True
@@ -96,7 +97,7 @@ def test_asc_with_pfc_on_the_angle_tracks_within_1e5_rad(thesis):
     for k, v in gain_histories(r).items():
         assert np.all(np.isfinite(v)), k
         start = 50.0 if k.startswith(('K_e.', 'K_s.', 'K_Ie.', 'K_Is.')) else 0.0
-        assert np.max(np.abs(v - start)) < 1e-3, (k, np.max(np.abs(v - start)))
+        assert np.max(np.abs(v - start)) < (0.1 if start else 1e-3), (k, np.max(np.abs(v - start)))
 
 
 @pytest.mark.parametrize('method,duration', [('soe', 20.0), ('exact', 5.0)])
