@@ -185,3 +185,31 @@ def test_tuned_file_keeps_the_stages_of_its_base_file(tmp_path, algo):
 
 def _first_gain(algo):
     return {'pid': 'att_p', 'asc': 'k_i0_e', 'dsac': 'k_i0_e', 'fodsac': 'k_i0_e'}[algo]
+
+
+def test_refused_parameters_are_pruned_so_the_sampler_learns_the_region(tmp_path):
+    """ASC's PFC design check refuses pfc_D below about 0.9x the shipped value: such a trial is
+    pruned as refused (ranked below every complete trial, counted in the budget), not failed, and
+    flies no cell; a trial in the accepted range completes."""
+    import optuna
+    from optuna.trial import TrialState
+    from fo_control_ros.campaign.tune import (_distributions, _tell, evaluate_trial, trial_params,
+                                              tuning_from_dict, write_best)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    t = tuning_from_dict({'scenarios': ['thesis_tracking'], 'overrides': {'duration': 1.0},
+                          'metrics': {'t_from': 0.5}, 'trials': 2,
+                          'controllers': {'asc': {'space': {'pfc_D': {'scale': [0.1, 1.5]}}}}})
+    ctrl = t.controllers['asc']
+    study = optuna.create_study(study_name='t-asc')
+    dists = _distributions(ctrl['space'])
+    for x in (0.2, 1.0):
+        study.enqueue_trial({'pfc_D': x})
+        trial = study.ask(dists)
+        res = evaluate_trial(ctrl['cells'], trial_params(ctrl, trial.params), 0.0, 0.0)
+        _tell(study, trial, res)
+    low, ok = study.trials
+    assert low.state == TrialState.PRUNED and 'PFCRejected' in low.user_attrs['refused']
+    assert low.user_attrs['scenarios'] == {} and 'error' not in low.user_attrs
+    assert ok.state == TrialState.COMPLETE and ok.value > 0
+    summary = write_best(t, 'asc', study, str(tmp_path), 'memory')
+    assert (summary['refused'], summary['diverged'], summary['failed'], summary['complete']) == (1, 0, 0, 1)

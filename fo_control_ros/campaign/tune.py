@@ -28,7 +28,10 @@ scenario then weighs by its relative change, so cells whose errors are 100x apar
 references and the hard maneuver) count alike; `mean` lets the largest errors decide.
 A trial whose run diverges (non-finite, or |e| > diverge_above) stops at that scenario and is
 pruned (Optuna keeps it as worse than every complete trial; it counts in the budget as a failed
-trial); a trial whose controller raises is failed.
+trial). A trial whose parameters the controller refuses (a ValueError while it is built: a value
+out of its range, a PFC the design check refuses) is pruned the same way, as refused, so the
+sampler learns to leave that region instead of sampling it again (a failed trial tells it
+nothing); it counts in the budget. A trial whose run raises otherwise is failed.
 
 Storage: Optuna's RDB storage, sqlite:///DIR/study.db by default, one study per controller named
 <file name>-<label>; a rerun continues the studies. Trials cut off by Ctrl-C (or left running by a
@@ -176,9 +179,16 @@ def evaluate_trial(cells: list, params: dict, effort_weight: float,
     """Fly every nominal scenario with `params` (stops at the first divergence); the trial's cost.
     """
     from fo_control_ros.campaign.cell import run_cell
+    from fo_control_ros.campaign.cell import build_cell
     t0 = time.perf_counter()
     out = {'scenarios': {}, 'diverged': None, 'error': '', 'cost': math.nan}
     costs = []
+    try:
+        build_cell(dict(cells[0], params=params))
+    except ValueError as exc:
+        out['refused'] = f'{type(exc).__name__}: {exc}'
+        out['wall_s'] = time.perf_counter() - t0
+        return out
     for spec in cells:
         row = run_cell(dict(spec, params=params))
         name = spec['scenario'] + ('' if spec['perturbation'] == 'nominal'
@@ -341,7 +351,7 @@ def run_tuning(tuning: Tuning, outdir: str, scheduler: str | None = None,
         results[label] = write_best(tuning, label, study, outdir, storage)
         r = results[label]
         log(f'tune {label}: {r["trials"]} trials ({r["complete"]} complete, {r["diverged"]} '
-            f'diverged, '
+            f'diverged, {r["refused"]} refused, '
             f'{r["failed"]} failed); best cost {r.get("best_cost", float("nan")):.6g}'
             + (f' (file set {r["baseline_cost"]:.6g})' if r.get(
                 'baseline_cost') is not None else '')
@@ -372,7 +382,11 @@ def _tell(study, trial, res):
     from optuna.trial import TrialState
     for k, v in (('scenarios', res.get('scenarios', {})), ('wall_s', res.get('wall_s'))):
         trial.set_user_attr(k, v)
-    if res.get('error'):
+    if res.get('refused'):
+        trial.set_user_attr('refused', res['refused'])
+        trial.report(1e6, step=0)
+        study.tell(trial, state=TrialState.PRUNED)
+    elif res.get('error'):
         trial.set_user_attr('error', res['error'])
         study.tell(trial, state=TrialState.FAIL)
     elif res.get('diverged'):
@@ -390,7 +404,10 @@ def write_best(tuning, label, study, outdir, storage) -> dict:
     trials = _counted(study)
     summary = {'study': study.study_name, 'storage': storage, 'trials': len(trials),
                'complete': sum(t.state == TrialState.COMPLETE for t in trials),
-               'diverged': sum(t.state == TrialState.PRUNED for t in trials),
+               'diverged': sum(t.state == TrialState.PRUNED and 'refused' not in t.user_attrs
+                               for t in trials),
+               'refused': sum(t.state == TrialState.PRUNED and 'refused' in t.user_attrs
+                              for t in trials),
                'failed': sum(t.state == TrialState.FAIL for t in trials), 'best_file': None}
     base = [t for t in trials if t.user_attrs.get('baseline') and t.state == TrialState.COMPLETE]
     summary['baseline_cost'] = base[0].value if base else None
@@ -410,8 +427,8 @@ def write_best(tuning, label, study, outdir, storage) -> dict:
         f'{study.study_name!r}',
         f'# storage {storage}',
         f'# budget {tuning.trials} trials: {summary["complete"]} complete, {summary["diverged"]} '
-        f'diverged '
-        f'(pruned), {summary["failed"]} failed; best trial #{best.number}, cost {best.value:.6g}'
+        f'diverged (pruned), {summary["refused"]} refused by the controller, '
+        f'{summary["failed"]} failed; best trial #{best.number}, cost {best.value:.6g}'
         + (f' (the parameter file it started from: {summary["baseline_cost"]:.6g})'
            if summary['baseline_cost'] is not None else ''),
         f'# cost = {"geometric " if tuning.aggregate == "geometric" else ""}mean over scenarios '
