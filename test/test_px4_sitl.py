@@ -252,7 +252,8 @@ def test_px4_sitl_up_fly_controller_killed_holds_then_lands(px4, tmp_path):
 
 def _put_in_the_air(url):
     """Arm PX4 and take off (NAV_TAKEOFF to MIS_TAKEOFF_ALT), as a companion that died would have
-    left it; returns once PX4 reports IN_AIR above 2 m."""
+    left it; returns once PX4 reports IN_AIR 1.5 m above where it stood (LOCAL_POSITION_NED: on
+    one PX4 process after earlier flights the ground is not at 0 in the local frame)."""
     from pymavlink.dialects.v20 import common as D
     b = BridgeCore(BridgeConfig(connection=url, flavour='px4', output_mode='body_rate',
                                 stream_rates={'SYS_STATUS': 5.0, 'EXTENDED_SYS_STATE': 5.0,
@@ -264,13 +265,24 @@ def _put_in_the_air(url):
         while not b.armable and time.monotonic() < t_end:
             time.sleep(0.1)
         assert b.armable, 'PX4 never armable'
-        b.arm(True)
-        nan = float('nan')
-        assert b.command(D.MAV_CMD_NAV_TAKEOFF, (nan,) * 7) == D.MAV_RESULT_ACCEPTED
-        t_end = time.monotonic() + 120                # hang guard
-        while not (b.landed_state_name == 'IN_AIR' and (b.vertical.h or 0.0) > 2.0):
-            assert time.monotonic() < t_end, 'PX4 did not climb'
+        while b.vertical.h is None and time.monotonic() < t_end:
             time.sleep(0.1)
+        assert b.vertical.h is not None, 'no LOCAL_POSITION_NED from PX4'
+        h0 = b.vertical.h
+        nan = float('nan')
+        t_end = time.monotonic() + 120                # hang guard
+        tries = []
+        while not (b.landed_state_name == 'IN_AIR' and b.vertical.h - h0 > 1.5):
+            if not b.armed and len(tries) < 3:
+                # first time, or PX4 disarmed on the ground before the climb began (its pre-flight
+                # auto-disarm after a landing just before): arm and ask again, as an operator would
+                b.arm(True)
+                tries.append(b.command(D.MAV_CMD_NAV_TAKEOFF, (nan,) * 7))
+            assert time.monotonic() < t_end, (
+                f'PX4 did not climb: takeoff answers {tries}, armed {b.armed}, mode {b.mode}, '
+                f'landed state {b.landed_state_name}, h {b.vertical.h} (on the ground {h0})')
+            time.sleep(0.1)
+        assert tries[-1] == D.MAV_RESULT_ACCEPTED, tries
     finally:
         b.close()
 
